@@ -1,0 +1,44 @@
+cmake_minimum_required(VERSION 3.18)
+project(sedmon VERSION 0.1.0 LANGUAGES CXX)
+
+# sedmon: detection of signs of engagement decrease (SED) in human-robot interaction.
+# Targets, one per folder, dependencies pointing one way (docs/architecture.md):
+#   sed_proto  <-  sed_infer  <-  sed_models  <-  sed_train  <-  binaries (train_sed, sed_daemon, tools)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SED_BUILD_TESTS "Build the test suite" ON)
+option(SED_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+include(third_party/dependencies.cmake)
+if(SED_MISSING_DEPS)
+  message(FATAL_ERROR "sedmon cannot be configured; missing dependencies:${SED_MISSING_DEPS}\n")
+endif()
+
+# LibTorch says which C++ ABI it was built with; everything we compile must agree.
+set(CMAKE_CXX_FLAGS "${CMAKE_CXX_FLAGS} ${TORCH_CXX_FLAGS}")
+add_compile_options(-Wall -Wextra)
+if(SED_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# Headers are included by folder: #include "infer/status.h".
+set(SED_SOURCE_ROOT ${CMAKE_CURRENT_SOURCE_DIR})
+set(SED_VERSION ${PROJECT_VERSION})
+
+add_subdirectory(proto)
+add_subdirectory(infer)
+add_subdirectory(models)
+add_subdirectory(train)
+add_subdirectory(tools)
+if(SED_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

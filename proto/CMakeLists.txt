@@ -1,0 +1,18 @@
+# sed_proto: C++ code generated from sed.proto, plus the Python module (build/python/sed_pb2.py).
+protobuf_generate_cpp(SED_PROTO_SRCS SED_PROTO_HDRS sed.proto)
+add_library(sed_proto STATIC ${SED_PROTO_SRCS} ${SED_PROTO_HDRS})
+target_include_directories(sed_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR}/..)
+target_link_libraries(sed_proto PUBLIC protobuf::libprotobuf)
+set_target_properties(sed_proto PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# Generated code is not ours to fix.
+target_compile_options(sed_proto PRIVATE -w)
+
+set(SED_PYTHON_DIR ${CMAKE_BINARY_DIR}/python CACHE INTERNAL "generated Python bindings")
+add_custom_command(
+  OUTPUT ${SED_PYTHON_DIR}/sed_pb2.py
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${SED_PYTHON_DIR}
+  COMMAND protobuf::protoc --python_out=${SED_PYTHON_DIR} -I ${CMAKE_CURRENT_SOURCE_DIR}
+          ${CMAKE_CURRENT_SOURCE_DIR}/sed.proto
+  DEPENDS sed.proto
+  COMMENT "Generating Python bindings from sed.proto")
+add_custom_target(sed_proto_python ALL DEPENDS ${SED_PYTHON_DIR}/sed_pb2.py)

@@ -1,0 +1,28 @@
+# One GoogleTest binary per library folder; tests/<folder>/<file>_test.cc tests <folder>/<file>.cc.
+include(GoogleTest)
+set(SED_FIXTURES_DIR "${SED_SOURCE_ROOT}/../shared/fixtures/real" CACHE PATH
+    "real OpenFace / openSMILE / ELAN files for the parser tests")
+set(SED_TEST_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
+
+foreach(folder infer models train)
+  file(GLOB tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cc)
+  if(NOT tests)
+    continue()
+  endif()
+  add_executable(sed_${folder}_tests ${tests})
+  target_link_libraries(sed_${folder}_tests PRIVATE sed_train GTest::gtest GTest::gmock GTest::gtest_main)
+  target_compile_definitions(sed_${folder}_tests PRIVATE
+    SED_FIXTURES_DIR="${SED_FIXTURES_DIR}" SED_TEST_DATA_DIR="${SED_TEST_DATA_DIR}"
+    SED_BINARY_DIR="${CMAKE_BINARY_DIR}" SED_PYTHON_DIR="${SED_PYTHON_DIR}")
+  gtest_discover_tests(sed_${folder}_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endforeach()
+
+# Python-side tests (tests/python/*_test.py), run with the system interpreter and Debian's packages.
+file(GLOB SED_PY_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/python/*_test.py)
+foreach(py ${SED_PY_TESTS})
+  get_filename_component(name ${py} NAME_WE)
+  add_test(NAME python.${name} COMMAND ${Python3_EXECUTABLE} ${py})
+  set_tests_properties(python.${name} PROPERTIES
+    ENVIRONMENT "SED_BINARY_DIR=${CMAKE_BINARY_DIR};SED_PYTHON_DIR=${SED_PYTHON_DIR};SED_SOURCE_DIR=${SED_SOURCE_ROOT};SED_FIXTURES_DIR=${SED_FIXTURES_DIR}"
+    TIMEOUT 900)
+endforeach()

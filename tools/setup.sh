@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Shared set-up for tools/test.sh and tools/demo.sh: installs the Debian packages listed in
+# third_party/packages.txt that are missing (no apt call when none is), then configures and builds
+# with CMake into $SED_BUILD_DIR (default build/, Release). Idempotent: a second run with nothing
+# changed only asks ninja, which has nothing to do.
+#
+# Environment: SED_BUILD_DIR, SED_BUILD_TYPE (Release), SED_CMAKE_ARGS (extra -D flags, e.g.
+# "-DTorch_DIR=/opt/libtorch/share/cmake/Torch"), SED_JOBS (parallel jobs, default nproc).
+set -euo pipefail
+
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+build_dir="${SED_BUILD_DIR:-$root/build}"
+build_type="${SED_BUILD_TYPE:-Release}"
+jobs="${SED_JOBS:-$(nproc)}"
+
+log() { printf '[setup] %s\n' "$*" >&2; }
+
+install_missing_packages() {
+  local wanted=() missing=()
+  mapfile -t wanted < <(grep -v '^\s*#' "$root/third_party/packages.txt" | awk 'NF {print $1}')
+  for pkg in "${wanted[@]}"; do
+    if ! dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q 'install ok installed'; then
+      missing+=("$pkg")
+    fi
+  done
+  if [ "${#missing[@]}" -eq 0 ]; then
+    log "all ${#wanted[@]} Debian packages present"
+    return
+  fi
+  log "installing ${#missing[@]} missing package(s): ${missing[*]}"
+  local sudo=""
+  if [ "$(id -u)" -ne 0 ]; then sudo="sudo"; fi
+  $sudo apt-get update -q
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -q --no-install-recommends "${missing[@]}"
+}
+
+configure_and_build() {
+  if [ ! -f "$build_dir/build.ninja" ]; then
+    log "configuring $build_dir ($build_type)"
+    # shellcheck disable=SC2086
+    cmake -S "$root" -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE="$build_type" ${SED_CMAKE_ARGS:-}
+  fi
+  log "building with $jobs job(s)"
+  cmake --build "$build_dir" -j "$jobs"
+}
+
+if [ "${SED_SKIP_INSTALL:-0}" != "1" ]; then install_missing_packages; fi
+configure_and_build

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Installs what is missing, builds (Release, build/) and runs every test with ctest.
+#   bash tools/test.sh              the suite, as CI runs it
+#   bash tools/test.sh --sanitize   the same suite built with ASan + UBSan in build-asan/
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+
+if [ "${1:-}" = "--sanitize" ]; then
+  export SED_BUILD_DIR="${SED_BUILD_DIR:-$root/build-asan}"
+  export SED_BUILD_TYPE="${SED_BUILD_TYPE:-RelWithDebInfo}"
+  export SED_CMAKE_ARGS="${SED_CMAKE_ARGS:-} -DSED_SANITIZE=ON"
+  # LibTorch and protobuf keep process-lifetime singletons that LeakSanitizer reports as leaks;
+  # ASan's other checks and UBSan (halt on error) stay on.
+  export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=0:abort_on_error=1}"
+  export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
+fi
+
+bash "$root/tools/setup.sh"
+build_dir="${SED_BUILD_DIR:-$root/build}"
+# The suite checks that LibTorch really runs on OpenBLAS here (tests/infer/runtime_info_test.cc).
+export SED_EXPECT_BLAS="${SED_EXPECT_BLAS:-openblas}"
+cd "$build_dir"
+ctest --output-on-failure -j "$(nproc)" --timeout 600

@@ -1,0 +1,27 @@
+#pragma once
+// The train_sed command line is assembled from independent files (train/cli_*.cc), each of which
+// registers its subcommands here at static-initialisation time and parses only flags: the work is
+// done by the sed_train library. Only the train_sed executable compiles these files.
+
+#include <CLI/CLI.hpp>
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "infer/status.h"
+
+namespace sed::cli {
+
+using CommandAdder = std::function<void(CLI::App& app)>;
+
+// Registers a function that adds subcommands to the app; `order` sorts --help.
+bool RegisterCommands(int order, CommandAdder adder);
+// All adders in order.
+std::vector<CommandAdder> RegisteredCommands();
+
+// Prints "train_sed: error: <status>" to stderr and throws CLI::RuntimeError(1), which main()
+// turns into exit code 1. No-op when ok.
+void ExitOnError(const Status& status);
+
+}  // namespace sed::cli

@@ -1,0 +1,45 @@
+// train_sed: the workstation tool. Subcommands are registered by train/cli_*.cc.
+#include <algorithm>
+#include <map>
+
+#include "infer/runtime_info.h"
+#include "infer/version.h"
+#include "train/cli.h"
+
+namespace sed::cli {
+namespace {
+std::multimap<int, CommandAdder>& Registry() {
+  static std::multimap<int, CommandAdder> registry;
+  return registry;
+}
+}  // namespace
+
+bool RegisterCommands(int order, CommandAdder adder) {
+  Registry().emplace(order, std::move(adder));
+  return true;
+}
+
+std::vector<CommandAdder> RegisteredCommands() {
+  std::vector<CommandAdder> out;
+  for (auto& [order, adder] : Registry()) out.push_back(adder);
+  return out;
+}
+
+void ExitOnError(const Status& status) {
+  if (status.ok()) return;
+  std::fprintf(stderr, "train_sed: error: %s\n", status.ToString().c_str());
+  throw CLI::RuntimeError(1);
+}
+
+}  // namespace sed::cli
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "train_sed: train and evaluate detectors of signs of engagement decrease (SED) in "
+      "human-robot interaction, and export them for sed_daemon."};
+  app.set_version_flag("--version", std::string("train_sed ") + sed::Version());
+  app.require_subcommand(1);
+  for (auto& add : sed::cli::RegisteredCommands()) add(app);
+  CLI11_PARSE(app, argc, argv);
+  return 0;
+}
