@@ -10,7 +10,7 @@ foreach(folder infer models train)
     continue()
   endif()
   add_executable(sed_${folder}_tests ${tests})
-  target_link_libraries(sed_${folder}_tests PRIVATE sed_train GTest::gtest GTest::gmock GTest::gtest_main)
+  target_link_libraries(sed_${folder}_tests PRIVATE sed_${folder} GTest::gtest GTest::gmock GTest::gtest_main)
   target_compile_definitions(sed_${folder}_tests PRIVATE
     SED_FIXTURES_DIR="${SED_FIXTURES_DIR}" SED_TEST_DATA_DIR="${SED_TEST_DATA_DIR}"
     SED_BINARY_DIR="${CMAKE_BINARY_DIR}" SED_PYTHON_DIR="${SED_PYTHON_DIR}")

@@ -1,0 +1,187 @@
+#include "infer/block_integrator.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <random>
+
+namespace sed {
+namespace {
+
+Sample Robot(double t, float sonar, uint64_t mask = ~uint64_t{0} & ~uint64_t{1}) {
+  Sample s;
+  s.stream = StreamId::kRobot;
+  s.t = t;
+  s.values[0] = sonar;
+  s.missing_mask = mask;  // only sonar_front present by default
+  return s;
+}
+
+bool SameBits(const Block& a, const Block& b) {
+  return a.index == b.index && a.samples == b.samples &&
+         std::memcmp(a.features.data(), b.features.data(), sizeof(a.features)) == 0;
+}
+
+TEST(BlockIntegratorTest, HandComputedMeanAndPopulationVariance) {
+  auto blocks = IntegrateAll({Robot(0.1, 1.0f), Robot(0.3, 2.0f), Robot(0.45, 6.0f), Robot(0.6, 3.0f)});
+  ASSERT_TRUE(blocks.ok()) << blocks.status().ToString();
+  ASSERT_EQ(blocks->size(), 2u);
+  const Block& b0 = (*blocks)[0];
+  EXPECT_EQ(b0.index, 0);
+  EXPECT_FLOAT_EQ(b0.features[feat::kSonarFront], 3.0f);  // (1+2+6)/3
+  // population variance: ((1-3)^2 + (2-3)^2 + (6-3)^2) / 3 = 14/3
+  EXPECT_FLOAT_EQ(b0.features[kNumRawFeatures + feat::kSonarFront], 14.0f / 3.0f);
+  EXPECT_TRUE(std::isnan(b0.features[feat::kFaceDistance]));
+  EXPECT_TRUE(std::isnan(b0.features[feat::kGazeYaw]));
+  EXPECT_EQ(b0.samples[StreamIndex(StreamId::kRobot)], 3);
+  const Block& b1 = (*blocks)[1];
+  EXPECT_EQ(b1.index, 1);
+  EXPECT_FLOAT_EQ(b1.features[feat::kSonarFront], 3.0f);
+  EXPECT_FLOAT_EQ(b1.features[kNumRawFeatures + feat::kSonarFront], 0.0f);
+  EXPECT_NEAR(b0.MissingFraction(), 94.0 / 96.0, 1e-12);
+}
+
+TEST(BlockIntegratorTest, BlocksAreAlignedToMultiplesOfHalfASecond) {
+  EXPECT_EQ(BlockIndexOf(0.0), 0);
+  EXPECT_EQ(BlockIndexOf(0.4999), 0);
+  EXPECT_EQ(BlockIndexOf(0.5), 1);
+  EXPECT_EQ(BlockIndexOf(12.25), 24);
+  EXPECT_EQ(BlockIndexOf(-0.1), -1);
+  auto blocks = IntegrateAll({Robot(7.3, 1.0f)});
+  ASSERT_TRUE(blocks.ok());
+  ASSERT_EQ(blocks->size(), 1u);
+  EXPECT_EQ((*blocks)[0].index, 14);
+  EXPECT_DOUBLE_EQ((*blocks)[0].start(), 7.0);
+}
+
+TEST(BlockIntegratorTest, MaskedValuesAreMissingNotZero) {
+  Sample s;
+  s.stream = StreamId::kOpenFace;
+  s.t = 0.2;
+  for (int i = 0; i < 22; ++i) s.values[i] = 9.0f;
+  s.missing_mask = 0b10;  // gaze_pitch missing
+  Sample s2 = s;
+  s2.t = 0.3;
+  s2.values[0] = 1.0f;
+  s2.missing_mask = 0b11;  // gaze yaw and pitch missing
+  auto blocks = IntegrateAll({s, s2});
+  ASSERT_TRUE(blocks.ok());
+  const Block& b = (*blocks)[0];
+  EXPECT_FLOAT_EQ(b.features[feat::kGazeYaw], 9.0f);  // the masked 1.0 did not count
+  EXPECT_TRUE(std::isnan(b.features[feat::kGazePitch]));
+  EXPECT_FLOAT_EQ(b.features[feat::kHeadYaw], 9.0f);
+}
+
+TEST(BlockIntegratorTest, AFullyMaskedSampleIsNoSampleButKeepsTheBlock) {
+  Sample empty = Robot(1.2, 0.0f, ~uint64_t{0});
+  auto blocks = IntegrateAll({Robot(0.1, 1.0f), empty});
+  ASSERT_TRUE(blocks.ok());
+  ASSERT_EQ(blocks->size(), 3u);  // blocks 0, 1 (empty gap) and 2 (the empty sample's block)
+  EXPECT_TRUE(std::isnan((*blocks)[1].features[feat::kSonarFront]));
+  EXPECT_TRUE(std::isnan((*blocks)[2].features[feat::kSonarFront]));
+  EXPECT_EQ((*blocks)[2].samples[0], 0);
+}
+
+TEST(BlockIntegratorTest, WatermarkClosesABlockWhenAnyStreamPassesItsEnd) {
+  BlockIntegrator integrator;
+  std::vector<Block> closed;
+  ASSERT_TRUE(integrator.Add(Robot(0.1, 1.0f), &closed).ok());
+  ASSERT_TRUE(integrator.Add(Robot(0.49, 1.0f), &closed).ok());
+  EXPECT_TRUE(closed.empty());
+  Sample smile;
+  smile.stream = StreamId::kOpenSmile;
+  smile.t = 0.5;
+  smile.missing_mask = 0;
+  ASSERT_TRUE(integrator.Add(smile, &closed).ok());
+  ASSERT_EQ(closed.size(), 1u);
+  EXPECT_EQ(closed[0].index, 0);
+  // A robot sample for the closed block is now late.
+  Status late = integrator.Add(Robot(0.495, 1.0f), &closed);
+  EXPECT_EQ(late.code(), StatusCode::kOutOfRange);
+  EXPECT_NE(late.message().find("after its block closed"), std::string::npos) << late.message();
+  integrator.Finish(&closed);
+  ASSERT_EQ(closed.size(), 2u);
+  EXPECT_EQ(closed[1].index, 1);
+}
+
+TEST(BlockIntegratorTest, LatenessKeepsBlocksOpen) {
+  BlockIntegrator integrator(BlockIntegrator::Options{/*lateness_seconds=*/0.5});
+  std::vector<Block> closed;
+  ASSERT_TRUE(integrator.Add(Robot(0.1, 1.0f), &closed).ok());
+  Sample smile;
+  smile.stream = StreamId::kOpenSmile;
+  smile.t = 0.7;
+  ASSERT_TRUE(integrator.Add(smile, &closed).ok());
+  EXPECT_TRUE(closed.empty());
+  ASSERT_TRUE(integrator.Add(Robot(0.3, 3.0f), &closed).ok());  // late but within the allowance
+  smile.t = 1.0;
+  ASSERT_TRUE(integrator.Add(smile, &closed).ok());
+  ASSERT_EQ(closed.size(), 1u);
+  EXPECT_FLOAT_EQ(closed[0].features[feat::kSonarFront], 2.0f);
+}
+
+TEST(BlockIntegratorTest, RejectsAStreamGoingBackInTimeAndChangesNothing) {
+  BlockIntegrator integrator(BlockIntegrator::Options{/*lateness_seconds=*/1.0});
+  std::vector<Block> closed;
+  ASSERT_TRUE(integrator.Add(Robot(0.3, 1.0f), &closed).ok());
+  Status s = integrator.Add(Robot(0.2, 5.0f), &closed);
+  EXPECT_EQ(s.code(), StatusCode::kOutOfRange);
+  EXPECT_NE(s.message().find("went back in time"), std::string::npos);
+  integrator.Finish(&closed);
+  ASSERT_EQ(closed.size(), 1u);
+  EXPECT_FLOAT_EQ(closed[0].features[feat::kSonarFront], 1.0f);
+}
+
+TEST(BlockIntegratorTest, GapsGiveEmptyBlocksAndHugeJumpsAreErrors) {
+  auto blocks = IntegrateAll({Robot(0.1, 1.0f), Robot(2.1, 1.0f)});
+  ASSERT_TRUE(blocks.ok());
+  ASSERT_EQ(blocks->size(), 5u);
+  for (int k = 1; k < 4; ++k) EXPECT_EQ((*blocks)[k].MissingFraction(), 1.0);
+  auto jump = IntegrateAll({Robot(0.1, 1.0f), Robot(0.1 + kMaxGapSeconds + 1, 1.0f)});
+  EXPECT_EQ(jump.status().code(), StatusCode::kOutOfRange);
+}
+
+// Many streams at their native rates, with missing values: feeding the samples one at a time, with
+// the closed blocks collected as they come, gives exactly the blocks of the offline path.
+TEST(BlockIntegratorTest, OnlineEqualsOffline) {
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<float> u(-2.0f, 2.0f);
+  std::vector<Sample> samples;
+  const struct {
+    StreamId id;
+    double rate;
+  } streams[] = {{StreamId::kRobot, 10}, {StreamId::kOpenFace, 15}, {StreamId::kOpenSmile, 100},
+                 {StreamId::kDialog, 10}};
+  for (const auto& st : streams) {
+    const int width = GetStreamInfo(st.id).width;
+    for (double t = 0.013; t < 30.0; t += 1.0 / st.rate) {
+      Sample s;
+      s.stream = st.id;
+      s.t = t;
+      for (int i = 0; i < width; ++i) s.values[i] = u(rng);
+      s.missing_mask = (rng() % 5 == 0) ? rng() : 0;
+      if (st.id == StreamId::kOpenFace && t > 10 && t < 14) s.missing_mask = ~uint64_t{0};
+      samples.push_back(s);
+    }
+  }
+  auto offline = IntegrateAll(samples);
+  ASSERT_TRUE(offline.ok());
+  std::stable_sort(samples.begin(), samples.end(), [](const Sample& a, const Sample& b) {
+    return a.t != b.t ? a.t < b.t : static_cast<int>(a.stream) < static_cast<int>(b.stream);
+  });
+  BlockIntegrator online;
+  std::vector<Block> got;
+  for (const Sample& s : samples) {
+    std::vector<Block> closed;
+    ASSERT_TRUE(online.Add(s, &closed).ok());
+    for (const Block& b : closed) got.push_back(b);
+  }
+  online.Finish(&got);
+  ASSERT_EQ(got.size(), offline->size());
+  EXPECT_EQ(got.size(), 60u);
+  for (size_t k = 0; k < got.size(); ++k) EXPECT_TRUE(SameBits(got[k], (*offline)[k])) << k;
+}
+
+}  // namespace
+}  // namespace sed
