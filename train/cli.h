@@ -20,6 +20,10 @@ bool RegisterCommands(int order, CommandAdder adder);
 // All adders in order.
 std::vector<CommandAdder> RegisteredCommands();
 
+// The subcommand `name` of app (e.g. "corpus", shared by several cli_*.cc files), created with
+// `description` the first time.
+CLI::App* SubcommandGroup(CLI::App& app, const std::string& name, const std::string& description);
+
 // Prints "train_sed: error: <status>" to stderr and throws CLI::RuntimeError(1), which main()
 // turns into exit code 1. No-op when ok.
 void ExitOnError(const Status& status);

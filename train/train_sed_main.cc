@@ -25,6 +25,16 @@ std::vector<CommandAdder> RegisteredCommands() {
   return out;
 }
 
+CLI::App* SubcommandGroup(CLI::App& app, const std::string& name, const std::string& description) {
+  try {
+    return app.get_subcommand(name);
+  } catch (const CLI::OptionNotFound&) {
+    CLI::App* group = app.add_subcommand(name, description);
+    group->require_subcommand(1);
+    return group;
+  }
+}
+
 void ExitOnError(const Status& status) {
   if (status.ok()) return;
   std::fprintf(stderr, "train_sed: error: %s\n", status.ToString().c_str());

@@ -1,0 +1,145 @@
+#include "train/corpus.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <sstream>
+
+#include "train/corpus_report.h"
+
+namespace sed {
+namespace {
+
+const std::string kTiny = std::string(SED_TEST_DATA_DIR) + "/corpus_tiny";
+
+float Mean(const Block& b, int f) { return b.features[f]; }
+float Var(const Block& b, int f) { return b.features[kNumRawFeatures + f]; }
+
+TEST(CorpusTest, ListsInteractionFoldersInNameOrder) {
+  auto ids = ListInteractions(kTiny);
+  ASSERT_TRUE(ids.ok()) << ids.status().ToString();
+  EXPECT_EQ(*ids, (std::vector<std::string>{"i1", "i2"}));
+  EXPECT_EQ(ListInteractions(kTiny + "/nope").status().code(), StatusCode::kNotFound);
+}
+
+// Blocks computed by hand from tests/data/corpus_tiny/i1 (see the files).
+TEST(CorpusTest, BlocksMatchHandComputedValues) {
+  auto d = LoadInteraction(kTiny, "i1", CorpusOptions{});
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  ASSERT_GE(d->blocks.size(), 20u);
+  const Block& b0 = d->blocks[0];
+  EXPECT_EQ(b0.index, 0);
+  // robot.csv rows at 0.1 and 0.3: sonar 1 and 2, face distance 0.9 and empty.
+  EXPECT_FLOAT_EQ(Mean(b0, feat::kSonarFront), 1.5f);
+  EXPECT_FLOAT_EQ(Var(b0, feat::kSonarFront), 0.25f);
+  EXPECT_FLOAT_EQ(Mean(b0, feat::kFaceDistance), 0.9f);
+  EXPECT_FLOAT_EQ(Var(b0, feat::kFaceDistance), 0.0f);
+  EXPECT_FLOAT_EQ(Mean(b0, feat::kLookingAtRobot), 0.5f);
+  // openface.csv rows at 0.0 and 0.4 (the success-0 row at 0.2 is no sample): gaze_angle_x 0.1 and
+  // 0.3; AU12_r 2.5 and 1.5, divided by 5.
+  EXPECT_NEAR(Mean(b0, feat::kGazeYaw), 0.2f, 1e-6);
+  EXPECT_NEAR(Var(b0, feat::kGazeYaw), 0.01f, 1e-6);
+  EXPECT_NEAR(Mean(b0, feat::kAU12), 0.4f, 1e-6);
+  EXPECT_NEAR(Var(b0, feat::kAU12), 0.01f, 1e-6);
+  EXPECT_EQ(b0.samples[StreamIndex(StreamId::kOpenFace)], 2);
+  // opensmile.csv rows at 0.0 and 0.25: F0 100 and 200.
+  EXPECT_FLOAT_EQ(Mean(b0, feat::kF0), 150.0f);
+  EXPECT_FLOAT_EQ(Var(b0, feat::kF0), 2500.0f);
+  // dialog from TurnTalk (Robot turn 0-2 s) at 10 Hz: 0.0 .. 0.4 s into the turn.
+  EXPECT_FLOAT_EQ(Mean(b0, feat::kRobotSpeaking), 1.0f);
+  EXPECT_NEAR(Mean(b0, feat::kRobotSpeechDuration), 0.2f, 1e-6);
+  EXPECT_NEAR(Var(b0, feat::kRobotSpeechDuration), 0.02f, 1e-6);
+  EXPECT_FLOAT_EQ(Mean(b0, feat::kUserSpeechDuration), 0.0f);
+  // block 1: robot rows 0.6 and 0.8 (sonar 3.0, 3.1); openSMILE F0 150 twice.
+  const Block& b1 = d->blocks[1];
+  EXPECT_NEAR(Mean(b1, feat::kSonarFront), 3.05f, 1e-6);
+  EXPECT_NEAR(Var(b1, feat::kSonarFront), 0.0025f, 1e-6);
+  EXPECT_FLOAT_EQ(Var(b1, feat::kF0), 0.0f);
+}
+
+TEST(CorpusTest, LabelsFollowTheRulesOfBothAnnotators) {
+  auto d = LoadInteraction(kTiny, "i1", CorpusOptions{});
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  ASSERT_TRUE(d->has_labels);
+  const BlockLabels& l = d->labels;
+  EXPECT_FALSE(l.usable[0]);  // centre 0.25 s: before the Interaction segment (0.5 s)
+  EXPECT_TRUE(l.usable[1]);
+  EXPECT_EQ(l.label[1], 0);
+  EXPECT_EQ(l.a1[4], kNotUsable);  // annotator 1's TBD 2-3 s is cut out
+  EXPECT_FALSE(l.usable[4]);
+  EXPECT_EQ(l.a2[4], 0);
+  EXPECT_EQ(l.label[8], 1);  // both say SED from 4 s
+  EXPECT_EQ(l.label[9], 1);
+  EXPECT_TRUE(l.usable[10]);  // 5.25 s: annotator 2 still SED, annotator 1 engaged
+  EXPECT_EQ(l.label[10], kNoLabel);
+  EXPECT_TRUE(l.usable[15]);
+  EXPECT_FALSE(l.usable[16]);  // annotator 2's BD from 8 s: nothing after it is usable
+  EXPECT_EQ(l.a1[16], 0);
+}
+
+TEST(CorpusTest, AbsentFilesAreReportedNotFatal) {
+  auto d = LoadInteraction(kTiny, "i2", CorpusOptions{});
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  EXPECT_FALSE(d->has_labels);  // one annotator only
+  EXPECT_FALSE(d->streams[StreamIndex(StreamId::kOpenFace)].present);
+  EXPECT_TRUE(std::isnan(Mean(d->blocks[0], feat::kGazeYaw)));
+  std::string notes;
+  for (const auto& n : d->notes) notes += n + "\n";
+  EXPECT_NE(notes.find("openface.csv absent"), std::string::npos) << notes;
+  EXPECT_NE(notes.find("only one annotator"), std::string::npos) << notes;
+  CorpusOptions single;
+  single.labels_from_single_annotator = true;
+  auto s = LoadInteraction(kTiny, "i2", single);
+  ASSERT_TRUE(s.ok());
+  EXPECT_TRUE(s->has_labels);
+}
+
+TEST(CorpusTest, OfflineLoaderAndStreamingIntegratorAgree) {
+  auto loaded = LoadInteractionSamples(kTiny, "i1", CorpusOptions{});
+  ASSERT_TRUE(loaded.ok());
+  auto whole = LoadInteraction(kTiny, "i1", CorpusOptions{});
+  ASSERT_TRUE(whole.ok());
+  BlockIntegrator online;
+  std::vector<Block> blocks;
+  for (const Sample& s : loaded->samples) ASSERT_TRUE(online.Add(s, &blocks).ok());
+  online.Finish(&blocks);
+  ASSERT_EQ(blocks.size(), whole->blocks.size());
+  for (size_t k = 0; k < blocks.size(); ++k) {
+    for (int f = 0; f < kNumBlockFeatures; ++f) {
+      const float a = blocks[k].features[f], b = whole->blocks[k].features[f];
+      ASSERT_TRUE((std::isnan(a) && std::isnan(b)) || a == b) << "block " << k << " feature " << f;
+    }
+  }
+}
+
+TEST(CorpusTest, BlocksCsvHasTheDocumentedColumns) {
+  auto corpus = LoadCorpus(kTiny, CorpusOptions{});
+  ASSERT_TRUE(corpus.ok()) << corpus.status().ToString();
+  std::ostringstream out;
+  WriteBlocksCsv(*corpus, out);
+  std::istringstream in(out.str());
+  std::string header, first, second;
+  std::getline(in, header);
+  std::getline(in, first);
+  std::getline(in, second);
+  EXPECT_EQ(header.rfind("interaction,t,usable,label_a1,label_a2,label,sonar_front_mean,", 0), 0u);
+  EXPECT_NE(header.find(",user_speech_duration_var"), std::string::npos);
+  EXPECT_EQ(first.rfind("i1,0,0,,,,1.5,0.9,", 0), 0u) << first;
+  EXPECT_EQ(second.rfind("i1,0.5,1,0,0,0,3.05,", 0), 0u) << second;
+  int fields = 1;
+  for (char c : header) fields += c == ',';
+  EXPECT_EQ(fields, 6 + 96);
+}
+
+TEST(CorpusTest, StatsCountInteractionsAndKappa) {
+  auto corpus = LoadCorpus(kTiny, CorpusOptions{});
+  ASSERT_TRUE(corpus.ok());
+  CorpusStats st = ComputeCorpusStats(*corpus);
+  EXPECT_EQ(st.interactions, 2);
+  EXPECT_EQ(st.labelled, 1);
+  EXPECT_GT(st.kappa, 0.0);
+  EXPECT_LT(st.kappa, 1.0);
+}
+
+}  // namespace
+}  // namespace sed

@@ -1,0 +1,132 @@
+#include "train/labels.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "train/corpus.h"
+#include "train/elan.h"
+
+namespace sed {
+namespace {
+
+// A small hand-made EAF 3.0 document: `tiers` is "TierName:start-end=Value,...;..." in ms.
+std::string Eaf(const std::vector<std::pair<std::string, std::vector<std::tuple<int, int, std::string>>>>& tiers) {
+  std::string slots, body;
+  int ts = 0, id = 0;
+  for (const auto& [name, segs] : tiers) {
+    body += "  <TIER LINGUISTIC_TYPE_REF=\"lt\" TIER_ID=\"" + name + "\">\n";
+    for (const auto& [s, e, v] : segs) {
+      slots += "    <TIME_SLOT TIME_SLOT_ID=\"ts" + std::to_string(++ts) + "\" TIME_VALUE=\"" +
+               std::to_string(s) + "\"/>\n";
+      slots += "    <TIME_SLOT TIME_SLOT_ID=\"ts" + std::to_string(++ts) + "\" TIME_VALUE=\"" +
+               std::to_string(e) + "\"/>\n";
+      body += "    <ANNOTATION><ALIGNABLE_ANNOTATION ANNOTATION_ID=\"a" + std::to_string(++id) +
+              "\" TIME_SLOT_REF1=\"ts" + std::to_string(ts - 1) + "\" TIME_SLOT_REF2=\"ts" +
+              std::to_string(ts) + "\"><ANNOTATION_VALUE>" + v +
+              "</ANNOTATION_VALUE></ALIGNABLE_ANNOTATION></ANNOTATION>\n";
+    }
+    body += "  </TIER>\n";
+  }
+  return "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<ANNOTATION_DOCUMENT FORMAT=\"3.0\" "
+         "VERSION=\"3.0\">\n  <HEADER TIME_UNITS=\"milliseconds\"/>\n  <TIME_ORDER>\n" +
+         slots + "  </TIME_ORDER>\n" + body +
+         "  <LINGUISTIC_TYPE LINGUISTIC_TYPE_ID=\"lt\" TIME_ALIGNABLE=\"true\"/>\n"
+         "</ANNOTATION_DOCUMENT>\n";
+}
+
+Annotation Parse(const std::string& xml) {
+  auto doc = ParseElan(xml, "test.eaf");
+  EXPECT_TRUE(doc.ok()) << doc.status().ToString();
+  auto a = AnnotationFromElan(*doc);
+  EXPECT_TRUE(a.ok()) << a.status().ToString();
+  return a.ok() ? *a : Annotation{};
+}
+
+// Blocks 0..count-1 of one annotator.
+std::vector<int8_t> Labels(const std::string& xml, int count, bool merge = false) {
+  LabelOptions o;
+  o.merge_short_gaps = merge;
+  return AnnotatorBlockLabels(Parse(xml), 0, count, o);
+}
+
+TEST(LabelsTest, OutsideInteractionIsNotUsable) {
+  auto l = Labels(Eaf({{"Interaction", {{1000, 2000, "Mono"}}}, {"Engagement", {}}}), 6);
+  EXPECT_EQ(l, (std::vector<int8_t>{-1, -1, 0, 0, -1, -1}));
+}
+
+TEST(LabelsTest, SedAndEbdArePositive) {
+  auto l = Labels(Eaf({{"Interaction", {{0, 3000, "Multi"}}},
+                       {"Engagement", {{500, 1000, "SED"}, {2000, 2500, "EBD"}}}}),
+                  6);
+  EXPECT_EQ(l, (std::vector<int8_t>{0, 1, 0, 0, 1, 0}));
+}
+
+TEST(LabelsTest, TbdIsCutOut) {
+  auto l = Labels(Eaf({{"Interaction", {{0, 3000, "Mono"}}}, {"Engagement", {{1000, 2000, "TBD"}}}}), 6);
+  EXPECT_EQ(l, (std::vector<int8_t>{0, 0, -1, -1, 0, 0}));
+}
+
+TEST(LabelsTest, NothingFromTheFirstBreakdownOn) {
+  auto l = Labels(Eaf({{"Interaction", {{0, 5000, "Mono"}}},
+                       {"Engagement", {{1500, 2000, "BD"}, {3000, 3500, "SED"}}}}),
+                  8);
+  EXPECT_EQ(l, (std::vector<int8_t>{0, 0, 0, -1, -1, -1, -1, -1}));
+}
+
+TEST(LabelsTest, LabelIsReadAtTheBlockCentre) {
+  // SED 0.3-0.7 s covers the centre of block 0 (0.25)? no; block 1's centre 0.75? no: neither.
+  auto l = Labels(Eaf({{"Interaction", {{0, 2000, "Mono"}}}, {"Engagement", {{300, 700, "SED"}}}}), 2);
+  EXPECT_EQ(l, (std::vector<int8_t>{0, 0}));
+  auto l2 = Labels(Eaf({{"Interaction", {{0, 2000, "Mono"}}}, {"Engagement", {{200, 300, "SED"}}}}), 2);
+  EXPECT_EQ(l2, (std::vector<int8_t>{1, 0}));
+}
+
+TEST(LabelsTest, ShortEngagedGapsMergeOnlyWhenAsked) {
+  const std::string xml = Eaf({{"Interaction", {{0, 5000, "Mono"}}},
+                               {"Engagement", {{0, 1000, "SED"}, {1900, 3000, "SED"},
+                                               {4200, 5000, "SED"}}}});
+  // Gap 1.0-1.9 s (< 1 s) merges; gap 3.0-4.2 s (1.2 s) does not.
+  EXPECT_EQ(Labels(xml, 10), (std::vector<int8_t>{1, 1, 0, 0, 1, 1, 0, 0, 1, 1}));
+  EXPECT_EQ(Labels(xml, 10, true), (std::vector<int8_t>{1, 1, 1, 1, 1, 1, 0, 0, 1, 1}));
+}
+
+TEST(LabelsTest, BlocksAreLabelledOnlyWhereBothAnnotatorsAgree) {
+  BlockLabels b = CombineLabels({-1, 0, 1, 1, 0}, {0, 0, 1, 0, -1});
+  EXPECT_EQ(b.usable, (std::vector<uint8_t>{0, 1, 1, 1, 0}));
+  EXPECT_EQ(b.label, (std::vector<int8_t>{-1, 0, 1, -1, -1}));
+}
+
+TEST(LabelsTest, UnknownValuesAndMissingTiersAreErrors) {
+  auto doc = ParseElan(Eaf({{"Interaction", {{0, 1000, "Mono"}}}, {"Engagement", {{0, 500, "Bored"}}}}),
+                       "bad.eaf");
+  ASSERT_TRUE(doc.ok());
+  Status s = AnnotationFromElan(*doc).status();
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("'Bored' is not one of SED, EBD, TBD, BD"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("bad.eaf:"), std::string::npos) << s.message();
+  auto doc2 = ParseElan(Eaf({{"Interaction", {{0, 1000, "Mono"}}}}), "notier.eaf");
+  ASSERT_TRUE(doc2.ok());
+  Status s2 = AnnotationFromElan(*doc2).status();
+  EXPECT_NE(s2.message().find("no tier 'Engagement' (tiers found: Interaction)"), std::string::npos)
+      << s2.message();
+}
+
+TEST(LabelsTest, KappaAgainstAHandComputedExample) {
+  // 10 blocks: both SED on 2, both engaged on 6, disagree on 2 (one each way).
+  std::vector<int8_t> a = {1, 1, 1, 0, 0, 0, 0, 0, 0, 0};
+  std::vector<int8_t> b = {1, 1, 0, 1, 0, 0, 0, 0, 0, 0};
+  // p_o = 0.8; p_a = p_b = 0.3; p_e = 0.09 + 0.49 = 0.58; kappa = 0.22 / 0.42.
+  KappaResult k = CohensKappa(a, b);
+  EXPECT_EQ(k.n, 10);
+  EXPECT_NEAR(k.observed, 0.8, 1e-12);
+  EXPECT_NEAR(k.expected, 0.58, 1e-12);
+  EXPECT_NEAR(k.kappa, 0.22 / 0.42, 1e-12);
+  a.push_back(-1);  // positions where one is not usable are left out
+  b.push_back(1);
+  EXPECT_EQ(CohensKappa(a, b).n, 10);
+  EXPECT_TRUE(std::isnan(CohensKappa({1, 1}, {1, 1}).kappa));
+}
+
+}  // namespace
+}  // namespace sed

@@ -1,0 +1,314 @@
+#include "train/corpus.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <filesystem>
+#include <mutex>
+#include <thread>
+
+#include "train/dialog.h"
+#include "train/elan.h"
+
+namespace sed {
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr const char* kAnnotatorFiles[2] = {"annotator1.eaf", "annotator2.eaf"};
+
+StatusOr<std::vector<Segment>> TierSegments(const ElanDocument& doc, const char* tier_id,
+                                            bool required) {
+  std::vector<Segment> out;
+  const ElanTier* tier = doc.FindTier(tier_id);
+  if (tier == nullptr) {
+    if (!required) return out;
+    std::string found;
+    for (const ElanTier& t : doc.tiers) found += (found.empty() ? "" : ", ") + t.id;
+    return Status::InvalidArgument(doc.source + ": no tier '" + tier_id + "' (tiers found: " +
+                                   (found.empty() ? "none" : found) + ")");
+  }
+  for (const ElanAnnotation& a : tier->annotations) out.push_back({a.start, a.end, a.value, a.line});
+  return out;
+}
+
+struct Manifest {
+  std::array<double, kNumStreams> offset{};
+  std::string opensmile_mapping;
+};
+
+StatusOr<Manifest> ReadManifest(const std::string& path) {
+  Manifest m;
+  SED_ASSIGN_OR_RETURN(std::string text, ReadWholeFile(path));
+  nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded() || !j.is_object()) {
+    return Status::InvalidArgument(path + ": not a JSON object");
+  }
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    if (it.key() == "clock_offset_s") {
+      if (!it->is_object()) return Status::InvalidArgument(path + ": clock_offset_s must be an object");
+      for (auto o = it->begin(); o != it->end(); ++o) {
+        auto stream = StreamFromName(o.key());
+        if (!stream.ok() || *stream == StreamId::kDialog) {
+          return Status::InvalidArgument(path + ": clock_offset_s." + o.key() +
+                                         ": expected openface, opensmile or robot");
+        }
+        if (!o->is_number()) {
+          return Status::InvalidArgument(path + ": clock_offset_s." + o.key() + " must be a number");
+        }
+        m.offset[StreamIndex(*stream)] = o->get<double>();
+      }
+    } else if (it.key() == "opensmile_mapping") {
+      if (!it->is_string()) return Status::InvalidArgument(path + ": opensmile_mapping must be a string");
+      m.opensmile_mapping = it->get<std::string>();
+    } else {
+      return Status::InvalidArgument(path + ": unknown key '" + it.key() +
+                                     "' (expected clock_offset_s, opensmile_mapping)");
+    }
+  }
+  return m;
+}
+
+StatusOr<OpenSmileMapping> ResolveMapping(const std::string& name_or_path, const std::string& base) {
+  if (name_or_path == "default" || name_or_path == "compare") {
+    return OpenSmileMapping::Preset(name_or_path);
+  }
+  fs::path p(name_or_path);
+  if (p.is_relative() && !base.empty()) p = fs::path(base) / p;
+  SED_ASSIGN_OR_RETURN(std::string text, ReadWholeFile(p.string()));
+  return OpenSmileMapping::FromJson(text, p.string());
+}
+
+}  // namespace
+
+StatusOr<Annotation> AnnotationFromElan(const ElanDocument& doc) {
+  Annotation a;
+  a.source = doc.source;
+  SED_ASSIGN_OR_RETURN(a.interaction, TierSegments(doc, "Interaction", true));
+  SED_ASSIGN_OR_RETURN(a.engagement, TierSegments(doc, "Engagement", true));
+  SED_ASSIGN_OR_RETURN(a.turns, TierSegments(doc, "TurnTalk", false));
+  SED_RETURN_IF_ERROR(ValidateAnnotation(a));
+  return a;
+}
+
+double InteractionData::duration() const {
+  return static_cast<double>(blocks.size()) * kBlockSeconds;
+}
+
+StatusOr<std::vector<std::string>> ListInteractions(const std::string& corpus_dir) {
+  std::error_code ec;
+  if (!fs::is_directory(corpus_dir, ec)) {
+    return Status::NotFound("corpus folder " + corpus_dir + " does not exist or is not a folder");
+  }
+  std::vector<std::string> ids;
+  for (const auto& entry : fs::directory_iterator(corpus_dir, ec)) {
+    if (entry.is_directory()) ids.push_back(entry.path().filename().string());
+  }
+  if (ec) return Status::IoError("listing " + corpus_dir + ": " + ec.message());
+  std::sort(ids.begin(), ids.end());
+  if (ids.empty()) {
+    return Status::NotFound("corpus folder " + corpus_dir +
+                            " holds no interaction folder (expected <corpus>/<interaction>/...)");
+  }
+  return ids;
+}
+
+StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_dir,
+                                                    const std::string& id,
+                                                    const CorpusOptions& options) {
+  InteractionSamples out;
+  InteractionData& info = out.info;
+  info.id = id;
+  info.dir = (fs::path(corpus_dir) / id).string();
+  std::error_code ec;
+  if (!fs::is_directory(info.dir, ec)) {
+    return Status::NotFound("interaction " + id + ": no folder " + info.dir);
+  }
+  auto path_of = [&](const char* name) { return (fs::path(info.dir) / name).string(); };
+
+  Manifest manifest;
+  if (fs::exists(path_of("manifest.json"), ec)) {
+    SED_ASSIGN_OR_RETURN(manifest, ReadManifest(path_of("manifest.json")));
+  }
+  const std::string mapping_name =
+      manifest.opensmile_mapping.empty() ? options.opensmile_mapping : manifest.opensmile_mapping;
+
+  std::vector<Sample>& samples = out.samples;
+  struct StreamFile {
+    StreamId id;
+    const char* file;
+  };
+  for (StreamFile sf : {StreamFile{StreamId::kRobot, "robot.csv"},
+                        StreamFile{StreamId::kOpenFace, "openface.csv"},
+                        StreamFile{StreamId::kOpenSmile, "opensmile.csv"}}) {
+    StreamReport& report = info.streams[StreamIndex(sf.id)];
+    report.file = path_of(sf.file);
+    if (!fs::exists(report.file, ec)) {
+      info.notes.push_back(std::string(sf.file) + " absent: " + GetStreamInfo(sf.id).name +
+                           " features missing");
+      continue;
+    }
+    report.present = true;
+    SED_ASSIGN_OR_RETURN(std::string text, ReadWholeFile(report.file));
+    StatusOr<std::vector<Sample>> parsed = Status::Internal("unset");
+    switch (sf.id) {
+      case StreamId::kRobot:
+        parsed = ParseRobotCsv(text, report.file, &report.stats);
+        break;
+      case StreamId::kOpenFace:
+        parsed = ParseOpenFaceCsv(text, report.file, &report.stats);
+        break;
+      default: {
+        SED_ASSIGN_OR_RETURN(OpenSmileMapping mapping, ResolveMapping(mapping_name, info.dir));
+        parsed = ParseOpenSmileCsv(text, report.file, mapping, &report.stats);
+        break;
+      }
+    }
+    if (!parsed.ok()) return parsed.status();
+    const double offset = manifest.offset[StreamIndex(sf.id)];
+    for (Sample& s : *parsed) {
+      s.t += offset;
+      samples.push_back(s);
+    }
+    report.samples = static_cast<int64_t>(parsed->size());
+  }
+
+  for (int a = 0; a < 2; ++a) {
+    const std::string path = path_of(kAnnotatorFiles[a]);
+    if (!fs::exists(path, ec)) {
+      info.notes.push_back(std::string(kAnnotatorFiles[a]) + " absent");
+      continue;
+    }
+    SED_ASSIGN_OR_RETURN(ElanDocument doc, ReadElanFile(path));
+    SED_ASSIGN_OR_RETURN(Annotation annotation, AnnotationFromElan(doc));
+    info.annotators[a] = std::move(annotation);
+  }
+  for (const auto& a : info.annotators) info.multi_party = info.multi_party || (a && IsMultiParty(*a));
+
+  // Dialog stream from a TurnTalk tier, over the span of the other streams (or the annotation).
+  StreamReport& dialog = info.streams[StreamIndex(StreamId::kDialog)];
+  const Annotation* turns_from = nullptr;
+  for (int a = 0; a < 2 && turns_from == nullptr; ++a) {
+    if (info.annotators[a] && !info.annotators[a]->turns.empty()) {
+      turns_from = &*info.annotators[a];
+      if (a == 1) info.notes.push_back("dialog features from annotator2.eaf (annotator1 has no TurnTalk)");
+    }
+  }
+  if (turns_from == nullptr) {
+    info.notes.push_back("no TurnTalk tier: dialog features missing");
+  } else {
+    double begin = 0, end = 0;
+    bool any = false;
+    for (const Sample& s : samples) {
+      begin = any ? std::min(begin, s.t) : s.t;
+      end = any ? std::max(end, s.t) : s.t;
+      any = true;
+    }
+    if (!any) {
+      for (const Segment& seg : turns_from->interaction) {
+        begin = any ? std::min(begin, seg.start) : seg.start;
+        end = any ? std::max(end, seg.end) : seg.end;
+        any = true;
+      }
+    }
+    std::vector<Sample> d = DialogSamples(turns_from->turns, begin, end + 1e-9);
+    dialog.present = true;
+    dialog.file = turns_from->source + " (TurnTalk)";
+    dialog.samples = static_cast<int64_t>(d.size());
+    dialog.stats.rows = dialog.samples;
+    dialog.stats.samples = dialog.samples;
+    samples.insert(samples.end(), d.begin(), d.end());
+  }
+
+  std::stable_sort(samples.begin(), samples.end(), [](const Sample& a, const Sample& b) {
+    if (a.t != b.t) return a.t < b.t;
+    return static_cast<int>(a.stream) < static_cast<int>(b.stream);
+  });
+  return out;
+}
+
+StatusOr<InteractionData> LoadInteraction(const std::string& corpus_dir, const std::string& id,
+                                          const CorpusOptions& options) {
+  SED_ASSIGN_OR_RETURN(InteractionSamples loaded, LoadInteractionSamples(corpus_dir, id, options));
+  InteractionData data = std::move(loaded.info);
+  auto blocks = IntegrateAll(std::move(loaded.samples));
+  if (!blocks.ok()) return blocks.status().WithContext("interaction " + id);
+  data.blocks = std::move(*blocks);
+  if (data.blocks.empty()) {
+    data.notes.push_back("no samples in any stream: no blocks");
+    return data;
+  }
+  const int64_t first = data.blocks.front().index;
+  const auto count = static_cast<int64_t>(data.blocks.size());
+  const auto& a1 = data.annotators[0];
+  const auto& a2 = data.annotators[1];
+  if (a1 && a2) {
+    data.labels = CombineLabels(AnnotatorBlockLabels(*a1, first, count, options.labels),
+                                AnnotatorBlockLabels(*a2, first, count, options.labels));
+    data.has_labels = true;
+  } else if ((a1 || a2) && options.labels_from_single_annotator) {
+    const Annotation& only = a1 ? *a1 : *a2;
+    auto l = AnnotatorBlockLabels(only, first, count, options.labels);
+    data.labels = CombineLabels(l, l);
+    if (!a1) data.labels.a1.assign(l.size(), kNotUsable);
+    if (!a2) data.labels.a2.assign(l.size(), kNotUsable);
+    data.has_labels = true;
+    data.notes.push_back("labels from one annotator only (--single-annotator)");
+  } else if (a1 || a2) {
+    data.notes.push_back("only one annotator: no labels (labels need both; see --single-annotator)");
+  }
+  return data;
+}
+
+StatusOr<std::vector<InteractionData>> LoadCorpus(const std::string& corpus_dir,
+                                                  const CorpusOptions& options,
+                                                  const ProgressFn& progress,
+                                                  std::vector<Status>* errors_out) {
+  SED_ASSIGN_OR_RETURN(std::vector<std::string> ids, ListInteractions(corpus_dir));
+  if (!options.only.empty()) {
+    for (const std::string& want : options.only) {
+      if (!std::binary_search(ids.begin(), ids.end(), want)) {
+        return Status::NotFound("interaction " + want + " is not in corpus " + corpus_dir);
+      }
+    }
+    ids = options.only;
+  }
+  const int n = static_cast<int>(ids.size());
+  std::vector<std::optional<InteractionData>> results(n);
+  std::vector<Status> errors(n);
+  std::atomic<int> next{0}, done{0};
+  std::mutex progress_mu;
+  int threads = options.threads > 0 ? options.threads
+                                    : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  threads = std::min(threads, n);
+  auto worker = [&] {
+    for (int i = next++; i < n; i = next++) {
+      auto r = LoadInteraction(corpus_dir, ids[i], options);
+      if (r.ok()) results[i] = std::move(*r);
+      else errors[i] = r.status();
+      const int d = ++done;
+      if (progress) {
+        std::lock_guard<std::mutex> lock(progress_mu);
+        progress(d, n);
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  std::vector<InteractionData> out;
+  out.reserve(n);
+  for (int i = 0; i < n; ++i) {
+    if (!errors[i].ok()) {
+      if (errors_out == nullptr) return errors[i];  // the first failing interaction, by name order
+      errors_out->push_back(errors[i]);
+      continue;
+    }
+    out.push_back(std::move(*results[i]));
+  }
+  return out;
+}
+
+}  // namespace sed

@@ -1,0 +1,85 @@
+#pragma once
+// A corpus on disk (docs/corpus.md): one folder per interaction holding openface.csv,
+// opensmile.csv, robot.csv, annotator1.eaf, annotator2.eaf and optionally manifest.json. Loading
+// an interaction parses every file that exists, merges the streams' samples in time order and runs
+// them through the one feature pipeline (infer/block_integrator.h); the labels come from both
+// annotators (train/labels.h). A missing file is not an error: its features are missing and the
+// report says so. A file that exists but cannot be parsed is an error naming the file and line.
+// Thread-safety: LoadCorpus runs interactions in parallel; the results are plain values.
+
+#include <array>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "infer/block_integrator.h"
+#include "infer/status.h"
+#include "train/labels.h"
+#include "train/stream_csv.h"
+
+namespace sed {
+
+struct CorpusOptions {
+  std::string opensmile_mapping = "default";  // preset name or path of a JSON mapping file
+  LabelOptions labels;
+  int threads = 0;                      // 0 = hardware concurrency
+  std::vector<std::string> only;        // load only these interaction ids (empty = all)
+  bool labels_from_single_annotator = false;  // use one annotator's labels when the other is absent
+};
+
+// What was found for one stream of an interaction.
+struct StreamReport {
+  bool present = false;   // the file exists
+  std::string file;
+  StreamFileStats stats;
+  int64_t samples = 0;    // samples that entered the pipeline
+};
+
+struct InteractionData {
+  std::string id;
+  std::string dir;
+  std::array<StreamReport, kNumStreams> streams;   // kAllStreams order
+  std::array<std::optional<Annotation>, 2> annotators;
+  bool multi_party = false;
+  std::vector<Block> blocks;   // contiguous: blocks[k].index == blocks[0].index + k
+  BlockLabels labels;          // parallel to blocks; empty vectors when there are no annotations
+  bool has_labels = false;
+  std::vector<std::string> notes;  // what was missing or unusual, for `corpus check`
+  double duration() const;         // seconds covered by blocks
+};
+
+// The tiers sedmon uses, read from a parsed ELAN file: `Interaction` and `Engagement` are required
+// (an error names the tiers found), `TurnTalk` is optional. Values are checked (ValidateAnnotation).
+struct ElanDocument;
+StatusOr<Annotation> AnnotationFromElan(const ElanDocument& doc);
+
+// The interaction folders of a corpus (sub-folders, sorted by name). Error when dir is not a folder
+// or holds no interaction.
+StatusOr<std::vector<std::string>> ListInteractions(const std::string& corpus_dir);
+
+// The samples of one interaction, all streams merged and sorted by (t, stream): exactly what a robot
+// would have streamed. Dialog samples come from annotator1's TurnTalk tier (annotator2's when the
+// first file is absent; the report notes which).
+struct InteractionSamples {
+  std::vector<Sample> samples;
+  InteractionData info;  // everything but blocks and labels
+};
+StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_dir,
+                                                    const std::string& id,
+                                                    const CorpusOptions& options);
+
+// Samples -> blocks -> labels for one interaction.
+StatusOr<InteractionData> LoadInteraction(const std::string& corpus_dir, const std::string& id,
+                                          const CorpusOptions& options);
+
+// Loads every interaction (in parallel; results in name order). By default the first failing
+// interaction's error is returned; with `errors` non-null, failing interactions are skipped and
+// their errors appended there (for `corpus check`, which reports them all).
+using ProgressFn = std::function<void(int done, int total)>;
+StatusOr<std::vector<InteractionData>> LoadCorpus(const std::string& corpus_dir,
+                                                  const CorpusOptions& options,
+                                                  const ProgressFn& progress = nullptr,
+                                                  std::vector<Status>* errors = nullptr);
+
+}  // namespace sed

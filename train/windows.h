@@ -1,0 +1,64 @@
+#pragma once
+// Windows over integrated blocks (paper, section 5.4) and the training statistics used to impute
+// and normalise them. For an observation window tau and a buffer eta (seconds, multiples of
+// kBlockSeconds, tau >= eta), the window of block t holds blocks t - tau ... t (tau / 0.5 + 1
+// blocks). A training window exists when all its blocks are usable and block t - eta has a label;
+// it carries that label. A prediction window (offline predict, the daemon) needs only its blocks.
+// Thread-safety: pure functions over immutable corpus data.
+
+#include <torch/torch.h>
+
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "infer/status.h"
+#include "train/corpus.h"
+
+namespace sed {
+
+struct WindowSpec {
+  double tau = 5.0;
+  double eta = 2.0;
+  int blocks() const;       // tau / 0.5 + 1
+  int eta_blocks() const;   // eta / 0.5
+  Status Validate() const;  // multiples of 0.5, 0 <= eta <= tau
+};
+StatusOr<WindowSpec> MakeWindowSpec(double tau, double eta);
+
+// One window: interaction (index into the corpus vector) and position of its last block.
+struct WindowRef {
+  int interaction = 0;
+  int end = 0;          // index into InteractionData::blocks of block t
+  int8_t label = -1;    // label of block t - eta, or kNoLabel
+};
+
+// Training / evaluation windows of the given interactions.
+std::vector<WindowRef> LabelledWindows(const std::vector<InteractionData>& corpus,
+                                       const std::vector<int>& interactions, const WindowSpec& spec);
+// Every full window of one interaction (label filled where block t - eta has one).
+std::vector<WindowRef> AllWindows(const std::vector<InteractionData>& corpus, int interaction,
+                                  const WindowSpec& spec);
+
+// Raw windows [N, blocks, 96] float32, NaN where missing: what the exported model takes.
+torch::Tensor GatherWindows(const std::vector<InteractionData>& corpus,
+                            const std::vector<WindowRef>& windows, const WindowSpec& spec);
+torch::Tensor WindowLabels(const std::vector<WindowRef>& windows);  // [N] int64
+
+// Imputation by the training mean and z-scoring by the training statistics. Fitted on the usable
+// blocks of the training interactions only; the standard deviation is that of the imputed data
+// (what an imputer followed by a standard scaler gives); a constant feature gets stddev 1.
+struct FeatureStats {
+  std::vector<double> mean, stddev;  // 96 each
+  int64_t blocks = 0;                // blocks the statistics were computed on
+
+  static FeatureStats Fit(const std::vector<InteractionData>& corpus,
+                          const std::vector<int>& interactions);
+  // x: [..., 96] float32 with NaN; returns the imputed, normalised copy.
+  torch::Tensor Apply(const torch::Tensor& x) const;
+  nlohmann::json ToJson() const;
+  static StatusOr<FeatureStats> FromJson(const nlohmann::json& j);
+};
+
+}  // namespace sed
