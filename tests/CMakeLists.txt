@@ -1,5 +1,4 @@
 # One GoogleTest binary per library folder; tests/<folder>/<file>_test.cc tests <folder>/<file>.cc.
-include(GoogleTest)
 set(SED_FIXTURES_DIR "${SED_SOURCE_ROOT}/../shared/fixtures/real" CACHE PATH
     "real OpenFace / openSMILE / ELAN files for the parser tests")
 set(SED_TEST_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
@@ -14,7 +13,10 @@ foreach(folder infer models train)
   target_compile_definitions(sed_${folder}_tests PRIVATE
     SED_FIXTURES_DIR="${SED_FIXTURES_DIR}" SED_TEST_DATA_DIR="${SED_TEST_DATA_DIR}"
     SED_BINARY_DIR="${CMAKE_BINARY_DIR}" SED_PYTHON_DIR="${SED_PYTHON_DIR}")
-  gtest_discover_tests(sed_${folder}_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  # One ctest per binary: every process loads LibTorch (about a second), so one process per test case
+  # would cost more than the tests. --output-on-failure shows GoogleTest's own per-test report.
+  add_test(NAME sed_${folder}_tests COMMAND sed_${folder}_tests --gtest_brief=1)
+  set_tests_properties(sed_${folder}_tests PROPERTIES TIMEOUT 900)
 endforeach()
 
 # Python-side tests (tests/python/*_test.py), run with the system interpreter and Debian's packages.
