@@ -4,7 +4,6 @@
 // done by the sed_train library. Only the train_sed executable compiles these files.
 
 #include <CLI/CLI.hpp>
-
 #include <functional>
 #include <string>
 #include <vector>

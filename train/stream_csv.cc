@@ -96,7 +96,9 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
   // Header.
   std::string_view header;
   do {
-    if (!reader.Next(&header)) return error(reader.line, "empty file: expected a header line");
+    if (!reader.Next(&header)) {
+      return error(std::max(reader.line, 1), "empty file: expected a header line");
+    }
   } while (IsBlank(header));
   const int header_line = reader.line;
   std::vector<std::string> names;
