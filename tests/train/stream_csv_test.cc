@@ -5,7 +5,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <functional>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -283,6 +286,36 @@ INSTANTIATE_TEST_SUITE_P(
       std::string name = info.param.file;
       return name.substr(0, name.size() - 4);
     });
+
+// Timestamps are doubles: every format the tools write must parse to exactly what strtod gives.
+TEST(StreamCsvTest, NumbersAreExactlyRounded) {
+  std::mt19937_64 rng(7);
+  std::vector<std::string> texts;
+  const char* formats[] = {"%.17g", "%.6f", "%e", "%.3f", "%.9e", "%.1f", "%.20f", "%g"};
+  for (int i = 0; i < 20000; ++i) {
+    const double x = std::ldexp(static_cast<double>(rng() >> 11), -53) *
+                     std::pow(10.0, static_cast<int>(rng() % 12) - 4);
+    char buf[64];
+    std::snprintf(buf, sizeof(buf), formats[i % 8], x);
+    texts.push_back(buf);
+  }
+  texts.insert(texts.end(), {"0", "-0", "1.", ".5", "+2.5", "1E3", "9007199254740993",
+                             "123456789012345678901234", "4.9e-324", "1.7976931348623157e308",
+                             "0.1e-30", "7.585289e-01"});
+  std::sort(texts.begin(), texts.end(), [](const std::string& a, const std::string& b) {
+    return std::strtod(a.c_str(), nullptr) < std::strtod(b.c_str(), nullptr);
+  });
+  std::string csv =
+      "timestamp,sonar_front,face_distance,head_x,head_y,head_z,engagement_zone,"
+      "looking_at_robot\n";
+  for (const std::string& t : texts) csv += t + ",1,,,,,,\n";
+  StatusOr<std::vector<Sample>> got = ParseRobotCsv(csv, "r.csv", nullptr);
+  ASSERT_TRUE(got.ok()) << got.status().ToString();
+  ASSERT_EQ(got->size(), texts.size());
+  for (size_t i = 0; i < texts.size(); ++i) {
+    ASSERT_EQ((*got)[i].t, std::strtod(texts[i].c_str(), nullptr)) << texts[i];
+  }
+}
 
 TEST(StreamCsvTest, NonFiniteFloatIsAnError) {
   StatusOr<std::vector<Sample>> got = ParseRobotCsv(
