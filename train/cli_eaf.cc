@@ -42,7 +42,8 @@ std::string ValuesCell(const TierSummary& s) {
   std::string out;
   for (const std::string& v : s.values) {
     if (!out.empty()) out += " ";
-    out += v.empty() ? "\"\"" : v;
+    const bool quote = v.empty() || v.find(' ') != std::string::npos;
+    out += quote ? "\"" + v + "\"" : v;
   }
   return out;
 }
