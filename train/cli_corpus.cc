@@ -1,7 +1,10 @@
 // train_sed corpus: the corpus commands. `corpus synth` writes a synthetic corpus shaped like
 // UE-HRI (docs/synthetic.md).
 #include <cstdio>
+#include <memory>
 #include <string>
+
+#include <unistd.h>
 
 #include "train/cli.h"
 #include "train/synth.h"
@@ -34,9 +37,14 @@ const bool kRegistered = RegisterCommands(/*order=*/10, [](CLI::App& app) {
     SynthCorpusSummary sum;
     const Status status = WriteSynthCorpus(
         *opts, *out,
-        [](int done, int total) {
-          std::fprintf(stderr, "\rcorpus synth: %d/%d interactions", done, total);
-          if (done == total) std::fputc('\n', stderr);
+        [tty = isatty(2) != 0](int done, int total) {
+          // On a terminal a line redrawn in place; otherwise a line every 10%.
+          if (tty) {
+            std::fprintf(stderr, "\rcorpus synth: %d/%d interactions", done, total);
+            if (done == total) std::fputc('\n', stderr);
+          } else if (done == total || done * 10 / total != (done - 1) * 10 / total) {
+            std::fprintf(stderr, "corpus synth: %d/%d interactions\n", done, total);
+          }
         },
         &sum);
     ExitOnError(status);

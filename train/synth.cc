@@ -24,11 +24,11 @@ constexpr int kPartyCounts[3] = {209, 37, 32};         // single, multi, multi t
 constexpr int kLeaveCounts[6] = {0, 72, 84, 70, 6, 46};  // agreement .. survey, stayed
 // Share of the scenario's length taken by each phase: agreement, welcome, dialog, cucumber, survey.
 constexpr double kPhaseShare[5] = {0.06, 0.14, 0.40, 0.22, 0.18};
-constexpr double kScenarioMeanS = 14.5 * 60, kScenarioSdS = 6.0 * 60, kScenarioMinS = 4 * 60;
+constexpr double kScenarioMeanS = 14.0 * 60, kScenarioSdS = 5.0 * 60, kScenarioMinS = 4 * 60;
 
-constexpr double kSedMeanS = 6, kSedSdS = 9, kLastSedMeanS = 9, kLastSedSdS = 15;
+constexpr double kSedMeanS = 6.8, kSedSdS = 10, kLastSedMeanS = 10, kLastSedSdS = 16;
 constexpr double kSedMinS = 1.0, kSedMaxS = 60;
-constexpr double kSedPerSecond = 5.2 / 420.0;  // background SED rate (boredom, phone)
+constexpr double kSedPerSecond = 3.0 / 420.0;  // background SED rate (boredom, phone)
 
 // Counts of `n` items split like `counts` (largest remainder), expanded to a list of classes.
 std::vector<int> Apportion(const int* counts, int classes, int n) {
@@ -122,7 +122,7 @@ struct Builder {
 
   double SedDuration(bool last) {
     const double d = last ? rng.LogNormal(kLastSedMeanS, kLastSedSdS) : rng.LogNormal(kSedMeanS, kSedSdS);
-    return Clamp(d, kSedMinS, kSedMaxS);
+    return Clamp(d, kSedMinS, last ? 1.5 * kSedMaxS : kSedMaxS);
   }
 
   bool Free(double a, double b, double margin) const {
@@ -135,7 +135,7 @@ struct Builder {
   uint32_t PickCues(SynthCause cause, bool ebd) {
     // Probability of each cue per cause: gaze, head, step, nosmile, negau, phone, voice, turnaway.
     static const double kP[4][8] = {
-        {0.55, 0.5, 0.3, 0.55, 0.4, 0, 0, 0.12},   // boredom
+        {0.55, 0.5, 0.3, 0.65, 0.4, 0, 0, 0.12},   // boredom
         {0.75, 0.55, 0.15, 0.45, 0.2, 0, 1, 0.3},  // interrupt
         {0.45, 0.5, 0.25, 0.55, 0.55, 0, 0, 0.1},  // robot error
         {0.2, 0.3, 0.1, 0.5, 0.15, 1, 0, 0.15},    // phone
@@ -158,11 +158,12 @@ struct Builder {
     e.cause = cause;
     e.start = start;
     e.end = start + dur;
-    e.lead = rng.Uniform(0.3, 3.0);
-    e.tail = rng.Uniform(0.3, 2.0);
+    e.lead = rng.Uniform(0.0, 1.2);
+    e.rise = rng.Uniform(0.5, 2.0);
+    e.tail = rng.Uniform(0.8, 3.0);
     e.cues = PickCues(cause, ebd);
     // Some SEDs are barely visible, some are blatant.
-    e.strength = static_cast<float>(rng.Uniform(0.25, 1.25));
+    e.strength = static_cast<float>(rng.Uniform(0.3, 1.3));
     e.emotion = rng.Int(3);
     e.direction = rng.Bernoulli(0.5) ? 1.f : -1.f;
     x.episodes.push_back(e);
@@ -190,7 +191,7 @@ struct Builder {
       double t = t0;
       while (true) {
         const bool multi = t < x.multi_until && x.multi_party;
-        t += rng.Exponential(multi ? 55.0 : 260.0);
+        t += rng.Exponential(multi ? 80.0 : 400.0);
         if (t > limit) break;
         const double d = rng.Uniform(1.5, 6.0);
         if (rng.Bernoulli(0.62)) {
@@ -260,9 +261,9 @@ struct Builder {
     {
       double t = x.interaction_start;
       while (true) {
-        t += rng.Exponential(45.0);
+        t += rng.Exponential(30.0);
         if (t > end_of_turns) break;
-        const double d = rng.Uniform(0.6, 2.8);
+        const double d = rng.Uniform(0.6, 3.5);
         if (!Free(t, t + d, 0.5)) continue;
         SynthEpisode e;
         e.kind = SynthEpisode::kConfounder;
@@ -275,7 +276,7 @@ struct Builder {
                                             synth_cue::kNegativeAu,   synth_cue::kPhoneLook};
         e.cues = kChoices[rng.Int(6)];
         if (rng.Bernoulli(0.4)) e.cues |= kChoices[rng.Int(6)];
-        e.strength = static_cast<float>(rng.Uniform(0.3, 1.1));
+        e.strength = static_cast<float>(rng.Uniform(0.3, 1.2));
         e.emotion = rng.Int(3);
         e.direction = rng.Bernoulli(0.5) ? 1.f : -1.f;
         x.episodes.push_back(e);
@@ -330,7 +331,7 @@ struct Builder {
   // segments on confounders (and a few anywhere).
   void Annotate(int a) {
     SynthRng r(MixSeed(x.stream_seed, 77, static_cast<uint64_t>(a)));
-    const double start_bias = a == 0 ? -0.25 : 0.25, end_bias = a == 0 ? 0.2 : -0.1;
+    const double start_bias = a == 0 ? -0.15 : 0.15, end_bias = a == 0 ? 0.15 : -0.1;
     std::vector<SynthSegment> out;
     for (const auto& s : x.truth_engagement) {
       const double dur = s.end - s.start;
@@ -340,10 +341,10 @@ struct Builder {
       }
       const double p_miss = s.value == "EBD" ? 0.03 : (dur < 2.5 ? 0.22 : 0.06);
       if (r.Bernoulli(p_miss)) continue;
-      double b = s.start + r.Normal(start_bias, 0.55 + 0.05 * dur);
-      double e = s.end + r.Normal(end_bias, 0.6 + 0.08 * dur);
+      double b = s.start + r.Normal(start_bias, 0.35 + 0.03 * dur);
+      double e = s.end + r.Normal(end_bias, 0.4 + 0.045 * dur);
       if (e - b < 0.6) e = b + 0.6;
-      if (e - b > 4 && r.Bernoulli(0.18)) {
+      if (e - b > 4 && r.Bernoulli(0.25)) {
         const double cut = r.Uniform(b + 1.2, e - 1.2), gap = r.Uniform(0.2, 0.9);
         out.push_back({b, cut, "SED"});
         out.push_back({cut + gap, e, "SED"});
@@ -352,7 +353,7 @@ struct Builder {
       }
     }
     for (const auto& ep : x.episodes) {
-      if (ep.kind != SynthEpisode::kConfounder || !r.Bernoulli(0.22)) continue;
+      if (ep.kind != SynthEpisode::kConfounder || !r.Bernoulli(0.08)) continue;
       const double b = ep.start + r.Normal(0.2, 0.4);
       out.push_back({b, std::max(b + 0.8, ep.end + r.Normal(0.5, 0.5)), "SED"});
     }
@@ -454,7 +455,7 @@ SynthInteraction SimulateInteraction(const SynthOptions& options, int index) {
     x.multi_until = x.interaction_start + (bld.end_of_turns - x.interaction_start) * rng.Uniform(0.15, 0.7);
 
   // The user.
-  x.base_distance = rng.Uniform(0.55, 1.25);
+  x.base_distance = rng.Uniform(0.5, 1.35);
   x.base_lateral = rng.Normal(0, 0.12);
   x.base_height = rng.Uniform(0.15, 0.45);
   x.gaze_yaw0 = rng.Normal(0, 0.08);
@@ -462,7 +463,7 @@ SynthInteraction SimulateInteraction(const SynthOptions& options, int index) {
   x.head_yaw0 = rng.Normal(0, 0.1);
   x.head_pitch0 = rng.Normal(0.05, 0.1);
   x.head_roll0 = rng.Normal(0, 0.06);
-  x.smile_rate = rng.Uniform(0.01, 0.08);
+  x.smile_rate = rng.Uniform(0.04, 0.14);
   x.expressiveness = rng.Uniform(0.5, 1.5);
   x.head_mobility = rng.Uniform(0.6, 1.6);
   x.f0_user = rng.Bernoulli(0.35) ? rng.Uniform(180, 240) : rng.Uniform(95, 150);  // 96/278 female

@@ -45,12 +45,13 @@ enum : uint32_t {
 }  // namespace synth_cue
 
 // One latent behavioural episode: an SED (annotated), a confounder (the same cues, briefly, from
-// an engaged user), a TBD or the final BD. Cues ramp in from `start - lead` and fade out after `end`.
+// an engaged user), a TBD or the final BD. Cues ramp in from `start - lead`, reach full strength at
+// `start + rise` and fade out over `tail` after `end`.
 struct SynthEpisode {
   enum Kind : int { kSed = 0, kConfounder, kTbd, kBd };
   Kind kind = kSed;
   SynthCause cause = SynthCause::kBoredom;
-  double start = 0, end = 0, lead = 0, tail = 0;
+  double start = 0, end = 0, lead = 0, rise = 0.3, tail = 0;
   uint32_t cues = 0;
   float strength = 1;   // 0..1.5 overall intensity
   int emotion = 0;      // 0 sadness (AU01/04/15), 1 anger (AU04/05/07/23), 2 disgust (AU09/15)

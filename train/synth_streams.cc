@@ -51,11 +51,13 @@ double Smooth(double u) {
   return u * u * (3 - 2 * u);
 }
 
-// Envelope of an episode at time t: rises before the annotated start (so an onset precedes the
-// label), holds, then fades after the end.
+// Envelope of an episode at time t: starts a little before the annotated start, grows to full
+// strength over the first seconds, holds, then fades after the end: the evidence about a moment
+// keeps arriving for a few seconds after it.
 double Envelope(const SynthEpisode& e, double t) {
   if (t < e.start - e.lead || t > e.end + e.tail) return 0;
-  if (t < e.start + 0.3) return Smooth((t - (e.start - e.lead)) / (e.lead + 0.3));
+  const double full = std::min(e.end, e.start + e.rise);
+  if (t < full) return Smooth((t - (e.start - e.lead)) / std::max(0.05, full - (e.start - e.lead)));
   if (t <= e.end) return 1;
   return 1 - Smooth((t - e.end) / std::max(0.05, e.tail));
 }

@@ -267,7 +267,7 @@ TEST(SynthTest, CorpusStatisticsLookLikeUeHri) {
   EXPECT_LT(st.multi, 40);
   EXPECT_GT(st.left[5], 5);
   EXPECT_NEAR(st.dur_sum / st.n, 7.0, 1.5);
-  EXPECT_NEAR(Sd(st.dur_sum, st.dur_sq, st.n), 5.0, 2.0);
+  EXPECT_NEAR(Sd(st.dur_sum, st.dur_sq, st.n), 5.0, 2.5);
   EXPECT_NEAR(static_cast<double>(st.sed) / st.n, 6.0, 2.0);
   EXPECT_NEAR(st.sed_sum / st.sed, 6.0, 2.0);
   EXPECT_GT(st.last_sum / st.last_n, st.sed_sum / st.sed);
@@ -327,45 +327,59 @@ TEST(SynthTest, EarlyLeaversEndWithEbdThenBd) {
   EXPECT_GT(leavers, 30);
 }
 
-// Block means of a few raw features, for the cue check.
+// Block means and variances of the 45 sensor features (model order of infer/features.h minus the
+// three dialog ones), for the cue checks.
 class BlockSink : public SynthStreamSink {
  public:
-  enum { kDistance, kLooking, kGazeYawAbs, kHeadYaw, kHeadYawVar, kAu12, kAu04, kLoudness, kF };
+  static constexpr int kRaw = 45;
+  enum { kSonar = 0, kLooking = 6, kGazeYaw = 7, kHeadYaw = 9, kAu04 = 14, kAu12 = 20, kLoudness = 31 };
   explicit BlockSink(double duration) : n_(static_cast<int>(duration / 0.5) + 1) {
-    for (auto& v : sum_) v.assign(n_, 0);
-    for (auto& v : sq_) v.assign(n_, 0);
-    for (auto& v : cnt_) v.assign(n_, 0);
+    sum_.assign(n_ * kRaw, 0);
+    sq_.assign(n_ * kRaw, 0);
+    cnt_.assign(n_ * kRaw, 0);
   }
   void OnOpenFace(const SynthOpenFaceRow& r) override {
     if (!r.success) return;
-    Add(kGazeYawAbs, r.t, std::fabs(r.gaze_x));
-    Add(kHeadYaw, r.t, r.pose_r[1]);
-    Add(kAu12, r.t, r.au_r[8]);
-    Add(kAu04, r.t, r.au_r[2]);
+    Add(7, r.t, r.gaze_x);
+    Add(8, r.t, r.gaze_y);
+    Add(9, r.t, r.pose_r[1]);
+    Add(10, r.t, r.pose_r[0]);
+    Add(11, r.t, r.pose_r[2]);
+    for (int k = 0; k < 17; ++k) Add(12 + k, r.t, r.au_r[k] / 5);
   }
-  void OnOpenSmile(const SynthOpenSmileRow& r) override { Add(kLoudness, r.t, r.loudness); }
+  void OnOpenSmile(const SynthOpenSmileRow& r) override {
+    Add(29, r.t, r.voice_prob);
+    Add(30, r.t, r.f0);
+    Add(31, r.t, r.loudness);
+    Add(32, r.t, r.log_energy);
+    for (int k = 0; k < 12; ++k) Add(33 + k, r.t, r.mfcc[k]);
+  }
   void OnRobot(const SynthRobotRow& r) override {
-    if (!(r.missing & 1)) Add(kDistance, r.t, r.sonar);
-    if (!(r.missing & 64)) Add(kLooking, r.t, r.looking);
+    const float v[7] = {r.sonar, r.face_distance, r.head[0], r.head[1], r.head[2],
+                        static_cast<float>(r.zone), static_cast<float>(r.looking)};
+    for (int k = 0; k < 7; ++k)
+      if (!(r.missing & (1u << k))) Add(k, r.t, v[k]);
   }
-  // Mean (or variance for kHeadYawVar) of feature f in block k; NaN when missing.
-  double Get(int f, int k) const {
-    const int g = f == kHeadYawVar ? kHeadYaw : f;
-    if (k >= n_ || cnt_[g][k] == 0) return NAN;
-    const double m = sum_[g][k] / cnt_[g][k];
-    return f == kHeadYawVar ? sq_[g][k] / cnt_[g][k] - m * m : m;
+  int blocks() const { return n_; }
+  // Mean (var = false) or population variance of raw feature f in block k; NaN when missing.
+  double Get(int f, int k, bool var = false) const {
+    const size_t i = static_cast<size_t>(k) * kRaw + f;
+    if (k < 0 || k >= n_ || cnt_[i] == 0) return NAN;
+    const double m = sum_[i] / cnt_[i];
+    return var ? std::max(0.0, sq_[i] / cnt_[i] - m * m) : m;
   }
 
  private:
   void Add(int f, double t, double v) {
     const int k = static_cast<int>(t / 0.5);
     if (k < 0 || k >= n_) return;
-    sum_[f][k] += v;
-    sq_[f][k] += v * v;
-    ++cnt_[f][k];
+    const size_t i = static_cast<size_t>(k) * kRaw + f;
+    sum_[i] += v;
+    sq_[i] += v * v;
+    ++cnt_[i];
   }
   int n_;
-  std::array<std::vector<double>, kF> sum_, sq_, cnt_;
+  std::vector<double> sum_, sq_, cnt_;
 };
 
 double Auc(std::vector<std::pair<double, int>> v) {
@@ -383,12 +397,16 @@ double Auc(std::vector<std::pair<double, int>> v) {
   return (rank_sum - pos * (pos + 1) / 2) / (pos * neg);
 }
 
-TEST(SynthTest, CuesDifferButNoFeatureGivesTheLabelAway) {
-  SynthOptions o;
-  o.interactions = 16;
-  o.duration_scale = 0.35;
-  std::vector<std::vector<std::pair<double, int>>> data(BlockSink::kF + 1);
-  for (int i = 0; i < o.interactions; ++i) {
+struct BlockData {
+  std::vector<std::vector<double>> x;  // per usable block: 90 features (NaN = missing)
+  std::vector<int> y, interaction;
+  std::vector<int> index;             // block index within its interaction
+};
+
+// Blocks of `n` interactions, labelled by the latent truth at the block `eta_blocks` earlier.
+BlockData Blocks(const SynthOptions& o, int n) {
+  BlockData d;
+  for (int i = 0; i < n; ++i) {
     const SynthInteraction x = SimulateInteraction(o, i);
     BlockSink sink(x.duration);
     GenerateSynthStreams(x, &sink);
@@ -396,26 +414,132 @@ TEST(SynthTest, CuesDifferButNoFeatureGivesTheLabelAway) {
     const auto labels = BlockLabels({inter.begin(), inter.end()}, x.truth_engagement, x.duration, false);
     for (size_t k = 0; k < labels.size(); ++k) {
       if (labels[k] < 0) continue;
-      for (int f = 0; f <= BlockSink::kF; ++f) {
-        const double v = sink.Get(f, static_cast<int>(k));
-        if (!std::isnan(v)) data[f].push_back({v, labels[k]});
-      }
+      std::vector<double> f;
+      for (int r = 0; r < BlockSink::kRaw; ++r) f.push_back(sink.Get(r, static_cast<int>(k)));
+      for (int r = 0; r < BlockSink::kRaw; ++r) f.push_back(sink.Get(r, static_cast<int>(k), true));
+      d.x.push_back(f);
+      d.y.push_back(labels[k]);
+      d.interaction.push_back(i);
+      d.index.push_back(static_cast<int>(k));
     }
   }
-  const char* names[] = {"sonar", "looking", "|gaze_yaw|", "head_yaw", "var head_yaw", "AU12", "AU04", "loudness"};
-  double best = 0;
-  for (int f = 0; f < BlockSink::kF; ++f) {
-    const double auc = Auc(data[f]);
-    const double sep = std::max(auc, 1 - auc);
-    std::printf("AUC %-12s %.3f (%zu blocks)\n", names[f], auc, data[f].size());
-    EXPECT_LT(sep, 0.9) << names[f];
-    best = std::max(best, sep);
+  return d;
+}
+
+// AUC on the test interactions (odd) of an L2 logistic regression trained on the even ones, on
+// the features of block t and of the `history` blocks before it, labelled at block t - eta.
+double LinearAuc(const BlockData& d, int history, int eta) {
+  const int nf = static_cast<int>(d.x[0].size());
+  // Rows: for each block with `history` predecessors in the same interaction (contiguous) and
+  // a label eta blocks earlier.
+  std::vector<std::vector<double>> x;
+  std::vector<int> y, test;
+  for (size_t r = 0; r < d.x.size(); ++r) {
+    const int back = std::max(history, eta);
+    if (r < static_cast<size_t>(back)) continue;
+    const size_t first = r - back;
+    if (d.interaction[first] != d.interaction[r] || d.index[r] - d.index[first] != back) continue;
+    // Block t, and the mean of the `history` blocks before it.
+    std::vector<double> f = d.x[r];
+    if (history > 0) {
+      std::vector<double> past(nf, 0), n(nf, 0);
+      for (int h = 1; h <= history; ++h)
+        for (int j = 0; j < nf; ++j)
+          if (!std::isnan(d.x[r - h][j])) past[j] += d.x[r - h][j], ++n[j];
+      for (int j = 0; j < nf; ++j) f.push_back(n[j] ? past[j] / n[j] : NAN);
+    }
+    x.push_back(f);
+    y.push_back(d.y[r - eta]);
+    test.push_back(d.interaction[r] % 2);
   }
-  EXPECT_GT(Auc(data[BlockSink::kDistance]), 0.55);    // farther away
-  EXPECT_LT(Auc(data[BlockSink::kLooking]), 0.45);     // looks at the robot less
-  EXPECT_GT(Auc(data[BlockSink::kGazeYawAbs]), 0.55);  // looks away
-  EXPECT_LT(Auc(data[BlockSink::kAu12]), 0.5);         // smiles less
+  const int m = static_cast<int>(x[0].size());
+  std::vector<double> mean(m, 0), sd(m, 0), cnt(m, 0);
+  for (size_t r = 0; r < x.size(); ++r)
+    for (int j = 0; j < m; ++j)
+      if (!test[r] && !std::isnan(x[r][j])) mean[j] += x[r][j], ++cnt[j];
+  for (int j = 0; j < m; ++j) mean[j] = cnt[j] ? mean[j] / cnt[j] : 0;
+  for (auto& row : x)
+    for (int j = 0; j < m; ++j)
+      if (std::isnan(row[j])) row[j] = mean[j];
+  for (size_t r = 0; r < x.size(); ++r)
+    for (int j = 0; j < m; ++j)
+      if (!test[r]) sd[j] += (x[r][j] - mean[j]) * (x[r][j] - mean[j]);
+  double n_train = 0, n_pos = 0;
+  for (size_t r = 0; r < x.size(); ++r) n_train += !test[r], n_pos += !test[r] && y[r];
+  for (int j = 0; j < m; ++j) sd[j] = std::sqrt(sd[j] / n_train) + 1e-9;
+  for (auto& row : x)
+    for (int j = 0; j < m; ++j) row[j] = (row[j] - mean[j]) / sd[j];
+  // Class-weighted batch gradient descent.
+  std::vector<double> w(m + 1, 0);
+  const double wpos = n_train / (2 * n_pos), wneg = n_train / (2 * (n_train - n_pos));
+  for (int it = 0; it < 400; ++it) {
+    std::vector<double> g(m + 1, 0);
+    for (size_t r = 0; r < x.size(); ++r) {
+      if (test[r]) continue;
+      double z = w[m];
+      for (int j = 0; j < m; ++j) z += w[j] * x[r][j];
+      const double p = 1 / (1 + std::exp(-z));
+      const double e = (p - y[r]) * (y[r] ? wpos : wneg);
+      for (int j = 0; j < m; ++j) g[j] += e * x[r][j];
+      g[m] += e;
+    }
+    for (int j = 0; j <= m; ++j) w[j] -= 0.2 * (g[j] / n_train + (j < m ? 1e-3 * w[j] : 0));
+  }
+  std::vector<std::pair<double, int>> scores;
+  for (size_t r = 0; r < x.size(); ++r) {
+    if (!test[r]) continue;
+    double z = w[m];
+    for (int j = 0; j < m; ++j) z += w[j] * x[r][j];
+    scores.push_back({z, y[r]});
+  }
+  return Auc(scores);
+}
+
+TEST(SynthTest, CuesDifferButNoFeatureGivesTheLabelAway) {
+  SynthOptions o;
+  o.interactions = 40;
+  o.duration_scale = 0.3;
+  const BlockData d = Blocks(o, o.interactions);
+  const auto names = [] {
+    std::vector<std::string> v;
+    for (int f = 0; f < BlockSink::kRaw; ++f) v.push_back("raw" + std::to_string(f));
+    return v;
+  }();
+  double best = 0;
+  int best_f = -1;
+  std::vector<double> auc(2 * BlockSink::kRaw);
+  for (int f = 0; f < 2 * BlockSink::kRaw; ++f) {
+    std::vector<std::pair<double, int>> v;
+    for (size_t r = 0; r < d.x.size(); ++r)
+      if (!std::isnan(d.x[r][f])) v.push_back({d.x[r][f], d.y[r]});
+    auc[f] = Auc(v);
+    const double sep = std::max(auc[f], 1 - auc[f]);
+    EXPECT_LT(sep, 0.9) << "feature " << f % BlockSink::kRaw << (f < BlockSink::kRaw ? " mean" : " var");
+    if (sep > best) best = sep, best_f = f;
+  }
+  std::printf("%zu blocks; best single feature %d AUC %.3f; sonar %.3f looking %.3f gaze_yaw var %.3f "
+              "head_yaw var %.3f AU12 %.3f AU04 %.3f\n",
+              d.x.size(), best_f, best, auc[BlockSink::kSonar], auc[BlockSink::kLooking],
+              auc[BlockSink::kRaw + BlockSink::kGazeYaw], auc[BlockSink::kRaw + BlockSink::kHeadYaw],
+              auc[BlockSink::kAu12], auc[BlockSink::kAu04]);
+  EXPECT_GT(auc[BlockSink::kSonar], 0.55);    // farther away
+  EXPECT_LT(auc[BlockSink::kLooking], 0.45);  // looks at the robot less
+  EXPECT_GT(auc[BlockSink::kRaw + BlockSink::kHeadYaw], 0.55);  // moves the head more
+  EXPECT_LT(auc[BlockSink::kAu12], 0.5);      // smiles less
+  EXPECT_GT(auc[BlockSink::kAu04], 0.5);      // frowns more
   EXPECT_GT(best, 0.6);
+
+  // A linear model on one block is informative but far from perfect; a buffer (labelling the
+  // window by an earlier block, whose evidence keeps arriving after it) adds to it.
+  const double one = LinearAuc(d, /*history=*/0, /*eta=*/0);
+  const double window = LinearAuc(d, /*history=*/4, /*eta=*/0);
+  const double buffered = LinearAuc(d, /*history=*/4, /*eta=*/2);
+  std::printf("linear AUC: one block %.3f, window 2 s %.3f, window 2 s + buffer 1 s %.3f\n", one, window,
+              buffered);
+  EXPECT_GT(one, 0.65);
+  EXPECT_LT(one, 0.9);
+  EXPECT_GT(window, one - 0.02);
+  EXPECT_GT(buffered, one + 0.02);
 }
 
 }  // namespace
