@@ -1,10 +1,10 @@
 // train_sed corpus: the corpus commands. `corpus synth` writes a synthetic corpus shaped like
 // UE-HRI (docs/synthetic.md).
+#include <unistd.h>
+
 #include <cstdio>
 #include <memory>
 #include <string>
-
-#include <unistd.h>
 
 #include "train/cli.h"
 #include "train/synth.h"
@@ -17,8 +17,9 @@ const bool kRegistered = RegisterCommands(/*order=*/10, [](CLI::App& app) {
   corpus->require_subcommand(1);
 
   auto* synth = corpus->add_subcommand(
-      "synth", "Write a synthetic corpus shaped like UE-HRI (openface.csv, opensmile.csv, "
-               "robot.csv, annotator1.eaf, annotator2.eaf per interaction)");
+      "synth",
+      "Write a synthetic corpus shaped like UE-HRI (openface.csv, opensmile.csv, "
+      "robot.csv, annotator1.eaf, annotator2.eaf per interaction)");
   auto opts = std::make_shared<SynthOptions>();
   auto out = std::make_shared<std::string>();
   synth->add_option("--out", *out, "Output folder (created)")->required();
@@ -29,8 +30,9 @@ const bool kRegistered = RegisterCommands(/*order=*/10, [](CLI::App& app) {
   synth->add_option("--threads", opts->threads, "Worker threads (0 = all cores)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
-  synth->add_option("--duration-scale", opts->duration_scale,
-                    "Scale of the interactions' length (< 1 for quick tests)")
+  synth
+      ->add_option("--duration-scale", opts->duration_scale,
+                   "Scale of the interactions' length (< 1 for quick tests)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
   synth->callback([opts, out] {

@@ -20,7 +20,7 @@ const std::array<const char*, 17> kSynthAuNames = {"AU01", "AU02", "AU04", "AU05
 namespace {
 
 // UE-HRI's counts (UE-HRI.md): party type and the phase users left in, out of 278.
-constexpr int kPartyCounts[3] = {209, 37, 32};         // single, multi, multi then single
+constexpr int kPartyCounts[3] = {209, 37, 32};           // single, multi, multi then single
 constexpr int kLeaveCounts[6] = {0, 72, 84, 70, 6, 46};  // agreement .. survey, stayed
 // Share of the scenario's length taken by each phase: agreement, welcome, dialog, cucumber, survey.
 constexpr double kPhaseShare[5] = {0.06, 0.14, 0.40, 0.22, 0.18};
@@ -51,7 +51,8 @@ std::vector<int> Apportion(const int* counts, int classes, int n) {
 }
 
 void Shuffle(std::vector<int>* v, SynthRng* rng) {
-  for (int i = static_cast<int>(v->size()) - 1; i > 0; --i) std::swap((*v)[i], (*v)[rng->Int(i + 1)]);
+  for (int i = static_cast<int>(v->size()) - 1; i > 0; --i)
+    std::swap((*v)[i], (*v)[rng->Int(i + 1)]);
 }
 
 bool Inside(const std::vector<SynthSegment>& segs, double t) {
@@ -86,12 +87,32 @@ struct Builder {
       double robot = 0, user = 0, gap1 = rng.Uniform(0.3, 1.0), gap2 = rng.Uniform(0.4, 1.4);
       double p_user = 1;
       switch (phase) {
-        case 0: robot = rng.Uniform(3, 6); user = rng.Uniform(0.5, 1.5); p_user = 0.3;
-          gap2 = rng.Uniform(4, 12); break;  // reading and signing the form on the tablet
-        case 1: robot = rng.Uniform(4, 10); user = rng.Uniform(0.5, 2.0); p_user = 0.35; break;
-        case 2: robot = rng.Uniform(2, 6); user = rng.LogNormal(3.5, 2.5); p_user = 0.95; break;
-        case 3: robot = rng.Uniform(4, 10); user = rng.Uniform(0.5, 2.5); p_user = 0.4; break;
-        default: robot = rng.Uniform(2, 4); user = rng.Uniform(0.5, 1.5); p_user = 0.9; break;
+        case 0:
+          robot = rng.Uniform(3, 6);
+          user = rng.Uniform(0.5, 1.5);
+          p_user = 0.3;
+          gap2 = rng.Uniform(4, 12);
+          break;  // reading and signing the form on the tablet
+        case 1:
+          robot = rng.Uniform(4, 10);
+          user = rng.Uniform(0.5, 2.0);
+          p_user = 0.35;
+          break;
+        case 2:
+          robot = rng.Uniform(2, 6);
+          user = rng.LogNormal(3.5, 2.5);
+          p_user = 0.95;
+          break;
+        case 3:
+          robot = rng.Uniform(4, 10);
+          user = rng.Uniform(0.5, 2.5);
+          p_user = 0.4;
+          break;
+        default:
+          robot = rng.Uniform(2, 4);
+          user = rng.Uniform(0.5, 1.5);
+          p_user = 0.9;
+          break;
       }
       add(t, t + robot, "Robot");
       // The robot's lively animations move its head (and camera) during many of its turns.
@@ -121,7 +142,8 @@ struct Builder {
   }
 
   double SedDuration(bool last) {
-    const double d = last ? rng.LogNormal(kLastSedMeanS, kLastSedSdS) : rng.LogNormal(kSedMeanS, kSedSdS);
+    const double d =
+        last ? rng.LogNormal(kLastSedMeanS, kLastSedSdS) : rng.LogNormal(kSedMeanS, kSedSdS);
     return Clamp(d, kSedMinS, last ? 1.5 * kSedMaxS : kSedMaxS);
   }
 
@@ -196,7 +218,8 @@ struct Builder {
         const double d = rng.Uniform(1.5, 6.0);
         if (rng.Bernoulli(0.62)) {
           const double dur = std::max(d, SedDuration(false));
-          if (t + dur < limit && Free(t, t + dur, 1.5)) AddSed(t, dur, SynthCause::kInterrupt, false);
+          if (t + dur < limit && Free(t, t + dur, 1.5))
+            AddSed(t, dur, SynthCause::kInterrupt, false);
         } else {
           SynthEpisode e;
           e.kind = SynthEpisode::kConfounder;
@@ -205,7 +228,8 @@ struct Builder {
           e.end = t + rng.Uniform(0.8, 2.5);
           e.lead = 0.3;
           e.tail = 0.5;
-          e.cues = synth_cue::kOtherVoice | (rng.Bernoulli(0.6) ? uint32_t{synth_cue::kGazeAversion} : 0u);
+          e.cues = synth_cue::kOtherVoice |
+                   (rng.Bernoulli(0.6) ? uint32_t{synth_cue::kGazeAversion} : 0u);
           e.strength = static_cast<float>(rng.Uniform(0.3, 0.9));
           e.direction = rng.Bernoulli(0.5) ? 1.f : -1.f;
           x.episodes.push_back(e);
@@ -295,9 +319,10 @@ struct Builder {
       e.direction = rng.Bernoulli(0.5) ? 1.f : -1.f;
       x.episodes.push_back(e);
     }
-    std::sort(x.episodes.begin(), x.episodes.end(), [](const SynthEpisode& a, const SynthEpisode& b) {
-      return a.start - a.lead < b.start - b.lead;
-    });
+    std::sort(x.episodes.begin(), x.episodes.end(),
+              [](const SynthEpisode& a, const SynthEpisode& b) {
+                return a.start - a.lead < b.start - b.lead;
+              });
     // The truth tier.
     std::vector<const SynthEpisode*> labelled;
     for (const auto& e : x.episodes)
@@ -308,7 +333,9 @@ struct Builder {
     for (const auto* e : labelled)
       if (e->kind == SynthEpisode::kSed) last_sed = e;
     for (const auto* e : labelled) {
-      const char* v = e->kind == SynthEpisode::kTbd ? "TBD" : e->kind == SynthEpisode::kBd ? "BD" : "SED";
+      const char* v = e->kind == SynthEpisode::kTbd  ? "TBD"
+                      : e->kind == SynthEpisode::kBd ? "BD"
+                                                     : "SED";
       if (e == last_sed && leaves) v = "EBD";
       x.truth_engagement.push_back({e->start, e->end, v});
       if (e->kind == SynthEpisode::kSed) x.sed_causes.push_back(e->cause);
@@ -320,7 +347,8 @@ struct Builder {
     for (auto& turn : x.turns) {
       if (turn.value != "User") continue;
       for (const auto& s : x.truth_engagement)
-        if ((s.value == "SED" || s.value == "EBD") && turn.start >= s.start - 1 && turn.start < s.end) {
+        if ((s.value == "SED" || s.value == "EBD") && turn.start >= s.start - 1 &&
+            turn.start < s.end) {
           turn.end = turn.start + std::max(0.3, (turn.end - turn.start) * rng.Uniform(0.25, 0.7));
           break;
         }
@@ -362,9 +390,8 @@ struct Builder {
       if (t > end_of_turns - 3) break;
       out.push_back({t, t + r.Uniform(1, 4), "SED"});
     }
-    std::sort(out.begin(), out.end(), [](const SynthSegment& p, const SynthSegment& q) {
-      return p.start < q.start;
-    });
+    std::sort(out.begin(), out.end(),
+              [](const SynthSegment& p, const SynthSegment& q) { return p.start < q.start; });
     // Non-overlapping, inside the interaction, at least 0.3 s long; the last SED before a BD is
     // the EBD.
     auto& inter = x.annotators_interaction[a];
@@ -385,7 +412,8 @@ struct Builder {
     }
     for (size_t i = 0; i < clean.size(); ++i) {
       if (clean[i].value == "EBD") clean[i].value = "SED";
-      if (clean[i].value == "BD" && i > 0 && clean[i - 1].value == "SED") clean[i - 1].value = "EBD";
+      if (clean[i].value == "BD" && i > 0 && clean[i - 1].value == "SED")
+        clean[i - 1].value = "EBD";
     }
     x.annotators_engagement[a] = std::move(clean);
   }
@@ -452,7 +480,8 @@ SynthInteraction SimulateInteraction(const SynthOptions& options, int index) {
   x.duration = x.interaction_end + rng.Uniform(1.0, 4.0);
   x.multi_until = x.interaction_end;
   if (x.ends_single)
-    x.multi_until = x.interaction_start + (bld.end_of_turns - x.interaction_start) * rng.Uniform(0.15, 0.7);
+    x.multi_until =
+        x.interaction_start + (bld.end_of_turns - x.interaction_start) * rng.Uniform(0.15, 0.7);
 
   // The user.
   x.base_distance = rng.Uniform(0.5, 1.35);

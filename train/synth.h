@@ -59,10 +59,10 @@ struct SynthEpisode {
 };
 
 struct SynthInteraction {
-  std::string id;                // "u0001"
+  std::string id;  // "u0001"
   int index = 0;
-  uint64_t stream_seed = 0;      // seeds the sensor streams (WriteInteraction, GenerateSynthStreams)
-  double duration = 0;           // recording length, seconds (every stream covers [0, duration])
+  uint64_t stream_seed = 0;  // seeds the sensor streams (WriteInteraction, GenerateSynthStreams)
+  double duration = 0;       // recording length, seconds (every stream covers [0, duration])
   double interaction_start = 0;  // the latent Interaction segment
   double interaction_end = 0;
   bool multi_party = false;
@@ -75,7 +75,7 @@ struct SynthInteraction {
   std::vector<SynthSegment> truth_engagement;  // SED / EBD / TBD / BD, the latent truth
   std::array<std::vector<SynthSegment>, 2> annotators_engagement;
   std::array<std::vector<SynthSegment>, 2> annotators_interaction;  // Mono / Multi
-  std::vector<SynthSegment> turns;                                   // Robot / User (TurnTalk)
+  std::vector<SynthSegment> turns;                                  // Robot / User (TurnTalk)
   std::vector<SynthSegment> robot_gestures;  // the robot's head moves: face tracking lost
   std::vector<SynthEpisode> episodes;        // sorted by start - lead
   std::vector<SynthCause> sed_causes;        // cause of each SED/EBD of truth_engagement, in order

@@ -40,7 +40,8 @@ class SynthRng {
       return spare_;
     }
     double u1 = 0;
-    do u1 = Uniform(); while (u1 <= 0);
+    do u1 = Uniform();
+    while (u1 <= 0);
     const double u2 = Uniform();
     const double r = std::sqrt(-2.0 * std::log(u1));
     spare_ = r * std::sin(2 * M_PI * u2);
@@ -69,8 +70,8 @@ class SynthRng {
   // uniforms (Irwin-Hall), scaled to variance 1, from one 64-bit draw.
   float FastNormal() {
     const uint64_t b = gen_();
-    const double s = static_cast<double>((b & 0xffff) + ((b >> 16) & 0xffff) +
-                                         ((b >> 32) & 0xffff) + (b >> 48));
+    const double s =
+        static_cast<double>((b & 0xffff) + ((b >> 16) & 0xffff) + ((b >> 32) & 0xffff) + (b >> 48));
     constexpr double kMean = 4 * 32767.5;
     constexpr double kInvSd = 1.0 / 37837.22;  // sqrt(4 * (65536^2 - 1) / 12)
     return static_cast<float>((s - kMean) * kInvSd);

@@ -28,14 +28,14 @@ enum Channel : int {
   kHeadJitRoll,
   kDistance,  // metres from the robot
   kLateral,
-  kSmile,    // AU06/AU12 intensity added (0..5)
-  kNeg0,     // sadness level 0..1.5
-  kNeg1,     // anger
-  kNeg2,     // disgust
-  kTurnAway, // 0..1.5: the face is out of the camera
-  kAway,     // 0..1: the user is gone (TBD, BD, before/after the interaction)
-  kOther,    // another person's voice 0..1
-  kLowVoice, // 0..1: speaks less loud
+  kSmile,     // AU06/AU12 intensity added (0..5)
+  kNeg0,      // sadness level 0..1.5
+  kNeg1,      // anger
+  kNeg2,      // disgust
+  kTurnAway,  // 0..1.5: the face is out of the camera
+  kAway,      // 0..1: the user is gone (TBD, BD, before/after the interaction)
+  kOther,     // another person's voice 0..1
+  kLowVoice,  // 0..1: speaks less loud
   kGazeDriftYaw,
   kGazeDriftPitch,
   kChannels
@@ -108,7 +108,8 @@ class Grid {
       bool away = true;
       double toggle = e.start - e.lead + rng->Uniform(1.0, 4.0);
       // Head-motion bursts: a strong one at the onset, then a few more.
-      std::vector<std::pair<double, double>> bursts = {{e.start - e.lead, e.start + rng->Uniform(0.5, 2.0)}};
+      std::vector<std::pair<double, double>> bursts = {
+          {e.start - e.lead, e.start + rng->Uniform(0.5, 2.0)}};
       for (double t = e.start + rng->Exponential(3.0); t < e.end; t += rng->Exponential(3.0))
         bursts.push_back({t, t + rng->Uniform(0.5, 1.5)});
       size_t bc = 0;
@@ -140,10 +141,12 @@ class Grid {
           hm_[i] += env * s * (burst ? 1.f : 0.3f);
         }
         if (e.cues & synth_cue::kStepBack) step_[i] += step * env * s;
-        if (e.cues & synth_cue::kNoSmile) nosmile_[i] = std::max(nosmile_[i], std::min(1.f, env * s * 1.2f));
+        if (e.cues & synth_cue::kNoSmile)
+          nosmile_[i] = std::max(nosmile_[i], std::min(1.f, env * s * 1.2f));
         if (e.cues & synth_cue::kNegativeAu) V(i, kNeg0 + e.emotion) += env * s;
         if (e.cues & synth_cue::kOtherVoice) V(i, kOther) = std::max(V(i, kOther), env);
-        if (e.kind == SynthEpisode::kSed) V(i, kLowVoice) = std::max(V(i, kLowVoice), env * std::min(1.f, s));
+        if (e.kind == SynthEpisode::kSed)
+          V(i, kLowVoice) = std::max(V(i, kLowVoice), env * std::min(1.f, s));
         if (e.kind == SynthEpisode::kTbd) V(i, kAway) = std::max(V(i, kAway), env);
         if (e.kind == SynthEpisode::kBd) {
           const double u = (t - e.start) / std::max(0.5, e.end - e.start);
@@ -156,7 +159,8 @@ class Grid {
       const double t = i * kGridDt;
       float a = 0;
       if (t < x_.interaction_start) a = static_cast<float>(1 - Smooth(t / x_.interaction_start));
-      if (t > x_.interaction_end - 0.5) a = std::max(a, static_cast<float>(Smooth((t - x_.interaction_end + 0.5) / 2.0)));
+      if (t > x_.interaction_end - 0.5)
+        a = std::max(a, static_cast<float>(Smooth((t - x_.interaction_end + 0.5) / 2.0)));
       if (x_.leave_phase < 5 && t > x_.interaction_end) a = 1;
       V(i, kAway) = std::max(V(i, kAway), a);
     }
@@ -164,7 +168,8 @@ class Grid {
 
   void Processes(SynthRng* rng) {
     auto ar = [&](double tau) { return static_cast<float>(std::exp(-kGridDt / tau)); };
-    const float a_slow = ar(15.0), a_gaze = ar(1.5), a_head = ar(3.0), a_jit = ar(0.2), a_step = ar(1.2);
+    const float a_slow = ar(15.0), a_gaze = ar(1.5), a_head = ar(3.0), a_jit = ar(0.2),
+                a_step = ar(1.2);
     auto inov = [](float a, float sd) { return sd * std::sqrt(1 - a * a); };
     float dist = 0, lat = 0, gdy = 0, gdp = 0, hy = 0, hp = 0, hr = 0, jy = 0, jp = 0, jr = 0;
     float step = 0, smile = 0, smile_target = 0, nod_phase = 0;
@@ -190,8 +195,9 @@ class Grid {
       jr = a_jit * jr + inov(a_jit, 0.5f * level * mob) * rng->FastNormal();
       step = a_step * step + (1 - a_step) * step_[i];
       // Smiles: less often when the user disengages, more in the lively and funny phases.
-      const int phase = t >= x_.phase_start[3] && t < x_.phase_start[4] ? 3
-                        : (t >= x_.phase_start[1] && t < x_.phase_start[2] ? 1 : 2);
+      const int phase = t >= x_.phase_start[3] && t < x_.phase_start[4]
+                            ? 3
+                            : (t >= x_.phase_start[1] && t < x_.phase_start[2] ? 1 : 2);
       double rate = x_.smile_rate * (phase == 2 ? 1.0 : 1.8) * (robot_speaks ? 1.3 : 1.0);
       rate *= 1.0 - 0.85 * nosmile_[i];
       if (t > smile_until && rng->Bernoulli(rate * kGridDt)) {
@@ -228,9 +234,9 @@ class Grid {
 // Action units' responses (added to the intensity, 0..5 scale) to sadness, anger, disgust.
 // Order of kSynthAuNames: 01 02 04 05 06 07 09 10 12 14 15 17 20 23 25 26 45.
 constexpr float kEmotionAu[3][17] = {
-    {1.4f, 0.2f, 1.1f, 0, 0, 0, 0, 0, 0, 0, 1.2f, 0.4f, 0, 0, 0, 0, 0},      // sadness
-    {0, 0, 1.3f, 1.0f, 0, 1.3f, 0, 0.2f, 0, 0, 0, 0.3f, 0, 1.1f, 0, 0, 0},   // anger
-    {0, 0, 0.3f, 0, 0, 0.4f, 1.4f, 0.8f, 0, 0, 0.9f, 0.3f, 0, 0, 0, 0, 0},   // disgust
+    {1.4f, 0.2f, 1.1f, 0, 0, 0, 0, 0, 0, 0, 1.2f, 0.4f, 0, 0, 0, 0, 0},     // sadness
+    {0, 0, 1.3f, 1.0f, 0, 1.3f, 0, 0.2f, 0, 0, 0, 0.3f, 0, 1.1f, 0, 0, 0},  // anger
+    {0, 0, 0.3f, 0, 0, 0.4f, 1.4f, 0.8f, 0, 0, 0.9f, 0.3f, 0, 0, 0, 0, 0},  // disgust
 };
 
 class Streams {
@@ -280,10 +286,13 @@ class Streams {
     const double head_yaw = x_.head_yaw0 + g[kHeadYawOff] + g[kHeadJitYaw];
     bool ok = g[kAway] < 0.4f && std::fabs(head_yaw) < 0.85;
     if (ok && gesture && rng->Bernoulli(0.85)) ok = false;
-    if (ok && g[kTurnAway] > 0.55f && rng->Bernoulli(std::min(0.95, 0.6 + 0.3 * g[kTurnAway]))) ok = false;
+    if (ok && g[kTurnAway] > 0.55f && rng->Bernoulli(std::min(0.95, 0.6 + 0.3 * g[kTurnAway])))
+      ok = false;
     if (ok && rng->Bernoulli(0.015)) ok = false;
-    if (blink_ > 0) --blink_;
-    else if (rng->Bernoulli(0.3 / x_.openface_fps)) blink_ = std::max(2, static_cast<int>(0.2 * x_.openface_fps));
+    if (blink_ > 0)
+      --blink_;
+    else if (rng->Bernoulli(0.3 / x_.openface_fps))
+      blink_ = std::max(2, static_cast<int>(0.2 * x_.openface_fps));
     if (!ok) {
       row.success = false;
       row.confidence = static_cast<float>(rng->Uniform(0.0, 0.3));
@@ -291,18 +300,20 @@ class Streams {
       return;
     }
     row.confidence = static_cast<float>(std::min(0.98, 0.9 + 0.03 * rng->FastNormal()));
-    row.gaze_x = static_cast<float>(x_.gaze_yaw0) + g[kGazeDriftYaw] + g[kGazeYaw] + 0.35f * g[kHeadJitYaw] +
-                 0.03f * rng->FastNormal();
+    row.gaze_x = static_cast<float>(x_.gaze_yaw0) + g[kGazeDriftYaw] + g[kGazeYaw] +
+                 0.35f * g[kHeadJitYaw] + 0.03f * rng->FastNormal();
     row.gaze_y = static_cast<float>(x_.gaze_pitch0) + g[kGazeDriftPitch] + g[kGazePitch] +
                  0.3f * g[kHeadJitPitch] + 0.03f * rng->FastNormal();
-    row.pose_r[0] = static_cast<float>(x_.head_pitch0) + g[kHeadPitchOff] + g[kHeadJitPitch] + 0.01f * rng->FastNormal();
+    row.pose_r[0] = static_cast<float>(x_.head_pitch0) + g[kHeadPitchOff] + g[kHeadJitPitch] +
+                    0.01f * rng->FastNormal();
     row.pose_r[1] = static_cast<float>(head_yaw) + 0.01f * rng->FastNormal();
     row.pose_r[2] = static_cast<float>(x_.head_roll0) + g[kHeadJitRoll] + 0.01f * rng->FastNormal();
     row.pose_t[0] = 1000 * g[kLateral] + 5 * rng->FastNormal();
     row.pose_t[1] = static_cast<float>(-1000 * (x_.base_height - 0.3)) + 5 * rng->FastNormal();
     row.pose_t[2] = 1000 * g[kDistance] + 10 * rng->FastNormal();
     const float e = static_cast<float>(x_.expressiveness);
-    const float mouth = talking ? 0.6f + 0.6f * std::fabs(std::sin(static_cast<float>(t * 2 * M_PI * 2.7))) : 0.f;
+    const float mouth =
+        talking ? 0.6f + 0.6f * std::fabs(std::sin(static_cast<float>(t * 2 * M_PI * 2.7))) : 0.f;
     for (int k = 0; k < 17; ++k) {
       float v = x_.au_base[k] * e + 0.18f * rng->FastNormal();
       for (int em = 0; em < 3; ++em) v += kEmotionAu[em][k] * g[kNeg0 + em] * e;
@@ -310,10 +321,10 @@ class Streams {
       row.au_r[k] = v;
     }
     auto add = [&](int k, float d) { row.au_r[k] = std::max(0.f, std::min(5.f, row.au_r[k] + d)); };
-    add(4, 0.8f * g[kSmile]);   // AU06
-    add(8, 1.0f * g[kSmile]);   // AU12
-    add(14, 0.25f * g[kSmile] + 1.3f * mouth);  // AU25
-    add(15, 0.9f * mouth);      // AU26
+    add(4, 0.8f * g[kSmile]);                                             // AU06
+    add(8, 1.0f * g[kSmile]);                                             // AU12
+    add(14, 0.25f * g[kSmile] + 1.3f * mouth);                            // AU25
+    add(15, 0.9f * mouth);                                                // AU26
     if (blink_ > 0) add(16, static_cast<float>(rng->Uniform(2.0, 4.0)));  // AU45
     static const int kCOf[18] = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, -1, 16};
     for (int k = 0; k < 18; ++k) {
@@ -325,7 +336,8 @@ class Streams {
 
   void Voices(SynthRng* rng) {
     for (auto& m : mfcc_mean_)
-      for (int k = 0; k < 12; ++k) m[k] = static_cast<float>(rng->Normal(k == 0 ? 0.0 : -2.0 / (k + 1), k < 3 ? 9.0 : 4.0));
+      for (int k = 0; k < 12; ++k)
+        m[k] = static_cast<float>(rng->Normal(k == 0 ? 0.0 : -2.0 / (k + 1), k < 3 ? 9.0 : 4.0));
     other_f0_ = rng->Uniform(100, 240);
   }
 
@@ -352,23 +364,35 @@ class Streams {
     float level = static_cast<float>(x_.ambient_noise);
     double f0 = 0;
     switch (src) {
-      case 1: level += 0.9f; f0 = 195; break;
-      case 2: level += static_cast<float>(x_.voice_level) * 0.8f / std::pow(dist, 0.7f) * (1 - 0.3f * g[kLowVoice]);
-        f0 = x_.f0_user; break;
-      case 3: level += 0.45f * g[kOther]; f0 = other_f0_; break;
-      default: break;
+      case 1:
+        level += 0.9f;
+        f0 = 195;
+        break;
+      case 2:
+        level += static_cast<float>(x_.voice_level) * 0.8f / std::pow(dist, 0.7f) *
+                 (1 - 0.3f * g[kLowVoice]);
+        f0 = x_.f0_user;
+        break;
+      case 3:
+        level += 0.45f * g[kOther];
+        f0 = other_f0_;
+        break;
+      default:
+        break;
     }
     const bool voiced = src != 0 && voiced_;
     level *= 1 + 0.15f * rng->FastNormal();
     level = std::max(0.005f, level * (voiced || src == 0 ? 1.f : 0.5f));
     row.loudness = level;
-    row.voice_prob = std::max(0.f, std::min(1.f, (voiced ? 0.82f : 0.3f) + 0.08f * rng->FastNormal()));
+    row.voice_prob =
+        std::max(0.f, std::min(1.f, (voiced ? 0.82f : 0.3f) + 0.08f * rng->FastNormal()));
     row.f0 = voiced ? static_cast<float>(f0 * (1 + f0_drift_ + 0.02 * rng->FastNormal())) : 0.f;
     row.log_energy = std::log(0.02f * level * level + 1e-6f) + 0.2f * rng->FastNormal();
     const auto& m = mfcc_mean_[src];
     for (int k = 0; k < 12; ++k) {
       mfcc_state_[k] = 0.6f * mfcc_state_[k] + 0.8f * rng->FastNormal();
-      row.mfcc[k] = m[k] * (voiced || src == 0 ? 1.f : 0.6f) + (k < 3 ? 4.f : 2.5f) * mfcc_state_[k];
+      row.mfcc[k] =
+          m[k] * (voiced || src == 0 ? 1.f : 0.6f) + (k < 3 ? 4.f : 2.5f) * mfcc_state_[k];
     }
     sink_->OnOpenSmile(row);
   }
@@ -409,8 +433,8 @@ class Streams {
   SynthStreamSink* sink_;
   Grid grid_;
   std::vector<SynthSegment> robot_turns_, user_turns_;
-  size_t gesture_cursor_ = 0, face_user_cursor_ = 0, smile_robot_cursor_ = 0, smile_user_cursor_ = 0,
-         robot_gesture_cursor_ = 0;
+  size_t gesture_cursor_ = 0, face_user_cursor_ = 0, smile_robot_cursor_ = 0,
+         smile_user_cursor_ = 0, robot_gesture_cursor_ = 0;
   int blink_ = 0;
   // openSMILE state.
   int src_ = -1, run_ = 0;

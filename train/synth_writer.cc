@@ -54,7 +54,8 @@ class TempFile {
  public:
   explicit TempFile(std::string path) : path_(std::move(path)), tmp_(path_ + ".tmp") {
     file_ = std::fopen(tmp_.c_str(), "wb");
-    if (!file_) status_ = Status::IoError(tmp_ + ": cannot open for writing: " + std::strerror(errno));
+    if (!file_)
+      status_ = Status::IoError(tmp_ + ": cannot open for writing: " + std::strerror(errno));
     buf_.reserve(kFlushBytes + 4096);
   }
   ~TempFile() {
@@ -74,7 +75,8 @@ class TempFile {
     file_ = nullptr;
     if (!closed && status_.ok()) status_ = Status::IoError(tmp_ + ": close failed");
     if (status_.ok() && std::rename(tmp_.c_str(), path_.c_str()) != 0)
-      status_ = Status::IoError(path_ + ": cannot rename from " + tmp_ + ": " + std::strerror(errno));
+      status_ =
+          Status::IoError(path_ + ": cannot rename from " + tmp_ + ": " + std::strerror(errno));
     if (!status_.ok()) std::remove(tmp_.c_str());
     if (bytes) *bytes += written_;
     return status_;
@@ -84,7 +86,8 @@ class TempFile {
   void Flush() {
     if (file_ && status_.ok() && !buf_.empty() &&
         std::fwrite(buf_.data(), 1, buf_.size(), file_) != buf_.size())
-      status_ = Status::IoError(tmp_ + ": write failed after " + std::to_string(written_) + " bytes");
+      status_ =
+          Status::IoError(tmp_ + ": write failed after " + std::to_string(written_) + " bytes");
     written_ += buf_.size();
     buf_.clear();
   }
@@ -101,8 +104,9 @@ class CsvSink : public SynthStreamSink {
   explicit CsvSink(const std::string& dir)
       : face_(dir + "/openface.csv"), smile_(dir + "/opensmile.csv"), robot_(dir + "/robot.csv") {
     std::string* b = face_.buf();
-    b->append("frame, face_id, timestamp, confidence, success, gaze_angle_x, gaze_angle_y, pose_Tx, "
-              "pose_Ty, pose_Tz, pose_Rx, pose_Ry, pose_Rz");
+    b->append(
+        "frame, face_id, timestamp, confidence, success, gaze_angle_x, gaze_angle_y, pose_Tx, "
+        "pose_Ty, pose_Tz, pose_Rx, pose_Ry, pose_Rz");
     for (const char* au : kSynthAuNames) b->append(", ").append(au).append("_r");
     for (const char* au : {"AU01", "AU02", "AU04", "AU05", "AU06", "AU07", "AU09", "AU10", "AU12",
                            "AU14", "AU15", "AU17", "AU20", "AU23", "AU25", "AU26", "AU28", "AU45"})
@@ -113,7 +117,8 @@ class CsvSink : public SynthStreamSink {
     for (int k = 1; k <= 12; ++k) b->append(";mfcc_sma[").append(std::to_string(k)).append("]");
     b->push_back('\n');
     robot_.buf()->append(
-        "timestamp,sonar_front,face_distance,head_x,head_y,head_z,engagement_zone,looking_at_robot\n");
+        "timestamp,sonar_front,face_distance,head_x,head_y,head_z,engagement_zone,looking_at_"
+        "robot\n");
   }
 
   void OnOpenFace(const SynthOpenFaceRow& r) override {
@@ -239,7 +244,8 @@ std::string SynthEafText(const SynthInteraction& x, int annotator) {
     }
   std::vector<int> order(slots.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return slots[a].first < slots[b].first; });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](int a, int b) { return slots[a].first < slots[b].first; });
   std::vector<int> slot_id(slots.size());
   for (size_t i = 0; i < order.size(); ++i) slot_id[order[i]] = static_cast<int>(i) + 1;
 
@@ -267,7 +273,8 @@ std::string SynthEafText(const SynthInteraction& x, int annotator) {
   o += "    </TIME_ORDER>\n";
   int slot = 0, ann = 0;
   for (const auto& tier : tiers) {
-    o += std::string("    <TIER LINGUISTIC_TYPE_REF=\"") + tier.type + "\" TIER_ID=\"" + tier.id + "\"";
+    o += std::string("    <TIER LINGUISTIC_TYPE_REF=\"") + tier.type + "\" TIER_ID=\"" + tier.id +
+         "\"";
     if (tier.segs->empty()) {
       o += "/>\n";
       continue;
@@ -285,9 +292,8 @@ std::string SynthEafText(const SynthInteraction& x, int annotator) {
     }
     o += "    </TIER>\n";
   }
-  const char* types[3][2] = {{"interaction", "InteractionCV"},
-                             {"engagement", "EngagementCV"},
-                             {"turntalk", "TurnTalkCV"}};
+  const char* types[3][2] = {
+      {"interaction", "InteractionCV"}, {"engagement", "EngagementCV"}, {"turntalk", "TurnTalkCV"}};
   for (const auto& t : types)
     o += std::string("    <LINGUISTIC_TYPE CONTROLLED_VOCABULARY_REF=\"") + t[1] +
          "\" GRAPHIC_REFERENCES=\"false\" LINGUISTIC_TYPE_ID=\"" + t[0] +
@@ -296,11 +302,12 @@ std::string SynthEafText(const SynthInteraction& x, int annotator) {
        "LANG_LABEL=\"undetermined (und)\"/>\n";
   for (const auto& cv : Vocabularies()) {
     o += std::string("    <CONTROLLED_VOCABULARY CV_ID=\"") + cv.id + "\">\n";
-    o += std::string("        <DESCRIPTION LANG_REF=\"und\">") + cv.description + "</DESCRIPTION>\n";
+    o +=
+        std::string("        <DESCRIPTION LANG_REF=\"und\">") + cv.description + "</DESCRIPTION>\n";
     for (const auto& [value, desc] : cv.entries) {
       o += std::string("        <CV_ENTRY_ML CVE_ID=\"cve_") + value + "\">\n";
-      o += std::string("            <CVE_VALUE DESCRIPTION=\"") + desc + "\" LANG_REF=\"und\">" + value +
-           "</CVE_VALUE>\n        </CV_ENTRY_ML>\n";
+      o += std::string("            <CVE_VALUE DESCRIPTION=\"") + desc + "\" LANG_REF=\"und\">" +
+           value + "</CVE_VALUE>\n        </CV_ENTRY_ML>\n";
     }
     o += "    </CONTROLLED_VOCABULARY>\n";
   }
@@ -308,7 +315,8 @@ std::string SynthEafText(const SynthInteraction& x, int annotator) {
   return o;
 }
 
-Status WriteInteraction(const SynthInteraction& interaction, const std::string& dir, uint64_t* bytes) {
+Status WriteInteraction(const SynthInteraction& interaction, const std::string& dir,
+                        uint64_t* bytes) {
   uint64_t n = 0;
   {
     CsvSink sink(dir);
@@ -346,10 +354,12 @@ Status WriteSynthCorpus(const SynthOptions& options, const std::string& out_dir,
   const auto t0 = std::chrono::steady_clock::now();
   // mkdir -p for out_dir.
   for (size_t pos = 1; pos <= out_dir.size(); ++pos)
-    if (pos == out_dir.size() || out_dir[pos] == '/') SED_RETURN_IF_ERROR(MakeDir(out_dir.substr(0, pos)));
+    if (pos == out_dir.size() || out_dir[pos] == '/')
+      SED_RETURN_IF_ERROR(MakeDir(out_dir.substr(0, pos)));
 
   const int total = options.interactions;
-  int threads = options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
+  int threads =
+      options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
   threads = std::max(1, std::min(threads, total));
   std::atomic<int> next{0};
   std::mutex mu;

@@ -1,7 +1,7 @@
 #include "train/synth.h"
 
 #include <gtest/gtest.h>
-#include <pugixml.hpp>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -9,7 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <unistd.h>
+#include <pugixml.hpp>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -27,7 +27,8 @@ std::string ReadAll(const fs::path& p) {
 }
 
 fs::path TempDir(const std::string& name) {
-  fs::path p = fs::temp_directory_path() / ("sed_synth_test_" + name + "_" + std::to_string(::getpid()));
+  fs::path p =
+      fs::temp_directory_path() / ("sed_synth_test_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(p);
   return p;
 }
@@ -99,7 +100,8 @@ TEST(SynthTest, SameSeedSameBytesOtherSeedDiffers) {
   ASSERT_TRUE(WriteSynthCorpus(o, c.string(), nullptr).ok());
   int files = 0;
   for (const char* id : {"u0001", "u0002", "u0003"})
-    for (const char* f : {"openface.csv", "opensmile.csv", "robot.csv", "annotator1.eaf", "annotator2.eaf"}) {
+    for (const char* f :
+         {"openface.csv", "opensmile.csv", "robot.csv", "annotator1.eaf", "annotator2.eaf"}) {
       const std::string x = ReadAll(a / id / f), y = ReadAll(b / id / f), z = ReadAll(c / id / f);
       ASSERT_FALSE(x.empty()) << id << "/" << f;
       EXPECT_EQ(x, y) << id << "/" << f;
@@ -113,7 +115,9 @@ TEST(SynthTest, SameSeedSameBytesOtherSeedDiffers) {
   fs::remove_all(c);
 }
 
-int CountLines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
+int CountLines(const std::string& s) {
+  return static_cast<int>(std::count(s.begin(), s.end(), '\n'));
+}
 
 TEST(SynthTest, FilesHaveHeadersAndNativeRates) {
   SynthOptions o;
@@ -127,13 +131,24 @@ TEST(SynthTest, FilesHaveHeadersAndNativeRates) {
     ASSERT_TRUE(WriteInteraction(x, dir.string(), &bytes).ok());
     const std::string face = ReadAll(dir / "openface.csv"), smile = ReadAll(dir / "opensmile.csv"),
                       robot = ReadAll(dir / "robot.csv");
-    EXPECT_EQ(bytes, face.size() + smile.size() + robot.size() + ReadAll(dir / "annotator1.eaf").size() +
+    EXPECT_EQ(bytes, face.size() + smile.size() + robot.size() +
+                         ReadAll(dir / "annotator1.eaf").size() +
                          ReadAll(dir / "annotator2.eaf").size());
-    EXPECT_EQ(face.rfind("frame, face_id, timestamp, confidence, success, gaze_angle_x, gaze_angle_y, ", 0), 0u);
+    EXPECT_EQ(
+        face.rfind("frame, face_id, timestamp, confidence, success, gaze_angle_x, gaze_angle_y, ",
+                   0),
+        0u);
     EXPECT_NE(face.find("AU45_r, AU01_c"), std::string::npos);
-    EXPECT_EQ(smile.rfind("name;frameTime;voiceProb_sma;F0_sma;pcm_loudness_sma;pcm_LOGenergy_sma;mfcc_sma[1]", 0), 0u);
+    EXPECT_EQ(
+        smile.rfind(
+            "name;frameTime;voiceProb_sma;F0_sma;pcm_loudness_sma;pcm_LOGenergy_sma;mfcc_sma[1]",
+            0),
+        0u);
     EXPECT_NE(smile.find("\n'unknown';0.010000;"), std::string::npos);
-    EXPECT_EQ(robot.rfind("timestamp,sonar_front,face_distance,head_x,head_y,head_z,engagement_zone,looking_at_robot\n", 0), 0u);
+    EXPECT_EQ(robot.rfind("timestamp,sonar_front,face_distance,head_x,head_y,head_z,engagement_"
+                          "zone,looking_at_robot\n",
+                          0),
+              0u);
     EXPECT_GE(x.openface_fps, 15);
     EXPECT_LE(x.openface_fps, 30);
     EXPECT_EQ(CountLines(face) - 1, static_cast<int>(x.duration * x.openface_fps) + 1);
@@ -185,7 +200,8 @@ TEST(SynthTest, FilesHaveHeadersAndNativeRates) {
           EXPECT_LE(last_end, b) << id << " overlaps";
           last_end = e;
           if (id == "TurnTalk")
-            turn_talk[a] += std::to_string(b) + al.child_value("ANNOTATION_VALUE") + std::to_string(e) + ";";
+            turn_talk[a] +=
+                std::to_string(b) + al.child_value("ANNOTATION_VALUE") + std::to_string(e) + ";";
         }
       }
       EXPECT_EQ(tiers, 3);
@@ -235,21 +251,26 @@ CorpusStats Stats(const SynthOptions& o, int n) {
       }
     }
     std::array<SynthSegment, 1> inter{SynthSegment{x.interaction_start, x.interaction_end, "Mono"}};
-    const auto truth = BlockLabels({inter.begin(), inter.end()}, x.truth_engagement, x.duration, false);
+    const auto truth =
+        BlockLabels({inter.begin(), inter.end()}, x.truth_engagement, x.duration, false);
     for (int l : truth) {
       st.usable += l >= 0;
       st.sed_time += l == 1;
     }
     for (bool merge : {false, true}) {
-      const auto a = BlockLabels(x.annotators_interaction[0], x.annotators_engagement[0], x.duration, merge);
-      const auto b = BlockLabels(x.annotators_interaction[1], x.annotators_engagement[1], x.duration, merge);
+      const auto a =
+          BlockLabels(x.annotators_interaction[0], x.annotators_engagement[0], x.duration, merge);
+      const auto b =
+          BlockLabels(x.annotators_interaction[1], x.annotators_engagement[1], x.duration, merge);
       (merge ? st.merged : st.raw).Add(a, b);
     }
   }
   return st;
 }
 
-double Sd(double sum, double sq, int n) { return std::sqrt(std::max(0.0, sq / n - (sum / n) * (sum / n))); }
+double Sd(double sum, double sq, int n) {
+  return std::sqrt(std::max(0.0, sq / n - (sum / n) * (sum / n)));
+}
 
 TEST(SynthTest, CorpusStatisticsLookLikeUeHri) {
   SynthOptions o;  // 278 interactions: the plan; only the first 100 are simulated
@@ -258,11 +279,11 @@ TEST(SynthTest, CorpusStatisticsLookLikeUeHri) {
       "100 interactions: %d single, %d multi (%d end single); left %d/%d/%d/%d/%d, stayed %d\n"
       "duration %.2f +- %.2f min; SED %.2f per interaction, %.2f +- %.2f s; last %.2f +- %.2f s; "
       "TBD %d; SED fraction %.3f; kappa %.3f, merged %.3f\n",
-      st.single, st.multi, st.multi_mono, st.left[0], st.left[1], st.left[2], st.left[3], st.left[4],
-      st.left[5], st.dur_sum / st.n, Sd(st.dur_sum, st.dur_sq, st.n),
+      st.single, st.multi, st.multi_mono, st.left[0], st.left[1], st.left[2], st.left[3],
+      st.left[4], st.left[5], st.dur_sum / st.n, Sd(st.dur_sum, st.dur_sq, st.n),
       static_cast<double>(st.sed) / st.n, st.sed_sum / st.sed, Sd(st.sed_sum, st.sed_sq, st.sed),
-      st.last_sum / st.last_n, Sd(st.last_sum, st.last_sq, st.last_n), st.tbd, st.sed_time / st.usable,
-      st.raw.Kappa(), st.merged.Kappa());
+      st.last_sum / st.last_n, Sd(st.last_sum, st.last_sq, st.last_n), st.tbd,
+      st.sed_time / st.usable, st.raw.Kappa(), st.merged.Kappa());
   EXPECT_GT(st.multi, 15);
   EXPECT_LT(st.multi, 40);
   EXPECT_GT(st.left[5], 5);
@@ -332,7 +353,15 @@ TEST(SynthTest, EarlyLeaversEndWithEbdThenBd) {
 class BlockSink : public SynthStreamSink {
  public:
   static constexpr int kRaw = 45;
-  enum { kSonar = 0, kLooking = 6, kGazeYaw = 7, kHeadYaw = 9, kAu04 = 14, kAu12 = 20, kLoudness = 31 };
+  enum {
+    kSonar = 0,
+    kLooking = 6,
+    kGazeYaw = 7,
+    kHeadYaw = 9,
+    kAu04 = 14,
+    kAu12 = 20,
+    kLoudness = 31
+  };
   explicit BlockSink(double duration) : n_(static_cast<int>(duration / 0.5) + 1) {
     sum_.assign(n_ * kRaw, 0);
     sq_.assign(n_ * kRaw, 0);
@@ -355,8 +384,13 @@ class BlockSink : public SynthStreamSink {
     for (int k = 0; k < 12; ++k) Add(33 + k, r.t, r.mfcc[k]);
   }
   void OnRobot(const SynthRobotRow& r) override {
-    const float v[7] = {r.sonar, r.face_distance, r.head[0], r.head[1], r.head[2],
-                        static_cast<float>(r.zone), static_cast<float>(r.looking)};
+    const float v[7] = {r.sonar,
+                        r.face_distance,
+                        r.head[0],
+                        r.head[1],
+                        r.head[2],
+                        static_cast<float>(r.zone),
+                        static_cast<float>(r.looking)};
     for (int k = 0; k < 7; ++k)
       if (!(r.missing & (1u << k))) Add(k, r.t, v[k]);
   }
@@ -400,7 +434,7 @@ double Auc(std::vector<std::pair<double, int>> v) {
 struct BlockData {
   std::vector<std::vector<double>> x;  // per usable block: 90 features (NaN = missing)
   std::vector<int> y, interaction;
-  std::vector<int> index;             // block index within its interaction
+  std::vector<int> index;  // block index within its interaction
 };
 
 // Blocks of `n` interactions, labelled by the latent truth at the block `eta_blocks` earlier.
@@ -411,7 +445,8 @@ BlockData Blocks(const SynthOptions& o, int n) {
     BlockSink sink(x.duration);
     GenerateSynthStreams(x, &sink);
     std::array<SynthSegment, 1> inter{SynthSegment{x.interaction_start, x.interaction_end, "Mono"}};
-    const auto labels = BlockLabels({inter.begin(), inter.end()}, x.truth_engagement, x.duration, false);
+    const auto labels =
+        BlockLabels({inter.begin(), inter.end()}, x.truth_engagement, x.duration, false);
     for (size_t k = 0; k < labels.size(); ++k) {
       if (labels[k] < 0) continue;
       std::vector<double> f;
@@ -514,19 +549,21 @@ TEST(SynthTest, CuesDifferButNoFeatureGivesTheLabelAway) {
       if (!std::isnan(d.x[r][f])) v.push_back({d.x[r][f], d.y[r]});
     auc[f] = Auc(v);
     const double sep = std::max(auc[f], 1 - auc[f]);
-    EXPECT_LT(sep, 0.9) << "feature " << f % BlockSink::kRaw << (f < BlockSink::kRaw ? " mean" : " var");
+    EXPECT_LT(sep, 0.9) << "feature " << f % BlockSink::kRaw
+                        << (f < BlockSink::kRaw ? " mean" : " var");
     if (sep > best) best = sep, best_f = f;
   }
-  std::printf("%zu blocks; best single feature %d AUC %.3f; sonar %.3f looking %.3f gaze_yaw var %.3f "
-              "head_yaw var %.3f AU12 %.3f AU04 %.3f\n",
-              d.x.size(), best_f, best, auc[BlockSink::kSonar], auc[BlockSink::kLooking],
-              auc[BlockSink::kRaw + BlockSink::kGazeYaw], auc[BlockSink::kRaw + BlockSink::kHeadYaw],
-              auc[BlockSink::kAu12], auc[BlockSink::kAu04]);
-  EXPECT_GT(auc[BlockSink::kSonar], 0.55);    // farther away
-  EXPECT_LT(auc[BlockSink::kLooking], 0.45);  // looks at the robot less
+  std::printf(
+      "%zu blocks; best single feature %d AUC %.3f; sonar %.3f looking %.3f gaze_yaw var %.3f "
+      "head_yaw var %.3f AU12 %.3f AU04 %.3f\n",
+      d.x.size(), best_f, best, auc[BlockSink::kSonar], auc[BlockSink::kLooking],
+      auc[BlockSink::kRaw + BlockSink::kGazeYaw], auc[BlockSink::kRaw + BlockSink::kHeadYaw],
+      auc[BlockSink::kAu12], auc[BlockSink::kAu04]);
+  EXPECT_GT(auc[BlockSink::kSonar], 0.55);                      // farther away
+  EXPECT_LT(auc[BlockSink::kLooking], 0.45);                    // looks at the robot less
   EXPECT_GT(auc[BlockSink::kRaw + BlockSink::kHeadYaw], 0.55);  // moves the head more
-  EXPECT_LT(auc[BlockSink::kAu12], 0.5);      // smiles less
-  EXPECT_GT(auc[BlockSink::kAu04], 0.5);      // frowns more
+  EXPECT_LT(auc[BlockSink::kAu12], 0.5);                        // smiles less
+  EXPECT_GT(auc[BlockSink::kAu04], 0.5);                        // frowns more
   EXPECT_GT(best, 0.6);
 
   // A linear model on one block is informative but far from perfect; a buffer (labelling the
@@ -534,8 +571,8 @@ TEST(SynthTest, CuesDifferButNoFeatureGivesTheLabelAway) {
   const double one = LinearAuc(d, /*history=*/0, /*eta=*/0);
   const double window = LinearAuc(d, /*history=*/4, /*eta=*/0);
   const double buffered = LinearAuc(d, /*history=*/4, /*eta=*/2);
-  std::printf("linear AUC: one block %.3f, window 2 s %.3f, window 2 s + buffer 1 s %.3f\n", one, window,
-              buffered);
+  std::printf("linear AUC: one block %.3f, window 2 s %.3f, window 2 s + buffer 1 s %.3f\n", one,
+              window, buffered);
   EXPECT_GT(one, 0.65);
   EXPECT_LT(one, 0.9);
   EXPECT_GT(window, one - 0.02);
