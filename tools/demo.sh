@@ -13,3 +13,19 @@ step() { printf '\n== %s\n' "$*" >&2; }
 
 step "runtime"
 "$train_sed" info
+
+corpus="$out/corpus"
+if [ ! -f "$corpus/.complete" ]; then
+  step "synthetic corpus shaped like UE-HRI (278 interactions, about 20 s)"
+  rm -rf "$corpus"
+  "$train_sed" corpus synth --out "$corpus" --interactions "${SED_DEMO_INTERACTIONS:-278}" --seed 1
+  touch "$corpus/.complete"
+else
+  step "synthetic corpus already in $corpus"
+fi
+
+step "corpus check"
+"$train_sed" corpus check --corpus "$corpus" --json "$out/corpus_check.json"
+
+step "blocks export (first interaction)"
+"$train_sed" blocks --corpus "$corpus" --interaction u0001 --out "$out/blocks_u0001.csv"

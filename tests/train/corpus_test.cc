@@ -143,3 +143,37 @@ TEST(CorpusTest, StatsCountInteractionsAndKappa) {
 
 }  // namespace
 }  // namespace sed
+
+#include <filesystem>
+
+#include "train/synth.h"
+
+namespace sed {
+namespace {
+
+// The synthetic corpus is written in the formats our parsers read, end to end.
+TEST(CorpusTest, SyntheticCorpusLoadsThroughThePipeline) {
+  const std::string dir = ::testing::TempDir() + "/sedmon_synth_corpus_test";
+  std::filesystem::remove_all(dir);
+  SynthOptions o;
+  o.interactions = 4;
+  o.seed = 3;
+  o.duration_scale = 0.1;
+  ASSERT_TRUE(WriteSynthCorpus(o, dir, nullptr).ok());
+  std::vector<Status> errors;
+  auto corpus = LoadCorpus(dir, CorpusOptions{}, nullptr, &errors);
+  ASSERT_TRUE(corpus.ok()) << corpus.status().ToString();
+  EXPECT_TRUE(errors.empty()) << errors[0].ToString();
+  ASSERT_EQ(corpus->size(), 4u);
+  for (const InteractionData& d : *corpus) {
+    EXPECT_TRUE(d.has_labels) << d.id;
+    EXPECT_GT(d.blocks.size(), 20u) << d.id;
+    for (const StreamReport& s : d.streams) EXPECT_TRUE(s.present) << d.id << " " << s.file;
+  }
+  const CorpusStats st = ComputeCorpusStats(*corpus);
+  EXPECT_GT(st.labelled_blocks, 0);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace sed
