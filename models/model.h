@@ -1,0 +1,101 @@
+#pragma once
+// Training of the paper's four classifiers, their calibration, and the trained model in memory.
+//
+// Train() receives windows already imputed and normalised by the feature pipeline (no NaN):
+//   lr:       L2 logistic regression, scikit-learn's objective C * sum_i w_{y_i} logloss_i +
+//   |w|^2/2
+//             (intercept not penalised), solved by L-BFGS (strong Wolfe) in float64 to convergence;
+//   networks: RMSprop (Keras defaults), class-weighted cross entropy (Keras semantics: mean over
+//   the
+//             batch of w_{y_i} * nll_i), shuffled mini-batches, early stopping on the validation
+//             metric with `patience`, the best epoch's weights restored.
+// Results are identical for the same seed, data and thread count.
+// Thread-safety: Train() sets torch's global seed and thread count: do not train concurrently in
+// one process. A TrainedModel may be used for inference from one thread at a time; copies share the
+// weights.
+
+#include <torch/torch.h>
+
+#include <functional>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "infer/status.h"
+#include "models/hyper_params.h"
+
+namespace sed::models {
+
+class SedNet;
+
+struct Dataset {
+  torch::Tensor x;  // [N, T, F] float32, imputed and normalised, no NaN (F = 96 in sedmon)
+  torch::Tensor y;  // [N] int64 in {0 = engaged, 1 = SED}
+};
+
+// Checks shapes, dtypes, labels and NaN; `what` names the dataset in the message.
+Status ValidateDataset(const Dataset& d, const char* what);
+
+struct EpochReport {
+  int epoch = 0;  // 1-based
+  double train_loss = 0, val_loss = 0, val_accuracy = 0, val_balanced_accuracy = 0, seconds = 0;
+  bool improved = false;
+  int max_epochs = 0;
+};
+using ProgressFn = std::function<void(const EpochReport&)>;
+
+class TrainedModel {
+ public:
+  // A freshly initialised, untrained model (seeded by hp.seed) in evaluation mode.
+  static StatusOr<TrainedModel> Create(ModelKind kind, const HyperParams& hp, int window_blocks,
+                                       int features);
+
+  ModelKind kind() const { return kind_; }
+  int window_blocks() const { return window_blocks_; }
+  int features() const { return features_; }
+  const HyperParams& params() const { return hp_; }
+  // lr: {"iterations", "grad_norm", "loss", "converged", ...}; networks: {"epochs": [...],
+  // "best_epoch", "stopped_epoch", "best_metric"}.
+  const nlohmann::json& history() const { return history_; }
+  double temperature() const { return temperature_; }
+  void set_temperature(double t) { temperature_ = t; }
+
+  // [N, T, F] -> [N, 2] logits, evaluation mode, no gradient, in chunks. Throws c10::Error on a bad
+  // shape (use the Status variants below across library boundaries).
+  torch::Tensor Logits(const torch::Tensor& x) const;
+  // [N] calibrated p(SED) = softmax(logits / temperature)[:, 1].
+  torch::Tensor PredictProba(const torch::Tensor& x) const;
+  StatusOr<torch::Tensor> TryPredictProba(const torch::Tensor& x) const;
+
+  // The parameters by their flat export names (networks.h), detached, float32.
+  std::vector<std::pair<std::string, torch::Tensor>> NamedParameters() const;
+  SedNet& net() const { return *net_; }
+
+ private:
+  friend StatusOr<TrainedModel> Train(ModelKind, const HyperParams&, const Dataset&, const Dataset&,
+                                      const ProgressFn&);
+  TrainedModel() = default;
+
+  ModelKind kind_ = ModelKind::kLogReg;
+  int window_blocks_ = 0, features_ = 0;
+  HyperParams hp_;
+  double temperature_ = 1.0;
+  nlohmann::json history_ = nlohmann::json::object();
+  std::shared_ptr<SedNet> net_;
+};
+
+// REQUIRES for networks: a non-empty validation set of the same window shape (used for early
+// stopping); lr ignores it. `progress` may be empty.
+StatusOr<TrainedModel> Train(ModelKind kind, const HyperParams& hp, const Dataset& train,
+                             const Dataset& validation, const ProgressFn& progress = {});
+
+// The T > 0 minimising the mean NLL of softmax(logits / T) on `validation` (unweighted: the
+// calibrated p(SED) is a probability under the data's own class frequencies). Clamped to
+// [kMinTemperature, kMaxTemperature]. Does not modify the model: call set_temperature.
+constexpr double kMinTemperature = 1e-2;
+constexpr double kMaxTemperature = 1e2;
+StatusOr<double> FitTemperature(const TrainedModel& model, const Dataset& validation);
+
+// Class weights 'balanced' (N / (2 N_c)) from labels [N]; [1, 1] when disabled. float32 [2].
+torch::Tensor BalancedClassWeights(const torch::Tensor& y);
+
+}  // namespace sed::models

@@ -1,0 +1,293 @@
+#include "models/torchscript_export.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include "infer/version.h"
+#include "models/networks.h"
+
+namespace sed::models {
+namespace {
+
+std::string Replace(std::string s, const std::string& from, const std::string& to) {
+  for (size_t pos = s.find(from); pos != std::string::npos; pos = s.find(from, pos + to.size())) {
+    s.replace(pos, from.size(), to);
+  }
+  return s;
+}
+
+// forward() and the pieces every kind shares. WB, F are the window shape.
+constexpr char kForward[] = R"JIT(
+def forward(self, x):
+    x = x.to(torch.float32)
+    if x.dim() != 3 or x.size(1) != WB or x.size(2) != F:
+        raise RuntimeError("sedmon model: windows must be [batch, WB, F]")
+    x = torch.where(torch.isnan(x), self.norm_mean, x)
+    x = (x - self.norm_mean) / self.norm_std
+    z = self.logits(x)
+    return torch.softmax(z / self.temperature, 1)[:, 1]
+)JIT";
+
+constexpr char kLogReg[] = R"JIT(
+def logits(self, x):
+    z = torch.addmv(self.lr_b, x.reshape([x.size(0), -1]), self.lr_w)
+    return torch.stack([torch.zeros_like(z), z], 1)
+)JIT";
+
+constexpr char kDnn[] = R"JIT(
+def logits(self, x):
+    h = ACT(torch.addmm(self.l1_b, x.reshape([x.size(0), -1]), self.l1_w.t()))
+    h = ACT(torch.addmm(self.l2_b, h, self.l2_w.t()))
+    return OUT
+)JIT";
+
+constexpr char kRecurrent[] = R"JIT(
+def logits(self, x):
+    s = self.layer(x, self.l1_w_ih, self.l1_w_hh, self.l1_b_ih, self.l1_b_hh, H1, True)
+    h = self.layer(s, self.l2_w_ih, self.l2_w_hh, self.l2_b_ih, self.l2_b_hh, H2, False)
+    return OUT
+)JIT";
+
+constexpr char kLstmLayer[] = R"JIT(
+def layer(self, x, w_ih, w_hh, b_ih, b_hh, hs: int, sequence: bool):
+    n = x.size(0)
+    steps = x.size(1)
+    xp = torch.addmm(b_ih + b_hh, x.reshape([n * steps, x.size(2)]), w_ih.t()).view([n, steps, 4 * hs])
+    whh_t = w_hh.t()
+    h = torch.zeros([n, hs], dtype=x.dtype)
+    c = torch.zeros([n, hs], dtype=x.dtype)
+    outs: List[torch.Tensor] = []
+    for t in range(steps):
+        gates = torch.addmm(xp.select(1, t), h, whh_t)
+        if_ = torch.sigmoid(gates.narrow(1, 0, 2 * hs))
+        i = if_.narrow(1, 0, hs)
+        f = if_.narrow(1, hs, hs)
+        g = ACT(gates.narrow(1, 2 * hs, hs))
+        o = torch.sigmoid(gates.narrow(1, 3 * hs, hs))
+        c = f * c + i * g
+        h = o * ACT(c)
+        if sequence:
+            outs.append(h)
+    if sequence:
+        return torch.stack(outs, 1)
+    return h
+)JIT";
+
+constexpr char kGruLayer[] = R"JIT(
+def layer(self, x, w_ih, w_hh, b_ih, b_hh, hs: int, sequence: bool):
+    n = x.size(0)
+    steps = x.size(1)
+    xp = torch.addmm(b_ih, x.reshape([n * steps, x.size(2)]), w_ih.t()).view([n, steps, 3 * hs])
+    whh_t = w_hh.t()
+    h = torch.zeros([n, hs], dtype=x.dtype)
+    outs: List[torch.Tensor] = []
+    for t in range(steps):
+        gx = xp.select(1, t)
+        gh = torch.addmm(b_hh, h, whh_t)
+        rz = torch.sigmoid(gx.narrow(1, 0, 2 * hs) + gh.narrow(1, 0, 2 * hs))
+        r = rz.narrow(1, 0, hs)
+        z = rz.narrow(1, hs, hs)
+        cand = ACT(gx.narrow(1, 2 * hs, hs) + r * gh.narrow(1, 2 * hs, hs))
+        h = cand + z * (h - cand)
+        if sequence:
+            outs.append(h)
+    if sequence:
+        return torch.stack(outs, 1)
+    return h
+)JIT";
+
+std::string OsError(const std::string& what, const std::string& path) {
+  return what + " " + path + ": " + std::strerror(errno);
+}
+
+Status WriteFileAtomically(const std::string& path, const std::string& bytes) {
+  const std::string tmp = path + ".tmp";
+  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return Status::IoError(OsError("cannot create", tmp));
+  size_t done = 0;
+  while (done < bytes.size()) {
+    ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (w < 0 && errno == EINTR) continue;
+    if (w < 0) {
+      Status s = Status::IoError(OsError("cannot write", tmp));
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      return s;
+    }
+    done += static_cast<size_t>(w);
+  }
+  if (::fsync(fd) != 0) {
+    Status s = Status::IoError(OsError("cannot fsync", tmp));
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    return s;
+  }
+  if (::close(fd) != 0) {
+    Status s = Status::IoError(OsError("cannot close", tmp));
+    ::unlink(tmp.c_str());
+    return s;
+  }
+  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+    Status s = Status::IoError(OsError("cannot rename " + tmp + " to", path));
+    ::unlink(tmp.c_str());
+    return s;
+  }
+  const size_t slash = path.rfind('/');
+  const std::string dir =
+      slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
+  int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd >= 0) {  // best effort: the rename is already visible
+    ::fsync(dfd);
+    ::close(dfd);
+  }
+  return Status::Ok();
+}
+
+Status ValidateNormalizer(const Normalizer& norm, int64_t features) {
+  for (const auto* t : {&norm.mean, &norm.stddev}) {
+    if (!t->defined() || t->dim() != 1 || t->size(0) != features) {
+      return Status::InvalidArgument("normalizer: mean and stddev must be [" +
+                                     std::to_string(features) + "]");
+    }
+    if (!torch::isfinite(*t).all().item<bool>()) {
+      return Status::InvalidArgument("normalizer: mean and stddev must be finite");
+    }
+  }
+  if (!norm.stddev.gt(0).all().item<bool>()) {
+    return Status::InvalidArgument("normalizer: stddev must be > 0 for every feature");
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+std::string TorchScriptSource(const TrainedModel& model) {
+  const HyperParams& hp = model.params();
+  std::string src = kForward;
+  switch (model.kind()) {
+    case ModelKind::kLogReg:
+      src += kLogReg;
+      break;
+    case ModelKind::kDnn:
+      src += kDnn;
+      break;
+    case ModelKind::kGru:
+      src += std::string(kRecurrent) + kGruLayer;
+      break;
+    case ModelKind::kLstm:
+      src += std::string(kRecurrent) + kLstmLayer;
+      break;
+  }
+  src = Replace(src, "OUT", hp.hidden2 == 2 ? "h" : "torch.addmm(self.out_b, h, self.out_w.t())");
+  src = Replace(src, "ACT", hp.activation == "relu" ? "torch.relu" : "torch.tanh");
+  src = Replace(src, "WB", std::to_string(model.window_blocks()));
+  src = Replace(src, "H1", std::to_string(hp.hidden1));
+  src = Replace(src, "H2", std::to_string(hp.hidden2));
+  src = Replace(src, " F:", " " + std::to_string(model.features()) + ":");
+  src = Replace(src, ", F]", ", " + std::to_string(model.features()) + "]");
+  return src;
+}
+
+StatusOr<torch::jit::Module> BuildTorchScript(const TrainedModel& model, const Normalizer& norm) {
+  SED_RETURN_IF_ERROR(ValidateNormalizer(norm, model.features()));
+  try {
+    torch::jit::Module m("__torch__.sedmon.SedModel");
+    for (auto& [name, value] : model.NamedParameters()) {
+      m.register_parameter(name, value.requires_grad_(false), /*is_buffer=*/false);
+    }
+    m.register_buffer("norm_mean", norm.mean.detach().to(torch::kFloat32).contiguous().clone());
+    m.register_buffer("norm_std", norm.stddev.detach().to(torch::kFloat32).contiguous().clone());
+    m.register_buffer("temperature", torch::tensor(static_cast<float>(model.temperature())));
+    m.define(TorchScriptSource(model));
+    m.eval();
+    return m;
+  } catch (const c10::Error& e) {
+    return Status::Internal(std::string("building the TorchScript module: ") +
+                            e.what_without_backtrace());
+  }
+}
+
+Status ExportTorchScript(const TrainedModel& model, const Normalizer& norm,
+                         const nlohmann::json& metadata, const std::string& path) {
+  if (!metadata.is_null() && !metadata.is_object()) {
+    return Status::InvalidArgument("export " + path + ": metadata must be a JSON object");
+  }
+  SED_ASSIGN_OR_RETURN(torch::jit::Module m, BuildTorchScript(model, norm));
+  nlohmann::json meta = metadata.is_null() ? nlohmann::json::object() : metadata;
+  nlohmann::json shapes = nlohmann::json::object();
+  for (auto& [name, value] : model.NamedParameters()) shapes[name] = value.sizes().vec();
+  meta["kind"] = ModelKindName(model.kind());
+  meta["hyper_params"] = model.params().ToJson();
+  meta["window_blocks"] = model.window_blocks();
+  meta["features"] = model.features();
+  meta["temperature"] = model.temperature();
+  meta["param_naming"] = kParamNaming;
+  meta["parameters"] = shapes;
+  meta["output"] = "p_sed [batch]";
+  meta["sedmon_version"] = sed::Version();
+  std::ostringstream out;
+  try {
+    torch::jit::ExtraFilesMap extra{{kMetadataFile, meta.dump(2)}};
+    m.save(out, extra);
+  } catch (const c10::Error& e) {
+    return Status::Internal("export " + path + ": serialising: " + e.what_without_backtrace());
+  }
+  return WriteFileAtomically(path, out.str());
+}
+
+StatusOr<LoadedModel> LoadTorchScript(const std::string& path) {
+  {
+    std::ifstream probe(path, std::ios::binary);
+    if (!probe) {
+      return errno == ENOENT ? Status::NotFound(OsError("cannot open model", path))
+                             : Status::IoError(OsError("cannot open model", path));
+    }
+  }
+  LoadedModel loaded;
+  torch::jit::ExtraFilesMap extra{{kMetadataFile, ""}};
+  try {
+    loaded.module = torch::jit::load(path, torch::kCPU, extra);
+  } catch (const c10::Error& e) {
+    return Status::InvalidArgument(
+        path + ": not a readable TorchScript file: " + e.what_without_backtrace());
+  } catch (const std::exception& e) {
+    return Status::InvalidArgument(path + ": not a readable TorchScript file: " + e.what());
+  }
+  const std::string& text = extra[kMetadataFile];
+  if (text.empty()) {
+    return Status::InvalidArgument(path + ": no extra file " + kMetadataFile +
+                                   " (not a sedmon model)");
+  }
+  loaded.metadata = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (loaded.metadata.is_discarded() || !loaded.metadata.is_object()) {
+    return Status::InvalidArgument(path + ": " + kMetadataFile + " is not a JSON object");
+  }
+  if (loaded.metadata.value("param_naming", "") != kParamNaming) {
+    return Status::InvalidArgument(path + ": " + kMetadataFile + " param_naming is not " +
+                                   kParamNaming);
+  }
+  loaded.module.eval();
+  return loaded;
+}
+
+StatusOr<torch::Tensor> RunTorchScript(LoadedModel& model, const torch::Tensor& raw_windows) {
+  try {
+    torch::NoGradGuard no_grad;
+    auto out = model.module.forward({raw_windows}).toTensor();
+    if (out.dim() != 1 || out.size(0) != raw_windows.size(0)) {
+      return Status::Internal("TorchScript model returned shape " + c10::str(out.sizes()));
+    }
+    return out;
+  } catch (const c10::Error& e) {
+    return Status::InvalidArgument(std::string("running the TorchScript model: ") +
+                                   e.what_without_backtrace());
+  }
+}
+
+}  // namespace sed::models
