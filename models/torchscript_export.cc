@@ -25,9 +25,8 @@ std::string Replace(std::string s, const std::string& from, const std::string& t
 // forward() and the pieces every kind shares. WB, F are the window shape.
 constexpr char kForward[] = R"JIT(
 def forward(self, x):
-    x = x.to(torch.float32)
-    if x.dim() != 3 or x.size(1) != WB or x.size(2) != F:
-        raise RuntimeError("sedmon model: windows must be [batch, WB, F]")
+    x = x.float()
+    assert x.dim() == 3 and x.size(1) == WB and x.size(2) == F, "sedmon model: windows must be [batch, WB, F]"
     x = torch.where(torch.isnan(x), self.norm_mean, x)
     x = (x - self.norm_mean) / self.norm_std
     z = self.logits(x)
@@ -189,7 +188,7 @@ std::string TorchScriptSource(const TrainedModel& model) {
   src = Replace(src, "WB", std::to_string(model.window_blocks()));
   src = Replace(src, "H1", std::to_string(hp.hidden1));
   src = Replace(src, "H2", std::to_string(hp.hidden2));
-  src = Replace(src, " F:", " " + std::to_string(model.features()) + ":");
+  src = Replace(src, " F,", " " + std::to_string(model.features()) + ",");
   src = Replace(src, ", F]", ", " + std::to_string(model.features()) + "]");
   return src;
 }
@@ -210,6 +209,8 @@ StatusOr<torch::jit::Module> BuildTorchScript(const TrainedModel& model, const N
   } catch (const c10::Error& e) {
     return Status::Internal(std::string("building the TorchScript module: ") +
                             e.what_without_backtrace());
+  } catch (const std::exception& e) {  // torch::jit::ErrorReport: a bug in our source
+    return Status::Internal(std::string("compiling the TorchScript source: ") + e.what());
   }
 }
 
@@ -287,6 +288,8 @@ StatusOr<torch::Tensor> RunTorchScript(LoadedModel& model, const torch::Tensor& 
   } catch (const c10::Error& e) {
     return Status::InvalidArgument(std::string("running the TorchScript model: ") +
                                    e.what_without_backtrace());
+  } catch (const std::exception& e) {
+    return Status::InvalidArgument(std::string("running the TorchScript model: ") + e.what());
   }
 }
 

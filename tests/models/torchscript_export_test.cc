@@ -1,0 +1,251 @@
+#include "models/torchscript_export.h"
+
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include "models/networks.h"
+
+namespace sed::models {
+namespace {
+
+namespace fs = std::filesystem;
+
+#define ASSERT_OK(expr)                    \
+  do {                                     \
+    const ::sed::Status s_ = (expr);       \
+    ASSERT_TRUE(s_.ok()) << s_.ToString(); \
+  } while (0)
+
+class ExportTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("sed_models_export_" + std::to_string(::getpid()));
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
+  fs::path dir_;
+};
+
+// A model with every parameter perturbed (biases too), so that no term of the forward is zero.
+TrainedModel RandomModel(ModelKind kind, int t, HyperParams hp = {}) {
+  hp.seed = 17;
+  auto m = TrainedModel::Create(kind, hp, t, 96);
+  EXPECT_TRUE(m.ok());
+  torch::NoGradGuard g;
+  for (auto& p : m->net().parameters()) p.add_(0.2 * torch::randn_like(p));
+  m->set_temperature(1.7);
+  return std::move(m).value();
+}
+
+Normalizer RandomNorm() { return {torch::randn({96}), torch::rand({96}) + 0.5}; }
+
+torch::Tensor RawWindows(int64_t n, int t, const Normalizer& norm) {
+  auto x = torch::randn({n, t, 96}) * norm.stddev + norm.mean;
+  return torch::where(torch::rand({n, t, 96}).lt(0.1), torch::full({}, NAN), x);
+}
+
+torch::Tensor Normalise(const torch::Tensor& raw, const Normalizer& norm) {
+  auto x = torch::where(torch::isnan(raw), norm.mean, raw);
+  return (x - norm.mean) / norm.stddev;
+}
+
+TEST_F(ExportTest, ExportedModelEqualsTheModelInMemory) {
+  torch::manual_seed(1);
+  for (ModelKind k : {ModelKind::kLogReg, ModelKind::kDnn, ModelKind::kGru, ModelKind::kLstm}) {
+    for (int t : {1, 3, 11}) {
+      SCOPED_TRACE(std::string(ModelKindName(k)) + " T=" + std::to_string(t));
+      auto m = RandomModel(k, t);
+      auto norm = RandomNorm();
+      const std::string path = Path(std::string(ModelKindName(k)) + std::to_string(t) + ".pt");
+      ASSERT_OK(ExportTorchScript(m, norm, {{"tau", 5}, {"eta", 2}}, path));
+      EXPECT_FALSE(fs::exists(path + ".tmp"));
+      auto loaded = LoadTorchScript(path);
+      ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+      EXPECT_EQ(loaded->metadata["kind"], ModelKindName(k));
+      EXPECT_EQ(loaded->metadata["tau"], 5);
+      EXPECT_EQ(loaded->metadata["window_blocks"], t);
+      EXPECT_EQ(loaded->metadata["param_naming"], kParamNaming);
+      EXPECT_NEAR(loaded->metadata["temperature"].get<double>(), 1.7, 1e-12);
+      auto raw = RawWindows(64, t, norm);
+      auto p = RunTorchScript(*loaded, raw);
+      ASSERT_TRUE(p.ok()) << p.status().ToString();
+      auto expected = m.PredictProba(Normalise(raw, norm));
+      EXPECT_LE((*p - expected).abs().max().item<double>(), 1e-5);
+      // The weights are readable by name for the Eigen fast path.
+      for (auto& [name, value] : m.NamedParameters()) {
+        EXPECT_TRUE(torch::equal(loaded->module.attr(name).toTensor(), value)) << name;
+      }
+    }
+  }
+}
+
+TEST_F(ExportTest, TanhAndAnOutputLayer) {
+  HyperParams hp;
+  hp.activation = "tanh";
+  hp.hidden2 = 3;
+  for (ModelKind k : {ModelKind::kDnn, ModelKind::kGru, ModelKind::kLstm}) {
+    auto m = RandomModel(k, 4, hp);
+    auto norm = RandomNorm();
+    ASSERT_OK(ExportTorchScript(m, norm, {}, Path("m.pt")));
+    auto loaded = LoadTorchScript(Path("m.pt"));
+    ASSERT_TRUE(loaded.ok());
+    auto raw = RawWindows(16, 4, norm);
+    auto p = RunTorchScript(*loaded, raw);
+    ASSERT_TRUE(p.ok());
+    EXPECT_LE((*p - m.PredictProba(Normalise(raw, norm))).abs().max().item<double>(), 1e-5);
+  }
+}
+
+TEST_F(ExportTest, MissingValuesAreImputedWithTheTrainingMean) {
+  auto m = RandomModel(ModelKind::kLstm, 3);
+  auto norm = RandomNorm();
+  ASSERT_OK(ExportTorchScript(m, norm, {}, Path("m.pt")));
+  auto loaded = LoadTorchScript(Path("m.pt"));
+  ASSERT_TRUE(loaded.ok());
+  auto all_nan = torch::full({2, 3, 96}, NAN);
+  auto p = RunTorchScript(*loaded, all_nan);
+  ASSERT_TRUE(p.ok());
+  EXPECT_FALSE(torch::isnan(*p).any().item<bool>());
+  auto at_mean = m.PredictProba(torch::zeros({2, 3, 96}));
+  EXPECT_LE((*p - at_mean).abs().max().item<double>(), 1e-6);
+  auto mean = RunTorchScript(*loaded, norm.mean.expand({2, 3, 96}));
+  EXPECT_LE((*p - *mean).abs().max().item<double>(), 1e-6);
+}
+
+TEST_F(ExportTest, WrongShapeIsAStatus) {
+  auto m = RandomModel(ModelKind::kGru, 3);
+  ASSERT_OK(ExportTorchScript(m, RandomNorm(), {}, Path("m.pt")));
+  auto loaded = LoadTorchScript(Path("m.pt"));
+  ASSERT_TRUE(loaded.ok());
+  auto bad = RunTorchScript(*loaded, torch::zeros({2, 4, 96}));
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("[batch, 3, 96]"), std::string::npos)
+      << bad.status().ToString();
+}
+
+TEST_F(ExportTest, BadNormalizerIsRejected) {
+  auto m = RandomModel(ModelKind::kDnn, 1);
+  Normalizer zero_std{torch::zeros({96}), torch::zeros({96})};
+  EXPECT_FALSE(ExportTorchScript(m, zero_std, {}, Path("m.pt")).ok());
+  Normalizer short_mean{torch::zeros({95}), torch::ones({95})};
+  EXPECT_FALSE(ExportTorchScript(m, short_mean, {}, Path("m.pt")).ok());
+  EXPECT_FALSE(fs::exists(Path("m.pt")));
+}
+
+TEST_F(ExportTest, CorruptTruncatedOrForeignFilesAreErrors) {
+  auto missing = LoadTorchScript(Path("none.pt"));
+  ASSERT_FALSE(missing.ok());
+  EXPECT_EQ(missing.status().code(), StatusCode::kNotFound);
+  EXPECT_NE(missing.status().message().find("none.pt"), std::string::npos);
+
+  { std::ofstream(Path("garbage.pt")) << "this is not a zip file"; }
+  auto garbage = LoadTorchScript(Path("garbage.pt"));
+  ASSERT_FALSE(garbage.ok());
+  EXPECT_NE(garbage.status().message().find("garbage.pt"), std::string::npos);
+
+  auto m = RandomModel(ModelKind::kLstm, 3);
+  ASSERT_OK(ExportTorchScript(m, RandomNorm(), {}, Path("good.pt")));
+  std::string bytes;
+  {
+    std::ifstream in(Path("good.pt"), std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  for (size_t len : {size_t{0}, size_t{10}, bytes.size() / 2, bytes.size() - 30}) {
+    { std::ofstream(Path("cut.pt"), std::ios::binary) << bytes.substr(0, len); }
+    EXPECT_FALSE(LoadTorchScript(Path("cut.pt")).ok()) << "prefix of " << len << " bytes";
+  }
+
+  torch::jit::Module foreign("__torch__.Foreign");
+  foreign.define("def forward(self, x):\n    return x\n");
+  foreign.save(Path("foreign.pt"));
+  auto f = LoadTorchScript(Path("foreign.pt"));
+  ASSERT_FALSE(f.ok());
+  EXPECT_NE(f.status().message().find("metadata.json"), std::string::npos);
+}
+
+TEST_F(ExportTest, FailedExportLeavesThePreviousFileIntact) {
+  auto a = RandomModel(ModelKind::kDnn, 2);
+  auto b = RandomModel(ModelKind::kLstm, 2);
+  auto norm = RandomNorm();
+  const std::string path = Path("model.pt");
+  ASSERT_OK(ExportTorchScript(a, norm, {}, path));
+  const auto size = fs::file_size(path);
+
+  auto missing_dir = ExportTorchScript(b, norm, {}, Path("no/such/folder/model.pt"));
+  ASSERT_FALSE(missing_dir.ok());
+  EXPECT_EQ(missing_dir.code(), StatusCode::kIoError);
+  EXPECT_NE(missing_dir.message().find("no/such/folder/model.pt.tmp"), std::string::npos);
+  EXPECT_NE(missing_dir.message().find("No such file or directory"), std::string::npos);
+
+  // The temporary cannot be created (a folder is in its way): the old model stays.
+  fs::create_directory(path + ".tmp");
+  auto blocked = ExportTorchScript(b, norm, {}, path);
+  ASSERT_FALSE(blocked.ok());
+  EXPECT_NE(blocked.message().find(path + ".tmp"), std::string::npos);
+  fs::remove(path + ".tmp");
+  EXPECT_EQ(fs::file_size(path), size);
+  auto still = LoadTorchScript(path);
+  ASSERT_TRUE(still.ok());
+  EXPECT_EQ(still->metadata["kind"], "dnn");
+
+  if (::geteuid() != 0) {  // root ignores permissions
+    fs::create_directory(Path("ro"));
+    ASSERT_OK(ExportTorchScript(a, norm, {}, Path("ro/model.pt")));
+    fs::permissions(Path("ro"), fs::perms::owner_read | fs::perms::owner_exec);
+    auto ro = ExportTorchScript(b, norm, {}, Path("ro/model.pt"));
+    fs::permissions(Path("ro"), fs::perms::owner_all);
+    ASSERT_FALSE(ro.ok());
+    EXPECT_NE(ro.message().find("Permission denied"), std::string::npos);
+    EXPECT_EQ(LoadTorchScript(Path("ro/model.pt"))->metadata["kind"], "dnn");
+  }
+}
+
+// Python's torch.jit.load (Debian python3-torch, same version) runs the file and agrees.
+TEST_F(ExportTest, PythonTorchJitLoadAgrees) {
+  if (std::system("/usr/bin/python3 -c 'import torch, numpy' >/dev/null 2>&1") != 0) {
+    GTEST_SKIP() << "/usr/bin/python3 with torch and numpy not available";
+  }
+  for (ModelKind k : {ModelKind::kLogReg, ModelKind::kDnn, ModelKind::kGru, ModelKind::kLstm}) {
+    auto m = RandomModel(k, 5);
+    auto norm = RandomNorm();
+    const std::string model = Path("py.pt"), in = Path("in.f32"), out = Path("out.f32");
+    ASSERT_OK(ExportTorchScript(m, norm, {{"tau", 2}}, model));
+    auto raw = RawWindows(32, 5, norm).contiguous();
+    auto expected = m.PredictProba(Normalise(raw, norm)).contiguous();
+    {
+      std::ofstream f(in, std::ios::binary);
+      f.write(reinterpret_cast<const char*>(raw.data_ptr<float>()), raw.numel() * 4);
+    }
+    const std::string script =
+        "import json, numpy, torch\n"
+        "extra = {'metadata.json': ''}\n"
+        "m = torch.jit.load('" +
+        model +
+        "', _extra_files=extra)\n"
+        "assert json.loads(extra['metadata.json'])['kind'] == '" +
+        ModelKindName(k) +
+        "'\n"
+        "x = torch.from_numpy(numpy.fromfile('" +
+        in +
+        "', dtype=numpy.float32).reshape(32, 5, 96))\n"
+        "m(x).detach().numpy().astype(numpy.float32).tofile('" +
+        out + "')\n";
+    { std::ofstream(Path("check.py")) << script; }
+    ASSERT_EQ(std::system(("/usr/bin/python3 " + Path("check.py")).c_str()), 0) << ModelKindName(k);
+    auto got = torch::empty({32});
+    std::ifstream f(out, std::ios::binary);
+    f.read(reinterpret_cast<char*>(got.data_ptr<float>()), 32 * 4);
+    ASSERT_TRUE(f.good());
+    EXPECT_LE((got - expected).abs().max().item<double>(), 1e-5) << ModelKindName(k);
+  }
+}
+
+}  // namespace
+}  // namespace sed::models
