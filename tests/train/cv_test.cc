@@ -1,0 +1,129 @@
+#include "train/cv.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <set>
+
+#include "train/synth.h"
+
+namespace sed {
+namespace {
+
+// A small synthetic corpus loaded once for the suite.
+const std::vector<InteractionData>& SmallCorpus() {
+  static const std::vector<InteractionData>* corpus = [] {
+    const std::string dir = ::testing::TempDir() + "/sedmon_cv_test_corpus";
+    std::filesystem::remove_all(dir);
+    SynthOptions o;
+    o.interactions = 9;
+    o.seed = 5;
+    o.duration_scale = 0.25;
+    EXPECT_TRUE(WriteSynthCorpus(o, dir, nullptr).ok());
+    auto loaded = LoadCorpus(dir, CorpusOptions{});
+    EXPECT_TRUE(loaded.ok()) << loaded.status().ToString();
+    std::filesystem::remove_all(dir);
+    return new std::vector<InteractionData>(std::move(*loaded));
+  }();
+  return *corpus;
+}
+
+CvOptions LrOptions() {
+  CvOptions o;
+  o.kind = models::ModelKind::kLogReg;
+  o.spec = WindowSpec{1.0, 0.5};
+  o.folds = 3;
+  o.seed = 11;
+  o.hp.lbfgs_max_iter = 100;
+  return o;
+}
+
+TEST(CvTest, FoldsSplitByInteractionAndCoverEveryLabelledOne) {
+  const auto& corpus = SmallCorpus();
+  auto r = RunCrossValidation(corpus, LrOptions());
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  ASSERT_EQ(r->folds.size(), 3u);
+  std::set<std::string> tested;
+  for (const FoldResult& f : r->folds) {
+    std::set<std::string> train(f.train_ids.begin(), f.train_ids.end());
+    train.insert(f.validation_ids.begin(), f.validation_ids.end());
+    for (const std::string& id : f.test_ids) {
+      EXPECT_EQ(train.count(id), 0u) << id << " is in both training and test of fold " << f.fold;
+      EXPECT_TRUE(tested.insert(id).second) << id << " tested twice";
+    }
+    EXPECT_FALSE(f.validation_ids.empty());
+  }
+  EXPECT_EQ(tested.size(), corpus.size());
+  // Every prediction row belongs to a test interaction of its fold.
+  for (const PredictionRow& p : r->predictions) {
+    const auto& ids = r->folds[p.fold].test_ids;
+    EXPECT_NE(std::find(ids.begin(), ids.end(), corpus[p.interaction].id), ids.end());
+    EXPECT_DOUBLE_EQ(p.t - p.t_label, 0.5);
+  }
+  EXPECT_GT(r->auc_mean, 0.5);
+}
+
+// No statistic of a fold may depend on its test interactions: replacing the test data of fold 0 by
+// garbage must leave fold 0's normalisation, training and calibration exactly as they were, while
+// the same change to a training interaction does change them (so this test can fail).
+TEST(CvTest, NoStatisticIsComputedWithTestData) {
+  const auto& corpus = SmallCorpus();
+  const CvOptions o = LrOptions();
+  auto base = RunCrossValidation(corpus, o);
+  ASSERT_TRUE(base.ok()) << base.status().ToString();
+  const FoldResult& f0 = base->folds[0];
+
+  auto corrupt = [&](const std::vector<std::string>& ids) {
+    std::vector<InteractionData> c = corpus;
+    for (InteractionData& d : c) {
+      if (std::find(ids.begin(), ids.end(), d.id) == ids.end()) continue;
+      for (Block& b : d.blocks) {
+        for (float& v : b.features) v = v * 1000.0f + 1e4f;
+      }
+    }
+    return c;
+  };
+  auto test_corrupted = RunCrossValidation(corrupt(f0.test_ids), o);
+  ASSERT_TRUE(test_corrupted.ok());
+  const FoldResult& g0 = test_corrupted->folds[0];
+  EXPECT_EQ(g0.stats.mean, f0.stats.mean);
+  EXPECT_EQ(g0.stats.stddev, f0.stats.stddev);
+  auto without_timing = [](nlohmann::json h) {
+    h.erase("seconds");
+    return h.dump();
+  };
+  EXPECT_EQ(without_timing(g0.history), without_timing(f0.history));
+  EXPECT_EQ(g0.temperature, f0.temperature);
+  EXPECT_EQ(g0.test_windows, f0.test_windows);
+
+  auto train_corrupted = RunCrossValidation(corrupt({f0.train_ids.front()}), o);
+  ASSERT_TRUE(train_corrupted.ok());
+  EXPECT_NE(train_corrupted->folds[0].stats.mean, f0.stats.mean);
+}
+
+TEST(CvTest, SameSeedSameResult) {
+  const auto& corpus = SmallCorpus();
+  auto a = RunCrossValidation(corpus, LrOptions());
+  auto b = RunCrossValidation(corpus, LrOptions());
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(a->accuracy_mean, b->accuracy_mean);
+  EXPECT_EQ(a->auc_mean, b->auc_mean);
+  ASSERT_EQ(a->predictions.size(), b->predictions.size());
+  for (size_t i = 0; i < a->predictions.size(); ++i) {
+    EXPECT_EQ(a->predictions[i].p_sed, b->predictions[i].p_sed);
+  }
+}
+
+TEST(CvTest, RejectsBadWindowsAndTooFewInteractions) {
+  CvOptions o = LrOptions();
+  o.spec = WindowSpec{1.0, 1.5};
+  EXPECT_EQ(RunCrossValidation(SmallCorpus(), o).status().code(), StatusCode::kInvalidArgument);
+  o = LrOptions();
+  o.folds = 20;
+  Status s = RunCrossValidation(SmallCorpus(), o).status();
+  EXPECT_NE(s.message().find("more labelled interactions than folds"), std::string::npos) << s.message();
+}
+
+}  // namespace
+}  // namespace sed

@@ -1,0 +1,88 @@
+// train_sed cv: the paper's k-fold cross-validation by interaction for one model, tau and eta.
+#include <fstream>
+#include <iostream>
+
+#include "train/atomic_file.h"
+#include "train/cli.h"
+#include "train/cli_common.h"
+#include "train/cv.h"
+#include "train/plots.h"
+
+namespace sed::cli {
+namespace {
+
+struct CvFlags {
+  CorpusFlags corpus;
+  ModelFlags model;
+  double tau = 5, eta = 2;
+  int folds = 3, draws = 10;
+  std::string json, predictions, plots;
+};
+
+// Progress of a cross-validation on stderr: fold, epoch, loss, validation accuracy, ETA.
+CvProgressFn MakeProgress(std::shared_ptr<Progress>* holder) {
+  return [holder](const CvProgress& p) {
+    if (std::string(p.stage) == "train") {
+      holder->reset(new Progress("fold " + std::to_string(p.fold + 1) + "/" + std::to_string(p.folds) +
+                                     " epochs",
+                                 p.max_epochs));
+    } else if (std::string(p.stage) == "epoch" && *holder) {
+      char detail[96];
+      std::snprintf(detail, sizeof detail, "loss %.4f  val acc %.4f", p.train_loss, p.val_accuracy);
+      (*holder)->Update(p.epoch, detail);
+    } else if (std::string(p.stage) == "evaluate" && *holder) {
+      (*holder)->Done("(early stopping may end before the maximum)");
+    }
+  };
+}
+
+const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
+  auto f = std::make_shared<CvFlags>();
+  auto* cmd = app.add_subcommand("cv", "k-fold cross-validation by interaction (the paper's protocol)");
+  AddCorpusFlags(cmd, &f->corpus);
+  AddModelFlags(cmd, &f->model);
+  cmd->add_option("--tau", f->tau, "Observation window, seconds (multiple of 0.5)")->capture_default_str();
+  cmd->add_option("--eta", f->eta, "Buffer, seconds (multiple of 0.5, <= tau)")->capture_default_str();
+  cmd->add_option("--folds", f->folds, "Folds")->capture_default_str();
+  cmd->add_option("--draws", f->draws, "Balanced test sets drawn per fold")->capture_default_str();
+  cmd->add_option("--json", f->json, "Write the report as JSON");
+  cmd->add_option("--predictions", f->predictions, "Write every test window's p(SED) as CSV");
+  cmd->add_option("--plots", f->plots, "Folder for PNG pictures (ROC, reliability diagram)");
+  cmd->callback([f] {
+    auto corpus = LoadCorpusWithProgress(f->corpus);
+    ExitOnError(corpus.status());
+    CvOptions o;
+    auto kind = models::ParseModelKind(f->model.kind);
+    ExitOnError(kind.status());
+    o.kind = *kind;
+    o.hp = f->model.hp;
+    o.seed = f->model.seed;
+    o.folds = f->folds;
+    o.balanced_draws = f->draws;
+    auto spec = MakeWindowSpec(f->tau, f->eta);
+    ExitOnError(spec.status());
+    o.spec = *spec;
+    std::shared_ptr<Progress> progress;
+    auto result = RunCrossValidation(*corpus, o, MakeProgress(&progress));
+    progress.reset();
+    ExitOnError(result.status());
+    PrintCvResult(*result, std::cout);
+    if (!f->json.empty()) {
+      ExitOnError(WriteFileAtomically(f->json, [&](std::ostream& out) {
+        out << CvResultToJson(*result, *corpus).dump(2) << "\n";
+      }));
+    }
+    if (!f->predictions.empty()) {
+      ExitOnError(WriteFileAtomically(f->predictions, [&](std::ostream& out) {
+        WritePredictionsCsv(*result, *corpus, out);
+      }));
+    }
+    if (!f->plots.empty()) {
+      ExitOnError(WriteCvPlots(*result, f->plots));
+      std::cerr << "pictures in " << f->plots << "\n";
+    }
+  });
+});
+
+}  // namespace
+}  // namespace sed::cli

@@ -1,0 +1,256 @@
+#include "train/cv.h"
+
+#include <chrono>
+#include <cmath>
+#include <iomanip>
+#include <ostream>
+#include <random>
+
+#include "models/model.h"
+
+namespace sed {
+namespace {
+
+// Fisher-Yates with our own index draws, so that the order depends only on the seed.
+void Shuffle(std::vector<int>* v, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  for (size_t i = v->size(); i > 1; --i) {
+    const size_t j = static_cast<size_t>(rng() % i);
+    std::swap((*v)[i - 1], (*v)[j]);
+  }
+}
+
+void MeanSd(const std::vector<double>& v, double* mean, double* sd) {
+  *mean = 0;
+  *sd = 0;
+  for (double x : v) *mean += x / v.size();
+  if (v.size() < 2) return;
+  double ss = 0;
+  for (double x : v) ss += (x - *mean) * (x - *mean);
+  *sd = std::sqrt(ss / (v.size() - 1));
+}
+
+std::vector<float> ToFloats(const torch::Tensor& t) {
+  torch::Tensor c = t.contiguous().to(torch::kFloat32);
+  return std::vector<float>(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
+}
+
+std::vector<int8_t> LabelsOf(const std::vector<WindowRef>& w) {
+  std::vector<int8_t> y;
+  y.reserve(w.size());
+  for (const WindowRef& r : w) y.push_back(r.label);
+  return y;
+}
+
+std::vector<std::string> IdsOf(const std::vector<InteractionData>& corpus, const std::vector<int>& idx) {
+  std::vector<std::string> out;
+  for (int i : idx) out.push_back(corpus[i].id);
+  return out;
+}
+
+nlohmann::json ConfusionJson(const Confusion& c) {
+  return {{"labels", {"engaged", "SED"}},
+          {"matrix", {{c.tn, c.fp}, {c.fn, c.tp}}},
+          {"tn", c.tn}, {"fp", c.fp}, {"fn", c.fn}, {"tp", c.tp}};
+}
+
+double NanToZero(double x) { return std::isnan(x) ? 0.0 : x; }
+
+}  // namespace
+
+std::vector<int> AssignFolds(const std::vector<InteractionData>& corpus, int folds, uint64_t seed) {
+  std::vector<int> labelled;
+  for (int i = 0; i < static_cast<int>(corpus.size()); ++i) {
+    if (corpus[i].has_labels) labelled.push_back(i);
+  }
+  Shuffle(&labelled, seed);
+  std::vector<int> fold(corpus.size(), -1);
+  for (size_t k = 0; k < labelled.size(); ++k) fold[labelled[k]] = static_cast<int>(k % folds);
+  return fold;
+}
+
+StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus,
+                                      const CvOptions& options, const CvProgressFn& progress) {
+  SED_RETURN_IF_ERROR(options.spec.Validate());
+  SED_RETURN_IF_ERROR(options.hp.Validate());
+  if (options.folds < 2) return Status::InvalidArgument("--folds must be at least 2");
+  const std::vector<int> fold_of = AssignFolds(corpus, options.folds, options.seed);
+  int labelled = 0;
+  for (int f : fold_of) labelled += f >= 0 ? 1 : 0;
+  if (labelled < options.folds + 1) {
+    return Status::InvalidArgument("cross-validation needs more labelled interactions than folds: " +
+                                   std::to_string(labelled) + " labelled, " +
+                                   std::to_string(options.folds) + " folds");
+  }
+  CvResult result;
+  result.options = options;
+  std::vector<double> accs, f1s, aucs;
+  std::vector<float> all_p;
+  std::vector<int8_t> all_y;
+  for (int f = 0; f < options.folds; ++f) {
+    const auto start = std::chrono::steady_clock::now();
+    FoldResult fr;
+    fr.fold = f;
+    std::vector<int> test, rest;
+    for (int i = 0; i < static_cast<int>(corpus.size()); ++i) {
+      if (fold_of[i] == f) test.push_back(i);
+      else if (fold_of[i] >= 0) rest.push_back(i);
+    }
+    std::vector<int> shuffled = rest;
+    Shuffle(&shuffled, options.seed * 7919 + static_cast<uint64_t>(f) + 1);
+    const int n_val = std::max(1, static_cast<int>(std::lround(options.validation_fraction *
+                                                                static_cast<double>(rest.size()))));
+    std::vector<int> val(shuffled.begin(), shuffled.begin() + n_val);
+    std::vector<int> train(shuffled.begin() + n_val, shuffled.end());
+    std::sort(val.begin(), val.end());
+    std::sort(train.begin(), train.end());
+    fr.train_ids = IdsOf(corpus, train);
+    fr.validation_ids = IdsOf(corpus, val);
+    fr.test_ids = IdsOf(corpus, test);
+
+    // Statistics from the training folds only (training and validation interactions).
+    fr.stats = FeatureStats::Fit(corpus, rest);
+    const auto w_train = LabelledWindows(corpus, train, options.spec);
+    const auto w_val = LabelledWindows(corpus, val, options.spec);
+    const auto w_test = LabelledWindows(corpus, test, options.spec);
+    fr.train_windows = static_cast<int64_t>(w_train.size());
+    fr.validation_windows = static_cast<int64_t>(w_val.size());
+    fr.test_windows = static_cast<int64_t>(w_test.size());
+    const std::string where = "fold " + std::to_string(f + 1) + "/" + std::to_string(options.folds);
+    if (w_train.empty() || w_val.empty() || w_test.empty()) {
+      return Status::InvalidArgument(where + ": no labelled window of " +
+                                     std::to_string(options.spec.blocks()) + " usable blocks in the " +
+                                     (w_train.empty() ? "training" : w_val.empty() ? "validation" : "test") +
+                                     " interactions (tau too long for this corpus?)");
+    }
+    models::Dataset d_train{fr.stats.Apply(GatherWindows(corpus, w_train, options.spec)),
+                            WindowLabels(w_train)};
+    models::Dataset d_val{fr.stats.Apply(GatherWindows(corpus, w_val, options.spec)),
+                          WindowLabels(w_val)};
+    fr.train_sed_fraction = d_train.y.to(torch::kFloat64).mean().item<double>();
+    models::HyperParams hp = options.hp;
+    hp.seed = options.seed + static_cast<uint64_t>(f);
+    if (progress) progress({f, options.folds, "train", 0, hp.max_epochs, 0, 0});
+    auto model = models::Train(options.kind, hp, d_train, d_val, [&](const models::EpochReport& e) {
+      if (progress) progress({f, options.folds, "epoch", e.epoch, e.max_epochs, e.train_loss, e.val_accuracy});
+    });
+    if (!model.ok()) return model.status().WithContext(where);
+    if (options.calibrate) {
+      auto temperature = models::FitTemperature(*model, d_val);
+      if (!temperature.ok()) return temperature.status().WithContext(where + ": calibration");
+      model->set_temperature(*temperature);
+    }
+    fr.temperature = model->temperature();
+    fr.history = model->history();
+    d_train = {};  // free the training tensors before scoring
+    if (progress) progress({f, options.folds, "evaluate", 0, 0, 0, 0});
+    auto p_test = model->TryPredictProba(fr.stats.Apply(GatherWindows(corpus, w_test, options.spec)));
+    if (!p_test.ok()) return p_test.status().WithContext(where);
+    const std::vector<float> p = ToFloats(*p_test);
+    const std::vector<int8_t> y = LabelsOf(w_test);
+    const BalancedResult bal = BalancedEvaluation(p, y, options.threshold, options.balanced_draws,
+                                                  options.seed * 31 + static_cast<uint64_t>(f));
+    fr.accuracy = bal.accuracy;
+    fr.f1 = bal.f1;
+    fr.confusion = bal.confusion;
+    fr.auc = RocAuc(p, y);
+    fr.ece = ReliabilityDiagram(p, y).ece;
+    for (size_t k = 0; k < w_test.size(); ++k) {
+      const WindowRef& w = w_test[k];
+      const double t = corpus[w.interaction].blocks[w.end].start();
+      result.predictions.push_back({w.interaction, t, t - options.spec.eta, w.label, p[k], f});
+    }
+    all_p.insert(all_p.end(), p.begin(), p.end());
+    all_y.insert(all_y.end(), y.begin(), y.end());
+    accs.push_back(fr.accuracy);
+    f1s.push_back(fr.f1);
+    aucs.push_back(fr.auc);
+    result.confusion += fr.confusion;
+    fr.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    result.folds.push_back(std::move(fr));
+  }
+  MeanSd(accs, &result.accuracy_mean, &result.accuracy_sd);
+  MeanSd(f1s, &result.f1_mean, &result.f1_sd);
+  MeanSd(aucs, &result.auc_mean, &result.auc_sd);
+  result.reliability = ReliabilityDiagram(all_p, all_y);
+  result.ece = result.reliability.ece;
+  result.roc = RocCurve(all_p, all_y);
+  return result;
+}
+
+nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionData>& corpus) {
+  (void)corpus;
+  nlohmann::json folds = nlohmann::json::array();
+  for (const FoldResult& f : r.folds) {
+    folds.push_back({{"fold", f.fold},
+                     {"accuracy", f.accuracy},
+                     {"f1", f.f1},
+                     {"auc", NanToZero(f.auc)},
+                     {"ece", f.ece},
+                     {"temperature", f.temperature},
+                     {"confusion", ConfusionJson(f.confusion)},
+                     {"train_windows", f.train_windows},
+                     {"validation_windows", f.validation_windows},
+                     {"test_windows", f.test_windows},
+                     {"train_sed_fraction", f.train_sed_fraction},
+                     {"train_interactions", f.train_ids},
+                     {"validation_interactions", f.validation_ids},
+                     {"test_interactions", f.test_ids},
+                     {"seconds", f.seconds},
+                     {"history", f.history}});
+  }
+  nlohmann::json bins = nlohmann::json::array();
+  for (const ReliabilityBin& b : r.reliability.bins) {
+    bins.push_back({{"lo", b.lo}, {"hi", b.hi}, {"count", b.count}, {"mean_p", b.mean_p},
+                    {"frac_positive", b.frac_positive}});
+  }
+  return {{"model", models::ModelKindName(r.options.kind)},
+          {"tau", r.options.spec.tau},
+          {"eta", r.options.spec.eta},
+          {"folds_count", r.options.folds},
+          {"seed", r.options.seed},
+          {"threshold", r.options.threshold},
+          {"balanced_draws", r.options.balanced_draws},
+          {"hyper_parameters", r.options.hp.ToJson()},
+          {"accuracy", {{"mean", r.accuracy_mean}, {"sd", r.accuracy_sd}}},
+          {"f1", {{"mean", r.f1_mean}, {"sd", r.f1_sd}}},
+          {"auc", {{"mean", r.auc_mean}, {"sd", r.auc_sd}}},
+          {"ece", r.ece},
+          {"reliability", bins},
+          {"confusion", ConfusionJson(r.confusion)},
+          {"folds", folds}};
+}
+
+void WritePredictionsCsv(const CvResult& r, const std::vector<InteractionData>& corpus,
+                         std::ostream& out) {
+  out << "interaction,t,t_label,label,p_sed,fold\n";
+  out << std::setprecision(9);
+  for (const PredictionRow& p : r.predictions) {
+    out << corpus[p.interaction].id << ',' << p.t << ',' << p.t_label << ','
+        << static_cast<int>(p.label) << ',' << p.p_sed << ',' << p.fold << '\n';
+  }
+}
+
+void PrintCvResult(const CvResult& r, std::ostream& out) {
+  out << std::fixed << std::setprecision(4);
+  out << models::ModelKindName(r.options.kind) << "  tau=" << r.options.spec.tau
+      << " eta=" << r.options.spec.eta << "  " << r.options.folds << "-fold cross-validation\n";
+  out << "fold  train  val   test   accuracy  f1      auc     ece     T\n";
+  for (const FoldResult& f : r.folds) {
+    out << std::setw(4) << f.fold + 1 << std::setw(7) << f.train_windows << std::setw(6)
+        << f.validation_windows << std::setw(7) << f.test_windows << "  " << f.accuracy << "    "
+        << f.f1 << "  " << f.auc << "  " << f.ece << "  " << std::setprecision(2) << f.temperature
+        << std::setprecision(4) << "\n";
+  }
+  out << "mean  accuracy " << r.accuracy_mean << " +- " << r.accuracy_sd << "   f1 " << r.f1_mean
+      << " +- " << r.f1_sd << "   auc " << r.auc_mean << " +- " << r.auc_sd << "   ece " << r.ece
+      << "\n";
+  out << std::setprecision(0);
+  out << "confusion (balanced test sets, summed over folds; rows = truth)\n"
+      << "              pred engaged  pred SED\n"
+      << "  engaged     " << std::setw(12) << r.confusion.tn << std::setw(10) << r.confusion.fp << "\n"
+      << "  SED         " << std::setw(12) << r.confusion.fn << std::setw(10) << r.confusion.tp << "\n";
+  out << std::setprecision(4);
+}
+
+}  // namespace sed

@@ -1,0 +1,89 @@
+#pragma once
+// The paper's evaluation protocol (section 5.5): k-fold cross-validation split by interaction (no
+// user in both training and test), single- and multi-party interactions together. In each fold:
+//   1. 10% of the training interactions are held out for validation (early stopping, calibration);
+//   2. imputation and normalisation statistics are fitted on the training folds' usable blocks only
+//      (never on test data: tests/train/cv_test.cc proves it);
+//   3. the model is trained, its p(SED) calibrated by temperature scaling on the validation split;
+//   4. the test windows are scored: accuracy and macro F1 on balanced test sets (averaged over
+//      draws), AUC on the full test set, the balanced confusion matrix, calibration error.
+// Thread-safety: one call at a time per process (training sets torch's global thread count).
+
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "models/hyper_params.h"
+#include "train/corpus.h"
+#include "train/metrics.h"
+#include "train/windows.h"
+
+namespace sed {
+
+struct CvOptions {
+  models::ModelKind kind = models::ModelKind::kLstm;
+  models::HyperParams hp;
+  WindowSpec spec;
+  int folds = 3;
+  uint64_t seed = 1;               // fold assignment, validation split, balanced draws, training
+  double validation_fraction = 0.1;
+  int balanced_draws = 10;
+  double threshold = 0.5;
+  bool calibrate = true;
+};
+
+struct PredictionRow {
+  int interaction;  // index into the corpus
+  double t, t_label;
+  int8_t label;
+  float p_sed;
+  int fold;
+};
+
+struct FoldResult {
+  int fold = 0;
+  std::vector<std::string> train_ids, validation_ids, test_ids;
+  int64_t train_windows = 0, validation_windows = 0, test_windows = 0;
+  double train_sed_fraction = 0;
+  double accuracy = 0, f1 = 0, auc = 0, ece = 0, temperature = 1, seconds = 0;
+  Confusion confusion;  // balanced, mean over draws
+  FeatureStats stats;   // fitted on the training interactions
+  nlohmann::json history;
+};
+
+struct CvResult {
+  CvOptions options;
+  std::vector<FoldResult> folds;
+  double accuracy_mean = 0, accuracy_sd = 0, f1_mean = 0, f1_sd = 0, auc_mean = 0, auc_sd = 0;
+  double ece = 0;  // over all test predictions
+  Confusion confusion;  // summed over folds
+  std::vector<PredictionRow> predictions;
+  Reliability reliability;
+  std::vector<RocPoint> roc;  // pooled test predictions
+};
+
+// Fold of each labelled interaction (by index into corpus); -1 for unlabelled ones. Deterministic in
+// (seed, ids): interactions are shuffled then dealt round-robin.
+std::vector<int> AssignFolds(const std::vector<InteractionData>& corpus, int folds, uint64_t seed);
+
+struct CvProgress {
+  int fold, folds;
+  const char* stage;  // "train", "epoch", "evaluate"
+  int epoch, max_epochs;
+  double train_loss, val_accuracy;
+};
+using CvProgressFn = std::function<void(const CvProgress&)>;
+
+StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus,
+                                      const CvOptions& options, const CvProgressFn& progress = {});
+
+// The JSON report: top-level accuracy, f1, auc ({mean, sd}), confusion, folds, plus options.
+nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionData>& corpus);
+// interaction,t,t_label,label,p_sed,fold
+void WritePredictionsCsv(const CvResult& r, const std::vector<InteractionData>& corpus,
+                         std::ostream& out);
+// A short human summary (one line per fold, then mean +- sd and the confusion matrix).
+void PrintCvResult(const CvResult& r, std::ostream& out);
+
+}  // namespace sed
