@@ -1,5 +1,7 @@
 #include "models/model.h"
 
+#include <malloc.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -240,6 +242,11 @@ Status ValidateDataset(const Dataset& d, const char* what) {
     return Status::InvalidArgument(name + ": x holds NaN or infinity (impute before training)");
   }
   return Status::Ok();
+}
+
+void TuneAllocatorForTraining() {
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
 }
 
 torch::Tensor BalancedClassWeights(const torch::Tensor& y) {

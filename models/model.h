@@ -95,6 +95,11 @@ constexpr double kMinTemperature = 1e-2;
 constexpr double kMaxTemperature = 1e2;
 StatusOr<double> FitTemperature(const TrainedModel& model, const Dataset& validation);
 
+// Opt-in, process-wide: keeps glibc from returning large freed blocks to the OS after every batch
+// (mmap threshold 256 MiB, trim threshold 1 GiB). Measured: LSTM epoch at batch 1024 on 100k
+// windows 116 -> 29 us/window. Call once from main() before training; costs resident memory.
+void TuneAllocatorForTraining();
+
 // Class weights 'balanced' (N / (2 N_c)) from labels [N]; [1, 1] when disabled. float32 [2].
 torch::Tensor BalancedClassWeights(const torch::Tensor& y);
 

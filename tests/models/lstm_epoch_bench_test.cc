@@ -1,11 +1,11 @@
 // Time per training epoch of the paper's LSTM (not run by default):
 //   SED_BENCH_N=100000 SED_BENCH_T=11 SED_BENCH_BATCH=32
 //   sed_models_tests --gtest_also_run_disabled_tests --gtest_filter='*LstmEpoch*'
+#include <gtest/gtest.h>
+
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
-
-#include <gtest/gtest.h>
 
 #include "models/model.h"
 
@@ -27,6 +27,7 @@ TEST(Bench, DISABLED_LstmEpoch) {
   const char* kind = std::getenv("SED_BENCH_MODEL");
   auto k = ParseModelKind(kind ? kind : "lstm");
   ASSERT_TRUE(k.ok());
+  if (Env("SED_BENCH_TUNE_MALLOC", 1)) TuneAllocatorForTraining();
   torch::manual_seed(1);
   Dataset train{torch::randn({n, t, 96}), torch::randint(0, 2, {n}, torch::kInt64)};
   Dataset val{torch::randn({n / 9, t, 96}), torch::randint(0, 2, {n / 9}, torch::kInt64)};

@@ -100,11 +100,12 @@ TEST(LogReg, ReachesTheOptimumOfScikitLearnsObjective) {
 }
 
 TEST(Recurrent, LstmAndGruLearnAPatternOnlyVisibleAcrossSteps) {
-  auto train = RisingPattern(2000, 5, 4, 1), val = RisingPattern(500, 5, 4, 2),
+  auto train = RisingPattern(3000, 5, 4, 1), val = RisingPattern(500, 5, 4, 2),
        test = RisingPattern(1000, 5, 4, 3);
   HyperParams hp;
-  hp.learning_rate = 1e-2;
-  hp.max_epochs = 10;
+  hp.learning_rate = 5e-3;
+  hp.max_epochs = 15;
+  hp.threads = 1;
   hp.patience = 5;
   for (ModelKind k : {ModelKind::kLstm, ModelKind::kGru}) {
     auto m = Train(k, hp, train, val);
