@@ -16,6 +16,7 @@
 
 #include <torch/torch.h>
 
+#include <cmath>
 #include <functional>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -56,13 +57,27 @@ class TrainedModel {
   // lr: {"iterations", "grad_norm", "loss", "converged", ...}; networks: {"epochs": [...],
   // "best_epoch", "stopped_epoch", "best_metric"}.
   const nlohmann::json& history() const { return history_; }
-  double temperature() const { return temperature_; }
-  void set_temperature(double t) { temperature_ = t; }
+  // Calibration: p(SED) = sigmoid(calib_a * (z_SED - z_engaged) + calib_b) from the logits z.
+  // Temperature scaling is calib_a = 1 / T, calib_b = 0; Platt scaling fits both. The decision
+  // threshold sigmoid(calib_b) is where the uncalibrated classes tie, so calibrating never changes a
+  // decision, only the confidence reported with it.
+  double temperature() const { return 1.0 / calib_a_; }
+  void set_temperature(double t) {
+    calib_a_ = 1.0 / t;
+    calib_b_ = 0.0;
+  }
+  void set_platt(double a, double b) {
+    calib_a_ = a;
+    calib_b_ = b;
+  }
+  double calib_a() const { return calib_a_; }
+  double calib_b() const { return calib_b_; }
+  double decision_threshold() const { return 1.0 / (1.0 + std::exp(-calib_b_)); }
 
   // [N, T, F] -> [N, 2] logits, evaluation mode, no gradient, in chunks. Throws c10::Error on a bad
   // shape (use the Status variants below across library boundaries).
   torch::Tensor Logits(const torch::Tensor& x) const;
-  // [N] calibrated p(SED) = softmax(logits / temperature)[:, 1].
+  // [N] calibrated p(SED) = sigmoid(calib_a * (z1 - z0) + calib_b).
   torch::Tensor PredictProba(const torch::Tensor& x) const;
   StatusOr<torch::Tensor> TryPredictProba(const torch::Tensor& x) const;
 
@@ -78,7 +93,7 @@ class TrainedModel {
   ModelKind kind_ = ModelKind::kLogReg;
   int window_blocks_ = 0, features_ = 0;
   HyperParams hp_;
-  double temperature_ = 1.0;
+  double calib_a_ = 1.0, calib_b_ = 0.0;
   nlohmann::json history_ = nlohmann::json::object();
   std::shared_ptr<SedNet> net_;
 };
@@ -94,6 +109,15 @@ StatusOr<TrainedModel> Train(ModelKind kind, const HyperParams& hp, const Datase
 constexpr double kMinTemperature = 1e-2;
 constexpr double kMaxTemperature = 1e2;
 StatusOr<double> FitTemperature(const TrainedModel& model, const Dataset& validation);
+
+// Platt scaling: the (a, b) minimising the mean NLL of sigmoid(a * (z1 - z0) + b) on `validation`
+// (Newton's method in float64, a tiny L2 on a and b for separable data). Unlike a temperature it
+// also removes the shift towards SED that class-weighted training gives the scores, so p(SED)
+// matches the observed frequency. Does not modify the model: call set_platt.
+struct PlattScaling {
+  double a = 1.0, b = 0.0;
+};
+StatusOr<PlattScaling> FitPlatt(const TrainedModel& model, const Dataset& validation);
 
 // Opt-in, process-wide: keeps glibc from returning large freed blocks to the OS after every batch
 // (mmap threshold 256 MiB, trim threshold 1 GiB). Measured: LSTM epoch at batch 1024 on 100k

@@ -30,7 +30,7 @@ def forward(self, x):
     x = torch.where(torch.isnan(x), self.norm_mean, x)
     x = (x - self.norm_mean) / self.norm_std
     z = self.logits(x)
-    return torch.softmax(z / self.temperature, 1)[:, 1]
+    return torch.sigmoid(self.calib_a * (z[:, 1] - z[:, 0]) + self.calib_b)
 )JIT";
 
 constexpr char kLogReg[] = R"JIT(
@@ -202,7 +202,8 @@ StatusOr<torch::jit::Module> BuildTorchScript(const TrainedModel& model, const N
     }
     m.register_buffer("norm_mean", norm.mean.detach().to(torch::kFloat32).contiguous().clone());
     m.register_buffer("norm_std", norm.stddev.detach().to(torch::kFloat32).contiguous().clone());
-    m.register_buffer("temperature", torch::tensor(static_cast<float>(model.temperature())));
+    m.register_buffer("calib_a", torch::tensor(static_cast<float>(model.calib_a())));
+    m.register_buffer("calib_b", torch::tensor(static_cast<float>(model.calib_b())));
     m.define(TorchScriptSource(model));
     m.eval();
     return m;
@@ -228,6 +229,9 @@ Status ExportTorchScript(const TrainedModel& model, const Normalizer& norm,
   meta["window_blocks"] = model.window_blocks();
   meta["features"] = model.features();
   meta["temperature"] = model.temperature();
+  meta["calibration"] = {{"a", model.calib_a()}, {"b", model.calib_b()},
+                         {"formula", "p = sigmoid(a * (z1 - z0) + b)"}};
+  meta["threshold"] = model.decision_threshold();
   meta["param_naming"] = kParamNaming;
   meta["parameters"] = shapes;
   meta["output"] = "p_sed [batch]";

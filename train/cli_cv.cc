@@ -16,6 +16,7 @@ struct CvFlags {
   ModelFlags model;
   double tau = 5, eta = 2;
   int folds = 3, draws = 10;
+  std::string calibration = "platt";
   std::string json, predictions, plots;
 };
 
@@ -45,6 +46,8 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
   cmd->add_option("--eta", f->eta, "Buffer, seconds (multiple of 0.5, <= tau)")->capture_default_str();
   cmd->add_option("--folds", f->folds, "Folds")->capture_default_str();
   cmd->add_option("--draws", f->draws, "Balanced test sets drawn per fold")->capture_default_str();
+  cmd->add_option("--calibration", f->calibration, "p(SED) calibration on the validation split")
+      ->check(CLI::IsMember({"platt", "temperature", "none"}))->capture_default_str();
   cmd->add_option("--json", f->json, "Write the report as JSON");
   cmd->add_option("--predictions", f->predictions, "Write every test window's p(SED) as CSV");
   cmd->add_option("--plots", f->plots, "Folder for PNG pictures (ROC, reliability diagram)");
@@ -59,6 +62,7 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
     o.seed = f->model.seed;
     o.folds = f->folds;
     o.balanced_draws = f->draws;
+    o.calibration = f->calibration;
     auto spec = MakeWindowSpec(f->tau, f->eta);
     ExitOnError(spec.status());
     o.spec = *spec;

@@ -135,12 +135,26 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
       if (progress) progress({f, options.folds, "epoch", e.epoch, e.max_epochs, e.train_loss, e.val_accuracy});
     });
     if (!model.ok()) return model.status().WithContext(where);
-    if (options.calibrate) {
+    {
+      auto p_val = model->TryPredictProba(d_val.x);
+      if (!p_val.ok()) return p_val.status().WithContext(where);
+      fr.validation_auc = RocAuc(ToFloats(*p_val), LabelsOf(w_val));
+    }
+    if (options.calibration == "platt") {
+      auto platt = models::FitPlatt(*model, d_val);
+      if (!platt.ok()) return platt.status().WithContext(where + ": calibration");
+      model->set_platt(platt->a, platt->b);
+    } else if (options.calibration == "temperature") {
       auto temperature = models::FitTemperature(*model, d_val);
       if (!temperature.ok()) return temperature.status().WithContext(where + ": calibration");
       model->set_temperature(*temperature);
+    } else if (options.calibration != "none") {
+      return Status::InvalidArgument("calibration must be platt, temperature or none, got '" +
+                                     options.calibration + "'");
     }
-    fr.temperature = model->temperature();
+    fr.calib_a = model->calib_a();
+    fr.calib_b = model->calib_b();
+    fr.threshold = model->decision_threshold();
     fr.history = model->history();
     d_train = {};  // free the training tensors before scoring
     if (progress) progress({f, options.folds, "evaluate", 0, 0, 0, 0});
@@ -148,7 +162,7 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     if (!p_test.ok()) return p_test.status().WithContext(where);
     const std::vector<float> p = ToFloats(*p_test);
     const std::vector<int8_t> y = LabelsOf(w_test);
-    const BalancedResult bal = BalancedEvaluation(p, y, options.threshold, options.balanced_draws,
+    const BalancedResult bal = BalancedEvaluation(p, y, fr.threshold, options.balanced_draws,
                                                   options.seed * 31 + static_cast<uint64_t>(f));
     fr.accuracy = bal.accuracy;
     fr.f1 = bal.f1;
@@ -187,7 +201,9 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
                      {"f1", f.f1},
                      {"auc", NanToZero(f.auc)},
                      {"ece", f.ece},
-                     {"temperature", f.temperature},
+                     {"calibration", {{"a", f.calib_a}, {"b", f.calib_b}}},
+                     {"threshold", f.threshold},
+                     {"validation_auc", NanToZero(f.validation_auc)},
                      {"confusion", ConfusionJson(f.confusion)},
                      {"train_windows", f.train_windows},
                      {"validation_windows", f.validation_windows},
@@ -209,7 +225,7 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
           {"eta", r.options.spec.eta},
           {"folds_count", r.options.folds},
           {"seed", r.options.seed},
-          {"threshold", r.options.threshold},
+          {"calibration", r.options.calibration},
           {"balanced_draws", r.options.balanced_draws},
           {"hyper_parameters", r.options.hp.ToJson()},
           {"accuracy", {{"mean", r.accuracy_mean}, {"sd", r.accuracy_sd}}},
@@ -233,13 +249,15 @@ void WritePredictionsCsv(const CvResult& r, const std::vector<InteractionData>& 
 
 void PrintCvResult(const CvResult& r, std::ostream& out) {
   out << std::fixed << std::setprecision(4);
-  out << models::ModelKindName(r.options.kind) << "  tau=" << r.options.spec.tau
-      << " eta=" << r.options.spec.eta << "  " << r.options.folds << "-fold cross-validation\n";
-  out << "fold  train  val   test   accuracy  f1      auc     ece     T\n";
+  out << models::ModelKindName(r.options.kind) << "  tau=" << std::setprecision(1)
+      << r.options.spec.tau << " eta=" << r.options.spec.eta << "  " << r.options.folds
+      << "-fold cross-validation, p(SED) calibration: " << r.options.calibration << "\n"
+      << std::setprecision(4);
+  out << "fold  train  val   test   accuracy  f1      auc     ece     threshold\n";
   for (const FoldResult& f : r.folds) {
     out << std::setw(4) << f.fold + 1 << std::setw(7) << f.train_windows << std::setw(6)
         << f.validation_windows << std::setw(7) << f.test_windows << "  " << f.accuracy << "    "
-        << f.f1 << "  " << f.auc << "  " << f.ece << "  " << std::setprecision(2) << f.temperature
+        << f.f1 << "  " << f.auc << "  " << f.ece << "  " << std::setprecision(3) << f.threshold
         << std::setprecision(4) << "\n";
   }
   out << "mean  accuracy " << r.accuracy_mean << " +- " << r.accuracy_sd << "   f1 " << r.f1_mean

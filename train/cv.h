@@ -29,8 +29,9 @@ struct CvOptions {
   uint64_t seed = 1;               // fold assignment, validation split, balanced draws, training
   double validation_fraction = 0.1;
   int balanced_draws = 10;
-  double threshold = 0.5;
-  bool calibrate = true;
+  // "platt" (default), "temperature" or "none". Decisions are taken at the model's threshold, where
+  // the uncalibrated classes tie (0.5 without calibration), so calibration changes no decision.
+  std::string calibration = "platt";
 };
 
 struct PredictionRow {
@@ -46,7 +47,9 @@ struct FoldResult {
   std::vector<std::string> train_ids, validation_ids, test_ids;
   int64_t train_windows = 0, validation_windows = 0, test_windows = 0;
   double train_sed_fraction = 0;
-  double accuracy = 0, f1 = 0, auc = 0, ece = 0, temperature = 1, seconds = 0;
+  double accuracy = 0, f1 = 0, auc = 0, ece = 0, seconds = 0;
+  double calib_a = 1, calib_b = 0, threshold = 0.5;
+  double validation_auc = 0;  // of the uncalibrated scores, on the validation split
   Confusion confusion;  // balanced, mean over draws
   FeatureStats stats;   // fitted on the training interactions
   nlohmann::json history;

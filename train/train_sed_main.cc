@@ -2,7 +2,13 @@
 #include <algorithm>
 #include <map>
 
+#include <unistd.h>
+
+#include <cstdlib>
+#include <cstring>
+
 #include "infer/runtime_info.h"
+#include "models/model.h"
 #include "infer/version.h"
 #include "train/cli.h"
 
@@ -43,7 +49,23 @@ void ExitOnError(const Status& status) {
 
 }  // namespace sed::cli
 
+namespace {
+
+// OpenMP reads OMP_WAIT_POLICY when LibTorch's runtime loads, before main(). Its default (active
+// spinning) made training 4x slower on this shared 2-core machine (docs/models.md), so unless the
+// user chose a policy, train_sed re-executes itself once with PASSIVE.
+void EnsurePassiveOpenMpWait(char** argv) {
+  if (std::getenv("OMP_WAIT_POLICY") != nullptr) return;
+  ::setenv("OMP_WAIT_POLICY", "PASSIVE", /*overwrite=*/1);
+  ::execv("/proc/self/exe", argv);
+  // execv failed (no /proc?): go on with the default policy.
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
+  EnsurePassiveOpenMpWait(argv);
+  sed::models::TuneAllocatorForTraining();
   CLI::App app{
       "train_sed: train and evaluate detectors of signs of engagement decrease (SED) in "
       "human-robot interaction, and export them for sed_daemon."};

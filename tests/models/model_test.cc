@@ -170,6 +170,32 @@ TEST(Calibration, FitTemperatureRecoversTheTrueScale) {
   EXPECT_NEAR(m->PredictProba(torch::ones({1, 1, 1}) * 2.5)[0].item<double>(), 0.7311, 0.01);
 }
 
+TEST(Calibration, FitPlattRecoversScaleAndShiftAndKeepsDecisions) {
+  auto m = TrainedModel::Create(ModelKind::kLogReg, HyperParams(), 1, 1);
+  ASSERT_TRUE(m.ok());
+  {
+    torch::NoGradGuard g;
+    for (auto& p : m->net().named_parameters()) p.value().fill_(p.key() == "lr_w" ? 1.0 : 0.0);
+  }
+  torch::manual_seed(10);
+  // Scores shifted towards SED, as class weighting leaves them: true p = sigmoid(0.5 z - 2).
+  auto x = 3 * torch::randn({40000, 1, 1});
+  auto y = torch::bernoulli(torch::sigmoid(x.flatten() * 0.5 - 2.0)).to(torch::kInt64);
+  auto platt = FitPlatt(*m, {x, y});
+  ASSERT_TRUE(platt.ok()) << platt.status().ToString();
+  EXPECT_NEAR(platt->a, 0.5, 0.05);
+  EXPECT_NEAR(platt->b, -2.0, 0.1);
+  m->set_platt(platt->a, platt->b);
+  // The decision threshold is where the raw scores tie (z = 0): no decision changes.
+  const double thr = m->decision_threshold();
+  EXPECT_NEAR(thr, 1.0 / (1.0 + std::exp(2.0)), 0.02);
+  EXPECT_GE(m->PredictProba(torch::full({1, 1, 1}, 1e-3))[0].item<double>(), thr);
+  EXPECT_LT(m->PredictProba(torch::full({1, 1, 1}, -1e-3))[0].item<double>(), thr);
+  // Scores that rank the classes the wrong way cannot be calibrated: an error, not a silent flip.
+  auto inverted = torch::bernoulli(torch::sigmoid(-x.flatten())).to(torch::kInt64);
+  EXPECT_EQ(FitPlatt(*m, {x, inverted}).status().code(), StatusCode::kFailedPrecondition);
+}
+
 TEST(TrainedModel, BadShapeIsAStatus) {
   auto m = TrainedModel::Create(ModelKind::kLstm, HyperParams(), 3, 96);
   ASSERT_TRUE(m.ok());

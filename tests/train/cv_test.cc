@@ -36,6 +36,9 @@ CvOptions LrOptions() {
   o.folds = 3;
   o.seed = 11;
   o.hp.lbfgs_max_iter = 100;
+  // Two validation interactions are too few for Platt scaling to be well defined on every fold of
+  // this tiny corpus; the temperature is, and still proves that calibration never sees test data.
+  o.calibration = "temperature";
   return o;
 }
 
@@ -94,7 +97,8 @@ TEST(CvTest, NoStatisticIsComputedWithTestData) {
     return h.dump();
   };
   EXPECT_EQ(without_timing(g0.history), without_timing(f0.history));
-  EXPECT_EQ(g0.temperature, f0.temperature);
+  EXPECT_EQ(g0.calib_a, f0.calib_a);
+  EXPECT_EQ(g0.calib_b, f0.calib_b);
   EXPECT_EQ(g0.test_windows, f0.test_windows);
 
   auto train_corrupted = RunCrossValidation(corrupt({f0.train_ids.front()}), o);
