@@ -46,6 +46,7 @@ using ProgressFn = std::function<void(const EpochReport&)>;
 
 class TrainedModel {
  public:
+  TrainedModel() = default;  // empty: holds no network until assigned from Create or Train
   // A freshly initialised, untrained model (seeded by hp.seed) in evaluation mode.
   static StatusOr<TrainedModel> Create(ModelKind kind, const HyperParams& hp, int window_blocks,
                                        int features);
@@ -88,7 +89,6 @@ class TrainedModel {
  private:
   friend StatusOr<TrainedModel> Train(ModelKind, const HyperParams&, const Dataset&, const Dataset&,
                                       const ProgressFn&);
-  TrainedModel() = default;
 
   ModelKind kind_ = ModelKind::kLogReg;
   int window_blocks_ = 0, features_ = 0;

@@ -69,6 +69,57 @@ std::vector<int> AssignFolds(const std::vector<InteractionData>& corpus, int fol
   return fold;
 }
 
+StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
+                                     const std::vector<int>& train, const std::vector<int>& validation,
+                                     const std::vector<int>& stats_from, const SplitOptions& options,
+                                     const SplitProgressFn& progress) {
+  TrainedSplit out;
+  out.stats = FeatureStats::Fit(corpus, stats_from);
+  const auto w_train = LabelledWindows(corpus, train, options.spec);
+  const auto w_val = LabelledWindows(corpus, validation, options.spec);
+  out.train_windows = static_cast<int64_t>(w_train.size());
+  out.validation_windows = static_cast<int64_t>(w_val.size());
+  if (w_train.empty() || w_val.empty()) {
+    return Status::InvalidArgument("no labelled window of " + std::to_string(options.spec.blocks()) +
+                                   " usable blocks in the " + (w_train.empty() ? "training" : "validation") +
+                                   " interactions (tau too long for this corpus?)");
+  }
+  models::Dataset d_val{out.stats.Apply(GatherWindows(corpus, w_val, options.spec)),
+                        WindowLabels(w_val)};
+  {
+    models::Dataset d_train{out.stats.Apply(GatherWindows(corpus, w_train, options.spec)),
+                            WindowLabels(w_train)};
+    out.train_sed_fraction = d_train.y.to(torch::kFloat64).mean().item<double>();
+    if (progress) progress(nullptr);
+    auto model = models::Train(options.kind, options.hp, d_train, d_val,
+                               [&](const models::EpochReport& e) {
+                                 if (progress) progress(&e);
+                               });
+    if (!model.ok()) return model.status();
+    out.model = std::move(*model);
+  }  // the training tensors are freed here
+  auto p_val = out.model.TryPredictProba(d_val.x);
+  if (!p_val.ok()) return p_val.status();
+  out.validation_y = LabelsOf(w_val);
+  out.validation_auc_raw = RocAuc(ToFloats(*p_val), out.validation_y);
+  if (options.calibration == "platt") {
+    auto platt = models::FitPlatt(out.model, d_val);
+    if (!platt.ok()) return platt.status().WithContext("calibration");
+    out.model.set_platt(platt->a, platt->b);
+  } else if (options.calibration == "temperature") {
+    auto temperature = models::FitTemperature(out.model, d_val);
+    if (!temperature.ok()) return temperature.status().WithContext("calibration");
+    out.model.set_temperature(*temperature);
+  } else if (options.calibration != "none") {
+    return Status::InvalidArgument("calibration must be platt, temperature or none, got '" +
+                                   options.calibration + "'");
+  }
+  auto p_cal = out.model.TryPredictProba(d_val.x);
+  if (!p_cal.ok()) return p_cal.status();
+  out.validation_p = ToFloats(*p_cal);
+  return out;
+}
+
 StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus,
                                       const CvOptions& options, const CvProgressFn& progress) {
   SED_RETURN_IF_ERROR(options.spec.Validate());
@@ -108,55 +159,33 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     fr.validation_ids = IdsOf(corpus, val);
     fr.test_ids = IdsOf(corpus, test);
 
-    // Statistics from the training folds only (training and validation interactions).
-    fr.stats = FeatureStats::Fit(corpus, rest);
-    const auto w_train = LabelledWindows(corpus, train, options.spec);
-    const auto w_val = LabelledWindows(corpus, val, options.spec);
-    const auto w_test = LabelledWindows(corpus, test, options.spec);
-    fr.train_windows = static_cast<int64_t>(w_train.size());
-    fr.validation_windows = static_cast<int64_t>(w_val.size());
-    fr.test_windows = static_cast<int64_t>(w_test.size());
     const std::string where = "fold " + std::to_string(f + 1) + "/" + std::to_string(options.folds);
-    if (w_train.empty() || w_val.empty() || w_test.empty()) {
+    const auto w_test = LabelledWindows(corpus, test, options.spec);
+    fr.test_windows = static_cast<int64_t>(w_test.size());
+    if (w_test.empty()) {
       return Status::InvalidArgument(where + ": no labelled window of " +
-                                     std::to_string(options.spec.blocks()) + " usable blocks in the " +
-                                     (w_train.empty() ? "training" : w_val.empty() ? "validation" : "test") +
-                                     " interactions (tau too long for this corpus?)");
+                                     std::to_string(options.spec.blocks()) +
+                                     " usable blocks in the test interactions (tau too long?)");
     }
-    models::Dataset d_train{fr.stats.Apply(GatherWindows(corpus, w_train, options.spec)),
-                            WindowLabels(w_train)};
-    models::Dataset d_val{fr.stats.Apply(GatherWindows(corpus, w_val, options.spec)),
-                          WindowLabels(w_val)};
-    fr.train_sed_fraction = d_train.y.to(torch::kFloat64).mean().item<double>();
-    models::HyperParams hp = options.hp;
-    hp.seed = options.seed + static_cast<uint64_t>(f);
-    if (progress) progress({f, options.folds, "train", 0, hp.max_epochs, 0, 0});
-    auto model = models::Train(options.kind, hp, d_train, d_val, [&](const models::EpochReport& e) {
-      if (progress) progress({f, options.folds, "epoch", e.epoch, e.max_epochs, e.train_loss, e.val_accuracy});
+    SplitOptions so{options.kind, options.hp, options.spec, options.calibration};
+    so.hp.seed = options.seed + static_cast<uint64_t>(f);
+    // Statistics from the training folds only (training and validation interactions).
+    auto split = TrainOnSplit(corpus, train, val, rest, so, [&](const models::EpochReport* e) {
+      if (!progress) return;
+      if (e == nullptr) progress({f, options.folds, "train", 0, so.hp.max_epochs, 0, 0});
+      else progress({f, options.folds, "epoch", e->epoch, e->max_epochs, e->train_loss, e->val_accuracy});
     });
-    if (!model.ok()) return model.status().WithContext(where);
-    {
-      auto p_val = model->TryPredictProba(d_val.x);
-      if (!p_val.ok()) return p_val.status().WithContext(where);
-      fr.validation_auc = RocAuc(ToFloats(*p_val), LabelsOf(w_val));
-    }
-    if (options.calibration == "platt") {
-      auto platt = models::FitPlatt(*model, d_val);
-      if (!platt.ok()) return platt.status().WithContext(where + ": calibration");
-      model->set_platt(platt->a, platt->b);
-    } else if (options.calibration == "temperature") {
-      auto temperature = models::FitTemperature(*model, d_val);
-      if (!temperature.ok()) return temperature.status().WithContext(where + ": calibration");
-      model->set_temperature(*temperature);
-    } else if (options.calibration != "none") {
-      return Status::InvalidArgument("calibration must be platt, temperature or none, got '" +
-                                     options.calibration + "'");
-    }
+    if (!split.ok()) return split.status().WithContext(where);
+    models::TrainedModel* model = &split->model;
+    fr.stats = split->stats;
+    fr.train_windows = split->train_windows;
+    fr.validation_windows = split->validation_windows;
+    fr.train_sed_fraction = split->train_sed_fraction;
+    fr.validation_auc = split->validation_auc_raw;
     fr.calib_a = model->calib_a();
     fr.calib_b = model->calib_b();
     fr.threshold = model->decision_threshold();
     fr.history = model->history();
-    d_train = {};  // free the training tensors before scoring
     if (progress) progress({f, options.folds, "evaluate", 0, 0, 0, 0});
     auto p_test = model->TryPredictProba(fr.stats.Apply(GatherWindows(corpus, w_test, options.spec)));
     if (!p_test.ok()) return p_test.status().WithContext(where);

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "models/hyper_params.h"
+#include "models/model.h"
 #include "train/corpus.h"
 #include "train/metrics.h"
 #include "train/windows.h"
@@ -77,6 +78,31 @@ struct CvProgress {
   double train_loss, val_accuracy;
 };
 using CvProgressFn = std::function<void(const CvProgress&)>;
+
+// One training run as the protocol does it, shared by cv (per fold) and fit (whole corpus): fit the
+// statistics on `stats_from`, make the labelled windows of `train` and `validation`, train with early
+// stopping on validation, calibrate on validation. `progress(nullptr)` announces the start, then one
+// call per epoch.
+struct SplitOptions {
+  models::ModelKind kind;
+  models::HyperParams hp;
+  WindowSpec spec;
+  std::string calibration = "platt";
+};
+struct TrainedSplit {
+  models::TrainedModel model;
+  FeatureStats stats;
+  int64_t train_windows = 0, validation_windows = 0;
+  double train_sed_fraction = 0;
+  double validation_auc_raw = 0;     // uncalibrated scores
+  std::vector<float> validation_p;   // calibrated
+  std::vector<int8_t> validation_y;
+};
+using SplitProgressFn = std::function<void(const models::EpochReport*)>;
+StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
+                                     const std::vector<int>& train, const std::vector<int>& validation,
+                                     const std::vector<int>& stats_from, const SplitOptions& options,
+                                     const SplitProgressFn& progress = {});
 
 StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus,
                                       const CvOptions& options, const CvProgressFn& progress = {});

@@ -1,0 +1,96 @@
+// train_sed fit: train on a whole corpus and export a self-contained TorchScript model.
+// train_sed predict: run an exported model over a corpus through the same pipeline as the daemon.
+#include <iostream>
+
+#include "train/atomic_file.h"
+#include "train/cli.h"
+#include "train/cli_common.h"
+#include "train/fit.h"
+
+namespace sed::cli {
+namespace {
+
+struct FitFlags {
+  CorpusFlags corpus;
+  ModelFlags model;
+  double tau = 5, eta = 2;
+  std::string out, calibration = "platt";
+};
+
+struct PredictFlags {
+  std::string model, corpus_dir, out;
+  std::vector<std::string> interactions;
+  CorpusFlags corpus;
+};
+
+const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
+  auto f = std::make_shared<FitFlags>();
+  auto* fit = app.add_subcommand("fit", "Train on the whole corpus and export a TorchScript model");
+  AddCorpusFlags(fit, &f->corpus);
+  AddModelFlags(fit, &f->model);
+  fit->add_option("--tau", f->tau, "Observation window, seconds")->capture_default_str();
+  fit->add_option("--eta", f->eta, "Buffer, seconds")->capture_default_str();
+  fit->add_option("--calibration", f->calibration, "platt, temperature or none")
+      ->check(CLI::IsMember({"platt", "temperature", "none"}))->capture_default_str();
+  fit->add_option("--out", f->out, "Model file to write (atomically), e.g. models/lstm.pt")->required();
+  fit->callback([f] {
+    auto corpus = LoadCorpusWithProgress(f->corpus);
+    ExitOnError(corpus.status());
+    FitOptions o;
+    auto kind = models::ParseModelKind(f->model.kind);
+    ExitOnError(kind.status());
+    o.kind = *kind;
+    o.hp = f->model.hp;
+    o.seed = f->model.seed;
+    o.calibration = f->calibration;
+    auto spec = MakeWindowSpec(f->tau, f->eta);
+    ExitOnError(spec.status());
+    o.spec = *spec;
+    std::shared_ptr<Progress> progress;
+    auto fitted = FitModel(*corpus, o, [&](const CvProgress& p) {
+      if (std::string(p.stage) == "train") progress = std::make_shared<Progress>("fit epochs", p.max_epochs);
+      else if (std::string(p.stage) == "epoch" && progress) {
+        char d[96];
+        std::snprintf(d, sizeof d, "loss %.4f  val acc %.4f", p.train_loss, p.val_accuracy);
+        progress->Update(p.epoch, d);
+      } else if (progress) progress->Done();
+    });
+    progress.reset();
+    ExitOnError(fitted.status());
+    ExitOnError(ExportFitted(*fitted, o, *corpus, f->corpus.dir, f->out));
+    std::cout << "wrote " << f->out << ": " << f->model.kind << " tau=" << f->tau << " eta=" << f->eta
+              << ", threshold " << fitted->model.decision_threshold() << "\n"
+              << "validation (" << fitted->validation_ids.size() << " interactions, "
+              << fitted->validation_windows << " windows): accuracy " << fitted->validation_accuracy
+              << ", balanced accuracy " << fitted->validation_balanced_accuracy << ", AUC "
+              << fitted->validation_auc << ", ECE " << fitted->validation_ece << "\n";
+  });
+
+  auto p = std::make_shared<PredictFlags>();
+  auto* predict = app.add_subcommand(
+      "predict", "Decisions of an exported model on a corpus, one row per full window (as the daemon)");
+  predict->add_option("--model", p->model, "Model file written by train_sed fit")->required();
+  predict->add_option("--corpus", p->corpus.dir, "Corpus folder")->required();
+  predict->add_option("--interaction", p->interactions, "Only these interactions (repeatable)");
+  predict->add_option("--opensmile-mapping", p->corpus.options.opensmile_mapping,
+                      "openSMILE column mapping (preset or JSON file)")->capture_default_str();
+  predict->add_option("--out", p->out, "CSV: interaction,t,t_label,label,p_sed ('-' = stdout)")->required();
+  predict->callback([p] {
+    auto model = LoadServingModel(p->model);
+    ExitOnError(model.status());
+    p->corpus.options.only = p->interactions;
+    auto corpus = LoadCorpusWithProgress(p->corpus);
+    ExitOnError(corpus.status());
+    auto rows = PredictCorpus(*model, *corpus);
+    ExitOnError(rows.status());
+    if (p->out == "-") {
+      WritePredictionRows(*rows, std::cout);
+    } else {
+      ExitOnError(WriteFileAtomically(p->out, [&](std::ostream& out) { WritePredictionRows(*rows, out); }));
+      std::cerr << "wrote " << rows->size() << " decisions to " << p->out << "\n";
+    }
+  });
+});
+
+}  // namespace
+}  // namespace sed::cli

@@ -1,0 +1,78 @@
+#pragma once
+// Training on a whole corpus for export (`train_sed fit`) and offline prediction with an exported
+// model (`train_sed predict`). fit holds out `validation_fraction` of the labelled interactions for
+// early stopping and calibration, fits the normalisation on all labelled interactions (there is no
+// test data here), trains, calibrates, and writes a self-contained TorchScript file whose
+// metadata says everything the daemon needs (docs/models.md). predict runs that file over every full
+// window of a corpus through the same feature pipeline: exactly the decisions the daemon makes.
+// Thread-safety: one call at a time per process.
+
+#include <nlohmann/json.hpp>
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "models/model.h"
+#include "models/torchscript_export.h"
+#include "train/corpus.h"
+#include "train/cv.h"
+#include "train/windows.h"
+
+namespace sed {
+
+struct FitOptions {
+  models::ModelKind kind = models::ModelKind::kLstm;
+  models::HyperParams hp;
+  WindowSpec spec;
+  uint64_t seed = 1;
+  double validation_fraction = 0.1;
+  std::string calibration = "platt";
+};
+
+struct FitResult {
+  models::TrainedModel model;
+  FeatureStats stats;
+  std::vector<std::string> train_ids, validation_ids;
+  int64_t train_windows = 0, validation_windows = 0;
+  // On the validation split, after calibration.
+  double validation_accuracy = 0, validation_balanced_accuracy = 0, validation_f1 = 0,
+         validation_auc = 0, validation_ece = 0;
+  nlohmann::json Metrics() const;
+};
+
+StatusOr<FitResult> FitModel(const std::vector<InteractionData>& corpus, const FitOptions& options,
+                             const CvProgressFn& progress = {});
+
+// A 64-bit FNV-1a fingerprint (hex) of the corpus as the pipeline saw it: interaction ids, block
+// indices, features and labels. Two corpora with the same fingerprint gave the same training data.
+std::string CorpusFingerprint(const std::vector<InteractionData>& corpus);
+
+// Writes the model atomically with its metadata (feature names, block length, tau, eta, threshold,
+// model kind, hyper-parameters, training metrics, corpus fingerprint, sedmon version).
+Status ExportFitted(const FitResult& fit, const FitOptions& options,
+                    const std::vector<InteractionData>& corpus, const std::string& corpus_dir,
+                    const std::string& path);
+
+// An exported model with the window it expects (from its metadata).
+struct ServingModel {
+  models::LoadedModel loaded;
+  WindowSpec spec;
+  double threshold = 0.5;
+  std::string kind;
+};
+// Loads and checks the metadata: feature names and block length must be this build's.
+StatusOr<ServingModel> LoadServingModel(const std::string& path);
+
+struct PredictionCsvRow {
+  std::string interaction;
+  double t, t_label;
+  int8_t label;
+  float p_sed;
+};
+// Every full window of the given interactions (all when empty), in time order.
+StatusOr<std::vector<PredictionCsvRow>> PredictCorpus(ServingModel& model,
+                                                      const std::vector<InteractionData>& corpus);
+// interaction,t,t_label,label,p_sed (label empty where none)
+void WritePredictionRows(const std::vector<PredictionCsvRow>& rows, std::ostream& out);
+
+}  // namespace sed
