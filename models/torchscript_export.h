@@ -17,12 +17,13 @@
 #include <string>
 
 #include "infer/status.h"
+#include "infer/model_file.h"
 #include "models/model.h"
 
 namespace sed::models {
 
-constexpr char kParamNaming[] = "sed-models-v1";
-constexpr char kMetadataFile[] = "metadata.json";
+using sed::kMetadataFile;
+using sed::kParamNaming;
 
 struct Normalizer {
   torch::Tensor mean;    // [F] float32, finite
@@ -41,15 +42,9 @@ StatusOr<torch::jit::Module> BuildTorchScript(const TrainedModel& model, const N
 Status ExportTorchScript(const TrainedModel& model, const Normalizer& norm,
                          const nlohmann::json& metadata, const std::string& path);
 
-struct LoadedModel {
-  torch::jit::Module module;
-  nlohmann::json metadata;
-};
-
-// NotFound for a missing file; InvalidArgument for a file that is not a sedmon TorchScript model.
-StatusOr<LoadedModel> LoadTorchScript(const std::string& path);
-
-// raw_windows [B, T, F] (NaN where missing) -> p(SED) [B] float32.
-StatusOr<torch::Tensor> RunTorchScript(LoadedModel& model, const torch::Tensor& raw_windows);
+// Loading and running a file is the runtime's job (infer/model_file.h); the names are kept here.
+using sed::LoadedModel;
+using sed::LoadTorchScript;
+using sed::RunTorchScript;
 
 }  // namespace sed::models

@@ -128,39 +128,6 @@ Status ExportFitted(const FitResult& fit, const FitOptions& options,
   return models::ExportTorchScript(fit.model, norm, meta, path);
 }
 
-StatusOr<ServingModel> LoadServingModel(const std::string& path) {
-  ServingModel m;
-  SED_ASSIGN_OR_RETURN(m.loaded, models::LoadTorchScript(path));
-  const nlohmann::json& meta = m.loaded.metadata;
-  auto need = [&](const char* key) -> Status {
-    if (!meta.contains(key)) {
-      return Status::InvalidArgument(path + ": metadata.json has no '" + key +
-                                     "' (not a model written by train_sed fit?)");
-    }
-    return Status::Ok();
-  };
-  for (const char* key : {"feature_names", "block_seconds", "tau", "eta", "threshold", "kind"}) {
-    SED_RETURN_IF_ERROR(need(key));
-  }
-  try {
-    if (meta.at("feature_names").get<std::vector<std::string>>() != BlockFeatureNames()) {
-      return Status::InvalidArgument(path + ": its feature names differ from this build's 96 (" +
-                                     "trained by another sedmon feature schema)");
-    }
-    if (std::fabs(meta.at("block_seconds").get<double>() - kBlockSeconds) > 1e-9) {
-      return Status::InvalidArgument(path + ": block length " +
-                                     std::to_string(meta.at("block_seconds").get<double>()) +
-                                     " s, this build integrates 0.5 s blocks");
-    }
-    SED_ASSIGN_OR_RETURN(m.spec, MakeWindowSpec(meta.at("tau").get<double>(), meta.at("eta").get<double>()));
-    m.threshold = meta.at("threshold").get<double>();
-    m.kind = meta.at("kind").get<std::string>();
-  } catch (const nlohmann::json::exception& e) {
-    return Status::InvalidArgument(path + ": metadata.json: " + e.what());
-  }
-  return m;
-}
-
 StatusOr<std::vector<PredictionCsvRow>> PredictCorpus(ServingModel& model,
                                                       const std::vector<InteractionData>& corpus) {
   std::vector<PredictionCsvRow> rows;
@@ -170,7 +137,7 @@ StatusOr<std::vector<PredictionCsvRow>> PredictCorpus(ServingModel& model,
       const size_t e = std::min(windows.size(), s + static_cast<size_t>(kPredictBatch));
       std::vector<WindowRef> batch(windows.begin() + static_cast<std::ptrdiff_t>(s),
                                    windows.begin() + static_cast<std::ptrdiff_t>(e));
-      auto p = models::RunTorchScript(model.loaded, GatherWindows(corpus, batch, model.spec));
+      auto p = model.Predict(GatherWindows(corpus, batch, model.spec));
       if (!p.ok()) return p.status().WithContext("interaction " + corpus[i].id);
       torch::Tensor pc = p->contiguous().to(torch::kFloat32);
       const float* pp = pc.data_ptr<float>();

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "models/model.h"
+#include "infer/serving_model.h"
 #include "models/torchscript_export.h"
 #include "train/corpus.h"
 #include "train/cv.h"
@@ -52,16 +53,6 @@ std::string CorpusFingerprint(const std::vector<InteractionData>& corpus);
 Status ExportFitted(const FitResult& fit, const FitOptions& options,
                     const std::vector<InteractionData>& corpus, const std::string& corpus_dir,
                     const std::string& path);
-
-// An exported model with the window it expects (from its metadata).
-struct ServingModel {
-  models::LoadedModel loaded;
-  WindowSpec spec;
-  double threshold = 0.5;
-  std::string kind;
-};
-// Loads and checks the metadata: feature names and block length must be this build's.
-StatusOr<ServingModel> LoadServingModel(const std::string& path);
 
 struct PredictionCsvRow {
   std::string interaction;

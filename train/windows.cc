@@ -5,37 +5,6 @@
 #include "infer/features.h"
 
 namespace sed {
-namespace {
-
-bool IsMultipleOfBlock(double x) {
-  const double k = x / kBlockSeconds;
-  return std::fabs(k - std::round(k)) < 1e-9;
-}
-
-}  // namespace
-
-int WindowSpec::blocks() const { return static_cast<int>(std::lround(tau / kBlockSeconds)) + 1; }
-int WindowSpec::eta_blocks() const { return static_cast<int>(std::lround(eta / kBlockSeconds)); }
-
-Status WindowSpec::Validate() const {
-  if (!(tau >= 0) || !(eta >= 0) || !IsMultipleOfBlock(tau) || !IsMultipleOfBlock(eta)) {
-    return Status::InvalidArgument("tau and eta must be non-negative multiples of 0.5 s (got tau=" +
-                                   std::to_string(tau) + ", eta=" + std::to_string(eta) + ")");
-  }
-  if (eta > tau) {
-    return Status::InvalidArgument("eta must not exceed tau (the labelled block t - eta must lie "
-                                   "in the window); got tau=" + std::to_string(tau) +
-                                   ", eta=" + std::to_string(eta));
-  }
-  return Status::Ok();
-}
-
-StatusOr<WindowSpec> MakeWindowSpec(double tau, double eta) {
-  WindowSpec spec{tau, eta};
-  SED_RETURN_IF_ERROR(spec.Validate());
-  return spec;
-}
-
 std::vector<WindowRef> AllWindows(const std::vector<InteractionData>& corpus, int interaction,
                                   const WindowSpec& spec) {
   std::vector<WindowRef> out;

@@ -14,18 +14,10 @@
 #include <vector>
 
 #include "infer/status.h"
+#include "infer/window.h"
 #include "train/corpus.h"
 
 namespace sed {
-
-struct WindowSpec {
-  double tau = 5.0;
-  double eta = 2.0;
-  int blocks() const;       // tau / 0.5 + 1
-  int eta_blocks() const;   // eta / 0.5
-  Status Validate() const;  // multiples of 0.5, 0 <= eta <= tau
-};
-StatusOr<WindowSpec> MakeWindowSpec(double tau, double eta);
 
 // One window: interaction (index into the corpus vector) and position of its last block.
 struct WindowRef {

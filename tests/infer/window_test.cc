@@ -1,0 +1,46 @@
+#include "infer/window.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace sed {
+namespace {
+
+Block MakeBlock(int64_t index, float value) {
+  Block b;
+  b.index = index;
+  b.features.fill(value);
+  return b;
+}
+
+TEST(WindowSpecTest, BlocksAndValidation) {
+  EXPECT_EQ((WindowSpec{5, 2}).blocks(), 11);
+  EXPECT_EQ((WindowSpec{5, 2}).eta_blocks(), 4);
+  EXPECT_EQ((WindowSpec{0, 0}).blocks(), 1);
+  EXPECT_FALSE(MakeWindowSpec(1.0, 1.5).ok());  // eta > tau
+  EXPECT_FALSE(MakeWindowSpec(1.2, 0).ok());    // not a multiple of 0.5
+  EXPECT_FALSE(MakeWindowSpec(-0.5, 0).ok());
+  EXPECT_TRUE(MakeWindowSpec(6, 5).ok());
+}
+
+TEST(WindowAssemblerTest, FullOnceEnoughBlocksThenSlides) {
+  WindowAssembler w(WindowSpec{1.0, 0.5});  // 3 blocks
+  EXPECT_FALSE(w.Push(MakeBlock(0, 0)));
+  EXPECT_FALSE(w.Push(MakeBlock(1, 1)));
+  EXPECT_TRUE(w.Push(MakeBlock(2, 2)));
+  std::vector<float> out(3 * kNumBlockFeatures);
+  w.CopyWindow(out.data());
+  EXPECT_EQ(out[0], 0);
+  EXPECT_EQ(out[kNumBlockFeatures], 1);
+  EXPECT_EQ(out[2 * kNumBlockFeatures], 2);
+  EXPECT_TRUE(w.Push(MakeBlock(3, std::nanf(""))));
+  w.CopyWindow(out.data());
+  EXPECT_EQ(out[0], 1);
+  EXPECT_TRUE(std::isnan(out[2 * kNumBlockFeatures]));
+  EXPECT_NEAR(w.MissingFraction(), 1.0 / 3.0, 1e-12);
+  EXPECT_EQ(w.last().index, 3);
+}
+
+}  // namespace
+}  // namespace sed
