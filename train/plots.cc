@@ -83,7 +83,7 @@ struct Axes {
 
 Status PlotRocCurves(const std::vector<NamedCurve>& curves, const std::string& title,
                      const std::string& path) {
-  cv::Mat img(560, 620, CV_8UC3, kWhite);
+  cv::Mat img(560, 680, CV_8UC3, kWhite);
   Axes ax{{70, 50, 440, 440}, 0, 1, 0, 1};
   ax.Draw(img, 5, 5, "%.1f", "%.1f");
   cv::line(img, ax.At(0, 0), ax.At(1, 1), kGrey, 1, cv::LINE_AA);
@@ -133,7 +133,7 @@ Status PlotHeatmap(const std::vector<std::vector<double>>& values,
   const int rows = static_cast<int>(values.size());
   const int cols = rows ? static_cast<int>(values[0].size()) : 0;
   const int cell = 64, left = 90, top = 80;
-  cv::Mat img(top + rows * cell + 60, left + cols * cell + 40, CV_8UC3, kWhite);
+  cv::Mat img(top + rows * cell + 60, std::max(left + cols * cell + 40, 640), CV_8UC3, kWhite);
   double lo = INFINITY, hi = -INFINITY;
   for (const auto& row : values) {
     for (double v : row) {
