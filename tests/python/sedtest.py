@@ -1,0 +1,61 @@
+"""Helpers shared by the Python-side tests: paths from the environment ctest sets, running
+train_sed, and reading `train_sed blocks` CSVs into windows exactly as docs/corpus.md defines them."""
+import csv
+import math
+import os
+import subprocess
+import tempfile
+
+BINARY_DIR = os.environ.get("SED_BINARY_DIR", os.path.join(os.path.dirname(__file__), "../../build"))
+TRAIN_SED = os.path.join(BINARY_DIR, "train", "train_sed")
+
+
+def run(*args):
+    """Runs train_sed with args; raises with its stderr on failure."""
+    p = subprocess.run([TRAIN_SED, *map(str, args)], capture_output=True, text=True)
+    if p.returncode != 0:
+        raise RuntimeError(f"train_sed {' '.join(map(str, args))} failed ({p.returncode}):\n{p.stderr}")
+    return p.stdout
+
+
+def small_corpus(interactions=12, seed=7, scale=0.3):
+    d = tempfile.mkdtemp(prefix="sedmon_py_")
+    corpus = os.path.join(d, "corpus")
+    run("corpus", "synth", "--out", corpus, "--interactions", interactions, "--seed", seed,
+        "--duration-scale", scale)
+    return d, corpus
+
+
+def read_blocks(path):
+    """{interaction: [(t, usable, label or None, [96 floats, nan where missing])]} in block order."""
+    out = {}
+    with open(path, newline="") as f:
+        r = csv.reader(f)
+        header = next(r)
+        assert header[:6] == ["interaction", "t", "usable", "label_a1", "label_a2", "label"], header
+        assert len(header) == 6 + 96
+        for row in r:
+            feats = [float(x) if x != "" else math.nan for x in row[6:]]
+            out.setdefault(row[0], []).append(
+                (float(row[1]), row[2] == "1", int(row[5]) if row[5] != "" else None, feats))
+    return out
+
+
+def labelled_windows(blocks, T, E):
+    """Windows of T blocks, all usable, labelled by block end - E: [(end_t, label, [T x 96])]."""
+    out = []
+    run_len = 0
+    for k, (t, usable, _, _) in enumerate(blocks):
+        run_len = run_len + 1 if usable else 0
+        if run_len < T:
+            continue
+        label = blocks[k - E][2]
+        if label is None:
+            continue
+        out.append((t, label, [b[3] for b in blocks[k - T + 1:k + 1]]))
+    return out
+
+
+def all_windows(blocks, T):
+    """Every full window (what predict and the daemon score): [(end_t, [T x 96])]."""
+    return [(blocks[k][0], [b[3] for b in blocks[k - T + 1:k + 1]]) for k in range(T - 1, len(blocks))]
