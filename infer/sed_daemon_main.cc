@@ -1,10 +1,16 @@
-// sed_daemon: serves an exported SED model to robots over TCP (proto/sed.proto).
+// sed_daemon: serves an exported SED model to robots over TCP (proto/sed.proto, docs/daemon.md).
 #include <CLI/CLI.hpp>
+#include <torch/torch.h>
 
 #include <cstdio>
+#include <memory>
 #include <string>
 
+#include "infer/client.h"
+#include "infer/log.h"
 #include "infer/runtime_info.h"
+#include "infer/scorer.h"
+#include "infer/server.h"
 #include "infer/version.h"
 
 int main(int argc, char** argv) {
@@ -13,11 +19,21 @@ int main(int argc, char** argv) {
   std::string model_path;
   std::string listen = "127.0.0.1:7450";
   int threads = 1;
+  int max_sessions = sed::kDefaultMaxSessions;
+  double idle_timeout_s = sed::kDefaultIdleTimeoutMs / 1000.0;
   bool info = false;
   app.add_option("--model", model_path, "Exported model (train_sed fit --out FILE.pt)");
   app.add_option("--listen", listen, "Address and port to listen on (loopback by default)")
       ->capture_default_str();
-  app.add_option("--threads", threads, "Network and inference threads")->check(CLI::Range(1, 64));
+  app.add_option("--threads", threads, "Network and inference threads")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  app.add_option("--max-sessions", max_sessions, "Concurrent sessions; more are refused")
+      ->check(CLI::Range(1, 1 << 20))
+      ->capture_default_str();
+  app.add_option("--idle-timeout-s", idle_timeout_s, "Close a session silent for this long")
+      ->check(CLI::Range(0.05, 86400.0))
+      ->capture_default_str();
   app.add_flag("--info", info, "Print the runtime (LibTorch, BLAS, threads) and exit");
   CLI11_PARSE(app, argc, argv);
 
@@ -26,7 +42,41 @@ int main(int argc, char** argv) {
                 sed::DescribeRuntime(sed::DetectRuntime()).c_str());
     return 0;
   }
+  if (model_path.empty()) {
+    std::fprintf(stderr, "sed_daemon: error: --model FILE.pt is required (see --help)\n");
+    return 2;
+  }
+  sed::ServerOptions options;
+  std::string error;
+  if (!sed::ParseHostPort(listen, &options.host, &options.port, &error)) {
+    std::fprintf(stderr, "sed_daemon: error: --listen %s\n", error.c_str());
+    return 2;
+  }
+  // One decision is a batch of one: intra-op threads only add overhead and contend with the
+  // network threads on a small box.
+  torch::set_num_threads(1);
   sed::LogRuntime();
-  std::fprintf(stderr, "sed_daemon: error: serving is not implemented yet (issue 5)\n");
-  return 2;
+  auto model = sed::LoadServedModel(model_path);
+  if (!model.ok()) {
+    std::fprintf(stderr, "sed_daemon: error: %s\n", model.status().ToString().c_str());
+    return 1;
+  }
+  sed::LogEvent(sed::LogLevel::kInfo, "model_loaded",
+                {{"path", model_path},
+                 {"model", (*model)->id},
+                 {"tau", std::to_string((*model)->spec.tau)},
+                 {"eta", std::to_string((*model)->spec.eta)},
+                 {"threshold", std::to_string((*model)->threshold)}});
+  options.threads = threads;
+  options.max_sessions = max_sessions;
+  options.model_path = model_path;
+  options.connection.session.idle_timeout_ms = static_cast<uint32_t>(idle_timeout_s * 1000);
+  std::unique_ptr<sed::Server> server;
+  sed::Status s = sed::Server::Create(options, *model, &server);
+  if (!s.ok()) {
+    std::fprintf(stderr, "sed_daemon: error: %s\n", s.ToString().c_str());
+    return 1;
+  }
+  server->Run();
+  return 0;
 }

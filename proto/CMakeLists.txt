@@ -1,7 +1,9 @@
 # sed_proto: C++ code generated from sed.proto, plus the Python module (build/python/sed_pb2.py).
 protobuf_generate_cpp(SED_PROTO_SRCS SED_PROTO_HDRS sed.proto)
 add_library(sed_proto STATIC ${SED_PROTO_SRCS} ${SED_PROTO_HDRS})
-target_include_directories(sed_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR}/..)
+# Installed with the client (infer/CMakeLists.txt): proto/sed.pb.h under <prefix>/include.
+target_include_directories(sed_proto PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/..> $<INSTALL_INTERFACE:include>)
 target_link_libraries(sed_proto PUBLIC protobuf::libprotobuf)
 set_target_properties(sed_proto PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # Generated code is not ours to fix.

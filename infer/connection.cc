@@ -1,0 +1,291 @@
+#include "infer/connection.h"
+
+#include <chrono>
+#include <cstring>
+
+#include "infer/frame_codec.h"
+#include "infer/log.h"
+
+namespace sed {
+namespace {
+
+constexpr size_t kReadChunk = 64 * 1024;
+
+int64_t NowUs() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+}  // namespace
+
+Connection::Connection(boost::asio::ip::tcp::socket socket, uint64_t id, ModelSource models,
+                       ConnectionOptions options, ClosedFn on_closed)
+    : socket_(std::move(socket)),
+      idle_timer_(socket_.get_executor()),
+      stall_timer_(socket_.get_executor()),
+      id_(id),
+      options_(std::move(options)),
+      session_(std::move(models), options_.session),
+      on_closed_(std::move(on_closed)) {
+  boost::system::error_code ec;
+  const auto ep = socket_.remote_endpoint(ec);
+  peer_ = ec ? "?" : ep.address().to_string() + ":" + std::to_string(ep.port());
+  socket_.set_option(boost::asio::ip::tcp::no_delay(true), ec);  // decisions are small and urgent
+  if (options_.socket_send_buffer_bytes > 0) {
+    socket_.set_option(boost::asio::socket_base::send_buffer_size(options_.socket_send_buffer_bytes),
+                       ec);
+  }
+}
+
+void Connection::Start() {
+  boost::asio::dispatch(socket_.get_executor(), [self = shared_from_this()] {
+    self->started_us_ = NowUs();
+    LogEvent(LogLevel::kInfo, "connection_open",
+             {{"conn", std::to_string(self->id_)}, {"peer", self->peer_}});
+    self->ArmIdleTimer();
+    self->DoRead();
+  });
+}
+
+void Connection::Stop() {
+  boost::asio::dispatch(socket_.get_executor(), [self = shared_from_this()] {
+    if (self->closed_ || self->session_.closed()) return;
+    self->replies_.clear();
+    self->session_.Shutdown(&self->replies_);
+    self->Send(&self->replies_);
+    self->input_done_ = true;
+    boost::system::error_code ignored;
+    self->socket_.shutdown(boost::asio::ip::tcp::socket::shutdown_receive, ignored);
+    self->MaybeFinish();
+  });
+}
+
+void Connection::Reject(const std::string& why) {
+  boost::asio::dispatch(socket_.get_executor(), [self = shared_from_this(), why] {
+    self->started_us_ = NowUs();
+    LogEvent(LogLevel::kWarn, "connection_rejected",
+             {{"conn", std::to_string(self->id_)}, {"peer", self->peer_}, {"why", why}});
+    self->replies_.clear();
+    self->session_.Fail(v1::Error::RESOURCE_EXHAUSTED, why, &self->replies_);
+    self->Send(&self->replies_);
+    self->input_done_ = true;
+    self->MaybeFinish();
+  });
+}
+
+void Connection::DoRead() {
+  if (reading_ || paused_ || input_done_ || closed_) return;
+  if (in_.size() < in_size_ + kReadChunk) in_.resize(in_size_ + kReadChunk);
+  reading_ = true;
+  socket_.async_read_some(
+      boost::asio::buffer(in_.data() + in_size_, kReadChunk),
+      [self = shared_from_this()](const boost::system::error_code& ec, size_t n) {
+        self->OnRead(ec, n);
+      });
+}
+
+void Connection::OnRead(const boost::system::error_code& ec, size_t n) {
+  reading_ = false;
+  if (closed_) return;
+  if (ec) {
+    input_done_ = true;
+    if (session_.closed()) {  // we stopped reading on purpose (Stop, fatal error)
+      MaybeFinish();
+      return;
+    }
+    if (ec == boost::asio::error::eof) {
+      if (in_size_ > 0) {
+        replies_.clear();
+        session_.Fail(v1::Error::BAD_FRAME,
+                      "byte " + std::to_string(stream_offset_) +
+                          ": the connection ended inside a frame (" + std::to_string(in_size_) +
+                          " bytes of it received)",
+                      &replies_);
+        Send(&replies_);
+        MaybeFinish();
+        return;
+      }
+      CloseNow(session_.welcomed() ? "client closed without end" : "client closed");
+      return;
+    }
+    CloseNow("read error: " + ec.message());
+    return;
+  }
+  in_size_ += n;
+  last_read_us_ = NowUs();
+  ProcessInput();
+  DoRead();
+}
+
+void Connection::ProcessInput() {
+  size_t pos = 0;
+  while (!session_.closed() && queue_.size() < options_.session.max_queued_messages) {
+    Frame frame;
+    std::string error;
+    const DecodeResult r = DecodeFrame(in_.data() + pos, in_.data() + in_size_, &frame, &error,
+                                       options_.session.max_frame_bytes);
+    if (r == DecodeResult::kNeedMore) break;
+    replies_.clear();
+    if (r == DecodeResult::kBad) {
+      // "byte N" in the decoder's message is relative to the frame; make it absolute.
+      session_.Fail(v1::Error::BAD_FRAME,
+                    "frame at stream byte " + std::to_string(stream_offset_ + pos) + ": " + error,
+                    &replies_);
+      Send(&replies_);
+      break;
+    }
+    session_.OnFrame(frame.payload, frame.size, last_read_us_, &replies_);
+    Send(&replies_);
+    pos += frame.consumed;
+  }
+  if (pos > 0) {
+    std::memmove(in_.data(), in_.data() + pos, in_size_ - pos);
+    in_size_ -= pos;
+    stream_offset_ += pos;
+  }
+  if (session_.closed()) {
+    input_done_ = true;
+    MaybeFinish();
+    return;
+  }
+  if (queue_.size() >= options_.session.max_queued_messages && !paused_) {
+    paused_ = true;
+    LogEvent(LogLevel::kWarn, "backpressure",
+             {{"conn", std::to_string(id_)}, {"queued", std::to_string(queue_.size())}});
+    stall_timer_.expires_after(std::chrono::milliseconds(options_.slow_reader_timeout_ms));
+    stall_timer_.async_wait(
+        [self = shared_from_this()](const boost::system::error_code& e) { self->OnStallTimer(e); });
+  }
+}
+
+void Connection::Send(std::vector<v1::ServerMessage>* messages) {
+  LogErrors(*messages);
+  for (const v1::ServerMessage& m : *messages) {
+    std::string frame;
+    if (!AppendFrame(m, &frame, options_.session.max_frame_bytes)) continue;  // cannot happen: ours are small
+    queue_.push_back(std::move(frame));
+  }
+  messages->clear();
+  DoWrite();
+}
+
+void Connection::DoWrite() {
+  if (writing_ || queue_.empty() || closed_) return;
+  writing_ = true;
+  boost::asio::async_write(
+      socket_, boost::asio::buffer(queue_.front()),
+      [self = shared_from_this()](const boost::system::error_code& ec, size_t n) {
+        self->OnWrite(ec, n);
+      });
+}
+
+void Connection::OnWrite(const boost::system::error_code& ec, size_t) {
+  writing_ = false;
+  if (closed_) return;
+  if (ec) {
+    CloseNow("write error: " + ec.message());
+    return;
+  }
+  queue_.pop_front();
+  if (paused_ && queue_.size() <= options_.session.max_queued_messages / 2) {
+    paused_ = false;
+    stall_timer_.cancel();
+    ProcessInput();  // frames already buffered first
+    DoRead();
+  }
+  DoWrite();
+  MaybeFinish();
+}
+
+void Connection::ArmIdleTimer() {
+  idle_timer_.expires_after(std::chrono::milliseconds(options_.session.idle_timeout_ms));
+  idle_timer_.async_wait(
+      [self = shared_from_this()](const boost::system::error_code& ec) { self->OnIdleTimer(ec); });
+}
+
+void Connection::OnIdleTimer(const boost::system::error_code& ec) {
+  if (ec || closed_ || input_done_) return;
+  const int64_t idle_us = NowUs() - (last_read_us_ > 0 ? last_read_us_ : started_us_);
+  const int64_t limit_us = static_cast<int64_t>(options_.session.idle_timeout_ms) * 1000;
+  if (idle_us < limit_us || paused_) {  // data came meanwhile, or the stall timer is in charge
+    idle_timer_.expires_after(std::chrono::microseconds(paused_ ? limit_us : limit_us - idle_us));
+    idle_timer_.async_wait(
+        [self = shared_from_this()](const boost::system::error_code& e) { self->OnIdleTimer(e); });
+    return;
+  }
+  replies_.clear();
+  session_.Fail(v1::Error::RESOURCE_EXHAUSTED,
+                "nothing received for " + std::to_string(options_.session.idle_timeout_ms) +
+                    " ms (idle timeout)",
+                &replies_);
+  Send(&replies_);
+  input_done_ = true;
+  boost::system::error_code ignored;
+  socket_.shutdown(boost::asio::ip::tcp::socket::shutdown_receive, ignored);
+  MaybeFinish();
+}
+
+void Connection::OnStallTimer(const boost::system::error_code& ec) {
+  if (ec || closed_ || !paused_) return;
+  replies_.clear();
+  session_.Fail(v1::Error::RESOURCE_EXHAUSTED,
+                "the client has not read its decisions for " +
+                    std::to_string(options_.slow_reader_timeout_ms) + " ms (" +
+                    std::to_string(queue_.size()) + " messages queued)",
+                &replies_);
+  LogErrors(replies_);
+  // The client is not reading: the error cannot be delivered behind a full socket; close now.
+  CloseNow("slow reader");
+}
+
+void Connection::MaybeFinish() {
+  if (closed_ || !session_.closed() || writing_ || !queue_.empty()) return;
+  CloseNow(close_reason_.empty() ? "session over" : close_reason_);
+}
+
+void Connection::CloseNow(const std::string& reason) {
+  if (closed_) return;
+  closed_ = true;
+  boost::system::error_code ignored;
+  socket_.shutdown(boost::asio::ip::tcp::socket::shutdown_both, ignored);
+  socket_.close(ignored);
+  idle_timer_.cancel();
+  stall_timer_.cancel();
+  LogEvent(LogLevel::kInfo, "connection_close",
+           {{"conn", std::to_string(id_)},
+            {"peer", peer_},
+            {"reason", reason},
+            {"robot", session_.robot_id()},
+            {"session", session_.session_id()},
+            {"frames", std::to_string(session_.frames())},
+            {"samples", std::to_string(session_.samples_received())},
+            {"rejected", std::to_string(session_.samples_rejected())},
+            {"decisions", std::to_string(session_.decisions_sent())},
+            {"errors", std::to_string(session_.errors_sent())},
+            {"unsent", std::to_string(queue_.size())},
+            {"duration_ms", std::to_string((NowUs() - started_us_) / 1000)}});
+  if (on_closed_) on_closed_(id_);
+}
+
+void Connection::LogErrors(const std::vector<v1::ServerMessage>& messages) {
+  for (const v1::ServerMessage& m : messages) {
+    if (m.has_welcome()) {
+      LogEvent(LogLevel::kInfo, "hello",
+               {{"conn", std::to_string(id_)},
+                {"robot", session_.robot_id()},
+                {"session", session_.session_id()},
+                {"model", m.welcome().model_id()}});
+    } else if (m.has_error()) {
+      LogEvent(m.error().fatal() ? LogLevel::kWarn : LogLevel::kInfo, "client_error",
+               {{"conn", std::to_string(id_)},
+                {"code", v1::Error::Code_Name(m.error().code())},
+                {"fatal", m.error().fatal() ? "true" : "false"},
+                {"message", m.error().message()}});
+    } else if (m.has_goodbye()) {
+      close_reason_ = m.goodbye().reason();
+    }
+  }
+}
+
+}  // namespace sed

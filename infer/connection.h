@@ -1,0 +1,87 @@
+#pragma once
+// One client connection of the daemon (Boost.Asio, after the Asio HTTP server and Beast's advanced
+// server): it owns its socket, a Session (infer/session.h) and a bounded outgoing queue, and keeps
+// itself alive through shared_from_this for as long as an operation is pending. Every handler runs
+// on the connection's strand (the socket's executor), so the Session needs no lock.
+//
+// Reading: bytes -> DecodeFrame -> Session::OnFrame -> replies queued. One write in flight, the rest
+// queued. Queue policy (docs/daemon.md): when max_queued_messages replies wait, the connection stops
+// reading (backpressure: TCP then slows the client) and resumes at half; if it stays paused for
+// slow_reader_timeout_ms the client is not reading, and it gets a fatal RESOURCE_EXHAUSTED (best
+// effort) and is closed. The bound is soft by the replies of one frame. A client silent for
+// idle_timeout_ms is closed the same way. After a fatal error, Goodbye or Stop() the connection
+// writes what is queued and closes.
+// Thread-safety: Start and Stop may be called from any thread; the rest runs on the strand.
+
+#include <boost/asio.hpp>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "infer/session.h"
+
+namespace sed {
+
+struct ConnectionOptions {
+  SessionOptions session;  // also holds the frame size, idle timeout and queue depth in force
+  int slow_reader_timeout_ms = kSlowReaderTimeoutMs;
+  int socket_send_buffer_bytes = 0;  // SO_SNDBUF; 0 keeps the system's (tests make it small)
+};
+
+class Connection : public std::enable_shared_from_this<Connection> {
+ public:
+  using ClosedFn = std::function<void(uint64_t id)>;
+  // REQUIRES: socket's executor is a strand (acceptor.async_accept(make_strand(io), ...)).
+  Connection(boost::asio::ip::tcp::socket socket, uint64_t id, ModelSource models,
+             ConnectionOptions options, ClosedFn on_closed);
+
+  void Start();
+  // Graceful stop: queued decisions, then Error(SHUTTING_DOWN) and Goodbye, then close.
+  void Stop();
+  // Refuses the connection (too many sessions): a fatal error and Goodbye, then close.
+  void Reject(const std::string& why);
+
+  uint64_t id() const { return id_; }
+
+ private:
+  void DoRead();
+  void OnRead(const boost::system::error_code& ec, size_t n);
+  void ProcessInput();
+  void Send(std::vector<v1::ServerMessage>* messages);
+  void DoWrite();
+  void OnWrite(const boost::system::error_code& ec, size_t n);
+  void ArmIdleTimer();
+  void OnIdleTimer(const boost::system::error_code& ec);
+  void OnStallTimer(const boost::system::error_code& ec);
+  void MaybeFinish();   // closes once the session is over and the queue is written
+  void CloseNow(const std::string& reason);
+  void LogErrors(const std::vector<v1::ServerMessage>& messages);
+
+  boost::asio::ip::tcp::socket socket_;
+  boost::asio::steady_timer idle_timer_, stall_timer_;
+  const uint64_t id_;
+  std::string peer_;
+  ConnectionOptions options_;
+  Session session_;
+  ClosedFn on_closed_;
+
+  std::vector<uint8_t> in_;   // received bytes [0, in_size_) not yet decoded
+  size_t in_size_ = 0;
+  uint64_t stream_offset_ = 0;  // bytes of the stream before in_[0], for error messages
+  int64_t last_read_us_ = 0;
+  bool reading_ = false;      // a read is in flight
+  bool paused_ = false;       // queue full: not reading
+  bool input_done_ = false;   // EOF or session closed: no more reads
+  bool closed_ = false;
+
+  std::deque<std::string> queue_;  // encoded frames; front() is being written when writing_
+  bool writing_ = false;
+  std::vector<v1::ServerMessage> replies_;  // scratch
+  int64_t started_us_ = 0;
+  std::string close_reason_;
+};
+
+}  // namespace sed

@@ -1,0 +1,46 @@
+#pragma once
+// Every limit of the daemon and of the wire protocol, in one place (docs/daemon.md, "Limits"). The
+// daemon reports the per-session ones to each client in Welcome.limits. Each has a test that crosses
+// it (tests/infer/frame_codec_test.cc, session_test.cc, server_test.cc).
+// Thread-safety: constants only.
+
+#include <cstddef>
+#include <cstdint>
+
+namespace sed {
+
+// Largest payload of one frame (the varint32 length prefix excluded), both directions. A longer
+// length prefix is a fatal BAD_FRAME: the stream cannot be resynchronised without reading it.
+constexpr uint32_t kMaxFrameBytes = 1u << 20;  // 1 MiB
+// A varint32 takes at most 5 bytes.
+constexpr size_t kMaxFrameHeaderBytes = 5;
+
+// Concurrent sessions (connections) a daemon serves; --max-sessions overrides. The next connection
+// gets a fatal RESOURCE_EXHAUSTED error and is closed.
+constexpr int kDefaultMaxSessions = 4096;
+
+// A session that sends nothing for this long gets a fatal RESOURCE_EXHAUSTED error and is closed;
+// --idle-timeout-s overrides.
+constexpr int kDefaultIdleTimeoutMs = 30'000;
+
+// Outgoing messages queued per connection (one write in flight, the rest queued). When the queue
+// holds this many, the daemon stops reading that connection (backpressure) until it drains to half.
+constexpr size_t kMaxQueuedMessages = 256;
+// A connection whose reading stays paused this long (a client that does not read its decisions) is
+// closed with a fatal RESOURCE_EXHAUSTED error (sent best effort).
+constexpr int kSlowReaderTimeoutMs = 10'000;
+
+// Samples per second of the session's own clock (robot time), checked per 500 ms block: at most
+// kMaxSamplesPerSecond / 2 samples land in one block; the rest are dropped with a non-fatal
+// RESOURCE_EXHAUSTED error. Real rates are about 150 per second (OpenFace 30 Hz, openSMILE 100 Hz,
+// robot topics 10 Hz, dialog events).
+constexpr uint32_t kMaxSamplesPerSecond = 2000;
+
+// Non-fatal errors a session may cause before it is closed (a client stuck in a loop of bad samples
+// would otherwise make the daemon write an error per sample forever).
+constexpr uint32_t kMaxErrorsPerSession = 1000;
+
+// On SIGTERM/SIGINT, how long the daemon waits for the last decisions and Goodbyes to be written.
+constexpr int kShutdownGraceMs = 2'000;
+
+}  // namespace sed

@@ -1,0 +1,188 @@
+#include "infer/server.h"
+
+#include "infer/log.h"
+
+namespace sed {
+
+namespace asio = boost::asio;
+using asio::ip::tcp;
+
+Server::Server(ServerOptions options, std::shared_ptr<const ServedModel> model)
+    : options_(std::move(options)),
+      io_(options_.threads),
+      strand_(asio::make_strand(io_)),
+      acceptor_(io_),
+      signals_(strand_),
+      grace_timer_(strand_),
+      model_(std::move(model)) {
+  if (!options_.loader) options_.loader = LoadServedModel;
+}
+
+Server::~Server() = default;
+
+Status Server::Create(ServerOptions options, std::shared_ptr<const ServedModel> model,
+                      std::unique_ptr<Server>* server) {
+  if (!model) return Status::InvalidArgument("no model to serve");
+  std::unique_ptr<Server> s(new Server(std::move(options), std::move(model)));
+  boost::system::error_code ec;
+  const asio::ip::address address = asio::ip::make_address(s->options_.host, ec);
+  if (ec) {
+    return Status::InvalidArgument("--listen: '" + s->options_.host +
+                                   "' is not an IP address: " + ec.message());
+  }
+  const tcp::endpoint endpoint(address, s->options_.port);
+  const std::string where = s->options_.host + ":" + std::to_string(s->options_.port);
+  s->acceptor_.open(endpoint.protocol(), ec);
+  if (!ec) s->acceptor_.set_option(tcp::acceptor::reuse_address(true), ec);
+  if (!ec) s->acceptor_.bind(endpoint, ec);
+  if (!ec) s->acceptor_.listen(asio::socket_base::max_listen_connections, ec);
+  if (ec) return Status::IoError("cannot listen on " + where + ": " + ec.message());
+  s->port_ = s->acceptor_.local_endpoint().port();
+  if (s->options_.handle_signals) {
+    s->signals_.add(SIGINT);
+    s->signals_.add(SIGTERM);
+    s->signals_.add(SIGHUP);
+  }
+  *server = std::move(s);
+  return Status::Ok();
+}
+
+void Server::Run() {
+  {
+    const auto m = model();
+    LogEvent(LogLevel::kInfo, "listening",
+             {{"address", options_.host + ":" + std::to_string(port_)},
+              {"model", m->id},
+              {"threads", std::to_string(options_.threads)},
+              {"max_sessions", std::to_string(options_.max_sessions)},
+              {"idle_timeout_ms", std::to_string(options_.connection.session.idle_timeout_ms)}});
+  }
+  DoAccept();
+  if (options_.handle_signals) DoWaitSignal();
+  std::vector<std::thread> pool;
+  for (int i = 1; i < options_.threads; ++i) pool.emplace_back([this] { io_.run(); });
+  io_.run();
+  for (std::thread& t : pool) t.join();
+  LogEvent(LogLevel::kInfo, "stopped", {{"open_sessions", std::to_string(sessions())}});
+}
+
+void Server::DoAccept() {
+  acceptor_.async_accept(asio::make_strand(io_),
+                         [this](const boost::system::error_code& ec, tcp::socket socket) {
+                           OnAccept(ec, std::move(socket));
+                         });
+}
+
+void Server::OnAccept(const boost::system::error_code& ec, tcp::socket socket) {
+  if (ec == asio::error::operation_aborted || !acceptor_.is_open()) return;
+  if (ec) {
+    // EMFILE and the like: log, and keep accepting (the next attempt may succeed).
+    LogEvent(LogLevel::kError, "accept_failed", {{"error", ec.message()}});
+    DoAccept();
+    return;
+  }
+  std::shared_ptr<Connection> conn;
+  bool reject = false;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (stopping_) return;
+    const uint64_t id = next_id_++;
+    reject = static_cast<int>(connections_.size()) >= options_.max_sessions;
+    conn = std::make_shared<Connection>(
+        std::move(socket), id, [this] { return model(); }, options_.connection,
+        [this](uint64_t closed) { OnClosed(closed); });
+    connections_[id] = conn;
+  }
+  if (reject) {
+    conn->Reject("the daemon serves at most " + std::to_string(options_.max_sessions) +
+                 " sessions (--max-sessions); try again later");
+  } else {
+    conn->Start();
+  }
+  DoAccept();
+}
+
+void Server::DoWaitSignal() {
+  signals_.async_wait([this](const boost::system::error_code& ec, int signo) {
+    if (ec) return;
+    if (signo == SIGHUP) {
+      LogEvent(LogLevel::kInfo, "signal", {{"signal", "SIGHUP"}, {"action", "reload"}});
+      Status s = Reload();
+      (void)s;  // logged by Reload
+      DoWaitSignal();
+      return;
+    }
+    LogEvent(LogLevel::kInfo, "signal",
+             {{"signal", signo == SIGTERM ? "SIGTERM" : "SIGINT"}, {"action", "shutdown"}});
+    StopOnIoThread();
+  });
+}
+
+void Server::Stop() {
+  asio::post(strand_, [this] { StopOnIoThread(); });
+}
+
+void Server::StopOnIoThread() {
+  std::vector<std::shared_ptr<Connection>> open;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (stopping_) return;
+    stopping_ = true;
+    for (auto& [id, weak] : connections_) {
+      if (auto c = weak.lock()) open.push_back(std::move(c));
+    }
+  }
+  LogEvent(LogLevel::kInfo, "shutdown_begin", {{"open_sessions", std::to_string(open.size())}});
+  boost::system::error_code ignored;
+  acceptor_.close(ignored);
+  signals_.cancel(ignored);
+  for (auto& c : open) c->Stop();
+  if (open.empty()) return;
+  grace_timer_.expires_after(std::chrono::milliseconds(kShutdownGraceMs));
+  grace_timer_.async_wait([this](const boost::system::error_code& ec) {
+    if (ec) return;
+    LogEvent(LogLevel::kWarn, "shutdown_grace_expired",
+             {{"open_sessions", std::to_string(sessions())}});
+    io_.stop();
+  });
+}
+
+void Server::OnClosed(uint64_t id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  connections_.erase(id);
+  if (stopping_ && connections_.empty()) {
+    asio::post(strand_, [this] { grace_timer_.cancel(); });
+  }
+}
+
+Status Server::Reload() {
+  if (options_.model_path.empty()) {
+    return Status::FailedPrecondition("no model file to reload (the daemon was given a model object)");
+  }
+  StatusOr<std::shared_ptr<const ServedModel>> loaded = options_.loader(options_.model_path);
+  if (!loaded.ok()) {
+    LogEvent(LogLevel::kError, "reload_failed",
+             {{"path", options_.model_path},
+              {"error", loaded.status().ToString()},
+              {"serving", model()->id}});
+    return loaded.status();
+  }
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    model_ = *loaded;
+  }
+  LogEvent(LogLevel::kInfo, "reload_ok", {{"path", options_.model_path}, {"model", (*loaded)->id}});
+  return Status::Ok();
+}
+
+std::shared_ptr<const ServedModel> Server::model() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return model_;
+}
+
+size_t Server::sessions() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return connections_.size();
+}
+
+}  // namespace sed

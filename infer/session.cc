@@ -1,0 +1,294 @@
+#include "infer/session.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include "infer/features.h"
+#include "infer/version.h"
+
+namespace sed {
+namespace {
+
+int64_t SteadyNowUs() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+// Constant-time comparison: the time taken does not depend on where the strings differ.
+bool SameToken(const std::string& a, const std::string& b) {
+  unsigned char diff = a.size() == b.size() ? 0 : 1;
+  const size_t n = a.size() < b.size() ? a.size() : b.size();
+  for (size_t i = 0; i < n; ++i) diff |= static_cast<unsigned char>(a[i] ^ b[i]);
+  return diff == 0;
+}
+
+std::string Num(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", x);
+  return buf;
+}
+
+}  // namespace
+
+void FillSchema(v1::Welcome* welcome) {
+  for (StreamId id : kAllStreams) {
+    const StreamInfo& info = GetStreamInfo(id);
+    v1::StreamSchema* s = welcome->add_schema();
+    s->set_stream(static_cast<v1::Stream>(static_cast<int>(id)));
+    for (int i = 0; i < info.width; ++i) s->add_values(RawFeatureNames()[info.first_feature + i]);
+  }
+}
+
+Session::Session(ModelSource models, SessionOptions options)
+    : models_(std::move(models)), options_(std::move(options)) {
+  if (!options_.now_us) options_.now_us = SteadyNowUs;
+}
+
+const std::string& Session::model_id() const {
+  static const std::string kNone;
+  return model_ ? model_->id : kNone;
+}
+
+void Session::OnFrame(const uint8_t* payload, size_t size, int64_t received_us,
+                      std::vector<v1::ServerMessage>* out) {
+  if (closed_) return;
+  v1::ClientMessage message;
+  if (!message.ParseFromArray(payload, static_cast<int>(size))) {
+    ++frames_;
+    Error(v1::Error::BAD_FRAME,
+          "frame " + std::to_string(frames_) + ": " + std::to_string(size) +
+              " bytes that are not a valid sed.v1.ClientMessage (ignored)",
+          out);
+    return;
+  }
+  OnMessage(message, received_us, out);
+}
+
+void Session::OnMessage(const v1::ClientMessage& message, int64_t received_us,
+                        std::vector<v1::ServerMessage>* out) {
+  if (closed_) return;
+  ++frames_;
+  switch (message.kind_case()) {
+    case v1::ClientMessage::kHello:
+      OnHello(message.hello(), out);
+      return;
+    case v1::ClientMessage::kSamples:
+      OnSamples(message.samples(), received_us, out);
+      return;
+    case v1::ClientMessage::kEnd:
+      OnEnd(received_us, out);
+      return;
+    case v1::ClientMessage::KIND_NOT_SET:
+      break;
+  }
+  Error(v1::Error::BAD_MESSAGE,
+        "frame " + std::to_string(frames_) +
+            ": a ClientMessage with none of hello, samples, end set (ignored)",
+        out);
+}
+
+void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* out) {
+  const std::string where = "frame " + std::to_string(frames_) + ": ";
+  if (model_) {
+    Error(v1::Error::BAD_MESSAGE,
+          where + "a second hello (the session is already open with model " + model_->id +
+              "; ignored)",
+          out);
+    return;
+  }
+  if (hello.protocol_version() != 1) {
+    Close(v1::Error::VERSION_MISMATCH,
+          where + "hello.protocol_version is " + std::to_string(hello.protocol_version()) +
+              ", this daemon speaks version 1",
+          "version mismatch", out);
+    return;
+  }
+  if (!options_.auth_token.empty() && !SameToken(hello.auth_token(), options_.auth_token)) {
+    Close(v1::Error::UNAUTHENTICATED, where + "hello.auth_token is missing or wrong",
+          "unauthenticated", out);
+    return;
+  }
+  std::shared_ptr<const ServedModel> model = models_();
+  if (!hello.model_name().empty() && hello.model_name() != model->id &&
+      hello.model_name() != model->kind) {
+    Close(v1::Error::UNKNOWN_MODEL,
+          where + "hello.model_name '" + hello.model_name() + "' is not served here (this daemon " +
+              "serves " + model->id + "; leave model_name empty for it)",
+          "unknown model", out);
+    return;
+  }
+  model_ = std::move(model);
+  robot_id_ = hello.robot_id();
+  session_id_ = hello.session_id();
+  assembler_ = std::make_unique<WindowAssembler>(model_->spec);
+  window_.resize(static_cast<size_t>(model_->spec.blocks()) * kNumBlockFeatures);
+
+  v1::Welcome* w = out->emplace_back().mutable_welcome();
+  w->set_protocol_version(1);
+  w->set_model_id(model_->id);
+  w->set_tau(model_->spec.tau);
+  w->set_eta(model_->spec.eta);
+  w->set_block_seconds(kBlockSeconds);
+  w->set_threshold(model_->threshold);
+  FillSchema(w);
+  v1::Limits* l = w->mutable_limits();
+  l->set_max_frame_bytes(options_.max_frame_bytes);
+  l->set_idle_timeout_ms(options_.idle_timeout_ms);
+  l->set_max_queued_messages(options_.max_queued_messages);
+  l->set_max_samples_per_second(options_.max_samples_per_second);
+  w->set_daemon_version(Version());
+}
+
+void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
+                        std::vector<v1::ServerMessage>* out) {
+  if (!model_) {
+    samples_rejected_ += static_cast<uint64_t>(samples.samples_size());
+    Error(v1::Error::BAD_MESSAGE,
+          "frame " + std::to_string(frames_) + ": samples before hello (" +
+              std::to_string(samples.samples_size()) + " samples ignored; send hello first)",
+          out);
+    return;
+  }
+  const uint32_t per_block = options_.max_samples_per_second / 2;
+  for (int i = 0; i < samples.samples_size() && !closed_; ++i) {
+    const v1::Sample& in = samples.samples(i);
+    ++samples_received_;
+    std::string where = "frame " + std::to_string(frames_) + " sample " + std::to_string(i);
+    auto reject = [&](v1::Error::Code code, const std::string& what) {
+      ++samples_rejected_;
+      Error(code, where + ": " + what + " (sample dropped)", out);
+    };
+    StatusOr<StreamId> stream = StreamFromNumber(static_cast<int>(in.stream()));
+    if (!stream.ok()) {
+      reject(v1::Error::BAD_SAMPLE, "unknown stream " + std::to_string(in.stream()) +
+                                        " (expected 1 robot, 2 openface, 3 opensmile, 4 dialog)");
+      continue;
+    }
+    const StreamInfo& info = GetStreamInfo(*stream);
+    where += std::string(" (stream ") + info.name + ", t=" + Num(in.t()) + ")";
+    Status valid = ValidateSample(*stream, in.values_size(), in.values().data(), in.t());
+    if (!valid.ok()) {
+      reject(v1::Error::BAD_SAMPLE, valid.message());
+      continue;
+    }
+    if (info.width < 64 && (in.missing_mask() >> info.width) != 0) {
+      reject(v1::Error::BAD_SAMPLE, "missing_mask has bits set beyond the stream's " +
+                                        std::to_string(info.width) + " values");
+      continue;
+    }
+    const int64_t block = BlockIndexOf(in.t());
+    if (block != rate_block_) {
+      rate_block_ = block;
+      rate_count_ = 0;
+    }
+    if (++rate_count_ > per_block) {
+      // One error per block, not per sample: the flood is the problem.
+      ++samples_rejected_;
+      if (rate_count_ == per_block + 1) {
+        Error(v1::Error::RESOURCE_EXHAUSTED,
+              where + ": more than " + std::to_string(per_block) + " samples in the block at " +
+                  Num(static_cast<double>(block) * kBlockSeconds) + " s (limit " +
+                  std::to_string(options_.max_samples_per_second) +
+                  " samples per second of robot time; the rest of this block is dropped)",
+              out);
+      }
+      continue;
+    }
+    Sample s;
+    s.stream = *stream;
+    s.t = in.t();
+    std::copy(in.values().begin(), in.values().end(), s.values.begin());
+    s.missing_mask = in.missing_mask();
+    Status added = integrator_.Add(s, &closed_blocks_);
+    if (!added.ok()) {
+      reject(v1::Error::BAD_SAMPLE, added.message());
+      continue;
+    }
+    EmitDecisions(received_us, out);
+  }
+}
+
+void Session::OnEnd(int64_t received_us, std::vector<v1::ServerMessage>* out) {
+  if (model_) {
+    integrator_.Finish(&closed_blocks_);
+    EmitDecisions(received_us, out);
+  }
+  closed_ = true;
+  Goodbye("end of session", out);
+}
+
+void Session::EmitDecisions(int64_t received_us, std::vector<v1::ServerMessage>* out) {
+  for (const Block& block : closed_blocks_) {
+    if (!assembler_->Push(block)) continue;
+    assembler_->CopyWindow(window_.data());
+    StatusOr<float> p = model_->scorer->Score(window_.data());
+    if (!p.ok()) {
+      Error(v1::Error::INTERNAL,
+            "no decision for the window ending at block " + Num(block.start()) +
+                " s: " + p.status().message(),
+            out);
+      continue;
+    }
+    v1::Decision* d = out->emplace_back().mutable_decision();
+    const double t = assembler_->last().start();
+    d->set_t(t);
+    d->set_t_label(t - model_->spec.eta);
+    d->set_p_sed(*p);
+    d->set_label(*p >= model_->threshold ? 1 : 0);
+    d->set_missing_fraction(static_cast<float>(assembler_->MissingFraction()));
+    const int64_t spent = options_.now_us() - received_us;
+    d->set_server_us(static_cast<uint32_t>(spent < 0 ? 0 : spent));
+    ++decisions_sent_;
+  }
+  closed_blocks_.clear();
+}
+
+void Session::Error(v1::Error::Code code, const std::string& message,
+                    std::vector<v1::ServerMessage>* out) {
+  if (errors_sent_ + 1 >= options_.max_errors) {
+    Close(v1::Error::RESOURCE_EXHAUSTED,
+          message + "; and that is error " + std::to_string(errors_sent_ + 1) +
+              ", the most a session may cause",
+          "too many errors", out);
+    return;
+  }
+  ++errors_sent_;
+  v1::Error* e = out->emplace_back().mutable_error();
+  e->set_code(code);
+  e->set_message(message);
+  e->set_fatal(false);
+}
+
+void Session::Fail(v1::Error::Code code, const std::string& message,
+                   std::vector<v1::ServerMessage>* out) {
+  if (closed_) return;
+  Close(code, message, v1::Error::Code_Name(code), out);
+}
+
+void Session::Shutdown(std::vector<v1::ServerMessage>* out) {
+  if (closed_) return;
+  Close(v1::Error::SHUTTING_DOWN, "the daemon is shutting down", "shutting down", out);
+}
+
+void Session::Close(v1::Error::Code code, const std::string& message, const std::string& reason,
+                    std::vector<v1::ServerMessage>* out) {
+  ++errors_sent_;
+  v1::Error* e = out->emplace_back().mutable_error();
+  e->set_code(code);
+  e->set_message(message);
+  e->set_fatal(true);
+  closed_ = true;
+  Goodbye(reason, out);
+}
+
+void Session::Goodbye(const std::string& reason, std::vector<v1::ServerMessage>* out) {
+  v1::Goodbye* g = out->emplace_back().mutable_goodbye();
+  g->set_decisions_sent(decisions_sent_);
+  g->set_samples_received(samples_received_);
+  g->set_samples_rejected(samples_rejected_);
+  g->set_reason(reason);
+}
+
+}  // namespace sed

@@ -1,0 +1,102 @@
+#pragma once
+// One robot's conversation with the daemon (proto/sed.proto), as a pure state machine: decoded
+// client messages in, server messages out; no socket, no thread, no clock of its own (the caller
+// passes the time a frame arrived and a clock for server_us), so every protocol path is tested
+// without a network (tests/infer/session_test.cc).
+//
+//   Hello -> Welcome (the current model is fixed for the session's lifetime, so a reload never
+//   changes the window or threshold a client was told about); Samples -> ValidateSample ->
+//   BlockIntegrator::Add -> WindowAssembler -> one Decision per closed block once a window is full;
+//   EndSession -> the open blocks are closed, their Decisions, then Goodbye.
+//
+// Errors name the frame (1-based count of the client's messages), the sample index, the stream and
+// the field. Only what makes going on impossible is fatal (a bad version, token or model name, a
+// malformed frame, too many errors); then the session sends Error(fatal) and Goodbye and closed()
+// becomes true. Everything else drops the offending message or sample and continues.
+// Thread-safety: none; one Session per connection, driven by one strand.
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "infer/block_integrator.h"
+#include "infer/limits.h"
+#include "infer/scorer.h"
+#include "infer/window.h"
+#include "proto/sed.pb.h"
+
+namespace sed {
+
+struct SessionOptions {
+  uint32_t max_frame_bytes = kMaxFrameBytes;            // reported in Welcome.limits
+  uint32_t idle_timeout_ms = kDefaultIdleTimeoutMs;     // reported in Welcome.limits
+  uint32_t max_queued_messages = kMaxQueuedMessages;    // reported in Welcome.limits
+  uint32_t max_samples_per_second = kMaxSamplesPerSecond;
+  uint32_t max_errors = kMaxErrorsPerSession;
+  std::string auth_token;                // non-empty: Hello.auth_token must equal it
+  std::function<int64_t()> now_us;       // monotonic microseconds; default steady_clock
+};
+
+// Returns the model new sessions get (the daemon's current one); never null.
+using ModelSource = std::function<std::shared_ptr<const ServedModel>()>;
+
+class Session {
+ public:
+  Session(ModelSource models, SessionOptions options);
+
+  // A frame's payload as received (received_us: the clock when its last byte arrived). An
+  // undecodable payload is a non-fatal BAD_FRAME (the framing itself is intact).
+  void OnFrame(const uint8_t* payload, size_t size, int64_t received_us,
+               std::vector<v1::ServerMessage>* out);
+  void OnMessage(const v1::ClientMessage& message, int64_t received_us,
+                 std::vector<v1::ServerMessage>* out);
+  // The transport gave up (bad framing, idle client, slow reader): Error(fatal) and Goodbye.
+  void Fail(v1::Error::Code code, const std::string& message, std::vector<v1::ServerMessage>* out);
+  // The daemon is stopping: Error(SHUTTING_DOWN, fatal) and Goodbye. The decisions of blocks closed
+  // so far are already in earlier output; open blocks are not closed (their data is incomplete).
+  void Shutdown(std::vector<v1::ServerMessage>* out);
+
+  bool closed() const { return closed_; }  // no more input is taken; close after writing *out
+  bool welcomed() const { return model_ != nullptr; }
+  const std::string& robot_id() const { return robot_id_; }
+  const std::string& session_id() const { return session_id_; }
+  const std::string& model_id() const;
+  uint64_t frames() const { return frames_; }
+  uint64_t samples_received() const { return samples_received_; }
+  uint64_t samples_rejected() const { return samples_rejected_; }
+  uint64_t decisions_sent() const { return decisions_sent_; }
+  uint64_t errors_sent() const { return errors_sent_; }
+
+ private:
+  void OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* out);
+  void OnSamples(const v1::Samples& samples, int64_t received_us,
+                 std::vector<v1::ServerMessage>* out);
+  void OnEnd(int64_t received_us, std::vector<v1::ServerMessage>* out);
+  void EmitDecisions(int64_t received_us, std::vector<v1::ServerMessage>* out);
+  // Appends a non-fatal error (or a fatal one once max_errors is reached).
+  void Error(v1::Error::Code code, const std::string& message, std::vector<v1::ServerMessage>* out);
+  void Close(v1::Error::Code code, const std::string& message, const std::string& reason,
+             std::vector<v1::ServerMessage>* out);
+  void Goodbye(const std::string& reason, std::vector<v1::ServerMessage>* out);
+
+  ModelSource models_;
+  SessionOptions options_;
+  std::shared_ptr<const ServedModel> model_;  // set by Hello
+  BlockIntegrator integrator_;
+  std::unique_ptr<WindowAssembler> assembler_;
+  std::vector<Block> closed_blocks_;          // scratch, reused
+  std::vector<float> window_;                 // scratch, reused
+  bool closed_ = false;
+  std::string robot_id_, session_id_;
+  uint64_t frames_ = 0, samples_received_ = 0, samples_rejected_ = 0, decisions_sent_ = 0,
+           errors_sent_ = 0;
+  int64_t rate_block_ = INT64_MIN;  // block whose samples rate_count_ counts
+  uint32_t rate_count_ = 0;
+};
+
+// Welcome.schema: the value names of every stream, in protocol order.
+void FillSchema(v1::Welcome* welcome);
+
+}  // namespace sed

@@ -1,0 +1,322 @@
+// End-to-end tests of the real binaries (train_sed, sed_daemon, sed_replay) on loopback:
+// online equals offline, signals (SIGTERM, SIGHUP with a corrupt and a good model), bad input
+// against a live process. The fixture builds a small synthetic corpus and two small models once.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fcntl.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "infer/client.h"
+#include "tests/infer/daemon_test_util.h"
+
+extern char** environ;
+
+namespace sed {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string Bin(const std::string& name) {
+  for (const char* dir : {"/infer/", "/tools/", "/train/"}) {
+    const std::string p = std::string(SED_BINARY_DIR) + dir + name;
+    if (fs::exists(p)) return p;
+  }
+  return std::string(SED_BINARY_DIR) + "/" + name;
+}
+
+// Runs argv with stdout+stderr to log; returns the pid.
+pid_t Spawn(const std::vector<std::string>& argv, const std::string& log) {
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  std::vector<char*> args;
+  for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  pid_t pid = -1;
+  const int rc = posix_spawn(&pid, args[0], &fa, nullptr, args.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  return rc == 0 ? pid : -1;
+}
+
+int Wait(pid_t pid) {
+  int status = 0;
+  if (waitpid(pid, &status, 0) != pid) return -1;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+int Run(const std::vector<std::string>& argv, const std::string& log) {
+  const pid_t pid = Spawn(argv, log);
+  if (pid < 0) return -1;
+  const int rc = Wait(pid);
+  if (rc != 0) ADD_FAILURE() << argv[0] << " exited " << rc << ":\n" << ReadFile(log);
+  return rc;
+}
+
+class Daemon {
+ public:
+  Daemon(const std::string& model, const std::string& log, std::vector<std::string> extra = {}) {
+    log_ = log;
+    std::vector<std::string> argv = {Bin("sed_daemon"), "--model", model, "--listen",
+                                     "127.0.0.1:0"};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    pid_ = Spawn(argv, log);
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    while (std::chrono::steady_clock::now() < deadline) {
+      const std::string text = ReadFile(log);
+      const size_t at = text.find("event=listening address=127.0.0.1:");
+      if (at != std::string::npos) {
+        port_ = static_cast<uint16_t>(std::stoi(text.substr(at + 35)));
+        return;
+      }
+      int status;
+      if (waitpid(pid_, &status, WNOHANG) == pid_) {
+        pid_ = -1;
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    ADD_FAILURE() << "sed_daemon did not start:\n" << ReadFile(log);
+  }
+  ~Daemon() {
+    if (pid_ > 0) {
+      kill(pid_, SIGKILL);
+      Wait(pid_);
+    }
+  }
+  uint16_t port() const { return port_; }
+  pid_t pid() const { return pid_; }
+  bool Alive() const { return pid_ > 0 && kill(pid_, 0) == 0; }
+  int Signal(int signo, bool wait) {
+    kill(pid_, signo);
+    if (!wait) return 0;
+    const int rc = Wait(pid_);
+    pid_ = -1;
+    return rc;
+  }
+  std::string Log() const { return ReadFile(log_); }
+
+ private:
+  pid_t pid_ = -1;
+  uint16_t port_ = 0;
+  std::string log_;
+};
+
+class DaemonProcessTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new std::string(std::string(SED_BINARY_DIR) + "/test_tmp/daemon_process");
+    fs::remove_all(*dir_);
+    fs::create_directories(*dir_);
+    const std::string log = *dir_ + "/setup.log";
+    Run({Bin("train_sed"), "corpus", "synth", "--out", *dir_ + "/corpus", "--interactions", "4",
+         "--duration-scale", "0.1", "--threads", "1"},
+        log);
+    for (const char* kind : {"dnn", "lstm"}) {
+      Run({Bin("train_sed"), "fit", "--corpus", *dir_ + "/corpus", "--threads", "1", "--model",
+           kind, "--max-epochs", "2", "--hidden1", "16", "--hidden2", "8", "--train-threads", "1",
+           "--out", *dir_ + "/" + kind + ".pt"},
+          log);
+    }
+  }
+  static void TearDownTestSuite() { delete dir_; }
+  static std::string Path(const std::string& name) { return *dir_ + "/" + name; }
+  static std::string FirstInteraction() {
+    std::vector<std::string> ids;
+    for (const auto& e : fs::directory_iterator(Path("corpus"))) {
+      if (e.is_directory()) ids.push_back(e.path().filename().string());
+    }
+    std::sort(ids.begin(), ids.end());
+    return ids.empty() ? "" : ids.front();
+  }
+
+  static std::string* dir_;
+};
+std::string* DaemonProcessTest::dir_ = nullptr;
+
+struct CsvRows {
+  std::vector<std::string> header;
+  std::vector<std::map<std::string, std::string>> rows;
+};
+CsvRows ReadCsv(const std::string& path) {
+  CsvRows out;
+  std::ifstream f(path);
+  std::string line;
+  auto split = [](const std::string& l) {
+    std::vector<std::string> v;
+    std::stringstream ss(l);
+    std::string cell;
+    while (std::getline(ss, cell, ',')) v.push_back(cell);
+    if (!l.empty() && l.back() == ',') v.push_back("");
+    return v;
+  };
+  if (!std::getline(f, line)) return out;
+  out.header = split(line);
+  while (std::getline(f, line)) {
+    auto cells = split(line);
+    std::map<std::string, std::string> row;
+    for (size_t i = 0; i < out.header.size() && i < cells.size(); ++i) row[out.header[i]] = cells[i];
+    out.rows.push_back(row);
+  }
+  return out;
+}
+
+void ExpectOnlineEqualsOffline(const std::string& kind, const std::string& model,
+                               const std::string& corpus, const std::string& id,
+                               const std::string& dir) {
+  const std::string offline = dir + "/" + kind + "_offline.csv";
+  const std::string online = dir + "/" + kind + "_online.csv";
+  const std::string log = dir + "/" + kind + "_online.log";
+  ASSERT_EQ(Run({Bin("train_sed"), "predict", "--model", model, "--corpus", corpus,
+                 "--interaction", id, "--out", offline},
+                log),
+            0);
+  Daemon daemon(model, dir + "/" + kind + "_daemon.log");
+  ASSERT_GT(daemon.port(), 0);
+  ASSERT_EQ(Run({Bin("sed_replay"), "--corpus", corpus, "--interaction", id, "--speed", "max",
+                 "--connect", "127.0.0.1:" + std::to_string(daemon.port()), "--out", online,
+                 "--quiet"},
+                log),
+            0);
+  const CsvRows off = ReadCsv(offline), on = ReadCsv(online);
+  EXPECT_EQ(on.header, (std::vector<std::string>{"t", "t_label", "p_sed", "label", "latency_us"}));
+  ASSERT_GT(off.rows.size(), 10u);
+  ASSERT_EQ(on.rows.size(), off.rows.size()) << kind;
+  double max_dp = 0;
+  for (size_t i = 0; i < on.rows.size(); ++i) {
+    EXPECT_NEAR(std::stod(on.rows[i].at("t")), std::stod(off.rows[i].at("t")), 1e-9) << i;
+    EXPECT_NEAR(std::stod(on.rows[i].at("t_label")), std::stod(off.rows[i].at("t_label")), 1e-9);
+    const double dp = std::fabs(std::stod(on.rows[i].at("p_sed")) - std::stod(off.rows[i].at("p_sed")));
+    max_dp = std::max(max_dp, dp);
+  }
+  EXPECT_LE(max_dp, 1e-5) << kind;
+  std::printf("[online=offline] %s: %zu decisions, max |dp| = %.3g\n", kind.c_str(),
+              on.rows.size(), max_dp);
+  EXPECT_NE(ReadFile(log).find("summary: " + std::to_string(on.rows.size()) + " decisions"),
+            std::string::npos)
+      << ReadFile(log);
+  EXPECT_EQ(daemon.Signal(SIGTERM, /*wait=*/true), 0);
+}
+
+TEST_F(DaemonProcessTest, OnlineEqualsOfflineDnn) {
+  ExpectOnlineEqualsOffline("dnn", Path("dnn.pt"), Path("corpus"), FirstInteraction(), *dir_);
+}
+
+TEST_F(DaemonProcessTest, OnlineEqualsOfflineLstm) {
+  ExpectOnlineEqualsOffline("lstm", Path("lstm.pt"), Path("corpus"), FirstInteraction(), *dir_);
+}
+
+TEST_F(DaemonProcessTest, SigtermSendsGoodbyeToOpenSessions) {
+  Daemon daemon(Path("dnn.pt"), Path("sigterm.log"));
+  Client c;
+  std::string error;
+  ASSERT_TRUE(c.Connect("127.0.0.1", daemon.port(), 2000, &error)) << error;
+  ASSERT_TRUE(c.Hello(testing::HelloMessage().hello(), 5000, &error)) << error;
+  for (const auto& m : testing::RobotStream(0, 8, 0.1)) ASSERT_TRUE(c.Send(m, &error));
+  // Wait for a decision so that the samples have been taken in.
+  v1::ServerMessage m;
+  int decisions = 0;
+  while (c.Read(&m, 5000, &error) == Client::ReadResult::kMessage && !m.has_decision()) {
+  }
+  ASSERT_TRUE(m.has_decision());
+  ++decisions;
+  daemon.Signal(SIGTERM, /*wait=*/false);
+  bool shutting_down = false, goodbye = false;
+  while (c.Read(&m, 5000, &error) == Client::ReadResult::kMessage) {
+    decisions += m.has_decision();
+    if (m.has_error()) shutting_down = m.error().code() == v1::Error::SHUTTING_DOWN;
+    if (m.has_goodbye()) goodbye = true;
+  }
+  EXPECT_TRUE(shutting_down);
+  EXPECT_TRUE(goodbye);
+  EXPECT_EQ(decisions, 15 - 11 + 1);  // blocks 0..14 closed: windows ending at 10..14
+  EXPECT_EQ(daemon.Signal(0, /*wait=*/true), 0);
+  const std::string log = ReadFile(Path("sigterm.log"));
+  EXPECT_NE(log.find("event=signal signal=SIGTERM action=shutdown"), std::string::npos) << log;
+  EXPECT_NE(log.find("event=stopped"), std::string::npos) << log;
+}
+
+TEST_F(DaemonProcessTest, SighupReloadKeepsTheOldModelWhenTheNewFileFails) {
+  const std::string serve = Path("serve.pt");
+  fs::copy_file(Path("dnn.pt"), serve, fs::copy_options::overwrite_existing);
+  Daemon daemon(serve, Path("sighup.log"));
+  std::string error;
+  auto welcome_id = [&]() {
+    Client c;
+    EXPECT_TRUE(c.Connect("127.0.0.1", daemon.port(), 2000, &error)) << error;
+    EXPECT_TRUE(c.Hello(testing::HelloMessage().hello(), 5000, &error)) << error;
+    return c.welcome().model_id();
+  };
+  const std::string dnn_id = welcome_id();
+  EXPECT_EQ(dnn_id.rfind("dnn-", 0), 0u) << dnn_id;
+  Client old;
+  ASSERT_TRUE(old.Connect("127.0.0.1", daemon.port(), 2000, &error));
+  ASSERT_TRUE(old.Hello(testing::HelloMessage().hello(), 5000, &error));
+
+  std::ofstream(serve, std::ios::trunc) << "not a model";
+  daemon.Signal(SIGHUP, /*wait=*/false);
+  for (int i = 0; i < 100 && daemon.Log().find("event=reload_failed") == std::string::npos; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  EXPECT_NE(daemon.Log().find("event=reload_failed"), std::string::npos) << daemon.Log();
+  EXPECT_EQ(welcome_id(), dnn_id);
+
+  fs::copy_file(Path("lstm.pt"), serve, fs::copy_options::overwrite_existing);
+  daemon.Signal(SIGHUP, /*wait=*/false);
+  for (int i = 0; i < 100 && daemon.Log().find("event=reload_ok") == std::string::npos; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  EXPECT_EQ(welcome_id().rfind("lstm-", 0), 0u);
+  // The session opened before the reloads still works, with its model.
+  for (const auto& m : testing::RobotStream(0, 7, 0.1)) ASSERT_TRUE(old.Send(m, &error));
+  ASSERT_TRUE(old.SendEnd(&error));
+  v1::ServerMessage m;
+  int decisions = 0;
+  while (old.Read(&m, 5000, &error) == Client::ReadResult::kMessage) decisions += m.has_decision();
+  EXPECT_EQ(decisions, 14 - 11 + 1);
+  EXPECT_TRUE(daemon.Alive());
+}
+
+TEST_F(DaemonProcessTest, GarbageDoesNotDisturbTheDaemon) {
+  Daemon daemon(Path("dnn.pt"), Path("garbage.log"));
+  std::string error;
+  for (const std::string& junk :
+       {std::string("\xff\xff\xff\xff\xff\xff", 6), std::string("\x05hello", 6),
+        std::string("\x80\x80\x80\x80\x04", 5), std::string(1000, '\x01')}) {
+    Client c;
+    ASSERT_TRUE(c.Connect("127.0.0.1", daemon.port(), 2000, &error));
+    ASSERT_TRUE(c.SendBytes(junk, &error));
+    c.ShutdownSend();
+    v1::ServerMessage m;
+    while (c.Read(&m, 3000, &error) == Client::ReadResult::kMessage) {
+    }
+  }
+  ASSERT_TRUE(daemon.Alive());
+  Client ok;
+  ASSERT_TRUE(ok.Connect("127.0.0.1", daemon.port(), 2000, &error));
+  EXPECT_TRUE(ok.Hello(testing::HelloMessage().hello(), 5000, &error)) << error;
+}
+
+}  // namespace
+}  // namespace sed

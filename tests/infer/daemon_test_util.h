@@ -1,0 +1,80 @@
+#pragma once
+// Test helpers for the daemon's tests: a fake model (no TorchScript) and message builders.
+
+#include <cmath>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "infer/features.h"
+#include "infer/scorer.h"
+#include "proto/sed.pb.h"
+
+namespace sed::testing {
+
+// p = sigmoid(mean of the window's present values), deterministic and cheap; counts its calls.
+class FakeScorer : public Scorer {
+ public:
+  explicit FakeScorer(int blocks) : blocks_(blocks) {}
+  StatusOr<float> Score(const float* window) override {
+    ++calls;
+    double sum = 0;
+    int n = 0;
+    for (int i = 0; i < blocks_ * kNumBlockFeatures; ++i) {
+      if (!std::isnan(window[i])) {
+        sum += window[i];
+        ++n;
+      }
+    }
+    const double mean = n > 0 ? sum / n : 0.0;
+    return static_cast<float>(1.0 / (1.0 + std::exp(-mean)));
+  }
+  int calls = 0;
+
+ private:
+  int blocks_;
+};
+
+inline std::shared_ptr<const ServedModel> FakeModel(double tau = 1.0, double eta = 0.5,
+                                                    std::string id = "fake-tau1-eta0.5") {
+  auto m = std::make_shared<ServedModel>();
+  m->id = std::move(id);
+  m->kind = "fake";
+  m->spec = WindowSpec{tau, eta};
+  m->threshold = 0.6;
+  m->scorer = std::make_shared<FakeScorer>(m->spec.blocks());
+  return m;
+}
+
+inline v1::ClientMessage HelloMessage(const std::string& robot = "pepper-1") {
+  v1::ClientMessage m;
+  m.mutable_hello()->set_protocol_version(1);
+  m.mutable_hello()->set_robot_id(robot);
+  m.mutable_hello()->set_session_id("s1");
+  return m;
+}
+
+inline void AddSample(v1::Samples* samples, v1::Stream stream, double t, float value = 0.25f,
+                      int width = -1) {
+  if (width < 0) {
+    auto id = StreamFromNumber(static_cast<int>(stream));
+    width = id.ok() ? GetStreamInfo(*id).width : 3;
+  }
+  v1::Sample* s = samples->add_samples();
+  s->set_stream(stream);
+  s->set_t(t);
+  for (int i = 0; i < width; ++i) s->add_values(value);
+}
+
+// One robot sample every `step` seconds from t0 to t1 (exclusive), one message each.
+inline std::vector<v1::ClientMessage> RobotStream(double t0, double t1, double step) {
+  std::vector<v1::ClientMessage> out;
+  for (double t = t0; t < t1 - 1e-9; t += step) {
+    v1::ClientMessage m;
+    AddSample(m.mutable_samples(), v1::STREAM_ROBOT, t, static_cast<float>(std::sin(t)));
+    out.push_back(m);
+  }
+  return out;
+}
+
+}  // namespace sed::testing

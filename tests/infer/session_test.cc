@@ -1,0 +1,360 @@
+#include "infer/session.h"
+
+#include <gtest/gtest.h>
+
+#include <limits>
+
+#include "infer/window.h"
+#include "tests/infer/daemon_test_util.h"
+
+namespace sed {
+namespace {
+
+using testing::AddSample;
+using testing::FakeModel;
+using testing::HelloMessage;
+
+class SessionTest : public ::testing::Test {
+ protected:
+  explicit SessionTest() : model_(FakeModel()) { Reset(SessionOptions{}); }
+
+  void Reset(SessionOptions options) {
+    int64_t* now = &now_us_;
+    options.now_us = [now] { return *now; };
+    session_ = std::make_unique<Session>([this] { return model_; }, options);
+  }
+  std::vector<v1::ServerMessage> Send(const v1::ClientMessage& m) {
+    std::vector<v1::ServerMessage> out;
+    session_->OnMessage(m, now_us_, &out);
+    return out;
+  }
+  std::vector<v1::ServerMessage> SendSamples(const v1::Samples& s) {
+    v1::ClientMessage m;
+    *m.mutable_samples() = s;
+    return Send(m);
+  }
+  void Open() {
+    auto out = Send(HelloMessage());
+    ASSERT_EQ(out.size(), 1u);
+    ASSERT_TRUE(out[0].has_welcome());
+  }
+  static const v1::Error& OnlyError(const std::vector<v1::ServerMessage>& out) {
+    static v1::Error none;
+    for (const auto& m : out) if (m.has_error()) return m.error();
+    ADD_FAILURE() << "no error in " << out.size() << " messages";
+    return none;
+  }
+
+  std::shared_ptr<const ServedModel> model_;
+  int64_t now_us_ = 1000;
+  std::unique_ptr<Session> session_;
+};
+
+TEST_F(SessionTest, HelloGetsWelcomeWithSchemaAndLimits) {
+  auto out = Send(HelloMessage());
+  ASSERT_EQ(out.size(), 1u);
+  const v1::Welcome& w = out[0].welcome();
+  EXPECT_EQ(w.protocol_version(), 1u);
+  EXPECT_EQ(w.model_id(), "fake-tau1-eta0.5");
+  EXPECT_DOUBLE_EQ(w.tau(), 1.0);
+  EXPECT_DOUBLE_EQ(w.eta(), 0.5);
+  EXPECT_DOUBLE_EQ(w.block_seconds(), 0.5);
+  EXPECT_DOUBLE_EQ(w.threshold(), 0.6);
+  ASSERT_EQ(w.schema_size(), 4);
+  EXPECT_EQ(w.schema(0).values_size(), 7);
+  EXPECT_EQ(w.schema(1).values(0), "gaze_yaw");
+  EXPECT_EQ(w.limits().max_frame_bytes(), kMaxFrameBytes);
+  EXPECT_EQ(w.limits().max_queued_messages(), kMaxQueuedMessages);
+  EXPECT_EQ(session_->robot_id(), "pepper-1");
+}
+
+TEST_F(SessionTest, OneDecisionPerClosedBlockOnceAWindowIsFull) {
+  Open();
+  // Samples every 0.1 s over [0, 5): blocks 0..9; tau 1 s = 3 blocks.
+  int decisions = 0;
+  std::vector<double> ts;
+  for (const auto& m : testing::RobotStream(0, 5, 0.1)) {
+    for (const auto& r : Send(m)) {
+      ASSERT_FALSE(r.has_error()) << r.error().message();
+      if (r.has_decision()) {
+        ++decisions;
+        ts.push_back(r.decision().t());
+        EXPECT_DOUBLE_EQ(r.decision().t_label(), r.decision().t() - 0.5);
+        EXPECT_EQ(r.decision().label(), r.decision().p_sed() >= 0.6 ? 1u : 0u);
+      }
+    }
+  }
+  // Blocks 0..8 are closed by the sample at 4.9? No: block 9 [4.5, 5) is still open.
+  EXPECT_EQ(decisions, 9 - 3 + 1);
+  v1::ClientMessage end;
+  end.mutable_end();
+  auto out = Send(end);
+  ASSERT_EQ(out.size(), 2u);  // the decision of block 9, then goodbye
+  EXPECT_DOUBLE_EQ(out[0].decision().t(), 4.5);
+  EXPECT_EQ(out[1].goodbye().decisions_sent(), 8u);
+  EXPECT_EQ(out[1].goodbye().samples_received(), 50u);
+  EXPECT_TRUE(session_->closed());
+  EXPECT_DOUBLE_EQ(ts.front(), 1.0);  // window of blocks 0, 1, 2 ends at block 2 (t = 1.0)
+}
+
+TEST_F(SessionTest, DecisionsEqualTheOfflinePipeline) {
+  Open();
+  std::vector<Sample> offline;
+  std::vector<float> p_online;
+  for (const auto& m : testing::RobotStream(0.05, 4.0, 0.07)) {
+    const v1::Sample& in = m.samples().samples(0);
+    Sample s;
+    s.stream = StreamId::kRobot;
+    s.t = in.t();
+    std::copy(in.values().begin(), in.values().end(), s.values.begin());
+    offline.push_back(s);
+    for (const auto& r : Send(m)) if (r.has_decision()) p_online.push_back(r.decision().p_sed());
+  }
+  v1::ClientMessage end;
+  end.mutable_end();
+  for (const auto& r : Send(end)) if (r.has_decision()) p_online.push_back(r.decision().p_sed());
+  auto blocks = IntegrateAll(offline);
+  ASSERT_TRUE(blocks.ok());
+  testing::FakeScorer scorer(3);
+  std::vector<float> p_offline;
+  std::vector<float> window(3 * kNumBlockFeatures);
+  for (size_t end_block = 2; end_block < blocks->size(); ++end_block) {
+    float* out = window.data();
+    for (size_t b = end_block - 2; b <= end_block; ++b) {
+      out = std::copy((*blocks)[b].features.begin(), (*blocks)[b].features.end(), out);
+    }
+    p_offline.push_back(*scorer.Score(window.data()));
+  }
+  EXPECT_EQ(p_online, p_offline);
+}
+
+TEST_F(SessionTest, ServerTimeIsMeasuredFromTheFrame) {
+  Open();
+  Reset(SessionOptions{});
+  Open();
+  v1::Samples s;
+  AddSample(&s, v1::STREAM_ROBOT, 0.1);
+  AddSample(&s, v1::STREAM_ROBOT, 2.0);  // closes blocks 0..3: decisions at 1.0 and 1.5
+  std::vector<v1::ServerMessage> out;
+  v1::ClientMessage m;
+  *m.mutable_samples() = s;
+  now_us_ = 5000;
+  session_->OnMessage(m, /*received_us=*/4000, &out);
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[0].decision().server_us(), 1000u);
+}
+
+TEST_F(SessionTest, SamplesBeforeHelloAreRejectedNotFatal) {
+  v1::Samples s;
+  AddSample(&s, v1::STREAM_ROBOT, 0.1);
+  const v1::Error& e = OnlyError(SendSamples(s));
+  EXPECT_EQ(e.code(), v1::Error::BAD_MESSAGE);
+  EXPECT_FALSE(e.fatal());
+  EXPECT_NE(e.message().find("frame 1: samples before hello"), std::string::npos) << e.message();
+  Open();  // the session goes on
+}
+
+TEST_F(SessionTest, SecondHelloIsIgnored) {
+  Open();
+  const v1::Error& e = OnlyError(Send(HelloMessage("other")));
+  EXPECT_EQ(e.code(), v1::Error::BAD_MESSAGE);
+  EXPECT_FALSE(e.fatal());
+  EXPECT_NE(e.message().find("frame 2: a second hello"), std::string::npos) << e.message();
+  EXPECT_EQ(session_->robot_id(), "pepper-1");
+  EXPECT_FALSE(session_->closed());
+}
+
+TEST_F(SessionTest, WrongVersionIsFatal) {
+  v1::ClientMessage m = HelloMessage();
+  m.mutable_hello()->set_protocol_version(2);
+  auto out = Send(m);
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[0].error().code(), v1::Error::VERSION_MISMATCH);
+  EXPECT_TRUE(out[0].error().fatal());
+  EXPECT_TRUE(out[1].has_goodbye());
+  EXPECT_TRUE(session_->closed());
+  EXPECT_TRUE(Send(HelloMessage()).empty());  // closed: nothing more
+}
+
+TEST_F(SessionTest, UnknownModelIsFatalAndKnownNamesAreAccepted) {
+  v1::ClientMessage m = HelloMessage();
+  m.mutable_hello()->set_model_name("lstm-9000");
+  const v1::Error& e = OnlyError(Send(m));
+  EXPECT_EQ(e.code(), v1::Error::UNKNOWN_MODEL);
+  EXPECT_NE(e.message().find("lstm-9000"), std::string::npos);
+  for (const char* name : {"fake", "fake-tau1-eta0.5"}) {
+    Reset(SessionOptions{});
+    m.mutable_hello()->set_model_name(name);
+    ASSERT_TRUE(Send(m)[0].has_welcome()) << name;
+  }
+}
+
+TEST_F(SessionTest, AuthToken) {
+  SessionOptions o;
+  o.auth_token = "s3cret";
+  Reset(o);
+  const v1::Error& e = OnlyError(Send(HelloMessage()));
+  EXPECT_EQ(e.code(), v1::Error::UNAUTHENTICATED);
+  EXPECT_EQ(e.message().find("s3cret"), std::string::npos);
+  Reset(o);
+  v1::ClientMessage m = HelloMessage();
+  m.mutable_hello()->set_auth_token("s3cret");
+  EXPECT_TRUE(Send(m)[0].has_welcome());
+}
+
+TEST_F(SessionTest, InvalidProtobufIsNotFatal) {
+  const uint8_t junk[] = {0xff, 0xff, 0xff, 0x01, 0x02};
+  std::vector<v1::ServerMessage> out;
+  session_->OnFrame(junk, sizeof junk, now_us_, &out);
+  const v1::Error& e = OnlyError(out);
+  EXPECT_EQ(e.code(), v1::Error::BAD_FRAME);
+  EXPECT_FALSE(e.fatal());
+  EXPECT_NE(e.message().find("frame 1: 5 bytes"), std::string::npos) << e.message();
+  Open();
+}
+
+TEST_F(SessionTest, EmptyMessageIsNotFatal) {
+  Open();
+  const v1::Error& e = OnlyError(Send(v1::ClientMessage()));
+  EXPECT_EQ(e.code(), v1::Error::BAD_MESSAGE);
+  EXPECT_FALSE(session_->closed());
+}
+
+TEST_F(SessionTest, UnknownStreamNamesTheSample) {
+  Open();
+  v1::Samples s;
+  AddSample(&s, v1::STREAM_ROBOT, 0.1);
+  AddSample(&s, static_cast<v1::Stream>(9), 0.2, 0.f, 3);
+  AddSample(&s, v1::STREAM_ROBOT, 0.3);
+  const v1::Error& e = OnlyError(SendSamples(s));
+  EXPECT_EQ(e.code(), v1::Error::BAD_SAMPLE);
+  EXPECT_FALSE(e.fatal());
+  EXPECT_NE(e.message().find("frame 2 sample 1: unknown stream 9"), std::string::npos)
+      << e.message();
+  EXPECT_EQ(session_->samples_received(), 3u);
+  EXPECT_EQ(session_->samples_rejected(), 1u);
+}
+
+TEST_F(SessionTest, WrongWidthNamesStreamAndWidth) {
+  Open();
+  v1::Samples s;
+  AddSample(&s, v1::STREAM_OPENFACE, 0.1, 0.f, 21);
+  const v1::Error& e = OnlyError(SendSamples(s));
+  EXPECT_EQ(e.code(), v1::Error::BAD_SAMPLE);
+  EXPECT_NE(e.message().find("frame 2 sample 0 (stream openface, t=0.1): stream openface takes "
+                             "22 values, got 21"),
+            std::string::npos)
+      << e.message();
+  v1::Samples many;
+  AddSample(&many, v1::STREAM_DIALOG, 0.1, 0.f, 1000);  // far beyond any stream's width
+  EXPECT_EQ(OnlyError(SendSamples(many)).code(), v1::Error::BAD_SAMPLE);
+}
+
+TEST_F(SessionTest, NanAndInfNameTheField) {
+  Open();
+  for (float bad : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(),
+                    -std::numeric_limits<float>::infinity()}) {
+    v1::Samples s;
+    AddSample(&s, v1::STREAM_ROBOT, 0.1);
+    s.mutable_samples(0)->set_values(1, bad);
+    const v1::Error& e = OnlyError(SendSamples(s));
+    EXPECT_EQ(e.code(), v1::Error::BAD_SAMPLE);
+    EXPECT_NE(e.message().find("value 1 (face_distance) is not finite"), std::string::npos)
+        << e.message();
+  }
+  v1::Samples t;
+  AddSample(&t, v1::STREAM_ROBOT, std::numeric_limits<double>::infinity());
+  EXPECT_NE(OnlyError(SendSamples(t)).message().find("timestamp"), std::string::npos);
+  EXPECT_FALSE(session_->closed());
+}
+
+TEST_F(SessionTest, MissingMaskBeyondWidth) {
+  Open();
+  v1::Samples s;
+  AddSample(&s, v1::STREAM_DIALOG, 0.1);
+  s.mutable_samples(0)->set_missing_mask(1u << 3);
+  EXPECT_NE(OnlyError(SendSamples(s)).message().find("missing_mask"), std::string::npos);
+}
+
+TEST_F(SessionTest, TimeGoingBackwardsIsRejected) {
+  Open();
+  v1::Samples s;
+  AddSample(&s, v1::STREAM_ROBOT, 2.0);
+  AddSample(&s, v1::STREAM_ROBOT, 1.0);  // same stream, earlier
+  const v1::Error& e = OnlyError(SendSamples(s));
+  EXPECT_EQ(e.code(), v1::Error::BAD_SAMPLE);
+  EXPECT_NE(e.message().find("frame 2 sample 1 (stream robot, t=1)"), std::string::npos)
+      << e.message();
+  EXPECT_FALSE(session_->closed());
+  v1::Samples ok;
+  AddSample(&ok, v1::STREAM_ROBOT, 2.1);
+  for (const auto& r : SendSamples(ok)) EXPECT_FALSE(r.has_error());
+}
+
+TEST_F(SessionTest, RateLimitPerBlockIsCrossed) {
+  SessionOptions o;
+  o.max_samples_per_second = 20;  // 10 per block
+  Reset(o);
+  Open();
+  v1::Samples s;
+  for (int i = 0; i < 13; ++i) AddSample(&s, v1::STREAM_OPENSMILE, 0.01 * i);
+  auto out = SendSamples(s);
+  int errors = 0;
+  for (const auto& r : out) errors += r.has_error();
+  EXPECT_EQ(errors, 1);  // one error per block, not per sample
+  EXPECT_EQ(OnlyError(out).code(), v1::Error::RESOURCE_EXHAUSTED);
+  EXPECT_EQ(session_->samples_rejected(), 3u);
+  v1::Samples next;  // the next block is fine
+  AddSample(&next, v1::STREAM_OPENSMILE, 0.6);
+  for (const auto& r : SendSamples(next)) EXPECT_FALSE(r.has_error());
+}
+
+TEST_F(SessionTest, TooManyErrorsIsFatal) {
+  SessionOptions o;
+  o.max_errors = 5;
+  Reset(o);
+  Open();
+  v1::Samples s;
+  for (int i = 0; i < 10; ++i) AddSample(&s, static_cast<v1::Stream>(7), 0.1, 0.f, 2);
+  auto out = SendSamples(s);
+  ASSERT_GE(out.size(), 2u);
+  EXPECT_EQ(out.size(), 4u + 2u);  // four non-fatal errors, then the fatal one and goodbye
+  EXPECT_TRUE(out[4].error().fatal());
+  EXPECT_EQ(out[4].error().code(), v1::Error::RESOURCE_EXHAUSTED);
+  EXPECT_TRUE(out[5].has_goodbye());
+  EXPECT_TRUE(session_->closed());
+}
+
+TEST_F(SessionTest, GapLimitIsNotFatal) {
+  Open();
+  v1::Samples s;
+  AddSample(&s, v1::STREAM_ROBOT, 0.1);
+  AddSample(&s, v1::STREAM_ROBOT, 0.1 + kMaxGapSeconds + 1);
+  EXPECT_EQ(OnlyError(SendSamples(s)).code(), v1::Error::BAD_SAMPLE);
+  EXPECT_FALSE(session_->closed());
+}
+
+TEST_F(SessionTest, ShutdownAndFailEndWithGoodbye) {
+  Open();
+  std::vector<v1::ServerMessage> out;
+  session_->Shutdown(&out);
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[0].error().code(), v1::Error::SHUTTING_DOWN);
+  EXPECT_EQ(out[1].goodbye().reason(), "shutting down");
+  out.clear();
+  session_->Fail(v1::Error::BAD_FRAME, "x", &out);  // already closed: nothing
+  EXPECT_TRUE(out.empty());
+}
+
+TEST_F(SessionTest, SessionKeepsItsModelAcrossReloads) {
+  Open();
+  model_ = FakeModel(2.0, 1.0, "fake-tau2-eta1");
+  EXPECT_EQ(session_->model_id(), "fake-tau1-eta0.5");
+  Session fresh([this] { return model_; }, SessionOptions{});
+  std::vector<v1::ServerMessage> out;
+  fresh.OnMessage(HelloMessage(), 0, &out);
+  EXPECT_EQ(out[0].welcome().model_id(), "fake-tau2-eta1");
+}
+
+}  // namespace
+}  // namespace sed

@@ -1,0 +1,251 @@
+// sed_replay: a robot simulator. Streams one interaction's raw samples (train/corpus.h
+// LoadInteractionSamples, all streams merged in time order) to a sed_daemon, in real time or as fast
+// as possible, several samples per message (all those of the same --batch-ms of robot time), prints
+// each decision as it arrives beside both annotators' labels of block t_label, and ends with a
+// summary (decisions, agreement with the annotation, latency p50 / p99). Latency is measured from
+// sending the message that holds the sample closing the decision's block to receiving the decision.
+#include <CLI/CLI.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "infer/client.h"
+#include "train/corpus.h"
+#include "train/labels.h"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct Row {
+  double t, t_label;
+  float p_sed;
+  uint32_t label;
+  int64_t latency_us;
+  uint32_t server_us;
+  int a1, a2;  // annotators' labels of block t_label: -1 not usable, 0, 1
+};
+
+struct SentMessage {
+  double max_t;  // largest sample time in the message
+  Clock::time_point sent;
+};
+
+double Percentile(std::vector<int64_t> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const size_t k = static_cast<size_t>(std::ceil(q * static_cast<double>(v.size()))) - 1;
+  return static_cast<double>(v[std::min(k, v.size() - 1)]);
+}
+
+[[noreturn]] void Die(const std::string& message) {
+  std::fprintf(stderr, "sed_replay: error: %s\n", message.c_str());
+  std::exit(1);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"sed_replay: streams an interaction of a corpus to sed_daemon like a robot"};
+  std::string corpus, interaction, speed = "1", connect = "127.0.0.1:7450", out;
+  double batch_ms = 100;
+  bool quiet = false;
+  app.add_option("--corpus", corpus, "Corpus folder")->required();
+  app.add_option("--interaction", interaction, "Interaction id (folder name)")->required();
+  app.add_option("--speed", speed, "1 = real time, N = N times real time, max = as fast as possible")
+      ->capture_default_str();
+  app.add_option("--connect", connect, "Daemon address host:port")->capture_default_str();
+  app.add_option("--out", out, "CSV of the decisions: t,t_label,p_sed,label,latency_us");
+  app.add_option("--batch-ms", batch_ms, "Robot time per message")->check(CLI::Range(1.0, 10000.0))
+      ->capture_default_str();
+  app.add_flag("--quiet", quiet, "Only the summary, not every decision");
+  CLI11_PARSE(app, argc, argv);
+
+  double factor = 0;  // 0: max
+  if (speed != "max") {
+    try {
+      factor = std::stod(speed);
+    } catch (...) {
+      factor = -1;
+    }
+    if (!(factor > 0)) Die("--speed '" + speed + "': expected 1, a positive factor, or max");
+  }
+  std::string host, error;
+  uint16_t port = 0;
+  if (!sed::ParseHostPort(connect, &host, &port, &error)) Die("--connect " + error);
+
+  sed::CorpusOptions copts;
+  auto loaded = sed::LoadInteractionSamples(corpus, interaction, copts);
+  if (!loaded.ok()) Die(loaded.status().ToString());
+  const std::vector<sed::Sample>& samples = loaded->samples;
+  if (samples.empty()) Die("interaction " + interaction + " has no samples");
+  const auto& annotators = loaded->info.annotators;
+
+  sed::Client client;
+  if (!client.Connect(host, port, /*timeout_ms=*/5000, &error)) Die(error);
+  sed::v1::Hello hello;
+  hello.set_protocol_version(1);
+  hello.set_robot_id("sed_replay");
+  hello.set_session_id(interaction);
+  if (!client.Hello(hello, /*timeout_ms=*/10000, &error)) Die(error);
+  const sed::v1::Welcome& w = client.welcome();
+  std::fprintf(stderr, "sed_replay: %s: %zu samples, %.1f s; model %s (tau %g s, eta %g s, threshold %.4f)\n",
+               interaction.c_str(), samples.size(), samples.back().t - samples.front().t,
+               w.model_id().c_str(), w.tau(), w.eta(), w.threshold());
+
+  std::vector<SentMessage> sent;
+  std::vector<Row> rows;
+  Clock::time_point end_sent{};
+  bool ended = false, goodbye = false;
+  int errors = 0;
+  auto label_of = [&](int which, double t_label) -> int {
+    const auto& a = annotators[which];
+    if (!a) return -1;
+    const int64_t b = sed::BlockIndexOf(t_label + 1e-9);
+    return sed::AnnotatorBlockLabels(*a, b, 1, copts.labels)[0];
+  };
+  auto handle = [&](const sed::v1::ServerMessage& m, Clock::time_point now) {
+    if (m.has_decision()) {
+      const sed::v1::Decision& d = m.decision();
+      // The block [t, t + 0.5) closed with the first sample at or after t + 0.5.
+      const double closes = d.t() + sed::kBlockSeconds;
+      auto it = std::lower_bound(sent.begin(), sent.end(), closes,
+                                 [](const SentMessage& s, double x) { return s.max_t < x; });
+      const Clock::time_point from = it != sent.end() ? it->sent : end_sent;
+      Row r{d.t(), d.t_label(), d.p_sed(), d.label(),
+            std::chrono::duration_cast<std::chrono::microseconds>(now - from).count(),
+            d.server_us(), label_of(0, d.t_label()), label_of(1, d.t_label())};
+      rows.push_back(r);
+      if (!quiet) {
+        std::printf("t=%8.1f t_label=%8.1f p_sed=%.4f label=%u  a1=%2d a2=%2d  latency=%6lld us\n",
+                    r.t, r.t_label, r.p_sed, r.label, r.a1, r.a2,
+                    static_cast<long long>(r.latency_us));
+        std::fflush(stdout);
+      }
+    } else if (m.has_error()) {
+      ++errors;
+      std::fprintf(stderr, "sed_replay: daemon %s error %s: %s\n",
+                   m.error().fatal() ? "fatal" : "non-fatal",
+                   sed::v1::Error::Code_Name(m.error().code()).c_str(), m.error().message().c_str());
+    } else if (m.has_goodbye()) {
+      goodbye = true;
+      std::fprintf(stderr, "sed_replay: goodbye: %s (%llu decisions, %llu samples, %llu rejected)\n",
+                   m.goodbye().reason().c_str(),
+                   static_cast<unsigned long long>(m.goodbye().decisions_sent()),
+                   static_cast<unsigned long long>(m.goodbye().samples_received()),
+                   static_cast<unsigned long long>(m.goodbye().samples_rejected()));
+    }
+  };
+  auto drain = [&](int timeout_ms) {
+    sed::v1::ServerMessage m;
+    for (;;) {
+      const auto r = client.Read(&m, timeout_ms, &error);
+      if (r == sed::Client::ReadResult::kMessage) {
+        handle(m, Clock::now());
+        if (goodbye) return false;
+        timeout_ms = 0;
+        continue;
+      }
+      if (r == sed::Client::ReadResult::kTimeout) return true;
+      if (r == sed::Client::ReadResult::kError) Die(error);
+      return false;  // closed
+    }
+  };
+
+  const double t0 = samples.front().t;
+  const double batch_s = batch_ms / 1000.0;
+  const Clock::time_point start = Clock::now();
+  size_t i = 0;
+  bool open = true;
+  while (i < samples.size() && open) {
+    const int64_t batch = static_cast<int64_t>(std::floor((samples[i].t - t0) / batch_s));
+    sed::v1::Samples msg;
+    double max_t = samples[i].t;
+    for (; i < samples.size() &&
+           static_cast<int64_t>(std::floor((samples[i].t - t0) / batch_s)) == batch;
+         ++i) {
+      const sed::Sample& s = samples[i];
+      const int width = sed::GetStreamInfo(s.stream).width;
+      sed::v1::Sample* out_s = msg.add_samples();
+      out_s->set_stream(static_cast<sed::v1::Stream>(static_cast<int>(s.stream)));
+      out_s->set_t(s.t);
+      for (int k = 0; k < width; ++k) out_s->add_values(s.values[k]);
+      out_s->set_missing_mask(s.missing_mask);
+      max_t = std::max(max_t, s.t);
+    }
+    if (factor > 0) {
+      // A robot sends a batch when its last sample has been observed.
+      const auto due = start + std::chrono::microseconds(
+                                   static_cast<int64_t>((max_t - t0) / factor * 1e6));
+      for (;;) {
+        const auto now = Clock::now();
+        if (now >= due) break;
+        const int wait_ms = static_cast<int>(
+            std::chrono::duration_cast<std::chrono::milliseconds>(due - now).count());
+        if (wait_ms <= 0) {
+          std::this_thread::sleep_until(due);
+          break;
+        }
+        if (!drain(wait_ms)) {
+          open = false;
+          break;
+        }
+      }
+      if (!open) break;
+    }
+    sent.push_back({max_t, Clock::now()});
+    if (!client.SendSamples(msg, &error)) Die(error);
+    open = drain(0);
+  }
+  if (open) {
+    end_sent = Clock::now();
+    ended = client.SendEnd(&error);
+    if (!ended) Die(error);
+    while (drain(10000) && !goodbye) {
+    }
+  }
+  if (!goodbye) std::fprintf(stderr, "sed_replay: the daemon closed the session without goodbye\n");
+
+  if (!out.empty()) {
+    std::ofstream f(out);
+    if (!f) Die("cannot write " + out);
+    f << "t,t_label,p_sed,label,latency_us\n";
+    char line[160];
+    for (const Row& r : rows) {
+      std::snprintf(line, sizeof line, "%.6g,%.6g,%.9g,%u,%lld\n", r.t, r.t_label,
+                    static_cast<double>(r.p_sed), r.label, static_cast<long long>(r.latency_us));
+      f << line;
+    }
+    if (!f) Die("writing " + out + " failed");
+  }
+
+  int64_t agree = 0, labelled = 0, agree1 = 0, n1 = 0, agree2 = 0, n2 = 0;
+  std::vector<int64_t> latency, server;
+  for (const Row& r : rows) {
+    latency.push_back(r.latency_us);
+    server.push_back(r.server_us);
+    const int lab = static_cast<int>(r.label);
+    if (r.a1 >= 0) { ++n1; agree1 += lab == r.a1; }
+    if (r.a2 >= 0) { ++n2; agree2 += lab == r.a2; }
+    if (r.a1 >= 0 && r.a1 == r.a2) { ++labelled; agree += lab == r.a1; }
+  }
+  const double elapsed =
+      std::chrono::duration<double>(Clock::now() - start).count();
+  auto pct = [](int64_t a, int64_t n) { return n > 0 ? 100.0 * static_cast<double>(a) / static_cast<double>(n) : 0.0; };
+  std::printf("summary: interaction %s, %zu samples in %zu messages, %.1f s of robot time in %.2f s\n",
+              interaction.c_str(), samples.size(), sent.size(), samples.back().t - t0, elapsed);
+  std::printf("summary: %zu decisions, %d errors; agreement with the annotation %.1f%% of %lld "
+              "labelled blocks (annotator 1: %.1f%% of %lld, annotator 2: %.1f%% of %lld)\n",
+              rows.size(), errors, pct(agree, labelled), static_cast<long long>(labelled),
+              pct(agree1, n1), static_cast<long long>(n1), pct(agree2, n2), static_cast<long long>(n2));
+  std::printf("summary: latency p50 %.0f us, p99 %.0f us, max %.0f us; server time p50 %.0f us, p99 %.0f us\n",
+              Percentile(latency, 0.5), Percentile(latency, 0.99), Percentile(latency, 1.0),
+              Percentile(server, 0.5), Percentile(server, 0.99));
+  return goodbye ? 0 : 1;
+}
