@@ -2,7 +2,15 @@
 
 #include <torch/script.h>
 
+#include <limits>
+#include <vector>
+
 namespace sed {
+namespace {
+
+constexpr int kWarmupCalls = 3;
+
+}  // namespace
 
 StatusOr<float> TorchScriptScorer::Score(const float* window) {
   std::lock_guard<std::mutex> lock(mu_);
@@ -26,6 +34,15 @@ StatusOr<std::shared_ptr<const ServedModel>> LoadServedModel(const std::string& 
   served->spec = loaded.spec;
   served->threshold = loaded.threshold;
   served->scorer = std::make_shared<TorchScriptScorer>(std::move(loaded));
+  // TorchScript's profiling executor optimises a graph over its first calls (the first costs
+  // ~100 ms here); pay that at load time, not on a robot's first decision. A model that cannot
+  // score an all-missing window is refused here rather than on every decision.
+  const std::vector<float> empty(static_cast<size_t>(served->spec.blocks()) * kNumBlockFeatures,
+                                 std::numeric_limits<float>::quiet_NaN());
+  for (int i = 0; i < kWarmupCalls; ++i) {
+    StatusOr<float> p = served->scorer->Score(empty.data());
+    if (!p.ok()) return p.status().WithContext(path + ": scoring a test window");
+  }
   return std::shared_ptr<const ServedModel>(std::move(served));
 }
 

@@ -66,7 +66,7 @@ std::string ReadFile(const std::string& path) {
   return ss.str();
 }
 
-int Run(const std::vector<std::string>& argv, const std::string& log) {
+int RunTool(const std::vector<std::string>& argv, const std::string& log) {
   const pid_t pid = Spawn(argv, log);
   if (pid < 0) return -1;
   const int rc = Wait(pid);
@@ -130,12 +130,12 @@ class DaemonProcessTest : public ::testing::Test {
     fs::remove_all(*dir_);
     fs::create_directories(*dir_);
     const std::string log = *dir_ + "/setup.log";
-    Run({Bin("train_sed"), "corpus", "synth", "--out", *dir_ + "/corpus", "--interactions", "4",
+    RunTool({Bin("train_sed"), "corpus", "synth", "--out", *dir_ + "/corpus", "--interactions", "4",
          "--duration-scale", "0.1", "--threads", "1"},
         log);
     for (const char* kind : {"dnn", "lstm"}) {
-      Run({Bin("train_sed"), "fit", "--corpus", *dir_ + "/corpus", "--threads", "1", "--model",
-           kind, "--max-epochs", "2", "--hidden1", "16", "--hidden2", "8", "--train-threads", "1",
+      RunTool({Bin("train_sed"), "fit", "--corpus", *dir_ + "/corpus", "--threads", "1", "--model",
+           kind, "--max-epochs", "2", "--hidden1", "16", "--hidden2", "8", "--train-threads", "1", "--calibration", "none",
            "--out", *dir_ + "/" + kind + ".pt"},
           log);
     }
@@ -188,13 +188,13 @@ void ExpectOnlineEqualsOffline(const std::string& kind, const std::string& model
   const std::string offline = dir + "/" + kind + "_offline.csv";
   const std::string online = dir + "/" + kind + "_online.csv";
   const std::string log = dir + "/" + kind + "_online.log";
-  ASSERT_EQ(Run({Bin("train_sed"), "predict", "--model", model, "--corpus", corpus,
+  ASSERT_EQ(RunTool({Bin("train_sed"), "predict", "--model", model, "--corpus", corpus,
                  "--interaction", id, "--out", offline},
                 log),
             0);
   Daemon daemon(model, dir + "/" + kind + "_daemon.log");
   ASSERT_GT(daemon.port(), 0);
-  ASSERT_EQ(Run({Bin("sed_replay"), "--corpus", corpus, "--interaction", id, "--speed", "max",
+  ASSERT_EQ(RunTool({Bin("sed_replay"), "--corpus", corpus, "--interaction", id, "--speed", "max",
                  "--connect", "127.0.0.1:" + std::to_string(daemon.port()), "--out", online,
                  "--quiet"},
                 log),

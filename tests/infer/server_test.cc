@@ -33,7 +33,9 @@ class ServerTest : public ::testing::Test {
   void Connect(Client* c, bool hello = true) {
     std::string error;
     ASSERT_TRUE(c->Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
-    if (hello) ASSERT_TRUE(c->Hello(HelloMessage().hello(), 2000, &error)) << error;
+    if (hello) {
+      ASSERT_TRUE(c->Hello(HelloMessage().hello(), 2000, &error)) << error;
+    }
   }
   // Reads until a message satisfying pred arrives (true) or the connection ends / times out.
   template <typename Pred>

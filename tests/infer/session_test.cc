@@ -38,8 +38,8 @@ class SessionTest : public ::testing::Test {
     ASSERT_EQ(out.size(), 1u);
     ASSERT_TRUE(out[0].has_welcome());
   }
-  static const v1::Error& OnlyError(const std::vector<v1::ServerMessage>& out) {
-    static v1::Error none;
+  static v1::Error OnlyError(const std::vector<v1::ServerMessage>& out) {
+    v1::Error none;
     for (const auto& m : out) if (m.has_error()) return m.error();
     ADD_FAILURE() << "no error in " << out.size() << " messages";
     return none;
