@@ -28,3 +28,8 @@ foreach(py ${SED_PY_TESTS})
     ENVIRONMENT "SED_BINARY_DIR=${CMAKE_BINARY_DIR};SED_PYTHON_DIR=${SED_PYTHON_DIR};SED_SOURCE_DIR=${SED_SOURCE_ROOT};SED_FIXTURES_DIR=${SED_FIXTURES_DIR}"
     TIMEOUT 900)
 endforeach()
+
+# tests/infer/daemon_process_test.cc runs the real binaries.
+if(TARGET sed_infer_tests AND TARGET sed_replay)
+  add_dependencies(sed_infer_tests sed_daemon sed_replay train_sed)
+endif()

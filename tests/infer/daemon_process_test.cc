@@ -85,9 +85,10 @@ class Daemon {
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
     while (std::chrono::steady_clock::now() < deadline) {
       const std::string text = ReadFile(log);
-      const size_t at = text.find("event=listening address=127.0.0.1:");
+      static const std::string kListening = "event=listening address=127.0.0.1:";
+      const size_t at = text.find(kListening);
       if (at != std::string::npos) {
-        port_ = static_cast<uint16_t>(std::stoi(text.substr(at + 35)));
+        port_ = static_cast<uint16_t>(std::stoi(text.substr(at + kListening.size())));
         return;
       }
       int status;
