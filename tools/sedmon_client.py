@@ -1,0 +1,176 @@
+"""sedmon_client: a small Python client of sed_daemon (proto/sed.proto, docs/daemon.md).
+
+Uses Debian's python3-protobuf and the bindings generated from the same .proto (build/python/sed_pb2.py;
+put that folder on sys.path or PYTHONPATH). Framing is protobuf's delimited form: a varint32 length,
+then the message; decode_frame is a pure function over bytes, like the C++ decoder.
+
+    client = Client.connect("127.0.0.1", 7450, robot_id="pepper-3", session_id="visit-17")
+    print(client.welcome.model_id, client.welcome.tau)
+    client.send_samples([(sed_pb2.STREAM_ROBOT, 12.30, [0.8, 1.1, 0, 0, 1.2, 1, 1], 0)])
+    for message in client.messages(timeout=0.0):
+        if message.HasField("decision"): ...
+    client.end()            # the remaining decisions, then Goodbye
+"""
+
+import socket
+import time
+
+import sed_pb2  # generated from proto/sed.proto
+
+MAX_FRAME_BYTES = 1 << 20  # infer/limits.h kMaxFrameBytes
+GOOD, NEED_MORE, BAD = "good", "need-more", "bad"
+
+
+class ProtocolError(Exception):
+    """The daemon refused the session or sent something that is not a frame."""
+
+
+def encode_varint32(value):
+    out = bytearray()
+    while value >= 0x80:
+        out.append((value & 0x7F) | 0x80)
+        value >>= 7
+    out.append(value)
+    return bytes(out)
+
+
+def encode_frame(message):
+    payload = message.SerializeToString()
+    if len(payload) > MAX_FRAME_BYTES:
+        raise ValueError("message of %d bytes exceeds the %d-byte frame limit" % (len(payload), MAX_FRAME_BYTES))
+    return encode_varint32(len(payload)) + payload
+
+
+def decode_frame(buf, max_frame_bytes=MAX_FRAME_BYTES):
+    """Returns (GOOD, payload, consumed), (NEED_MORE, None, 0) or (BAD, error, 0)."""
+    length = 0
+    for i in range(5):
+        if i >= len(buf):
+            return NEED_MORE, None, 0
+        byte = buf[i]
+        if i == 4 and byte & 0xF0:
+            return BAD, "frame length is not a varint32", 0
+        length |= (byte & 0x7F) << (7 * i)
+        if not byte & 0x80:
+            header = i + 1
+            break
+    if length > max_frame_bytes:
+        return BAD, "frame length %d exceeds the maximum of %d bytes" % (length, max_frame_bytes), 0
+    if len(buf) - header < length:
+        return NEED_MORE, None, 0
+    return GOOD, bytes(buf[header:header + length]), header + length
+
+
+class Client:
+    """One session with sed_daemon. Not thread-safe."""
+
+    def __init__(self, sock):
+        self._sock = sock
+        self._buf = bytearray()
+        self._eof = False
+        self.welcome = None
+
+    @classmethod
+    def connect(cls, host, port, robot_id="", session_id="", model_name="", auth_token="", timeout=10.0):
+        sock = socket.create_connection((host, port), timeout=timeout)
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        client = cls(sock)
+        hello = sed_pb2.ClientMessage()
+        hello.hello.protocol_version = 1
+        hello.hello.robot_id = robot_id
+        hello.hello.session_id = session_id
+        hello.hello.model_name = model_name
+        hello.hello.auth_token = auth_token
+        client.send(hello)
+        deadline = time.monotonic() + timeout
+        while True:
+            message = client.read(max(0.0, deadline - time.monotonic()))
+            if message is None:
+                client.close()
+                raise ProtocolError("no welcome from %s:%d within %.1f s" % (host, port, timeout))
+            if message.HasField("welcome"):
+                client.welcome = message.welcome
+                return client
+            if message.HasField("error") and message.error.fatal:
+                client.close()
+                raise ProtocolError("%s: %s" % (sed_pb2.Error.Code.Name(message.error.code), message.error.message))
+
+    def send(self, message):
+        self._sock.sendall(encode_frame(message))
+
+    def send_raw(self, data):
+        self._sock.sendall(data)
+
+    def send_samples(self, samples):
+        """samples: iterable of (stream, t, values, missing_mask)."""
+        message = sed_pb2.ClientMessage()
+        for stream, t, values, mask in samples:
+            s = message.samples.samples.add()
+            s.stream = stream
+            s.t = t
+            s.values.extend(values)
+            s.missing_mask = mask
+        self.send(message)
+
+    def end(self, timeout=10.0):
+        """Ends the session; returns (decisions, errors, goodbye) received until the daemon closes."""
+        message = sed_pb2.ClientMessage()
+        message.end.SetInParent()
+        self.send(message)
+        decisions, errors, goodbye = [], [], None
+        for m in self.messages(timeout=timeout):
+            if m.HasField("decision"):
+                decisions.append(m.decision)
+            elif m.HasField("error"):
+                errors.append(m.error)
+            elif m.HasField("goodbye"):
+                goodbye = m.goodbye
+        return decisions, errors, goodbye
+
+    def read(self, timeout):
+        """The next ServerMessage, or None on timeout or when the daemon closed the connection."""
+        deadline = time.monotonic() + timeout
+        while True:
+            status, payload, consumed = decode_frame(self._buf)
+            if status == GOOD:
+                del self._buf[:consumed]
+                message = sed_pb2.ServerMessage()
+                message.ParseFromString(payload)
+                return message
+            if status == BAD:
+                raise ProtocolError(payload)
+            if self._eof:
+                return None
+            left = deadline - time.monotonic()
+            if left <= 0:
+                # Only what is already there.
+                self._sock.setblocking(False)
+                try:
+                    chunk = self._sock.recv(65536)
+                except (BlockingIOError, InterruptedError):
+                    return None
+                finally:
+                    self._sock.setblocking(True)
+            else:
+                self._sock.settimeout(left)
+                try:
+                    chunk = self._sock.recv(65536)
+                except socket.timeout:
+                    return None
+            if not chunk:
+                self._eof = True
+            self._buf.extend(chunk)
+
+    def messages(self, timeout=0.0):
+        """Yields ServerMessages until none arrives within timeout (or the daemon closes)."""
+        while True:
+            message = self.read(timeout)
+            if message is None:
+                return
+            yield message
+
+    def close(self):
+        try:
+            self._sock.close()
+        except OSError:
+            pass
