@@ -29,14 +29,17 @@ target_link_libraries(sed_daemon PRIVATE sed_infer CLI11::CLI11)
 # include/proto/sed.pb.h), so robot code includes them exactly as sedmon does.
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
+# Component `client`: what a robot project needs; `daemon`: the server binary.
 install(TARGETS sed_client sed_proto EXPORT sedmonTargets
-        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
-install(FILES ${SED_CLIENT_HDRS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/infer)
-install(FILES ${CMAKE_BINARY_DIR}/proto/sed.pb.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/proto)
-install(FILES ${SED_SOURCE_ROOT}/proto/sed.proto DESTINATION ${CMAKE_INSTALL_DATADIR}/sedmon)
-install(TARGETS sed_daemon RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT client)
+install(FILES ${SED_CLIENT_HDRS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/infer COMPONENT client)
+install(FILES ${CMAKE_BINARY_DIR}/proto/sed.pb.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/proto
+        COMPONENT client)
+install(FILES ${SED_SOURCE_ROOT}/proto/sed.proto DESTINATION ${CMAKE_INSTALL_DATADIR}/sedmon
+        COMPONENT client)
+install(TARGETS sed_daemon RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT daemon)
 install(EXPORT sedmonTargets NAMESPACE sedmon::
-        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/sedmon)
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/sedmon COMPONENT client)
 configure_package_config_file(${CMAKE_CURRENT_SOURCE_DIR}/sedmonConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/sedmonConfig.cmake
   INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/sedmon)
@@ -44,4 +47,4 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/sedmonConfigVersion
   VERSION ${SED_VERSION} COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/sedmonConfig.cmake
               ${CMAKE_CURRENT_BINARY_DIR}/sedmonConfigVersion.cmake
-        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/sedmon)
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/sedmon COMPONENT client)

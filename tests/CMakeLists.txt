@@ -33,3 +33,12 @@ endforeach()
 if(TARGET sed_infer_tests AND TARGET sed_replay)
   add_dependencies(sed_infer_tests sed_daemon sed_replay train_sed)
 endif()
+
+# The installed client package works for a consumer project (find_package(sedmon)).
+if(TARGET sed_client)
+  add_test(NAME sed_client_install
+    COMMAND ${CMAKE_COMMAND} -DSED_BINARY_DIR=${CMAKE_BINARY_DIR} -DSED_SOURCE_DIR=${SED_SOURCE_ROOT}
+            -DWORK=${CMAKE_BINARY_DIR}/test_tmp/client_install
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/infer/install_consumer_test.cmake)
+  set_tests_properties(sed_client_install PROPERTIES TIMEOUT 300)
+endif()
