@@ -49,8 +49,9 @@ bool Client::Connect(const std::string& host, uint16_t port, int timeout_ms, std
     return false;
   }
   boost::system::error_code result = asio::error::would_block;
-  asio::async_connect(socket_, endpoints,
-                      [&](const boost::system::error_code& e, const tcp::endpoint&) { result = e; });
+  asio::async_connect(
+      socket_, endpoints,
+      [&](const boost::system::error_code& e, const tcp::endpoint&) { result = e; });
   io_.restart();
   io_.run_for(std::chrono::milliseconds(timeout_ms));
   if (result == asio::error::would_block) {

@@ -33,8 +33,8 @@ Connection::Connection(boost::asio::ip::tcp::socket socket, uint64_t id, ModelSo
   peer_ = ec ? "?" : ep.address().to_string() + ":" + std::to_string(ep.port());
   socket_.set_option(boost::asio::ip::tcp::no_delay(true), ec);  // decisions are small and urgent
   if (options_.socket_send_buffer_bytes > 0) {
-    socket_.set_option(boost::asio::socket_base::send_buffer_size(options_.socket_send_buffer_bytes),
-                       ec);
+    socket_.set_option(
+        boost::asio::socket_base::send_buffer_size(options_.socket_send_buffer_bytes), ec);
   }
 }
 
@@ -78,11 +78,9 @@ void Connection::DoRead() {
   if (reading_ || paused_ || input_done_ || closed_) return;
   if (in_.size() < in_size_ + kReadChunk) in_.resize(in_size_ + kReadChunk);
   reading_ = true;
-  socket_.async_read_some(
-      boost::asio::buffer(in_.data() + in_size_, kReadChunk),
-      [self = shared_from_this()](const boost::system::error_code& ec, size_t n) {
-        self->OnRead(ec, n);
-      });
+  socket_.async_read_some(boost::asio::buffer(in_.data() + in_size_, kReadChunk),
+                          [self = shared_from_this()](const boost::system::error_code& ec,
+                                                      size_t n) { self->OnRead(ec, n); });
 }
 
 void Connection::OnRead(const boost::system::error_code& ec, size_t n) {
@@ -163,7 +161,8 @@ void Connection::Send(std::vector<v1::ServerMessage>* messages) {
   LogErrors(*messages);
   for (const v1::ServerMessage& m : *messages) {
     std::string frame;
-    if (!AppendFrame(m, &frame, options_.session.max_frame_bytes)) continue;  // cannot happen: ours are small
+    if (!AppendFrame(m, &frame, options_.session.max_frame_bytes))
+      continue;  // cannot happen: ours are small
     queue_.push_back(std::move(frame));
   }
   messages->clear();
@@ -173,11 +172,9 @@ void Connection::Send(std::vector<v1::ServerMessage>* messages) {
 void Connection::DoWrite() {
   if (writing_ || queue_.empty() || closed_) return;
   writing_ = true;
-  boost::asio::async_write(
-      socket_, boost::asio::buffer(queue_.front()),
-      [self = shared_from_this()](const boost::system::error_code& ec, size_t n) {
-        self->OnWrite(ec, n);
-      });
+  boost::asio::async_write(socket_, boost::asio::buffer(queue_.front()),
+                           [self = shared_from_this()](const boost::system::error_code& ec,
+                                                       size_t n) { self->OnWrite(ec, n); });
 }
 
 void Connection::OnWrite(const boost::system::error_code& ec, size_t) {

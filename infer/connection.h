@@ -4,11 +4,11 @@
 // itself alive through shared_from_this for as long as an operation is pending. Every handler runs
 // on the connection's strand (the socket's executor), so the Session needs no lock.
 //
-// Reading: bytes -> DecodeFrame -> Session::OnFrame -> replies queued. One write in flight, the rest
-// queued. Queue policy (docs/daemon.md): when max_queued_messages replies wait, the connection stops
-// reading (backpressure: TCP then slows the client) and resumes at half; if it stays paused for
-// slow_reader_timeout_ms the client is not reading, and it gets a fatal RESOURCE_EXHAUSTED (best
-// effort) and is closed. The bound is soft by the replies of one frame. A client silent for
+// Reading: bytes -> DecodeFrame -> Session::OnFrame -> replies queued. One write in flight, the
+// rest queued. Queue policy (docs/daemon.md): when max_queued_messages replies wait, the connection
+// stops reading (backpressure: TCP then slows the client) and resumes at half; if it stays paused
+// for slow_reader_timeout_ms the client is not reading, and it gets a fatal RESOURCE_EXHAUSTED
+// (best effort) and is closed. The bound is soft by the replies of one frame. A client silent for
 // idle_timeout_ms is closed the same way. After a fatal error, Goodbye or Stop() the connection
 // writes what is queued and closes.
 // Thread-safety: Start and Stop may be called from any thread; the rest runs on the strand.
@@ -56,7 +56,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
   void ArmIdleTimer();
   void OnIdleTimer(const boost::system::error_code& ec);
   void OnStallTimer(const boost::system::error_code& ec);
-  void MaybeFinish();   // closes once the session is over and the queue is written
+  void MaybeFinish();  // closes once the session is over and the queue is written
   void CloseNow(const std::string& reason);
   void LogErrors(const std::vector<v1::ServerMessage>& messages);
 
@@ -68,13 +68,13 @@ class Connection : public std::enable_shared_from_this<Connection> {
   Session session_;
   ClosedFn on_closed_;
 
-  std::vector<uint8_t> in_;   // received bytes [0, in_size_) not yet decoded
+  std::vector<uint8_t> in_;  // received bytes [0, in_size_) not yet decoded
   size_t in_size_ = 0;
   uint64_t stream_offset_ = 0;  // bytes of the stream before in_[0], for error messages
   int64_t last_read_us_ = 0;
-  bool reading_ = false;      // a read is in flight
-  bool paused_ = false;       // queue full: not reading
-  bool input_done_ = false;   // EOF or session closed: no more reads
+  bool reading_ = false;     // a read is in flight
+  bool paused_ = false;      // queue full: not reading
+  bool input_done_ = false;  // EOF or session closed: no more reads
   bool closed_ = false;
 
   std::deque<std::string> queue_;  // encoded frames; front() is being written when writing_

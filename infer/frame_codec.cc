@@ -13,7 +13,8 @@ DecodeResult DecodeFrame(const uint8_t* begin, const uint8_t* end, Frame* frame,
     const uint8_t byte = begin[header];
     if (header == kMaxFrameHeaderBytes - 1 && (byte & 0xF0) != 0) {
       // The fifth byte may carry only the top 4 bits of a 32-bit length and no continuation.
-      *error = "byte " + std::to_string(header) + ": frame length is not a varint32 (more than 32 bits)";
+      *error =
+          "byte " + std::to_string(header) + ": frame length is not a varint32 (more than 32 bits)";
       return DecodeResult::kBad;
     }
     length |= static_cast<uint64_t>(byte & 0x7F) << (7 * header);

@@ -1,9 +1,9 @@
 #pragma once
 // The wire framing of proto/sed.proto: protobuf's standard delimited form, a varint32 length and
 // then that many bytes of one message. DecodeFrame is a pure function over [begin, end): it never
-// reads outside the range, never touches a socket, and says good (a whole frame is there), need-more
-// (a valid prefix of a frame) or bad (a malformed or oversized length: the stream is lost).
-// Shared by the daemon and the clients (target sed_client). Thread-safety: pure functions.
+// reads outside the range, never touches a socket, and says good (a whole frame is there),
+// need-more (a valid prefix of a frame) or bad (a malformed or oversized length: the stream is
+// lost). Shared by the daemon and the clients (target sed_client). Thread-safety: pure functions.
 
 #include <cstddef>
 #include <cstdint>
@@ -26,8 +26,8 @@ struct Frame {
 };
 
 // Decodes the frame at the start of [begin, end). kGood fills *frame; kBad fills *error (the byte
-// offset from begin and what was wrong); kNeedMore leaves both alone. A length above max_frame_bytes
-// is kBad as soon as the length prefix is complete, before the payload arrives.
+// offset from begin and what was wrong); kNeedMore leaves both alone. A length above
+// max_frame_bytes is kBad as soon as the length prefix is complete, before the payload arrives.
 DecodeResult DecodeFrame(const uint8_t* begin, const uint8_t* end, Frame* frame, std::string* error,
                          uint32_t max_frame_bytes = kMaxFrameBytes);
 

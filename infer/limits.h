@@ -1,8 +1,8 @@
 #pragma once
 // Every limit of the daemon and of the wire protocol, in one place (docs/daemon.md, "Limits"). The
-// daemon reports the per-session ones to each client in Welcome.limits. Each has a test that crosses
-// it (tests/infer/frame_codec_test.cc, session_test.cc, server_test.cc).
-// Thread-safety: constants only.
+// daemon reports the per-session ones to each client in Welcome.limits. Each has a test that
+// crosses it (tests/infer/frame_codec_test.cc, session_test.cc, server_test.cc). Thread-safety:
+// constants only.
 
 #include <cstddef>
 #include <cstdint>

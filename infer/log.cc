@@ -13,10 +13,14 @@ namespace {
 
 const char* LevelName(LogLevel level) {
   switch (level) {
-    case LogLevel::kDebug: return "debug";
-    case LogLevel::kInfo: return "info";
-    case LogLevel::kWarn: return "warn";
-    case LogLevel::kError: return "error";
+    case LogLevel::kDebug:
+      return "debug";
+    case LogLevel::kInfo:
+      return "info";
+    case LogLevel::kWarn:
+      return "warn";
+    case LogLevel::kError:
+      return "error";
   }
   return "info";
 }
@@ -81,7 +85,8 @@ void LogEvent(LogLevel level, const char* event, std::initializer_list<LogField>
   const auto now = std::chrono::system_clock::now();
   const std::time_t secs = std::chrono::system_clock::to_time_t(now);
   const auto micros =
-      std::chrono::duration_cast<std::chrono::microseconds>(now.time_since_epoch()).count() % 1000000;
+      std::chrono::duration_cast<std::chrono::microseconds>(now.time_since_epoch()).count() %
+      1000000;
   std::tm tm{};
   gmtime_r(&secs, &tm);
   char ts[48];
@@ -92,7 +97,8 @@ void LogEvent(LogLevel level, const char* event, std::initializer_list<LogField>
   line.push_back(' ');
   line += FormatLogFields(level, event, fields);
   line.push_back('\n');
-  // One write per line; a short write on a pipe to a slow reader is not retried (logs are best effort).
+  // One write per line; a short write on a pipe to a slow reader is not retried (logs are best
+  // effort).
   ssize_t ignored = ::write(STDERR_FILENO, line.data(), line.size());
   (void)ignored;
 }

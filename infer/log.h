@@ -17,9 +17,11 @@ using LogField = std::pair<const char*, std::string>;
 void LogEvent(LogLevel level, const char* event, std::initializer_list<LogField> fields = {});
 
 // The line LogEvent writes, without the timestamp (for tests).
-std::string FormatLogFields(LogLevel level, const char* event, std::initializer_list<LogField> fields);
+std::string FormatLogFields(LogLevel level, const char* event,
+                            std::initializer_list<LogField> fields);
 
-// Only events at or above this level are written (default kInfo; SED_LOG_LEVEL=debug|info|warn|error).
+// Only events at or above this level are written (default kInfo;
+// SED_LOG_LEVEL=debug|info|warn|error).
 void SetLogLevel(LogLevel level);
 
 }  // namespace sed

@@ -36,9 +36,9 @@ class TorchScriptScorer : public Scorer {
 };
 
 struct ServedModel {
-  std::string id;       // ServingModel::id
-  std::string kind;     // lr, dnn, gru, lstm
-  std::string path;     // file it was loaded from ("" for test models)
+  std::string id;    // ServingModel::id
+  std::string kind;  // lr, dnn, gru, lstm
+  std::string path;  // file it was loaded from ("" for test models)
   WindowSpec spec;
   double threshold = 0.5;
   std::shared_ptr<Scorer> scorer;

@@ -1,7 +1,7 @@
 // sed_daemon: serves an exported SED model to robots over TCP (proto/sed.proto, docs/daemon.md).
-#include <CLI/CLI.hpp>
 #include <torch/torch.h>
 
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <memory>
 #include <string>

@@ -157,7 +157,8 @@ void Server::OnClosed(uint64_t id) {
 
 Status Server::Reload() {
   if (options_.model_path.empty()) {
-    return Status::FailedPrecondition("no model file to reload (the daemon was given a model object)");
+    return Status::FailedPrecondition(
+        "no model file to reload (the daemon was given a model object)");
   }
   StatusOr<std::shared_ptr<const ServedModel>> loaded = options_.loader(options_.model_path);
   if (!loaded.ok()) {

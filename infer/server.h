@@ -8,8 +8,8 @@
 //   (their Welcome stated its window and threshold); a file that fails to load changes nothing.
 // Thread-safety: Stop, Reload, model() and sessions() may be called from any thread.
 
-#include <boost/asio.hpp>
 #include <atomic>
+#include <boost/asio.hpp>
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -32,9 +32,9 @@ struct ServerOptions {
   uint16_t port = 7450;  // 0: any free port (see Server::port())
   int threads = 1;
   int max_sessions = kDefaultMaxSessions;
-  std::string model_path;          // reloaded on SIGHUP
-  ModelLoader loader;              // default LoadServedModel
-  bool handle_signals = true;      // false in in-process tests
+  std::string model_path;      // reloaded on SIGHUP
+  ModelLoader loader;          // default LoadServedModel
+  bool handle_signals = true;  // false in in-process tests
   ConnectionOptions connection;
 };
 
@@ -66,7 +66,8 @@ class Server {
 
   ServerOptions options_;
   boost::asio::io_context io_;
-  boost::asio::strand<boost::asio::io_context::executor_type> strand_;  // stop, signals, grace timer
+  boost::asio::strand<boost::asio::io_context::executor_type>
+      strand_;  // stop, signals, grace timer
   boost::asio::ip::tcp::acceptor acceptor_;
   boost::asio::signal_set signals_;
   boost::asio::steady_timer grace_timer_;

@@ -30,13 +30,13 @@
 namespace sed {
 
 struct SessionOptions {
-  uint32_t max_frame_bytes = kMaxFrameBytes;            // reported in Welcome.limits
-  uint32_t idle_timeout_ms = kDefaultIdleTimeoutMs;     // reported in Welcome.limits
-  uint32_t max_queued_messages = kMaxQueuedMessages;    // reported in Welcome.limits
+  uint32_t max_frame_bytes = kMaxFrameBytes;          // reported in Welcome.limits
+  uint32_t idle_timeout_ms = kDefaultIdleTimeoutMs;   // reported in Welcome.limits
+  uint32_t max_queued_messages = kMaxQueuedMessages;  // reported in Welcome.limits
   uint32_t max_samples_per_second = kMaxSamplesPerSecond;
   uint32_t max_errors = kMaxErrorsPerSession;
-  std::string auth_token;                // non-empty: Hello.auth_token must equal it
-  std::function<int64_t()> now_us;       // monotonic microseconds; default steady_clock
+  std::string auth_token;           // non-empty: Hello.auth_token must equal it
+  std::function<int64_t()> now_us;  // monotonic microseconds; default steady_clock
 };
 
 // Returns the model new sessions get (the daemon's current one); never null.
@@ -86,8 +86,8 @@ class Session {
   std::shared_ptr<const ServedModel> model_;  // set by Hello
   BlockIntegrator integrator_;
   std::unique_ptr<WindowAssembler> assembler_;
-  std::vector<Block> closed_blocks_;          // scratch, reused
-  std::vector<float> window_;                 // scratch, reused
+  std::vector<Block> closed_blocks_;  // scratch, reused
+  std::vector<float> window_;         // scratch, reused
   bool closed_ = false;
   std::string robot_id_, session_id_;
   uint64_t frames_ = 0, samples_received_ = 0, samples_rejected_ = 0, decisions_sent_ = 0,

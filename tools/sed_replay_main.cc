@@ -1,11 +1,10 @@
 // sed_replay: a robot simulator. Streams one interaction's raw samples (train/corpus.h
-// LoadInteractionSamples, all streams merged in time order) to a sed_daemon, in real time or as fast
-// as possible, several samples per message (all those of the same --batch-ms of robot time), prints
-// each decision as it arrives beside both annotators' labels of block t_label, and ends with a
-// summary (decisions, agreement with the annotation, latency p50 / p99). Latency is measured from
+// LoadInteractionSamples, all streams merged in time order) to a sed_daemon, in real time or as
+// fast as possible, several samples per message (all those of the same --batch-ms of robot time),
+// prints each decision as it arrives beside both annotators' labels of block t_label, and ends with
+// a summary (decisions, agreement with the annotation, latency p50 / p99). Latency is measured from
 // sending the message that holds the sample closing the decision's block to receiving the decision.
 #include <CLI/CLI.hpp>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -58,11 +57,13 @@ int main(int argc, char** argv) {
   bool quiet = false;
   app.add_option("--corpus", corpus, "Corpus folder")->required();
   app.add_option("--interaction", interaction, "Interaction id (folder name)")->required();
-  app.add_option("--speed", speed, "1 = real time, N = N times real time, max = as fast as possible")
+  app.add_option("--speed", speed,
+                 "1 = real time, N = N times real time, max = as fast as possible")
       ->capture_default_str();
   app.add_option("--connect", connect, "Daemon address host:port")->capture_default_str();
   app.add_option("--out", out, "CSV of the decisions: t,t_label,p_sed,label,latency_us");
-  app.add_option("--batch-ms", batch_ms, "Robot time per message")->check(CLI::Range(1.0, 10000.0))
+  app.add_option("--batch-ms", batch_ms, "Robot time per message")
+      ->check(CLI::Range(1.0, 10000.0))
       ->capture_default_str();
   app.add_flag("--quiet", quiet, "Only the summary, not every decision");
   CLI11_PARSE(app, argc, argv);
@@ -95,9 +96,11 @@ int main(int argc, char** argv) {
   hello.set_session_id(interaction);
   if (!client.Hello(hello, /*timeout_ms=*/10000, &error)) Die(error);
   const sed::v1::Welcome& w = client.welcome();
-  std::fprintf(stderr, "sed_replay: %s: %zu samples, %.1f s; model %s (tau %g s, eta %g s, threshold %.4f)\n",
-               interaction.c_str(), samples.size(), samples.back().t - samples.front().t,
-               w.model_id().c_str(), w.tau(), w.eta(), w.threshold());
+  std::fprintf(
+      stderr,
+      "sed_replay: %s: %zu samples, %.1f s; model %s (tau %g s, eta %g s, threshold %.4f)\n",
+      interaction.c_str(), samples.size(), samples.back().t - samples.front().t,
+      w.model_id().c_str(), w.tau(), w.eta(), w.threshold());
 
   std::vector<SentMessage> sent;
   std::vector<Row> rows;
@@ -118,9 +121,14 @@ int main(int argc, char** argv) {
       auto it = std::lower_bound(sent.begin(), sent.end(), closes,
                                  [](const SentMessage& s, double x) { return s.max_t < x; });
       const Clock::time_point from = it != sent.end() ? it->sent : end_sent;
-      Row r{d.t(), d.t_label(), d.p_sed(), d.label(),
+      Row r{d.t(),
+            d.t_label(),
+            d.p_sed(),
+            d.label(),
             std::chrono::duration_cast<std::chrono::microseconds>(now - from).count(),
-            d.server_us(), label_of(0, d.t_label()), label_of(1, d.t_label())};
+            d.server_us(),
+            label_of(0, d.t_label()),
+            label_of(1, d.t_label())};
       rows.push_back(r);
       if (!quiet) {
         std::printf("t=%8.1f t_label=%8.1f p_sed=%.4f label=%u  a1=%2d a2=%2d  latency=%6lld us\n",
@@ -130,12 +138,13 @@ int main(int argc, char** argv) {
       }
     } else if (m.has_error()) {
       ++errors;
-      std::fprintf(stderr, "sed_replay: daemon %s error %s: %s\n",
-                   m.error().fatal() ? "fatal" : "non-fatal",
-                   sed::v1::Error::Code_Name(m.error().code()).c_str(), m.error().message().c_str());
+      std::fprintf(
+          stderr, "sed_replay: daemon %s error %s: %s\n", m.error().fatal() ? "fatal" : "non-fatal",
+          sed::v1::Error::Code_Name(m.error().code()).c_str(), m.error().message().c_str());
     } else if (m.has_goodbye()) {
       goodbye = true;
-      std::fprintf(stderr, "sed_replay: goodbye: %s (%llu decisions, %llu samples, %llu rejected)\n",
+      std::fprintf(stderr,
+                   "sed_replay: goodbye: %s (%llu decisions, %llu samples, %llu rejected)\n",
                    m.goodbye().reason().c_str(),
                    static_cast<unsigned long long>(m.goodbye().decisions_sent()),
                    static_cast<unsigned long long>(m.goodbye().samples_received()),
@@ -181,8 +190,8 @@ int main(int argc, char** argv) {
     }
     if (factor > 0) {
       // A robot sends a batch when its last sample has been observed.
-      const auto due = start + std::chrono::microseconds(
-                                   static_cast<int64_t>((max_t - t0) / factor * 1e6));
+      const auto due =
+          start + std::chrono::microseconds(static_cast<int64_t>((max_t - t0) / factor * 1e6));
       for (;;) {
         const auto now = Clock::now();
         if (now >= due) break;
@@ -231,21 +240,35 @@ int main(int argc, char** argv) {
     latency.push_back(r.latency_us);
     server.push_back(r.server_us);
     const int lab = static_cast<int>(r.label);
-    if (r.a1 >= 0) { ++n1; agree1 += lab == r.a1; }
-    if (r.a2 >= 0) { ++n2; agree2 += lab == r.a2; }
-    if (r.a1 >= 0 && r.a1 == r.a2) { ++labelled; agree += lab == r.a1; }
+    if (r.a1 >= 0) {
+      ++n1;
+      agree1 += lab == r.a1;
+    }
+    if (r.a2 >= 0) {
+      ++n2;
+      agree2 += lab == r.a2;
+    }
+    if (r.a1 >= 0 && r.a1 == r.a2) {
+      ++labelled;
+      agree += lab == r.a1;
+    }
   }
-  const double elapsed =
-      std::chrono::duration<double>(Clock::now() - start).count();
-  auto pct = [](int64_t a, int64_t n) { return n > 0 ? 100.0 * static_cast<double>(a) / static_cast<double>(n) : 0.0; };
-  std::printf("summary: interaction %s, %zu samples in %zu messages, %.1f s of robot time in %.2f s\n",
-              interaction.c_str(), samples.size(), sent.size(), samples.back().t - t0, elapsed);
-  std::printf("summary: %zu decisions, %d errors; agreement with the annotation %.1f%% of %lld "
-              "labelled blocks (annotator 1: %.1f%% of %lld, annotator 2: %.1f%% of %lld)\n",
-              rows.size(), errors, pct(agree, labelled), static_cast<long long>(labelled),
-              pct(agree1, n1), static_cast<long long>(n1), pct(agree2, n2), static_cast<long long>(n2));
-  std::printf("summary: latency p50 %.0f us, p99 %.0f us, max %.0f us; server time p50 %.0f us, p99 %.0f us\n",
-              Percentile(latency, 0.5), Percentile(latency, 0.99), Percentile(latency, 1.0),
-              Percentile(server, 0.5), Percentile(server, 0.99));
+  const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
+  auto pct = [](int64_t a, int64_t n) {
+    return n > 0 ? 100.0 * static_cast<double>(a) / static_cast<double>(n) : 0.0;
+  };
+  std::printf(
+      "summary: interaction %s, %zu samples in %zu messages, %.1f s of robot time in %.2f s\n",
+      interaction.c_str(), samples.size(), sent.size(), samples.back().t - t0, elapsed);
+  std::printf(
+      "summary: %zu decisions, %d errors; agreement with the annotation %.1f%% of %lld "
+      "labelled blocks (annotator 1: %.1f%% of %lld, annotator 2: %.1f%% of %lld)\n",
+      rows.size(), errors, pct(agree, labelled), static_cast<long long>(labelled), pct(agree1, n1),
+      static_cast<long long>(n1), pct(agree2, n2), static_cast<long long>(n2));
+  std::printf(
+      "summary: latency p50 %.0f us, p99 %.0f us, max %.0f us; server time p50 %.0f us, p99 %.0f "
+      "us\n",
+      Percentile(latency, 0.5), Percentile(latency, 0.99), Percentile(latency, 1.0),
+      Percentile(server, 0.5), Percentile(server, 0.99));
   return goodbye ? 0 : 1;
 }

@@ -1,13 +1,12 @@
 // End-to-end tests of the real binaries (train_sed, sed_daemon, sed_replay) on loopback:
 // online equals offline, signals (SIGTERM, SIGHUP with a corrupt and a good model), bad input
 // against a live process. The fixture builds a small synthetic corpus and two small models once.
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
-
-#include <fcntl.h>
 
 #include <algorithm>
 #include <chrono>
@@ -132,13 +131,15 @@ class DaemonProcessTest : public ::testing::Test {
     fs::create_directories(*dir_);
     const std::string log = *dir_ + "/setup.log";
     RunTool({Bin("train_sed"), "corpus", "synth", "--out", *dir_ + "/corpus", "--interactions", "4",
-         "--duration-scale", "0.1", "--threads", "1"},
-        log);
+             "--duration-scale", "0.1", "--threads", "1"},
+            log);
     for (const char* kind : {"dnn", "lstm"}) {
-      RunTool({Bin("train_sed"), "fit", "--corpus", *dir_ + "/corpus", "--threads", "1", "--model",
-           kind, "--max-epochs", "2", "--hidden1", "16", "--hidden2", "8", "--train-threads", "1", "--calibration", "none",
-           "--out", *dir_ + "/" + kind + ".pt"},
-          log);
+      RunTool({Bin("train_sed"), "fit",  "--corpus",        *dir_ + "/corpus",
+               "--threads",      "1",    "--model",         kind,
+               "--max-epochs",   "2",    "--hidden1",       "16",
+               "--hidden2",      "8",    "--train-threads", "1",
+               "--calibration",  "none", "--out",           *dir_ + "/" + kind + ".pt"},
+              log);
     }
   }
   static void TearDownTestSuite() { delete dir_; }
@@ -177,7 +178,8 @@ CsvRows ReadCsv(const std::string& path) {
   while (std::getline(f, line)) {
     auto cells = split(line);
     std::map<std::string, std::string> row;
-    for (size_t i = 0; i < out.header.size() && i < cells.size(); ++i) row[out.header[i]] = cells[i];
+    for (size_t i = 0; i < out.header.size() && i < cells.size(); ++i)
+      row[out.header[i]] = cells[i];
     out.rows.push_back(row);
   }
   return out;
@@ -190,15 +192,15 @@ void ExpectOnlineEqualsOffline(const std::string& kind, const std::string& model
   const std::string online = dir + "/" + kind + "_online.csv";
   const std::string log = dir + "/" + kind + "_online.log";
   ASSERT_EQ(RunTool({Bin("train_sed"), "predict", "--model", model, "--corpus", corpus,
-                 "--interaction", id, "--out", offline},
-                log),
+                     "--interaction", id, "--out", offline},
+                    log),
             0);
   Daemon daemon(model, dir + "/" + kind + "_daemon.log");
   ASSERT_GT(daemon.port(), 0);
   ASSERT_EQ(RunTool({Bin("sed_replay"), "--corpus", corpus, "--interaction", id, "--speed", "max",
-                 "--connect", "127.0.0.1:" + std::to_string(daemon.port()), "--out", online,
-                 "--quiet"},
-                log),
+                     "--connect", "127.0.0.1:" + std::to_string(daemon.port()), "--out", online,
+                     "--quiet"},
+                    log),
             0);
   const CsvRows off = ReadCsv(offline), on = ReadCsv(online);
   EXPECT_EQ(on.header, (std::vector<std::string>{"t", "t_label", "p_sed", "label", "latency_us"}));
@@ -208,12 +210,13 @@ void ExpectOnlineEqualsOffline(const std::string& kind, const std::string& model
   for (size_t i = 0; i < on.rows.size(); ++i) {
     EXPECT_NEAR(std::stod(on.rows[i].at("t")), std::stod(off.rows[i].at("t")), 1e-9) << i;
     EXPECT_NEAR(std::stod(on.rows[i].at("t_label")), std::stod(off.rows[i].at("t_label")), 1e-9);
-    const double dp = std::fabs(std::stod(on.rows[i].at("p_sed")) - std::stod(off.rows[i].at("p_sed")));
+    const double dp =
+        std::fabs(std::stod(on.rows[i].at("p_sed")) - std::stod(off.rows[i].at("p_sed")));
     max_dp = std::max(max_dp, dp);
   }
   EXPECT_LE(max_dp, 1e-5) << kind;
-  std::printf("[online=offline] %s: %zu decisions, max |dp| = %.3g\n", kind.c_str(),
-              on.rows.size(), max_dp);
+  std::printf("[online=offline] %s: %zu decisions, max |dp| = %.3g\n", kind.c_str(), on.rows.size(),
+              max_dp);
   EXPECT_NE(ReadFile(log).find("summary: " + std::to_string(on.rows.size()) + " decisions"),
             std::string::npos)
       << ReadFile(log);

@@ -52,9 +52,9 @@ class ServerTest : public ::testing::Test {
     return false;
   }
   static bool ReadError(Client* c, v1::Error::Code code, v1::ServerMessage* m) {
-    return ReadUntil(c, [code](const v1::ServerMessage& x) {
-      return x.has_error() && x.error().code() == code;
-    }, m);
+    return ReadUntil(
+        c, [code](const v1::ServerMessage& x) { return x.has_error() && x.error().code() == code; },
+        m);
   }
   // Reads everything until the daemon closes; true when the stream ended with goodbye.
   static bool DrainToGoodbye(Client* c, int* decisions = nullptr) {
@@ -70,7 +70,8 @@ class ServerTest : public ::testing::Test {
   }
   void Stream(Client* c, double t0, double t1) {
     std::string error;
-    for (const auto& m : testing::RobotStream(t0, t1, 0.1)) ASSERT_TRUE(c->Send(m, &error)) << error;
+    for (const auto& m : testing::RobotStream(t0, t1, 0.1))
+      ASSERT_TRUE(c->Send(m, &error)) << error;
   }
 
   std::unique_ptr<Server> server_;
@@ -235,7 +236,8 @@ TEST_F(ServerTest, StopSendsShuttingDownAndGoodbye) {
   Stream(&c, 0, 2);
   int decisions = 0;
   v1::ServerMessage m;
-  ASSERT_TRUE(ReadUntil(&c, [](const v1::ServerMessage& x) { return x.has_decision(); }, &m));
+  ASSERT_TRUE(ReadUntil(
+      &c, [](const v1::ServerMessage& x) { return x.has_decision(); }, &m));
   server_->Stop();
   ASSERT_TRUE(ReadError(&c, v1::Error::SHUTTING_DOWN, &m));
   EXPECT_TRUE(DrainToGoodbye(&c, &decisions));

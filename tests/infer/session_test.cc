@@ -40,7 +40,8 @@ class SessionTest : public ::testing::Test {
   }
   static v1::Error OnlyError(const std::vector<v1::ServerMessage>& out) {
     v1::Error none;
-    for (const auto& m : out) if (m.has_error()) return m.error();
+    for (const auto& m : out)
+      if (m.has_error()) return m.error();
     ADD_FAILURE() << "no error in " << out.size() << " messages";
     return none;
   }
@@ -108,11 +109,13 @@ TEST_F(SessionTest, DecisionsEqualTheOfflinePipeline) {
     s.t = in.t();
     std::copy(in.values().begin(), in.values().end(), s.values.begin());
     offline.push_back(s);
-    for (const auto& r : Send(m)) if (r.has_decision()) p_online.push_back(r.decision().p_sed());
+    for (const auto& r : Send(m))
+      if (r.has_decision()) p_online.push_back(r.decision().p_sed());
   }
   v1::ClientMessage end;
   end.mutable_end();
-  for (const auto& r : Send(end)) if (r.has_decision()) p_online.push_back(r.decision().p_sed());
+  for (const auto& r : Send(end))
+    if (r.has_decision()) p_online.push_back(r.decision().p_sed());
   auto blocks = IntegrateAll(offline);
   ASSERT_TRUE(blocks.ok());
   testing::FakeScorer scorer(3);

@@ -14,7 +14,8 @@ int main() {
   sed::Frame frame;
   std::string error;
   const auto* begin = reinterpret_cast<const uint8_t*>(bytes.data());
-  if (sed::DecodeFrame(begin, begin + bytes.size(), &frame, &error) != sed::DecodeResult::kGood) return 2;
+  if (sed::DecodeFrame(begin, begin + bytes.size(), &frame, &error) != sed::DecodeResult::kGood)
+    return 2;
   sed::v1::ClientMessage back;
   if (!back.ParseFromArray(frame.payload, static_cast<int>(frame.size))) return 3;
   std::string host;
