@@ -11,7 +11,7 @@ Server::Server(ServerOptions options, std::shared_ptr<const ServedModel> model)
     : options_(std::move(options)),
       io_(options_.threads),
       strand_(asio::make_strand(io_)),
-      acceptor_(io_),
+      acceptor_(strand_),  // accept handlers and Stop run serialised
       signals_(strand_),
       grace_timer_(strand_),
       model_(std::move(model)) {

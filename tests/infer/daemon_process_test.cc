@@ -77,6 +77,7 @@ class Daemon {
  public:
   Daemon(const std::string& model, const std::string& log, std::vector<std::string> extra = {}) {
     log_ = log;
+    fs::remove(log);  // the port is read from this log: no line of an earlier daemon
     std::vector<std::string> argv = {Bin("sed_daemon"), "--model", model, "--listen",
                                      "127.0.0.1:0"};
     argv.insert(argv.end(), extra.begin(), extra.end());
@@ -144,13 +145,15 @@ class DaemonProcessTest : public ::testing::Test {
   }
   static void TearDownTestSuite() { delete dir_; }
   static std::string Path(const std::string& name) { return *dir_ + "/" + name; }
-  static std::string FirstInteraction() {
+  static std::string FirstInteraction() { return Interactions().front(); }
+  static std::vector<std::string> Interactions() {
     std::vector<std::string> ids;
     for (const auto& e : fs::directory_iterator(Path("corpus"))) {
       if (e.is_directory()) ids.push_back(e.path().filename().string());
     }
     std::sort(ids.begin(), ids.end());
-    return ids.empty() ? "" : ids.front();
+    if (ids.empty()) ids.push_back("");
+    return ids;
   }
 
   static std::string* dir_;
@@ -187,15 +190,15 @@ CsvRows ReadCsv(const std::string& path) {
 
 void ExpectOnlineEqualsOffline(const std::string& kind, const std::string& model,
                                const std::string& corpus, const std::string& id,
-                               const std::string& dir) {
-  const std::string offline = dir + "/" + kind + "_offline.csv";
-  const std::string online = dir + "/" + kind + "_online.csv";
-  const std::string log = dir + "/" + kind + "_online.log";
+                               const std::string& dir, const std::vector<std::string>& flags = {}) {
+  const std::string offline = dir + "/" + kind + "_" + id + "_offline.csv";
+  const std::string online = dir + "/" + kind + "_" + id + "_online.csv";
+  const std::string log = dir + "/" + kind + "_" + id + "_online.log";
   ASSERT_EQ(RunTool({Bin("train_sed"), "predict", "--model", model, "--corpus", corpus,
                      "--interaction", id, "--out", offline},
                     log),
             0);
-  Daemon daemon(model, dir + "/" + kind + "_daemon.log");
+  Daemon daemon(model, dir + "/" + kind + "_" + id + "_daemon.log", flags);
   ASSERT_GT(daemon.port(), 0);
   ASSERT_EQ(RunTool({Bin("sed_replay"), "--corpus", corpus, "--interaction", id, "--speed", "max",
                      "--connect", "127.0.0.1:" + std::to_string(daemon.port()), "--out", online,
@@ -215,8 +218,8 @@ void ExpectOnlineEqualsOffline(const std::string& kind, const std::string& model
     max_dp = std::max(max_dp, dp);
   }
   EXPECT_LE(max_dp, 1e-5) << kind;
-  std::printf("[online=offline] %s: %zu decisions, max |dp| = %.3g\n", kind.c_str(), on.rows.size(),
-              max_dp);
+  std::printf("[online=offline] %s %s: %zu decisions, max |dp| = %.3g\n", kind.c_str(), id.c_str(),
+              on.rows.size(), max_dp);
   EXPECT_NE(ReadFile(log).find("summary: " + std::to_string(on.rows.size()) + " decisions"),
             std::string::npos)
       << ReadFile(log);
@@ -224,11 +227,17 @@ void ExpectOnlineEqualsOffline(const std::string& kind, const std::string& model
 }
 
 TEST_F(DaemonProcessTest, OnlineEqualsOfflineDnn) {
-  ExpectOnlineEqualsOffline("dnn", Path("dnn.pt"), Path("corpus"), FirstInteraction(), *dir_);
+  // Every interaction of the corpus (single-user and multi-party).
+  for (const std::string& id : Interactions()) {
+    SCOPED_TRACE(id);
+    ExpectOnlineEqualsOffline("dnn", Path("dnn.pt"), Path("corpus"), id, *dir_);
+  }
 }
 
 TEST_F(DaemonProcessTest, OnlineEqualsOfflineLstm) {
-  ExpectOnlineEqualsOffline("lstm", Path("lstm.pt"), Path("corpus"), FirstInteraction(), *dir_);
+  // With two I/O threads: the decisions do not depend on which thread runs a session.
+  ExpectOnlineEqualsOffline("lstm", Path("lstm.pt"), Path("corpus"), FirstInteraction(), *dir_,
+                            {"--threads", "2"});
 }
 
 TEST_F(DaemonProcessTest, SigtermSendsGoodbyeToOpenSessions) {

@@ -85,7 +85,7 @@ TEST_F(SessionTest, OneDecisionPerClosedBlockOnceAWindowIsFull) {
       }
     }
   }
-  // Blocks 0..8 are closed by the sample at 4.9? No: block 9 [4.5, 5) is still open.
+  // The last sample (4.9) closed blocks 0..8; block 9 [4.5, 5) stays open until EndSession.
   EXPECT_EQ(decisions, 9 - 3 + 1);
   v1::ClientMessage end;
   end.mutable_end();
