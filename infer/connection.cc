@@ -9,7 +9,9 @@
 namespace sed {
 namespace {
 
-constexpr size_t kReadChunk = 64 * 1024;
+// Per-connection read buffer: small, because thousands of sessions each hold one (issue 6 budgets
+// 64 KiB per session in all). It grows for a large frame and is released once that frame is done.
+constexpr size_t kReadChunk = 8 * 1024;
 
 int64_t NowUs() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
@@ -141,6 +143,7 @@ void Connection::ProcessInput() {
     std::memmove(in_.data(), in_.data() + pos, in_size_ - pos);
     in_size_ -= pos;
     stream_offset_ += pos;
+    if (in_size_ == 0 && in_.capacity() > 4 * kReadChunk) std::vector<uint8_t>().swap(in_);
   }
   if (session_.closed()) {
     input_done_ = true;

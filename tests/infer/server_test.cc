@@ -111,6 +111,24 @@ TEST_F(ServerTest, OversizedFrameIsFatalOnlyForItsSession) {
   EXPECT_EQ(decisions, 6 - 3 + 1);
 }
 
+TEST_F(ServerTest, FrameNearTheLimitIsServed) {
+  Start();
+  Client c;
+  Connect(&c);
+  v1::ClientMessage m;
+  int n = 0;
+  while (m.ByteSizeLong() < kMaxFrameBytes - 100) {
+    AddSample(m.mutable_samples(), v1::STREAM_ROBOT, 0.01 * n++);
+  }
+  std::string error;
+  ASSERT_TRUE(c.Send(m, &error)) << error;
+  ASSERT_TRUE(c.SendEnd(&error));
+  int decisions = 0;
+  EXPECT_TRUE(DrainToGoodbye(&c, &decisions));
+  const int blocks = static_cast<int>(BlockIndexOf(0.01 * (n - 1))) + 1;
+  EXPECT_EQ(decisions, blocks - 3 + 1);
+}
+
 TEST_F(ServerTest, MalformedLengthIsFatal) {
   Start();
   Client c;
