@@ -266,6 +266,30 @@ TEST_F(ServerTest, StopSendsShuttingDownAndGoodbye) {
   EXPECT_FALSE(late.Connect("127.0.0.1", 1, 500, &error));
 }
 
+TEST_F(ServerTest, StopGivesUpAfterTheGracePeriod) {
+  ServerOptions o;
+  o.connection.session.max_queued_messages = 1 << 20;  // never paused: the writes just pile up
+  o.connection.slow_reader_timeout_ms = 60'000;
+  o.connection.socket_send_buffer_bytes = 4096;
+  Start(o);
+  Client stuck;
+  Connect(&stuck);
+  std::string error;
+  for (int i = 0; i < 30; ++i) {  // ~36000 decisions the client never reads
+    v1::Samples s;
+    AddSample(&s, v1::STREAM_ROBOT, 599.0 * i);
+    ASSERT_TRUE(stuck.SendSamples(s, &error)) << error;
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  const auto start = std::chrono::steady_clock::now();
+  server_->Stop();
+  thread_.join();
+  const auto took = std::chrono::steady_clock::now() - start;
+  server_.reset();
+  EXPECT_GE(took, std::chrono::milliseconds(kShutdownGraceMs - 100));
+  EXPECT_LT(took, std::chrono::milliseconds(kShutdownGraceMs + 2000));
+}
+
 TEST_F(ServerTest, ReloadKeepsTheOldModelOnFailure) {
   ServerOptions o;
   o.model_path = "model.pt";
