@@ -1,22 +1,38 @@
 #!/usr/bin/env bash
-# The main job, end to end on the built-in synthetic corpus: installs what is missing, builds, then
-# runs every stage that exists so far. Output goes to out/demo/.
+# The main job, end to end on the built-in synthetic corpus: installs what is missing, builds,
+# generates the full-size synthetic corpus, checks it, cross-validates the paper's LSTM (tau 5 s,
+# eta 2 s), exports it with Platt calibration, starts sed_daemon on loopback, replays one
+# interaction through it in real time with live decisions and the summary, and stops the daemon.
+# Output goes to out/demo/ (SED_DEMO_OUT). Stages whose output is already there are skipped, so a
+# second run only replays.
+#
+# Environment: SED_DEMO_INTERACTIONS (278), SED_DEMO_INTERACTION (the replayed one), SED_DEMO_PORT
+# (7450), SED_DEMO_SPEED (1 = real time), SED_DEMO_BATCH (mini-batch size, 256; the paper does not
+# give one and our default is 32, which gives the same figures about 2.5x slower), SED_DEMO_FRESH=1
+# to redo every stage.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$root/tools/setup.sh"
 build_dir="${SED_BUILD_DIR:-$root/build}"
 out="${SED_DEMO_OUT:-$root/out/demo}"
-mkdir -p "$out"
 train_sed="$build_dir/train/train_sed"
+sed_daemon="$build_dir/infer/sed_daemon"
+sed_replay="$build_dir/tools/sed_replay"
+port="${SED_DEMO_PORT:-7450}"
+interaction="${SED_DEMO_INTERACTION:-u0007}"
+batch="${SED_DEMO_BATCH:-256}"
+if [ "${SED_DEMO_FRESH:-0}" = 1 ]; then rm -rf "$out"; fi
+mkdir -p "$out"
 
 step() { printf '\n== %s\n' "$*" >&2; }
+start_s=$SECONDS
 
 step "runtime"
 "$train_sed" info
 
 corpus="$out/corpus"
 if [ ! -f "$corpus/.complete" ]; then
-  step "synthetic corpus shaped like UE-HRI (278 interactions, about 20 s)"
+  step "synthetic corpus shaped like UE-HRI (${SED_DEMO_INTERACTIONS:-278} interactions, about 20 s)"
   rm -rf "$corpus"
   "$train_sed" corpus synth --out "$corpus" --interactions "${SED_DEMO_INTERACTIONS:-278}" --seed 1
   touch "$corpus/.complete"
@@ -27,5 +43,46 @@ fi
 step "corpus check"
 "$train_sed" corpus check --corpus "$corpus" --json "$out/corpus_check.json"
 
-step "blocks export (first interaction)"
-"$train_sed" blocks --corpus "$corpus" --interaction u0001 --out "$out/blocks_u0001.csv"
+if [ ! -f "$out/cv_lstm.json" ]; then
+  step "3-fold cross-validation of the LSTM, tau 5 s, eta 2 s (about 10 minutes here)"
+  "$train_sed" cv --corpus "$corpus" --model lstm --tau 5 --eta 2 --batch-size "$batch" \
+    --json "$out/cv_lstm.json.tmp" --predictions "$out/cv_lstm_predictions.csv" \
+    --plots "$out/cv_lstm"
+  mv "$out/cv_lstm.json.tmp" "$out/cv_lstm.json"
+else
+  step "cross-validation already in $out/cv_lstm.json"
+fi
+
+model="$out/lstm_tau5_eta2.pt"
+if [ ! -f "$model" ]; then
+  step "fit on the whole corpus and export $model (Platt calibration on the validation split)"
+  "$train_sed" fit --corpus "$corpus" --model lstm --tau 5 --eta 2 --batch-size "$batch" --out "$model"
+else
+  step "model already in $model"
+fi
+
+step "offline decisions for $interaction (train_sed predict), with the timeline picture"
+"$train_sed" predict --model "$model" --corpus "$corpus" --interaction "$interaction" \
+  --out "$out/predict_$interaction.csv" --plot "$out/timeline_$interaction.png"
+
+step "sed_daemon on 127.0.0.1:$port"
+"$sed_daemon" --model "$model" --listen "127.0.0.1:$port" 2> "$out/daemon.log" &
+daemon_pid=$!
+trap 'kill "$daemon_pid" 2>/dev/null || true' EXIT
+for _ in $(seq 100); do
+  if grep -q 'event=listening' "$out/daemon.log" 2>/dev/null; then break; fi
+  if ! kill -0 "$daemon_pid" 2>/dev/null; then cat "$out/daemon.log" >&2; exit 1; fi
+  sleep 0.1
+done
+
+step "replay of $interaction through the daemon (speed ${SED_DEMO_SPEED:-1}): live decisions beside both annotators"
+"$sed_replay" --corpus "$corpus" --interaction "$interaction" --speed "${SED_DEMO_SPEED:-1}" \
+  --connect "127.0.0.1:$port" --out "$out/replay_$interaction.csv"
+
+step "clean stop (SIGTERM)"
+kill -TERM "$daemon_pid"
+wait "$daemon_pid"
+trap - EXIT
+tail -n 2 "$out/daemon.log" >&2
+
+step "done in $((SECONDS - start_s)) s; outputs in $out"

@@ -6,6 +6,7 @@
 #include "train/cli.h"
 #include "train/cli_common.h"
 #include "train/fit.h"
+#include "train/plots.h"
 
 namespace sed::cli {
 namespace {
@@ -18,7 +19,7 @@ struct FitFlags {
 };
 
 struct PredictFlags {
-  std::string model, corpus_dir, out;
+  std::string model, corpus_dir, out, plot;
   std::vector<std::string> interactions;
   CorpusFlags corpus;
 };
@@ -75,6 +76,8 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
   predict->add_option("--opensmile-mapping", p->corpus.options.opensmile_mapping,
                       "openSMILE column mapping (preset or JSON file)")->capture_default_str();
   predict->add_option("--out", p->out, "CSV: interaction,t,t_label,label,p_sed ('-' = stdout)")->required();
+  predict->add_option("--plot", p->plot,
+                      "PNG timeline of p(SED) against both annotators (first interaction)");
   predict->callback([p] {
     auto model = LoadServingModel(p->model);
     ExitOnError(model.status());
@@ -88,6 +91,23 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
     } else {
       ExitOnError(WriteFileAtomically(p->out, [&](std::ostream& out) { WritePredictionRows(*rows, out); }));
       std::cerr << "wrote " << rows->size() << " decisions to " << p->out << "\n";
+    }
+    if (!p->plot.empty() && !corpus->empty()) {
+      const InteractionData& d = corpus->front();
+      std::vector<double> t, prob, block_t;
+      for (const auto& r : *rows) {
+        if (r.interaction != d.id) continue;
+        t.push_back(r.t_label);  // the moment each decision is about
+        prob.push_back(r.p_sed);
+      }
+      for (const Block& b : d.blocks) block_t.push_back(b.start());
+      std::vector<int8_t> a1 = d.has_labels ? d.labels.a1 : std::vector<int8_t>(d.blocks.size(), -1);
+      std::vector<int8_t> a2 = d.has_labels ? d.labels.a2 : std::vector<int8_t>(d.blocks.size(), -1);
+      char title[160];
+      std::snprintf(title, sizeof title, "%s: p(SED) of %s (tau %g s, eta %g s), plotted at t - eta",
+                    d.id.c_str(), model->kind.c_str(), model->spec.tau, model->spec.eta);
+      ExitOnError(PlotTimeline(t, prob, model->threshold, block_t, a1, a2, title, p->plot));
+      std::cerr << "timeline in " << p->plot << "\n";
     }
   });
 });

@@ -228,7 +228,7 @@ Status PlotTimeline(const std::vector<double>& t, const std::vector<double>& p, 
   CentredText(img, "time (s)", {width / 2, 410});
   Text(img, "p(SED)", {8, 150}, 0.45);
   cv::line(img, ax.At(t0, threshold), ax.At(t1, threshold), kPalette[3], 1, cv::LINE_AA);
-  Text(img, "threshold", ax.At(t1, threshold) + cv::Point(4, 4), 0.35, kPalette[3]);
+  Text(img, "threshold", ax.At(t1, threshold) + cv::Point(-70, -6), 0.35, kPalette[3]);
   cv::Point prev(-1, -1);
   for (size_t i = 0; i < t.size(); ++i) {
     if (std::isnan(p[i])) {
