@@ -19,7 +19,7 @@ train_sed="$build_dir/train/train_sed"
 sed_daemon="$build_dir/infer/sed_daemon"
 sed_replay="$build_dir/tools/sed_replay"
 port="${SED_DEMO_PORT:-7450}"
-interaction="${SED_DEMO_INTERACTION:-u0007}"
+interaction="${SED_DEMO_INTERACTION:-u0035}"
 batch="${SED_DEMO_BATCH:-256}"
 if [ "${SED_DEMO_FRESH:-0}" = 1 ]; then rm -rf "$out"; fi
 mkdir -p "$out"

@@ -70,12 +70,23 @@ struct Axes {
       cv::line(img, At(x0, y), At(x1, y), kGrey, 1, cv::LINE_AA);
       Text(img, Fmt(yfmt, y), At(x0, y) + cv::Point(-42, 4), 0.4, kDark);
     }
-    for (int i = 0; i <= xticks; ++i) {
+    for (int i = 0; xticks > 0 && i <= xticks; ++i) {
       const double x = x0 + (x1 - x0) * i / xticks;
       cv::line(img, At(x, y0), At(x, y0) + cv::Point(0, 4), kDark, 1);
       CentredText(img, Fmt(xfmt, x), At(x, y0) + cv::Point(0, 16), 0.4, kDark);
     }
     cv::rectangle(img, area, kDark, 1);
+  }
+  // Time axis with ticks on round values (1, 2 or 5 times a power of ten, about 10 ticks).
+  void DrawRoundXTicks(cv::Mat& img) const {
+    const double raw = (x1 - x0) / 10;
+    if (!(raw > 0)) return;
+    const double mag = std::pow(10.0, std::floor(std::log10(raw)));
+    const double step = raw / mag < 1.5 ? mag : raw / mag < 3.5 ? 2 * mag : raw / mag < 7.5 ? 5 * mag : 10 * mag;
+    for (double x = std::ceil(x0 / step) * step; x <= x1 + 1e-9; x += step) {
+      cv::line(img, At(x, y0), At(x, y0) + cv::Point(0, 4), kDark, 1);
+      CentredText(img, Fmt("%.0f", x), At(x, y0) + cv::Point(0, 16), 0.4, kDark);
+    }
   }
 };
 
@@ -223,12 +234,12 @@ Status PlotTimeline(const std::vector<double>& t, const std::vector<double>& p, 
   const int width = 1200;
   cv::Mat img(420, width, CV_8UC3, kWhite);
   Axes ax{{90, 50, width - 120, 220}, t0, t1, 0, 1};
-  ax.Draw(img, 10, 4, "%.0f", "%.2f");
+  ax.Draw(img, 0, 4, "%.0f", "%.2f");
+  ax.DrawRoundXTicks(img);
   Text(img, title, {90, 30}, 0.55);
   CentredText(img, "time (s)", {width / 2, 410});
   Text(img, "p(SED)", {8, 150}, 0.45);
   cv::line(img, ax.At(t0, threshold), ax.At(t1, threshold), kPalette[3], 1, cv::LINE_AA);
-  Text(img, "threshold", ax.At(t1, threshold) + cv::Point(-70, -6), 0.35, kPalette[3]);
   cv::Point prev(-1, -1);
   for (size_t i = 0; i < t.size(); ++i) {
     if (std::isnan(p[i])) {
@@ -252,6 +263,7 @@ Status PlotTimeline(const std::vector<double>& t, const std::vector<double>& p, 
   band(a1, 300, "annotator 1");
   band(a2, 330, "annotator 2");
   Text(img, "red: SED   green: engaged   grey: not usable", {90, 375}, 0.4, kDark);
+  Text(img, Fmt("orange line: decision threshold %.2f", threshold), {480, 375}, 0.4, kPalette[3]);
   return Save(img, path);
 }
 
