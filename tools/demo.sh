@@ -43,14 +43,15 @@ fi
 step "corpus check"
 "$train_sed" corpus check --corpus "$corpus" --json "$out/corpus_check.json"
 
-if [ ! -f "$out/cv_lstm.json" ]; then
+if [ ! -f "$out/cv_lstm.json" ] || [ ! -f "$out/cv_lstm.txt" ]; then
   step "3-fold cross-validation of the LSTM, tau 5 s, eta 2 s (about 10 minutes here)"
   "$train_sed" cv --corpus "$corpus" --model lstm --tau 5 --eta 2 --batch-size "$batch" \
     --json "$out/cv_lstm.json.tmp" --predictions "$out/cv_lstm_predictions.csv" \
-    --plots "$out/cv_lstm"
+    --plots "$out/cv_lstm" | tee "$out/cv_lstm.txt"
   mv "$out/cv_lstm.json.tmp" "$out/cv_lstm.json"
 else
-  step "cross-validation already in $out/cv_lstm.json"
+  step "cross-validation of the LSTM, tau 5 s, eta 2 s: done before, its report ($out/cv_lstm.txt)"
+  cat "$out/cv_lstm.txt"
 fi
 
 model="$out/lstm_tau5_eta2.pt"
@@ -78,6 +79,13 @@ done
 step "replay of $interaction through the daemon (speed ${SED_DEMO_SPEED:-1}): live decisions beside both annotators"
 "$sed_replay" --corpus "$corpus" --interaction "$interaction" --speed "${SED_DEMO_SPEED:-1}" \
   --connect "127.0.0.1:$port" --out "$out/replay_$interaction.csv"
+
+step "online equals offline: the daemon's decisions against train_sed predict's"
+awk -F, 'NR == FNR { if (FNR > 1) { p[$2] = $5; n_off++ } next }
+  FNR > 1 { n++; if (!($1 in p)) { miss++; next } d = $3 - p[$1]; if (d < 0) d = -d; if (d > m) m = d }
+  END { printf "%d online decisions, %d offline, %d without an offline twin, max |dp| %.2g\n", n, n_off, miss, m
+        exit (n == n_off && miss == 0 && m <= 1e-5) ? 0 : 1 }' \
+  "$out/predict_$interaction.csv" "$out/replay_$interaction.csv"
 
 step "clean stop (SIGTERM)"
 kill -TERM "$daemon_pid"
