@@ -2,17 +2,46 @@
 
 #include <torch/script.h>
 
+#include <cstdio>
 #include <limits>
 #include <vector>
+
+#include "infer/fast_scorer.h"
+#include "infer/log.h"
 
 namespace sed {
 namespace {
 
 constexpr int kWarmupCalls = 3;
+constexpr int kFastCheckWindows = 8;
+
+// The fast path for `serving`, checked against its TorchScript scorer, or why not.
+StatusOr<std::shared_ptr<Scorer>> CheckedFastScorer(const ServingModel& serving,
+                                                    Scorer& torchscript) {
+  SED_ASSIGN_OR_RETURN(std::unique_ptr<FastScorer> fast,
+                       FastScorer::Create(serving.loaded, serving.spec.blocks()));
+  SED_ASSIGN_OR_RETURN(double dp, MaxDifference(*fast, torchscript, kFastCheckWindows));
+  if (!(dp <= kFastCheckTolerance)) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf,
+                  "fast path differs from TorchScript by |dp| = %.3g on the test windows (> %g)",
+                  dp, kFastCheckTolerance);
+    return Status::Internal(buf);
+  }
+  return std::shared_ptr<Scorer>(std::move(fast));
+}
 
 }  // namespace
 
-StatusOr<float> TorchScriptScorer::Score(const float* window) {
+StatusOr<ScorerChoice> ParseScorerChoice(const std::string& name) {
+  if (name == "auto") return ScorerChoice::kAuto;
+  if (name == "fast") return ScorerChoice::kFast;
+  if (name == "torchscript") return ScorerChoice::kTorchScript;
+  return Status::InvalidArgument("scorer '" + name + "': expected auto, fast or torchscript");
+}
+
+StatusOr<float> TorchScriptScorer::Score(const float* window, int64_t /*first_block*/,
+                                         ScorerState* /*state*/) {
   std::lock_guard<std::mutex> lock(mu_);
   const int64_t blocks = model_.spec.blocks();
   // from_blob does not copy; the tensor lives only for this call, while window is valid.
@@ -25,7 +54,8 @@ StatusOr<float> TorchScriptScorer::Score(const float* window) {
   return p.to(torch::kFloat32).item<float>();
 }
 
-StatusOr<std::shared_ptr<const ServedModel>> LoadServedModel(const std::string& path) {
+StatusOr<std::shared_ptr<const ServedModel>> LoadServedModel(const std::string& path,
+                                                             ScorerChoice choice) {
   SED_ASSIGN_OR_RETURN(ServingModel loaded, LoadServingModel(path));
   auto served = std::make_shared<ServedModel>();
   served->id = loaded.id;
@@ -33,16 +63,31 @@ StatusOr<std::shared_ptr<const ServedModel>> LoadServedModel(const std::string& 
   served->path = path;
   served->spec = loaded.spec;
   served->threshold = loaded.threshold;
-  served->scorer = std::make_shared<TorchScriptScorer>(std::move(loaded));
+  // TorchScript is loaded in every case: it is the reference the fast path is checked against,
+  // and what is served when the fast path is refused.
+  auto torchscript = std::make_shared<TorchScriptScorer>(loaded);  // shares the module
   // TorchScript's profiling executor optimises a graph over its first calls (the first costs
   // ~100 ms here); pay that at load time, not on a robot's first decision. A model that cannot
   // score an all-missing window is refused here rather than on every decision.
   const std::vector<float> empty(static_cast<size_t>(served->spec.blocks()) * kNumBlockFeatures,
                                  std::numeric_limits<float>::quiet_NaN());
   for (int i = 0; i < kWarmupCalls; ++i) {
-    StatusOr<float> p = served->scorer->Score(empty.data());
+    StatusOr<float> p = torchscript->Score(empty.data());
     if (!p.ok()) return p.status().WithContext(path + ": scoring a test window");
   }
+  served->scorer = torchscript;
+  if (choice != ScorerChoice::kTorchScript) {
+    StatusOr<std::shared_ptr<Scorer>> fast = CheckedFastScorer(loaded, *torchscript);
+    if (fast.ok()) {
+      served->scorer = *fast;
+    } else if (choice == ScorerChoice::kFast) {
+      return fast.status().WithContext(path + ": --scorer fast");
+    } else {
+      LogEvent(LogLevel::kWarn, "fast_scorer_refused",
+               {{"path", path}, {"error", fast.status().ToString()}, {"scorer", "torchscript"}});
+    }
+  }
+  served->scorer_name = served->scorer->name();
   return std::shared_ptr<const ServedModel>(std::move(served));
 }
 

@@ -1,10 +1,14 @@
 #pragma once
 // The model behind the daemon, as the protocol layer sees it: a Scorer turns one raw window
 // ([spec.blocks() x 96] row-major, NaN where missing) into a calibrated p(SED). The daemon's
-// sessions only call Score; how it is computed (TorchScript today, an Eigen fast path or a
-// cross-session batcher later, issue 6) is the Scorer's business.
-// A ServedModel bundles a Scorer with what the Welcome tells the client (id, window, threshold).
-// Thread-safety: Score may be called from any thread; implementations serialise what must be.
+// sessions only call Score; how it is computed (TorchScript, or the Eigen fast path of
+// infer/fast_scorer.h) is the Scorer's business.
+// A session's windows slide by one block, so a Scorer may keep per-session state (NewState) to
+// reuse what it computed for the blocks the previous window shared; Score is told where the window
+// starts in the session's block sequence. A ServedModel bundles a Scorer with what the Welcome tells
+// the client (id, window, threshold).
+// Thread-safety: Score may be called from any thread with distinct states (a state belongs to one
+// session); implementations serialise what must be.
 
 #include <memory>
 #include <mutex>
@@ -16,11 +20,26 @@
 
 namespace sed {
 
+// Whatever a Scorer keeps for one session between its windows.
+class ScorerState {
+ public:
+  virtual ~ScorerState() = default;
+};
+
 class Scorer {
  public:
   virtual ~Scorer() = default;
-  // REQUIRES: window holds spec().blocks() x kNumBlockFeatures floats.
-  virtual StatusOr<float> Score(const float* window) = 0;
+  // "torchscript", "fast", ...: what the daemon logs.
+  virtual const char* name() const = 0;
+  // A fresh state for one session, or nullptr when this scorer keeps none.
+  virtual std::unique_ptr<ScorerState> NewState() const { return nullptr; }
+  // REQUIRES: window holds spec().blocks() x kNumBlockFeatures floats; first_block is the session's
+  // index of the window's first block (Block::index); state is nullptr or came from this scorer's
+  // NewState() and is used by one thread at a time. The result never depends on the state: a
+  // state only saves work (a scorer must not trust first_block alone to reuse a block).
+  virtual StatusOr<float> Score(const float* window, int64_t first_block, ScorerState* state) = 0;
+  // Stateless: one window on its own.
+  StatusOr<float> Score(const float* window) { return Score(window, 0, nullptr); }
 };
 
 // ServingModel::Predict with a batch of one. TorchScript modules are not safe to run from several
@@ -28,7 +47,10 @@ class Scorer {
 class TorchScriptScorer : public Scorer {
  public:
   explicit TorchScriptScorer(ServingModel model) : model_(std::move(model)) {}
-  StatusOr<float> Score(const float* window) override;
+  const char* name() const override { return "torchscript"; }
+  using Scorer::Score;
+  // Keeps no state: first_block and state are ignored.
+  StatusOr<float> Score(const float* window, int64_t first_block, ScorerState* state) override;
 
  private:
   std::mutex mu_;
@@ -39,12 +61,25 @@ struct ServedModel {
   std::string id;    // ServingModel::id
   std::string kind;  // lr, dnn, gru, lstm
   std::string path;  // file it was loaded from ("" for test models)
+  std::string scorer_name;  // Scorer::name(), for the logs
   WindowSpec spec;
   double threshold = 0.5;
   std::shared_ptr<Scorer> scorer;
 };
 
-// Loads an exported model (LoadServingModel) behind a TorchScriptScorer.
-StatusOr<std::shared_ptr<const ServedModel>> LoadServedModel(const std::string& path);
+// Which Scorer LoadServedModel puts behind a model.
+//   kAuto: the fast path (infer/fast_scorer.h) when it can read the model and equals TorchScript on
+//          the test windows, else TorchScript with a logged warning;
+//   kFast: the fast path or an error; kTorchScript: TorchScript.
+enum class ScorerChoice { kAuto, kFast, kTorchScript };
+// "auto", "fast", "torchscript".
+StatusOr<ScorerChoice> ParseScorerChoice(const std::string& name);
+
+// Loads an exported model (LoadServingModel), warms TorchScript up, and puts the chosen scorer
+// behind it. The fast path is compared with TorchScript on kFastCheckWindows test windows (NaNs
+// included, stateless and sliding) and refused when |dp| > kFastCheckTolerance anywhere.
+constexpr double kFastCheckTolerance = 1e-5;
+StatusOr<std::shared_ptr<const ServedModel>> LoadServedModel(
+    const std::string& path, ScorerChoice choice = ScorerChoice::kAuto);
 
 }  // namespace sed

@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   int max_sessions = sed::kDefaultMaxSessions;
   double idle_timeout_s = sed::kDefaultIdleTimeoutMs / 1000.0;
   bool info = false;
+  std::string scorer = "auto";
   app.add_option("--model", model_path, "Exported model (train_sed fit --out FILE.pt)");
   app.add_option("--listen", listen, "Address and port to listen on (loopback by default)")
       ->capture_default_str();
@@ -33,6 +34,11 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--idle-timeout-s", idle_timeout_s, "Close a session silent for this long")
       ->check(CLI::Range(0.05, 86400.0))
+      ->capture_default_str();
+  app.add_option("--scorer", scorer,
+                 "auto: the Eigen fast path when it reads the model and equals TorchScript on test "
+                 "windows, else TorchScript; fast: fast path or fail; torchscript")
+      ->check(CLI::IsMember({"auto", "fast", "torchscript"}))
       ->capture_default_str();
   app.add_flag("--info", info, "Print the runtime (LibTorch, BLAS, threads) and exit");
   CLI11_PARSE(app, argc, argv);
@@ -56,7 +62,12 @@ int main(int argc, char** argv) {
   // network threads on a small box.
   torch::set_num_threads(1);
   sed::LogRuntime();
-  auto model = sed::LoadServedModel(model_path);
+  const sed::StatusOr<sed::ScorerChoice> choice = sed::ParseScorerChoice(scorer);
+  if (!choice.ok()) {
+    std::fprintf(stderr, "sed_daemon: error: --scorer %s\n", choice.status().message().c_str());
+    return 2;
+  }
+  auto model = sed::LoadServedModel(model_path, *choice);
   if (!model.ok()) {
     std::fprintf(stderr, "sed_daemon: error: %s\n", model.status().ToString().c_str());
     return 1;
@@ -64,12 +75,15 @@ int main(int argc, char** argv) {
   sed::LogEvent(sed::LogLevel::kInfo, "model_loaded",
                 {{"path", model_path},
                  {"model", (*model)->id},
+                 {"scorer", (*model)->scorer_name},
                  {"tau", std::to_string((*model)->spec.tau)},
                  {"eta", std::to_string((*model)->spec.eta)},
                  {"threshold", std::to_string((*model)->threshold)}});
   options.threads = threads;
   options.max_sessions = max_sessions;
   options.model_path = model_path;
+  // A reload (SIGHUP) uses the same scorer choice.
+  options.loader = [c = *choice](const std::string& path) { return sed::LoadServedModel(path, c); };
   options.connection.session.idle_timeout_ms = static_cast<uint32_t>(idle_timeout_s * 1000);
   std::unique_ptr<sed::Server> server;
   sed::Status s = sed::Server::Create(options, *model, &server);

@@ -15,7 +15,9 @@ Server::Server(ServerOptions options, std::shared_ptr<const ServedModel> model)
       signals_(strand_),
       grace_timer_(strand_),
       model_(std::move(model)) {
-  if (!options_.loader) options_.loader = LoadServedModel;
+  if (!options_.loader) {
+    options_.loader = [](const std::string& path) { return LoadServedModel(path); };
+  }
 }
 
 Server::~Server() = default;
@@ -53,6 +55,7 @@ void Server::Run() {
     LogEvent(LogLevel::kInfo, "listening",
              {{"address", options_.host + ":" + std::to_string(port_)},
               {"model", m->id},
+              {"scorer", m->scorer_name},
               {"threads", std::to_string(options_.threads)},
               {"max_sessions", std::to_string(options_.max_sessions)},
               {"idle_timeout_ms", std::to_string(options_.connection.session.idle_timeout_ms)}});
@@ -172,7 +175,10 @@ Status Server::Reload() {
     std::lock_guard<std::mutex> lock(mu_);
     model_ = *loaded;
   }
-  LogEvent(LogLevel::kInfo, "reload_ok", {{"path", options_.model_path}, {"model", (*loaded)->id}});
+  LogEvent(LogLevel::kInfo, "reload_ok",
+           {{"path", options_.model_path},
+            {"model", (*loaded)->id},
+            {"scorer", (*loaded)->scorer_name}});
   return Status::Ok();
 }
 

@@ -33,7 +33,7 @@ struct ServerOptions {
   int threads = 1;
   int max_sessions = kDefaultMaxSessions;
   std::string model_path;      // reloaded on SIGHUP
-  ModelLoader loader;          // default LoadServedModel
+  ModelLoader loader;          // default LoadServedModel(path) (ScorerChoice::kAuto)
   bool handle_signals = true;  // false in in-process tests
   ConnectionOptions connection;
 };

@@ -123,6 +123,7 @@ void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* ou
   robot_id_ = hello.robot_id();
   session_id_ = hello.session_id();
   assembler_ = std::make_unique<WindowAssembler>(model_->spec);
+  scorer_state_ = model_->scorer->NewState();
   window_.resize(static_cast<size_t>(model_->spec.blocks()) * kNumBlockFeatures);
 
   v1::Welcome* w = out->emplace_back().mutable_welcome();
@@ -223,7 +224,8 @@ void Session::EmitDecisions(int64_t received_us, std::vector<v1::ServerMessage>*
   for (const Block& block : closed_blocks_) {
     if (!assembler_->Push(block)) continue;
     assembler_->CopyWindow(window_.data());
-    StatusOr<float> p = model_->scorer->Score(window_.data());
+    const int64_t first_block = assembler_->last().index - (model_->spec.blocks() - 1);
+    StatusOr<float> p = model_->scorer->Score(window_.data(), first_block, scorer_state_.get());
     if (!p.ok()) {
       Error(v1::Error::INTERNAL,
             "no decision for the window ending at block " + Num(block.start()) +

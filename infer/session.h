@@ -86,6 +86,7 @@ class Session {
   std::shared_ptr<const ServedModel> model_;  // set by Hello
   BlockIntegrator integrator_;
   std::unique_ptr<WindowAssembler> assembler_;
+  std::unique_ptr<ScorerState> scorer_state_;  // this session's, for model_->scorer
   std::vector<Block> closed_blocks_;  // scratch, reused
   std::vector<float> window_;         // scratch, reused
   bool closed_ = false;

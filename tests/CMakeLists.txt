@@ -19,6 +19,13 @@ foreach(folder infer models train)
   set_tests_properties(sed_${folder}_tests PROPERTIES TIMEOUT 900)
 endforeach()
 
+# tests/infer/fast_scorer_test.cc trains and exports tiny models of every kind in-process (18 of
+# them; a train_sed process each would cost a LibTorch start-up each): the test, not sed_infer,
+# depends on sed_models.
+if(TARGET sed_infer_tests)
+  target_link_libraries(sed_infer_tests PRIVATE sed_models)
+endif()
+
 # Python-side tests (tests/python/*_test.py), run with the system interpreter and Debian's packages.
 file(GLOB SED_PY_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/python/*_test.py)
 foreach(py ${SED_PY_TESTS})

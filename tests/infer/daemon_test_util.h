@@ -16,7 +16,9 @@ namespace sed::testing {
 class FakeScorer : public Scorer {
  public:
   explicit FakeScorer(int blocks) : blocks_(blocks) {}
-  StatusOr<float> Score(const float* window) override {
+  const char* name() const override { return "fake"; }
+  using Scorer::Score;
+  StatusOr<float> Score(const float* window, int64_t /*first_block*/, ScorerState* /*state*/) override {
     ++calls;
     double sum = 0;
     int n = 0;
