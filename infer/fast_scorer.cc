@@ -36,16 +36,20 @@ namespace {
 
 using RowMatrix = FastScorer::RowMatrix;
 
-// Elementwise activations in float, as torch computes them on CPU.
+// sigmoid in float, as torch computes it on CPU: 1 / (1 + exp(-x)).
 template <typename A>
 auto Sigmoid(const A& a) {
   return (1.0f + (-a).exp()).inverse();
 }
 
-template <typename A>
-Eigen::ArrayXf Act(const A& a, bool relu) {
-  if (relu) return a.max(0.0f);
-  return a.tanh();
+// dst = act(src) elementwise, without a temporary.
+template <typename Dst, typename Src>
+void ActInto(Dst&& dst, const Src& src, bool relu) {
+  if (relu) {
+    dst = src.max(0.0f);
+  } else {
+    dst = src.tanh();
+  }
 }
 
 std::string Shape(const std::vector<int64_t>& s) {
@@ -266,10 +270,10 @@ StatusOr<float> FastScorer::ScoreFlat(const float* window) const {
   }
   Eigen::VectorXf h1 = l1_b_;
   h1.noalias() += l1_w_ * x;
-  h1 = Act(h1.array(), relu_).matrix();
+  ActInto(h1.array(), h1.array(), relu_);
   Eigen::VectorXf h2 = l2_b_;
   h2.noalias() += l2_w_ * h1;
-  h2 = Act(h2.array(), relu_).matrix();
+  ActInto(h2.array(), h2.array(), relu_);
   if (has_out_) {
     Eigen::VectorXf z = out_b_;
     z.noalias() += out_w_ * h2;
@@ -300,43 +304,39 @@ const float* FastScorer::Projection(const float* raw_block, int64_t index, FastS
 namespace {
 
 // One step of a layer (models/networks.cc RecurrentLayer::forward); gx = W_ih x + b_in. At the first
-// step h = c = 0, as the module starts them.
-void LstmStep(const RowMatrix& w_hh, int h_size, bool relu, bool first, const float* gx,
+// step h = c = 0, as the module starts them. Works in place in the caller's vectors: a step is a few
+// hundred flops, so a heap allocation per step would cost as much as the arithmetic.
+void LstmStep(const RowMatrix& w_hh, int n, bool relu, bool first, const float* gx,
               Eigen::VectorXf* gates, Eigen::VectorXf* h, Eigen::VectorXf* c) {
-  const Eigen::Map<const Eigen::VectorXf> x(gx, 4 * h_size);
+  *gates = Eigen::Map<const Eigen::VectorXf>(gx, 4 * n);
+  if (!first) gates->noalias() += w_hh * *h;
+  auto g = gates->array();
+  g.head(2 * n) = Sigmoid(g.head(2 * n));  // i, f
+  ActInto(g.segment(2 * n, n), g.segment(2 * n, n), relu);
+  g.tail(n) = Sigmoid(g.tail(n));  // o
   if (first) {
-    *gates = x;
+    c->array() = g.head(n) * g.segment(2 * n, n);
   } else {
-    *gates = x;
-    gates->noalias() += w_hh * *h;
+    c->array() = g.segment(n, n) * c->array() + g.head(n) * g.segment(2 * n, n);
   }
-  const Eigen::ArrayXf g = gates->array();
-  const Eigen::ArrayXf i = Sigmoid(g.segment(0, h_size));
-  const Eigen::ArrayXf f = Sigmoid(g.segment(h_size, h_size));
-  const Eigen::ArrayXf cand = Act(g.segment(2 * h_size, h_size), relu);
-  const Eigen::ArrayXf o = Sigmoid(g.segment(3 * h_size, h_size));
-  if (first) {
-    c->array() = i * cand;
-  } else {
-    c->array() = f * c->array() + i * cand;
-  }
-  h->array() = o * Act(c->array(), relu);
+  ActInto(h->array(), c->array(), relu);
+  h->array() *= g.tail(n);
 }
 
-void GruStep(const RowMatrix& w_hh, const Eigen::VectorXf& b_hh, int h_size, bool relu, bool first,
+// gh: scratch of 3n.
+void GruStep(const RowMatrix& w_hh, const Eigen::VectorXf& b_hh, int n, bool relu, bool first,
              const float* gx, Eigen::VectorXf* gh, Eigen::VectorXf* h) {
-  const Eigen::Map<const Eigen::ArrayXf> x(gx, 3 * h_size);
+  const Eigen::Map<const Eigen::ArrayXf> x(gx, 3 * n);
   *gh = b_hh;
   if (!first) gh->noalias() += w_hh * *h;
-  const Eigen::ArrayXf rz = Sigmoid(x.segment(0, 2 * h_size) + gh->array().segment(0, 2 * h_size));
-  const Eigen::ArrayXf cand =
-      Act(x.segment(2 * h_size, h_size) + rz.segment(0, h_size) * gh->array().segment(2 * h_size, h_size),
-          relu);
-  const Eigen::ArrayXf z = rz.segment(h_size, h_size);
+  auto a = gh->array();
+  a.head(2 * n) = Sigmoid(x.head(2 * n) + a.head(2 * n));  // r, z
+  // n-gate: act(x_n + r * (W_hn h + b_hn)), written over W_hn h + b_hn.
+  ActInto(a.tail(n), x.tail(n) + a.head(n) * a.tail(n), relu);
   if (first) {
-    h->array() = cand - z * cand;
+    h->array() = a.tail(n) - a.segment(n, n) * a.tail(n);
   } else {
-    h->array() = cand + z * (h->array() - cand);
+    h->array() = a.tail(n) + a.segment(n, n) * (h->array() - a.tail(n));
   }
 }
 

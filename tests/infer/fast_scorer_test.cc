@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <limits>
 #include <random>
+#include <thread>
 
 #include "infer/features.h"
 #include "infer/scorer.h"
@@ -135,10 +136,15 @@ TEST_F(FastScorerTest, EqualsTorchScriptForEveryKindStatelessAndSliding) {
     };
     // Stateless: random windows, one all missing, one with whole blocks missing.
     std::vector<float> w(static_cast<size_t>(T) * F);
+    float lo = 1, hi = 0;
     for (int k = 0; k < 12; ++k) {
       for (int t = 0; t < T; ++t) RandomBlock(f, &rng, k == 0 || (k == 1 && t % 2 == 0), &w[t * F]);
       expect_equal(w.data(), 0, nullptr, "stateless");
+      lo = std::min(lo, *f.Score(w.data()));
+      hi = std::max(hi, *f.Score(w.data()));
     }
+    // The windows must move p, or equality would say little.
+    EXPECT_GT(hi - lo, 1e-3) << "p in [" << lo << ", " << hi << "]";
     // Sliding through one state: 20 consecutive windows; then the session restarts after a gap
     // (first_block jumps, new data); then a caller that repeats first_block with other data (the
     // cache must notice the changed values); then back to index 0 with the first stream's data.
@@ -157,6 +163,37 @@ TEST_F(FastScorerTest, EqualsTorchScriptForEveryKindStatelessAndSliding) {
     EXPECT_LE(*dp, kTolerance);
   }
   std::printf("max |p_fast - p_torchscript| over every case: %.3g\n", worst);
+}
+
+// Sessions on several threads share one FastScorer without a lock; each has its own state, and
+// gets exactly what it gets alone.
+TEST_F(FastScorerTest, SessionsOnSeveralThreadsGetWhatTheyGetAlone) {
+  const std::string path = TrainAndExport({ModelKind::kLstm, "tanh", 5.0});
+  auto serving = LoadServingModel(path);
+  ASSERT_TRUE(serving.ok()) << serving.status().ToString();
+  auto fast = FastScorer::Create(serving->loaded, serving->spec.blocks());
+  ASSERT_TRUE(fast.ok()) << fast.status().ToString();
+  FastScorer& f = **fast;
+  const int T = f.window_blocks(), F = kNumBlockFeatures, kWindows = 200, kThreads = 4;
+  std::vector<std::vector<float>> streams(kThreads);
+  std::vector<std::vector<float>> alone(kThreads), together(kThreads);
+  std::mt19937 rng(5);
+  for (int i = 0; i < kThreads; ++i) {
+    streams[i].resize(static_cast<size_t>(kWindows + T) * F);
+    for (int b = 0; b < kWindows + T; ++b) RandomBlock(f, &rng, false, &streams[i][b * F]);
+    for (int k = 0; k < kWindows; ++k) alone[i].push_back(*f.Score(&streams[i][k * F]));
+  }
+  std::vector<std::thread> threads;
+  for (int i = 0; i < kThreads; ++i) {
+    threads.emplace_back([&, i] {
+      auto state = f.NewState();
+      for (int k = 0; k < kWindows; ++k) {
+        together[i].push_back(*f.Score(&streams[i][k * F], k, state.get()));
+      }
+    });
+  }
+  for (auto& t : threads) t.join();
+  EXPECT_EQ(alone, together);
 }
 
 TEST_F(FastScorerTest, MalformedModuleIsRejectedWithTheReason) {
