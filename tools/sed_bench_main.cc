@@ -1,12 +1,16 @@
-// sed_bench: what one decision of the daemon costs (issue 6).
+// sed_bench: what the daemon's decisions cost (issue 6).
 //   (a) the model: TorchScript on a single window (what the daemon did before the fast path),
 //       TorchScript on a batch of 64 (per window: the bound a cross-session batcher could reach),
 //       the Eigen fast path stateless and sliding (one session's consecutive windows through one
 //       state, as the daemon runs it), all in the same run on the same windows; median over
 //       repeats of the mean time per decision. The fast path's |dp| to TorchScript on those
 //       windows is printed with them.
-//   sed_bench [--model FILE.pt | --kind lstm --tau 5] [--repeats 15] [--calls 300] [--quick]
-//             [--json FILE]
+//   (b) fleet: a real sed_daemon child process and N simulated robots at real rates, one
+//       connection each (tools/bench_fleet.h): latency p50/p99/p99.9, decisions/s, the daemon's
+//       CPU and RSS, memory per session, the bench's own CPU.
+//   (c) saturation: a few connections streaming as fast as possible: decisions/s sustained.
+//   sed_bench [--model FILE.pt | --kind lstm --tau 5] [--parts a,b,c] [--repeats 15] [--calls 300]
+//             [--robots 1,100,1000] [--seconds 20] [--daemon PATH] [--quick] [--json FILE]
 #include <torch/torch.h>
 #include <unistd.h>
 
@@ -20,10 +24,12 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <sstream>
 #include <string>
 #include <vector>
 
 #include "infer/fast_scorer.h"
+#include "tools/bench_fleet.h"
 #include "infer/features.h"
 #include "infer/scorer.h"
 #include "infer/serving_model.h"
@@ -78,43 +84,10 @@ sed::Status MakeRandomModel(const std::string& kind_name, double tau, const std:
   return sed::models::ExportTorchScript(m, norm, meta, path);
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"sed_bench: per-decision model cost, TorchScript vs the Eigen fast path"};
-  std::string model_path, kind = "lstm", json;
-  double tau = 5.0;
-  int repeats = 15, calls = 300;
-  bool quick = false;
-  app.add_option("--model", model_path, "Exported model (default: a fresh random one)");
-  app.add_option("--kind", kind, "Kind of the random model: lr, dnn, gru, lstm")
-      ->capture_default_str();
-  app.add_option("--tau", tau, "Observation window of the random model, seconds")
-      ->capture_default_str();
-  app.add_option("--repeats", repeats, "Repeats (the median is reported)")->capture_default_str();
-  app.add_option("--calls", calls, "Decisions per repeat")->capture_default_str();
-  app.add_flag("--quick", quick, "5 repeats of 100 decisions");
-  app.add_option("--json", json, "Write the figures as JSON");
-  CLI11_PARSE(app, argc, argv);
-  if (quick) {
-    repeats = 5;
-    calls = 100;
-  }
-  torch::set_num_threads(1);  // as sed_daemon: a decision is a batch of one
-
-  std::string tmp;
-  if (model_path.empty()) {
-    tmp = (std::filesystem::temp_directory_path() /
-           ("sed_bench_" + std::to_string(::getpid()) + ".pt")).string();
-    sed::Status s = MakeRandomModel(kind, tau, tmp);
-    if (!s.ok()) {
-      std::fprintf(stderr, "sed_bench: error: %s\n", s.ToString().c_str());
-      return 1;
-    }
-    model_path = tmp;
-  }
+// Part (a). Fills (*out)["model"]; returns the process exit code.
+int RunModelPart(const std::string& model_path, bool random, int repeats, int calls,
+                 nlohmann::json* out) {
   auto serving = sed::LoadServingModel(model_path);
-  if (!tmp.empty()) std::filesystem::remove(tmp);
   if (!serving.ok()) {
     std::fprintf(stderr, "sed_bench: error: %s\n", serving.status().ToString().c_str());
     return 1;
@@ -184,7 +157,7 @@ int main(int argc, char** argv) {
 
   const nlohmann::json& hp = serving->loaded.metadata.value("hyper_params", nlohmann::json::object());
   std::printf("model %s (%s), %d blocks, hidden %d/%d %s; %d repeats x %d decisions, median\n",
-              serving->id.c_str(), model_path == tmp ? "random, 1 epoch" : model_path.c_str(), T,
+              serving->id.c_str(), random ? "random, 1 epoch" : model_path.c_str(), T,
               hp.value("hidden1", 0), hp.value("hidden2", 0),
               hp.value("activation", std::string("-")).c_str(), repeats, calls);
   std::printf("%-34s %12s %18s\n", "path", "us/decision", "torchscript/this");
@@ -198,19 +171,275 @@ int main(int argc, char** argv) {
   std::printf("max |p_fast - p_torchscript| on these windows: %.3g\n", dp);
   if (sink == 12345.678f) std::printf(" \n");
 
-  if (!json.empty()) {
-    nlohmann::json out = {{"model",
-                           {{"id", serving->id},
-                            {"kind", serving->kind},
-                            {"blocks", T},
-                            {"repeats", repeats},
-                            {"calls", calls},
-                            {"torchscript_us", ts_us},
-                            {"torchscript_batched_us", ts_batched_us},
-                            {"fast_us", fast_us},
-                            {"fast_sliding_us", sliding_us},
-                            {"max_abs_dp", dp}}}};
-    std::ofstream(json) << out.dump(2) << "\n";
+  (*out)["model"] = {{"id", serving->id},
+                     {"kind", serving->kind},
+                     {"blocks", T},
+                     {"repeats", repeats},
+                     {"calls", calls},
+                     {"torchscript_us", ts_us},
+                     {"torchscript_batched_us", ts_batched_us},
+                     {"fast_us", fast_us},
+                     {"fast_sliding_us", sliding_us},
+                     {"max_abs_dp", dp}};
+  return 0;
+}
+
+}  // namespace
+
+
+namespace {
+
+std::vector<int> ParseIntList(const std::string& text) {
+  std::vector<int> out;
+  std::stringstream ss(text);
+  for (std::string item; std::getline(ss, item, ',');) {
+    try {
+      size_t used = 0;
+      const int v = std::stoi(item, &used);
+      if (used != item.size() || v <= 0) return {};
+      out.push_back(v);
+    } catch (...) {
+      return {};
+    }
   }
+  return out;
+}
+
+// The machine is shared: the figures mean little without the load they were taken under.
+std::string LoadAverage() {
+  std::ifstream f("/proc/loadavg");
+  double a = 0, b = 0, c = 0;
+  f >> a >> b >> c;
+  char text[64];
+  std::snprintf(text, sizeof text, "%.2f %.2f %.2f", a, b, c);
+  return text;
+}
+
+// build/tools/sed_bench -> build/infer/sed_daemon.
+std::string DefaultDaemonPath() {
+  std::error_code ec;
+  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (ec) return "build/infer/sed_daemon";
+  return (self.parent_path().parent_path() / "infer" / "sed_daemon").string();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"sed_bench: the daemon's cost: the model alone (a), a fleet of robots (b), "
+               "saturation (c)"};
+  std::string model_path, kind = "lstm", json, parts = "a,b,c", robots_text = "1,100,1000";
+  std::string daemon = DefaultDaemonPath();
+  double tau = 5.0, seconds = 20, sat_seconds = 5;
+  int repeats = 15, calls = 300, daemon_threads = 1, bench_threads = 2, sat_connections = 4;
+  bool quick = false;
+  app.add_option("--model", model_path, "Exported model (default: a fresh random one)");
+  app.add_option("--kind", kind, "Kind of the random model: lr, dnn, gru, lstm")
+      ->capture_default_str();
+  app.add_option("--tau", tau, "Observation window of the random model, seconds")
+      ->capture_default_str();
+  app.add_option("--parts", parts, "Which parts: a (model), b (fleet), c (saturation)")
+      ->capture_default_str();
+  app.add_option("--repeats", repeats, "(a) repeats (the median is reported)")
+      ->capture_default_str();
+  app.add_option("--calls", calls, "(a) decisions per repeat")->capture_default_str();
+  app.add_option("--robots", robots_text, "(b) fleet sizes, comma separated (up to 5000)")
+      ->capture_default_str();
+  app.add_option("--seconds", seconds, "(b) seconds each fleet streams")->capture_default_str();
+  app.add_option("--sat-connections", sat_connections, "(c) connections")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  app.add_option("--sat-seconds", sat_seconds, "(c) measured seconds")->capture_default_str();
+  app.add_option("--daemon", daemon, "sed_daemon binary")->capture_default_str();
+  app.add_option("--daemon-threads", daemon_threads, "sed_daemon --threads")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  app.add_option("--bench-threads", bench_threads, "(b, c) the bench's I/O threads")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  app.add_flag("--quick", quick,
+               "(a) 5 repeats of 100 decisions; (b) 10 and 100 robots for 8 s; (c) 2 s");
+  app.add_option("--json", json, "Write the figures as JSON");
+  CLI11_PARSE(app, argc, argv);
+  if (quick) {
+    repeats = 5;
+    calls = 100;
+    if (app.count("--robots") == 0) robots_text = "10,100";
+    if (app.count("--seconds") == 0) seconds = 8;
+    if (app.count("--sat-seconds") == 0) sat_seconds = 2;
+  }
+  const bool part_a = parts.find('a') != std::string::npos;
+  const bool part_b = parts.find('b') != std::string::npos;
+  const bool part_c = parts.find('c') != std::string::npos;
+  const std::vector<int> fleet_sizes = ParseIntList(robots_text);
+  if (fleet_sizes.empty() || *std::max_element(fleet_sizes.begin(), fleet_sizes.end()) > 5000) {
+    std::fprintf(stderr, "sed_bench: error: --robots '%s': expected sizes 1..5000, e.g. 1,100,1000\n",
+                 robots_text.c_str());
+    return 2;
+  }
+  torch::set_num_threads(1);  // as sed_daemon: a decision is a batch of one
+
+  std::string tmp;
+  if (model_path.empty()) {
+    tmp = (std::filesystem::temp_directory_path() /
+           ("sed_bench_" + std::to_string(::getpid()) + ".pt")).string();
+    sed::Status s = MakeRandomModel(kind, tau, tmp);
+    if (!s.ok()) {
+      std::fprintf(stderr, "sed_bench: error: %s\n", s.ToString().c_str());
+      return 1;
+    }
+    model_path = tmp;
+  }
+  struct RemoveTmp {
+    std::string path;
+    ~RemoveTmp() {
+      if (!path.empty()) std::filesystem::remove(path);
+    }
+  } remove_tmp{tmp};
+
+  nlohmann::json out = nlohmann::json::object();
+  out["load_average_start"] = LoadAverage();
+  if (part_a) {
+    const int rc = RunModelPart(model_path, !tmp.empty(), repeats, calls, &out);
+    if (rc != 0) return rc;
+  }
+
+  if (part_b || part_c) {
+    auto serving = sed::LoadServingModel(model_path);
+    if (!serving.ok()) {
+      std::fprintf(stderr, "sed_bench: error: %s\n", serving.status().ToString().c_str());
+      return 1;
+    }
+    const int window_blocks = serving->spec.blocks();
+    const std::string log_dir = std::filesystem::temp_directory_path().string();
+    const std::vector<std::string> daemon_args = {
+        "--threads", std::to_string(daemon_threads), "--max-sessions", "8192"};
+    // A fresh daemon per measurement: the RSS with 0 sessions must not hold an earlier fleet's
+    // freed memory (glibc keeps it), and the fleets must not share a warm-up.
+    auto start_daemon = [&](const std::string& what)
+        -> std::unique_ptr<sed::bench::DaemonProcess> {
+      const std::string log = log_dir + "/sed_bench_" + std::to_string(::getpid()) + "_" + what +
+                              ".log";
+      auto d = sed::bench::DaemonProcess::Start(daemon, model_path, daemon_args, log);
+      if (!d.ok()) {
+        std::fprintf(stderr, "sed_bench: error: %s\n", d.status().ToString().c_str());
+        return nullptr;
+      }
+      return std::move(*d);
+    };
+    bool failed = false;
+    if (part_b) {
+      std::printf("\nfleet: %s --threads %d, model %s (%d blocks); %g s per fleet, %d samples per "
+                  "100 ms message (OpenFace 30 Hz, openSMILE 100 Hz, robot 10 Hz); bench %d I/O "
+                  "threads; load average %s\n",
+                  daemon.c_str(), daemon_threads, serving->id.c_str(), window_blocks, seconds,
+                  sed::bench::SamplesPerMessage(), bench_threads, LoadAverage().c_str());
+      std::printf("%7s %10s %9s %9s %9s %9s %9s %11s %9s %9s %8s %8s %10s\n", "robots",
+                  "decisions", "p50_us", "p99_us", "p999_us", "max_us", "srv_p99", "decisions/s",
+                  "cpu_%", "bench_%", "rss_mb", "idle_mb", "KiB/sess");
+      for (int n : fleet_sizes) {
+        auto d = start_daemon("fleet" + std::to_string(n));
+        if (!d) return 1;
+        sed::bench::FleetOptions fo;
+        fo.robots = n;
+        fo.seconds = seconds;
+        fo.window_blocks = window_blocks;
+        fo.threads = bench_threads;
+        fo.port = d->port();
+        fo.daemon_pid = d->pid();
+        auto r = sed::bench::RunFleet(fo);
+        if (!r.ok()) {
+          std::fprintf(stderr, "sed_bench: error: fleet of %d: %s (daemon log %s)\n", n,
+                       r.status().ToString().c_str(), d->log_path().c_str());
+          return 1;
+        }
+        const int stop_rc = d->Stop();
+        std::printf("%7d %10lld %9.0f %9.0f %9.0f %9.0f %9.0f %11.1f %9.1f %9.1f %8.1f %8.1f "
+                    "%10.1f\n",
+                    n, static_cast<long long>(r->decisions), r->p50_us, r->p99_us, r->p999_us,
+                    r->max_us, r->server_p99_us, r->decisions_per_s, r->daemon_cpu_pct,
+                    r->bench_cpu_pct, r->rss_mb, r->rss_idle_mb, r->kib_per_session);
+        if (r->failed_robots > 0 || r->decisions != r->expected_decisions ||
+            r->goodbye_decisions != r->decisions) {
+          failed = true;
+          std::printf("        ^ %d robots failed (%s); %lld decisions received, %lld expected, "
+                      "%lld in goodbyes\n",
+                      r->failed_robots, r->first_failure.c_str(),
+                      static_cast<long long>(r->decisions),
+                      static_cast<long long>(r->expected_decisions),
+                      static_cast<long long>(r->goodbye_decisions));
+        }
+        std::fflush(stdout);
+        out["fleet"][std::to_string(n)] = {
+            {"robots", n},
+            {"seconds", seconds},
+            {"decisions", r->decisions},
+            {"expected_decisions", r->expected_decisions},
+            {"goodbye_decisions", r->goodbye_decisions},
+            {"errors", r->errors},
+            {"failed_robots", r->failed_robots},
+            {"latency_count", r->latency_count},
+            {"p50_us", r->p50_us},
+            {"p99_us", r->p99_us},
+            {"p999_us", r->p999_us},
+            {"max_us", r->max_us},
+            {"server_p50_us", r->server_p50_us},
+            {"server_p99_us", r->server_p99_us},
+            {"measured_s", r->measured_s},
+            {"decisions_per_s", r->decisions_per_s},
+            {"cpu_pct", r->daemon_cpu_pct},
+            {"bench_cpu_pct", r->bench_cpu_pct},
+            {"rss_mb", r->rss_mb},
+            {"rss_idle_mb", r->rss_idle_mb},
+            {"kib_per_session", r->kib_per_session},
+            {"daemon_exit", stop_rc}};
+      }
+    }
+    if (part_c) {
+      auto d = start_daemon("saturation");
+      if (!d) return 1;
+      sed::bench::SaturationOptions so;
+      so.connections = sat_connections;
+      so.seconds = sat_seconds;
+      so.threads = bench_threads;
+      so.port = d->port();
+      so.daemon_pid = d->pid();
+      auto r = sed::bench::RunSaturation(so);
+      if (!r.ok()) {
+        std::fprintf(stderr, "sed_bench: error: saturation: %s (daemon log %s)\n",
+                     r.status().ToString().c_str(), d->log_path().c_str());
+        return 1;
+      }
+      const int stop_rc = d->Stop();
+      std::printf("\nsaturation: %d connections as fast as possible, %.1f s measured, load average "
+                  "%s\n%11s %9s %9s %8s\n%11.0f %9.1f %9.1f %8lld\n",
+                  r->connections, r->measured_s, LoadAverage().c_str(), "decisions/s", "cpu_%",
+                  "bench_%", "errors", r->decisions_per_s, r->daemon_cpu_pct, r->bench_cpu_pct,
+                  static_cast<long long>(r->errors));
+      if (r->failed_connections > 0) {
+        failed = true;
+        std::printf("  ^ %d connections failed (%s)\n", r->failed_connections,
+                    r->first_failure.c_str());
+      }
+      out["saturation"] = {{"connections", r->connections},
+                           {"measured_s", r->measured_s},
+                           {"decisions", r->decisions},
+                           {"decisions_per_s", r->decisions_per_s},
+                           {"cpu_pct", r->daemon_cpu_pct},
+                           {"bench_cpu_pct", r->bench_cpu_pct},
+                           {"errors", r->errors},
+                           {"failed_connections", r->failed_connections},
+                           {"daemon_exit", stop_rc}};
+    }
+    out["daemon_threads"] = daemon_threads;
+    out["bench_threads"] = bench_threads;
+    if (failed) {
+      if (!json.empty()) std::ofstream(json) << out.dump(2) << "\n";
+      std::fprintf(stderr, "sed_bench: error: a fleet or saturation run lost robots or decisions\n");
+      return 1;
+    }
+  }
+  out["load_average_end"] = LoadAverage();
+  if (!json.empty()) std::ofstream(json) << out.dump(2) << "\n";
   return 0;
 }

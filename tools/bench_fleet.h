@@ -1,0 +1,117 @@
+#pragma once
+// sed_bench parts (b) and (c) (issue 6): a real sed_daemon child process driven over loopback.
+//   (b) fleet: N simulated robots, one TCP connection each, streaming synthetic samples at the
+//       real rates (OpenFace 30 Hz, openSMILE 100 Hz, robot topics 10 Hz) in one message per
+//       100 ms of robot time, with the robots' clocks staggered over a block so that block
+//       closings are spread in wall time. Measured: latency from sending the message holding the
+//       sample that closes a block to receiving its decision, decisions/s, the daemon's CPU and
+//       RSS, RSS with 0 vs N sessions (memory per session), and the bench's own CPU (both share
+//       the machine's cores).
+//   (c) saturation: a few connections streaming the same sample mix as fast as TCP takes it;
+//       decisions/s the daemon sustains and its CPU.
+// Both run on one Boost.Asio io_context with a few threads (a strand per robot), not a thread per
+// robot. Messages are encoded once as templates and only their timestamps are patched per send, so
+// the bench's CPU per message is a memcpy, not a protobuf encode.
+// Thread-safety: each Run* call is self-contained; DaemonProcess is used from one thread.
+
+#include <sys/types.h>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "infer/status.h"
+
+namespace sed::bench {
+
+// utime + stime (seconds) and VmRSS (KiB) of a process, from /proc.
+struct ProcStats {
+  double cpu_s = 0;
+  int64_t rss_kib = 0;
+};
+StatusOr<ProcStats> ReadProcStats(pid_t pid);
+
+// A sed_daemon child process on 127.0.0.1 and a free port (the daemon picks it: --listen :0, and
+// the port is read from its `event=listening` log line). Killed (SIGTERM, then SIGKILL) when
+// destroyed.
+class DaemonProcess {
+ public:
+  static StatusOr<std::unique_ptr<DaemonProcess>> Start(const std::string& daemon,
+                                                        const std::string& model,
+                                                        const std::vector<std::string>& extra_args,
+                                                        const std::string& log_path);
+  ~DaemonProcess();
+  DaemonProcess(const DaemonProcess&) = delete;
+  DaemonProcess& operator=(const DaemonProcess&) = delete;
+
+  pid_t pid() const { return pid_; }
+  uint16_t port() const { return port_; }
+  const std::string& log_path() const { return log_; }
+  // SIGTERM and wait (the daemon's graceful stop); the exit code, or 128 + signal.
+  int Stop();
+
+ private:
+  DaemonProcess() = default;
+  pid_t pid_ = -1;
+  uint16_t port_ = 0;
+  std::string log_;
+};
+
+struct FleetOptions {
+  int robots = 100;
+  double seconds = 20;     // robot time each robot streams (and about the wall time it takes)
+  int window_blocks = 11;  // the served model's tau / 0.5 + 1 (from Welcome), for the measured span
+  int threads = 2;         // bench I/O threads
+  uint16_t port = 0;
+  pid_t daemon_pid = -1;
+};
+
+struct FleetResult {
+  int robots = 0;
+  int64_t decisions = 0;           // received, all robots
+  int64_t expected_decisions = 0;  // robots x (closed blocks - window blocks + 1)
+  int64_t goodbye_decisions = 0;   // sum of Goodbye.decisions_sent
+  int64_t errors = 0;              // Error messages received
+  int failed_robots = 0;           // connection or protocol failure
+  std::string first_failure;
+  // Latency of the decisions whose closing message was a Samples message (not EndSession).
+  int64_t latency_count = 0;
+  double p50_us = 0, p99_us = 0, p999_us = 0, max_us = 0;
+  double server_p50_us = 0, server_p99_us = 0;  // Decision.server_us
+  double measured_s = 0;       // the steady span (every robot has a full window) of the figures below
+  double decisions_per_s = 0;  // received in the measured span
+  double daemon_cpu_pct = 0;   // % of one core over the measured span
+  double bench_cpu_pct = 0;
+  double rss_idle_mb = 0;  // daemon, before the first connection
+  double rss_mb = 0;       // daemon, at the end of the measured span (N sessions, full windows)
+  double kib_per_session = 0;
+};
+StatusOr<FleetResult> RunFleet(const FleetOptions& options);
+
+struct SaturationOptions {
+  int connections = 4;
+  double seconds = 5;  // measured span, after 1 s of ramp-up
+  int threads = 2;
+  uint16_t port = 0;
+  pid_t daemon_pid = -1;
+};
+
+struct SaturationResult {
+  int connections = 0;
+  double measured_s = 0;
+  int64_t decisions = 0;  // in the measured span
+  double decisions_per_s = 0;
+  double samples_per_s = 0;
+  double daemon_cpu_pct = 0;
+  double bench_cpu_pct = 0;
+  int64_t errors = 0;
+  int failed_connections = 0;
+  std::string first_failure;
+};
+StatusOr<SaturationResult> RunSaturation(const SaturationOptions& options);
+
+// Samples per message of the synthetic mix (3 OpenFace + 10 openSMILE + 1 robot per 100 ms).
+int SamplesPerMessage();
+
+}  // namespace sed::bench
