@@ -156,10 +156,20 @@ void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
   for (int i = 0; i < samples.samples_size() && !closed_; ++i) {
     const v1::Sample& in = samples.samples(i);
     ++samples_received_;
-    std::string where = "frame " + std::to_string(frames_) + " sample " + std::to_string(i);
+    // The sample's place for an error message, formatted only when there is an error: formatting
+    // it (a double among it) for every sample took a fifth of the daemon's CPU under load
+    // (sed_bench (c), docs/performance.md).
+    const StreamInfo* where_stream = nullptr;
+    auto where = [&] {
+      std::string w = "frame " + std::to_string(frames_) + " sample " + std::to_string(i);
+      if (where_stream != nullptr) {
+        w += std::string(" (stream ") + where_stream->name + ", t=" + Num(in.t()) + ")";
+      }
+      return w;
+    };
     auto reject = [&](v1::Error::Code code, const std::string& what) {
       ++samples_rejected_;
-      Error(code, where + ": " + what + " (sample dropped)", out);
+      Error(code, where() + ": " + what + " (sample dropped)", out);
     };
     StatusOr<StreamId> stream = StreamFromNumber(static_cast<int>(in.stream()));
     if (!stream.ok()) {
@@ -168,7 +178,7 @@ void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
       continue;
     }
     const StreamInfo& info = GetStreamInfo(*stream);
-    where += std::string(" (stream ") + info.name + ", t=" + Num(in.t()) + ")";
+    where_stream = &info;
     Status valid = ValidateSample(*stream, in.values_size(), in.values().data(), in.t());
     if (!valid.ok()) {
       reject(v1::Error::BAD_SAMPLE, valid.message());
@@ -189,7 +199,7 @@ void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
       ++samples_rejected_;
       if (rate_count_ == per_block + 1) {
         Error(v1::Error::RESOURCE_EXHAUSTED,
-              where + ": more than " + std::to_string(per_block) + " samples in the block at " +
+              where() + ": more than " + std::to_string(per_block) + " samples in the block at " +
                   Num(static_cast<double>(block) * kBlockSeconds) + " s (limit " +
                   std::to_string(options_.max_samples_per_second) +
                   " samples per second of robot time; the rest of this block is dropped)",
