@@ -375,7 +375,9 @@ class Robot : public Peer {
     asio::dispatch(socket().get_executor(), [this] { Schedule(); });
   }
 
-  std::vector<int32_t> latency_us, server_us;
+  // late_us: how long after its due time each message was sent. The bench's timers wake as late
+  // as any thread on the machine: the same scheduling delay that a reply waits for a core.
+  std::vector<int32_t> latency_us, server_us, late_us;
   int64_t decisions = 0, goodbye_decisions = 0, errors = 0;
 
  protected:
@@ -412,6 +414,9 @@ class Robot : public Peer {
       if (ec || done()) return;
       std::string frame;
       Templates().Append(next_, static_cast<int>(next_ + index()), &frame);
+      const Clock::time_point now = Clock::now();
+      late_us.push_back(static_cast<int32_t>(
+          std::chrono::duration_cast<std::chrono::microseconds>(now - timer_.expiry()).count()));
       sent_us_[next_] = NowUs();  // the write starts now (Asio tries it at once)
       ++next_;
       Send(std::move(frame));
@@ -650,7 +655,7 @@ StatusOr<FleetResult> RunFleet(const FleetOptions& o) {
   latch.WaitUntil(at(steady_to + 30.0), [n](int, int finished) { return finished >= n; });
   for (auto& robot : robots) robot->Close();
   io.Stop();
-  std::vector<int32_t> latency, server;
+  std::vector<int32_t> latency, server, late;
   for (auto& robot : robots) {
     r.decisions += robot->decisions;
     r.goodbye_decisions += robot->goodbye_decisions;
@@ -665,6 +670,7 @@ StatusOr<FleetResult> RunFleet(const FleetOptions& o) {
     }
     latency.insert(latency.end(), robot->latency_us.begin(), robot->latency_us.end());
     server.insert(server.end(), robot->server_us.begin(), robot->server_us.end());
+    late.insert(late.end(), robot->late_us.begin(), robot->late_us.end());
   }
   r.latency_count = static_cast<int64_t>(latency.size());
   r.p50_us = Percentile(&latency, 0.5);
@@ -673,6 +679,8 @@ StatusOr<FleetResult> RunFleet(const FleetOptions& o) {
   r.max_us = Percentile(&latency, 1.0);
   r.server_p50_us = Percentile(&server, 0.5);
   r.server_p99_us = Percentile(&server, 0.99);
+  r.send_late_p50_us = Percentile(&late, 0.5);
+  r.send_late_p99_us = Percentile(&late, 0.99);
   return r;
 }
 

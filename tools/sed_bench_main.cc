@@ -334,9 +334,9 @@ int main(int argc, char** argv) {
                   "threads; load average %s\n",
                   daemon.c_str(), daemon_threads, serving->id.c_str(), window_blocks, seconds,
                   sed::bench::SamplesPerMessage(), bench_threads, LoadAverage().c_str());
-      std::printf("%7s %10s %9s %9s %9s %9s %9s %11s %9s %9s %8s %8s %10s\n", "robots",
-                  "decisions", "p50_us", "p99_us", "p999_us", "max_us", "srv_p99", "decisions/s",
-                  "cpu_%", "bench_%", "rss_mb", "idle_mb", "KiB/sess");
+      std::printf("%7s %10s %9s %9s %9s %9s %9s %9s %11s %9s %9s %8s %8s %10s\n", "robots",
+                  "decisions", "p50_us", "p99_us", "p999_us", "max_us", "srv_p99", "late_p99",
+                  "decisions/s", "cpu_%", "bench_%", "rss_mb", "idle_mb", "KiB/sess");
       for (int n : fleet_sizes) {
         auto d = start_daemon("fleet" + std::to_string(n));
         if (!d) return 1;
@@ -354,11 +354,12 @@ int main(int argc, char** argv) {
           return 1;
         }
         const int stop_rc = d->Stop();
-        std::printf("%7d %10lld %9.0f %9.0f %9.0f %9.0f %9.0f %11.1f %9.1f %9.1f %8.1f %8.1f "
-                    "%10.1f\n",
+        std::printf("%7d %10lld %9.0f %9.0f %9.0f %9.0f %9.0f %9.0f %11.1f %9.1f %9.1f %8.1f "
+                    "%8.1f %10.1f\n",
                     n, static_cast<long long>(r->decisions), r->p50_us, r->p99_us, r->p999_us,
-                    r->max_us, r->server_p99_us, r->decisions_per_s, r->daemon_cpu_pct,
-                    r->bench_cpu_pct, r->rss_mb, r->rss_idle_mb, r->kib_per_session);
+                    r->max_us, r->server_p99_us, r->send_late_p99_us, r->decisions_per_s,
+                    r->daemon_cpu_pct, r->bench_cpu_pct, r->rss_mb, r->rss_idle_mb,
+                    r->kib_per_session);
         if (r->failed_robots > 0 || r->decisions != r->expected_decisions ||
             r->goodbye_decisions != r->decisions) {
           failed = true;
@@ -385,6 +386,8 @@ int main(int argc, char** argv) {
             {"max_us", r->max_us},
             {"server_p50_us", r->server_p50_us},
             {"server_p99_us", r->server_p99_us},
+            {"send_late_p50_us", r->send_late_p50_us},
+            {"send_late_p99_us", r->send_late_p99_us},
             {"measured_s", r->measured_s},
             {"decisions_per_s", r->decisions_per_s},
             {"cpu_pct", r->daemon_cpu_pct},
