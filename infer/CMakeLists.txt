@@ -10,6 +10,11 @@ target_include_directories(sed_client PUBLIC
   $<BUILD_INTERFACE:${SED_SOURCE_ROOT}> $<INSTALL_INTERFACE:include>)
 target_link_libraries(sed_client PUBLIC sed_proto Boost::headers Threads::Threads)
 set_target_properties(sed_client PROPERTIES POSITION_INDEPENDENT_CODE ON)
+if(SED_SANITIZE)
+  # An instrumented static library needs the sanitizer runtimes in whatever links it: say so in the
+  # exported package, so that a consumer of a SED_SANITIZE install links without undefined __asan_*.
+  target_link_options(sed_client INTERFACE -fsanitize=address,undefined)
+endif()
 
 file(GLOB SED_INFER_SRCS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 list(FILTER SED_INFER_SRCS EXCLUDE REGEX "_main\\.cc$")
