@@ -1,5 +1,7 @@
 # One GoogleTest binary per library folder; tests/<folder>/<file>_test.cc tests <folder>/<file>.cc.
-set(SED_FIXTURES_DIR "${SED_SOURCE_ROOT}/../shared/fixtures/real" CACHE PATH
+# Real files written by OpenFace 2.x, openSMILE and ELAN 2.8 (not UE-HRI; see data/real/README.md),
+# committed so that a clone is self-contained.
+set(SED_FIXTURES_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data/real" CACHE PATH
     "real OpenFace / openSMILE / ELAN files for the parser tests")
 set(SED_TEST_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
 
