@@ -1,5 +1,6 @@
 #include "infer/connection.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstring>
 
@@ -11,7 +12,12 @@ namespace {
 
 // Per-connection read buffer: small, because thousands of sessions each hold one (issue 6 budgets
 // 64 KiB per session in all). It grows for a large frame and is released once that frame is done.
+// A client that keeps filling it (a fast stream) gets larger reads, up to kMaxReadChunk, so that a
+// read takes many frames at once; a quiet one goes back to kReadChunk.
 constexpr size_t kReadChunk = 8 * 1024;
+constexpr size_t kMaxReadChunk = 64 * 1024;
+// An outgoing buffer that grew past this (a burst of replies) is released once written.
+constexpr size_t kKeepWriteBuffer = 16 * 1024;
 
 int64_t NowUs() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
@@ -30,6 +36,7 @@ Connection::Connection(boost::asio::ip::tcp::socket socket, uint64_t id, ModelSo
       options_(std::move(options)),
       session_(std::move(models), options_.session),
       on_closed_(std::move(on_closed)) {
+  read_size_ = kReadChunk;
   boost::system::error_code ec;
   const auto ep = socket_.remote_endpoint(ec);
   peer_ = ec ? "?" : ep.address().to_string() + ":" + std::to_string(ep.port());
@@ -78,9 +85,9 @@ void Connection::Reject(const std::string& why) {
 
 void Connection::DoRead() {
   if (reading_ || paused_ || input_done_ || closed_) return;
-  if (in_.size() < in_size_ + kReadChunk) in_.resize(in_size_ + kReadChunk);
+  if (in_.size() < in_size_ + read_size_) in_.resize(in_size_ + read_size_);
   reading_ = true;
-  socket_.async_read_some(boost::asio::buffer(in_.data() + in_size_, kReadChunk),
+  socket_.async_read_some(boost::asio::buffer(in_.data() + in_size_, read_size_),
                           [self = shared_from_this()](const boost::system::error_code& ec,
                                                       size_t n) { self->OnRead(ec, n); });
 }
@@ -112,6 +119,11 @@ void Connection::OnRead(const boost::system::error_code& ec, size_t n) {
     CloseNow("read error: " + ec.message());
     return;
   }
+  if (n == read_size_) {
+    read_size_ = std::min(2 * read_size_, kMaxReadChunk);
+  } else if (n < read_size_ / 4) {
+    read_size_ = std::max(read_size_ / 2, kReadChunk);
+  }
   in_size_ += n;
   last_read_us_ = NowUs();
   ProcessInput();
@@ -120,7 +132,8 @@ void Connection::OnRead(const boost::system::error_code& ec, size_t n) {
 
 void Connection::ProcessInput() {
   size_t pos = 0;
-  while (!session_.closed() && queue_.size() < options_.session.max_queued_messages) {
+  batching_ = true;  // the replies of all these frames go out in one write, below
+  while (!session_.closed() && queued() < options_.session.max_queued_messages) {
     Frame frame;
     std::string error;
     const DecodeResult r = DecodeFrame(in_.data() + pos, in_.data() + in_size_, &frame, &error,
@@ -139,21 +152,23 @@ void Connection::ProcessInput() {
     Send(&replies_);
     pos += frame.consumed;
   }
+  batching_ = false;
+  DoWrite();
   if (pos > 0) {
     std::memmove(in_.data(), in_.data() + pos, in_size_ - pos);
     in_size_ -= pos;
     stream_offset_ += pos;
-    if (in_size_ == 0 && in_.capacity() > 4 * kReadChunk) std::vector<uint8_t>().swap(in_);
+    if (in_size_ == 0 && in_.capacity() > 2 * kMaxReadChunk) std::vector<uint8_t>().swap(in_);
   }
   if (session_.closed()) {
     input_done_ = true;
     MaybeFinish();
     return;
   }
-  if (queue_.size() >= options_.session.max_queued_messages && !paused_) {
+  if (queued() >= options_.session.max_queued_messages && !paused_) {
     paused_ = true;
     LogEvent(LogLevel::kWarn, "backpressure",
-             {{"conn", std::to_string(id_)}, {"queued", std::to_string(queue_.size())}});
+             {{"conn", std::to_string(id_)}, {"queued", std::to_string(queued())}});
     stall_timer_.expires_after(std::chrono::milliseconds(options_.slow_reader_timeout_ms));
     stall_timer_.async_wait(
         [self = shared_from_this()](const boost::system::error_code& e) { self->OnStallTimer(e); });
@@ -163,19 +178,21 @@ void Connection::ProcessInput() {
 void Connection::Send(std::vector<v1::ServerMessage>* messages) {
   LogErrors(*messages);
   for (const v1::ServerMessage& m : *messages) {
-    std::string frame;
-    if (!AppendFrame(m, &frame, options_.session.max_frame_bytes))
+    if (!AppendFrame(m, &pending_, options_.session.max_frame_bytes))
       continue;  // cannot happen: ours are small
-    queue_.push_back(std::move(frame));
+    ++pending_messages_;
   }
   messages->clear();
-  DoWrite();
+  if (!batching_) DoWrite();
 }
 
 void Connection::DoWrite() {
-  if (writing_ || queue_.empty() || closed_) return;
+  if (writing_ || pending_messages_ == 0 || closed_) return;
   writing_ = true;
-  boost::asio::async_write(socket_, boost::asio::buffer(queue_.front()),
+  inflight_.swap(pending_);  // pending_ now holds the last write's (cleared) buffer
+  inflight_messages_ = pending_messages_;
+  pending_messages_ = 0;
+  boost::asio::async_write(socket_, boost::asio::buffer(inflight_),
                            [self = shared_from_this()](const boost::system::error_code& ec,
                                                        size_t n) { self->OnWrite(ec, n); });
 }
@@ -187,11 +204,16 @@ void Connection::OnWrite(const boost::system::error_code& ec, size_t) {
     CloseNow("write error: " + ec.message());
     return;
   }
-  queue_.pop_front();
-  if (paused_ && queue_.size() <= options_.session.max_queued_messages / 2) {
+  inflight_messages_ = 0;
+  if (inflight_.capacity() > kKeepWriteBuffer) {
+    std::string().swap(inflight_);
+  } else {
+    inflight_.clear();
+  }
+  if (paused_ && queued() <= options_.session.max_queued_messages / 2) {
     paused_ = false;
     stall_timer_.cancel();
-    ProcessInput();  // frames already buffered first
+    ProcessInput();  // frames already buffered first; writes what they produce
     DoRead();
   }
   DoWrite();
@@ -232,7 +254,7 @@ void Connection::OnStallTimer(const boost::system::error_code& ec) {
   session_.Fail(v1::Error::RESOURCE_EXHAUSTED,
                 "the client has not read its decisions for " +
                     std::to_string(options_.slow_reader_timeout_ms) + " ms (" +
-                    std::to_string(queue_.size()) + " messages queued)",
+                    std::to_string(queued()) + " messages queued)",
                 &replies_);
   LogErrors(replies_);
   // The client is not reading: the error cannot be delivered behind a full socket; close now.
@@ -240,7 +262,7 @@ void Connection::OnStallTimer(const boost::system::error_code& ec) {
 }
 
 void Connection::MaybeFinish() {
-  if (closed_ || !session_.closed() || writing_ || !queue_.empty()) return;
+  if (closed_ || !session_.closed() || writing_ || queued() > 0) return;
   CloseNow(close_reason_.empty() ? "session over" : close_reason_);
 }
 
@@ -263,7 +285,7 @@ void Connection::CloseNow(const std::string& reason) {
             {"rejected", std::to_string(session_.samples_rejected())},
             {"decisions", std::to_string(session_.decisions_sent())},
             {"errors", std::to_string(session_.errors_sent())},
-            {"unsent", std::to_string(queue_.size())},
+            {"unsent", std::to_string(queued())},
             {"duration_ms", std::to_string((NowUs() - started_us_) / 1000)}});
   if (on_closed_) on_closed_(id_);
 }

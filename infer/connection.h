@@ -5,17 +5,18 @@
 // on the connection's strand (the socket's executor), so the Session needs no lock.
 //
 // Reading: bytes -> DecodeFrame -> Session::OnFrame -> replies queued. One write in flight, the
-// rest queued. Queue policy (docs/daemon.md): when max_queued_messages replies wait, the connection
-// stops reading (backpressure: TCP then slows the client) and resumes at half; if it stays paused
-// for slow_reader_timeout_ms the client is not reading, and it gets a fatal RESOURCE_EXHAUSTED
-// (best effort) and is closed. The bound is soft by the replies of one frame. A client silent for
+// rest queued: the replies of every frame decoded from one read, and whatever queues while a write
+// is in flight, go out in the next single write (one send() for many decisions under load). Queue
+// policy (docs/daemon.md): when max_queued_messages replies wait, the connection stops reading
+// (backpressure: TCP then slows the client) and resumes at half; if it stays paused for
+// slow_reader_timeout_ms the client is not reading, and it gets a fatal RESOURCE_EXHAUSTED (best
+// effort) and is closed. The bound is soft by the replies of one frame. A client silent for
 // idle_timeout_ms is closed the same way. After a fatal error, Goodbye or Stop() the connection
 // writes what is queued and closes.
 // Thread-safety: Start and Stop may be called from any thread; the rest runs on the strand.
 
 #include <boost/asio.hpp>
 #include <cstdint>
-#include <deque>
 #include <functional>
 #include <memory>
 #include <string>
@@ -51,6 +52,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
   void OnRead(const boost::system::error_code& ec, size_t n);
   void ProcessInput();
   void Send(std::vector<v1::ServerMessage>* messages);
+  size_t queued() const { return pending_messages_ + inflight_messages_; }
   void DoWrite();
   void OnWrite(const boost::system::error_code& ec, size_t n);
   void ArmIdleTimer();
@@ -70,6 +72,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
 
   std::vector<uint8_t> in_;  // received bytes [0, in_size_) not yet decoded
   size_t in_size_ = 0;
+  size_t read_size_;  // bytes asked of the next read: grows while reads fill it, shrinks after
   uint64_t stream_offset_ = 0;  // bytes of the stream before in_[0], for error messages
   int64_t last_read_us_ = 0;
   bool reading_ = false;     // a read is in flight
@@ -77,8 +80,11 @@ class Connection : public std::enable_shared_from_this<Connection> {
   bool input_done_ = false;  // EOF or session closed: no more reads
   bool closed_ = false;
 
-  std::deque<std::string> queue_;  // encoded frames; front() is being written when writing_
+  // Encoded frames: pending_ fills while inflight_ is being written (writing_), then they swap.
+  std::string pending_, inflight_;
+  size_t pending_messages_ = 0, inflight_messages_ = 0;
   bool writing_ = false;
+  bool batching_ = false;  // ProcessInput is decoding a read: write once it is done
   std::vector<v1::ServerMessage> replies_;  // scratch
   int64_t started_us_ = 0;
   std::string close_reason_;

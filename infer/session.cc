@@ -10,6 +10,27 @@
 namespace sed {
 namespace {
 
+// Frames up to this size leave their parsed objects in samples_ for the next frame to reuse.
+constexpr size_t kKeepParsedFrameBytes = 16 * 1024;
+
+// True when payload is exactly one ClientMessage.samples field (field 2, length-delimited: tag
+// 0x12) spanning the whole payload; *inner is where the Samples bytes start.
+bool IsSamplesOnly(const uint8_t* payload, size_t size, size_t* inner) {
+  constexpr uint8_t kSamplesTag = (v1::ClientMessage::kSamplesFieldNumber << 3) | 2;
+  if (size < 2 || payload[0] != kSamplesTag) return false;
+  uint64_t length = 0;
+  size_t i = 1;
+  for (int shift = 0; i < size && shift < 35; ++i, shift += 7) {
+    length |= static_cast<uint64_t>(payload[i] & 0x7f) << shift;
+    if ((payload[i] & 0x80) == 0) {
+      ++i;
+      *inner = i;
+      return length == size - i;
+    }
+  }
+  return false;
+}
+
 int64_t SteadyNowUs() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
              std::chrono::steady_clock::now().time_since_epoch())
@@ -54,6 +75,21 @@ const std::string& Session::model_id() const {
 void Session::OnFrame(const uint8_t* payload, size_t size, int64_t received_us,
                       std::vector<v1::ServerMessage>* out) {
   if (closed_) return;
+  // The frame of almost every message: ClientMessage{samples} alone, i.e. its tag, a length and the
+  // Samples bytes. Those are parsed into samples_, which is kept: protobuf reuses its cleared
+  // samples and value arrays, so such a frame costs no allocation. (A ClientMessage's oneof member
+  // is deleted on every parse: per-sample malloc/free was a tenth of the daemon's CPU at
+  // saturation, docs/performance.md.) It is the same parse as the general one below, for that one
+  // shape.
+  if (size_t inner = 0; IsSamplesOnly(payload, size, &inner)) {
+    const bool parsed = samples_.ParseFromArray(payload + inner, static_cast<int>(size - inner));
+    if (parsed) {
+      ++frames_;
+      OnSamples(samples_, received_us, out);
+    }
+    if (size > kKeepParsedFrameBytes) v1::Samples().Swap(&samples_);  // a large frame's objects go
+    if (parsed) return;
+  }
   v1::ClientMessage message;
   if (!message.ParseFromArray(payload, static_cast<int>(size))) {
     ++frames_;

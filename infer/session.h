@@ -87,8 +87,9 @@ class Session {
   BlockIntegrator integrator_;
   std::unique_ptr<WindowAssembler> assembler_;
   std::unique_ptr<ScorerState> scorer_state_;  // this session's, for model_->scorer
-  std::vector<Block> closed_blocks_;  // scratch, reused
-  std::vector<float> window_;         // scratch, reused
+  v1::Samples samples_;                        // scratch, reused by OnFrame
+  std::vector<Block> closed_blocks_;           // scratch, reused
+  std::vector<float> window_;                  // scratch, reused
   bool closed_ = false;
   std::string robot_id_, session_id_;
   uint64_t frames_ = 0, samples_received_ = 0, samples_rejected_ = 0, decisions_sent_ = 0,

@@ -131,6 +131,59 @@ TEST_F(SessionTest, DecisionsEqualTheOfflinePipeline) {
   EXPECT_EQ(p_online, p_offline);
 }
 
+// OnFrame parses a frame that is ClientMessage{samples} alone into a reused Samples object, and any
+// other shape with the general parser: both, and a frame large enough not to be kept, must give the
+// decisions OnMessage gives for the same messages.
+TEST_F(SessionTest, FramesGiveTheDecisionsOfTheirMessages) {
+  auto collect = [](const std::vector<v1::ServerMessage>& out, std::vector<float>* p) {
+    for (const auto& r : out) {
+      ASSERT_FALSE(r.has_error()) << r.error().message();
+      if (r.has_decision()) p->push_back(r.decision().p_sed());
+    }
+  };
+  auto on_frame = [this](const std::string& bytes) {
+    std::vector<v1::ServerMessage> out;
+    session_->OnFrame(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size(), now_us_, &out);
+    return out;
+  };
+  // The first 500 samples in one message whose frame is over 16 KiB (its parsed objects are not
+  // kept), then one sample per message.
+  const auto stream = testing::RobotStream(0.005, 8.0, 0.01);
+  std::vector<v1::ClientMessage> messages(1);
+  for (size_t i = 0; i < stream.size(); ++i) {
+    if (i < 500) {
+      messages[0].mutable_samples()->MergeFrom(stream[i].samples());
+    } else {
+      messages.push_back(stream[i]);
+    }
+  }
+  ASSERT_GT(messages[0].ByteSizeLong(), 16u * 1024);
+
+  std::vector<float> by_message, by_frame, by_merged_frame;
+  Open();
+  for (const auto& m : messages) collect(Send(m), &by_message);
+  ASSERT_GT(by_message.size(), 10u);
+
+  Reset(SessionOptions{});
+  Open();
+  for (const auto& m : messages) collect(on_frame(m.SerializeAsString()), &by_frame);
+  EXPECT_EQ(by_frame, by_message);
+  EXPECT_EQ(session_->samples_received(), stream.size());
+
+  // Two samples fields in one payload (protobuf merges them): not the one-field shape.
+  Reset(SessionOptions{});
+  Open();
+  collect(on_frame(messages[0].SerializeAsString()), &by_merged_frame);
+  for (size_t k = 1; k < messages.size(); k += 2) {
+    std::string bytes = messages[k].SerializeAsString();
+    if (k + 1 < messages.size()) bytes += messages[k + 1].SerializeAsString();
+    collect(on_frame(bytes), &by_merged_frame);
+  }
+  EXPECT_EQ(by_merged_frame, by_message);
+  EXPECT_EQ(session_->samples_received(), stream.size());
+  EXPECT_EQ(session_->frames(), 1 + 1 + (messages.size() - 1 + 1) / 2);  // hello, big, pairs
+}
+
 TEST_F(SessionTest, ServerTimeIsMeasuredFromTheFrame) {
   Open();
   Reset(SessionOptions{});
