@@ -1,8 +1,10 @@
-# Tools that are not part of the product's two binaries: replayer, benchmarks (added by later issues).
-# sed_bench's fleet and saturation parts (a daemon child process, simulated robots on Boost.Asio)
-# are a library of their own: they need the wire layer and Status, not LibTorch's headers.
-add_library(sed_bench_fleet STATIC ${CMAKE_CURRENT_SOURCE_DIR}/bench_fleet.cc)
-target_link_libraries(sed_bench_fleet PUBLIC sed_infer)
+# Tools that are not part of the product's two binaries: replayer, benchmarks. Their shared pieces
+# are one library, sed_tools: sed_bench's fleet and saturation parts (a daemon child process,
+# simulated robots on Boost.Asio; bench_fleet.h) and the training-epoch benchmark against Python
+# PyTorch (bench_train.h, also sed_bench's part d).
+add_library(sed_tools STATIC ${CMAKE_CURRENT_SOURCE_DIR}/bench_fleet.cc
+                             ${CMAKE_CURRENT_SOURCE_DIR}/bench_train.cc)
+target_link_libraries(sed_tools PUBLIC sed_infer PRIVATE sed_models)
 
 file(GLOB SED_TOOL_MAINS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_main.cc)
 foreach(main ${SED_TOOL_MAINS})
@@ -11,9 +13,10 @@ foreach(main ${SED_TOOL_MAINS})
   add_executable(${name} ${main})
   target_link_libraries(${name} PRIVATE sed_train sed_client CLI11::CLI11)
 endforeach()
-target_link_libraries(sed_bench PRIVATE sed_bench_fleet)
+target_link_libraries(sed_bench PRIVATE sed_tools)
+target_link_libraries(bench_train PRIVATE sed_tools)
 # sed_bench (b, c) runs the daemon next to it (build/infer/sed_daemon).
 add_dependencies(sed_bench sed_daemon)
-if(TARGET bench_train)
-  target_compile_definitions(bench_train PRIVATE SED_SOURCE_ROOT="${SED_SOURCE_ROOT}")
-endif()
+foreach(t sed_bench bench_train)
+  target_compile_definitions(${t} PRIVATE SED_SOURCE_ROOT="${SED_SOURCE_ROOT}")
+endforeach()

@@ -8,8 +8,11 @@
 //   (b) fleet: a real sed_daemon child process and N simulated robots at real rates, one
 //       connection each (tools/bench_fleet.h): latency p50/p99/p99.9, decisions/s, the daemon's
 //       CPU and RSS, memory per session, the bench's own CPU.
-//   (c) saturation: a few connections streaming as fast as possible: decisions/s sustained.
-//   sed_bench [--model FILE.pt | --kind lstm --tau 5] [--parts a,b,c] [--repeats 15] [--calls 300]
+//   (c) saturation: a few connections streaming as fast as possible: decisions/s sustained, and
+//       per second of the daemon's CPU (the figure that does not depend on what else runs).
+//   (d) training: LSTM epoch time, ours against Python PyTorch (tools/bench_train.h); opt-in.
+//   sed_bench [--model FILE.pt | --kind lstm --tau 5] [--parts a,b,c,d] [--repeats 15] [--calls
+//   300]
 //             [--robots 1,100,1000] [--seconds 20] [--daemon PATH] [--quick] [--json FILE]
 #include <torch/torch.h>
 #include <unistd.h>
@@ -29,12 +32,13 @@
 #include <vector>
 
 #include "infer/fast_scorer.h"
-#include "tools/bench_fleet.h"
 #include "infer/features.h"
 #include "infer/scorer.h"
 #include "infer/serving_model.h"
 #include "models/model.h"
 #include "models/torchscript_export.h"
+#include "tools/bench_fleet.h"
+#include "tools/bench_train.h"
 
 namespace {
 
@@ -73,7 +77,8 @@ sed::Status MakeRandomModel(const std::string& kind_name, double tau, const std:
     return sed::models::Dataset{torch::randn({n, blocks, sed::kNumBlockFeatures}),
                                 (torch::rand({n}) < 0.2).to(torch::kInt64)};
   };
-  SED_ASSIGN_OR_RETURN(sed::models::TrainedModel m, sed::models::Train(kind, hp, data(256), data(64)));
+  SED_ASSIGN_OR_RETURN(sed::models::TrainedModel m,
+                       sed::models::Train(kind, hp, data(256), data(64)));
   m.set_platt(1.2, -0.5);
   sed::models::Normalizer norm{torch::randn({sed::kNumBlockFeatures}),
                                torch::rand({sed::kNumBlockFeatures}) + 0.5};
@@ -155,7 +160,8 @@ int RunModelPart(const std::string& model_path, bool random, int repeats, int ca
     for (int k = 0; k < calls; ++k) sink += *f.Score(window(k), k, state.get());
   });
 
-  const nlohmann::json& hp = serving->loaded.metadata.value("hyper_params", nlohmann::json::object());
+  const nlohmann::json& hp =
+      serving->loaded.metadata.value("hyper_params", nlohmann::json::object());
   std::printf("model %s (%s), %d blocks, hidden %d/%d %s; %d repeats x %d decisions, median\n",
               serving->id.c_str(), random ? "random, 1 epoch" : model_path.c_str(), T,
               hp.value("hidden1", 0), hp.value("hidden2", 0),
@@ -185,7 +191,6 @@ int RunModelPart(const std::string& model_path, bool random, int repeats, int ca
 }
 
 }  // namespace
-
 
 namespace {
 
@@ -226,19 +231,24 @@ std::string DefaultDaemonPath() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"sed_bench: the daemon's cost: the model alone (a), a fleet of robots (b), "
-               "saturation (c)"};
+  CLI::App app{
+      "sed_bench: the daemon's cost: the model alone (a), a fleet of robots (b), "
+      "saturation (c); training epoch time against Python PyTorch (d)"};
   std::string model_path, kind = "lstm", json, parts = "a,b,c", robots_text = "1,100,1000";
   std::string daemon = DefaultDaemonPath();
   double tau = 5.0, seconds = 20, sat_seconds = 5;
   int repeats = 15, calls = 300, daemon_threads = 1, bench_threads = 2, sat_connections = 4;
   bool quick = false;
+  sed::bench::TrainingBenchOptions train;
+  train.python_script = std::string(SED_SOURCE_ROOT) + "/tools/bench_train.py";
   app.add_option("--model", model_path, "Exported model (default: a fresh random one)");
   app.add_option("--kind", kind, "Kind of the random model: lr, dnn, gru, lstm")
       ->capture_default_str();
   app.add_option("--tau", tau, "Observation window of the random model, seconds")
       ->capture_default_str();
-  app.add_option("--parts", parts, "Which parts: a (model), b (fleet), c (saturation)")
+  app.add_option("--parts", parts,
+                 "Which parts: a (model), b (fleet), c (saturation), d (training vs Python; not in "
+                 "the default, it takes minutes)")
       ->capture_default_str();
   app.add_option("--repeats", repeats, "(a) repeats (the median is reported)")
       ->capture_default_str();
@@ -257,8 +267,13 @@ int main(int argc, char** argv) {
   app.add_option("--bench-threads", bench_threads, "(b, c) the bench's I/O threads")
       ->check(CLI::Range(1, 64))
       ->capture_default_str();
+  app.add_option("--train-windows", train.windows, "(d) training windows")->capture_default_str();
+  app.add_option("--train-batch", train.batch, "(d) mini-batch size")->capture_default_str();
+  app.add_option("--train-threads", train.threads, "(d) threads, for both")->capture_default_str();
+  app.add_option("--train-epochs", train.epochs, "(d) epochs timed")->capture_default_str();
   app.add_flag("--quick", quick,
-               "(a) 5 repeats of 100 decisions; (b) 10 and 100 robots for 8 s; (c) 2 s");
+               "(a) 5 repeats of 100 decisions; (b) 10 and 100 robots for 8 s; (c) 2 s; (d) 5000 "
+               "windows, 1 epoch");
   app.add_option("--json", json, "Write the figures as JSON");
   CLI11_PARSE(app, argc, argv);
   if (quick) {
@@ -267,13 +282,17 @@ int main(int argc, char** argv) {
     if (app.count("--robots") == 0) robots_text = "10,100";
     if (app.count("--seconds") == 0) seconds = 8;
     if (app.count("--sat-seconds") == 0) sat_seconds = 2;
+    if (app.count("--train-windows") == 0) train.windows = 5000;
+    if (app.count("--train-epochs") == 0) train.epochs = 1;
   }
   const bool part_a = parts.find('a') != std::string::npos;
   const bool part_b = parts.find('b') != std::string::npos;
   const bool part_c = parts.find('c') != std::string::npos;
+  const bool part_d = parts.find('d') != std::string::npos;
   const std::vector<int> fleet_sizes = ParseIntList(robots_text);
   if (fleet_sizes.empty() || *std::max_element(fleet_sizes.begin(), fleet_sizes.end()) > 5000) {
-    std::fprintf(stderr, "sed_bench: error: --robots '%s': expected sizes 1..5000, e.g. 1,100,1000\n",
+    std::fprintf(stderr,
+                 "sed_bench: error: --robots '%s': expected sizes 1..5000, e.g. 1,100,1000\n",
                  robots_text.c_str());
     return 2;
   }
@@ -282,7 +301,8 @@ int main(int argc, char** argv) {
   std::string tmp;
   if (model_path.empty()) {
     tmp = (std::filesystem::temp_directory_path() /
-           ("sed_bench_" + std::to_string(::getpid()) + ".pt")).string();
+           ("sed_bench_" + std::to_string(::getpid()) + ".pt"))
+              .string();
     sed::Status s = MakeRandomModel(kind, tau, tmp);
     if (!s.ok()) {
       std::fprintf(stderr, "sed_bench: error: %s\n", s.ToString().c_str());
@@ -312,14 +332,13 @@ int main(int argc, char** argv) {
     }
     const int window_blocks = serving->spec.blocks();
     const std::string log_dir = std::filesystem::temp_directory_path().string();
-    const std::vector<std::string> daemon_args = {
-        "--threads", std::to_string(daemon_threads), "--max-sessions", "8192"};
+    const std::vector<std::string> daemon_args = {"--threads", std::to_string(daemon_threads),
+                                                  "--max-sessions", "8192"};
     // A fresh daemon per measurement: the RSS with 0 sessions must not hold an earlier fleet's
     // freed memory (glibc keeps it), and the fleets must not share a warm-up.
-    auto start_daemon = [&](const std::string& what)
-        -> std::unique_ptr<sed::bench::DaemonProcess> {
-      const std::string log = log_dir + "/sed_bench_" + std::to_string(::getpid()) + "_" + what +
-                              ".log";
+    auto start_daemon = [&](const std::string& what) -> std::unique_ptr<sed::bench::DaemonProcess> {
+      const std::string log =
+          log_dir + "/sed_bench_" + std::to_string(::getpid()) + "_" + what + ".log";
       auto d = sed::bench::DaemonProcess::Start(daemon, model_path, daemon_args, log);
       if (!d.ok()) {
         std::fprintf(stderr, "sed_bench: error: %s\n", d.status().ToString().c_str());
@@ -329,11 +348,12 @@ int main(int argc, char** argv) {
     };
     bool failed = false;
     if (part_b) {
-      std::printf("\nfleet: %s --threads %d, model %s (%d blocks); %g s per fleet, %d samples per "
-                  "100 ms message (OpenFace 30 Hz, openSMILE 100 Hz, robot 10 Hz); bench %d I/O "
-                  "threads; load average %s\n",
-                  daemon.c_str(), daemon_threads, serving->id.c_str(), window_blocks, seconds,
-                  sed::bench::SamplesPerMessage(), bench_threads, LoadAverage().c_str());
+      std::printf(
+          "\nfleet: %s --threads %d, model %s (%d blocks); %g s per fleet, %d samples per "
+          "100 ms message (OpenFace 30 Hz, openSMILE 100 Hz, robot 10 Hz); bench %d I/O "
+          "threads; load average %s\n",
+          daemon.c_str(), daemon_threads, serving->id.c_str(), window_blocks, seconds,
+          sed::bench::SamplesPerMessage(), bench_threads, LoadAverage().c_str());
       std::printf("%7s %10s %9s %9s %9s %9s %9s %9s %11s %9s %9s %8s %8s %10s\n", "robots",
                   "decisions", "p50_us", "p99_us", "p999_us", "max_us", "srv_p99", "late_p99",
                   "decisions/s", "cpu_%", "bench_%", "rss_mb", "idle_mb", "KiB/sess");
@@ -354,48 +374,47 @@ int main(int argc, char** argv) {
           return 1;
         }
         const int stop_rc = d->Stop();
-        std::printf("%7d %10lld %9.0f %9.0f %9.0f %9.0f %9.0f %9.0f %11.1f %9.1f %9.1f %8.1f "
-                    "%8.1f %10.1f\n",
-                    n, static_cast<long long>(r->decisions), r->p50_us, r->p99_us, r->p999_us,
-                    r->max_us, r->server_p99_us, r->send_late_p99_us, r->decisions_per_s,
-                    r->daemon_cpu_pct, r->bench_cpu_pct, r->rss_mb, r->rss_idle_mb,
-                    r->kib_per_session);
+        std::printf(
+            "%7d %10lld %9.0f %9.0f %9.0f %9.0f %9.0f %9.0f %11.1f %9.1f %9.1f %8.1f "
+            "%8.1f %10.1f\n",
+            n, static_cast<long long>(r->decisions), r->p50_us, r->p99_us, r->p999_us, r->max_us,
+            r->server_p99_us, r->send_late_p99_us, r->decisions_per_s, r->daemon_cpu_pct,
+            r->bench_cpu_pct, r->rss_mb, r->rss_idle_mb, r->kib_per_session);
         if (r->failed_robots > 0 || r->decisions != r->expected_decisions ||
             r->goodbye_decisions != r->decisions) {
           failed = true;
-          std::printf("        ^ %d robots failed (%s); %lld decisions received, %lld expected, "
-                      "%lld in goodbyes\n",
-                      r->failed_robots, r->first_failure.c_str(),
-                      static_cast<long long>(r->decisions),
-                      static_cast<long long>(r->expected_decisions),
-                      static_cast<long long>(r->goodbye_decisions));
+          std::printf(
+              "        ^ %d robots failed (%s); %lld decisions received, %lld expected, "
+              "%lld in goodbyes\n",
+              r->failed_robots, r->first_failure.c_str(), static_cast<long long>(r->decisions),
+              static_cast<long long>(r->expected_decisions),
+              static_cast<long long>(r->goodbye_decisions));
         }
         std::fflush(stdout);
-        out["fleet"][std::to_string(n)] = {
-            {"robots", n},
-            {"seconds", seconds},
-            {"decisions", r->decisions},
-            {"expected_decisions", r->expected_decisions},
-            {"goodbye_decisions", r->goodbye_decisions},
-            {"errors", r->errors},
-            {"failed_robots", r->failed_robots},
-            {"latency_count", r->latency_count},
-            {"p50_us", r->p50_us},
-            {"p99_us", r->p99_us},
-            {"p999_us", r->p999_us},
-            {"max_us", r->max_us},
-            {"server_p50_us", r->server_p50_us},
-            {"server_p99_us", r->server_p99_us},
-            {"send_late_p50_us", r->send_late_p50_us},
-            {"send_late_p99_us", r->send_late_p99_us},
-            {"measured_s", r->measured_s},
-            {"decisions_per_s", r->decisions_per_s},
-            {"cpu_pct", r->daemon_cpu_pct},
-            {"bench_cpu_pct", r->bench_cpu_pct},
-            {"rss_mb", r->rss_mb},
-            {"rss_idle_mb", r->rss_idle_mb},
-            {"kib_per_session", r->kib_per_session},
-            {"daemon_exit", stop_rc}};
+        out["fleet"][std::to_string(n)] = {{"robots", n},
+                                           {"seconds", seconds},
+                                           {"decisions", r->decisions},
+                                           {"expected_decisions", r->expected_decisions},
+                                           {"goodbye_decisions", r->goodbye_decisions},
+                                           {"errors", r->errors},
+                                           {"failed_robots", r->failed_robots},
+                                           {"latency_count", r->latency_count},
+                                           {"p50_us", r->p50_us},
+                                           {"p99_us", r->p99_us},
+                                           {"p999_us", r->p999_us},
+                                           {"max_us", r->max_us},
+                                           {"server_p50_us", r->server_p50_us},
+                                           {"server_p99_us", r->server_p99_us},
+                                           {"send_late_p50_us", r->send_late_p50_us},
+                                           {"send_late_p99_us", r->send_late_p99_us},
+                                           {"measured_s", r->measured_s},
+                                           {"decisions_per_s", r->decisions_per_s},
+                                           {"cpu_pct", r->daemon_cpu_pct},
+                                           {"bench_cpu_pct", r->bench_cpu_pct},
+                                           {"rss_mb", r->rss_mb},
+                                           {"rss_idle_mb", r->rss_idle_mb},
+                                           {"kib_per_session", r->kib_per_session},
+                                           {"daemon_exit", stop_rc}};
       }
     }
     if (part_c) {
@@ -414,33 +433,63 @@ int main(int argc, char** argv) {
         return 1;
       }
       const int stop_rc = d->Stop();
-      std::printf("\nsaturation: %d connections as fast as possible, %.1f s measured, load average "
-                  "%s\n%11s %9s %9s %8s\n%11.0f %9.1f %9.1f %8lld\n",
-                  r->connections, r->measured_s, LoadAverage().c_str(), "decisions/s", "cpu_%",
-                  "bench_%", "errors", r->decisions_per_s, r->daemon_cpu_pct, r->bench_cpu_pct,
-                  static_cast<long long>(r->errors));
+      std::printf(
+          "\nsaturation: %d connections as fast as possible, %.1f s measured, load average "
+          "%s\n%11s %9s %13s %9s %8s\n%11.0f %9.1f %13.0f %9.1f %8lld\n",
+          r->connections, r->measured_s, LoadAverage().c_str(), "decisions/s", "cpu_%", "per_cpu_s",
+          "bench_%", "errors", r->decisions_per_s, r->daemon_cpu_pct,
+          r->daemon_cpu_pct > 0 ? r->decisions_per_s * 100.0 / r->daemon_cpu_pct : 0.0,
+          r->bench_cpu_pct, static_cast<long long>(r->errors));
       if (r->failed_connections > 0) {
         failed = true;
         std::printf("  ^ %d connections failed (%s)\n", r->failed_connections,
                     r->first_failure.c_str());
       }
-      out["saturation"] = {{"connections", r->connections},
-                           {"measured_s", r->measured_s},
-                           {"decisions", r->decisions},
-                           {"decisions_per_s", r->decisions_per_s},
-                           {"cpu_pct", r->daemon_cpu_pct},
-                           {"bench_cpu_pct", r->bench_cpu_pct},
-                           {"errors", r->errors},
-                           {"failed_connections", r->failed_connections},
-                           {"daemon_exit", stop_rc}};
+      out["saturation"] = {
+          {"connections", r->connections},
+          {"measured_s", r->measured_s},
+          {"decisions", r->decisions},
+          {"decisions_per_s", r->decisions_per_s},
+          {"cpu_pct", r->daemon_cpu_pct},
+          {"decisions_per_cpu_s",
+           r->daemon_cpu_pct > 0 ? r->decisions_per_s * 100.0 / r->daemon_cpu_pct : 0.0},
+          {"bench_cpu_pct", r->bench_cpu_pct},
+          {"errors", r->errors},
+          {"failed_connections", r->failed_connections},
+          {"daemon_exit", stop_rc}};
     }
     out["daemon_threads"] = daemon_threads;
     out["bench_threads"] = bench_threads;
     if (failed) {
       if (!json.empty()) std::ofstream(json) << out.dump(2) << "\n";
-      std::fprintf(stderr, "sed_bench: error: a fleet or saturation run lost robots or decisions\n");
+      std::fprintf(stderr,
+                   "sed_bench: error: a fleet or saturation run lost robots or decisions\n");
       return 1;
     }
+  }
+  if (part_d) {
+    std::printf(
+        "\ntraining (d): LSTM epoch, %lld windows of [%lld, 96], batch %d, %d thread(s), %d "
+        "epoch(s), load average %s\n",
+        static_cast<long long>(train.windows), static_cast<long long>(train.blocks), train.batch,
+        train.threads, train.epochs, LoadAverage().c_str());
+    std::fflush(stdout);
+    auto r = sed::bench::RunTrainingBench(train);
+    if (!r.ok()) {
+      std::fprintf(stderr, "sed_bench: error: training: %s\n", r.status().ToString().c_str());
+      return 1;
+    }
+    std::printf("%12s %12s %8s\n%12.2f %12.2f %8.2f   (python / ours; >= 1: ours no slower)\n",
+                "ours_s/epoch", "python_s", "ratio", r->ours_mean_s, r->python_mean_s, r->ratio);
+    out["training"] = {{"windows", train.windows},
+                       {"blocks", train.blocks},
+                       {"batch", train.batch},
+                       {"threads", train.threads},
+                       {"ours_s", r->ours_s},
+                       {"python_s", r->python_s},
+                       {"ours_s_per_epoch", r->ours_mean_s},
+                       {"python_s_per_epoch", r->python_mean_s},
+                       {"ratio", r->ratio}};
   }
   out["load_average_end"] = LoadAverage();
   if (!json.empty()) std::ofstream(json) << out.dump(2) << "\n";
