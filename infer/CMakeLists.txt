@@ -2,9 +2,10 @@
 # pipeline (blocks, normalisation, windows), model runtimes and the daemon's server.
 # sed_client: the wire layer (framing, limits) and the blocking client; depends only on sed_proto
 # and Boost, and is what robot projects link (find_package(sedmon), sedmon::sed_client).
-set(SED_CLIENT_SRCS ${CMAKE_CURRENT_SOURCE_DIR}/frame_codec.cc ${CMAKE_CURRENT_SOURCE_DIR}/client.cc)
+set(SED_CLIENT_SRCS ${CMAKE_CURRENT_SOURCE_DIR}/frame_codec.cc ${CMAKE_CURRENT_SOURCE_DIR}/client.cc
+    ${CMAKE_CURRENT_SOURCE_DIR}/token_file.cc)
 set(SED_CLIENT_HDRS ${CMAKE_CURRENT_SOURCE_DIR}/frame_codec.h ${CMAKE_CURRENT_SOURCE_DIR}/client.h
-    ${CMAKE_CURRENT_SOURCE_DIR}/limits.h)
+    ${CMAKE_CURRENT_SOURCE_DIR}/limits.h ${CMAKE_CURRENT_SOURCE_DIR}/token_file.h)
 add_library(sed_client STATIC ${SED_CLIENT_SRCS})
 target_include_directories(sed_client PUBLIC
   $<BUILD_INTERFACE:${SED_SOURCE_ROOT}> $<INSTALL_INTERFACE:include>)

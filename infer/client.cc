@@ -37,7 +37,7 @@ bool ParseHostPort(const std::string& text, std::string* host, uint16_t* port, s
   return true;
 }
 
-Client::Client() : socket_(io_) {}
+Client::Client(ClientOptions options) : options_(std::move(options)), socket_(io_) {}
 Client::~Client() { Close(); }
 
 bool Client::Connect(const std::string& host, uint16_t port, int timeout_ms, std::string* error) {
@@ -74,6 +74,7 @@ bool Client::Connect(const std::string& host, uint16_t port, int timeout_ms, std
 bool Client::Hello(const v1::Hello& hello, int timeout_ms, std::string* error) {
   v1::ClientMessage m;
   *m.mutable_hello() = hello;
+  if (hello.auth_token().empty()) m.mutable_hello()->set_auth_token(options_.auth_token);
   if (!Send(m, error)) return false;
   v1::ServerMessage reply;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);

@@ -19,11 +19,17 @@ namespace sed {
 // "host:port" or "[v6]:port" -> host, port. False with *error when malformed.
 bool ParseHostPort(const std::string& text, std::string* host, uint16_t* port, std::string* error);
 
+struct ClientOptions {
+  // Sent as Hello.auth_token when the Hello given to Client::Hello has none (ReadTokenFile reads
+  // one from a file, infer/token_file.h).
+  std::string auth_token;
+};
+
 class Client {
  public:
   enum class ReadResult { kMessage, kTimeout, kClosed, kError };
 
-  Client();
+  explicit Client(ClientOptions options = {});
   ~Client();
   Client(const Client&) = delete;
   Client& operator=(const Client&) = delete;
@@ -53,6 +59,7 @@ class Client {
   // Tries to decode a frame from in_; kGood fills *message.
   DecodeResult TakeFrame(v1::ServerMessage* message, std::string* error);
 
+  ClientOptions options_;
   boost::asio::io_context io_;
   boost::asio::ip::tcp::socket socket_;
   std::vector<uint8_t> in_;

@@ -19,6 +19,20 @@ constexpr size_t kMaxFrameHeaderBytes = 5;
 // gets a fatal RESOURCE_EXHAUSTED error and is closed.
 constexpr int kDefaultMaxSessions = 4096;
 
+// Concurrent sessions from one peer IP address (any port); --max-sessions-per-peer overrides. The
+// next one gets a fatal RESOURCE_EXHAUSTED error and is closed, like --max-sessions, so that one
+// host (a buggy robot reconnecting in a loop, or an uninvited client) cannot take every session.
+// A fleet behind one NAT address needs a larger value.
+constexpr int kDefaultMaxSessionsPerPeer = 64;
+
+// A TLS connection must finish its handshake within this long, or it is closed (logged as
+// event=tls_handshake_failed); it holds a session slot meanwhile, so this bounds how long a peer
+// that opens connections and says nothing can hold them before the idle timeout applies.
+constexpr int kTlsHandshakeTimeoutMs = 10'000;
+
+// Largest --auth-token-file accepted (a token is a line of text, typically 32-64 characters).
+constexpr size_t kMaxAuthTokenBytes = 4096;
+
 // A session that sends nothing for this long gets a fatal RESOURCE_EXHAUSTED error and is closed;
 // --idle-timeout-s overrides.
 constexpr int kDefaultIdleTimeoutMs = 30'000;

@@ -11,6 +11,7 @@
 #include "infer/runtime_info.h"
 #include "infer/scorer.h"
 #include "infer/server.h"
+#include "infer/token_file.h"
 #include "infer/version.h"
 
 int main(int argc, char** argv) {
@@ -20,6 +21,8 @@ int main(int argc, char** argv) {
   std::string listen = "127.0.0.1:7450";
   int threads = 1;
   int max_sessions = sed::kDefaultMaxSessions;
+  int max_sessions_per_peer = sed::kDefaultMaxSessionsPerPeer;
+  std::string auth_token_file;
   double idle_timeout_s = sed::kDefaultIdleTimeoutMs / 1000.0;
   bool info = false;
   std::string scorer = "auto";
@@ -32,6 +35,13 @@ int main(int argc, char** argv) {
   app.add_option("--max-sessions", max_sessions, "Concurrent sessions; more are refused")
       ->check(CLI::Range(1, 1 << 20))
       ->capture_default_str();
+  app.add_option("--max-sessions-per-peer", max_sessions_per_peer,
+                 "Concurrent sessions from one IP address; more are refused")
+      ->check(CLI::Range(1, 1 << 20))
+      ->capture_default_str();
+  app.add_option("--auth-token-file", auth_token_file,
+                 "Sessions must send this file's token in Hello.auth_token (one line; the file "
+                 "must not be readable by group or others); read again on SIGHUP");
   app.add_option("--idle-timeout-s", idle_timeout_s, "Close a session silent for this long")
       ->check(CLI::Range(0.05, 86400.0))
       ->capture_default_str();
@@ -58,6 +68,13 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "sed_daemon: error: --listen %s\n", error.c_str());
     return 2;
   }
+  if (!auth_token_file.empty()) {
+    if (!sed::ReadTokenFile(auth_token_file, &options.connection.session.auth_token, &error)) {
+      std::fprintf(stderr, "sed_daemon: error: --auth-token-file: %s\n", error.c_str());
+      return 2;
+    }
+    options.auth_token_file = auth_token_file;
+  }
   // One decision is a batch of one: intra-op threads only add overhead and contend with the
   // network threads on a small box.
   torch::set_num_threads(1);
@@ -81,6 +98,7 @@ int main(int argc, char** argv) {
                  {"threshold", std::to_string((*model)->threshold)}});
   options.threads = threads;
   options.max_sessions = max_sessions;
+  options.max_sessions_per_peer = max_sessions_per_peer;
   options.model_path = model_path;
   // A reload (SIGHUP) uses the same scorer choice.
   options.loader = [c = *choice](const std::string& path) { return sed::LoadServedModel(path, c); };

@@ -1,6 +1,7 @@
 #include "infer/server.h"
 
 #include "infer/log.h"
+#include "infer/token_file.h"
 
 namespace sed {
 
@@ -32,6 +33,9 @@ Status Server::Create(ServerOptions options, std::shared_ptr<const ServedModel> 
     return Status::InvalidArgument("--listen: '" + s->options_.host +
                                    "' is not an IP address: " + ec.message());
   }
+  if (s->options_.max_sessions_per_peer < 1) {
+    return Status::InvalidArgument("--max-sessions-per-peer must be at least 1");
+  }
   const tcp::endpoint endpoint(address, s->options_.port);
   const std::string where = s->options_.host + ":" + std::to_string(s->options_.port);
   s->acceptor_.open(endpoint.protocol(), ec);
@@ -58,7 +62,18 @@ void Server::Run() {
               {"scorer", m->scorer_name},
               {"threads", std::to_string(options_.threads)},
               {"max_sessions", std::to_string(options_.max_sessions)},
-              {"idle_timeout_ms", std::to_string(options_.connection.session.idle_timeout_ms)}});
+              {"max_sessions_per_peer", std::to_string(options_.max_sessions_per_peer)},
+              {"idle_timeout_ms", std::to_string(options_.connection.session.idle_timeout_ms)},
+              {"auth", options_.connection.session.auth_token.empty() ? "none" : "token"}});
+    boost::system::error_code ec;
+    const asio::ip::address address = acceptor_.local_endpoint(ec).address();
+    if (!ec && !address.is_loopback() && options_.connection.session.auth_token.empty()) {
+      LogEvent(LogLevel::kWarn, "insecure_listen",
+               {{"address", options_.host + ":" + std::to_string(port_)},
+                {"why",
+                 "listening beyond loopback with no --auth-token-file: any host that can reach "
+                 "this port can open sessions (docs/security.md)"}});
+    }
   }
   DoAccept();
   if (options_.handle_signals) DoWaitSignal();
@@ -84,21 +99,32 @@ void Server::OnAccept(const boost::system::error_code& ec, tcp::socket socket) {
     DoAccept();
     return;
   }
+  boost::system::error_code peer_ec;
+  const tcp::endpoint remote = socket.remote_endpoint(peer_ec);
+  const std::string peer = peer_ec ? "?" : remote.address().to_string();
   std::shared_ptr<Connection> conn;
-  bool reject = false;
+  std::string reject;
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (stopping_) return;
     const uint64_t id = next_id_++;
-    reject = static_cast<int>(connections_.size()) >= options_.max_sessions;
+    int& from_peer = per_peer_[peer];
+    if (static_cast<int>(connections_.size()) >= options_.max_sessions) {
+      reject = "the daemon serves at most " + std::to_string(options_.max_sessions) +
+               " sessions (--max-sessions); try again later";
+    } else if (from_peer >= options_.max_sessions_per_peer) {
+      reject = "the daemon serves at most " + std::to_string(options_.max_sessions_per_peer) +
+               " sessions from one address (--max-sessions-per-peer); " + peer + " has " +
+               std::to_string(from_peer) + "; try again later";
+    }
+    ++from_peer;  // a rejected connection holds its place until it is closed
     conn = std::make_shared<Connection>(
         std::move(socket), id, [this] { return model(); }, options_.connection,
         [this](uint64_t closed) { OnClosed(closed); });
-    connections_[id] = conn;
+    connections_[id] = Entry{conn, peer};
   }
-  if (reject) {
-    conn->Reject("the daemon serves at most " + std::to_string(options_.max_sessions) +
-                 " sessions (--max-sessions); try again later");
+  if (!reject.empty()) {
+    conn->Reject(reject);
   } else {
     conn->Start();
   }
@@ -112,6 +138,10 @@ void Server::DoWaitSignal() {
       LogEvent(LogLevel::kInfo, "signal", {{"signal", "SIGHUP"}, {"action", "reload"}});
       Status s = Reload();
       (void)s;  // logged by Reload
+      if (!options_.auth_token_file.empty()) {
+        s = ReloadAuthToken();
+        (void)s;  // logged by ReloadAuthToken
+      }
       DoWaitSignal();
       return;
     }
@@ -131,8 +161,8 @@ void Server::StopOnIoThread() {
     std::lock_guard<std::mutex> lock(mu_);
     if (stopping_) return;
     stopping_ = true;
-    for (auto& [id, weak] : connections_) {
-      if (auto c = weak.lock()) open.push_back(std::move(c));
+    for (auto& [id, entry] : connections_) {
+      if (auto c = entry.connection.lock()) open.push_back(std::move(c));
     }
   }
   LogEvent(LogLevel::kInfo, "shutdown_begin", {{"open_sessions", std::to_string(open.size())}});
@@ -152,7 +182,12 @@ void Server::StopOnIoThread() {
 
 void Server::OnClosed(uint64_t id) {
   std::lock_guard<std::mutex> lock(mu_);
-  connections_.erase(id);
+  const auto it = connections_.find(id);
+  if (it != connections_.end()) {
+    const auto peer = per_peer_.find(it->second.peer);
+    if (peer != per_peer_.end() && --peer->second <= 0) per_peer_.erase(peer);
+    connections_.erase(it);
+  }
   if (stopping_ && connections_.empty()) {
     asio::post(strand_, [this] { grace_timer_.cancel(); });
   }
@@ -179,6 +214,26 @@ Status Server::Reload() {
            {{"path", options_.model_path},
             {"model", (*loaded)->id},
             {"scorer", (*loaded)->scorer_name}});
+  return Status::Ok();
+}
+
+Status Server::ReloadAuthToken() {
+  if (options_.auth_token_file.empty()) {
+    return Status::FailedPrecondition("no --auth-token-file to reload");
+  }
+  std::string token, error;
+  if (!ReadTokenFile(options_.auth_token_file, &token, &error)) {
+    LogEvent(
+        LogLevel::kError, "reload_failed",
+        {{"path", options_.auth_token_file}, {"error", error}, {"serving", "the previous token"}});
+    return Status::InvalidArgument(error);
+  }
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    options_.connection.session.auth_token = std::move(token);
+  }
+  LogEvent(LogLevel::kInfo, "reload_ok",
+           {{"path", options_.auth_token_file}, {"what", "auth token"}});
   return Status::Ok();
 }
 

@@ -6,6 +6,9 @@
 //   and Goodbye, close; Run() returns once all are closed or after kShutdownGraceMs.
 //   SIGHUP: reload the model file; new sessions get the new model, running sessions keep theirs
 //   (their Welcome stated its window and threshold); a file that fails to load changes nothing.
+//   The auth token file (auth_token_file) is read again too, with the same rule.
+// Admission: at most max_sessions connections in all and max_sessions_per_peer from one IP
+// address; the next one gets a fatal RESOURCE_EXHAUSTED and is closed (docs/security.md).
 // Thread-safety: Stop, Reload, model() and sessions() may be called from any thread.
 
 #include <atomic>
@@ -32,6 +35,10 @@ struct ServerOptions {
   uint16_t port = 7450;  // 0: any free port (see Server::port())
   int threads = 1;
   int max_sessions = kDefaultMaxSessions;
+  int max_sessions_per_peer = kDefaultMaxSessionsPerPeer;
+  // Non-empty: the file connection.session.auth_token was read from (ReadTokenFile); SIGHUP reads
+  // it again. The token itself is never logged.
+  std::string auth_token_file;
   std::string model_path;      // reloaded on SIGHUP
   ModelLoader loader;          // default LoadServedModel(path) (ScorerChoice::kAuto)
   bool handle_signals = true;  // false in in-process tests
@@ -52,6 +59,9 @@ class Server {
   void Stop();
   // Loads options.model_path again; keeps the current model and returns the error on failure.
   Status Reload();
+  // Reads auth_token_file again; new sessions need the new token, running ones are not affected.
+  // Keeps the current token and returns the error on failure (or without a token file).
+  Status ReloadAuthToken();
 
   std::shared_ptr<const ServedModel> model() const;
   size_t sessions() const;
@@ -73,9 +83,14 @@ class Server {
   boost::asio::steady_timer grace_timer_;
   uint16_t port_ = 0;
 
-  mutable std::mutex mu_;  // guards model_, connections_, stopping_
+  mutable std::mutex mu_;  // guards model_, connections_, per_peer_, stopping_, the token
   std::shared_ptr<const ServedModel> model_;
-  std::map<uint64_t, std::weak_ptr<Connection>> connections_;
+  struct Entry {
+    std::weak_ptr<Connection> connection;
+    std::string peer;  // IP address, the key of per_peer_
+  };
+  std::map<uint64_t, Entry> connections_;
+  std::map<std::string, int> per_peer_;  // open connections per peer address
   bool stopping_ = false;
   uint64_t next_id_ = 1;
 };

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "infer/client.h"
+#include "infer/token_file.h"
 #include "train/corpus.h"
 #include "train/labels.h"
 
@@ -53,6 +54,7 @@ double Percentile(std::vector<int64_t> v, double q) {
 int main(int argc, char** argv) {
   CLI::App app{"sed_replay: streams an interaction of a corpus to sed_daemon like a robot"};
   std::string corpus, interaction, speed = "1", connect = "127.0.0.1:7450", out;
+  std::string auth_token_file;
   double batch_ms = 100;
   bool quiet = false;
   app.add_option("--corpus", corpus, "Corpus folder")->required();
@@ -65,6 +67,8 @@ int main(int argc, char** argv) {
   app.add_option("--batch-ms", batch_ms, "Robot time per message")
       ->check(CLI::Range(1.0, 10000.0))
       ->capture_default_str();
+  app.add_option("--auth-token-file", auth_token_file,
+                 "Send this file's token in Hello (the daemon's --auth-token-file)");
   app.add_flag("--quiet", quiet, "Only the summary, not every decision");
   CLI11_PARSE(app, argc, argv);
 
@@ -80,6 +84,11 @@ int main(int argc, char** argv) {
   std::string host, error;
   uint16_t port = 0;
   if (!sed::ParseHostPort(connect, &host, &port, &error)) Die("--connect " + error);
+  sed::ClientOptions client_options;
+  if (!auth_token_file.empty() &&
+      !sed::ReadTokenFile(auth_token_file, &client_options.auth_token, &error)) {
+    Die("--auth-token-file: " + error);
+  }
 
   sed::CorpusOptions copts;
   auto loaded = sed::LoadInteractionSamples(corpus, interaction, copts);
@@ -88,7 +97,7 @@ int main(int argc, char** argv) {
   if (samples.empty()) Die("interaction " + interaction + " has no samples");
   const auto& annotators = loaded->info.annotators;
 
-  sed::Client client;
+  sed::Client client(client_options);
   if (!client.Connect(host, port, /*timeout_ms=*/5000, &error)) Die(error);
   sed::v1::Hello hello;
   hello.set_protocol_version(1);

@@ -1,8 +1,11 @@
 #include "infer/server.h"
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <chrono>
+#include <filesystem>
+#include <fstream>
 #include <thread>
 
 #include "infer/client.h"
@@ -191,6 +194,113 @@ TEST_F(ServerTest, MaxSessionsIsCrossed) {
   }
   Client d;
   Connect(&d);
+}
+
+// Opens a session from source address `from` (any 127.x.y.z is loopback on Linux) without
+// sed::Client, which does not bind; returns the first reply to Hello.
+v1::ServerMessage HelloFrom(const std::string& from, uint16_t port) {
+  namespace asio = boost::asio;
+  asio::io_context io;
+  asio::ip::tcp::socket s(io);
+  s.open(asio::ip::tcp::v4());
+  s.bind({asio::ip::make_address(from), 0});
+  s.connect({asio::ip::make_address("127.0.0.1"), port});
+  std::string frame;
+  EXPECT_TRUE(AppendFrame(HelloMessage(), &frame));
+  asio::write(s, asio::buffer(frame));
+  std::vector<uint8_t> in;
+  v1::ServerMessage reply;
+  for (;;) {
+    uint8_t chunk[4096];
+    boost::system::error_code ec;
+    const size_t n = s.read_some(asio::buffer(chunk), ec);
+    if (ec) break;
+    in.insert(in.end(), chunk, chunk + n);
+    Frame f;
+    std::string error;
+    if (DecodeFrame(in.data(), in.data() + in.size(), &f, &error) == DecodeResult::kGood) {
+      EXPECT_TRUE(reply.ParseFromArray(f.payload, static_cast<int>(f.size)));
+      break;
+    }
+  }
+  return reply;
+}
+
+TEST_F(ServerTest, MaxSessionsPerPeerIsCrossed) {
+  ServerOptions o;
+  o.max_sessions_per_peer = 2;
+  Start(o);
+  Client a, b, c;
+  Connect(&a);
+  Connect(&b);
+  Connect(&c, /*hello=*/false);
+  v1::ServerMessage m;
+  ASSERT_TRUE(ReadError(&c, v1::Error::RESOURCE_EXHAUSTED, &m));
+  EXPECT_TRUE(m.error().fatal());
+  EXPECT_NE(m.error().message().find("at most 2 sessions from one address"), std::string::npos)
+      << m.error().message();
+  EXPECT_NE(m.error().message().find("127.0.0.1"), std::string::npos) << m.error().message();
+  EXPECT_TRUE(DrainToGoodbye(&c));
+  // Another address is not affected by 127.0.0.1's sessions.
+  EXPECT_TRUE(HelloFrom("127.0.0.2", server_->port()).has_welcome());
+  // Once a is gone, 127.0.0.1 gets a session again.
+  a.Close();
+  c.Close();
+  for (int i = 0; i < 50 && server_->sessions() > 1; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  Client d;
+  Connect(&d);
+}
+
+TEST_F(ServerTest, AuthTokenIsRequiredAndReloaded) {
+  const std::string dir = std::string(SED_BINARY_DIR) + "/test_tmp/server_token";
+  std::filesystem::create_directories(dir);
+  const std::string file = dir + "/token";
+  auto write = [&](const std::string& text) {
+    std::ofstream(file, std::ios::trunc) << text;
+    ::chmod(file.c_str(), 0600);
+  };
+  write("first-token\n");
+  ServerOptions o;
+  o.auth_token_file = file;
+  o.connection.session.auth_token = "first-token";
+  Start(o);
+  std::string error;
+  {
+    Client none;
+    ASSERT_TRUE(none.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
+    EXPECT_FALSE(none.Hello(HelloMessage().hello(), 2000, &error));
+    EXPECT_NE(error.find("UNAUTHENTICATED"), std::string::npos) << error;
+  }
+  ClientOptions first;
+  first.auth_token = "first-token";
+  Client before(first);
+  Connect(&before);
+  // SIGHUP's token reload: the new token is needed for new sessions; the old one is refused.
+  write("second-token\n");
+  ASSERT_TRUE(server_->ReloadAuthToken().ok());
+  {
+    Client old(first);
+    ASSERT_TRUE(old.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
+    EXPECT_FALSE(old.Hello(HelloMessage().hello(), 2000, &error));
+    EXPECT_NE(error.find("UNAUTHENTICATED"), std::string::npos) << error;
+  }
+  ClientOptions second;
+  second.auth_token = "second-token";
+  Client after(second);
+  Connect(&after);
+  // An empty file keeps the current token.
+  write("");
+  EXPECT_FALSE(server_->ReloadAuthToken().ok());
+  Client still(second);
+  Connect(&still);
+  // The session opened before the reload goes on.
+  Stream(&before, 0, 2);
+  ASSERT_TRUE(before.SendEnd(&error));
+  int decisions = 0;
+  EXPECT_TRUE(DrainToGoodbye(&before, &decisions));
+  EXPECT_EQ(decisions, 2);
 }
 
 TEST_F(ServerTest, IdleTimeoutIsCrossed) {

@@ -312,6 +312,19 @@ TEST_F(SessionTest, RateLimitPerBlockIsCrossed) {
   for (const auto& r : SendSamples(next)) EXPECT_FALSE(r.has_error());
 }
 
+TEST_F(SessionTest, DefaultRateLimitIsCrossedAtItsValue) {
+  Open();  // kMaxSamplesPerSecond: kMaxSamplesPerSecond / 2 samples fit in one 500 ms block
+  const uint32_t per_block = kMaxSamplesPerSecond / 2;
+  v1::Samples s;
+  for (uint32_t i = 0; i < per_block; ++i) AddSample(&s, v1::STREAM_OPENSMILE, 0.4 * i / per_block);
+  for (const auto& r : SendSamples(s)) EXPECT_FALSE(r.has_error());
+  v1::Samples one_more;
+  AddSample(&one_more, v1::STREAM_OPENSMILE, 0.45);
+  EXPECT_EQ(OnlyError(SendSamples(one_more)).code(), v1::Error::RESOURCE_EXHAUSTED);
+  EXPECT_EQ(session_->samples_rejected(), 1u);
+  EXPECT_FALSE(session_->closed());
+}
+
 TEST_F(SessionTest, TooManyErrorsIsFatal) {
   SessionOptions o;
   o.max_errors = 5;

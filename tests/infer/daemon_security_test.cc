@@ -1,0 +1,307 @@
+// The daemon's security flags against the real binaries (sed_daemon, sed_replay) on loopback:
+// --auth-token-file (errors, the token required, reloaded on SIGHUP, never logged), the warning for
+// a listen address beyond loopback, --max-sessions-per-peer. docs/security.md.
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "infer/client.h"
+#include "tests/infer/daemon_test_util.h"
+
+extern char** environ;
+
+namespace sed {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string Bin(const std::string& name) {
+  for (const char* dir : {"/infer/", "/tools/", "/train/"}) {
+    const std::string p = std::string(SED_BINARY_DIR) + dir + name;
+    if (fs::exists(p)) return p;
+  }
+  return std::string(SED_BINARY_DIR) + "/" + name;
+}
+
+// Runs argv with stdout+stderr appended to log; returns the pid.
+pid_t Spawn(const std::vector<std::string>& argv, const std::string& log) {
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  std::vector<char*> args;
+  for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  pid_t pid = -1;
+  const int rc = posix_spawn(&pid, args[0], &fa, nullptr, args.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  return rc == 0 ? pid : -1;
+}
+
+int Wait(pid_t pid) {
+  int status = 0;
+  if (waitpid(pid, &status, 0) != pid) return -1;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+int RunTool(const std::vector<std::string>& argv, const std::string& log) {
+  const pid_t pid = Spawn(argv, log);
+  return pid < 0 ? -1 : Wait(pid);
+}
+
+void WriteFile(const std::string& path, const std::string& text, mode_t mode = 0600) {
+  fs::remove(path);
+  std::ofstream(path, std::ios::binary) << text;
+  ::chmod(path.c_str(), mode);
+}
+
+// A sed_daemon child; the port is read from its `event=listening` line.
+class Daemon {
+ public:
+  Daemon(const std::string& model, const std::string& log, std::vector<std::string> extra = {},
+         const std::string& listen = "127.0.0.1:0")
+      : log_(log) {
+    fs::remove(log);
+    std::vector<std::string> argv = {Bin("sed_daemon"), "--model", model, "--listen", listen};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    pid_ = Spawn(argv, log);
+    const std::string listening = "event=listening address=" + listen.substr(0, listen.rfind(':'));
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    while (std::chrono::steady_clock::now() < deadline) {
+      const std::string text = ReadFile(log);
+      const size_t at = text.find(listening + ":");
+      if (at != std::string::npos) {
+        port_ = static_cast<uint16_t>(std::stoi(text.substr(at + listening.size() + 1)));
+        return;
+      }
+      int status;
+      if (waitpid(pid_, &status, WNOHANG) == pid_) {
+        pid_ = -1;
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    ADD_FAILURE() << "sed_daemon did not start:\n" << ReadFile(log);
+  }
+  ~Daemon() {
+    if (pid_ > 0) {
+      kill(pid_, SIGKILL);
+      Wait(pid_);
+    }
+  }
+  uint16_t port() const { return port_; }
+  int Stop() {
+    kill(pid_, SIGTERM);
+    const int rc = Wait(pid_);
+    pid_ = -1;
+    return rc;
+  }
+  void Hup() const { kill(pid_, SIGHUP); }
+  std::string Log() const { return ReadFile(log_); }
+  // Waits until the log holds `what` (true) or 5 s pass.
+  bool WaitForLog(const std::string& what) const {
+    for (int i = 0; i < 100; ++i) {
+      if (Log().find(what) != std::string::npos) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return false;
+  }
+
+ private:
+  std::string log_;
+  pid_t pid_ = -1;
+  uint16_t port_ = 0;
+};
+
+class DaemonSecurityTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new std::string(std::string(SED_BINARY_DIR) + "/test_tmp/daemon_security");
+    fs::remove_all(*dir_);
+    fs::create_directories(*dir_);
+    const std::string log = *dir_ + "/setup.log";
+    ASSERT_EQ(RunTool({Bin("train_sed"), "corpus", "synth", "--out", *dir_ + "/corpus",
+                       "--interactions", "2", "--duration-scale", "0.1", "--threads", "1"},
+                      log),
+              0)
+        << ReadFile(log);
+    ASSERT_EQ(RunTool({Bin("train_sed"), "fit",  "--corpus",        *dir_ + "/corpus",
+                       "--threads",      "1",    "--model",         "dnn",
+                       "--max-epochs",   "1",    "--hidden1",       "8",
+                       "--hidden2",      "4",    "--train-threads", "1",
+                       "--calibration",  "none", "--out",           *dir_ + "/dnn.pt"},
+                      log),
+              0)
+        << ReadFile(log);
+  }
+  static void TearDownTestSuite() { delete dir_; }
+  static std::string Path(const std::string& name) { return *dir_ + "/" + name; }
+  static std::string Model() { return Path("dnn.pt"); }
+  static std::string FirstInteraction() {
+    std::vector<std::string> ids;
+    for (const auto& e : fs::directory_iterator(Path("corpus"))) {
+      if (e.is_directory()) ids.push_back(e.path().filename().string());
+    }
+    std::sort(ids.begin(), ids.end());
+    return ids.empty() ? "" : ids.front();
+  }
+  // A fresh random token, so that finding it in a log cannot be a coincidence.
+  static std::string RandomToken() {
+    std::random_device rd;
+    std::mt19937_64 g(rd());
+    char buf[40];
+    std::snprintf(buf, sizeof buf, "tok-%016llx%08llx", static_cast<unsigned long long>(g()),
+                  static_cast<unsigned long long>(g() & 0xffffffffu));
+    return buf;
+  }
+  // Connects and says hello with `token`; "" on welcome, else the error.
+  static std::string TryHello(uint16_t port, const std::string& token) {
+    ClientOptions o;
+    o.auth_token = token;
+    Client c(o);
+    std::string error;
+    if (!c.Connect("127.0.0.1", port, 2000, &error)) return error;
+    return c.Hello(testing::HelloMessage().hello(), 5000, &error) ? "" : error;
+  }
+
+  static std::string* dir_;
+};
+std::string* DaemonSecurityTest::dir_ = nullptr;
+
+TEST_F(DaemonSecurityTest, BadTokenFileExitsTwoNamingTheFile) {
+  const std::string empty = Path("empty.token"), open = Path("open.token"),
+                    missing = Path("missing.token");
+  WriteFile(empty, "\n");
+  WriteFile(open, "tok-readable-by-all\n", 0644);
+  fs::remove(missing);
+  for (const auto& [file, why] :
+       std::vector<std::pair<std::string, std::string>>{{empty, "empty (expected one line"},
+                                                        {open, "chmod 600 " + open},
+                                                        {missing, "No such file"}}) {
+    const std::string log = Path("bad_token.log");
+    fs::remove(log);
+    EXPECT_EQ(RunTool({Bin("sed_daemon"), "--model", Model(), "--listen", "127.0.0.1:0",
+                       "--auth-token-file", file},
+                      log),
+              2)
+        << file;
+    const std::string text = ReadFile(log);
+    EXPECT_NE(text.find("--auth-token-file: token file " + file), std::string::npos) << text;
+    EXPECT_NE(text.find(why), std::string::npos) << text;
+    EXPECT_EQ(text.find("tok-readable-by-all"), std::string::npos) << text;
+    EXPECT_EQ(text.find("event=listening"), std::string::npos) << text;
+  }
+}
+
+TEST_F(DaemonSecurityTest, TokenIsRequiredReloadedOnSighupAndNeverLogged) {
+  const std::string token = RandomToken(), wrong = token + "x", next = RandomToken();
+  const std::string file = Path("daemon.token");
+  WriteFile(file, token + "\n");
+  setenv("SED_LOG_LEVEL", "debug", 1);  // the most the daemon ever logs
+  Daemon daemon(Model(), Path("token.log"), {"--auth-token-file", file});
+  unsetenv("SED_LOG_LEVEL");
+  ASSERT_GT(daemon.port(), 0);
+  EXPECT_NE(daemon.Log().find("auth=token"), std::string::npos) << daemon.Log();
+
+  EXPECT_NE(TryHello(daemon.port(), "").find("UNAUTHENTICATED"), std::string::npos);
+  EXPECT_NE(TryHello(daemon.port(), wrong).find("UNAUTHENTICATED"), std::string::npos);
+  EXPECT_EQ(TryHello(daemon.port(), token), "");
+
+  // sed_replay reads the same file and streams a whole interaction.
+  const std::string connect = "127.0.0.1:" + std::to_string(daemon.port());
+  const std::string replay_log = Path("token_replay.log");
+  fs::remove(replay_log);
+  EXPECT_EQ(
+      RunTool({Bin("sed_replay"), "--corpus", Path("corpus"), "--interaction", FirstInteraction(),
+               "--speed", "max", "--connect", connect, "--quiet", "--auth-token-file", file},
+              replay_log),
+      0)
+      << ReadFile(replay_log);
+  EXPECT_NE(ReadFile(replay_log).find("summary: "), std::string::npos) << ReadFile(replay_log);
+  EXPECT_NE(RunTool({Bin("sed_replay"), "--corpus", Path("corpus"), "--interaction",
+                     FirstInteraction(), "--speed", "max", "--connect", connect, "--quiet"},
+                    replay_log),
+            0);
+  EXPECT_NE(ReadFile(replay_log).find("UNAUTHENTICATED"), std::string::npos);
+
+  // SIGHUP: the new token opens sessions, the old one no longer does.
+  WriteFile(file, next + "\n");
+  daemon.Hup();
+  ASSERT_TRUE(daemon.WaitForLog("what=\"auth token\"")) << daemon.Log();
+  EXPECT_NE(TryHello(daemon.port(), token).find("UNAUTHENTICATED"), std::string::npos);
+  EXPECT_EQ(TryHello(daemon.port(), next), "");
+  // A reload that fails (the file now readable by others) keeps the token in force.
+  WriteFile(file, RandomToken() + "\n", 0644);
+  daemon.Hup();
+  ASSERT_TRUE(daemon.WaitForLog("event=reload_failed path=" + file)) << daemon.Log();
+  EXPECT_EQ(TryHello(daemon.port(), next), "");
+
+  EXPECT_EQ(daemon.Stop(), 0);
+  const std::string log = daemon.Log();
+  EXPECT_NE(log.find("event=hello"), std::string::npos) << log;
+  EXPECT_NE(log.find("code=UNAUTHENTICATED"), std::string::npos) << log;
+  for (const std::string& secret : {token, next}) {
+    EXPECT_EQ(log.find(secret.substr(4)), std::string::npos) << "token in the log:\n" << log;
+  }
+}
+
+TEST_F(DaemonSecurityTest, ListeningBeyondLoopbackWithoutATokenWarns) {
+  {
+    Daemon open(Model(), Path("any.log"), {}, "0.0.0.0:0");
+    ASSERT_GT(open.port(), 0);
+    const std::string log = open.Log();
+    EXPECT_NE(log.find("level=warn event=insecure_listen address=0.0.0.0:"), std::string::npos)
+        << log;
+    EXPECT_EQ(TryHello(open.port(), ""), "");
+  }
+  {
+    Daemon loopback(Model(), Path("loopback.log"));
+    ASSERT_GT(loopback.port(), 0);
+    EXPECT_EQ(loopback.Log().find("insecure_listen"), std::string::npos) << loopback.Log();
+  }
+  {
+    const std::string file = Path("any.token");
+    WriteFile(file, RandomToken() + "\n");
+    Daemon guarded(Model(), Path("any_token.log"), {"--auth-token-file", file}, "0.0.0.0:0");
+    ASSERT_GT(guarded.port(), 0);
+    EXPECT_EQ(guarded.Log().find("insecure_listen"), std::string::npos) << guarded.Log();
+  }
+}
+
+TEST_F(DaemonSecurityTest, MaxSessionsPerPeerFlagIsCrossed) {
+  Daemon daemon(Model(), Path("per_peer.log"), {"--max-sessions-per-peer", "1"});
+  ASSERT_GT(daemon.port(), 0);
+  EXPECT_NE(daemon.Log().find("max_sessions_per_peer=1"), std::string::npos);
+  Client first;
+  std::string error;
+  ASSERT_TRUE(first.Connect("127.0.0.1", daemon.port(), 2000, &error)) << error;
+  ASSERT_TRUE(first.Hello(testing::HelloMessage().hello(), 5000, &error)) << error;
+  const std::string second = TryHello(daemon.port(), "");
+  EXPECT_NE(second.find("RESOURCE_EXHAUSTED"), std::string::npos) << second;
+  EXPECT_NE(second.find("--max-sessions-per-peer"), std::string::npos) << second;
+  EXPECT_TRUE(daemon.WaitForLog("event=connection_rejected")) << daemon.Log();
+}
+
+}  // namespace
+}  // namespace sed
