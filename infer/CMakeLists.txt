@@ -1,7 +1,8 @@
 # sed_infer: the runtime a robot-facing process needs: status, feature schema, the one feature
 # pipeline (blocks, normalisation, windows), model runtimes and the daemon's server.
-# sed_client: the wire layer (framing, limits) and the blocking client; depends only on sed_proto
-# and Boost, and is what robot projects link (find_package(sedmon), sedmon::sed_client).
+# sed_client: the wire layer (framing, limits), the token file and the blocking client (TCP or TLS);
+# depends only on sed_proto, Boost and OpenSSL, and is what robot projects link (find_package(sedmon),
+# sedmon::sed_client).
 set(SED_CLIENT_SRCS ${CMAKE_CURRENT_SOURCE_DIR}/frame_codec.cc ${CMAKE_CURRENT_SOURCE_DIR}/client.cc
     ${CMAKE_CURRENT_SOURCE_DIR}/token_file.cc)
 set(SED_CLIENT_HDRS ${CMAKE_CURRENT_SOURCE_DIR}/frame_codec.h ${CMAKE_CURRENT_SOURCE_DIR}/client.h
@@ -9,7 +10,8 @@ set(SED_CLIENT_HDRS ${CMAKE_CURRENT_SOURCE_DIR}/frame_codec.h ${CMAKE_CURRENT_SO
 add_library(sed_client STATIC ${SED_CLIENT_SRCS})
 target_include_directories(sed_client PUBLIC
   $<BUILD_INTERFACE:${SED_SOURCE_ROOT}> $<INSTALL_INTERFACE:include>)
-target_link_libraries(sed_client PUBLIC sed_proto Boost::headers Threads::Threads)
+target_link_libraries(sed_client PUBLIC sed_proto Boost::headers Threads::Threads
+  PRIVATE OpenSSL::SSL OpenSSL::Crypto)
 set_target_properties(sed_client PROPERTIES POSITION_INDEPENDENT_CODE ON)
 if(SED_SANITIZE)
   # An instrumented static library needs the sanitizer runtimes in whatever links it: say so in the
@@ -25,6 +27,7 @@ target_include_directories(sed_infer PUBLIC ${SED_SOURCE_ROOT})
 target_compile_definitions(sed_infer PRIVATE SED_VERSION_STRING="${SED_VERSION}")
 target_link_libraries(sed_infer
   PUBLIC sed_client sed_proto torch nlohmann_json::nlohmann_json Eigen3::Eigen Threads::Threads
+         OpenSSL::SSL OpenSSL::Crypto
   PRIVATE ${CMAKE_DL_LIBS})
 target_include_directories(sed_infer SYSTEM PUBLIC ${Boost_INCLUDE_DIRS})
 

@@ -23,7 +23,7 @@ int64_t NowUs() {
 
 Connection::Connection(boost::asio::ip::tcp::socket socket, uint64_t id, ModelSource models,
                        ConnectionOptions options, ClosedFn on_closed)
-    : socket_(std::move(socket)),
+    : socket_(std::move(socket), options.tls),
       idle_timer_(socket_.get_executor()),
       stall_timer_(socket_.get_executor()),
       id_(id),
@@ -44,15 +44,58 @@ void Connection::Start() {
   boost::asio::dispatch(socket_.get_executor(), [self = shared_from_this()] {
     self->started_us_ = NowUs();
     LogEvent(LogLevel::kInfo, "connection_open",
-             {{"conn", std::to_string(self->id_)}, {"peer", self->peer_}});
-    self->ArmIdleTimer();
-    self->DoRead();
+             {{"conn", std::to_string(self->id_)},
+              {"peer", self->peer_},
+              {"transport", self->socket_.tls() ? "tls" : "tcp"}});
+    self->Handshake([self] {
+      self->ArmIdleTimer();
+      self->DoRead();
+    });
+  });
+}
+
+void Connection::Handshake(std::function<void()> then) {
+  if (!socket_.tls()) {
+    ready_ = true;
+    then();
+    return;
+  }
+  idle_timer_.expires_after(std::chrono::milliseconds(options_.tls_handshake_timeout_ms));
+  idle_timer_.async_wait([self = shared_from_this()](const boost::system::error_code& ec) {
+    if (ec || self->ready_ || self->closed_) return;
+    self->handshake_timed_out_ = true;
+    boost::system::error_code ignored;
+    self->socket_.close(ignored);  // the handshake then completes with an error
+  });
+  socket_.async_handshake([self = shared_from_this(),
+                           then = std::move(then)](const boost::system::error_code& ec) {
+    if (self->closed_) return;
+    if (ec) {
+      LogEvent(LogLevel::kWarn, "tls_handshake_failed",
+               {{"conn", std::to_string(self->id_)},
+                {"peer", self->peer_},
+                {"error", self->handshake_timed_out_
+                              ? "no handshake within " +
+                                    std::to_string(self->options_.tls_handshake_timeout_ms) + " ms"
+                              : ec.message()}});
+      self->CloseNow("tls handshake failed");
+      return;
+    }
+    self->idle_timer_.cancel();
+    self->ready_ = true;
+    LogEvent(LogLevel::kDebug, "tls_established",
+             {{"conn", std::to_string(self->id_)}, {"tls", self->socket_.Describe()}});
+    then();
   });
 }
 
 void Connection::Stop() {
   boost::asio::dispatch(socket_.get_executor(), [self = shared_from_this()] {
     if (self->closed_ || self->session_.closed()) return;
+    if (!self->ready_) {  // still in the TLS handshake: there is no session to say goodbye to
+      self->CloseNow("daemon stopping");
+      return;
+    }
     self->replies_.clear();
     self->session_.Shutdown(&self->replies_);
     self->Send(&self->replies_);
@@ -68,11 +111,14 @@ void Connection::Reject(const std::string& why) {
     self->started_us_ = NowUs();
     LogEvent(LogLevel::kWarn, "connection_rejected",
              {{"conn", std::to_string(self->id_)}, {"peer", self->peer_}, {"why", why}});
-    self->replies_.clear();
-    self->session_.Fail(v1::Error::RESOURCE_EXHAUSTED, why, &self->replies_);
-    self->Send(&self->replies_);
-    self->input_done_ = true;
-    self->MaybeFinish();
+    // Over TLS the refusal is sent after the handshake, so that the client can read why.
+    self->Handshake([self, why] {
+      self->replies_.clear();
+      self->session_.Fail(v1::Error::RESOURCE_EXHAUSTED, why, &self->replies_);
+      self->Send(&self->replies_);
+      self->input_done_ = true;
+      self->MaybeFinish();
+    });
   });
 }
 
@@ -94,7 +140,8 @@ void Connection::OnRead(const boost::system::error_code& ec, size_t n) {
       MaybeFinish();
       return;
     }
-    if (ec == boost::asio::error::eof) {
+    // A TLS peer's end without close_notify is its end of stream (infer/transport.h).
+    if (ec == boost::asio::error::eof || ec == boost::asio::ssl::error::stream_truncated) {
       if (in_size_ > 0) {
         replies_.clear();
         session_.Fail(v1::Error::BAD_FRAME,

@@ -10,7 +10,9 @@
 // for slow_reader_timeout_ms the client is not reading, and it gets a fatal RESOURCE_EXHAUSTED
 // (best effort) and is closed. The bound is soft by the replies of one frame. A client silent for
 // idle_timeout_ms is closed the same way. After a fatal error, Goodbye or Stop() the connection
-// writes what is queued and closes.
+// writes what is queued and closes. Over TLS (options.tls) the handshake comes first, within
+// tls_handshake_timeout_ms; a failed one is logged (event=tls_handshake_failed) and closed, and
+// nothing else differs (infer/transport.h).
 // Thread-safety: Start and Stop may be called from any thread; the rest runs on the strand.
 
 #include <boost/asio.hpp>
@@ -22,6 +24,7 @@
 #include <vector>
 
 #include "infer/session.h"
+#include "infer/transport.h"
 
 namespace sed {
 
@@ -29,6 +32,8 @@ struct ConnectionOptions {
   SessionOptions session;  // also holds the frame size, idle timeout and queue depth in force
   int slow_reader_timeout_ms = kSlowReaderTimeoutMs;
   int socket_send_buffer_bytes = 0;  // SO_SNDBUF; 0 keeps the system's (tests make it small)
+  std::shared_ptr<boost::asio::ssl::context> tls;  // null: plain TCP (infer/tls_context.h)
+  int tls_handshake_timeout_ms = kTlsHandshakeTimeoutMs;
 };
 
 class Connection : public std::enable_shared_from_this<Connection> {
@@ -47,6 +52,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
   uint64_t id() const { return id_; }
 
  private:
+  // TLS: the handshake, then `then`; plain TCP: `then` at once.
+  void Handshake(std::function<void()> then);
   void DoRead();
   void OnRead(const boost::system::error_code& ec, size_t n);
   void ProcessInput();
@@ -60,7 +67,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
   void CloseNow(const std::string& reason);
   void LogErrors(const std::vector<v1::ServerMessage>& messages);
 
-  boost::asio::ip::tcp::socket socket_;
+  Transport socket_;  // TCP, or TLS over it
   boost::asio::steady_timer idle_timer_, stall_timer_;
   const uint64_t id_;
   std::string peer_;
@@ -76,6 +83,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
   bool paused_ = false;      // queue full: not reading
   bool input_done_ = false;  // EOF or session closed: no more reads
   bool closed_ = false;
+  bool ready_ = false;  // handshake done (at once for TCP): the session may read and write
+  bool handshake_timed_out_ = false;
 
   std::deque<std::string> queue_;  // encoded frames; front() is being written when writing_
   bool writing_ = false;

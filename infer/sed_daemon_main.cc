@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   int max_sessions = sed::kDefaultMaxSessions;
   int max_sessions_per_peer = sed::kDefaultMaxSessionsPerPeer;
   std::string auth_token_file;
+  sed::TlsServerFiles tls;
   double idle_timeout_s = sed::kDefaultIdleTimeoutMs / 1000.0;
   bool info = false;
   std::string scorer = "auto";
@@ -42,6 +43,12 @@ int main(int argc, char** argv) {
   app.add_option("--auth-token-file", auth_token_file,
                  "Sessions must send this file's token in Hello.auth_token (one line; the file "
                  "must not be readable by group or others); read again on SIGHUP");
+  app.add_option("--tls-cert", tls.cert,
+                 "TLS: the daemon's certificate chain (PEM); with --tls-key, every connection "
+                 "is TLS 1.2 or newer; read again on SIGHUP");
+  app.add_option("--tls-key", tls.key, "TLS: the private key of --tls-cert (PEM, unencrypted)");
+  app.add_option("--tls-client-ca", tls.client_ca,
+                 "Mutual TLS: clients must present a certificate signed by a CA of this PEM file");
   app.add_option("--idle-timeout-s", idle_timeout_s, "Close a session silent for this long")
       ->check(CLI::Range(0.05, 86400.0))
       ->capture_default_str();
@@ -74,6 +81,25 @@ int main(int argc, char** argv) {
       return 2;
     }
     options.auth_token_file = auth_token_file;
+  }
+  if (tls.enabled() || !tls.client_ca.empty()) {
+    if (tls.cert.empty() || tls.key.empty()) {
+      std::fprintf(stderr, "sed_daemon: error: --tls-cert, --tls-key%s go together: give %s\n",
+                   tls.client_ca.empty() ? "" : " and --tls-client-ca",
+                   tls.client_ca.empty() ? "both or neither" : "a certificate and its key");
+      return 2;
+    }
+    std::string warning;
+    auto context = sed::MakeServerTlsContext(tls, &warning);
+    if (!context.ok()) {
+      std::fprintf(stderr, "sed_daemon: error: %s\n", context.status().message().c_str());
+      return 2;
+    }
+    if (!warning.empty()) {
+      sed::LogEvent(sed::LogLevel::kWarn, "tls_key_readable", {{"why", warning}});
+    }
+    options.connection.tls = std::move(context).value();
+    options.tls_files = tls;
   }
   // One decision is a batch of one: intra-op threads only add overhead and contend with the
   // network threads on a small box.

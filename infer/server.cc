@@ -64,15 +64,23 @@ void Server::Run() {
               {"max_sessions", std::to_string(options_.max_sessions)},
               {"max_sessions_per_peer", std::to_string(options_.max_sessions_per_peer)},
               {"idle_timeout_ms", std::to_string(options_.connection.session.idle_timeout_ms)},
-              {"auth", options_.connection.session.auth_token.empty() ? "none" : "token"}});
+              {"auth", options_.connection.session.auth_token.empty() ? "none" : "token"},
+              {"tls", !options_.connection.tls               ? "off"
+                      : options_.tls_files.client_ca.empty() ? "on"
+                                                             : "mutual"}});
     boost::system::error_code ec;
     const asio::ip::address address = acceptor_.local_endpoint(ec).address();
-    if (!ec && !address.is_loopback() && options_.connection.session.auth_token.empty()) {
+    const bool token = !options_.connection.session.auth_token.empty();
+    const bool client_certs = options_.connection.tls && !options_.tls_files.client_ca.empty();
+    if (!ec && !address.is_loopback() && (!(token || client_certs) || !options_.connection.tls)) {
       LogEvent(LogLevel::kWarn, "insecure_listen",
                {{"address", options_.host + ":" + std::to_string(port_)},
-                {"why",
-                 "listening beyond loopback with no --auth-token-file: any host that can reach "
-                 "this port can open sessions (docs/security.md)"}});
+                {"why", !(token || client_certs)
+                            ? "listening beyond loopback with no --auth-token-file and no "
+                              "--tls-client-ca: any host that can reach this port can open "
+                              "sessions (docs/security.md)"
+                            : "listening beyond loopback without TLS: the token and the samples "
+                              "cross the network in clear (docs/security.md)"}});
     }
   }
   DoAccept();
@@ -141,6 +149,10 @@ void Server::DoWaitSignal() {
       if (!options_.auth_token_file.empty()) {
         s = ReloadAuthToken();
         (void)s;  // logged by ReloadAuthToken
+      }
+      if (options_.tls_files.enabled()) {
+        s = ReloadTls();
+        (void)s;  // logged by ReloadTls
       }
       DoWaitSignal();
       return;
@@ -234,6 +246,27 @@ Status Server::ReloadAuthToken() {
   }
   LogEvent(LogLevel::kInfo, "reload_ok",
            {{"path", options_.auth_token_file}, {"what", "auth token"}});
+  return Status::Ok();
+}
+
+Status Server::ReloadTls() {
+  if (!options_.tls_files.enabled()) return Status::FailedPrecondition("no TLS files to reload");
+  std::string warning;
+  StatusOr<std::shared_ptr<asio::ssl::context>> context =
+      MakeServerTlsContext(options_.tls_files, &warning);
+  if (!context.ok()) {
+    LogEvent(LogLevel::kError, "reload_failed",
+             {{"path", options_.tls_files.cert},
+              {"error", context.status().message()},
+              {"serving", "the previous certificate"}});
+    return context.status();
+  }
+  if (!warning.empty()) LogEvent(LogLevel::kWarn, "tls_key_readable", {{"why", warning}});
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    options_.connection.tls = std::move(context).value();
+  }
+  LogEvent(LogLevel::kInfo, "reload_ok", {{"path", options_.tls_files.cert}, {"what", "tls"}});
   return Status::Ok();
 }
 

@@ -6,7 +6,8 @@
 //   and Goodbye, close; Run() returns once all are closed or after kShutdownGraceMs.
 //   SIGHUP: reload the model file; new sessions get the new model, running sessions keep theirs
 //   (their Welcome stated its window and threshold); a file that fails to load changes nothing.
-//   The auth token file (auth_token_file) is read again too, with the same rule.
+//   The auth token file (auth_token_file) and the TLS files (tls_files) are read again too, with
+//   the same rule: new connections get the new ones, a file that fails changes nothing.
 // Admission: at most max_sessions connections in all and max_sessions_per_peer from one IP
 // address; the next one gets a fatal RESOURCE_EXHAUSTED and is closed (docs/security.md).
 // Thread-safety: Stop, Reload, model() and sessions() may be called from any thread.
@@ -25,6 +26,7 @@
 #include "infer/connection.h"
 #include "infer/scorer.h"
 #include "infer/status.h"
+#include "infer/tls_context.h"
 
 namespace sed {
 
@@ -39,6 +41,8 @@ struct ServerOptions {
   // Non-empty: the file connection.session.auth_token was read from (ReadTokenFile); SIGHUP reads
   // it again. The token itself is never logged.
   std::string auth_token_file;
+  // Non-empty: connection.tls was made from these (MakeServerTlsContext); SIGHUP makes it again.
+  TlsServerFiles tls_files;
   std::string model_path;      // reloaded on SIGHUP
   ModelLoader loader;          // default LoadServedModel(path) (ScorerChoice::kAuto)
   bool handle_signals = true;  // false in in-process tests
@@ -62,6 +66,8 @@ class Server {
   // Reads auth_token_file again; new sessions need the new token, running ones are not affected.
   // Keeps the current token and returns the error on failure (or without a token file).
   Status ReloadAuthToken();
+  // Makes the TLS context from tls_files again (certificate rotation); new connections use it.
+  Status ReloadTls();
 
   std::shared_ptr<const ServedModel> model() const;
   size_t sessions() const;

@@ -55,6 +55,7 @@ int main(int argc, char** argv) {
   CLI::App app{"sed_replay: streams an interaction of a corpus to sed_daemon like a robot"};
   std::string corpus, interaction, speed = "1", connect = "127.0.0.1:7450", out;
   std::string auth_token_file;
+  sed::ClientOptions tls;  // the TLS fields only
   double batch_ms = 100;
   bool quiet = false;
   app.add_option("--corpus", corpus, "Corpus folder")->required();
@@ -69,6 +70,13 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--auth-token-file", auth_token_file,
                  "Send this file's token in Hello (the daemon's --auth-token-file)");
+  app.add_option("--tls-ca", tls.tls_ca_file,
+                 "TLS: verify the daemon's certificate against this CA (PEM) and the host name");
+  app.add_option("--tls-server-name", tls.tls_server_name,
+                 "TLS: the name the daemon's certificate must have (default: the --connect host)");
+  app.add_option("--tls-cert", tls.tls_cert_file,
+                 "Mutual TLS: this client's certificate (PEM; the daemon's --tls-client-ca)");
+  app.add_option("--tls-key", tls.tls_key_file, "Mutual TLS: the key of --tls-cert (PEM)");
   app.add_flag("--quiet", quiet, "Only the summary, not every decision");
   CLI11_PARSE(app, argc, argv);
 
@@ -84,7 +92,14 @@ int main(int argc, char** argv) {
   std::string host, error;
   uint16_t port = 0;
   if (!sed::ParseHostPort(connect, &host, &port, &error)) Die("--connect " + error);
-  sed::ClientOptions client_options;
+  if (tls.tls_ca_file.empty() &&
+      !(tls.tls_server_name.empty() && tls.tls_cert_file.empty() && tls.tls_key_file.empty())) {
+    Die("--tls-server-name, --tls-cert and --tls-key need --tls-ca");
+  }
+  if (tls.tls_cert_file.empty() != tls.tls_key_file.empty()) {
+    Die("--tls-cert and --tls-key go together");
+  }
+  sed::ClientOptions client_options = tls;
   if (!auth_token_file.empty() &&
       !sed::ReadTokenFile(auth_token_file, &client_options.auth_token, &error)) {
     Die("--auth-token-file: " + error);

@@ -10,9 +10,14 @@ then the message; decode_frame is a pure function over bytes, like the C++ decod
     for message in client.messages(timeout=0.0):
         if message.HasField("decision"): ...
     client.end()            # the remaining decisions, then Goodbye
+
+Over TLS (the daemon's --tls-cert): connect(..., tls_ca="ca.pem") verifies the daemon's certificate
+against that CA and the host name (or server_hostname=); ssl_context= takes a prepared
+ssl.SSLContext instead (e.g. with load_cert_chain for the daemon's --tls-client-ca). TLS 1.2 or newer.
 """
 
 import socket
+import ssl
 import time
 
 import sed_pb2  # generated from proto/sed.proto
@@ -61,6 +66,16 @@ def decode_frame(buf, max_frame_bytes=MAX_FRAME_BYTES):
     return GOOD, bytes(buf[header:header + length]), header + length
 
 
+def tls_context(ca_file, cert_file=None, key_file=None):
+    """A client SSLContext: TLS 1.2+, the daemon's certificate verified against ca_file and its host name;
+    cert_file/key_file: this client's certificate (the daemon's --tls-client-ca)."""
+    context = ssl.create_default_context(ssl.Purpose.SERVER_AUTH, cafile=ca_file)
+    context.minimum_version = ssl.TLSVersion.TLSv1_2
+    if cert_file:
+        context.load_cert_chain(cert_file, key_file)
+    return context
+
+
 class Client:
     """One session with sed_daemon. Not thread-safe."""
 
@@ -71,9 +86,18 @@ class Client:
         self.welcome = None
 
     @classmethod
-    def connect(cls, host, port, robot_id="", session_id="", model_name="", auth_token="", timeout=10.0):
+    def connect(cls, host, port, robot_id="", session_id="", model_name="", auth_token="", timeout=10.0,
+                tls_ca=None, ssl_context=None, server_hostname=None):
         sock = socket.create_connection((host, port), timeout=timeout)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        if ssl_context is None and tls_ca is not None:
+            ssl_context = tls_context(tls_ca)
+        if ssl_context is not None:
+            try:
+                sock = ssl_context.wrap_socket(sock, server_hostname=server_hostname or host)
+            except (ssl.SSLError, OSError):
+                sock.close()
+                raise
         client = cls(sock)
         hello = sed_pb2.ClientMessage()
         hello.hello.protocol_version = 1
@@ -147,7 +171,7 @@ class Client:
                 self._sock.setblocking(False)
                 try:
                     chunk = self._sock.recv(65536)
-                except (BlockingIOError, InterruptedError):
+                except (BlockingIOError, InterruptedError, ssl.SSLWantReadError):
                     return None
                 finally:
                     self._sock.setblocking(True)

@@ -1,6 +1,8 @@
 // The daemon's security flags against the real binaries (sed_daemon, sed_replay) on loopback:
 // --auth-token-file (errors, the token required, reloaded on SIGHUP, never logged), the warning for
-// a listen address beyond loopback, --max-sessions-per-peer. docs/security.md.
+// a listen address beyond loopback, --max-sessions-per-peer, and TLS (--tls-cert, --tls-key,
+// --tls-client-ca; sed_replay --tls-ca) with a throwaway CA made by tests/data/tls/
+// make_test_pki.sh. docs/security.md.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -154,8 +156,54 @@ class DaemonSecurityTest : public ::testing::Test {
                       log),
               0)
         << ReadFile(log);
+    ASSERT_EQ(
+        std::system(
+            (std::string(SED_TEST_DATA_DIR) + "/tls/make_test_pki.sh " + *dir_ + "/pki").c_str()),
+        0);
   }
   static void TearDownTestSuite() { delete dir_; }
+  static std::string Pki(const std::string& name) { return *dir_ + "/pki/" + name; }
+  static std::vector<std::string> TlsFlags() {
+    return {"--tls-cert", Pki("server.pem"), "--tls-key", Pki("server.key")};
+  }
+  // sed_replay of the first interaction at --speed max; returns the CSV rows' p_sed, and the
+  // summary line in *summary.
+  static std::vector<std::string> Replay(uint16_t port, const std::vector<std::string>& flags,
+                                         const std::string& name, std::string* summary) {
+    const std::string out = Path(name + ".csv"), log = Path(name + "_replay.log");
+    fs::remove(out);
+    fs::remove(log);
+    std::vector<std::string> argv = {Bin("sed_replay"),
+                                     "--corpus",
+                                     Path("corpus"),
+                                     "--interaction",
+                                     FirstInteraction(),
+                                     "--speed",
+                                     "max",
+                                     "--connect",
+                                     "127.0.0.1:" + std::to_string(port),
+                                     "--out",
+                                     out,
+                                     "--quiet"};
+    argv.insert(argv.end(), flags.begin(), flags.end());
+    EXPECT_EQ(RunTool(argv, log), 0) << ReadFile(log);
+    const std::string text = ReadFile(log);
+    const size_t at = text.find("summary: ");
+    *summary = at == std::string::npos ? "" : text.substr(at, text.find('\n', at) - at);
+    std::vector<std::string> p;
+    std::ifstream f(out);
+    std::string line;
+    std::getline(f, line);  // header
+    while (std::getline(f, line)) {
+      std::vector<std::string> cells;
+      std::stringstream ss(line);
+      std::string cell;
+      while (std::getline(ss, cell, ',')) cells.push_back(cell);
+      if (cells.size() >= 4)
+        p.push_back(cells[0] + "," + cells[1] + "," + cells[2] + "," + cells[3]);
+    }
+    return p;
+  }
   static std::string Path(const std::string& name) { return *dir_ + "/" + name; }
   static std::string Model() { return Path("dnn.pt"); }
   static std::string FirstInteraction() {
@@ -280,10 +328,17 @@ TEST_F(DaemonSecurityTest, ListeningBeyondLoopbackWithoutATokenWarns) {
     ASSERT_GT(loopback.port(), 0);
     EXPECT_EQ(loopback.Log().find("insecure_listen"), std::string::npos) << loopback.Log();
   }
+  const std::string file = Path("any.token");
+  WriteFile(file, RandomToken() + "\n");
   {
-    const std::string file = Path("any.token");
-    WriteFile(file, RandomToken() + "\n");
-    Daemon guarded(Model(), Path("any_token.log"), {"--auth-token-file", file}, "0.0.0.0:0");
+    Daemon clear(Model(), Path("any_token.log"), {"--auth-token-file", file}, "0.0.0.0:0");
+    ASSERT_GT(clear.port(), 0);
+    EXPECT_NE(clear.Log().find("in clear"), std::string::npos) << clear.Log();
+  }
+  {
+    std::vector<std::string> flags = TlsFlags();
+    flags.insert(flags.end(), {"--auth-token-file", file});
+    Daemon guarded(Model(), Path("any_tls.log"), flags, "0.0.0.0:0");
     ASSERT_GT(guarded.port(), 0);
     EXPECT_EQ(guarded.Log().find("insecure_listen"), std::string::npos) << guarded.Log();
   }
@@ -301,6 +356,91 @@ TEST_F(DaemonSecurityTest, MaxSessionsPerPeerFlagIsCrossed) {
   EXPECT_NE(second.find("RESOURCE_EXHAUSTED"), std::string::npos) << second;
   EXPECT_NE(second.find("--max-sessions-per-peer"), std::string::npos) << second;
   EXPECT_TRUE(daemon.WaitForLog("event=connection_rejected")) << daemon.Log();
+}
+
+TEST_F(DaemonSecurityTest, ReplayOverTlsGetsThePlainDecisions) {
+  Daemon plain(Model(), Path("plain.log"));
+  const std::string file = Path("tls.token");
+  WriteFile(file, RandomToken() + "\n");
+  std::vector<std::string> flags = TlsFlags();
+  flags.insert(flags.end(), {"--auth-token-file", file});
+  Daemon tls(Model(), Path("tls.log"), flags);
+  ASSERT_GT(plain.port(), 0);
+  ASSERT_GT(tls.port(), 0);
+  EXPECT_NE(tls.Log().find("auth=token tls=on"), std::string::npos) << tls.Log();
+  std::string plain_summary, tls_summary;
+  const auto expected = Replay(plain.port(), {}, "replay_plain", &plain_summary);
+  const auto got = Replay(tls.port(), {"--tls-ca", Pki("ca.pem"), "--auth-token-file", file},
+                          "replay_tls", &tls_summary);
+  ASSERT_GT(expected.size(), 10u);
+  EXPECT_EQ(got, expected);  // t, t_label, p_sed, label: the same text
+  std::printf("[plain] %s\n[tls]   %s\n", plain_summary.c_str(), tls_summary.c_str());
+  EXPECT_NE(tls.Log().find("transport=tls"), std::string::npos);
+
+  // A plain replayer on the TLS port, and a TLS one with the wrong CA, fail and say so.
+  std::string ignored;
+  const std::string log = Path("replay_bad.log");
+  for (const auto& [extra, why] : std::vector<std::pair<std::vector<std::string>, std::string>>{
+           {{"--auth-token-file", file}, "closed the connection before its welcome"},
+           {{"--auth-token-file", file, "--tls-ca", Pki("other_ca.pem")},
+            "certificate verify failed"}}) {
+    fs::remove(log);
+    std::vector<std::string> argv = {Bin("sed_replay"),
+                                     "--corpus",
+                                     Path("corpus"),
+                                     "--interaction",
+                                     FirstInteraction(),
+                                     "--connect",
+                                     "127.0.0.1:" + std::to_string(tls.port()),
+                                     "--quiet"};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    EXPECT_EQ(RunTool(argv, log), 1);
+    EXPECT_NE(ReadFile(log).find(why), std::string::npos) << ReadFile(log);
+  }
+  ASSERT_TRUE(tls.WaitForLog("event=tls_handshake_failed conn=")) << tls.Log();
+  EXPECT_NE(tls.Log().find("peer=127.0.0.1:"), std::string::npos);
+  EXPECT_EQ(tls.Stop(), 0);
+  EXPECT_EQ(plain.Stop(), 0);
+}
+
+TEST_F(DaemonSecurityTest, MutualTlsReplay) {
+  std::vector<std::string> flags = TlsFlags();
+  flags.insert(flags.end(), {"--tls-client-ca", Pki("ca.pem")});
+  Daemon daemon(Model(), Path("mtls.log"), flags);
+  ASSERT_GT(daemon.port(), 0);
+  EXPECT_NE(daemon.Log().find("tls=mutual"), std::string::npos) << daemon.Log();
+  std::string summary;
+  EXPECT_GT(Replay(daemon.port(),
+                   {"--tls-ca", Pki("ca.pem"), "--tls-cert", Pki("client.pem"), "--tls-key",
+                    Pki("client.key")},
+                   "replay_mtls", &summary)
+                .size(),
+            10u);
+  const std::string log = Path("replay_mtls_anonymous.log");
+  fs::remove(log);
+  EXPECT_EQ(RunTool({Bin("sed_replay"), "--corpus", Path("corpus"), "--interaction",
+                     FirstInteraction(), "--connect", "127.0.0.1:" + std::to_string(daemon.port()),
+                     "--quiet", "--tls-ca", Pki("ca.pem")},
+                    log),
+            1)
+      << ReadFile(log);
+}
+
+TEST_F(DaemonSecurityTest, BadTlsFlagsExitTwo) {
+  const std::string log = Path("bad_tls.log");
+  for (const auto& [flags, why] : std::vector<std::pair<std::vector<std::string>, std::string>>{
+           {{"--tls-cert", Pki("server.pem")}, "go together"},
+           {{"--tls-client-ca", Pki("ca.pem")}, "go together"},
+           {{"--tls-cert", Pki("nope.pem"), "--tls-key", Pki("server.key")},
+            "--tls-cert " + Pki("nope.pem") + ": No such file"},
+           {{"--tls-cert", Pki("server.pem"), "--tls-key", Pki("client.key")}, "does not match"}}) {
+    fs::remove(log);
+    std::vector<std::string> argv = {Bin("sed_daemon"), "--model", Model(), "--listen",
+                                     "127.0.0.1:0"};
+    argv.insert(argv.end(), flags.begin(), flags.end());
+    EXPECT_EQ(RunTool(argv, log), 2) << flags[0];
+    EXPECT_NE(ReadFile(log).find(why), std::string::npos) << ReadFile(log);
+  }
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 
 #include "infer/client.h"
 #include "infer/frame_codec.h"
+#include "infer/tls_context.h"
 #include "tests/infer/daemon_test_util.h"
 
 namespace sed {
@@ -301,6 +302,176 @@ TEST_F(ServerTest, AuthTokenIsRequiredAndReloaded) {
   int decisions = 0;
   EXPECT_TRUE(DrainToGoodbye(&before, &decisions));
   EXPECT_EQ(decisions, 2);
+}
+
+// TLS: a throwaway CA and certificates made once per process by tests/data/tls/make_test_pki.sh.
+class TlsServerTest : public ServerTest {
+ protected:
+  static void SetUpTestSuite() {
+    pki_ = new std::string(std::string(SED_BINARY_DIR) + "/test_tmp/server_tls_pki");
+    std::filesystem::remove_all(*pki_);
+    const std::string cmd =
+        std::string(SED_TEST_DATA_DIR) + "/tls/make_test_pki.sh " + *pki_ + " >/dev/null";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  }
+  static void TearDownTestSuite() { delete pki_; }
+  static std::string Pki(const std::string& name) { return *pki_ + "/" + name; }
+  static TlsServerFiles Files(bool mutual = false) {
+    return {Pki("server.pem"), Pki("server.key"), mutual ? Pki("ca.pem") : ""};
+  }
+  static ServerOptions TlsOptions(bool mutual = false) {
+    ServerOptions o;
+    o.tls_files = Files(mutual);
+    auto context = MakeServerTlsContext(o.tls_files, nullptr);
+    EXPECT_TRUE(context.ok()) << context.status().ToString();
+    if (context.ok()) o.connection.tls = std::move(context).value();
+    return o;
+  }
+  static ClientOptions TlsClient(const std::string& ca = "ca.pem") {
+    ClientOptions o;
+    o.tls_ca_file = Pki(ca);
+    return o;
+  }
+  // The decisions (t, p) of a fixed 5 s stream, then Goodbye.
+  static std::vector<std::pair<double, float>> Decisions(Client* c) {
+    std::string error;
+    for (const auto& m : testing::RobotStream(0, 5, 0.1)) EXPECT_TRUE(c->Send(m, &error)) << error;
+    EXPECT_TRUE(c->SendEnd(&error)) << error;
+    std::vector<std::pair<double, float>> out;
+    v1::ServerMessage m;
+    bool goodbye = false;
+    while (c->Read(&m, 3000, &error) == Client::ReadResult::kMessage) {
+      if (m.has_decision()) out.emplace_back(m.decision().t(), m.decision().p_sed());
+      goodbye |= m.has_goodbye();
+    }
+    EXPECT_TRUE(goodbye) << error;
+    return out;
+  }
+  static std::string* pki_;
+};
+std::string* TlsServerTest::pki_ = nullptr;
+
+TEST_F(TlsServerTest, TlsSessionGetsThePlainDecisions) {
+  std::unique_ptr<Server> plain;
+  ServerOptions po;
+  po.port = 0;
+  po.handle_signals = false;
+  ASSERT_TRUE(Server::Create(po, FakeModel(), &plain).ok());
+  std::thread plain_thread([&] { plain->Run(); });
+  Client p;
+  std::string error;
+  ASSERT_TRUE(p.Connect("127.0.0.1", plain->port(), 2000, &error)) << error;
+  ASSERT_TRUE(p.Hello(HelloMessage().hello(), 2000, &error)) << error;
+  const auto expected = Decisions(&p);
+  plain->Stop();
+  plain_thread.join();
+
+  Start(TlsOptions());
+  for (const char* host : {"127.0.0.1", "localhost"}) {  // the certificate names both
+    Client c(TlsClient());
+    ASSERT_TRUE(c.Connect(host, server_->port(), 2000, &error)) << error;
+    EXPECT_TRUE(c.tls());
+    ASSERT_TRUE(c.Hello(HelloMessage().hello(), 2000, &error)) << error;
+    EXPECT_EQ(c.welcome().model_id(), "fake-tau1-eta0.5");
+    const auto got = Decisions(&c);
+    EXPECT_EQ(got.size(), 10u - 3 + 1);
+    EXPECT_EQ(got, expected) << host;
+  }
+}
+
+TEST_F(TlsServerTest, PlainClientOnTheTlsPortFailsCleanly) {
+  Start(TlsOptions());
+  Client plain;
+  std::string error;
+  ASSERT_TRUE(plain.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
+  EXPECT_FALSE(plain.Hello(HelloMessage().hello(), 3000, &error));
+  EXPECT_EQ(error.find("no welcome within"), std::string::npos) << "not closed at once: " << error;
+  for (int i = 0; i < 50 && server_->sessions() > 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_EQ(server_->sessions(), 0u);
+  Client tls(TlsClient());
+  ASSERT_TRUE(tls.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
+  EXPECT_TRUE(tls.Hello(HelloMessage().hello(), 2000, &error)) << error;
+}
+
+TEST_F(TlsServerTest, WrongCaOrHostNameFailsVerification) {
+  Start(TlsOptions());
+  std::string error;
+  Client other(TlsClient("other_ca.pem"));
+  EXPECT_FALSE(other.Connect("127.0.0.1", server_->port(), 2000, &error));
+  EXPECT_NE(error.find("certificate verify failed"), std::string::npos) << error;
+  EXPECT_NE(error.find("unable to get local issuer certificate"), std::string::npos) << error;
+  EXPECT_FALSE(other.connected());
+  ClientOptions o = TlsClient();
+  o.tls_server_name = "robots.example.org";
+  Client wrong_name(o);
+  EXPECT_FALSE(wrong_name.Connect("127.0.0.1", server_->port(), 2000, &error));
+  EXPECT_NE(error.find("not for robots.example.org"), std::string::npos) << error;
+  o.tls_ca_file = Pki("no-such-ca.pem");
+  Client no_ca(o);
+  EXPECT_FALSE(no_ca.Connect("127.0.0.1", server_->port(), 2000, &error));
+  EXPECT_NE(error.find("no-such-ca.pem"), std::string::npos) << error;
+}
+
+TEST_F(TlsServerTest, MutualTlsNeedsAClientCertificateFromTheCa) {
+  Start(TlsOptions(/*mutual=*/true));
+  std::string error;
+  {
+    Client anonymous(TlsClient());
+    // TLS 1.3 finishes the client's side of the handshake before the daemon checks the client:
+    // the refusal shows at Connect or at Hello.
+    const bool ok = anonymous.Connect("127.0.0.1", server_->port(), 2000, &error) &&
+                    anonymous.Hello(HelloMessage().hello(), 2000, &error);
+    EXPECT_FALSE(ok);
+  }
+  ClientOptions o = TlsClient();
+  o.tls_cert_file = Pki("client.pem");
+  o.tls_key_file = Pki("client.key");
+  Client robot(o);
+  ASSERT_TRUE(robot.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
+  ASSERT_TRUE(robot.Hello(HelloMessage().hello(), 2000, &error)) << error;
+  EXPECT_EQ(Decisions(&robot).size(), 10u - 3 + 1);
+}
+
+TEST_F(TlsServerTest, TlsHandshakeTimeoutIsCrossed) {
+  ServerOptions o = TlsOptions();
+  o.connection.tls_handshake_timeout_ms = 200;
+  Start(o);
+  Client silent;  // TCP only: never starts the handshake
+  std::string error;
+  ASSERT_TRUE(silent.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
+  const auto start = std::chrono::steady_clock::now();
+  v1::ServerMessage m;
+  EXPECT_EQ(silent.Read(&m, 3000, &error), Client::ReadResult::kClosed) << error;
+  const auto took = std::chrono::steady_clock::now() - start;
+  EXPECT_GE(took, std::chrono::milliseconds(150));
+  EXPECT_LT(took, std::chrono::milliseconds(2000));
+}
+
+TEST_F(TlsServerTest, RefusalIsReadableOverTls) {
+  ServerOptions o = TlsOptions();
+  o.max_sessions = 1;
+  Start(o);
+  Client first(TlsClient()), second(TlsClient());
+  std::string error;
+  ASSERT_TRUE(first.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
+  ASSERT_TRUE(first.Hello(HelloMessage().hello(), 2000, &error)) << error;
+  ASSERT_TRUE(second.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
+  EXPECT_FALSE(second.Hello(HelloMessage().hello(), 2000, &error));
+  EXPECT_NE(error.find("RESOURCE_EXHAUSTED"), std::string::npos) << error;
+  EXPECT_NE(error.find("at most 1 sessions"), std::string::npos) << error;
+}
+
+TEST_F(TlsServerTest, ReloadTlsKeepsTheOldCertificateOnFailure) {
+  ServerOptions o = TlsOptions();
+  o.tls_files.key = Pki("client.key");  // does not match server.pem: the reload must fail
+  Start(o);
+  EXPECT_FALSE(server_->ReloadTls().ok());
+  Client c(TlsClient());
+  std::string error;
+  ASSERT_TRUE(c.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
+  EXPECT_TRUE(c.Hello(HelloMessage().hello(), 2000, &error)) << error;
 }
 
 TEST_F(ServerTest, IdleTimeoutIsCrossed) {

@@ -3,6 +3,7 @@
 import os
 import re
 import shutil
+import ssl
 import subprocess
 import sys
 import tempfile
@@ -122,6 +123,115 @@ class DaemonTest(unittest.TestCase):
         c.close()
         self.assertIsNone(self.daemon.poll())  # still serving
         sc.Client.connect("127.0.0.1", self.port).close()
+
+
+def start_daemon(log_path, *flags):
+    """A sed_daemon child on a free loopback port; returns (process, port, log file)."""
+    log = open(log_path, "w+")
+    daemon = subprocess.Popen([os.path.join(BIN, "infer", "sed_daemon"), "--listen", "127.0.0.1:0"] + list(flags),
+                              stderr=log)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        with open(log_path) as f:
+            found = re.search(r"event=listening address=127\.0\.0\.1:(\d+)", f.read())
+        if found:
+            return daemon, int(found.group(1)), log
+        if daemon.poll() is not None:
+            break
+        time.sleep(0.05)
+    with open(log_path) as f:
+        raise AssertionError("sed_daemon did not start:\n" + f.read())
+
+
+class SecurityTest(unittest.TestCase):
+    """The client over TLS (a throwaway CA made at test time by tests/data/tls/make_test_pki.sh) and with a
+    token, against a plain daemon serving the same model."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.dir = tempfile.mkdtemp(prefix="sedmon_client_security_")
+        source = os.environ.get("SED_SOURCE_DIR", ".")
+        cls.pki = os.path.join(cls.dir, "pki")
+        run(os.path.join(source, "tests", "data", "tls", "make_test_pki.sh"), cls.pki)
+        train_sed = os.path.join(BIN, "train", "train_sed")
+        corpus = os.path.join(cls.dir, "corpus")
+        run(train_sed, "corpus", "synth", "--out", corpus, "--interactions", "2", "--duration-scale", "0.1",
+            "--threads", "1")
+        model = os.path.join(cls.dir, "dnn.pt")
+        run(train_sed, "fit", "--corpus", corpus, "--threads", "1", "--model", "dnn", "--max-epochs", "1",
+            "--hidden1", "8", "--hidden2", "4", "--calibration", "none", "--out", model)
+        cls.token = "py-token-%d" % os.getpid()
+        token_file = os.path.join(cls.dir, "token")
+        with open(os.open(token_file, os.O_WRONLY | os.O_CREAT, 0o600), "w") as f:
+            f.write(cls.token + "\n")
+        tls = ["--tls-cert", cls.path("server.pem"), "--tls-key", cls.path("server.key")]
+        cls.daemons = []
+        for name, flags in [("plain", []), ("tls", tls + ["--auth-token-file", token_file]),
+                            ("mtls", tls + ["--tls-client-ca", cls.path("ca.pem")])]:
+            daemon, port, log = start_daemon(os.path.join(cls.dir, name + ".log"), "--model", model, *flags)
+            cls.daemons.append((daemon, log))
+            setattr(cls, name + "_port", port)
+
+    @classmethod
+    def tearDownClass(cls):
+        for daemon, log in cls.daemons:
+            daemon.terminate()
+            daemon.wait(timeout=10)
+            log.close()
+        shutil.rmtree(cls.dir, ignore_errors=True)
+
+    @classmethod
+    def path(cls, name):
+        return os.path.join(cls.pki, name)
+
+    def session(self, client):
+        """70 robot samples in 7 messages, then end: the decisions (t, p_sed, label) and the goodbye."""
+        decisions = []
+        for k in range(7):
+            client.send_samples([(sed_pb2.STREAM_ROBOT, 0.1 * j, [0.5, 1.0, 0.1 * k, 0.2, 1.1, 1.0, 1.0], 0)
+                                 for j in range(10 * k, 10 * k + 10)])
+            decisions += [m.decision for m in client.messages(timeout=0.0) if m.HasField("decision")]
+        rest, errors, goodbye = client.end()
+        client.close()
+        self.assertEqual(errors, [])
+        return [(d.t, d.p_sed, d.label) for d in decisions + rest], goodbye
+
+    def test_tls_decisions_equal_plain(self):
+        plain, _ = self.session(sc.Client.connect("127.0.0.1", self.plain_port, robot_id="py"))
+        tls, goodbye = self.session(sc.Client.connect("127.0.0.1", self.tls_port, robot_id="py",
+                                                      auth_token=self.token, tls_ca=self.path("ca.pem")))
+        self.assertEqual(len(plain), 4)
+        self.assertEqual(tls, plain)
+        self.assertEqual(goodbye.samples_received, 70)
+        # "localhost" is in the certificate too.
+        sc.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token, tls_ca=self.path("ca.pem"),
+                          server_hostname="localhost").close()
+
+    def test_token_is_required_over_tls(self):
+        with self.assertRaisesRegex(sc.ProtocolError, "UNAUTHENTICATED"):
+            sc.Client.connect("127.0.0.1", self.tls_port, tls_ca=self.path("ca.pem"))
+        with self.assertRaisesRegex(sc.ProtocolError, "UNAUTHENTICATED"):
+            sc.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token + "x", tls_ca=self.path("ca.pem"))
+
+    def test_plain_client_to_tls_port_fails_cleanly(self):
+        with self.assertRaises((sc.ProtocolError, ConnectionError)):
+            sc.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token, timeout=5.0)
+        # The daemon goes on serving TLS clients.
+        sc.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token, tls_ca=self.path("ca.pem")).close()
+
+    def test_wrong_ca_or_host_name_fails_verification(self):
+        with self.assertRaisesRegex(ssl.SSLCertVerificationError, "unable to get local issuer certificate"):
+            sc.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token, tls_ca=self.path("other_ca.pem"))
+        with self.assertRaisesRegex(ssl.SSLCertVerificationError, "[Hh]ostname mismatch"):
+            sc.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token, tls_ca=self.path("ca.pem"),
+                              server_hostname="robots.example.org")
+
+    def test_mutual_tls_needs_a_client_certificate(self):
+        with self.assertRaises((ssl.SSLError, sc.ProtocolError, ConnectionError)):
+            sc.Client.connect("127.0.0.1", self.mtls_port, tls_ca=self.path("ca.pem"), timeout=5.0)
+        context = sc.tls_context(self.path("ca.pem"), self.path("client.pem"), self.path("client.key"))
+        decisions, _ = self.session(sc.Client.connect("127.0.0.1", self.mtls_port, ssl_context=context))
+        self.assertEqual(len(decisions), 4)
 
 
 if __name__ == "__main__":
