@@ -15,6 +15,12 @@ endif()
 
 option(SED_BUILD_TESTS "Build the test suite" ON)
 option(SED_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(SED_FUZZ "Build the libFuzzer targets of tests/fuzz (clang only; docs/fuzzing.md)" OFF)
+if(SED_FUZZ AND NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "SED_FUZZ=ON needs clang (libFuzzer is clang's), but the C++ compiler is "
+    "${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER}. Configure a separate build directory with "
+    "CC=clang CXX=clang++ cmake -S . -B build-fuzz -DSED_FUZZ=ON, or run tools/fuzz.sh.")
+endif()
 
 include(third_party/dependencies.cmake)
 if(SED_MISSING_DEPS)
@@ -26,6 +32,13 @@ set(CMAKE_CXX_FLAGS "${CMAKE_CXX_FLAGS} ${TORCH_CXX_FLAGS}")
 add_compile_options(-Wall -Wextra)
 if(SED_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(SED_FUZZ)
+  # Everything compiled in a fuzz build carries libFuzzer's coverage hooks and ASan + UBSan (UB is a
+  # crash, not a message); only the targets of tests/fuzz link libFuzzer itself (-fsanitize=fuzzer).
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -41,4 +54,7 @@ add_subdirectory(tools)
 if(SED_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(SED_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
