@@ -61,6 +61,9 @@ Status BlockIntegrator::Add(const Sample& sample, std::vector<Block>* closed) {
                                    std::to_string(static_cast<int>(sample.stream)));
   }
   if (!std::isfinite(sample.t)) return Status::InvalidArgument("timestamp is not finite");
+  if (std::fabs(sample.t) > kMaxTimestampSeconds) {  // its block index would not fit in int64
+    return Status::InvalidArgument("timestamp " + std::to_string(sample.t) + " is beyond +-1e12 s");
+  }
   const StreamInfo& info = GetStreamInfo(sample.stream);
   const int64_t index = BlockIndexOf(sample.t);
   if (started_) {

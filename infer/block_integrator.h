@@ -40,7 +40,7 @@ struct Block {
   double MissingFraction() const;
 };
 
-// Index of the block that holds time t.
+// Index of the block that holds time t. REQUIRES: |t| <= kMaxTimestampSeconds.
 int64_t BlockIndexOf(double t);
 
 class BlockIntegrator {

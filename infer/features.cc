@@ -63,6 +63,9 @@ Status ValidateSample(StreamId stream, int width, const float* values, double t)
                                    std::to_string(width));
   }
   if (!std::isfinite(t)) return Status::InvalidArgument("timestamp is not a finite number");
+  if (std::fabs(t) > kMaxTimestampSeconds) {
+    return Status::InvalidArgument("timestamp " + std::to_string(t) + " is beyond +-1e12 s");
+  }
   for (int i = 0; i < width; ++i) {
     if (!std::isfinite(values[i])) {
       return Status::InvalidArgument(std::string("stream ") + info.name + " value " +

@@ -68,6 +68,11 @@ enum : int {
 }  // namespace feat
 static_assert(feat::kCount == kNumRawFeatures, "48 raw features");
 
+// Largest |t| a sample may carry, in seconds. A finite timestamp beyond it (1e300 is finite) would
+// give a block index that does not fit in int64 (BlockIndexOf: undefined behaviour, found by
+// tests/fuzz/session_fuzz.cc). 1e12 s is ~31,700 years: Unix time in seconds is far inside it.
+constexpr double kMaxTimestampSeconds = 1e12;
+
 // One sample of one stream: `values[0..width)` are the stream's raw features in order; bit i of
 // `missing_mask` marks value i as missing. A stream sample with every bit set is no sample.
 struct Sample {
@@ -77,8 +82,9 @@ struct Sample {
   uint64_t missing_mask = 0;
 };
 
-// Checks a sample's stream, width and values (finite) before it enters the pipeline; `width` is the
-// number of values the sender gave. The message names the stream, the value and what was expected.
+// Checks a sample's stream, width, values (finite) and time (finite, |t| <= kMaxTimestampSeconds)
+// before it enters the pipeline; `width` is the number of values the sender gave. The message names
+// the stream, the value and what was expected.
 Status ValidateSample(StreamId stream, int width, const float* values, double t);
 
 }  // namespace sed

@@ -142,6 +142,22 @@ TEST(BlockIntegratorTest, GapsGiveEmptyBlocksAndHugeJumpsAreErrors) {
   EXPECT_EQ(jump.status().code(), StatusCode::kOutOfRange);
 }
 
+// Found by tests/fuzz/session_fuzz.cc: the first sample of a session or file may be at any time,
+// and t = 1e300 is finite; its block index does not fit in int64. An error, and nothing changes.
+TEST(BlockIntegratorTest, TimestampLimitIsCrossedOnTheFirstSample) {
+  BlockIntegrator integrator;
+  std::vector<Block> closed;
+  for (double t : {1e300, -1e300, std::nextafter(kMaxTimestampSeconds, 2e12)}) {
+    Status s = integrator.Add(Robot(t, 1.0f), &closed);
+    EXPECT_EQ(s.code(), StatusCode::kInvalidArgument) << t;
+    EXPECT_NE(s.message().find("beyond +-1e12 s"), std::string::npos) << s.ToString();
+    EXPECT_FALSE(integrator.started());
+  }
+  ASSERT_TRUE(integrator.Add(Robot(kMaxTimestampSeconds, 1.0f), &closed).ok());
+  EXPECT_EQ(integrator.next_block(), static_cast<int64_t>(2e12));
+  EXPECT_TRUE(closed.empty());
+}
+
 // Many streams at their native rates, with missing values: feeding the samples one at a time, with
 // the closed blocks collected as they come, gives exactly the blocks of the offline path.
 TEST(BlockIntegratorTest, OnlineEqualsOffline) {

@@ -54,5 +54,17 @@ TEST(FeaturesTest, ValidateSampleNamesTheProblem) {
   EXPECT_FALSE(ValidateSample(StreamId::kDialog, 3, v, INFINITY).ok());
 }
 
+// Found by tests/fuzz/session_fuzz.cc: a finite t whose block index overflows int64.
+TEST(FeaturesTest, TimestampLimitIsCrossed) {
+  float v[kMaxStreamWidth] = {};
+  EXPECT_TRUE(ValidateSample(StreamId::kDialog, 3, v, 1.7e9).ok());  // Unix time in seconds
+  EXPECT_TRUE(ValidateSample(StreamId::kDialog, 3, v, kMaxTimestampSeconds).ok());
+  EXPECT_TRUE(ValidateSample(StreamId::kDialog, 3, v, -kMaxTimestampSeconds).ok());
+  Status over = ValidateSample(StreamId::kDialog, 3, v, std::nextafter(kMaxTimestampSeconds, 2e12));
+  EXPECT_NE(over.message().find("beyond +-1e12 s"), std::string::npos) << over.ToString();
+  EXPECT_FALSE(ValidateSample(StreamId::kDialog, 3, v, 1e300).ok());
+  EXPECT_FALSE(ValidateSample(StreamId::kDialog, 3, v, -1e300).ok());
+}
+
 }  // namespace
 }  // namespace sed

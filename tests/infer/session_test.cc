@@ -403,6 +403,25 @@ TEST_F(SessionTest, GapLimitIsNotFatal) {
   EXPECT_FALSE(session_->closed());
 }
 
+// Found by tests/fuzz/session_fuzz.cc: a finite t too large for a block index was undefined
+// behaviour in the rate limiter (BlockIndexOf) before it reached the integrator.
+TEST_F(SessionTest, TimestampLimitIsNotFatal) {
+  Open();
+  v1::Samples s;
+  AddSample(&s, v1::STREAM_ROBOT, 1e300);
+  AddSample(&s, v1::STREAM_ROBOT, -1e300);
+  AddSample(&s, v1::STREAM_ROBOT, 0.1);
+  auto out = SendSamples(s);
+  ASSERT_EQ(out.size(), 2u);
+  for (const auto& m : out) {
+    EXPECT_EQ(m.error().code(), v1::Error::BAD_SAMPLE);
+    EXPECT_NE(m.error().message().find("beyond +-1e12 s"), std::string::npos)
+        << m.error().message();
+  }
+  EXPECT_EQ(session_->samples_rejected(), 2u);
+  EXPECT_FALSE(session_->closed());
+}
+
 TEST_F(SessionTest, ShutdownAndFailEndWithGoodbye) {
   Open();
   std::vector<v1::ServerMessage> out;
