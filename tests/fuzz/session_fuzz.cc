@@ -5,10 +5,10 @@
 // down (SIGTERM). The model is testing::FakeModel (tests/infer/daemon_test_util.h): a scorer that
 // reads every value of every window but costs no LibTorch, so exec/s measures the protocol layer.
 //
-// The session runs with a small max_frame_bytes (kFuzzMaxFrameBytes) so that short inputs cross
-// the frame limit, and its output is checked as the connection would send it: every reply must fit
-// in one frame (AppendFrame), nothing follows a Goodbye, decisions come one per block in order with
-// p in [0, 1], and the counters agree with the replies.
+// The session runs with small limits (frame size, samples per block, errors per session) so that
+// inputs of a few KB cross every one of them, and its output is checked as the connection would
+// send it: every reply must fit in one frame (AppendFrame), nothing follows a Goodbye, decisions
+// come one per block in order with p in [0, 1], and the counters agree with the replies.
 
 #include <cmath>
 #include <cstdint>
@@ -25,6 +25,9 @@ namespace {
 
 // Large enough for the Welcome (schema names), small enough that libFuzzer's inputs cross it.
 constexpr uint32_t kFuzzMaxFrameBytes = 4096;
+// 20 samples per 500 ms block and 50 errors: the defaults (1000 and 1000) need ~10 KB of input.
+constexpr uint32_t kFuzzMaxSamplesPerSecond = 40;
+constexpr uint32_t kFuzzMaxErrors = 50;
 
 [[noreturn]] void Fail(const char* what, const sed::v1::ServerMessage* m = nullptr) {
   std::fprintf(stderr, "session_fuzz: contract broken: %s\n", what);
@@ -75,7 +78,7 @@ struct Checker {
     if (session.closed() && !goodbye) Fail("closed without Goodbye");
     if (session.decisions_sent() != decisions) Fail("decisions_sent disagrees with the replies");
     if (session.errors_sent() != errors) Fail("errors_sent disagrees with the replies");
-    if (errors > sed::kMaxErrorsPerSession) Fail("more errors than kMaxErrorsPerSession");
+    if (errors > kFuzzMaxErrors) Fail("more errors than max_errors");
   }
 };
 
@@ -86,6 +89,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   int64_t now = 0;
   sed::SessionOptions options;
   options.max_frame_bytes = kFuzzMaxFrameBytes;
+  options.max_samples_per_second = kFuzzMaxSamplesPerSecond;
+  options.max_errors = kFuzzMaxErrors;
   options.now_us = [&now] { return now; };
   sed::Session session([] { return model; }, options);
   Checker checker;
