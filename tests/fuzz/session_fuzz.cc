@@ -7,8 +7,8 @@
 //
 // The session runs with small limits (frame size, samples per block, errors per session) so that
 // inputs of a few KB cross every one of them, and its output is checked as the connection would
-// send it: every reply must fit in one frame (AppendFrame), nothing follows a Goodbye, decisions
-// come one per block in order with p in [0, 1], and the counters agree with the replies.
+// send it: every reply must fit in one frame (AppendFrame) and parse back, nothing follows a
+// Goodbye, decisions come one per block in order with p in [0, 1], and the counters agree.
 
 #include <cmath>
 #include <cstdint>
@@ -47,6 +47,16 @@ struct Checker {
       std::string frame;
       if (!sed::AppendFrame(m, &frame, kFuzzMaxFrameBytes))
         Fail("a reply larger than the session's max_frame_bytes: the connection drops it", &m);
+      // What the client will do with it: a reply that does not parse (a proto3 string that is not
+      // UTF-8, say) is lost to every client.
+      sed::Frame f;
+      std::string error;
+      const auto* bytes = reinterpret_cast<const uint8_t*>(frame.data());
+      sed::v1::ServerMessage back;
+      if (sed::DecodeFrame(bytes, bytes + frame.size(), &f, &error, kFuzzMaxFrameBytes) !=
+              sed::DecodeResult::kGood ||
+          f.consumed != frame.size() || !back.ParseFromArray(f.payload, static_cast<int>(f.size)))
+        Fail("a reply that does not decode as a ServerMessage", &m);
       switch (m.kind_case()) {
         case sed::v1::ServerMessage::kDecision: {
           const sed::v1::Decision& d = m.decision();
