@@ -51,6 +51,18 @@ std::string Num(double x) {
   return buf;
 }
 
+// A client's string quoted in a reply: at most kMaxQuotedBytes of it, cut on a UTF-8 character
+// boundary (a proto3 string must stay valid UTF-8), so that the reply fits in one frame whatever
+// the client sent (a 1 MiB model_name made the fatal UNKNOWN_MODEL error too large to send; found
+// by tests/fuzz/session_fuzz.cc).
+constexpr size_t kMaxQuotedBytes = 64;
+std::string Quoted(const std::string& s) {
+  if (s.size() <= kMaxQuotedBytes) return s;
+  size_t n = kMaxQuotedBytes;
+  while (n > 0 && (static_cast<unsigned char>(s[n]) & 0xC0) == 0x80) --n;
+  return s.substr(0, n) + "... (" + std::to_string(s.size()) + " bytes)";
+}
+
 }  // namespace
 
 void FillSchema(v1::Welcome* welcome) {
@@ -150,8 +162,9 @@ void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* ou
   if (!hello.model_name().empty() && hello.model_name() != model->id &&
       hello.model_name() != model->kind) {
     Close(v1::Error::UNKNOWN_MODEL,
-          where + "hello.model_name '" + hello.model_name() + "' is not served here (this daemon " +
-              "serves " + model->id + "; leave model_name empty for it)",
+          where + "hello.model_name '" + Quoted(hello.model_name()) +
+              "' is not served here (this daemon " + "serves " + model->id +
+              "; leave model_name empty for it)",
           "unknown model", out);
     return;
   }

@@ -4,6 +4,7 @@
 
 #include <limits>
 
+#include "infer/frame_codec.h"
 #include "infer/window.h"
 #include "tests/infer/daemon_test_util.h"
 
@@ -243,6 +244,27 @@ TEST_F(SessionTest, UnknownModelIsFatalAndKnownNamesAreAccepted) {
     m.mutable_hello()->set_model_name(name);
     ASSERT_TRUE(Send(m)[0].has_welcome()) << name;
   }
+}
+
+// Found by tests/fuzz/session_fuzz.cc: the error quoted the whole model_name, so a Hello near the
+// frame limit gave an error over it, which the connection cannot send. The quote is cut, on a UTF-8
+// character boundary (the reply must parse).
+TEST_F(SessionTest, UnknownModelErrorFitsInAFrame) {
+  v1::ClientMessage m = HelloMessage();
+  std::string name = "x" + std::string(kMaxFrameBytes - 200, '\xC3');
+  for (size_t i = 2; i < name.size(); i += 2) name[i] = '\xA9';  // "x" then "é" repeated
+  m.mutable_hello()->set_model_name(name);
+  auto out = Send(m);
+  ASSERT_EQ(out.size(), 2u);
+  const v1::Error& e = out[0].error();
+  EXPECT_EQ(e.code(), v1::Error::UNKNOWN_MODEL);
+  EXPECT_LT(e.message().size(), 400u);
+  EXPECT_NE(e.message().find("... (" + std::to_string(name.size()) + " bytes)"), std::string::npos);
+  std::string frame;
+  ASSERT_TRUE(AppendFrame(out[0], &frame));
+  v1::ServerMessage back;
+  EXPECT_TRUE(back.ParseFromString(frame.substr(frame.size() - out[0].ByteSizeLong())));
+  EXPECT_EQ(back.error().message(), e.message());
 }
 
 TEST_F(SessionTest, AuthToken) {
