@@ -8,7 +8,8 @@
 // The session runs with small limits (frame size, samples per block, errors per session) so that
 // inputs of a few KB cross every one of them, and its output is checked as the connection would
 // send it: every reply must fit in one frame (AppendFrame) and parse back, nothing follows a
-// Goodbye, decisions come one per block in order with p in [0, 1], and the counters agree.
+// Goodbye, decisions come one per block in order with p in [0, 1], and the counters agree. A second
+// session fed the same frames through the general ClientMessage parse must reply the same.
 
 #include <cmath>
 #include <cstdint>
@@ -103,29 +104,55 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   options.max_errors = kFuzzMaxErrors;
   options.now_us = [&now] { return now; };
   sed::Session session([] { return model; }, options);
+  // The same frames through the general path (ClientMessage::ParseFromArray, then OnMessage): the
+  // replies must be the same, byte for byte, which checks OnFrame's shortcut for samples-only
+  // frames (parsed into a reused Samples) against the parse it stands for.
+  sed::Session reference([] { return model; }, options);
   Checker checker;
-  std::vector<sed::v1::ServerMessage> out;
+  std::vector<sed::v1::ServerMessage> out, reference_out;
 
   const uint8_t* at = data;
   const uint8_t* const end = data + size;
   while (!session.closed()) {
     out.clear();
+    reference_out.clear();
     sed::Frame frame;
     std::string error;
     const sed::DecodeResult r = sed::DecodeFrame(at, end, &frame, &error, kFuzzMaxFrameBytes);
     if (r == sed::DecodeResult::kNeedMore) {
-      if (at != end)
+      if (at != end) {
         session.Fail(sed::v1::Error::BAD_FRAME, "connection ended inside a frame", &out);
-      else
+        reference.Fail(sed::v1::Error::BAD_FRAME, "connection ended inside a frame",
+                       &reference_out);
+      } else {
         session.Shutdown(&out);
+        reference.Shutdown(&reference_out);
+      }
     } else if (r == sed::DecodeResult::kBad) {
       session.Fail(sed::v1::Error::BAD_FRAME, error, &out);
+      reference.Fail(sed::v1::Error::BAD_FRAME, error, &reference_out);
     } else {
       now += 1000;
       session.OnFrame(frame.payload, frame.size, /*received_us=*/now, &out);
+      sed::v1::ClientMessage message;
+      if (message.ParseFromArray(frame.payload, static_cast<int>(frame.size)))
+        reference.OnMessage(message, now, &reference_out);
+      else
+        reference.OnFrame(frame.payload, frame.size, now, &reference_out);  // BAD_FRAME
       at += frame.consumed;
     }
     checker.Check(session, out);
+    if (out.size() != reference_out.size())
+      Fail("OnFrame and ClientMessage parsing reply differently");
+    for (size_t i = 0; i < out.size(); ++i) {
+      if (out[i].SerializeAsString() != reference_out[i].SerializeAsString())
+        Fail("OnFrame and ClientMessage parsing reply differently", &out[i]);
+    }
+    if (session.closed() != reference.closed() ||
+        session.samples_received() != reference.samples_received() ||
+        session.samples_rejected() != reference.samples_rejected() ||
+        session.frames() != reference.frames())
+      Fail("OnFrame and ClientMessage parsing count differently");
   }
   return 0;
 }
