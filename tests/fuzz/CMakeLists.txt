@@ -26,6 +26,7 @@ add_library(sed_fuzz_train STATIC ${SED_SOURCE_ROOT}/train/stream_csv.cc
                                   ${SED_SOURCE_ROOT}/train/elan.cc)
 target_link_libraries(sed_fuzz_train PUBLIC sed_fuzz_infer pugixml::pugixml)
 
+# tools/fuzz.sh runs every tests/fuzz/<name>_fuzz.cc: a new target is a file here and a name below.
 set(SED_FUZZ_TARGETS frame_codec session openface_csv opensmile_csv robot_csv elan)
 add_custom_target(sed_fuzz)
 foreach(name ${SED_FUZZ_TARGETS})
@@ -38,5 +39,3 @@ foreach(name ${SED_FUZZ_TARGETS})
   endif()
   add_dependencies(sed_fuzz ${name}_fuzz)
 endforeach()
-# tools/fuzz.sh reads the list (which targets exist) from here.
-file(WRITE ${CMAKE_BINARY_DIR}/fuzz_targets.txt "${SED_FUZZ_TARGETS}")
