@@ -4,6 +4,7 @@
 
 #include <limits>
 
+#include "infer/frame_codec.h"
 #include "infer/window.h"
 #include "tests/infer/daemon_test_util.h"
 
@@ -245,6 +246,27 @@ TEST_F(SessionTest, UnknownModelIsFatalAndKnownNamesAreAccepted) {
   }
 }
 
+// Found by tests/fuzz/session_fuzz.cc: the error quoted the whole model_name, so a Hello near the
+// frame limit gave an error over it, which the connection cannot send. The quote is cut, on a UTF-8
+// character boundary (the reply must parse).
+TEST_F(SessionTest, UnknownModelErrorFitsInAFrame) {
+  v1::ClientMessage m = HelloMessage();
+  std::string name = "x" + std::string(kMaxFrameBytes - 200, '\xC3');
+  for (size_t i = 2; i < name.size(); i += 2) name[i] = '\xA9';  // "x" then "é" repeated
+  m.mutable_hello()->set_model_name(name);
+  auto out = Send(m);
+  ASSERT_EQ(out.size(), 2u);
+  const v1::Error& e = out[0].error();
+  EXPECT_EQ(e.code(), v1::Error::UNKNOWN_MODEL);
+  EXPECT_LT(e.message().size(), 400u);
+  EXPECT_NE(e.message().find("... (" + std::to_string(name.size()) + " bytes)"), std::string::npos);
+  std::string frame;
+  ASSERT_TRUE(AppendFrame(out[0], &frame));
+  v1::ServerMessage back;
+  EXPECT_TRUE(back.ParseFromString(frame.substr(frame.size() - out[0].ByteSizeLong())));
+  EXPECT_EQ(back.error().message(), e.message());
+}
+
 TEST_F(SessionTest, AuthToken) {
   SessionOptions o;
   o.auth_token = "s3cret";
@@ -400,6 +422,25 @@ TEST_F(SessionTest, GapLimitIsNotFatal) {
   AddSample(&s, v1::STREAM_ROBOT, 0.1);
   AddSample(&s, v1::STREAM_ROBOT, 0.1 + kMaxGapSeconds + 1);
   EXPECT_EQ(OnlyError(SendSamples(s)).code(), v1::Error::BAD_SAMPLE);
+  EXPECT_FALSE(session_->closed());
+}
+
+// Found by tests/fuzz/session_fuzz.cc: a finite t too large for a block index was undefined
+// behaviour in the rate limiter (BlockIndexOf) before it reached the integrator.
+TEST_F(SessionTest, TimestampLimitIsNotFatal) {
+  Open();
+  v1::Samples s;
+  AddSample(&s, v1::STREAM_ROBOT, 1e300);
+  AddSample(&s, v1::STREAM_ROBOT, -1e300);
+  AddSample(&s, v1::STREAM_ROBOT, 0.1);
+  auto out = SendSamples(s);
+  ASSERT_EQ(out.size(), 2u);
+  for (const auto& m : out) {
+    EXPECT_EQ(m.error().code(), v1::Error::BAD_SAMPLE);
+    EXPECT_NE(m.error().message().find("beyond +-1e12 s"), std::string::npos)
+        << m.error().message();
+  }
+  EXPECT_EQ(session_->samples_rejected(), 2u);
   EXPECT_FALSE(session_->closed());
 }
 
