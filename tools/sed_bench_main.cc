@@ -332,8 +332,10 @@ int main(int argc, char** argv) {
     }
     const int window_blocks = serving->spec.blocks();
     const std::string log_dir = std::filesystem::temp_directory_path().string();
-    const std::vector<std::string> daemon_args = {"--threads", std::to_string(daemon_threads),
-                                                  "--max-sessions", "8192"};
+    const std::vector<std::string> daemon_args = {
+        "--threads", std::to_string(daemon_threads), "--max-sessions", "8192",
+        // every simulated robot is 127.0.0.1: the per-peer default (64) would refuse most of them
+        "--max-sessions-per-peer", "8192"};
     // A fresh daemon per measurement: the RSS with 0 sessions must not hold an earlier fleet's
     // freed memory (glibc keeps it), and the fleets must not share a warm-up.
     auto start_daemon = [&](const std::string& what) -> std::unique_ptr<sed::bench::DaemonProcess> {
