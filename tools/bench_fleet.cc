@@ -1,9 +1,5 @@
 #include "tools/bench_fleet.h"
 
-#include <fcntl.h>
-#include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -14,7 +10,6 @@
 #include <condition_variable>
 #include <cstring>
 #include <deque>
-#include <fstream>
 #include <functional>
 #include <mutex>
 #include <random>
@@ -23,8 +18,6 @@
 
 #include "infer/frame_codec.h"
 #include "proto/sed.pb.h"
-
-extern char** environ;
 
 namespace sed::bench {
 namespace {
@@ -36,13 +29,6 @@ using Clock = std::chrono::steady_clock;
 int64_t NowUs() {
   return std::chrono::duration_cast<std::chrono::microseconds>(Clock::now().time_since_epoch())
       .count();
-}
-
-std::string ReadFile(const std::string& path) {
-  std::ifstream f(path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
 }
 
 // Robot time of every robot starts here (not at 0: proto3 would not encode a 0.0 timestamp, and
@@ -496,95 +482,6 @@ double CpuPct(const ProcStats& a, const ProcStats& b, double seconds) {
 }  // namespace
 
 int SamplesPerMessage() { return static_cast<int>(Templates().samples()); }
-
-StatusOr<ProcStats> ReadProcStats(pid_t pid) {
-  const std::string proc = "/proc/" + std::to_string(pid);
-  const std::string stat = ReadFile(proc + "/stat");
-  const size_t paren = stat.rfind(')');
-  if (paren == std::string::npos) return Status::IoError("cannot read " + proc + "/stat");
-  std::istringstream fields(stat.substr(paren + 1));
-  std::vector<std::string> f;
-  for (std::string x; fields >> x;) f.push_back(x);
-  if (f.size() < 13) return Status::IoError(proc + "/stat: too few fields");
-  // After "pid (comm)": field 3 is f[0]; utime is field 14, stime field 15 (proc(5)), in ticks.
-  const double tick = static_cast<double>(::sysconf(_SC_CLK_TCK));
-  ProcStats out;
-  out.cpu_s = (std::stod(f[11]) + std::stod(f[12])) / tick;
-  std::istringstream status(ReadFile(proc + "/status"));
-  for (std::string line; std::getline(status, line);) {
-    if (line.rfind("VmRSS:", 0) == 0) out.rss_kib = std::stoll(line.substr(6));
-  }
-  return out;
-}
-
-StatusOr<std::unique_ptr<DaemonProcess>> DaemonProcess::Start(
-    const std::string& daemon, const std::string& model, const std::vector<std::string>& extra_args,
-    const std::string& log_path) {
-  std::unique_ptr<DaemonProcess> d(new DaemonProcess());
-  d->log_ = log_path;
-  std::remove(log_path.c_str());  // the port is read from this log: no line of an earlier daemon
-  std::vector<std::string> argv = {daemon, "--model", model, "--listen", "127.0.0.1:0"};
-  argv.insert(argv.end(), extra_args.begin(), extra_args.end());
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 1, log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-  posix_spawn_file_actions_adddup2(&fa, 1, 2);
-  std::vector<char*> args;
-  for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-  args.push_back(nullptr);
-  const int rc = posix_spawn(&d->pid_, args[0], &fa, nullptr, args.data(), environ);
-  posix_spawn_file_actions_destroy(&fa);
-  if (rc != 0) {
-    d->pid_ = -1;
-    return Status::IoError("cannot start " + daemon + ": " + std::strerror(rc));
-  }
-  // LibTorch's start-up, the model's load and the fast path's equality check take a few seconds
-  // on a loaded machine.
-  const auto deadline = Clock::now() + std::chrono::seconds(60);
-  static const std::string kListening = "event=listening address=127.0.0.1:";
-  while (Clock::now() < deadline) {
-    const std::string text = ReadFile(log_path);
-    const size_t at = text.find(kListening);
-    if (at != std::string::npos) {
-      d->port_ = static_cast<uint16_t>(std::stoi(text.substr(at + kListening.size())));
-      return d;
-    }
-    int status;
-    if (waitpid(d->pid_, &status, WNOHANG) == d->pid_) {
-      d->pid_ = -1;
-      return Status::FailedPrecondition(daemon + " exited before listening:\n" + text);
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  return Status::Internal(daemon + " did not log event=listening within 60 s:\n" +
-                          ReadFile(log_path));
-}
-
-int DaemonProcess::Stop() {
-  if (pid_ <= 0) return -1;
-  ::kill(pid_, SIGTERM);
-  int status = 0;
-  // The daemon gives up on its sessions after kShutdownGraceMs (2 s); 10 s is ample.
-  for (int i = 0; i < 200; ++i) {
-    if (waitpid(pid_, &status, WNOHANG) == pid_) {
-      pid_ = -1;
-      return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  ::kill(pid_, SIGKILL);
-  waitpid(pid_, &status, 0);
-  pid_ = -1;
-  return 128 + SIGKILL;
-}
-
-DaemonProcess::~DaemonProcess() {
-  if (pid_ > 0) {
-    ::kill(pid_, SIGKILL);
-    int status;
-    waitpid(pid_, &status, 0);
-  }
-}
 
 StatusOr<FleetResult> RunFleet(const FleetOptions& o) {
   if (!Templates().ok()) return Status::Internal("message templates: a timestamp was not found");

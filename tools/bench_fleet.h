@@ -12,7 +12,8 @@
 // Both run on one Boost.Asio io_context with a few threads (a strand per robot), not a thread per
 // robot. Messages are encoded once as templates and only their timestamps are patched per send, so
 // the bench's CPU per message is a memcpy, not a protobuf encode.
-// Thread-safety: each Run* call is self-contained; DaemonProcess is used from one thread.
+// The daemon child process itself is tools/daemon_process.h.
+// Thread-safety: each Run* call is self-contained.
 
 #include <sys/types.h>
 
@@ -22,41 +23,9 @@
 #include <vector>
 
 #include "infer/status.h"
+#include "tools/daemon_process.h"
 
 namespace sed::bench {
-
-// utime + stime (seconds) and VmRSS (KiB) of a process, from /proc.
-struct ProcStats {
-  double cpu_s = 0;
-  int64_t rss_kib = 0;
-};
-StatusOr<ProcStats> ReadProcStats(pid_t pid);
-
-// A sed_daemon child process on 127.0.0.1 and a free port (the daemon picks it: --listen :0, and
-// the port is read from its `event=listening` log line). Killed (SIGTERM, then SIGKILL) when
-// destroyed.
-class DaemonProcess {
- public:
-  static StatusOr<std::unique_ptr<DaemonProcess>> Start(const std::string& daemon,
-                                                        const std::string& model,
-                                                        const std::vector<std::string>& extra_args,
-                                                        const std::string& log_path);
-  ~DaemonProcess();
-  DaemonProcess(const DaemonProcess&) = delete;
-  DaemonProcess& operator=(const DaemonProcess&) = delete;
-
-  pid_t pid() const { return pid_; }
-  uint16_t port() const { return port_; }
-  const std::string& log_path() const { return log_; }
-  // SIGTERM and wait (the daemon's graceful stop); the exit code, or 128 + signal.
-  int Stop();
-
- private:
-  DaemonProcess() = default;
-  pid_t pid_ = -1;
-  uint16_t port_ = 0;
-  std::string log_;
-};
 
 struct FleetOptions {
   int robots = 100;

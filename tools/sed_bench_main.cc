@@ -317,10 +317,10 @@ int main(int argc, char** argv) {
     // A fresh daemon per measurement: the RSS with 0 sessions must not hold an earlier fleet's
     // freed memory (glibc keeps it), and the fleets must not share a warm-up.
     auto start_daemon = [&](const std::string& what)
-        -> std::unique_ptr<sed::bench::DaemonProcess> {
+        -> std::unique_ptr<sed::DaemonProcess> {
       const std::string log = log_dir + "/sed_bench_" + std::to_string(::getpid()) + "_" + what +
                               ".log";
-      auto d = sed::bench::DaemonProcess::Start(daemon, model_path, daemon_args, log);
+      auto d = sed::DaemonProcess::Start(daemon, model_path, daemon_args, log);
       if (!d.ok()) {
         std::fprintf(stderr, "sed_bench: error: %s\n", d.status().ToString().c_str());
         return nullptr;
