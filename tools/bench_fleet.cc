@@ -479,6 +479,53 @@ double CpuPct(const ProcStats& a, const ProcStats& b, double seconds) {
   return seconds > 0 ? 100.0 * (b.cpu_s - a.cpu_s) / seconds : 0.0;
 }
 
+// Calls `sample` every `period` on its own thread until destroyed.
+class Sampler {
+ public:
+  Sampler(std::chrono::duration<double> period, std::function<void()> sample)
+      : thread_([this, period, sample = std::move(sample)] {
+          std::unique_lock<std::mutex> lock(mu_);
+          auto next = Clock::now();
+          while (!stop_) {
+            lock.unlock();
+            sample();
+            lock.lock();
+            next += std::chrono::duration_cast<Clock::duration>(period);
+            cv_.wait_until(lock, next, [this] { return stop_; });
+          }
+        }) {}
+  ~Sampler() { Stop(); }
+  // Returns once the last sample is taken; no sample after.
+  void Stop() {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      stop_ = true;
+    }
+    cv_.notify_all();
+    if (thread_.joinable()) thread_.join();
+  }
+
+ private:
+  std::mutex mu_;
+  std::condition_variable cv_;
+  bool stop_ = false;
+  std::thread thread_;  // last: starts once the members it uses exist
+};
+
+// The value of `key=` in a log line ("" when absent); values with spaces are quoted.
+std::string LogField(const std::string& line, const std::string& key) {
+  const std::string k = " " + key + "=";
+  const size_t at = line.find(k);
+  if (at == std::string::npos) return "";
+  size_t begin = at + k.size();
+  if (begin < line.size() && line[begin] == '"') {
+    const size_t end = line.find('"', begin + 1);
+    return line.substr(begin + 1, end == std::string::npos ? std::string::npos : end - begin - 1);
+  }
+  const size_t end = line.find(' ', begin);
+  return line.substr(begin, end == std::string::npos ? std::string::npos : end - begin);
+}
+
 }  // namespace
 
 int SamplesPerMessage() { return static_cast<int>(Templates().samples()); }
@@ -579,6 +626,115 @@ StatusOr<FleetResult> RunFleet(const FleetOptions& o) {
   r.send_late_p50_us = Percentile(&late, 0.5);
   r.send_late_p99_us = Percentile(&late, 0.99);
   return r;
+}
+
+StatusOr<SoakResult> RunSoak(const SoakOptions& o) {
+  if (!Templates().ok()) return Status::Internal("message templates: a timestamp was not found");
+  if (o.robots < 1 || !(o.seconds > 0) || !(o.round_seconds > 0) || !(o.sample_seconds > 0)) {
+    return Status::InvalidArgument("soak: robots, seconds, round and sample seconds must be > 0");
+  }
+  SoakResult r;
+  r.robots = o.robots;
+  const auto start = Clock::now();
+  auto since_start = [start] {
+    return std::chrono::duration<double>(Clock::now() - start).count();
+  };
+  auto sample_now = [&]() -> StatusOr<SoakSample> {
+    SED_ASSIGN_OR_RETURN(ProcStats p, ReadProcStats(o.daemon_pid));
+    return SoakSample{since_start(), p.rss_kib, p.fds, p.cpu_s};
+  };
+  std::mutex samples_mu;
+  std::string sample_error;
+  Sampler sampler(std::chrono::duration<double>(o.sample_seconds), [&] {
+    auto s = sample_now();
+    std::lock_guard<std::mutex> lock(samples_mu);
+    if (!s.ok()) {
+      if (sample_error.empty()) sample_error = s.status().ToString();
+      return;
+    }
+    r.samples.push_back(*s);
+    if (o.on_sample) o.on_sample(*s);
+  });
+
+  const int64_t total_messages = std::llround(o.seconds * kMessagesPerSecond);
+  const int64_t round_messages =
+      std::max<int64_t>(1, std::llround(o.round_seconds * kMessagesPerSecond));
+  const tcp::endpoint ep(asio::ip::make_address("127.0.0.1"), o.port);
+  for (int64_t sent = 0; sent < total_messages; sent += round_messages) {
+    const int64_t messages = std::min(round_messages, total_messages - sent);
+    const int64_t blocks =
+        (messages + 4) / 5;  // 5 messages per block, the last closed by EndSession
+    r.expected_decisions +=
+        static_cast<int64_t>(o.robots) * std::max<int64_t>(0, blocks - o.window_blocks + 1);
+    ++r.rounds;
+    r.sessions += o.robots;
+    std::atomic<int64_t> decisions{0};
+    Latch latch;
+    std::atomic<int> next{0};
+    IoThreads io(o.threads);
+    std::vector<std::unique_ptr<Robot>> robots;
+    for (int i = 0; i < o.robots; ++i) {
+      robots.push_back(std::make_unique<Robot>(io.io(), i, messages, &decisions));
+    }
+    ConnectAll(&robots, ep, &latch, &next);
+    const int n = o.robots;
+    if (!latch.WaitUntil(Clock::now() + std::chrono::seconds(120),
+                         [n](int welcomed, int finished) { return welcomed + finished >= n; })) {
+      return Status::Internal("round " + std::to_string(r.rounds) +
+                              ": robots not connected and welcomed within 120 s");
+    }
+    const Clock::time_point go = Clock::now() + std::chrono::milliseconds(200);
+    for (auto& robot : robots) {
+      const double delay = 0.5 * (1.0 - static_cast<double>(robot->index()) / o.robots);
+      robot->Stream(
+          go + std::chrono::milliseconds(100) +
+          std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(delay)));
+    }
+    const double round_s = static_cast<double>(messages) / kMessagesPerSecond;
+    latch.WaitUntil(go + std::chrono::duration_cast<Clock::duration>(
+                             std::chrono::duration<double>(round_s + 30.0)),
+                    [n](int, int finished) { return finished >= n; });
+    for (auto& robot : robots) robot->Close();
+    io.Stop();
+    for (auto& robot : robots) {
+      r.decisions += robot->decisions;
+      r.goodbye_decisions += robot->goodbye_decisions;
+      r.errors += robot->errors;
+      r.decisions_by_robot["bench-" + std::to_string(robot->index())] += robot->decisions;
+      if (robot->failed() || !robot->done()) {
+        ++r.failed_sessions;
+        if (r.first_failure.empty()) {
+          r.first_failure = "round " + std::to_string(r.rounds) + ": " +
+                            (robot->failed() ? robot->failure()
+                                             : "robot " + std::to_string(robot->index()) +
+                                                   ": no goodbye within 30 s of the end");
+        }
+      }
+    }
+    robots.clear();
+    // Every session closed: the daemon's own closing of the sockets follows the Goodbyes it wrote.
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    SED_ASSIGN_OR_RETURN(SoakSample idle, sample_now());
+    r.idle_samples.push_back(idle);
+  }
+  sampler.Stop();
+  r.seconds = since_start();
+  if (!sample_error.empty()) return Status::IoError("sampling the daemon: " + sample_error);
+  return r;
+}
+
+LoggedSessions ParseConnectionCloses(const std::string& log_text) {
+  LoggedSessions out;
+  std::istringstream lines(log_text);
+  for (std::string line; std::getline(lines, line);) {
+    if (line.find(" event=connection_close ") == std::string::npos) continue;
+    ++out.sessions;
+    const std::string d = LogField(line, "decisions");
+    const int64_t n = d.empty() ? 0 : std::stoll(d);
+    out.decisions += n;
+    out.decisions_by_robot[LogField(line, "robot")] += n;
+  }
+  return out;
 }
 
 StatusOr<SaturationResult> RunSaturation(const SaturationOptions& o) {

@@ -9,7 +9,12 @@
 //       the machine's cores).
 //   (c) saturation: a few connections streaming the same sample mix as fast as TCP takes it;
 //       decisions/s the daemon sustains and its CPU.
-// Both run on one Boost.Asio io_context with a few threads (a strand per robot), not a thread per
+//   (soak) (issue 7) N robots as in (b) for many minutes, in rounds: each round every robot opens
+//       a session, streams round_seconds of robot time and ends it, so the daemon opens and closes
+//       N sessions per round while N stay open in between. The daemon's RSS, open fds and CPU are
+//       sampled every sample_seconds, and once between rounds (no session open); every robot's
+//       decisions are kept per robot id, to compare with the daemon's own connection_close counts.
+// All run on one Boost.Asio io_context with a few threads (a strand per robot), not a thread per
 // robot. Messages are encoded once as templates and only their timestamps are patched per send, so
 // the bench's CPU per message is a memcpy, not a protobuf encode.
 // The daemon child process itself is tools/daemon_process.h.
@@ -18,6 +23,8 @@
 #include <sys/types.h>
 
 #include <cstdint>
+#include <functional>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -81,6 +88,51 @@ struct SaturationResult {
   std::string first_failure;
 };
 StatusOr<SaturationResult> RunSaturation(const SaturationOptions& options);
+
+struct SoakSample {
+  double t_s = 0;  // since the soak started
+  int64_t rss_kib = 0;
+  int fds = 0;
+  double cpu_s = 0;  // the daemon's utime + stime since it started
+};
+
+struct SoakOptions {
+  int robots = 1000;
+  double seconds = 600;  // robot time each robot streams over all rounds (about the wall time)
+  double round_seconds = 120;  // robot time of one session; the last round takes the remainder
+  double sample_seconds = 10;
+  int window_blocks = 11;
+  int threads = 2;
+  uint16_t port = 0;
+  pid_t daemon_pid = -1;
+  std::function<void(const SoakSample&)> on_sample;  // progress; called on the sampling thread
+};
+
+struct SoakResult {
+  int robots = 0;
+  int rounds = 0;
+  int64_t sessions = 0;            // robots x rounds
+  int64_t decisions = 0;           // received, all robots, all rounds
+  int64_t expected_decisions = 0;  // per round robots x (closed blocks - window blocks + 1)
+  int64_t goodbye_decisions = 0;
+  int64_t errors = 0;
+  int failed_sessions = 0;
+  std::string first_failure;
+  std::map<std::string, int64_t> decisions_by_robot;  // Hello.robot_id -> decisions received
+  std::vector<SoakSample> samples;                    // every sample_seconds, sessions open
+  std::vector<SoakSample> idle_samples;               // after each round, every session closed
+  double seconds = 0;                                 // wall time
+};
+StatusOr<SoakResult> RunSoak(const SoakOptions& options);
+
+// What the daemon's log says about its sessions: one `event=connection_close` line per session,
+// with `robot=` (from Hello; absent before it) and `decisions=`.
+struct LoggedSessions {
+  int64_t sessions = 0;
+  int64_t decisions = 0;
+  std::map<std::string, int64_t> decisions_by_robot;
+};
+LoggedSessions ParseConnectionCloses(const std::string& log_text);
 
 // Samples per message of the synthetic mix (3 OpenFace + 10 openSMILE + 1 robot per 100 ms).
 int SamplesPerMessage();

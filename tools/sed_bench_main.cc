@@ -9,8 +9,13 @@
 //       connection each (tools/bench_fleet.h): latency p50/p99/p99.9, decisions/s, the daemon's
 //       CPU and RSS, memory per session, the bench's own CPU.
 //   (c) saturation: a few connections streaming as fast as possible: decisions/s sustained.
-//   sed_bench [--model FILE.pt | --kind lstm --tau 5] [--parts a,b,c] [--repeats 15] [--calls 300]
-//             [--robots 1,100,1000] [--seconds 20] [--daemon PATH] [--quick] [--json FILE]
+//   (soak) issue 7, not in the default parts: N robots at real rate for many minutes
+//   (tools/soak.sh);
+//       decisions counted by the robots and by the daemon's connection_close logs must agree, and
+//       the daemon's RSS and open fds must stay flat after a warm-up.
+//   sed_bench [--model FILE.pt | --kind lstm --tau 5] [--parts a,b,c,soak] [--repeats 15]
+//             [--calls 300] [--robots 1,100,1000] [--seconds 20] [--daemon PATH] [--quick]
+//             [--soak-minutes 10] [--soak-sessions 1000] [--json FILE]
 #include <torch/torch.h>
 #include <unistd.h>
 
@@ -223,6 +228,158 @@ std::string DefaultDaemonPath() {
   return (self.parent_path().parent_path() / "infer" / "sed_daemon").string();
 }
 
+struct SoakFlags {
+  double minutes = 10, round_s = 120, sample_s = 10, warmup_s = 60;
+  int sessions = 1000;
+  double rss_tolerance_mb = 20;
+  int fd_tolerance = 2;
+};
+
+// Least-squares slope of y over t.
+double Slope(const std::vector<double>& t, const std::vector<double>& y) {
+  const size_t n = t.size();
+  if (n < 2) return 0;
+  double mt = 0, my = 0;
+  for (size_t i = 0; i < n; ++i) mt += t[i] / n, my += y[i] / n;
+  double num = 0, den = 0;
+  for (size_t i = 0; i < n; ++i) num += (t[i] - mt) * (y[i] - my), den += (t[i] - mt) * (t[i] - mt);
+  return den > 0 ? num / den : 0;
+}
+
+// The soak part: runs the robots, stops the daemon (so that every connection_close is logged),
+// compares the counts and judges flatness. 0 when all holds, 1 when a check failed, 2 on an error.
+int RunSoakPart(const SoakFlags& f, int window_blocks, int bench_threads, sed::DaemonProcess* d,
+                nlohmann::json* out) {
+  sed::bench::SoakOptions so;
+  so.robots = f.sessions;
+  so.seconds = f.minutes * 60;
+  so.round_seconds = f.round_s;
+  so.sample_seconds = f.sample_s;
+  so.window_blocks = window_blocks;
+  so.threads = bench_threads;
+  so.port = d->port();
+  so.daemon_pid = d->pid();
+  std::printf(
+      "\nsoak: %d sessions at real rate for %g min, a new session per robot every %g s; "
+      "daemon pid %d, log %s; load average %s\n%8s %9s %6s %8s\n",
+      f.sessions, f.minutes, f.round_s, static_cast<int>(d->pid()), d->log_path().c_str(),
+      LoadAverage().c_str(), "t_s", "rss_mb", "fds", "cpu_s");
+  std::fflush(stdout);
+  so.on_sample = [](const sed::bench::SoakSample& s) {
+    std::printf("%8.1f %9.1f %6d %8.1f\n", s.t_s, s.rss_kib / 1024.0, s.fds, s.cpu_s);
+    std::fflush(stdout);
+  };
+  auto r = sed::bench::RunSoak(so);
+  if (!r.ok()) {
+    std::fprintf(stderr, "sed_bench: error: soak: %s (daemon log %s)\n",
+                 r.status().ToString().c_str(), d->log_path().c_str());
+    return 2;
+  }
+  auto last = sed::ReadProcStats(d->pid());
+  const int stop_rc = d->Stop();
+  const sed::bench::LoggedSessions logged = sed::bench::ParseConnectionCloses(d->Log());
+
+  // Flatness after the warm-up: RSS growth over its value at the warm-up, and the slope; fds with
+  // no session open (between rounds) against the first such count, and never above it + sessions.
+  std::vector<double> t, rss;
+  double rss_warm = -1, rss_max_after = 0;
+  int fds_max = 0;
+  for (const auto& s : r->samples) {
+    fds_max = std::max(fds_max, s.fds);
+    if (s.t_s + 1e-9 < f.warmup_s) continue;
+    if (rss_warm < 0) rss_warm = s.rss_kib / 1024.0;
+    rss_max_after = std::max(rss_max_after, s.rss_kib / 1024.0);
+    t.push_back(s.t_s / 60.0);
+    rss.push_back(s.rss_kib / 1024.0);
+  }
+  const double rss_end = r->samples.empty() ? 0 : r->samples.back().rss_kib / 1024.0;
+  const double rss_growth = rss_warm < 0 ? 0 : rss_max_after - rss_warm;
+  const double slope = Slope(t, rss);  // MiB per minute
+  const int idle_first = r->idle_samples.empty() ? 0 : r->idle_samples.front().fds;
+  int idle_max = idle_first;
+  for (const auto& s : r->idle_samples) idle_max = std::max(idle_max, s.fds);
+  const double cpu_s = r->samples.empty() ? 0 : r->samples.back().cpu_s - r->samples.front().cpu_s;
+  const double cpu_span =
+      r->samples.size() < 2 ? 0 : r->samples.back().t_s - r->samples.front().t_s;
+  const double cpu_pct = cpu_span > 0 ? 100.0 * cpu_s / cpu_span : 0;
+
+  bool ok = true;
+  std::vector<std::string> why;
+  auto check = [&](bool c, const std::string& what) {
+    if (!c) {
+      ok = false;
+      why.push_back(what);
+    }
+  };
+  check(r->failed_sessions == 0,
+        std::to_string(r->failed_sessions) + " sessions failed (" + r->first_failure + ")");
+  check(r->decisions == r->expected_decisions, "decisions received != expected");
+  check(r->goodbye_decisions == r->decisions, "Goodbye.decisions_sent != received");
+  check(logged.sessions == r->sessions, "connection_close events != sessions");
+  check(logged.decisions == r->decisions, "decisions in the daemon's log != received");
+  int robots_differing = 0;
+  for (const auto& [robot, n] : r->decisions_by_robot) {
+    auto it = logged.decisions_by_robot.find(robot);
+    if (it == logged.decisions_by_robot.end() || it->second != n) ++robots_differing;
+  }
+  check(robots_differing == 0, std::to_string(robots_differing) + " robots' counts differ");
+  check(rss_growth <= f.rss_tolerance_mb, "RSS grew by more than the tolerance after warm-up");
+  check(idle_max - idle_first <= f.fd_tolerance, "open fds with no session grew");
+  check(fds_max <= idle_first + f.sessions + f.fd_tolerance, "open fds above sessions + idle");
+  check(stop_rc == 0, "the daemon's exit code after SIGTERM was " + std::to_string(stop_rc));
+
+  std::printf(
+      "soak: %d rounds, %lld sessions, %.1f s; decisions received %lld, expected %lld, in "
+      "goodbyes %lld, in the daemon's connection_close logs %lld (%lld sessions logged); "
+      "%d robots' counts differ; errors %lld\n",
+      r->rounds, static_cast<long long>(r->sessions), r->seconds,
+      static_cast<long long>(r->decisions), static_cast<long long>(r->expected_decisions),
+      static_cast<long long>(r->goodbye_decisions), static_cast<long long>(logged.decisions),
+      static_cast<long long>(logged.sessions), robots_differing, static_cast<long long>(r->errors));
+  std::printf(
+      "soak: RSS %.1f MiB at %g s, max after %.1f (+%.1f, tolerance %.1f), %.1f at the end, "
+      "slope %+.3f MiB/min; fds with no session %d -> max %d (tolerance +%d), max %d with "
+      "sessions; daemon CPU %.1f%% of a core (%.1f s); last RSS %.1f MiB\n",
+      rss_warm, f.warmup_s, rss_max_after, rss_growth, f.rss_tolerance_mb, rss_end, slope,
+      idle_first, idle_max, f.fd_tolerance, fds_max, cpu_pct, cpu_s,
+      last.ok() ? last->rss_kib / 1024.0 : 0.0);
+  for (const std::string& w : why) std::printf("soak: FAILED: %s\n", w.c_str());
+  if (ok) std::printf("soak: ok\n");
+  std::fflush(stdout);
+  nlohmann::json samples = nlohmann::json::array(), idle = nlohmann::json::array();
+  for (const auto& s : r->samples) samples.push_back({s.t_s, s.rss_kib, s.fds, s.cpu_s});
+  for (const auto& s : r->idle_samples) idle.push_back({s.t_s, s.rss_kib, s.fds, s.cpu_s});
+  (*out)["soak"] = {{"sessions", f.sessions},
+                    {"minutes", f.minutes},
+                    {"round_s", f.round_s},
+                    {"rounds", r->rounds},
+                    {"sessions_total", r->sessions},
+                    {"seconds", r->seconds},
+                    {"decisions", r->decisions},
+                    {"expected_decisions", r->expected_decisions},
+                    {"goodbye_decisions", r->goodbye_decisions},
+                    {"logged_decisions", logged.decisions},
+                    {"logged_sessions", logged.sessions},
+                    {"robots_differing", robots_differing},
+                    {"errors", r->errors},
+                    {"failed_sessions", r->failed_sessions},
+                    {"rss_mb_at_warmup", rss_warm},
+                    {"rss_mb_max_after_warmup", rss_max_after},
+                    {"rss_mb_end", rss_end},
+                    {"rss_growth_mb", rss_growth},
+                    {"rss_slope_mb_per_min", slope},
+                    {"rss_tolerance_mb", f.rss_tolerance_mb},
+                    {"idle_fds_first", idle_first},
+                    {"idle_fds_max", idle_max},
+                    {"fds_max", fds_max},
+                    {"cpu_pct", cpu_pct},
+                    {"samples_t_rss_kib_fds_cpu_s", samples},
+                    {"idle_samples_t_rss_kib_fds_cpu_s", idle},
+                    {"daemon_exit", stop_rc},
+                    {"ok", ok}};
+  return ok ? 0 : 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -233,12 +390,15 @@ int main(int argc, char** argv) {
   double tau = 5.0, seconds = 20, sat_seconds = 5;
   int repeats = 15, calls = 300, daemon_threads = 1, bench_threads = 2, sat_connections = 4;
   bool quick = false;
+  SoakFlags soak;
   app.add_option("--model", model_path, "Exported model (default: a fresh random one)");
   app.add_option("--kind", kind, "Kind of the random model: lr, dnn, gru, lstm")
       ->capture_default_str();
   app.add_option("--tau", tau, "Observation window of the random model, seconds")
       ->capture_default_str();
-  app.add_option("--parts", parts, "Which parts: a (model), b (fleet), c (saturation)")
+  app.add_option(
+         "--parts", parts,
+         "Which parts, a comma list: a (model), b (fleet), c (saturation), soak (tools/soak.sh)")
       ->capture_default_str();
   app.add_option("--repeats", repeats, "(a) repeats (the median is reported)")
       ->capture_default_str();
@@ -257,6 +417,28 @@ int main(int argc, char** argv) {
   app.add_option("--bench-threads", bench_threads, "(b, c) the bench's I/O threads")
       ->check(CLI::Range(1, 64))
       ->capture_default_str();
+  app.add_option("--soak-minutes", soak.minutes, "(soak) minutes of streaming")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--soak-sessions", soak.sessions, "(soak) concurrent sessions (robots)")
+      ->check(CLI::Range(1, 5000))
+      ->capture_default_str();
+  app.add_option("--soak-round-s", soak.round_s,
+                 "(soak) seconds per session; then every robot reconnects")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--soak-sample-s", soak.sample_s, "(soak) seconds between RSS/fd samples")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--soak-warmup-s", soak.warmup_s, "(soak) warm-up before flatness is judged")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--soak-rss-tolerance-mb", soak.rss_tolerance_mb,
+                 "(soak) allowed RSS growth after the warm-up, MiB")
+      ->capture_default_str();
+  app.add_option("--soak-fd-tolerance", soak.fd_tolerance,
+                 "(soak) allowed growth of open fds with no session open")
+      ->capture_default_str();
   app.add_flag("--quick", quick,
                "(a) 5 repeats of 100 decisions; (b) 10 and 100 robots for 8 s; (c) 2 s");
   app.add_option("--json", json, "Write the figures as JSON");
@@ -268,9 +450,23 @@ int main(int argc, char** argv) {
     if (app.count("--seconds") == 0) seconds = 8;
     if (app.count("--sat-seconds") == 0) sat_seconds = 2;
   }
-  const bool part_a = parts.find('a') != std::string::npos;
-  const bool part_b = parts.find('b') != std::string::npos;
-  const bool part_c = parts.find('c') != std::string::npos;
+  bool part_a = false, part_b = false, part_c = false, part_soak = false;
+  {
+    std::stringstream ss(parts);
+    for (std::string p; std::getline(ss, p, ',');) {
+      bool* flag = p == "a"      ? &part_a
+                   : p == "b"    ? &part_b
+                   : p == "c"    ? &part_c
+                   : p == "soak" ? &part_soak
+                                 : nullptr;
+      if (flag == nullptr) {
+        std::fprintf(stderr, "sed_bench: error: --parts '%s': expected a list of a, b, c, soak\n",
+                     parts.c_str());
+        return 2;
+      }
+      *flag = true;
+    }
+  }
   const std::vector<int> fleet_sizes = ParseIntList(robots_text);
   if (fleet_sizes.empty() || *std::max_element(fleet_sizes.begin(), fleet_sizes.end()) > 5000) {
     std::fprintf(stderr, "sed_bench: error: --robots '%s': expected sizes 1..5000, e.g. 1,100,1000\n",
@@ -304,7 +500,7 @@ int main(int argc, char** argv) {
     if (rc != 0) return rc;
   }
 
-  if (part_b || part_c) {
+  if (part_b || part_c || part_soak) {
     auto serving = sed::LoadServingModel(model_path);
     if (!serving.ok()) {
       std::fprintf(stderr, "sed_bench: error: %s\n", serving.status().ToString().c_str());
@@ -316,8 +512,7 @@ int main(int argc, char** argv) {
         "--threads", std::to_string(daemon_threads), "--max-sessions", "8192"};
     // A fresh daemon per measurement: the RSS with 0 sessions must not hold an earlier fleet's
     // freed memory (glibc keeps it), and the fleets must not share a warm-up.
-    auto start_daemon = [&](const std::string& what)
-        -> std::unique_ptr<sed::DaemonProcess> {
+    auto start_daemon = [&](const std::string& what) -> std::unique_ptr<sed::DaemonProcess> {
       const std::string log = log_dir + "/sed_bench_" + std::to_string(::getpid()) + "_" + what +
                               ".log";
       auto d = sed::DaemonProcess::Start(daemon, model_path, daemon_args, log);
@@ -434,11 +629,20 @@ int main(int argc, char** argv) {
                            {"failed_connections", r->failed_connections},
                            {"daemon_exit", stop_rc}};
     }
+    if (part_soak) {
+      auto d = start_daemon("soak");
+      if (!d) return 1;
+      const int rc = RunSoakPart(soak, window_blocks, bench_threads, d.get(), &out);
+      if (rc == 2) return 1;
+      if (rc != 0) failed = true;
+    }
     out["daemon_threads"] = daemon_threads;
     out["bench_threads"] = bench_threads;
     if (failed) {
       if (!json.empty()) std::ofstream(json) << out.dump(2) << "\n";
-      std::fprintf(stderr, "sed_bench: error: a fleet or saturation run lost robots or decisions\n");
+      std::fprintf(stderr,
+                   "sed_bench: error: a fleet, saturation or soak run lost robots or decisions, or "
+                   "the soak's RSS or fds grew\n");
       return 1;
     }
   }
