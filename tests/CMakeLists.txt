@@ -38,9 +38,16 @@ foreach(py ${SED_PY_TESTS})
     TIMEOUT 900)
 endforeach()
 
-# tests/infer/daemon_process_test.cc runs the real binaries.
+# tests/infer/daemon_process_test.cc and daemon_fault_test.cc run the real binaries, through the
+# daemon child process of tools/daemon_process.h (shared with sed_bench); tests/train/sweep_test.cc
+# kills and reruns train_sed.
 if(TARGET sed_infer_tests AND TARGET sed_replay)
   add_dependencies(sed_infer_tests sed_daemon sed_replay train_sed)
+  target_link_libraries(sed_infer_tests PRIVATE sed_daemon_process)
+endif()
+if(TARGET sed_train_tests AND TARGET train_sed)
+  add_dependencies(sed_train_tests train_sed)
+  target_link_libraries(sed_train_tests PRIVATE sed_daemon_process)
 endif()
 
 # The installed client package works for a consumer project (find_package(sedmon)).

@@ -1,11 +1,10 @@
 // End-to-end tests of the real binaries (train_sed, sed_daemon, sed_replay) on loopback:
 // online equals offline, signals (SIGTERM, SIGHUP with a corrupt and a good model), bad input
 // against a live process. The fixture builds a small synthetic corpus and two small models once.
-#include <fcntl.h>
+#include "tools/daemon_process.h"
+
 #include <gtest/gtest.h>
 #include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -22,8 +21,6 @@
 #include "infer/client.h"
 #include "tests/infer/daemon_test_util.h"
 
-extern char** environ;
-
 namespace sed {
 namespace {
 
@@ -37,92 +34,30 @@ std::string Bin(const std::string& name) {
   return std::string(SED_BINARY_DIR) + "/" + name;
 }
 
-// Runs argv with stdout+stderr to log; returns the pid.
-pid_t Spawn(const std::vector<std::string>& argv, const std::string& log) {
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-  posix_spawn_file_actions_adddup2(&fa, 1, 2);
-  std::vector<char*> args;
-  for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-  args.push_back(nullptr);
-  pid_t pid = -1;
-  const int rc = posix_spawn(&pid, args[0], &fa, nullptr, args.data(), environ);
-  posix_spawn_file_actions_destroy(&fa);
-  return rc == 0 ? pid : -1;
-}
-
-int Wait(pid_t pid) {
-  int status = 0;
-  if (waitpid(pid, &status, 0) != pid) return -1;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
-
-std::string ReadFile(const std::string& path) {
-  std::ifstream f(path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
+std::string ReadFile(const std::string& path) { return ReadTextFile(path); }
 
 int RunTool(const std::vector<std::string>& argv, const std::string& log) {
-  const pid_t pid = Spawn(argv, log);
-  if (pid < 0) return -1;
-  const int rc = Wait(pid);
+  auto pid = SpawnLogged(argv, log);
+  if (!pid.ok()) {
+    ADD_FAILURE() << pid.status().ToString();
+    return -1;
+  }
+  const int rc = WaitExit(*pid);
   if (rc != 0) ADD_FAILURE() << argv[0] << " exited " << rc << ":\n" << ReadFile(log);
   return rc;
 }
 
-class Daemon {
- public:
-  Daemon(const std::string& model, const std::string& log, std::vector<std::string> extra = {}) {
-    log_ = log;
-    fs::remove(log);  // the port is read from this log: no line of an earlier daemon
-    std::vector<std::string> argv = {Bin("sed_daemon"), "--model", model, "--listen",
-                                     "127.0.0.1:0"};
-    argv.insert(argv.end(), extra.begin(), extra.end());
-    pid_ = Spawn(argv, log);
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
-    while (std::chrono::steady_clock::now() < deadline) {
-      const std::string text = ReadFile(log);
-      static const std::string kListening = "event=listening address=127.0.0.1:";
-      const size_t at = text.find(kListening);
-      if (at != std::string::npos) {
-        port_ = static_cast<uint16_t>(std::stoi(text.substr(at + kListening.size())));
-        return;
-      }
-      int status;
-      if (waitpid(pid_, &status, WNOHANG) == pid_) {
-        pid_ = -1;
-        break;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    ADD_FAILURE() << "sed_daemon did not start:\n" << ReadFile(log);
+// The shared daemon child (tools/daemon_process.h); null, with a test failure, when it does not
+// start.
+std::unique_ptr<DaemonProcess> StartDaemon(const std::string& model, const std::string& log,
+                                           const std::vector<std::string>& extra = {}) {
+  auto d = DaemonProcess::Start(Bin("sed_daemon"), model, extra, log, /*timeout_s=*/30);
+  if (!d.ok()) {
+    ADD_FAILURE() << d.status().ToString();
+    return nullptr;
   }
-  ~Daemon() {
-    if (pid_ > 0) {
-      kill(pid_, SIGKILL);
-      Wait(pid_);
-    }
-  }
-  uint16_t port() const { return port_; }
-  pid_t pid() const { return pid_; }
-  bool Alive() const { return pid_ > 0 && kill(pid_, 0) == 0; }
-  int Signal(int signo, bool wait) {
-    kill(pid_, signo);
-    if (!wait) return 0;
-    const int rc = Wait(pid_);
-    pid_ = -1;
-    return rc;
-  }
-  std::string Log() const { return ReadFile(log_); }
-
- private:
-  pid_t pid_ = -1;
-  uint16_t port_ = 0;
-  std::string log_;
-};
+  return std::move(*d);
+}
 
 class DaemonProcessTest : public ::testing::Test {
  protected:
@@ -198,10 +133,10 @@ void ExpectOnlineEqualsOffline(const std::string& kind, const std::string& model
                      "--interaction", id, "--out", offline},
                     log),
             0);
-  Daemon daemon(model, dir + "/" + kind + "_" + id + "_daemon.log", flags);
-  ASSERT_GT(daemon.port(), 0);
+  auto daemon = StartDaemon(model, dir + "/" + kind + "_" + id + "_daemon.log", flags);
+  ASSERT_TRUE(daemon);
   ASSERT_EQ(RunTool({Bin("sed_replay"), "--corpus", corpus, "--interaction", id, "--speed", "max",
-                     "--connect", "127.0.0.1:" + std::to_string(daemon.port()), "--out", online,
+                     "--connect", "127.0.0.1:" + std::to_string(daemon->port()), "--out", online,
                      "--quiet"},
                     log),
             0);
@@ -223,7 +158,8 @@ void ExpectOnlineEqualsOffline(const std::string& kind, const std::string& model
   EXPECT_NE(ReadFile(log).find("summary: " + std::to_string(on.rows.size()) + " decisions"),
             std::string::npos)
       << ReadFile(log);
-  EXPECT_EQ(daemon.Signal(SIGTERM, /*wait=*/true), 0);
+  daemon->Signal(SIGTERM);
+  EXPECT_EQ(daemon->Wait(), 0);
 }
 
 TEST_F(DaemonProcessTest, OnlineEqualsOfflineDnn) {
@@ -241,10 +177,11 @@ TEST_F(DaemonProcessTest, OnlineEqualsOfflineLstm) {
 }
 
 TEST_F(DaemonProcessTest, SigtermSendsGoodbyeToOpenSessions) {
-  Daemon daemon(Path("dnn.pt"), Path("sigterm.log"));
+  auto daemon = StartDaemon(Path("dnn.pt"), Path("sigterm.log"));
+  ASSERT_TRUE(daemon);
   Client c;
   std::string error;
-  ASSERT_TRUE(c.Connect("127.0.0.1", daemon.port(), 2000, &error)) << error;
+  ASSERT_TRUE(c.Connect("127.0.0.1", daemon->port(), 2000, &error)) << error;
   ASSERT_TRUE(c.Hello(testing::HelloMessage().hello(), 5000, &error)) << error;
   for (const auto& m : testing::RobotStream(0, 8, 0.1)) ASSERT_TRUE(c.Send(m, &error));
   // Wait for a decision so that the samples have been taken in.
@@ -254,7 +191,7 @@ TEST_F(DaemonProcessTest, SigtermSendsGoodbyeToOpenSessions) {
   }
   ASSERT_TRUE(m.has_decision());
   ++decisions;
-  daemon.Signal(SIGTERM, /*wait=*/false);
+  daemon->Signal(SIGTERM);
   bool shutting_down = false, goodbye = false;
   while (c.Read(&m, 5000, &error) == Client::ReadResult::kMessage) {
     decisions += m.has_decision();
@@ -264,7 +201,7 @@ TEST_F(DaemonProcessTest, SigtermSendsGoodbyeToOpenSessions) {
   EXPECT_TRUE(shutting_down);
   EXPECT_TRUE(goodbye);
   EXPECT_EQ(decisions, 15 - 11 + 1);  // blocks 0..14 closed: windows ending at 10..14
-  EXPECT_EQ(daemon.Signal(0, /*wait=*/true), 0);
+  EXPECT_EQ(daemon->Wait(), 0);
   const std::string log = ReadFile(Path("sigterm.log"));
   EXPECT_NE(log.find("event=signal signal=SIGTERM action=shutdown"), std::string::npos) << log;
   EXPECT_NE(log.find("event=stopped"), std::string::npos) << log;
@@ -273,31 +210,32 @@ TEST_F(DaemonProcessTest, SigtermSendsGoodbyeToOpenSessions) {
 TEST_F(DaemonProcessTest, SighupReloadKeepsTheOldModelWhenTheNewFileFails) {
   const std::string serve = Path("serve.pt");
   fs::copy_file(Path("dnn.pt"), serve, fs::copy_options::overwrite_existing);
-  Daemon daemon(serve, Path("sighup.log"));
+  auto daemon = StartDaemon(serve, Path("sighup.log"));
+  ASSERT_TRUE(daemon);
   std::string error;
   auto welcome_id = [&]() {
     Client c;
-    EXPECT_TRUE(c.Connect("127.0.0.1", daemon.port(), 2000, &error)) << error;
+    EXPECT_TRUE(c.Connect("127.0.0.1", daemon->port(), 2000, &error)) << error;
     EXPECT_TRUE(c.Hello(testing::HelloMessage().hello(), 5000, &error)) << error;
     return c.welcome().model_id();
   };
   const std::string dnn_id = welcome_id();
   EXPECT_EQ(dnn_id.rfind("dnn-", 0), 0u) << dnn_id;
   Client old;
-  ASSERT_TRUE(old.Connect("127.0.0.1", daemon.port(), 2000, &error));
+  ASSERT_TRUE(old.Connect("127.0.0.1", daemon->port(), 2000, &error));
   ASSERT_TRUE(old.Hello(testing::HelloMessage().hello(), 5000, &error));
 
   std::ofstream(serve, std::ios::trunc) << "not a model";
-  daemon.Signal(SIGHUP, /*wait=*/false);
-  for (int i = 0; i < 100 && daemon.Log().find("event=reload_failed") == std::string::npos; ++i) {
+  daemon->Signal(SIGHUP);
+  for (int i = 0; i < 100 && daemon->Log().find("event=reload_failed") == std::string::npos; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
-  EXPECT_NE(daemon.Log().find("event=reload_failed"), std::string::npos) << daemon.Log();
+  EXPECT_NE(daemon->Log().find("event=reload_failed"), std::string::npos) << daemon->Log();
   EXPECT_EQ(welcome_id(), dnn_id);
 
   fs::copy_file(Path("lstm.pt"), serve, fs::copy_options::overwrite_existing);
-  daemon.Signal(SIGHUP, /*wait=*/false);
-  for (int i = 0; i < 100 && daemon.Log().find("event=reload_ok") == std::string::npos; ++i) {
+  daemon->Signal(SIGHUP);
+  for (int i = 0; i < 100 && daemon->Log().find("event=reload_ok") == std::string::npos; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   EXPECT_EQ(welcome_id().rfind("lstm-", 0), 0u);
@@ -308,26 +246,27 @@ TEST_F(DaemonProcessTest, SighupReloadKeepsTheOldModelWhenTheNewFileFails) {
   int decisions = 0;
   while (old.Read(&m, 5000, &error) == Client::ReadResult::kMessage) decisions += m.has_decision();
   EXPECT_EQ(decisions, 14 - 11 + 1);
-  EXPECT_TRUE(daemon.Alive());
+  EXPECT_TRUE(daemon->Alive());
 }
 
 TEST_F(DaemonProcessTest, GarbageDoesNotDisturbTheDaemon) {
-  Daemon daemon(Path("dnn.pt"), Path("garbage.log"));
+  auto daemon = StartDaemon(Path("dnn.pt"), Path("garbage.log"));
+  ASSERT_TRUE(daemon);
   std::string error;
   for (const std::string& junk :
        {std::string("\xff\xff\xff\xff\xff\xff", 6), std::string("\x05hello", 6),
         std::string("\x80\x80\x80\x80\x04", 5), std::string(1000, '\x01')}) {
     Client c;
-    ASSERT_TRUE(c.Connect("127.0.0.1", daemon.port(), 2000, &error));
+    ASSERT_TRUE(c.Connect("127.0.0.1", daemon->port(), 2000, &error));
     ASSERT_TRUE(c.SendBytes(junk, &error));
     c.ShutdownSend();
     v1::ServerMessage m;
     while (c.Read(&m, 3000, &error) == Client::ReadResult::kMessage) {
     }
   }
-  ASSERT_TRUE(daemon.Alive());
+  ASSERT_TRUE(daemon->Alive());
   Client ok;
-  ASSERT_TRUE(ok.Connect("127.0.0.1", daemon.port(), 2000, &error));
+  ASSERT_TRUE(ok.Connect("127.0.0.1", daemon->port(), 2000, &error));
   EXPECT_TRUE(ok.Hello(testing::HelloMessage().hello(), 5000, &error)) << error;
 }
 
