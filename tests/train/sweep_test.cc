@@ -1,0 +1,112 @@
+#include "train/sweep.h"
+
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <chrono>
+#include <filesystem>
+#include <map>
+#include <set>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include "tools/daemon_process.h"
+
+namespace sed {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+std::string TrainSed() { return std::string(SED_BINARY_DIR) + "/train/train_sed"; }
+
+std::set<std::string> CellFiles(const std::string& dir) {
+  std::set<std::string> out;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind("cell_", 0) == 0 && e.path().extension() == ".json") out.insert(name);
+  }
+  return out;
+}
+
+int CountLines(const std::string& text, const std::string& needle) {
+  int n = 0;
+  std::istringstream lines(text);
+  for (std::string line; std::getline(lines, line);) n += line.find(needle) != std::string::npos;
+  return n;
+}
+
+TEST(SweepTest, ParseRangeForms) {
+  EXPECT_EQ(*ParseRange("5", "--tau"), (std::vector<double>{5}));
+  EXPECT_EQ(*ParseRange("1,2,5", "--tau"), (std::vector<double>{1, 2, 5}));
+  EXPECT_EQ(*ParseRange("0-3:1.5", "--tau"), (std::vector<double>{0, 1.5, 3}));
+  EXPECT_FALSE(ParseRange("3-1", "--tau").ok());
+  EXPECT_FALSE(ParseRange("x", "--tau").ok());
+}
+
+// A `train_sed sweep` killed (SIGKILL) after some of its cells, then run again with the same
+// flags: the finished cells are reused, byte for byte and not recomputed, the others computed, and
+// the merged table has every cell.
+TEST(SweepTest, KilledSweepResumesFromItsFinishedCells) {
+  const fs::path dir = fs::path(SED_BINARY_DIR) / "test_tmp" / "sweep_resume";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string corpus = (dir / "corpus").string(), state = (dir / "state").string();
+  const std::string log = (dir / "run.log").string();
+  {
+    auto pid = SpawnLogged({TrainSed(), "corpus", "synth", "--out", corpus, "--interactions", "4",
+                            "--duration-scale", "0.1", "--threads", "1"},
+                           log);
+    ASSERT_TRUE(pid.ok()) << pid.status().ToString();
+    ASSERT_EQ(WaitExit(*pid), 0) << ReadTextFile(log);
+  }
+  // 6 cells of a small DNN (eta 0 at 6 taus).
+  const std::vector<std::string> sweep = {
+      TrainSed(),  "sweep",     "--corpus",        corpus, "--model",       "dnn",
+      "--tau",     "0.5-3:0.5", "--eta",           "0",    "--folds",       "2",
+      "--draws",   "1",         "--max-epochs",    "3",    "--hidden1",     "8",
+      "--hidden2", "4",         "--train-threads", "1",    "--calibration", "none",
+      "--state",   state};
+  const std::string first_log = (dir / "first.log").string();
+  auto first = SpawnLogged(sweep, first_log);
+  ASSERT_TRUE(first.ok()) << first.status().ToString();
+  const auto deadline = Clock::now() + std::chrono::seconds(120);
+  while (CellFiles(state).size() < 2 && Clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ::kill(*first, SIGKILL);
+  const int rc = WaitExit(*first);
+  const std::set<std::string> done = CellFiles(state);
+  ASSERT_EQ(rc, 128 + SIGKILL) << "the sweep ended before the kill:\n" << ReadTextFile(first_log);
+  ASSERT_GE(done.size(), 2u) << ReadTextFile(first_log);
+  ASSERT_LT(done.size(), 6u) << "the kill came after the last cell";
+  std::map<std::string, std::string> bytes;
+  std::map<std::string, fs::file_time_type> mtimes;
+  for (const std::string& f : done) {
+    bytes[f] = ReadTextFile((fs::path(state) / f).string());
+    mtimes[f] = fs::last_write_time(fs::path(state) / f);
+  }
+
+  const std::string second_log = (dir / "second.log").string();
+  auto second = SpawnLogged(sweep, second_log);
+  ASSERT_TRUE(second.ok());
+  ASSERT_EQ(WaitExit(*second), 0) << ReadTextFile(second_log);
+  const std::string text = ReadTextFile(second_log);
+  EXPECT_EQ(CountLines(text, "[sweep]   reused"), static_cast<int>(done.size())) << text;
+  EXPECT_EQ(CountLines(text, "[sweep]   done:"), 6 - static_cast<int>(done.size())) << text;
+  EXPECT_EQ(CellFiles(state).size(), 6u);
+  for (const std::string& f : done) {
+    EXPECT_EQ(ReadTextFile((fs::path(state) / f).string()), bytes[f]) << f;
+    EXPECT_EQ(fs::last_write_time(fs::path(state) / f), mtimes[f]) << f << " was rewritten";
+  }
+  auto cells = LoadCells(state);
+  ASSERT_TRUE(cells.ok()) << cells.status().ToString();
+  EXPECT_EQ(cells->size(), 6u);
+  // The table printed at the end has no missing cell.
+  EXPECT_EQ(text.find("       -"), std::string::npos) << text;
+}
+
+}  // namespace
+}  // namespace sed
