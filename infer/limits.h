@@ -40,6 +40,11 @@ constexpr uint32_t kMaxSamplesPerSecond = 2000;
 // would otherwise make the daemon write an error per sample forever).
 constexpr uint32_t kMaxErrorsPerSession = 1000;
 
+// After a failed accept (EMFILE, ENFILE, ENOBUFS: out of descriptors or memory), how long the
+// daemon waits before accepting again. The waiting connection stays in the backlog, so retrying at
+// once would fail at once: a busy loop and a flood of accept_failed log lines.
+constexpr int kAcceptRetryMs = 100;
+
 // On SIGTERM/SIGINT, how long the daemon waits for the last decisions and Goodbyes to be written.
 constexpr int kShutdownGraceMs = 2'000;
 

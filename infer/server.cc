@@ -14,6 +14,7 @@ Server::Server(ServerOptions options, std::shared_ptr<const ServedModel> model)
       acceptor_(strand_),  // accept handlers and Stop run serialised
       signals_(strand_),
       grace_timer_(strand_),
+      accept_retry_timer_(strand_),
       model_(std::move(model)) {
   if (!options_.loader) {
     options_.loader = [](const std::string& path) { return LoadServedModel(path); };
@@ -79,9 +80,14 @@ void Server::DoAccept() {
 void Server::OnAccept(const boost::system::error_code& ec, tcp::socket socket) {
   if (ec == asio::error::operation_aborted || !acceptor_.is_open()) return;
   if (ec) {
-    // EMFILE and the like: log, and keep accepting (the next attempt may succeed).
-    LogEvent(LogLevel::kError, "accept_failed", {{"error", ec.message()}});
-    DoAccept();
+    // EMFILE and the like: log, and accept again after a pause (the connection waits in the
+    // backlog; an immediate retry would fail at once, in a loop).
+    LogEvent(LogLevel::kError, "accept_failed",
+             {{"error", ec.message()}, {"retry_ms", std::to_string(kAcceptRetryMs)}});
+    accept_retry_timer_.expires_after(std::chrono::milliseconds(kAcceptRetryMs));
+    accept_retry_timer_.async_wait([this](const boost::system::error_code& e) {
+      if (!e && acceptor_.is_open()) DoAccept();
+    });
     return;
   }
   std::shared_ptr<Connection> conn;
@@ -138,6 +144,7 @@ void Server::StopOnIoThread() {
   LogEvent(LogLevel::kInfo, "shutdown_begin", {{"open_sessions", std::to_string(open.size())}});
   boost::system::error_code ignored;
   acceptor_.close(ignored);
+  accept_retry_timer_.cancel();
   signals_.cancel(ignored);
   for (auto& c : open) c->Stop();
   if (open.empty()) return;

@@ -71,6 +71,7 @@ class Server {
   boost::asio::ip::tcp::acceptor acceptor_;
   boost::asio::signal_set signals_;
   boost::asio::steady_timer grace_timer_;
+  boost::asio::steady_timer accept_retry_timer_;  // after a failed accept (kAcceptRetryMs)
   uint16_t port_ = 0;
 
   mutable std::mutex mu_;  // guards model_, connections_, stopping_

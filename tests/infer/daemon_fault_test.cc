@@ -13,6 +13,7 @@
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <signal.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -357,6 +358,45 @@ TEST_F(DaemonFaultTest, SigtermUnderLoadGivesEverySessionShuttingDownAndGoodbye)
   EXPECT_EQ(CountLines(log, "event=connection_close"), kSessions) << log;
   EXPECT_EQ(CountLines(log, "event=shutdown_grace_expired"), 0) << log;
   EXPECT_NE(log.find("event=stopped"), std::string::npos) << log;
+}
+
+// The daemon out of file descriptors (its RLIMIT_NOFILE lowered to what it holds + 2, then more
+// connections than that): accept fails with EMFILE while the connection waits in the backlog. The
+// daemon must log it and retry without spinning on the CPU or flooding its log, keep serving the
+// sessions it has, and accept again once descriptors are free.
+TEST_F(DaemonFaultTest, OutOfFileDescriptorsDoesNotSpinAndRecovers) {
+  ASSERT_NO_FATAL_FAILURE(StartDaemon("emfile"));
+  const int fds0 = Stats().fds;
+  rlimit old{};
+  ASSERT_EQ(::prlimit(daemon_->pid(), RLIMIT_NOFILE, nullptr, &old), 0) << std::strerror(errno);
+  rlimit low = old;  // the soft limit only: raising a hard limit back may need a capability
+  low.rlim_cur = static_cast<rlim_t>(fds0 + 2);
+  ASSERT_EQ(::prlimit(daemon_->pid(), RLIMIT_NOFILE, &low, nullptr), 0) << std::strerror(errno);
+  std::vector<int> fds;
+  for (int i = 0; i < 6; ++i) {
+    const int fd = RawConnect(daemon_->port());  // the kernel completes the handshake
+    ASSERT_GE(fd, 0);
+    fds.push_back(fd);
+  }
+  ASSERT_TRUE(WaitFor(
+      [&] { return daemon_->Log().find("event=accept_failed") != std::string::npos; }, 3000))
+      << daemon_->Log();
+  const ProcStats a = Stats();
+  const int failed_a = CountLines(daemon_->Log(), "event=accept_failed");
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  const ProcStats b = Stats();
+  const int failed_b = CountLines(daemon_->Log(), "event=accept_failed");
+  std::printf("[emfile] in 1 s: %d accept_failed lines, %.2f s of daemon CPU\n",
+              failed_b - failed_a, b.cpu_s - a.cpu_s);
+  EXPECT_LT(failed_b - failed_a, 50) << "the daemon retries accept in a loop";
+  EXPECT_LT(b.cpu_s - a.cpu_s, 0.5) << "the daemon spins while out of descriptors";
+  // Descriptors back: every waiting connection is accepted and served.
+  ASSERT_EQ(::prlimit(daemon_->pid(), RLIMIT_NOFILE, &old, nullptr), 0) << std::strerror(errno);
+  for (int fd : fds) ::close(fd);
+  EXPECT_TRUE(
+      WaitFor([&] { return CountLines(daemon_->Log(), "event=connection_close") == 6; }, 5000))
+      << daemon_->Log();
+  ExpectServes("after-emfile");
 }
 
 }  // namespace
