@@ -1,15 +1,23 @@
 #include "models/torchscript_export.h"
 
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <random>
+#include <thread>
 
 #include "models/networks.h"
+#include "tests/scratch_mount.h"
 
 namespace sed::models {
 namespace {
@@ -205,6 +213,104 @@ TEST_F(ExportTest, FailedExportLeavesThePreviousFileIntact) {
     EXPECT_NE(ro.message().find("Permission denied"), std::string::npos);
     EXPECT_EQ(LoadTorchScript(Path("ro/model.pt"))->metadata["kind"], "dnn");
   }
+}
+
+using ::sed::testing::FileBytes;
+using ::sed::testing::ScratchMount;
+
+// The one check of FailedExportLeavesThePreviousFileIntact that root skips (permissions do not
+// stop root; a read-only filesystem does).
+TEST_F(ExportTest, ExportIntoAReadOnlyFolderFailsNamingThePathAndKeepsTheOldModel) {
+  ScratchMount ro(Path("ro"), "size=4m");
+  if (!ro.mounted()) GTEST_SKIP() << "cannot mount a tmpfs (" << ro.error() << ")";
+  auto norm = RandomNorm();
+  const std::string path = Path("ro/model.pt");
+  ASSERT_OK(ExportTorchScript(RandomModel(ModelKind::kDnn, 2), norm, {}, path));
+  const std::string before = FileBytes(path);
+  ASSERT_TRUE(ro.RemountReadOnly()) << std::strerror(errno);
+  const Status s = ExportTorchScript(RandomModel(ModelKind::kLstm, 2), norm, {}, path);
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.code(), StatusCode::kIoError);
+  EXPECT_NE(s.message().find(path), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("Read-only file system"), std::string::npos) << s.message();
+  EXPECT_EQ(FileBytes(path), before);
+  EXPECT_EQ(LoadTorchScript(path)->metadata["kind"], "dnn");
+}
+
+// A filesystem that fills up during the write (tmpfs of 1 MiB, the rest of it taken by a filler
+// file): the write fails with ENOSPC, the old model and no temporary file remain.
+TEST_F(ExportTest, ExportIntoAFullFilesystemFailsNamingThePathAndKeepsTheOldModel) {
+  ScratchMount full(Path("full"), "size=1m");
+  if (!full.mounted()) GTEST_SKIP() << "cannot mount a tmpfs (" << full.error() << ")";
+  auto norm = RandomNorm();
+  const std::string path = Path("full/model.pt");
+  ASSERT_OK(ExportTorchScript(RandomModel(ModelKind::kDnn, 2), norm, {}, path));
+  const std::string before = FileBytes(path);
+  full.Fill();
+  HyperParams big;
+  big.hidden1 = 256;  // ~0.3 MB of weights: more than the space left
+  const Status s = ExportTorchScript(RandomModel(ModelKind::kLstm, 2, big), norm, {}, path);
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.code(), StatusCode::kIoError);
+  EXPECT_NE(s.message().find(path), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("No space left on device"), std::string::npos) << s.message();
+  EXPECT_EQ(FileBytes(path), before);
+  EXPECT_EQ(LoadTorchScript(path)->metadata["kind"], "dnn");
+  EXPECT_FALSE(fs::exists(path + ".tmp"));
+}
+
+// SIGKILL at random moments of an export loop (a forked child exporting two models in turn over
+// one path): the path is never a half-written file. The first child runs until its first export is
+// in place (which also times one export); the next ones are killed at random moments within two
+// exports' time, so that the kill lands in serialising, writing, fsync or rename. After each kill
+// the path is a complete model that loads.
+TEST_F(ExportTest, KillDuringExportNeverLeavesAHalfWrittenModel) {
+  auto norm = RandomNorm();
+  HyperParams big;
+  big.hidden1 = 256;  // a few hundred KB: the write takes long enough to be hit
+  const TrainedModel models[2] = {RandomModel(ModelKind::kDnn, 4, big),
+                                  RandomModel(ModelKind::kLstm, 4, big)};
+  const std::string path = Path("killed.pt");
+  auto spawn_exporter = [&]() -> pid_t {
+    const pid_t child = ::fork();
+    if (child == 0) {
+      for (int k = 0;; ++k) (void)ExportTorchScript(models[k % 2], norm, {}, path);
+    }
+    return child;
+  };
+  auto kill_and_check = [&](pid_t child, int round) {
+    ::kill(child, SIGKILL);
+    int status = 0;
+    ::waitpid(child, &status, 0);
+    EXPECT_TRUE(WIFSIGNALED(status)) << "round " << round;
+    auto loaded = LoadTorchScript(path);
+    ASSERT_TRUE(loaded.ok()) << "round " << round << ": " << loaded.status().ToString();
+    const std::string kind = loaded->metadata["kind"];
+    EXPECT_TRUE(kind == "dnn" || kind == "lstm") << kind;
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  const pid_t first = spawn_exporter();
+  ASSERT_GE(first, 0);
+  while (!fs::exists(path) && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(30)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  const auto one_export =
+      std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now() - t0);
+  ASSERT_TRUE(fs::exists(path)) << "the exporting child wrote nothing in 30 s";
+  ASSERT_NO_FATAL_FAILURE(kill_and_check(first, 0));
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int64_t> delay_us(0, 2 * one_export.count());
+  constexpr int kRounds = 20;
+  for (int round = 1; round <= kRounds; ++round) {
+    const pid_t child = spawn_exporter();
+    ASSERT_GE(child, 0);
+    std::this_thread::sleep_for(std::chrono::microseconds(delay_us(rng)));
+    ASSERT_NO_FATAL_FAILURE(kill_and_check(child, round));
+  }
+  std::printf(
+      "[kill during export] one export %.1f ms; %d kills within 2 exports' time, every "
+      "one left a complete model\n",
+      one_export.count() / 1000.0, kRounds);
 }
 
 // Python's torch.jit.load (Debian python3-torch, same version) runs the file and agrees.

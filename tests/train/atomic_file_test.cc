@@ -1,0 +1,79 @@
+#include "train/atomic_file.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <string>
+
+#include "tests/scratch_mount.h"
+
+namespace sed {
+namespace {
+
+namespace fs = std::filesystem;
+using ::sed::testing::FileBytes;
+using ::sed::testing::ScratchMount;
+
+class AtomicFileTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("sed_atomic_file_" + std::to_string(::getpid()));
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string Path(const std::string& name) const { return (dir_ / name).string(); }
+  fs::path dir_;
+};
+
+Status WriteText(const std::string& path, const std::string& text) {
+  return WriteFileAtomically(path, [&](std::ostream& out) { out << text; });
+}
+
+TEST_F(AtomicFileTest, WritesAndReplacesWithoutLeavingATemporary) {
+  const std::string path = Path("r.csv");
+  ASSERT_TRUE(WriteText(path, "a\n").ok());
+  ASSERT_TRUE(WriteText(path, "b\n").ok());
+  EXPECT_EQ(FileBytes(path), "b\n");
+  EXPECT_FALSE(fs::exists(TempPathFor(path)));
+}
+
+TEST_F(AtomicFileTest, MissingFolderNamesThePath) {
+  const Status s = WriteText(Path("no/such/r.csv"), "x");
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.code(), StatusCode::kIoError);
+  EXPECT_NE(s.message().find("no/such/r.csv"), std::string::npos) << s.message();
+}
+
+// A result file (predictions, cv or sweep JSON) bigger than the space left: an error naming the
+// path, the previous file as it was, no temporary left.
+TEST_F(AtomicFileTest, FullFilesystemKeepsThePreviousFile) {
+  ScratchMount full(Path("full"), "size=256k");
+  if (!full.mounted()) GTEST_SKIP() << "cannot mount a tmpfs (" << full.error() << ")";
+  const std::string path = Path("full/r.csv");
+  ASSERT_TRUE(WriteText(path, "previous\n").ok());
+  full.Fill();
+  const Status s = WriteText(path, std::string(1 << 20, 'y'));
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.code(), StatusCode::kIoError);
+  EXPECT_NE(s.message().find(path), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("No space left on device"), std::string::npos) << s.message();
+  EXPECT_EQ(FileBytes(path), "previous\n");
+  EXPECT_FALSE(fs::exists(TempPathFor(path)));
+}
+
+TEST_F(AtomicFileTest, ReadOnlyFilesystemKeepsThePreviousFile) {
+  ScratchMount ro(Path("ro"), "size=256k");
+  if (!ro.mounted()) GTEST_SKIP() << "cannot mount a tmpfs (" << ro.error() << ")";
+  const std::string path = Path("ro/r.csv");
+  ASSERT_TRUE(WriteText(path, "previous\n").ok());
+  ASSERT_TRUE(ro.RemountReadOnly());
+  const Status s = WriteText(path, "new\n");
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find(path), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("Read-only file system"), std::string::npos) << s.message();
+  EXPECT_EQ(FileBytes(path), "previous\n");
+}
+
+}  // namespace
+}  // namespace sed
