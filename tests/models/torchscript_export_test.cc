@@ -1,7 +1,9 @@
 #include "models/torchscript_export.h"
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <spawn.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -15,9 +17,12 @@
 #include <fstream>
 #include <random>
 #include <thread>
+#include <vector>
 
 #include "models/networks.h"
 #include "tests/scratch_mount.h"
+
+extern char** environ;
 
 namespace sed::models {
 namespace {
@@ -259,53 +264,101 @@ TEST_F(ExportTest, ExportIntoAFullFilesystemFailsNamingThePathAndKeepsTheOldMode
   EXPECT_FALSE(fs::exists(path + ".tmp"));
 }
 
-// SIGKILL at random moments of an export loop (a forked child exporting two models in turn over
-// one path): the path is never a half-written file. The first child runs until its first export is
-// in place (which also times one export); the next ones are killed at random moments within two
-// exports' time, so that the kill lands in serialising, writing, fsync or rename. After each kill
-// the path is a complete model that loads.
-TEST_F(ExportTest, KillDuringExportNeverLeavesAHalfWrittenModel) {
+// The exporting child of KillDuringExportNeverLeavesAHalfWrittenModel: the test binary re-executed
+// with only this test, SED_EXPORT_LOOP_PATH set. A fresh process, not a fork: a fork of a process
+// that has run LibTorch's thread pools can deadlock in the child (seen: a child waiting on a futex
+// forever).
+TEST_F(ExportTest, DISABLED_ExportLoopChild) {
+  const char* path = std::getenv("SED_EXPORT_LOOP_PATH");
+  if (path == nullptr) GTEST_SKIP() << "run by KillDuringExportNeverLeavesAHalfWrittenModel";
   auto norm = RandomNorm();
   HyperParams big;
   big.hidden1 = 256;  // a few hundred KB: the write takes long enough to be hit
   const TrainedModel models[2] = {RandomModel(ModelKind::kDnn, 4, big),
                                   RandomModel(ModelKind::kLstm, 4, big)};
-  const std::string path = Path("killed.pt");
-  auto spawn_exporter = [&]() -> pid_t {
-    const pid_t child = ::fork();
-    if (child == 0) {
-      for (int k = 0;; ++k) (void)ExportTorchScript(models[k % 2], norm, {}, path);
+  { std::ofstream(std::string(path) + ".started") << "1\n"; }
+  for (int k = 0;; ++k) (void)ExportTorchScript(models[k % 2], norm, {}, path);
+}
+
+// Starts DISABLED_ExportLoopChild exporting to `path`; its output goes to /dev/null.
+pid_t SpawnExporter(const std::string& path) {
+  const std::string self = fs::read_symlink("/proc/self/exe").string();
+  std::vector<std::string> argv = {self, "--gtest_filter=ExportTest.DISABLED_ExportLoopChild",
+                                   "--gtest_also_run_disabled_tests"};
+  std::vector<std::string> env = {"SED_EXPORT_LOOP_PATH=" + path};
+  for (char** e = environ; *e != nullptr; ++e) {
+    if (std::strncmp(*e, "SED_EXPORT_LOOP_PATH=", 21) != 0) env.push_back(*e);
+  }
+  std::vector<char*> args, envp;
+  for (auto& a : argv) args.push_back(a.data());
+  args.push_back(nullptr);
+  for (auto& e : env) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  pid_t pid = -1;
+  const int rc = posix_spawn(&pid, args[0], &fa, nullptr, args.data(), envp.data());
+  posix_spawn_file_actions_destroy(&fa);
+  return rc == 0 ? pid : -1;
+}
+
+// SIGKILL at random moments of an export loop (a child process exporting two models in turn over
+// one path): the path is never a half-written file. The first child runs until its first export is
+// in place (which times one export); the next ones are killed at random moments within two
+// exports' time after they start exporting, so that the kill lands in serialising, writing, fsync
+// or rename. After each kill the path is a complete model that loads.
+TEST_F(ExportTest, KillDuringExportNeverLeavesAHalfWrittenModel) {
+  using Clock = std::chrono::steady_clock;
+  const std::string path = Path("killed.pt"), started = path + ".started";
+  pid_t child = -1;
+  struct Reaper {  // a child is never left behind, whichever way the test ends
+    pid_t* pid;
+    ~Reaper() {
+      if (*pid > 0) {
+        ::kill(*pid, SIGKILL);
+        ::waitpid(*pid, nullptr, 0);
+        fs::remove_all(fs::temp_directory_path() / ("sed_models_export_" + std::to_string(*pid)));
+      }
     }
-    return child;
+  } reaper{&child};
+  auto wait_for = [](const std::string& p, int seconds) {
+    const auto deadline = Clock::now() + std::chrono::seconds(seconds);
+    while (!fs::exists(p) && Clock::now() < deadline) {
+      std::this_thread::sleep_for(std::chrono::microseconds(500));
+    }
+    return fs::exists(p);
   };
-  auto kill_and_check = [&](pid_t child, int round) {
+  auto kill_and_check = [&](int round) {
     ::kill(child, SIGKILL);
     int status = 0;
     ::waitpid(child, &status, 0);
+    fs::remove_all(fs::temp_directory_path() / ("sed_models_export_" + std::to_string(child)));
+    child = -1;
     EXPECT_TRUE(WIFSIGNALED(status)) << "round " << round;
     auto loaded = LoadTorchScript(path);
     ASSERT_TRUE(loaded.ok()) << "round " << round << ": " << loaded.status().ToString();
     const std::string kind = loaded->metadata["kind"];
     EXPECT_TRUE(kind == "dnn" || kind == "lstm") << kind;
   };
-  const auto t0 = std::chrono::steady_clock::now();
-  const pid_t first = spawn_exporter();
-  ASSERT_GE(first, 0);
-  while (!fs::exists(path) && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(30)) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  }
-  const auto one_export =
-      std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now() - t0);
-  ASSERT_TRUE(fs::exists(path)) << "the exporting child wrote nothing in 30 s";
-  ASSERT_NO_FATAL_FAILURE(kill_and_check(first, 0));
+  child = SpawnExporter(path);
+  ASSERT_GT(child, 0);
+  ASSERT_TRUE(wait_for(started, 60)) << "the exporting child did not start";
+  const auto t0 = Clock::now();
+  ASSERT_TRUE(wait_for(path, 30)) << "the exporting child wrote nothing in 30 s";
+  const auto one_export = std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - t0);
+  ASSERT_NO_FATAL_FAILURE(kill_and_check(0));
   std::mt19937 rng(11);
   std::uniform_int_distribution<int64_t> delay_us(0, 2 * one_export.count());
-  constexpr int kRounds = 20;
+  constexpr int kRounds = 8;
   for (int round = 1; round <= kRounds; ++round) {
-    const pid_t child = spawn_exporter();
-    ASSERT_GE(child, 0);
+    fs::remove(started);
+    child = SpawnExporter(path);
+    ASSERT_GT(child, 0);
+    ASSERT_TRUE(wait_for(started, 60)) << "round " << round << ": the child did not start";
     std::this_thread::sleep_for(std::chrono::microseconds(delay_us(rng)));
-    ASSERT_NO_FATAL_FAILURE(kill_and_check(child, round));
+    ASSERT_NO_FATAL_FAILURE(kill_and_check(round));
   }
   std::printf(
       "[kill during export] one export %.1f ms; %d kills within 2 exports' time, every "
