@@ -1,10 +1,13 @@
-# Tools that are not part of the product's two binaries: replayer, benchmarks. Their shared pieces
-# are one library, sed_tools: sed_bench's fleet and saturation parts (a daemon child process,
-# simulated robots on Boost.Asio; bench_fleet.h) and the training-epoch benchmark against Python
-# PyTorch (bench_train.h, also sed_bench's part d).
+# Tools that are not part of the product's two binaries: replayer, benchmarks, soak. Their shared
+# pieces: sed_daemon_process, a sed_daemon child process (spawn, port from its log, /proc figures),
+# small on purpose because the end-to-end and fault tests (tests/infer/daemon_*_test.cc) link it too;
+# and sed_tools, sed_bench's fleet, saturation and soak parts (simulated robots on Boost.Asio;
+# bench_fleet.h) and the training-epoch benchmark against Python PyTorch (bench_train.h, part d).
+add_library(sed_daemon_process STATIC ${CMAKE_CURRENT_SOURCE_DIR}/daemon_process.cc)
+target_link_libraries(sed_daemon_process PUBLIC sed_infer)
 add_library(sed_tools STATIC ${CMAKE_CURRENT_SOURCE_DIR}/bench_fleet.cc
                              ${CMAKE_CURRENT_SOURCE_DIR}/bench_train.cc)
-target_link_libraries(sed_tools PUBLIC sed_infer PRIVATE sed_models)
+target_link_libraries(sed_tools PUBLIC sed_infer sed_daemon_process PRIVATE sed_models)
 
 file(GLOB SED_TOOL_MAINS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_main.cc)
 foreach(main ${SED_TOOL_MAINS})
