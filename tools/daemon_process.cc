@@ -91,22 +91,23 @@ StatusOr<ProcStats> ReadProcStats(pid_t pid) {
 
 StatusOr<std::unique_ptr<DaemonProcess>> DaemonProcess::Start(
     const std::string& daemon, const std::string& model, const std::vector<std::string>& extra_args,
-    const std::string& log_path, int timeout_s) {
+    const std::string& log_path, int timeout_s, const std::string& listen) {
   std::unique_ptr<DaemonProcess> d(new DaemonProcess());
   d->log_ = log_path;
   std::remove(log_path.c_str());  // the port is read from this log: no line of an earlier daemon
-  std::vector<std::string> argv = {daemon, "--model", model, "--listen", "127.0.0.1:0"};
+  std::vector<std::string> argv = {daemon, "--model", model, "--listen", listen};
   argv.insert(argv.end(), extra_args.begin(), extra_args.end());
   SED_ASSIGN_OR_RETURN(d->pid_, SpawnLogged(argv, log_path));
   // LibTorch's start-up, the model's load and the fast path's equality check take a few seconds
   // on a loaded machine.
   const auto deadline = Clock::now() + std::chrono::seconds(timeout_s);
-  static const std::string kListening = "event=listening address=127.0.0.1:";
+  const std::string listening =
+      "event=listening address=" + listen.substr(0, listen.rfind(':')) + ":";
   while (Clock::now() < deadline) {
     const std::string text = ReadTextFile(log_path);
-    const size_t at = text.find(kListening);
+    const size_t at = text.find(listening);
     if (at != std::string::npos) {
-      d->port_ = static_cast<uint16_t>(std::stoi(text.substr(at + kListening.size())));
+      d->port_ = static_cast<uint16_t>(std::stoi(text.substr(at + listening.size())));
       return d;
     }
     int status;

@@ -1,11 +1,12 @@
 #pragma once
-// A child process with stdout+stderr in a log file, and a sed_daemon child on 127.0.0.1 whose port
-// is read from its `event=listening` log line (the daemon picks it: --listen 127.0.0.1:0). One
-// implementation for everything that runs the real daemon: sed_bench's fleet, saturation and soak
-// parts (tools/bench_fleet.h) and the end-to-end and fault tests (tests/infer/daemon_*_test.cc).
-// It lives in tools/ as its own small target (sed_daemon_process, needing only infer/status.h), so
-// that the tests link it without taking sed_bench's fleet code; nothing here depends on tests/.
-// Thread-safety: a DaemonProcess is used from one thread; the free functions are reentrant.
+// A child process with stdout+stderr in a log file, and a sed_daemon child (127.0.0.1 by default)
+// whose port is read from its `event=listening` log line (the daemon picks it: --listen
+// 127.0.0.1:0). One implementation for everything that runs the real daemon: sed_bench's fleet,
+// saturation and soak parts (tools/bench_fleet.h) and the end-to-end and fault tests
+// (tests/infer/daemon_*_test.cc). It lives in tools/ as its own small target (sed_daemon_process,
+// needing only infer/status.h), so that the tests link it without taking sed_bench's fleet code;
+// nothing here depends on tests/. Thread-safety: a DaemonProcess is used from one thread; the free
+// functions are reentrant.
 
 #include <sys/types.h>
 
@@ -37,14 +38,16 @@ std::string ReadTextFile(const std::string& path);
 
 class DaemonProcess {
  public:
-  // Runs `daemon --model model --listen 127.0.0.1:0 extra_args...`, logging to log_path (removed
-  // first: the port is read from it), and waits up to timeout_s for `event=listening`. An error
-  // holds the log when the daemon exited or did not listen in time.
+  // Runs `daemon --model model --listen listen extra_args...`, logging to log_path (removed
+  // first: the port is read from it), and waits up to timeout_s for `event=listening`. listen is
+  // HOST:0 (the daemon picks the port). An error holds the log when the daemon exited or did not
+  // listen in time.
   static StatusOr<std::unique_ptr<DaemonProcess>> Start(const std::string& daemon,
                                                         const std::string& model,
                                                         const std::vector<std::string>& extra_args,
                                                         const std::string& log_path,
-                                                        int timeout_s = 60);
+                                                        int timeout_s = 60,
+                                                        const std::string& listen = "127.0.0.1:0");
   // SIGKILL and reap, unless Stop or Wait already reaped it.
   ~DaemonProcess();
   DaemonProcess(const DaemonProcess&) = delete;

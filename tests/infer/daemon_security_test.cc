@@ -6,7 +6,6 @@
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -23,8 +22,7 @@
 
 #include "infer/client.h"
 #include "tests/infer/daemon_test_util.h"
-
-extern char** environ;
+#include "tools/daemon_process.h"
 
 namespace sed {
 namespace {
@@ -39,37 +37,11 @@ std::string Bin(const std::string& name) {
   return std::string(SED_BINARY_DIR) + "/" + name;
 }
 
-// Runs argv with stdout+stderr appended to log; returns the pid.
-pid_t Spawn(const std::vector<std::string>& argv, const std::string& log) {
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-  posix_spawn_file_actions_adddup2(&fa, 1, 2);
-  std::vector<char*> args;
-  for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-  args.push_back(nullptr);
-  pid_t pid = -1;
-  const int rc = posix_spawn(&pid, args[0], &fa, nullptr, args.data(), environ);
-  posix_spawn_file_actions_destroy(&fa);
-  return rc == 0 ? pid : -1;
-}
-
-int Wait(pid_t pid) {
-  int status = 0;
-  if (waitpid(pid, &status, 0) != pid) return -1;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
-
-std::string ReadFile(const std::string& path) {
-  std::ifstream f(path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
+std::string ReadFile(const std::string& path) { return ReadTextFile(path); }
 
 int RunTool(const std::vector<std::string>& argv, const std::string& log) {
-  const pid_t pid = Spawn(argv, log);
-  return pid < 0 ? -1 : Wait(pid);
+  auto pid = SpawnLogged(argv, log);
+  return pid.ok() ? WaitExit(*pid) : -1;
 }
 
 void WriteFile(const std::string& path, const std::string& text, mode_t mode = 0600) {
@@ -78,49 +50,24 @@ void WriteFile(const std::string& path, const std::string& text, mode_t mode = 0
   ::chmod(path.c_str(), mode);
 }
 
-// A sed_daemon child; the port is read from its `event=listening` line.
+// A sed_daemon child (tools/daemon_process.h) that fails the test when it does not start.
 class Daemon {
  public:
   Daemon(const std::string& model, const std::string& log, std::vector<std::string> extra = {},
-         const std::string& listen = "127.0.0.1:0")
-      : log_(log) {
-    fs::remove(log);
-    std::vector<std::string> argv = {Bin("sed_daemon"), "--model", model, "--listen", listen};
-    argv.insert(argv.end(), extra.begin(), extra.end());
-    pid_ = Spawn(argv, log);
-    const std::string listening = "event=listening address=" + listen.substr(0, listen.rfind(':'));
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
-    while (std::chrono::steady_clock::now() < deadline) {
-      const std::string text = ReadFile(log);
-      const size_t at = text.find(listening + ":");
-      if (at != std::string::npos) {
-        port_ = static_cast<uint16_t>(std::stoi(text.substr(at + listening.size() + 1)));
-        return;
-      }
-      int status;
-      if (waitpid(pid_, &status, WNOHANG) == pid_) {
-        pid_ = -1;
-        break;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    ADD_FAILURE() << "sed_daemon did not start:\n" << ReadFile(log);
-  }
-  ~Daemon() {
-    if (pid_ > 0) {
-      kill(pid_, SIGKILL);
-      Wait(pid_);
+         const std::string& listen = "127.0.0.1:0") {
+    auto d = DaemonProcess::Start(Bin("sed_daemon"), model, extra, log, /*timeout_s=*/20, listen);
+    if (d.ok()) {
+      daemon_ = std::move(*d);
+    } else {
+      ADD_FAILURE() << "sed_daemon did not start: " << d.status().ToString();
     }
   }
-  uint16_t port() const { return port_; }
-  int Stop() {
-    kill(pid_, SIGTERM);
-    const int rc = Wait(pid_);
-    pid_ = -1;
-    return rc;
+  uint16_t port() const { return daemon_ ? daemon_->port() : 0; }
+  int Stop() { return daemon_ ? daemon_->Stop() : -1; }
+  void Hup() const {
+    if (daemon_) daemon_->Signal(SIGHUP);
   }
-  void Hup() const { kill(pid_, SIGHUP); }
-  std::string Log() const { return ReadFile(log_); }
+  std::string Log() const { return daemon_ ? daemon_->Log() : ""; }
   // Waits until the log holds `what` (true) or 5 s pass.
   bool WaitForLog(const std::string& what) const {
     for (int i = 0; i < 100; ++i) {
@@ -131,9 +78,7 @@ class Daemon {
   }
 
  private:
-  std::string log_;
-  pid_t pid_ = -1;
-  uint16_t port_ = 0;
+  std::unique_ptr<DaemonProcess> daemon_;
 };
 
 class DaemonSecurityTest : public ::testing::Test {
