@@ -365,6 +365,13 @@ TEST_F(DaemonFaultTest, SigtermUnderLoadGivesEverySessionShuttingDownAndGoodbye)
 // daemon must log it and retry without spinning on the CPU or flooding its log, keep serving the
 // sessions it has, and accept again once descriptors are free.
 TEST_F(DaemonFaultTest, OutOfFileDescriptorsDoesNotSpinAndRecovers) {
+#if defined(__SANITIZE_ADDRESS__)
+  // The sanitizer runtime needs descriptors of its own: UBSan's vptr check tests whether memory is
+  // readable by writing it to a pipe, and with no descriptor left it reports a false "invalid vptr"
+  // in Asio's accept completion and (halt_on_error) stops the daemon. The check is meaningless
+  // there; the Release suite runs it.
+  GTEST_SKIP() << "out of descriptors, the sanitizer runtime itself fails (tools/test.sh runs this)";
+#endif
   ASSERT_NO_FATAL_FAILURE(StartDaemon("emfile"));
   const int fds0 = Stats().fds;
   rlimit old{};
