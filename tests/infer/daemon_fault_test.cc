@@ -370,7 +370,8 @@ TEST_F(DaemonFaultTest, OutOfFileDescriptorsDoesNotSpinAndRecovers) {
   // readable by writing it to a pipe, and with no descriptor left it reports a false "invalid vptr"
   // in Asio's accept completion and (halt_on_error) stops the daemon. The check is meaningless
   // there; the Release suite runs it.
-  GTEST_SKIP() << "out of descriptors, the sanitizer runtime itself fails (tools/test.sh runs this)";
+  GTEST_SKIP()
+      << "out of descriptors, the sanitizer runtime itself fails (tools/test.sh runs this)";
 #endif
   ASSERT_NO_FATAL_FAILURE(StartDaemon("emfile"));
   const int fds0 = Stats().fds;
