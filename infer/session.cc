@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "infer/features.h"
+#include "infer/frame_codec.h"
 #include "infer/version.h"
 
 namespace sed {
@@ -14,21 +15,19 @@ namespace {
 constexpr size_t kKeepParsedFrameBytes = 16 * 1024;
 
 // True when payload is exactly one ClientMessage.samples field (field 2, length-delimited: tag
-// 0x12) spanning the whole payload; *inner is where the Samples bytes start.
+// 0x12) spanning the whole payload; *inner is where the Samples bytes start. What follows the tag
+// is a varint32 length and that many bytes: the wire framing's own shape, so DecodeFrame reads it.
 bool IsSamplesOnly(const uint8_t* payload, size_t size, size_t* inner) {
   constexpr uint8_t kSamplesTag = (v1::ClientMessage::kSamplesFieldNumber << 3) | 2;
   if (size < 2 || payload[0] != kSamplesTag) return false;
-  uint64_t length = 0;
-  size_t i = 1;
-  for (int shift = 0; i < size && shift < 35; ++i, shift += 7) {
-    length |= static_cast<uint64_t>(payload[i] & 0x7f) << shift;
-    if ((payload[i] & 0x80) == 0) {
-      ++i;
-      *inner = i;
-      return length == size - i;
-    }
+  Frame field;
+  std::string unused;
+  if (DecodeFrame(payload + 1, payload + size, &field, &unused, static_cast<uint32_t>(size)) !=
+      DecodeResult::kGood) {
+    return false;
   }
-  return false;
+  *inner = static_cast<size_t>(field.payload - payload);
+  return 1 + field.consumed == size;
 }
 
 int64_t SteadyNowUs() {

@@ -352,8 +352,11 @@ void ConnectAll(std::vector<std::unique_ptr<PeerT>>* peers, const tcp::endpoint&
 class Robot : public Peer {
  public:
   Robot(asio::io_context& io, int index, int64_t messages, std::atomic<int64_t>* decisions)
-      : Peer(io, index), timer_(socket().get_executor()), messages_(messages),
-        sent_us_(static_cast<size_t>(messages), 0), decisions_total_(decisions) {}
+      : Peer(io, index),
+        timer_(socket().get_executor()),
+        messages_(messages),
+        sent_us_(static_cast<size_t>(messages), 0),
+        decisions_total_(decisions) {}
 
   // Streams message m at first_send + m * 100 ms (first_send: start + phase + 100 ms).
   void Stream(Clock::time_point first_send) {
@@ -375,8 +378,7 @@ class Robot : public Peer {
       decisions_total_->fetch_add(1, std::memory_order_relaxed);
       // Block [t, t + 0.5) closed with the sample at t + 0.5, the first of message 10 (t + 0.5 -
       // kBaseT); a block closed by EndSession has no sending time.
-      const int64_t closing =
-          std::llround((m.decision().t() + 0.5 - kBaseT) * kMessagesPerSecond);
+      const int64_t closing = std::llround((m.decision().t() + 0.5 - kBaseT) * kMessagesPerSecond);
       if (closing >= 0 && closing < next_ && sent_us_[closing] > 0) {
         latency_us.push_back(static_cast<int32_t>(now_us - sent_us_[closing]));
         server_us.push_back(static_cast<int32_t>(m.decision().server_us()));
@@ -526,6 +528,13 @@ std::string LogField(const std::string& line, const std::string& key) {
   return line.substr(begin, end == std::string::npos ? std::string::npos : end - begin);
 }
 
+// Decisions a fleet of robots each sending `messages` messages must get: 5 messages per block (the
+// last one closed by EndSession), one decision per closed block once a window is full.
+int64_t ExpectedDecisions(int robots, int64_t messages, int window_blocks) {
+  const int64_t blocks = (messages + 4) / 5;
+  return static_cast<int64_t>(robots) * std::max<int64_t>(0, blocks - window_blocks + 1);
+}
+
 }  // namespace
 
 int SamplesPerMessage() { return static_cast<int>(Templates().samples()); }
@@ -548,9 +557,7 @@ StatusOr<FleetResult> RunFleet(const FleetOptions& o) {
   FleetResult r;
   r.robots = o.robots;
   r.rss_idle_mb = static_cast<double>(idle.rss_kib) / 1024.0;
-  const int64_t blocks = (messages + 4) / 5;  // 5 messages per block, the last closed by EndSession
-  r.expected_decisions =
-      static_cast<int64_t>(o.robots) * std::max<int64_t>(0, blocks - o.window_blocks + 1);
+  r.expected_decisions = ExpectedDecisions(o.robots, messages, o.window_blocks);
 
   std::atomic<int64_t> decisions{0};
   Latch latch;
@@ -563,8 +570,9 @@ StatusOr<FleetResult> RunFleet(const FleetOptions& o) {
   const tcp::endpoint ep(asio::ip::make_address("127.0.0.1"), o.port);
   ConnectAll(&robots, ep, &latch, &next);
   const int n = o.robots;
-  const bool all_in = latch.WaitUntil(Clock::now() + std::chrono::seconds(120),
-                                      [n](int welcomed, int finished) { return welcomed + finished >= n; });
+  const bool all_in =
+      latch.WaitUntil(Clock::now() + std::chrono::seconds(120),
+                      [n](int welcomed, int finished) { return welcomed + finished >= n; });
   if (!all_in) return Status::Internal("robots not connected and welcomed within 120 s");
 
   // Robot i starts its clock 0.5 (1 - i / N) s after `start`: the robots' blocks close at
@@ -573,8 +581,9 @@ StatusOr<FleetResult> RunFleet(const FleetOptions& o) {
   const Clock::time_point start = Clock::now() + std::chrono::milliseconds(200);
   for (auto& robot : robots) {
     const double delay = 0.5 * (1.0 - static_cast<double>(robot->index()) / o.robots);
-    robot->Stream(start + std::chrono::milliseconds(100) +
-                  std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(delay)));
+    robot->Stream(
+        start + std::chrono::milliseconds(100) +
+        std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(delay)));
   }
   auto at = [&](double s) {
     return start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
@@ -662,10 +671,7 @@ StatusOr<SoakResult> RunSoak(const SoakOptions& o) {
   const tcp::endpoint ep(asio::ip::make_address("127.0.0.1"), o.port);
   for (int64_t sent = 0; sent < total_messages; sent += round_messages) {
     const int64_t messages = std::min(round_messages, total_messages - sent);
-    const int64_t blocks =
-        (messages + 4) / 5;  // 5 messages per block, the last closed by EndSession
-    r.expected_decisions +=
-        static_cast<int64_t>(o.robots) * std::max<int64_t>(0, blocks - o.window_blocks + 1);
+    r.expected_decisions += ExpectedDecisions(o.robots, messages, o.window_blocks);
     ++r.rounds;
     r.sessions += o.robots;
     std::atomic<int64_t> decisions{0};
@@ -781,8 +787,8 @@ StatusOr<SaturationResult> RunSaturation(const SaturationOptions& o) {
     if (p->failed() || !p->done()) {
       ++r.failed_connections;
       if (r.first_failure.empty()) {
-        r.first_failure =
-            p->failed() ? p->failure() : "connection " + std::to_string(p->index()) + ": no goodbye";
+        r.first_failure = p->failed() ? p->failure()
+                                      : "connection " + std::to_string(p->index()) + ": no goodbye";
       }
     }
   }
