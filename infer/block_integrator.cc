@@ -41,9 +41,26 @@ Block BlockIntegrator::Emit(int64_t index, const Accumulator* acc) const {
   return block;
 }
 
+bool BlockIntegrator::CanOpenBefore(int64_t index) const {
+  return started_ && !emitted_ && index < next_block_ &&
+         static_cast<double>(index + 1) * kBlockSeconds + options_.lateness_seconds > clock_;
+}
+
+bool BlockIntegrator::IsLate(const Sample& sample) const {
+  if (!started_ || !std::isfinite(sample.t) || std::fabs(sample.t) > kMaxTimestampSeconds) {
+    return false;
+  }
+  const int s = StreamIndex(sample.stream);
+  // A stream going back in time is the sender's bug, an error of its own in Add, not lateness.
+  if (s < 0 || s >= kNumStreams || (seen_[s] && sample.t < last_t_[s])) return false;
+  const int64_t index = BlockIndexOf(sample.t);
+  return index < next_block_ && !CanOpenBefore(index);
+}
+
 void BlockIntegrator::CloseUpTo(double watermark, std::vector<Block>* closed) {
   // Block b closes when watermark >= (b + 1) * kBlockSeconds.
   while (static_cast<double>(next_block_ + 1) * kBlockSeconds <= watermark) {
+    emitted_ = true;
     if (open_.empty()) {
       closed->push_back(Emit(next_block_, nullptr));
     } else {
@@ -71,6 +88,12 @@ Status BlockIntegrator::Add(const Sample& sample, std::vector<Block>* closed) {
       return Status::OutOfRange(std::string("stream ") + info.name + " went back in time: t=" +
                                 std::to_string(sample.t) + " after t=" +
                                 std::to_string(last_t_[s]));
+    }
+    if (index < next_block_ && CanOpenBefore(index)) {
+      // Nothing emitted yet and this block would still be open: a lagging stream's first samples
+      // may start before the first sample seen, as they do in the merged offline order.
+      open_.insert(open_.begin(), static_cast<size_t>(next_block_ - index), Accumulator());
+      next_block_ = index;
     }
     if (index < next_block_) {
       return Status::OutOfRange(
@@ -115,6 +138,7 @@ Status BlockIntegrator::Add(const Sample& sample, std::vector<Block>* closed) {
 
 void BlockIntegrator::Finish(std::vector<Block>* closed) {
   while (!open_.empty()) {
+    emitted_ = true;
     closed->push_back(Emit(next_block_, &open_.front()));
     open_.pop_front();
     ++next_block_;

@@ -10,9 +10,12 @@
 //
 // Watermark: the integrator's clock is the largest timestamp seen on any stream. Block b, covering
 // [b*0.5, (b+1)*0.5), closes as soon as that clock reaches (b+1)*0.5 + lateness; Finish() closes the
-// rest. A sample older than the last closed block's end is rejected (kOutOfRange), as is a sample
-// older than its own stream's previous one: offline callers feed samples sorted by time, online ones
-// must send each stream in order and may delay a stream by at most `lateness_seconds`.
+// rest. A sample older than the last closed block's end is late and rejected (kOutOfRange; IsLate
+// says so beforehand), as is a sample older than its own stream's previous one: offline callers feed
+// samples sorted by time, online ones must send each stream in order and may delay a stream by at
+// most `lateness_seconds`. Until the first block is emitted, a sample that is not late may open
+// blocks before the first one seen (a lagging stream's first samples), so that any interleaving
+// within the lateness gives the blocks of the merged order, bit for bit.
 // Blocks are emitted contiguously (an index with no sample at all gives an all-missing block).
 // Thread-safety: none; one integrator per interaction or session.
 
@@ -47,6 +50,7 @@ class BlockIntegrator {
  public:
   struct Options {
     double lateness_seconds = 0.0;  // how long a block stays open after the clock passes its end
+                                    // (offline: 0; the daemon: the session's lateness)
   };
   BlockIntegrator() : BlockIntegrator(Options{}) {}
   explicit BlockIntegrator(Options options);
@@ -54,6 +58,10 @@ class BlockIntegrator {
   // Adds one sample. REQUIRES: the sample passed ValidateSample (its values are finite where not
   // masked). Appends the blocks this sample closes, in order, to *closed. On error nothing changes.
   Status Add(const Sample& sample, std::vector<Block>* closed);
+
+  // True when Add would reject the sample as arriving after its block closed. A sample with a bad
+  // timestamp, or older than its own stream's previous one, is not late (Add rejects it for that).
+  bool IsLate(const Sample& sample) const;
 
   // Closes every open block (end of session or file) and appends them to *closed.
   void Finish(std::vector<Block>* closed);
@@ -71,11 +79,13 @@ class BlockIntegrator {
     std::array<uint16_t, kNumStreams> samples{};
   };
   Accumulator& AccumulatorFor(int64_t index);
+  bool CanOpenBefore(int64_t index) const;
   void CloseUpTo(double watermark, std::vector<Block>* closed);
   Block Emit(int64_t index, const Accumulator* acc) const;
 
   Options options_;
   bool started_ = false;
+  bool emitted_ = false;  // a block has been emitted: the first block is fixed
   double clock_ = 0;                          // largest timestamp seen
   std::array<double, kNumStreams> last_t_{};  // per stream, for the in-order check
   std::array<bool, kNumStreams> seen_{};

@@ -34,7 +34,7 @@ Connection::Connection(boost::asio::ip::tcp::socket socket, uint64_t id, ModelSo
       stall_timer_(socket_.get_executor()),
       id_(id),
       options_(std::move(options)),
-      session_(std::move(models), options_.session),
+      session_(std::move(models), WithLateLog(options_.session)),
       on_closed_(std::move(on_closed)) {
   read_size_ = kReadChunk;
   boost::system::error_code ec;
@@ -45,6 +45,20 @@ Connection::Connection(boost::asio::ip::tcp::socket socket, uint64_t id, ModelSo
     socket_.set_option(
         boost::asio::socket_base::send_buffer_size(options_.socket_send_buffer_bytes), ec);
   }
+}
+
+SessionOptions Connection::WithLateLog(SessionOptions options) {
+  // Called by session_ only, on this connection's strand, while the connection exists.
+  options.on_late = [this](uint64_t samples_late, const std::string& last) {
+    LogEvent(LogLevel::kWarn, "late_samples",
+             {{"conn", std::to_string(id_)},
+              {"robot", session_.robot_id()},
+              {"session", session_.session_id()},
+              {"samples_late", std::to_string(samples_late)},
+              {"lateness_s", std::to_string(session_.lateness_seconds())},
+              {"last", last}});
+  };
+  return options;
 }
 
 void Connection::Start() {
@@ -330,6 +344,7 @@ void Connection::CloseNow(const std::string& reason) {
             {"frames", std::to_string(session_.frames())},
             {"samples", std::to_string(session_.samples_received())},
             {"rejected", std::to_string(session_.samples_rejected())},
+            {"late", std::to_string(session_.samples_late())},
             {"decisions", std::to_string(session_.decisions_sent())},
             {"errors", std::to_string(session_.errors_sent())},
             {"unsent", std::to_string(queued())},

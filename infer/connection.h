@@ -53,6 +53,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
   uint64_t id() const { return id_; }
 
  private:
+  // options with on_late logging this connection's late samples (rate-limited by the session).
+  SessionOptions WithLateLog(SessionOptions options);
   // TLS: the handshake, then `then`; plain TCP: `then` at once.
   void Handshake(std::function<void()> then);
   void DoRead();

@@ -7,6 +7,8 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
+#include <nlohmann/json_fwd.hpp>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -67,6 +69,67 @@ enum : int {
 };
 }  // namespace feat
 static_assert(feat::kCount == kNumRawFeatures, "48 raw features");
+
+// How a tool's raw value becomes a model input (the one transform, applied by the CSV parsers and
+// by the daemon's session alike): kNone keeps it, kDivide divides it by `divisor` (OpenFace's AU
+// intensities 0-5 -> [0, 1], as the paper states), kLog takes ln(max(x, kLogFloor)).
+enum class Transform : uint8_t { kNone, kDivide, kLog };
+constexpr double kLogFloor = 1e-10;
+// "none", "divide", "log".
+const char* TransformName(Transform t);
+
+// One of the 48 raw features as a robot sends it: its stream, its model name, the column of the
+// source tool's output that carries it, the unit of that column, and the default transform.
+struct RawFeatureInfo {
+  StreamId stream;
+  const char* name;    // model name, RawFeatureNames()[i]
+  const char* column;  // source tool's column: "AU12_r", "gaze_angle_x", "pcm_loudness_sma"
+  const char* unit;    // what the robot sends: "rad", "m", "OpenFace intensity 0-5", ...
+  Transform transform;
+  double divisor;  // kDivide only
+};
+// The protocol's table, in model order (docs/daemon.md, "What a robot sends").
+const std::array<RawFeatureInfo, kNumRawFeatures>& RawFeatureTable();
+
+// The mapping a model was trained with, from each raw feature's source column to its model input.
+// The default is RawFeatureTable(); a corpus may name other openSMILE columns (train/stream_csv.h
+// OpenSmileMapping), and the exported model records the mapping it saw (ModelInfo), so that the
+// daemon applies exactly the transforms training applied. Thread-safety: a value.
+struct Sample;
+struct FeatureInput {
+  std::string column;
+  Transform transform = Transform::kNone;
+  double divisor = 1.0;
+  bool operator==(const FeatureInput& o) const {
+    return column == o.column && transform == o.transform && divisor == o.divisor;
+  }
+};
+class InputMapping {
+ public:
+  static InputMapping Default();
+  // The same columns with every transform kNone: what reads a tool's values as they are (a robot
+  // simulator replaying files).
+  InputMapping Untransformed() const;
+
+  const FeatureInput& operator[](int feature) const { return inputs_[feature]; }
+  FeatureInput& at(int feature) { return inputs_[feature]; }
+
+  // The one transform from a tool's value to model space. REQUIRES: 0 <= feature < 48, raw finite.
+  // The result may be non-finite only for kDivide by a tiny divisor (never in the table).
+  float ToModel(int feature, float raw) const;
+  // A sample's values in place (all of them, masked or not: a masked value is ignored later).
+  // InvalidArgument naming the feature when a result is not finite.
+  Status ToModel(Sample* sample) const;
+
+  // [{"feature", "column", "transform", "divisor"}] x48 in model order.
+  nlohmann::json ToJson() const;
+  // The reverse; an error names the entry and what was expected.
+  static StatusOr<InputMapping> FromJson(const nlohmann::json& j);
+  bool operator==(const InputMapping& o) const { return inputs_ == o.inputs_; }
+
+ private:
+  std::array<FeatureInput, kNumRawFeatures> inputs_;
+};
 
 // Largest |t| a sample may carry, in seconds. A finite timestamp beyond it (1e300 is finite) would
 // give a block index that does not fit in int64 (BlockIndexOf: undefined behaviour, found by

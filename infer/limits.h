@@ -50,6 +50,15 @@ constexpr int kSlowReaderTimeoutMs = 10'000;
 // robot topics 10 Hz, dialog events).
 constexpr uint32_t kMaxSamplesPerSecond = 2000;
 
+// How long a block stays open for late streams (Hello.lateness_s, --lateness-s). The default covers
+// OpenFace's usual 100-300 ms behind the microphone; the bound keeps the open blocks of a session
+// (and the delay of its decisions) bounded. A sample later than the lateness is dropped and
+// counted (Goodbye.samples_late), with no error message and never closing the session.
+constexpr double kDefaultLatenessSeconds = 0.5;
+constexpr double kMaxLatenessSeconds = 5.0;
+// At most one log line per session per this long about its late samples.
+constexpr int kLateLogIntervalMs = 10'000;
+
 // Non-fatal errors a session may cause before it is closed (a client stuck in a loop of bad samples
 // would otherwise make the daemon write an error per sample forever).
 constexpr uint32_t kMaxErrorsPerSession = 1000;

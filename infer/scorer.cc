@@ -63,6 +63,7 @@ StatusOr<std::shared_ptr<const ServedModel>> LoadServedModel(const std::string& 
   served->path = path;
   served->spec = loaded.spec;
   served->threshold = loaded.threshold;
+  served->input = loaded.input;
   // TorchScript is loaded in every case: it is the reference the fast path is checked against,
   // and what is served when the fast path is refused.
   auto torchscript = std::make_shared<TorchScriptScorer>(loaded);  // shares the module

@@ -14,6 +14,7 @@
 #include <mutex>
 #include <string>
 
+#include "infer/features.h"
 #include "infer/serving_model.h"
 #include "infer/status.h"
 #include "infer/window.h"
@@ -64,6 +65,7 @@ struct ServedModel {
   std::string scorer_name;  // Scorer::name(), for the logs
   WindowSpec spec;
   double threshold = 0.5;
+  InputMapping input = InputMapping::Default();  // raw tool values -> model inputs
   std::shared_ptr<Scorer> scorer;
 };
 

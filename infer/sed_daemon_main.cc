@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   std::string auth_token_file;
   sed::TlsServerFiles tls;
   double idle_timeout_s = sed::kDefaultIdleTimeoutMs / 1000.0;
+  double lateness_s = sed::kDefaultLatenessSeconds;
   bool info = false;
   std::string scorer = "auto";
   app.add_option("--model", model_path, "Exported model (train_sed fit --out FILE.pt)");
@@ -51,6 +52,13 @@ int main(int argc, char** argv) {
                  "Mutual TLS: clients must present a certificate signed by a CA of this PEM file");
   app.add_option("--idle-timeout-s", idle_timeout_s, "Close a session silent for this long")
       ->check(CLI::Range(0.05, 86400.0))
+      ->capture_default_str();
+  app.add_option("--lateness-s", lateness_s,
+                 "How long a 500 ms block stays open for a lagging stream (OpenFace behind the "
+                 "microphone); decisions come this much later; a later sample is dropped and "
+                 "counted. A session's Hello.lateness_s may ask for 0 to " +
+                     std::to_string(static_cast<int>(sed::kMaxLatenessSeconds)) + " s")
+      ->check(CLI::Range(0.0, sed::kMaxLatenessSeconds))
       ->capture_default_str();
   app.add_option("--scorer", scorer,
                  "auto: the Eigen fast path when it reads the model and equals TorchScript on test "
@@ -129,6 +137,7 @@ int main(int argc, char** argv) {
   // A reload (SIGHUP) uses the same scorer choice.
   options.loader = [c = *choice](const std::string& path) { return sed::LoadServedModel(path, c); };
   options.connection.session.idle_timeout_ms = static_cast<uint32_t>(idle_timeout_s * 1000);
+  options.connection.session.lateness_seconds = lateness_s;
   std::unique_ptr<sed::Server> server;
   sed::Status s = sed::Server::Create(options, *model, &server);
   if (!s.ok()) {

@@ -65,6 +65,7 @@ void Server::Run() {
               {"max_sessions", std::to_string(options_.max_sessions)},
               {"max_sessions_per_peer", std::to_string(options_.max_sessions_per_peer)},
               {"idle_timeout_ms", std::to_string(options_.connection.session.idle_timeout_ms)},
+              {"lateness_s", std::to_string(options_.connection.session.lateness_seconds)},
               {"auth", options_.connection.session.auth_token.empty() ? "none" : "token"},
               {"tls", !options_.connection.tls               ? "off"
                       : options_.tls_files.client_ca.empty() ? "on"

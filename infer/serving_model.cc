@@ -43,6 +43,15 @@ StatusOr<ServingModel> LoadServingModel(const std::string& path) {
     }
     SED_ASSIGN_OR_RETURN(m.spec, MakeWindowSpec(meta.at("tau").get<double>(), meta.at("eta").get<double>()));
     m.threshold = meta.at("threshold").get<double>();
+    if (!meta.contains("input")) {
+      return Status::InvalidArgument(
+          path + ": metadata.json has no 'input' (the tools' columns and transforms): written by "
+                 "a sedmon before raw tool values were the protocol; export it again with "
+                 "train_sed fit");
+    }
+    StatusOr<InputMapping> input = InputMapping::FromJson(meta.at("input"));
+    if (!input.ok()) return input.status().WithContext(path + ": metadata.json");
+    m.input = std::move(*input);
     m.kind = meta.at("kind").get<std::string>();
     m.id = m.kind + "-tau" + Trim(meta.at("tau").get<double>()) + "-eta" +
            Trim(meta.at("eta").get<double>());

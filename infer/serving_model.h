@@ -6,6 +6,7 @@
 
 #include <string>
 
+#include "infer/features.h"
 #include "infer/model_file.h"
 #include "infer/status.h"
 #include "infer/window.h"
@@ -16,6 +17,7 @@ struct ServingModel {
   LoadedModel loaded;
   WindowSpec spec;
   double threshold = 0.5;  // p_sed >= threshold -> label 1
+  InputMapping input;      // the tools' columns and the transforms the model was trained with
   std::string kind;        // lr, dnn, gru, lstm
   std::string id;          // "<kind>-tau<tau>-eta<eta>-<corpus fingerprint>"
 

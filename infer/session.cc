@@ -64,12 +64,19 @@ std::string Quoted(const std::string& s) {
 
 }  // namespace
 
-void FillSchema(v1::Welcome* welcome) {
+void FillSchema(const InputMapping& input, v1::Welcome* welcome) {
   for (StreamId id : kAllStreams) {
     const StreamInfo& info = GetStreamInfo(id);
     v1::StreamSchema* s = welcome->add_schema();
     s->set_stream(static_cast<v1::Stream>(static_cast<int>(id)));
-    for (int i = 0; i < info.width; ++i) s->add_values(RawFeatureNames()[info.first_feature + i]);
+    for (int i = 0; i < info.width; ++i) {
+      const int f = info.first_feature + i;
+      s->add_values(RawFeatureNames()[f]);
+      s->add_source_columns(input[f].column);
+      // A column other than the table's (another openSMILE config) is in that tool's own unit.
+      s->add_units(input[f].column == RawFeatureTable()[f].column ? RawFeatureTable()[f].unit
+                                                                  : "as the tool writes it");
+    }
   }
 }
 
@@ -167,6 +174,19 @@ void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* ou
           "unknown model", out);
     return;
   }
+  double lateness = options_.lateness_seconds;
+  if (hello.has_lateness_s()) {
+    lateness = hello.lateness_s();
+    if (!(lateness >= 0 && lateness <= options_.max_lateness_seconds)) {
+      Close(v1::Error::BAD_MESSAGE,
+            where + "hello.lateness_s is " + Num(lateness) + ": expected 0 to " +
+                Num(options_.max_lateness_seconds) + " s (Welcome.limits.max_lateness_s)",
+            "bad lateness", out);
+      return;
+    }
+  }
+  lateness_ = lateness;
+  integrator_ = BlockIntegrator(BlockIntegrator::Options{lateness});
   model_ = std::move(model);
   robot_id_ = hello.robot_id();
   session_id_ = hello.session_id();
@@ -181,12 +201,14 @@ void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* ou
   w->set_eta(model_->spec.eta);
   w->set_block_seconds(kBlockSeconds);
   w->set_threshold(model_->threshold);
-  FillSchema(w);
+  FillSchema(model_->input, w);
+  w->set_lateness_s(lateness_);
   v1::Limits* l = w->mutable_limits();
   l->set_max_frame_bytes(options_.max_frame_bytes);
   l->set_idle_timeout_ms(options_.idle_timeout_ms);
   l->set_max_queued_messages(options_.max_queued_messages);
   l->set_max_samples_per_second(options_.max_samples_per_second);
+  l->set_max_lateness_s(options_.max_lateness_seconds);
   w->set_daemon_version(Version());
 }
 
@@ -260,6 +282,16 @@ void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
     s.t = in.t();
     std::copy(in.values().begin(), in.values().end(), s.values.begin());
     s.missing_mask = in.missing_mask();
+    if (integrator_.IsLate(s)) {
+      CountLate(in, info);
+      continue;
+    }
+    // The robot sends its tools' values; the model takes them through the transforms training
+    // applied (AU / 5, logs), by the same function.
+    if (Status mapped = model_->input.ToModel(&s); !mapped.ok()) {
+      reject(v1::Error::BAD_SAMPLE, mapped.message());
+      continue;
+    }
     Status added = integrator_.Add(s, &closed_blocks_);
     if (!added.ok()) {
       reject(v1::Error::BAD_SAMPLE, added.message());
@@ -267,6 +299,27 @@ void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
     }
     EmitDecisions(received_us, out);
   }
+}
+
+void Session::CountLate(const v1::Sample& in, const StreamInfo& info) {
+  ++samples_rejected_;
+  ++samples_late_;
+  if (!options_.on_late) return;
+  last_late_ = std::string("stream ") + info.name + " t=" + Num(in.t()) + " after blocks before t=" +
+               Num(static_cast<double>(integrator_.next_block()) * kBlockSeconds) + " closed";
+  const int64_t now = options_.now_us();
+  if (late_reported_us_ != INT64_MIN &&
+      now - late_reported_us_ < int64_t{options_.late_log_interval_ms} * 1000) {
+    return;  // counted; the next report (or the Goodbye) carries it
+  }
+  late_reported_us_ = now;
+  ReportLate();
+}
+
+void Session::ReportLate() {
+  if (!options_.on_late || samples_late_ == samples_late_reported_) return;
+  samples_late_reported_ = samples_late_;
+  options_.on_late(samples_late_, last_late_);
 }
 
 void Session::OnEnd(int64_t received_us, std::vector<v1::ServerMessage>* out) {
@@ -344,7 +397,9 @@ void Session::Close(v1::Error::Code code, const std::string& message, const std:
 }
 
 void Session::Goodbye(const std::string& reason, std::vector<v1::ServerMessage>* out) {
+  ReportLate();
   v1::Goodbye* g = out->emplace_back().mutable_goodbye();
+  g->set_samples_late(samples_late_);
   g->set_decisions_sent(decisions_sent_);
   g->set_samples_received(samples_received_);
   g->set_samples_rejected(samples_rejected_);

@@ -5,9 +5,11 @@
 // without a network (tests/infer/session_test.cc).
 //
 //   Hello -> Welcome (the current model is fixed for the session's lifetime, so a reload never
-//   changes the window or threshold a client was told about); Samples -> ValidateSample ->
-//   BlockIntegrator::Add -> WindowAssembler -> one Decision per closed block once a window is full;
-//   EndSession -> the open blocks are closed, their Decisions, then Goodbye.
+//   changes the window or threshold a client was told about); Samples (raw tool values) ->
+//   ValidateSample -> the model's InputMapping::ToModel (the transforms training applied) ->
+//   BlockIntegrator::Add (with the session's lateness) -> WindowAssembler -> one Decision per closed
+//   block once a window is full; EndSession -> the open blocks are closed, their Decisions, then
+//   Goodbye. A sample later than the lateness is dropped and counted, never an error.
 //
 // Errors name the frame (1-based count of the client's messages), the sample index, the stream and
 // the field. Only what makes going on impossible is fatal (a bad version, token or model name, a
@@ -36,7 +38,17 @@ struct SessionOptions {
   uint32_t max_samples_per_second = kMaxSamplesPerSecond;
   uint32_t max_errors = kMaxErrorsPerSession;
   std::string auth_token;           // non-empty: Hello.auth_token must equal it
+  // How long a block stays open for late streams when Hello.lateness_s is unset (--lateness-s);
+  // Hello may ask for 0 .. max_lateness_seconds.
+  double lateness_seconds = kDefaultLatenessSeconds;
+  double max_lateness_seconds = kMaxLatenessSeconds;
   std::function<int64_t()> now_us;  // monotonic microseconds; default steady_clock
+  // Called at most once per late_log_interval_ms (and at the session's end) when samples arrived
+  // after their block closed: the session's late count so far and the last one's description.
+  // Late samples get no error message (a lagging stream would flood the client and close the
+  // session at max_errors); this is how the operator sees them.
+  std::function<void(uint64_t samples_late, const std::string& last)> on_late;
+  int late_log_interval_ms = kLateLogIntervalMs;
 };
 
 // Returns the model new sessions get (the daemon's current one); never null.
@@ -66,6 +78,8 @@ class Session {
   uint64_t frames() const { return frames_; }
   uint64_t samples_received() const { return samples_received_; }
   uint64_t samples_rejected() const { return samples_rejected_; }
+  uint64_t samples_late() const { return samples_late_; }
+  double lateness_seconds() const { return lateness_; }
   uint64_t decisions_sent() const { return decisions_sent_; }
   uint64_t errors_sent() const { return errors_sent_; }
 
@@ -80,11 +94,14 @@ class Session {
   void Close(v1::Error::Code code, const std::string& message, const std::string& reason,
              std::vector<v1::ServerMessage>* out);
   void Goodbye(const std::string& reason, std::vector<v1::ServerMessage>* out);
+  void CountLate(const v1::Sample& in, const StreamInfo& info);
+  void ReportLate();
 
   ModelSource models_;
   SessionOptions options_;
   std::shared_ptr<const ServedModel> model_;  // set by Hello
-  BlockIntegrator integrator_;
+  BlockIntegrator integrator_;  // rebuilt by Hello with the session's lateness
+  double lateness_ = 0;
   std::unique_ptr<WindowAssembler> assembler_;
   std::unique_ptr<ScorerState> scorer_state_;  // this session's, for model_->scorer
   v1::Samples samples_;                        // scratch, reused by OnFrame
@@ -94,11 +111,15 @@ class Session {
   std::string robot_id_, session_id_;
   uint64_t frames_ = 0, samples_received_ = 0, samples_rejected_ = 0, decisions_sent_ = 0,
            errors_sent_ = 0;
+  uint64_t samples_late_ = 0, samples_late_reported_ = 0;
+  int64_t late_reported_us_ = INT64_MIN;
+  std::string last_late_;
   int64_t rate_block_ = INT64_MIN;  // block whose samples rate_count_ counts
   uint32_t rate_count_ = 0;
 };
 
-// Welcome.schema: the value names of every stream, in protocol order.
-void FillSchema(v1::Welcome* welcome);
+// Welcome.schema: for every stream in protocol order, the value names, the source columns of
+// `input` (the model's mapping) and the units the robot sends.
+void FillSchema(const InputMapping& input, v1::Welcome* welcome);
 
 }  // namespace sed

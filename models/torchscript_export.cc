@@ -9,6 +9,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "infer/features.h"
 #include "infer/version.h"
 #include "models/networks.h"
 
@@ -224,6 +225,8 @@ Status ExportTorchScript(const TrainedModel& model, const Normalizer& norm,
   nlohmann::json meta = metadata.is_null() ? nlohmann::json::object() : metadata;
   nlohmann::json shapes = nlohmann::json::object();
   for (auto& [name, value] : model.NamedParameters()) shapes[name] = value.sizes().vec();
+  // The robot sends its tools' raw values; the daemon maps them with this (infer/features.h).
+  if (!meta.contains("input")) meta["input"] = InputMapping::Default().ToJson();
   meta["kind"] = ModelKindName(model.kind());
   meta["hyper_params"] = model.params().ToJson();
   meta["window_blocks"] = model.window_blocks();

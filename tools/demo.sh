@@ -55,6 +55,13 @@ else
 fi
 
 model="$out/lstm_tau5_eta2.pt"
+# A model exported before robots sent raw tool values has no input mapping: the daemon refuses it.
+if [ -f "$model" ] && ! /usr/bin/python3 -c 'import json, sys, zipfile
+z = zipfile.ZipFile(sys.argv[1])
+sys.exit(0 if "input" in json.loads(z.read([n for n in z.namelist() if n.endswith("extra/metadata.json")][0])) else 1)' "$model"; then
+  step "model in $model predates the raw-value contract: fitting it again"
+  rm -f "$model"
+fi
 if [ ! -f "$model" ]; then
   step "fit on the whole corpus and export $model (Platt calibration on the validation split)"
   "$train_sed" fit --corpus "$corpus" --model lstm --tau 5 --eta 2 --batch-size "$batch" --out "$model"

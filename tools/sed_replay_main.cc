@@ -1,5 +1,6 @@
-// sed_replay: a robot simulator. Streams one interaction's raw samples (train/corpus.h
-// LoadInteractionSamples, all streams merged in time order) to a sed_daemon, in real time or as
+// sed_replay: a robot simulator. Streams one interaction's raw samples (the values of the columns
+// the daemon's Welcome names, as the files hold them: train/corpus.h LoadInteractionSamples with
+// CorpusOptions::raw_columns; all streams merged in time order) to a sed_daemon, in real time or as
 // fast as possible, several samples per message (all those of the same --batch-ms of robot time),
 // prints each decision as it arrives beside both annotators' labels of block t_label, and ends with
 // a summary (decisions, agreement with the annotation, latency p50 / p99). Latency is measured from
@@ -44,6 +45,26 @@ double Percentile(std::vector<int64_t> v, double q) {
   return static_cast<double>(v[std::min(k, v.size() - 1)]);
 }
 
+// The Welcome's source columns of every value, with no transform: what reads the tools' files as
+// a robot's tools give their values.
+sed::StatusOr<sed::InputMapping> RawColumnsOf(const sed::v1::Welcome& w) {
+  sed::InputMapping columns = sed::InputMapping::Default().Untransformed();
+  for (const sed::v1::StreamSchema& s : w.schema()) {
+    SED_ASSIGN_OR_RETURN(sed::StreamId id, sed::StreamFromNumber(static_cast<int>(s.stream())));
+    const sed::StreamInfo& info = sed::GetStreamInfo(id);
+    if (s.source_columns_size() != info.width) {
+      return sed::Status::InvalidArgument(
+          std::string("the daemon's Welcome names ") + std::to_string(s.source_columns_size()) +
+          " source columns for stream " + info.name + ", expected " + std::to_string(info.width) +
+          " (a daemon older than raw tool values?)");
+    }
+    for (int i = 0; i < info.width; ++i) {
+      columns.at(info.first_feature + i).column = s.source_columns(i);
+    }
+  }
+  return columns;
+}
+
 [[noreturn]] void Die(const std::string& message) {
   std::fprintf(stderr, "sed_replay: error: %s\n", message.c_str());
   std::exit(1);
@@ -58,6 +79,7 @@ int main(int argc, char** argv) {
   sed::ClientOptions tls;  // the TLS fields only
   double batch_ms = 100;
   bool quiet = false;
+  double lateness_s = -1;
   app.add_option("--corpus", corpus, "Corpus folder")->required();
   app.add_option("--interaction", interaction, "Interaction id (folder name)")->required();
   app.add_option("--speed", speed,
@@ -77,6 +99,8 @@ int main(int argc, char** argv) {
   app.add_option("--tls-cert", tls.tls_cert_file,
                  "Mutual TLS: this client's certificate (PEM; the daemon's --tls-client-ca)");
   app.add_option("--tls-key", tls.tls_key_file, "Mutual TLS: the key of --tls-cert (PEM)");
+  app.add_option("--lateness-s", lateness_s,
+                 "Ask for this lateness in Hello (default: the daemon's --lateness-s)");
   app.add_flag("--quiet", quiet, "Only the summary, not every decision");
   CLI11_PARSE(app, argc, argv);
 
@@ -105,21 +129,27 @@ int main(int argc, char** argv) {
     Die("--auth-token-file: " + error);
   }
 
-  sed::CorpusOptions copts;
-  auto loaded = sed::LoadInteractionSamples(corpus, interaction, copts);
-  if (!loaded.ok()) Die(loaded.status().ToString());
-  const std::vector<sed::Sample>& samples = loaded->samples;
-  if (samples.empty()) Die("interaction " + interaction + " has no samples");
-  const auto& annotators = loaded->info.annotators;
-
   sed::Client client(client_options);
   if (!client.Connect(host, port, /*timeout_ms=*/5000, &error)) Die(error);
   sed::v1::Hello hello;
   hello.set_protocol_version(1);
   hello.set_robot_id("sed_replay");
   hello.set_session_id(interaction);
+  if (lateness_s >= 0) hello.set_lateness_s(lateness_s);
   if (!client.Hello(hello, /*timeout_ms=*/10000, &error)) Die(error);
   const sed::v1::Welcome& w = client.welcome();
+
+  // As a robot does: the files' raw values, from the columns the Welcome names, with no conversion
+  // of ours (the daemon applies the model's transforms).
+  sed::CorpusOptions copts;
+  auto columns = RawColumnsOf(w);
+  if (!columns.ok()) Die(columns.status().ToString());
+  copts.raw_columns = *columns;
+  auto loaded = sed::LoadInteractionSamples(corpus, interaction, copts);
+  if (!loaded.ok()) Die(loaded.status().ToString());
+  const std::vector<sed::Sample>& samples = loaded->samples;
+  if (samples.empty()) Die("interaction " + interaction + " has no samples");
+  const auto& annotators = loaded->info.annotators;
   std::fprintf(
       stderr,
       "sed_replay: %s: %zu samples, %.1f s; model %s (tau %g s, eta %g s, threshold %.4f)\n",
@@ -140,8 +170,8 @@ int main(int argc, char** argv) {
   auto handle = [&](const sed::v1::ServerMessage& m, Clock::time_point now) {
     if (m.has_decision()) {
       const sed::v1::Decision& d = m.decision();
-      // The block [t, t + 0.5) closed with the first sample at or after t + 0.5.
-      const double closes = d.t() + sed::kBlockSeconds;
+      // The block [t, t + 0.5) closed with the first sample at or after t + 0.5 + lateness.
+      const double closes = d.t() + sed::kBlockSeconds + w.lateness_s();
       auto it = std::lower_bound(sent.begin(), sent.end(), closes,
                                  [](const SentMessage& s, double x) { return s.max_t < x; });
       const Clock::time_point from = it != sent.end() ? it->sent : end_sent;
@@ -168,11 +198,13 @@ int main(int argc, char** argv) {
     } else if (m.has_goodbye()) {
       goodbye = true;
       std::fprintf(stderr,
-                   "sed_replay: goodbye: %s (%llu decisions, %llu samples, %llu rejected)\n",
+                   "sed_replay: goodbye: %s (%llu decisions, %llu samples, %llu rejected, %llu "
+                   "of them late)\n",
                    m.goodbye().reason().c_str(),
                    static_cast<unsigned long long>(m.goodbye().decisions_sent()),
                    static_cast<unsigned long long>(m.goodbye().samples_received()),
-                   static_cast<unsigned long long>(m.goodbye().samples_rejected()));
+                   static_cast<unsigned long long>(m.goodbye().samples_rejected()),
+                   static_cast<unsigned long long>(m.goodbye().samples_late()));
     }
   };
   auto drain = [&](int timeout_ms) {

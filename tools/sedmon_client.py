@@ -6,7 +6,9 @@ then the message; decode_frame is a pure function over bytes, like the C++ decod
 
     client = Client.connect("127.0.0.1", 7450, robot_id="pepper-3", session_id="visit-17")
     print(client.welcome.model_id, client.welcome.tau)
-    client.send_samples([(sed_pb2.STREAM_ROBOT, 12.30, [0.8, 1.1, 0, 0, 1.2, 1, 1], 0)])
+    columns = schema_columns(client.welcome)     # the tools' column names, per stream
+    client.send_samples([sample_from_row(sed_pb2.STREAM_OPENFACE, 12.30, openface_row,
+                                         columns[sed_pb2.STREAM_OPENFACE])])  # raw values, as written
     for message in client.messages(timeout=0.0):
         if message.HasField("decision"): ...
     client.end()            # the remaining decisions, then Goodbye
@@ -76,6 +78,28 @@ def tls_context(ca_file, cert_file=None, key_file=None):
     return context
 
 
+def schema_columns(welcome):
+    """{stream: [the tool's column of each value, in order]} from Welcome.schema: fill samples by column
+    name with the raw values the tools wrote (the daemon applies the model's transforms)."""
+    return {s.stream: list(s.source_columns) for s in welcome.schema}
+
+
+def sample_from_row(stream, t, row, columns):
+    """(stream, t, values, missing_mask) from row, a mapping of column name to value, for the columns of
+    schema_columns(welcome)[stream]; a value None or "" is missing. A column absent from row is an error."""
+    values, mask = [], 0
+    for i, column in enumerate(columns):
+        if column not in row:
+            raise KeyError("no column %r for value %d of stream %s" % (column, i, sed_pb2.Stream.Name(stream)))
+        v = row[column]
+        if v is None or v == "":
+            values.append(0.0)
+            mask |= 1 << i
+        else:
+            values.append(float(v))
+    return stream, t, values, mask
+
+
 class Client:
     """One session with sed_daemon. Not thread-safe."""
 
@@ -87,7 +111,7 @@ class Client:
 
     @classmethod
     def connect(cls, host, port, robot_id="", session_id="", model_name="", auth_token="", timeout=10.0,
-                tls_ca=None, ssl_context=None, server_hostname=None):
+                tls_ca=None, ssl_context=None, server_hostname=None, lateness_s=None):
         sock = socket.create_connection((host, port), timeout=timeout)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         if ssl_context is None and tls_ca is not None:
@@ -105,6 +129,8 @@ class Client:
         hello.hello.session_id = session_id
         hello.hello.model_name = model_name
         hello.hello.auth_token = auth_token
+        if lateness_s is not None:
+            hello.hello.lateness_s = lateness_s
         client.send(hello)
         deadline = time.monotonic() + timeout
         while True:

@@ -44,6 +44,9 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
     o.hp = f->model.hp;
     o.seed = f->model.seed;
     o.calibration = f->calibration;
+    auto input = CorpusInputMapping(f->corpus.options);
+    ExitOnError(input.status());
+    o.input = *input;
     auto spec = MakeWindowSpec(f->tau, f->eta);
     ExitOnError(spec.status());
     o.spec = *spec;

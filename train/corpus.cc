@@ -82,6 +82,13 @@ StatusOr<OpenSmileMapping> ResolveMapping(const std::string& name_or_path, const
 
 }  // namespace
 
+StatusOr<InputMapping> CorpusInputMapping(const CorpusOptions& options) {
+  InputMapping input = InputMapping::Default();
+  SED_ASSIGN_OR_RETURN(OpenSmileMapping speech, ResolveMapping(options.opensmile_mapping, ""));
+  speech.ApplyTo(&input);
+  return input;
+}
+
 StatusOr<Annotation> AnnotationFromElan(const ElanDocument& doc) {
   Annotation a;
   a.source = doc.source;
@@ -133,6 +140,13 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
   }
   const std::string mapping_name =
       manifest.opensmile_mapping.empty() ? options.opensmile_mapping : manifest.opensmile_mapping;
+  InputMapping input = InputMapping::Default();
+  if (options.raw_columns) {
+    input = *options.raw_columns;
+  } else {
+    SED_ASSIGN_OR_RETURN(OpenSmileMapping speech, ResolveMapping(mapping_name, info.dir));
+    speech.ApplyTo(&input);
+  }
 
   std::vector<Sample>& samples = out.samples;
   struct StreamFile {
@@ -154,16 +168,14 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
     StatusOr<std::vector<Sample>> parsed = Status::Internal("unset");
     switch (sf.id) {
       case StreamId::kRobot:
-        parsed = ParseRobotCsv(text, report.file, &report.stats);
+        parsed = ParseRobotCsv(text, report.file, &report.stats, input);
         break;
       case StreamId::kOpenFace:
-        parsed = ParseOpenFaceCsv(text, report.file, &report.stats);
+        parsed = ParseOpenFaceCsv(text, report.file, &report.stats, input);
         break;
-      default: {
-        SED_ASSIGN_OR_RETURN(OpenSmileMapping mapping, ResolveMapping(mapping_name, info.dir));
-        parsed = ParseOpenSmileCsv(text, report.file, mapping, &report.stats);
+      default:
+        parsed = ParseOpenSmileCsv(text, report.file, input, &report.stats);
         break;
-      }
     }
     if (!parsed.ok()) return parsed.status();
     const double offset = manifest.offset[StreamIndex(sf.id)];

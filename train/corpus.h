@@ -26,7 +26,16 @@ struct CorpusOptions {
   int threads = 0;                      // 0 = hardware concurrency
   std::vector<std::string> only;        // load only these interaction ids (empty = all)
   bool labels_from_single_annotator = false;  // use one annotator's labels when the other is absent
+  // Set: every stream file is read through this mapping instead (columns and transforms), and
+  // opensmile_mapping and the manifests' mappings are ignored. tools/sed_replay sets the model's
+  // columns with no transform, to send what the tools wrote, as a robot does.
+  std::optional<InputMapping> raw_columns;
 };
+
+// The mapping of options.opensmile_mapping over the default (a relative JSON path is taken from the
+// working directory): what a model fitted on this corpus records as its input (ModelInfo).
+// Interactions whose manifest names another openSMILE mapping were read with that one.
+StatusOr<InputMapping> CorpusInputMapping(const CorpusOptions& options);
 
 // What was found for one stream of an interaction.
 struct StreamReport {

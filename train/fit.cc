@@ -111,6 +111,7 @@ Status ExportFitted(const FitResult& fit, const FitOptions& options,
       torch::tensor(fit.stats.stddev, torch::TensorOptions().dtype(torch::kFloat64)).to(torch::kFloat32)};
   nlohmann::json meta = {
       {"format", "sedmon-model"},
+      {"input", options.input.ToJson()},
       {"feature_names", BlockFeatureNames()},
       {"block_seconds", kBlockSeconds},
       {"tau", options.spec.tau},

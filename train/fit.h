@@ -28,6 +28,8 @@ struct FitOptions {
   uint64_t seed = 1;
   double validation_fraction = 0.1;
   std::string calibration = "platt";
+  // The corpus's columns and transforms (CorpusInputMapping), recorded in the model for the daemon.
+  InputMapping input = InputMapping::Default();
 };
 
 struct FitResult {

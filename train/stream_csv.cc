@@ -29,15 +29,11 @@ struct TableSpec {
   StreamId stream = StreamId::kRobot;
   char delim = ',';
   std::vector<WantedColumn> columns;  // timestamp first
-  std::array<double, kMaxStreamWidth> scale;
-  std::array<bool, kMaxStreamWidth> log{};
+  const InputMapping* mapping = nullptr;      // value columns' transforms into model space
   std::array<int, kMaxStreamWidth> int_max;  // >= 0: the value must be an integer 0..int_max
   bool empty_is_missing = false;             // else an empty cell is an error
 
-  TableSpec() {
-    scale.fill(1.0);
-    int_max.fill(-1);
-  }
+  TableSpec() { int_max.fill(-1); }
 };
 
 // Asks for transparent huge pages on a large buffer that is not touched yet. Page faults cost ~4 us
@@ -135,6 +131,7 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
   if (text.size() >= 3 && std::memcmp(text.data(), "\xEF\xBB\xBF", 3) == 0) text.remove_prefix(3);
   LineReader reader{text.data(), text.data() + text.size()};
   const int width = GetStreamInfo(spec.stream).width;
+  const int first_feature = GetStreamInfo(spec.stream).first_feature;
   auto error = [&](int line, const std::string& what) {
     return Status::InvalidArgument(source + ":" + std::to_string(line) + ": " + what);
   };
@@ -217,12 +214,15 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
                                           std::to_string(spec.int_max[role]) + ", found " +
                                           Quote(std::string_view(f, ve - f)));
           }
-          if (spec.log[role]) v = std::log(std::max(v, OpenSmileMapping::kLogFloor));
-          const float x = static_cast<float>(v * spec.scale[role]);
+          // The value as a robot would send it (a float), then the one transform into model
+          // space that the daemon also applies (infer/features.h InputMapping::ToModel).
+          const float raw = static_cast<float>(v);
+          const float x = std::isfinite(raw) ? spec.mapping->ToModel(first_feature + role, raw) : raw;
           if (!std::isfinite(x)) {
             return error(reader.line, "column '" + names[col] +
                                           "': " + Quote(std::string_view(f, ve - f)) +
-                                          " does not fit a float");
+                                          (std::isfinite(raw) ? " gives a non-finite model input"
+                                                              : " does not fit a float"));
           }
           s.values[role] = x;
         } else if (role == kTime) {
@@ -269,14 +269,25 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
   return samples;
 }
 
-const std::array<const char*, 17> kAuColumns = {
-    "AU01_r", "AU02_r", "AU04_r", "AU05_r", "AU06_r", "AU07_r", "AU09_r", "AU10_r", "AU12_r",
-    "AU14_r", "AU15_r", "AU17_r", "AU20_r", "AU23_r", "AU25_r", "AU26_r", "AU45_r"};
-constexpr double kAuMax = 5.0;  // OpenFace AU intensities are 0..5; the paper scales them to [0,1]
+// The value columns of a stream, named by the mapping, in value order.
+void AddValueColumns(const InputMapping& mapping, TableSpec* spec) {
+  const StreamInfo& info = GetStreamInfo(spec->stream);
+  for (int i = 0; i < info.width; ++i) spec->columns.push_back({mapping[info.first_feature + i].column, i});
+  spec->mapping = &mapping;
+}
 
 const std::string& SpeechFeatureName(int i) { return RawFeatureNames()[feat::kVoicingProb + i]; }
 
 }  // namespace
+
+void OpenSmileMapping::ApplyTo(InputMapping* input) const {
+  for (int i = 0; i < 16; ++i) {
+    FeatureInput& in = input->at(feat::kVoicingProb + i);
+    in.column = entries[i].column;
+    in.transform = entries[i].log ? Transform::kLog : Transform::kNone;
+    in.divisor = 1.0;
+  }
+}
 
 OpenSmileMapping OpenSmileMapping::Default() {
   OpenSmileMapping m;
@@ -355,51 +366,45 @@ StatusOr<OpenSmileMapping> OpenSmileMapping::FromJson(std::string_view json_text
 }
 
 StatusOr<std::vector<Sample>> ParseOpenFaceCsv(std::string_view text, const std::string& source,
-                                               StreamFileStats* stats) {
-  static const TableSpec spec = [] {
-    TableSpec s;
-    s.stream = StreamId::kOpenFace;
-    s.delim = ',';
-    s.columns = {{"timestamp", kTime}, {"success", kSuccess}, {"face_id", kFaceId, false},
-                 {"gaze_angle_x", 0},  {"gaze_angle_y", 1},   {"pose_Ry", 2},
-                 {"pose_Rx", 3},       {"pose_Rz", 4}};
-    for (int i = 0; i < 17; ++i) {
-      s.columns.push_back({kAuColumns[i], 5 + i});
-      s.scale[5 + i] = 1.0 / kAuMax;
-    }
-    return s;
-  }();
+                                               StreamFileStats* stats,
+                                               const InputMapping& mapping) {
+  TableSpec spec;
+  spec.stream = StreamId::kOpenFace;
+  spec.delim = ',';
+  spec.columns = {{"timestamp", kTime}, {"success", kSuccess}, {"face_id", kFaceId, false}};
+  AddValueColumns(mapping, &spec);
+  return ParseTable(text, source, spec, stats);
+}
+
+StatusOr<std::vector<Sample>> ParseOpenSmileCsv(std::string_view text, const std::string& source,
+                                                const InputMapping& mapping,
+                                                StreamFileStats* stats) {
+  TableSpec spec;
+  spec.stream = StreamId::kOpenSmile;
+  spec.delim = ';';
+  spec.columns.push_back({"frameTime", kTime});
+  AddValueColumns(mapping, &spec);
   return ParseTable(text, source, spec, stats);
 }
 
 StatusOr<std::vector<Sample>> ParseOpenSmileCsv(std::string_view text, const std::string& source,
                                                 const OpenSmileMapping& mapping,
                                                 StreamFileStats* stats) {
-  TableSpec spec;
-  spec.stream = StreamId::kOpenSmile;
-  spec.delim = ';';
-  spec.columns.push_back({"frameTime", kTime});
-  for (int i = 0; i < 16; ++i) {
-    spec.columns.push_back({mapping.entries[i].column, i});
-    spec.log[i] = mapping.entries[i].log;
-  }
-  return ParseTable(text, source, spec, stats);
+  InputMapping input = InputMapping::Default();
+  mapping.ApplyTo(&input);
+  return ParseOpenSmileCsv(text, source, input, stats);
 }
 
 StatusOr<std::vector<Sample>> ParseRobotCsv(std::string_view text, const std::string& source,
-                                            StreamFileStats* stats) {
-  static const TableSpec spec = [] {
-    TableSpec s;
-    s.stream = StreamId::kRobot;
-    s.delim = ',';
-    s.empty_is_missing = true;
-    s.columns = {{"timestamp", kTime},   {"sonar_front", 0},     {"face_distance", 1},
-                 {"head_x", 2},          {"head_y", 3},          {"head_z", 4},
-                 {"engagement_zone", 5}, {"looking_at_robot", 6}};
-    s.int_max[5] = 3;
-    s.int_max[6] = 1;
-    return s;
-  }();
+                                            StreamFileStats* stats, const InputMapping& mapping) {
+  TableSpec spec;
+  spec.stream = StreamId::kRobot;
+  spec.delim = ',';
+  spec.empty_is_missing = true;
+  spec.columns = {{"timestamp", kTime}};
+  AddValueColumns(mapping, &spec);
+  spec.int_max[5] = 3;  // engagement_zone
+  spec.int_max[6] = 1;  // looking_at_robot
   return ParseTable(text, source, spec, stats);
 }
 

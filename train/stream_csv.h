@@ -33,7 +33,7 @@ struct StreamFileStats {
 // Which openSMILE columns give our 16 speech features (voicing_prob, f0, loudness, log_energy,
 // mfcc1..mfcc12, in feature order). `log` takes ln(max(x, kLogFloor)).
 struct OpenSmileMapping {
-  static constexpr double kLogFloor = 1e-10;
+  static constexpr double kLogFloor = ::sed::kLogFloor;
   struct Entry {
     std::string column;
     bool log = false;
@@ -50,15 +50,27 @@ struct OpenSmileMapping {
   // {"column": NAME, "transform": "log" | "none"}. Keys not given keep the default; unknown keys,
   // other types and other transforms are errors naming `source`.
   static StatusOr<OpenSmileMapping> FromJson(std::string_view json_text, const std::string& source);
+  // Sets the 16 speech features' columns and transforms of *input.
+  void ApplyTo(InputMapping* input) const;
 };
 
-// openface.csv -> openface samples (22 values: gaze_angle_x/y, pose_Ry/Rx/Rz, 17 AU*_r / 5).
-// Rows with success 0 or face_id != 0 (when the column exists) give no sample and are counted.
-// `stats` may be null.
+// Each parser reads the stream's value columns named by `mapping` and turns every value into model
+// space with mapping.ToModel, the function the daemon applies to what a robot sends: the default
+// mapping gives the model's inputs; mapping.Untransformed() gives the tool's values as they are
+// (what a robot sends; tools/sed_replay).
+
+// openface.csv -> openface samples (22 values: gaze_angle_x/y, pose_Ry/Rx/Rz, 17 AU*_r, the AUs
+// divided by 5 by the default mapping). Rows with success 0 or face_id != 0 (when the column
+// exists) give no sample and are counted. `stats` may be null.
 StatusOr<std::vector<Sample>> ParseOpenFaceCsv(std::string_view text, const std::string& source,
-                                               StreamFileStats* stats);
+                                               StreamFileStats* stats,
+                                               const InputMapping& mapping = InputMapping::Default());
 
 // opensmile.csv (';'-separated, frameTime in seconds) -> opensmile samples (16 values).
+StatusOr<std::vector<Sample>> ParseOpenSmileCsv(std::string_view text, const std::string& source,
+                                                const InputMapping& mapping,
+                                                StreamFileStats* stats);
+// The same with the default mapping's speech columns replaced by `mapping`'s.
 StatusOr<std::vector<Sample>> ParseOpenSmileCsv(std::string_view text, const std::string& source,
                                                 const OpenSmileMapping& mapping,
                                                 StreamFileStats* stats);
@@ -66,7 +78,8 @@ StatusOr<std::vector<Sample>> ParseOpenSmileCsv(std::string_view text, const std
 // robot.csv -> robot samples (7 values). An empty cell is a missing value; a row with every value
 // empty is no sample. engagement_zone must be an integer 0..3, looking_at_robot 0 or 1.
 StatusOr<std::vector<Sample>> ParseRobotCsv(std::string_view text, const std::string& source,
-                                            StreamFileStats* stats);
+                                            StreamFileStats* stats,
+                                            const InputMapping& mapping = InputMapping::Default());
 
 // The whole content of a file; the error names the path and the system's reason.
 StatusOr<std::string> ReadWholeFile(const std::string& path);

@@ -121,6 +121,65 @@ TEST(BlockIntegratorTest, LatenessKeepsBlocksOpen) {
   EXPECT_FLOAT_EQ(closed[0].features[feat::kSonarFront], 2.0f);
 }
 
+TEST(BlockIntegratorTest, ASampleAfterItsBlockClosedIsLateAndChangesNothing) {
+  BlockIntegrator integrator(BlockIntegrator::Options{/*lateness_seconds=*/0.5});
+  std::vector<Block> closed;
+  ASSERT_TRUE(integrator.Add(Robot(0.1, 1.0f), &closed).ok());
+  Sample smile;
+  smile.stream = StreamId::kOpenSmile;
+  smile.t = 1.2;  // closes block 0 ([0, 0.5) + 0.5 s)
+  ASSERT_TRUE(integrator.Add(smile, &closed).ok());
+  ASSERT_EQ(closed.size(), 1u);
+  Sample face;
+  face.stream = StreamId::kOpenFace;
+  face.t = 0.4;  // block 0, closed
+  EXPECT_TRUE(integrator.IsLate(face));
+  const Status s = integrator.Add(face, &closed);
+  EXPECT_EQ(s.code(), StatusCode::kOutOfRange);
+  EXPECT_NE(s.message().find("arrived after its block closed"), std::string::npos) << s.message();
+  face.t = 0.75;  // block 1 is still open
+  EXPECT_FALSE(integrator.IsLate(face));
+  ASSERT_TRUE(integrator.Add(face, &closed).ok());
+  EXPECT_EQ(closed.size(), 1u);
+}
+
+TEST(BlockIntegratorTest, ALaggingStreamMayOpenBlocksBeforeTheFirstUntilOneIsEmitted) {
+  // OpenFace's first sample (t = 0.45) arrives after the microphone's first ones (t = 0.5...):
+  // offline, merged by time, block 0 exists; online it must too.
+  BlockIntegrator integrator(BlockIntegrator::Options{/*lateness_seconds=*/0.5});
+  std::vector<Block> closed;
+  Sample smile;
+  smile.stream = StreamId::kOpenSmile;
+  smile.t = 0.5;
+  ASSERT_TRUE(integrator.Add(smile, &closed).ok());
+  smile.t = 0.7;
+  ASSERT_TRUE(integrator.Add(smile, &closed).ok());
+  Sample face;
+  face.stream = StreamId::kOpenFace;
+  face.t = 0.45;
+  face.values[0] = 2.0f;
+  EXPECT_FALSE(integrator.IsLate(face));
+  ASSERT_TRUE(integrator.Add(face, &closed).ok());
+  integrator.Finish(&closed);
+  ASSERT_EQ(closed.size(), 2u);
+  EXPECT_EQ(closed[0].index, 0);
+  EXPECT_FLOAT_EQ(closed[0].features[feat::kGazeYaw], 2.0f);
+
+  auto offline = IntegrateAll({face, smile});
+  ASSERT_TRUE(offline.ok());
+  EXPECT_EQ(offline->front().index, 0);
+  // Once a block was emitted, the first block is fixed: an earlier sample is late.
+  BlockIntegrator fixed(BlockIntegrator::Options{/*lateness_seconds=*/0.5});
+  closed.clear();
+  smile.t = 0.5;
+  ASSERT_TRUE(fixed.Add(smile, &closed).ok());
+  smile.t = 1.6;
+  ASSERT_TRUE(fixed.Add(smile, &closed).ok());
+  ASSERT_FALSE(closed.empty());
+  face.t = 0.45;
+  EXPECT_TRUE(fixed.IsLate(face));
+}
+
 TEST(BlockIntegratorTest, RejectsAStreamGoingBackInTimeAndChangesNothing) {
   BlockIntegrator integrator(BlockIntegrator::Options{/*lateness_seconds=*/1.0});
   std::vector<Block> closed;

@@ -200,7 +200,9 @@ TEST_F(DaemonProcessTest, SigtermSendsGoodbyeToOpenSessions) {
   }
   EXPECT_TRUE(shutting_down);
   EXPECT_TRUE(goodbye);
-  EXPECT_EQ(decisions, 15 - 11 + 1);  // blocks 0..14 closed: windows ending at 10..14
+  // The last sample (7.9 s) closed blocks 0..13 with the default 0.5 s lateness: windows ending at
+  // 10..13; the open blocks are not closed by a SIGTERM.
+  EXPECT_EQ(decisions, 14 - 11 + 1);
   EXPECT_EQ(daemon->Wait(), 0);
   const std::string log = ReadFile(Path("sigterm.log"));
   EXPECT_NE(log.find("event=signal signal=SIGTERM action=shutdown"), std::string::npos) << log;

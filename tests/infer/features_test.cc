@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <set>
 
 namespace sed {
@@ -64,6 +65,62 @@ TEST(FeaturesTest, TimestampLimitIsCrossed) {
   EXPECT_NE(over.message().find("beyond +-1e12 s"), std::string::npos) << over.ToString();
   EXPECT_FALSE(ValidateSample(StreamId::kDialog, 3, v, 1e300).ok());
   EXPECT_FALSE(ValidateSample(StreamId::kDialog, 3, v, -1e300).ok());
+}
+
+
+TEST(FeaturesTest, TheTableNamesEachFeaturesStreamColumnUnitAndTransform) {
+  const auto& table = RawFeatureTable();
+  for (int f = 0; f < kNumRawFeatures; ++f) {
+    const StreamInfo& info = GetStreamInfo(table[f].stream);
+    EXPECT_GE(f, info.first_feature) << table[f].name;
+    EXPECT_LT(f, info.first_feature + info.width) << table[f].name;
+    EXPECT_EQ(RawFeatureNames()[f], table[f].name);
+    EXPECT_STRNE(table[f].column, "") << table[f].name;
+    EXPECT_STRNE(table[f].unit, "") << table[f].name;
+  }
+  EXPECT_STREQ(table[feat::kAU12].column, "AU12_r");
+  EXPECT_EQ(table[feat::kAU12].transform, Transform::kDivide);
+  EXPECT_DOUBLE_EQ(table[feat::kAU12].divisor, 5.0);
+  EXPECT_STREQ(table[feat::kGazeYaw].column, "gaze_angle_x");
+  EXPECT_STREQ(table[feat::kLoudness].column, "pcm_loudness_sma");
+  EXPECT_EQ(table[feat::kLoudness].transform, Transform::kNone);
+}
+
+TEST(FeaturesTest, ToModelIsTheOneTransform) {
+  InputMapping m = InputMapping::Default();
+  EXPECT_FLOAT_EQ(m.ToModel(feat::kAU01, 5.0f), 1.0f);
+  EXPECT_FLOAT_EQ(m.ToModel(feat::kAU01, 2.5f), 0.5f);
+  EXPECT_FLOAT_EQ(m.ToModel(feat::kGazeYaw, 0.3f), 0.3f);
+  m.at(feat::kLogEnergy).transform = Transform::kLog;
+  EXPECT_FLOAT_EQ(m.ToModel(feat::kLogEnergy, 1.0f), 0.0f);
+  EXPECT_FLOAT_EQ(m.ToModel(feat::kLogEnergy, 0.0f), static_cast<float>(std::log(kLogFloor)));
+  Sample s;
+  s.stream = StreamId::kOpenFace;
+  s.values.fill(2.0f);
+  ASSERT_TRUE(m.ToModel(&s).ok());
+  EXPECT_FLOAT_EQ(s.values[0], 2.0f);   // gaze: none
+  EXPECT_FLOAT_EQ(s.values[5], 0.4f);   // AU01: / 5
+  EXPECT_FLOAT_EQ(s.values[21], 0.4f);  // AU45
+  const InputMapping raw = m.Untransformed();
+  EXPECT_FLOAT_EQ(raw.ToModel(feat::kAU01, 5.0f), 5.0f);
+  EXPECT_EQ(raw[feat::kAU01].column, "AU01_r");
+}
+
+TEST(FeaturesTest, InputMappingJsonRoundTripsAndNamesBadEntries) {
+  InputMapping m = InputMapping::Default();
+  m.at(feat::kLogEnergy) = {"pcm_RMSenergy_sma", Transform::kLog, 1.0};
+  auto back = InputMapping::FromJson(m.ToJson());
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_TRUE(*back == m);
+  nlohmann::json j = m.ToJson();
+  j[feat::kAU02]["transform"] = "sqrt";
+  auto bad = InputMapping::FromJson(j);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("AU02"), std::string::npos) << bad.status().message();
+  j = m.ToJson();
+  std::swap(j[0], j[1]);
+  EXPECT_FALSE(InputMapping::FromJson(j).ok());
+  EXPECT_FALSE(InputMapping::FromJson(nlohmann::json::array()).ok());
 }
 
 }  // namespace

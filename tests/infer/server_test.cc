@@ -532,7 +532,7 @@ TEST_F(ServerTest, StopSendsShuttingDownAndGoodbye) {
   Start();
   Client c;
   Connect(&c);
-  Stream(&c, 0, 2);
+  Stream(&c, 0, 3);  // the last sample (2.9 s) closes blocks 0..3 after the 0.5 s lateness
   int decisions = 0;
   v1::ServerMessage m;
   ASSERT_TRUE(ReadUntil(

@@ -17,7 +17,15 @@ using testing::HelloMessage;
 
 class SessionTest : public ::testing::Test {
  protected:
-  explicit SessionTest() : model_(FakeModel()) { Reset(SessionOptions{}); }
+  explicit SessionTest() : model_(FakeModel()) { Reset(Options()); }
+
+  // Blocks close as soon as the clock passes them (the decision counts below assume it); the
+  // lateness tests set their own.
+  static SessionOptions Options() {
+    SessionOptions o;
+    o.lateness_seconds = 0;
+    return o;
+  }
 
   void Reset(SessionOptions options) {
     int64_t* now = &now_us_;
@@ -165,14 +173,14 @@ TEST_F(SessionTest, FramesGiveTheDecisionsOfTheirMessages) {
   for (const auto& m : messages) collect(Send(m), &by_message);
   ASSERT_GT(by_message.size(), 10u);
 
-  Reset(SessionOptions{});
+  Reset(Options());
   Open();
   for (const auto& m : messages) collect(on_frame(m.SerializeAsString()), &by_frame);
   EXPECT_EQ(by_frame, by_message);
   EXPECT_EQ(session_->samples_received(), stream.size());
 
   // Two samples fields in one payload (protobuf merges them): not the one-field shape.
-  Reset(SessionOptions{});
+  Reset(Options());
   Open();
   collect(on_frame(messages[0].SerializeAsString()), &by_merged_frame);
   for (size_t k = 1; k < messages.size(); k += 2) {
@@ -187,7 +195,7 @@ TEST_F(SessionTest, FramesGiveTheDecisionsOfTheirMessages) {
 
 TEST_F(SessionTest, ServerTimeIsMeasuredFromTheFrame) {
   Open();
-  Reset(SessionOptions{});
+  Reset(Options());
   Open();
   v1::Samples s;
   AddSample(&s, v1::STREAM_ROBOT, 0.1);
@@ -240,7 +248,7 @@ TEST_F(SessionTest, UnknownModelIsFatalAndKnownNamesAreAccepted) {
   EXPECT_EQ(e.code(), v1::Error::UNKNOWN_MODEL);
   EXPECT_NE(e.message().find("lstm-9000"), std::string::npos);
   for (const char* name : {"fake", "fake-tau1-eta0.5"}) {
-    Reset(SessionOptions{});
+    Reset(Options());
     m.mutable_hello()->set_model_name(name);
     ASSERT_TRUE(Send(m)[0].has_welcome()) << name;
   }
@@ -268,7 +276,7 @@ TEST_F(SessionTest, UnknownModelErrorFitsInAFrame) {
 }
 
 TEST_F(SessionTest, AuthToken) {
-  SessionOptions o;
+  SessionOptions o = Options();
   o.auth_token = "s3cret";
   Reset(o);
   const v1::Error& e = OnlyError(Send(HelloMessage()));
@@ -370,7 +378,7 @@ TEST_F(SessionTest, TimeGoingBackwardsIsRejected) {
 }
 
 TEST_F(SessionTest, RateLimitPerBlockIsCrossed) {
-  SessionOptions o;
+  SessionOptions o = Options();
   o.max_samples_per_second = 20;  // 10 per block
   Reset(o);
   Open();
@@ -401,7 +409,7 @@ TEST_F(SessionTest, DefaultRateLimitIsCrossedAtItsValue) {
 }
 
 TEST_F(SessionTest, TooManyErrorsIsFatal) {
-  SessionOptions o;
+  SessionOptions o = Options();
   o.max_errors = 5;
   Reset(o);
   Open();
@@ -460,10 +468,182 @@ TEST_F(SessionTest, SessionKeepsItsModelAcrossReloads) {
   Open();
   model_ = FakeModel(2.0, 1.0, "fake-tau2-eta1");
   EXPECT_EQ(session_->model_id(), "fake-tau1-eta0.5");
-  Session fresh([this] { return model_; }, SessionOptions{});
+  Session fresh([this] { return model_; }, Options());
   std::vector<v1::ServerMessage> out;
   fresh.OnMessage(HelloMessage(), 0, &out);
   EXPECT_EQ(out[0].welcome().model_id(), "fake-tau2-eta1");
+}
+
+
+// --- The robot-facing contract (issue 11): raw tool values, late streams. ---
+
+// Every p(SED) a session gives for `messages` and then EndSession, with the Goodbye.
+struct Replayed {
+  std::vector<double> t;
+  std::vector<float> p;
+  std::vector<std::string> errors;
+  v1::Goodbye goodbye;
+};
+Replayed Replay(std::shared_ptr<const ServedModel> model, SessionOptions options,
+                const std::vector<v1::ClientMessage>& messages, v1::ClientMessage hello) {
+  options.now_us = [] { return int64_t{0}; };
+  Session session([model] { return model; }, options);
+  Replayed r;
+  std::vector<v1::ServerMessage> out;
+  auto take = [&] {
+    for (const auto& m : out) {
+      if (m.has_decision()) {
+        r.t.push_back(m.decision().t());
+        r.p.push_back(m.decision().p_sed());
+      } else if (m.has_error()) {
+        r.errors.push_back(m.error().message());
+      } else if (m.has_goodbye()) {
+        r.goodbye = m.goodbye();
+      }
+    }
+    out.clear();
+  };
+  session.OnMessage(hello, 0, &out);
+  take();
+  for (const auto& m : messages) {
+    session.OnMessage(m, 0, &out);
+    take();
+  }
+  v1::ClientMessage end;
+  end.mutable_end();
+  session.OnMessage(end, 0, &out);
+  take();
+  return r;
+}
+
+// A robot stream every 0.1 s and an OpenFace stream every 1/30 s over [0, t1), each sample in its own
+// message; OpenFace's samples arrive `openface_behind` seconds after the robot's of the same time.
+std::vector<v1::ClientMessage> TwoStreams(double t1, double openface_behind, float au = 2.5f) {
+  // The 17 AU values au * (1 + 0.01 (k % 7)), so that au / 5 scales each by 5.
+  struct Timed {
+    double arrival;
+    int order;
+    v1::ClientMessage m;
+  };
+  std::vector<Timed> all;
+  int order = 0;
+  for (int k = 0; k * 0.1 < t1; ++k) {
+    Timed x{k * 0.1, order++, {}};
+    AddSample(x.m.mutable_samples(), v1::STREAM_ROBOT, k * 0.1, static_cast<float>(std::sin(k)));
+    all.push_back(std::move(x));
+  }
+  for (int k = 0; k / 30.0 < t1; ++k) {
+    Timed x{k / 30.0 + openface_behind, order++, {}};
+    v1::Sample* s = x.m.mutable_samples()->add_samples();
+    s->set_stream(v1::STREAM_OPENFACE);
+    s->set_t(k / 30.0);
+    for (int i = 0; i < 5; ++i) s->add_values(0.1f * i);  // gaze and head pose, radians
+    for (int i = 5; i < 22; ++i) s->add_values(au * (1 + 0.01f * (k % 7)));
+    all.push_back(std::move(x));
+  }
+  std::stable_sort(all.begin(), all.end(), [](const Timed& a, const Timed& b) {
+    return a.arrival != b.arrival ? a.arrival < b.arrival : a.order < b.order;
+  });
+  std::vector<v1::ClientMessage> out;
+  for (auto& x : all) out.push_back(std::move(x.m));
+  return out;
+}
+
+TEST_F(SessionTest, LatenessComesFromTheDaemonOrTheHelloWithinItsBound) {
+  SessionOptions o;  // the daemon's default
+  Reset(o);
+  auto out = Send(HelloMessage());
+  ASSERT_TRUE(out[0].has_welcome());
+  EXPECT_DOUBLE_EQ(out[0].welcome().lateness_s(), kDefaultLatenessSeconds);
+  EXPECT_DOUBLE_EQ(out[0].welcome().limits().max_lateness_s(), kMaxLatenessSeconds);
+
+  Reset(o);
+  v1::ClientMessage hello = HelloMessage();
+  hello.mutable_hello()->set_lateness_s(0);  // zero is a request, not "unset"
+  out = Send(hello);
+  ASSERT_TRUE(out[0].has_welcome());
+  EXPECT_DOUBLE_EQ(out[0].welcome().lateness_s(), 0.0);
+
+  Reset(o);
+  hello.mutable_hello()->set_lateness_s(kMaxLatenessSeconds + 0.5);
+  out = Send(hello);
+  const v1::Error e = OnlyError(out);
+  EXPECT_TRUE(e.fatal());
+  EXPECT_EQ(e.code(), v1::Error::BAD_MESSAGE);
+  EXPECT_NE(e.message().find("hello.lateness_s"), std::string::npos) << e.message();
+  EXPECT_TRUE(session_->closed());
+}
+
+TEST_F(SessionTest, AStreamBehindWithinTheLatenessGivesTheDecisionsOfTheMergedOrder) {
+  SessionOptions o;
+  o.lateness_seconds = 0.5;
+  const Replayed in_order = Replay(model_, o, TwoStreams(6.0, 0.0), HelloMessage());
+  const Replayed behind = Replay(model_, o, TwoStreams(6.0, 0.3), HelloMessage());
+  // Lateness 0 on the in-order stream is the offline pipeline (blocks close at once).
+  o.lateness_seconds = 0;
+  const Replayed offline = Replay(model_, o, TwoStreams(6.0, 0.0), HelloMessage());
+  ASSERT_EQ(offline.errors, std::vector<std::string>{});
+  ASSERT_GT(offline.p.size(), 5u);
+  EXPECT_EQ(in_order.p, offline.p);
+  EXPECT_EQ(behind.errors, std::vector<std::string>{});
+  EXPECT_EQ(behind.t, offline.t);
+  EXPECT_EQ(behind.p, offline.p);  // bit for bit
+  EXPECT_EQ(behind.goodbye.samples_rejected(), 0u);
+  EXPECT_EQ(behind.goodbye.samples_late(), 0u);
+  // Without the lateness the lagging stream is mostly dropped, and the decisions differ.
+  const Replayed no_lateness = Replay(model_, o, TwoStreams(6.0, 0.3), HelloMessage());
+  EXPECT_GT(no_lateness.goodbye.samples_late(), 50u);
+  EXPECT_NE(no_lateness.p, offline.p);
+}
+
+TEST_F(SessionTest, LateSamplesAreCountedAndLoggedNeverErrorsAndNeverCloseTheSession) {
+  SessionOptions o;
+  o.lateness_seconds = 0.5;
+  o.max_errors = 10;  // far fewer than the late samples: they must not count as errors
+  std::vector<std::pair<uint64_t, std::string>> reports;
+  o.on_late = [&](uint64_t n, const std::string& last) { reports.emplace_back(n, last); };
+  const Replayed r = Replay(model_, o, TwoStreams(20.0, 0.8), HelloMessage());
+  EXPECT_EQ(r.errors, std::vector<std::string>{});
+  EXPECT_EQ(r.goodbye.reason(), "end of session");
+  EXPECT_GT(r.goodbye.samples_late(), 100u);
+  EXPECT_EQ(r.goodbye.samples_rejected(), r.goodbye.samples_late());
+  // The clock stands still: one report when the first came, one at the Goodbye with the total.
+  ASSERT_EQ(reports.size(), 2u);
+  EXPECT_EQ(reports[0].first, 1u);
+  EXPECT_EQ(reports[1].first, r.goodbye.samples_late());
+  EXPECT_NE(reports[1].second.find("stream openface"), std::string::npos) << reports[1].second;
+}
+
+TEST_F(SessionTest, RawToolValuesGoThroughTheModelsTransforms) {
+  // The model's mapping divides AU intensities by 5 (OpenFace writes 0-5): raw 2.5 must give what a
+  // model with no transform gives for 0.5, and not what it gives for 2.5.
+  auto untransformed = std::make_shared<ServedModel>(*model_);
+  untransformed->input = InputMapping::Default().Untransformed();
+  ASSERT_EQ(model_->input[feat::kAU01].transform, Transform::kDivide);
+  SessionOptions o;
+  o.lateness_seconds = 0;
+  const Replayed raw = Replay(model_, o, TwoStreams(4.0, 0, /*au=*/2.5f), HelloMessage());
+  const Replayed scaled = Replay(untransformed, o, TwoStreams(4.0, 0, /*au=*/0.5f), HelloMessage());
+  const Replayed unscaled = Replay(untransformed, o, TwoStreams(4.0, 0, /*au=*/2.5f), HelloMessage());
+  ASSERT_GT(raw.p.size(), 3u);
+  ASSERT_EQ(raw.p.size(), scaled.p.size());
+  for (size_t i = 0; i < raw.p.size(); ++i) EXPECT_NEAR(raw.p[i], scaled.p[i], 1e-6) << i;
+  EXPECT_NE(raw.p, unscaled.p);
+}
+
+TEST_F(SessionTest, WelcomeNamesEachValuesSourceColumnAndUnit) {
+  auto out = Send(HelloMessage());
+  const v1::Welcome& w = out[0].welcome();
+  ASSERT_EQ(w.schema_size(), 4);
+  for (const v1::StreamSchema& s : w.schema()) {
+    EXPECT_EQ(s.source_columns_size(), s.values_size());
+    EXPECT_EQ(s.units_size(), s.values_size());
+  }
+  EXPECT_EQ(w.schema(1).source_columns(0), "gaze_angle_x");
+  EXPECT_EQ(w.schema(1).source_columns(5), "AU01_r");
+  EXPECT_EQ(w.schema(1).units(5), "OpenFace AU intensity 0-5");
+  EXPECT_EQ(w.schema(2).source_columns(1), "F0_sma");
+  EXPECT_EQ(w.schema(0).units(0), "m");
 }
 
 }  // namespace
