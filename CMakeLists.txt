@@ -2,8 +2,11 @@ cmake_minimum_required(VERSION 3.18)
 project(sedmon VERSION 0.1.0 LANGUAGES CXX)
 
 # sedmon: detection of signs of engagement decrease (SED) in human-robot interaction.
-# Targets, one per folder, dependencies pointing one way (docs/architecture.md):
-#   sed_proto  <-  sed_infer  <-  sed_models  <-  sed_train  <-  binaries (train_sed, sed_daemon, tools)
+# Targets, one per concern, dependencies pointing one way (docs/architecture.md):
+#   sed_base <- sed_wire (+ sed_proto) <- sed_client                      (installed: sedmon::client)
+#   sed_base <- sed_features <- sed_corpus                                (no LibTorch, no OpenCV)
+#   sed_features <- sed_scoring (LibTorch, Eigen) <- sed_models <- sed_train <- train_sed
+#   sed_scoring + sed_wire <- sed_server <- sed_daemon      sed_client + sed_corpus <- sed_replay
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

@@ -1,48 +1,95 @@
-# sed_infer: the runtime a robot-facing process needs: status, feature schema, the one feature
-# pipeline (blocks, normalisation, windows), model runtimes and the daemon's server.
-# sed_client: the wire layer (framing, limits), the token file and the blocking client (TCP or TLS);
-# depends only on sed_proto, Boost and OpenSSL, and is what robot projects link (find_package(sedmon),
-# sedmon::sed_client).
-set(SED_CLIENT_SRCS ${CMAKE_CURRENT_SOURCE_DIR}/frame_codec.cc ${CMAKE_CURRENT_SOURCE_DIR}/client.cc
-    ${CMAKE_CURRENT_SOURCE_DIR}/token_file.cc)
-set(SED_CLIENT_HDRS ${CMAKE_CURRENT_SOURCE_DIR}/frame_codec.h ${CMAKE_CURRENT_SOURCE_DIR}/client.h
-    ${CMAKE_CURRENT_SOURCE_DIR}/limits.h ${CMAKE_CURRENT_SOURCE_DIR}/token_file.h)
-add_library(sed_client STATIC ${SED_CLIENT_SRCS})
-target_include_directories(sed_client PUBLIC
-  $<BUILD_INTERFACE:${SED_SOURCE_ROOT}> $<INSTALL_INTERFACE:include>)
-target_link_libraries(sed_client PUBLIC sed_proto Boost::headers Threads::Threads
-  PRIVATE OpenSSL::SSL OpenSSL::Crypto)
-set_target_properties(sed_client PROPERTIES POSITION_INDEPENDENT_CODE ON)
-if(SED_SANITIZE)
-  # An instrumented static library needs the sanitizer runtimes in whatever links it: say so in the
-  # exported package, so that a consumer of a SED_SANITIZE install links without undefined __asan_*.
-  target_link_options(sed_client INTERFACE -fsanitize=address,undefined)
-endif()
+# infer/ holds five libraries, one per concern, listed by hand so that a new file has to be placed
+# in the graph on purpose (docs/architecture.md):
+#   sed_base      Status, the log, the version, the one atomic file writer: the standard library only
+#   sed_wire      framing, limits, the token file: what both ends of a connection share
+#   sed_client    the blocking client (TCP or TLS); installed as sedmon::client for robot projects
+#   sed_features  the feature schema and the ONE feature pipeline (blocks, windows): no LibTorch
+#   sed_scoring   model files and the scorers (TorchScript, the Eigen fast path), runtime checks
+#   sed_server    the daemon: session state machine, connections, server, TLS context
+set(SED_INFER_DIR ${CMAKE_CURRENT_SOURCE_DIR})
 
-file(GLOB SED_INFER_SRCS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
-list(FILTER SED_INFER_SRCS EXCLUDE REGEX "_main\\.cc$")
-list(REMOVE_ITEM SED_INFER_SRCS ${SED_CLIENT_SRCS})
-add_library(sed_infer STATIC ${SED_INFER_SRCS})
-target_include_directories(sed_infer PUBLIC ${SED_SOURCE_ROOT})
-target_compile_definitions(sed_infer PRIVATE SED_VERSION_STRING="${SED_VERSION}")
-target_link_libraries(sed_infer
-  PUBLIC sed_client sed_proto torch nlohmann_json::nlohmann_json Eigen3::Eigen Threads::Threads
-         OpenSSL::SSL OpenSSL::Crypto
+# An instrumented static library needs the sanitizer runtimes in whatever links it: the libraries
+# that are installed say so in the exported package, so that a consumer of a SED_SANITIZE install
+# links without undefined __asan_* symbols.
+function(sed_installable target)
+  set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  target_include_directories(${target} PUBLIC
+    $<BUILD_INTERFACE:${SED_SOURCE_ROOT}> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/sedmon>)
+  if(SED_SANITIZE)
+    target_link_options(${target} INTERFACE -fsanitize=address,undefined)
+  endif()
+endfunction()
+
+include(GNUInstallDirs)
+
+add_library(sed_base STATIC
+  ${SED_INFER_DIR}/status.cc ${SED_INFER_DIR}/log.cc ${SED_INFER_DIR}/version.cc
+  ${SED_INFER_DIR}/atomic_file.cc)
+set(SED_BASE_HDRS ${SED_INFER_DIR}/status.h ${SED_INFER_DIR}/log.h ${SED_INFER_DIR}/version.h
+    ${SED_INFER_DIR}/atomic_file.h)
+sed_installable(sed_base)
+target_compile_definitions(sed_base PRIVATE SED_VERSION_STRING="${SED_VERSION}")
+
+add_library(sed_wire STATIC ${SED_INFER_DIR}/frame_codec.cc ${SED_INFER_DIR}/token_file.cc)
+set(SED_WIRE_HDRS ${SED_INFER_DIR}/frame_codec.h ${SED_INFER_DIR}/token_file.h
+    ${SED_INFER_DIR}/limits.h)
+sed_installable(sed_wire)
+target_link_libraries(sed_wire PUBLIC sed_proto sed_base)
+
+add_library(sed_client STATIC ${SED_INFER_DIR}/client.cc)
+set(SED_CLIENT_HDRS ${SED_INFER_DIR}/client.h)
+sed_installable(sed_client)
+target_link_libraries(sed_client PUBLIC sed_wire Boost::headers Threads::Threads
+  PRIVATE OpenSSL::SSL OpenSSL::Crypto)
+set_target_properties(sed_client PROPERTIES EXPORT_NAME client)
+# The same name for add_subdirectory(sedmon) users as for find_package(sedmon) users.
+add_library(sedmon::client ALIAS sed_client)
+
+# Files the other half of the tree may add to the pipeline (a feature table's normaliser, the model
+# metadata reader) belong here when they exist; they must stay torch-free like the rest.
+set(SED_FEATURES_SRCS ${SED_INFER_DIR}/features.cc ${SED_INFER_DIR}/block_integrator.cc
+    ${SED_INFER_DIR}/window.cc)
+foreach(optional normalizer model_info)
+  if(EXISTS ${SED_INFER_DIR}/${optional}.cc)
+    list(APPEND SED_FEATURES_SRCS ${SED_INFER_DIR}/${optional}.cc)
+  endif()
+endforeach()
+add_library(sed_features STATIC ${SED_FEATURES_SRCS})
+target_include_directories(sed_features PUBLIC ${SED_SOURCE_ROOT})
+target_link_libraries(sed_features PUBLIC sed_base nlohmann_json::nlohmann_json)
+
+add_library(sed_scoring STATIC
+  ${SED_INFER_DIR}/model_file.cc ${SED_INFER_DIR}/serving_model.cc ${SED_INFER_DIR}/scorer.cc
+  ${SED_INFER_DIR}/fast_scorer.cc ${SED_INFER_DIR}/runtime_info.cc)
+target_link_libraries(sed_scoring
+  PUBLIC sed_features torch nlohmann_json::nlohmann_json Eigen3::Eigen Threads::Threads
   PRIVATE ${CMAKE_DL_LIBS})
-target_include_directories(sed_infer SYSTEM PUBLIC ${Boost_INCLUDE_DIRS})
+
+add_library(sed_server STATIC
+  ${SED_INFER_DIR}/session.cc ${SED_INFER_DIR}/connection.cc ${SED_INFER_DIR}/server.cc
+  ${SED_INFER_DIR}/tls_context.cc)
+# connection.h and tls_context.h name Asio's SSL stream: OpenSSL's headers are part of the API.
+target_link_libraries(sed_server PUBLIC sed_scoring sed_wire Boost::headers Threads::Threads
+                                        OpenSSL::SSL OpenSSL::Crypto)
 
 add_executable(sed_daemon sed_daemon_main.cc)
-target_link_libraries(sed_daemon PRIVATE sed_infer CLI11::CLI11)
+# sed_client for ParseHostPort (--listen has the client's host:port syntax).
+target_link_libraries(sed_daemon PRIVATE sed_server sed_client CLI11::CLI11)
 
-# Installation of the client: headers keep their repo-rooted paths (include/infer/client.h,
-# include/proto/sed.pb.h), so robot code includes them exactly as sedmon does.
-include(GNUInstallDirs)
+# Installation of the client: headers keep their repo-rooted paths under include/sedmon/
+# (include/sedmon/infer/client.h, include/sedmon/proto/sed.pb.h), and the targets' include
+# directory is include/sedmon, so robot code includes them exactly as sedmon does
+# ("infer/client.h") without claiming top-level names like <infer/...> in a shared prefix.
 include(CMakePackageConfigHelpers)
+set_target_properties(sed_base PROPERTIES EXPORT_NAME base)
+set_target_properties(sed_wire PROPERTIES EXPORT_NAME wire)
+set_target_properties(sed_proto PROPERTIES EXPORT_NAME proto)
 # Component `client`: what a robot project needs; `daemon`: the server binary.
-install(TARGETS sed_client sed_proto EXPORT sedmonTargets
+install(TARGETS sed_client sed_wire sed_base sed_proto EXPORT sedmonTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT client)
-install(FILES ${SED_CLIENT_HDRS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/infer COMPONENT client)
-install(FILES ${CMAKE_BINARY_DIR}/proto/sed.pb.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/proto
+install(FILES ${SED_BASE_HDRS} ${SED_WIRE_HDRS} ${SED_CLIENT_HDRS}
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/sedmon/infer COMPONENT client)
+install(FILES ${CMAKE_BINARY_DIR}/proto/sed.pb.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/sedmon/proto
         COMPONENT client)
 install(FILES ${SED_SOURCE_ROOT}/proto/sed.proto DESTINATION ${CMAKE_INSTALL_DATADIR}/sedmon
         COMPONENT client)

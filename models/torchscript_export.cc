@@ -1,14 +1,9 @@
 #include "models/torchscript_export.h"
 
-#include <fcntl.h>
-#include <sys/stat.h>
-#include <unistd.h>
-
-#include <cerrno>
-#include <cstring>
 #include <fstream>
 #include <sstream>
 
+#include "infer/atomic_file.h"
 #include "infer/version.h"
 #include "models/networks.h"
 
@@ -100,53 +95,6 @@ def layer(self, x, w_ih, w_hh, b_ih, b_hh, hs: int, sequence: bool):
         return torch.stack(outs, 1)
     return h
 )JIT";
-
-std::string OsError(const std::string& what, const std::string& path) {
-  return what + " " + path + ": " + std::strerror(errno);
-}
-
-Status WriteFileAtomically(const std::string& path, const std::string& bytes) {
-  const std::string tmp = path + ".tmp";
-  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) return Status::IoError(OsError("cannot create", tmp));
-  size_t done = 0;
-  while (done < bytes.size()) {
-    ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
-    if (w < 0 && errno == EINTR) continue;
-    if (w < 0) {
-      Status s = Status::IoError(OsError("cannot write", tmp));
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      return s;
-    }
-    done += static_cast<size_t>(w);
-  }
-  if (::fsync(fd) != 0) {
-    Status s = Status::IoError(OsError("cannot fsync", tmp));
-    ::close(fd);
-    ::unlink(tmp.c_str());
-    return s;
-  }
-  if (::close(fd) != 0) {
-    Status s = Status::IoError(OsError("cannot close", tmp));
-    ::unlink(tmp.c_str());
-    return s;
-  }
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
-    Status s = Status::IoError(OsError("cannot rename " + tmp + " to", path));
-    ::unlink(tmp.c_str());
-    return s;
-  }
-  const size_t slash = path.rfind('/');
-  const std::string dir =
-      slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
-  int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dfd >= 0) {  // best effort: the rename is already visible
-    ::fsync(dfd);
-    ::close(dfd);
-  }
-  return Status::Ok();
-}
 
 Status ValidateNormalizer(const Normalizer& norm, int64_t features) {
   for (const auto* t : {&norm.mean, &norm.stddev}) {
@@ -243,7 +191,8 @@ Status ExportTorchScript(const TrainedModel& model, const Normalizer& norm,
   } catch (const c10::Error& e) {
     return Status::Internal("export " + path + ": serialising: " + e.what_without_backtrace());
   }
-  return WriteFileAtomically(path, out.str());
+  // The one writer of sed_base (temporary file beside `path`, fsync, rename, fsync of the folder).
+  return WriteFileAtomically(path, std::string_view(out.str()));
 }
 
 }  // namespace sed::models

@@ -36,8 +36,9 @@ std::string TorchScriptSource(const TrainedModel& model);
 // Builds the module in memory (no I/O).
 StatusOr<torch::jit::Module> BuildTorchScript(const TrainedModel& model, const Normalizer& norm);
 
-// Writes atomically: `path + ".tmp"`, fsync, rename over `path`, fsync of the folder. On error the
-// previous file at `path` is left intact and the message names the path and the OS error.
+// Writes atomically (infer/atomic_file.h: a temporary beside `path`, fsync, rename, fsync of the
+// folder). On error the previous file at `path` is left intact and the message names the path and
+// the OS error.
 // REQUIRES: metadata is a JSON object (or null).
 Status ExportTorchScript(const TrainedModel& model, const Normalizer& norm,
                          const nlohmann::json& metadata, const std::string& path);

@@ -1,9 +1,11 @@
 # sed_proto: C++ code generated from sed.proto, plus the Python module (build/python/sed_pb2.py).
 protobuf_generate_cpp(SED_PROTO_SRCS SED_PROTO_HDRS sed.proto)
 add_library(sed_proto STATIC ${SED_PROTO_SRCS} ${SED_PROTO_HDRS})
-# Installed with the client (infer/CMakeLists.txt): proto/sed.pb.h under <prefix>/include.
+# Installed with the client (infer/CMakeLists.txt): proto/sed.pb.h under <prefix>/include/sedmon.
+include(GNUInstallDirs)
 target_include_directories(sed_proto PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/..> $<INSTALL_INTERFACE:include>)
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/..>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/sedmon>)
 target_link_libraries(sed_proto PUBLIC protobuf::libprotobuf)
 set_target_properties(sed_proto PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # Generated code is not ours to fix.

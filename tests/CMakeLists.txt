@@ -1,17 +1,23 @@
-# One GoogleTest binary per library folder; tests/<folder>/<file>_test.cc tests <folder>/<file>.cc.
+# One GoogleTest binary per source folder; tests/<folder>/<file>_test.cc tests <folder>/<file>.cc.
 # Real files written by OpenFace 2.x, openSMILE and ELAN 2.8 (not UE-HRI; see data/real/README.md),
 # committed so that a clone is self-contained.
 set(SED_FIXTURES_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data/real" CACHE PATH
     "real OpenFace / openSMILE / ELAN files for the parser tests")
 set(SED_TEST_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
 
+# What each binary links: the libraries its tests exercise (tests/infer holds the tests of sed_base,
+# sed_wire, sed_client, sed_features, sed_scoring and sed_server, all in infer/).
+set(SED_TESTS_LINK_infer sed_base sed_wire sed_client sed_features sed_scoring sed_server)
+set(SED_TESTS_LINK_models sed_models)
+set(SED_TESTS_LINK_train sed_corpus sed_train)
 foreach(folder infer models train)
   file(GLOB tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cc)
   if(NOT tests)
     continue()
   endif()
   add_executable(sed_${folder}_tests ${tests})
-  target_link_libraries(sed_${folder}_tests PRIVATE sed_${folder} GTest::gtest GTest::gmock GTest::gtest_main)
+  target_link_libraries(sed_${folder}_tests PRIVATE ${SED_TESTS_LINK_${folder}}
+                        GTest::gtest GTest::gmock GTest::gtest_main)
   target_compile_definitions(sed_${folder}_tests PRIVATE
     SED_FIXTURES_DIR="${SED_FIXTURES_DIR}" SED_TEST_DATA_DIR="${SED_TEST_DATA_DIR}"
     SED_BINARY_DIR="${CMAKE_BINARY_DIR}" SED_PYTHON_DIR="${SED_PYTHON_DIR}")
@@ -22,7 +28,7 @@ foreach(folder infer models train)
 endforeach()
 
 # tests/infer/fast_scorer_test.cc trains and exports tiny models of every kind in-process (18 of
-# them; a train_sed process each would cost a LibTorch start-up each): the test, not sed_infer,
+# them; a train_sed process each would cost a LibTorch start-up each): the test, not sed_scoring,
 # depends on sed_models.
 if(TARGET sed_infer_tests)
   target_link_libraries(sed_infer_tests PRIVATE sed_models)
@@ -58,3 +64,36 @@ if(TARGET sed_client)
             -P ${CMAKE_CURRENT_SOURCE_DIR}/infer/install_consumer_test.cmake)
   set_tests_properties(sed_client_install PROPERTIES TIMEOUT 300)
 endif()
+
+# The target graph is checked, not only drawn (docs/architecture.md). Each check has a negative
+# control that must see what the check forbids, so that a check that can no longer fail fails.
+# 1. sed_features compiles and links without LibTorch's include path or libraries: a program that
+#    links only sed_features, built by the test (not by `all`, so that the rest of the build does
+#    not hide the failure), and its control built against sed_scoring, which must see LibTorch.
+add_executable(sed_graph_features_only EXCLUDE_FROM_ALL graph/features_without_torch.cc)
+target_link_libraries(sed_graph_features_only PRIVATE sed_features)
+add_executable(sed_graph_torch_control EXCLUDE_FROM_ALL graph/features_without_torch.cc)
+target_link_libraries(sed_graph_torch_control PRIVATE sed_features sed_scoring)
+target_compile_definitions(sed_graph_torch_control PRIVATE SED_EXPECT_TORCH)
+add_test(NAME graph.features_without_torch
+  COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR}
+          --target sed_graph_features_only sed_graph_torch_control)
+add_test(NAME graph.features_without_torch_runs COMMAND sed_graph_features_only)
+set_tests_properties(graph.features_without_torch PROPERTIES TIMEOUT 300 FIXTURES_SETUP sed_graph_built)
+set_tests_properties(graph.features_without_torch_runs PROPERTIES FIXTURES_REQUIRED sed_graph_built)
+# 2. The binaries carry only their layers, seen in their symbols: train_sed no daemon (sed::Server),
+#    sed_replay no LibTorch and no OpenCV (a robot links the client and the corpus reader).
+set(SED_GRAPH_SYMBOLS ${CMAKE_CURRENT_SOURCE_DIR}/graph/binary_symbols.cmake)
+set(SED_TORCH_OR_CV "[ <,(&*](c10|torch|cv)::")
+foreach(check "train_sed_without_server;train_sed;sed::Server;absent"
+              "control.sed_daemon_with_server;sed_daemon;sed::Server;present"
+              "sed_replay_without_torch_or_opencv;sed_replay;${SED_TORCH_OR_CV};absent"
+              "control.train_sed_with_torch;train_sed;${SED_TORCH_OR_CV};present")
+  list(GET check 0 name)
+  list(GET check 1 binary)
+  list(GET check 2 pattern)
+  list(GET check 3 expect)
+  add_test(NAME graph.${name}
+    COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DBINARY=$<TARGET_FILE:${binary}>
+            "-DPATTERN=${pattern}" -DEXPECT=${expect} -P ${SED_GRAPH_SYMBOLS})
+endforeach()

@@ -3,21 +3,24 @@
 # small on purpose because the end-to-end and fault tests (tests/infer/daemon_*_test.cc) link it too;
 # and sed_tools, sed_bench's fleet, saturation and soak parts (simulated robots on Boost.Asio;
 # bench_fleet.h) and the training-epoch benchmark against Python PyTorch (bench_train.h, part d).
+# Each binary links what it uses and no more: sed_replay is a robot (client + corpus reader), with
+# neither LibTorch nor OpenCV.
 add_library(sed_daemon_process STATIC ${CMAKE_CURRENT_SOURCE_DIR}/daemon_process.cc)
-target_link_libraries(sed_daemon_process PUBLIC sed_infer)
+target_link_libraries(sed_daemon_process PUBLIC sed_base)
 add_library(sed_tools STATIC ${CMAKE_CURRENT_SOURCE_DIR}/bench_fleet.cc
                              ${CMAKE_CURRENT_SOURCE_DIR}/bench_train.cc)
-target_link_libraries(sed_tools PUBLIC sed_infer sed_daemon_process PRIVATE sed_models)
+target_link_libraries(sed_tools PUBLIC sed_base sed_daemon_process
+  PRIVATE sed_wire sed_models Boost::headers Threads::Threads)
 
-file(GLOB SED_TOOL_MAINS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_main.cc)
-foreach(main ${SED_TOOL_MAINS})
-  get_filename_component(name ${main} NAME_WE)
-  string(REGEX REPLACE "_main$" "" name ${name})
-  add_executable(${name} ${main})
-  target_link_libraries(${name} PRIVATE sed_train sed_client CLI11::CLI11)
-endforeach()
-target_link_libraries(sed_bench PRIVATE sed_tools)
-target_link_libraries(bench_train PRIVATE sed_tools)
+add_executable(sed_replay sed_replay_main.cc)
+target_link_libraries(sed_replay PRIVATE sed_client sed_corpus CLI11::CLI11)
+add_executable(sed_bench sed_bench_main.cc)
+target_link_libraries(sed_bench PRIVATE sed_tools sed_models sed_scoring CLI11::CLI11)
+add_executable(bench_train bench_train_main.cc)
+target_link_libraries(bench_train PRIVATE sed_tools CLI11::CLI11)
+add_executable(bench_ingest bench_ingest_main.cc)
+target_link_libraries(bench_ingest PRIVATE sed_corpus CLI11::CLI11)
+
 # sed_bench (b, c) runs the daemon next to it (build/infer/sed_daemon).
 add_dependencies(sed_bench sed_daemon)
 foreach(t sed_bench bench_train)

@@ -2,7 +2,7 @@
 #include <fstream>
 #include <iostream>
 
-#include "train/atomic_file.h"
+#include "infer/atomic_file.h"
 #include "train/cli.h"
 #include "train/cli_common.h"
 #include "train/corpus_report.h"

@@ -2,7 +2,7 @@
 // train_sed predict: run an exported model over a corpus through the same pipeline as the daemon.
 #include <iostream>
 
-#include "train/atomic_file.h"
+#include "infer/atomic_file.h"
 #include "train/cli.h"
 #include "train/cli_common.h"
 #include "train/fit.h"

@@ -10,7 +10,7 @@
 #include <filesystem>
 
 #include "models/hyper_params.h"
-#include "train/atomic_file.h"
+#include "infer/atomic_file.h"
 #include "train/cv.h"
 
 namespace sed {

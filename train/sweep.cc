@@ -9,7 +9,7 @@
 #include <map>
 #include <sstream>
 
-#include "train/atomic_file.h"
+#include "infer/atomic_file.h"
 #include "train/plots.h"
 #include "train/stream_csv.h"
 

@@ -12,6 +12,7 @@
 #include <mutex>
 #include <thread>
 
+#include "infer/atomic_file.h"
 #include "train/synth.h"
 
 namespace sed {
@@ -49,10 +50,11 @@ inline void AppendInt(std::string* out, int64_t v) {
   out->append(buf, std::to_chars(buf, buf + sizeof buf, v).ptr);
 }
 
-// A file written through a buffer to `<path>.tmp`, renamed to `path` by Close().
+// A file written through a buffer to a temporary beside `path`, committed by Close() with the one
+// atomic writer (infer/atomic_file.h: fsync, rename, fsync of the folder).
 class TempFile {
  public:
-  explicit TempFile(std::string path) : path_(std::move(path)), tmp_(path_ + ".tmp") {
+  explicit TempFile(std::string path) : path_(std::move(path)), tmp_(TempPathFor(path_)) {
     file_ = std::fopen(tmp_.c_str(), "wb");
     if (!file_)
       status_ = Status::IoError(tmp_ + ": cannot open for writing: " + std::strerror(errno));
@@ -74,9 +76,7 @@ class TempFile {
     const bool closed = std::fclose(file_) == 0;
     file_ = nullptr;
     if (!closed && status_.ok()) status_ = Status::IoError(tmp_ + ": close failed");
-    if (status_.ok() && std::rename(tmp_.c_str(), path_.c_str()) != 0)
-      status_ =
-          Status::IoError(path_ + ": cannot rename from " + tmp_ + ": " + std::strerror(errno));
+    if (status_.ok()) status_ = CommitFile(tmp_, path_);  // removes tmp_ on error
     if (!status_.ok()) std::remove(tmp_.c_str());
     if (bytes) *bytes += written_;
     return status_;

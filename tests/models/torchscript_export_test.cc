@@ -19,6 +19,7 @@
 #include <thread>
 #include <vector>
 
+#include "infer/atomic_file.h"
 #include "models/networks.h"
 #include "tests/scratch_mount.h"
 
@@ -78,7 +79,7 @@ TEST_F(ExportTest, ExportedModelEqualsTheModelInMemory) {
       auto norm = RandomNorm();
       const std::string path = Path(std::string(ModelKindName(k)) + std::to_string(t) + ".pt");
       ASSERT_OK(ExportTorchScript(m, norm, {{"tau", 5}, {"eta", 2}}, path));
-      EXPECT_FALSE(fs::exists(path + ".tmp"));
+      EXPECT_FALSE(fs::exists(sed::TempPathFor(path)));
       auto loaded = LoadTorchScript(path);
       ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
       EXPECT_EQ(loaded->metadata["kind"], ModelKindName(k));
@@ -198,11 +199,11 @@ TEST_F(ExportTest, FailedExportLeavesThePreviousFileIntact) {
   EXPECT_NE(missing_dir.message().find("No such file or directory"), std::string::npos);
 
   // The temporary cannot be created (a folder is in its way): the old model stays.
-  fs::create_directory(path + ".tmp");
+  fs::create_directory(sed::TempPathFor(path));
   auto blocked = ExportTorchScript(b, norm, {}, path);
   ASSERT_FALSE(blocked.ok());
-  EXPECT_NE(blocked.message().find(path + ".tmp"), std::string::npos);
-  fs::remove(path + ".tmp");
+  EXPECT_NE(blocked.message().find(sed::TempPathFor(path)), std::string::npos);
+  fs::remove(sed::TempPathFor(path));
   EXPECT_EQ(fs::file_size(path), size);
   auto still = LoadTorchScript(path);
   ASSERT_TRUE(still.ok());
@@ -261,7 +262,7 @@ TEST_F(ExportTest, ExportIntoAFullFilesystemFailsNamingThePathAndKeepsTheOldMode
   EXPECT_NE(s.message().find("No space left on device"), std::string::npos) << s.message();
   EXPECT_EQ(FileBytes(path), before);
   EXPECT_EQ(LoadTorchScript(path)->metadata["kind"], "dnn");
-  EXPECT_FALSE(fs::exists(path + ".tmp"));
+  EXPECT_FALSE(fs::exists(sed::TempPathFor(path)));
 }
 
 // The exporting child of KillDuringExportNeverLeavesAHalfWrittenModel: the test binary re-executed

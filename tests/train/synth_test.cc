@@ -109,7 +109,10 @@ TEST(SynthTest, SameSeedSameBytesOtherSeedDiffers) {
       ++files;
     }
   EXPECT_EQ(files, 15);
-  for (const auto& e : fs::recursive_directory_iterator(a)) EXPECT_NE(e.path().extension(), ".tmp");
+  // No temporary left behind (infer/atomic_file.h names them "<file>.tmp.<pid>").
+  for (const auto& e : fs::recursive_directory_iterator(a)) {
+    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
+  }
   fs::remove_all(a);
   fs::remove_all(b);
   fs::remove_all(c);

@@ -1,4 +1,4 @@
-#include "train/atomic_file.h"
+#include "infer/atomic_file.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -36,6 +36,36 @@ TEST_F(AtomicFileTest, WritesAndReplacesWithoutLeavingATemporary) {
   ASSERT_TRUE(WriteText(path, "b\n").ok());
   EXPECT_EQ(FileBytes(path), "b\n");
   EXPECT_FALSE(fs::exists(TempPathFor(path)));
+}
+
+// The temporary is beside the file, so the rename never crosses filesystems.
+TEST_F(AtomicFileTest, TemporaryIsInTheSameFolder) {
+  const std::string path = Path("r.csv");
+  EXPECT_EQ(fs::path(TempPathFor(path)).parent_path(), fs::path(path).parent_path());
+  EXPECT_NE(TempPathFor(path), path);
+}
+
+// The buffer overload (exported models) replaces a file the same way, also when the file is new.
+TEST_F(AtomicFileTest, BytesReplaceWithoutLeavingATemporary) {
+  const std::string path = Path("m.pt");
+  ASSERT_TRUE(WriteFileAtomically(path, std::string_view("first")).ok());
+  ASSERT_TRUE(WriteFileAtomically(path, std::string_view(std::string("se\0cond", 7))).ok());
+  EXPECT_EQ(FileBytes(path), std::string("se\0cond", 7));
+  EXPECT_FALSE(fs::exists(TempPathFor(path)));
+}
+
+// A temporary that cannot be created (a folder in its way) is an error naming it; the previous
+// file stays.
+TEST_F(AtomicFileTest, BlockedTemporaryKeepsThePreviousFile) {
+  const std::string path = Path("r.csv");
+  ASSERT_TRUE(WriteText(path, "previous\n").ok());
+  fs::create_directory(TempPathFor(path));
+  const Status s = WriteFileAtomically(path, std::string_view("new\n"));
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.code(), StatusCode::kIoError);
+  EXPECT_NE(s.message().find(TempPathFor(path)), std::string::npos) << s.message();
+  EXPECT_EQ(FileBytes(path), "previous\n");
+  fs::remove(TempPathFor(path));
 }
 
 TEST_F(AtomicFileTest, MissingFolderNamesThePath) {
