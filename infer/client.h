@@ -2,8 +2,9 @@
 // A small blocking client of the sed daemon (proto/sed.proto) for robot programs: connect and say
 // hello, send samples, read decisions with a timeout, end the session; over TCP or TLS (the
 // daemon's --tls-cert; ClientOptions::tls_ca_file). Depends only on the generated protocol
-// (sed_proto), Boost.Asio and OpenSSL; installed as sedmon::sed_client (find_package(sedmon),
-// docs/daemon.md, docs/security.md). Errors are returned as text naming what failed.
+// (sed_proto), sed_wire, sed_base (Status), Boost.Asio and OpenSSL; installed as sedmon::client
+// (find_package(sedmon), docs/daemon.md, docs/security.md). Every call returns a sed::Status (or a
+// StatusOr) whose message names what failed.
 // Thread-safety: one thread at a time per Client; a program reading and sending from two threads
 // must serialise its calls.
 
@@ -15,12 +16,13 @@
 #include <vector>
 
 #include "infer/frame_codec.h"
+#include "infer/status.h"
 #include "proto/sed.pb.h"
 
 namespace sed {
 
-// "host:port" or "[v6]:port" -> host, port. False with *error when malformed.
-bool ParseHostPort(const std::string& text, std::string* host, uint16_t* port, std::string* error);
+// "host:port" or "[v6]:port" -> host, port. InvalidArgument naming the text when malformed.
+Status ParseHostPort(const std::string& text, std::string* host, uint16_t* port);
 
 struct ClientOptions {
   // Sent as Hello.auth_token when the Hello given to Client::Hello has none (ReadTokenFile reads
@@ -37,7 +39,12 @@ struct ClientOptions {
 
 class Client {
  public:
-  enum class ReadResult { kMessage, kTimeout, kClosed, kError };
+  // What a Read that did not fail found; errors are the StatusOr's status.
+  enum class ReadResult {
+    kMessage,  // *message holds the next ServerMessage
+    kTimeout,  // nothing whole arrived in time; the connection is still usable
+    kClosed,   // the daemon closed the connection between two messages (end of stream)
+  };
 
   explicit Client(ClientOptions options = {});
   ~Client();
@@ -47,20 +54,21 @@ class Client {
   // Connects (TCP, no delay; then the TLS handshake when options ask for TLS, within timeout_ms
   // again) within timeout_ms. Does not say hello. A certificate that fails verification is an
   // error naming OpenSSL's reason.
-  bool Connect(const std::string& host, uint16_t port, int timeout_ms, std::string* error);
+  Status Connect(const std::string& host, uint16_t port, int timeout_ms);
   // Sends hello and waits for the Welcome (welcome() then holds it). A fatal Error instead of a
-  // Welcome returns false with its code and message in *error.
-  bool Hello(const v1::Hello& hello, int timeout_ms, std::string* error);
+  // Welcome is kFailedPrecondition with the daemon's code and message.
+  Status Hello(const v1::Hello& hello, int timeout_ms);
   const v1::Welcome& welcome() const { return welcome_; }
 
-  bool SendSamples(const v1::Samples& samples, std::string* error);
-  bool SendEnd(std::string* error);
-  bool Send(const v1::ClientMessage& message, std::string* error);
+  Status SendSamples(const v1::Samples& samples);
+  Status SendEnd();
+  Status Send(const v1::ClientMessage& message);
   // Sends raw bytes as they are (tests of the daemon's framing).
-  bool SendBytes(const std::string& bytes, std::string* error);
+  Status SendBytes(const std::string& bytes);
 
-  // Waits up to timeout_ms (0: only what has already arrived) for the next ServerMessage.
-  ReadResult Read(v1::ServerMessage* message, int timeout_ms, std::string* error);
+  // Waits up to timeout_ms (0: only what has already arrived) for the next ServerMessage. An error
+  // is a bad frame, a connection closed inside a frame, or a socket error.
+  StatusOr<ReadResult> Read(v1::ServerMessage* message, int timeout_ms);
 
   // Half-closes the sending side (the daemon sees end of stream). Over TLS this is the TCP
   // half-close, without close_notify (the daemon takes it as end of stream all the same).
@@ -70,13 +78,21 @@ class Client {
   bool tls() const { return tls_ != nullptr; }
 
  private:
+  using Clock = std::chrono::steady_clock;
+  enum class OnTimeout { kCancel, kClose };
+  // Runs the one asynchronous operation just started until it completes or `deadline` passes
+  // (a deadline already past: only what is ready now). On time-out the socket is cancelled (a read:
+  // the connection stays usable) or closed (connect, handshake), and io_ is run dry, so that the
+  // handler, which refers to the caller's locals, has run before this returns. Returns false on
+  // time-out. The one place of the deadline dance (Asio's timeouts/blocking_tcp_client.cpp, run()).
+  bool RunWithDeadline(Clock::time_point deadline, OnTimeout on_timeout);
   // Tries to decode a frame from in_; kGood fills *message.
-  DecodeResult TakeFrame(v1::ServerMessage* message, std::string* error);
-  bool StartTls(const std::string& host, uint16_t port, int timeout_ms, std::string* error);
-  // One read of at most `size` bytes within deadline (a TLS stream's buffered bytes are not
-  // visible to socket.available()); operation_aborted in *ec on timeout.
-  size_t ReadSomeTls(uint8_t* data, size_t size, std::chrono::steady_clock::time_point deadline,
-                     boost::system::error_code* ec);
+  DecodeResult TakeFrame(v1::ServerMessage* message, Status* error);
+  Status StartTls(const std::string& host, uint16_t port, int timeout_ms);
+  // One read of at most `size` bytes within deadline, over TLS or TCP; operation_aborted in *ec on
+  // time-out.
+  size_t ReadSome(uint8_t* data, size_t size, Clock::time_point deadline,
+                  boost::system::error_code* ec);
   struct Tls;
 
   ClientOptions options_;
@@ -88,5 +104,11 @@ class Client {
   v1::Welcome welcome_;
   std::unique_ptr<Tls> tls_;  // after socket_: destroyed first (its stream refers to socket_)
 };
+
+// True when a Read returned a message: the loop condition of code that stops alike at a time-out,
+// the end of the stream or an error.
+inline bool IsMessage(const StatusOr<Client::ReadResult>& r) {
+  return r.ok() && *r == Client::ReadResult::kMessage;
+}
 
 }  // namespace sed

@@ -71,8 +71,8 @@ int main(int argc, char** argv) {
   }
   sed::ServerOptions options;
   std::string error;
-  if (!sed::ParseHostPort(listen, &options.host, &options.port, &error)) {
-    std::fprintf(stderr, "sed_daemon: error: --listen %s\n", error.c_str());
+  if (sed::Status s = sed::ParseHostPort(listen, &options.host, &options.port); !s.ok()) {
+    std::fprintf(stderr, "sed_daemon: error: --listen %s\n", s.message().c_str());
     return 2;
   }
   if (!auth_token_file.empty()) {

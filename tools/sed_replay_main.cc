@@ -91,7 +91,9 @@ int main(int argc, char** argv) {
   }
   std::string host, error;
   uint16_t port = 0;
-  if (!sed::ParseHostPort(connect, &host, &port, &error)) Die("--connect " + error);
+  if (sed::Status s = sed::ParseHostPort(connect, &host, &port); !s.ok()) {
+    Die("--connect " + s.message());
+  }
   if (tls.tls_ca_file.empty() &&
       !(tls.tls_server_name.empty() && tls.tls_cert_file.empty() && tls.tls_key_file.empty())) {
     Die("--tls-server-name, --tls-cert and --tls-key need --tls-ca");
@@ -113,12 +115,12 @@ int main(int argc, char** argv) {
   const auto& annotators = loaded->info.annotators;
 
   sed::Client client(client_options);
-  if (!client.Connect(host, port, /*timeout_ms=*/5000, &error)) Die(error);
+  if (sed::Status s = client.Connect(host, port, /*timeout_ms=*/5000); !s.ok()) Die(s.message());
   sed::v1::Hello hello;
   hello.set_protocol_version(1);
   hello.set_robot_id("sed_replay");
   hello.set_session_id(interaction);
-  if (!client.Hello(hello, /*timeout_ms=*/10000, &error)) Die(error);
+  if (sed::Status s = client.Hello(hello, /*timeout_ms=*/10000); !s.ok()) Die(s.message());
   const sed::v1::Welcome& w = client.welcome();
   std::fprintf(
       stderr,
@@ -178,7 +180,9 @@ int main(int argc, char** argv) {
   auto drain = [&](int timeout_ms) {
     sed::v1::ServerMessage m;
     for (;;) {
-      const auto r = client.Read(&m, timeout_ms, &error);
+      const auto read = client.Read(&m, timeout_ms);
+      if (!read.ok()) Die(read.status().message());
+      const sed::Client::ReadResult r = *read;
       if (r == sed::Client::ReadResult::kMessage) {
         handle(m, Clock::now());
         if (goodbye) return false;
@@ -186,7 +190,6 @@ int main(int argc, char** argv) {
         continue;
       }
       if (r == sed::Client::ReadResult::kTimeout) return true;
-      if (r == sed::Client::ReadResult::kError) Die(error);
       return false;  // closed
     }
   };
@@ -233,13 +236,14 @@ int main(int argc, char** argv) {
       if (!open) break;
     }
     sent.push_back({max_t, Clock::now()});
-    if (!client.SendSamples(msg, &error)) Die(error);
+    if (sed::Status s = client.SendSamples(msg); !s.ok()) Die(s.message());
     open = drain(0);
   }
   if (open) {
     end_sent = Clock::now();
-    ended = client.SendEnd(&error);
-    if (!ended) Die(error);
+    const sed::Status s = client.SendEnd();
+    ended = s.ok();
+    if (!ended) Die(s.message());
     while (drain(10000) && !goodbye) {
     }
   }

@@ -37,6 +37,7 @@
 #include "models/model.h"
 #include "models/torchscript_export.h"
 #include "tests/infer/daemon_test_util.h"
+#include "tests/status_testing.h"
 #include "tools/daemon_process.h"
 
 namespace sed {
@@ -144,15 +145,14 @@ class DaemonFaultTest : public ::testing::Test {
   // A session that streams 2 s of robot time and ends: the daemon still serves.
   void ExpectServes(const std::string& robot) const {
     Client c;
-    std::string error;
-    ASSERT_TRUE(c.Connect("127.0.0.1", daemon_->port(), 2000, &error)) << error;
-    ASSERT_TRUE(c.Hello(testing::HelloMessage(robot).hello(), 5000, &error)) << error;
-    for (const auto& m : testing::RobotStream(0, 2, 0.1)) ASSERT_TRUE(c.Send(m, &error)) << error;
-    ASSERT_TRUE(c.SendEnd(&error)) << error;
+    ASSERT_OK(c.Connect("127.0.0.1", daemon_->port(), 2000));
+    ASSERT_OK(c.Hello(testing::HelloMessage(robot).hello(), 5000));
+    for (const auto& m : testing::RobotStream(0, 2, 0.1)) ASSERT_OK(c.Send(m));
+    ASSERT_OK(c.SendEnd());
     int decisions = 0;
     bool goodbye = false;
     v1::ServerMessage m;
-    while (c.Read(&m, 5000, &error) == Client::ReadResult::kMessage) {
+    while (IsMessage(c.Read(&m, 5000))) {
       decisions += m.has_decision();
       goodbye = goodbye || m.has_goodbye();
     }
@@ -247,9 +247,8 @@ TEST_F(DaemonFaultTest, SigkilledClientProcessIsClosedAndOthersAreServed) {
   ASSERT_NO_FATAL_FAILURE(StartDaemon("sigkill"));
   const int fds0 = Stats().fds;
   Client other;
-  std::string error;
-  ASSERT_TRUE(other.Connect("127.0.0.1", daemon_->port(), 2000, &error)) << error;
-  ASSERT_TRUE(other.Hello(testing::HelloMessage("other").hello(), 5000, &error)) << error;
+  ASSERT_OK(other.Connect("127.0.0.1", daemon_->port(), 2000));
+  ASSERT_OK(other.Hello(testing::HelloMessage("other").hello(), 5000));
   const uint16_t port = daemon_->port();
   const pid_t child = ::fork();
   ASSERT_GE(child, 0);
@@ -282,11 +281,11 @@ TEST_F(DaemonFaultTest, SigkilledClientProcessIsClosedAndOthersAreServed) {
       << daemon_->Log();
   ASSERT_TRUE(daemon_->Alive());
   // The session opened before the kill goes on.
-  for (const auto& m : testing::RobotStream(0, 2, 0.1)) ASSERT_TRUE(other.Send(m, &error));
-  ASSERT_TRUE(other.SendEnd(&error));
+  for (const auto& m : testing::RobotStream(0, 2, 0.1)) ASSERT_OK(other.Send(m));
+  ASSERT_OK(other.SendEnd());
   int decisions = 0;
   v1::ServerMessage m;
-  while (other.Read(&m, 5000, &error) == Client::ReadResult::kMessage)
+  while (IsMessage(other.Read(&m, 5000)))
     decisions += m.has_decision();
   EXPECT_EQ(decisions, 2);
   other.Close();
@@ -301,21 +300,19 @@ TEST_F(DaemonFaultTest, SigtermUnderLoadGivesEverySessionShuttingDownAndGoodbye)
   std::string error;
   for (int i = 0; i < kSessions; ++i) {
     clients.push_back(std::make_unique<Client>());
-    ASSERT_TRUE(clients.back()->Connect("127.0.0.1", daemon_->port(), 2000, &error)) << error;
-    ASSERT_TRUE(clients.back()->Hello(testing::HelloMessage("load-" + std::to_string(i)).hello(),
-                                      5000, &error))
-        << error;
+    ASSERT_OK(clients.back()->Connect("127.0.0.1", daemon_->port(), 2000));
+    ASSERT_OK(clients.back()->Hello(testing::HelloMessage("load-" + std::to_string(i)).hello(),
+                                      5000));
   }
   // Every session streams (10 ms of robot time per message, as fast as it goes) while the signal
   // arrives; sends after the daemon closed a session fail and are expected.
   std::atomic<bool> stop{false};
   std::thread sender([&] {
-    std::string e;
     for (int k = 0; !stop; ++k) {
       for (auto& c : clients) {
         v1::Samples s;
         testing::AddSample(&s, v1::STREAM_ROBOT, 0.01 * k + 0.001);
-        c->SendSamples(s, &e);
+        (void)c->SendSamples(s);  // a session the daemon dropped is what this test provokes
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(1));  // ~10x real rate per session
     }
@@ -331,7 +328,7 @@ TEST_F(DaemonFaultTest, SigtermUnderLoadGivesEverySessionShuttingDownAndGoodbye)
   for (auto& c : clients) {
     bool seen_error = false, seen_goodbye = false, order_ok = true;
     v1::ServerMessage m;
-    while (c->Read(&m, 5000, &error) == Client::ReadResult::kMessage) {
+    while (IsMessage(c->Read(&m, 5000))) {
       if (m.has_error() && m.error().code() == v1::Error::SHUTTING_DOWN) {
         seen_error = true;
         EXPECT_TRUE(m.error().fatal());

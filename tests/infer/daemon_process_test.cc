@@ -20,6 +20,7 @@
 
 #include "infer/client.h"
 #include "tests/infer/daemon_test_util.h"
+#include "tests/status_testing.h"
 
 namespace sed {
 namespace {
@@ -181,19 +182,19 @@ TEST_F(DaemonProcessTest, SigtermSendsGoodbyeToOpenSessions) {
   ASSERT_TRUE(daemon);
   Client c;
   std::string error;
-  ASSERT_TRUE(c.Connect("127.0.0.1", daemon->port(), 2000, &error)) << error;
-  ASSERT_TRUE(c.Hello(testing::HelloMessage().hello(), 5000, &error)) << error;
-  for (const auto& m : testing::RobotStream(0, 8, 0.1)) ASSERT_TRUE(c.Send(m, &error));
+  ASSERT_OK(c.Connect("127.0.0.1", daemon->port(), 2000));
+  ASSERT_OK(c.Hello(testing::HelloMessage().hello(), 5000));
+  for (const auto& m : testing::RobotStream(0, 8, 0.1)) ASSERT_OK(c.Send(m));
   // Wait for a decision so that the samples have been taken in.
   v1::ServerMessage m;
   int decisions = 0;
-  while (c.Read(&m, 5000, &error) == Client::ReadResult::kMessage && !m.has_decision()) {
+  while (IsMessage(c.Read(&m, 5000)) && !m.has_decision()) {
   }
   ASSERT_TRUE(m.has_decision());
   ++decisions;
   daemon->Signal(SIGTERM);
   bool shutting_down = false, goodbye = false;
-  while (c.Read(&m, 5000, &error) == Client::ReadResult::kMessage) {
+  while (IsMessage(c.Read(&m, 5000))) {
     decisions += m.has_decision();
     if (m.has_error()) shutting_down = m.error().code() == v1::Error::SHUTTING_DOWN;
     if (m.has_goodbye()) goodbye = true;
@@ -212,18 +213,17 @@ TEST_F(DaemonProcessTest, SighupReloadKeepsTheOldModelWhenTheNewFileFails) {
   fs::copy_file(Path("dnn.pt"), serve, fs::copy_options::overwrite_existing);
   auto daemon = StartDaemon(serve, Path("sighup.log"));
   ASSERT_TRUE(daemon);
-  std::string error;
   auto welcome_id = [&]() {
     Client c;
-    EXPECT_TRUE(c.Connect("127.0.0.1", daemon->port(), 2000, &error)) << error;
-    EXPECT_TRUE(c.Hello(testing::HelloMessage().hello(), 5000, &error)) << error;
+    EXPECT_OK(c.Connect("127.0.0.1", daemon->port(), 2000));
+    EXPECT_OK(c.Hello(testing::HelloMessage().hello(), 5000));
     return c.welcome().model_id();
   };
   const std::string dnn_id = welcome_id();
   EXPECT_EQ(dnn_id.rfind("dnn-", 0), 0u) << dnn_id;
   Client old;
-  ASSERT_TRUE(old.Connect("127.0.0.1", daemon->port(), 2000, &error));
-  ASSERT_TRUE(old.Hello(testing::HelloMessage().hello(), 5000, &error));
+  ASSERT_OK(old.Connect("127.0.0.1", daemon->port(), 2000));
+  ASSERT_OK(old.Hello(testing::HelloMessage().hello(), 5000));
 
   std::ofstream(serve, std::ios::trunc) << "not a model";
   daemon->Signal(SIGHUP);
@@ -240,11 +240,11 @@ TEST_F(DaemonProcessTest, SighupReloadKeepsTheOldModelWhenTheNewFileFails) {
   }
   EXPECT_EQ(welcome_id().rfind("lstm-", 0), 0u);
   // The session opened before the reloads still works, with its model.
-  for (const auto& m : testing::RobotStream(0, 7, 0.1)) ASSERT_TRUE(old.Send(m, &error));
-  ASSERT_TRUE(old.SendEnd(&error));
+  for (const auto& m : testing::RobotStream(0, 7, 0.1)) ASSERT_OK(old.Send(m));
+  ASSERT_OK(old.SendEnd());
   v1::ServerMessage m;
   int decisions = 0;
-  while (old.Read(&m, 5000, &error) == Client::ReadResult::kMessage) decisions += m.has_decision();
+  while (IsMessage(old.Read(&m, 5000))) decisions += m.has_decision();
   EXPECT_EQ(decisions, 14 - 11 + 1);
   EXPECT_TRUE(daemon->Alive());
 }
@@ -252,22 +252,21 @@ TEST_F(DaemonProcessTest, SighupReloadKeepsTheOldModelWhenTheNewFileFails) {
 TEST_F(DaemonProcessTest, GarbageDoesNotDisturbTheDaemon) {
   auto daemon = StartDaemon(Path("dnn.pt"), Path("garbage.log"));
   ASSERT_TRUE(daemon);
-  std::string error;
   for (const std::string& junk :
        {std::string("\xff\xff\xff\xff\xff\xff", 6), std::string("\x05hello", 6),
         std::string("\x80\x80\x80\x80\x04", 5), std::string(1000, '\x01')}) {
     Client c;
-    ASSERT_TRUE(c.Connect("127.0.0.1", daemon->port(), 2000, &error));
-    ASSERT_TRUE(c.SendBytes(junk, &error));
+    ASSERT_OK(c.Connect("127.0.0.1", daemon->port(), 2000));
+    ASSERT_OK(c.SendBytes(junk));
     c.ShutdownSend();
     v1::ServerMessage m;
-    while (c.Read(&m, 3000, &error) == Client::ReadResult::kMessage) {
+    while (IsMessage(c.Read(&m, 3000))) {
     }
   }
   ASSERT_TRUE(daemon->Alive());
   Client ok;
-  ASSERT_TRUE(ok.Connect("127.0.0.1", daemon->port(), 2000, &error));
-  EXPECT_TRUE(ok.Hello(testing::HelloMessage().hello(), 5000, &error)) << error;
+  ASSERT_OK(ok.Connect("127.0.0.1", daemon->port(), 2000));
+  EXPECT_OK(ok.Hello(testing::HelloMessage().hello(), 5000));
 }
 
 }  // namespace

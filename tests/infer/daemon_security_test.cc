@@ -22,6 +22,7 @@
 
 #include "infer/client.h"
 #include "tests/infer/daemon_test_util.h"
+#include "tests/status_testing.h"
 #include "tools/daemon_process.h"
 
 namespace sed {
@@ -173,9 +174,9 @@ class DaemonSecurityTest : public ::testing::Test {
     ClientOptions o;
     o.auth_token = token;
     Client c(o);
-    std::string error;
-    if (!c.Connect("127.0.0.1", port, 2000, &error)) return error;
-    return c.Hello(testing::HelloMessage().hello(), 5000, &error) ? "" : error;
+    if (const Status s = c.Connect("127.0.0.1", port, 2000); !s.ok()) return s.message();
+    const Status s = c.Hello(testing::HelloMessage().hello(), 5000);
+    return s.ok() ? "" : s.message();
   }
 
   static std::string* dir_;
@@ -294,9 +295,8 @@ TEST_F(DaemonSecurityTest, MaxSessionsPerPeerFlagIsCrossed) {
   ASSERT_GT(daemon.port(), 0);
   EXPECT_NE(daemon.Log().find("max_sessions_per_peer=1"), std::string::npos);
   Client first;
-  std::string error;
-  ASSERT_TRUE(first.Connect("127.0.0.1", daemon.port(), 2000, &error)) << error;
-  ASSERT_TRUE(first.Hello(testing::HelloMessage().hello(), 5000, &error)) << error;
+  ASSERT_OK(first.Connect("127.0.0.1", daemon.port(), 2000));
+  ASSERT_OK(first.Hello(testing::HelloMessage().hello(), 5000));
   const std::string second = TryHello(daemon.port(), "");
   EXPECT_NE(second.find("RESOURCE_EXHAUSTED"), std::string::npos) << second;
   EXPECT_NE(second.find("--max-sessions-per-peer"), std::string::npos) << second;

@@ -12,6 +12,7 @@
 #include "infer/frame_codec.h"
 #include "infer/tls_context.h"
 #include "tests/infer/daemon_test_util.h"
+#include "tests/status_testing.h"
 
 namespace sed {
 namespace {
@@ -35,19 +36,17 @@ class ServerTest : public ::testing::Test {
     }
   }
   void Connect(Client* c, bool hello = true) {
-    std::string error;
-    ASSERT_TRUE(c->Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
+    ASSERT_OK(c->Connect("127.0.0.1", server_->port(), 2000));
     if (hello) {
-      ASSERT_TRUE(c->Hello(HelloMessage().hello(), 2000, &error)) << error;
+      ASSERT_OK(c->Hello(HelloMessage().hello(), 2000));
     }
   }
   // Reads until a message satisfying pred arrives (true) or the connection ends / times out.
   template <typename Pred>
   static bool ReadUntil(Client* c, Pred pred, v1::ServerMessage* m, int timeout_ms = 3000) {
-    std::string error;
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
     while (std::chrono::steady_clock::now() < deadline) {
-      if (c->Read(m, 200, &error) == Client::ReadResult::kMessage) {
+      if (IsMessage(c->Read(m, 200))) {
         if (pred(*m)) return true;
       } else if (!c->connected()) {
         return false;
@@ -63,19 +62,16 @@ class ServerTest : public ::testing::Test {
   // Reads everything until the daemon closes; true when the stream ended with goodbye.
   static bool DrainToGoodbye(Client* c, int* decisions = nullptr) {
     v1::ServerMessage m;
-    std::string error;
     bool goodbye = false;
     for (;;) {
-      const auto r = c->Read(&m, 3000, &error);
-      if (r != Client::ReadResult::kMessage) return goodbye;
+      if (!IsMessage(c->Read(&m, 3000))) return goodbye;
       if (m.has_decision() && decisions) ++*decisions;
       if (m.has_goodbye()) goodbye = true;
     }
   }
   void Stream(Client* c, double t0, double t1) {
-    std::string error;
     for (const auto& m : testing::RobotStream(t0, t1, 0.1))
-      ASSERT_TRUE(c->Send(m, &error)) << error;
+      ASSERT_OK(c->Send(m));
   }
 
   std::unique_ptr<Server> server_;
@@ -88,11 +84,45 @@ TEST_F(ServerTest, DecisionsOverLoopback) {
   Connect(&c);
   EXPECT_EQ(c.welcome().model_id(), "fake-tau1-eta0.5");
   Stream(&c, 0, 5);
-  std::string error;
-  ASSERT_TRUE(c.SendEnd(&error));
+  ASSERT_OK(c.SendEnd());
   int decisions = 0;
   EXPECT_TRUE(DrainToGoodbye(&c, &decisions));
   EXPECT_EQ(decisions, 10 - 3 + 1);
+}
+
+// The client's one deadline helper: a read that times out cancels only that read (the session
+// goes on and its decisions still arrive), a refused connect is an error naming the address.
+TEST_F(ServerTest, ClientReadTimesOutAndTheConnectionStaysUsable) {
+  Start();
+  Client c;
+  Connect(&c);
+  v1::ServerMessage m;
+  const auto start = std::chrono::steady_clock::now();
+  const StatusOr<Client::ReadResult> quiet = c.Read(&m, /*timeout_ms=*/100);
+  ASSERT_OK(quiet.status());
+  EXPECT_EQ(*quiet, Client::ReadResult::kTimeout);
+  EXPECT_GE(std::chrono::steady_clock::now() - start, std::chrono::milliseconds(90));
+  const StatusOr<Client::ReadResult> now = c.Read(&m, /*timeout_ms=*/0);
+  ASSERT_OK(now.status());
+  EXPECT_EQ(*now, Client::ReadResult::kTimeout);
+  Stream(&c, 0, 5);
+  ASSERT_OK(c.SendEnd());
+  int decisions = 0;
+  EXPECT_TRUE(DrainToGoodbye(&c, &decisions));
+  EXPECT_EQ(decisions, 10 - 3 + 1);
+  const StatusOr<Client::ReadResult> after = c.Read(&m, /*timeout_ms=*/100);
+  ASSERT_OK(after.status());
+  EXPECT_EQ(*after, Client::ReadResult::kClosed);
+
+  const uint16_t port = server_->port();
+  server_->Stop();
+  thread_.join();
+  server_.reset();  // the acceptor is closed: nothing listens on the port any more
+  Client refused;
+  const Status s = refused.Connect("127.0.0.1", port, /*timeout_ms=*/2000);
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.code(), StatusCode::kIoError);
+  EXPECT_NE(s.message().find("127.0.0.1:" + std::to_string(port)), std::string::npos) << s.message();
 }
 
 TEST_F(ServerTest, OversizedFrameIsFatalOnlyForItsSession) {
@@ -102,14 +132,14 @@ TEST_F(ServerTest, OversizedFrameIsFatalOnlyForItsSession) {
   Connect(&bad);
   std::string header, error;
   AppendVarint32(kMaxFrameBytes + 1, &header);
-  ASSERT_TRUE(bad.SendBytes(header, &error));
+  ASSERT_OK(bad.SendBytes(header));
   v1::ServerMessage m;
   ASSERT_TRUE(ReadError(&bad, v1::Error::BAD_FRAME, &m));
   EXPECT_TRUE(m.error().fatal());
   EXPECT_NE(m.error().message().find("exceeds the maximum"), std::string::npos);
   EXPECT_TRUE(DrainToGoodbye(&bad));
   Stream(&good, 0, 3);
-  ASSERT_TRUE(good.SendEnd(&error));
+  ASSERT_OK(good.SendEnd());
   int decisions = 0;
   EXPECT_TRUE(DrainToGoodbye(&good, &decisions));
   EXPECT_EQ(decisions, 6 - 3 + 1);
@@ -124,9 +154,8 @@ TEST_F(ServerTest, FrameNearTheLimitIsServed) {
   while (m.ByteSizeLong() < kMaxFrameBytes - 100) {
     AddSample(m.mutable_samples(), v1::STREAM_ROBOT, 0.01 * n++);
   }
-  std::string error;
-  ASSERT_TRUE(c.Send(m, &error)) << error;
-  ASSERT_TRUE(c.SendEnd(&error));
+  ASSERT_OK(c.Send(m));
+  ASSERT_OK(c.SendEnd());
   int decisions = 0;
   EXPECT_TRUE(DrainToGoodbye(&c, &decisions));
   const int blocks = static_cast<int>(BlockIndexOf(0.01 * (n - 1))) + 1;
@@ -138,7 +167,7 @@ TEST_F(ServerTest, MalformedLengthIsFatal) {
   Client c;
   Connect(&c);
   std::string error;
-  ASSERT_TRUE(c.SendBytes(std::string("\xff\xff\xff\xff\xff\xff", 6), &error));
+  ASSERT_OK(c.SendBytes(std::string("\xff\xff\xff\xff\xff\xff", 6)));
   v1::ServerMessage m;
   ASSERT_TRUE(ReadError(&c, v1::Error::BAD_FRAME, &m));
   EXPECT_NE(m.error().message().find("not a varint32"), std::string::npos) << m.error().message();
@@ -152,7 +181,7 @@ TEST_F(ServerTest, TruncatedFrameAtEndOfStream) {
   v1::ClientMessage samples;
   AddSample(samples.mutable_samples(), v1::STREAM_ROBOT, 0.1);
   ASSERT_TRUE(AppendFrame(samples, &frame));
-  ASSERT_TRUE(c.SendBytes(frame.substr(0, frame.size() - 3), &error));
+  ASSERT_OK(c.SendBytes(frame.substr(0, frame.size() - 3)));
   c.ShutdownSend();
   v1::ServerMessage m;
   ASSERT_TRUE(ReadError(&c, v1::Error::BAD_FRAME, &m));
@@ -165,12 +194,12 @@ TEST_F(ServerTest, InvalidProtobufIsNotFatal) {
   Client c;
   Connect(&c);
   std::string error;
-  ASSERT_TRUE(c.SendBytes(std::string("\x03\xff\xff\xff", 4), &error));
+  ASSERT_OK(c.SendBytes(std::string("\x03\xff\xff\xff", 4)));
   v1::ServerMessage m;
   ASSERT_TRUE(ReadError(&c, v1::Error::BAD_FRAME, &m));
   EXPECT_FALSE(m.error().fatal());
   Stream(&c, 0, 2);
-  ASSERT_TRUE(c.SendEnd(&error));
+  ASSERT_OK(c.SendEnd());
   int decisions = 0;
   EXPECT_TRUE(DrainToGoodbye(&c, &decisions));
   EXPECT_EQ(decisions, 2);
@@ -270,8 +299,8 @@ TEST_F(ServerTest, AuthTokenIsRequiredAndReloaded) {
   std::string error;
   {
     Client none;
-    ASSERT_TRUE(none.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
-    EXPECT_FALSE(none.Hello(HelloMessage().hello(), 2000, &error));
+    ASSERT_OK(none.Connect("127.0.0.1", server_->port(), 2000));
+    EXPECT_FALSE(none.Hello(HelloMessage().hello(), 2000).ok());
     EXPECT_NE(error.find("UNAUTHENTICATED"), std::string::npos) << error;
   }
   ClientOptions first;
@@ -283,8 +312,8 @@ TEST_F(ServerTest, AuthTokenIsRequiredAndReloaded) {
   ASSERT_TRUE(server_->ReloadAuthToken().ok());
   {
     Client old(first);
-    ASSERT_TRUE(old.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
-    EXPECT_FALSE(old.Hello(HelloMessage().hello(), 2000, &error));
+    ASSERT_OK(old.Connect("127.0.0.1", server_->port(), 2000));
+    EXPECT_FALSE(old.Hello(HelloMessage().hello(), 2000).ok());
     EXPECT_NE(error.find("UNAUTHENTICATED"), std::string::npos) << error;
   }
   ClientOptions second;
@@ -298,7 +327,7 @@ TEST_F(ServerTest, AuthTokenIsRequiredAndReloaded) {
   Connect(&still);
   // The session opened before the reload goes on.
   Stream(&before, 0, 2);
-  ASSERT_TRUE(before.SendEnd(&error));
+  ASSERT_OK(before.SendEnd());
   int decisions = 0;
   EXPECT_TRUE(DrainToGoodbye(&before, &decisions));
   EXPECT_EQ(decisions, 2);
@@ -335,12 +364,12 @@ class TlsServerTest : public ServerTest {
   // The decisions (t, p) of a fixed 5 s stream, then Goodbye.
   static std::vector<std::pair<double, float>> Decisions(Client* c) {
     std::string error;
-    for (const auto& m : testing::RobotStream(0, 5, 0.1)) EXPECT_TRUE(c->Send(m, &error)) << error;
-    EXPECT_TRUE(c->SendEnd(&error)) << error;
+    for (const auto& m : testing::RobotStream(0, 5, 0.1)) EXPECT_OK(c->Send(m));
+    EXPECT_OK(c->SendEnd());
     std::vector<std::pair<double, float>> out;
     v1::ServerMessage m;
     bool goodbye = false;
-    while (c->Read(&m, 3000, &error) == Client::ReadResult::kMessage) {
+    while (IsMessage(c->Read(&m, 3000))) {
       if (m.has_decision()) out.emplace_back(m.decision().t(), m.decision().p_sed());
       goodbye |= m.has_goodbye();
     }
@@ -359,9 +388,8 @@ TEST_F(TlsServerTest, TlsSessionGetsThePlainDecisions) {
   ASSERT_TRUE(Server::Create(po, FakeModel(), &plain).ok());
   std::thread plain_thread([&] { plain->Run(); });
   Client p;
-  std::string error;
-  ASSERT_TRUE(p.Connect("127.0.0.1", plain->port(), 2000, &error)) << error;
-  ASSERT_TRUE(p.Hello(HelloMessage().hello(), 2000, &error)) << error;
+  ASSERT_OK(p.Connect("127.0.0.1", plain->port(), 2000));
+  ASSERT_OK(p.Hello(HelloMessage().hello(), 2000));
   const auto expected = Decisions(&p);
   plain->Stop();
   plain_thread.join();
@@ -369,9 +397,9 @@ TEST_F(TlsServerTest, TlsSessionGetsThePlainDecisions) {
   Start(TlsOptions());
   for (const char* host : {"127.0.0.1", "localhost"}) {  // the certificate names both
     Client c(TlsClient());
-    ASSERT_TRUE(c.Connect(host, server_->port(), 2000, &error)) << error;
+    ASSERT_OK(c.Connect(host, server_->port(), 2000));
     EXPECT_TRUE(c.tls());
-    ASSERT_TRUE(c.Hello(HelloMessage().hello(), 2000, &error)) << error;
+    ASSERT_OK(c.Hello(HelloMessage().hello(), 2000));
     EXPECT_EQ(c.welcome().model_id(), "fake-tau1-eta0.5");
     const auto got = Decisions(&c);
     EXPECT_EQ(got.size(), 10u - 3 + 1);
@@ -383,54 +411,53 @@ TEST_F(TlsServerTest, PlainClientOnTheTlsPortFailsCleanly) {
   Start(TlsOptions());
   Client plain;
   std::string error;
-  ASSERT_TRUE(plain.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
-  EXPECT_FALSE(plain.Hello(HelloMessage().hello(), 3000, &error));
+  ASSERT_OK(plain.Connect("127.0.0.1", server_->port(), 2000));
+  EXPECT_FALSE(plain.Hello(HelloMessage().hello(), 3000).ok());
   EXPECT_EQ(error.find("no welcome within"), std::string::npos) << "not closed at once: " << error;
   for (int i = 0; i < 50 && server_->sessions() > 0; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   EXPECT_EQ(server_->sessions(), 0u);
   Client tls(TlsClient());
-  ASSERT_TRUE(tls.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
-  EXPECT_TRUE(tls.Hello(HelloMessage().hello(), 2000, &error)) << error;
+  ASSERT_OK(tls.Connect("127.0.0.1", server_->port(), 2000));
+  EXPECT_OK(tls.Hello(HelloMessage().hello(), 2000));
 }
 
 TEST_F(TlsServerTest, WrongCaOrHostNameFailsVerification) {
   Start(TlsOptions());
   std::string error;
   Client other(TlsClient("other_ca.pem"));
-  EXPECT_FALSE(other.Connect("127.0.0.1", server_->port(), 2000, &error));
+  EXPECT_FALSE(other.Connect("127.0.0.1", server_->port(), 2000).ok());
   EXPECT_NE(error.find("certificate verify failed"), std::string::npos) << error;
   EXPECT_NE(error.find("unable to get local issuer certificate"), std::string::npos) << error;
   EXPECT_FALSE(other.connected());
   ClientOptions o = TlsClient();
   o.tls_server_name = "robots.example.org";
   Client wrong_name(o);
-  EXPECT_FALSE(wrong_name.Connect("127.0.0.1", server_->port(), 2000, &error));
+  EXPECT_FALSE(wrong_name.Connect("127.0.0.1", server_->port(), 2000).ok());
   EXPECT_NE(error.find("not for robots.example.org"), std::string::npos) << error;
   o.tls_ca_file = Pki("no-such-ca.pem");
   Client no_ca(o);
-  EXPECT_FALSE(no_ca.Connect("127.0.0.1", server_->port(), 2000, &error));
+  EXPECT_FALSE(no_ca.Connect("127.0.0.1", server_->port(), 2000).ok());
   EXPECT_NE(error.find("no-such-ca.pem"), std::string::npos) << error;
 }
 
 TEST_F(TlsServerTest, MutualTlsNeedsAClientCertificateFromTheCa) {
   Start(TlsOptions(/*mutual=*/true));
-  std::string error;
   {
     Client anonymous(TlsClient());
     // TLS 1.3 finishes the client's side of the handshake before the daemon checks the client:
     // the refusal shows at Connect or at Hello.
-    const bool ok = anonymous.Connect("127.0.0.1", server_->port(), 2000, &error) &&
-                    anonymous.Hello(HelloMessage().hello(), 2000, &error);
+    const bool ok = anonymous.Connect("127.0.0.1", server_->port(), 2000).ok() &&
+                    anonymous.Hello(HelloMessage().hello(), 2000).ok();
     EXPECT_FALSE(ok);
   }
   ClientOptions o = TlsClient();
   o.tls_cert_file = Pki("client.pem");
   o.tls_key_file = Pki("client.key");
   Client robot(o);
-  ASSERT_TRUE(robot.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
-  ASSERT_TRUE(robot.Hello(HelloMessage().hello(), 2000, &error)) << error;
+  ASSERT_OK(robot.Connect("127.0.0.1", server_->port(), 2000));
+  ASSERT_OK(robot.Hello(HelloMessage().hello(), 2000));
   EXPECT_EQ(Decisions(&robot).size(), 10u - 3 + 1);
 }
 
@@ -439,11 +466,12 @@ TEST_F(TlsServerTest, TlsHandshakeTimeoutIsCrossed) {
   o.connection.tls_handshake_timeout_ms = 200;
   Start(o);
   Client silent;  // TCP only: never starts the handshake
-  std::string error;
-  ASSERT_TRUE(silent.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
+  ASSERT_OK(silent.Connect("127.0.0.1", server_->port(), 2000));
   const auto start = std::chrono::steady_clock::now();
   v1::ServerMessage m;
-  EXPECT_EQ(silent.Read(&m, 3000, &error), Client::ReadResult::kClosed) << error;
+  const StatusOr<Client::ReadResult> r = silent.Read(&m, 3000);
+  ASSERT_OK(r.status());
+  EXPECT_EQ(*r, Client::ReadResult::kClosed);
   const auto took = std::chrono::steady_clock::now() - start;
   EXPECT_GE(took, std::chrono::milliseconds(150));
   EXPECT_LT(took, std::chrono::milliseconds(2000));
@@ -455,10 +483,10 @@ TEST_F(TlsServerTest, RefusalIsReadableOverTls) {
   Start(o);
   Client first(TlsClient()), second(TlsClient());
   std::string error;
-  ASSERT_TRUE(first.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
-  ASSERT_TRUE(first.Hello(HelloMessage().hello(), 2000, &error)) << error;
-  ASSERT_TRUE(second.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
-  EXPECT_FALSE(second.Hello(HelloMessage().hello(), 2000, &error));
+  ASSERT_OK(first.Connect("127.0.0.1", server_->port(), 2000));
+  ASSERT_OK(first.Hello(HelloMessage().hello(), 2000));
+  ASSERT_OK(second.Connect("127.0.0.1", server_->port(), 2000));
+  EXPECT_FALSE(second.Hello(HelloMessage().hello(), 2000).ok());
   EXPECT_NE(error.find("RESOURCE_EXHAUSTED"), std::string::npos) << error;
   EXPECT_NE(error.find("at most 1 sessions"), std::string::npos) << error;
 }
@@ -469,9 +497,8 @@ TEST_F(TlsServerTest, ReloadTlsKeepsTheOldCertificateOnFailure) {
   Start(o);
   EXPECT_FALSE(server_->ReloadTls().ok());
   Client c(TlsClient());
-  std::string error;
-  ASSERT_TRUE(c.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
-  EXPECT_TRUE(c.Hello(HelloMessage().hello(), 2000, &error)) << error;
+  ASSERT_OK(c.Connect("127.0.0.1", server_->port(), 2000));
+  EXPECT_OK(c.Hello(HelloMessage().hello(), 2000));
 }
 
 TEST_F(ServerTest, IdleTimeoutIsCrossed) {
@@ -489,13 +516,13 @@ TEST_F(ServerTest, IdleTimeoutIsCrossed) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     v1::Samples s;
     AddSample(&s, v1::STREAM_ROBOT, 0.1 * i);
-    ASSERT_TRUE(busy.SendSamples(s, &error));
+    ASSERT_OK(busy.SendSamples(s));
   }
   ASSERT_TRUE(ReadError(&idle, v1::Error::RESOURCE_EXHAUSTED, &m));
   EXPECT_NE(m.error().message().find("idle timeout"), std::string::npos);
   EXPECT_GE(std::chrono::steady_clock::now() - start, std::chrono::milliseconds(200));
   EXPECT_TRUE(DrainToGoodbye(&idle));
-  ASSERT_TRUE(busy.SendEnd(&error));
+  ASSERT_OK(busy.SendEnd());
   EXPECT_TRUE(DrainToGoodbye(&busy));
 }
 
@@ -508,13 +535,12 @@ TEST_F(ServerTest, SlowReaderIsPausedThenClosed) {
   Client slow, other;
   Connect(&slow);
   Connect(&other);
-  std::string error;
   // Each message jumps almost the largest gap: ~1200 decisions, never read.
   bool send_failed = false;
   for (int i = 0; i < 200 && !send_failed; ++i) {
     v1::Samples s;
     AddSample(&s, v1::STREAM_ROBOT, 599.0 * i);
-    send_failed = !slow.SendSamples(s, &error);
+    send_failed = !slow.SendSamples(s).ok();
     if (server_->sessions() < 2) break;
   }
   for (int i = 0; i < 100 && server_->sessions() > 1; ++i) {
@@ -522,7 +548,7 @@ TEST_F(ServerTest, SlowReaderIsPausedThenClosed) {
   }
   EXPECT_EQ(server_->sessions(), 1u);  // the slow reader is gone, the other stays
   Stream(&other, 0, 2);
-  ASSERT_TRUE(other.SendEnd(&error));
+  ASSERT_OK(other.SendEnd());
   int decisions = 0;
   EXPECT_TRUE(DrainToGoodbye(&other, &decisions));
   EXPECT_EQ(decisions, 2);
@@ -543,8 +569,7 @@ TEST_F(ServerTest, StopSendsShuttingDownAndGoodbye) {
   thread_.join();
   server_.reset();
   Client late;
-  std::string error;
-  EXPECT_FALSE(late.Connect("127.0.0.1", 1, 500, &error));
+  EXPECT_FALSE(late.Connect("127.0.0.1", 1, 500).ok());
 }
 
 TEST_F(ServerTest, StopGivesUpAfterTheGracePeriod) {
@@ -555,11 +580,10 @@ TEST_F(ServerTest, StopGivesUpAfterTheGracePeriod) {
   Start(o);
   Client stuck;
   Connect(&stuck);
-  std::string error;
   for (int i = 0; i < 30; ++i) {  // ~36000 decisions the client never reads
     v1::Samples s;
     AddSample(&s, v1::STREAM_ROBOT, 599.0 * i);
-    ASSERT_TRUE(stuck.SendSamples(s, &error)) << error;
+    ASSERT_OK(stuck.SendSamples(s));
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   const auto start = std::chrono::steady_clock::now();
@@ -591,8 +615,7 @@ TEST_F(ServerTest, ReloadKeepsTheOldModelOnFailure) {
   EXPECT_EQ(after.welcome().model_id(), "fake-tau2-eta1");
   // The session opened before keeps its model and window (3 blocks).
   Stream(&before, 0, 2);
-  std::string error;
-  ASSERT_TRUE(before.SendEnd(&error));
+  ASSERT_OK(before.SendEnd());
   int decisions = 0;
   EXPECT_TRUE(DrainToGoodbye(&before, &decisions));
   EXPECT_EQ(decisions, 2);

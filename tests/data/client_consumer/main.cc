@@ -5,6 +5,12 @@
 #include "infer/client.h"
 #include "infer/frame_codec.h"
 
+// The client package brings no LibTorch: its usage requirements must not carry LibTorch's include
+// path (where <torch/torch.h> lives) into a robot project.
+#if __has_include(<torch/torch.h>)
+#error "the installed sedmon client put LibTorch's include path on this consumer"
+#endif
+
 int main() {
   sed::v1::ClientMessage m;
   m.mutable_hello()->set_protocol_version(1);
@@ -20,7 +26,10 @@ int main() {
   if (!back.ParseFromArray(frame.payload, static_cast<int>(frame.size))) return 3;
   std::string host;
   uint16_t port = 0;
-  if (!sed::ParseHostPort("127.0.0.1:7450", &host, &port, &error) || port != 7450) return 4;
+  if (!sed::ParseHostPort("127.0.0.1:7450", &host, &port).ok() || port != 7450) return 4;
+  // The installed client reports on sed::Status: nothing listens on port 1 of loopback.
+  sed::Status refused = sed::Client().Connect("127.0.0.1", 1, /*timeout_ms=*/2000);
+  if (refused.ok() || refused.code() != sed::StatusCode::kIoError) return 5;
   sed::Client client;  // not connected: no daemon needed here
   std::printf("consumer ok: %s, max frame %u bytes\n", back.hello().robot_id().c_str(),
               sed::kMaxFrameBytes);
