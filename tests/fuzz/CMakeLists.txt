@@ -18,7 +18,10 @@ set(SED_FUZZ_TARGETS frame_codec session openface_csv opensmile_csv robot_csv el
 add_custom_target(sed_fuzz)
 foreach(name ${SED_FUZZ_TARGETS})
   add_executable(${name}_fuzz ${name}_fuzz.cc)
-  target_link_options(${name}_fuzz PRIVATE -fsanitize=fuzzer)
+  # --as-needed: session_fuzz links sed_server, whose scoring half needs LibTorch, but the objects
+  # it pulls from the archives (the session, the pipeline, the framing) do not; without the flag
+  # LibTorch would still be loaded at start-up (and LeakSanitizer would see its allocations).
+  target_link_options(${name}_fuzz PRIVATE -fsanitize=fuzzer -Wl,--as-needed)
   target_link_libraries(${name}_fuzz PRIVATE ${SED_FUZZ_LINK_${name}})
   add_dependencies(sed_fuzz ${name}_fuzz)
 endforeach()
