@@ -171,6 +171,14 @@ StatusOr<std::unique_ptr<FastScorer>> FastScorer::Create(const LoadedModel& mode
   // Buffers first: every kind has them.
   SED_RETURN_IF_ERROR(r.Vector("norm_mean", F, &s->norm_mean_));
   SED_RETURN_IF_ERROR(r.Vector("norm_std", F, &s->norm_std_));
+  {
+    // The module's statistics through the one normaliser (infer/normalizer.h).
+    auto normalizer = Normalizer::FromStatistics(
+        std::vector<double>(s->norm_mean_.data(), s->norm_mean_.data() + F),
+        std::vector<double>(s->norm_std_.data(), s->norm_std_.data() + F));
+    if (!normalizer.ok()) return normalizer.status().WithContext(where);
+    s->normalizer_ = std::move(*normalizer);
+  }
   SED_RETURN_IF_ERROR(r.Scalar("calib_a", &s->calib_a_));
   SED_RETURN_IF_ERROR(r.Scalar("calib_b", &s->calib_b_));
   // The exporter adds the output layer exactly when hidden2 != 2 (its forward then uses it).
@@ -226,10 +234,9 @@ std::unique_ptr<ScorerState> FastScorer::NewState() const {
 }
 
 void FastScorer::Normalise(const float* raw, float* out) const {
-  for (int f = 0; f < kNumBlockFeatures; ++f) {
-    // As the module: NaN -> norm_mean, then (x - mean) / std; the imputed value becomes 0 exactly.
-    out[f] = std::isnan(raw[f]) ? 0.0f : (raw[f] - norm_mean_[f]) / norm_std_[f];
-  }
+  // As the module: NaN -> norm_mean, then (x - mean) / std (the imputed value becomes 0 exactly).
+  std::copy(raw, raw + kNumBlockFeatures, out);
+  normalizer_.Apply(out, kNumBlockFeatures);
 }
 
 float FastScorer::Calibrated(float z0, float z1) const {

@@ -27,6 +27,7 @@
 #include <vector>
 
 #include "infer/model_file.h"
+#include "infer/normalizer.h"
 #include "infer/scorer.h"
 #include "infer/status.h"
 
@@ -75,6 +76,7 @@ class FastScorer : public Scorer {
   bool relu_ = true;
   int blocks_ = 0;
   Eigen::VectorXf norm_mean_, norm_std_;
+  Normalizer normalizer_;  // of norm_mean_, norm_std_
   float calib_a_ = 1, calib_b_ = 0;
   // lr
   Eigen::VectorXf lr_w_;

@@ -43,7 +43,7 @@ bool WindowAssembler::Push(const Block& block) {
 }
 
 void WindowAssembler::CopyWindow(float* out) const {
-  for (const Block& b : blocks_) out = std::copy(b.features.begin(), b.features.end(), out);
+  sed::CopyWindow(blocks_.begin(), static_cast<int>(blocks_.size()), out);
 }
 
 double WindowAssembler::MissingFraction() const {

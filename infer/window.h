@@ -6,6 +6,7 @@
 // when a full window exists; train/windows.h builds the same windows from a whole interaction.
 // Thread-safety: values; one assembler per session.
 
+#include <algorithm>
 #include <deque>
 #include <vector>
 
@@ -22,6 +23,16 @@ struct WindowSpec {
   Status Validate() const;  // multiples of 0.5, 0 <= eta <= tau
 };
 StatusOr<WindowSpec> MakeWindowSpec(double tau, double eta);
+
+// The one window layout, used by the daemon's WindowAssembler, train/windows.h and the tests:
+// `blocks` consecutive blocks from `first`, row-major [blocks x 96], into out; returns the end.
+template <typename BlockIterator>
+float* CopyWindow(BlockIterator first, int blocks, float* out) {
+  for (int k = 0; k < blocks; ++k, ++first) {
+    out = std::copy(first->features.begin(), first->features.end(), out);
+  }
+  return out;
+}
 
 // The last spec.blocks() closed blocks of a session, oldest first. Blocks arrive contiguously from
 // the BlockIntegrator, so a window is full once blocks() of them have arrived.

@@ -18,6 +18,7 @@
 
 #include "infer/status.h"
 #include "infer/model_file.h"
+#include "infer/normalizer.h"
 #include "models/model.h"
 
 namespace sed::models {
@@ -25,10 +26,13 @@ namespace sed::models {
 using sed::kMetadataFile;
 using sed::kParamNaming;
 
+// The module's buffers norm_mean and norm_std: sed::Normalizer's float32 statistics as tensors (its
+// forward repeats Normalizer::Apply's float operations on them).
 struct Normalizer {
   torch::Tensor mean;    // [F] float32, finite
   torch::Tensor stddev;  // [F] float32, finite and > 0
 };
+Normalizer ToTorch(const sed::Normalizer& normalizer);
 
 // The TorchScript source of `model`'s methods (exposed for the docs and tests).
 std::string TorchScriptSource(const TrainedModel& model);
@@ -36,8 +40,9 @@ std::string TorchScriptSource(const TrainedModel& model);
 // Builds the module in memory (no I/O).
 StatusOr<torch::jit::Module> BuildTorchScript(const TrainedModel& model, const Normalizer& norm);
 
-// Writes atomically: `path + ".tmp"`, fsync, rename over `path`, fsync of the folder. On error the
-// previous file at `path` is left intact and the message names the path and the OS error.
+// Writes atomically (infer/atomic_file.h: a temporary beside `path`, fsync, rename, fsync of the
+// folder). On error the previous file at `path` is left intact and the message names the path and
+// the OS error.
 // REQUIRES: metadata is a JSON object (or null).
 Status ExportTorchScript(const TrainedModel& model, const Normalizer& norm,
                          const nlohmann::json& metadata, const std::string& path);

@@ -1,8 +1,9 @@
 // train_sed cv: the paper's k-fold cross-validation by interaction for one model, tau and eta.
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 
-#include "train/atomic_file.h"
+#include "infer/atomic_file.h"
 #include "train/cli.h"
 #include "train/cli_common.h"
 #include "train/cv.h"
@@ -17,7 +18,7 @@ struct CvFlags {
   double tau = 5, eta = 2;
   int folds = 3, draws = 10;
   std::string calibration = "platt";
-  std::string json, predictions, plots;
+  std::string json, predictions, plots, export_folds;
 };
 
 // Progress of a cross-validation on stderr: fold, epoch, loss, validation accuracy, ETA.
@@ -51,6 +52,9 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
   cmd->add_option("--json", f->json, "Write the report as JSON");
   cmd->add_option("--predictions", f->predictions, "Write every test window's p(SED) as CSV");
   cmd->add_option("--plots", f->plots, "Folder for PNG pictures (ROC, reliability diagram)");
+  cmd->add_option("--export-folds", f->export_folds,
+                  "Also write each fold's model as DIR/fold<k>.pt: the very module its test windows "
+                  "were scored with (train_sed predict / sed_daemon take it)");
   cmd->callback([f] {
     auto corpus = LoadCorpusWithProgress(f->corpus);
     ExitOnError(corpus.status());
@@ -63,6 +67,15 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
     o.folds = f->folds;
     o.balanced_draws = f->draws;
     o.calibration = f->calibration;
+    auto input = CorpusInputMapping(f->corpus.options);
+    ExitOnError(input.status());
+    o.input = *input;
+    if (!f->export_folds.empty()) {
+      std::error_code ec;
+      std::filesystem::create_directories(f->export_folds, ec);
+      if (ec) ExitOnError(Status::IoError("--export-folds " + f->export_folds + ": " + ec.message()));
+      o.export_folds_dir = f->export_folds;
+    }
     auto spec = MakeWindowSpec(f->tau, f->eta);
     ExitOnError(spec.status());
     o.spec = *spec;

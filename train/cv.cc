@@ -6,7 +6,9 @@
 #include <ostream>
 #include <random>
 
+#include "infer/model_file.h"
 #include "models/model.h"
+#include "models/torchscript_export.h"
 
 namespace sed {
 namespace {
@@ -58,6 +60,20 @@ double NanToZero(double x) { return std::isnan(x) ? 0.0 : x; }
 
 }  // namespace
 
+nlohmann::json ModelMetadata(models::ModelKind kind, const WindowSpec& spec, const InputMapping& input,
+                             const std::string& calibration, uint64_t seed) {
+  return {{"format", "sedmon-model"},
+          {"input", input.ToJson()},
+          {"feature_names", BlockFeatureNames()},
+          {"block_seconds", kBlockSeconds},
+          {"tau", spec.tau},
+          {"eta", spec.eta},
+          {"window_blocks", spec.blocks()},
+          {"model", models::ModelKindName(kind)},
+          {"calibration_method", calibration},
+          {"seed", seed}};
+}
+
 std::vector<int> AssignFolds(const std::vector<InteractionData>& corpus, int folds, uint64_t seed) {
   std::vector<int> labelled;
   for (int i = 0; i < static_cast<int>(corpus.size()); ++i) {
@@ -74,7 +90,7 @@ StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
                                      const std::vector<int>& stats_from, const SplitOptions& options,
                                      const SplitProgressFn& progress) {
   TrainedSplit out;
-  out.stats = FeatureStats::Fit(corpus, stats_from);
+  out.stats = FitNormalizer(corpus, stats_from);
   const auto w_train = LabelledWindows(corpus, train, options.spec);
   const auto w_val = LabelledWindows(corpus, validation, options.spec);
   out.train_windows = static_cast<int64_t>(w_train.size());
@@ -84,10 +100,10 @@ StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
                                    " usable blocks in the " + (w_train.empty() ? "training" : "validation") +
                                    " interactions (tau too long for this corpus?)");
   }
-  models::Dataset d_val{out.stats.Apply(GatherWindows(corpus, w_val, options.spec)),
+  models::Dataset d_val{Normalize(out.stats, GatherWindows(corpus, w_val, options.spec)),
                         WindowLabels(w_val)};
   {
-    models::Dataset d_train{out.stats.Apply(GatherWindows(corpus, w_train, options.spec)),
+    models::Dataset d_train{Normalize(out.stats, GatherWindows(corpus, w_train, options.spec)),
                             WindowLabels(w_train)};
     out.train_sed_fraction = d_train.y.to(torch::kFloat64).mean().item<double>();
     if (progress) progress(nullptr);
@@ -187,7 +203,21 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     fr.threshold = model->decision_threshold();
     fr.history = model->history();
     if (progress) progress({f, options.folds, "evaluate", 0, 0, 0, 0});
-    auto p_test = model->TryPredictProba(fr.stats.Apply(GatherWindows(corpus, w_test, options.spec)));
+    if (!options.export_folds_dir.empty()) {
+      nlohmann::json meta = ModelMetadata(options.kind, options.spec, options.input,
+                                          options.calibration, so.hp.seed);
+      meta["fold"] = f + 1;
+      meta["test_interactions"] = fr.test_ids;
+      const std::string path = options.export_folds_dir + "/fold" + std::to_string(f + 1) + ".pt";
+      Status s = models::ExportTorchScript(*model, models::ToTorch(fr.stats), meta, path);
+      if (!s.ok()) return s.WithContext(where);
+    }
+    // The test folds are scored by the function `fit` exports: this fold's TorchScript module,
+    // built in memory, on raw windows (NaN and all), as `predict` and the daemon score them.
+    auto module = models::BuildTorchScript(*model, models::ToTorch(fr.stats));
+    if (!module.ok()) return module.status().WithContext(where);
+    LoadedModel exported{*module, nlohmann::json::object()};
+    auto p_test = RunTorchScript(exported, GatherWindows(corpus, w_test, options.spec));
     if (!p_test.ok()) return p_test.status().WithContext(where);
     const std::vector<float> p = ToFloats(*p_test);
     const std::vector<int8_t> y = LabelsOf(w_test);

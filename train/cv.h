@@ -33,6 +33,11 @@ struct CvOptions {
   // "platt" (default), "temperature" or "none". Decisions are taken at the model's threshold, where
   // the uncalibrated classes tie (0.5 without calibration), so calibration changes no decision.
   std::string calibration = "platt";
+  // Set: each fold's model is also written as DIR/fold<k>.pt (k from 1), the module its test
+  // windows were scored with, with fit's metadata: `train_sed predict` with it on the fold's test
+  // interactions gives the fold's predictions (tests/python/cv_predict_test.py).
+  std::string export_folds_dir;
+  InputMapping input = InputMapping::Default();  // recorded in exported fold models
 };
 
 struct PredictionRow {
@@ -52,7 +57,7 @@ struct FoldResult {
   double calib_a = 1, calib_b = 0, threshold = 0.5;
   double validation_auc = 0;  // of the uncalibrated scores, on the validation split
   Confusion confusion;  // balanced, mean over draws
-  FeatureStats stats;   // fitted on the training interactions
+  Normalizer stats;   // fitted on the training interactions
   nlohmann::json history;
 };
 
@@ -91,7 +96,7 @@ struct SplitOptions {
 };
 struct TrainedSplit {
   models::TrainedModel model;
-  FeatureStats stats;
+  Normalizer stats;
   int64_t train_windows = 0, validation_windows = 0;
   double train_sed_fraction = 0;
   double validation_auc_raw = 0;     // uncalibrated scores
@@ -103,6 +108,12 @@ StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
                                      const std::vector<int>& train, const std::vector<int>& validation,
                                      const std::vector<int>& stats_from, const SplitOptions& options,
                                      const SplitProgressFn& progress = {});
+
+// What every model file train_sed writes (fit, cv --export-folds) says about how it was trained, for
+// models::ExportTorchScript to complete: the format, the feature schema and block length, the window,
+// the tools' input mapping (the daemon's transforms), the kind, the calibration method, the seed.
+nlohmann::json ModelMetadata(models::ModelKind kind, const WindowSpec& spec, const InputMapping& input,
+                             const std::string& calibration, uint64_t seed);
 
 StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus,
                                       const CvOptions& options, const CvProgressFn& progress = {});

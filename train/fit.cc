@@ -106,26 +106,16 @@ std::string CorpusFingerprint(const std::vector<InteractionData>& corpus) {
 Status ExportFitted(const FitResult& fit, const FitOptions& options,
                     const std::vector<InteractionData>& corpus, const std::string& corpus_dir,
                     const std::string& path) {
-  models::Normalizer norm{
-      torch::tensor(fit.stats.mean, torch::TensorOptions().dtype(torch::kFloat64)).to(torch::kFloat32),
-      torch::tensor(fit.stats.stddev, torch::TensorOptions().dtype(torch::kFloat64)).to(torch::kFloat32)};
-  nlohmann::json meta = {
-      {"format", "sedmon-model"},
-      {"input", options.input.ToJson()},
-      {"feature_names", BlockFeatureNames()},
-      {"block_seconds", kBlockSeconds},
-      {"tau", options.spec.tau},
-      {"eta", options.spec.eta},
-      {"window_blocks", options.spec.blocks()},
-      {"model", models::ModelKindName(options.kind)},
-      {"calibration_method", options.calibration},
-      {"seed", options.seed},
+  const models::Normalizer norm = models::ToTorch(fit.stats);
+  nlohmann::json meta =
+      ModelMetadata(options.kind, options.spec, options.input, options.calibration, options.seed);
+  meta.update(nlohmann::json{
       {"training_metrics", fit.Metrics()},
-      {"normalisation", {{"fitted_on_blocks", fit.stats.blocks}}},
+      {"normalisation", {{"fitted_on_blocks", fit.stats.blocks()}}},
       {"corpus", {{"path", corpus_dir},
                   {"fingerprint", CorpusFingerprint(corpus)},
                   {"interactions", corpus.size()}}},
-  };
+  });
   return models::ExportTorchScript(fit.model, norm, meta, path);
 }
 

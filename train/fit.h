@@ -34,7 +34,7 @@ struct FitOptions {
 
 struct FitResult {
   models::TrainedModel model;
-  FeatureStats stats;
+  Normalizer stats;
   std::vector<std::string> train_ids, validation_ids;
   int64_t train_windows = 0, validation_windows = 0;
   // On the validation split, after calibration.

@@ -1,6 +1,7 @@
 #include "train/windows.h"
 
 #include <cmath>
+#include <functional>
 
 #include "infer/features.h"
 
@@ -48,11 +49,7 @@ torch::Tensor GatherWindows(const std::vector<InteractionData>& corpus,
   float* out = x.data_ptr<float>();
   for (const WindowRef& w : windows) {
     const auto& blocks = corpus[w.interaction].blocks;
-    for (int k = 0; k < T; ++k) {
-      const Block& b = blocks[w.end - T + 1 + k];
-      std::copy(b.features.begin(), b.features.end(), out);
-      out += kNumBlockFeatures;
-    }
+    out = CopyWindow(blocks.begin() + (w.end - T + 1), T, out);
   }
   return x;
 }
@@ -64,77 +61,23 @@ torch::Tensor WindowLabels(const std::vector<WindowRef>& windows) {
   return y;
 }
 
-FeatureStats FeatureStats::Fit(const std::vector<InteractionData>& corpus,
-                               const std::vector<int>& interactions) {
-  std::vector<double> sum(kNumBlockFeatures, 0.0);
-  std::vector<int64_t> count(kNumBlockFeatures, 0);
-  int64_t blocks = 0;
-  auto for_each_block = [&](auto&& fn) {
+Normalizer FitNormalizer(const std::vector<InteractionData>& corpus,
+                         const std::vector<int>& interactions) {
+  return Normalizer::Fit([&](const std::function<void(const Block&)>& visit) {
     for (int i : interactions) {
       const InteractionData& d = corpus[i];
+      if (!d.has_labels) continue;  // training data are the usable blocks of labelled interactions
       for (size_t k = 0; k < d.blocks.size(); ++k) {
-        // Training data are the usable blocks of labelled interactions.
-        if (!d.has_labels || !d.labels.usable[k]) continue;
-        fn(d.blocks[k]);
-      }
-    }
-  };
-  for_each_block([&](const Block& b) {
-    ++blocks;
-    for (int f = 0; f < kNumBlockFeatures; ++f) {
-      if (!std::isnan(b.features[f])) {
-        sum[f] += b.features[f];
-        ++count[f];
+        if (d.labels.usable[k]) visit(d.blocks[k]);
       }
     }
   });
-  FeatureStats st;
-  st.blocks = blocks;
-  st.mean.assign(kNumBlockFeatures, 0.0);
-  st.stddev.assign(kNumBlockFeatures, 1.0);
-  for (int f = 0; f < kNumBlockFeatures; ++f) st.mean[f] = count[f] ? sum[f] / count[f] : 0.0;
-  std::vector<double> ss(kNumBlockFeatures, 0.0);
-  for_each_block([&](const Block& b) {
-    for (int f = 0; f < kNumBlockFeatures; ++f) {
-      if (!std::isnan(b.features[f])) ss[f] += (b.features[f] - st.mean[f]) * (b.features[f] - st.mean[f]);
-    }
-  });
-  for (int f = 0; f < kNumBlockFeatures; ++f) {
-    // Imputed values sit at the mean and add nothing to the sum of squares, but count in N.
-    const double var = blocks ? ss[f] / static_cast<double>(blocks) : 0.0;
-    st.stddev[f] = var > 1e-12 ? std::sqrt(var) : 1.0;
-  }
-  return st;
 }
 
-torch::Tensor FeatureStats::Apply(const torch::Tensor& x) const {
-  auto opts = torch::TensorOptions().dtype(torch::kFloat64);
-  torch::Tensor m = torch::tensor(mean, opts).to(torch::kFloat32);
-  torch::Tensor s = torch::tensor(stddev, opts).to(torch::kFloat32);
-  torch::Tensor imputed = torch::where(torch::isnan(x), m.expand_as(x), x);
-  return (imputed - m) / s;
-}
-
-nlohmann::json FeatureStats::ToJson() const {
-  return {{"mean", mean}, {"stddev", stddev}, {"blocks", blocks}, {"features", BlockFeatureNames()}};
-}
-
-StatusOr<FeatureStats> FeatureStats::FromJson(const nlohmann::json& j) {
-  FeatureStats st;
-  if (!j.is_object() || !j.contains("mean") || !j.contains("stddev")) {
-    return Status::InvalidArgument("feature statistics: expected an object with mean and stddev");
-  }
-  try {
-    st.mean = j.at("mean").get<std::vector<double>>();
-    st.stddev = j.at("stddev").get<std::vector<double>>();
-    st.blocks = j.value("blocks", int64_t{0});
-  } catch (const std::exception& e) {
-    return Status::InvalidArgument(std::string("feature statistics: ") + e.what());
-  }
-  if (st.mean.size() != kNumBlockFeatures || st.stddev.size() != kNumBlockFeatures) {
-    return Status::InvalidArgument("feature statistics: expected 96 means and 96 stddevs");
-  }
-  return st;
+torch::Tensor Normalize(const Normalizer& normalizer, const torch::Tensor& x) {
+  torch::Tensor out = x.to(torch::kFloat32).contiguous().clone();
+  normalizer.Apply(out.data_ptr<float>(), static_cast<size_t>(out.numel()));
+  return out;
 }
 
 }  // namespace sed

@@ -1,6 +1,6 @@
 #pragma once
-// Windows over integrated blocks (paper, section 5.4) and the training statistics used to impute
-// and normalise them. For an observation window tau and a buffer eta (seconds, multiples of
+// Windows over integrated blocks (paper, section 5.4) as tensors, and the normaliser fitted on the
+// training folds. For an observation window tau and a buffer eta (seconds, multiples of
 // kBlockSeconds, tau >= eta), the window of block t holds blocks t - tau ... t (tau / 0.5 + 1
 // blocks). A training window exists when all its blocks are usable and block t - eta has a label;
 // it carries that label. A prediction window (offline predict, the daemon) needs only its blocks.
@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "infer/normalizer.h"
 #include "infer/status.h"
 #include "infer/window.h"
 #include "train/corpus.h"
@@ -38,19 +39,11 @@ torch::Tensor GatherWindows(const std::vector<InteractionData>& corpus,
                             const std::vector<WindowRef>& windows, const WindowSpec& spec);
 torch::Tensor WindowLabels(const std::vector<WindowRef>& windows);  // [N] int64
 
-// Imputation by the training mean and z-scoring by the training statistics. Fitted on the usable
-// blocks of the training interactions only; the standard deviation is that of the imputed data
-// (what an imputer followed by a standard scaler gives); a constant feature gets stddev 1.
-struct FeatureStats {
-  std::vector<double> mean, stddev;  // 96 each
-  int64_t blocks = 0;                // blocks the statistics were computed on
-
-  static FeatureStats Fit(const std::vector<InteractionData>& corpus,
-                          const std::vector<int>& interactions);
-  // x: [..., 96] float32 with NaN; returns the imputed, normalised copy.
-  torch::Tensor Apply(const torch::Tensor& x) const;
-  nlohmann::json ToJson() const;
-  static StatusOr<FeatureStats> FromJson(const nlohmann::json& j);
-};
+// The normaliser (infer/normalizer.h) fitted on the usable blocks of the labelled interactions
+// among `interactions` only (the training folds).
+Normalizer FitNormalizer(const std::vector<InteractionData>& corpus,
+                         const std::vector<int>& interactions);
+// x: [..., 96] float32 raw windows with NaN -> the imputed, normalised copy (Normalizer::Apply).
+torch::Tensor Normalize(const Normalizer& normalizer, const torch::Tensor& x);
 
 }  // namespace sed

@@ -90,8 +90,8 @@ TEST(CvTest, NoStatisticIsComputedWithTestData) {
   auto test_corrupted = RunCrossValidation(corrupt(f0.test_ids), o);
   ASSERT_TRUE(test_corrupted.ok());
   const FoldResult& g0 = test_corrupted->folds[0];
-  EXPECT_EQ(g0.stats.mean, f0.stats.mean);
-  EXPECT_EQ(g0.stats.stddev, f0.stats.stddev);
+  EXPECT_EQ(g0.stats.mean64(), f0.stats.mean64());
+  EXPECT_EQ(g0.stats.stddev64(), f0.stats.stddev64());
   auto without_timing = [](nlohmann::json h) {
     h.erase("seconds");
     return h.dump();
@@ -103,7 +103,7 @@ TEST(CvTest, NoStatisticIsComputedWithTestData) {
 
   auto train_corrupted = RunCrossValidation(corrupt({f0.train_ids.front()}), o);
   ASSERT_TRUE(train_corrupted.ok());
-  EXPECT_NE(train_corrupted->folds[0].stats.mean, f0.stats.mean);
+  EXPECT_NE(train_corrupted->folds[0].stats.mean64(), f0.stats.mean64());
 }
 
 TEST(CvTest, SameSeedSameResult) {
