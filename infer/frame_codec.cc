@@ -2,6 +2,9 @@
 
 #include <google/protobuf/message_lite.h>
 
+#include <algorithm>
+#include <cstring>
+
 namespace sed {
 
 DecodeResult DecodeFrame(const uint8_t* begin, const uint8_t* end, Frame* frame, std::string* error,
@@ -50,6 +53,46 @@ bool AppendFrame(const google::protobuf::MessageLite& message, std::string* out,
   out->resize(at + size);
   message.SerializeWithCachedSizesToArray(reinterpret_cast<uint8_t*>(&(*out)[at]));
   return true;
+}
+
+FrameReader::FrameReader(uint32_t max_frame_bytes, size_t release_above_bytes)
+    : max_frame_bytes_(max_frame_bytes), release_above_bytes_(release_above_bytes) {}
+
+uint8_t* FrameReader::Prepare(size_t n) {
+  if (buffer_.size() - end_ < n && begin_ > 0) Compact();
+  if (buffer_.size() - end_ < n) buffer_.resize(end_ + n);
+  return buffer_.data() + end_;
+}
+
+void FrameReader::Commit(size_t n) { end_ = std::min(end_ + n, buffer_.size()); }
+
+void FrameReader::Append(const uint8_t* data, size_t n) {
+  if (n == 0) return;
+  std::memcpy(Prepare(n), data, n);
+  Commit(n);
+}
+
+DecodeResult FrameReader::Next(Frame* frame, std::string* error) {
+  std::string why;
+  const DecodeResult r =
+      DecodeFrame(buffer_.data() + begin_, buffer_.data() + end_, frame, &why, max_frame_bytes_);
+  if (r == DecodeResult::kGood) {
+    begin_ += frame->consumed;
+    offset_ += frame->consumed;
+  } else if (r == DecodeResult::kBad) {
+    // The decoder's "byte K" is relative to the frame; the stream offset says where the frame is.
+    *error = "frame at stream byte " + std::to_string(offset_) + ": " + why;
+  }
+  return r;
+}
+
+void FrameReader::Compact() {
+  if (begin_ > 0) {
+    std::memmove(buffer_.data(), buffer_.data() + begin_, end_ - begin_);
+    end_ -= begin_;
+    begin_ = 0;
+  }
+  if (end_ == 0 && buffer_.size() > release_above_bytes_) std::vector<uint8_t>().swap(buffer_);
 }
 
 }  // namespace sed

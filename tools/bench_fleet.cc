@@ -233,30 +233,26 @@ class Peer {
   }
   void DoRead() {
     if (done_) return;
-    if (in_.size() < in_size_ + 4096) in_.resize(in_size_ + 4096);
-    socket_.async_read_some(asio::buffer(in_.data() + in_size_, in_.size() - in_size_),
+    constexpr size_t kReadChunk = 4096;
+    socket_.async_read_some(asio::buffer(in_.Prepare(kReadChunk), kReadChunk),
                             [this](const boost::system::error_code& ec, size_t n) {
                               if (done_) return;
                               if (ec) return Fail("read: " + ec.message() + " (before goodbye)");
-                              in_size_ += n;
+                              in_.Commit(n);
                               const int64_t now = NowUs();
-                              size_t pos = 0;
                               while (!done_) {
                                 Frame frame;
                                 std::string error;
-                                const DecodeResult r = DecodeFrame(
-                                    in_.data() + pos, in_.data() + in_size_, &frame, &error);
+                                const DecodeResult r = in_.Next(&frame, &error);
                                 if (r == DecodeResult::kNeedMore) break;
                                 if (r == DecodeResult::kBad) return Fail("bad frame: " + error);
                                 v1::ServerMessage m;
                                 if (!m.ParseFromArray(frame.payload, static_cast<int>(frame.size)))
                                   return Fail("undecodable ServerMessage");
-                                pos += frame.consumed;
                                 OnMessage(m, now);
                               }
                               if (done_) return;
-                              std::memmove(in_.data(), in_.data() + pos, in_size_ - pos);
-                              in_size_ -= pos;
+                              in_.Compact();
                               DoRead();
                             });
   }
@@ -265,8 +261,7 @@ class Peer {
   const int index_;
   std::deque<std::string> out_;
   bool writing_ = false;
-  std::vector<uint8_t> in_;
-  size_t in_size_ = 0;
+  FrameReader in_;
   bool failed_ = false, done_ = false;
   std::string failure_;
   std::function<void(Peer*)> welcomed_fn_, finished_fn_;

@@ -209,17 +209,16 @@ v1::ServerMessage HelloFrom(const std::string& from, uint16_t port) {
   std::string frame;
   EXPECT_TRUE(AppendFrame(HelloMessage(), &frame));
   asio::write(s, asio::buffer(frame));
-  std::vector<uint8_t> in;
+  FrameReader reader;
   v1::ServerMessage reply;
   for (;;) {
-    uint8_t chunk[4096];
     boost::system::error_code ec;
-    const size_t n = s.read_some(asio::buffer(chunk), ec);
+    const size_t n = s.read_some(asio::buffer(reader.Prepare(4096), 4096), ec);
     if (ec) break;
-    in.insert(in.end(), chunk, chunk + n);
+    reader.Commit(n);
     Frame f;
     std::string error;
-    if (DecodeFrame(in.data(), in.data() + in.size(), &f, &error) == DecodeResult::kGood) {
+    if (reader.Next(&f, &error) == DecodeResult::kGood) {
       EXPECT_TRUE(reply.ParseFromArray(f.payload, static_cast<int>(f.size)));
       break;
     }
