@@ -11,31 +11,59 @@ namespace sed {
 namespace {
 
 // Per-connection read buffer: small, because thousands of sessions each hold one (issue 6 budgets
-// 64 KiB per session in all). It grows for a large frame and is released once that frame is done.
+// 64 KiB per session in all). It grows for a large frame and is released once that frame is done
+// (kReleaseReadBuffer).
 // A client that keeps filling it (a fast stream) gets larger reads, up to kMaxReadChunk, so that a
 // read takes many frames at once; a quiet one goes back to kReadChunk.
 constexpr size_t kReadChunk = 8 * 1024;
 constexpr size_t kMaxReadChunk = 64 * 1024;
+constexpr size_t kReleaseReadBuffer = 2 * kMaxReadChunk;
 // An outgoing buffer that grew past this (a burst of replies) is released once written.
 constexpr size_t kKeepWriteBuffer = 16 * 1024;
 
-int64_t NowUs() {
+int64_t SteadyNowUs() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
              std::chrono::steady_clock::now().time_since_epoch())
       .count();
 }
 
+// The connection's clock is the session's too: a frame's received time and server_us are taken on
+// one clock.
+ConnectionOptions WithClock(ConnectionOptions options) {
+  if (!options.now_us) options.now_us = SteadyNowUs;
+  if (!options.session.now_us) options.session.now_us = options.now_us;
+  return options;
+}
+
 }  // namespace
+
+const char* ConnectionStateName(ConnectionState state) {
+  switch (state) {
+    case ConnectionState::kHandshake:
+      return "handshake";
+    case ConnectionState::kReading:
+      return "reading";
+    case ConnectionState::kPaused:
+      return "paused";
+    case ConnectionState::kDraining:
+      return "draining";
+    case ConnectionState::kClosed:
+      return "closed";
+  }
+  return "?";
+}
 
 Connection::Connection(boost::asio::ip::tcp::socket socket, uint64_t id, ModelSource models,
                        ConnectionOptions options, ClosedFn on_closed)
     : socket_(std::move(socket), options.tls),
+      handshake_timer_(socket_.get_executor()),
       idle_timer_(socket_.get_executor()),
       stall_timer_(socket_.get_executor()),
       id_(id),
-      options_(std::move(options)),
+      options_(WithClock(std::move(options))),
       session_(std::move(models), options_.session),
-      on_closed_(std::move(on_closed)) {
+      on_closed_(std::move(on_closed)),
+      in_(options_.session.max_frame_bytes, kReleaseReadBuffer) {
   read_size_ = kReadChunk;
   boost::system::error_code ec;
   const auto ep = socket_.remote_endpoint(ec);
@@ -47,15 +75,88 @@ Connection::Connection(boost::asio::ip::tcp::socket socket, uint64_t id, ModelSo
   }
 }
 
+bool Connection::Allowed(State from, State to) {
+  switch (from) {
+    case State::kHandshake:
+      return to == State::kReading || to == State::kDraining || to == State::kClosed;
+    case State::kReading:
+      return to == State::kPaused || to == State::kDraining || to == State::kClosed;
+    case State::kPaused:
+      return to == State::kReading || to == State::kDraining || to == State::kClosed;
+    case State::kDraining:
+      return to == State::kClosed;
+    case State::kClosed:
+      return false;
+  }
+  return false;
+}
+
+void Connection::SetState(State to) {
+  if (!Allowed(state_, to)) {
+    // A bug in this file; closing is the one safe way on.
+    LogEvent(LogLevel::kError, "connection_state_bug",
+             {{"conn", std::to_string(id_)},
+              {"from", ConnectionStateName(state_)},
+              {"to", ConnectionStateName(to)}});
+    if (state_ == State::kClosed) return;
+    to = State::kClosed;
+  }
+  const State from = state_;
+  state_ = to;
+  boost::system::error_code ignored;
+  const int64_t now = options_.now_us();
+  if (from == State::kPaused) stall_timer_.cancel();
+  switch (to) {
+    case State::kHandshake:
+      break;
+    case State::kReading:
+      // After the handshake, or after a pause: the client's silence is measured from now (while
+      // paused it was not being read).
+      idle_since_us_ = now;
+      ArmTimer(&idle_timer_,
+               idle_since_us_ + static_cast<int64_t>(options_.session.idle_timeout_ms) * 1000,
+               &Connection::OnIdleTimer);
+      break;
+    case State::kPaused:
+      stall_since_us_ = now;
+      if (options_.counters) ++options_.counters->backpressure;
+      LogEvent(LogLevel::kWarn, "backpressure",
+               {{"conn", std::to_string(id_)}, {"queued", std::to_string(queued())}});
+      ArmTimer(&stall_timer_,
+               stall_since_us_ + static_cast<int64_t>(options_.slow_reader_timeout_ms) * 1000,
+               &Connection::OnStallTimer);
+      break;
+    case State::kDraining:
+      // No more input; a read in flight completes at once. The queue must be written within the
+      // stall timeout too (counted from the pause, if paused), or a client that ends its session
+      // and never reads would hold its session slot for ever.
+      idle_timer_.cancel();
+      socket_.shutdown(boost::asio::ip::tcp::socket::shutdown_receive, ignored);
+      if (from != State::kPaused) stall_since_us_ = now;
+      ArmTimer(&stall_timer_,
+               stall_since_us_ + static_cast<int64_t>(options_.slow_reader_timeout_ms) * 1000,
+               &Connection::OnStallTimer);
+      break;
+    case State::kClosed:
+      socket_.shutdown(boost::asio::ip::tcp::socket::shutdown_both, ignored);
+      socket_.close(ignored);
+      handshake_timer_.cancel();
+      idle_timer_.cancel();
+      stall_timer_.cancel();
+      break;
+  }
+  if (options_.on_state) options_.on_state(to, queued());
+}
+
 void Connection::Start() {
   boost::asio::dispatch(socket_.get_executor(), [self = shared_from_this()] {
-    self->started_us_ = NowUs();
+    self->started_us_ = self->options_.now_us();
     LogEvent(LogLevel::kInfo, "connection_open",
              {{"conn", std::to_string(self->id_)},
               {"peer", self->peer_},
               {"transport", self->socket_.tls() ? "tls" : "tcp"}});
     self->Handshake([self] {
-      self->ArmIdleTimer();
+      self->SetState(State::kReading);
       self->DoRead();
     });
   });
@@ -63,101 +164,109 @@ void Connection::Start() {
 
 void Connection::Handshake(std::function<void()> then) {
   if (!socket_.tls()) {
-    ready_ = true;
     then();
     return;
   }
-  idle_timer_.expires_after(std::chrono::milliseconds(options_.tls_handshake_timeout_ms));
-  idle_timer_.async_wait([self = shared_from_this()](const boost::system::error_code& ec) {
-    if (ec || self->ready_ || self->closed_) return;
-    self->handshake_timed_out_ = true;
-    boost::system::error_code ignored;
-    self->socket_.close(ignored);  // the handshake then completes with an error
-  });
+  ArmTimer(&handshake_timer_,
+           started_us_ + static_cast<int64_t>(options_.tls_handshake_timeout_ms) * 1000,
+           &Connection::OnHandshakeTimer);
   socket_.async_handshake([self = shared_from_this(),
                            then = std::move(then)](const boost::system::error_code& ec) {
-    if (self->closed_) return;
+    if (self->state_ != State::kHandshake) return;  // timed out or stopped meanwhile
+    self->handshake_timer_.cancel();
     if (ec) {
-      LogEvent(LogLevel::kWarn, "tls_handshake_failed",
-               {{"conn", std::to_string(self->id_)},
-                {"peer", self->peer_},
-                {"error", self->handshake_timed_out_
-                              ? "no handshake within " +
-                                    std::to_string(self->options_.tls_handshake_timeout_ms) + " ms"
-                              : ec.message()}});
+      if (self->options_.counters) ++self->options_.counters->tls_handshake_failures;
+      LogEvent(
+          LogLevel::kWarn, "tls_handshake_failed",
+          {{"conn", std::to_string(self->id_)}, {"peer", self->peer_}, {"error", ec.message()}});
       self->CloseNow("tls handshake failed");
       return;
     }
-    self->idle_timer_.cancel();
-    self->ready_ = true;
     LogEvent(LogLevel::kDebug, "tls_established",
              {{"conn", std::to_string(self->id_)}, {"tls", self->socket_.Describe()}});
     then();
   });
 }
 
+void Connection::OnHandshakeTimer(const boost::system::error_code& ec) {
+  if (ec || state_ != State::kHandshake) return;
+  const int64_t deadline =
+      started_us_ + static_cast<int64_t>(options_.tls_handshake_timeout_ms) * 1000;
+  if (options_.now_us() < deadline) {
+    ArmTimer(&handshake_timer_, deadline, &Connection::OnHandshakeTimer);
+    return;
+  }
+  if (options_.counters) ++options_.counters->tls_handshake_failures;
+  LogEvent(LogLevel::kWarn, "tls_handshake_failed",
+           {{"conn", std::to_string(id_)},
+            {"peer", peer_},
+            {"error",
+             "no handshake within " + std::to_string(options_.tls_handshake_timeout_ms) + " ms"}});
+  CloseNow("tls handshake failed");  // the handshake then completes with an error, ignored
+}
+
 void Connection::Stop() {
   boost::asio::dispatch(socket_.get_executor(), [self = shared_from_this()] {
-    if (self->closed_ || self->session_.closed()) return;
-    if (!self->ready_) {  // still in the TLS handshake: there is no session to say goodbye to
-      self->CloseNow("daemon stopping");
-      return;
+    switch (self->state_) {
+      case State::kHandshake:  // no session yet to say goodbye to
+        self->CloseNow("daemon stopping");
+        return;
+      case State::kReading:
+      case State::kPaused:
+        self->replies_.clear();
+        self->session_.Shutdown(&self->replies_);
+        self->Enqueue(&self->replies_);
+        self->Drain();
+        return;
+      case State::kDraining:  // already saying goodbye
+      case State::kClosed:
+        return;
     }
-    self->replies_.clear();
-    self->session_.Shutdown(&self->replies_);
-    self->Send(&self->replies_);
-    self->input_done_ = true;
-    boost::system::error_code ignored;
-    self->socket_.shutdown(boost::asio::ip::tcp::socket::shutdown_receive, ignored);
-    self->MaybeFinish();
   });
 }
 
 void Connection::Reject(const std::string& why) {
   boost::asio::dispatch(socket_.get_executor(), [self = shared_from_this(), why] {
-    self->started_us_ = NowUs();
+    self->started_us_ = self->options_.now_us();
     LogEvent(LogLevel::kWarn, "connection_rejected",
              {{"conn", std::to_string(self->id_)}, {"peer", self->peer_}, {"why", why}});
     // Over TLS the refusal is sent after the handshake, so that the client can read why.
     self->Handshake([self, why] {
       self->replies_.clear();
       self->session_.Fail(v1::Error::RESOURCE_EXHAUSTED, why, &self->replies_);
-      self->Send(&self->replies_);
-      self->input_done_ = true;
-      self->MaybeFinish();
+      self->Enqueue(&self->replies_);
+      self->Drain();
     });
   });
 }
 
+// Called on entering kReading and after each read while kReading: exactly one read is in flight
+// whenever the connection is kReading and no handler of it is running.
 void Connection::DoRead() {
-  if (reading_ || paused_ || input_done_ || closed_) return;
-  if (in_.size() < in_size_ + read_size_) in_.resize(in_size_ + read_size_);
-  reading_ = true;
-  socket_.async_read_some(boost::asio::buffer(in_.data() + in_size_, read_size_),
+  if (state_ != State::kReading) return;
+  socket_.async_read_some(boost::asio::buffer(in_.Prepare(read_size_), read_size_),
                           [self = shared_from_this()](const boost::system::error_code& ec,
                                                       size_t n) { self->OnRead(ec, n); });
 }
 
 void Connection::OnRead(const boost::system::error_code& ec, size_t n) {
-  reading_ = false;
-  if (closed_) return;
+  if (state_ == State::kClosed) return;
+  if (state_ == State::kDraining) {  // we stopped reading on purpose; late bytes are not read
+    MaybeFinish();
+    return;
+  }
   if (ec) {
-    input_done_ = true;
-    if (session_.closed()) {  // we stopped reading on purpose (Stop, fatal error)
-      MaybeFinish();
-      return;
-    }
     // A TLS peer's end without close_notify is its end of stream (infer/transport.h).
     if (ec == boost::asio::error::eof || ec == boost::asio::ssl::error::stream_truncated) {
-      if (in_size_ > 0) {
+      if (in_.buffered() > 0) {
         replies_.clear();
         session_.Fail(v1::Error::BAD_FRAME,
-                      "byte " + std::to_string(stream_offset_) +
-                          ": the connection ended inside a frame (" + std::to_string(in_size_) +
-                          " bytes of it received)",
+                      "byte " + std::to_string(in_.offset()) +
+                          ": the connection ended inside a frame (" +
+                          std::to_string(in_.buffered()) + " bytes of it received)",
                       &replies_);
-        Send(&replies_);
-        MaybeFinish();
+        Enqueue(&replies_);
+        Drain();
         return;
       }
       CloseNow(session_.welcomed() ? "client closed without end" : "client closed");
@@ -171,58 +280,40 @@ void Connection::OnRead(const boost::system::error_code& ec, size_t n) {
   } else if (n < read_size_ / 4) {
     read_size_ = std::max(read_size_ / 2, kReadChunk);
   }
-  in_size_ += n;
-  last_read_us_ = NowUs();
+  in_.Commit(n);
+  if (options_.counters) options_.counters->bytes_in += n;
+  last_read_us_ = idle_since_us_ = options_.now_us();
   ProcessInput();
   DoRead();
 }
 
+// Decodes and handles the buffered frames while the queue has room (kReading only).
 void Connection::ProcessInput() {
-  size_t pos = 0;
-  batching_ = true;  // the replies of all these frames go out in one write, below
   while (!session_.closed() && queued() < options_.session.max_queued_messages) {
     Frame frame;
     std::string error;
-    const DecodeResult r = DecodeFrame(in_.data() + pos, in_.data() + in_size_, &frame, &error,
-                                       options_.session.max_frame_bytes);
+    const DecodeResult r = in_.Next(&frame, &error);
     if (r == DecodeResult::kNeedMore) break;
     replies_.clear();
     if (r == DecodeResult::kBad) {
-      // "byte N" in the decoder's message is relative to the frame; make it absolute.
-      session_.Fail(v1::Error::BAD_FRAME,
-                    "frame at stream byte " + std::to_string(stream_offset_ + pos) + ": " + error,
-                    &replies_);
-      Send(&replies_);
+      session_.Fail(v1::Error::BAD_FRAME, error, &replies_);
+      Enqueue(&replies_);
       break;
     }
     session_.OnFrame(frame.payload, frame.size, last_read_us_, &replies_);
-    Send(&replies_);
-    pos += frame.consumed;
+    Enqueue(&replies_);
   }
-  batching_ = false;
-  DoWrite();
-  if (pos > 0) {
-    std::memmove(in_.data(), in_.data() + pos, in_size_ - pos);
-    in_size_ -= pos;
-    stream_offset_ += pos;
-    if (in_size_ == 0 && in_.capacity() > 2 * kMaxReadChunk) std::vector<uint8_t>().swap(in_);
-  }
+  in_.Compact();
+  ReportCounters();
+  DoWrite();  // the replies of all these frames in one write
   if (session_.closed()) {
-    input_done_ = true;
-    MaybeFinish();
-    return;
-  }
-  if (queued() >= options_.session.max_queued_messages && !paused_) {
-    paused_ = true;
-    LogEvent(LogLevel::kWarn, "backpressure",
-             {{"conn", std::to_string(id_)}, {"queued", std::to_string(queued())}});
-    stall_timer_.expires_after(std::chrono::milliseconds(options_.slow_reader_timeout_ms));
-    stall_timer_.async_wait(
-        [self = shared_from_this()](const boost::system::error_code& e) { self->OnStallTimer(e); });
+    Drain();
+  } else if (queued() >= options_.session.max_queued_messages) {
+    SetState(State::kPaused);
   }
 }
 
-void Connection::Send(std::vector<v1::ServerMessage>* messages) {
+void Connection::Enqueue(std::vector<v1::ServerMessage>* messages) {
   LogErrors(*messages);
   for (const v1::ServerMessage& m : *messages) {
     if (!AppendFrame(m, &pending_, options_.session.max_frame_bytes))
@@ -230,11 +321,10 @@ void Connection::Send(std::vector<v1::ServerMessage>* messages) {
     ++pending_messages_;
   }
   messages->clear();
-  if (!batching_) DoWrite();
 }
 
 void Connection::DoWrite() {
-  if (writing_ || pending_messages_ == 0 || closed_) return;
+  if (writing_ || pending_messages_ == 0 || state_ == State::kClosed) return;
   writing_ = true;
   inflight_.swap(pending_);  // pending_ now holds the last write's (cleared) buffer
   inflight_messages_ = pending_messages_;
@@ -244,22 +334,22 @@ void Connection::DoWrite() {
                                                        size_t n) { self->OnWrite(ec, n); });
 }
 
-void Connection::OnWrite(const boost::system::error_code& ec, size_t) {
+void Connection::OnWrite(const boost::system::error_code& ec, size_t n) {
   writing_ = false;
-  if (closed_) return;
+  if (state_ == State::kClosed) return;
   if (ec) {
     CloseNow("write error: " + ec.message());
     return;
   }
+  if (options_.counters) options_.counters->bytes_out += n;
   inflight_messages_ = 0;
   if (inflight_.capacity() > kKeepWriteBuffer) {
     std::string().swap(inflight_);
   } else {
     inflight_.clear();
   }
-  if (paused_ && queued() <= options_.session.max_queued_messages / 2) {
-    paused_ = false;
-    stall_timer_.cancel();
+  if (state_ == State::kPaused && queued() <= options_.session.max_queued_messages / 2) {
+    SetState(State::kReading);
     ProcessInput();  // frames already buffered first; writes what they produce
     DoRead();
   }
@@ -267,60 +357,80 @@ void Connection::OnWrite(const boost::system::error_code& ec, size_t) {
   MaybeFinish();
 }
 
-void Connection::ArmIdleTimer() {
-  idle_timer_.expires_after(std::chrono::milliseconds(options_.session.idle_timeout_ms));
-  idle_timer_.async_wait(
-      [self = shared_from_this()](const boost::system::error_code& ec) { self->OnIdleTimer(ec); });
+void Connection::Drain() {
+  SetState(State::kDraining);
+  DoWrite();
+  MaybeFinish();
+}
+
+void Connection::ArmTimer(boost::asio::steady_timer* timer, int64_t deadline_us,
+                          TimerHandler handler) {
+  int64_t wait_us = std::max<int64_t>(0, deadline_us - options_.now_us());
+  if (options_.timer_poll_ms > 0) {
+    wait_us = std::min<int64_t>(wait_us, static_cast<int64_t>(options_.timer_poll_ms) * 1000);
+  }
+  timer->expires_after(std::chrono::microseconds(wait_us));
+  timer->async_wait([self = shared_from_this(), handler](const boost::system::error_code& ec) {
+    ((*self).*handler)(ec);
+  });
 }
 
 void Connection::OnIdleTimer(const boost::system::error_code& ec) {
-  if (ec || closed_ || input_done_) return;
-  const int64_t idle_us = NowUs() - (last_read_us_ > 0 ? last_read_us_ : started_us_);
-  const int64_t limit_us = static_cast<int64_t>(options_.session.idle_timeout_ms) * 1000;
-  if (idle_us < limit_us || paused_) {  // data came meanwhile, or the stall timer is in charge
-    idle_timer_.expires_after(std::chrono::microseconds(paused_ ? limit_us : limit_us - idle_us));
-    idle_timer_.async_wait(
-        [self = shared_from_this()](const boost::system::error_code& e) { self->OnIdleTimer(e); });
+  // While kPaused the stall timer is in charge; entering kReading again re-arms this one.
+  if (ec || state_ != State::kReading) return;
+  const int64_t deadline =
+      idle_since_us_ + static_cast<int64_t>(options_.session.idle_timeout_ms) * 1000;
+  if (options_.now_us() < deadline) {  // data came meanwhile
+    ArmTimer(&idle_timer_, deadline, &Connection::OnIdleTimer);
     return;
   }
+  if (options_.counters) ++options_.counters->idle_timeouts;
   replies_.clear();
   session_.Fail(v1::Error::RESOURCE_EXHAUSTED,
                 "nothing received for " + std::to_string(options_.session.idle_timeout_ms) +
                     " ms (idle timeout)",
                 &replies_);
-  Send(&replies_);
-  input_done_ = true;
-  boost::system::error_code ignored;
-  socket_.shutdown(boost::asio::ip::tcp::socket::shutdown_receive, ignored);
-  MaybeFinish();
+  Enqueue(&replies_);
+  Drain();
 }
 
 void Connection::OnStallTimer(const boost::system::error_code& ec) {
-  if (ec || closed_ || !paused_) return;
+  if (ec || (state_ != State::kPaused && state_ != State::kDraining)) return;
+  const int64_t deadline =
+      stall_since_us_ + static_cast<int64_t>(options_.slow_reader_timeout_ms) * 1000;
+  if (options_.now_us() < deadline) {
+    ArmTimer(&stall_timer_, deadline, &Connection::OnStallTimer);
+    return;
+  }
+  if (options_.counters) ++options_.counters->slow_readers;
+  const std::string message = "the client has not read its decisions for " +
+                              std::to_string(options_.slow_reader_timeout_ms) + " ms (" +
+                              std::to_string(queued()) + " messages queued)";
   replies_.clear();
-  session_.Fail(v1::Error::RESOURCE_EXHAUSTED,
-                "the client has not read its decisions for " +
-                    std::to_string(options_.slow_reader_timeout_ms) + " ms (" +
-                    std::to_string(queued()) + " messages queued)",
-                &replies_);
-  LogErrors(replies_);
+  session_.Fail(v1::Error::RESOURCE_EXHAUSTED, message, &replies_);  // nothing if already over
+  if (replies_.empty()) {
+    LogEvent(LogLevel::kWarn, "client_error",
+             {{"conn", std::to_string(id_)},
+              {"code", "RESOURCE_EXHAUSTED"},
+              {"fatal", "true"},
+              {"message", message}});
+  } else {
+    LogErrors(replies_);
+  }
   // The client is not reading: the error cannot be delivered behind a full socket; close now.
   CloseNow("slow reader");
 }
 
 void Connection::MaybeFinish() {
-  if (closed_ || !session_.closed() || writing_ || queued() > 0) return;
+  if (state_ != State::kDraining || writing_ || queued() > 0) return;
   CloseNow(close_reason_.empty() ? "session over" : close_reason_);
 }
 
 void Connection::CloseNow(const std::string& reason) {
-  if (closed_) return;
-  closed_ = true;
-  boost::system::error_code ignored;
-  socket_.shutdown(boost::asio::ip::tcp::socket::shutdown_both, ignored);
-  socket_.close(ignored);
-  idle_timer_.cancel();
-  stall_timer_.cancel();
+  if (state_ == State::kClosed) return;
+  SetState(State::kClosed);
+  ReportCounters();
+  if (options_.counters) options_.counters->unsent += queued();
   LogEvent(LogLevel::kInfo, "connection_close",
            {{"conn", std::to_string(id_)},
             {"peer", peer_},
@@ -333,8 +443,23 @@ void Connection::CloseNow(const std::string& reason) {
             {"decisions", std::to_string(session_.decisions_sent())},
             {"errors", std::to_string(session_.errors_sent())},
             {"unsent", std::to_string(queued())},
-            {"duration_ms", std::to_string((NowUs() - started_us_) / 1000)}});
+            {"duration_ms", std::to_string((options_.now_us() - started_us_) / 1000)}});
   if (on_closed_) on_closed_(id_);
+}
+
+void Connection::ReportCounters() {
+  ConnectionCounters* c = options_.counters.get();
+  if (!c) return;
+  const uint64_t now[5] = {session_.frames(), session_.samples_received(),
+                           session_.samples_rejected(), session_.decisions_sent(),
+                           session_.errors_sent()};
+  std::atomic<uint64_t>* totals[5] = {&c->frames, &c->samples_received, &c->samples_rejected,
+                                      &c->decisions, &c->errors};
+  for (int i = 0; i < 5; ++i) {
+    if (now[i] != reported_[i])
+      totals[i]->fetch_add(now[i] - reported_[i], std::memory_order_relaxed);
+    reported_[i] = now[i];
+  }
 }
 
 void Connection::LogErrors(const std::vector<v1::ServerMessage>& messages) {

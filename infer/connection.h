@@ -1,22 +1,37 @@
 #pragma once
 // One client connection of the daemon (Boost.Asio, after the Asio HTTP server and Beast's advanced
-// server): it owns its socket, a Session (infer/session.h) and a bounded outgoing queue, and keeps
-// itself alive through shared_from_this for as long as an operation is pending. Every handler runs
-// on the connection's strand (the socket's executor), so the Session needs no lock.
+// server): it owns its socket, a Session (infer/session.h), a FrameReader and a bounded outgoing
+// queue, and keeps itself alive through shared_from_this for as long as an operation is pending.
+// Every handler runs on the connection's strand (the socket's executor), so the Session needs no
+// lock. Thread-safety: Start, Stop and Reject may be called from any thread; the rest (state()
+// included) runs on the strand.
 //
-// Reading: bytes -> DecodeFrame -> Session::OnFrame -> replies queued. One write in flight, the
+// Reading: bytes -> FrameReader -> Session::OnFrame -> replies queued. One write in flight, the
 // rest queued: the replies of every frame decoded from one read, and whatever queues while a write
-// is in flight, go out in the next single write (one send() for many decisions under load). Queue
-// policy (docs/daemon.md): when max_queued_messages replies wait, the connection stops reading
-// (backpressure: TCP then slows the client) and resumes at half; if it stays paused for
-// slow_reader_timeout_ms the client is not reading, and it gets a fatal RESOURCE_EXHAUSTED (best
-// effort) and is closed. The bound is soft by the replies of one frame. A client silent for
-// idle_timeout_ms is closed the same way. After a fatal error, Goodbye or Stop() the connection
-// writes what is queued and closes. Over TLS (options.tls) the handshake comes first, within
-// tls_handshake_timeout_ms; a failed one is logged (event=tls_handshake_failed) and closed, and
-// nothing else differs (infer/transport.h).
-// Thread-safety: Start and Stop may be called from any thread; the rest runs on the strand.
+// is in flight, go out in the next single write (one send() for many decisions under load).
+//
+// Lifecycle (ConnectionState; every transition goes through Connection::SetState, which does the
+// entry and exit actions noted here):
+//
+//   kHandshake --handshake done (at once for TCP)--> kReading     arms the idle timer
+//   kReading   --max_queued_messages queued--------> kPaused      event=backpressure, stall timer
+//   kPaused    --queue written down to half--------> kReading     frames already buffered first
+//   kReading | kPaused | kHandshake (Reject only)
+//              --end of input: EndSession/Goodbye, fatal error, EOF inside a frame, idle timeout,
+//                Stop()-------------------------------> kDraining   no more reads, stall timer
+//   kDraining  --queue written----------------------> kClosed
+//   any        --TLS handshake failed or timed out, I/O error, EOF between frames, stall timeout,
+//                Stop() during the handshake----------> kClosed     socket closed, timers cancelled
+//
+// Queue policy (docs/daemon.md): the bound is soft by the replies of one frame; a connection paused
+// (or draining) for slow_reader_timeout_ms belongs to a client that does not read: it gets a fatal
+// RESOURCE_EXHAUSTED (logged; it cannot be delivered behind a full socket) and is closed at once.
+// A client silent for idle_timeout_ms while kReading gets a fatal RESOURCE_EXHAUSTED and is
+// drained. Over TLS (options.tls) the handshake must end within tls_handshake_timeout_ms; a failed
+// one is logged (event=tls_handshake_failed) and closed; nothing else differs (infer/transport.h).
+// Every timeout is decided on options.now_us (tests inject a fake clock, see timer_poll_ms).
 
+#include <atomic>
 #include <boost/asio.hpp>
 #include <cstdint>
 #include <functional>
@@ -24,10 +39,26 @@
 #include <string>
 #include <vector>
 
+#include "infer/frame_codec.h"
 #include "infer/session.h"
 #include "infer/transport.h"
 
 namespace sed {
+
+enum class ConnectionState { kHandshake, kReading, kPaused, kDraining, kClosed };
+const char* ConnectionStateName(ConnectionState state);
+
+// Totals over every connection that shares them (the server's, Server::Stats). Each connection
+// adds to them on its strand; relaxed atomics: each total is exact, a set read together is not a
+// snapshot taken at one instant.
+struct ConnectionCounters {
+  std::atomic<uint64_t> frames{0}, samples_received{0}, samples_rejected{0}, decisions{0},
+      errors{0};  // the session's counts (connection_close's fields)
+  std::atomic<uint64_t> bytes_in{0}, bytes_out{0};
+  std::atomic<uint64_t> unsent{0};        // messages still queued when a connection closed
+  std::atomic<uint64_t> backpressure{0};  // times a connection was paused (queue full)
+  std::atomic<uint64_t> idle_timeouts{0}, slow_readers{0}, tls_handshake_failures{0};
+};
 
 struct ConnectionOptions {
   SessionOptions session;  // also holds the frame size, idle timeout and queue depth in force
@@ -35,10 +66,24 @@ struct ConnectionOptions {
   int socket_send_buffer_bytes = 0;  // SO_SNDBUF; 0 keeps the system's (tests make it small)
   std::shared_ptr<boost::asio::ssl::context> tls;  // null: plain TCP (infer/tls_context.h)
   int tls_handshake_timeout_ms = kTlsHandshakeTimeoutMs;
+
+  // The clock of the idle, slow-reader and handshake timeouts and of the frames' received times
+  // (monotonic microseconds); null: steady_clock. The session's clock (server_us) must be the
+  // same one: session.now_us is set to it when null.
+  std::function<int64_t()> now_us;
+  // > 0: a timer wakes at least this often (real time) to look at now_us, so that a fake clock
+  // moved ahead is noticed (as Asio's timers/time_t_timer example does with wait_traits). 0: the
+  // timers sleep until their deadline, right for a clock that runs at real speed.
+  int timer_poll_ms = 0;
+  // Null: not counted.
+  std::shared_ptr<ConnectionCounters> counters;
+  // Called on the strand at every state change, with the queue length then (tests).
+  std::function<void(ConnectionState to, size_t queued)> on_state;
 };
 
 class Connection : public std::enable_shared_from_this<Connection> {
  public:
+  using State = ConnectionState;
   using ClosedFn = std::function<void(uint64_t id)>;
   // REQUIRES: socket's executor is a strand (acceptor.async_accept(make_strand(io), ...)).
   Connection(boost::asio::ip::tcp::socket socket, uint64_t id, ModelSource models,
@@ -51,52 +96,57 @@ class Connection : public std::enable_shared_from_this<Connection> {
   void Reject(const std::string& why);
 
   uint64_t id() const { return id_; }
+  State state() const { return state_; }                                    // on the strand
+  size_t queued() const { return pending_messages_ + inflight_messages_; }  // on the strand
 
  private:
+  static bool Allowed(State from, State to);
+  void SetState(State to);  // the only writer of state_
   // TLS: the handshake, then `then`; plain TCP: `then` at once.
   void Handshake(std::function<void()> then);
+  void OnHandshakeTimer(const boost::system::error_code& ec);
   void DoRead();
   void OnRead(const boost::system::error_code& ec, size_t n);
   void ProcessInput();
-  void Send(std::vector<v1::ServerMessage>* messages);
-  size_t queued() const { return pending_messages_ + inflight_messages_; }
+  void Enqueue(std::vector<v1::ServerMessage>* messages);  // encodes; DoWrite sends
   void DoWrite();
   void OnWrite(const boost::system::error_code& ec, size_t n);
-  void ArmIdleTimer();
+  void Drain();  // -> kDraining: write what is queued, then close
   void OnIdleTimer(const boost::system::error_code& ec);
   void OnStallTimer(const boost::system::error_code& ec);
-  void MaybeFinish();  // closes once the session is over and the queue is written
+  using TimerHandler = void (Connection::*)(const boost::system::error_code&);
+  void ArmTimer(boost::asio::steady_timer* timer, int64_t deadline_us, TimerHandler handler);
+  void MaybeFinish();  // closes once draining and the queue is written
   void CloseNow(const std::string& reason);
   void LogErrors(const std::vector<v1::ServerMessage>& messages);
+  void ReportCounters();  // adds the session's counts since the last report to *counters
 
   Transport socket_;  // TCP, or TLS over it
-  boost::asio::steady_timer idle_timer_, stall_timer_;
+  // A timer per purpose: each is armed in one state and its handler acts only in that state.
+  boost::asio::steady_timer handshake_timer_, idle_timer_, stall_timer_;
   const uint64_t id_;
   std::string peer_;
   ConnectionOptions options_;
   Session session_;
   ClosedFn on_closed_;
 
-  std::vector<uint8_t> in_;  // received bytes [0, in_size_) not yet decoded
-  size_t in_size_ = 0;
+  State state_ = State::kHandshake;
+  FrameReader in_;
   size_t read_size_;  // bytes asked of the next read: grows while reads fill it, shrinks after
-  uint64_t stream_offset_ = 0;  // bytes of the stream before in_[0], for error messages
-  int64_t last_read_us_ = 0;
-  bool reading_ = false;     // a read is in flight
-  bool paused_ = false;      // queue full: not reading
-  bool input_done_ = false;  // EOF or session closed: no more reads
-  bool closed_ = false;
-  bool ready_ = false;  // handshake done (at once for TCP): the session may read and write
-  bool handshake_timed_out_ = false;
+  int64_t started_us_ = 0;
+  int64_t last_read_us_ = 0;    // when the last bytes arrived: the frames' received time
+  int64_t idle_since_us_ = 0;   // last read, or entering kReading: the idle timeout counts from it
+  int64_t stall_since_us_ = 0;  // entering kPaused or kDraining: the queue must move by then
 
-  // Encoded frames: pending_ fills while inflight_ is being written (writing_), then they swap.
+  // Encoded frames: pending_ fills while inflight_ is being written, then they swap. writing_ is
+  // not part of State: a write may be in flight in kReading, kPaused and kDraining alike, and
+  // whether it is depends on the peer's reading, not on the lifecycle.
   std::string pending_, inflight_;
   size_t pending_messages_ = 0, inflight_messages_ = 0;
   bool writing_ = false;
-  bool batching_ = false;  // ProcessInput is decoding a read: write once it is done
   std::vector<v1::ServerMessage> replies_;  // scratch
-  int64_t started_us_ = 0;
   std::string close_reason_;
+  uint64_t reported_[5] = {};  // the session counts already added to *counters
 };
 
 }  // namespace sed
