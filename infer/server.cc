@@ -20,6 +20,7 @@ Server::Server(ServerOptions options, std::shared_ptr<const ServedModel> model)
   if (!options_.loader) {
     options_.loader = [](const std::string& path) { return LoadServedModel(path); };
   }
+  options_.connection.counters = counters_;
 }
 
 Server::~Server() = default;
@@ -105,6 +106,7 @@ void Server::OnAccept(const boost::system::error_code& ec, tcp::socket socket) {
   if (ec) {
     // EMFILE and the like: log, and accept again after a pause (the connection waits in the
     // backlog; an immediate retry would fail at once, in a loop).
+    ++accept_failures_;
     LogEvent(LogLevel::kError, "accept_failed",
              {{"error", ec.message()}, {"retry_ms", std::to_string(kAcceptRetryMs)}});
     accept_retry_timer_.expires_after(std::chrono::milliseconds(kAcceptRetryMs));
@@ -131,6 +133,7 @@ void Server::OnAccept(const boost::system::error_code& ec, tcp::socket socket) {
                " sessions from one address (--max-sessions-per-peer); " + peer + " has " +
                std::to_string(from_peer) + "; try again later";
     }
+    if (!reject.empty()) ++rejected_;
     ++from_peer;  // a rejected connection holds its place until it is closed
     conn = std::make_shared<Connection>(
         std::move(socket), id, [this] { return model(); }, options_.connection,
@@ -195,6 +198,7 @@ void Server::StopOnIoThread() {
     if (ec) return;
     LogEvent(LogLevel::kWarn, "shutdown_grace_expired",
              {{"open_sessions", std::to_string(sessions())}});
+    grace_expired_ = true;
     io_.stop();
   });
 }
@@ -285,6 +289,32 @@ std::shared_ptr<const ServedModel> Server::model() const {
 size_t Server::sessions() const {
   std::lock_guard<std::mutex> lock(mu_);
   return connections_.size();
+}
+
+ServerStats Server::Stats() const {
+  ServerStats s;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    s.sessions_open = connections_.size();
+    s.sessions_total = next_id_ - 1;
+    s.sessions_rejected = rejected_;
+  }
+  const ConnectionCounters& c = *counters_;
+  s.frames = c.frames;
+  s.samples_received = c.samples_received;
+  s.samples_rejected = c.samples_rejected;
+  s.decisions = c.decisions;
+  s.errors = c.errors;
+  s.bytes_in = c.bytes_in;
+  s.bytes_out = c.bytes_out;
+  s.unsent = c.unsent;
+  s.backpressure = c.backpressure;
+  s.idle_timeouts = c.idle_timeouts;
+  s.slow_readers = c.slow_readers;
+  s.tls_handshake_failures = c.tls_handshake_failures;
+  s.accept_failures = accept_failures_;
+  s.shutdown_grace_expired = grace_expired_;
+  return s;
 }
 
 }  // namespace sed

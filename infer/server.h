@@ -10,7 +10,8 @@
 //   the same rule: new connections get the new ones, a file that fails changes nothing.
 // Admission: at most max_sessions connections in all and max_sessions_per_peer from one IP
 // address; the next one gets a fatal RESOURCE_EXHAUSTED and is closed (docs/security.md).
-// Thread-safety: Stop, Reload, model() and sessions() may be called from any thread.
+// Counters (Stats) are readable while serving, without the log.
+// Thread-safety: Stop, Reload*, model(), sessions() and Stats() may be called from any thread.
 
 #include <atomic>
 #include <boost/asio.hpp>
@@ -46,7 +47,21 @@ struct ServerOptions {
   std::string model_path;      // reloaded on SIGHUP
   ModelLoader loader;          // default LoadServedModel(path) (ScorerChoice::kAuto)
   bool handle_signals = true;  // false in in-process tests
+  // Its counters are replaced by the server's own (Stats()).
   ConnectionOptions connection;
+};
+
+// What the daemon has done since it started (the totals of the connection_close log lines, and
+// more). Sessions are connections, rejected ones included. Each field is exact; fields read
+// together are not one instant's snapshot (infer/connection.h ConnectionCounters).
+struct ServerStats {
+  uint64_t sessions_open = 0, sessions_total = 0, sessions_rejected = 0;
+  uint64_t frames = 0, samples_received = 0, samples_rejected = 0, decisions = 0, errors = 0;
+  uint64_t bytes_in = 0, bytes_out = 0;
+  uint64_t unsent = 0;  // messages still queued when their connection closed
+  uint64_t backpressure = 0, idle_timeouts = 0, slow_readers = 0, tls_handshake_failures = 0;
+  uint64_t accept_failures = 0;
+  bool shutdown_grace_expired = false;  // Stop() gave up on the last connections
 };
 
 class Server {
@@ -71,6 +86,7 @@ class Server {
 
   std::shared_ptr<const ServedModel> model() const;
   size_t sessions() const;
+  ServerStats Stats() const;
 
  private:
   Server(ServerOptions options, std::shared_ptr<const ServedModel> model);
@@ -100,6 +116,11 @@ class Server {
   std::map<std::string, int> per_peer_;  // open connections per peer address
   bool stopping_ = false;
   uint64_t next_id_ = 1;
+  uint64_t rejected_ = 0;
+  // Every connection's counters (options_.connection.counters); the rest are the strand's.
+  std::shared_ptr<ConnectionCounters> counters_ = std::make_shared<ConnectionCounters>();
+  std::atomic<uint64_t> accept_failures_{0};
+  std::atomic<bool> grace_expired_{false};
 };
 
 }  // namespace sed

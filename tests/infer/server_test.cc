@@ -72,6 +72,15 @@ class ServerTest : public ::testing::Test {
       if (m.has_goodbye()) goodbye = true;
     }
   }
+  // Waits (on the server's counters, not the clock) until pred(Stats()); false after 5 s.
+  template <typename Pred>
+  bool WaitForStats(Pred pred) {
+    for (int i = 0; i < 500; ++i) {
+      if (pred(server_->Stats())) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return pred(server_->Stats());
+  }
   void Stream(Client* c, double t0, double t1) {
     std::string error;
     for (const auto& m : testing::RobotStream(t0, t1, 0.1))
@@ -93,6 +102,20 @@ TEST_F(ServerTest, DecisionsOverLoopback) {
   int decisions = 0;
   EXPECT_TRUE(DrainToGoodbye(&c, &decisions));
   EXPECT_EQ(decisions, 10 - 3 + 1);
+  // The counters say the same without the log (the connection has closed once Goodbye is read
+  // to the end of the stream).
+  ASSERT_TRUE(WaitForStats([](const ServerStats& s) { return s.sessions_open == 0; }));
+  const ServerStats s = server_->Stats();
+  EXPECT_EQ(s.sessions_total, 1u);
+  EXPECT_EQ(s.sessions_rejected, 0u);
+  EXPECT_EQ(s.frames, 1u + 50 + 1);  // hello, 50 samples messages, end
+  EXPECT_EQ(s.samples_received, 50u);
+  EXPECT_EQ(s.samples_rejected, 0u);
+  EXPECT_EQ(s.decisions, 8u);
+  EXPECT_EQ(s.errors, 0u);
+  EXPECT_GT(s.bytes_in, 50u * 10);
+  EXPECT_GT(s.bytes_out, 8u * 10);
+  EXPECT_EQ(s.unsent, 0u);
 }
 
 TEST_F(ServerTest, OversizedFrameIsFatalOnlyForItsSession) {
@@ -188,13 +211,13 @@ TEST_F(ServerTest, MaxSessionsIsCrossed) {
   ASSERT_TRUE(ReadError(&c, v1::Error::RESOURCE_EXHAUSTED, &m));
   EXPECT_TRUE(m.error().fatal());
   EXPECT_NE(m.error().message().find("at most 2 sessions"), std::string::npos);
+  EXPECT_EQ(server_->Stats().sessions_rejected, 1u);
   a.Close();
-  // Once a is gone, a new session is accepted.
-  for (int i = 0; i < 50 && server_->sessions() > 1; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
+  // Once a and c are gone, a new session is accepted.
+  ASSERT_TRUE(WaitForStats([](const ServerStats& s) { return s.sessions_open <= 1; }));
   Client d;
   Connect(&d);
+  EXPECT_EQ(server_->Stats().sessions_total, 4u);
 }
 
 // Opens a session from source address `from` (any 127.x.y.z is loopback on Linux) without
@@ -440,12 +463,12 @@ TEST_F(TlsServerTest, TlsHandshakeTimeoutIsCrossed) {
   Client silent;  // TCP only: never starts the handshake
   std::string error;
   ASSERT_TRUE(silent.Connect("127.0.0.1", server_->port(), 2000, &error)) << error;
-  const auto start = std::chrono::steady_clock::now();
   v1::ServerMessage m;
   EXPECT_EQ(silent.Read(&m, 3000, &error), Client::ReadResult::kClosed) << error;
-  const auto took = std::chrono::steady_clock::now() - start;
-  EXPECT_GE(took, std::chrono::milliseconds(150));
-  EXPECT_LT(took, std::chrono::milliseconds(2000));
+  // Closed by the handshake timeout, not by another one (the idle timeout is 30 s).
+  ASSERT_TRUE(WaitForStats([](const ServerStats& s) { return s.sessions_open == 0; }));
+  EXPECT_EQ(server_->Stats().tls_handshake_failures, 1u);
+  EXPECT_EQ(server_->Stats().idle_timeouts, 0u);
 }
 
 TEST_F(TlsServerTest, RefusalIsReadableOverTls) {
@@ -480,7 +503,6 @@ TEST_F(ServerTest, IdleTimeoutIsCrossed) {
   Client busy, idle;
   Connect(&busy);
   Connect(&idle);
-  const auto start = std::chrono::steady_clock::now();
   v1::ServerMessage m;
   std::string error;
   // busy keeps talking faster than the timeout and stays.
@@ -492,10 +514,11 @@ TEST_F(ServerTest, IdleTimeoutIsCrossed) {
   }
   ASSERT_TRUE(ReadError(&idle, v1::Error::RESOURCE_EXHAUSTED, &m));
   EXPECT_NE(m.error().message().find("idle timeout"), std::string::npos);
-  EXPECT_GE(std::chrono::steady_clock::now() - start, std::chrono::milliseconds(200));
   EXPECT_TRUE(DrainToGoodbye(&idle));
   ASSERT_TRUE(busy.SendEnd(&error));
   EXPECT_TRUE(DrainToGoodbye(&busy));
+  ASSERT_TRUE(WaitForStats([](const ServerStats& s) { return s.sessions_open == 0; }));
+  EXPECT_EQ(server_->Stats().idle_timeouts, 1u);  // idle's, not busy's
 }
 
 TEST_F(ServerTest, SlowReaderIsPausedThenClosed) {
@@ -516,10 +539,10 @@ TEST_F(ServerTest, SlowReaderIsPausedThenClosed) {
     send_failed = !slow.SendSamples(s, &error);
     if (server_->sessions() < 2) break;
   }
-  for (int i = 0; i < 100 && server_->sessions() > 1; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  EXPECT_EQ(server_->sessions(), 1u);  // the slow reader is gone, the other stays
+  // The slow reader is gone (closed as one), the other stays.
+  ASSERT_TRUE(WaitForStats(
+      [](const ServerStats& s) { return s.slow_readers == 1 && s.sessions_open == 1; }));
+  EXPECT_GE(server_->Stats().backpressure, 1u);  // paused before it was closed
   Stream(&other, 0, 2);
   ASSERT_TRUE(other.SendEnd(&error));
   int decisions = 0;
@@ -560,14 +583,14 @@ TEST_F(ServerTest, StopGivesUpAfterTheGracePeriod) {
     AddSample(&s, v1::STREAM_ROBOT, 599.0 * i);
     ASSERT_TRUE(stuck.SendSamples(s, &error)) << error;
   }
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  const auto start = std::chrono::steady_clock::now();
+  // Stop once the daemon is stuck behind the full socket (its queue is never written).
+  ASSERT_TRUE(WaitForStats([](const ServerStats& s) { return s.decisions > 10'000; }));
   server_->Stop();
-  thread_.join();
-  const auto took = std::chrono::steady_clock::now() - start;
+  thread_.join();  // Run() returns: after the grace period, with the connection still open
+  const ServerStats s = server_->Stats();
   server_.reset();
-  EXPECT_GE(took, std::chrono::milliseconds(kShutdownGraceMs - 100));
-  EXPECT_LT(took, std::chrono::milliseconds(kShutdownGraceMs + 2000));
+  EXPECT_TRUE(s.shutdown_grace_expired);
+  EXPECT_EQ(s.sessions_open, 1u);
 }
 
 TEST_F(ServerTest, ReloadKeepsTheOldModelOnFailure) {
