@@ -70,7 +70,7 @@ bool Client::RunWithDeadline(Clock::time_point deadline, OnTimeout on_timeout) {
 Status Client::Connect(const std::string& host, uint16_t port, int timeout_ms) {
   tls_.reset();
   eof_ = false;
-  in_size_ = 0;
+  in_ = FrameReader();
   const std::string where = host + ":" + std::to_string(port);
   const auto deadline = Clock::now() + std::chrono::milliseconds(timeout_ms);
   boost::system::error_code ec;
@@ -244,12 +244,10 @@ Status Client::SendBytes(const std::string& bytes) {
 DecodeResult Client::TakeFrame(v1::ServerMessage* message, Status* error) {
   Frame frame;
   std::string why;
-  const DecodeResult r = DecodeFrame(in_.data(), in_.data() + in_size_, &frame, &why);
+  const DecodeResult r = in_.Next(&frame, &why);
   if (r == DecodeResult::kBad) *error = Status::InvalidArgument("the daemon sent a bad frame: " + why);
   if (r != DecodeResult::kGood) return r;
   const bool parsed = message->ParseFromArray(frame.payload, static_cast<int>(frame.size));
-  std::memmove(in_.data(), in_.data() + frame.consumed, in_size_ - frame.consumed);
-  in_size_ -= frame.consumed;
   if (!parsed) {
     *error = Status::InvalidArgument("the daemon sent a frame that is not a sed.v1.ServerMessage");
     return DecodeResult::kBad;
@@ -266,16 +264,13 @@ StatusOr<Client::ReadResult> Client::Read(v1::ServerMessage* message, int timeou
     if (r == DecodeResult::kGood) return ReadResult::kMessage;
     if (r == DecodeResult::kBad) return bad;
     if (eof_ || !socket_.is_open()) {
-      if (in_size_ > 0) return Status::IoError("the daemon closed the connection inside a frame");
+      if (in_.buffered() > 0) return Status::IoError("the daemon closed the connection inside a frame");
       return ReadResult::kClosed;
     }
-    if (in_.size() < in_size_ + kChunk) in_.resize(in_size_ + kChunk);
     boost::system::error_code ec;
-    const size_t got = ReadSome(in_.data() + in_size_, kChunk, deadline, &ec);
-    if (!ec) {
-      in_size_ += got;
-      continue;
-    }
+    const size_t got = ReadSome(in_.Prepare(kChunk), kChunk, deadline, &ec);
+    in_.Commit(ec ? 0 : got);
+    if (!ec) continue;
     if (ec == asio::error::operation_aborted) return ReadResult::kTimeout;
     // The daemon ends TLS without close_notify: Goodbye, not close_notify, marks a whole session.
     if (ec == asio::error::eof || (tls_ && ec == ssl::error::stream_truncated)) {

@@ -86,7 +86,8 @@ class Client {
   // handler, which refers to the caller's locals, has run before this returns. Returns false on
   // time-out. The one place of the deadline dance (Asio's timeouts/blocking_tcp_client.cpp, run()).
   bool RunWithDeadline(Clock::time_point deadline, OnTimeout on_timeout);
-  // Tries to decode a frame from in_; kGood fills *message.
+  // Takes the next frame from in_ (infer/frame_codec.h FrameReader, as the daemon's connection
+  // does); kGood fills *message.
   DecodeResult TakeFrame(v1::ServerMessage* message, Status* error);
   Status StartTls(const std::string& host, uint16_t port, int timeout_ms);
   // One read of at most `size` bytes within deadline, over TLS or TCP; operation_aborted in *ec on
@@ -98,8 +99,7 @@ class Client {
   ClientOptions options_;
   boost::asio::io_context io_;
   boost::asio::ip::tcp::socket socket_;
-  std::vector<uint8_t> in_;
-  size_t in_size_ = 0;
+  FrameReader in_;
   bool eof_ = false;
   v1::Welcome welcome_;
   std::unique_ptr<Tls> tls_;  // after socket_: destroyed first (its stream refers to socket_)
