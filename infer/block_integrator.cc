@@ -71,7 +71,7 @@ void BlockIntegrator::CloseUpTo(double watermark, std::vector<Block>* closed) {
   }
 }
 
-Status BlockIntegrator::Add(const Sample& sample, std::vector<Block>* closed) {
+Status BlockIntegrator::Add(const Sample& sample, std::vector<Block>* closed, bool* late) {
   const int s = StreamIndex(sample.stream);
   if (s < 0 || s >= kNumStreams) {
     return Status::InvalidArgument("unknown stream " +
@@ -94,6 +94,10 @@ Status BlockIntegrator::Add(const Sample& sample, std::vector<Block>* closed) {
       // may start before the first sample seen, as they do in the merged offline order.
       open_.insert(open_.begin(), static_cast<size_t>(next_block_ - index), Accumulator());
       next_block_ = index;
+    }
+    if (index < next_block_ && late != nullptr) {
+      *late = true;
+      return Status(StatusCode::kOutOfRange, std::string());
     }
     if (index < next_block_) {
       return Status::OutOfRange(

@@ -57,7 +57,9 @@ class BlockIntegrator {
 
   // Adds one sample. REQUIRES: the sample passed ValidateSample (its values are finite where not
   // masked). Appends the blocks this sample closes, in order, to *closed. On error nothing changes.
-  Status Add(const Sample& sample, std::vector<Block>* closed);
+  // With `late` given, a sample rejected for arriving after its block closed sets *late and returns
+  // kOutOfRange without a message (the daemon's hot path counts those; it formats nothing).
+  Status Add(const Sample& sample, std::vector<Block>* closed, bool* late = nullptr);
 
   // True when Add would reject the sample as arriving after its block closed. A sample with a bad
   // timestamp, or older than its own stream's previous one, is not late (Add rejects it for that).

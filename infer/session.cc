@@ -187,6 +187,14 @@ void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* ou
   }
   lateness_ = lateness;
   integrator_ = BlockIntegrator(BlockIntegrator::Options{lateness});
+  for (StreamId id : kAllStreams) {
+    const StreamInfo& info = GetStreamInfo(id);
+    bool any = false;
+    for (int i = 0; i < info.width; ++i) {
+      any = any || model->input[info.first_feature + i].transform != Transform::kNone;
+    }
+    transformed_[StreamIndex(id)] = any;
+  }
   model_ = std::move(model);
   robot_id_ = hello.robot_id();
   session_id_ = hello.session_id();
@@ -282,17 +290,20 @@ void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
     s.t = in.t();
     std::copy(in.values().begin(), in.values().end(), s.values.begin());
     s.missing_mask = in.missing_mask();
-    if (integrator_.IsLate(s)) {
+    // The robot sends its tools' values; the model takes them through the transforms training
+    // applied (AU / 5, logs), by the same function. Streams without a transform skip the call.
+    if (transformed_[StreamIndex(s.stream)]) {
+      if (Status mapped = model_->input.ToModel(&s); !mapped.ok()) {
+        reject(v1::Error::BAD_SAMPLE, mapped.message());
+        continue;
+      }
+    }
+    bool late = false;
+    Status added = integrator_.Add(s, &closed_blocks_, &late);
+    if (late) {
       CountLate(in, info);
       continue;
     }
-    // The robot sends its tools' values; the model takes them through the transforms training
-    // applied (AU / 5, logs), by the same function.
-    if (Status mapped = model_->input.ToModel(&s); !mapped.ok()) {
-      reject(v1::Error::BAD_SAMPLE, mapped.message());
-      continue;
-    }
-    Status added = integrator_.Add(s, &closed_blocks_);
     if (!added.ok()) {
       reject(v1::Error::BAD_SAMPLE, added.message());
       continue;

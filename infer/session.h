@@ -17,6 +17,7 @@
 // becomes true. Everything else drops the offending message or sample and continues.
 // Thread-safety: none; one Session per connection, driven by one strand.
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -102,6 +103,7 @@ class Session {
   std::shared_ptr<const ServedModel> model_;  // set by Hello
   BlockIntegrator integrator_;  // rebuilt by Hello with the session's lateness
   double lateness_ = 0;
+  std::array<bool, kNumStreams> transformed_{};  // the model's mapping transforms a value of it
   std::unique_ptr<WindowAssembler> assembler_;
   std::unique_ptr<ScorerState> scorer_state_;  // this session's, for model_->scorer
   v1::Samples samples_;                        // scratch, reused by OnFrame

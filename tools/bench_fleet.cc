@@ -138,6 +138,9 @@ std::string HelloFrame(const std::string& robot) {
   m.mutable_hello()->set_protocol_version(1);
   m.mutable_hello()->set_robot_id(robot);
   m.mutable_hello()->set_session_id(robot);
+  // The simulated robots send their streams in time order, so they need no lateness: the latency
+  // measured is the daemon's own. A robot at the default lateness (0.5 s) sees that much more.
+  m.mutable_hello()->set_lateness_s(0);
   return EncodeClient(m);
 }
 
