@@ -60,7 +60,8 @@ Status WriteFileAtomically(const std::string& path,
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) {
-      return Status::IoError("cannot create " + tmp + " (for " + path + "): " + std::strerror(errno));
+      return Status::IoError("cannot create " + tmp + " (for " + path +
+                             "): " + std::strerror(errno));
     }
     write(out);
     out.flush();
@@ -68,7 +69,8 @@ Status WriteFileAtomically(const std::string& path,
     if (!out) {
       const std::string err = std::strerror(errno);
       std::remove(tmp.c_str());
-      return Status::IoError("writing " + path + " failed (" + err + "); the previous file is intact");
+      return Status::IoError("writing " + path + " failed (" + err +
+                             "); the previous file is intact");
     }
   }
   return CommitFile(tmp, path);
@@ -91,8 +93,10 @@ Status WriteFileAtomically(const std::string& path, std::string_view bytes) {
     }
     done += static_cast<size_t>(w);
   }
-  // close() reports a deferred write error (NFS, quotas): a file that did not close is not committed.
-  if (::close(fd) != 0) return Fail(tmp, "writing " + path + " failed at close; the previous file is intact");
+  // close() reports a deferred write error (NFS, quotas): a file that did not close is not
+  // committed.
+  if (::close(fd) != 0)
+    return Fail(tmp, "writing " + path + " failed at close; the previous file is intact");
   return CommitFile(tmp, path);
 }
 

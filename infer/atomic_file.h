@@ -16,7 +16,8 @@
 namespace sed {
 
 // Calls write(stream) and commits the result to `path`. A failed stream (disk full) is an error.
-Status WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write);
+Status WriteFileAtomically(const std::string& path,
+                           const std::function<void(std::ostream&)>& write);
 
 // Commits `bytes` to `path` (a buffer already serialised, e.g. a TorchScript archive).
 Status WriteFileAtomically(const std::string& path, std::string_view bytes);

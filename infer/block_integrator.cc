@@ -42,8 +42,10 @@ Block BlockIntegrator::Emit(int64_t index, const Accumulator* acc) const {
 }
 
 bool BlockIntegrator::CanOpenBefore(int64_t index) const {
-  return started_ && !emitted_ && index < next_block_ &&
-         static_cast<double>(index + 1) * kBlockSeconds + options_.lateness_seconds > clock_;
+  return started_ && !emitted_ &&
+         index<next_block_&& static_cast<double>(index + 1) * kBlockSeconds +
+               options_.lateness_seconds>
+             clock_;
 }
 
 bool BlockIntegrator::IsLate(const Sample& sample) const {
@@ -85,9 +87,9 @@ Status BlockIntegrator::Add(const Sample& sample, std::vector<Block>* closed, bo
   const int64_t index = BlockIndexOf(sample.t);
   if (started_) {
     if (seen_[s] && sample.t < last_t_[s]) {
-      return Status::OutOfRange(std::string("stream ") + info.name + " went back in time: t=" +
-                                std::to_string(sample.t) + " after t=" +
-                                std::to_string(last_t_[s]));
+      return Status::OutOfRange(std::string("stream ") + info.name +
+                                " went back in time: t=" + std::to_string(sample.t) +
+                                " after t=" + std::to_string(last_t_[s]));
     }
     if (index < next_block_ && CanOpenBefore(index)) {
       // Nothing emitted yet and this block would still be open: a lagging stream's first samples
@@ -109,8 +111,8 @@ Status BlockIntegrator::Add(const Sample& sample, std::vector<Block>* closed, bo
     if (sample.t - clock_ > kMaxGapSeconds) {
       return Status::OutOfRange("timestamp jumped " + std::to_string(sample.t - clock_) +
                                 " s ahead (t=" + std::to_string(sample.t) +
-                                "); the largest gap allowed is " +
-                                std::to_string(kMaxGapSeconds) + " s");
+                                "); the largest gap allowed is " + std::to_string(kMaxGapSeconds) +
+                                " s");
     }
   } else {
     started_ = true;

@@ -9,15 +9,15 @@
 // bit, however they are grouped into calls.
 //
 // Watermark: the integrator's clock is the largest timestamp seen on any stream. Block b, covering
-// [b*0.5, (b+1)*0.5), closes as soon as that clock reaches (b+1)*0.5 + lateness; Finish() closes the
-// rest. A sample older than the last closed block's end is late and rejected (kOutOfRange; IsLate
-// says so beforehand), as is a sample older than its own stream's previous one: offline callers feed
-// samples sorted by time, online ones must send each stream in order and may delay a stream by at
-// most `lateness_seconds`. Until the first block is emitted, a sample that is not late may open
-// blocks before the first one seen (a lagging stream's first samples), so that any interleaving
-// within the lateness gives the blocks of the merged order, bit for bit.
-// Blocks are emitted contiguously (an index with no sample at all gives an all-missing block).
-// Thread-safety: none; one integrator per interaction or session.
+// [b*0.5, (b+1)*0.5), closes as soon as that clock reaches (b+1)*0.5 + lateness; Finish() closes
+// the rest. A sample older than the last closed block's end is late and rejected (kOutOfRange;
+// IsLate says so beforehand), as is a sample older than its own stream's previous one: offline
+// callers feed samples sorted by time, online ones must send each stream in order and may delay a
+// stream by at most `lateness_seconds`. Until the first block is emitted, a sample that is not late
+// may open blocks before the first one seen (a lagging stream's first samples), so that any
+// interleaving within the lateness gives the blocks of the merged order, bit for bit. Blocks are
+// emitted contiguously (an index with no sample at all gives an all-missing block). Thread-safety:
+// none; one integrator per interaction or session.
 
 #include <array>
 #include <cstdint>
@@ -34,7 +34,7 @@ namespace sed {
 constexpr double kMaxGapSeconds = 600.0;
 
 struct Block {
-  int64_t index = 0;  // block start is index * kBlockSeconds
+  int64_t index = 0;                              // block start is index * kBlockSeconds
   std::array<float, kNumBlockFeatures> features;  // <f>_mean x48 then <f>_var x48; NaN = missing
   std::array<uint16_t, kNumStreams> samples{};    // samples received per stream (kAllStreams order)
 
@@ -87,12 +87,12 @@ class BlockIntegrator {
 
   Options options_;
   bool started_ = false;
-  bool emitted_ = false;  // a block has been emitted: the first block is fixed
+  bool emitted_ = false;                      // a block has been emitted: the first block is fixed
   double clock_ = 0;                          // largest timestamp seen
   std::array<double, kNumStreams> last_t_{};  // per stream, for the in-order check
   std::array<bool, kNumStreams> seen_{};
-  int64_t next_block_ = 0;                    // all blocks below this are emitted
-  std::deque<Accumulator> open_;              // open_[k] is block next_block_ + k
+  int64_t next_block_ = 0;        // all blocks below this are emitted
+  std::deque<Accumulator> open_;  // open_[k] is block next_block_ + k
 };
 
 // Integrates a whole sequence (offline): samples are sorted by (t, stream), fed one by one, then

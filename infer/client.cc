@@ -110,7 +110,8 @@ Status Client::StartTls(const std::string& host, uint16_t port, int timeout_ms) 
   SSL_CTX_set_min_proto_version(tls->context.native_handle(), TLS1_2_VERSION);
   tls->context.load_verify_file(options_.tls_ca_file, ec);
   if (ec) {
-    return fail(Status::InvalidArgument("TLS CA file " + options_.tls_ca_file + ": " + ec.message()));
+    return fail(
+        Status::InvalidArgument("TLS CA file " + options_.tls_ca_file + ": " + ec.message()));
   }
   if (!options_.tls_cert_file.empty()) {
     tls->context.use_certificate_chain_file(options_.tls_cert_file, ec);
@@ -120,7 +121,8 @@ Status Client::StartTls(const std::string& host, uint16_t port, int timeout_ms) 
     }
     tls->context.use_private_key_file(options_.tls_key_file, ssl::context::pem, ec);
     if (ec) {
-      return fail(Status::InvalidArgument("TLS key " + options_.tls_key_file + ": " + ec.message()));
+      return fail(
+          Status::InvalidArgument("TLS key " + options_.tls_key_file + ": " + ec.message()));
     }
   }
   tls->stream = std::make_unique<ssl::stream<tcp::socket&>>(socket_, tls->context);
@@ -198,9 +200,9 @@ Status Client::Hello(const v1::Hello& hello, int timeout_ms) {
       return Status::Ok();
     }
     if (reply.has_error() && reply.error().fatal()) {
-      return Status::FailedPrecondition("daemon refused the session: " +
-                                        v1::Error::Code_Name(reply.error().code()) + ": " +
-                                        reply.error().message());
+      return Status::FailedPrecondition(
+          "daemon refused the session: " + v1::Error::Code_Name(reply.error().code()) + ": " +
+          reply.error().message());
     }
     if (reply.has_goodbye()) {
       return Status::FailedPrecondition("daemon closed the session: " + reply.goodbye().reason());
@@ -245,7 +247,8 @@ DecodeResult Client::TakeFrame(v1::ServerMessage* message, Status* error) {
   Frame frame;
   std::string why;
   const DecodeResult r = in_.Next(&frame, &why);
-  if (r == DecodeResult::kBad) *error = Status::InvalidArgument("the daemon sent a bad frame: " + why);
+  if (r == DecodeResult::kBad)
+    *error = Status::InvalidArgument("the daemon sent a bad frame: " + why);
   if (r != DecodeResult::kGood) return r;
   const bool parsed = message->ParseFromArray(frame.payload, static_cast<int>(frame.size));
   if (!parsed) {
@@ -264,7 +267,8 @@ StatusOr<Client::ReadResult> Client::Read(v1::ServerMessage* message, int timeou
     if (r == DecodeResult::kGood) return ReadResult::kMessage;
     if (r == DecodeResult::kBad) return bad;
     if (eof_ || !socket_.is_open()) {
-      if (in_.buffered() > 0) return Status::IoError("the daemon closed the connection inside a frame");
+      if (in_.buffered() > 0)
+        return Status::IoError("the daemon closed the connection inside a frame");
       return ReadResult::kClosed;
     }
     boost::system::error_code ec;

@@ -310,9 +310,9 @@ const float* FastScorer::Projection(const float* raw_block, int64_t index, FastS
 
 namespace {
 
-// One step of a layer (models/networks.cc RecurrentLayer::forward); gx = W_ih x + b_in. At the first
-// step h = c = 0, as the module starts them. Works in place in the caller's vectors: a step is a few
-// hundred flops, so a heap allocation per step would cost as much as the arithmetic.
+// One step of a layer (models/networks.cc RecurrentLayer::forward); gx = W_ih x + b_in. At the
+// first step h = c = 0, as the module starts them. Works in place in the caller's vectors: a step
+// is a few hundred flops, so a heap allocation per step would cost as much as the arithmetic.
 void LstmStep(const RowMatrix& w_hh, int n, bool relu, bool first, const float* gx,
               Eigen::VectorXf* gates, Eigen::VectorXf* h, Eigen::VectorXf* c) {
   *gates = Eigen::Map<const Eigen::VectorXf>(gx, 4 * n);
@@ -400,8 +400,8 @@ StatusOr<double> MaxDifference(FastScorer& fast, Scorer& reference, int windows)
     SED_ASSIGN_OR_RETURN(float a, fast.Score(w, first, state));
     SED_ASSIGN_OR_RETURN(float b, reference.Score(w));
     if (std::isnan(a) != std::isnan(b)) {
-      return Status::Internal("fast path: p = " + std::to_string(a) + ", reference p = " +
-                              std::to_string(b));
+      return Status::Internal("fast path: p = " + std::to_string(a) +
+                              ", reference p = " + std::to_string(b));
     }
     if (!std::isnan(a)) worst = std::max(worst, std::fabs(static_cast<double>(a) - b));
     return Status::Ok();

@@ -66,7 +66,7 @@ class FastScorer : public Scorer {
   // Normalised raw block (96 values) -> out.
   void Normalise(const float* raw, float* out) const;
   float Calibrated(float z0, float z1) const;
-  StatusOr<float> ScoreFlat(const float* window) const;                       // lr, dnn
+  StatusOr<float> ScoreFlat(const float* window) const;  // lr, dnn
   float ScoreRecurrent(const float* window, int64_t first_block, FastState* state) const;
   // Layer-1 input projection of the block `index` (raw values raw_block), from the state's cache
   // when it holds that very block, else computed into the cache.

@@ -129,11 +129,10 @@ Status InputMapping::ToModel(Sample* sample) const {
     if (inputs_[f].transform == Transform::kNone) continue;
     const float y = ToModel(f, sample->values[i]);
     if (!std::isfinite(y)) {
-      return Status::InvalidArgument(std::string("stream ") + info.name + " value " +
-                                     std::to_string(i) + " (" + RawFeatureNames()[f] +
-                                     ", column " + inputs_[f].column + ") = " +
-                                     std::to_string(sample->values[i]) +
-                                     " gives a non-finite model input");
+      return Status::InvalidArgument(
+          std::string("stream ") + info.name + " value " + std::to_string(i) + " (" +
+          RawFeatureNames()[f] + ", column " + inputs_[f].column +
+          ") = " + std::to_string(sample->values[i]) + " gives a non-finite model input");
     }
     sample->values[i] = y;
   }
@@ -160,8 +159,8 @@ StatusOr<InputMapping> InputMapping::FromJson(const nlohmann::json& j) {
   InputMapping m;
   for (int f = 0; f < kNumRawFeatures; ++f) {
     const nlohmann::json& e = j[f];
-    const std::string where = "input mapping entry " + std::to_string(f) + " (" +
-                              RawFeatureNames()[f] + "): ";
+    const std::string where =
+        "input mapping entry " + std::to_string(f) + " (" + RawFeatureNames()[f] + "): ";
     if (!e.is_object() || !e.contains("feature") || !e["feature"].is_string() ||
         !e.contains("column") || !e["column"].is_string() || !e.contains("transform") ||
         !e["transform"].is_string()) {

@@ -17,7 +17,7 @@
 
 namespace sed {
 
-constexpr double kBlockSeconds = 0.5;   // temporal integration window (paper, section 5.3)
+constexpr double kBlockSeconds = 0.5;  // temporal integration window (paper, section 5.3)
 constexpr int kNumRawFeatures = 48;
 constexpr int kNumBlockFeatures = 2 * kNumRawFeatures;  // <f>_mean for all f, then <f>_var
 
@@ -35,9 +35,9 @@ constexpr std::array<StreamId, kNumStreams> kAllStreams = {StreamId::kRobot, Str
 
 struct StreamInfo {
   StreamId id;
-  const char* name;  // "robot", "openface", "opensmile", "dialog"
-  int width;         // number of raw features the stream carries
-  int first_feature; // index of its first raw feature in the 48
+  const char* name;   // "robot", "openface", "opensmile", "dialog"
+  int width;          // number of raw features the stream carries
+  int first_feature;  // index of its first raw feature in the 48
 };
 
 // REQUIRES: id is one of kAllStreams.
@@ -55,16 +55,54 @@ const std::vector<std::string>& BlockFeatureNames();
 // Raw feature indices, in model order.
 namespace feat {
 enum : int {
-  kSonarFront = 0, kFaceDistance, kHeadX, kHeadY, kHeadZ, kEngagementZone, kLookingAtRobot,
+  kSonarFront = 0,
+  kFaceDistance,
+  kHeadX,
+  kHeadY,
+  kHeadZ,
+  kEngagementZone,
+  kLookingAtRobot,
   kGazeYaw,  // 7: first OpenFace feature
-  kGazePitch, kHeadYaw, kHeadPitch, kHeadRoll,
-  kAU01, kAU02, kAU04, kAU05, kAU06, kAU07, kAU09, kAU10, kAU12, kAU14, kAU15, kAU17, kAU20,
-  kAU23, kAU25, kAU26, kAU45,
+  kGazePitch,
+  kHeadYaw,
+  kHeadPitch,
+  kHeadRoll,
+  kAU01,
+  kAU02,
+  kAU04,
+  kAU05,
+  kAU06,
+  kAU07,
+  kAU09,
+  kAU10,
+  kAU12,
+  kAU14,
+  kAU15,
+  kAU17,
+  kAU20,
+  kAU23,
+  kAU25,
+  kAU26,
+  kAU45,
   kVoicingProb,  // 29: first openSMILE feature
-  kF0, kLoudness, kLogEnergy, kMfcc1, kMfcc2, kMfcc3, kMfcc4, kMfcc5, kMfcc6, kMfcc7, kMfcc8,
-  kMfcc9, kMfcc10, kMfcc11, kMfcc12,
+  kF0,
+  kLoudness,
+  kLogEnergy,
+  kMfcc1,
+  kMfcc2,
+  kMfcc3,
+  kMfcc4,
+  kMfcc5,
+  kMfcc6,
+  kMfcc7,
+  kMfcc8,
+  kMfcc9,
+  kMfcc10,
+  kMfcc11,
+  kMfcc12,
   kRobotSpeaking,  // 45: first dialog feature
-  kRobotSpeechDuration, kUserSpeechDuration,
+  kRobotSpeechDuration,
+  kUserSpeechDuration,
   kCount
 };
 }  // namespace feat

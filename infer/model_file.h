@@ -1,7 +1,7 @@
 #pragma once
 // Reading an exported sedmon model (written by models/torchscript_export.h, `train_sed fit`): a
-// TorchScript module with the extra file metadata.json. This is the runtime side, used by the daemon
-// and offline prediction without any training code.
+// TorchScript module with the extra file metadata.json. This is the runtime side, used by the
+// daemon and offline prediction without any training code.
 //   forward(x [B, T, 96] float, NaN where missing) -> p(SED) [B]
 // Thread-safety: a LoadedModel serves one thread at a time.
 

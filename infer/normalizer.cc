@@ -47,17 +47,16 @@ Normalizer Normalizer::Fit(const BlockVisitor& for_each_block) {
 StatusOr<Normalizer> Normalizer::FromStatistics(std::vector<double> mean,
                                                 std::vector<double> stddev, int64_t blocks) {
   if (mean.size() != kNumBlockFeatures || stddev.size() != kNumBlockFeatures) {
-    return Status::InvalidArgument("normaliser: expected 96 means and 96 standard deviations, got " +
-                                   std::to_string(mean.size()) + " and " +
-                                   std::to_string(stddev.size()));
+    return Status::InvalidArgument(
+        "normaliser: expected 96 means and 96 standard deviations, got " +
+        std::to_string(mean.size()) + " and " + std::to_string(stddev.size()));
   }
   for (int f = 0; f < kNumBlockFeatures; ++f) {
     if (!std::isfinite(mean[f]) || !std::isfinite(stddev[f]) || !(stddev[f] > 0)) {
-      return Status::InvalidArgument("normaliser: feature " + std::to_string(f) + " (" +
-                                     BlockFeatureNames()[f] + ") has mean " +
-                                     std::to_string(mean[f]) + ", stddev " +
-                                     std::to_string(stddev[f]) +
-                                     ": expected finite values and stddev > 0");
+      return Status::InvalidArgument(
+          "normaliser: feature " + std::to_string(f) + " (" + BlockFeatureNames()[f] +
+          ") has mean " + std::to_string(mean[f]) + ", stddev " + std::to_string(stddev[f]) +
+          ": expected finite values and stddev > 0");
     }
   }
   Normalizer n;
@@ -87,8 +86,8 @@ void Normalizer::Apply(float* x, size_t n) const {
 }
 
 nlohmann::json Normalizer::ToJson() const {
-  return {{"mean", mean_}, {"stddev", stddev_}, {"blocks", blocks_},
-          {"features", BlockFeatureNames()}};
+  return {
+      {"mean", mean_}, {"stddev", stddev_}, {"blocks", blocks_}, {"features", BlockFeatureNames()}};
 }
 
 StatusOr<Normalizer> Normalizer::FromJson(const nlohmann::json& j) {
@@ -104,8 +103,7 @@ StatusOr<Normalizer> Normalizer::FromJson(const nlohmann::json& j) {
   } catch (const nlohmann::json::exception& e) {
     return Status::InvalidArgument(std::string("normaliser: ") + e.what());
   }
-  if (j.contains("features") &&
-      j["features"] != nlohmann::json(BlockFeatureNames())) {
+  if (j.contains("features") && j["features"] != nlohmann::json(BlockFeatureNames())) {
     return Status::InvalidArgument("normaliser: its feature names differ from this build's 96");
   }
   return FromStatistics(std::move(mean), std::move(stddev), blocks);

@@ -40,12 +40,18 @@ BlasKind Classify(const std::string& path) {
 
 const char* BlasKindName(BlasKind kind) {
   switch (kind) {
-    case BlasKind::kOpenBlas: return "openblas";
-    case BlasKind::kMkl: return "mkl";
-    case BlasKind::kBlis: return "blis";
-    case BlasKind::kAtlas: return "atlas";
-    case BlasKind::kReference: return "reference";
-    case BlasKind::kUnknown: break;
+    case BlasKind::kOpenBlas:
+      return "openblas";
+    case BlasKind::kMkl:
+      return "mkl";
+    case BlasKind::kBlis:
+      return "blis";
+    case BlasKind::kAtlas:
+      return "atlas";
+    case BlasKind::kReference:
+      return "reference";
+    case BlasKind::kUnknown:
+      break;
   }
   return "unknown";
 }

@@ -23,7 +23,8 @@ struct RuntimeInfo {
 
 RuntimeInfo DetectRuntime();
 
-// One line for logs, e.g. "LibTorch 1.13.1, BLAS openblas (.../libblas.so.3, 2 threads), 2 intra-op".
+// One line for logs, e.g. "LibTorch 1.13.1, BLAS openblas (.../libblas.so.3, 2 threads), 2
+// intra-op".
 std::string DescribeRuntime(const RuntimeInfo& info);
 
 // Logs DescribeRuntime() to stderr, and a loud warning when the BLAS is the reference one.

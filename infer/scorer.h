@@ -5,10 +5,9 @@
 // infer/fast_scorer.h) is the Scorer's business.
 // A session's windows slide by one block, so a Scorer may keep per-session state (NewState) to
 // reuse what it computed for the blocks the previous window shared; Score is told where the window
-// starts in the session's block sequence. A ServedModel bundles a Scorer with what the Welcome tells
-// the client (id, window, threshold).
-// Thread-safety: Score may be called from any thread with distinct states (a state belongs to one
-// session); implementations serialise what must be.
+// starts in the session's block sequence. A ServedModel bundles a Scorer with what the Welcome
+// tells the client (id, window, threshold). Thread-safety: Score may be called from any thread with
+// distinct states (a state belongs to one session); implementations serialise what must be.
 
 #include <memory>
 #include <mutex>
@@ -59,9 +58,9 @@ class TorchScriptScorer : public Scorer {
 };
 
 struct ServedModel {
-  std::string id;    // ServingModel::id
-  std::string kind;  // lr, dnn, gru, lstm
-  std::string path;  // file it was loaded from ("" for test models)
+  std::string id;           // ServingModel::id
+  std::string kind;         // lr, dnn, gru, lstm
+  std::string path;         // file it was loaded from ("" for test models)
   std::string scorer_name;  // Scorer::name(), for the logs
   WindowSpec spec;
   double threshold = 0.5;

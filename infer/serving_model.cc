@@ -41,13 +41,15 @@ StatusOr<ServingModel> LoadServingModel(const std::string& path) {
                                      std::to_string(meta.at("block_seconds").get<double>()) +
                                      " s, this build integrates 0.5 s blocks");
     }
-    SED_ASSIGN_OR_RETURN(m.spec, MakeWindowSpec(meta.at("tau").get<double>(), meta.at("eta").get<double>()));
+    SED_ASSIGN_OR_RETURN(
+        m.spec, MakeWindowSpec(meta.at("tau").get<double>(), meta.at("eta").get<double>()));
     m.threshold = meta.at("threshold").get<double>();
     if (!meta.contains("input")) {
       return Status::InvalidArgument(
-          path + ": metadata.json has no 'input' (the tools' columns and transforms): written by "
-                 "a sedmon before raw tool values were the protocol; export it again with "
-                 "train_sed fit");
+          path +
+          ": metadata.json has no 'input' (the tools' columns and transforms): written by "
+          "a sedmon before raw tool values were the protocol; export it again with "
+          "train_sed fit");
     }
     StatusOr<InputMapping> input = InputMapping::FromJson(meta.at("input"));
     if (!input.ok()) return input.status().WithContext(path + ": metadata.json");

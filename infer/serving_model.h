@@ -1,8 +1,8 @@
 #pragma once
-// An exported model ready to serve: the TorchScript module, its metadata, and the window it expects.
-// Loading checks that the model was trained on this build's feature schema (the 96 feature names in
-// order, 500 ms blocks). Used by the daemon and by `train_sed predict`, so both decide the same.
-// Thread-safety: Predict serves one thread at a time.
+// An exported model ready to serve: the TorchScript module, its metadata, and the window it
+// expects. Loading checks that the model was trained on this build's feature schema (the 96 feature
+// names in order, 500 ms blocks). Used by the daemon and by `train_sed predict`, so both decide the
+// same. Thread-safety: Predict serves one thread at a time.
 
 #include <string>
 

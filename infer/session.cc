@@ -316,7 +316,8 @@ void Session::CountLate(const v1::Sample& in, const StreamInfo& info) {
   ++samples_rejected_;
   ++samples_late_;
   if (!options_.on_late) return;
-  last_late_ = std::string("stream ") + info.name + " t=" + Num(in.t()) + " after blocks before t=" +
+  last_late_ = std::string("stream ") + info.name + " t=" + Num(in.t()) +
+               " after blocks before t=" +
                Num(static_cast<double>(integrator_.next_block()) * kBlockSeconds) + " closed";
   const int64_t now = options_.now_us();
   if (late_reported_us_ != INT64_MIN &&

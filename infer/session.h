@@ -7,9 +7,9 @@
 //   Hello -> Welcome (the current model is fixed for the session's lifetime, so a reload never
 //   changes the window or threshold a client was told about); Samples (raw tool values) ->
 //   ValidateSample -> the model's InputMapping::ToModel (the transforms training applied) ->
-//   BlockIntegrator::Add (with the session's lateness) -> WindowAssembler -> one Decision per closed
-//   block once a window is full; EndSession -> the open blocks are closed, their Decisions, then
-//   Goodbye. A sample later than the lateness is dropped and counted, never an error.
+//   BlockIntegrator::Add (with the session's lateness) -> WindowAssembler -> one Decision per
+//   closed block once a window is full; EndSession -> the open blocks are closed, their Decisions,
+//   then Goodbye. A sample later than the lateness is dropped and counted, never an error.
 //
 // Errors name the frame (1-based count of the client's messages), the sample index, the stream and
 // the field. Only what makes going on impossible is fatal (a bad version, token or model name, a
@@ -38,7 +38,7 @@ struct SessionOptions {
   uint32_t max_queued_messages = kMaxQueuedMessages;  // reported in Welcome.limits
   uint32_t max_samples_per_second = kMaxSamplesPerSecond;
   uint32_t max_errors = kMaxErrorsPerSession;
-  std::string auth_token;           // non-empty: Hello.auth_token must equal it
+  std::string auth_token;  // non-empty: Hello.auth_token must equal it
   // How long a block stays open for late streams when Hello.lateness_s is unset (--lateness-s);
   // Hello may ask for 0 .. max_lateness_seconds.
   double lateness_seconds = kDefaultLatenessSeconds;
@@ -101,7 +101,7 @@ class Session {
   ModelSource models_;
   SessionOptions options_;
   std::shared_ptr<const ServedModel> model_;  // set by Hello
-  BlockIntegrator integrator_;  // rebuilt by Hello with the session's lateness
+  BlockIntegrator integrator_;                // rebuilt by Hello with the session's lateness
   double lateness_ = 0;
   std::array<bool, kNumStreams> transformed_{};  // the model's mapping transforms a value of it
   std::unique_ptr<WindowAssembler> assembler_;

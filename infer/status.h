@@ -20,7 +20,7 @@ enum class StatusCode {
   kFailedPrecondition,  // called in the wrong state (samples before hello)
   kResourceExhausted,   // a bounded resource is full (queue, sessions)
   kUnimplemented,
-  kInternal,            // a bug, or an exception from a library we call
+  kInternal,  // a bug, or an exception from a library we call
 };
 
 const char* StatusCodeName(StatusCode code);
@@ -31,7 +31,9 @@ class [[nodiscard]] Status {
   Status(StatusCode code, std::string message) : code_(code), message_(std::move(message)) {}
 
   static Status Ok() { return Status(); }
-  static Status InvalidArgument(std::string m) { return {StatusCode::kInvalidArgument, std::move(m)}; }
+  static Status InvalidArgument(std::string m) {
+    return {StatusCode::kInvalidArgument, std::move(m)};
+  }
   static Status NotFound(std::string m) { return {StatusCode::kNotFound, std::move(m)}; }
   static Status IoError(std::string m) { return {StatusCode::kIoError, std::move(m)}; }
   static Status OutOfRange(std::string m) { return {StatusCode::kOutOfRange, std::move(m)}; }
@@ -88,9 +90,9 @@ class [[nodiscard]] StatusOr {
 #define SED_CONCAT(a, b) SED_CONCAT_INNER(a, b)
 
 // Returns from the enclosing function when `expr` (a Status) is not OK.
-#define SED_RETURN_IF_ERROR(expr)            \
-  do {                                       \
-    ::sed::Status sed_status_ = (expr);      \
+#define SED_RETURN_IF_ERROR(expr)              \
+  do {                                         \
+    ::sed::Status sed_status_ = (expr);        \
     if (!sed_status_.ok()) return sed_status_; \
   } while (0)
 

@@ -23,9 +23,10 @@ Status WindowSpec::Validate() const {
                                    std::to_string(tau) + ", eta=" + std::to_string(eta) + ")");
   }
   if (eta > tau) {
-    return Status::InvalidArgument("eta must not exceed tau (the labelled block t - eta must lie "
-                                   "in the window); got tau=" + std::to_string(tau) +
-                                   ", eta=" + std::to_string(eta));
+    return Status::InvalidArgument(
+        "eta must not exceed tau (the labelled block t - eta must lie "
+        "in the window); got tau=" +
+        std::to_string(tau) + ", eta=" + std::to_string(eta));
   }
   return Status::Ok();
 }

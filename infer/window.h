@@ -2,8 +2,8 @@
 // Observation windows over integrated blocks (paper, section 5.4). For an observation window tau
 // and a buffer eta (seconds, multiples of kBlockSeconds, tau >= eta), the window of block t holds
 // blocks t - tau ... t, that is tau / 0.5 + 1 blocks, and its decision is about block t - eta.
-// WindowAssembler is the streaming side (the daemon): it keeps the last blocks of a session and says
-// when a full window exists; train/windows.h builds the same windows from a whole interaction.
+// WindowAssembler is the streaming side (the daemon): it keeps the last blocks of a session and
+// says when a full window exists; train/windows.h builds the same windows from a whole interaction.
 // Thread-safety: values; one assembler per session.
 
 #include <algorithm>

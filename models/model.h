@@ -60,8 +60,8 @@ class TrainedModel {
   const nlohmann::json& history() const { return history_; }
   // Calibration: p(SED) = sigmoid(calib_a * (z_SED - z_engaged) + calib_b) from the logits z.
   // Temperature scaling is calib_a = 1 / T, calib_b = 0; Platt scaling fits both. The decision
-  // threshold sigmoid(calib_b) is where the uncalibrated classes tie, so calibrating never changes a
-  // decision, only the confidence reported with it.
+  // threshold sigmoid(calib_b) is where the uncalibrated classes tie, so calibrating never changes
+  // a decision, only the confidence reported with it.
   double temperature() const { return 1.0 / calib_a_; }
   void set_temperature(double t) {
     calib_a_ = 1.0 / t;

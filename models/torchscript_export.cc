@@ -191,7 +191,8 @@ Status ExportTorchScript(const TrainedModel& model, const Normalizer& norm,
   meta["window_blocks"] = model.window_blocks();
   meta["features"] = model.features();
   meta["temperature"] = model.temperature();
-  meta["calibration"] = {{"a", model.calib_a()}, {"b", model.calib_b()},
+  meta["calibration"] = {{"a", model.calib_a()},
+                         {"b", model.calib_b()},
                          {"formula", "p = sigmoid(a * (z1 - z0) + b)"}};
   meta["threshold"] = model.decision_threshold();
   meta["param_naming"] = kParamNaming;

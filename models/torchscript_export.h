@@ -16,9 +16,9 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "infer/status.h"
 #include "infer/model_file.h"
 #include "infer/normalizer.h"
+#include "infer/status.h"
 #include "models/model.h"
 
 namespace sed::models {

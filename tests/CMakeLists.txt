@@ -97,3 +97,7 @@ foreach(check "train_sed_without_server;train_sed;sed::Server;absent"
     COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DBINARY=$<TARGET_FILE:${binary}>
             "-DPATTERN=${pattern}" -DEXPECT=${expect} -P ${SED_GRAPH_SYMBOLS})
 endforeach()
+
+# Formatting: every C++ file as clang-format makes it with the committed .clang-format (seconds).
+add_test(NAME format COMMAND bash ${SED_SOURCE_ROOT}/tools/check_format.sh)
+set_tests_properties(format PROPERTIES TIMEOUT 120)

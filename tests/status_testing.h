@@ -7,10 +7,10 @@
 
 #include "infer/status.h"
 
-#define SED_STATUS_ASSERTION_(expr, fail)                                       \
-  do {                                                                          \
-    const ::sed::Status sed_status_ = (expr);                                   \
-    if (!sed_status_.ok()) fail() << #expr << ": " << sed_status_.ToString();   \
+#define SED_STATUS_ASSERTION_(expr, fail)                                     \
+  do {                                                                        \
+    const ::sed::Status sed_status_ = (expr);                                 \
+    if (!sed_status_.ok()) fail() << #expr << ": " << sed_status_.ToString(); \
   } while (0)
 
 // ASSERT_OK returns from the test (like ASSERT_TRUE); EXPECT_OK goes on.

@@ -57,7 +57,7 @@ struct FleetResult {
   double server_p50_us = 0, server_p99_us = 0;  // Decision.server_us
   // How late the bench's timers sent messages: a measure of the wake-up delay on this machine.
   double send_late_p50_us = 0, send_late_p99_us = 0;
-  double measured_s = 0;       // the steady span (every robot has a full window) of the figures below
+  double measured_s = 0;  // the steady span (every robot has a full window) of the figures below
   double decisions_per_s = 0;  // received in the measured span
   double daemon_cpu_pct = 0;   // % of one core over the measured span
   double bench_cpu_pct = 0;

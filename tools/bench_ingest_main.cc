@@ -34,7 +34,8 @@ uint64_t FolderBytes(const std::string& dir) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"bench_ingest: time and peak memory of loading a corpus through the feature pipeline"};
+  CLI::App app{
+      "bench_ingest: time and peak memory of loading a corpus through the feature pipeline"};
   std::string corpus = "/tmp/sedmon_bench_corpus", json;
   int threads = 0;
   app.add_option("--corpus", corpus, "Corpus folder (generated full-size synthetic if absent)")
@@ -58,7 +59,8 @@ int main(int argc, char** argv) {
   options.threads = threads;
   const auto start = std::chrono::steady_clock::now();
   auto loaded = sed::LoadCorpus(corpus, options);
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   if (!loaded.ok()) {
     std::fprintf(stderr, "bench_ingest: %s\n", loaded.status().ToString().c_str());
     return 1;
@@ -76,8 +78,12 @@ int main(int argc, char** argv) {
   std::printf("%-34s %12.0f %10s\n", "peak RSS MB", rss, "< 2048");
   std::printf("(peak RSS before loading: %.0f MB)\n", rss_before);
   if (!json.empty()) {
-    nlohmann::json j = {{"interactions", loaded->size()}, {"input_mb", mb}, {"blocks", blocks},
-                        {"seconds", seconds}, {"mb_per_s", mb / seconds}, {"peak_rss_mb", rss}};
+    nlohmann::json j = {{"interactions", loaded->size()},
+                        {"input_mb", mb},
+                        {"blocks", blocks},
+                        {"seconds", seconds},
+                        {"mb_per_s", mb / seconds},
+                        {"peak_rss_mb", rss}};
     std::ofstream(json) << j.dump(2) << "\n";
   }
   return (seconds < 20.0 && rss < 2048.0) ? 0 : 3;

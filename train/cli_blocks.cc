@@ -31,8 +31,8 @@ const bool kRegistered = RegisterCommands(/*order=*/30, [](CLI::App& app) {
       WriteBlocksCsv(*corpus, std::cout);
       return;
     }
-    ExitOnError(WriteFileAtomically(flags->out,
-                                    [&](std::ostream& out) { WriteBlocksCsv(*corpus, out); }));
+    ExitOnError(
+        WriteFileAtomically(flags->out, [&](std::ostream& out) { WriteBlocksCsv(*corpus, out); }));
     int64_t blocks = 0;
     for (const auto& d : *corpus) blocks += static_cast<int64_t>(d.blocks.size());
     std::cerr << "wrote " << blocks << " blocks of " << corpus->size() << " interactions to "

@@ -2,7 +2,6 @@
 // Flags shared by the train_sed subcommands that read a corpus. Only cli_*.cc include this.
 
 #include <CLI/CLI.hpp>
-
 #include <memory>
 #include <string>
 
@@ -61,25 +60,52 @@ inline void AddModelFlags(CLI::App* cmd, ModelFlags* m, bool with_kind = true) {
         ->capture_default_str();
   }
   auto& hp = m->hp;
-  cmd->add_option("--seed", m->seed, "Seed of folds, splits, draws and training")->capture_default_str();
-  cmd->add_option("--hidden1", hp.hidden1, "Units of layer 1")->capture_default_str()->group("Model");
-  cmd->add_option("--hidden2", hp.hidden2, "Units of layer 2")->capture_default_str()->group("Model");
+  cmd->add_option("--seed", m->seed, "Seed of folds, splits, draws and training")
+      ->capture_default_str();
+  cmd->add_option("--hidden1", hp.hidden1, "Units of layer 1")
+      ->capture_default_str()
+      ->group("Model");
+  cmd->add_option("--hidden2", hp.hidden2, "Units of layer 2")
+      ->capture_default_str()
+      ->group("Model");
   cmd->add_option("--activation", hp.activation, "relu (the paper) or tanh")
-      ->check(CLI::IsMember({"relu", "tanh"}))->capture_default_str()->group("Model");
-  cmd->add_option("--dropout", hp.dropout, "Dropout between the layers")->capture_default_str()->group("Model");
-  cmd->add_option("--learning-rate", hp.learning_rate, "RMSprop learning rate")->capture_default_str()->group("Model");
-  cmd->add_option("--rmsprop-alpha", hp.rmsprop_alpha, "RMSprop decay (Keras rho)")->capture_default_str()->group("Model");
-  cmd->add_option("--batch-size", hp.batch_size, "Mini-batch size")->capture_default_str()->group("Model");
-  cmd->add_option("--max-epochs", hp.max_epochs, "Maximum epochs")->capture_default_str()->group("Model");
+      ->check(CLI::IsMember({"relu", "tanh"}))
+      ->capture_default_str()
+      ->group("Model");
+  cmd->add_option("--dropout", hp.dropout, "Dropout between the layers")
+      ->capture_default_str()
+      ->group("Model");
+  cmd->add_option("--learning-rate", hp.learning_rate, "RMSprop learning rate")
+      ->capture_default_str()
+      ->group("Model");
+  cmd->add_option("--rmsprop-alpha", hp.rmsprop_alpha, "RMSprop decay (Keras rho)")
+      ->capture_default_str()
+      ->group("Model");
+  cmd->add_option("--batch-size", hp.batch_size, "Mini-batch size")
+      ->capture_default_str()
+      ->group("Model");
+  cmd->add_option("--max-epochs", hp.max_epochs, "Maximum epochs")
+      ->capture_default_str()
+      ->group("Model");
   cmd->add_option("--patience", hp.patience, "Early stopping: epochs without improvement")
-      ->capture_default_str()->group("Model");
-  cmd->add_option("--early-stop-metric", hp.early_stop_metric, "accuracy (the paper), balanced_accuracy or loss")
-      ->check(CLI::IsMember({"accuracy", "balanced_accuracy", "loss"}))->capture_default_str()->group("Model");
-  cmd->add_option("--lr-c", hp.lr_c, "Logistic regression: inverse L2 strength C")->capture_default_str()->group("Model");
+      ->capture_default_str()
+      ->group("Model");
+  cmd->add_option("--early-stop-metric", hp.early_stop_metric,
+                  "accuracy (the paper), balanced_accuracy or loss")
+      ->check(CLI::IsMember({"accuracy", "balanced_accuracy", "loss"}))
+      ->capture_default_str()
+      ->group("Model");
+  cmd->add_option("--lr-c", hp.lr_c, "Logistic regression: inverse L2 strength C")
+      ->capture_default_str()
+      ->group("Model");
   cmd->add_option("--lbfgs-max-iter", hp.lbfgs_max_iter, "Logistic regression: L-BFGS iterations")
-      ->capture_default_str()->group("Model");
-  cmd->add_flag("!--no-class-weights", hp.class_weights, "Do not weight classes by their frequency")->group("Model");
-  cmd->add_option("--train-threads", hp.threads, "LibTorch threads for training")->capture_default_str()->group("Model");
+      ->capture_default_str()
+      ->group("Model");
+  cmd->add_flag("!--no-class-weights", hp.class_weights, "Do not weight classes by their frequency")
+      ->group("Model");
+  cmd->add_option("--train-threads", hp.threads, "LibTorch threads for training")
+      ->capture_default_str()
+      ->group("Model");
 }
 
 }  // namespace sed::cli

@@ -30,8 +30,9 @@ const bool kRegistered = RegisterCommands(/*order=*/21, [](CLI::App& app) {
     std::vector<InteractionData> corpus;
     {
       Progress progress("check " + flags->corpus.dir, static_cast<int64_t>(ids->size()));
-      auto loaded = LoadCorpus(flags->corpus.dir, flags->corpus.options,
-                               [&](int done, int) { progress.Update(done); }, &errors);
+      auto loaded = LoadCorpus(
+          flags->corpus.dir, flags->corpus.options, [&](int done, int) { progress.Update(done); },
+          &errors);
       ExitOnError(loaded.status());
       corpus = std::move(*loaded);
     }

@@ -25,9 +25,9 @@ struct CvFlags {
 CvProgressFn MakeProgress(std::shared_ptr<Progress>* holder) {
   return [holder](const CvProgress& p) {
     if (std::string(p.stage) == "train") {
-      holder->reset(new Progress("fold " + std::to_string(p.fold + 1) + "/" + std::to_string(p.folds) +
-                                     " epochs",
-                                 p.max_epochs));
+      holder->reset(new Progress(
+          "fold " + std::to_string(p.fold + 1) + "/" + std::to_string(p.folds) + " epochs",
+          p.max_epochs));
     } else if (std::string(p.stage) == "epoch" && *holder) {
       char detail[96];
       std::snprintf(detail, sizeof detail, "loss %.4f  val acc %.4f", p.train_loss, p.val_accuracy);
@@ -40,21 +40,26 @@ CvProgressFn MakeProgress(std::shared_ptr<Progress>* holder) {
 
 const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
   auto f = std::make_shared<CvFlags>();
-  auto* cmd = app.add_subcommand("cv", "k-fold cross-validation by interaction (the paper's protocol)");
+  auto* cmd =
+      app.add_subcommand("cv", "k-fold cross-validation by interaction (the paper's protocol)");
   AddCorpusFlags(cmd, &f->corpus);
   AddModelFlags(cmd, &f->model);
-  cmd->add_option("--tau", f->tau, "Observation window, seconds (multiple of 0.5)")->capture_default_str();
-  cmd->add_option("--eta", f->eta, "Buffer, seconds (multiple of 0.5, <= tau)")->capture_default_str();
+  cmd->add_option("--tau", f->tau, "Observation window, seconds (multiple of 0.5)")
+      ->capture_default_str();
+  cmd->add_option("--eta", f->eta, "Buffer, seconds (multiple of 0.5, <= tau)")
+      ->capture_default_str();
   cmd->add_option("--folds", f->folds, "Folds")->capture_default_str();
   cmd->add_option("--draws", f->draws, "Balanced test sets drawn per fold")->capture_default_str();
   cmd->add_option("--calibration", f->calibration, "p(SED) calibration on the validation split")
-      ->check(CLI::IsMember({"platt", "temperature", "none"}))->capture_default_str();
+      ->check(CLI::IsMember({"platt", "temperature", "none"}))
+      ->capture_default_str();
   cmd->add_option("--json", f->json, "Write the report as JSON");
   cmd->add_option("--predictions", f->predictions, "Write every test window's p(SED) as CSV");
   cmd->add_option("--plots", f->plots, "Folder for PNG pictures (ROC, reliability diagram)");
-  cmd->add_option("--export-folds", f->export_folds,
-                  "Also write each fold's model as DIR/fold<k>.pt: the very module its test windows "
-                  "were scored with (train_sed predict / sed_daemon take it)");
+  cmd->add_option(
+      "--export-folds", f->export_folds,
+      "Also write each fold's model as DIR/fold<k>.pt: the very module its test windows "
+      "were scored with (train_sed predict / sed_daemon take it)");
   cmd->callback([f] {
     auto corpus = LoadCorpusWithProgress(f->corpus);
     ExitOnError(corpus.status());
@@ -73,7 +78,8 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
     if (!f->export_folds.empty()) {
       std::error_code ec;
       std::filesystem::create_directories(f->export_folds, ec);
-      if (ec) ExitOnError(Status::IoError("--export-folds " + f->export_folds + ": " + ec.message()));
+      if (ec)
+        ExitOnError(Status::IoError("--export-folds " + f->export_folds + ": " + ec.message()));
       o.export_folds_dir = f->export_folds;
     }
     auto spec = MakeWindowSpec(f->tau, f->eta);
@@ -90,9 +96,8 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
       }));
     }
     if (!f->predictions.empty()) {
-      ExitOnError(WriteFileAtomically(f->predictions, [&](std::ostream& out) {
-        WritePredictionsCsv(*result, *corpus, out);
-      }));
+      ExitOnError(WriteFileAtomically(
+          f->predictions, [&](std::ostream& out) { WritePredictionsCsv(*result, *corpus, out); }));
     }
     if (!f->plots.empty()) {
       ExitOnError(WriteCvPlots(*result, f->plots));

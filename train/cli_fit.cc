@@ -32,8 +32,10 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
   fit->add_option("--tau", f->tau, "Observation window, seconds")->capture_default_str();
   fit->add_option("--eta", f->eta, "Buffer, seconds")->capture_default_str();
   fit->add_option("--calibration", f->calibration, "platt, temperature or none")
-      ->check(CLI::IsMember({"platt", "temperature", "none"}))->capture_default_str();
-  fit->add_option("--out", f->out, "Model file to write (atomically), e.g. models/lstm.pt")->required();
+      ->check(CLI::IsMember({"platt", "temperature", "none"}))
+      ->capture_default_str();
+  fit->add_option("--out", f->out, "Model file to write (atomically), e.g. models/lstm.pt")
+      ->required();
   fit->callback([f] {
     auto corpus = LoadCorpusWithProgress(f->corpus);
     ExitOnError(corpus.status());
@@ -52,18 +54,20 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
     o.spec = *spec;
     std::shared_ptr<Progress> progress;
     auto fitted = FitModel(*corpus, o, [&](const CvProgress& p) {
-      if (std::string(p.stage) == "train") progress = std::make_shared<Progress>("fit epochs", p.max_epochs);
+      if (std::string(p.stage) == "train")
+        progress = std::make_shared<Progress>("fit epochs", p.max_epochs);
       else if (std::string(p.stage) == "epoch" && progress) {
         char d[96];
         std::snprintf(d, sizeof d, "loss %.4f  val acc %.4f", p.train_loss, p.val_accuracy);
         progress->Update(p.epoch, d);
-      } else if (progress) progress->Done();
+      } else if (progress)
+        progress->Done();
     });
     progress.reset();
     ExitOnError(fitted.status());
     ExitOnError(ExportFitted(*fitted, o, *corpus, f->corpus.dir, f->out));
-    std::cout << "wrote " << f->out << ": " << f->model.kind << " tau=" << f->tau << " eta=" << f->eta
-              << ", threshold " << fitted->model.decision_threshold() << "\n"
+    std::cout << "wrote " << f->out << ": " << f->model.kind << " tau=" << f->tau
+              << " eta=" << f->eta << ", threshold " << fitted->model.decision_threshold() << "\n"
               << "validation (" << fitted->validation_ids.size() << " interactions, "
               << fitted->validation_windows << " windows): accuracy " << fitted->validation_accuracy
               << ", balanced accuracy " << fitted->validation_balanced_accuracy << ", AUC "
@@ -72,13 +76,17 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
 
   auto p = std::make_shared<PredictFlags>();
   auto* predict = app.add_subcommand(
-      "predict", "Decisions of an exported model on a corpus, one row per full window (as the daemon)");
+      "predict",
+      "Decisions of an exported model on a corpus, one row per full window (as the daemon)");
   predict->add_option("--model", p->model, "Model file written by train_sed fit")->required();
   predict->add_option("--corpus", p->corpus.dir, "Corpus folder")->required();
   predict->add_option("--interaction", p->interactions, "Only these interactions (repeatable)");
-  predict->add_option("--opensmile-mapping", p->corpus.options.opensmile_mapping,
-                      "openSMILE column mapping (preset or JSON file)")->capture_default_str();
-  predict->add_option("--out", p->out, "CSV: interaction,t,t_label,label,p_sed ('-' = stdout)")->required();
+  predict
+      ->add_option("--opensmile-mapping", p->corpus.options.opensmile_mapping,
+                   "openSMILE column mapping (preset or JSON file)")
+      ->capture_default_str();
+  predict->add_option("--out", p->out, "CSV: interaction,t,t_label,label,p_sed ('-' = stdout)")
+      ->required();
   predict->add_option("--plot", p->plot,
                       "PNG timeline of p(SED) against both annotators (first interaction)");
   predict->callback([p] {
@@ -92,7 +100,8 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
     if (p->out == "-") {
       WritePredictionRows(*rows, std::cout);
     } else {
-      ExitOnError(WriteFileAtomically(p->out, [&](std::ostream& out) { WritePredictionRows(*rows, out); }));
+      ExitOnError(
+          WriteFileAtomically(p->out, [&](std::ostream& out) { WritePredictionRows(*rows, out); }));
       std::cerr << "wrote " << rows->size() << " decisions to " << p->out << "\n";
     }
     if (!p->plot.empty() && !corpus->empty()) {
@@ -104,11 +113,14 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
         prob.push_back(r.p_sed);
       }
       for (const Block& b : d.blocks) block_t.push_back(b.start());
-      std::vector<int8_t> a1 = d.has_labels ? d.labels.a1 : std::vector<int8_t>(d.blocks.size(), -1);
-      std::vector<int8_t> a2 = d.has_labels ? d.labels.a2 : std::vector<int8_t>(d.blocks.size(), -1);
+      std::vector<int8_t> a1 =
+          d.has_labels ? d.labels.a1 : std::vector<int8_t>(d.blocks.size(), -1);
+      std::vector<int8_t> a2 =
+          d.has_labels ? d.labels.a2 : std::vector<int8_t>(d.blocks.size(), -1);
       char title[160];
-      std::snprintf(title, sizeof title, "%s: p(SED) of %s (tau %g s, eta %g s), plotted at t - eta",
-                    d.id.c_str(), model->kind.c_str(), model->spec.tau, model->spec.eta);
+      std::snprintf(title, sizeof title,
+                    "%s: p(SED) of %s (tau %g s, eta %g s), plotted at t - eta", d.id.c_str(),
+                    model->kind.c_str(), model->spec.tau, model->spec.eta);
       ExitOnError(PlotTimeline(t, prob, model->threshold, block_t, a1, a2, title, p->plot));
       std::cerr << "timeline in " << p->plot << "\n";
     }

@@ -32,20 +32,25 @@ std::vector<std::string> SplitModels(const std::string& s) {
 const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
   auto f = std::make_shared<SweepFlags>();
   auto* cmd = app.add_subcommand(
-      "sweep", "Cross-validate over tau x eta (the paper's Table 2) for one or more models; resumable");
+      "sweep",
+      "Cross-validate over tau x eta (the paper's Table 2) for one or more models; resumable");
   cmd->add_option("--corpus", f->corpus.dir, "Corpus folder (not needed with --merge)");
   cmd->add_option("--opensmile-mapping", f->corpus.options.opensmile_mapping,
-                  "openSMILE column mapping")->capture_default_str();
+                  "openSMILE column mapping")
+      ->capture_default_str();
   AddModelFlags(cmd, &f->model, /*with_kind=*/false);
   cmd->add_option("--model", f->models, "Model(s): lr, dnn, gru, lstm, a comma list, or all")
       ->capture_default_str();
-  cmd->add_option("--tau", f->taus, "Observation windows: 5, 1,2,5, 0-6 or 0-3:0.5")->capture_default_str();
-  cmd->add_option("--eta", f->etas, "Buffers (cells with eta > tau are skipped)")->capture_default_str();
+  cmd->add_option("--tau", f->taus, "Observation windows: 5, 1,2,5, 0-6 or 0-3:0.5")
+      ->capture_default_str();
+  cmd->add_option("--eta", f->etas, "Buffers (cells with eta > tau are skipped)")
+      ->capture_default_str();
   cmd->add_option("--folds", f->folds, "Folds")->capture_default_str();
   cmd->add_option("--draws", f->draws, "Balanced test sets per fold")->capture_default_str();
-  cmd->add_option("--calibration", f->calibration, "platt, temperature or none")->capture_default_str();
-  cmd->add_option("--state", f->state,
-                  "Folder of per-cell result files (resume, --only, --merge)")->capture_default_str();
+  cmd->add_option("--calibration", f->calibration, "platt, temperature or none")
+      ->capture_default_str();
+  cmd->add_option("--state", f->state, "Folder of per-cell result files (resume, --only, --merge)")
+      ->capture_default_str();
   cmd->add_option("--only", f->only, "Run a single cell TAU,ETA (for job arrays) and exit");
   cmd->add_flag("--merge", f->merge, "Do not train: combine the cell files of --state");
   cmd->add_option("--json", f->json, "Write the tables as JSON");
@@ -60,17 +65,20 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
     if (!f->only.empty()) {
       auto cell = ParseRange(f->only, "--only");
       ExitOnError(cell.status());
-      if (cell->size() != 2) ExitOnError(Status::InvalidArgument("--only takes TAU,ETA, e.g. --only 5,2"));
+      if (cell->size() != 2)
+        ExitOnError(Status::InvalidArgument("--only takes TAU,ETA, e.g. --only 5,2"));
       *taus = {(*cell)[0]};
       *etas = {(*cell)[1]};
     }
     if (!f->merge) {
-      if (f->corpus.dir.empty()) ExitOnError(Status::InvalidArgument("--corpus is required unless --merge"));
+      if (f->corpus.dir.empty())
+        ExitOnError(Status::InvalidArgument("--corpus is required unless --merge"));
       auto corpus = LoadCorpusWithProgress(f->corpus);
       ExitOnError(corpus.status());
       const std::string fingerprint = CorpusFingerprint(*corpus);
       int total = 0, done = 0;
-      for (double tau : *taus) for (double eta : *etas) total += eta <= tau + 1e-9 ? 1 : 0;
+      for (double tau : *taus)
+        for (double eta : *etas) total += eta <= tau + 1e-9 ? 1 : 0;
       total *= static_cast<int>(models.size());
       for (const std::string& m : models) {
         for (double tau : *taus) {
@@ -91,16 +99,18 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
                       << " eta=" << eta << "\n";
             std::shared_ptr<Progress> progress;
             bool reused = false;
-            auto cell = RunOrLoadCell(*corpus, fingerprint, o, f->state, &reused, [&](const CvProgress& p) {
-              if (std::string(p.stage) == "train") {
-                progress = std::make_shared<Progress>("  fold " + std::to_string(p.fold + 1) + "/" +
-                                                      std::to_string(p.folds), p.max_epochs);
-              } else if (std::string(p.stage) == "epoch" && progress) {
-                progress->Update(p.epoch);
-              } else if (progress) {
-                progress->Done();
-              }
-            });
+            auto cell =
+                RunOrLoadCell(*corpus, fingerprint, o, f->state, &reused, [&](const CvProgress& p) {
+                  if (std::string(p.stage) == "train") {
+                    progress = std::make_shared<Progress>(
+                        "  fold " + std::to_string(p.fold + 1) + "/" + std::to_string(p.folds),
+                        p.max_epochs);
+                  } else if (std::string(p.stage) == "epoch" && progress) {
+                    progress->Update(p.epoch);
+                  } else if (progress) {
+                    progress->Done();
+                  }
+                });
             progress.reset();
             ExitOnError(cell.status());
             std::cerr << "[sweep]   " << (reused ? "reused " : "done: ") << "accuracy "
@@ -117,9 +127,8 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
     SweepTables grid{models, *taus, *etas};
     PrintTables(*cells, grid, std::cout);
     if (!f->json.empty()) {
-      ExitOnError(WriteFileAtomically(f->json, [&](std::ostream& out) {
-        out << grid.ToJson(*cells).dump(2) << "\n";
-      }));
+      ExitOnError(WriteFileAtomically(
+          f->json, [&](std::ostream& out) { out << grid.ToJson(*cells).dump(2) << "\n"; }));
     }
     if (!f->plots.empty()) {
       ExitOnError(WriteSweepPlots(*cells, grid, f->plots));

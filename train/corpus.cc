@@ -1,11 +1,10 @@
 #include "train/corpus.h"
 
-#include <nlohmann/json.hpp>
-
 #include <algorithm>
 #include <atomic>
 #include <filesystem>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <thread>
 
 #include "train/dialog.h"
@@ -26,10 +25,11 @@ StatusOr<std::vector<Segment>> TierSegments(const ElanDocument& doc, const char*
     if (!required) return out;
     std::string found;
     for (const ElanTier& t : doc.tiers) found += (found.empty() ? "" : ", ") + t.id;
-    return Status::InvalidArgument(doc.source + ": no tier '" + tier_id + "' (tiers found: " +
-                                   (found.empty() ? "none" : found) + ")");
+    return Status::InvalidArgument(doc.source + ": no tier '" + tier_id +
+                                   "' (tiers found: " + (found.empty() ? "none" : found) + ")");
   }
-  for (const ElanAnnotation& a : tier->annotations) out.push_back({a.start, a.end, a.value, a.line});
+  for (const ElanAnnotation& a : tier->annotations)
+    out.push_back({a.start, a.end, a.value, a.line});
   return out;
 }
 
@@ -47,7 +47,8 @@ StatusOr<Manifest> ReadManifest(const std::string& path) {
   }
   for (auto it = j.begin(); it != j.end(); ++it) {
     if (it.key() == "clock_offset_s") {
-      if (!it->is_object()) return Status::InvalidArgument(path + ": clock_offset_s must be an object");
+      if (!it->is_object())
+        return Status::InvalidArgument(path + ": clock_offset_s must be an object");
       for (auto o = it->begin(); o != it->end(); ++o) {
         auto stream = StreamFromName(o.key());
         if (!stream.ok() || *stream == StreamId::kDialog) {
@@ -55,12 +56,14 @@ StatusOr<Manifest> ReadManifest(const std::string& path) {
                                          ": expected openface, opensmile or robot");
         }
         if (!o->is_number()) {
-          return Status::InvalidArgument(path + ": clock_offset_s." + o.key() + " must be a number");
+          return Status::InvalidArgument(path + ": clock_offset_s." + o.key() +
+                                         " must be a number");
         }
         m.offset[StreamIndex(*stream)] = o->get<double>();
       }
     } else if (it.key() == "opensmile_mapping") {
-      if (!it->is_string()) return Status::InvalidArgument(path + ": opensmile_mapping must be a string");
+      if (!it->is_string())
+        return Status::InvalidArgument(path + ": opensmile_mapping must be a string");
       m.opensmile_mapping = it->get<std::string>();
     } else {
       return Status::InvalidArgument(path + ": unknown key '" + it.key() +
@@ -70,7 +73,8 @@ StatusOr<Manifest> ReadManifest(const std::string& path) {
   return m;
 }
 
-StatusOr<OpenSmileMapping> ResolveMapping(const std::string& name_or_path, const std::string& base) {
+StatusOr<OpenSmileMapping> ResolveMapping(const std::string& name_or_path,
+                                          const std::string& base) {
   if (name_or_path == "default" || name_or_path == "compare") {
     return OpenSmileMapping::Preset(name_or_path);
   }
@@ -153,9 +157,9 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
     StreamId id;
     const char* file;
   };
-  for (StreamFile sf : {StreamFile{StreamId::kRobot, "robot.csv"},
-                        StreamFile{StreamId::kOpenFace, "openface.csv"},
-                        StreamFile{StreamId::kOpenSmile, "opensmile.csv"}}) {
+  for (StreamFile sf :
+       {StreamFile{StreamId::kRobot, "robot.csv"}, StreamFile{StreamId::kOpenFace, "openface.csv"},
+        StreamFile{StreamId::kOpenSmile, "opensmile.csv"}}) {
     StreamReport& report = info.streams[StreamIndex(sf.id)];
     report.file = path_of(sf.file);
     if (!fs::exists(report.file, ec)) {
@@ -196,7 +200,8 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
     SED_ASSIGN_OR_RETURN(Annotation annotation, AnnotationFromElan(doc));
     info.annotators[a] = std::move(annotation);
   }
-  for (const auto& a : info.annotators) info.multi_party = info.multi_party || (a && IsMultiParty(*a));
+  for (const auto& a : info.annotators)
+    info.multi_party = info.multi_party || (a && IsMultiParty(*a));
 
   // Dialog stream from a TurnTalk tier, over the span of the other streams (or the annotation).
   StreamReport& dialog = info.streams[StreamIndex(StreamId::kDialog)];
@@ -204,7 +209,8 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
   for (int a = 0; a < 2 && turns_from == nullptr; ++a) {
     if (info.annotators[a] && !info.annotators[a]->turns.empty()) {
       turns_from = &*info.annotators[a];
-      if (a == 1) info.notes.push_back("dialog features from annotator2.eaf (annotator1 has no TurnTalk)");
+      if (a == 1)
+        info.notes.push_back("dialog features from annotator2.eaf (annotator1 has no TurnTalk)");
     }
   }
   if (turns_from == nullptr) {
@@ -268,7 +274,8 @@ StatusOr<InteractionData> LoadInteraction(const std::string& corpus_dir, const s
     data.has_labels = true;
     data.notes.push_back("labels from one annotator only (--single-annotator)");
   } else if (a1 || a2) {
-    data.notes.push_back("only one annotator: no labels (labels need both; see --single-annotator)");
+    data.notes.push_back(
+        "only one annotator: no labels (labels need both; see --single-annotator)");
   }
   return data;
 }
@@ -291,14 +298,17 @@ StatusOr<std::vector<InteractionData>> LoadCorpus(const std::string& corpus_dir,
   std::vector<Status> errors(n);
   std::atomic<int> next{0}, done{0};
   std::mutex progress_mu;
-  int threads = options.threads > 0 ? options.threads
-                                    : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  int threads = options.threads > 0
+                    ? options.threads
+                    : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   threads = std::min(threads, n);
   auto worker = [&] {
     for (int i = next++; i < n; i = next++) {
       auto r = LoadInteraction(corpus_dir, ids[i], options);
-      if (r.ok()) results[i] = std::move(*r);
-      else errors[i] = r.status();
+      if (r.ok())
+        results[i] = std::move(*r);
+      else
+        errors[i] = r.status();
       const int d = ++done;
       if (progress) {
         std::lock_guard<std::mutex> lock(progress_mu);

@@ -23,8 +23,8 @@ namespace sed {
 struct CorpusOptions {
   std::string opensmile_mapping = "default";  // preset name or path of a JSON mapping file
   LabelOptions labels;
-  int threads = 0;                      // 0 = hardware concurrency
-  std::vector<std::string> only;        // load only these interaction ids (empty = all)
+  int threads = 0;                            // 0 = hardware concurrency
+  std::vector<std::string> only;              // load only these interaction ids (empty = all)
   bool labels_from_single_annotator = false;  // use one annotator's labels when the other is absent
   // Set: every stream file is read through this mapping instead (columns and transforms), and
   // opensmile_mapping and the manifests' mappings are ignored. tools/sed_replay sets the model's
@@ -39,27 +39,28 @@ StatusOr<InputMapping> CorpusInputMapping(const CorpusOptions& options);
 
 // What was found for one stream of an interaction.
 struct StreamReport {
-  bool present = false;   // the file exists
+  bool present = false;  // the file exists
   std::string file;
   StreamFileStats stats;
-  int64_t samples = 0;    // samples that entered the pipeline
+  int64_t samples = 0;  // samples that entered the pipeline
 };
 
 struct InteractionData {
   std::string id;
   std::string dir;
-  std::array<StreamReport, kNumStreams> streams;   // kAllStreams order
+  std::array<StreamReport, kNumStreams> streams;  // kAllStreams order
   std::array<std::optional<Annotation>, 2> annotators;
   bool multi_party = false;
-  std::vector<Block> blocks;   // contiguous: blocks[k].index == blocks[0].index + k
-  BlockLabels labels;          // parallel to blocks; empty vectors when there are no annotations
+  std::vector<Block> blocks;  // contiguous: blocks[k].index == blocks[0].index + k
+  BlockLabels labels;         // parallel to blocks; empty vectors when there are no annotations
   bool has_labels = false;
   std::vector<std::string> notes;  // what was missing or unusual, for `corpus check`
   double duration() const;         // seconds covered by blocks
 };
 
 // The tiers sedmon uses, read from a parsed ELAN file: `Interaction` and `Engagement` are required
-// (an error names the tiers found), `TurnTalk` is optional. Values are checked (ValidateAnnotation).
+// (an error names the tiers found), `TurnTalk` is optional. Values are checked
+// (ValidateAnnotation).
 struct ElanDocument;
 StatusOr<Annotation> AnnotationFromElan(const ElanDocument& doc);
 
@@ -67,9 +68,9 @@ StatusOr<Annotation> AnnotationFromElan(const ElanDocument& doc);
 // or holds no interaction.
 StatusOr<std::vector<std::string>> ListInteractions(const std::string& corpus_dir);
 
-// The samples of one interaction, all streams merged and sorted by (t, stream): exactly what a robot
-// would have streamed. Dialog samples come from annotator1's TurnTalk tier (annotator2's when the
-// first file is absent; the report notes which).
+// The samples of one interaction, all streams merged and sorted by (t, stream): exactly what a
+// robot would have streamed. Dialog samples come from annotator1's TurnTalk tier (annotator2's when
+// the first file is absent; the report notes which).
 struct InteractionSamples {
   std::vector<Sample> samples;
   InteractionData info;  // everything but blocks and labels

@@ -118,7 +118,8 @@ CorpusStats ComputeCorpusStats(const std::vector<InteractionData>& corpus) {
   st.usable_fraction = st.blocks ? static_cast<double>(st.usable_blocks) / st.blocks : 0;
   // Kappa over blocks both annotators find usable (CohensKappa skips negatives).
   auto usable_only = [](std::vector<int8_t> a, const std::vector<int8_t>& b) {
-    for (size_t i = 0; i < a.size(); ++i) if (b[i] < 0) a[i] = -1;
+    for (size_t i = 0; i < a.size(); ++i)
+      if (b[i] < 0) a[i] = -1;
     return a;
   };
   st.kappa = CohensKappa(usable_only(all_a1, all_a2), all_a2).kappa;
@@ -126,8 +127,10 @@ CorpusStats ComputeCorpusStats(const std::vector<InteractionData>& corpus) {
   for (StreamId id : kAllStreams) {
     const int s = StreamIndex(id);
     st.stream_names.push_back(GetStreamInfo(id).name);
-    st.stream_missing_blocks.push_back(st.blocks ? static_cast<double>(missing_blocks[s]) / st.blocks : 0);
-    st.stream_present_files.push_back(st.interactions ? static_cast<double>(present_files[s]) / st.interactions : 0);
+    st.stream_missing_blocks.push_back(
+        st.blocks ? static_cast<double>(missing_blocks[s]) / st.blocks : 0);
+    st.stream_present_files.push_back(
+        st.interactions ? static_cast<double>(present_files[s]) / st.interactions : 0);
   }
   return st;
 }
@@ -160,8 +163,8 @@ nlohmann::json CorpusStatsToJson(const CorpusStats& st) {
 
 void PrintCorpusStats(const CorpusStats& st, std::ostream& out) {
   out << std::fixed;
-  out << "interactions            " << st.interactions << " (" << st.single_party << " single-user, "
-      << st.multi_party << " multi-party; " << st.labelled << " labelled)\n";
+  out << "interactions            " << st.interactions << " (" << st.single_party
+      << " single-user, " << st.multi_party << " multi-party; " << st.labelled << " labelled)\n";
   out << std::setprecision(2) << "total duration          " << st.hours << " h\n";
   out << std::setprecision(1) << "duration per interaction " << st.duration_mean_s / 60 << " +- "
       << st.duration_sd_s / 60 << " min\n";
@@ -171,7 +174,8 @@ void PrintCorpusStats(const CorpusStats& st, std::ostream& out) {
       << st.sed_duration_sd_s << " s\n";
   out << std::setprecision(1) << "SED share of labelled time " << 100 * st.sed_fraction << " %\n";
   out << "usable blocks           " << st.usable_blocks << " of " << st.blocks << " ("
-      << 100 * st.usable_fraction << " %), labelled (annotators agree) " << st.labelled_blocks << "\n";
+      << 100 * st.usable_fraction << " %), labelled (annotators agree) " << st.labelled_blocks
+      << "\n";
   out << std::setprecision(3) << "Cohen's kappa (500 ms)  " << st.kappa
       << " ; after merging engaged gaps < 1 s: " << st.kappa_merged << "\n";
   out << "missing data per stream (blocks without a sample / interactions with the file):\n";

@@ -21,9 +21,9 @@ struct CorpusStats {
   double duration_mean_s = 0, duration_sd_s = 0, hours = 0;
   double sed_segments_per_interaction = 0;  // annotator mean
   double sed_duration_mean_s = 0, sed_duration_sd_s = 0;
-  double sed_fraction = 0;                  // labelled SED blocks / labelled blocks (agreed)
+  double sed_fraction = 0;  // labelled SED blocks / labelled blocks (agreed)
   double usable_fraction = 0;
-  double kappa = 0, kappa_merged = 0;       // Cohen's kappa on 500 ms blocks, before/after merge
+  double kappa = 0, kappa_merged = 0;  // Cohen's kappa on 500 ms blocks, before/after merge
   int64_t blocks = 0, usable_blocks = 0, labelled_blocks = 0;
   // Per stream: share of blocks (inside the interaction span) without any sample of the stream, and
   // share of missing block features of the stream.

@@ -44,7 +44,8 @@ std::vector<int8_t> LabelsOf(const std::vector<WindowRef>& w) {
   return y;
 }
 
-std::vector<std::string> IdsOf(const std::vector<InteractionData>& corpus, const std::vector<int>& idx) {
+std::vector<std::string> IdsOf(const std::vector<InteractionData>& corpus,
+                               const std::vector<int>& idx) {
   std::vector<std::string> out;
   for (int i : idx) out.push_back(corpus[i].id);
   return out;
@@ -53,15 +54,19 @@ std::vector<std::string> IdsOf(const std::vector<InteractionData>& corpus, const
 nlohmann::json ConfusionJson(const Confusion& c) {
   return {{"labels", {"engaged", "SED"}},
           {"matrix", {{c.tn, c.fp}, {c.fn, c.tp}}},
-          {"tn", c.tn}, {"fp", c.fp}, {"fn", c.fn}, {"tp", c.tp}};
+          {"tn", c.tn},
+          {"fp", c.fp},
+          {"fn", c.fn},
+          {"tp", c.tp}};
 }
 
 double NanToZero(double x) { return std::isnan(x) ? 0.0 : x; }
 
 }  // namespace
 
-nlohmann::json ModelMetadata(models::ModelKind kind, const WindowSpec& spec, const InputMapping& input,
-                             const std::string& calibration, uint64_t seed) {
+nlohmann::json ModelMetadata(models::ModelKind kind, const WindowSpec& spec,
+                             const InputMapping& input, const std::string& calibration,
+                             uint64_t seed) {
   return {{"format", "sedmon-model"},
           {"input", input.ToJson()},
           {"feature_names", BlockFeatureNames()},
@@ -86,9 +91,10 @@ std::vector<int> AssignFolds(const std::vector<InteractionData>& corpus, int fol
 }
 
 StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
-                                     const std::vector<int>& train, const std::vector<int>& validation,
-                                     const std::vector<int>& stats_from, const SplitOptions& options,
-                                     const SplitProgressFn& progress) {
+                                    const std::vector<int>& train,
+                                    const std::vector<int>& validation,
+                                    const std::vector<int>& stats_from, const SplitOptions& options,
+                                    const SplitProgressFn& progress) {
   TrainedSplit out;
   out.stats = FitNormalizer(corpus, stats_from);
   const auto w_train = LabelledWindows(corpus, train, options.spec);
@@ -96,9 +102,10 @@ StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
   out.train_windows = static_cast<int64_t>(w_train.size());
   out.validation_windows = static_cast<int64_t>(w_val.size());
   if (w_train.empty() || w_val.empty()) {
-    return Status::InvalidArgument("no labelled window of " + std::to_string(options.spec.blocks()) +
-                                   " usable blocks in the " + (w_train.empty() ? "training" : "validation") +
-                                   " interactions (tau too long for this corpus?)");
+    return Status::InvalidArgument(
+        "no labelled window of " + std::to_string(options.spec.blocks()) +
+        " usable blocks in the " + (w_train.empty() ? "training" : "validation") +
+        " interactions (tau too long for this corpus?)");
   }
   models::Dataset d_val{Normalize(out.stats, GatherWindows(corpus, w_val, options.spec)),
                         WindowLabels(w_val)};
@@ -107,10 +114,10 @@ StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
                             WindowLabels(w_train)};
     out.train_sed_fraction = d_train.y.to(torch::kFloat64).mean().item<double>();
     if (progress) progress(nullptr);
-    auto model = models::Train(options.kind, options.hp, d_train, d_val,
-                               [&](const models::EpochReport& e) {
-                                 if (progress) progress(&e);
-                               });
+    auto model =
+        models::Train(options.kind, options.hp, d_train, d_val, [&](const models::EpochReport& e) {
+          if (progress) progress(&e);
+        });
     if (!model.ok()) return model.status();
     out.model = std::move(*model);
   }  // the training tensors are freed here
@@ -145,9 +152,9 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
   int labelled = 0;
   for (int f : fold_of) labelled += f >= 0 ? 1 : 0;
   if (labelled < options.folds + 1) {
-    return Status::InvalidArgument("cross-validation needs more labelled interactions than folds: " +
-                                   std::to_string(labelled) + " labelled, " +
-                                   std::to_string(options.folds) + " folds");
+    return Status::InvalidArgument(
+        "cross-validation needs more labelled interactions than folds: " +
+        std::to_string(labelled) + " labelled, " + std::to_string(options.folds) + " folds");
   }
   CvResult result;
   result.options = options;
@@ -160,13 +167,15 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     fr.fold = f;
     std::vector<int> test, rest;
     for (int i = 0; i < static_cast<int>(corpus.size()); ++i) {
-      if (fold_of[i] == f) test.push_back(i);
-      else if (fold_of[i] >= 0) rest.push_back(i);
+      if (fold_of[i] == f)
+        test.push_back(i);
+      else if (fold_of[i] >= 0)
+        rest.push_back(i);
     }
     std::vector<int> shuffled = rest;
     Shuffle(&shuffled, options.seed * 7919 + static_cast<uint64_t>(f) + 1);
     const int n_val = std::max(1, static_cast<int>(std::lround(options.validation_fraction *
-                                                                static_cast<double>(rest.size()))));
+                                                               static_cast<double>(rest.size()))));
     std::vector<int> val(shuffled.begin(), shuffled.begin() + n_val);
     std::vector<int> train(shuffled.begin() + n_val, shuffled.end());
     std::sort(val.begin(), val.end());
@@ -188,8 +197,11 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     // Statistics from the training folds only (training and validation interactions).
     auto split = TrainOnSplit(corpus, train, val, rest, so, [&](const models::EpochReport* e) {
       if (!progress) return;
-      if (e == nullptr) progress({f, options.folds, "train", 0, so.hp.max_epochs, 0, 0});
-      else progress({f, options.folds, "epoch", e->epoch, e->max_epochs, e->train_loss, e->val_accuracy});
+      if (e == nullptr)
+        progress({f, options.folds, "train", 0, so.hp.max_epochs, 0, 0});
+      else
+        progress(
+            {f, options.folds, "epoch", e->epoch, e->max_epochs, e->train_loss, e->val_accuracy});
     });
     if (!split.ok()) return split.status().WithContext(where);
     models::TrainedModel* model = &split->model;
@@ -204,8 +216,8 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     fr.history = model->history();
     if (progress) progress({f, options.folds, "evaluate", 0, 0, 0, 0});
     if (!options.export_folds_dir.empty()) {
-      nlohmann::json meta = ModelMetadata(options.kind, options.spec, options.input,
-                                          options.calibration, so.hp.seed);
+      nlohmann::json meta =
+          ModelMetadata(options.kind, options.spec, options.input, options.calibration, so.hp.seed);
       meta["fold"] = f + 1;
       meta["test_interactions"] = fr.test_ids;
       const std::string path = options.export_folds_dir + "/fold" + std::to_string(f + 1) + ".pt";
@@ -276,7 +288,10 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
   }
   nlohmann::json bins = nlohmann::json::array();
   for (const ReliabilityBin& b : r.reliability.bins) {
-    bins.push_back({{"lo", b.lo}, {"hi", b.hi}, {"count", b.count}, {"mean_p", b.mean_p},
+    bins.push_back({{"lo", b.lo},
+                    {"hi", b.hi},
+                    {"count", b.count},
+                    {"mean_p", b.mean_p},
                     {"frac_positive", b.frac_positive}});
   }
   return {{"model", models::ModelKindName(r.options.kind)},
@@ -325,8 +340,10 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
   out << std::setprecision(0);
   out << "confusion (balanced test sets, summed over folds; rows = truth)\n"
       << "              pred engaged  pred SED\n"
-      << "  engaged     " << std::setw(12) << r.confusion.tn << std::setw(10) << r.confusion.fp << "\n"
-      << "  SED         " << std::setw(12) << r.confusion.fn << std::setw(10) << r.confusion.tp << "\n";
+      << "  engaged     " << std::setw(12) << r.confusion.tn << std::setw(10) << r.confusion.fp
+      << "\n"
+      << "  SED         " << std::setw(12) << r.confusion.fn << std::setw(10) << r.confusion.tp
+      << "\n";
   out << std::setprecision(4);
 }
 

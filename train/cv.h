@@ -27,7 +27,7 @@ struct CvOptions {
   models::HyperParams hp;
   WindowSpec spec;
   int folds = 3;
-  uint64_t seed = 1;               // fold assignment, validation split, balanced draws, training
+  uint64_t seed = 1;  // fold assignment, validation split, balanced draws, training
   double validation_fraction = 0.1;
   int balanced_draws = 10;
   // "platt" (default), "temperature" or "none". Decisions are taken at the model's threshold, where
@@ -56,8 +56,8 @@ struct FoldResult {
   double accuracy = 0, f1 = 0, auc = 0, ece = 0, seconds = 0;
   double calib_a = 1, calib_b = 0, threshold = 0.5;
   double validation_auc = 0;  // of the uncalibrated scores, on the validation split
-  Confusion confusion;  // balanced, mean over draws
-  Normalizer stats;   // fitted on the training interactions
+  Confusion confusion;        // balanced, mean over draws
+  Normalizer stats;           // fitted on the training interactions
   nlohmann::json history;
 };
 
@@ -65,15 +65,15 @@ struct CvResult {
   CvOptions options;
   std::vector<FoldResult> folds;
   double accuracy_mean = 0, accuracy_sd = 0, f1_mean = 0, f1_sd = 0, auc_mean = 0, auc_sd = 0;
-  double ece = 0;  // over all test predictions
+  double ece = 0;       // over all test predictions
   Confusion confusion;  // summed over folds
   std::vector<PredictionRow> predictions;
   Reliability reliability;
   std::vector<RocPoint> roc;  // pooled test predictions
 };
 
-// Fold of each labelled interaction (by index into corpus); -1 for unlabelled ones. Deterministic in
-// (seed, ids): interactions are shuffled then dealt round-robin.
+// Fold of each labelled interaction (by index into corpus); -1 for unlabelled ones. Deterministic
+// in (seed, ids): interactions are shuffled then dealt round-robin.
 std::vector<int> AssignFolds(const std::vector<InteractionData>& corpus, int folds, uint64_t seed);
 
 struct CvProgress {
@@ -85,9 +85,9 @@ struct CvProgress {
 using CvProgressFn = std::function<void(const CvProgress&)>;
 
 // One training run as the protocol does it, shared by cv (per fold) and fit (whole corpus): fit the
-// statistics on `stats_from`, make the labelled windows of `train` and `validation`, train with early
-// stopping on validation, calibrate on validation. `progress(nullptr)` announces the start, then one
-// call per epoch.
+// statistics on `stats_from`, make the labelled windows of `train` and `validation`, train with
+// early stopping on validation, calibrate on validation. `progress(nullptr)` announces the start,
+// then one call per epoch.
 struct SplitOptions {
   models::ModelKind kind;
   models::HyperParams hp;
@@ -99,21 +99,24 @@ struct TrainedSplit {
   Normalizer stats;
   int64_t train_windows = 0, validation_windows = 0;
   double train_sed_fraction = 0;
-  double validation_auc_raw = 0;     // uncalibrated scores
-  std::vector<float> validation_p;   // calibrated
+  double validation_auc_raw = 0;    // uncalibrated scores
+  std::vector<float> validation_p;  // calibrated
   std::vector<int8_t> validation_y;
 };
 using SplitProgressFn = std::function<void(const models::EpochReport*)>;
 StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
-                                     const std::vector<int>& train, const std::vector<int>& validation,
-                                     const std::vector<int>& stats_from, const SplitOptions& options,
-                                     const SplitProgressFn& progress = {});
+                                    const std::vector<int>& train,
+                                    const std::vector<int>& validation,
+                                    const std::vector<int>& stats_from, const SplitOptions& options,
+                                    const SplitProgressFn& progress = {});
 
-// What every model file train_sed writes (fit, cv --export-folds) says about how it was trained, for
-// models::ExportTorchScript to complete: the format, the feature schema and block length, the window,
-// the tools' input mapping (the daemon's transforms), the kind, the calibration method, the seed.
-nlohmann::json ModelMetadata(models::ModelKind kind, const WindowSpec& spec, const InputMapping& input,
-                             const std::string& calibration, uint64_t seed);
+// What every model file train_sed writes (fit, cv --export-folds) says about how it was trained,
+// for models::ExportTorchScript to complete: the format, the feature schema and block length, the
+// window, the tools' input mapping (the daemon's transforms), the kind, the calibration method, the
+// seed.
+nlohmann::json ModelMetadata(models::ModelKind kind, const WindowSpec& spec,
+                             const InputMapping& input, const std::string& calibration,
+                             uint64_t seed);
 
 StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus,
                                       const CvOptions& options, const CvProgressFn& progress = {});

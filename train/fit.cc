@@ -50,13 +50,15 @@ StatusOr<FitResult> FitModel(const std::vector<InteractionData>& corpus, const F
     if (corpus[i].has_labels) labelled.push_back(i);
   }
   if (labelled.size() < 2) {
-    return Status::InvalidArgument("fit needs at least 2 labelled interactions (one for validation), got " +
-                                   std::to_string(labelled.size()));
+    return Status::InvalidArgument(
+        "fit needs at least 2 labelled interactions (one for validation), got " +
+        std::to_string(labelled.size()));
   }
   std::vector<int> shuffled = labelled;
   Shuffle(&shuffled, options.seed * 7919 + 1000003);
-  const int n_val = std::max(1, static_cast<int>(std::lround(options.validation_fraction *
-                                                              static_cast<double>(labelled.size()))));
+  const int n_val =
+      std::max(1, static_cast<int>(std::lround(options.validation_fraction *
+                                               static_cast<double>(labelled.size()))));
   std::vector<int> val(shuffled.begin(), shuffled.begin() + n_val);
   std::vector<int> train(shuffled.begin() + n_val, shuffled.end());
   std::sort(val.begin(), val.end());
@@ -65,8 +67,10 @@ StatusOr<FitResult> FitModel(const std::vector<InteractionData>& corpus, const F
   so.hp.seed = options.seed;
   auto split = TrainOnSplit(corpus, train, val, labelled, so, [&](const models::EpochReport* e) {
     if (!progress) return;
-    if (e == nullptr) progress({0, 1, "train", 0, so.hp.max_epochs, 0, 0});
-    else progress({0, 1, "epoch", e->epoch, e->max_epochs, e->train_loss, e->val_accuracy});
+    if (e == nullptr)
+      progress({0, 1, "train", 0, so.hp.max_epochs, 0, 0});
+    else
+      progress({0, 1, "epoch", e->epoch, e->max_epochs, e->train_loss, e->val_accuracy});
   });
   if (!split.ok()) return split.status();
   if (progress) progress({0, 1, "evaluate", 0, 0, 0, 0});
@@ -112,9 +116,10 @@ Status ExportFitted(const FitResult& fit, const FitOptions& options,
   meta.update(nlohmann::json{
       {"training_metrics", fit.Metrics()},
       {"normalisation", {{"fitted_on_blocks", fit.stats.blocks()}}},
-      {"corpus", {{"path", corpus_dir},
-                  {"fingerprint", CorpusFingerprint(corpus)},
-                  {"interactions", corpus.size()}}},
+      {"corpus",
+       {{"path", corpus_dir},
+        {"fingerprint", CorpusFingerprint(corpus)},
+        {"interactions", corpus.size()}}},
   });
   return models::ExportTorchScript(fit.model, norm, meta, path);
 }

@@ -3,17 +3,17 @@
 // model (`train_sed predict`). fit holds out `validation_fraction` of the labelled interactions for
 // early stopping and calibration, fits the normalisation on all labelled interactions (there is no
 // test data here), trains, calibrates, and writes a self-contained TorchScript file whose
-// metadata says everything the daemon needs (docs/models.md). predict runs that file over every full
-// window of a corpus through the same feature pipeline: exactly the decisions the daemon makes.
-// Thread-safety: one call at a time per process.
+// metadata says everything the daemon needs (docs/models.md). predict runs that file over every
+// full window of a corpus through the same feature pipeline: exactly the decisions the daemon
+// makes. Thread-safety: one call at a time per process.
 
 #include <nlohmann/json.hpp>
 #include <ostream>
 #include <string>
 #include <vector>
 
-#include "models/model.h"
 #include "infer/serving_model.h"
+#include "models/model.h"
 #include "models/torchscript_export.h"
 #include "train/corpus.h"
 #include "train/cv.h"

@@ -18,8 +18,8 @@ Status CheckTier(const Annotation& a, const std::vector<Segment>& tier, const ch
     bool known = false;
     for (const char* v : allowed) known = known || s.value == v;
     std::string where = a.source + (s.line > 0 ? ":" + std::to_string(s.line) : "") + ": tier " +
-                        name + ", segment " + std::to_string(i + 1) +
-                        " [" + std::to_string(s.start) + " s, " + std::to_string(s.end) + " s]";
+                        name + ", segment " + std::to_string(i + 1) + " [" +
+                        std::to_string(s.start) + " s, " + std::to_string(s.end) + " s]";
     if (!known) {
       std::string list;
       for (const char* v : allowed) list += std::string(list.empty() ? "" : ", ") + v;
@@ -43,7 +43,8 @@ const Segment* Containing(const std::vector<Segment>& segments, double t) {
 }  // namespace
 
 Status ValidateAnnotation(const Annotation& annotation) {
-  SED_RETURN_IF_ERROR(CheckTier(annotation, annotation.interaction, "Interaction", {"Mono", "Multi"}));
+  SED_RETURN_IF_ERROR(
+      CheckTier(annotation, annotation.interaction, "Interaction", {"Mono", "Multi"}));
   SED_RETURN_IF_ERROR(
       CheckTier(annotation, annotation.engagement, "Engagement", {"SED", "EBD", "TBD", "BD"}));
   SED_RETURN_IF_ERROR(CheckTier(annotation, annotation.turns, "TurnTalk", {"Robot", "User"}));
@@ -63,7 +64,8 @@ std::vector<Segment> MergedEngagement(const std::vector<Segment>& engagement,
     if (!out.empty() && IsSed(out.back().value) && IsSed(s.value) && s.start >= out.back().end &&
         s.start - out.back().end < options.merge_gap_seconds) {
       out.back().end = std::max(out.back().end, s.end);
-      if (s.value == "EBD") out.back().value = "EBD";  // the merged segment keeps the breakdown mark
+      if (s.value == "EBD")
+        out.back().value = "EBD";  // the merged segment keeps the breakdown mark
       continue;
     }
     out.push_back(s);
@@ -112,10 +114,14 @@ KappaResult CohensKappa(const std::vector<int8_t>& a, const std::vector<int8_t>&
   const size_t n = std::min(a.size(), b.size());
   for (size_t i = 0; i < n; ++i) {
     if (a[i] < 0 || b[i] < 0) continue;
-    if (a[i] && b[i]) ++n11;
-    else if (a[i]) ++n10;
-    else if (b[i]) ++n01;
-    else ++n00;
+    if (a[i] && b[i])
+      ++n11;
+    else if (a[i])
+      ++n10;
+    else if (b[i])
+      ++n01;
+    else
+      ++n00;
   }
   r.n = n11 + n10 + n01 + n00;
   if (r.n == 0) {

@@ -28,7 +28,7 @@ struct Segment {
 
 // The tiers of one annotator's ELAN file that sedmon uses.
 struct Annotation {
-  std::string source;  // file the segments were read from
+  std::string source;                // file the segments were read from
   std::vector<Segment> interaction;  // Mono / Multi
   std::vector<Segment> engagement;   // SED / EBD / TBD / BD
   std::vector<Segment> turns;        // TurnTalk: Robot / User
@@ -40,7 +40,7 @@ struct LabelOptions {
 };
 
 constexpr int8_t kNotUsable = -1;  // per-annotator value of a block that is not used
-constexpr int8_t kNoLabel = -1;    // combined label where annotators disagree or a block is unusable
+constexpr int8_t kNoLabel = -1;  // combined label where annotators disagree or a block is unusable
 
 // Checks values and times of the tiers: known values, start < end; messages name the source, tier,
 // segment and value.
@@ -55,9 +55,9 @@ std::vector<int8_t> AnnotatorBlockLabels(const Annotation& annotation, int64_t f
                                          int64_t count, const LabelOptions& options);
 
 struct BlockLabels {
-  std::vector<int8_t> a1, a2;     // per annotator: kNotUsable, 0, 1
-  std::vector<uint8_t> usable;    // both annotators find the block usable
-  std::vector<int8_t> label;      // 0 / 1 where usable and both agree, else kNoLabel
+  std::vector<int8_t> a1, a2;   // per annotator: kNotUsable, 0, 1
+  std::vector<uint8_t> usable;  // both annotators find the block usable
+  std::vector<int8_t> label;    // 0 / 1 where usable and both agree, else kNoLabel
 };
 BlockLabels CombineLabels(std::vector<int8_t> a1, std::vector<int8_t> a2);
 
@@ -65,9 +65,9 @@ BlockLabels CombineLabels(std::vector<int8_t> a1, std::vector<int8_t> a2);
 // there is no such position or when the chance agreement is 1.
 struct KappaResult {
   double kappa = 0;
-  int64_t n = 0;           // positions compared
-  double observed = 0;     // observed agreement
-  double expected = 0;     // chance agreement
+  int64_t n = 0;        // positions compared
+  double observed = 0;  // observed agreement
+  double expected = 0;  // chance agreement
 };
 KappaResult CohensKappa(const std::vector<int8_t>& a, const std::vector<int8_t>& b);
 

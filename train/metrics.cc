@@ -36,8 +36,10 @@ Confusion ConfusionAt(const std::vector<float>& p, const std::vector<int8_t>& y,
   Confusion c;
   for (size_t i = 0; i < p.size(); ++i) {
     const bool pred = p[i] >= threshold;
-    if (y[i]) (pred ? c.tp : c.fn) += 1;
-    else (pred ? c.fp : c.tn) += 1;
+    if (y[i])
+      (pred ? c.tp : c.fn) += 1;
+    else
+      (pred ? c.fp : c.tn) += 1;
   }
   return c;
 }
@@ -104,7 +106,8 @@ BalancedResult BalancedEvaluation(const std::vector<float>& p, const std::vector
   r.draws = draws;
   std::mt19937_64 rng(seed);
   for (int d = 0; d < draws; ++d) {
-    // Partial Fisher-Yates: the first |minority| entries become a uniform sample without replacement.
+    // Partial Fisher-Yates: the first |minority| entries become a uniform sample without
+    // replacement.
     for (size_t k = 0; k < minority.size(); ++k) {
       const size_t j = k + static_cast<size_t>(rng() % (majority.size() - k));
       std::swap(majority[k], majority[j]);
@@ -112,8 +115,10 @@ BalancedResult BalancedEvaluation(const std::vector<float>& p, const std::vector
     Confusion c;
     auto add = [&](size_t i) {
       const bool pred = p[i] >= threshold;
-      if (y[i]) (pred ? c.tp : c.fn) += 1;
-      else (pred ? c.fp : c.tn) += 1;
+      if (y[i])
+        (pred ? c.tp : c.fn) += 1;
+      else
+        (pred ? c.fp : c.tn) += 1;
     };
     for (size_t i : minority) add(i);
     for (size_t k = 0; k < minority.size(); ++k) add(majority[k]);

@@ -35,7 +35,7 @@ struct BalancedResult {
   double accuracy = 0, f1 = 0;  // means over draws
   Confusion confusion;          // mean over draws
   int draws = 0;
-  int64_t per_class = 0;        // windows of each class in every draw
+  int64_t per_class = 0;  // windows of each class in every draw
 };
 // REQUIRES: both classes present (otherwise returns NaN metrics).
 BalancedResult BalancedEvaluation(const std::vector<float>& p, const std::vector<int8_t>& y,

@@ -1,16 +1,15 @@
 #include "train/plots.h"
 
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
-#include "models/hyper_params.h"
 #include "infer/atomic_file.h"
+#include "models/hyper_params.h"
 #include "train/cv.h"
 
 namespace sed {
@@ -18,7 +17,7 @@ namespace {
 
 const cv::Scalar kWhite(255, 255, 255), kBlack(0, 0, 0), kGrey(200, 200, 200), kDark(90, 90, 90);
 // Colour-blind-safe palette (Okabe-Ito), BGR.
-const cv::Scalar kPalette[] = {{178, 114, 0},  {0, 159, 230},  {115, 158, 0}, {0, 94, 213},
+const cv::Scalar kPalette[] = {{178, 114, 0},   {0, 159, 230},  {115, 158, 0}, {0, 94, 213},
                                {167, 121, 204}, {233, 180, 86}, {66, 228, 240}};
 constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
 
@@ -82,7 +81,10 @@ struct Axes {
     const double raw = (x1 - x0) / 10;
     if (!(raw > 0)) return;
     const double mag = std::pow(10.0, std::floor(std::log10(raw)));
-    const double step = raw / mag < 1.5 ? mag : raw / mag < 3.5 ? 2 * mag : raw / mag < 7.5 ? 5 * mag : 10 * mag;
+    const double step = raw / mag < 1.5   ? mag
+                        : raw / mag < 3.5 ? 2 * mag
+                        : raw / mag < 7.5 ? 5 * mag
+                                          : 10 * mag;
     for (double x = std::ceil(x0 / step) * step; x <= x1 + 1e-9; x += step) {
       cv::line(img, At(x, y0), At(x, y0) + cv::Point(0, 4), kDark, 1);
       CentredText(img, Fmt("%.0f", x), At(x, y0) + cv::Point(0, 16), 0.4, kDark);
@@ -126,7 +128,8 @@ Status PlotReliability(const Reliability& r, const std::string& title, const std
   for (const auto& b : r.bins) max_count = std::max(max_count, b.count);
   std::vector<cv::Point> pts;
   for (const auto& b : r.bins) {
-    // Grey bar: share of predictions in the bin (scaled to the axis), for how much each point weighs.
+    // Grey bar: share of predictions in the bin (scaled to the axis), for how much each point
+    // weighs.
     const double h = 0.25 * static_cast<double>(b.count) / max_count;
     cv::rectangle(img, ax.At(b.lo, 0), ax.At(b.hi, h), cv::Scalar(225, 225, 225), cv::FILLED);
     if (b.count == 0) continue;
@@ -140,7 +143,8 @@ Status PlotReliability(const Reliability& r, const std::string& title, const std
 Status PlotHeatmap(const std::vector<std::vector<double>>& values,
                    const std::vector<std::string>& row_labels,
                    const std::vector<std::string>& col_labels, const std::string& row_title,
-                   const std::string& col_title, const std::string& title, const std::string& path) {
+                   const std::string& col_title, const std::string& title,
+                   const std::string& path) {
   const int rows = static_cast<int>(values.size());
   const int cols = rows ? static_cast<int>(values[0].size()) : 0;
   const int cell = 64, left = 90, top = 80;
@@ -174,12 +178,12 @@ Status PlotHeatmap(const std::vector<std::vector<double>>& values,
       cv::applyColorMap(one, coloured, cv::COLORMAP_VIRIDIS);
       const cv::Vec3b bgr = coloured.at<cv::Vec3b>(0, 0);
       cv::rectangle(img, rect, cv::Scalar(bgr[0], bgr[1], bgr[2]), cv::FILLED);
-      CentredText(img, Fmt(v < 1.5 ? "%.3f" : "%.1f", v), {rect.x + cell / 2, rect.y + cell / 2}, 0.42,
-                  f > 0.6 ? kBlack : kWhite);
+      CentredText(img, Fmt(v < 1.5 ? "%.3f" : "%.1f", v), {rect.x + cell / 2, rect.y + cell / 2},
+                  0.42, f > 0.6 ? kBlack : kWhite);
     }
   }
-  Text(img, "range " + Fmt("%.3f", lo) + " .. " + Fmt("%.3f", hi), {left, top + rows * cell + 30}, 0.4,
-       kDark);
+  Text(img, "range " + Fmt("%.3f", lo) + " .. " + Fmt("%.3f", hi), {left, top + rows * cell + 30},
+       0.4, kDark);
   return Save(img, path);
 }
 
@@ -200,7 +204,8 @@ Status PlotLines(const std::vector<NamedSeries>& series, const std::vector<std::
   const int n = static_cast<int>(x_labels.size());
   Axes ax{{80, 50, 460, 360}, 0, static_cast<double>(std::max(1, n - 1)), lo - pad, hi + pad};
   ax.Draw(img, 1, 5, "%.0f", "%.3f");
-  for (int i = 0; i < n; ++i) CentredText(img, x_labels[i], ax.At(i, ax.y0) + cv::Point(0, 30), 0.4);
+  for (int i = 0; i < n; ++i)
+    CentredText(img, x_labels[i], ax.At(i, ax.y0) + cv::Point(0, 30), 0.4);
   Text(img, title, {80, 30}, 0.55);
   CentredText(img, x_title, {310, 460});
   Text(img, y_title, {8, 40}, 0.4);
@@ -226,11 +231,13 @@ Status PlotLines(const std::vector<NamedSeries>& series, const std::vector<std::
 
 Status PlotTimeline(const std::vector<double>& t, const std::vector<double>& p, double threshold,
                     const std::vector<double>& block_t, const std::vector<int8_t>& a1,
-                    const std::vector<int8_t>& a2, const std::string& title, const std::string& path) {
+                    const std::vector<int8_t>& a2, const std::string& title,
+                    const std::string& path) {
   double t0 = INFINITY, t1 = -INFINITY;
   for (double x : t) t0 = std::min(t0, x), t1 = std::max(t1, x);
   for (double x : block_t) t0 = std::min(t0, x), t1 = std::max(t1, x + 0.5);
-  if (!std::isfinite(t0)) return Status::InvalidArgument("timeline of " + path + ": nothing to draw");
+  if (!std::isfinite(t0))
+    return Status::InvalidArgument("timeline of " + path + ": nothing to draw");
   const int width = 1200;
   cv::Mat img(420, width, CV_8UC3, kWhite);
   Axes ax{{90, 50, width - 120, 220}, t0, t1, 0, 1};
@@ -255,7 +262,8 @@ Status PlotTimeline(const std::vector<double>& t, const std::vector<double>& p, 
     Text(img, name, {8, y + 14}, 0.4);
     for (size_t k = 0; k < block_t.size() && k < a.size(); ++k) {
       const cv::Scalar col = a[k] < 0 ? cv::Scalar(225, 225, 225)
-                             : a[k] ? cv::Scalar(60, 60, 220) : cv::Scalar(190, 235, 190);
+                             : a[k]   ? cv::Scalar(60, 60, 220)
+                                      : cv::Scalar(190, 235, 190);
       const int x0 = ax.At(block_t[k], 0).x, x1 = ax.At(block_t[k] + 0.5, 0).x;
       cv::rectangle(img, {x0, y}, {std::max(x0 + 1, x1), y + 20}, col, cv::FILLED);
     }
@@ -268,11 +276,11 @@ Status PlotTimeline(const std::vector<double>& t, const std::vector<double>& p, 
 }
 
 Status WriteCvPlots(const CvResult& result, const std::string& dir) {
-  const std::string name = std::string(models::ModelKindName(result.options.kind)) + " tau=" +
-                           Fmt("%g", result.options.spec.tau) + " eta=" +
-                           Fmt("%g", result.options.spec.eta);
-  SED_RETURN_IF_ERROR(PlotRocCurves({{name, result.roc, result.auc_mean}}, "ROC, " + name,
-                                    dir + "/roc.png"));
+  const std::string name = std::string(models::ModelKindName(result.options.kind)) +
+                           " tau=" + Fmt("%g", result.options.spec.tau) +
+                           " eta=" + Fmt("%g", result.options.spec.eta);
+  SED_RETURN_IF_ERROR(
+      PlotRocCurves({{name, result.roc, result.auc_mean}}, "ROC, " + name, dir + "/roc.png"));
   return PlotReliability(result.reliability, "Reliability, " + name, dir + "/reliability.png");
 }
 

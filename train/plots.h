@@ -44,7 +44,8 @@ Status PlotLines(const std::vector<NamedSeries>& series, const std::vector<std::
 // the blocks starting at block_t (-1 = not usable).
 Status PlotTimeline(const std::vector<double>& t, const std::vector<double>& p, double threshold,
                     const std::vector<double>& block_t, const std::vector<int8_t>& a1,
-                    const std::vector<int8_t>& a2, const std::string& title, const std::string& path);
+                    const std::vector<int8_t>& a2, const std::string& title,
+                    const std::string& path);
 
 // roc.png and reliability.png of a cross-validation into `dir` (created if needed).
 Status WriteCvPlots(const CvResult& result, const std::string& dir);

@@ -1,6 +1,6 @@
 #pragma once
-// A progress line on stderr for long work: "label  done/total  pct%  elapsed  ETA". On a terminal it
-// redraws one line (at most 10 times a second); otherwise (logs, CI) it prints a line every 10%.
+// A progress line on stderr for long work: "label  done/total  pct%  elapsed  ETA". On a terminal
+// it redraws one line (at most 10 times a second); otherwise (logs, CI) it prints a line every 10%.
 // Thread-safety: Update may be called from any thread; calls are serialised.
 
 #include <chrono>

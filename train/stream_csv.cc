@@ -28,8 +28,8 @@ struct WantedColumn {
 struct TableSpec {
   StreamId stream = StreamId::kRobot;
   char delim = ',';
-  std::vector<WantedColumn> columns;  // timestamp first
-  const InputMapping* mapping = nullptr;      // value columns' transforms into model space
+  std::vector<WantedColumn> columns;         // timestamp first
+  const InputMapping* mapping = nullptr;     // value columns' transforms into model space
   std::array<int, kMaxStreamWidth> int_max;  // >= 0: the value must be an integer 0..int_max
   bool empty_is_missing = false;             // else an empty cell is an error
 
@@ -217,7 +217,8 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
           // The value as a robot would send it (a float), then the one transform into model
           // space that the daemon also applies (infer/features.h InputMapping::ToModel).
           const float raw = static_cast<float>(v);
-          const float x = std::isfinite(raw) ? spec.mapping->ToModel(first_feature + role, raw) : raw;
+          const float x =
+              std::isfinite(raw) ? spec.mapping->ToModel(first_feature + role, raw) : raw;
           if (!std::isfinite(x)) {
             return error(reader.line, "column '" + names[col] +
                                           "': " + Quote(std::string_view(f, ve - f)) +
@@ -272,7 +273,8 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
 // The value columns of a stream, named by the mapping, in value order.
 void AddValueColumns(const InputMapping& mapping, TableSpec* spec) {
   const StreamInfo& info = GetStreamInfo(spec->stream);
-  for (int i = 0; i < info.width; ++i) spec->columns.push_back({mapping[info.first_feature + i].column, i});
+  for (int i = 0; i < info.width; ++i)
+    spec->columns.push_back({mapping[info.first_feature + i].column, i});
   spec->mapping = &mapping;
 }
 

@@ -62,9 +62,9 @@ struct OpenSmileMapping {
 // openface.csv -> openface samples (22 values: gaze_angle_x/y, pose_Ry/Rx/Rz, 17 AU*_r, the AUs
 // divided by 5 by the default mapping). Rows with success 0 or face_id != 0 (when the column
 // exists) give no sample and are counted. `stats` may be null.
-StatusOr<std::vector<Sample>> ParseOpenFaceCsv(std::string_view text, const std::string& source,
-                                               StreamFileStats* stats,
-                                               const InputMapping& mapping = InputMapping::Default());
+StatusOr<std::vector<Sample>> ParseOpenFaceCsv(
+    std::string_view text, const std::string& source, StreamFileStats* stats,
+    const InputMapping& mapping = InputMapping::Default());
 
 // opensmile.csv (';'-separated, frameTime in seconds) -> opensmile samples (16 values).
 StatusOr<std::vector<Sample>> ParseOpenSmileCsv(std::string_view text, const std::string& source,

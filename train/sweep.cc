@@ -52,8 +52,9 @@ nlohmann::json Downsample(const std::vector<RocPoint>& roc) {
 StatusOr<std::vector<double>> ParseRange(const std::string& text, const char* flag) {
   std::vector<double> out;
   auto bad = [&] {
-    return Status::InvalidArgument(std::string(flag) + " '" + text +
-                                   "': expected a value (5), a list (1,2,5) or a range (0-6, 0-3:0.5)");
+    return Status::InvalidArgument(
+        std::string(flag) + " '" + text +
+        "': expected a value (5), a list (1,2,5) or a range (0-6, 0-3:0.5)");
   };
   try {
     if (text.find(',') != std::string::npos) {
@@ -81,9 +82,14 @@ StatusOr<std::vector<double>> ParseRange(const std::string& text, const char* fl
 }
 
 nlohmann::json CellSettings(const CvOptions& o, const std::string& fingerprint) {
-  return {{"model", models::ModelKindName(o.kind)}, {"tau", o.spec.tau}, {"eta", o.spec.eta},
-          {"folds", o.folds}, {"seed", o.seed}, {"draws", o.balanced_draws},
-          {"calibration", o.calibration}, {"hyper_parameters", o.hp.ToJson()},
+  return {{"model", models::ModelKindName(o.kind)},
+          {"tau", o.spec.tau},
+          {"eta", o.spec.eta},
+          {"folds", o.folds},
+          {"seed", o.seed},
+          {"draws", o.balanced_draws},
+          {"calibration", o.calibration},
+          {"hyper_parameters", o.hp.ToJson()},
           {"corpus_fingerprint", fingerprint}};
 }
 
@@ -96,7 +102,8 @@ StatusOr<SweepCell> RunOrLoadCell(const std::vector<InteractionData>& corpus,
                                   const std::string& state_dir, bool* reused,
                                   const CvProgressFn& progress) {
   const std::string model = models::ModelKindName(options.kind);
-  const std::string path = (fs::path(state_dir) / CellFileName(model, options.spec.tau, options.spec.eta)).string();
+  const std::string path =
+      (fs::path(state_dir) / CellFileName(model, options.spec.tau, options.spec.eta)).string();
   const nlohmann::json settings = CellSettings(options, fingerprint);
   *reused = false;
   std::error_code ec;
@@ -112,10 +119,12 @@ StatusOr<SweepCell> RunOrLoadCell(const std::vector<InteractionData>& corpus,
     // A cell computed with other settings (or damaged) is recomputed, never mixed in.
   }
   fs::create_directories(state_dir, ec);
-  if (ec) return Status::IoError("cannot create sweep state folder " + state_dir + ": " + ec.message());
+  if (ec)
+    return Status::IoError("cannot create sweep state folder " + state_dir + ": " + ec.message());
   auto r = RunCrossValidation(corpus, options, progress);
   if (!r.ok()) {
-    return r.status().WithContext(model + " tau=" + Num(options.spec.tau) + " eta=" + Num(options.spec.eta));
+    return r.status().WithContext(model + " tau=" + Num(options.spec.tau) +
+                                  " eta=" + Num(options.spec.eta));
   }
   nlohmann::json full = CvResultToJson(*r, corpus);
   nlohmann::json j = {{"settings", settings},
@@ -125,7 +134,8 @@ StatusOr<SweepCell> RunOrLoadCell(const std::vector<InteractionData>& corpus,
                       {"ece", full["ece"]},
                       {"confusion", full["confusion"]},
                       {"roc", Downsample(r->roc)},
-                      {"windows", [&] {
+                      {"windows",
+                       [&] {
                          int64_t n = 0;
                          for (const auto& f : r->folds) n += f.test_windows;
                          return n;
@@ -135,17 +145,20 @@ StatusOr<SweepCell> RunOrLoadCell(const std::vector<InteractionData>& corpus,
                          for (const auto& f : r->folds) s += f.seconds;
                          return s;
                        }()}};
-  SED_RETURN_IF_ERROR(WriteFileAtomically(path, [&](std::ostream& out) { out << j.dump(1) << "\n"; }));
+  SED_RETURN_IF_ERROR(
+      WriteFileAtomically(path, [&](std::ostream& out) { out << j.dump(1) << "\n"; }));
   return SweepCell{model, options.spec.tau, options.spec.eta, j};
 }
 
 StatusOr<std::vector<SweepCell>> LoadCells(const std::string& state_dir) {
   std::error_code ec;
-  if (!fs::is_directory(state_dir, ec)) return Status::NotFound("no sweep state folder " + state_dir);
+  if (!fs::is_directory(state_dir, ec))
+    return Status::NotFound("no sweep state folder " + state_dir);
   std::vector<std::string> files;
   for (const auto& e : fs::directory_iterator(state_dir, ec)) {
     const std::string name = e.path().filename().string();
-    if (name.rfind("cell_", 0) == 0 && e.path().extension() == ".json") files.push_back(e.path().string());
+    if (name.rfind("cell_", 0) == 0 && e.path().extension() == ".json")
+      files.push_back(e.path().string());
   }
   std::sort(files.begin(), files.end());
   std::vector<SweepCell> cells;
@@ -201,12 +214,15 @@ void PrintTables(const std::vector<SweepCell>& cells, const SweepTables& grid, s
         out << std::setw(7) << Num(tau);
         for (double eta : grid.etas) {
           const SweepCell* c = eta <= tau + 1e-9 ? Find(cells, m, tau, eta) : nullptr;
-          if (eta > tau + 1e-9) out << std::setw(8) << "";
-          else if (c == nullptr) out << std::setw(8) << "-";
+          if (eta > tau + 1e-9)
+            out << std::setw(8) << "";
+          else if (c == nullptr)
+            out << std::setw(8) << "-";
           else {
             char buf[16];
-            std::snprintf(buf, sizeof buf, std::string(metric) == "accuracy" ? "%.2f" : "%.3f",
-                          std::string(metric) == "accuracy" ? 100 * Metric(c, metric) : Metric(c, metric));
+            std::snprintf(
+                buf, sizeof buf, std::string(metric) == "accuracy" ? "%.2f" : "%.3f",
+                std::string(metric) == "accuracy" ? 100 * Metric(c, metric) : Metric(c, metric));
             out << std::setw(8) << buf;
           }
         }
@@ -228,7 +244,8 @@ Status WriteSweepPlots(const std::vector<SweepCell>& cells, const SweepTables& g
       for (double tau : grid.taus) {
         std::vector<double> row;
         for (double eta : grid.etas) {
-          row.push_back(eta <= tau + 1e-9 ? Metric(Find(cells, m, tau, eta), metric) : std::nan(""));
+          row.push_back(eta <= tau + 1e-9 ? Metric(Find(cells, m, tau, eta), metric)
+                                          : std::nan(""));
         }
         values.push_back(row);
       }
@@ -244,7 +261,8 @@ Status WriteSweepPlots(const std::vector<SweepCell>& cells, const SweepTables& g
       for (const std::string& m : grid.models) {
         NamedSeries s{m, {}};
         for (double eta : grid.etas) {
-          s.y.push_back(eta <= tau + 1e-9 ? Metric(Find(cells, m, tau, eta), metric) : std::nan(""));
+          s.y.push_back(eta <= tau + 1e-9 ? Metric(Find(cells, m, tau, eta), metric)
+                                          : std::nan(""));
         }
         series.push_back(s);
       }
@@ -261,11 +279,13 @@ Status WriteSweepPlots(const std::vector<SweepCell>& cells, const SweepTables& g
         const SweepCell* c = Find(cells, m, tau, eta);
         if (c == nullptr || !c->result.contains("roc")) continue;
         NamedCurve curve{m, {}, Metric(c, "auc")};
-        for (const auto& p : c->result["roc"]) curve.points.push_back({p[0].get<double>(), p[1].get<double>(), 0});
+        for (const auto& p : c->result["roc"])
+          curve.points.push_back({p[0].get<double>(), p[1].get<double>(), 0});
         curves.push_back(curve);
       }
       if (curves.size() < 2) continue;
-      SED_RETURN_IF_ERROR(PlotRocCurves(curves, "ROC, tau = " + Num(tau) + " s, eta = " + Num(eta) + " s",
+      SED_RETURN_IF_ERROR(PlotRocCurves(curves,
+                                        "ROC, tau = " + Num(tau) + " s, eta = " + Num(eta) + " s",
                                         dir + "/roc_tau" + Num(tau) + "_eta" + Num(eta) + ".png"));
     }
   }

@@ -1,11 +1,12 @@
 #pragma once
 // The tau x eta sweep of the paper's Table 2 (and, across models, its Figure 4). Each cell (model,
 // tau, eta) is one cross-validation whose result is written atomically to its own file in the state
-// folder, so that a stopped sweep resumes where it stopped, a Slurm job array or GNU parallel can run
-// one cell per process (`--only TAU,ETA`), and `--merge` combines whatever cells exist into the
+// folder, so that a stopped sweep resumes where it stopped, a Slurm job array or GNU parallel can
+// run one cell per process (`--only TAU,ETA`), and `--merge` combines whatever cells exist into the
 // tables and pictures. A cell file records the settings it was computed with (model, hyper-
 // parameters, folds, seed, corpus fingerprint); a file with other settings is not reused.
-// Thread-safety: one sweep per state folder at a time per cell (distinct cells may run concurrently).
+// Thread-safety: one sweep per state folder at a time per cell (distinct cells may run
+// concurrently).
 
 #include <nlohmann/json.hpp>
 #include <ostream>

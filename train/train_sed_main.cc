@@ -1,15 +1,14 @@
 // train_sed: the workstation tool. Subcommands are registered by train/cli_*.cc.
-#include <algorithm>
-#include <map>
-
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
+#include <map>
 
 #include "infer/runtime_info.h"
-#include "models/model.h"
 #include "infer/version.h"
+#include "models/model.h"
 #include "train/cli.h"
 
 namespace sed::cli {

@@ -44,8 +44,8 @@ std::vector<WindowRef> LabelledWindows(const std::vector<InteractionData>& corpu
 torch::Tensor GatherWindows(const std::vector<InteractionData>& corpus,
                             const std::vector<WindowRef>& windows, const WindowSpec& spec) {
   const int T = spec.blocks();
-  torch::Tensor x = torch::empty({static_cast<int64_t>(windows.size()), T, kNumBlockFeatures},
-                                 torch::kFloat32);
+  torch::Tensor x =
+      torch::empty({static_cast<int64_t>(windows.size()), T, kNumBlockFeatures}, torch::kFloat32);
   float* out = x.data_ptr<float>();
   for (const WindowRef& w : windows) {
     const auto& blocks = corpus[w.interaction].blocks;

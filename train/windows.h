@@ -23,13 +23,14 @@ namespace sed {
 // One window: interaction (index into the corpus vector) and position of its last block.
 struct WindowRef {
   int interaction = 0;
-  int end = 0;          // index into InteractionData::blocks of block t
-  int8_t label = -1;    // label of block t - eta, or kNoLabel
+  int end = 0;        // index into InteractionData::blocks of block t
+  int8_t label = -1;  // label of block t - eta, or kNoLabel
 };
 
 // Training / evaluation windows of the given interactions.
 std::vector<WindowRef> LabelledWindows(const std::vector<InteractionData>& corpus,
-                                       const std::vector<int>& interactions, const WindowSpec& spec);
+                                       const std::vector<int>& interactions,
+                                       const WindowSpec& spec);
 // Every full window of one interaction (label filled where block t - eta has one).
 std::vector<WindowRef> AllWindows(const std::vector<InteractionData>& corpus, int interaction,
                                   const WindowSpec& spec);

@@ -24,7 +24,8 @@ bool SameBits(const Block& a, const Block& b) {
 }
 
 TEST(BlockIntegratorTest, HandComputedMeanAndPopulationVariance) {
-  auto blocks = IntegrateAll({Robot(0.1, 1.0f), Robot(0.3, 2.0f), Robot(0.45, 6.0f), Robot(0.6, 3.0f)});
+  auto blocks =
+      IntegrateAll({Robot(0.1, 1.0f), Robot(0.3, 2.0f), Robot(0.45, 6.0f), Robot(0.6, 3.0f)});
   ASSERT_TRUE(blocks.ok()) << blocks.status().ToString();
   ASSERT_EQ(blocks->size(), 2u);
   const Block& b0 = (*blocks)[0];
@@ -226,7 +227,9 @@ TEST(BlockIntegratorTest, OnlineEqualsOffline) {
   const struct {
     StreamId id;
     double rate;
-  } streams[] = {{StreamId::kRobot, 10}, {StreamId::kOpenFace, 15}, {StreamId::kOpenSmile, 100},
+  } streams[] = {{StreamId::kRobot, 10},
+                 {StreamId::kOpenFace, 15},
+                 {StreamId::kOpenSmile, 100},
                  {StreamId::kDialog, 10}};
   for (const auto& st : streams) {
     const int width = GetStreamInfo(st.id).width;

@@ -278,8 +278,7 @@ TEST_F(DaemonFaultTest, SigkilledClientProcessIsClosedAndOthersAreServed) {
   ASSERT_OK(other.SendEnd());
   int decisions = 0;
   v1::ServerMessage m;
-  while (IsMessage(other.Read(&m, 5000)))
-    decisions += m.has_decision();
+  while (IsMessage(other.Read(&m, 5000))) decisions += m.has_decision();
   EXPECT_EQ(decisions, 2);
   other.Close();
   EXPECT_TRUE(FdsBackTo(fds0)) << "fds " << Stats().fds << ", before " << fds0;
@@ -294,8 +293,8 @@ TEST_F(DaemonFaultTest, SigtermUnderLoadGivesEverySessionShuttingDownAndGoodbye)
   for (int i = 0; i < kSessions; ++i) {
     clients.push_back(std::make_unique<Client>());
     ASSERT_OK(clients.back()->Connect("127.0.0.1", daemon_->port(), 2000));
-    ASSERT_OK(clients.back()->Hello(testing::HelloMessage("load-" + std::to_string(i)).hello(),
-                                      5000));
+    ASSERT_OK(
+        clients.back()->Hello(testing::HelloMessage("load-" + std::to_string(i)).hello(), 5000));
   }
   // Every session streams (10 ms of robot time per message, as fast as it goes) while the signal
   // arrives; sends after the daemon closed a session fail and are expected.

@@ -18,7 +18,8 @@ class FakeScorer : public Scorer {
   explicit FakeScorer(int blocks) : blocks_(blocks) {}
   const char* name() const override { return "fake"; }
   using Scorer::Score;
-  StatusOr<float> Score(const float* window, int64_t /*first_block*/, ScorerState* /*state*/) override {
+  StatusOr<float> Score(const float* window, int64_t /*first_block*/,
+                        ScorerState* /*state*/) override {
     ++calls;
     double sum = 0;
     int n = 0;

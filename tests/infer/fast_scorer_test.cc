@@ -38,8 +38,8 @@ struct Case {
 class FastScorerTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new fs::path(fs::temp_directory_path() /
-                        ("sed_fast_scorer_" + std::to_string(::getpid())));
+    dir_ =
+        new fs::path(fs::temp_directory_path() / ("sed_fast_scorer_" + std::to_string(::getpid())));
     fs::create_directories(*dir_);
   }
   static void TearDownTestSuite() {
@@ -70,7 +70,8 @@ class FastScorerTest : public ::testing::Test {
     if (!trained.ok()) return "";
     trained->set_platt(1.3, -0.4);
     // Raw features far from z-scores, so that a wrong normalisation cannot go unnoticed.
-    models::Normalizer norm{torch::randn({kNumBlockFeatures}) * 3, torch::rand({kNumBlockFeatures}) + 0.5};
+    models::Normalizer norm{torch::randn({kNumBlockFeatures}) * 3,
+                            torch::rand({kNumBlockFeatures}) + 0.5};
     nlohmann::json meta = {{"feature_names", BlockFeatureNames()},
                            {"block_seconds", kBlockSeconds},
                            {"tau", c.tau},
@@ -241,7 +242,8 @@ TEST_F(FastScorerTest, MalformedModuleIsRejectedWithTheReason) {
     m.metadata.erase("hyper_params");
     expect_error(m, T, "metadata.json");
   }
-  expect_error(serving->loaded, T + 1, "window_blocks 3 in metadata.json, the serving window has 4");
+  expect_error(serving->loaded, T + 1,
+               "window_blocks 3 in metadata.json, the serving window has 4");
   {
     LoadedModel m = copy();
     m.module.setattr("norm_std", torch::ones({kNumBlockFeatures}, torch::kFloat64));
@@ -270,9 +272,9 @@ TEST_F(FastScorerTest, MalformedModuleIsRejectedWithTheReason) {
 
 TEST_F(FastScorerTest, LoadServedModelPicksTheScorer) {
   const std::string path = TrainAndExport({ModelKind::kGru, "tanh", 5.0});
-  for (auto [choice, name] : {std::pair{ScorerChoice::kAuto, "fast"},
-                              std::pair{ScorerChoice::kFast, "fast"},
-                              std::pair{ScorerChoice::kTorchScript, "torchscript"}}) {
+  for (auto [choice, name] :
+       {std::pair{ScorerChoice::kAuto, "fast"}, std::pair{ScorerChoice::kFast, "fast"},
+        std::pair{ScorerChoice::kTorchScript, "torchscript"}}) {
     auto served = LoadServedModel(path, choice);
     ASSERT_TRUE(served.ok()) << served.status().ToString();
     EXPECT_EQ((*served)->scorer_name, name);

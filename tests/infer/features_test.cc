@@ -67,7 +67,6 @@ TEST(FeaturesTest, TimestampLimitIsCrossed) {
   EXPECT_FALSE(ValidateSample(StreamId::kDialog, 3, v, -1e300).ok());
 }
 
-
 TEST(FeaturesTest, TheTableNamesEachFeaturesStreamColumnUnitAndTransform) {
   const auto& table = RawFeatureTable();
   for (int f = 0; f < kNumRawFeatures; ++f) {

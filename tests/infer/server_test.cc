@@ -79,8 +79,7 @@ class ServerTest : public ::testing::Test {
     return pred(server_->Stats());
   }
   void Stream(Client* c, double t0, double t1) {
-    for (const auto& m : testing::RobotStream(t0, t1, 0.1))
-      ASSERT_OK(c->Send(m));
+    for (const auto& m : testing::RobotStream(t0, t1, 0.1)) ASSERT_OK(c->Send(m));
   }
 
   std::unique_ptr<Server> server_;
@@ -145,7 +144,8 @@ TEST_F(ServerTest, ClientReadTimesOutAndTheConnectionStaysUsable) {
   const Status s = refused.Connect("127.0.0.1", port, /*timeout_ms=*/2000);
   ASSERT_FALSE(s.ok());
   EXPECT_EQ(s.code(), StatusCode::kIoError);
-  EXPECT_NE(s.message().find("127.0.0.1:" + std::to_string(port)), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("127.0.0.1:" + std::to_string(port)), std::string::npos)
+      << s.message();
 }
 
 TEST_F(ServerTest, OversizedFrameIsFatalOnlyForItsSession) {

@@ -474,7 +474,6 @@ TEST_F(SessionTest, SessionKeepsItsModelAcrossReloads) {
   EXPECT_EQ(out[0].welcome().model_id(), "fake-tau2-eta1");
 }
 
-
 // --- The robot-facing contract (issue 11): raw tool values, late streams. ---
 
 // Every p(SED) a session gives for `messages` and then EndSession, with the Goodbye.
@@ -516,8 +515,9 @@ Replayed Replay(std::shared_ptr<const ServedModel> model, SessionOptions options
   return r;
 }
 
-// A robot stream every 0.1 s and an OpenFace stream every 1/30 s over [0, t1), each sample in its own
-// message; OpenFace's samples arrive `openface_behind` seconds after the robot's of the same time.
+// A robot stream every 0.1 s and an OpenFace stream every 1/30 s over [0, t1), each sample in its
+// own message; OpenFace's samples arrive `openface_behind` seconds after the robot's of the same
+// time.
 std::vector<v1::ClientMessage> TwoStreams(double t1, double openface_behind, float au = 2.5f) {
   // The 17 AU values au * (1 + 0.01 (k % 7)), so that au / 5 scales each by 5.
   struct Timed {
@@ -624,7 +624,8 @@ TEST_F(SessionTest, RawToolValuesGoThroughTheModelsTransforms) {
   o.lateness_seconds = 0;
   const Replayed raw = Replay(model_, o, TwoStreams(4.0, 0, /*au=*/2.5f), HelloMessage());
   const Replayed scaled = Replay(untransformed, o, TwoStreams(4.0, 0, /*au=*/0.5f), HelloMessage());
-  const Replayed unscaled = Replay(untransformed, o, TwoStreams(4.0, 0, /*au=*/2.5f), HelloMessage());
+  const Replayed unscaled =
+      Replay(untransformed, o, TwoStreams(4.0, 0, /*au=*/2.5f), HelloMessage());
   ASSERT_GT(raw.p.size(), 3u);
   ASSERT_EQ(raw.p.size(), scaled.p.size());
   for (size_t i = 0; i < raw.p.size(); ++i) EXPECT_NEAR(raw.p[i], scaled.p[i], 1e-6) << i;

@@ -126,7 +126,8 @@ TEST(CvTest, RejectsBadWindowsAndTooFewInteractions) {
   o = LrOptions();
   o.folds = 20;
   Status s = RunCrossValidation(SmallCorpus(), o).status();
-  EXPECT_NE(s.message().find("more labelled interactions than folds"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("more labelled interactions than folds"), std::string::npos)
+      << s.message();
 }
 
 }  // namespace

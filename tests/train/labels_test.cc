@@ -11,7 +11,9 @@ namespace sed {
 namespace {
 
 // A small hand-made EAF 3.0 document: `tiers` is "TierName:start-end=Value,...;..." in ms.
-std::string Eaf(const std::vector<std::pair<std::string, std::vector<std::tuple<int, int, std::string>>>>& tiers) {
+std::string Eaf(
+    const std::vector<std::pair<std::string, std::vector<std::tuple<int, int, std::string>>>>&
+        tiers) {
   std::string slots, body;
   int ts = 0, id = 0;
   for (const auto& [name, segs] : tiers) {
@@ -63,7 +65,8 @@ TEST(LabelsTest, SedAndEbdArePositive) {
 }
 
 TEST(LabelsTest, TbdIsCutOut) {
-  auto l = Labels(Eaf({{"Interaction", {{0, 3000, "Mono"}}}, {"Engagement", {{1000, 2000, "TBD"}}}}), 6);
+  auto l =
+      Labels(Eaf({{"Interaction", {{0, 3000, "Mono"}}}, {"Engagement", {{1000, 2000, "TBD"}}}}), 6);
   EXPECT_EQ(l, (std::vector<int8_t>{0, 0, -1, -1, 0, 0}));
 }
 
@@ -76,16 +79,18 @@ TEST(LabelsTest, NothingFromTheFirstBreakdownOn) {
 
 TEST(LabelsTest, LabelIsReadAtTheBlockCentre) {
   // SED 0.3-0.7 s covers the centre of block 0 (0.25)? no; block 1's centre 0.75? no: neither.
-  auto l = Labels(Eaf({{"Interaction", {{0, 2000, "Mono"}}}, {"Engagement", {{300, 700, "SED"}}}}), 2);
+  auto l =
+      Labels(Eaf({{"Interaction", {{0, 2000, "Mono"}}}, {"Engagement", {{300, 700, "SED"}}}}), 2);
   EXPECT_EQ(l, (std::vector<int8_t>{0, 0}));
-  auto l2 = Labels(Eaf({{"Interaction", {{0, 2000, "Mono"}}}, {"Engagement", {{200, 300, "SED"}}}}), 2);
+  auto l2 =
+      Labels(Eaf({{"Interaction", {{0, 2000, "Mono"}}}, {"Engagement", {{200, 300, "SED"}}}}), 2);
   EXPECT_EQ(l2, (std::vector<int8_t>{1, 0}));
 }
 
 TEST(LabelsTest, ShortEngagedGapsMergeOnlyWhenAsked) {
-  const std::string xml = Eaf({{"Interaction", {{0, 5000, "Mono"}}},
-                               {"Engagement", {{0, 1000, "SED"}, {1900, 3000, "SED"},
-                                               {4200, 5000, "SED"}}}});
+  const std::string xml =
+      Eaf({{"Interaction", {{0, 5000, "Mono"}}},
+           {"Engagement", {{0, 1000, "SED"}, {1900, 3000, "SED"}, {4200, 5000, "SED"}}}});
   // Gap 1.0-1.9 s (< 1 s) merges; gap 3.0-4.2 s (1.2 s) does not.
   EXPECT_EQ(Labels(xml, 10), (std::vector<int8_t>{1, 1, 0, 0, 1, 1, 0, 0, 1, 1}));
   EXPECT_EQ(Labels(xml, 10, true), (std::vector<int8_t>{1, 1, 1, 1, 1, 1, 0, 0, 1, 1}));
@@ -98,12 +103,13 @@ TEST(LabelsTest, BlocksAreLabelledOnlyWhereBothAnnotatorsAgree) {
 }
 
 TEST(LabelsTest, UnknownValuesAndMissingTiersAreErrors) {
-  auto doc = ParseElan(Eaf({{"Interaction", {{0, 1000, "Mono"}}}, {"Engagement", {{0, 500, "Bored"}}}}),
-                       "bad.eaf");
+  auto doc = ParseElan(
+      Eaf({{"Interaction", {{0, 1000, "Mono"}}}, {"Engagement", {{0, 500, "Bored"}}}}), "bad.eaf");
   ASSERT_TRUE(doc.ok());
   Status s = AnnotationFromElan(*doc).status();
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
-  EXPECT_NE(s.message().find("'Bored' is not one of SED, EBD, TBD, BD"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("'Bored' is not one of SED, EBD, TBD, BD"), std::string::npos)
+      << s.message();
   EXPECT_NE(s.message().find("bad.eaf:"), std::string::npos) << s.message();
   auto doc2 = ParseElan(Eaf({{"Interaction", {{0, 1000, "Mono"}}}}), "notier.eaf");
   ASSERT_TRUE(doc2.ok());

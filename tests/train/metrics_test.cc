@@ -60,7 +60,8 @@ TEST(MetricsTest, BalancedEvaluationDrawsAsManyMajorityAsMinority) {
   BalancedResult same = BalancedEvaluation({0.9f, 0.1f, 0.6f, 0.4f}, {1, 0, 0, 1}, 0.5, 5, 3);
   EXPECT_DOUBLE_EQ(same.accuracy, 0.5);
   // Same seed, same result.
-  EXPECT_EQ(BalancedEvaluation(p, y, 0.5, 7, 9).accuracy, BalancedEvaluation(p, y, 0.5, 7, 9).accuracy);
+  EXPECT_EQ(BalancedEvaluation(p, y, 0.5, 7, 9).accuracy,
+            BalancedEvaluation(p, y, 0.5, 7, 9).accuracy);
 }
 
 TEST(MetricsTest, ExpectedCalibrationErrorByHand) {

@@ -416,18 +416,19 @@ TEST(StreamCsvTest, ReadWholeFileErrorNamesPath) {
               HasSubstr("cannot open '/nonexistent/dir/robot.csv': No such file"));
 }
 
-
 TEST(StreamCsvTest, TheUntransformedMappingReadsTheToolsValuesAsWritten) {
   // What a robot sends (tools/sed_replay): OpenFace's AU intensity as written; the default mapping
   // gives the model's input through the one transform the daemon applies too.
   const std::string text =
-      "frame, face_id, timestamp, confidence, success, gaze_angle_x, gaze_angle_y, pose_Rx, pose_Ry, "
+      "frame, face_id, timestamp, confidence, success, gaze_angle_x, gaze_angle_y, pose_Rx, "
+      "pose_Ry, "
       "pose_Rz, AU01_r, AU02_r, AU04_r, AU05_r, AU06_r, AU07_r, AU09_r, AU10_r, AU12_r, AU14_r, "
       "AU15_r, AU17_r, AU20_r, AU23_r, AU25_r, AU26_r, AU45_r\n"
       "1, 0, 0.033, 0.98, 1, 0.1, -0.2, 0.3, 0.4, 0.5, 1.37, 0, 0, 0, 0, 0, 0, 0, 4.9, 0, 0, 0, 0, "
       "0, 0, 0, 0.2\n";
   const InputMapping model = InputMapping::Default();
-  StatusOr<std::vector<Sample>> raw = ParseOpenFaceCsv(text, "of.csv", nullptr, model.Untransformed());
+  StatusOr<std::vector<Sample>> raw =
+      ParseOpenFaceCsv(text, "of.csv", nullptr, model.Untransformed());
   StatusOr<std::vector<Sample>> scaled = ParseOpenFaceCsv(text, "of.csv", nullptr);
   ASSERT_TRUE(raw.ok()) << raw.status().ToString();
   ASSERT_TRUE(scaled.ok()) << scaled.status().ToString();

@@ -54,10 +54,10 @@ TEST(WindowsTest, GatherWindowsLaysBlocksOutRowMajorWithNaNKept) {
   torch::Tensor x = GatherWindows(corpus, w, spec);
   ASSERT_EQ(x.sizes(), (std::vector<int64_t>{1, 3, kNumBlockFeatures}));
   const float* p = x.data_ptr<float>();
-  EXPECT_FLOAT_EQ(p[0], 200.0f);                              // block 2, feature 0
-  EXPECT_TRUE(std::isnan(p[kNumBlockFeatures]));              // block 3, feature 0
-  EXPECT_FLOAT_EQ(p[kNumBlockFeatures + 7], 307.0f);          // block 3, feature 7
-  EXPECT_FLOAT_EQ(p[2 * kNumBlockFeatures + 95], 495.0f);     // block 4, feature 95
+  EXPECT_FLOAT_EQ(p[0], 200.0f);                           // block 2, feature 0
+  EXPECT_TRUE(std::isnan(p[kNumBlockFeatures]));           // block 3, feature 0
+  EXPECT_FLOAT_EQ(p[kNumBlockFeatures + 7], 307.0f);       // block 3, feature 7
+  EXPECT_FLOAT_EQ(p[2 * kNumBlockFeatures + 95], 495.0f);  // block 4, feature 95
   EXPECT_EQ(WindowLabels(w)[0].item<int64_t>(), 1);
 }
 
@@ -71,11 +71,11 @@ TEST(WindowsTest, TheNormaliserIsFittedOnUsableLabelledTrainingBlocksOnly) {
   // Feature 0 is missing in block 3: mean of 100, 200, 400; the imputed block adds nothing to the
   // sum of squares but counts in N.
   EXPECT_NEAR(n.mean64()[0], 700.0 / 3, 1e-9);
-  const double ss = std::pow(100 - 700.0 / 3, 2) + std::pow(200 - 700.0 / 3, 2) +
-                    std::pow(400 - 700.0 / 3, 2);
+  const double ss =
+      std::pow(100 - 700.0 / 3, 2) + std::pow(200 - 700.0 / 3, 2) + std::pow(400 - 700.0 / 3, 2);
   EXPECT_NEAR(n.stddev64()[0], std::sqrt(ss / 4), 1e-9);
-  // Applied: a missing value becomes exactly 0, the others are z-scores; the tensor path is the same
-  // function.
+  // Applied: a missing value becomes exactly 0, the others are z-scores; the tensor path is the
+  // same function.
   torch::Tensor raw = GatherWindows(corpus, {{0, 3, 0}}, WindowSpec{0.0, 0.0});
   torch::Tensor z = Normalize(n, raw);
   EXPECT_EQ(z.data_ptr<float>()[0], 0.0f);
