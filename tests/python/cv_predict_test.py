@@ -6,9 +6,7 @@ through a second implementation of the network."""
 import csv
 import os
 import shutil
-import subprocess
 import sys
-import tempfile
 import unittest
 
 sys.path.insert(0, os.path.dirname(__file__))

@@ -10,20 +10,20 @@ tier with ElementTree, as a robot's own code would read its tools' output."""
 import csv
 import math
 import os
-import re
 import shutil
 import subprocess
 import sys
 import tempfile
-import time
 import unittest
 import xml.etree.ElementTree as ET
 
 BIN = os.environ.get("SED_BINARY_DIR", "build")
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.environ.get("SED_PYTHON_DIR", os.path.join(BIN, "python")))
 sys.path.insert(0, os.path.join(os.environ.get("SED_SOURCE_DIR", "."), "tools"))
 
 import sed_pb2  # noqa: E402
+import sedtest  # noqa: E402  (test plumbing: paths, starting the daemon)
 import sedmon_client as sc  # noqa: E402
 
 ROBOT, OPENFACE, OPENSMILE, DIALOG = (sed_pb2.STREAM_ROBOT, sed_pb2.STREAM_OPENFACE, sed_pb2.STREAM_OPENSMILE,
@@ -109,19 +109,8 @@ class RawValuesTest(unittest.TestCase):
         with open(predictions, newline="") as f:
             cls.offline = [(float(r["t"]), float(r["p_sed"])) for r in csv.DictReader(f)]
         assert cls.offline, "predict wrote no decision"
-        cls.log = open(os.path.join(cls.dir, "daemon.log"), "w+")
-        cls.daemon = subprocess.Popen([os.path.join(BIN, "infer", "sed_daemon"), "--model", cls.model,
-                                       "--listen", "127.0.0.1:0", "--lateness-s", "0.5"], stderr=cls.log)
-        deadline = time.monotonic() + 30
-        cls.port = None
-        while time.monotonic() < deadline and cls.port is None:
-            with open(cls.log.name) as f:
-                found = re.search(r"event=listening address=127\.0\.0\.1:(\d+)", f.read())
-            if found:
-                cls.port = int(found.group(1))
-            else:
-                time.sleep(0.05)
-        assert cls.port, "sed_daemon did not start"
+        cls.daemon, cls.port, cls.log = sedtest.start_daemon(cls.model, os.path.join(cls.dir, "daemon.log"),
+                                                             "--lateness-s", "0.5")
 
     @classmethod
     def tearDownClass(cls):

@@ -1,20 +1,20 @@
 """tools/sedmon_client.py against a real sed_daemon process on loopback (model from train_sed fit)."""
 
 import os
-import re
 import shutil
 import ssl
 import subprocess
 import sys
 import tempfile
-import time
 import unittest
 
 BIN = os.environ.get("SED_BINARY_DIR", "build")
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.environ.get("SED_PYTHON_DIR", os.path.join(BIN, "python")))
 sys.path.insert(0, os.path.join(os.environ.get("SED_SOURCE_DIR", "."), "tools"))
 
 import sed_pb2  # noqa: E402
+import sedtest  # noqa: E402  (test plumbing: paths, starting the daemon)
 import sedmon_client as sc  # noqa: E402
 
 
@@ -46,19 +46,7 @@ class DaemonTest(unittest.TestCase):
         cls.model = os.path.join(cls.dir, "dnn.pt")
         run(train_sed, "fit", "--corpus", corpus, "--threads", "1", "--model", "dnn", "--max-epochs", "1",
             "--hidden1", "8", "--hidden2", "4", "--calibration", "none", "--out", cls.model)
-        cls.log = open(os.path.join(cls.dir, "daemon.log"), "w+")
-        cls.daemon = subprocess.Popen([os.path.join(BIN, "infer", "sed_daemon"), "--model", cls.model,
-                                       "--listen", "127.0.0.1:0"], stderr=cls.log)
-        deadline = time.monotonic() + 30
-        cls.port = None
-        while time.monotonic() < deadline and cls.port is None:
-            with open(cls.log.name) as f:
-                found = re.search(r"event=listening address=127\.0\.0\.1:(\d+)", f.read())
-            if found:
-                cls.port = int(found.group(1))
-            else:
-                time.sleep(0.05)
-        assert cls.port, "sed_daemon did not start"
+        cls.daemon, cls.port, cls.log = sedtest.start_daemon(cls.model, os.path.join(cls.dir, "daemon.log"))
 
     @classmethod
     def tearDownClass(cls):
@@ -125,24 +113,6 @@ class DaemonTest(unittest.TestCase):
         sc.Client.connect("127.0.0.1", self.port).close()
 
 
-def start_daemon(log_path, *flags):
-    """A sed_daemon child on a free loopback port; returns (process, port, log file)."""
-    log = open(log_path, "w+")
-    daemon = subprocess.Popen([os.path.join(BIN, "infer", "sed_daemon"), "--listen", "127.0.0.1:0"] + list(flags),
-                              stderr=log)
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        with open(log_path) as f:
-            found = re.search(r"event=listening address=127\.0\.0\.1:(\d+)", f.read())
-        if found:
-            return daemon, int(found.group(1)), log
-        if daemon.poll() is not None:
-            break
-        time.sleep(0.05)
-    with open(log_path) as f:
-        raise AssertionError("sed_daemon did not start:\n" + f.read())
-
-
 class SecurityTest(unittest.TestCase):
     """The client over TLS (a throwaway CA made at test time by tests/data/tls/make_test_pki.sh) and with a
     token, against a plain daemon serving the same model."""
@@ -168,7 +138,7 @@ class SecurityTest(unittest.TestCase):
         cls.daemons = []
         for name, flags in [("plain", []), ("tls", tls + ["--auth-token-file", token_file]),
                             ("mtls", tls + ["--tls-client-ca", cls.path("ca.pem")])]:
-            daemon, port, log = start_daemon(os.path.join(cls.dir, name + ".log"), "--model", model, *flags)
+            daemon, port, log = sedtest.start_daemon(model, os.path.join(cls.dir, name + ".log"), *flags)
             cls.daemons.append((daemon, log))
             setattr(cls, name + "_port", port)
 

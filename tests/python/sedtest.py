@@ -3,8 +3,10 @@ train_sed, and reading `train_sed blocks` CSVs into windows exactly as docs/corp
 import csv
 import math
 import os
+import re
 import subprocess
 import tempfile
+import time
 
 BINARY_DIR = os.environ.get("SED_BINARY_DIR", os.path.join(os.path.dirname(__file__), "../../build"))
 TRAIN_SED = os.path.join(BINARY_DIR, "train", "train_sed")
@@ -16,6 +18,26 @@ def run(*args):
     if p.returncode != 0:
         raise RuntimeError(f"train_sed {' '.join(map(str, args))} failed ({p.returncode}):\n{p.stderr}")
     return p.stdout
+
+
+def start_daemon(model, log_path, *flags, timeout=30):
+    """Starts sed_daemon on 127.0.0.1 (a free port) with model and flags, its log in log_path.
+    Returns (process, port, log file); stop it with process.terminate()."""
+    log = open(log_path, "w+")
+    process = subprocess.Popen([os.path.join(BINARY_DIR, "infer", "sed_daemon"), "--model", model,
+                                "--listen", "127.0.0.1:0", *map(str, flags)], stderr=log)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        with open(log_path) as f:
+            found = re.search(r"event=listening address=127\.0\.0\.1:(\d+)", f.read())
+        if found:
+            return process, int(found.group(1)), log
+        if process.poll() is not None:
+            break
+        time.sleep(0.05)
+    process.kill()
+    with open(log_path) as f:
+        raise RuntimeError("sed_daemon did not start:\n" + f.read())
 
 
 def small_corpus(interactions=12, seed=7, scale=0.3):
