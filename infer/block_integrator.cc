@@ -42,10 +42,10 @@ Block BlockIntegrator::Emit(int64_t index, const Accumulator* acc) const {
 }
 
 bool BlockIntegrator::CanOpenBefore(int64_t index) const {
-  return started_ && !emitted_ &&
-         index<next_block_&& static_cast<double>(index + 1) * kBlockSeconds +
-               options_.lateness_seconds>
-             clock_;
+  // REQUIRES: index < next_block_ (both callers test it first).
+  const double closes_at =
+      static_cast<double>(index + 1) * kBlockSeconds + options_.lateness_seconds;
+  return started_ && !emitted_ && closes_at > clock_;
 }
 
 bool BlockIntegrator::IsLate(const Sample& sample) const {

@@ -316,9 +316,9 @@ void Session::CountLate(const v1::Sample& in, const StreamInfo& info) {
   ++samples_rejected_;
   ++samples_late_;
   if (!options_.on_late) return;
-  last_late_ = std::string("stream ") + info.name + " t=" + Num(in.t()) +
-               " after blocks before t=" +
-               Num(static_cast<double>(integrator_.next_block()) * kBlockSeconds) + " closed";
+  last_late_stream_ = info.name;
+  last_late_t_ = in.t();
+  last_late_closed_before_ = static_cast<double>(integrator_.next_block()) * kBlockSeconds;
   const int64_t now = options_.now_us();
   if (late_reported_us_ != INT64_MIN &&
       now - late_reported_us_ < int64_t{options_.late_log_interval_ms} * 1000) {
@@ -331,7 +331,9 @@ void Session::CountLate(const v1::Sample& in, const StreamInfo& info) {
 void Session::ReportLate() {
   if (!options_.on_late || samples_late_ == samples_late_reported_) return;
   samples_late_reported_ = samples_late_;
-  options_.on_late(samples_late_, last_late_);
+  options_.on_late(samples_late_,
+                   std::string("stream ") + last_late_stream_ + " t=" + Num(last_late_t_) +
+                       " after blocks before t=" + Num(last_late_closed_before_) + " closed");
 }
 
 void Session::OnEnd(int64_t received_us, std::vector<v1::ServerMessage>* out) {

@@ -115,7 +115,9 @@ class Session {
            errors_sent_ = 0;
   uint64_t samples_late_ = 0, samples_late_reported_ = 0;
   int64_t late_reported_us_ = INT64_MIN;
-  std::string last_late_;
+  // The last late sample, described only when reported (not for each one counted in between).
+  const char* last_late_stream_ = "";
+  double last_late_t_ = 0, last_late_closed_before_ = 0;
   int64_t rate_block_ = INT64_MIN;  // block whose samples rate_count_ counts
   uint32_t rate_count_ = 0;
 };
