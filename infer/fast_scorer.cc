@@ -29,7 +29,7 @@ class FastState : public ScorerState {
   std::vector<float> raw;
   std::vector<float> proj;
   // scratch
-  Eigen::VectorXf x, gates1, gh1, h1, c1, x2, gates2, gh2, h2, c2;
+  Eigen::VectorXf x, gates1, gh1, h1, c1, x2, gates2, gh2, h2, c2, rh1, rh2;
 };
 
 namespace {
@@ -40,6 +40,16 @@ using RowMatrix = FastScorer::RowMatrix;
 template <typename A>
 auto Sigmoid(const A& a) {
   return (1.0f + (-a).exp()).inverse();
+}
+
+// The gates: sigmoid, or Keras 2.2's hard_sigmoid as the exported module computes it in float.
+template <typename Dst, typename Src>
+void GateInto(Dst&& dst, const Src& src, bool hard) {
+  if (hard) {
+    dst = (0.2f * src + 0.5f).max(0.0f).min(1.0f);
+  } else {
+    dst = Sigmoid(src);
+  }
 }
 
 // dst = act(src) elementwise, without a temporary.
@@ -118,7 +128,8 @@ StatusOr<std::unique_ptr<FastScorer>> FastScorer::Create(const LoadedModel& mode
                                                          int window_blocks) {
   std::unique_ptr<FastScorer> s(new FastScorer());
   const nlohmann::json& meta = model.metadata;
-  std::string kind, activation;
+  std::string kind, activation, gate = "sigmoid", head = "relu2";
+  bool reset_after = true;
   int64_t h1 = 0, h2 = 0, blocks = 0, features = 0;
   try {
     kind = meta.at("kind").get<std::string>();
@@ -129,6 +140,10 @@ StatusOr<std::unique_ptr<FastScorer>> FastScorer::Create(const LoadedModel& mode
       activation = hp.at("activation").get<std::string>();
       h1 = hp.at("hidden1").get<int64_t>();
       h2 = hp.at("hidden2").get<int64_t>();
+      // Written since the paper's open choices became options; older models used the defaults.
+      gate = hp.value("recurrent_activation", gate);
+      reset_after = hp.value("gru_reset_after", reset_after);
+      head = hp.value("head", head);
     }
   } catch (const nlohmann::json::exception& e) {
     return Status::InvalidArgument(std::string("fast path: metadata.json: ") + e.what());
@@ -164,7 +179,16 @@ StatusOr<std::unique_ptr<FastScorer>> FastScorer::Create(const LoadedModel& mode
     return Status::InvalidArgument(where + ": hidden sizes " + std::to_string(h1) + ", " +
                                    std::to_string(h2) + " must be >= 1");
   }
+  if (kind != "lr" && gate != "sigmoid" && gate != "hard_sigmoid") {
+    return Status::InvalidArgument(where + ": unknown recurrent_activation '" + gate +
+                                   "' (reads sigmoid, hard_sigmoid)");
+  }
+  if (kind != "lr" && head != "relu2" && head != "dense") {
+    return Status::InvalidArgument(where + ": unknown head '" + head + "' (reads relu2, dense)");
+  }
   s->relu_ = activation == "relu";
+  s->hard_sigmoid_ = gate == "hard_sigmoid";
+  s->reset_after_ = reset_after;
   s->blocks_ = static_cast<int>(blocks);
   const int64_t F = kNumBlockFeatures, D = blocks * F;
   Reader r(model.module, where);
@@ -181,8 +205,9 @@ StatusOr<std::unique_ptr<FastScorer>> FastScorer::Create(const LoadedModel& mode
   }
   SED_RETURN_IF_ERROR(r.Scalar("calib_a", &s->calib_a_));
   SED_RETURN_IF_ERROR(r.Scalar("calib_b", &s->calib_b_));
-  // The exporter adds the output layer exactly when hidden2 != 2 (its forward then uses it).
-  s->has_out_ = kind != "lr" && h2 != 2;
+  // The exporter adds the output layer exactly when the head is dense or hidden2 != 2
+  // (models::HasOutputLayer); its forward then uses it.
+  s->has_out_ = kind != "lr" && (head == "dense" || h2 != 2);
   switch (s->kind_) {
     case Kind::kLogReg: {
       SED_RETURN_IF_ERROR(r.Vector("lr_w", D, &s->lr_w_));
@@ -313,14 +338,14 @@ namespace {
 // One step of a layer (models/networks.cc RecurrentLayer::forward); gx = W_ih x + b_in. At the
 // first step h = c = 0, as the module starts them. Works in place in the caller's vectors: a step
 // is a few hundred flops, so a heap allocation per step would cost as much as the arithmetic.
-void LstmStep(const RowMatrix& w_hh, int n, bool relu, bool first, const float* gx,
+void LstmStep(const RowMatrix& w_hh, int n, bool relu, bool hard, bool first, const float* gx,
               Eigen::VectorXf* gates, Eigen::VectorXf* h, Eigen::VectorXf* c) {
   *gates = Eigen::Map<const Eigen::VectorXf>(gx, 4 * n);
   if (!first) gates->noalias() += w_hh * *h;
   auto g = gates->array();
-  g.head(2 * n) = Sigmoid(g.head(2 * n));  // i, f
+  GateInto(g.head(2 * n), g.head(2 * n), hard);  // i, f
   ActInto(g.segment(2 * n, n), g.segment(2 * n, n), relu);
-  g.tail(n) = Sigmoid(g.tail(n));  // o
+  GateInto(g.tail(n), g.tail(n), hard);  // o
   if (first) {
     c->array() = g.head(n) * g.segment(2 * n, n);
   } else {
@@ -330,16 +355,28 @@ void LstmStep(const RowMatrix& w_hh, int n, bool relu, bool first, const float* 
   h->array() *= g.tail(n);
 }
 
-// gh: scratch of 3n.
-void GruStep(const RowMatrix& w_hh, const Eigen::VectorXf& b_hh, int n, bool relu, bool first,
-             const float* gx, Eigen::VectorXf* gh, Eigen::VectorXf* h) {
+// gh: scratch of 3n; rh: scratch of n (reset before W_hh only).
+void GruStep(const RowMatrix& w_hh, const Eigen::VectorXf& b_hh, int n, bool relu, bool hard,
+             bool reset_after, bool first, const float* gx, Eigen::VectorXf* gh,
+             Eigen::VectorXf* rh, Eigen::VectorXf* h) {
   const Eigen::Map<const Eigen::ArrayXf> x(gx, 3 * n);
   *gh = b_hh;
-  if (!first) gh->noalias() += w_hh * *h;
   auto a = gh->array();
-  a.head(2 * n) = Sigmoid(x.head(2 * n) + a.head(2 * n));  // r, z
-  // n-gate: act(x_n + r * (W_hn h + b_hn)), written over W_hn h + b_hn.
-  ActInto(a.tail(n), x.tail(n) + a.head(n) * a.tail(n), relu);
+  if (reset_after) {
+    if (!first) gh->noalias() += w_hh * *h;
+    GateInto(a.head(2 * n), x.head(2 * n) + a.head(2 * n), hard);  // r, z
+    // n-gate: act(x_n + r * (W_hn h + b_hn)), written over W_hn h + b_hn.
+    ActInto(a.tail(n), x.tail(n) + a.head(n) * a.tail(n), relu);
+  } else {
+    // Keras 2.2: r, z from W_h[rz] h; n-gate act(x_n + W_hn (r * h) + b_hn).
+    if (!first) gh->head(2 * n).noalias() += w_hh.topRows(2 * n) * *h;
+    GateInto(a.head(2 * n), x.head(2 * n) + a.head(2 * n), hard);  // r, z
+    if (!first) {
+      rh->array() = a.head(n) * h->array();
+      gh->tail(n).noalias() += w_hh.bottomRows(n) * *rh;
+    }
+    ActInto(a.tail(n), x.tail(n) + a.tail(n), relu);
+  }
   if (first) {
     h->array() = a.tail(n) - a.segment(n, n) * a.tail(n);
   } else {
@@ -358,22 +395,27 @@ float FastScorer::ScoreRecurrent(const float* window, int64_t first_block, FastS
   s->h2.setZero(H2);
   s->c2.setZero(H2);
   s->x2.resize(g * H2);
+  s->rh1.resize(H1);  // no-ops after the first window
+  s->rh2.resize(H2);
   // Layer 2 consumes layer 1's output step by step, so the two run interleaved and layer 1's
   // sequence is never stored.
   for (int t = 0; t < blocks_; ++t) {
     const float* gx1 = Projection(window + t * kNumBlockFeatures, first_block + t, s);
     const bool first = t == 0;
     if (lstm) {
-      LstmStep(r1_.w_hh, H1, relu_, first, gx1, &s->gates1, &s->h1, &s->c1);
+      LstmStep(r1_.w_hh, H1, relu_, hard_sigmoid_, first, gx1, &s->gates1, &s->h1, &s->c1);
     } else {
-      GruStep(r1_.w_hh, r1_.b_hh, H1, relu_, first, gx1, &s->gh1, &s->h1);
+      GruStep(r1_.w_hh, r1_.b_hh, H1, relu_, hard_sigmoid_, reset_after_, first, gx1, &s->gh1,
+              &s->rh1, &s->h1);
     }
     s->x2 = r2_.b_in;
     s->x2.noalias() += r2_.w_ih * s->h1;
     if (lstm) {
-      LstmStep(r2_.w_hh, H2, relu_, first, s->x2.data(), &s->gates2, &s->h2, &s->c2);
+      LstmStep(r2_.w_hh, H2, relu_, hard_sigmoid_, first, s->x2.data(), &s->gates2, &s->h2,
+               &s->c2);
     } else {
-      GruStep(r2_.w_hh, r2_.b_hh, H2, relu_, first, s->x2.data(), &s->gh2, &s->h2);
+      GruStep(r2_.w_hh, r2_.b_hh, H2, relu_, hard_sigmoid_, reset_after_, first, s->x2.data(),
+              &s->gh2, &s->rh2, &s->h2);
     }
   }
   if (has_out_) {

@@ -74,6 +74,8 @@ class FastScorer : public Scorer {
 
   Kind kind_ = Kind::kLogReg;
   bool relu_ = true;
+  bool hard_sigmoid_ = false;  // gates (HyperParams::recurrent_activation)
+  bool reset_after_ = true;    // GRU (HyperParams::gru_reset_after)
   int blocks_ = 0;
   Eigen::VectorXf norm_mean_, norm_std_;
   Normalizer normalizer_;  // of norm_mean_, norm_std_

@@ -34,12 +34,18 @@ nlohmann::json HyperParams::ToJson() const {
           {"hidden2", hidden2},
           {"activation", activation},
           {"dropout", dropout},
+          {"recurrent_activation", recurrent_activation},
+          {"gru_reset_after", gru_reset_after},
+          {"head", head},
+          {"dropout_at", dropout_at},
+          {"rnn_impl", rnn_impl},
           {"learning_rate", learning_rate},
           {"rmsprop_alpha", rmsprop_alpha},
           {"rmsprop_eps", rmsprop_eps},
           {"batch_size", batch_size},
           {"max_epochs", max_epochs},
           {"patience", patience},
+          {"restore_best_weights", restore_best_weights},
           {"early_stop_metric", early_stop_metric},
           {"lr_c", lr_c},
           {"lbfgs_max_iter", lbfgs_max_iter},
@@ -78,12 +84,18 @@ StatusOr<HyperParams> HyperParams::FromJson(const nlohmann::json& j) {
   SED_RETURN_IF_ERROR(Read(j, "hidden2", &hp.hidden2));
   SED_RETURN_IF_ERROR(Read(j, "activation", &hp.activation));
   SED_RETURN_IF_ERROR(Read(j, "dropout", &hp.dropout));
+  SED_RETURN_IF_ERROR(Read(j, "recurrent_activation", &hp.recurrent_activation));
+  SED_RETURN_IF_ERROR(Read(j, "gru_reset_after", &hp.gru_reset_after));
+  SED_RETURN_IF_ERROR(Read(j, "head", &hp.head));
+  SED_RETURN_IF_ERROR(Read(j, "dropout_at", &hp.dropout_at));
+  SED_RETURN_IF_ERROR(Read(j, "rnn_impl", &hp.rnn_impl));
   SED_RETURN_IF_ERROR(Read(j, "learning_rate", &hp.learning_rate));
   SED_RETURN_IF_ERROR(Read(j, "rmsprop_alpha", &hp.rmsprop_alpha));
   SED_RETURN_IF_ERROR(Read(j, "rmsprop_eps", &hp.rmsprop_eps));
   SED_RETURN_IF_ERROR(Read(j, "batch_size", &hp.batch_size));
   SED_RETURN_IF_ERROR(Read(j, "max_epochs", &hp.max_epochs));
   SED_RETURN_IF_ERROR(Read(j, "patience", &hp.patience));
+  SED_RETURN_IF_ERROR(Read(j, "restore_best_weights", &hp.restore_best_weights));
   SED_RETURN_IF_ERROR(Read(j, "early_stop_metric", &hp.early_stop_metric));
   SED_RETURN_IF_ERROR(Read(j, "lr_c", &hp.lr_c));
   SED_RETURN_IF_ERROR(Read(j, "lbfgs_max_iter", &hp.lbfgs_max_iter));
@@ -103,6 +115,13 @@ Status HyperParams::Validate() const {
   if (hidden2 < 1) return bad("hidden2", ">= 1");
   if (activation != "relu" && activation != "tanh") return bad("activation", "relu or tanh");
   if (!(dropout >= 0.0 && dropout < 1.0)) return bad("dropout", "in [0, 1)");
+  if (recurrent_activation != "sigmoid" && recurrent_activation != "hard_sigmoid") {
+    return bad("recurrent_activation", "sigmoid or hard_sigmoid");
+  }
+  if (head != "relu2" && head != "dense") return bad("head", "relu2 or dense");
+  static const std::set<std::string> kDropoutAt = {"between", "after_each", "inputs"};
+  if (!kDropoutAt.count(dropout_at)) return bad("dropout_at", "between, after_each or inputs");
+  if (rnn_impl != "libtorch" && rnn_impl != "fused") return bad("rnn_impl", "libtorch or fused");
   if (!(learning_rate > 0.0)) return bad("learning_rate", "> 0");
   if (!(rmsprop_alpha > 0.0 && rmsprop_alpha < 1.0)) return bad("rmsprop_alpha", "in (0, 1)");
   if (!(rmsprop_eps > 0.0)) return bad("rmsprop_eps", "> 0");

@@ -33,7 +33,9 @@ struct Metrics {
 Metrics Evaluate(const torch::Tensor& logits, const torch::Tensor& y) {
   Metrics m;
   m.loss = torch::nn::functional::cross_entropy(logits, y).item<double>();
-  auto pred = logits.argmax(1);
+  // The decision rule of test, predict and the daemon (p >= threshold): SED when z1 >= z0, so an
+  // exact tie counts as SED here too (argmax, Keras's rule, would call it engaged).
+  auto pred = logits.select(1, 1).ge(logits.select(1, 0)).to(torch::kInt64);
   auto hit = pred.eq(y);
   m.accuracy = hit.to(torch::kFloat64).mean().item<double>();
   double recall_sum = 0;
@@ -202,17 +204,20 @@ nlohmann::json FitNetwork(SedNet& net, const HyperParams& hp, const Dataset& tra
     if (progress) progress(r);
     if (!r.improved && wait >= hp.patience) break;
   }
-  {
+  const int stopped = std::min(epoch, max_epochs);
+  if (hp.restore_best_weights) {
     torch::NoGradGuard no_grad;
     for (size_t k = 0; k < params.size(); ++k) params[k].copy_(best[k]);
   }
   net.eval();
+  // Keras's EarlyStopping keeps the weights of the epoch it stopped at unless told to restore.
   return {{"epochs", epochs},
           {"best_epoch", best_epoch},
-          {"stopped_epoch", std::min(epoch, max_epochs)},
+          {"stopped_epoch", stopped},
+          {"kept_epoch", hp.restore_best_weights ? best_epoch : stopped},
           {"early_stop_metric", hp.early_stop_metric},
           {"best_metric", hp.early_stop_metric == "loss" ? -best_score : best_score},
-          {"restored_best_weights", true}};
+          {"restored_best_weights", hp.restore_best_weights}};
 }
 
 }  // namespace

@@ -9,13 +9,17 @@
 //   gru/lstm: l1_w_ih [G*H1, 96], l1_w_hh [G*H1, H1], l1_b_ih, l1_b_hh, and l2_* with H2 over the
 //         layer-1 sequence; G = 3 (gate rows r, z, n as torch.nn.GRU) or 4 (i, f, g, o as
 //         torch.nn.LSTM); logits = layer-2 output at the last step.
-//   If H2 != 2, an output layer out_w [2, H2], out_b [2] (no activation) maps to the logits.
+//   With head "dense", or if H2 != 2, an output layer out_w [2, H2], out_b [2] (no activation)
+//   maps layer 2's output to the logits; otherwise layer 2's ReLU outputs are the logits.
 // The recurrent cells are written here because LibTorch's have no ReLU: `act` (relu | tanh) is the
-// candidate and output nonlinearity, the gates stay sigmoid:
-//   GRU:  r = s(Wx_r + bi_r + Wh_r h + bh_r), z = s(...), n = act(Wx_n + bi_n + r * (Wh_n h +
-//   bh_n)),
-//         h' = (1 - z) * n + z * h                  (torch.nn.GRU; Keras reset_after=True)
+// candidate and output nonlinearity, `s` the gate (sigmoid, or Keras 2.2's hard_sigmoid
+// clip(0.2 x + 0.5, 0, 1)):
+//   GRU:  r = s(Wx_r + bi_r + Wh_r h + bh_r), z = s(...),
+//         n = act(Wx_n + bi_n + r * (Wh_n h + bh_n))   reset_after (torch.nn.GRU)
+//         n = act(Wx_n + bi_n + Wh_n (r * h) + bh_n)   !reset_after (Keras 2.2's default)
+//         h' = (1 - z) * n + z * h
 //   LSTM: i, f, o = s(.), g = act(.), c' = f * c + i * g, h' = o * act(c')
+// Dropout (HyperParams::dropout_at) changes training only; the exported function has none.
 // Thread-safety: a module is not safe for concurrent forward calls that change its mode.
 
 #include <torch/torch.h>
@@ -33,18 +37,30 @@ class SedNet : public torch::nn::Module {
   virtual torch::Tensor forward(const torch::Tensor& x) = 0;
 };
 
-// One recurrent layer (GRU or LSTM cell) with selectable activation. The input projection of all
-// steps is one matmul; each step then costs one h @ W_hh^T.
+// What a recurrent cell computes (the formulas above).
+struct CellOptions {
+  bool lstm = true;            // else GRU
+  bool relu = true;            // act: relu, else tanh
+  bool hard_sigmoid = false;   // gates: hard_sigmoid, else sigmoid
+  bool reset_after = true;     // GRU only
+};
+CellOptions CellOptionsOf(bool lstm, const HyperParams& hp);
+
+// Keras 2.2's hard_sigmoid or the logistic sigmoid.
+torch::Tensor Gate(const torch::Tensor& x, bool hard_sigmoid);
+
+// One recurrent layer (GRU or LSTM cell). The input projection of all steps is one matmul; each
+// step then costs one h @ W_hh^T.
 class RecurrentLayer : public torch::nn::Module {
  public:
-  RecurrentLayer(bool lstm, int64_t input_size, int64_t hidden, bool relu);
+  RecurrentLayer(const CellOptions& cell, int64_t input_size, int64_t hidden);
   // x [N, T, in] -> [N, T, H] when `sequence`, else the last step [N, H].
   torch::Tensor forward(const torch::Tensor& x, bool sequence);
 
   torch::Tensor w_ih, w_hh, b_ih, b_hh;
 
  private:
-  bool lstm_, relu_;
+  CellOptions cell_;
   int64_t hidden_;
 };
 

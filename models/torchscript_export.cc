@@ -49,6 +49,12 @@ def logits(self, x):
     return OUT
 )JIT";
 
+// The gates' nonlinearity; GATE is torch.sigmoid(x) or Keras 2.2's hard_sigmoid.
+constexpr char kGate[] = R"JIT(
+def gate(self, x):
+    return GATE
+)JIT";
+
 constexpr char kLstmLayer[] = R"JIT(
 def layer(self, x, w_ih, w_hh, b_ih, b_hh, hs: int, sequence: bool):
     n = x.size(0)
@@ -60,11 +66,11 @@ def layer(self, x, w_ih, w_hh, b_ih, b_hh, hs: int, sequence: bool):
     outs: List[torch.Tensor] = []
     for t in range(steps):
         gates = torch.addmm(xp.select(1, t), h, whh_t)
-        if_ = torch.sigmoid(gates.narrow(1, 0, 2 * hs))
+        if_ = self.gate(gates.narrow(1, 0, 2 * hs))
         i = if_.narrow(1, 0, hs)
         f = if_.narrow(1, hs, hs)
         g = ACT(gates.narrow(1, 2 * hs, hs))
-        o = torch.sigmoid(gates.narrow(1, 3 * hs, hs))
+        o = self.gate(gates.narrow(1, 3 * hs, hs))
         c = f * c + i * g
         h = o * ACT(c)
         if sequence:
@@ -84,11 +90,7 @@ def layer(self, x, w_ih, w_hh, b_ih, b_hh, hs: int, sequence: bool):
     outs: List[torch.Tensor] = []
     for t in range(steps):
         gx = xp.select(1, t)
-        gh = torch.addmm(b_hh, h, whh_t)
-        rz = torch.sigmoid(gx.narrow(1, 0, 2 * hs) + gh.narrow(1, 0, 2 * hs))
-        r = rz.narrow(1, 0, hs)
-        z = rz.narrow(1, hs, hs)
-        cand = ACT(gx.narrow(1, 2 * hs, hs) + r * gh.narrow(1, 2 * hs, hs))
+        CANDIDATE
         h = cand + z * (h - cand)
         if sequence:
             outs.append(h)
@@ -96,6 +98,19 @@ def layer(self, x, w_ih, w_hh, b_ih, b_hh, hs: int, sequence: bool):
         return torch.stack(outs, 1)
     return h
 )JIT";
+
+// The GRU step's r, z and candidate: reset after W_hh (torch.nn.GRU) or before it (Keras 2.2).
+constexpr char kGruResetAfter[] = R"JIT(gh = torch.addmm(b_hh, h, whh_t)
+        rz = self.gate(gx.narrow(1, 0, 2 * hs) + gh.narrow(1, 0, 2 * hs))
+        r = rz.narrow(1, 0, hs)
+        z = rz.narrow(1, hs, hs)
+        cand = ACT(gx.narrow(1, 2 * hs, hs) + r * gh.narrow(1, 2 * hs, hs)))JIT";
+constexpr char kGruResetBefore[] = R"JIT(gh = torch.addmm(b_hh.narrow(0, 0, 2 * hs), h, w_hh.narrow(0, 0, 2 * hs).t())
+        rz = self.gate(gx.narrow(1, 0, 2 * hs) + gh)
+        r = rz.narrow(1, 0, hs)
+        z = rz.narrow(1, hs, hs)
+        hn = torch.addmm(b_hh.narrow(0, 2 * hs, hs), r * h, w_hh.narrow(0, 2 * hs, hs).t())
+        cand = ACT(gx.narrow(1, 2 * hs, hs) + hn))JIT";
 
 }  // namespace
 
@@ -137,13 +152,18 @@ std::string TorchScriptSource(const TrainedModel& model) {
       src += kDnn;
       break;
     case ModelKind::kGru:
-      src += std::string(kRecurrent) + kGruLayer;
+      src += std::string(kRecurrent) + kGate +
+             Replace(kGruLayer, "CANDIDATE", hp.gru_reset_after ? kGruResetAfter : kGruResetBefore);
       break;
     case ModelKind::kLstm:
-      src += std::string(kRecurrent) + kLstmLayer;
+      src += std::string(kRecurrent) + kGate + kLstmLayer;
       break;
   }
-  src = Replace(src, "OUT", hp.hidden2 == 2 ? "h" : "torch.addmm(self.out_b, h, self.out_w.t())");
+  src = Replace(src, "GATE",
+                hp.recurrent_activation == "hard_sigmoid" ? "torch.clamp(0.2 * x + 0.5, 0.0, 1.0)"
+                                                          : "torch.sigmoid(x)");
+  src = Replace(src, "OUT",
+                HasOutputLayer(hp) ? "torch.addmm(self.out_b, h, self.out_w.t())" : "h");
   src = Replace(src, "ACT", hp.activation == "relu" ? "torch.relu" : "torch.tanh");
   src = Replace(src, "WB", std::to_string(model.window_blocks()));
   src = Replace(src, "H1", std::to_string(hp.hidden1));

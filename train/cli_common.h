@@ -2,6 +2,7 @@
 // Flags shared by the train_sed subcommands that read a corpus. Only cli_*.cc include this.
 
 #include <CLI/CLI.hpp>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -43,69 +44,136 @@ inline StatusOr<std::vector<InteractionData>> LoadCorpusWithProgress(const Corpu
 }  // namespace sed::cli
 
 #include "models/hyper_params.h"
+#include "train/protocol.h"
 
 namespace sed::cli {
 
-// The model and every hyper-parameter as flags (defaults: the paper's).
+// The model and every training setting as flags. `--protocol` picks the preset every unset flag
+// takes its value from (train/protocol.h); a flag given on the command line always wins.
 struct ModelFlags {
   std::string kind = "lstm";
+  std::string protocol = "sedmon";
   models::HyperParams hp;
+  double validation_fraction = 0.1;
+  std::string calibration = "platt";
   uint64_t seed = 1;
+  // One per preset-able flag: copies the preset's value when the flag was not given.
+  std::vector<std::function<void(const Protocol&)>> from_preset;
 };
 
+namespace internal {
+
+template <typename T>
+CLI::Option* PresetOption(CLI::App* cmd, ModelFlags* m, const char* name,
+                          T models::HyperParams::*field, const std::string& help) {
+  CLI::Option* opt = cmd->add_option(name, m->hp.*field, help)->group("Model");
+  m->from_preset.push_back([opt, m, field](const Protocol& p) {
+    if (opt->count() == 0) m->hp.*field = p.hp.*field;
+  });
+  return opt;
+}
+
+inline CLI::Option* PresetFlag(CLI::App* cmd, ModelFlags* m, const char* name,
+                               bool models::HyperParams::*field, const std::string& help) {
+  CLI::Option* opt = cmd->add_flag(name, m->hp.*field, help)->group("Model");
+  m->from_preset.push_back([opt, m, field](const Protocol& p) {
+    if (opt->count() == 0) m->hp.*field = p.hp.*field;
+  });
+  return opt;
+}
+
+}  // namespace internal
+
 inline void AddModelFlags(CLI::App* cmd, ModelFlags* m, bool with_kind = true) {
+  using internal::PresetFlag;
+  using internal::PresetOption;
   if (with_kind) {
     cmd->add_option("--model", m->kind, "Model: lr, dnn, gru, lstm")
         ->check(CLI::IsMember({"lr", "dnn", "gru", "lstm"}))
         ->capture_default_str();
   }
-  auto& hp = m->hp;
+  cmd->add_option("--protocol", m->protocol,
+                  "Preset of every training setting below that is not given: paper (the paper's "
+                  "text read literally, docs/models.md) or sedmon (our defaults)")
+      ->check(CLI::IsMember(ProtocolNames()))
+      ->capture_default_str();
   cmd->add_option("--seed", m->seed, "Seed of folds, splits, draws and training")
       ->capture_default_str();
-  cmd->add_option("--hidden1", hp.hidden1, "Units of layer 1")
-      ->capture_default_str()
-      ->group("Model");
-  cmd->add_option("--hidden2", hp.hidden2, "Units of layer 2")
-      ->capture_default_str()
-      ->group("Model");
-  cmd->add_option("--activation", hp.activation, "relu (the paper) or tanh")
-      ->check(CLI::IsMember({"relu", "tanh"}))
-      ->capture_default_str()
-      ->group("Model");
-  cmd->add_option("--dropout", hp.dropout, "Dropout between the layers")
-      ->capture_default_str()
-      ->group("Model");
-  cmd->add_option("--learning-rate", hp.learning_rate, "RMSprop learning rate")
-      ->capture_default_str()
-      ->group("Model");
-  cmd->add_option("--rmsprop-alpha", hp.rmsprop_alpha, "RMSprop decay (Keras rho)")
-      ->capture_default_str()
-      ->group("Model");
-  cmd->add_option("--batch-size", hp.batch_size, "Mini-batch size")
-      ->capture_default_str()
-      ->group("Model");
-  cmd->add_option("--max-epochs", hp.max_epochs, "Maximum epochs")
-      ->capture_default_str()
-      ->group("Model");
-  cmd->add_option("--patience", hp.patience, "Early stopping: epochs without improvement")
-      ->capture_default_str()
-      ->group("Model");
-  cmd->add_option("--early-stop-metric", hp.early_stop_metric,
-                  "accuracy (the paper), balanced_accuracy or loss")
-      ->check(CLI::IsMember({"accuracy", "balanced_accuracy", "loss"}))
-      ->capture_default_str()
-      ->group("Model");
-  cmd->add_option("--lr-c", hp.lr_c, "Logistic regression: inverse L2 strength C")
-      ->capture_default_str()
-      ->group("Model");
-  cmd->add_option("--lbfgs-max-iter", hp.lbfgs_max_iter, "Logistic regression: L-BFGS iterations")
-      ->capture_default_str()
-      ->group("Model");
-  cmd->add_flag("!--no-class-weights", hp.class_weights, "Do not weight classes by their frequency")
-      ->group("Model");
-  cmd->add_option("--train-threads", hp.threads, "LibTorch threads for training")
-      ->capture_default_str()
-      ->group("Model");
+  const std::string d = " [preset]";  // the value comes from --protocol unless given
+  PresetOption(cmd, m, "--hidden1", &models::HyperParams::hidden1, "Units of layer 1" + d);
+  PresetOption(cmd, m, "--hidden2", &models::HyperParams::hidden2, "Units of layer 2" + d);
+  PresetOption(cmd, m, "--activation", &models::HyperParams::activation,
+               "Hidden activation: relu (the paper) or tanh" + d)
+      ->check(CLI::IsMember({"relu", "tanh"}));
+  PresetOption(cmd, m, "--recurrent-activation", &models::HyperParams::recurrent_activation,
+               "GRU/LSTM gates: sigmoid (sedmon) or hard_sigmoid (Keras 2.2, paper)" + d)
+      ->check(CLI::IsMember({"sigmoid", "hard_sigmoid"}));
+  PresetOption(cmd, m, "--gru-reset-after", &models::HyperParams::gru_reset_after,
+               "GRU reset gate after W_hh (true: torch, sedmon) or before (false: Keras 2.2, "
+               "paper)" + d);
+  PresetOption(cmd, m, "--head", &models::HyperParams::head,
+               "Output: relu2 (softmax over layer 2's ReLUs, sedmon) or dense (a Dense(2) "
+               "softmax layer after it, paper)" + d)
+      ->check(CLI::IsMember({"relu2", "dense"}));
+  PresetOption(cmd, m, "--dropout", &models::HyperParams::dropout, "Dropout probability" + d);
+  PresetOption(cmd, m, "--dropout-at", &models::HyperParams::dropout_at,
+               "Dropout placement: between (layers 1 and 2), after_each, inputs" + d)
+      ->check(CLI::IsMember({"between", "after_each", "inputs"}));
+  PresetOption(cmd, m, "--rnn-impl", &models::HyperParams::rnn_impl,
+               "GRU/LSTM training implementation: libtorch or fused" + d)
+      ->check(CLI::IsMember({"libtorch", "fused"}));
+  PresetOption(cmd, m, "--learning-rate", &models::HyperParams::learning_rate,
+               "RMSprop learning rate" + d);
+  PresetOption(cmd, m, "--rmsprop-alpha", &models::HyperParams::rmsprop_alpha,
+               "RMSprop decay (Keras rho)" + d);
+  PresetOption(cmd, m, "--batch-size", &models::HyperParams::batch_size, "Mini-batch size" + d);
+  PresetOption(cmd, m, "--max-epochs", &models::HyperParams::max_epochs, "Maximum epochs" + d);
+  PresetOption(cmd, m, "--patience", &models::HyperParams::patience,
+               "Early stopping: epochs without improvement (0: stop at the first)" + d);
+  PresetOption(cmd, m, "--restore-best-weights", &models::HyperParams::restore_best_weights,
+               "Early stopping: keep the best epoch's weights (true) or the last epoch's "
+               "(false, Keras's default)" + d);
+  PresetOption(cmd, m, "--early-stop-metric", &models::HyperParams::early_stop_metric,
+               "accuracy (the paper), balanced_accuracy or loss" + d)
+      ->check(CLI::IsMember({"accuracy", "balanced_accuracy", "loss"}));
+  PresetOption(cmd, m, "--lr-c", &models::HyperParams::lr_c,
+               "Logistic regression: inverse L2 strength C" + d);
+  PresetOption(cmd, m, "--lbfgs-max-iter", &models::HyperParams::lbfgs_max_iter,
+               "Logistic regression: L-BFGS iterations" + d);
+  internal::PresetFlag(cmd, m, "!--no-class-weights", &models::HyperParams::class_weights,
+                       "Do not weight classes by their frequency");
+  PresetOption(cmd, m, "--train-threads", &models::HyperParams::threads,
+               "LibTorch threads for training" + d);
+  CLI::Option* vf =
+      cmd->add_option("--validation-fraction", m->validation_fraction,
+                      "Share of the training interactions held out for early stopping" + d)
+          ->group("Model");
+  CLI::Option* cal = cmd->add_option("--calibration", m->calibration,
+                                     "p(SED) calibration on the validation split: platt, "
+                                     "temperature or none" + d)
+                         ->check(CLI::IsMember({"platt", "temperature", "none"}));
+  m->from_preset.push_back([vf, cal, m](const Protocol& p) {
+    if (vf->count() == 0) m->validation_fraction = p.validation_fraction;
+    if (cal->count() == 0) m->calibration = p.calibration;
+  });
+}
+
+// After parsing: every flag not given takes the preset's value. Returns the resolved protocol
+// (its name and every setting as used), which reports and model files record.
+inline StatusOr<Protocol> ResolveModelFlags(ModelFlags* m) {
+  StatusOr<Protocol> preset = ProtocolPreset(m->protocol);
+  if (!preset.ok()) return preset.status();
+  for (const auto& apply : m->from_preset) apply(*preset);
+  SED_RETURN_IF_ERROR(m->hp.Validate());
+  if (!(m->validation_fraction > 0.0 && m->validation_fraction < 1.0)) {
+    return Status::InvalidArgument("--validation-fraction: expected a value in (0, 1), got " +
+                                   std::to_string(m->validation_fraction));
+  }
+  Protocol resolved = *preset;
+  resolved.hp = m->hp;
+  resolved.validation_fraction = m->validation_fraction;
+  resolved.calibration = m->calibration;
+  return resolved;
 }
 
 }  // namespace sed::cli

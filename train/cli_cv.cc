@@ -17,7 +17,6 @@ struct CvFlags {
   ModelFlags model;
   double tau = 5, eta = 2;
   int folds = 3, draws = 10;
-  std::string calibration = "platt";
   std::string json, predictions, plots, export_folds;
 };
 
@@ -50,9 +49,6 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--folds", f->folds, "Folds")->capture_default_str();
   cmd->add_option("--draws", f->draws, "Balanced test sets drawn per fold")->capture_default_str();
-  cmd->add_option("--calibration", f->calibration, "p(SED) calibration on the validation split")
-      ->check(CLI::IsMember({"platt", "temperature", "none"}))
-      ->capture_default_str();
   cmd->add_option("--json", f->json, "Write the report as JSON");
   cmd->add_option("--predictions", f->predictions, "Write every test window's p(SED) as CSV");
   cmd->add_option("--plots", f->plots, "Folder for PNG pictures (ROC, reliability diagram)");
@@ -61,9 +57,13 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
       "Also write each fold's model as DIR/fold<k>.pt: the very module its test windows "
       "were scored with (train_sed predict / sed_daemon take it)");
   cmd->callback([f] {
+    auto protocol = ResolveModelFlags(&f->model);
+    ExitOnError(protocol.status());
     auto corpus = LoadCorpusWithProgress(f->corpus);
     ExitOnError(corpus.status());
     CvOptions o;
+    o.protocol = protocol->name;
+    o.validation_fraction = protocol->validation_fraction;
     auto kind = models::ParseModelKind(f->model.kind);
     ExitOnError(kind.status());
     o.kind = *kind;
@@ -71,7 +71,7 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
     o.seed = f->model.seed;
     o.folds = f->folds;
     o.balanced_draws = f->draws;
-    o.calibration = f->calibration;
+    o.calibration = protocol->calibration;
     auto input = CorpusInputMapping(f->corpus.options);
     ExitOnError(input.status());
     o.input = *input;

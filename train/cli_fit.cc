@@ -15,7 +15,7 @@ struct FitFlags {
   CorpusFlags corpus;
   ModelFlags model;
   double tau = 5, eta = 2;
-  std::string out, calibration = "platt";
+  std::string out;
 };
 
 struct PredictFlags {
@@ -31,21 +31,22 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
   AddModelFlags(fit, &f->model);
   fit->add_option("--tau", f->tau, "Observation window, seconds")->capture_default_str();
   fit->add_option("--eta", f->eta, "Buffer, seconds")->capture_default_str();
-  fit->add_option("--calibration", f->calibration, "platt, temperature or none")
-      ->check(CLI::IsMember({"platt", "temperature", "none"}))
-      ->capture_default_str();
   fit->add_option("--out", f->out, "Model file to write (atomically), e.g. models/lstm.pt")
       ->required();
   fit->callback([f] {
+    auto protocol = ResolveModelFlags(&f->model);
+    ExitOnError(protocol.status());
     auto corpus = LoadCorpusWithProgress(f->corpus);
     ExitOnError(corpus.status());
     FitOptions o;
+    o.protocol = protocol->name;
+    o.validation_fraction = protocol->validation_fraction;
     auto kind = models::ParseModelKind(f->model.kind);
     ExitOnError(kind.status());
     o.kind = *kind;
     o.hp = f->model.hp;
     o.seed = f->model.seed;
-    o.calibration = f->calibration;
+    o.calibration = protocol->calibration;
     auto input = CorpusInputMapping(f->corpus.options);
     ExitOnError(input.status());
     o.input = *input;

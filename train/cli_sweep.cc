@@ -17,7 +17,6 @@ struct SweepFlags {
   std::string models = "lstm", taus = "0-6", etas = "0-5", state = "sweep", json, plots, only;
   bool merge = false;
   int folds = 3, draws = 10;
-  std::string calibration = "platt";
 };
 
 std::vector<std::string> SplitModels(const std::string& s) {
@@ -47,8 +46,6 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--folds", f->folds, "Folds")->capture_default_str();
   cmd->add_option("--draws", f->draws, "Balanced test sets per fold")->capture_default_str();
-  cmd->add_option("--calibration", f->calibration, "platt, temperature or none")
-      ->capture_default_str();
   cmd->add_option("--state", f->state, "Folder of per-cell result files (resume, --only, --merge)")
       ->capture_default_str();
   cmd->add_option("--only", f->only, "Run a single cell TAU,ETA (for job arrays) and exit");
@@ -56,6 +53,8 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
   cmd->add_option("--json", f->json, "Write the tables as JSON");
   cmd->add_option("--plots", f->plots, "Folder for heat maps, metrics across eta, ROC curves");
   cmd->callback([f] {
+    auto protocol = ResolveModelFlags(&f->model);
+    ExitOnError(protocol.status());
     std::vector<std::string> models = SplitModels(f->models);
     for (const std::string& m : models) ExitOnError(models::ParseModelKind(m).status());
     auto taus = ParseRange(f->taus, "--tau");
@@ -85,12 +84,14 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
           for (double eta : *etas) {
             if (eta > tau + 1e-9) continue;
             CvOptions o;
+            o.protocol = protocol->name;
+            o.validation_fraction = protocol->validation_fraction;
             o.kind = *models::ParseModelKind(m);
             o.hp = f->model.hp;
             o.seed = f->model.seed;
             o.folds = f->folds;
             o.balanced_draws = f->draws;
-            o.calibration = f->calibration;
+            o.calibration = protocol->calibration;
             auto spec = MakeWindowSpec(tau, eta);
             ExitOnError(spec.status());
             o.spec = *spec;

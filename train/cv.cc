@@ -218,6 +218,9 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     if (!options.export_folds_dir.empty()) {
       nlohmann::json meta =
           ModelMetadata(options.kind, options.spec, options.input, options.calibration, so.hp.seed);
+      meta["protocol"] = {{"name", options.protocol},
+                          {"validation_fraction", options.validation_fraction},
+                          {"calibration", options.calibration}};
       meta["fold"] = f + 1;
       meta["test_interactions"] = fr.test_ids;
       const std::string path = options.export_folds_dir + "/fold" + std::to_string(f + 1) + ".pt";
@@ -229,8 +232,16 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     auto module = models::BuildTorchScript(*model, models::ToTorch(fr.stats));
     if (!module.ok()) return module.status().WithContext(where);
     LoadedModel exported{*module, nlohmann::json::object()};
-    auto p_test = RunTorchScript(exported, GatherWindows(corpus, w_test, options.spec));
+    const torch::Tensor raw_test = GatherWindows(corpus, w_test, options.spec);
+    auto p_test = RunTorchScript(exported, raw_test);
     if (!p_test.ok()) return p_test.status().WithContext(where);
+    {
+      // Exact ties of the two logits (both ReLU outputs 0 with the relu2 head): how often the
+      // tie rule decides (docs/models.md, "Ties").
+      const torch::Tensor z = model->Logits(Normalize(fr.stats, raw_test));
+      fr.test_ties = z.select(1, 1).eq(z.select(1, 0)).sum().item<int64_t>();
+      result.test_ties += fr.test_ties;
+    }
     const std::vector<float> p = ToFloats(*p_test);
     const std::vector<int8_t> y = LabelsOf(w_test);
     const BalancedResult bal = BalancedEvaluation(p, y, fr.threshold, options.balanced_draws,
@@ -274,6 +285,7 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
                      {"ece", f.ece},
                      {"calibration", {{"a", f.calib_a}, {"b", f.calib_b}}},
                      {"threshold", f.threshold},
+                     {"test_ties", f.test_ties},
                      {"validation_auc", NanToZero(f.validation_auc)},
                      {"confusion", ConfusionJson(f.confusion)},
                      {"train_windows", f.train_windows},
@@ -299,6 +311,8 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
           {"eta", r.options.spec.eta},
           {"folds_count", r.options.folds},
           {"seed", r.options.seed},
+          {"protocol", r.options.protocol},
+          {"validation_fraction", r.options.validation_fraction},
           {"calibration", r.options.calibration},
           {"balanced_draws", r.options.balanced_draws},
           {"hyper_parameters", r.options.hp.ToJson()},
@@ -306,6 +320,8 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
           {"f1", {{"mean", r.f1_mean}, {"sd", r.f1_sd}}},
           {"auc", {{"mean", r.auc_mean}, {"sd", r.auc_sd}}},
           {"ece", r.ece},
+          {"test_ties", r.test_ties},
+          {"tie_rule", "SED when the two logits are equal (p >= threshold), at validation and test"},
           {"reliability", bins},
           {"confusion", ConfusionJson(r.confusion)},
           {"folds", folds}};
@@ -334,6 +350,10 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
         << f.f1 << "  " << f.auc << "  " << f.ece << "  " << std::setprecision(3) << f.threshold
         << std::setprecision(4) << "\n";
   }
+  int64_t test_windows = 0;
+  for (const FoldResult& f : r.folds) test_windows += f.test_windows;
+  out << "protocol " << r.options.protocol << "; test windows whose two logits tie (decided SED): "
+      << r.test_ties << " of " << test_windows << "\n";
   out << "mean  accuracy " << r.accuracy_mean << " +- " << r.accuracy_sd << "   f1 " << r.f1_mean
       << " +- " << r.f1_sd << "   auc " << r.auc_mean << " +- " << r.auc_sd << "   ece " << r.ece
       << "\n";

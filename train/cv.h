@@ -23,6 +23,7 @@
 namespace sed {
 
 struct CvOptions {
+  std::string protocol = "sedmon";  // the preset the settings were resolved from (train/protocol.h)
   models::ModelKind kind = models::ModelKind::kLstm;
   models::HyperParams hp;
   WindowSpec spec;
@@ -56,6 +57,7 @@ struct FoldResult {
   double accuracy = 0, f1 = 0, auc = 0, ece = 0, seconds = 0;
   double calib_a = 1, calib_b = 0, threshold = 0.5;
   double validation_auc = 0;  // of the uncalibrated scores, on the validation split
+  int64_t test_ties = 0;      // test windows whose two logits are equal (decided SED)
   Confusion confusion;        // balanced, mean over draws
   Normalizer stats;           // fitted on the training interactions
   nlohmann::json history;
@@ -66,6 +68,7 @@ struct CvResult {
   std::vector<FoldResult> folds;
   double accuracy_mean = 0, accuracy_sd = 0, f1_mean = 0, f1_sd = 0, auc_mean = 0, auc_sd = 0;
   double ece = 0;       // over all test predictions
+  int64_t test_ties = 0;  // summed over folds
   Confusion confusion;  // summed over folds
   std::vector<PredictionRow> predictions;
   Reliability reliability;

@@ -114,6 +114,10 @@ Status ExportFitted(const FitResult& fit, const FitOptions& options,
   nlohmann::json meta =
       ModelMetadata(options.kind, options.spec, options.input, options.calibration, options.seed);
   meta.update(nlohmann::json{
+      {"protocol",
+       {{"name", options.protocol},
+        {"validation_fraction", options.validation_fraction},
+        {"calibration", options.calibration}}},
       {"training_metrics", fit.Metrics()},
       {"normalisation", {{"fitted_on_blocks", fit.stats.blocks()}}},
       {"corpus",

@@ -26,6 +26,7 @@ struct FitOptions {
   models::HyperParams hp;
   WindowSpec spec;
   uint64_t seed = 1;
+  std::string protocol = "sedmon";  // the preset the settings were resolved from
   double validation_fraction = 0.1;
   std::string calibration = "platt";
   // The corpus's columns and transforms (CorpusInputMapping), recorded in the model for the daemon.

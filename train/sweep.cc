@@ -88,6 +88,8 @@ nlohmann::json CellSettings(const CvOptions& o, const std::string& fingerprint) 
           {"folds", o.folds},
           {"seed", o.seed},
           {"draws", o.balanced_draws},
+          {"protocol", o.protocol},
+          {"validation_fraction", o.validation_fraction},
           {"calibration", o.calibration},
           {"hyper_parameters", o.hp.ToJson()},
           {"corpus_fingerprint", fingerprint}};

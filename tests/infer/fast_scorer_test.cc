@@ -29,9 +29,13 @@ struct Case {
   const char* activation;
   double tau;
   int hidden2 = 2;
+  // The paper's open choices (models/hyper_params.h).
+  bool hard_sigmoid = false, reset_after = true, dense_head = false;
   std::string Name() const {
     return std::string(models::ModelKindName(kind)) + "-" + activation + "-tau" +
-           std::to_string(static_cast<int>(tau)) + "-h" + std::to_string(hidden2);
+           std::to_string(static_cast<int>(tau)) + "-h" + std::to_string(hidden2) +
+           (hard_sigmoid ? "-hard" : "") + (reset_after ? "" : "-resetbefore") +
+           (dense_head ? "-dense" : "");
   }
 };
 
@@ -56,6 +60,9 @@ class FastScorerTest : public ::testing::Test {
     hp.hidden1 = 16;
     hp.hidden2 = c.hidden2;
     hp.activation = c.activation;
+    hp.recurrent_activation = c.hard_sigmoid ? "hard_sigmoid" : "sigmoid";
+    hp.gru_reset_after = c.reset_after;
+    hp.head = c.dense_head ? "dense" : "relu2";
     hp.max_epochs = 1;
     hp.batch_size = 16;
     hp.threads = 1;
@@ -108,6 +115,12 @@ std::vector<Case> AllCases() {
   cases.push_back({ModelKind::kDnn, "tanh", 1.0, 3});
   cases.push_back({ModelKind::kGru, "relu", 1.0, 3});
   cases.push_back({ModelKind::kLstm, "tanh", 1.0, 3});
+  // Keras 2.2's readings: hard_sigmoid gates, GRU reset before W_hh, a Dense(2) head.
+  cases.push_back({ModelKind::kLstm, "relu", 5.0, 2, /*hard_sigmoid=*/true});
+  cases.push_back({ModelKind::kGru, "relu", 5.0, 2, true, /*reset_after=*/false});
+  cases.push_back({ModelKind::kGru, "tanh", 1.0, 2, false, false});
+  cases.push_back({ModelKind::kDnn, "relu", 1.0, 2, false, true, /*dense_head=*/true});
+  cases.push_back({ModelKind::kLstm, "relu", 1.0, 2, true, true, true});
   return cases;
 }
 

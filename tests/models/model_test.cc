@@ -135,6 +135,34 @@ TEST(Training, EarlyStoppingRestoresTheBestWeights) {
   for (const auto& r : reports) EXPECT_LE(r.val_accuracy, reports[best - 1].val_accuracy);
 }
 
+// Keras's EarlyStopping(monitor='val_acc') with patience 0 and no restoring (`--protocol paper`):
+// training stops at the first epoch that does not improve on the previous one and keeps its
+// weights.
+TEST(Training, KerasEarlyStoppingStopsAtTheFirstDecreaseAndKeepsThatEpoch) {
+  auto train = RisingPattern(400, 3, 4, 5), val = RisingPattern(200, 3, 4, 6);
+  HyperParams hp;
+  hp.learning_rate = 3e-2;
+  hp.max_epochs = 40;
+  hp.patience = 0;
+  hp.restore_best_weights = false;
+  std::vector<EpochReport> reports;
+  auto m =
+      Train(ModelKind::kDnn, hp, train, val, [&](const EpochReport& r) { reports.push_back(r); });
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  const auto& h = m->history();
+  const int stopped = h["stopped_epoch"];
+  ASSERT_EQ(static_cast<int>(reports.size()), stopped);
+  ASSERT_LT(stopped, hp.max_epochs) << "the noisy schedule must stop early for this test to see it";
+  EXPECT_FALSE(h["restored_best_weights"].get<bool>());
+  EXPECT_EQ(h["kept_epoch"].get<int>(), stopped);
+  for (int e = 1; e < stopped - 1; ++e) {
+    EXPECT_GT(reports[e].val_accuracy, reports[e - 1].val_accuracy) << "epoch " << e + 1;
+  }
+  EXPECT_LE(reports[stopped - 1].val_accuracy, reports[stopped - 2].val_accuracy);
+  // The kept weights are the stopped epoch's, not the best one's.
+  EXPECT_DOUBLE_EQ(Accuracy(*m, val), reports[stopped - 1].val_accuracy);
+}
+
 TEST(Training, SameSeedSameWeightsOtherSeedOtherWeights) {
   auto train = RisingPattern(300, 3, 4, 7), val = RisingPattern(100, 3, 4, 8);
   HyperParams hp;
