@@ -411,8 +411,7 @@ float FastScorer::ScoreRecurrent(const float* window, int64_t first_block, FastS
     s->x2 = r2_.b_in;
     s->x2.noalias() += r2_.w_ih * s->h1;
     if (lstm) {
-      LstmStep(r2_.w_hh, H2, relu_, hard_sigmoid_, first, s->x2.data(), &s->gates2, &s->h2,
-               &s->c2);
+      LstmStep(r2_.w_hh, H2, relu_, hard_sigmoid_, first, s->x2.data(), &s->gates2, &s->h2, &s->c2);
     } else {
       GruStep(r2_.w_hh, r2_.b_hh, H2, relu_, hard_sigmoid_, reset_after_, first, s->x2.data(),
               &s->gh2, &s->rh2, &s->h2);

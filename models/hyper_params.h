@@ -39,9 +39,9 @@ struct HyperParams {
   std::string dropout_at = "between";  // "between" layers 1 and 2 | "after_each" hidden layer |
                                        // "inputs" of each layer (Keras `dropout=`)
   std::string rnn_impl = "libtorch";   // GRU/LSTM training: "libtorch" ops or the "fused" layer
-  double learning_rate = 1e-3;      // RMSprop
-  double rmsprop_alpha = 0.9;       // Keras rho
-  double rmsprop_eps = 1e-7;        // Keras epsilon
+  double learning_rate = 1e-3;         // RMSprop
+  double rmsprop_alpha = 0.9;          // Keras rho
+  double rmsprop_eps = 1e-7;           // Keras epsilon
   int batch_size = 32;
   int max_epochs = 100;
   int patience = 10;                           // epochs without improvement before stopping

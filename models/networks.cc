@@ -162,7 +162,8 @@ torch::Tensor RecurrentLayer::forward(const torch::Tensor& x, bool sequence) {
   auto whh_t = w_hh.t();
   // GRU with the reset gate before W_hh (Keras reset_after=False): the r, z rows and the n rows of
   // W_hh are applied separately, the n rows to r * h.
-  auto whh_rz_t = w_hh.narrow(0, 0, 2 * h_size).t(), whh_n_t = w_hh.narrow(0, 2 * h_size, h_size).t();
+  auto whh_rz_t = w_hh.narrow(0, 0, 2 * h_size).t(),
+       whh_n_t = w_hh.narrow(0, 2 * h_size, h_size).t();
   auto bhh_rz = b_hh.narrow(0, 0, 2 * h_size), bhh_n = b_hh.narrow(0, 2 * h_size, h_size);
   std::vector<torch::Tensor> outputs;
   if (sequence) outputs.reserve(steps);

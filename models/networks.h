@@ -39,10 +39,10 @@ class SedNet : public torch::nn::Module {
 
 // What a recurrent cell computes (the formulas above).
 struct CellOptions {
-  bool lstm = true;            // else GRU
-  bool relu = true;            // act: relu, else tanh
-  bool hard_sigmoid = false;   // gates: hard_sigmoid, else sigmoid
-  bool reset_after = true;     // GRU only
+  bool lstm = true;           // else GRU
+  bool relu = true;           // act: relu, else tanh
+  bool hard_sigmoid = false;  // gates: hard_sigmoid, else sigmoid
+  bool reset_after = true;    // GRU only
 };
 CellOptions CellOptionsOf(bool lstm, const HyperParams& hp);
 

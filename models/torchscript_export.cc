@@ -105,7 +105,8 @@ constexpr char kGruResetAfter[] = R"JIT(gh = torch.addmm(b_hh, h, whh_t)
         r = rz.narrow(1, 0, hs)
         z = rz.narrow(1, hs, hs)
         cand = ACT(gx.narrow(1, 2 * hs, hs) + r * gh.narrow(1, 2 * hs, hs)))JIT";
-constexpr char kGruResetBefore[] = R"JIT(gh = torch.addmm(b_hh.narrow(0, 0, 2 * hs), h, w_hh.narrow(0, 0, 2 * hs).t())
+constexpr char kGruResetBefore[] =
+    R"JIT(gh = torch.addmm(b_hh.narrow(0, 0, 2 * hs), h, w_hh.narrow(0, 0, 2 * hs).t())
         rz = self.gate(gx.narrow(1, 0, 2 * hs) + gh)
         r = rz.narrow(1, 0, hs)
         z = rz.narrow(1, hs, hs)
@@ -162,8 +163,8 @@ std::string TorchScriptSource(const TrainedModel& model) {
   src = Replace(src, "GATE",
                 hp.recurrent_activation == "hard_sigmoid" ? "torch.clamp(0.2 * x + 0.5, 0.0, 1.0)"
                                                           : "torch.sigmoid(x)");
-  src = Replace(src, "OUT",
-                HasOutputLayer(hp) ? "torch.addmm(self.out_b, h, self.out_w.t())" : "h");
+  src =
+      Replace(src, "OUT", HasOutputLayer(hp) ? "torch.addmm(self.out_b, h, self.out_w.t())" : "h");
   src = Replace(src, "ACT", hp.activation == "relu" ? "torch.relu" : "torch.tanh");
   src = Replace(src, "WB", std::to_string(model.window_blocks()));
   src = Replace(src, "H1", std::to_string(hp.hidden1));

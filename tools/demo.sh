@@ -54,7 +54,8 @@ else
   cat "$out/cv_lstm.txt"
 fi
 
-model="$out/lstm_tau5_eta2.pt"
+# The served model never saw the replayed interaction: its agreement is a held-out figure.
+model="$out/lstm_tau5_eta2_without_$interaction.pt"
 # A model exported before robots sent raw tool values has no input mapping: the daemon refuses it.
 if [ -f "$model" ] && ! /usr/bin/python3 -c 'import json, sys, zipfile
 z = zipfile.ZipFile(sys.argv[1])
@@ -63,8 +64,9 @@ sys.exit(0 if "input" in json.loads(z.read([n for n in z.namelist() if n.endswit
   rm -f "$model"
 fi
 if [ ! -f "$model" ]; then
-  step "fit on the whole corpus and export $model (Platt calibration on the validation split)"
-  "$train_sed" fit --corpus "$corpus" --model lstm --tau 5 --eta 2 --batch-size "$batch" --out "$model"
+  step "fit on every interaction but $interaction and export $model (Platt calibration on the validation split)"
+  "$train_sed" fit --corpus "$corpus" --exclude "$interaction" --model lstm --tau 5 --eta 2 \
+    --batch-size "$batch" --out "$model"
 else
   step "model already in $model"
 fi
@@ -83,7 +85,7 @@ for _ in $(seq 100); do
   sleep 0.1
 done
 
-step "replay of $interaction through the daemon (speed ${SED_DEMO_SPEED:-1}): live decisions beside both annotators"
+step "replay of $interaction, which the model did not train on, through the daemon (speed ${SED_DEMO_SPEED:-1}): live decisions beside both annotators"
 "$sed_replay" --corpus "$corpus" --interaction "$interaction" --speed "${SED_DEMO_SPEED:-1}" \
   --connect "127.0.0.1:$port" --out "$out/replay_$interaction.csv"
 

@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
-"""Markdown tables for docs/results.md from `train_sed sweep --json` output, each of our cells beside
-the paper's value (Ben-Youssef et al., Table 2 for the LSTM). Used to write docs/results.md; prints
-to stdout.
-  results_md.py table2 SWEEP.json            LSTM Table 2 (accuracy %, F1, AUC), ours / paper
+"""Markdown tables for docs/results.md from `train_sed sweep --json` output. Ours (measured on the
+synthetic corpus) and the paper's (Ben-Youssef et al., Table 2, measured on UE-HRI) are printed as
+separate tables: they are measurements of two different datasets, and one does not check the other.
+Prints to stdout.
+  results_md.py table2 SWEEP.json            LSTM Table 2 (accuracy %, F1, AUC), ours
+  results_md.py paper-table2                 the paper's Table 2 (UE-HRI), for the reader's reference
   results_md.py across-eta SWEEP.json TAU    every model across eta at one tau (Figure 4)"""
 import json
 import sys
@@ -34,26 +36,29 @@ def paper_fmt(metric, v):
     return f"{v:.2f}" if metric == "accuracy" else f"{v:.3f}"
 
 
+def grid(title, taus, etas, value):
+    print(f"\n**{title}**\n")
+    print("| tau \\ eta | " + " | ".join(f"{e:g}" for e in etas) + " |")
+    print("|---" * (len(etas) + 1) + "|")
+    for i, tau in enumerate(taus):
+        print(f"| {tau:g} | " + " | ".join(value(i, j) for j in range(len(etas))) + " |")
+
+
 def table2(sweep):
     taus, etas = sweep["taus"], sweep["etas"]
     tables = sweep["models"]["lstm"]
     for metric, title in (("accuracy", "balanced accuracy, %"), ("f1", "macro F1"), ("auc", "AUC")):
-        print(f"\n**LSTM, {title}** (ours on the synthetic corpus / paper on UE-HRI)\n")
-        print("| tau \\ eta | " + " | ".join(f"{e:g}" for e in etas) + " |")
-        print("|---" * (len(etas) + 1) + "|")
-        for i, tau in enumerate(taus):
-            cells = []
-            for j, eta in enumerate(etas):
-                ours = tables[metric][i][j]
-                t, e = int(round(tau)), int(round(eta))
-                paper = None
-                if t == tau and e == eta and t < len(PAPER_TABLE2[metric]) and e < len(PAPER_TABLE2[metric][t]):
-                    paper = PAPER_TABLE2[metric][t][e]
-                if ours is None and paper is None:
-                    cells.append("-")
-                else:
-                    cells.append(fmt(metric, ours) + (" / " + paper_fmt(metric, paper) if paper is not None else ""))
-            print(f"| {tau:g} | " + " | ".join(cells) + " |")
+        grid(f"LSTM, {title}: synthetic corpus", taus, etas,
+             lambda i, j: fmt(metric, tables[metric][i][j]))
+
+
+def paper_table2():
+    taus, etas = list(range(7)), list(range(6))
+    for metric, title in (("accuracy", "balanced accuracy, %"), ("f1", "macro F1"), ("auc", "AUC")):
+        rows = PAPER_TABLE2[metric]
+        grid(f"The paper's LSTM, {title}: UE-HRI (another dataset; not comparable cell by cell)",
+             taus, etas,
+             lambda i, j: paper_fmt(metric, rows[i][j]) if j < len(rows[i]) else "-")
 
 
 def across_eta(sweep, tau):
@@ -68,6 +73,9 @@ def across_eta(sweep, tau):
 
 
 def main():
+    if len(sys.argv) == 2 and sys.argv[1] == "paper-table2":
+        paper_table2()
+        return
     if len(sys.argv) < 3:
         sys.exit(__doc__)
     with open(sys.argv[2]) as f:

@@ -294,7 +294,7 @@ int main(int argc, char** argv) {
     if (!f) Die("writing " + out + " failed");
   }
 
-  int64_t agree = 0, labelled = 0, agree1 = 0, n1 = 0, agree2 = 0, n2 = 0;
+  int64_t agree = 0, labelled = 0, engaged = 0, agree1 = 0, n1 = 0, agree2 = 0, n2 = 0;
   std::vector<int64_t> latency, server;
   for (const Row& r : rows) {
     latency.push_back(r.latency_us);
@@ -311,6 +311,7 @@ int main(int argc, char** argv) {
     if (r.a1 >= 0 && r.a1 == r.a2) {
       ++labelled;
       agree += lab == r.a1;
+      engaged += r.a1 == 0;
     }
   }
   const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
@@ -325,6 +326,13 @@ int main(int argc, char** argv) {
       "labelled blocks (annotator 1: %.1f%% of %lld, annotator 2: %.1f%% of %lld)\n",
       rows.size(), errors, pct(agree, labelled), static_cast<long long>(labelled), pct(agree1, n1),
       static_cast<long long>(n1), pct(agree2, n2), static_cast<long long>(n2));
+  // The base rate beside the agreement: most blocks are engaged, so a detector that never
+  // fires agrees this often.
+  std::printf(
+      "summary: base rate: %.1f%% of those labelled blocks are engaged (a detector that always "
+      "says "
+      "engaged agrees %.1f%%)\n",
+      pct(engaged, labelled), pct(engaged, labelled));
   std::printf(
       "summary: latency p50 %.0f us, p99 %.0f us, max %.0f us; server time p50 %.0f us, p99 %.0f "
       "us\n",

@@ -2,6 +2,7 @@
 // Flags shared by the train_sed subcommands that read a corpus. Only cli_*.cc include this.
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <functional>
 #include <memory>
 #include <string>
@@ -21,6 +22,9 @@ inline void AddCorpusFlags(CLI::App* cmd, CorpusFlags* f) {
   cmd->add_option("--opensmile-mapping", f->options.opensmile_mapping,
                   "openSMILE column mapping: preset 'default' or 'compare', or a JSON file")
       ->capture_default_str();
+  cmd->add_option("--exclude", f->options.exclude,
+                  "Leave this interaction out (repeatable), e.g. to replay it on a model that "
+                  "never saw it");
   cmd->add_flag("--merge-gaps", f->options.labels.merge_short_gaps,
                 "Merge engaged gaps shorter than 1 s between SED segments into SED");
   cmd->add_flag("--single-annotator", f->options.labels_from_single_annotator,
@@ -35,7 +39,9 @@ inline StatusOr<std::vector<InteractionData>> LoadCorpusWithProgress(const Corpu
   if (!ids.ok()) return ids.status();
   const int64_t total = f.options.only.empty() ? static_cast<int64_t>(ids->size())
                                                : static_cast<int64_t>(f.options.only.size());
-  Progress progress("load " + f.dir, total);
+  const int64_t loaded =
+      std::max<int64_t>(0, total - static_cast<int64_t>(f.options.exclude.size()));
+  Progress progress("load " + f.dir, loaded);
   auto corpus = LoadCorpus(f.dir, f.options, [&](int done, int) { progress.Update(done); });
   progress.Done();
   return corpus;
@@ -110,10 +116,12 @@ inline void AddModelFlags(CLI::App* cmd, ModelFlags* m, bool with_kind = true) {
       ->check(CLI::IsMember({"sigmoid", "hard_sigmoid"}));
   PresetOption(cmd, m, "--gru-reset-after", &models::HyperParams::gru_reset_after,
                "GRU reset gate after W_hh (true: torch, sedmon) or before (false: Keras 2.2, "
-               "paper)" + d);
+               "paper)" +
+                   d);
   PresetOption(cmd, m, "--head", &models::HyperParams::head,
                "Output: relu2 (softmax over layer 2's ReLUs, sedmon) or dense (a Dense(2) "
-               "softmax layer after it, paper)" + d)
+               "softmax layer after it, paper)" +
+                   d)
       ->check(CLI::IsMember({"relu2", "dense"}));
   PresetOption(cmd, m, "--dropout", &models::HyperParams::dropout, "Dropout probability" + d);
   PresetOption(cmd, m, "--dropout-at", &models::HyperParams::dropout_at,
@@ -132,7 +140,8 @@ inline void AddModelFlags(CLI::App* cmd, ModelFlags* m, bool with_kind = true) {
                "Early stopping: epochs without improvement (0: stop at the first)" + d);
   PresetOption(cmd, m, "--restore-best-weights", &models::HyperParams::restore_best_weights,
                "Early stopping: keep the best epoch's weights (true) or the last epoch's "
-               "(false, Keras's default)" + d);
+               "(false, Keras's default)" +
+                   d);
   PresetOption(cmd, m, "--early-stop-metric", &models::HyperParams::early_stop_metric,
                "accuracy (the paper), balanced_accuracy or loss" + d)
       ->check(CLI::IsMember({"accuracy", "balanced_accuracy", "loss"}));
@@ -150,7 +159,8 @@ inline void AddModelFlags(CLI::App* cmd, ModelFlags* m, bool with_kind = true) {
           ->group("Model");
   CLI::Option* cal = cmd->add_option("--calibration", m->calibration,
                                      "p(SED) calibration on the validation split: platt, "
-                                     "temperature or none" + d)
+                                     "temperature or none" +
+                                         d)
                          ->check(CLI::IsMember({"platt", "temperature", "none"}));
   m->from_preset.push_back([vf, cal, m](const Protocol& p) {
     if (vf->count() == 0) m->validation_fraction = p.validation_fraction;

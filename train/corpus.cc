@@ -293,6 +293,17 @@ StatusOr<std::vector<InteractionData>> LoadCorpus(const std::string& corpus_dir,
     }
     ids = options.only;
   }
+  for (const std::string& drop : options.exclude) {
+    auto it = std::find(ids.begin(), ids.end(), drop);
+    if (it == ids.end()) {
+      return Status::NotFound("--exclude " + drop + ": no such interaction in corpus " +
+                              corpus_dir);
+    }
+    ids.erase(it);
+  }
+  if (ids.empty() && !options.exclude.empty()) {
+    return Status::InvalidArgument("corpus " + corpus_dir + ": every interaction is excluded");
+  }
   const int n = static_cast<int>(ids.size());
   std::vector<std::optional<InteractionData>> results(n);
   std::vector<Status> errors(n);

@@ -23,8 +23,9 @@ namespace sed {
 struct CorpusOptions {
   std::string opensmile_mapping = "default";  // preset name or path of a JSON mapping file
   LabelOptions labels;
-  int threads = 0;                            // 0 = hardware concurrency
-  std::vector<std::string> only;              // load only these interaction ids (empty = all)
+  int threads = 0;                   // 0 = hardware concurrency
+  std::vector<std::string> only;     // load only these interaction ids (empty = all)
+  std::vector<std::string> exclude;  // leave these out (e.g. an interaction to test a model on)
   bool labels_from_single_annotator = false;  // use one annotator's labels when the other is absent
   // Set: every stream file is read through this mapping instead (columns and transforms), and
   // opensmile_mapping and the manifests' mappings are ignored. tools/sed_replay sets the model's

@@ -306,25 +306,26 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
                     {"mean_p", b.mean_p},
                     {"frac_positive", b.frac_positive}});
   }
-  return {{"model", models::ModelKindName(r.options.kind)},
-          {"tau", r.options.spec.tau},
-          {"eta", r.options.spec.eta},
-          {"folds_count", r.options.folds},
-          {"seed", r.options.seed},
-          {"protocol", r.options.protocol},
-          {"validation_fraction", r.options.validation_fraction},
-          {"calibration", r.options.calibration},
-          {"balanced_draws", r.options.balanced_draws},
-          {"hyper_parameters", r.options.hp.ToJson()},
-          {"accuracy", {{"mean", r.accuracy_mean}, {"sd", r.accuracy_sd}}},
-          {"f1", {{"mean", r.f1_mean}, {"sd", r.f1_sd}}},
-          {"auc", {{"mean", r.auc_mean}, {"sd", r.auc_sd}}},
-          {"ece", r.ece},
-          {"test_ties", r.test_ties},
-          {"tie_rule", "SED when the two logits are equal (p >= threshold), at validation and test"},
-          {"reliability", bins},
-          {"confusion", ConfusionJson(r.confusion)},
-          {"folds", folds}};
+  return {
+      {"model", models::ModelKindName(r.options.kind)},
+      {"tau", r.options.spec.tau},
+      {"eta", r.options.spec.eta},
+      {"folds_count", r.options.folds},
+      {"seed", r.options.seed},
+      {"protocol", r.options.protocol},
+      {"validation_fraction", r.options.validation_fraction},
+      {"calibration", r.options.calibration},
+      {"balanced_draws", r.options.balanced_draws},
+      {"hyper_parameters", r.options.hp.ToJson()},
+      {"accuracy", {{"mean", r.accuracy_mean}, {"sd", r.accuracy_sd}}},
+      {"f1", {{"mean", r.f1_mean}, {"sd", r.f1_sd}}},
+      {"auc", {{"mean", r.auc_mean}, {"sd", r.auc_sd}}},
+      {"ece", r.ece},
+      {"test_ties", r.test_ties},
+      {"tie_rule", "SED when the two logits are equal (p >= threshold), at validation and test"},
+      {"reliability", bins},
+      {"confusion", ConfusionJson(r.confusion)},
+      {"folds", folds}};
 }
 
 void WritePredictionsCsv(const CvResult& r, const std::vector<InteractionData>& corpus,
@@ -352,8 +353,9 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
   }
   int64_t test_windows = 0;
   for (const FoldResult& f : r.folds) test_windows += f.test_windows;
-  out << "protocol " << r.options.protocol << "; test windows whose two logits tie (decided SED): "
-      << r.test_ties << " of " << test_windows << "\n";
+  out << "protocol " << r.options.protocol
+      << "; test windows whose two logits tie (decided SED): " << r.test_ties << " of "
+      << test_windows << "\n";
   out << "mean  accuracy " << r.accuracy_mean << " +- " << r.accuracy_sd << "   f1 " << r.f1_mean
       << " +- " << r.f1_sd << "   auc " << r.auc_mean << " +- " << r.auc_sd << "   ece " << r.ece
       << "\n";

@@ -67,9 +67,9 @@ struct CvResult {
   CvOptions options;
   std::vector<FoldResult> folds;
   double accuracy_mean = 0, accuracy_sd = 0, f1_mean = 0, f1_sd = 0, auc_mean = 0, auc_sd = 0;
-  double ece = 0;       // over all test predictions
+  double ece = 0;         // over all test predictions
   int64_t test_ties = 0;  // summed over folds
-  Confusion confusion;  // summed over folds
+  Confusion confusion;    // summed over folds
   std::vector<PredictionRow> predictions;
   Reliability reliability;
   std::vector<RocPoint> roc;  // pooled test predictions

@@ -42,6 +42,10 @@ StatusOr<Protocol> ProtocolPreset(std::string_view name) {
   // Figure 3 draws an "Output layer (Softmax)" above "Hidden Layer 2 (2 units - ReLU)".
   hp.head = "dense";
   hp.dropout_at = "between";
+  // "we used l2 regularization and the inverse of the regularization strength C set to 1", with
+  // scikit-learn's other defaults: at most 100 solver iterations.
+  hp.lr_c = 1.0;
+  hp.lbfgs_max_iter = 100;
   p.validation_fraction = 0.1;  // "We used 10% of the training data as a validation set"
   p.calibration = "none";       // the paper calibrates nothing
   return p;

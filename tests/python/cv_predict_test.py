@@ -29,8 +29,8 @@ class CvEqualsPredictTest(unittest.TestCase):
     def tearDownClass(cls):
         shutil.rmtree(cls.dir, ignore_errors=True)
 
-    def check(self, kind, *flags):
-        out = os.path.join(self.dir, kind)
+    def check(self, kind, *flags, name=None):
+        out = os.path.join(self.dir, name or kind)
         folds = os.path.join(out, "folds")
         os.makedirs(out, exist_ok=True)
         cv_csv = os.path.join(out, "cv.csv")
@@ -69,6 +69,14 @@ class CvEqualsPredictTest(unittest.TestCase):
 
     def test_lstm(self):
         self.check("lstm", "--max-epochs", "2", "--hidden1", "8", "--hidden2", "2")
+
+    # The paper preset's readings (hard_sigmoid gates, GRU reset before W_hh, a Dense(2) head) are
+    # exported and served as they were trained.
+    def test_gru_paper_protocol(self):
+        self.check("gru", "--protocol", "paper", "--max-epochs", "2", "--hidden1", "8", name="gru_paper")
+
+    def test_lstm_paper_protocol(self):
+        self.check("lstm", "--protocol", "paper", "--max-epochs", "2", "--hidden1", "8", name="lstm_paper")
 
 
 if __name__ == "__main__":
