@@ -30,6 +30,19 @@ constexpr double kSedMeanS = 6.8, kSedSdS = 10, kLastSedMeanS = 10, kLastSedSdS 
 constexpr double kSedMinS = 1.0, kSedMaxS = 60;
 constexpr double kSedPerSecond = 3.0 / 420.0;  // background SED rate (boredom, phone)
 
+// The annotators (Builder::Annotate), docs/synthetic.md section 5. An SED of d seconds is missed
+// with p = floor + short * faintness * exp(-(d - 1 s) / scale) (faintness 0-2, mean 1; EBD apart);
+// its onset and offset move by Normal(bias, sd + rel * d). A confounder is marked with p = false
+// alarm * (strength / 0.75) * min(1, length / 2 s). Two marks an engaged gap g apart become one
+// with p = exp(-g / scale). A segment longer than kAnnotSplitMinS is split with p = kAnnotSplit.
+constexpr double kAnnotMissFloor = 0.03, kAnnotMissShort = 0.35, kAnnotMissScaleS = 2.0;
+constexpr double kAnnotMissEbd = 0.03;
+constexpr double kAnnotOnsetSdS = 0.5, kAnnotOnsetSdRel = 0.04;
+constexpr double kAnnotOffsetSdS = 0.7, kAnnotOffsetSdRel = 0.07;
+constexpr double kAnnotFalseAlarm = 0.04, kAnnotRandomEveryS = 30 * 60;
+constexpr double kAnnotLumpScaleS = 2.5;
+constexpr double kAnnotSplitMinS = 6.0, kAnnotSplit = 0.15;
+
 // Counts of `n` items split like `counts` (largest remainder), expanded to a list of classes.
 std::vector<int> Apportion(const int* counts, int classes, int n) {
   int total = 0;
@@ -355,40 +368,85 @@ struct Builder {
     }
   }
 
-  // One annotator's view of the truth: boundary jitter, missed segments, split segments, extra
-  // segments on confounders (and a few anywhere).
+  // The latent episode behind a truth segment (truth_engagement is built from the episodes).
+  const SynthEpisode* EpisodeOf(const SynthSegment& s) const {
+    for (const auto& e : x.episodes)
+      if (e.kind != SynthEpisode::kConfounder && e.start == s.start && e.end == s.end) return &e;
+    return nullptr;
+  }
+
+  // One annotator's view of the truth, a model of how two coders of the same video disagree (the
+  // constants kAnnot* above). Each SED is missed the more often the shorter and the fainter it is,
+  // and its boundaries are jittered; strong, long confounders (and rarely any moment) are marked
+  // as SEDs; two SEDs separated by a short return to engagement are often coded as one (lumping),
+  // and a long SED is sometimes cut by a brief look back (splitting, rarer: coders mark what they
+  // see, and a re-engagement of under a second is easy to skip). The balance of omissions
+  // (misses, lumps) against additions (false alarms, splits) keeps an annotator's segment count
+  // near the truth's, as two coders of one protocol would be.
   void Annotate(int a) {
     SynthRng r(MixSeed(x.stream_seed, 77, static_cast<uint64_t>(a)));
     const double start_bias = a == 0 ? -0.15 : 0.15, end_bias = a == 0 ? 0.15 : -0.1;
-    std::vector<SynthSegment> out;
+    std::vector<SynthSegment> out, seds;
     for (const auto& s : x.truth_engagement) {
       const double dur = s.end - s.start;
       if (s.value == "TBD" || s.value == "BD") {
         out.push_back({s.start + r.Normal(0, 0.4), s.end + r.Normal(0, 0.4), s.value});
         continue;
       }
-      const double p_miss = s.value == "EBD" ? 0.03 : (dur < 2.5 ? 0.22 : 0.06);
+      // Faintness 0 (strength 1.3, blatant) .. 2 (strength 0.3), 1 on average.
+      const SynthEpisode* ep = EpisodeOf(s);
+      const double faint = ep ? (1.3 - ep->strength) / 0.5 : 1.0;
+      const double p_miss =
+          s.value == "EBD" ? kAnnotMissEbd
+                           : kAnnotMissFloor + kAnnotMissShort * faint *
+                                                   std::exp(-(dur - kSedMinS) / kAnnotMissScaleS);
       if (r.Bernoulli(p_miss)) continue;
-      double b = s.start + r.Normal(start_bias, 0.35 + 0.03 * dur);
-      double e = s.end + r.Normal(end_bias, 0.4 + 0.045 * dur);
+      const double b = s.start + r.Normal(start_bias, kAnnotOnsetSdS + kAnnotOnsetSdRel * dur);
+      double e = s.end + r.Normal(end_bias, kAnnotOffsetSdS + kAnnotOffsetSdRel * dur);
       if (e - b < 0.6) e = b + 0.6;
-      if (e - b > 4 && r.Bernoulli(0.25)) {
-        const double cut = r.Uniform(b + 1.2, e - 1.2), gap = r.Uniform(0.2, 0.9);
-        out.push_back({b, cut, "SED"});
-        out.push_back({cut + gap, e, "SED"});
-      } else {
-        out.push_back({b, e, "SED"});
-      }
+      seds.push_back({b, e, "SED"});
     }
     for (const auto& ep : x.episodes) {
-      if (ep.kind != SynthEpisode::kConfounder || !r.Bernoulli(0.08)) continue;
+      if (ep.kind != SynthEpisode::kConfounder) continue;
+      const double salience = ep.strength / 0.75 * std::min(1.0, (ep.end - ep.start) / 2.0);
+      if (!r.Bernoulli(kAnnotFalseAlarm * salience)) continue;
       const double b = ep.start + r.Normal(0.2, 0.4);
-      out.push_back({b, std::max(b + 0.8, ep.end + r.Normal(0.5, 0.5)), "SED"});
+      seds.push_back({b, std::max(b + 0.8, ep.end + r.Normal(0.5, 0.5)), "SED"});
     }
     for (double t = x.interaction_start;;) {
-      t += r.Exponential(900.0);
+      t += r.Exponential(kAnnotRandomEveryS);
       if (t > end_of_turns - 3) break;
-      out.push_back({t, t + r.Uniform(1, 4), "SED"});
+      seds.push_back({t, t + r.Uniform(1, 4), "SED"});
+    }
+    std::sort(seds.begin(), seds.end(),
+              [](const SynthSegment& p, const SynthSegment& q) { return p.start < q.start; });
+    // Lumping: marks that overlap are one segment (a tier holds no overlaps); across an engaged gap
+    // the chance falls with the gap's length. Never across a TBD or BD (`out` holds only those
+    // yet): the user was away in between.
+    auto away_between = [&out](double a, double b) {
+      for (const auto& o : out)
+        if (o.start < b && o.end > a) return true;
+      return false;
+    };
+    std::vector<SynthSegment> lumped;
+    for (const auto& s : seds) {
+      if (!lumped.empty() && !away_between(lumped.back().end, s.start)) {
+        const double gap = s.start - lumped.back().end;
+        if (gap < 0 || r.Bernoulli(std::exp(-gap / kAnnotLumpScaleS))) {
+          lumped.back().end = std::max(lumped.back().end, s.end);
+          continue;
+        }
+      }
+      lumped.push_back(s);
+    }
+    for (const auto& s : lumped) {
+      if (s.end - s.start > kAnnotSplitMinS && r.Bernoulli(kAnnotSplit)) {
+        const double cut = r.Uniform(s.start + 1.2, s.end - 1.2), gap = r.Uniform(0.2, 0.9);
+        out.push_back({s.start, cut, "SED"});
+        out.push_back({cut + gap, s.end, "SED"});
+      } else {
+        out.push_back(s);
+      }
     }
     std::sort(out.begin(), out.end(),
               [](const SynthSegment& p, const SynthSegment& q) { return p.start < q.start; });
