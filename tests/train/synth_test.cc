@@ -222,6 +222,8 @@ struct CorpusStats {
   int sed = 0;
   double sed_sum = 0, sed_sq = 0, last_sum = 0, last_sq = 0;
   int last_n = 0, tbd = 0;
+  int annotated = 0;  // SED / EBD segments of both annotators
+  double annotated_sum = 0;
   double usable = 0, sed_time = 0;
   Agreement raw, merged;
 };
@@ -253,6 +255,9 @@ CorpusStats Stats(const SynthOptions& o, int n) {
         st.last_sq += seds[k] * seds[k];
       }
     }
+    for (const auto& e : x.annotators_engagement)
+      for (const auto& s : e)
+        if (IsSed(s.value)) ++st.annotated, st.annotated_sum += s.end - s.start;
     std::array<SynthSegment, 1> inter{SynthSegment{x.interaction_start, x.interaction_end, "Mono"}};
     const auto truth =
         BlockLabels({inter.begin(), inter.end()}, x.truth_engagement, x.duration, false);
@@ -281,12 +286,14 @@ TEST(SynthTest, CorpusStatisticsLookLikeUeHri) {
   std::printf(
       "100 interactions: %d single, %d multi (%d end single); left %d/%d/%d/%d/%d, stayed %d\n"
       "duration %.2f +- %.2f min; SED %.2f per interaction, %.2f +- %.2f s; last %.2f +- %.2f s; "
-      "TBD %d; SED fraction %.3f; kappa %.3f, merged %.3f\n",
+      "TBD %d; SED fraction %.3f; kappa %.3f, merged %.3f; annotated %.2f per interaction per "
+      "annotator, %.2f s\n",
       st.single, st.multi, st.multi_mono, st.left[0], st.left[1], st.left[2], st.left[3],
       st.left[4], st.left[5], st.dur_sum / st.n, Sd(st.dur_sum, st.dur_sq, st.n),
       static_cast<double>(st.sed) / st.n, st.sed_sum / st.sed, Sd(st.sed_sum, st.sed_sq, st.sed),
       st.last_sum / st.last_n, Sd(st.last_sum, st.last_sq, st.last_n), st.tbd,
-      st.sed_time / st.usable, st.raw.Kappa(), st.merged.Kappa());
+      st.sed_time / st.usable, st.raw.Kappa(), st.merged.Kappa(), st.annotated / (2.0 * st.n),
+      st.annotated_sum / st.annotated);
   EXPECT_GT(st.multi, 15);
   EXPECT_LT(st.multi, 40);
   EXPECT_GT(st.left[5], 5);
@@ -301,6 +308,13 @@ TEST(SynthTest, CorpusStatisticsLookLikeUeHri) {
   EXPECT_GT(st.raw.Kappa(), 0.65);
   EXPECT_LT(st.raw.Kappa(), 0.80);
   EXPECT_GT(st.merged.Kappa(), st.raw.Kappa());
+  // The annotators count about the paper's ~6 segments of 6 s (issue 12): their omissions (missed
+  // and lumped SEDs) balance their additions (false alarms, splits), so they stay near the truth.
+  const double annotated = st.annotated / (2.0 * st.n);
+  EXPECT_GE(annotated, 5.0);
+  EXPECT_LE(annotated, 7.0);
+  EXPECT_NEAR(annotated, static_cast<double>(st.sed) / st.n, 0.6);
+  EXPECT_NEAR(st.annotated_sum / st.annotated, 6.0, 1.8);
 }
 
 TEST(SynthTest, FullCorpusPlanHasUeHriCounts) {
