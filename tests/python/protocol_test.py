@@ -101,6 +101,17 @@ class ProtocolTest(unittest.TestCase):
         self.assertEqual(meta["hyper_params"]["recurrent_activation"], "hard_sigmoid")
         self.assertFalse(meta["hyper_params"]["gru_reset_after"])
 
+    def test_exclude_leaves_an_interaction_out(self):
+        blocks = os.path.join(self.dir, "blocks.csv")
+        sedtest.run("blocks", "--corpus", self.corpus, "--exclude", "u0002", "--out", blocks)
+        with open(blocks) as f:
+            ids = {line.split(",", 1)[0] for line in list(f)[1:]}
+        self.assertNotIn("u0002", ids)
+        self.assertIn("u0001", ids)
+        with self.assertRaises(RuntimeError) as e:
+            sedtest.run("blocks", "--corpus", self.corpus, "--exclude", "u9999", "--out", blocks)
+        self.assertIn("--exclude u9999", str(e.exception))
+
     def test_unknown_protocol_is_refused(self):
         with self.assertRaises(RuntimeError) as e:
             sedtest.run("cv", "--corpus", self.corpus, "--protocol", "keras")
