@@ -64,7 +64,8 @@ TEST(Networks, DropoutPlacementsOnlyActInTraining) {
       auto a = net->forward(x), b = net->forward(x);
       EXPECT_TRUE(torch::equal(a, b)) << at << " " << ModelKindName(k);
       net->train();
-      EXPECT_GT((net->forward(x) - a).abs().max().item<double>(), 1e-6) << at << " " << ModelKindName(k);
+      EXPECT_GT((net->forward(x) - a).abs().max().item<double>(), 1e-6)
+          << at << " " << ModelKindName(k);
     }
   }
 }
@@ -149,7 +150,7 @@ TEST(RecurrentLayer, GruResetBeforeTwoStepsByHand) {
   RecurrentLayer after(Cell(false, false), 3, 2);
   {
     torch::NoGradGuard g;
-    for (auto& [name, p] : after.named_parameters()) p.copy_(l.named_parameters()[name]);
+    for (auto& p : after.named_parameters()) p.value().copy_(l.named_parameters()[p.key()]);
   }
   EXPECT_GT((after.forward(x, false)[0] - h).abs().max().item<double>(), 1e-6);
 }
