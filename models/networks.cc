@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "models/fused_rnn.h"
+
 namespace sed::models {
 namespace {
 
@@ -131,6 +133,7 @@ CellOptions CellOptionsOf(bool lstm, const HyperParams& hp) {
   c.relu = hp.activation == "relu";
   c.hard_sigmoid = hp.recurrent_activation == "hard_sigmoid";
   c.reset_after = hp.gru_reset_after;
+  c.fused = hp.rnn_impl == "fused";
   return c;
 }
 
@@ -153,6 +156,11 @@ RecurrentLayer::RecurrentLayer(const CellOptions& cell, int64_t input_size, int6
 }
 
 torch::Tensor RecurrentLayer::forward(const torch::Tensor& x, bool sequence) {
+  // The fused node equals this function to float rounding (tests/models/fused_rnn_test.cc); using
+  // it in evaluation too keeps validation as fast as training.
+  if (cell_.fused && FusedRecurrentSupports(x, w_ih)) {
+    return FusedRecurrentForward(cell_, x, w_ih, w_hh, b_ih, b_hh, sequence);
+  }
   const int64_t n = x.size(0), steps = x.size(1), in = x.size(2), h_size = hidden_;
   const bool lstm = cell_.lstm, relu = cell_.relu, hard = cell_.hard_sigmoid;
   const int64_t g = lstm ? 4 : 3;
@@ -162,7 +170,8 @@ torch::Tensor RecurrentLayer::forward(const torch::Tensor& x, bool sequence) {
   auto whh_t = w_hh.t();
   // GRU with the reset gate before W_hh (Keras reset_after=False): the r, z rows and the n rows of
   // W_hh are applied separately, the n rows to r * h.
-  auto whh_rz_t = w_hh.narrow(0, 0, 2 * h_size).t(), whh_n_t = w_hh.narrow(0, 2 * h_size, h_size).t();
+  auto whh_rz_t = w_hh.narrow(0, 0, 2 * h_size).t(),
+       whh_n_t = w_hh.narrow(0, 2 * h_size, h_size).t();
   auto bhh_rz = b_hh.narrow(0, 0, 2 * h_size), bhh_n = b_hh.narrow(0, 2 * h_size, h_size);
   std::vector<torch::Tensor> outputs;
   if (sequence) outputs.reserve(steps);

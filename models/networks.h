@@ -39,10 +39,11 @@ class SedNet : public torch::nn::Module {
 
 // What a recurrent cell computes (the formulas above).
 struct CellOptions {
-  bool lstm = true;            // else GRU
-  bool relu = true;            // act: relu, else tanh
-  bool hard_sigmoid = false;   // gates: hard_sigmoid, else sigmoid
-  bool reset_after = true;     // GRU only
+  bool lstm = true;           // else GRU
+  bool relu = true;           // act: relu, else tanh
+  bool hard_sigmoid = false;  // gates: hard_sigmoid, else sigmoid
+  bool reset_after = true;    // GRU only
+  bool fused = false;         // forward and backward by models/fused_rnn.h (same function)
 };
 CellOptions CellOptionsOf(bool lstm, const HyperParams& hp);
 
@@ -50,7 +51,8 @@ CellOptions CellOptionsOf(bool lstm, const HyperParams& hp);
 torch::Tensor Gate(const torch::Tensor& x, bool hard_sigmoid);
 
 // One recurrent layer (GRU or LSTM cell). The input projection of all steps is one matmul; each
-// step then costs one h @ W_hh^T.
+// step then costs one h @ W_hh^T. With `cell.fused` (float32 CPU input) the whole layer is one
+// autograd node (FusedRecurrentForward), in training and evaluation alike.
 class RecurrentLayer : public torch::nn::Module {
  public:
   RecurrentLayer(const CellOptions& cell, int64_t input_size, int64_t hidden);
