@@ -1,6 +1,8 @@
 // bench_train: time per training epoch of the paper's LSTM in sedmon (LibTorch C++) against Python
-// PyTorch on the same data, batch size and threads (tools/bench_train.h; also sed_bench --parts d).
-//   bench_train [--windows 100000] [--blocks 11] [--batch 32] [--threads 2] [--epochs 2] [--json F]
+// PyTorch on the same data, batch size and threads (tools/bench_train.h; also sed_bench --parts d);
+// with --mode fused, GRU and LSTM epoch time with rnn_impl libtorch against fused, in one process.
+//   bench_train [--mode python|fused] [--windows 100000] [--blocks 11] [--batch 32] [--threads 2]
+//               [--epochs 2] [--rounds 2] [--cell paper|sedmon] [--json F]
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <cstdlib>
@@ -10,12 +12,74 @@
 
 #include "tools/bench_train.h"
 
+namespace {
+
+int RunFused(const sed::bench::TrainingBenchOptions& o, int rounds, const std::string& cell,
+             const std::string& json) {
+  auto r = sed::bench::RunFusedTrainingBench(o, rounds, cell == "paper");
+  if (!r.ok()) {
+    std::fprintf(stderr, "bench_train: error: %s\n", r.status().ToString().c_str());
+    return 1;
+  }
+  std::printf("%s cells, %lld windows of [%lld, 96], batch %d, %d thread(s), %d epoch(s) x %d\n",
+              cell.c_str(), static_cast<long long>(o.windows), static_cast<long long>(o.blocks),
+              o.batch, o.threads, o.epochs, rounds);
+  std::printf("%-16s %10s %12s %12s\n", "", "s/epoch", "CPU s/epoch", "train loss");
+  nlohmann::json rows = nlohmann::json::array();
+  for (const auto& row : r->rows) {
+    std::printf("%-16s %10.2f %12.2f %12.6f\n", (row.kind + " " + row.impl).c_str(), row.mean_s,
+                row.cpu_mean_s, row.last_train_loss);
+    rows.push_back({{"kind", row.kind},
+                    {"impl", row.impl},
+                    {"epoch_s", row.epoch_s},
+                    {"mean_s", row.mean_s},
+                    {"cpu_mean_s", row.cpu_mean_s},
+                    {"last_train_loss", row.last_train_loss}});
+  }
+  std::printf("ratio libtorch / fused: lstm %.2f, gru %.2f (CPU time: lstm %.2f, gru %.2f)\n",
+              r->lstm_ratio, r->gru_ratio, r->lstm_cpu_ratio, r->gru_cpu_ratio);
+  std::printf("load average: %s at start, %s at end\n", r->load_start.c_str(), r->load_end.c_str());
+  if (!json.empty()) {
+    std::ofstream(json) << nlohmann::json{{"mode", "fused"},
+                                          {"cell", cell},
+                                          {"windows", o.windows},
+                                          {"blocks", o.blocks},
+                                          {"batch", o.batch},
+                                          {"threads", o.threads},
+                                          {"epochs", o.epochs},
+                                          {"rounds", rounds},
+                                          {"rows", rows},
+                                          {"lstm_ratio", r->lstm_ratio},
+                                          {"gru_ratio", r->gru_ratio},
+                                          {"lstm_cpu_ratio", r->lstm_cpu_ratio},
+                                          {"gru_cpu_ratio", r->gru_cpu_ratio},
+                                          {"loadavg_start", r->load_start},
+                                          {"loadavg_end", r->load_end}}
+                               .dump(2)
+                        << "\n";
+  }
+  return 0;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   CLI::App app{
       "bench_train: LSTM epoch time, sedmon (C++) vs Python PyTorch, same data and threads"};
   sed::bench::TrainingBenchOptions o;
   o.python_script = std::string(SED_SOURCE_ROOT) + "/tools/bench_train.py";
-  std::string json;
+  std::string json, mode = "python", cell = "paper";
+  int rounds = 2;
+  app.add_option("--mode", mode,
+                 "python: ours vs Python PyTorch; fused: rnn_impl libtorch vs fused")
+      ->check(CLI::IsMember({"python", "fused"}))
+      ->capture_default_str();
+  app.add_option("--rounds", rounds, "--mode fused: alternations of libtorch and fused per model")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--cell", cell, "--mode fused: the paper preset's cells or sedmon's")
+      ->check(CLI::IsMember({"paper", "sedmon"}))
+      ->capture_default_str();
   app.add_option("--windows", o.windows, "Training windows")->capture_default_str();
   app.add_option("--blocks", o.blocks, "Blocks per window (tau = 5 s: 11)")->capture_default_str();
   app.add_option("--batch", o.batch, "Mini-batch size")->capture_default_str();
@@ -28,6 +92,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr,
                  "note: OMP_WAIT_POLICY is unset; both sides run with the OpenMP default\n");
   }
+  if (mode == "fused") return RunFused(o, rounds, cell, json);
   auto r = sed::bench::RunTrainingBench(o);
   if (!r.ok()) {
     std::fprintf(stderr, "bench_train: error: %s\n", r.status().ToString().c_str());
