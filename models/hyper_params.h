@@ -38,7 +38,7 @@ struct HyperParams {
                                 // "dense": a Dense(2) layer (out_w, out_b) after layer 2
   std::string dropout_at = "between";  // "between" layers 1 and 2 | "after_each" hidden layer |
                                        // "inputs" of each layer (Keras `dropout=`)
-  std::string rnn_impl = "libtorch";   // GRU/LSTM training: "libtorch" ops or the "fused" layer
+  std::string rnn_impl = "fused";      // GRU/LSTM: "fused" layer (models/fused_rnn.h), "libtorch"
   double learning_rate = 1e-3;      // RMSprop
   double rmsprop_alpha = 0.9;       // Keras rho
   double rmsprop_eps = 1e-7;        // Keras epsilon
