@@ -52,7 +52,7 @@ target_include_directories(sed_features PUBLIC ${SED_SOURCE_ROOT})
 target_link_libraries(sed_features PUBLIC sed_base nlohmann_json::nlohmann_json)
 
 add_library(sed_scoring STATIC
-  ${SED_INFER_DIR}/model_info.cc ${SED_INFER_DIR}/model_file.cc ${SED_INFER_DIR}/serving_model.cc ${SED_INFER_DIR}/scorer.cc
+  ${SED_INFER_DIR}/model_info.cc ${SED_INFER_DIR}/model_file.cc ${SED_INFER_DIR}/scorer.cc
   ${SED_INFER_DIR}/fast_scorer.cc ${SED_INFER_DIR}/runtime_info.cc)
 target_link_libraries(sed_scoring
   PUBLIC sed_features torch nlohmann_json::nlohmann_json Eigen3::Eigen Threads::Threads

@@ -114,25 +114,14 @@ class Reader {
 
 }  // namespace
 
-StatusOr<std::unique_ptr<FastScorer>> FastScorer::Create(const LoadedModel& model,
-                                                         int window_blocks) {
+StatusOr<std::unique_ptr<FastScorer>> FastScorer::Create(const ModelFile& model) {
   std::unique_ptr<FastScorer> s(new FastScorer());
-  const nlohmann::json& meta = model.metadata;
-  std::string kind, activation;
-  int64_t h1 = 0, h2 = 0, blocks = 0, features = 0;
-  try {
-    kind = meta.at("kind").get<std::string>();
-    blocks = meta.at("window_blocks").get<int64_t>();
-    features = meta.at("features").get<int64_t>();
-    if (kind != "lr") {
-      const nlohmann::json& hp = meta.at("hyper_params");
-      activation = hp.at("activation").get<std::string>();
-      h1 = hp.at("hidden1").get<int64_t>();
-      h2 = hp.at("hidden2").get<int64_t>();
-    }
-  } catch (const nlohmann::json::exception& e) {
-    return Status::InvalidArgument(std::string("fast path: metadata.json: ") + e.what());
-  }
+  const ModelInfo& info = model.info;
+  const std::string& kind = info.kind;
+  const std::string& activation = info.architecture.activation;
+  const int64_t h1 = info.architecture.hidden1, h2 = info.architecture.hidden2;
+  const int64_t blocks = info.window_blocks, features = info.features;
+  const int window_blocks = info.spec.blocks();
   const std::string where = "fast path: " + kind + " model";
   if (kind == "lr") {
     s->kind_ = Kind::kLogReg;

@@ -5,7 +5,7 @@
 //   impute NaN by norm_mean, z-score by norm_mean / norm_std, the network (lr, dnn, gru, lstm;
 //   relu or tanh, exactly the equations of models/networks.cc), p = sigmoid(calib_a (z1 - z0) +
 //   calib_b).
-// Everything is read from the loaded module (parameters, buffers) and its metadata.json (kind,
+// Everything is read from the loaded module (parameters, buffers) and its ModelInfo (kind,
 // activation, hidden sizes, window); a module that does not have exactly the expected names and
 // shapes is refused with a Status naming the first thing that is wrong, never scored.
 //
@@ -40,10 +40,10 @@ class FastScorer : public Scorer {
   using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   enum class Kind { kLogReg, kDnn, kGru, kLstm };
 
-  // Reads the model; window_blocks is the serving window (WindowSpec::blocks()) and must equal the
-  // module's. InvalidArgument naming the kind, parameter, shape or key that is not as exported by
-  // sedmon (param_naming sed-models-v1).
-  static StatusOr<std::unique_ptr<FastScorer>> Create(const LoadedModel& model, int window_blocks);
+  // Reads the model; its window_blocks must be the serving window (info.spec.blocks()).
+  // InvalidArgument naming the kind, parameter, shape or field that is not as exported by sedmon
+  // (param_naming sed-models-v1). Reads no JSON: the file's metadata is model.info.
+  static StatusOr<std::unique_ptr<FastScorer>> Create(const ModelFile& model);
 
   const char* name() const override { return "fast"; }
   std::unique_ptr<ScorerState> NewState() const override;

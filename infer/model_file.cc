@@ -13,7 +13,7 @@ std::string OsError(const std::string& what, const std::string& path) {
 
 }  // namespace
 
-StatusOr<LoadedModel> LoadTorchScript(const std::string& path) {
+StatusOr<ModelFile> LoadModelFile(const std::string& path) {
   {
     std::ifstream probe(path, std::ios::binary);
     if (!probe) {
@@ -21,10 +21,11 @@ StatusOr<LoadedModel> LoadTorchScript(const std::string& path) {
                              : Status::IoError(OsError("cannot open model", path));
     }
   }
-  LoadedModel loaded;
+  ModelFile file;
+  file.path = path;
   torch::jit::ExtraFilesMap extra{{kMetadataFile, ""}};
   try {
-    loaded.module = torch::jit::load(path, torch::kCPU, extra);
+    file.module = torch::jit::load(path, torch::kCPU, extra);
   } catch (const c10::Error& e) {
     return Status::InvalidArgument(
         path + ": not a readable TorchScript file: " + e.what_without_backtrace());
@@ -36,22 +37,20 @@ StatusOr<LoadedModel> LoadTorchScript(const std::string& path) {
     return Status::InvalidArgument(path + ": no extra file " + kMetadataFile +
                                    " (not a sedmon model)");
   }
-  loaded.metadata = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
-  if (loaded.metadata.is_discarded() || !loaded.metadata.is_object()) {
+  const nlohmann::json metadata = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (metadata.is_discarded()) {
     return Status::InvalidArgument(path + ": " + kMetadataFile + " is not a JSON object");
   }
-  if (loaded.metadata.value("param_naming", "") != kParamNaming) {
-    return Status::InvalidArgument(path + ": " + kMetadataFile + " param_naming is not " +
-                                   kParamNaming);
-  }
-  loaded.module.eval();
-  return loaded;
+  SED_ASSIGN_OR_RETURN(file.info, ModelInfo::FromJson(metadata, path));
+  file.module.eval();
+  return file;
 }
 
-StatusOr<torch::Tensor> RunTorchScript(LoadedModel& model, const torch::Tensor& raw_windows) {
+StatusOr<torch::Tensor> RunTorchScript(torch::jit::Module& module,
+                                       const torch::Tensor& raw_windows) {
   try {
     torch::NoGradGuard no_grad;
-    auto out = model.module.forward({raw_windows}).toTensor();
+    auto out = module.forward({raw_windows}).toTensor();
     if (out.dim() != 1 || out.size(0) != raw_windows.size(0)) {
       return Status::Internal("TorchScript model returned shape " + c10::str(out.sizes()));
     }

@@ -16,10 +16,8 @@ constexpr int kWarmupCalls = 3;
 constexpr int kFastCheckWindows = 8;
 
 // The fast path for `serving`, checked against its TorchScript scorer, or why not.
-StatusOr<std::shared_ptr<Scorer>> CheckedFastScorer(const ServingModel& serving,
-                                                    Scorer& torchscript) {
-  SED_ASSIGN_OR_RETURN(std::unique_ptr<FastScorer> fast,
-                       FastScorer::Create(serving.loaded, serving.spec.blocks()));
+StatusOr<std::shared_ptr<Scorer>> CheckedFastScorer(const ModelFile& file, Scorer& torchscript) {
+  SED_ASSIGN_OR_RETURN(std::unique_ptr<FastScorer> fast, FastScorer::Create(file));
   SED_ASSIGN_OR_RETURN(double dp, MaxDifference(*fast, torchscript, kFastCheckWindows));
   if (!(dp <= kFastCheckTolerance)) {
     char buf[160];
@@ -43,7 +41,7 @@ StatusOr<ScorerChoice> ParseScorerChoice(const std::string& name) {
 StatusOr<float> TorchScriptScorer::Score(const float* window, int64_t /*first_block*/,
                                          ScorerState* /*state*/) {
   std::lock_guard<std::mutex> lock(mu_);
-  const int64_t blocks = model_.spec.blocks();
+  const int64_t blocks = model_.info.spec.blocks();
   // from_blob does not copy; the tensor lives only for this call, while window is valid.
   torch::Tensor x = torch::from_blob(const_cast<float*>(window), {1, blocks, kNumBlockFeatures},
                                      torch::TensorOptions().dtype(torch::kFloat32));
@@ -56,22 +54,19 @@ StatusOr<float> TorchScriptScorer::Score(const float* window, int64_t /*first_bl
 
 StatusOr<std::shared_ptr<const ServedModel>> LoadServedModel(const std::string& path,
                                                              ScorerChoice choice) {
-  SED_ASSIGN_OR_RETURN(ServingModel loaded, LoadServingModel(path));
+  SED_ASSIGN_OR_RETURN(ModelFile loaded, LoadModelFile(path));
   auto served = std::make_shared<ServedModel>();
-  served->id = loaded.id;
-  served->kind = loaded.kind;
+  served->info = loaded.info;
   served->path = path;
-  served->spec = loaded.spec;
-  served->threshold = loaded.threshold;
-  served->input = loaded.input;
   // TorchScript is loaded in every case: it is the reference the fast path is checked against,
   // and what is served when the fast path is refused.
   auto torchscript = std::make_shared<TorchScriptScorer>(loaded);  // shares the module
   // TorchScript's profiling executor optimises a graph over its first calls (the first costs
   // ~100 ms here); pay that at load time, not on a robot's first decision. A model that cannot
   // score an all-missing window is refused here rather than on every decision.
-  const std::vector<float> empty(static_cast<size_t>(served->spec.blocks()) * kNumBlockFeatures,
-                                 std::numeric_limits<float>::quiet_NaN());
+  const std::vector<float> empty(
+      static_cast<size_t>(served->info.spec.blocks()) * kNumBlockFeatures,
+      std::numeric_limits<float>::quiet_NaN());
   for (int i = 0; i < kWarmupCalls; ++i) {
     StatusOr<float> p = torchscript->Score(empty.data());
     if (!p.ok()) return p.status().WithContext(path + ": scoring a test window");

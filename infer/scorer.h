@@ -5,16 +5,18 @@
 // infer/fast_scorer.h) is the Scorer's business.
 // A session's windows slide by one block, so a Scorer may keep per-session state (NewState) to
 // reuse what it computed for the blocks the previous window shared; Score is told where the window
-// starts in the session's block sequence. A ServedModel bundles a Scorer with what the Welcome
-// tells the client (id, window, threshold). Thread-safety: Score may be called from any thread with
-// distinct states (a state belongs to one session); implementations serialise what must be.
+// starts in the session's block sequence. A ServedModel bundles a Scorer with the ModelInfo the
+// Welcome tells the client of (id, window, threshold, input schema). Thread-safety: Score may be
+// called from any thread with distinct states (a state belongs to one session); implementations
+// serialise what must be.
 
 #include <memory>
 #include <mutex>
 #include <string>
 
 #include "infer/features.h"
-#include "infer/serving_model.h"
+#include "infer/model_file.h"
+#include "infer/model_info.h"
 #include "infer/status.h"
 #include "infer/window.h"
 
@@ -42,11 +44,11 @@ class Scorer {
   StatusOr<float> Score(const float* window) { return Score(window, 0, nullptr); }
 };
 
-// ServingModel::Predict with a batch of one. TorchScript modules are not safe to run from several
+// ModelFile::Predict with a batch of one. TorchScript modules are not safe to run from several
 // threads at once, so calls are serialised by a mutex (one module per process).
 class TorchScriptScorer : public Scorer {
  public:
-  explicit TorchScriptScorer(ServingModel model) : model_(std::move(model)) {}
+  explicit TorchScriptScorer(ModelFile model) : model_(std::move(model)) {}
   const char* name() const override { return "torchscript"; }
   using Scorer::Score;
   // Keeps no state: first_block and state are ignored.
@@ -54,17 +56,15 @@ class TorchScriptScorer : public Scorer {
 
  private:
   std::mutex mu_;
-  ServingModel model_;
+  ModelFile model_;
 };
 
+// What the daemon serves: the model file's ModelInfo (info.Id(), info.spec, info.threshold,
+// info.input: raw tool values -> model inputs) and the Scorer chosen for it.
 struct ServedModel {
-  std::string id;           // ServingModel::id
-  std::string kind;         // lr, dnn, gru, lstm
+  ModelInfo info;
   std::string path;         // file it was loaded from ("" for test models)
   std::string scorer_name;  // Scorer::name(), for the logs
-  WindowSpec spec;
-  double threshold = 0.5;
-  InputMapping input = InputMapping::Default();  // raw tool values -> model inputs
   std::shared_ptr<Scorer> scorer;
 };
 
@@ -76,7 +76,7 @@ enum class ScorerChoice { kAuto, kFast, kTorchScript };
 // "auto", "fast", "torchscript".
 StatusOr<ScorerChoice> ParseScorerChoice(const std::string& name);
 
-// Loads an exported model (LoadServingModel), warms TorchScript up, and puts the chosen scorer
+// Loads an exported model (LoadModelFile), warms TorchScript up, and puts the chosen scorer
 // behind it. The fast path is compared with TorchScript on kFastCheckWindows test windows (NaNs
 // included, stateless and sliding) and refused when |dp| > kFastCheckTolerance anywhere.
 constexpr double kFastCheckTolerance = 1e-5;

@@ -125,11 +125,11 @@ int main(int argc, char** argv) {
   }
   sed::LogEvent(sed::LogLevel::kInfo, "model_loaded",
                 {{"path", model_path},
-                 {"model", (*model)->id},
+                 {"model", (*model)->info.Id()},
                  {"scorer", (*model)->scorer_name},
-                 {"tau", std::to_string((*model)->spec.tau)},
-                 {"eta", std::to_string((*model)->spec.eta)},
-                 {"threshold", std::to_string((*model)->threshold)}});
+                 {"tau", std::to_string((*model)->info.spec.tau)},
+                 {"eta", std::to_string((*model)->info.spec.eta)},
+                 {"threshold", std::to_string((*model)->info.threshold)}});
   options.threads = threads;
   options.max_sessions = max_sessions;
   options.max_sessions_per_peer = max_sessions_per_peer;

@@ -60,7 +60,7 @@ void Server::Run() {
     const auto m = model();
     LogEvent(LogLevel::kInfo, "listening",
              {{"address", options_.host + ":" + std::to_string(port_)},
-              {"model", m->id},
+              {"model", m->info.Id()},
               {"scorer", m->scorer_name},
               {"threads", std::to_string(options_.threads)},
               {"max_sessions", std::to_string(options_.max_sessions)},
@@ -227,7 +227,7 @@ Status Server::Reload() {
     LogEvent(LogLevel::kError, "reload_failed",
              {{"path", options_.model_path},
               {"error", loaded.status().ToString()},
-              {"serving", model()->id}});
+              {"serving", model()->info.Id()}});
     return loaded.status();
   }
   {
@@ -236,7 +236,7 @@ Status Server::Reload() {
   }
   LogEvent(LogLevel::kInfo, "reload_ok",
            {{"path", options_.model_path},
-            {"model", (*loaded)->id},
+            {"model", (*loaded)->info.Id()},
             {"scorer", (*loaded)->scorer_name}});
   return Status::Ok();
 }

@@ -85,10 +85,7 @@ Session::Session(ModelSource models, SessionOptions options)
   if (!options_.now_us) options_.now_us = SteadyNowUs;
 }
 
-const std::string& Session::model_id() const {
-  static const std::string kNone;
-  return model_ ? model_->id : kNone;
-}
+std::string Session::model_id() const { return model_ ? model_->info.Id() : std::string(); }
 
 void Session::OnFrame(const uint8_t* payload, size_t size, int64_t received_us,
                       std::vector<v1::ServerMessage>* out) {
@@ -147,7 +144,7 @@ void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* ou
   const std::string where = "frame " + std::to_string(frames_) + ": ";
   if (model_) {
     Error(v1::Error::BAD_MESSAGE,
-          where + "a second hello (the session is already open with model " + model_->id +
+          where + "a second hello (the session is already open with model " + model_->info.Id() +
               "; ignored)",
           out);
     return;
@@ -165,11 +162,11 @@ void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* ou
     return;
   }
   std::shared_ptr<const ServedModel> model = models_();
-  if (!hello.model_name().empty() && hello.model_name() != model->id &&
-      hello.model_name() != model->kind) {
+  if (!hello.model_name().empty() && hello.model_name() != model->info.Id() &&
+      hello.model_name() != model->info.kind) {
     Close(v1::Error::UNKNOWN_MODEL,
           where + "hello.model_name '" + Quoted(hello.model_name()) +
-              "' is not served here (this daemon " + "serves " + model->id +
+              "' is not served here (this daemon " + "serves " + model->info.Id() +
               "; leave model_name empty for it)",
           "unknown model", out);
     return;
@@ -191,25 +188,25 @@ void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* ou
     const StreamInfo& info = GetStreamInfo(id);
     bool any = false;
     for (int i = 0; i < info.width; ++i) {
-      any = any || model->input[info.first_feature + i].transform != Transform::kNone;
+      any = any || model->info.input[info.first_feature + i].transform != Transform::kNone;
     }
     transformed_[StreamIndex(id)] = any;
   }
   model_ = std::move(model);
   robot_id_ = hello.robot_id();
   session_id_ = hello.session_id();
-  assembler_ = std::make_unique<WindowAssembler>(model_->spec);
+  assembler_ = std::make_unique<WindowAssembler>(model_->info.spec);
   scorer_state_ = model_->scorer->NewState();
-  window_.resize(static_cast<size_t>(model_->spec.blocks()) * kNumBlockFeatures);
+  window_.resize(static_cast<size_t>(model_->info.spec.blocks()) * kNumBlockFeatures);
 
   v1::Welcome* w = out->emplace_back().mutable_welcome();
   w->set_protocol_version(1);
-  w->set_model_id(model_->id);
-  w->set_tau(model_->spec.tau);
-  w->set_eta(model_->spec.eta);
+  w->set_model_id(model_->info.Id());
+  w->set_tau(model_->info.spec.tau);
+  w->set_eta(model_->info.spec.eta);
   w->set_block_seconds(kBlockSeconds);
-  w->set_threshold(model_->threshold);
-  FillSchema(model_->input, w);
+  w->set_threshold(model_->info.threshold);
+  FillSchema(model_->info.input, w);
   w->set_lateness_s(lateness_);
   v1::Limits* l = w->mutable_limits();
   l->set_max_frame_bytes(options_.max_frame_bytes);
@@ -293,7 +290,7 @@ void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
     // The robot sends its tools' values; the model takes them through the transforms training
     // applied (AU / 5, logs), by the same function. Streams without a transform skip the call.
     if (transformed_[StreamIndex(s.stream)]) {
-      if (Status mapped = model_->input.ToModel(&s); !mapped.ok()) {
+      if (Status mapped = model_->info.input.ToModel(&s); !mapped.ok()) {
         reject(v1::Error::BAD_SAMPLE, mapped.message());
         continue;
       }
@@ -349,7 +346,7 @@ void Session::EmitDecisions(int64_t received_us, std::vector<v1::ServerMessage>*
   for (const Block& block : closed_blocks_) {
     if (!assembler_->Push(block)) continue;
     assembler_->CopyWindow(window_.data());
-    const int64_t first_block = assembler_->last().index - (model_->spec.blocks() - 1);
+    const int64_t first_block = assembler_->last().index - (model_->info.spec.blocks() - 1);
     StatusOr<float> p = model_->scorer->Score(window_.data(), first_block, scorer_state_.get());
     if (!p.ok()) {
       Error(v1::Error::INTERNAL,
@@ -361,9 +358,9 @@ void Session::EmitDecisions(int64_t received_us, std::vector<v1::ServerMessage>*
     v1::Decision* d = out->emplace_back().mutable_decision();
     const double t = assembler_->last().start();
     d->set_t(t);
-    d->set_t_label(t - model_->spec.eta);
+    d->set_t_label(t - model_->info.spec.eta);
     d->set_p_sed(*p);
-    d->set_label(*p >= model_->threshold ? 1 : 0);
+    d->set_label(*p >= model_->info.threshold ? 1 : 0);
     d->set_missing_fraction(static_cast<float>(assembler_->MissingFraction()));
     const int64_t spent = options_.now_us() - received_us;
     d->set_server_us(static_cast<uint32_t>(spent < 0 ? 0 : spent));

@@ -75,7 +75,7 @@ class Session {
   bool welcomed() const { return model_ != nullptr; }
   const std::string& robot_id() const { return robot_id_; }
   const std::string& session_id() const { return session_id_; }
-  const std::string& model_id() const;
+  std::string model_id() const;
   uint64_t frames() const { return frames_; }
   uint64_t samples_received() const { return samples_received_; }
   uint64_t samples_rejected() const { return samples_rejected_; }

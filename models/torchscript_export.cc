@@ -175,33 +175,36 @@ StatusOr<torch::jit::Module> BuildTorchScript(const TrainedModel& model, const N
   }
 }
 
-Status ExportTorchScript(const TrainedModel& model, const Normalizer& norm,
-                         const nlohmann::json& metadata, const std::string& path) {
-  if (!metadata.is_null() && !metadata.is_object()) {
-    return Status::InvalidArgument("export " + path + ": metadata must be a JSON object");
+Status ExportTorchScript(const TrainedModel& model, const Normalizer& norm, ModelInfo info,
+                         const std::string& path) {
+  if (info.spec.blocks() != model.window_blocks()) {
+    return Status::InvalidArgument("export " + path + ": the model's window has " +
+                                   std::to_string(model.window_blocks()) +
+                                   " blocks, the ModelInfo's tau " + std::to_string(info.spec.tau) +
+                                   " s gives " + std::to_string(info.spec.blocks()));
   }
   SED_ASSIGN_OR_RETURN(torch::jit::Module m, BuildTorchScript(model, norm));
-  nlohmann::json meta = metadata.is_null() ? nlohmann::json::object() : metadata;
-  nlohmann::json shapes = nlohmann::json::object();
-  for (auto& [name, value] : model.NamedParameters()) shapes[name] = value.sizes().vec();
-  // The robot sends its tools' raw values; the daemon maps them with this (infer/features.h).
-  if (!meta.contains("input")) meta["input"] = InputMapping::Default().ToJson();
-  meta["kind"] = ModelKindName(model.kind());
-  meta["hyper_params"] = model.params().ToJson();
-  meta["window_blocks"] = model.window_blocks();
-  meta["features"] = model.features();
-  meta["temperature"] = model.temperature();
-  meta["calibration"] = {{"a", model.calib_a()},
-                         {"b", model.calib_b()},
-                         {"formula", "p = sigmoid(a * (z1 - z0) + b)"}};
-  meta["threshold"] = model.decision_threshold();
-  meta["param_naming"] = kParamNaming;
-  meta["parameters"] = shapes;
-  meta["output"] = "p_sed [batch]";
-  meta["sedmon_version"] = sed::Version();
+  // What comes from the trained model; the caller's fields stay.
+  const HyperParams& hp = model.params();
+  info.kind = ModelKindName(model.kind());
+  info.window_blocks = model.window_blocks();
+  info.features = static_cast<int>(model.features());
+  info.hyper_params = hp.ToJson();
+  info.architecture = {hp.activation, hp.hidden1, hp.hidden2};
+  info.temperature = model.temperature();
+  info.calibration.a = model.calib_a();
+  info.calibration.b = model.calib_b();
+  info.threshold = model.decision_threshold();
+  info.parameters.clear();
+  for (auto& [name, value] : model.NamedParameters()) info.parameters[name] = value.sizes().vec();
+  info.sedmon_version = sed::Version();
+  // The one reader must take what the one writer writes: a caller's bad field (an invalid window,
+  // a foreign format) is refused here, not when the daemon loads the file.
+  const nlohmann::json metadata = info.ToJson();
+  SED_RETURN_IF_ERROR(ModelInfo::FromJson(metadata, "export " + path).status());
   std::ostringstream out;
   try {
-    torch::jit::ExtraFilesMap extra{{kMetadataFile, meta.dump(2)}};
+    torch::jit::ExtraFilesMap extra{{kMetadataFile, metadata.dump(2)}};
     m.save(out, extra);
   } catch (const c10::Error& e) {
     return Status::Internal("export " + path + ": serialising: " + e.what_without_backtrace());

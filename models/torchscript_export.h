@@ -6,9 +6,10 @@
 // and returns softmax(logits / temperature)[:, 1]. `logits(x)` takes normalised windows -> [B, 2].
 // Weights are the module's parameters under the flat names of models/networks.h ("Parameter naming
 // v1" in docs/models.md); norm_mean, norm_std [F] and temperature [] are buffers. The extra file
-// metadata.json holds the caller's metadata plus the reserved keys kind, hyper_params,
-// window_blocks, features, temperature, param_naming, parameters (name -> shape), sedmon_version.
-// Thread-safety: Export/Load are independent per call; a LoadedModel serves one thread at a time.
+// metadata.json is a ModelInfo (infer/model_info.h): the caller's fields (window, input mapping,
+// seed, calibration method, provenance) completed from the trained model (kind, hyper-parameters,
+// calibration, threshold, temperature, parameter shapes, version).
+// Thread-safety: Export/Build are independent per call; a ModelFile serves one thread at a time.
 
 #include <torch/script.h>
 #include <torch/torch.h>
@@ -17,6 +18,7 @@
 #include <string>
 
 #include "infer/model_file.h"
+#include "infer/model_info.h"
 #include "infer/normalizer.h"
 #include "infer/status.h"
 #include "models/model.h"
@@ -43,13 +45,14 @@ StatusOr<torch::jit::Module> BuildTorchScript(const TrainedModel& model, const N
 // Writes atomically (infer/atomic_file.h: a temporary beside `path`, fsync, rename, fsync of the
 // folder). On error the previous file at `path` is left intact and the message names the path and
 // the OS error.
-// REQUIRES: metadata is a JSON object (or null).
-Status ExportTorchScript(const TrainedModel& model, const Normalizer& norm,
-                         const nlohmann::json& metadata, const std::string& path);
+// InvalidArgument when info.spec's window is not the model's.
+Status ExportTorchScript(const TrainedModel& model, const Normalizer& norm, ModelInfo info,
+                         const std::string& path);
 
 // Loading and running a file is the runtime's job (infer/model_file.h); the names are kept here.
-using sed::LoadedModel;
-using sed::LoadTorchScript;
+using sed::LoadModelFile;
+using sed::ModelFile;
+using sed::ModelInfo;
 using sed::RunTorchScript;
 
 }  // namespace sed::models

@@ -36,8 +36,8 @@
 
 #include "infer/fast_scorer.h"
 #include "infer/features.h"
+#include "infer/model_file.h"
 #include "infer/scorer.h"
-#include "infer/serving_model.h"
 #include "models/model.h"
 #include "models/torchscript_export.h"
 #include "tools/bench_fleet.h"
@@ -85,29 +85,27 @@ sed::Status MakeRandomModel(const std::string& kind_name, double tau, const std:
   m.set_platt(1.2, -0.5);
   sed::models::Normalizer norm{torch::randn({sed::kNumBlockFeatures}),
                                torch::rand({sed::kNumBlockFeatures}) + 0.5};
-  nlohmann::json meta = {{"feature_names", sed::BlockFeatureNames()},
-                         {"block_seconds", sed::kBlockSeconds},
-                         {"tau", tau},
-                         {"eta", 0.0}};
-  return sed::models::ExportTorchScript(m, norm, meta, path);
+  sed::ModelInfo info;
+  info.spec = sed::WindowSpec{tau, 0.0};
+  return sed::models::ExportTorchScript(m, norm, info, path);
 }
 
 // Part (a). Fills (*out)["model"]; returns the process exit code.
 int RunModelPart(const std::string& model_path, bool random, int repeats, int calls,
                  nlohmann::json* out) {
-  auto serving = sed::LoadServingModel(model_path);
+  auto serving = sed::LoadModelFile(model_path);
   if (!serving.ok()) {
     std::fprintf(stderr, "sed_bench: error: %s\n", serving.status().ToString().c_str());
     return 1;
   }
-  auto fast = sed::FastScorer::Create(serving->loaded, serving->spec.blocks());
+  auto fast = sed::FastScorer::Create(*serving);
   if (!fast.ok()) {
     std::fprintf(stderr, "sed_bench: error: %s\n", fast.status().ToString().c_str());
     return 1;
   }
   sed::TorchScriptScorer torchscript(*serving);
   sed::FastScorer& f = **fast;
-  const int T = serving->spec.blocks(), F = sed::kNumBlockFeatures, kBatch = 64;
+  const int T = serving->info.spec.blocks(), F = sed::kNumBlockFeatures, kBatch = 64;
 
   // One session's stream of raw blocks around the model's normalisation, ~10% NaN; window k
   // starts at block k.
@@ -163,12 +161,11 @@ int RunModelPart(const std::string& model_path, bool random, int repeats, int ca
     for (int k = 0; k < calls; ++k) sink += *f.Score(window(k), k, state.get());
   });
 
-  const nlohmann::json& hp =
-      serving->loaded.metadata.value("hyper_params", nlohmann::json::object());
+  const sed::Architecture& arch = serving->info.architecture;
   std::printf("model %s (%s), %d blocks, hidden %d/%d %s; %d repeats x %d decisions, median\n",
-              serving->id.c_str(), random ? "random, 1 epoch" : model_path.c_str(), T,
-              hp.value("hidden1", 0), hp.value("hidden2", 0),
-              hp.value("activation", std::string("-")).c_str(), repeats, calls);
+              serving->info.Id().c_str(), random ? "random, 1 epoch" : model_path.c_str(), T,
+              static_cast<int>(arch.hidden1), static_cast<int>(arch.hidden2),
+              arch.activation.c_str(), repeats, calls);
   std::printf("%-34s %12s %18s\n", "path", "us/decision", "torchscript/this");
   auto row = [&](const char* name, double us) {
     std::printf("%-34s %12.2f %18.1f\n", name, us, ts_us / us);
@@ -180,8 +177,8 @@ int RunModelPart(const std::string& model_path, bool random, int repeats, int ca
   std::printf("max |p_fast - p_torchscript| on these windows: %.3g\n", dp);
   if (sink == 12345.678f) std::printf(" \n");
 
-  (*out)["model"] = {{"id", serving->id},
-                     {"kind", serving->kind},
+  (*out)["model"] = {{"id", serving->info.Id()},
+                     {"kind", serving->info.kind},
                      {"blocks", T},
                      {"repeats", repeats},
                      {"calls", calls},
@@ -518,12 +515,12 @@ int main(int argc, char** argv) {
   }
 
   if (part_b || part_c || part_soak) {
-    auto serving = sed::LoadServingModel(model_path);
+    auto serving = sed::LoadModelFile(model_path);
     if (!serving.ok()) {
       std::fprintf(stderr, "sed_bench: error: %s\n", serving.status().ToString().c_str());
       return 1;
     }
-    const int window_blocks = serving->spec.blocks();
+    const int window_blocks = serving->info.spec.blocks();
     const std::string log_dir = std::filesystem::temp_directory_path().string();
     const std::vector<std::string> daemon_args = {
         "--threads", std::to_string(daemon_threads), "--max-sessions", "8192",
@@ -547,7 +544,7 @@ int main(int argc, char** argv) {
           "\nfleet: %s --threads %d, model %s (%d blocks); %g s per fleet, %d samples per "
           "100 ms message (OpenFace 30 Hz, openSMILE 100 Hz, robot 10 Hz); bench %d I/O "
           "threads; load average %s\n",
-          daemon.c_str(), daemon_threads, serving->id.c_str(), window_blocks, seconds,
+          daemon.c_str(), daemon_threads, serving->info.Id().c_str(), window_blocks, seconds,
           sed::bench::SamplesPerMessage(), bench_threads, LoadAverage().c_str());
       std::printf("%7s %10s %9s %9s %9s %9s %9s %9s %11s %9s %9s %8s %8s %10s\n", "robots",
                   "decisions", "p50_us", "p99_us", "p999_us", "max_us", "srv_p99", "late_p99",

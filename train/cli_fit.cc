@@ -90,7 +90,7 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
   predict->add_option("--plot", p->plot,
                       "PNG timeline of p(SED) against both annotators (first interaction)");
   predict->callback([p] {
-    auto model = LoadServingModel(p->model);
+    auto model = LoadModelFile(p->model);
     ExitOnError(model.status());
     p->corpus.options.only = p->interactions;
     auto corpus = LoadCorpusWithProgress(p->corpus);
@@ -120,8 +120,8 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
       char title[160];
       std::snprintf(title, sizeof title,
                     "%s: p(SED) of %s (tau %g s, eta %g s), plotted at t - eta", d.id.c_str(),
-                    model->kind.c_str(), model->spec.tau, model->spec.eta);
-      ExitOnError(PlotTimeline(t, prob, model->threshold, block_t, a1, a2, title, p->plot));
+                    model->info.kind.c_str(), model->info.spec.tau, model->info.spec.eta);
+      ExitOnError(PlotTimeline(t, prob, model->info.threshold, block_t, a1, a2, title, p->plot));
       std::cerr << "timeline in " << p->plot << "\n";
     }
   });

@@ -64,19 +64,16 @@ double NanToZero(double x) { return std::isnan(x) ? 0.0 : x; }
 
 }  // namespace
 
-nlohmann::json ModelMetadata(models::ModelKind kind, const WindowSpec& spec,
-                             const InputMapping& input, const std::string& calibration,
-                             uint64_t seed) {
-  return {{"format", "sedmon-model"},
-          {"input", input.ToJson()},
-          {"feature_names", BlockFeatureNames()},
-          {"block_seconds", kBlockSeconds},
-          {"tau", spec.tau},
-          {"eta", spec.eta},
-          {"window_blocks", spec.blocks()},
-          {"model", models::ModelKindName(kind)},
-          {"calibration_method", calibration},
-          {"seed", seed}};
+ModelInfo ModelMetadata(models::ModelKind kind, const WindowSpec& spec, const InputMapping& input,
+                        const std::string& calibration, uint64_t seed) {
+  ModelInfo info;
+  info.kind = models::ModelKindName(kind);
+  info.spec = spec;
+  info.window_blocks = spec.blocks();
+  info.input = input;
+  info.calibration.method = calibration;
+  info.seed = seed;
+  return info;
 }
 
 std::vector<int> AssignFolds(const std::vector<InteractionData>& corpus, int folds, uint64_t seed) {
@@ -216,20 +213,19 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     fr.history = model->history();
     if (progress) progress({f, options.folds, "evaluate", 0, 0, 0, 0});
     if (!options.export_folds_dir.empty()) {
-      nlohmann::json meta =
+      ModelInfo info =
           ModelMetadata(options.kind, options.spec, options.input, options.calibration, so.hp.seed);
-      meta["fold"] = f + 1;
-      meta["test_interactions"] = fr.test_ids;
+      info.provenance["fold"] = f + 1;
+      info.provenance["test_interactions"] = fr.test_ids;
       const std::string path = options.export_folds_dir + "/fold" + std::to_string(f + 1) + ".pt";
-      Status s = models::ExportTorchScript(*model, models::ToTorch(fr.stats), meta, path);
+      Status s = models::ExportTorchScript(*model, models::ToTorch(fr.stats), info, path);
       if (!s.ok()) return s.WithContext(where);
     }
     // The test folds are scored by the function `fit` exports: this fold's TorchScript module,
     // built in memory, on raw windows (NaN and all), as `predict` and the daemon score them.
     auto module = models::BuildTorchScript(*model, models::ToTorch(fr.stats));
     if (!module.ok()) return module.status().WithContext(where);
-    LoadedModel exported{*module, nlohmann::json::object()};
-    auto p_test = RunTorchScript(exported, GatherWindows(corpus, w_test, options.spec));
+    auto p_test = RunTorchScript(*module, GatherWindows(corpus, w_test, options.spec));
     if (!p_test.ok()) return p_test.status().WithContext(where);
     const std::vector<float> p = ToFloats(*p_test);
     const std::vector<int8_t> y = LabelsOf(w_test);

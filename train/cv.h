@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "infer/model_info.h"
 #include "models/hyper_params.h"
 #include "models/model.h"
 #include "train/corpus.h"
@@ -111,12 +112,10 @@ StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
                                     const SplitProgressFn& progress = {});
 
 // What every model file train_sed writes (fit, cv --export-folds) says about how it was trained,
-// for models::ExportTorchScript to complete: the format, the feature schema and block length, the
-// window, the tools' input mapping (the daemon's transforms), the kind, the calibration method, the
-// seed.
-nlohmann::json ModelMetadata(models::ModelKind kind, const WindowSpec& spec,
-                             const InputMapping& input, const std::string& calibration,
-                             uint64_t seed);
+// for models::ExportTorchScript to complete: the window, the tools' input mapping (the daemon's
+// transforms), the kind, the calibration method, the seed.
+ModelInfo ModelMetadata(models::ModelKind kind, const WindowSpec& spec, const InputMapping& input,
+                        const std::string& calibration, uint64_t seed);
 
 StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus,
                                       const CvOptions& options, const CvProgressFn& progress = {});

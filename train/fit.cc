@@ -111,9 +111,9 @@ Status ExportFitted(const FitResult& fit, const FitOptions& options,
                     const std::vector<InteractionData>& corpus, const std::string& corpus_dir,
                     const std::string& path) {
   const models::Normalizer norm = models::ToTorch(fit.stats);
-  nlohmann::json meta =
+  ModelInfo info =
       ModelMetadata(options.kind, options.spec, options.input, options.calibration, options.seed);
-  meta.update(nlohmann::json{
+  info.provenance.update(nlohmann::json{
       {"training_metrics", fit.Metrics()},
       {"normalisation", {{"fitted_on_blocks", fit.stats.blocks()}}},
       {"corpus",
@@ -121,25 +121,25 @@ Status ExportFitted(const FitResult& fit, const FitOptions& options,
         {"fingerprint", CorpusFingerprint(corpus)},
         {"interactions", corpus.size()}}},
   });
-  return models::ExportTorchScript(fit.model, norm, meta, path);
+  return models::ExportTorchScript(fit.model, norm, info, path);
 }
 
-StatusOr<std::vector<PredictionCsvRow>> PredictCorpus(ServingModel& model,
+StatusOr<std::vector<PredictionCsvRow>> PredictCorpus(ModelFile& model,
                                                       const std::vector<InteractionData>& corpus) {
   std::vector<PredictionCsvRow> rows;
   for (int i = 0; i < static_cast<int>(corpus.size()); ++i) {
-    const std::vector<WindowRef> windows = AllWindows(corpus, i, model.spec);
+    const std::vector<WindowRef> windows = AllWindows(corpus, i, model.info.spec);
     for (size_t s = 0; s < windows.size(); s += kPredictBatch) {
       const size_t e = std::min(windows.size(), s + static_cast<size_t>(kPredictBatch));
       std::vector<WindowRef> batch(windows.begin() + static_cast<std::ptrdiff_t>(s),
                                    windows.begin() + static_cast<std::ptrdiff_t>(e));
-      auto p = model.Predict(GatherWindows(corpus, batch, model.spec));
+      auto p = model.Predict(GatherWindows(corpus, batch, model.info.spec));
       if (!p.ok()) return p.status().WithContext("interaction " + corpus[i].id);
       torch::Tensor pc = p->contiguous().to(torch::kFloat32);
       const float* pp = pc.data_ptr<float>();
       for (size_t k = 0; k < batch.size(); ++k) {
         const double t = corpus[i].blocks[batch[k].end].start();
-        rows.push_back({corpus[i].id, t, t - model.spec.eta, batch[k].label, pp[k]});
+        rows.push_back({corpus[i].id, t, t - model.info.spec.eta, batch[k].label, pp[k]});
       }
     }
   }

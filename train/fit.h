@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "infer/serving_model.h"
+#include "infer/model_file.h"
 #include "models/model.h"
 #include "models/torchscript_export.h"
 #include "train/corpus.h"
@@ -63,7 +63,7 @@ struct PredictionCsvRow {
   float p_sed;
 };
 // Every full window of the given interactions (all when empty), in time order.
-StatusOr<std::vector<PredictionCsvRow>> PredictCorpus(ServingModel& model,
+StatusOr<std::vector<PredictionCsvRow>> PredictCorpus(ModelFile& model,
                                                       const std::vector<InteractionData>& corpus);
 // interaction,t,t_label,label,p_sed (label empty where none)
 void WritePredictionRows(const std::vector<PredictionCsvRow>& rows, std::ostream& out);

@@ -118,11 +118,9 @@ class DaemonFaultTest : public ::testing::Test {
     auto m = models::TrainedModel::Create(models::ModelKind::kDnn, hp, blocks, kNumBlockFeatures);
     ASSERT_TRUE(m.ok()) << m.status().ToString();
     models::Normalizer norm{torch::zeros({kNumBlockFeatures}), torch::ones({kNumBlockFeatures})};
-    const nlohmann::json meta = {{"feature_names", BlockFeatureNames()},
-                                 {"block_seconds", kBlockSeconds},
-                                 {"tau", kTau},
-                                 {"eta", 0.0}};
-    const Status s = models::ExportTorchScript(*m, norm, meta, Model());
+    ModelInfo info;
+    info.spec = WindowSpec{kTau, 0.0};
+    const Status s = models::ExportTorchScript(*m, norm, info, Model());
     ASSERT_TRUE(s.ok()) << s.ToString();
   }
   static void TearDownTestSuite() { delete dir_; }

@@ -38,14 +38,14 @@ class FakeScorer : public Scorer {
   int blocks_;
 };
 
-inline std::shared_ptr<const ServedModel> FakeModel(double tau = 1.0, double eta = 0.5,
-                                                    std::string id = "fake-tau1-eta0.5") {
+// Served as "fake-tau<tau>-eta<eta>" (ModelInfo::Id).
+inline std::shared_ptr<const ServedModel> FakeModel(double tau = 1.0, double eta = 0.5) {
   auto m = std::make_shared<ServedModel>();
-  m->id = std::move(id);
-  m->kind = "fake";
-  m->spec = WindowSpec{tau, eta};
-  m->threshold = 0.6;
-  m->scorer = std::make_shared<FakeScorer>(m->spec.blocks());
+  m->info.kind = "fake";
+  m->info.spec = WindowSpec{tau, eta};
+  m->info.window_blocks = m->info.spec.blocks();
+  m->info.threshold = 0.6;
+  m->scorer = std::make_shared<FakeScorer>(m->info.spec.blocks());
   return m;
 }
 

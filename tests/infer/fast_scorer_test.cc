@@ -10,8 +10,8 @@
 #include <thread>
 
 #include "infer/features.h"
+#include "infer/model_file.h"
 #include "infer/scorer.h"
-#include "infer/serving_model.h"
 #include "models/model.h"
 #include "models/torchscript_export.h"
 
@@ -72,12 +72,10 @@ class FastScorerTest : public ::testing::Test {
     // Raw features far from z-scores, so that a wrong normalisation cannot go unnoticed.
     models::Normalizer norm{torch::randn({kNumBlockFeatures}) * 3,
                             torch::rand({kNumBlockFeatures}) + 0.5};
-    nlohmann::json meta = {{"feature_names", BlockFeatureNames()},
-                           {"block_seconds", kBlockSeconds},
-                           {"tau", c.tau},
-                           {"eta", 0.0}};
+    ModelInfo info;
+    info.spec = WindowSpec{c.tau, 0.0};
     const std::string path = (*dir_ / (c.Name() + ".pt")).string();
-    const Status s = models::ExportTorchScript(*trained, norm, meta, path);
+    const Status s = models::ExportTorchScript(*trained, norm, info, path);
     EXPECT_TRUE(s.ok()) << s.ToString();
     return path;
   }
@@ -116,13 +114,13 @@ TEST_F(FastScorerTest, EqualsTorchScriptForEveryKindStatelessAndSliding) {
   for (const Case& c : AllCases()) {
     SCOPED_TRACE(c.Name());
     const std::string path = TrainAndExport(c);
-    auto serving = LoadServingModel(path);
+    auto serving = LoadModelFile(path);
     ASSERT_TRUE(serving.ok()) << serving.status().ToString();
-    auto fast = FastScorer::Create(serving->loaded, serving->spec.blocks());
+    auto fast = FastScorer::Create(*serving);
     ASSERT_TRUE(fast.ok()) << fast.status().ToString();
     TorchScriptScorer reference(*serving);
     FastScorer& f = **fast;
-    const int T = serving->spec.blocks(), F = kNumBlockFeatures;
+    const int T = serving->info.spec.blocks(), F = kNumBlockFeatures;
     ASSERT_EQ(f.window_blocks(), T);
     const bool recurrent = c.kind == ModelKind::kGru || c.kind == ModelKind::kLstm;
     EXPECT_EQ(f.NewState() != nullptr, recurrent);
@@ -170,9 +168,9 @@ TEST_F(FastScorerTest, EqualsTorchScriptForEveryKindStatelessAndSliding) {
 // gets exactly what it gets alone.
 TEST_F(FastScorerTest, SessionsOnSeveralThreadsGetWhatTheyGetAlone) {
   const std::string path = TrainAndExport({ModelKind::kLstm, "tanh", 5.0});
-  auto serving = LoadServingModel(path);
+  auto serving = LoadModelFile(path);
   ASSERT_TRUE(serving.ok()) << serving.status().ToString();
-  auto fast = FastScorer::Create(serving->loaded, serving->spec.blocks());
+  auto fast = FastScorer::Create(*serving);
   ASSERT_TRUE(fast.ok()) << fast.status().ToString();
   FastScorer& f = **fast;
   const int T = f.window_blocks(), F = kNumBlockFeatures, kWindows = 200, kThreads = 4;
@@ -200,12 +198,11 @@ TEST_F(FastScorerTest, SessionsOnSeveralThreadsGetWhatTheyGetAlone) {
 TEST_F(FastScorerTest, MalformedModuleIsRejectedWithTheReason) {
   const Case c{ModelKind::kLstm, "relu", 1.0};
   const std::string path = TrainAndExport(c);
-  auto serving = LoadServingModel(path);
+  auto serving = LoadModelFile(path);
   ASSERT_TRUE(serving.ok()) << serving.status().ToString();
-  const int T = serving->spec.blocks();
-  ASSERT_TRUE(FastScorer::Create(serving->loaded, T).ok());
-  auto expect_error = [&](const LoadedModel& m, int blocks, const std::string& words) {
-    auto f = FastScorer::Create(m, blocks);
+  ASSERT_TRUE(FastScorer::Create(*serving).ok());
+  auto expect_error = [&](const ModelFile& m, const std::string& words) {
+    auto f = FastScorer::Create(m);
     ASSERT_FALSE(f.ok()) << words;
     EXPECT_EQ(f.status().code(), StatusCode::kInvalidArgument);
     EXPECT_NE(f.status().message().find(words), std::string::npos) << f.status().message();
@@ -213,53 +210,58 @@ TEST_F(FastScorerTest, MalformedModuleIsRejectedWithTheReason) {
   // A fresh load each time: every load has its own class type, so adding attributes to one module
   // cannot change another.
   auto copy = [&] {
-    auto m = LoadTorchScript(path);
+    auto m = LoadModelFile(path);
     EXPECT_TRUE(m.ok()) << m.status().ToString();
     return std::move(m).value();
   };
+  // A ModelInfo that is not the module's (FromJson refuses such a file; the fast path does not
+  // trust it either).
   {
-    LoadedModel m = copy();
-    m.metadata["kind"] = "svm";
-    expect_error(m, T, "unknown model kind 'svm'");
+    ModelFile m = copy();
+    m.info.kind = "svm";
+    expect_error(m, "unknown model kind 'svm'");
   }
   {
-    LoadedModel m = copy();
-    m.metadata["hyper_params"]["activation"] = "gelu";
-    expect_error(m, T, "unknown activation 'gelu'");
+    ModelFile m = copy();
+    m.info.architecture.activation = "gelu";
+    expect_error(m, "unknown activation 'gelu'");
   }
   {
-    LoadedModel m = copy();
-    m.metadata["hyper_params"]["hidden1"] = 17;
-    expect_error(m, T, "'l1_w_ih' has shape [64, 96], expected [68, 96]");
+    ModelFile m = copy();
+    m.info.architecture.hidden1 = 17;
+    expect_error(m, "'l1_w_ih' has shape [64, 96], expected [68, 96]");
   }
   {
-    LoadedModel m = copy();
-    m.metadata["kind"] = "gru";  // an LSTM's 4H rows read as a GRU's 3H
-    expect_error(m, T, "'l1_w_ih' has shape [64, 96], expected [48, 96]");
+    ModelFile m = copy();
+    m.info.kind = "gru";  // an LSTM's 4H rows read as a GRU's 3H
+    expect_error(m, "'l1_w_ih' has shape [64, 96], expected [48, 96]");
   }
   {
-    LoadedModel m = copy();
-    m.metadata.erase("hyper_params");
-    expect_error(m, T, "metadata.json");
+    ModelFile m = copy();
+    m.info.architecture.hidden2 = 0;
+    expect_error(m, "hidden sizes 16, 0 must be >= 1");
   }
-  expect_error(serving->loaded, T + 1,
-               "window_blocks 3 in metadata.json, the serving window has 4");
   {
-    LoadedModel m = copy();
+    ModelFile m = copy();
+    m.info.window_blocks += 1;
+    expect_error(m, "window_blocks 4 in metadata.json, the serving window has 3");
+  }
+  {
+    ModelFile m = copy();
     m.module.setattr("norm_std", torch::ones({kNumBlockFeatures}, torch::kFloat64));
-    expect_error(m, T, "'norm_std' is Double, expected float32");
+    expect_error(m, "'norm_std' is Double, expected float32");
   }
   {
-    LoadedModel m = copy();
+    ModelFile m = copy();
     m.module.register_parameter("l3_w_ih", torch::zeros({4, 4}), /*is_buffer=*/false);
-    expect_error(m, T, "unexpected parameter 'l3_w_ih'");
+    expect_error(m, "unexpected parameter 'l3_w_ih'");
   }
   {
     // A file TorchScript serves but the fast path cannot read: auto falls back, fast refuses.
-    LoadedModel m = copy();
+    ModelFile m = copy();
     m.module.register_parameter("extra", torch::zeros({2}), /*is_buffer=*/false);
     const std::string odd = (*dir_ / "odd.pt").string();
-    m.module.save(odd, {{kMetadataFile, m.metadata.dump()}});
+    m.module.save(odd, {{kMetadataFile, m.info.ToJson().dump()}});
     auto served = LoadServedModel(odd, ScorerChoice::kAuto);
     ASSERT_TRUE(served.ok()) << served.status().ToString();
     EXPECT_EQ((*served)->scorer_name, "torchscript");

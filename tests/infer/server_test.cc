@@ -630,13 +630,13 @@ TEST_F(ServerTest, ReloadKeepsTheOldModelOnFailure) {
   bool fail = true;
   o.loader = [&fail](const std::string&) -> StatusOr<std::shared_ptr<const ServedModel>> {
     if (fail) return Status::InvalidArgument("model.pt: not a TorchScript file");
-    return FakeModel(2.0, 1.0, "fake-tau2-eta1");
+    return FakeModel(2.0, 1.0);
   };
   Start(o);
   Client before;
   Connect(&before);
   EXPECT_FALSE(server_->Reload().ok());
-  EXPECT_EQ(server_->model()->id, "fake-tau1-eta0.5");
+  EXPECT_EQ(server_->model()->info.Id(), "fake-tau1-eta0.5");
   fail = false;
   ASSERT_TRUE(server_->Reload().ok());
   Client after;

@@ -466,7 +466,7 @@ TEST_F(SessionTest, ShutdownAndFailEndWithGoodbye) {
 
 TEST_F(SessionTest, SessionKeepsItsModelAcrossReloads) {
   Open();
-  model_ = FakeModel(2.0, 1.0, "fake-tau2-eta1");
+  model_ = FakeModel(2.0, 1.0);
   EXPECT_EQ(session_->model_id(), "fake-tau1-eta0.5");
   Session fresh([this] { return model_; }, Options());
   std::vector<v1::ServerMessage> out;
@@ -618,8 +618,8 @@ TEST_F(SessionTest, RawToolValuesGoThroughTheModelsTransforms) {
   // The model's mapping divides AU intensities by 5 (OpenFace writes 0-5): raw 2.5 must give what a
   // model with no transform gives for 0.5, and not what it gives for 2.5.
   auto untransformed = std::make_shared<ServedModel>(*model_);
-  untransformed->input = InputMapping::Default().Untransformed();
-  ASSERT_EQ(model_->input[feat::kAU01].transform, Transform::kDivide);
+  untransformed->info.input = InputMapping::Default().Untransformed();
+  ASSERT_EQ(model_->info.input[feat::kAU01].transform, Transform::kDivide);
   SessionOptions o;
   o.lateness_seconds = 0;
   const Replayed raw = Replay(model_, o, TwoStreams(4.0, 0, /*au=*/2.5f), HelloMessage());

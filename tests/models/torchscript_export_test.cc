@@ -58,6 +58,13 @@ TrainedModel RandomModel(ModelKind kind, int t, HyperParams hp = {}) {
   return std::move(m).value();
 }
 
+// A window of `blocks` blocks (eta 0), as the export requires the ModelInfo's to be the model's.
+ModelInfo InfoFor(int blocks) {
+  ModelInfo info;
+  info.spec = WindowSpec{(blocks - 1) * sed::kBlockSeconds, 0.0};
+  return info;
+}
+
 Normalizer RandomNorm() { return {torch::randn({96}), torch::rand({96}) + 0.5}; }
 
 torch::Tensor RawWindows(int64_t n, int t, const Normalizer& norm) {
@@ -78,17 +85,18 @@ TEST_F(ExportTest, ExportedModelEqualsTheModelInMemory) {
       auto m = RandomModel(k, t);
       auto norm = RandomNorm();
       const std::string path = Path(std::string(ModelKindName(k)) + std::to_string(t) + ".pt");
-      ASSERT_OK(ExportTorchScript(m, norm, {{"tau", 5}, {"eta", 2}}, path));
+      ASSERT_OK(ExportTorchScript(m, norm, InfoFor(t), path));
       EXPECT_FALSE(fs::exists(sed::TempPathFor(path)));
-      auto loaded = LoadTorchScript(path);
+      auto loaded = LoadModelFile(path);
       ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
-      EXPECT_EQ(loaded->metadata["kind"], ModelKindName(k));
-      EXPECT_EQ(loaded->metadata["tau"], 5);
-      EXPECT_EQ(loaded->metadata["window_blocks"], t);
-      EXPECT_EQ(loaded->metadata["param_naming"], kParamNaming);
-      EXPECT_NEAR(loaded->metadata["temperature"].get<double>(), 1.7, 1e-12);
+      EXPECT_EQ(loaded->info.kind, ModelKindName(k));
+      EXPECT_EQ(loaded->info.spec.tau, (t - 1) * 0.5);
+      EXPECT_EQ(loaded->info.window_blocks, t);
+      EXPECT_NEAR(loaded->info.temperature, 1.7, 1e-12);
+      EXPECT_EQ(loaded->info.architecture.activation, m.params().activation);
+      EXPECT_EQ(loaded->info.parameters.size(), m.NamedParameters().size());
       auto raw = RawWindows(64, t, norm);
-      auto p = RunTorchScript(*loaded, raw);
+      auto p = loaded->Predict(raw);
       ASSERT_TRUE(p.ok()) << p.status().ToString();
       auto expected = m.PredictProba(Normalise(raw, norm));
       EXPECT_LE((*p - expected).abs().max().item<double>(), 1e-5);
@@ -107,11 +115,11 @@ TEST_F(ExportTest, TanhAndAnOutputLayer) {
   for (ModelKind k : {ModelKind::kDnn, ModelKind::kGru, ModelKind::kLstm}) {
     auto m = RandomModel(k, 4, hp);
     auto norm = RandomNorm();
-    ASSERT_OK(ExportTorchScript(m, norm, {}, Path("m.pt")));
-    auto loaded = LoadTorchScript(Path("m.pt"));
+    ASSERT_OK(ExportTorchScript(m, norm, InfoFor(4), Path("m.pt")));
+    auto loaded = LoadModelFile(Path("m.pt"));
     ASSERT_TRUE(loaded.ok());
     auto raw = RawWindows(16, 4, norm);
-    auto p = RunTorchScript(*loaded, raw);
+    auto p = loaded->Predict(raw);
     ASSERT_TRUE(p.ok());
     EXPECT_LE((*p - m.PredictProba(Normalise(raw, norm))).abs().max().item<double>(), 1e-5);
   }
@@ -120,52 +128,66 @@ TEST_F(ExportTest, TanhAndAnOutputLayer) {
 TEST_F(ExportTest, MissingValuesAreImputedWithTheTrainingMean) {
   auto m = RandomModel(ModelKind::kLstm, 3);
   auto norm = RandomNorm();
-  ASSERT_OK(ExportTorchScript(m, norm, {}, Path("m.pt")));
-  auto loaded = LoadTorchScript(Path("m.pt"));
+  ASSERT_OK(ExportTorchScript(m, norm, InfoFor(3), Path("m.pt")));
+  auto loaded = LoadModelFile(Path("m.pt"));
   ASSERT_TRUE(loaded.ok());
   auto all_nan = torch::full({2, 3, 96}, NAN);
-  auto p = RunTorchScript(*loaded, all_nan);
+  auto p = loaded->Predict(all_nan);
   ASSERT_TRUE(p.ok());
   EXPECT_FALSE(torch::isnan(*p).any().item<bool>());
   auto at_mean = m.PredictProba(torch::zeros({2, 3, 96}));
   EXPECT_LE((*p - at_mean).abs().max().item<double>(), 1e-6);
-  auto mean = RunTorchScript(*loaded, norm.mean.expand({2, 3, 96}));
+  auto mean = loaded->Predict(norm.mean.expand({2, 3, 96}));
   EXPECT_LE((*p - *mean).abs().max().item<double>(), 1e-6);
 }
 
 TEST_F(ExportTest, WrongShapeIsAStatus) {
   auto m = RandomModel(ModelKind::kGru, 3);
-  ASSERT_OK(ExportTorchScript(m, RandomNorm(), {}, Path("m.pt")));
-  auto loaded = LoadTorchScript(Path("m.pt"));
+  ASSERT_OK(ExportTorchScript(m, RandomNorm(), InfoFor(3), Path("m.pt")));
+  auto loaded = LoadModelFile(Path("m.pt"));
   ASSERT_TRUE(loaded.ok());
-  auto bad = RunTorchScript(*loaded, torch::zeros({2, 4, 96}));
+  auto bad = loaded->Predict(torch::zeros({2, 4, 96}));
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.status().message().find("[batch, 3, 96]"), std::string::npos)
       << bad.status().ToString();
 }
 
+TEST_F(ExportTest, AModelInfoThatIsNotTheModelsIsRejected) {
+  auto m = RandomModel(ModelKind::kDnn, 3);
+  const Status wrong_window = ExportTorchScript(m, RandomNorm(), InfoFor(4), Path("m.pt"));
+  ASSERT_FALSE(wrong_window.ok());
+  EXPECT_NE(wrong_window.message().find("the model's window has 3 blocks"), std::string::npos)
+      << wrong_window.message();
+  ModelInfo foreign = InfoFor(3);
+  foreign.format = "onnx";
+  const Status bad_format = ExportTorchScript(m, RandomNorm(), foreign, Path("m.pt"));
+  ASSERT_FALSE(bad_format.ok());
+  EXPECT_NE(bad_format.message().find("format 'onnx'"), std::string::npos) << bad_format.message();
+  EXPECT_FALSE(fs::exists(Path("m.pt")));
+}
+
 TEST_F(ExportTest, BadNormalizerIsRejected) {
   auto m = RandomModel(ModelKind::kDnn, 1);
   Normalizer zero_std{torch::zeros({96}), torch::zeros({96})};
-  EXPECT_FALSE(ExportTorchScript(m, zero_std, {}, Path("m.pt")).ok());
+  EXPECT_FALSE(ExportTorchScript(m, zero_std, InfoFor(1), Path("m.pt")).ok());
   Normalizer short_mean{torch::zeros({95}), torch::ones({95})};
-  EXPECT_FALSE(ExportTorchScript(m, short_mean, {}, Path("m.pt")).ok());
+  EXPECT_FALSE(ExportTorchScript(m, short_mean, InfoFor(1), Path("m.pt")).ok());
   EXPECT_FALSE(fs::exists(Path("m.pt")));
 }
 
 TEST_F(ExportTest, CorruptTruncatedOrForeignFilesAreErrors) {
-  auto missing = LoadTorchScript(Path("none.pt"));
+  auto missing = LoadModelFile(Path("none.pt"));
   ASSERT_FALSE(missing.ok());
   EXPECT_EQ(missing.status().code(), StatusCode::kNotFound);
   EXPECT_NE(missing.status().message().find("none.pt"), std::string::npos);
 
   { std::ofstream(Path("garbage.pt")) << "this is not a zip file"; }
-  auto garbage = LoadTorchScript(Path("garbage.pt"));
+  auto garbage = LoadModelFile(Path("garbage.pt"));
   ASSERT_FALSE(garbage.ok());
   EXPECT_NE(garbage.status().message().find("garbage.pt"), std::string::npos);
 
   auto m = RandomModel(ModelKind::kLstm, 3);
-  ASSERT_OK(ExportTorchScript(m, RandomNorm(), {}, Path("good.pt")));
+  ASSERT_OK(ExportTorchScript(m, RandomNorm(), InfoFor(3), Path("good.pt")));
   std::string bytes;
   {
     std::ifstream in(Path("good.pt"), std::ios::binary);
@@ -173,13 +195,13 @@ TEST_F(ExportTest, CorruptTruncatedOrForeignFilesAreErrors) {
   }
   for (size_t len : {size_t{0}, size_t{10}, bytes.size() / 2, bytes.size() - 30}) {
     { std::ofstream(Path("cut.pt"), std::ios::binary) << bytes.substr(0, len); }
-    EXPECT_FALSE(LoadTorchScript(Path("cut.pt")).ok()) << "prefix of " << len << " bytes";
+    EXPECT_FALSE(LoadModelFile(Path("cut.pt")).ok()) << "prefix of " << len << " bytes";
   }
 
   torch::jit::Module foreign("__torch__.Foreign");
   foreign.define("def forward(self, x):\n    return x\n");
   foreign.save(Path("foreign.pt"));
-  auto f = LoadTorchScript(Path("foreign.pt"));
+  auto f = LoadModelFile(Path("foreign.pt"));
   ASSERT_FALSE(f.ok());
   EXPECT_NE(f.status().message().find("metadata.json"), std::string::npos);
 }
@@ -189,10 +211,10 @@ TEST_F(ExportTest, FailedExportLeavesThePreviousFileIntact) {
   auto b = RandomModel(ModelKind::kLstm, 2);
   auto norm = RandomNorm();
   const std::string path = Path("model.pt");
-  ASSERT_OK(ExportTorchScript(a, norm, {}, path));
+  ASSERT_OK(ExportTorchScript(a, norm, InfoFor(2), path));
   const auto size = fs::file_size(path);
 
-  auto missing_dir = ExportTorchScript(b, norm, {}, Path("no/such/folder/model.pt"));
+  auto missing_dir = ExportTorchScript(b, norm, InfoFor(2), Path("no/such/folder/model.pt"));
   ASSERT_FALSE(missing_dir.ok());
   EXPECT_EQ(missing_dir.code(), StatusCode::kIoError);
   EXPECT_NE(missing_dir.message().find("no/such/folder/model.pt.tmp"), std::string::npos);
@@ -200,24 +222,24 @@ TEST_F(ExportTest, FailedExportLeavesThePreviousFileIntact) {
 
   // The temporary cannot be created (a folder is in its way): the old model stays.
   fs::create_directory(sed::TempPathFor(path));
-  auto blocked = ExportTorchScript(b, norm, {}, path);
+  auto blocked = ExportTorchScript(b, norm, InfoFor(2), path);
   ASSERT_FALSE(blocked.ok());
   EXPECT_NE(blocked.message().find(sed::TempPathFor(path)), std::string::npos);
   fs::remove(sed::TempPathFor(path));
   EXPECT_EQ(fs::file_size(path), size);
-  auto still = LoadTorchScript(path);
+  auto still = LoadModelFile(path);
   ASSERT_TRUE(still.ok());
-  EXPECT_EQ(still->metadata["kind"], "dnn");
+  EXPECT_EQ(still->info.kind, "dnn");
 
   if (::geteuid() != 0) {  // root ignores permissions
     fs::create_directory(Path("ro"));
-    ASSERT_OK(ExportTorchScript(a, norm, {}, Path("ro/model.pt")));
+    ASSERT_OK(ExportTorchScript(a, norm, InfoFor(2), Path("ro/model.pt")));
     fs::permissions(Path("ro"), fs::perms::owner_read | fs::perms::owner_exec);
-    auto ro = ExportTorchScript(b, norm, {}, Path("ro/model.pt"));
+    auto ro = ExportTorchScript(b, norm, InfoFor(2), Path("ro/model.pt"));
     fs::permissions(Path("ro"), fs::perms::owner_all);
     ASSERT_FALSE(ro.ok());
     EXPECT_NE(ro.message().find("Permission denied"), std::string::npos);
-    EXPECT_EQ(LoadTorchScript(Path("ro/model.pt"))->metadata["kind"], "dnn");
+    EXPECT_EQ(LoadModelFile(Path("ro/model.pt"))->info.kind, "dnn");
   }
 }
 
@@ -231,16 +253,16 @@ TEST_F(ExportTest, ExportIntoAReadOnlyFolderFailsNamingThePathAndKeepsTheOldMode
   if (!ro.mounted()) GTEST_SKIP() << "cannot mount a tmpfs (" << ro.error() << ")";
   auto norm = RandomNorm();
   const std::string path = Path("ro/model.pt");
-  ASSERT_OK(ExportTorchScript(RandomModel(ModelKind::kDnn, 2), norm, {}, path));
+  ASSERT_OK(ExportTorchScript(RandomModel(ModelKind::kDnn, 2), norm, InfoFor(2), path));
   const std::string before = FileBytes(path);
   ASSERT_TRUE(ro.RemountReadOnly()) << std::strerror(errno);
-  const Status s = ExportTorchScript(RandomModel(ModelKind::kLstm, 2), norm, {}, path);
+  const Status s = ExportTorchScript(RandomModel(ModelKind::kLstm, 2), norm, InfoFor(2), path);
   ASSERT_FALSE(s.ok());
   EXPECT_EQ(s.code(), StatusCode::kIoError);
   EXPECT_NE(s.message().find(path), std::string::npos) << s.message();
   EXPECT_NE(s.message().find("Read-only file system"), std::string::npos) << s.message();
   EXPECT_EQ(FileBytes(path), before);
-  EXPECT_EQ(LoadTorchScript(path)->metadata["kind"], "dnn");
+  EXPECT_EQ(LoadModelFile(path)->info.kind, "dnn");
 }
 
 // A filesystem that fills up during the write (tmpfs of 1 MiB, the rest of it taken by a filler
@@ -250,18 +272,18 @@ TEST_F(ExportTest, ExportIntoAFullFilesystemFailsNamingThePathAndKeepsTheOldMode
   if (!full.mounted()) GTEST_SKIP() << "cannot mount a tmpfs (" << full.error() << ")";
   auto norm = RandomNorm();
   const std::string path = Path("full/model.pt");
-  ASSERT_OK(ExportTorchScript(RandomModel(ModelKind::kDnn, 2), norm, {}, path));
+  ASSERT_OK(ExportTorchScript(RandomModel(ModelKind::kDnn, 2), norm, InfoFor(2), path));
   const std::string before = FileBytes(path);
   full.Fill();
   HyperParams big;
   big.hidden1 = 256;  // ~0.3 MB of weights: more than the space left
-  const Status s = ExportTorchScript(RandomModel(ModelKind::kLstm, 2, big), norm, {}, path);
+  const Status s = ExportTorchScript(RandomModel(ModelKind::kLstm, 2, big), norm, InfoFor(2), path);
   ASSERT_FALSE(s.ok());
   EXPECT_EQ(s.code(), StatusCode::kIoError);
   EXPECT_NE(s.message().find(path), std::string::npos) << s.message();
   EXPECT_NE(s.message().find("No space left on device"), std::string::npos) << s.message();
   EXPECT_EQ(FileBytes(path), before);
-  EXPECT_EQ(LoadTorchScript(path)->metadata["kind"], "dnn");
+  EXPECT_EQ(LoadModelFile(path)->info.kind, "dnn");
   EXPECT_FALSE(fs::exists(sed::TempPathFor(path)));
 }
 
@@ -278,7 +300,7 @@ TEST_F(ExportTest, DISABLED_ExportLoopChild) {
   const TrainedModel models[2] = {RandomModel(ModelKind::kDnn, 4, big),
                                   RandomModel(ModelKind::kLstm, 4, big)};
   { std::ofstream(std::string(path) + ".started") << "1\n"; }
-  for (int k = 0;; ++k) (void)ExportTorchScript(models[k % 2], norm, {}, path);
+  for (int k = 0;; ++k) (void)ExportTorchScript(models[k % 2], norm, InfoFor(4), path);
 }
 
 // Starts DISABLED_ExportLoopChild exporting to `path`; its output goes to /dev/null.
@@ -338,9 +360,9 @@ TEST_F(ExportTest, KillDuringExportNeverLeavesAHalfWrittenModel) {
     fs::remove_all(fs::temp_directory_path() / ("sed_models_export_" + std::to_string(child)));
     child = -1;
     EXPECT_TRUE(WIFSIGNALED(status)) << "round " << round;
-    auto loaded = LoadTorchScript(path);
+    auto loaded = LoadModelFile(path);
     ASSERT_TRUE(loaded.ok()) << "round " << round << ": " << loaded.status().ToString();
-    const std::string kind = loaded->metadata["kind"];
+    const std::string kind = loaded->info.kind;
     EXPECT_TRUE(kind == "dnn" || kind == "lstm") << kind;
   };
   child = SpawnExporter(path);
@@ -376,7 +398,7 @@ TEST_F(ExportTest, PythonTorchJitLoadAgrees) {
     auto m = RandomModel(k, 5);
     auto norm = RandomNorm();
     const std::string model = Path("py.pt"), in = Path("in.f32"), out = Path("out.f32");
-    ASSERT_OK(ExportTorchScript(m, norm, {{"tau", 2}}, model));
+    ASSERT_OK(ExportTorchScript(m, norm, InfoFor(5), model));
     auto raw = RawWindows(32, 5, norm).contiguous();
     auto expected = m.PredictProba(Normalise(raw, norm)).contiguous();
     {
