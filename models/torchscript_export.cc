@@ -211,7 +211,8 @@ Status ExportTorchScript(const TrainedModel& model, const Normalizer& norm, Mode
   info.window_blocks = model.window_blocks();
   info.features = static_cast<int>(model.features());
   info.hyper_params = hp.ToJson();
-  info.architecture = {hp.activation, hp.hidden1, hp.hidden2};
+  info.architecture = {hp.activation,           hp.hidden1,         hp.hidden2,
+                       hp.recurrent_activation, hp.gru_reset_after, hp.head};
   info.temperature = model.temperature();
   info.calibration.a = model.calib_a();
   info.calibration.b = model.calib_b();
