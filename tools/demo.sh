@@ -1,15 +1,17 @@
 #!/usr/bin/env bash
 # The main job, end to end on the built-in synthetic corpus: installs what is missing, builds,
 # generates the full-size synthetic corpus, checks it, cross-validates the paper's LSTM (tau 5 s,
-# eta 2 s), exports it with Platt calibration, starts sed_daemon on loopback, replays one
-# interaction through it in real time with live decisions and the summary, and stops the daemon.
+# eta 2 s), exports it (fitted without the replayed interaction) with Platt calibration, starts
+# sed_daemon on loopback, replays that held-out interaction through it in real time with live
+# decisions, the summary and the base rate, and stops the daemon.
 # Output goes to out/demo/ (SED_DEMO_OUT). Stages whose output is already there are skipped, so a
 # second run only replays.
 #
 # Environment: SED_DEMO_INTERACTIONS (278), SED_DEMO_INTERACTION (the replayed one), SED_DEMO_PORT
-# (7450), SED_DEMO_SPEED (1 = real time), SED_DEMO_BATCH (mini-batch size, 256; the paper does not
-# give one and our default is 32, which gives the same figures about 2.5x slower), SED_DEMO_FRESH=1
-# to redo every stage.
+# (7450), SED_DEMO_SPEED (1 = real time), SED_DEMO_BATCH (mini-batch size, 256 to be quick; the paper
+# gives none, our default is 32, and whether the two give the same figures is not measured),
+# SED_DEMO_FRESH=1 to redo every stage. The demo runs our schedule (--protocol sedmon); the paper's
+# reading is tools/regenerate_results.sh.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$root/tools/setup.sh"
