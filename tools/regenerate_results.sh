@@ -28,8 +28,8 @@ if [ ! -f "$corpus/.complete" ]; then
   touch "$corpus/.complete"
 fi
 mkdir -p "$state" "$out/img"
-before=$(ls "$state"/cell_*.json 2>/dev/null | wc -l)
-common=(--corpus "$corpus" --protocol paper --state "$state" --train-threads 1 --threads 1)
+before=$(find "$state" -maxdepth 1 -name 'cell_*.json' | wc -l)
+common=(--corpus "$corpus" --protocol paper --state "$state" --train-threads 1)
 # The cells' costs (window length x cells) split in two about equal halves.
 ( "$train_sed" sweep "${common[@]}" --model lstm --tau 6,4,3,2,1,0 --eta 0-5 ) > "$state/worker1.log" 2>&1 &
 w1=$!
@@ -50,7 +50,7 @@ fi
   --json "$out/figure4.json" --plots "$out/img" > "$out/figure4.txt"
 for m in lr dnn gru lstm; do cp "$state/cell_${m}_tau5_eta2.json" "$out/cv_${m}_tau5_eta2.json"; done
 end=$(date +%s)
-after=$(ls "$state"/cell_*.json | wc -l)
+after=$(find "$state" -maxdepth 1 -name 'cell_*.json' | wc -l)
 cat > "$out/time.json" <<JSON
 {"wall_seconds": $((end - start)), "cells": $after, "cell_files_before_this_run": $before,
  "machine": "$(nproc) cores", "date": "$(date -u +%Y-%m-%dT%H:%MZ)", "git": "$(git -C "$root" rev-parse --short HEAD)"}
