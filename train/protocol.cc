@@ -39,7 +39,8 @@ StatusOr<Protocol> ProtocolPreset(std::string_view name) {
   // Keras 2.2's recurrent layers: hard_sigmoid gates, GRU reset_after=False.
   hp.recurrent_activation = "hard_sigmoid";
   hp.gru_reset_after = false;
-  // Figure 3 draws an "Output layer (Softmax)" above "Hidden Layer 2 (2 units - ReLU)".
+  // The architecture figure ("Many-to-One deep architecture with 2 layers") draws an
+  // "Output layer (Softmax)" above "Hidden Layer 2 (2 units - ReLU)".
   hp.head = "dense";
   hp.dropout_at = "between";
   // "we used l2 regularization and the inverse of the regularization strength C set to 1", with
