@@ -73,9 +73,29 @@ const std::array<RawFeatureInfo, kNumRawFeatures> kTable = {{
      "s since the robot's turn began (0 outside one)", T::kNone, 1},
     {StreamId::kDialog, "user_speech_duration", "user_speech_duration",
      "s since the user's turn began (0 outside one)", T::kNone, 1},
+    // DialogUnit(kUtteranceDuration, ...) gives the units of the other definition.
 }};
 
 }  // namespace
+
+const char* DialogFeaturesName(DialogFeatures d) {
+  return d == DialogFeatures::kUtteranceDuration ? "utterance-duration" : "turn-elapsed";
+}
+
+StatusOr<DialogFeatures> ParseDialogFeatures(const std::string& name) {
+  if (name == "turn-elapsed") return DialogFeatures::kTurnElapsed;
+  if (name == "utterance-duration") return DialogFeatures::kUtteranceDuration;
+  return Status::InvalidArgument("dialog features '" + name +
+                                 "': expected turn-elapsed or utterance-duration");
+}
+
+const char* DialogUnit(DialogFeatures d, int value) {
+  if (d == DialogFeatures::kTurnElapsed || value == 0) {
+    return RawFeatureTable()[feat::kRobotSpeaking + value].unit;
+  }
+  return value == 1 ? "s, the length of the robot's current utterance (no sample outside one)"
+                    : "s, the length of the user's current utterance (no sample outside one)";
+}
 
 const char* TransformName(Transform t) {
   switch (t) {

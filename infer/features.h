@@ -169,6 +169,23 @@ class InputMapping {
   std::array<FeatureInput, kNumRawFeatures> inputs_;
 };
 
+// What the three DIALOG values mean: a model is trained on one definition and a robot must send
+// that one (ModelInfo::dialog, Welcome.dialog_features). docs/models.md, "What the paper leaves
+// open":
+//   kTurnElapsed (sedmon's, the default): robot_speaking 1 inside a Robot turn, else 0; each
+//     duration the seconds since the current Robot / User turn began, 0 outside one; causal, a
+//     sample every 0.1 s.
+//   kUtteranceDuration (the authors' preprocessing code): inside an utterance, robot_speaking 1 or
+//     0 and the whole utterance's length as its speaker's duration (0 for the other); no sample
+//     outside an utterance (the block's dialog values are missing); one sample per block. A user's
+//     utterance length is only known when it ends: online it needs the ASR's end of utterance.
+enum class DialogFeatures : uint8_t { kTurnElapsed, kUtteranceDuration };
+// "turn-elapsed", "utterance-duration".
+const char* DialogFeaturesName(DialogFeatures d);
+StatusOr<DialogFeatures> ParseDialogFeatures(const std::string& name);
+// The unit a robot sends DIALOG value `value` (0..2) in, under definition d.
+const char* DialogUnit(DialogFeatures d, int value);
+
 // Largest |t| a sample may carry, in seconds. A finite timestamp beyond it (1e300 is finite) would
 // give a block index that does not fit in int64 (BlockIndexOf: undefined behaviour, found by
 // tests/fuzz/session_fuzz.cc). 1e12 s is ~31,700 years: Unix time in seconds is far inside it.

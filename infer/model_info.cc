@@ -14,13 +14,27 @@ constexpr char kOutput[] = "p_sed [batch]";
 constexpr char kCalibrationFormula[] = "p = sigmoid(a * (z1 - z0) + b)";
 constexpr const char* kKinds[] = {"lr", "dnn", "gru", "lstm"};
 // The top-level keys ModelInfo writes; any other key read is provenance.
-constexpr const char* kOwnedKeys[] = {"format",        "input",         "feature_names",
-                                      "block_seconds", "tau",           "eta",
-                                      "window_blocks", "model",         "calibration_method",
-                                      "seed",          "kind",          "hyper_params",
-                                      "features",      "temperature",   "calibration",
-                                      "threshold",     "param_naming",  "parameters",
-                                      "output",        "sedmon_version"};
+constexpr const char* kOwnedKeys[] = {"format",
+                                      "input",
+                                      "feature_names",
+                                      "block_seconds",
+                                      "tau",
+                                      "eta",
+                                      "window_blocks",
+                                      "model",
+                                      "calibration_method",
+                                      "seed",
+                                      "kind",
+                                      "hyper_params",
+                                      "features",
+                                      "temperature",
+                                      "calibration",
+                                      "threshold",
+                                      "param_naming",
+                                      "parameters",
+                                      "output",
+                                      "sedmon_version",
+                                      "dialog_features"};
 
 std::string Trim(double x) {
   char buf[32];
@@ -130,6 +144,7 @@ json ModelInfo::ToJson() const {
   for (const auto& [name, shape] : parameters) shapes[name] = shape;
   j["format"] = format;
   j["input"] = input.ToJson();
+  j["dialog_features"] = DialogFeaturesName(dialog);
   j["feature_names"] = BlockFeatureNames();
   j["block_seconds"] = kBlockSeconds;
   j["tau"] = spec.tau;
@@ -193,6 +208,13 @@ StatusOr<ModelInfo> ModelInfo::FromJson(const json& j, const std::string& where)
   StatusOr<InputMapping> input = InputMapping::FromJson(j.at("input"));
   if (!input.ok()) return input.status().WithContext(where + ": " + kMetadataFile);
   info.input = std::move(*input);
+  if (j.contains("dialog_features")) {
+    std::string name;
+    SED_RETURN_IF_ERROR(r.String(j, "", "dialog_features", &name));
+    StatusOr<DialogFeatures> dialog = ParseDialogFeatures(name);
+    if (!dialog.ok()) return dialog.status().WithContext(where + ": " + kMetadataFile);
+    info.dialog = *dialog;
+  }
   SED_RETURN_IF_ERROR(r.String(j, "", "kind", &info.kind));
   if (std::find(std::begin(kKinds), std::end(kKinds), info.kind) == std::end(kKinds)) {
     return r.Invalid("kind '" + info.kind + "' is not one this build serves (lr, dnn, gru, lstm)");
@@ -265,12 +287,12 @@ StatusOr<ModelInfo> ModelInfo::FromJson(const json& j, const std::string& where)
 
 bool operator==(const ModelInfo& a, const ModelInfo& b) {
   return a.format == b.format && a.spec.tau == b.spec.tau && a.spec.eta == b.spec.eta &&
-         a.input == b.input && a.seed == b.seed && a.provenance == b.provenance &&
-         a.kind == b.kind && a.window_blocks == b.window_blocks && a.features == b.features &&
-         a.hyper_params == b.hyper_params && a.architecture == b.architecture &&
-         a.temperature == b.temperature && a.calibration == b.calibration &&
-         a.threshold == b.threshold && a.parameters == b.parameters &&
-         a.sedmon_version == b.sedmon_version;
+         a.input == b.input && a.dialog == b.dialog && a.seed == b.seed &&
+         a.provenance == b.provenance && a.kind == b.kind && a.window_blocks == b.window_blocks &&
+         a.features == b.features && a.hyper_params == b.hyper_params &&
+         a.architecture == b.architecture && a.temperature == b.temperature &&
+         a.calibration == b.calibration && a.threshold == b.threshold &&
+         a.parameters == b.parameters && a.sedmon_version == b.sedmon_version;
 }
 
 }  // namespace sed

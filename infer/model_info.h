@@ -50,6 +50,8 @@ struct ModelInfo {
   std::string format = kModelFormat;
   WindowSpec spec;                               // tau, eta
   InputMapping input = InputMapping::Default();  // the tools' columns and transforms
+  // What the DIALOG values mean ("dialog_features"; absent in models before it: turn-elapsed).
+  DialogFeatures dialog = DialogFeatures::kTurnElapsed;
   uint64_t seed = 0;
   // Free-form: what training adds (corpus, training_metrics, normalisation, fold, ...). Its keys
   // are written at the top level of metadata.json beside the others, which take precedence.

@@ -64,7 +64,7 @@ std::string Quoted(const std::string& s) {
 
 }  // namespace
 
-void FillSchema(const InputMapping& input, v1::Welcome* welcome) {
+void FillSchema(const InputMapping& input, DialogFeatures dialog, v1::Welcome* welcome) {
   for (StreamId id : kAllStreams) {
     const StreamInfo& info = GetStreamInfo(id);
     v1::StreamSchema* s = welcome->add_schema();
@@ -74,8 +74,12 @@ void FillSchema(const InputMapping& input, v1::Welcome* welcome) {
       s->add_values(RawFeatureNames()[f]);
       s->add_source_columns(input[f].column);
       // A column other than the table's (another openSMILE config) is in that tool's own unit.
-      s->add_units(input[f].column == RawFeatureTable()[f].column ? RawFeatureTable()[f].unit
-                                                                  : "as the tool writes it");
+      if (id == StreamId::kDialog) {
+        s->add_units(DialogUnit(dialog, i));
+      } else {
+        s->add_units(input[f].column == RawFeatureTable()[f].column ? RawFeatureTable()[f].unit
+                                                                    : "as the tool writes it");
+      }
     }
   }
 }
@@ -206,7 +210,8 @@ void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* ou
   w->set_eta(model_->info.spec.eta);
   w->set_block_seconds(kBlockSeconds);
   w->set_threshold(model_->info.threshold);
-  FillSchema(model_->info.input, w);
+  FillSchema(model_->info.input, model_->info.dialog, w);
+  w->set_dialog_features(DialogFeaturesName(model_->info.dialog));
   w->set_lateness_s(lateness_);
   v1::Limits* l = w->mutable_limits();
   l->set_max_frame_bytes(options_.max_frame_bytes);

@@ -124,6 +124,6 @@ class Session {
 
 // Welcome.schema: for every stream in protocol order, the value names, the source columns of
 // `input` (the model's mapping) and the units the robot sends.
-void FillSchema(const InputMapping& input, v1::Welcome* welcome);
+void FillSchema(const InputMapping& input, DialogFeatures dialog, v1::Welcome* welcome);
 
 }  // namespace sed

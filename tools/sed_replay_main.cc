@@ -80,6 +80,7 @@ int main(int argc, char** argv) {
   double batch_ms = 100;
   bool quiet = false;
   double lateness_s = -1;
+  std::string label_point = "centre", tbd_cut = "segment";
   app.add_option("--corpus", corpus, "Corpus folder")->required();
   app.add_option("--interaction", interaction, "Interaction id (folder name)")->required();
   app.add_option("--speed", speed,
@@ -101,6 +102,13 @@ int main(int argc, char** argv) {
   app.add_option("--tls-key", tls.tls_key_file, "Mutual TLS: the key of --tls-cert (PEM)");
   app.add_option("--lateness-s", lateness_s,
                  "Ask for this lateness in Hello (default: the daemon's --lateness-s)");
+  app.add_option("--label-point", label_point,
+                 "Where the agreement reads a block's label: centre or end (as train_sed)")
+      ->check(CLI::IsMember({"centre", "end"}))
+      ->capture_default_str();
+  app.add_option("--tbd-cut", tbd_cut, "What TBD cuts out of the agreement: segment or span")
+      ->check(CLI::IsMember({"segment", "span"}))
+      ->capture_default_str();
   app.add_flag("--quiet", quiet, "Only the summary, not every decision");
   CLI11_PARSE(app, argc, argv);
 
@@ -147,6 +155,14 @@ int main(int argc, char** argv) {
   auto columns = RawColumnsOf(w);
   if (!columns.ok()) Die(columns.status().ToString());
   copts.raw_columns = *columns;
+  // The DIALOG values as this model defines them; a daemon before the field sends none.
+  if (!w.dialog_features().empty()) {
+    auto dialog = sed::ParseDialogFeatures(w.dialog_features());
+    if (!dialog.ok()) Die("the daemon's Welcome.dialog_features: " + dialog.status().message());
+    copts.dialog = *dialog;
+  }
+  copts.labels.point = label_point == "end" ? sed::LabelPoint::kEnd : sed::LabelPoint::kCentre;
+  copts.labels.tbd_cut = tbd_cut == "span" ? sed::TbdCut::kSpan : sed::TbdCut::kSegment;
   auto loaded = sed::LoadInteractionSamples(corpus, interaction, copts);
   if (!loaded.ok()) Die(loaded.status().ToString());
   const std::vector<sed::Sample>& samples = loaded->samples;
@@ -167,7 +183,8 @@ int main(int argc, char** argv) {
     const auto& a = annotators[which];
     if (!a) return -1;
     const int64_t b = sed::BlockIndexOf(t_label + 1e-9);
-    return sed::AnnotatorBlockLabels(*a, b, 1, copts.labels)[0];
+    const auto& other = annotators[1 - which];
+    return sed::AnnotatorBlockLabels(*a, other ? &*other : nullptr, b, 1, copts.labels)[0];
   };
   auto handle = [&](const sed::v1::ServerMessage& m, Clock::time_point now) {
     if (m.has_decision()) {

@@ -17,6 +17,44 @@ struct CorpusFlags {
   CorpusOptions options;
 };
 
+namespace internal {
+
+// An option whose value a library parser (string -> StatusOr<T>) checks; its message is CLI11's.
+template <typename T>
+void ParsedOption(CLI::App* cmd, const char* name, T* out, StatusOr<T> (*parse)(const std::string&),
+                  const std::string& help) {
+  cmd->add_option_function<std::string>(
+      name,
+      [name, out, parse](const std::string& v) {
+        StatusOr<T> parsed = parse(v);
+        if (!parsed.ok()) throw CLI::ValidationError(name, parsed.status().message());
+        *out = *parsed;
+      },
+      help);
+}
+
+}  // namespace internal
+
+// How a corpus is read (labels, dialog values): every command that reads one, sweep included.
+inline void AddCorpusReadingFlags(CLI::App* cmd, CorpusOptions* o) {
+  cmd->add_flag("--merge-gaps", o->labels.merge_short_gaps,
+                "Merge engaged gaps shorter than 1 s between SED segments into SED");
+  cmd->add_flag("--single-annotator", o->labels_from_single_annotator,
+                "Take the labels of one annotator where the other file is absent");
+  // The data-side choices the paper leaves open (docs/models.md, "What the paper leaves open"),
+  // parsed by the library's own parsers so that a wrong value gets their message.
+  internal::ParsedOption(cmd, "--dialog", &o->dialog, ParseDialogFeatures,
+                         "DIALOG values: turn-elapsed (ours: s since the turn began, 10 Hz; the "
+                         "default) or utterance-duration (the authors' code: the utterance's "
+                         "length, missing outside one)");
+  internal::ParsedOption(cmd, "--label-point", &o->labels.point, ParseLabelPoint,
+                         "Where a block's label is read: centre (ours, the default) or end (the "
+                         "authors' code)");
+  internal::ParsedOption(cmd, "--tbd-cut", &o->labels.tbd_cut, ParseTbdCut,
+                         "What TBD cuts out: segment (each TBD segment: ours, the default) or span "
+                         "(first TBD to last over both annotators: the authors' code)");
+}
+
 inline void AddCorpusFlags(CLI::App* cmd, CorpusFlags* f) {
   cmd->add_option("--corpus", f->dir, "Corpus folder (docs/corpus.md)")->required();
   cmd->add_option("--opensmile-mapping", f->options.opensmile_mapping,
@@ -25,10 +63,7 @@ inline void AddCorpusFlags(CLI::App* cmd, CorpusFlags* f) {
   cmd->add_option("--exclude", f->options.exclude,
                   "Leave this interaction out (repeatable), e.g. to replay it on a model that "
                   "never saw it");
-  cmd->add_flag("--merge-gaps", f->options.labels.merge_short_gaps,
-                "Merge engaged gaps shorter than 1 s between SED segments into SED");
-  cmd->add_flag("--single-annotator", f->options.labels_from_single_annotator,
-                "Take the labels of one annotator where the other file is absent");
+  AddCorpusReadingFlags(cmd, &f->options);
   cmd->add_option("--threads", f->options.threads, "Threads for loading (0 = all cores)")
       ->capture_default_str();
 }

@@ -75,6 +75,7 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
     auto input = CorpusInputMapping(f->corpus.options);
     ExitOnError(input.status());
     o.input = *input;
+    o.reading = f->corpus.options;
     if (!f->export_folds.empty()) {
       std::error_code ec;
       std::filesystem::create_directories(f->export_folds, ec);

@@ -50,6 +50,7 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
     auto input = CorpusInputMapping(f->corpus.options);
     ExitOnError(input.status());
     o.input = *input;
+    o.reading = f->corpus.options;
     auto spec = MakeWindowSpec(f->tau, f->eta);
     ExitOnError(spec.status());
     o.spec = *spec;
@@ -94,6 +95,8 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
     auto model = LoadModelFile(p->model);
     ExitOnError(model.status());
     p->corpus.options.only = p->interactions;
+    // The DIALOG values the model was trained on (train/dialog.h), as the daemon tells a robot.
+    p->corpus.options.dialog = model->info.dialog;
     auto corpus = LoadCorpusWithProgress(p->corpus);
     ExitOnError(corpus.status());
     auto rows = PredictCorpus(*model, *corpus);

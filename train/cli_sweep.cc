@@ -37,6 +37,7 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
   cmd->add_option("--opensmile-mapping", f->corpus.options.opensmile_mapping,
                   "openSMILE column mapping")
       ->capture_default_str();
+  AddCorpusReadingFlags(cmd, &f->corpus.options);
   AddModelFlags(cmd, &f->model, /*with_kind=*/false);
   cmd->add_option("--model", f->models, "Model(s): lr, dnn, gru, lstm, a comma list, or all")
       ->capture_default_str();
@@ -92,6 +93,7 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
             o.folds = f->folds;
             o.balanced_draws = f->draws;
             o.calibration = protocol->calibration;
+            o.reading = f->corpus.options;
             auto spec = MakeWindowSpec(tau, eta);
             ExitOnError(spec.status());
             o.spec = *spec;

@@ -86,6 +86,15 @@ StatusOr<OpenSmileMapping> ResolveMapping(const std::string& name_or_path,
 
 }  // namespace
 
+nlohmann::json CorpusReadingJson(const CorpusOptions& options) {
+  return {{"dialog_features", DialogFeaturesName(options.dialog)},
+          {"label_point", LabelPointName(options.labels.point)},
+          {"tbd_cut", TbdCutName(options.labels.tbd_cut)},
+          {"merge_gaps", options.labels.merge_short_gaps},
+          {"single_annotator", options.labels_from_single_annotator},
+          {"opensmile_mapping", options.opensmile_mapping}};
+}
+
 StatusOr<InputMapping> CorpusInputMapping(const CorpusOptions& options) {
   InputMapping input = InputMapping::Default();
   SED_ASSIGN_OR_RETURN(OpenSmileMapping speech, ResolveMapping(options.opensmile_mapping, ""));
@@ -99,6 +108,7 @@ StatusOr<Annotation> AnnotationFromElan(const ElanDocument& doc) {
   SED_ASSIGN_OR_RETURN(a.interaction, TierSegments(doc, "Interaction", true));
   SED_ASSIGN_OR_RETURN(a.engagement, TierSegments(doc, "Engagement", true));
   SED_ASSIGN_OR_RETURN(a.turns, TierSegments(doc, "TurnTalk", false));
+  SED_ASSIGN_OR_RETURN(a.utterances, TierSegments(doc, "Transcription", false));
   SED_RETURN_IF_ERROR(ValidateAnnotation(a));
   return a;
 }
@@ -230,9 +240,17 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
         any = true;
       }
     }
-    std::vector<Sample> d = DialogSamples(turns_from->turns, begin, end + 1e-9);
+    const bool by_utterance = options.dialog == DialogFeatures::kUtteranceDuration;
+    const bool transcribed = by_utterance && !turns_from->utterances.empty();
+    if (by_utterance && !transcribed) {
+      info.notes.push_back(
+          "no Transcription tier: the TurnTalk turns are the utterances (--dialog "
+          "utterance-duration)");
+    }
+    std::vector<Sample> d =
+        DialogSamples(options.dialog, turns_from->turns, turns_from->utterances, begin, end + 1e-9);
     dialog.present = true;
-    dialog.file = turns_from->source + " (TurnTalk)";
+    dialog.file = turns_from->source + (transcribed ? " (TurnTalk, Transcription)" : " (TurnTalk)");
     dialog.samples = static_cast<int64_t>(d.size());
     dialog.stats.rows = dialog.samples;
     dialog.stats.samples = dialog.samples;
@@ -262,12 +280,12 @@ StatusOr<InteractionData> LoadInteraction(const std::string& corpus_dir, const s
   const auto& a1 = data.annotators[0];
   const auto& a2 = data.annotators[1];
   if (a1 && a2) {
-    data.labels = CombineLabels(AnnotatorBlockLabels(*a1, first, count, options.labels),
-                                AnnotatorBlockLabels(*a2, first, count, options.labels));
+    data.labels = CombineLabels(AnnotatorBlockLabels(*a1, &*a2, first, count, options.labels),
+                                AnnotatorBlockLabels(*a2, &*a1, first, count, options.labels));
     data.has_labels = true;
   } else if ((a1 || a2) && options.labels_from_single_annotator) {
     const Annotation& only = a1 ? *a1 : *a2;
-    auto l = AnnotatorBlockLabels(only, first, count, options.labels);
+    auto l = AnnotatorBlockLabels(only, nullptr, first, count, options.labels);
     data.labels = CombineLabels(l, l);
     if (!a1) data.labels.a1.assign(l.size(), kNotUsable);
     if (!a2) data.labels.a2.assign(l.size(), kNotUsable);

@@ -9,6 +9,7 @@
 
 #include <array>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -23,6 +24,8 @@ namespace sed {
 struct CorpusOptions {
   std::string opensmile_mapping = "default";  // preset name or path of a JSON mapping file
   LabelOptions labels;
+  // What the DIALOG values mean (train/dialog.h); a fitted model records it (ModelInfo::dialog).
+  DialogFeatures dialog = DialogFeatures::kTurnElapsed;
   int threads = 0;                   // 0 = hardware concurrency
   std::vector<std::string> only;     // load only these interaction ids (empty = all)
   std::vector<std::string> exclude;  // leave these out (e.g. an interaction to test a model on)
@@ -32,6 +35,10 @@ struct CorpusOptions {
   // columns with no transform, to send what the tools wrote, as a robot does.
   std::optional<InputMapping> raw_columns;
 };
+
+// How a corpus was read, as reports and model files record it ("data"): dialog_features,
+// label_point, tbd_cut, merge_gaps, single_annotator, opensmile_mapping.
+nlohmann::json CorpusReadingJson(const CorpusOptions& options);
 
 // The mapping of options.opensmile_mapping over the default (a relative JSON path is taken from the
 // working directory): what a model fitted on this corpus records as its input (ModelInfo).
@@ -60,7 +67,7 @@ struct InteractionData {
 };
 
 // The tiers sedmon uses, read from a parsed ELAN file: `Interaction` and `Engagement` are required
-// (an error names the tiers found), `TurnTalk` is optional. Values are checked
+// (an error names the tiers found), `TurnTalk` and `Transcription` are optional. Values are checked
 // (ValidateAnnotation).
 struct ElanDocument;
 StatusOr<Annotation> AnnotationFromElan(const ElanDocument& doc);

@@ -104,8 +104,8 @@ CorpusStats ComputeCorpusStats(const std::vector<InteractionData>& corpus) {
     if (d.annotators[0] && d.annotators[1]) {
       const int64_t first = d.blocks.front().index;
       const auto n = static_cast<int64_t>(d.blocks.size());
-      auto m1 = AnnotatorBlockLabels(*d.annotators[0], first, n, merge);
-      auto m2 = AnnotatorBlockLabels(*d.annotators[1], first, n, merge);
+      auto m1 = AnnotatorBlockLabels(*d.annotators[0], &*d.annotators[1], first, n, merge);
+      auto m2 = AnnotatorBlockLabels(*d.annotators[1], &*d.annotators[0], first, n, merge);
       merged_a1.insert(merged_a1.end(), m1.begin(), m1.end());
       merged_a2.insert(merged_a2.end(), m2.begin(), m2.end());
     }

@@ -65,8 +65,11 @@ double NanToZero(double x) { return std::isnan(x) ? 0.0 : x; }
 }  // namespace
 
 ModelInfo ModelMetadata(models::ModelKind kind, const WindowSpec& spec, const InputMapping& input,
-                        const std::string& calibration, uint64_t seed) {
+                        const CorpusOptions& reading, const std::string& calibration,
+                        uint64_t seed) {
   ModelInfo info;
+  info.dialog = reading.dialog;
+  info.provenance["data"] = CorpusReadingJson(reading);
   info.kind = models::ModelKindName(kind);
   info.spec = spec;
   info.window_blocks = spec.blocks();
@@ -213,8 +216,8 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     fr.history = model->history();
     if (progress) progress({f, options.folds, "evaluate", 0, 0, 0, 0});
     if (!options.export_folds_dir.empty()) {
-      ModelInfo info =
-          ModelMetadata(options.kind, options.spec, options.input, options.calibration, so.hp.seed);
+      ModelInfo info = ModelMetadata(options.kind, options.spec, options.input, options.reading,
+                                     options.calibration, so.hp.seed);
       info.provenance["protocol"] = {{"name", options.protocol},
                                      {"validation_fraction", options.validation_fraction},
                                      {"calibration", options.calibration}};
@@ -313,6 +316,7 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
       {"calibration", r.options.calibration},
       {"balanced_draws", r.options.balanced_draws},
       {"hyper_parameters", r.options.hp.ToJson()},
+      {"data", CorpusReadingJson(r.options.reading)},
       {"accuracy", {{"mean", r.accuracy_mean}, {"sd", r.accuracy_sd}}},
       {"f1", {{"mean", r.f1_mean}, {"sd", r.f1_sd}}},
       {"auc", {{"mean", r.auc_mean}, {"sd", r.auc_sd}}},

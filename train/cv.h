@@ -40,6 +40,8 @@ struct CvOptions {
   // interactions gives the fold's predictions (tests/python/cv_predict_test.py).
   std::string export_folds_dir;
   InputMapping input = InputMapping::Default();  // recorded in exported fold models
+  // How the corpus was read: recorded in the report ("data") and in exported fold models.
+  CorpusOptions reading;
 };
 
 struct PredictionRow {
@@ -116,9 +118,11 @@ StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
 
 // What every model file train_sed writes (fit, cv --export-folds) says about how it was trained,
 // for models::ExportTorchScript to complete: the window, the tools' input mapping (the daemon's
-// transforms), the kind, the calibration method, the seed.
+// transforms), the DIALOG definition and the rest of the corpus reading (provenance "data"), the
+// kind, the calibration method, the seed.
 ModelInfo ModelMetadata(models::ModelKind kind, const WindowSpec& spec, const InputMapping& input,
-                        const std::string& calibration, uint64_t seed);
+                        const CorpusOptions& reading, const std::string& calibration,
+                        uint64_t seed);
 
 StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus,
                                       const CvOptions& options, const CvProgressFn& progress = {});

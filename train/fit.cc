@@ -111,8 +111,8 @@ Status ExportFitted(const FitResult& fit, const FitOptions& options,
                     const std::vector<InteractionData>& corpus, const std::string& corpus_dir,
                     const std::string& path) {
   const models::Normalizer norm = models::ToTorch(fit.stats);
-  ModelInfo info =
-      ModelMetadata(options.kind, options.spec, options.input, options.calibration, options.seed);
+  ModelInfo info = ModelMetadata(options.kind, options.spec, options.input, options.reading,
+                                 options.calibration, options.seed);
   info.provenance.update(nlohmann::json{
       {"protocol",
        {{"name", options.protocol},

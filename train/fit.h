@@ -31,6 +31,8 @@ struct FitOptions {
   std::string calibration = "platt";
   // The corpus's columns and transforms (CorpusInputMapping), recorded in the model for the daemon.
   InputMapping input = InputMapping::Default();
+  // How the corpus was read: the model records it (ModelInfo::dialog, provenance "data").
+  CorpusOptions reading;
 };
 
 struct FitResult {

@@ -15,7 +15,7 @@ Status CheckTier(const Annotation& a, const std::vector<Segment>& tier, const ch
                  std::initializer_list<const char*> allowed) {
   for (size_t i = 0; i < tier.size(); ++i) {
     const Segment& s = tier[i];
-    bool known = false;
+    bool known = allowed.size() == 0;  // no list: any value (Transcription's words)
     for (const char* v : allowed) known = known || s.value == v;
     std::string where = a.source + (s.line > 0 ? ":" + std::to_string(s.line) : "") + ": tier " +
                         name + ", segment " + std::to_string(i + 1) + " [" +
@@ -48,6 +48,7 @@ Status ValidateAnnotation(const Annotation& annotation) {
   SED_RETURN_IF_ERROR(
       CheckTier(annotation, annotation.engagement, "Engagement", {"SED", "EBD", "TBD", "BD"}));
   SED_RETURN_IF_ERROR(CheckTier(annotation, annotation.turns, "TurnTalk", {"Robot", "User"}));
+  SED_RETURN_IF_ERROR(CheckTier(annotation, annotation.utterances, "Transcription", {}));
   return Status::Ok();
 }
 
@@ -73,18 +74,50 @@ std::vector<Segment> MergedEngagement(const std::vector<Segment>& engagement,
   return out;
 }
 
-std::vector<int8_t> AnnotatorBlockLabels(const Annotation& annotation, int64_t first_block,
-                                         int64_t count, const LabelOptions& options) {
+const char* LabelPointName(LabelPoint p) { return p == LabelPoint::kEnd ? "end" : "centre"; }
+const char* TbdCutName(TbdCut c) { return c == TbdCut::kSpan ? "span" : "segment"; }
+
+StatusOr<LabelPoint> ParseLabelPoint(const std::string& name) {
+  if (name == "centre") return LabelPoint::kCentre;
+  if (name == "end") return LabelPoint::kEnd;
+  return Status::InvalidArgument("label point '" + name + "': expected centre or end");
+}
+
+StatusOr<TbdCut> ParseTbdCut(const std::string& name) {
+  if (name == "segment") return TbdCut::kSegment;
+  if (name == "span") return TbdCut::kSpan;
+  return Status::InvalidArgument("TBD cut '" + name + "': expected segment or span");
+}
+
+std::vector<int8_t> AnnotatorBlockLabels(const Annotation& annotation, const Annotation* other,
+                                         int64_t first_block, int64_t count,
+                                         const LabelOptions& options) {
   const std::vector<Segment> engagement = MergedEngagement(annotation.engagement, options);
   double first_bd = std::numeric_limits<double>::infinity();
   for (const Segment& s : engagement) {
     if (s.value == "BD") first_bd = std::min(first_bd, s.start);
   }
+  // The span rule's cut: [earliest TBD start, latest TBD end) over both annotators; empty when
+  // neither has a TBD (start > end).
+  double span_start = std::numeric_limits<double>::infinity();
+  double span_end = -std::numeric_limits<double>::infinity();
+  if (options.tbd_cut == TbdCut::kSpan) {
+    for (const Annotation* a : {&annotation, other}) {
+      if (a == nullptr) continue;
+      for (const Segment& s : MergedEngagement(a->engagement, options)) {
+        if (s.value != "TBD") continue;
+        span_start = std::min(span_start, s.start);
+        span_end = std::max(span_end, s.end);
+      }
+    }
+  }
+  const double offset = options.point == LabelPoint::kEnd ? 1.0 : 0.5;
   std::vector<int8_t> out(static_cast<size_t>(std::max<int64_t>(count, 0)), kNotUsable);
   for (int64_t k = 0; k < count; ++k) {
-    const double c = (static_cast<double>(first_block + k) + 0.5) * kBlockSeconds;
+    const double c = (static_cast<double>(first_block + k) + offset) * kBlockSeconds;
     if (Containing(annotation.interaction, c) == nullptr) continue;
     if (c >= first_bd) continue;
+    if (span_start <= c && c < span_end) continue;
     const Segment* e = Containing(engagement, c);
     if (e != nullptr && e->value == "TBD") continue;
     out[k] = (e != nullptr && IsSed(e->value)) ? 1 : 0;

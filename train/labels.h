@@ -1,14 +1,18 @@
 #pragma once
 // Block labels by the UE-HRI rules (../shared/UE-HRI.md, "Their labelling"). Each annotator's label
-// of block b is read at the block's centre c = (b + 0.5) * kBlockSeconds:
+// of block b is read at one point c of the block: its centre (b + 0.5) * kBlockSeconds by default,
+// or its end (b + 1) * kBlockSeconds (LabelPoint::kEnd, the authors' code's reading):
 //   - c outside every `Interaction` segment          -> not usable;
 //   - c at or after the start of the annotator's first `BD` segment -> not usable;
 //   - c inside a `TBD` segment                        -> not usable (cut out);
+//     with TbdCut::kSpan also c inside [earliest TBD start, latest TBD end) over BOTH annotators
+//     (the authors' code cuts that whole span, for both);
 //   - c inside a `SED` or `EBD` segment               -> 1 (sign of engagement decrease);
 //   - otherwise                                       -> 0 (engaged).
 // Segments are half-open [start, end). A block is usable when it is usable for both annotators, and
 // is labelled only where both give the same label. Optionally, an engaged gap shorter than
 // `merge_gap_seconds` between two SED/EBD segments of one annotator is first merged into SED.
+// docs/models.md, "What the paper leaves open", gives the paper's sentence and the alternatives.
 // Thread-safety: pure functions.
 
 #include <cstdint>
@@ -32,18 +36,32 @@ struct Annotation {
   std::vector<Segment> interaction;  // Mono / Multi
   std::vector<Segment> engagement;   // SED / EBD / TBD / BD
   std::vector<Segment> turns;        // TurnTalk: Robot / User
+  std::vector<Segment> utterances;   // Transcription (optional): the words, one per utterance
 };
+
+// Where in its 500 ms block an annotator's label is read.
+enum class LabelPoint { kCentre, kEnd };
+// What a TBD segment cuts out: its own blocks, or the span from the first TBD to the last.
+enum class TbdCut { kSegment, kSpan };
 
 struct LabelOptions {
   bool merge_short_gaps = false;
   double merge_gap_seconds = 1.0;
+  LabelPoint point = LabelPoint::kCentre;
+  TbdCut tbd_cut = TbdCut::kSegment;
 };
+
+// "centre" / "end" and "segment" / "span": the flags' and the reports' names.
+const char* LabelPointName(LabelPoint p);
+const char* TbdCutName(TbdCut c);
+StatusOr<LabelPoint> ParseLabelPoint(const std::string& name);
+StatusOr<TbdCut> ParseTbdCut(const std::string& name);
 
 constexpr int8_t kNotUsable = -1;  // per-annotator value of a block that is not used
 constexpr int8_t kNoLabel = -1;  // combined label where annotators disagree or a block is unusable
 
-// Checks values and times of the tiers: known values, start < end; messages name the source, tier,
-// segment and value.
+// Checks values and times of the tiers: known values (any text in Transcription), start < end;
+// messages name the source, tier, segment and value.
 Status ValidateAnnotation(const Annotation& annotation);
 
 // Engagement segments after the optional merge (SED/EBD gaps shorter than the limit become SED).
@@ -51,8 +69,11 @@ std::vector<Segment> MergedEngagement(const std::vector<Segment>& engagement,
                                       const LabelOptions& options);
 
 // Per-annotator labels of blocks first_block .. first_block + count - 1: kNotUsable, 0 or 1.
-std::vector<int8_t> AnnotatorBlockLabels(const Annotation& annotation, int64_t first_block,
-                                         int64_t count, const LabelOptions& options);
+// `other` is the other annotator's annotation (null when there is none): TbdCut::kSpan cuts the TBD
+// span of both.
+std::vector<int8_t> AnnotatorBlockLabels(const Annotation& annotation, const Annotation* other,
+                                         int64_t first_block, int64_t count,
+                                         const LabelOptions& options);
 
 struct BlockLabels {
   std::vector<int8_t> a1, a2;   // per annotator: kNotUsable, 0, 1

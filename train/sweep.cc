@@ -92,6 +92,7 @@ nlohmann::json CellSettings(const CvOptions& o, const std::string& fingerprint) 
           {"validation_fraction", o.validation_fraction},
           {"calibration", o.calibration},
           {"hyper_parameters", o.hp.ToJson()},
+          {"data", CorpusReadingJson(o.reading)},
           {"corpus_fingerprint", fingerprint}};
 }
 

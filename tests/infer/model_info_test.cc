@@ -65,21 +65,37 @@ TEST(ModelInfoTest, RoundTripIsEqual) {
   EXPECT_TRUE(other != info);
 }
 
-// The keys that readers outside C++ know (tests/python, tools, docs/models.md) stay as they were.
+// The keys that readers outside C++ know (tests/python, tools, docs/models.md) stay as they were;
+// dialog_features is the one added since (the DIALOG values' definition).
 TEST(ModelInfoTest, WritesTheKeysMetadataJsonAlwaysHad) {
   ModelInfo info = FullInfo();
   info.provenance = json::object();
   const json j = info.ToJson();
   std::set<std::string> keys;
   for (auto it = j.begin(); it != j.end(); ++it) keys.insert(it.key());
-  const std::set<std::string> expected = {"format",        "input",         "feature_names",
-                                          "block_seconds", "tau",           "eta",
-                                          "window_blocks", "model",         "calibration_method",
-                                          "seed",          "kind",          "hyper_params",
-                                          "features",      "temperature",   "calibration",
-                                          "threshold",     "param_naming",  "parameters",
-                                          "output",        "sedmon_version"};
+  const std::set<std::string> expected = {"format",
+                                          "input",
+                                          "feature_names",
+                                          "block_seconds",
+                                          "tau",
+                                          "eta",
+                                          "window_blocks",
+                                          "model",
+                                          "calibration_method",
+                                          "seed",
+                                          "kind",
+                                          "hyper_params",
+                                          "features",
+                                          "temperature",
+                                          "calibration",
+                                          "threshold",
+                                          "param_naming",
+                                          "parameters",
+                                          "output",
+                                          "sedmon_version",
+                                          "dialog_features"};
   EXPECT_EQ(keys, expected);
+  EXPECT_EQ(j["dialog_features"], "turn-elapsed");
   EXPECT_EQ(j["format"], "sedmon-model");
   EXPECT_EQ(j["model"], "lstm");
   EXPECT_EQ(j["param_naming"], kParamNaming);
@@ -210,6 +226,27 @@ TEST(ModelInfoTest, AModelWithoutTheOpenChoicesLoadsWithTheOldValues) {
   EXPECT_EQ(info->architecture.head, "relu2");
   j["hyper_params"]["gru_reset_after"] = "no";
   EXPECT_FALSE(ModelInfo::FromJson(j, "bad.pt").ok());
+}
+
+// Models before the DIALOG definition was recorded were trained on turn-elapsed values; an unknown
+// definition is an error that names the field and the ones known.
+TEST(ModelInfoTest, DialogFeaturesRoundTripAndDefault) {
+  ModelInfo info = FullInfo();
+  info.dialog = DialogFeatures::kUtteranceDuration;
+  json j = info.ToJson();
+  EXPECT_EQ(j["dialog_features"], "utterance-duration");
+  auto back = ModelInfo::FromJson(j, "m.pt");
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->dialog, DialogFeatures::kUtteranceDuration);
+  j.erase("dialog_features");
+  back = ModelInfo::FromJson(j, "old.pt");
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->dialog, DialogFeatures::kTurnElapsed);
+  j["dialog_features"] = "words";
+  auto bad = ModelInfo::FromJson(j, "bad.pt");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("bad.pt"), std::string::npos) << bad.status().ToString();
+  EXPECT_NE(bad.status().message().find("utterance-duration"), std::string::npos);
 }
 
 TEST(ModelInfoTest, WrongTypesNameTheField) {

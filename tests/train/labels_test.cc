@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "train/corpus.h"
+#include "train/dialog.h"
 #include "train/elan.h"
 
 namespace sed {
@@ -49,7 +50,7 @@ Annotation Parse(const std::string& xml) {
 std::vector<int8_t> Labels(const std::string& xml, int count, bool merge = false) {
   LabelOptions o;
   o.merge_short_gaps = merge;
-  return AnnotatorBlockLabels(Parse(xml), 0, count, o);
+  return AnnotatorBlockLabels(Parse(xml), nullptr, 0, count, o);
 }
 
 TEST(LabelsTest, OutsideInteractionIsNotUsable) {
@@ -85,6 +86,88 @@ TEST(LabelsTest, LabelIsReadAtTheBlockCentre) {
   auto l2 =
       Labels(Eaf({{"Interaction", {{0, 2000, "Mono"}}}, {"Engagement", {{200, 300, "SED"}}}}), 2);
   EXPECT_EQ(l2, (std::vector<int8_t>{1, 0}));
+}
+
+// LabelPoint::kEnd reads each block at (b + 1) x 0.5 s: an SED starting at 1.0 s labels block 1
+// [0.5, 1.0) at its end, and a segment ending at 1.5 s no longer labels block 2.
+TEST(LabelsTest, LabelPointEndReadsTheBlockEnd) {
+  const std::string xml =
+      Eaf({{"Interaction", {{0, 3000, "Mono"}}}, {"Engagement", {{1000, 1500, "SED"}}}});
+  LabelOptions o;
+  EXPECT_EQ(AnnotatorBlockLabels(Parse(xml), nullptr, 0, 4, o), (std::vector<int8_t>{0, 0, 1, 0}));
+  o.point = LabelPoint::kEnd;
+  EXPECT_EQ(AnnotatorBlockLabels(Parse(xml), nullptr, 0, 4, o), (std::vector<int8_t>{0, 1, 0, 0}));
+  // The block whose end is the Interaction's end is outside it: half-open segments.
+  EXPECT_EQ(AnnotatorBlockLabels(Parse(xml), nullptr, 5, 1, o), (std::vector<int8_t>{-1}));
+}
+
+// TbdCut::kSpan cuts everything from the earliest TBD start to the latest TBD end over both
+// annotators, for each of them; kSegment only each annotator's own TBD segments.
+TEST(LabelsTest, TbdSpanCutsFromTheFirstTbdToTheLastOverBothAnnotators) {
+  const Annotation a1 = Parse(Eaf({{"Interaction", {{0, 5000, "Mono"}}},
+                                   {"Engagement", {{500, 1000, "TBD"}, {2500, 3000, "SED"}}}}));
+  const Annotation a2 =
+      Parse(Eaf({{"Interaction", {{0, 5000, "Mono"}}}, {"Engagement", {{3500, 4000, "TBD"}}}}));
+  LabelOptions o;
+  EXPECT_EQ(AnnotatorBlockLabels(a1, &a2, 0, 10, o),
+            (std::vector<int8_t>{0, -1, 0, 0, 0, 1, 0, 0, 0, 0}));
+  EXPECT_EQ(AnnotatorBlockLabels(a2, &a1, 0, 10, o),
+            (std::vector<int8_t>{0, 0, 0, 0, 0, 0, 0, -1, 0, 0}));
+  o.tbd_cut = TbdCut::kSpan;
+  const std::vector<int8_t> cut = {0, -1, -1, -1, -1, -1, -1, -1, 0, 0};
+  EXPECT_EQ(AnnotatorBlockLabels(a1, &a2, 0, 10, o), cut);
+  EXPECT_EQ(AnnotatorBlockLabels(a2, &a1, 0, 10, o), cut);
+  // Alone, an annotator's span is its own first-to-last TBD (here one segment).
+  EXPECT_EQ(AnnotatorBlockLabels(a2, nullptr, 0, 10, o),
+            (std::vector<int8_t>{0, 0, 0, 0, 0, 0, 0, -1, 0, 0}));
+}
+
+TEST(LabelsTest, LabelOptionNamesParseBack) {
+  for (LabelPoint p : {LabelPoint::kCentre, LabelPoint::kEnd}) {
+    EXPECT_EQ(*ParseLabelPoint(LabelPointName(p)), p);
+  }
+  for (TbdCut c : {TbdCut::kSegment, TbdCut::kSpan}) EXPECT_EQ(*ParseTbdCut(TbdCutName(c)), c);
+  EXPECT_NE(ParseLabelPoint("start").status().message().find("centre or end"), std::string::npos);
+  EXPECT_NE(ParseTbdCut("all").status().message().find("segment or span"), std::string::npos);
+}
+
+// turn-elapsed: 10 Hz, seconds since the turn began, 0 outside one.
+TEST(DialogTest, TurnElapsedCountsSecondsSinceTheTurnBegan) {
+  const std::vector<Segment> turns = {{1.0, 2.0, "Robot"}, {2.5, 3.0, "User"}};
+  auto d = DialogSamples(DialogFeatures::kTurnElapsed, turns, {}, 0.0, 3.0);
+  ASSERT_EQ(d.size(), 30u);
+  EXPECT_EQ(d[15].values[0], 1.0f);
+  EXPECT_NEAR(d[15].values[1], 0.5, 1e-6);
+  EXPECT_EQ(d[15].values[2], 0.0f);
+  EXPECT_NEAR(d[27].values[2], 0.2, 1e-6);
+  EXPECT_EQ(d[27].values[0], 0.0f);
+  EXPECT_EQ(d[22].values[0], 0.0f);  // between turns: a sample of zeros
+  EXPECT_EQ(d[22].values[1], 0.0f);
+}
+
+// utterance-duration: one sample per block inside an utterance, the utterance's whole length,
+// its speaker from the TurnTalk turn that holds its start; nothing outside an utterance.
+TEST(DialogTest, UtteranceDurationGivesTheWholeUtteranceOncePerBlock) {
+  const std::vector<Segment> turns = {{1.0, 3.0, "Robot"}, {4.0, 6.0, "User"}};
+  const std::vector<Segment> words = {{1.2, 2.2, "hello there"}, {4.0, 5.5, "hi"}};
+  auto d = DialogSamples(DialogFeatures::kUtteranceDuration, turns, words, 0.0, 7.0);
+  std::vector<double> t;
+  for (const Sample& s : d) t.push_back(s.t);
+  EXPECT_EQ(t, (std::vector<double>{1.5, 2.0, 4.0, 4.5, 5.0}));
+  EXPECT_EQ(d[0].values[0], 1.0f);
+  EXPECT_NEAR(d[0].values[1], 1.0, 1e-6);
+  EXPECT_EQ(d[0].values[2], 0.0f);
+  EXPECT_EQ(d[2].values[0], 0.0f);
+  EXPECT_EQ(d[2].values[1], 0.0f);
+  EXPECT_NEAR(d[2].values[2], 1.5, 1e-6);
+  // Without a Transcription tier the turns are the utterances.
+  auto by_turn = DialogSamples(DialogFeatures::kUtteranceDuration, turns, {}, 0.0, 7.0);
+  ASSERT_EQ(by_turn.size(), 8u);
+  EXPECT_NEAR(by_turn[0].values[1], 2.0, 1e-6);
+  EXPECT_EQ(by_turn[0].t, 1.0);
+  // An utterance outside every turn has no speaker: no sample.
+  EXPECT_TRUE(
+      DialogSamples(DialogFeatures::kUtteranceDuration, {}, {{0.0, 1.0, "?"}}, 0.0, 2.0).empty());
 }
 
 TEST(LabelsTest, ShortEngagedGapsMergeOnlyWhenAsked) {
