@@ -73,6 +73,13 @@ CorpusStats ComputeCorpusStats(const std::vector<InteractionData>& corpus) {
   int64_t sed_blocks = 0;
   for (const InteractionData& d : corpus) {
     (d.multi_party ? st.multi_party : st.single_party)++;
+    if (const StreamReport& face = d.streams[StreamIndex(StreamId::kOpenFace)]; face.present) {
+      st.face_rows.push_back(
+          {d.id, face.stats.rows, face.stats.rows_no_face, face.stats.rows_other_face});
+      st.face_rows_total.rows += face.stats.rows;
+      st.face_rows_total.no_face += face.stats.rows_no_face;
+      st.face_rows_total.other_face += face.stats.rows_other_face;
+    }
     durations.push_back(d.duration());
     st.blocks += static_cast<int64_t>(d.blocks.size());
     for (int s = 0; s < kNumStreams; ++s) {
@@ -141,7 +148,18 @@ nlohmann::json CorpusStatsToJson(const CorpusStats& st) {
     streams[st.stream_names[s]] = {{"blocks_without_sample", st.stream_missing_blocks[s]},
                                    {"interactions_with_file", st.stream_present_files[s]}};
   }
+  nlohmann::json per_interaction = nlohmann::json::array();
+  for (const CorpusStats::FaceRows& r : st.face_rows) {
+    per_interaction.push_back(
+        {{"id", r.id}, {"rows", r.rows}, {"no_face", r.no_face}, {"other_face", r.other_face}});
+  }
+  const CorpusStats::FaceRows& total = st.face_rows_total;
   return {{"interactions", st.interactions},
+          {"openface_rows_dropped",
+           {{"rows", total.rows},
+            {"no_face", total.no_face},
+            {"other_face", total.other_face},
+            {"per_interaction", per_interaction}}},
           {"single_party", st.single_party},
           {"multi_party", st.multi_party},
           {"labelled_interactions", st.labelled},
@@ -183,6 +201,14 @@ void PrintCorpusStats(const CorpusStats& st, std::ostream& out) {
     out << "  " << std::left << std::setw(10) << st.stream_names[s] << std::right
         << std::setprecision(1) << std::setw(6) << 100 * st.stream_missing_blocks[s] << " %   "
         << std::setw(6) << 100 * st.stream_present_files[s] << " %\n";
+  }
+  const CorpusStats::FaceRows& face = st.face_rows_total;
+  if (face.rows > 0) {
+    out << std::setprecision(1) << "openface rows dropped   " << face.no_face
+        << " no face (success 0), " << face.other_face << " another face (face_id != 0), of "
+        << face.rows << " rows ("
+        << 100.0 * static_cast<double>(face.no_face + face.other_face) / face.rows
+        << " %; per interaction: --json)\n";
   }
   if (!st.notes.empty()) {
     out << "notes (" << st.notes.size() << "):\n";

@@ -30,6 +30,13 @@ struct CorpusStats {
   std::vector<std::string> stream_names;
   std::vector<double> stream_missing_blocks, stream_present_files;
   std::vector<std::string> notes;  // "<id>: <note>"
+  // openface.csv rows that gave no sample, by reason (docs/corpus.md), per interaction and summed.
+  struct FaceRows {
+    std::string id;
+    int64_t rows = 0, no_face = 0, other_face = 0;
+  };
+  std::vector<FaceRows> face_rows;  // interactions with an openface.csv
+  FaceRows face_rows_total;         // id empty
 };
 
 // REQUIRES: corpus loaded without merging gaps (options.labels.merge_short_gaps false); the merged

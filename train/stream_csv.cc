@@ -374,6 +374,8 @@ StatusOr<std::vector<Sample>> ParseOpenFaceCsv(std::string_view text, const std:
   spec.stream = StreamId::kOpenFace;
   spec.delim = ',';
   spec.columns = {{"timestamp", kTime}, {"success", kSuccess}, {"face_id", kFaceId, false}};
+  // An empty cell is a missing value (a tracker without that output); `nan` stays an error.
+  spec.empty_is_missing = true;
   AddValueColumns(mapping, &spec);
   return ParseTable(text, source, spec, stats);
 }

@@ -61,7 +61,8 @@ struct OpenSmileMapping {
 
 // openface.csv -> openface samples (22 values: gaze_angle_x/y, pose_Ry/Rx/Rz, 17 AU*_r, the AUs
 // divided by 5 by the default mapping). Rows with success 0 or face_id != 0 (when the column
-// exists) give no sample and are counted. `stats` may be null.
+// exists) give no sample and are counted. An empty value cell is a missing value; a row with every
+// value empty is no sample. `stats` may be null.
 StatusOr<std::vector<Sample>> ParseOpenFaceCsv(
     std::string_view text, const std::string& source, StreamFileStats* stats,
     const InputMapping& mapping = InputMapping::Default());

@@ -137,6 +137,20 @@ TEST(CorpusTest, StatsCountInteractionsAndKappa) {
   CorpusStats st = ComputeCorpusStats(*corpus);
   EXPECT_EQ(st.interactions, 2);
   EXPECT_EQ(st.labelled, 1);
+  // i1/openface.csv: 50 rows, one with success 0; i2 has no openface.csv.
+  ASSERT_EQ(st.face_rows.size(), 1u);
+  EXPECT_EQ(st.face_rows[0].id, "i1");
+  EXPECT_EQ(st.face_rows_total.rows, 50);
+  EXPECT_EQ(st.face_rows_total.no_face, 1);
+  EXPECT_EQ(st.face_rows_total.other_face, 0);
+  const nlohmann::json j = CorpusStatsToJson(st);
+  EXPECT_EQ(j["openface_rows_dropped"]["no_face"], 1);
+  EXPECT_EQ(j["openface_rows_dropped"]["per_interaction"][0]["id"], "i1");
+  std::ostringstream text;
+  PrintCorpusStats(st, text);
+  EXPECT_NE(text.str().find("openface rows dropped   1 no face (success 0), 0 another face"),
+            std::string::npos)
+      << text.str();
   EXPECT_GT(st.kappa, 0.0);
   EXPECT_LT(st.kappa, 1.0);
 }

@@ -135,6 +135,27 @@ TEST(StreamCsvTest, RealOpenSmileCompareFile) {
               HasSubstr("opensmile.csv:1: missing column 'voiceProb_sma'"));
 }
 
+// A tracker that leaves a cell empty (no gaze estimate, say) gives a missing value, not an error;
+// a row with every value empty is no sample; `nan` stays an error with its message.
+TEST(StreamCsvTest, OpenFaceEmptyCellsAreMissingValues) {
+  const std::string text = Read(kDataDir + "openface_small.csv");
+  const auto header_end = text.find('\n') + 1;
+  const std::string header = text.substr(0, header_end);
+  std::string row = text.substr(header_end, text.find('\n', header_end) + 1 - header_end);
+  // Field 6 is gaze_angle_x (", 0.100"): empty it.
+  const std::string with_gap = header + std::string(row).replace(row.find(", 0.100"), 7, ", ");
+  StatusOr<std::vector<Sample>> samples = ParseOpenFaceCsv(with_gap, "gap.csv", nullptr);
+  ASSERT_TRUE(samples.ok()) << samples.status().ToString();
+  ASSERT_EQ(samples->size(), 1u);
+  EXPECT_EQ((*samples)[0].missing_mask, 1u);  // value 0: gaze_yaw
+  EXPECT_FLOAT_EQ((*samples)[0].values[1], -0.2f);
+  const std::string with_nan = header + std::string(row).replace(row.find(", 0.100"), 7, ", nan");
+  samples = ParseOpenFaceCsv(with_nan, "nan.csv", nullptr);
+  ASSERT_FALSE(samples.ok());
+  EXPECT_THAT(samples.status().message(),
+              HasSubstr("nan.csv:2: column 'gaze_angle_x' (field 6): expected a finite number"));
+}
+
 TEST(StreamCsvTest, SmallOpenFaceSkipsFailedAndOtherFaces) {
   const std::string text = Read(kDataDir + "openface_small.csv");
   StreamFileStats stats;
