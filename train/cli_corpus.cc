@@ -35,6 +35,11 @@ const bool kRegistered = RegisterCommands(/*order=*/10, [](CLI::App& app) {
                    "Scale of the interactions' length (< 1 for quick tests)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
+  synth
+      ->add_option("--cue-strength", opts->cue_strength,
+                   "Scale of every cue in the sensor streams (0.2: weak cues; labels unchanged)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   synth->callback([opts, out] {
     SynthCorpusSummary sum;
     const Status status = WriteSynthCorpus(

@@ -122,14 +122,25 @@ StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
   if (!p_val.ok()) return p_val.status();
   out.validation_y = LabelsOf(w_val);
   out.validation_auc_raw = RocAuc(ToFloats(*p_val), out.validation_y);
+  // A calibration that cannot be fitted (few validation interactions whose scores rank the
+  // classes the wrong way) is not a reason to lose the training: the model stays uncalibrated,
+  // and the caller decides what that means for its output.
+  const char* kWayOut =
+      " (with few validation interactions this can happen on any run; "
+      "--calibration temperature|none avoids it)";
   if (options.calibration == "platt") {
     auto platt = models::FitPlatt(out.model, d_val);
-    if (!platt.ok()) return platt.status().WithContext("calibration");
-    out.model.set_platt(platt->a, platt->b);
+    if (platt.ok())
+      out.model.set_platt(platt->a, platt->b);
+    else
+      out.calibration = Status(platt.status().code(), platt.status().message() + kWayOut);
   } else if (options.calibration == "temperature") {
     auto temperature = models::FitTemperature(out.model, d_val);
-    if (!temperature.ok()) return temperature.status().WithContext("calibration");
-    out.model.set_temperature(*temperature);
+    if (temperature.ok())
+      out.model.set_temperature(*temperature);
+    else
+      out.calibration =
+          Status(temperature.status().code(), temperature.status().message() + kWayOut);
   } else if (options.calibration != "none") {
     return Status::InvalidArgument("calibration must be platt, temperature or none, got '" +
                                    options.calibration + "'");
@@ -207,14 +218,22 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     fr.validation_windows = split->validation_windows;
     fr.train_sed_fraction = split->train_sed_fraction;
     fr.validation_auc = split->validation_auc_raw;
+    fr.calibration = options.calibration;
+    if (!split->calibration.ok()) {
+      fr.calibration = "failed: " + split->calibration.message();
+      ++result.calibration_failed_folds;
+    }
     fr.calib_a = model->calib_a();
     fr.calib_b = model->calib_b();
     fr.threshold = model->decision_threshold();
     fr.history = model->history();
     if (progress) progress({f, options.folds, "evaluate", 0, 0, 0, 0});
     if (!options.export_folds_dir.empty()) {
+      // A fold left uncalibrated is exported as what it is: calibration "none".
       ModelInfo info =
-          ModelMetadata(options.kind, options.spec, options.input, options.calibration, so.hp.seed);
+          ModelMetadata(options.kind, options.spec, options.input,
+                        fr.calibration_failed() ? "none" : options.calibration, so.hp.seed);
+      if (fr.calibration_failed()) info.provenance["calibration_failed"] = fr.calibration;
       info.provenance["protocol"] = {{"name", options.protocol},
                                      {"validation_fraction", options.validation_fraction},
                                      {"calibration", options.calibration}};
@@ -279,7 +298,8 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
                      {"f1", f.f1},
                      {"auc", NanToZero(f.auc)},
                      {"ece", f.ece},
-                     {"calibration", {{"a", f.calib_a}, {"b", f.calib_b}}},
+                     {"calibration", f.calibration},
+                     {"calibration_params", {{"a", f.calib_a}, {"b", f.calib_b}}},
                      {"threshold", f.threshold},
                      {"test_ties", f.test_ties},
                      {"validation_auc", NanToZero(f.validation_auc)},
@@ -311,6 +331,7 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
       {"protocol", r.options.protocol},
       {"validation_fraction", r.options.validation_fraction},
       {"calibration", r.options.calibration},
+      {"calibration_failed_folds", r.calibration_failed_folds},
       {"balanced_draws", r.options.balanced_draws},
       {"hyper_parameters", r.options.hp.ToJson()},
       {"accuracy", {{"mean", r.accuracy_mean}, {"sd", r.accuracy_sd}}},
@@ -340,12 +361,22 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
       << r.options.spec.tau << " eta=" << r.options.spec.eta << "  " << r.options.folds
       << "-fold cross-validation, p(SED) calibration: " << r.options.calibration << "\n"
       << std::setprecision(4);
-  out << "fold  train  val   test   accuracy  f1      auc     ece     threshold\n";
+  out << "fold  train  val   test   accuracy  f1      auc     ece     threshold  calibration\n";
   for (const FoldResult& f : r.folds) {
     out << std::setw(4) << f.fold + 1 << std::setw(7) << f.train_windows << std::setw(6)
         << f.validation_windows << std::setw(7) << f.test_windows << "  " << f.accuracy << "    "
-        << f.f1 << "  " << f.auc << "  " << f.ece << "  " << std::setprecision(3) << f.threshold
-        << std::setprecision(4) << "\n";
+        << f.f1 << "  " << f.auc << "  " << f.ece << "  " << std::setprecision(3) << std::setw(9)
+        << std::left << f.threshold << std::right << "  "
+        << (f.calibration_failed() ? "FAILED" : f.calibration) << std::setprecision(4) << "\n";
+  }
+  if (r.calibration_failed_folds > 0) {
+    out << "calibration failed on " << r.calibration_failed_folds << " of " << r.folds.size()
+        << " folds: their scores are uncalibrated (threshold 0.5), their decisions the same as "
+           "calibrated ones would be; the pooled ece mixes both\n";
+    for (const FoldResult& f : r.folds) {
+      if (f.calibration_failed())
+        out << "  fold " << f.fold + 1 << ": calibration: " << f.calibration << "\n";
+    }
   }
   int64_t test_windows = 0;
   for (const FoldResult& f : r.folds) test_windows += f.test_windows;

@@ -4,7 +4,9 @@
 //   1. 10% of the training interactions are held out for validation (early stopping, calibration);
 //   2. imputation and normalisation statistics are fitted on the training folds' usable blocks only
 //      (never on test data: tests/train/cv_test.cc proves it);
-//   3. the model is trained, its p(SED) calibrated by temperature scaling on the validation split;
+//   3. the model is trained, its p(SED) calibrated on the validation split (Platt by default). A
+//      fold whose calibration cannot be fitted keeps its uncalibrated scores and says so
+//      (FoldResult::calibration); its decisions are the same either way (docs/models.md);
 //   4. the test windows are scored: accuracy and macro F1 on balanced test sets (averaged over
 //      draws), AUC on the full test set, the balanced confusion matrix, calibration error.
 // Thread-safety: one call at a time per process (training sets torch's global thread count).
@@ -58,9 +60,13 @@ struct FoldResult {
   double accuracy = 0, f1 = 0, auc = 0, ece = 0, seconds = 0;
   double calib_a = 1, calib_b = 0, threshold = 0.5;
   double validation_auc = 0;  // of the uncalibrated scores, on the validation split
-  int64_t test_ties = 0;      // test windows whose two logits are equal (decided SED)
-  Confusion confusion;        // balanced, mean over draws
-  Normalizer stats;           // fitted on the training interactions
+  // The method applied ("platt", "temperature", "none"), or "failed: <reason>" when it could not be
+  // fitted: the fold then reports its uncalibrated scores (calib_a 1, calib_b 0, threshold 0.5).
+  std::string calibration;
+  bool calibration_failed() const { return calibration.rfind("failed", 0) == 0; }
+  int64_t test_ties = 0;  // test windows whose two logits are equal (decided SED)
+  Confusion confusion;    // balanced, mean over draws
+  Normalizer stats;       // fitted on the training interactions
   nlohmann::json history;
 };
 
@@ -70,7 +76,8 @@ struct CvResult {
   double accuracy_mean = 0, accuracy_sd = 0, f1_mean = 0, f1_sd = 0, auc_mean = 0, auc_sd = 0;
   double ece = 0;         // over all test predictions
   int64_t test_ties = 0;  // summed over folds
-  Confusion confusion;    // summed over folds
+  int calibration_failed_folds = 0;
+  Confusion confusion;  // summed over folds
   std::vector<PredictionRow> predictions;
   Reliability reliability;
   std::vector<RocPoint> roc;  // pooled test predictions
@@ -104,8 +111,12 @@ struct TrainedSplit {
   int64_t train_windows = 0, validation_windows = 0;
   double train_sed_fraction = 0;
   double validation_auc_raw = 0;    // uncalibrated scores
-  std::vector<float> validation_p;  // calibrated
+  std::vector<float> validation_p;  // calibrated (uncalibrated when calibration failed)
   std::vector<int8_t> validation_y;
+  // Not ok: the calibration could not be fitted and the model is left uncalibrated (a = 1, b = 0),
+  // which changes no decision. The message names the way out (--calibration temperature|none).
+  // cv records it per fold; fit, whose file is served, refuses to export without it.
+  Status calibration;
 };
 using SplitProgressFn = std::function<void(const models::EpochReport*)>;
 StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,

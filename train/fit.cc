@@ -73,8 +73,13 @@ StatusOr<FitResult> FitModel(const std::vector<InteractionData>& corpus, const F
       progress({0, 1, "epoch", e->epoch, e->max_epochs, e->train_loss, e->val_accuracy});
   });
   if (!split.ok()) return split.status();
+  // A served model's confidence is part of its output: fit does not export one whose calibration
+  // failed behind the user's back.
+  if (!split->calibration.ok()) return split->calibration.WithContext("calibration");
   if (progress) progress({0, 1, "evaluate", 0, 0, 0, 0});
-  FitResult r{std::move(split->model), std::move(split->stats)};
+  FitResult r;
+  r.model = std::move(split->model);
+  r.stats = std::move(split->stats);
   for (int i : train) r.train_ids.push_back(corpus[i].id);
   for (int i : val) r.validation_ids.push_back(corpus[i].id);
   r.train_windows = split->train_windows;

@@ -514,6 +514,7 @@ SynthInteraction SimulateInteraction(const SynthOptions& options, int index) {
   x.ends_single = party[index] == 2;
   x.leave_phase = leave[index];
   x.openface_fps = std::array<double, 4>{15, 20, 25, 30}[rng.Int(4)];
+  x.cue_scale = static_cast<float>(options.cue_strength);
 
   // Scenario: phases of a length drawn per user; leavers stop somewhere inside their phase.
   const double scale = options.duration_scale > 0 ? options.duration_scale : 1.0;

@@ -20,6 +20,10 @@ struct SynthOptions {
   uint64_t seed = 1;
   int threads = 0;              // 0 = std::thread::hardware_concurrency()
   double duration_scale = 1.0;  // scales the scenario's length (< 1 for quick tests)
+  // Scales every cue's strength in the sensor streams (0.2: weak cues, as in a small study whose
+  // features barely carry the signal). The latent engagement and the annotations do not change:
+  // the coders see the same people, the sensors see less of them. 1 writes today's bytes exactly.
+  double cue_strength = 1.0;
 };
 
 struct SynthSegment {
@@ -71,6 +75,8 @@ struct SynthInteraction {
   int leave_phase = 5;       // 0 agreement .. 4 survey; 5 = stayed to the end
   std::array<double, 6> phase_start{};  // phase k starts at phase_start[k]; [5] = scenario end
   double openface_fps = 30;
+  float cue_scale =
+      1;  // SynthOptions::cue_strength: multiplies each episode's strength in the streams
 
   std::vector<SynthSegment> truth_engagement;  // SED / EBD / TBD / BD, the latent truth
   std::array<std::vector<SynthSegment>, 2> annotators_engagement;

@@ -101,7 +101,8 @@ class Grid {
     for (const auto& e : x_.episodes) {
       const int i0 = std::max(0, static_cast<int>((e.start - e.lead) / kGridDt));
       const int i1 = std::min(n_ - 1, static_cast<int>((e.end + e.tail) / kGridDt) + 1);
-      const float s = e.strength;
+      // --cue-strength scales what the sensors see of the episode, not the episode itself.
+      const float s = e.strength * x_.cue_scale;
       const float aversion = static_cast<float>(rng->Uniform(0.25, 0.6));
       const float step = static_cast<float>(rng->Uniform(0.25, 0.9));
       // Gaze aversion comes and goes: away for 1-4 s, back to the robot for 0.3-1.5 s.
@@ -144,7 +145,8 @@ class Grid {
         if (e.cues & synth_cue::kNoSmile)
           nosmile_[i] = std::max(nosmile_[i], std::min(1.f, env * s * 1.2f));
         if (e.cues & synth_cue::kNegativeAu) V(i, kNeg0 + e.emotion) += env * s;
-        if (e.cues & synth_cue::kOtherVoice) V(i, kOther) = std::max(V(i, kOther), env);
+        if (e.cues & synth_cue::kOtherVoice)
+          V(i, kOther) = std::max(V(i, kOther), env * x_.cue_scale);
         if (e.kind == SynthEpisode::kSed)
           V(i, kLowVoice) = std::max(V(i, kLowVoice), env * std::min(1.f, s));
         if (e.kind == SynthEpisode::kTbd) V(i, kAway) = std::max(V(i, kAway), env);

@@ -84,12 +84,12 @@ class ProtocolTest(unittest.TestCase):
         self.assertEqual(report["hyper_parameters"]["patience"], 10)
         self.assertTrue(report["hyper_parameters"]["restore_best_weights"])
         self.assertEqual(report["hyper_parameters"]["recurrent_activation"], "sigmoid")
-        # Its calibration is Platt's: on this tiny corpus it may not fit, and then it says so.
-        try:
-            report, _ = self.cv("sedmon_platt", "--max-epochs", "2")
-            self.assertEqual(report["calibration"], "platt")
-        except RuntimeError as e:
-            self.assertIn("Platt scaling", str(e))
+        # Its calibration is Platt's: on this tiny corpus it may not fit a fold, and then the fold
+        # says so and the run still finishes (tests/python/small_study_test.py).
+        report, _ = self.cv("sedmon_platt", "--max-epochs", "2")
+        self.assertEqual(report["calibration"], "platt")
+        for fold in report["folds"]:
+            self.assertTrue(fold["calibration"] == "platt" or fold["calibration"].startswith("failed: "))
 
     def test_fit_records_the_protocol_in_the_model(self):
         model = os.path.join(self.dir, "paper.pt")

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <set>
+#include <sstream>
 
 #include "train/synth.h"
 
@@ -104,6 +105,60 @@ TEST(CvTest, NoStatisticIsComputedWithTestData) {
   auto train_corrupted = RunCrossValidation(corrupt({f0.train_ids.front()}), o);
   ASSERT_TRUE(train_corrupted.ok());
   EXPECT_NE(train_corrupted->folds[0].stats.mean64(), f0.stats.mean64());
+}
+
+// A fold whose Platt scaling cannot be fitted keeps its uncalibrated scores, says why and how to
+// avoid it, and the run goes on. The failure is made certain, not hoped for: the validation
+// interactions of a fold whose Platt fit succeeded get their labels flipped. Logistic regression
+// does not look at validation data, so the fold's model is unchanged, and the flipped labels'
+// optimum is exactly (-a, -b): a < 0, which FitPlatt refuses.
+TEST(CvTest, AFoldWhoseCalibrationFailsKeepsItsUncalibratedScores) {
+  CvOptions o = LrOptions();
+  o.calibration = "platt";
+  auto base = RunCrossValidation(SmallCorpus(), o);
+  ASSERT_TRUE(base.ok()) << base.status().ToString();
+  int k = 0;
+  while (k < 3 && base->folds[k].calibration_failed()) ++k;
+  ASSERT_LT(k, 3) << "no fold's Platt fit succeeded on the unflipped corpus";
+  EXPECT_GT(base->folds[k].calib_a, 0.0);
+  const std::vector<std::string> val = base->folds[k].validation_ids;
+  std::vector<InteractionData> flipped = SmallCorpus();
+  for (InteractionData& d : flipped) {
+    if (std::find(val.begin(), val.end(), d.id) == val.end()) continue;
+    for (int8_t& l : d.labels.label)
+      if (l == 0 || l == 1) l = static_cast<int8_t>(1 - l);
+  }
+  auto r = RunCrossValidation(flipped, o);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  const FoldResult& fk = r->folds[k];
+  ASSERT_TRUE(fk.calibration_failed()) << fk.calibration;
+  EXPECT_NE(fk.calibration.find("Platt scaling"), std::string::npos) << fk.calibration;
+  EXPECT_NE(fk.calibration.find("--calibration temperature|none"), std::string::npos)
+      << fk.calibration;
+  EXPECT_EQ(fk.calib_a, 1.0);
+  EXPECT_EQ(fk.calib_b, 0.0);
+  EXPECT_EQ(fk.threshold, 0.5);
+  EXPECT_GE(r->calibration_failed_folds, 1);
+  // Its scores are exactly those of the same run without calibration, and so its decisions.
+  o.calibration = "none";
+  auto none = RunCrossValidation(flipped, o);
+  ASSERT_TRUE(none.ok());
+  ASSERT_EQ(none->predictions.size(), r->predictions.size());
+  for (size_t i = 0; i < r->predictions.size(); ++i) {
+    if (r->predictions[i].fold != k) continue;
+    ASSERT_EQ(r->predictions[i].p_sed, none->predictions[i].p_sed) << i;
+  }
+  EXPECT_EQ(fk.accuracy, none->folds[k].accuracy);
+  // The reports say it.
+  const nlohmann::json j = CvResultToJson(*r, flipped);
+  EXPECT_EQ(j["folds"][k]["calibration"], fk.calibration);
+  EXPECT_EQ(j["calibration_failed_folds"], r->calibration_failed_folds);
+  std::ostringstream text;
+  PrintCvResult(*r, text);
+  EXPECT_NE(
+      text.str().find("fold " + std::to_string(k + 1) + ": calibration: failed: Platt scaling"),
+      std::string::npos)
+      << text.str();
 }
 
 TEST(CvTest, SameSeedSameResult) {

@@ -118,6 +118,30 @@ TEST(SynthTest, SameSeedSameBytesOtherSeedDiffers) {
   fs::remove_all(c);
 }
 
+// --cue-strength weakens what the sensors see and nothing else: the annotators' files are the
+// same bytes, every sensor stream differs.
+TEST(SynthTest, CueStrengthChangesTheStreamsNotTheAnnotations) {
+  SynthOptions o;
+  o.interactions = 2;
+  o.duration_scale = 0.04;
+  o.threads = 1;
+  const fs::path a = TempDir("cue1"), b = TempDir("cue02");
+  ASSERT_TRUE(WriteSynthCorpus(o, a.string(), nullptr).ok());
+  o.cue_strength = 0.2;
+  ASSERT_TRUE(WriteSynthCorpus(o, b.string(), nullptr).ok());
+  for (const char* id : {"u0001", "u0002"}) {
+    for (const char* f : {"annotator1.eaf", "annotator2.eaf"})
+      EXPECT_EQ(ReadAll(a / id / f), ReadAll(b / id / f)) << id << "/" << f;
+    // A stream that no cue of this short interaction touched may stay the same; not all three.
+    int differ = 0;
+    for (const char* f : {"openface.csv", "opensmile.csv", "robot.csv"})
+      differ += ReadAll(a / id / f) != ReadAll(b / id / f) ? 1 : 0;
+    EXPECT_GE(differ, 2) << id;
+  }
+  fs::remove_all(a);
+  fs::remove_all(b);
+}
+
 int CountLines(const std::string& s) {
   return static_cast<int>(std::count(s.begin(), s.end(), '\n'));
 }
