@@ -2,6 +2,8 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <stdexcept>
+#include <string>
 
 #include "infer/atomic_file.h"
 #include "train/cli.h"
@@ -16,7 +18,8 @@ struct CvFlags {
   CorpusFlags corpus;
   ModelFlags model;
   double tau = 5, eta = 2;
-  int folds = 3, draws = 10;
+  std::string folds = "3";
+  int draws = 10;
   std::string json, predictions, plots, export_folds;
 };
 
@@ -47,7 +50,9 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--eta", f->eta, "Buffer, seconds (multiple of 0.5, <= tau)")
       ->capture_default_str();
-  cmd->add_option("--folds", f->folds, "Folds")->capture_default_str();
+  cmd->add_option("--folds", f->folds,
+                  "Folds: a number (k-fold by interaction), or loo (leave one interaction out)")
+      ->capture_default_str();
   cmd->add_option("--draws", f->draws, "Balanced test sets drawn per fold")->capture_default_str();
   cmd->add_option("--json", f->json, "Write the report as JSON");
   cmd->add_option("--predictions", f->predictions, "Write every test window's p(SED) as CSV");
@@ -69,7 +74,18 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
     o.kind = *kind;
     o.hp = f->model.hp;
     o.seed = f->model.seed;
-    o.folds = f->folds;
+    if (f->folds == "loo") {
+      o.leave_one_out = true;
+    } else {
+      try {
+        size_t used = 0;
+        o.folds = std::stoi(f->folds, &used);
+        if (used != f->folds.size()) throw std::invalid_argument(f->folds);
+      } catch (const std::exception&) {
+        ExitOnError(
+            Status::InvalidArgument("--folds: expected a number or 'loo', got '" + f->folds + "'"));
+      }
+    }
     o.balanced_draws = f->draws;
     o.calibration = protocol->calibration;
     auto input = CorpusInputMapping(f->corpus.options);

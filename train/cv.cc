@@ -22,14 +22,19 @@ void Shuffle(std::vector<int>* v, uint64_t seed) {
   }
 }
 
-void MeanSd(const std::vector<double>& v, double* mean, double* sd) {
+// Mean and sd of the defined (non-NaN) values; returns how many there were.
+int MeanSd(const std::vector<double>& all, double* mean, double* sd) {
+  std::vector<double> v;
+  for (double x : all)
+    if (!std::isnan(x)) v.push_back(x);
   *mean = 0;
   *sd = 0;
   for (double x : v) *mean += x / v.size();
-  if (v.size() < 2) return;
+  if (v.size() < 2) return static_cast<int>(v.size());
   double ss = 0;
   for (double x : v) ss += (x - *mean) * (x - *mean);
   *sd = std::sqrt(ss / (v.size() - 1));
+  return static_cast<int>(v.size());
 }
 
 std::vector<float> ToFloats(const torch::Tensor& t) {
@@ -155,21 +160,40 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
                                       const CvOptions& options, const CvProgressFn& progress) {
   SED_RETURN_IF_ERROR(options.spec.Validate());
   SED_RETURN_IF_ERROR(options.hp.Validate());
-  if (options.folds < 2) return Status::InvalidArgument("--folds must be at least 2");
-  const std::vector<int> fold_of = AssignFolds(corpus, options.folds, options.seed);
-  int labelled = 0;
-  for (int f : fold_of) labelled += f >= 0 ? 1 : 0;
-  if (labelled < options.folds + 1) {
-    return Status::InvalidArgument(
-        "cross-validation needs more labelled interactions than folds: " +
-        std::to_string(labelled) + " labelled, " + std::to_string(options.folds) + " folds");
+  std::vector<int> fold_of;
+  int folds = options.folds;
+  if (options.leave_one_out) {
+    // An interaction without a labelled window would be a fold with nothing to test.
+    fold_of.assign(corpus.size(), -1);
+    folds = 0;
+    for (int i = 0; i < static_cast<int>(corpus.size()); ++i) {
+      if (corpus[i].has_labels && !LabelledWindows(corpus, {i}, options.spec).empty())
+        fold_of[i] = folds++;
+    }
+    if (folds < 3) {
+      return Status::InvalidArgument(
+          "leave-one-out needs at least 3 interactions with a labelled window (one to test, one "
+          "to validate, one to train), got " +
+          std::to_string(folds));
+    }
+  } else {
+    if (options.folds < 2) return Status::InvalidArgument("--folds must be at least 2");
+    fold_of = AssignFolds(corpus, options.folds, options.seed);
+    int labelled = 0;
+    for (int f : fold_of) labelled += f >= 0 ? 1 : 0;
+    if (labelled < options.folds + 1) {
+      return Status::InvalidArgument(
+          "cross-validation needs more labelled interactions than folds: " +
+          std::to_string(labelled) + " labelled, " + std::to_string(options.folds) + " folds");
+    }
   }
   CvResult result;
   result.options = options;
+  result.options.folds = folds;
   std::vector<double> accs, f1s, aucs;
   std::vector<float> all_p;
   std::vector<int8_t> all_y;
-  for (int f = 0; f < options.folds; ++f) {
+  for (int f = 0; f < folds; ++f) {
     const auto start = std::chrono::steady_clock::now();
     FoldResult fr;
     fr.fold = f;
@@ -192,7 +216,7 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     fr.validation_ids = IdsOf(corpus, val);
     fr.test_ids = IdsOf(corpus, test);
 
-    const std::string where = "fold " + std::to_string(f + 1) + "/" + std::to_string(options.folds);
+    const std::string where = "fold " + std::to_string(f + 1) + "/" + std::to_string(folds);
     const auto w_test = LabelledWindows(corpus, test, options.spec);
     fr.test_windows = static_cast<int64_t>(w_test.size());
     if (w_test.empty()) {
@@ -206,10 +230,9 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     auto split = TrainOnSplit(corpus, train, val, rest, so, [&](const models::EpochReport* e) {
       if (!progress) return;
       if (e == nullptr)
-        progress({f, options.folds, "train", 0, so.hp.max_epochs, 0, 0});
+        progress({f, folds, "train", 0, so.hp.max_epochs, 0, 0});
       else
-        progress(
-            {f, options.folds, "epoch", e->epoch, e->max_epochs, e->train_loss, e->val_accuracy});
+        progress({f, folds, "epoch", e->epoch, e->max_epochs, e->train_loss, e->val_accuracy});
     });
     if (!split.ok()) return split.status().WithContext(where);
     models::TrainedModel* model = &split->model;
@@ -227,7 +250,7 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     fr.calib_b = model->calib_b();
     fr.threshold = model->decision_threshold();
     fr.history = model->history();
-    if (progress) progress({f, options.folds, "evaluate", 0, 0, 0, 0});
+    if (progress) progress({f, folds, "evaluate", 0, 0, 0, 0});
     if (!options.export_folds_dir.empty()) {
       // A fold left uncalibrated is exported as what it is: calibration "none".
       ModelInfo info =
@@ -280,9 +303,10 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     fr.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     result.folds.push_back(std::move(fr));
   }
-  MeanSd(accs, &result.accuracy_mean, &result.accuracy_sd);
+  result.accuracy_folds = MeanSd(accs, &result.accuracy_mean, &result.accuracy_sd);
   MeanSd(f1s, &result.f1_mean, &result.f1_sd);
-  MeanSd(aucs, &result.auc_mean, &result.auc_sd);
+  result.auc_folds = MeanSd(aucs, &result.auc_mean, &result.auc_sd);
+  result.pooled_auc = RocAuc(all_p, all_y);
   result.reliability = ReliabilityDiagram(all_p, all_y);
   result.ece = result.reliability.ece;
   result.roc = RocCurve(all_p, all_y);
@@ -327,6 +351,7 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
       {"tau", r.options.spec.tau},
       {"eta", r.options.spec.eta},
       {"folds_count", r.options.folds},
+      {"fold_scheme", r.options.leave_one_out ? "leave-one-interaction-out" : "k-fold"},
       {"seed", r.options.seed},
       {"protocol", r.options.protocol},
       {"validation_fraction", r.options.validation_fraction},
@@ -334,9 +359,10 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
       {"calibration_failed_folds", r.calibration_failed_folds},
       {"balanced_draws", r.options.balanced_draws},
       {"hyper_parameters", r.options.hp.ToJson()},
-      {"accuracy", {{"mean", r.accuracy_mean}, {"sd", r.accuracy_sd}}},
-      {"f1", {{"mean", r.f1_mean}, {"sd", r.f1_sd}}},
-      {"auc", {{"mean", r.auc_mean}, {"sd", r.auc_sd}}},
+      {"accuracy", {{"mean", r.accuracy_mean}, {"sd", r.accuracy_sd}, {"folds", r.accuracy_folds}}},
+      {"f1", {{"mean", r.f1_mean}, {"sd", r.f1_sd}, {"folds", r.accuracy_folds}}},
+      {"auc", {{"mean", r.auc_mean}, {"sd", r.auc_sd}, {"folds", r.auc_folds}}},
+      {"pooled_auc", NanToZero(r.pooled_auc)},
       {"ece", r.ece},
       {"test_ties", r.test_ties},
       {"tie_rule", "SED when the two logits are equal (p >= threshold), at validation and test"},
@@ -358,8 +384,11 @@ void WritePredictionsCsv(const CvResult& r, const std::vector<InteractionData>& 
 void PrintCvResult(const CvResult& r, std::ostream& out) {
   out << std::fixed << std::setprecision(4);
   out << models::ModelKindName(r.options.kind) << "  tau=" << std::setprecision(1)
-      << r.options.spec.tau << " eta=" << r.options.spec.eta << "  " << r.options.folds
-      << "-fold cross-validation, p(SED) calibration: " << r.options.calibration << "\n"
+      << r.options.spec.tau << " eta=" << r.options.spec.eta << "  "
+      << (r.options.leave_one_out
+              ? "leave-one-interaction-out (" + std::to_string(r.options.folds) + " folds)"
+              : std::to_string(r.options.folds) + "-fold")
+      << " cross-validation, p(SED) calibration: " << r.options.calibration << "\n"
       << std::setprecision(4);
   out << "fold  train  val   test   accuracy  f1      auc     ece     threshold  calibration\n";
   for (const FoldResult& f : r.folds) {
@@ -386,6 +415,12 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
   out << "mean  accuracy " << r.accuracy_mean << " +- " << r.accuracy_sd << "   f1 " << r.f1_mean
       << " +- " << r.f1_sd << "   auc " << r.auc_mean << " +- " << r.auc_sd << "   ece " << r.ece
       << "\n";
+  const int n = static_cast<int>(r.folds.size());
+  if (r.accuracy_folds < n || r.auc_folds < n) {
+    out << "  (over the " << r.auc_folds << " of " << n
+        << " folds whose test windows hold both classes; the others have no AUC, accuracy or f1)\n";
+  }
+  out << "pooled auc " << r.pooled_auc << " (every test window of every fold)\n";
   out << std::setprecision(0);
   out << "confusion (balanced test sets, summed over folds; rows = truth)\n"
       << "              pred engaged  pred SED\n"

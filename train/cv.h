@@ -31,6 +31,10 @@ struct CvOptions {
   models::HyperParams hp;
   WindowSpec spec;
   int folds = 3;
+  // Leave-one-interaction-out: every labelled interaction with a labelled window is a fold of its
+  // own (in name order) and `folds` is ignored (set to their number in CvResult::options). The
+  // validation split is drawn from the other interactions, as in k-fold.
+  bool leave_one_out = false;
   uint64_t seed = 1;  // fold assignment, validation split, balanced draws, training
   double validation_fraction = 0.1;
   int balanced_draws = 10;
@@ -73,7 +77,11 @@ struct FoldResult {
 struct CvResult {
   CvOptions options;
   std::vector<FoldResult> folds;
+  // Means over the folds where the metric is defined (a test fold without one of the classes has
+  // no AUC, accuracy or F1: common with leave-one-out); `*_folds` says over how many.
   double accuracy_mean = 0, accuracy_sd = 0, f1_mean = 0, f1_sd = 0, auc_mean = 0, auc_sd = 0;
+  int accuracy_folds = 0, auc_folds = 0;
+  double pooled_auc = 0;  // over every test window of every fold
   double ece = 0;         // over all test predictions
   int64_t test_ties = 0;  // summed over folds
   int calibration_failed_folds = 0;

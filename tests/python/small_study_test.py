@@ -53,6 +53,27 @@ class SmallStudyTest(unittest.TestCase):
             failed_seen += len(failed)
         self.assertGreater(failed_seen, 0, "no fold failed calibration: the path was not exercised")
 
+    def test_folds_loo_on_12_interactions(self):
+        d = tempfile.mkdtemp(prefix="sedmon_loo_")
+        self.addCleanup(shutil.rmtree, d, True)
+        corpus = os.path.join(d, "corpus")
+        sedtest.run("corpus", "synth", "--out", corpus, "--interactions", 12, "--seed", 2,
+                    "--duration-scale", 0.15)
+        report = os.path.join(d, "loo.json")
+        text = sedtest.run("cv", "--corpus", corpus, "--model", "lr", "--tau", 1, "--eta", 0.5,
+                           "--folds", "loo", "--threads", 1, "--json", report)
+        r = json.load(open(report))
+        self.assertEqual(r["fold_scheme"], "leave-one-interaction-out")
+        self.assertEqual(len(r["folds"]), 12)
+        self.assertEqual(sorted(f["test_interactions"][0] for f in r["folds"]),
+                         ["u%04d" % i for i in range(1, 13)])
+        for f in r["folds"]:
+            self.assertNotIn(f["test_interactions"][0], f["train_interactions"] + f["validation_interactions"])
+        self.assertIn("leave-one-interaction-out (12 folds)", text)
+        with self.assertRaises(RuntimeError) as e:
+            sedtest.run("cv", "--corpus", corpus, "--folds", "lo")
+        self.assertIn("expected a number or 'loo'", str(e.exception))
+
 
 if __name__ == "__main__":
     unittest.main()

@@ -161,6 +161,50 @@ TEST(CvTest, AFoldWhoseCalibrationFailsKeepsItsUncalibratedScores) {
       << text.str();
 }
 
+// Leave-one-interaction-out on 12 interactions: 12 folds, each testing one interaction that is in
+// neither its training nor its validation split, the validation split drawn from the other 11.
+TEST(CvTest, LeaveOneOutTestsEachInteractionAloneOnAModelThatNeverSawIt) {
+  static const std::vector<InteractionData>* twelve = [] {
+    const std::string dir = ::testing::TempDir() + "/sedmon_cv_test_loo";
+    std::filesystem::remove_all(dir);
+    SynthOptions o;
+    o.interactions = 12;
+    o.seed = 3;
+    o.duration_scale = 0.15;
+    EXPECT_TRUE(WriteSynthCorpus(o, dir, nullptr).ok());
+    auto loaded = LoadCorpus(dir, CorpusOptions{});
+    EXPECT_TRUE(loaded.ok()) << loaded.status().ToString();
+    std::filesystem::remove_all(dir);
+    return new std::vector<InteractionData>(std::move(*loaded));
+  }();
+  CvOptions o = LrOptions();
+  o.calibration = "platt";  // the default: a fold it cannot fit is reported, not fatal
+  o.leave_one_out = true;
+  o.folds = 3;  // ignored
+  auto r = RunCrossValidation(*twelve, o);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  ASSERT_EQ(r->folds.size(), 12u);
+  EXPECT_EQ(r->options.folds, 12);
+  std::set<std::string> tested;
+  for (const FoldResult& f : r->folds) {
+    ASSERT_EQ(f.test_ids.size(), 1u);
+    EXPECT_TRUE(tested.insert(f.test_ids[0]).second);
+    EXPECT_EQ(f.train_ids.size() + f.validation_ids.size(), 11u);
+    EXPECT_EQ(f.validation_ids.size(), 1u);  // round(10 % of 11)
+    for (const auto& ids : {f.train_ids, f.validation_ids})
+      EXPECT_EQ(std::find(ids.begin(), ids.end(), f.test_ids[0]), ids.end()) << f.fold;
+  }
+  EXPECT_EQ(tested.size(), 12u);
+  EXPECT_GT(r->pooled_auc, 0.6);
+  EXPECT_GE(r->auc_folds, 1);
+  const nlohmann::json j = CvResultToJson(*r, *twelve);
+  EXPECT_EQ(j["fold_scheme"], "leave-one-interaction-out");
+  EXPECT_EQ(j["folds_count"], 12);
+  std::ostringstream text;
+  PrintCvResult(*r, text);
+  EXPECT_NE(text.str().find("leave-one-interaction-out (12 folds)"), std::string::npos);
+}
+
 TEST(CvTest, SameSeedSameResult) {
   const auto& corpus = SmallCorpus();
   auto a = RunCrossValidation(corpus, LrOptions());
