@@ -1,5 +1,6 @@
 #include "train/cv.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <iomanip>
@@ -66,6 +67,40 @@ nlohmann::json ConfusionJson(const Confusion& c) {
 }
 
 double NanToZero(double x) { return std::isnan(x) ? 0.0 : x; }
+
+nlohmann::json FoldBaselinesJson(const FoldResult& f) {
+  nlohmann::json out = nlohmann::json::object();
+  for (const BaselineResult& b : f.baselines) {
+    nlohmann::json j = {{"accuracy", b.accuracy},
+                        {"f1", b.f1},
+                        {"auc", NanToZero(b.auc)},
+                        {"threshold", b.choice.threshold}};
+    if (!b.choice.feature.empty()) {
+      j["feature"] = b.choice.feature;
+      j["direction"] = b.choice.direction > 0 ? "higher is SED" : "lower is SED";
+      j["train_auc"] = NanToZero(b.choice.train_auc);
+    }
+    out[b.choice.name] = j;
+  }
+  return out;
+}
+
+// How often each (feature, direction) was the best single feature, most often first.
+std::vector<std::pair<std::string, int>> ChosenFeatures(const CvResult& r) {
+  std::vector<std::pair<std::string, int>> out;
+  for (const FoldResult& f : r.folds) {
+    const BaselineFold& c = f.baselines[2].choice;
+    const std::string key = c.feature + (c.direction > 0 ? " (+)" : " (-)");
+    auto it = std::find_if(out.begin(), out.end(), [&](const auto& e) { return e.first == key; });
+    if (it == out.end())
+      out.push_back({key, 1});
+    else
+      ++it->second;
+  }
+  std::stable_sort(out.begin(), out.end(),
+                   [](const auto& a, const auto& b) { return a.second > b.second; });
+  return out;
+}
 
 }  // namespace
 
@@ -289,10 +324,30 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     fr.confusion = bal.confusion;
     fr.auc = RocAuc(p, y);
     fr.ece = ReliabilityDiagram(p, y).ece;
+    // The baselines on the same test windows, with the same balanced draws.
+    const auto w_rest = LabelledWindows(corpus, rest, options.spec);
+    BaselineOptions bo;
+    bo.lr = so.hp;
+    bo.seed = options.seed * 131 + static_cast<uint64_t>(f);
+    auto baselines = FoldBaselines(corpus, w_rest, w_test, fr.stats, options.spec, bo);
+    if (!baselines.ok()) return baselines.status().WithContext(where);
+    for (BaselineFold& b : *baselines) {
+      const BalancedResult bb = BalancedEvaluation(b.test_p, y, b.threshold, options.balanced_draws,
+                                                   options.seed * 31 + static_cast<uint64_t>(f));
+      BaselineResult br;
+      br.accuracy = bb.accuracy;
+      br.f1 = bb.f1;
+      br.auc = RocAuc(b.test_p, y);
+      br.choice = b;
+      br.choice.test_p.clear();
+      fr.baselines.push_back(std::move(br));
+    }
     for (size_t k = 0; k < w_test.size(); ++k) {
       const WindowRef& w = w_test[k];
       const double t = corpus[w.interaction].blocks[w.end].start();
-      result.predictions.push_back({w.interaction, t, t - options.spec.eta, w.label, p[k], f});
+      PredictionRow row{w.interaction, t, t - options.spec.eta, w.label, p[k], f};
+      for (int b = 0; b < kNumBaselines; ++b) row.baseline_p[b] = (*baselines)[b].test_p[k];
+      result.predictions.push_back(row);
     }
     all_p.insert(all_p.end(), p.begin(), p.end());
     all_y.insert(all_y.end(), y.begin(), y.end());
@@ -307,6 +362,28 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
   MeanSd(f1s, &result.f1_mean, &result.f1_sd);
   result.auc_folds = MeanSd(aucs, &result.auc_mean, &result.auc_sd);
   result.pooled_auc = RocAuc(all_p, all_y);
+  for (int b = 0; b < kNumBaselines; ++b) {
+    CvResult::BaselineSummary sum;
+    sum.name = kBaselineNames[b];
+    std::vector<double> acc, f1, auc;
+    for (const FoldResult& fr : result.folds) {
+      acc.push_back(fr.baselines[b].accuracy);
+      f1.push_back(fr.baselines[b].f1);
+      auc.push_back(fr.baselines[b].auc);
+    }
+    MeanSd(acc, &sum.accuracy_mean, &sum.accuracy_sd);
+    MeanSd(f1, &sum.f1_mean, &sum.f1_sd);
+    MeanSd(auc, &sum.auc_mean, &sum.auc_sd);
+    std::vector<float> pooled;
+    pooled.reserve(result.predictions.size());
+    for (const PredictionRow& row : result.predictions) pooled.push_back(row.baseline_p[b]);
+    sum.pooled_auc = RocAuc(pooled, all_y);
+    result.baselines.push_back(sum);
+  }
+  for (int b = 1; b < kNumBaselines; ++b) {
+    if (result.baselines[b].pooled_auc > result.baselines[result.best_baseline].pooled_auc)
+      result.best_baseline = b;
+  }
   result.reliability = ReliabilityDiagram(all_p, all_y);
   result.ece = result.reliability.ece;
   result.roc = RocCurve(all_p, all_y);
@@ -328,6 +405,7 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
                      {"test_ties", f.test_ties},
                      {"validation_auc", NanToZero(f.validation_auc)},
                      {"confusion", ConfusionJson(f.confusion)},
+                     {"baselines", FoldBaselinesJson(f)},
                      {"train_windows", f.train_windows},
                      {"validation_windows", f.validation_windows},
                      {"test_windows", f.test_windows},
@@ -345,6 +423,21 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
                     {"count", b.count},
                     {"mean_p", b.mean_p},
                     {"frac_positive", b.frac_positive}});
+  }
+  nlohmann::json baselines = nlohmann::json::object();
+  for (const CvResult::BaselineSummary& b : r.baselines) {
+    baselines[b.name] = {{"accuracy", {{"mean", b.accuracy_mean}, {"sd", b.accuracy_sd}}},
+                         {"f1", {{"mean", b.f1_mean}, {"sd", b.f1_sd}}},
+                         {"auc", {{"mean", b.auc_mean}, {"sd", b.auc_sd}}},
+                         {"pooled_auc", NanToZero(b.pooled_auc)}};
+  }
+  nlohmann::json chosen = nlohmann::json::array();
+  for (const auto& [feature, folds] : ChosenFeatures(r)) {
+    chosen.push_back({{"feature", feature}, {"folds", folds}});
+  }
+  if (!r.baselines.empty()) {
+    baselines["best_feature"]["chosen"] = chosen;
+    baselines["best"] = r.baselines[r.best_baseline].name;
   }
   return {
       {"model", models::ModelKindName(r.options.kind)},
@@ -368,6 +461,7 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
       {"tie_rule", "SED when the two logits are equal (p >= threshold), at validation and test"},
       {"reliability", bins},
       {"confusion", ConfusionJson(r.confusion)},
+      {"baselines", baselines},
       {"folds", folds}};
 }
 
@@ -421,6 +515,23 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
         << " folds whose test windows hold both classes; the others have no AUC, accuracy or f1)\n";
   }
   out << "pooled auc " << r.pooled_auc << " (every test window of every fold)\n";
+  if (!r.baselines.empty()) {
+    out << "baselines (the same test windows and draws; every choice made on the training folds)\n"
+        << "  name          accuracy          f1                auc               pooled auc\n";
+    for (const CvResult::BaselineSummary& b : r.baselines) {
+      out << "  " << std::left << std::setw(12) << b.name << std::right << "  " << b.accuracy_mean
+          << " +- " << b.accuracy_sd << "  " << b.f1_mean << " +- " << b.f1_sd << "  " << b.auc_mean
+          << " +- " << b.auc_sd << "  " << b.pooled_auc << "\n";
+    }
+    out << "  best_feature chosen per fold:";
+    for (const auto& [feature, folds] : ChosenFeatures(r)) {
+      out << " " << feature << " x" << folds;
+    }
+    out << "\n";
+    const CvResult::BaselineSummary& best = r.baselines[r.best_baseline];
+    out << "model against the best baseline (" << best.name << "): pooled auc " << r.pooled_auc
+        << " vs " << best.pooled_auc << "\n";
+  }
   out << std::setprecision(0);
   out << "confusion (balanced test sets, summed over folds; rows = truth)\n"
       << "              pred engaged  pred SED\n"

@@ -8,9 +8,12 @@
 //      fold whose calibration cannot be fitted keeps its uncalibrated scores and says so
 //      (FoldResult::calibration); its decisions are the same either way (docs/models.md);
 //   4. the test windows are scored: accuracy and macro F1 on balanced test sets (averaged over
-//      draws), AUC on the full test set, the balanced confusion matrix, calibration error.
+//      draws), AUC on the full test set, the balanced confusion matrix, calibration error;
+//   5. the same test windows are scored by the baselines (train/baselines.h), whose every choice is
+//      made on the fold's training interactions (training and validation).
 // Thread-safety: one call at a time per process (training sets torch's global thread count).
 
+#include <array>
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -19,6 +22,7 @@
 #include "infer/model_info.h"
 #include "models/hyper_params.h"
 #include "models/model.h"
+#include "train/baselines.h"
 #include "train/corpus.h"
 #include "train/metrics.h"
 #include "train/windows.h"
@@ -54,6 +58,13 @@ struct PredictionRow {
   int8_t label;
   float p_sed;
   int fold;
+  std::array<float, kNumBaselines> baseline_p{};  // kBaselineNames order
+};
+
+// One baseline on one fold's test windows, decided and drawn as the model is.
+struct BaselineResult {
+  BaselineFold choice;  // what was chosen on the training folds (test_p emptied once stored)
+  double accuracy = 0, f1 = 0, auc = 0;
 };
 
 struct FoldResult {
@@ -68,9 +79,10 @@ struct FoldResult {
   // fitted: the fold then reports its uncalibrated scores (calib_a 1, calib_b 0, threshold 0.5).
   std::string calibration;
   bool calibration_failed() const { return calibration.rfind("failed", 0) == 0; }
-  int64_t test_ties = 0;  // test windows whose two logits are equal (decided SED)
-  Confusion confusion;    // balanced, mean over draws
-  Normalizer stats;       // fitted on the training interactions
+  int64_t test_ties = 0;                  // test windows whose two logits are equal (decided SED)
+  Confusion confusion;                    // balanced, mean over draws
+  std::vector<BaselineResult> baselines;  // kBaselineNames order
+  Normalizer stats;                       // fitted on the training interactions
   nlohmann::json history;
 };
 
@@ -82,6 +94,15 @@ struct CvResult {
   double accuracy_mean = 0, accuracy_sd = 0, f1_mean = 0, f1_sd = 0, auc_mean = 0, auc_sd = 0;
   int accuracy_folds = 0, auc_folds = 0;
   double pooled_auc = 0;  // over every test window of every fold
+  struct BaselineSummary {
+    std::string name;
+    double accuracy_mean = 0, accuracy_sd = 0, f1_mean = 0, f1_sd = 0, auc_mean = 0, auc_sd = 0;
+    double pooled_auc = 0;
+  };
+  std::vector<BaselineSummary> baselines;  // kBaselineNames order
+  // The baseline other than chance with the highest pooled AUC: the one the model is compared
+  // with. Chosen on the test results, which favours the baseline, not the model.
+  int best_baseline = 1;
   double ece = 0;         // over all test predictions
   int64_t test_ties = 0;  // summed over folds
   int calibration_failed_folds = 0;
