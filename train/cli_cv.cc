@@ -20,6 +20,7 @@ struct CvFlags {
   double tau = 5, eta = 2;
   std::string folds = "3";
   int draws = 10;
+  int bootstrap = 1000;
   std::string json, predictions, plots, export_folds;
 };
 
@@ -54,6 +55,10 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
                   "Folds: a number (k-fold by interaction), or loo (leave one interaction out)")
       ->capture_default_str();
   cmd->add_option("--draws", f->draws, "Balanced test sets drawn per fold")->capture_default_str();
+  cmd->add_option("--bootstrap", f->bootstrap,
+                  "Resamples of the test interactions for the 95 % intervals (0: none)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--json", f->json, "Write the report as JSON");
   cmd->add_option("--predictions", f->predictions, "Write every test window's p(SED) as CSV");
   cmd->add_option("--plots", f->plots, "Folder for PNG pictures (ROC, reliability diagram)");
@@ -87,6 +92,7 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
       }
     }
     o.balanced_draws = f->draws;
+    o.bootstrap_resamples = f->bootstrap;
     o.calibration = protocol->calibration;
     auto input = CorpusInputMapping(f->corpus.options);
     ExitOnError(input.status());

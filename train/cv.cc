@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <iomanip>
 #include <ostream>
 #include <random>
+#include <set>
 
 #include "infer/model_file.h"
 #include "models/model.h"
@@ -67,6 +69,24 @@ nlohmann::json ConfusionJson(const Confusion& c) {
 }
 
 double NanToZero(double x) { return std::isnan(x) ? 0.0 : x; }
+
+nlohmann::json IntervalJson(const Interval& i) {
+  return {{"estimate", NanToZero(i.estimate)}, {"lo", NanToZero(i.lo)}, {"hi", NanToZero(i.hi)}};
+}
+
+nlohmann::json IntervalsJson(const std::array<Interval, kNumBootstrapMetrics>& m) {
+  nlohmann::json j = nlohmann::json::object();
+  for (int k = 0; k < kNumBootstrapMetrics; ++k) j[kBootstrapMetricNames[k]] = IntervalJson(m[k]);
+  return j;
+}
+
+// "0.648 [0.601, 0.702]"
+std::string IntervalText(const Interval& i, bool sign = false) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, sign ? "%+.3f [%+.3f, %+.3f]" : "%.3f [%.3f, %.3f]", i.estimate,
+                i.lo, i.hi);
+  return buf;
+}
 
 nlohmann::json FoldBaselinesJson(const FoldResult& f) {
   nlohmann::json out = nlohmann::json::object();
@@ -384,6 +404,25 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     if (result.baselines[b].pooled_auc > result.baselines[result.best_baseline].pooled_auc)
       result.best_baseline = b;
   }
+  if (options.bootstrap_resamples > 0) {
+    // Each window decided at its own fold's threshold, as the fold reported it.
+    ScoredWindows w;
+    w.score.resize(1 + kNumBaselines);
+    w.decision.resize(1 + kNumBaselines);
+    for (const PredictionRow& row : result.predictions) {
+      const FoldResult& fr = result.folds[row.fold];
+      w.group.push_back(row.interaction);
+      w.y.push_back(row.label);
+      w.score[0].push_back(row.p_sed);
+      w.decision[0].push_back(row.p_sed >= fr.threshold);
+      for (int b = 0; b < kNumBaselines; ++b) {
+        w.score[1 + b].push_back(row.baseline_p[b]);
+        w.decision[1 + b].push_back(row.baseline_p[b] >= fr.baselines[b].choice.threshold);
+      }
+    }
+    result.bootstrap = BootstrapIntervals(w, 1 + result.best_baseline, options.bootstrap_resamples,
+                                          options.seed * 977 + 13);
+  }
   result.reliability = ReliabilityDiagram(all_p, all_y);
   result.ece = result.reliability.ece;
   result.roc = RocCurve(all_p, all_y);
@@ -439,6 +478,19 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
     baselines["best_feature"]["chosen"] = chosen;
     baselines["best"] = r.baselines[r.best_baseline].name;
   }
+  nlohmann::json intervals = nlohmann::json::object();
+  if (r.bootstrap.resamples > 0) {
+    intervals["resamples"] = r.bootstrap.resamples;
+    intervals["level"] = 0.95;
+    intervals["resampled"] = "test interactions, with replacement; metrics pooled over the folds";
+    intervals["model"] = IntervalsJson(r.bootstrap.metrics[0]);
+    for (int b = 0; b < kNumBaselines; ++b) {
+      baselines[kBaselineNames[b]]["intervals"] = IntervalsJson(r.bootstrap.metrics[1 + b]);
+    }
+    intervals["model_minus_best_baseline"] = IntervalsJson(r.bootstrap.difference[0]);
+    intervals["model_minus_best_baseline"]["baseline"] = r.baselines[r.best_baseline].name;
+    intervals["beats_best_baseline"] = r.beats_best_baseline();
+  }
   return {
       {"model", models::ModelKindName(r.options.kind)},
       {"tau", r.options.spec.tau},
@@ -462,6 +514,7 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
       {"reliability", bins},
       {"confusion", ConfusionJson(r.confusion)},
       {"baselines", baselines},
+      {"intervals", intervals},
       {"folds", folds}};
 }
 
@@ -529,8 +582,31 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
     }
     out << "\n";
     const CvResult::BaselineSummary& best = r.baselines[r.best_baseline];
-    out << "model against the best baseline (" << best.name << "): pooled auc " << r.pooled_auc
-        << " vs " << best.pooled_auc << "\n";
+    if (r.bootstrap.resamples == 0) {
+      out << "model against the best baseline (" << best.name << "): pooled auc " << r.pooled_auc
+          << " vs " << best.pooled_auc << "\n";
+    } else {
+      std::set<int> interactions;
+      for (const PredictionRow& p : r.predictions) interactions.insert(p.interaction);
+      out << "95 % bootstrap intervals (" << r.bootstrap.resamples << " resamples of the "
+          << interactions.size() << " test interactions; pooled over the folds)\n"
+          << "  name          auc                    balanced accuracy      f1\n";
+      for (int s = 0; s <= kNumBaselines; ++s) {
+        const auto& m = r.bootstrap.metrics[s];
+        out << "  " << std::left << std::setw(12) << (s == 0 ? "model" : kBaselineNames[s - 1])
+            << std::right << "  " << IntervalText(m[kAuc]) << "  "
+            << IntervalText(m[kBalancedAccuracy]) << "  " << IntervalText(m[kF1]) << "\n";
+      }
+      const auto& d = r.bootstrap.difference[0];
+      out << "  model - " << best.name << ": auc " << IntervalText(d[kAuc], true)
+          << "  balanced accuracy " << IntervalText(d[kBalancedAccuracy], true) << "  f1 "
+          << IntervalText(d[kF1], true) << "\n";
+      out << "summary: the model " << (r.beats_best_baseline() ? "beats" : "does not beat")
+          << " the best baseline (" << best.name << "): auc difference "
+          << IntervalText(d[kAuc], true)
+          << (r.beats_best_baseline() ? ", the interval above 0\n"
+                                      : ", the interval not above 0\n");
+    }
   }
   out << std::setprecision(0);
   out << "confusion (balanced test sets, summed over folds; rows = truth)\n"

@@ -23,6 +23,7 @@
 #include "models/hyper_params.h"
 #include "models/model.h"
 #include "train/baselines.h"
+#include "train/bootstrap.h"
 #include "train/corpus.h"
 #include "train/metrics.h"
 #include "train/windows.h"
@@ -39,6 +40,10 @@ struct CvOptions {
   // own (in name order) and `folds` is ignored (set to their number in CvResult::options). The
   // validation split is drawn from the other interactions, as in k-fold.
   bool leave_one_out = false;
+  // 95 % intervals of the pooled AUC, balanced accuracy and F1 of the model and each baseline, and
+  // of the paired difference model - best baseline, from this many resamples of the test
+  // interactions (train/bootstrap.h); 0 = none.
+  int bootstrap_resamples = 1000;
   uint64_t seed = 1;  // fold assignment, validation split, balanced draws, training
   double validation_fraction = 0.1;
   int balanced_draws = 10;
@@ -103,6 +108,13 @@ struct CvResult {
   // The baseline other than chance with the highest pooled AUC: the one the model is compared
   // with. Chosen on the test results, which favours the baseline, not the model.
   int best_baseline = 1;
+  // Scorer 0 is the model, scorer 1 + b baseline b; differences against the best baseline.
+  // Empty (resamples 0) when options.bootstrap_resamples is 0.
+  BootstrapResult bootstrap;
+  // The model beats the best baseline: the AUC difference's interval lies above 0.
+  bool beats_best_baseline() const {
+    return bootstrap.resamples > 0 && bootstrap.difference[0][kAuc].lo > 0;
+  }
   double ece = 0;         // over all test predictions
   int64_t test_ties = 0;  // summed over folds
   int calibration_failed_folds = 0;

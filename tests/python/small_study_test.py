@@ -51,6 +51,24 @@ class SmallStudyTest(unittest.TestCase):
             if failed:
                 self.assertIn("calibration failed on %d of 3 folds" % len(failed), text)
             failed_seen += len(failed)
+            # Baselines and intervals beside the model, whatever happened to the calibration.
+            for name in ("chance", "time", "best_feature", "means_lr"):
+                self.assertIn(name, r["baselines"])
+                self.assertIn("auc", r["baselines"][name]["intervals"])
+            self.assertTrue(r["baselines"]["best_feature"]["chosen"][0]["feature"])
+            iv = r["intervals"]
+            self.assertEqual(iv["resamples"], 1000)
+            for metric in ("auc", "balanced_accuracy", "f1"):
+                m = iv["model"][metric]
+                self.assertLessEqual(m["lo"], m["estimate"], metric)
+                self.assertLessEqual(m["estimate"], m["hi"], metric)
+            self.assertAlmostEqual(iv["model"]["auc"]["estimate"], r["pooled_auc"], places=9)
+            self.assertEqual(iv["model_minus_best_baseline"]["baseline"], r["baselines"]["best"])
+            verdict = "beats" if iv["beats_best_baseline"] else "does not beat"
+            self.assertIn("summary: the model %s the best baseline (%s)" % (verdict, r["baselines"]["best"]), text)
+            print("seed %d: model auc %s, best baseline %s, difference %s, %d folds uncalibrated" % (
+                seed, iv["model"]["auc"], r["baselines"]["best"], iv["model_minus_best_baseline"]["auc"],
+                len(failed)), file=sys.stderr)
         self.assertGreater(failed_seen, 0, "no fold failed calibration: the path was not exercised")
 
     def test_folds_loo_on_12_interactions(self):

@@ -66,6 +66,14 @@ TEST(CvTest, FoldsSplitByInteractionAndCoverEveryLabelledOne) {
     EXPECT_DOUBLE_EQ(p.t - p.t_label, 0.5);
   }
   EXPECT_GT(r->auc_mean, 0.5);
+  // The intervals come with every run: their estimate is the pooled metric, their resamples the
+  // test interactions (tests/train/bootstrap_test.cc).
+  EXPECT_EQ(r->bootstrap.resamples, 1000);
+  EXPECT_NEAR(r->bootstrap.metrics[0][kAuc].estimate, r->pooled_auc, 1e-12);
+  const nlohmann::json j = CvResultToJson(*r, corpus);
+  EXPECT_TRUE(j["intervals"]["model"].contains("balanced_accuracy"));
+  EXPECT_EQ(j["intervals"]["model_minus_best_baseline"]["baseline"], j["baselines"]["best"]);
+  EXPECT_EQ(j["intervals"]["beats_best_baseline"], r->beats_best_baseline());
 }
 
 // No statistic of a fold may depend on its test interactions: replacing the test data of fold 0 by
