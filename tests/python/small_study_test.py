@@ -32,7 +32,8 @@ class SmallStudyTest(unittest.TestCase):
             report = os.path.join(d, "cv_%d.json" % seed)
             # sedtest.run raises on a non-zero exit status.
             text = sedtest.run("cv", "--corpus", corpus, "--seed", seed, "--threads", 1, "--json", report)
-            r = json.load(open(report))
+            with open(report) as f:
+                r = json.load(f)
             self.assertEqual(r["calibration"], "platt")
             self.assertEqual(r["folds_count"], 3)
             failed = [f for f in r["folds"] if f["calibration"].startswith("failed: ")]
@@ -66,9 +67,11 @@ class SmallStudyTest(unittest.TestCase):
             self.assertEqual(iv["model_minus_best_baseline"]["baseline"], r["baselines"]["best"])
             verdict = "beats" if iv["beats_best_baseline"] else "does not beat"
             self.assertIn("summary: the model %s the best baseline (%s)" % (verdict, r["baselines"]["best"]), text)
-            print("seed %d: model auc %s, best baseline %s, difference %s, %d folds uncalibrated" % (
-                seed, iv["model"]["auc"], r["baselines"]["best"], iv["model_minus_best_baseline"]["auc"],
-                len(failed)), file=sys.stderr)
+            a, d = iv["model"]["auc"], iv["model_minus_best_baseline"]["auc"]
+            print("seed %d: %d of 3 folds uncalibrated; model auc %.3f [%.3f, %.3f]; best baseline %s, "
+                  "difference %+.3f [%+.3f, %+.3f]" % (seed, len(failed), a["estimate"], a["lo"], a["hi"],
+                                                      r["baselines"]["best"], d["estimate"], d["lo"], d["hi"]),
+                  file=sys.stderr)
         self.assertGreater(failed_seen, 0, "no fold failed calibration: the path was not exercised")
 
     def test_folds_loo_on_12_interactions(self):
@@ -80,7 +83,8 @@ class SmallStudyTest(unittest.TestCase):
         report = os.path.join(d, "loo.json")
         text = sedtest.run("cv", "--corpus", corpus, "--model", "lr", "--tau", 1, "--eta", 0.5,
                            "--folds", "loo", "--threads", 1, "--json", report)
-        r = json.load(open(report))
+        with open(report) as f:
+            r = json.load(f)
         self.assertEqual(r["fold_scheme"], "leave-one-interaction-out")
         self.assertEqual(len(r["folds"]), 12)
         self.assertEqual(sorted(f["test_interactions"][0] for f in r["folds"]),
