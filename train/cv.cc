@@ -1,10 +1,13 @@
 #include "train/cv.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <iomanip>
 #include <ostream>
 #include <random>
+#include <set>
 
 #include "infer/model_file.h"
 #include "models/model.h"
@@ -22,14 +25,19 @@ void Shuffle(std::vector<int>* v, uint64_t seed) {
   }
 }
 
-void MeanSd(const std::vector<double>& v, double* mean, double* sd) {
+// Mean and sd of the defined (non-NaN) values; returns how many there were.
+int MeanSd(const std::vector<double>& all, double* mean, double* sd) {
+  std::vector<double> v;
+  for (double x : all)
+    if (!std::isnan(x)) v.push_back(x);
   *mean = 0;
   *sd = 0;
   for (double x : v) *mean += x / v.size();
-  if (v.size() < 2) return;
+  if (v.size() < 2) return static_cast<int>(v.size());
   double ss = 0;
   for (double x : v) ss += (x - *mean) * (x - *mean);
   *sd = std::sqrt(ss / (v.size() - 1));
+  return static_cast<int>(v.size());
 }
 
 std::vector<float> ToFloats(const torch::Tensor& t) {
@@ -61,6 +69,58 @@ nlohmann::json ConfusionJson(const Confusion& c) {
 }
 
 double NanToZero(double x) { return std::isnan(x) ? 0.0 : x; }
+
+nlohmann::json IntervalJson(const Interval& i) {
+  return {{"estimate", NanToZero(i.estimate)}, {"lo", NanToZero(i.lo)}, {"hi", NanToZero(i.hi)}};
+}
+
+nlohmann::json IntervalsJson(const std::array<Interval, kNumBootstrapMetrics>& m) {
+  nlohmann::json j = nlohmann::json::object();
+  for (int k = 0; k < kNumBootstrapMetrics; ++k) j[kBootstrapMetricNames[k]] = IntervalJson(m[k]);
+  return j;
+}
+
+// "0.648 [0.601, 0.702]"
+std::string IntervalText(const Interval& i, bool sign = false) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, sign ? "%+.3f [%+.3f, %+.3f]" : "%.3f [%.3f, %.3f]", i.estimate,
+                i.lo, i.hi);
+  return buf;
+}
+
+nlohmann::json FoldBaselinesJson(const FoldResult& f) {
+  nlohmann::json out = nlohmann::json::object();
+  for (const BaselineResult& b : f.baselines) {
+    nlohmann::json j = {{"accuracy", b.accuracy},
+                        {"f1", b.f1},
+                        {"auc", NanToZero(b.auc)},
+                        {"threshold", b.choice.threshold}};
+    if (!b.choice.feature.empty()) {
+      j["feature"] = b.choice.feature;
+      j["direction"] = b.choice.direction > 0 ? "higher is SED" : "lower is SED";
+      j["train_auc"] = NanToZero(b.choice.train_auc);
+    }
+    out[b.choice.name] = j;
+  }
+  return out;
+}
+
+// How often each (feature, direction) was the best single feature, most often first.
+std::vector<std::pair<std::string, int>> ChosenFeatures(const CvResult& r) {
+  std::vector<std::pair<std::string, int>> out;
+  for (const FoldResult& f : r.folds) {
+    const BaselineFold& c = f.baselines[2].choice;
+    const std::string key = c.feature + (c.direction > 0 ? " (+)" : " (-)");
+    auto it = std::find_if(out.begin(), out.end(), [&](const auto& e) { return e.first == key; });
+    if (it == out.end())
+      out.push_back({key, 1});
+    else
+      ++it->second;
+  }
+  std::stable_sort(out.begin(), out.end(),
+                   [](const auto& a, const auto& b) { return a.second > b.second; });
+  return out;
+}
 
 }  // namespace
 
@@ -125,14 +185,25 @@ StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
   if (!p_val.ok()) return p_val.status();
   out.validation_y = LabelsOf(w_val);
   out.validation_auc_raw = RocAuc(ToFloats(*p_val), out.validation_y);
+  // A calibration that cannot be fitted (few validation interactions whose scores rank the
+  // classes the wrong way) is not a reason to lose the training: the model stays uncalibrated,
+  // and the caller decides what that means for its output.
+  const char* kWayOut =
+      " (with few validation interactions this can happen on any run; "
+      "--calibration temperature|none avoids it)";
   if (options.calibration == "platt") {
     auto platt = models::FitPlatt(out.model, d_val);
-    if (!platt.ok()) return platt.status().WithContext("calibration");
-    out.model.set_platt(platt->a, platt->b);
+    if (platt.ok())
+      out.model.set_platt(platt->a, platt->b);
+    else
+      out.calibration = Status(platt.status().code(), platt.status().message() + kWayOut);
   } else if (options.calibration == "temperature") {
     auto temperature = models::FitTemperature(out.model, d_val);
-    if (!temperature.ok()) return temperature.status().WithContext("calibration");
-    out.model.set_temperature(*temperature);
+    if (temperature.ok())
+      out.model.set_temperature(*temperature);
+    else
+      out.calibration =
+          Status(temperature.status().code(), temperature.status().message() + kWayOut);
   } else if (options.calibration != "none") {
     return Status::InvalidArgument("calibration must be platt, temperature or none, got '" +
                                    options.calibration + "'");
@@ -147,21 +218,40 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
                                       const CvOptions& options, const CvProgressFn& progress) {
   SED_RETURN_IF_ERROR(options.spec.Validate());
   SED_RETURN_IF_ERROR(options.hp.Validate());
-  if (options.folds < 2) return Status::InvalidArgument("--folds must be at least 2");
-  const std::vector<int> fold_of = AssignFolds(corpus, options.folds, options.seed);
-  int labelled = 0;
-  for (int f : fold_of) labelled += f >= 0 ? 1 : 0;
-  if (labelled < options.folds + 1) {
-    return Status::InvalidArgument(
-        "cross-validation needs more labelled interactions than folds: " +
-        std::to_string(labelled) + " labelled, " + std::to_string(options.folds) + " folds");
+  std::vector<int> fold_of;
+  int folds = options.folds;
+  if (options.leave_one_out) {
+    // An interaction without a labelled window would be a fold with nothing to test.
+    fold_of.assign(corpus.size(), -1);
+    folds = 0;
+    for (int i = 0; i < static_cast<int>(corpus.size()); ++i) {
+      if (corpus[i].has_labels && !LabelledWindows(corpus, {i}, options.spec).empty())
+        fold_of[i] = folds++;
+    }
+    if (folds < 3) {
+      return Status::InvalidArgument(
+          "leave-one-out needs at least 3 interactions with a labelled window (one to test, one "
+          "to validate, one to train), got " +
+          std::to_string(folds));
+    }
+  } else {
+    if (options.folds < 2) return Status::InvalidArgument("--folds must be at least 2");
+    fold_of = AssignFolds(corpus, options.folds, options.seed);
+    int labelled = 0;
+    for (int f : fold_of) labelled += f >= 0 ? 1 : 0;
+    if (labelled < options.folds + 1) {
+      return Status::InvalidArgument(
+          "cross-validation needs more labelled interactions than folds: " +
+          std::to_string(labelled) + " labelled, " + std::to_string(options.folds) + " folds");
+    }
   }
   CvResult result;
   result.options = options;
+  result.options.folds = folds;
   std::vector<double> accs, f1s, aucs;
   std::vector<float> all_p;
   std::vector<int8_t> all_y;
-  for (int f = 0; f < options.folds; ++f) {
+  for (int f = 0; f < folds; ++f) {
     const auto start = std::chrono::steady_clock::now();
     FoldResult fr;
     fr.fold = f;
@@ -184,7 +274,7 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     fr.validation_ids = IdsOf(corpus, val);
     fr.test_ids = IdsOf(corpus, test);
 
-    const std::string where = "fold " + std::to_string(f + 1) + "/" + std::to_string(options.folds);
+    const std::string where = "fold " + std::to_string(f + 1) + "/" + std::to_string(folds);
     const auto w_test = LabelledWindows(corpus, test, options.spec);
     fr.test_windows = static_cast<int64_t>(w_test.size());
     if (w_test.empty()) {
@@ -198,10 +288,9 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     auto split = TrainOnSplit(corpus, train, val, rest, so, [&](const models::EpochReport* e) {
       if (!progress) return;
       if (e == nullptr)
-        progress({f, options.folds, "train", 0, so.hp.max_epochs, 0, 0});
+        progress({f, folds, "train", 0, so.hp.max_epochs, 0, 0});
       else
-        progress(
-            {f, options.folds, "epoch", e->epoch, e->max_epochs, e->train_loss, e->val_accuracy});
+        progress({f, folds, "epoch", e->epoch, e->max_epochs, e->train_loss, e->val_accuracy});
     });
     if (!split.ok()) return split.status().WithContext(where);
     models::TrainedModel* model = &split->model;
@@ -210,14 +299,22 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     fr.validation_windows = split->validation_windows;
     fr.train_sed_fraction = split->train_sed_fraction;
     fr.validation_auc = split->validation_auc_raw;
+    fr.calibration = options.calibration;
+    if (!split->calibration.ok()) {
+      fr.calibration = "failed: " + split->calibration.message();
+      ++result.calibration_failed_folds;
+    }
     fr.calib_a = model->calib_a();
     fr.calib_b = model->calib_b();
     fr.threshold = model->decision_threshold();
     fr.history = model->history();
-    if (progress) progress({f, options.folds, "evaluate", 0, 0, 0, 0});
+    if (progress) progress({f, folds, "evaluate", 0, 0, 0, 0});
     if (!options.export_folds_dir.empty()) {
-      ModelInfo info = ModelMetadata(options.kind, options.spec, options.input, options.reading,
-                                     options.calibration, so.hp.seed);
+      // A fold left uncalibrated is exported as what it is: calibration "none".
+      ModelInfo info =
+          ModelMetadata(options.kind, options.spec, options.input, options.reading,
+                        fr.calibration_failed() ? "none" : options.calibration, so.hp.seed);
+      if (fr.calibration_failed()) info.provenance["calibration_failed"] = fr.calibration;
       info.provenance["protocol"] = {{"name", options.protocol},
                                      {"validation_fraction", options.validation_fraction},
                                      {"calibration", options.calibration}};
@@ -250,10 +347,30 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     fr.confusion = bal.confusion;
     fr.auc = RocAuc(p, y);
     fr.ece = ReliabilityDiagram(p, y).ece;
+    // The baselines on the same test windows, with the same balanced draws.
+    const auto w_rest = LabelledWindows(corpus, rest, options.spec);
+    BaselineOptions bo;
+    bo.lr = so.hp;
+    bo.seed = options.seed * 131 + static_cast<uint64_t>(f);
+    auto baselines = FoldBaselines(corpus, w_rest, w_test, fr.stats, options.spec, bo);
+    if (!baselines.ok()) return baselines.status().WithContext(where);
+    for (BaselineFold& b : *baselines) {
+      const BalancedResult bb = BalancedEvaluation(b.test_p, y, b.threshold, options.balanced_draws,
+                                                   options.seed * 31 + static_cast<uint64_t>(f));
+      BaselineResult br;
+      br.accuracy = bb.accuracy;
+      br.f1 = bb.f1;
+      br.auc = RocAuc(b.test_p, y);
+      br.choice = b;
+      br.choice.test_p.clear();
+      fr.baselines.push_back(std::move(br));
+    }
     for (size_t k = 0; k < w_test.size(); ++k) {
       const WindowRef& w = w_test[k];
       const double t = corpus[w.interaction].blocks[w.end].start();
-      result.predictions.push_back({w.interaction, t, t - options.spec.eta, w.label, p[k], f});
+      PredictionRow row{w.interaction, t, t - options.spec.eta, w.label, p[k], f};
+      for (int b = 0; b < kNumBaselines; ++b) row.baseline_p[b] = (*baselines)[b].test_p[k];
+      result.predictions.push_back(row);
     }
     all_p.insert(all_p.end(), p.begin(), p.end());
     all_y.insert(all_y.end(), y.begin(), y.end());
@@ -264,9 +381,51 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     fr.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     result.folds.push_back(std::move(fr));
   }
-  MeanSd(accs, &result.accuracy_mean, &result.accuracy_sd);
+  result.accuracy_folds = MeanSd(accs, &result.accuracy_mean, &result.accuracy_sd);
   MeanSd(f1s, &result.f1_mean, &result.f1_sd);
-  MeanSd(aucs, &result.auc_mean, &result.auc_sd);
+  result.auc_folds = MeanSd(aucs, &result.auc_mean, &result.auc_sd);
+  result.pooled_auc = RocAuc(all_p, all_y);
+  for (int b = 0; b < kNumBaselines; ++b) {
+    CvResult::BaselineSummary sum;
+    sum.name = kBaselineNames[b];
+    std::vector<double> acc, f1, auc;
+    for (const FoldResult& fr : result.folds) {
+      acc.push_back(fr.baselines[b].accuracy);
+      f1.push_back(fr.baselines[b].f1);
+      auc.push_back(fr.baselines[b].auc);
+    }
+    MeanSd(acc, &sum.accuracy_mean, &sum.accuracy_sd);
+    MeanSd(f1, &sum.f1_mean, &sum.f1_sd);
+    MeanSd(auc, &sum.auc_mean, &sum.auc_sd);
+    std::vector<float> pooled;
+    pooled.reserve(result.predictions.size());
+    for (const PredictionRow& row : result.predictions) pooled.push_back(row.baseline_p[b]);
+    sum.pooled_auc = RocAuc(pooled, all_y);
+    result.baselines.push_back(sum);
+  }
+  for (int b = 1; b < kNumBaselines; ++b) {
+    if (result.baselines[b].pooled_auc > result.baselines[result.best_baseline].pooled_auc)
+      result.best_baseline = b;
+  }
+  if (options.bootstrap_resamples > 0) {
+    // Each window decided at its own fold's threshold, as the fold reported it.
+    ScoredWindows w;
+    w.score.resize(1 + kNumBaselines);
+    w.decision.resize(1 + kNumBaselines);
+    for (const PredictionRow& row : result.predictions) {
+      const FoldResult& fr = result.folds[row.fold];
+      w.group.push_back(row.interaction);
+      w.y.push_back(row.label);
+      w.score[0].push_back(row.p_sed);
+      w.decision[0].push_back(row.p_sed >= fr.threshold);
+      for (int b = 0; b < kNumBaselines; ++b) {
+        w.score[1 + b].push_back(row.baseline_p[b]);
+        w.decision[1 + b].push_back(row.baseline_p[b] >= fr.baselines[b].choice.threshold);
+      }
+    }
+    result.bootstrap = BootstrapIntervals(w, 1 + result.best_baseline, options.bootstrap_resamples,
+                                          options.seed * 977 + 13);
+  }
   result.reliability = ReliabilityDiagram(all_p, all_y);
   result.ece = result.reliability.ece;
   result.roc = RocCurve(all_p, all_y);
@@ -282,11 +441,13 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
                      {"f1", f.f1},
                      {"auc", NanToZero(f.auc)},
                      {"ece", f.ece},
-                     {"calibration", {{"a", f.calib_a}, {"b", f.calib_b}}},
+                     {"calibration", f.calibration},
+                     {"calibration_params", {{"a", f.calib_a}, {"b", f.calib_b}}},
                      {"threshold", f.threshold},
                      {"test_ties", f.test_ties},
                      {"validation_auc", NanToZero(f.validation_auc)},
                      {"confusion", ConfusionJson(f.confusion)},
+                     {"baselines", FoldBaselinesJson(f)},
                      {"train_windows", f.train_windows},
                      {"validation_windows", f.validation_windows},
                      {"test_windows", f.test_windows},
@@ -305,26 +466,59 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
                     {"mean_p", b.mean_p},
                     {"frac_positive", b.frac_positive}});
   }
+  nlohmann::json baselines = nlohmann::json::object();
+  for (const CvResult::BaselineSummary& b : r.baselines) {
+    baselines[b.name] = {{"accuracy", {{"mean", b.accuracy_mean}, {"sd", b.accuracy_sd}}},
+                         {"f1", {{"mean", b.f1_mean}, {"sd", b.f1_sd}}},
+                         {"auc", {{"mean", b.auc_mean}, {"sd", b.auc_sd}}},
+                         {"pooled_auc", NanToZero(b.pooled_auc)}};
+  }
+  nlohmann::json chosen = nlohmann::json::array();
+  for (const auto& [feature, folds] : ChosenFeatures(r)) {
+    chosen.push_back({{"feature", feature}, {"folds", folds}});
+  }
+  if (!r.baselines.empty()) {
+    baselines["best_feature"]["chosen"] = chosen;
+    baselines["best"] = r.baselines[r.best_baseline].name;
+  }
+  nlohmann::json intervals = nlohmann::json::object();
+  if (r.bootstrap.resamples > 0) {
+    intervals["resamples"] = r.bootstrap.resamples;
+    intervals["level"] = 0.95;
+    intervals["resampled"] = "test interactions, with replacement; metrics pooled over the folds";
+    intervals["model"] = IntervalsJson(r.bootstrap.metrics[0]);
+    for (int b = 0; b < kNumBaselines; ++b) {
+      baselines[kBaselineNames[b]]["intervals"] = IntervalsJson(r.bootstrap.metrics[1 + b]);
+    }
+    intervals["model_minus_best_baseline"] = IntervalsJson(r.bootstrap.difference[0]);
+    intervals["model_minus_best_baseline"]["baseline"] = r.baselines[r.best_baseline].name;
+    intervals["beats_best_baseline"] = r.beats_best_baseline();
+  }
   return {
       {"model", models::ModelKindName(r.options.kind)},
       {"tau", r.options.spec.tau},
       {"eta", r.options.spec.eta},
       {"folds_count", r.options.folds},
+      {"fold_scheme", r.options.leave_one_out ? "leave-one-interaction-out" : "k-fold"},
       {"seed", r.options.seed},
       {"protocol", r.options.protocol},
       {"validation_fraction", r.options.validation_fraction},
       {"calibration", r.options.calibration},
+      {"calibration_failed_folds", r.calibration_failed_folds},
       {"balanced_draws", r.options.balanced_draws},
       {"hyper_parameters", r.options.hp.ToJson()},
       {"data", CorpusReadingJson(r.options.reading)},
-      {"accuracy", {{"mean", r.accuracy_mean}, {"sd", r.accuracy_sd}}},
-      {"f1", {{"mean", r.f1_mean}, {"sd", r.f1_sd}}},
-      {"auc", {{"mean", r.auc_mean}, {"sd", r.auc_sd}}},
+      {"accuracy", {{"mean", r.accuracy_mean}, {"sd", r.accuracy_sd}, {"folds", r.accuracy_folds}}},
+      {"f1", {{"mean", r.f1_mean}, {"sd", r.f1_sd}, {"folds", r.accuracy_folds}}},
+      {"auc", {{"mean", r.auc_mean}, {"sd", r.auc_sd}, {"folds", r.auc_folds}}},
+      {"pooled_auc", NanToZero(r.pooled_auc)},
       {"ece", r.ece},
       {"test_ties", r.test_ties},
       {"tie_rule", "SED when the two logits are equal (p >= threshold), at validation and test"},
       {"reliability", bins},
       {"confusion", ConfusionJson(r.confusion)},
+      {"baselines", baselines},
+      {"intervals", intervals},
       {"folds", folds}};
 }
 
@@ -341,15 +535,28 @@ void WritePredictionsCsv(const CvResult& r, const std::vector<InteractionData>& 
 void PrintCvResult(const CvResult& r, std::ostream& out) {
   out << std::fixed << std::setprecision(4);
   out << models::ModelKindName(r.options.kind) << "  tau=" << std::setprecision(1)
-      << r.options.spec.tau << " eta=" << r.options.spec.eta << "  " << r.options.folds
-      << "-fold cross-validation, p(SED) calibration: " << r.options.calibration << "\n"
+      << r.options.spec.tau << " eta=" << r.options.spec.eta << "  "
+      << (r.options.leave_one_out
+              ? "leave-one-interaction-out (" + std::to_string(r.options.folds) + " folds)"
+              : std::to_string(r.options.folds) + "-fold")
+      << " cross-validation, p(SED) calibration: " << r.options.calibration << "\n"
       << std::setprecision(4);
-  out << "fold  train  val   test   accuracy  f1      auc     ece     threshold\n";
+  out << "fold  train  val   test   accuracy  f1      auc     ece     threshold  calibration\n";
   for (const FoldResult& f : r.folds) {
     out << std::setw(4) << f.fold + 1 << std::setw(7) << f.train_windows << std::setw(6)
         << f.validation_windows << std::setw(7) << f.test_windows << "  " << f.accuracy << "    "
-        << f.f1 << "  " << f.auc << "  " << f.ece << "  " << std::setprecision(3) << f.threshold
-        << std::setprecision(4) << "\n";
+        << f.f1 << "  " << f.auc << "  " << f.ece << "  " << std::setprecision(3) << std::setw(9)
+        << std::left << f.threshold << std::right << "  "
+        << (f.calibration_failed() ? "FAILED" : f.calibration) << std::setprecision(4) << "\n";
+  }
+  if (r.calibration_failed_folds > 0) {
+    out << "calibration failed on " << r.calibration_failed_folds << " of " << r.folds.size()
+        << " folds: their scores are uncalibrated (threshold 0.5), their decisions the same as "
+           "calibrated ones would be; the pooled ece mixes both\n";
+    for (const FoldResult& f : r.folds) {
+      if (f.calibration_failed())
+        out << "  fold " << f.fold + 1 << ": calibration: " << f.calibration << "\n";
+    }
   }
   int64_t test_windows = 0;
   for (const FoldResult& f : r.folds) test_windows += f.test_windows;
@@ -359,6 +566,52 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
   out << "mean  accuracy " << r.accuracy_mean << " +- " << r.accuracy_sd << "   f1 " << r.f1_mean
       << " +- " << r.f1_sd << "   auc " << r.auc_mean << " +- " << r.auc_sd << "   ece " << r.ece
       << "\n";
+  const int n = static_cast<int>(r.folds.size());
+  if (r.accuracy_folds < n || r.auc_folds < n) {
+    out << "  (over the " << r.auc_folds << " of " << n
+        << " folds whose test windows hold both classes; the others have no AUC, accuracy or f1)\n";
+  }
+  out << "pooled auc " << r.pooled_auc << " (every test window of every fold)\n";
+  if (!r.baselines.empty()) {
+    out << "baselines (the same test windows and draws; every choice made on the training folds)\n"
+        << "  name          accuracy          f1                auc               pooled auc\n";
+    for (const CvResult::BaselineSummary& b : r.baselines) {
+      out << "  " << std::left << std::setw(12) << b.name << std::right << "  " << b.accuracy_mean
+          << " +- " << b.accuracy_sd << "  " << b.f1_mean << " +- " << b.f1_sd << "  " << b.auc_mean
+          << " +- " << b.auc_sd << "  " << b.pooled_auc << "\n";
+    }
+    out << "  best_feature chosen per fold:";
+    for (const auto& [feature, folds] : ChosenFeatures(r)) {
+      out << " " << feature << " x" << folds;
+    }
+    out << "\n";
+    const CvResult::BaselineSummary& best = r.baselines[r.best_baseline];
+    if (r.bootstrap.resamples == 0) {
+      out << "model against the best baseline (" << best.name << "): pooled auc " << r.pooled_auc
+          << " vs " << best.pooled_auc << "\n";
+    } else {
+      std::set<int> interactions;
+      for (const PredictionRow& p : r.predictions) interactions.insert(p.interaction);
+      out << "95 % bootstrap intervals (" << r.bootstrap.resamples << " resamples of the "
+          << interactions.size() << " test interactions; pooled over the folds)\n"
+          << "  name          auc                    balanced accuracy      f1\n";
+      for (int s = 0; s <= kNumBaselines; ++s) {
+        const auto& m = r.bootstrap.metrics[s];
+        out << "  " << std::left << std::setw(12) << (s == 0 ? "model" : kBaselineNames[s - 1])
+            << std::right << "  " << IntervalText(m[kAuc]) << "  "
+            << IntervalText(m[kBalancedAccuracy]) << "  " << IntervalText(m[kF1]) << "\n";
+      }
+      const auto& d = r.bootstrap.difference[0];
+      out << "  model - " << best.name << ": auc " << IntervalText(d[kAuc], true)
+          << "  balanced accuracy " << IntervalText(d[kBalancedAccuracy], true) << "  f1 "
+          << IntervalText(d[kF1], true) << "\n";
+      out << "summary: the model " << (r.beats_best_baseline() ? "beats" : "does not beat")
+          << " the best baseline (" << best.name << "): auc difference "
+          << IntervalText(d[kAuc], true)
+          << (r.beats_best_baseline() ? ", the interval above 0\n"
+                                      : ", the interval not above 0\n");
+    }
+  }
   out << std::setprecision(0);
   out << "confusion (balanced test sets, summed over folds; rows = truth)\n"
       << "              pred engaged  pred SED\n"

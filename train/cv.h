@@ -4,11 +4,16 @@
 //   1. 10% of the training interactions are held out for validation (early stopping, calibration);
 //   2. imputation and normalisation statistics are fitted on the training folds' usable blocks only
 //      (never on test data: tests/train/cv_test.cc proves it);
-//   3. the model is trained, its p(SED) calibrated by temperature scaling on the validation split;
+//   3. the model is trained, its p(SED) calibrated on the validation split (Platt by default). A
+//      fold whose calibration cannot be fitted keeps its uncalibrated scores and says so
+//      (FoldResult::calibration); its decisions are the same either way (docs/models.md);
 //   4. the test windows are scored: accuracy and macro F1 on balanced test sets (averaged over
-//      draws), AUC on the full test set, the balanced confusion matrix, calibration error.
+//      draws), AUC on the full test set, the balanced confusion matrix, calibration error;
+//   5. the same test windows are scored by the baselines (train/baselines.h), whose every choice is
+//      made on the fold's training interactions (training and validation).
 // Thread-safety: one call at a time per process (training sets torch's global thread count).
 
+#include <array>
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -17,6 +22,8 @@
 #include "infer/model_info.h"
 #include "models/hyper_params.h"
 #include "models/model.h"
+#include "train/baselines.h"
+#include "train/bootstrap.h"
 #include "train/corpus.h"
 #include "train/metrics.h"
 #include "train/windows.h"
@@ -29,6 +36,14 @@ struct CvOptions {
   models::HyperParams hp;
   WindowSpec spec;
   int folds = 3;
+  // Leave-one-interaction-out: every labelled interaction with a labelled window is a fold of its
+  // own (in name order) and `folds` is ignored (set to their number in CvResult::options). The
+  // validation split is drawn from the other interactions, as in k-fold.
+  bool leave_one_out = false;
+  // 95 % intervals of the pooled AUC, balanced accuracy and F1 of the model and each baseline, and
+  // of the paired difference model - best baseline, from this many resamples of the test
+  // interactions (train/bootstrap.h); 0 = none.
+  int bootstrap_resamples = 1000;
   uint64_t seed = 1;  // fold assignment, validation split, balanced draws, training
   double validation_fraction = 0.1;
   int balanced_draws = 10;
@@ -50,6 +65,13 @@ struct PredictionRow {
   int8_t label;
   float p_sed;
   int fold;
+  std::array<float, kNumBaselines> baseline_p{};  // kBaselineNames order
+};
+
+// One baseline on one fold's test windows, decided and drawn as the model is.
+struct BaselineResult {
+  BaselineFold choice;  // what was chosen on the training folds (test_p emptied once stored)
+  double accuracy = 0, f1 = 0, auc = 0;
 };
 
 struct FoldResult {
@@ -60,19 +82,45 @@ struct FoldResult {
   double accuracy = 0, f1 = 0, auc = 0, ece = 0, seconds = 0;
   double calib_a = 1, calib_b = 0, threshold = 0.5;
   double validation_auc = 0;  // of the uncalibrated scores, on the validation split
-  int64_t test_ties = 0;      // test windows whose two logits are equal (decided SED)
-  Confusion confusion;        // balanced, mean over draws
-  Normalizer stats;           // fitted on the training interactions
+  // The method applied ("platt", "temperature", "none"), or "failed: <reason>" when it could not be
+  // fitted: the fold then reports its uncalibrated scores (calib_a 1, calib_b 0, threshold 0.5).
+  std::string calibration;
+  bool calibration_failed() const { return calibration.rfind("failed", 0) == 0; }
+  int64_t test_ties = 0;                  // test windows whose two logits are equal (decided SED)
+  Confusion confusion;                    // balanced, mean over draws
+  std::vector<BaselineResult> baselines;  // kBaselineNames order
+  Normalizer stats;                       // fitted on the training interactions
   nlohmann::json history;
 };
 
 struct CvResult {
   CvOptions options;
   std::vector<FoldResult> folds;
+  // Means over the folds where the metric is defined (a test fold without one of the classes has
+  // no AUC, accuracy or F1: common with leave-one-out); `*_folds` says over how many.
   double accuracy_mean = 0, accuracy_sd = 0, f1_mean = 0, f1_sd = 0, auc_mean = 0, auc_sd = 0;
+  int accuracy_folds = 0, auc_folds = 0;
+  double pooled_auc = 0;  // over every test window of every fold
+  struct BaselineSummary {
+    std::string name;
+    double accuracy_mean = 0, accuracy_sd = 0, f1_mean = 0, f1_sd = 0, auc_mean = 0, auc_sd = 0;
+    double pooled_auc = 0;
+  };
+  std::vector<BaselineSummary> baselines;  // kBaselineNames order
+  // The baseline other than chance with the highest pooled AUC: the one the model is compared
+  // with. Chosen on the test results, which favours the baseline, not the model.
+  int best_baseline = 1;
+  // Scorer 0 is the model, scorer 1 + b baseline b; differences against the best baseline.
+  // Empty (resamples 0) when options.bootstrap_resamples is 0.
+  BootstrapResult bootstrap;
+  // The model beats the best baseline: the AUC difference's interval lies above 0.
+  bool beats_best_baseline() const {
+    return bootstrap.resamples > 0 && bootstrap.difference[0][kAuc].lo > 0;
+  }
   double ece = 0;         // over all test predictions
   int64_t test_ties = 0;  // summed over folds
-  Confusion confusion;    // summed over folds
+  int calibration_failed_folds = 0;
+  Confusion confusion;  // summed over folds
   std::vector<PredictionRow> predictions;
   Reliability reliability;
   std::vector<RocPoint> roc;  // pooled test predictions
@@ -106,8 +154,12 @@ struct TrainedSplit {
   int64_t train_windows = 0, validation_windows = 0;
   double train_sed_fraction = 0;
   double validation_auc_raw = 0;    // uncalibrated scores
-  std::vector<float> validation_p;  // calibrated
+  std::vector<float> validation_p;  // calibrated (uncalibrated when calibration failed)
   std::vector<int8_t> validation_y;
+  // Not ok: the calibration could not be fitted and the model is left uncalibrated (a = 1, b = 0),
+  // which changes no decision. The message names the way out (--calibration temperature|none).
+  // cv records it per fold; fit, whose file is served, refuses to export without it.
+  Status calibration;
 };
 using SplitProgressFn = std::function<void(const models::EpochReport*)>;
 StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,

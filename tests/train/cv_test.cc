@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <set>
+#include <sstream>
 
 #include "train/synth.h"
 
@@ -65,6 +66,14 @@ TEST(CvTest, FoldsSplitByInteractionAndCoverEveryLabelledOne) {
     EXPECT_DOUBLE_EQ(p.t - p.t_label, 0.5);
   }
   EXPECT_GT(r->auc_mean, 0.5);
+  // The intervals come with every run: their estimate is the pooled metric, their resamples the
+  // test interactions (tests/train/bootstrap_test.cc).
+  EXPECT_EQ(r->bootstrap.resamples, 1000);
+  EXPECT_NEAR(r->bootstrap.metrics[0][kAuc].estimate, r->pooled_auc, 1e-12);
+  const nlohmann::json j = CvResultToJson(*r, corpus);
+  EXPECT_TRUE(j["intervals"]["model"].contains("balanced_accuracy"));
+  EXPECT_EQ(j["intervals"]["model_minus_best_baseline"]["baseline"], j["baselines"]["best"]);
+  EXPECT_EQ(j["intervals"]["beats_best_baseline"], r->beats_best_baseline());
 }
 
 // No statistic of a fold may depend on its test interactions: replacing the test data of fold 0 by
@@ -104,6 +113,104 @@ TEST(CvTest, NoStatisticIsComputedWithTestData) {
   auto train_corrupted = RunCrossValidation(corrupt({f0.train_ids.front()}), o);
   ASSERT_TRUE(train_corrupted.ok());
   EXPECT_NE(train_corrupted->folds[0].stats.mean64(), f0.stats.mean64());
+}
+
+// A fold whose Platt scaling cannot be fitted keeps its uncalibrated scores, says why and how to
+// avoid it, and the run goes on. The failure is made certain, not hoped for: the validation
+// interactions of a fold whose Platt fit succeeded get their labels flipped. Logistic regression
+// does not look at validation data, so the fold's model is unchanged, and the flipped labels'
+// optimum is exactly (-a, -b): a < 0, which FitPlatt refuses.
+TEST(CvTest, AFoldWhoseCalibrationFailsKeepsItsUncalibratedScores) {
+  CvOptions o = LrOptions();
+  o.calibration = "platt";
+  auto base = RunCrossValidation(SmallCorpus(), o);
+  ASSERT_TRUE(base.ok()) << base.status().ToString();
+  int k = 0;
+  while (k < 3 && base->folds[k].calibration_failed()) ++k;
+  ASSERT_LT(k, 3) << "no fold's Platt fit succeeded on the unflipped corpus";
+  EXPECT_GT(base->folds[k].calib_a, 0.0);
+  const std::vector<std::string> val = base->folds[k].validation_ids;
+  std::vector<InteractionData> flipped = SmallCorpus();
+  for (InteractionData& d : flipped) {
+    if (std::find(val.begin(), val.end(), d.id) == val.end()) continue;
+    for (int8_t& l : d.labels.label)
+      if (l == 0 || l == 1) l = static_cast<int8_t>(1 - l);
+  }
+  auto r = RunCrossValidation(flipped, o);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  const FoldResult& fk = r->folds[k];
+  ASSERT_TRUE(fk.calibration_failed()) << fk.calibration;
+  EXPECT_NE(fk.calibration.find("Platt scaling"), std::string::npos) << fk.calibration;
+  EXPECT_NE(fk.calibration.find("--calibration temperature|none"), std::string::npos)
+      << fk.calibration;
+  EXPECT_EQ(fk.calib_a, 1.0);
+  EXPECT_EQ(fk.calib_b, 0.0);
+  EXPECT_EQ(fk.threshold, 0.5);
+  EXPECT_GE(r->calibration_failed_folds, 1);
+  // Its scores are exactly those of the same run without calibration, and so its decisions.
+  o.calibration = "none";
+  auto none = RunCrossValidation(flipped, o);
+  ASSERT_TRUE(none.ok());
+  ASSERT_EQ(none->predictions.size(), r->predictions.size());
+  for (size_t i = 0; i < r->predictions.size(); ++i) {
+    if (r->predictions[i].fold != k) continue;
+    ASSERT_EQ(r->predictions[i].p_sed, none->predictions[i].p_sed) << i;
+  }
+  EXPECT_EQ(fk.accuracy, none->folds[k].accuracy);
+  // The reports say it.
+  const nlohmann::json j = CvResultToJson(*r, flipped);
+  EXPECT_EQ(j["folds"][k]["calibration"], fk.calibration);
+  EXPECT_EQ(j["calibration_failed_folds"], r->calibration_failed_folds);
+  std::ostringstream text;
+  PrintCvResult(*r, text);
+  EXPECT_NE(
+      text.str().find("fold " + std::to_string(k + 1) + ": calibration: failed: Platt scaling"),
+      std::string::npos)
+      << text.str();
+}
+
+// Leave-one-interaction-out on 12 interactions: 12 folds, each testing one interaction that is in
+// neither its training nor its validation split, the validation split drawn from the other 11.
+TEST(CvTest, LeaveOneOutTestsEachInteractionAloneOnAModelThatNeverSawIt) {
+  static const std::vector<InteractionData>* twelve = [] {
+    const std::string dir = ::testing::TempDir() + "/sedmon_cv_test_loo";
+    std::filesystem::remove_all(dir);
+    SynthOptions o;
+    o.interactions = 12;
+    o.seed = 3;
+    o.duration_scale = 0.15;
+    EXPECT_TRUE(WriteSynthCorpus(o, dir, nullptr).ok());
+    auto loaded = LoadCorpus(dir, CorpusOptions{});
+    EXPECT_TRUE(loaded.ok()) << loaded.status().ToString();
+    std::filesystem::remove_all(dir);
+    return new std::vector<InteractionData>(std::move(*loaded));
+  }();
+  CvOptions o = LrOptions();
+  o.calibration = "platt";  // the default: a fold it cannot fit is reported, not fatal
+  o.leave_one_out = true;
+  o.folds = 3;  // ignored
+  auto r = RunCrossValidation(*twelve, o);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  ASSERT_EQ(r->folds.size(), 12u);
+  EXPECT_EQ(r->options.folds, 12);
+  std::set<std::string> tested;
+  for (const FoldResult& f : r->folds) {
+    ASSERT_EQ(f.test_ids.size(), 1u);
+    EXPECT_TRUE(tested.insert(f.test_ids[0]).second);
+    EXPECT_EQ(f.train_ids.size() + f.validation_ids.size(), 11u);
+    EXPECT_EQ(f.validation_ids.size(), 1u);  // round(10 % of 11)
+    for (const auto& ids : {f.train_ids, f.validation_ids})
+      EXPECT_EQ(std::find(ids.begin(), ids.end(), f.test_ids[0]), ids.end()) << f.fold;
+  }
+  EXPECT_EQ(tested.size(), 12u);
+  EXPECT_GT(r->pooled_auc, 0.6);
+  EXPECT_GE(r->auc_folds, 1);
+  const nlohmann::json j = CvResultToJson(*r, *twelve);
+  EXPECT_EQ(j["fold_scheme"], "leave-one-interaction-out");
+  EXPECT_EQ(j["folds_count"], 12);
+  std::ostringstream text;
+  PrintCvResult(*r, text);
+  EXPECT_NE(text.str().find("leave-one-interaction-out (12 folds)"), std::string::npos);
 }
 
 TEST(CvTest, SameSeedSameResult) {
