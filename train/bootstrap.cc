@@ -46,22 +46,52 @@ double BalancedAccuracy(const Counts& c) {
   return 0.5 * (c.tp / pos + c.tn / neg);
 }
 
-double Auc(const SortedScorer& s, const std::vector<double>& group_weight) {
-  double num = 0, neg_below = 0, wpos = 0, wneg = 0;
+// Adds one stratum's Mann-Whitney numerator and pair count.
+void AddAuc(const SortedScorer& s, const std::vector<double>& group_weight, double* num,
+            double* pairs) {
+  double n = 0, neg_below = 0, wpos = 0, wneg = 0;
   double tie_pos = 0, tie_neg = 0;
   for (size_t k = 0; k < s.y.size(); ++k) {
     const double w = group_weight[s.group[k]];
     (s.y[k] ? tie_pos : tie_neg) += w;
     if (s.tie_end[k]) {
-      num += tie_pos * (neg_below + 0.5 * tie_neg);
+      n += tie_pos * (neg_below + 0.5 * tie_neg);
       neg_below += tie_neg;
       wpos += tie_pos;
       wneg += tie_neg;
       tie_pos = tie_neg = 0;
     }
   }
-  if (wpos <= 0 || wneg <= 0) return kNaN;
-  return num / (wpos * wneg);
+  *num += n;
+  *pairs += wpos * wneg;
+}
+
+double Auc(const std::vector<SortedScorer>& strata, const std::vector<double>& group_weight) {
+  double num = 0, pairs = 0;
+  for (const SortedScorer& s : strata) AddAuc(s, group_weight, &num, &pairs);
+  return pairs > 0 ? num / pairs : kNaN;
+}
+
+// One SortedScorer per stratum; `key(i)` is the weight index of window i.
+template <typename Key>
+std::vector<SortedScorer> SortByStratum(const ScoredWindows& w, int scorer, Key key) {
+  int strata = 1;
+  for (int s : w.stratum) strata = std::max(strata, s + 1);
+  std::vector<std::vector<size_t>> members(strata);
+  for (size_t i = 0; i < w.y.size(); ++i)
+    members[w.stratum.empty() ? 0 : w.stratum[i]].push_back(i);
+  const std::vector<float>& p = w.score[scorer];
+  std::vector<SortedScorer> out(strata);
+  for (int st = 0; st < strata; ++st) {
+    std::vector<size_t>& order = members[st];
+    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return p[a] < p[b]; });
+    for (size_t k = 0; k < order.size(); ++k) {
+      out[st].group.push_back(key(order[k]));
+      out[st].y.push_back(w.y[order[k]]);
+      out[st].tie_end.push_back(k + 1 == order.size() || p[order[k + 1]] != p[order[k]]);
+    }
+  }
+  return out;
 }
 
 Interval Percentiles(double estimate, std::vector<double> v) {
@@ -84,18 +114,9 @@ Interval Percentiles(double estimate, std::vector<double> v) {
 
 std::array<double, kNumBootstrapMetrics> WeightedMetrics(const ScoredWindows& w, int scorer,
                                                          const std::vector<double>& weight) {
-  std::vector<size_t> order(w.y.size());
-  std::iota(order.begin(), order.end(), 0);
-  const std::vector<float>& p = w.score[scorer];
-  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return p[a] < p[b]; });
-  SortedScorer s;
-  std::vector<double> index_weight;
-  for (size_t k = 0; k < order.size(); ++k) {
-    s.group.push_back(static_cast<int>(k));
-    index_weight.push_back(weight[order[k]]);
-    s.y.push_back(w.y[order[k]]);
-    s.tie_end.push_back(k + 1 == order.size() || p[order[k + 1]] != p[order[k]]);
-  }
+  // Every window its own weight.
+  const std::vector<SortedScorer> s =
+      SortByStratum(w, scorer, [](size_t i) { return static_cast<int>(i); });
   Counts c;
   for (size_t i = 0; i < w.y.size(); ++i) {
     const bool d = w.decision[scorer][i] != 0;
@@ -104,7 +125,7 @@ std::array<double, kNumBootstrapMetrics> WeightedMetrics(const ScoredWindows& w,
     else
       (d ? c.fp : c.tn) += weight[i];
   }
-  return {Auc(s, index_weight), BalancedAccuracy(c), MacroF1Balanced(c)};
+  return {Auc(s, weight), BalancedAccuracy(c), MacroF1Balanced(c)};
 }
 
 BootstrapResult BootstrapIntervals(const ScoredWindows& w, int reference, int resamples,
@@ -118,18 +139,10 @@ BootstrapResult BootstrapIntervals(const ScoredWindows& w, int reference, int re
     g[i] = id.emplace(w.group[i], static_cast<int>(id.size())).first->second;
   const int groups = static_cast<int>(id.size());
 
-  std::vector<SortedScorer> sorted(scorers);
+  std::vector<std::vector<SortedScorer>> sorted(scorers);
   std::vector<std::vector<Counts>> counts(scorers, std::vector<Counts>(groups));
   for (int s = 0; s < scorers; ++s) {
-    const std::vector<float>& p = w.score[s];
-    std::vector<size_t> order(n);
-    std::iota(order.begin(), order.end(), 0);
-    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return p[a] < p[b]; });
-    for (size_t k = 0; k < n; ++k) {
-      sorted[s].group.push_back(g[order[k]]);
-      sorted[s].y.push_back(w.y[order[k]]);
-      sorted[s].tie_end.push_back(k + 1 == n || p[order[k + 1]] != p[order[k]]);
-    }
+    sorted[s] = SortByStratum(w, s, [&](size_t i) { return g[i]; });
     for (size_t i = 0; i < n; ++i) {
       Counts& c = counts[s][g[i]];
       const bool d = w.decision[s][i] != 0;

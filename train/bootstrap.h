@@ -4,7 +4,9 @@
 // for a study of 20-40 people. Each resample draws as many interactions as the test folds hold,
 // with replacement; a window counts as often as its interaction was drawn. The metrics are pooled
 // over all test windows (each interaction is tested exactly once in cross-validation):
-//   auc                Mann-Whitney over every (SED, engaged) pair, ties half;
+//   auc                Mann-Whitney over every (SED, engaged) pair of the same stratum, ties half
+//                      (cv's k-fold: the stratum is the fold, so scores of different fold models
+//                      are never ranked against each other; one stratum: the pooled AUC);
 //   balanced_accuracy  mean of the two recalls of the decisions;
 //   f1                 macro F1 of the decisions with the engaged windows weighted down to as many
 //                      as the SED ones: the expected value of the balanced test sets' F1.
@@ -26,8 +28,9 @@ enum BootstrapMetric { kAuc = 0, kBalancedAccuracy, kF1, kNumBootstrapMetrics };
 extern const std::array<const char*, kNumBootstrapMetrics> kBootstrapMetricNames;
 
 struct ScoredWindows {
-  std::vector<int> group;                      // the interaction of each window (any ids)
-  std::vector<int8_t> y;                       // 0 / 1
+  std::vector<int> group;    // the interaction of each window (any ids)
+  std::vector<int> stratum;  // optional (empty: one stratum), ids 0..S-1: AUC pairs within one
+  std::vector<int8_t> y;     // 0 / 1
   std::vector<std::vector<float>> score;       // [scorer][window]
   std::vector<std::vector<uint8_t>> decision;  // [scorer][window]: 1 = SED
 };

@@ -400,26 +400,36 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     sum.pooled_auc = RocAuc(pooled, all_y);
     result.baselines.push_back(sum);
   }
+  // Each window decided at its own fold's threshold, as the fold reported it. With k folds the AUC
+  // pairs windows of one fold only: pooling ranks the scores of different fold models against
+  // each other, and a fold left uncalibrated (raw scores near 0.5 beside calibrated ones near the
+  // base rate) can pull a pooled AUC below every fold's own. Leave-one-out has no such choice (a
+  // fold is one person), so it pools.
+  ScoredWindows w;
+  w.score.resize(1 + kNumBaselines);
+  w.decision.resize(1 + kNumBaselines);
+  for (const PredictionRow& row : result.predictions) {
+    const FoldResult& fr = result.folds[row.fold];
+    w.group.push_back(row.interaction);
+    if (!options.leave_one_out) w.stratum.push_back(row.fold);
+    w.y.push_back(row.label);
+    w.score[0].push_back(row.p_sed);
+    w.decision[0].push_back(row.p_sed >= fr.threshold);
+    for (int b = 0; b < kNumBaselines; ++b) {
+      w.score[1 + b].push_back(row.baseline_p[b]);
+      w.decision[1 + b].push_back(row.baseline_p[b] >= fr.baselines[b].choice.threshold);
+    }
+  }
+  const std::vector<double> ones(w.y.size(), 1.0);
+  result.auc_for_intervals = WeightedMetrics(w, 0, ones)[kAuc];
+  for (int b = 0; b < kNumBaselines; ++b)
+    result.baselines[b].auc_for_intervals = WeightedMetrics(w, 1 + b, ones)[kAuc];
   for (int b = 1; b < kNumBaselines; ++b) {
-    if (result.baselines[b].pooled_auc > result.baselines[result.best_baseline].pooled_auc)
+    if (result.baselines[b].auc_for_intervals >
+        result.baselines[result.best_baseline].auc_for_intervals)
       result.best_baseline = b;
   }
   if (options.bootstrap_resamples > 0) {
-    // Each window decided at its own fold's threshold, as the fold reported it.
-    ScoredWindows w;
-    w.score.resize(1 + kNumBaselines);
-    w.decision.resize(1 + kNumBaselines);
-    for (const PredictionRow& row : result.predictions) {
-      const FoldResult& fr = result.folds[row.fold];
-      w.group.push_back(row.interaction);
-      w.y.push_back(row.label);
-      w.score[0].push_back(row.p_sed);
-      w.decision[0].push_back(row.p_sed >= fr.threshold);
-      for (int b = 0; b < kNumBaselines; ++b) {
-        w.score[1 + b].push_back(row.baseline_p[b]);
-        w.decision[1 + b].push_back(row.baseline_p[b] >= fr.baselines[b].choice.threshold);
-      }
-    }
     result.bootstrap = BootstrapIntervals(w, 1 + result.best_baseline, options.bootstrap_resamples,
                                           options.seed * 977 + 13);
   }
@@ -482,7 +492,8 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
   if (r.bootstrap.resamples > 0) {
     intervals["resamples"] = r.bootstrap.resamples;
     intervals["level"] = 0.95;
-    intervals["resampled"] = "test interactions, with replacement; metrics pooled over the folds";
+    intervals["resampled"] = "test interactions, with replacement";
+    intervals["auc_pairs"] = r.options.leave_one_out ? "pooled over the folds" : "within each fold";
     intervals["model"] = IntervalsJson(r.bootstrap.metrics[0]);
     for (int b = 0; b < kNumBaselines; ++b) {
       baselines[kBaselineNames[b]]["intervals"] = IntervalsJson(r.bootstrap.metrics[1 + b]);
@@ -583,13 +594,16 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
     out << "\n";
     const CvResult::BaselineSummary& best = r.baselines[r.best_baseline];
     if (r.bootstrap.resamples == 0) {
-      out << "model against the best baseline (" << best.name << "): pooled auc " << r.pooled_auc
-          << " vs " << best.pooled_auc << "\n";
+      out << "model against the best baseline (" << best.name << "): auc " << r.auc_for_intervals
+          << " vs " << best.auc_for_intervals << "\n";
     } else {
       std::set<int> interactions;
       for (const PredictionRow& p : r.predictions) interactions.insert(p.interaction);
       out << "95 % bootstrap intervals (" << r.bootstrap.resamples << " resamples of the "
-          << interactions.size() << " test interactions; pooled over the folds)\n"
+          << interactions.size() << " test interactions; "
+          << (r.options.leave_one_out ? "auc pooled over the folds"
+                                      : "auc over pairs of windows of one fold")
+          << ", accuracy and f1 over every decision)\n"
           << "  name          auc                    balanced accuracy      f1\n";
       for (int s = 0; s <= kNumBaselines; ++s) {
         const auto& m = r.bootstrap.metrics[s];

@@ -103,10 +103,14 @@ struct CvResult {
     std::string name;
     double accuracy_mean = 0, accuracy_sd = 0, f1_mean = 0, f1_sd = 0, auc_mean = 0, auc_sd = 0;
     double pooled_auc = 0;
+    double auc_for_intervals = 0;  // as CvResult::auc_for_intervals
   };
   std::vector<BaselineSummary> baselines;  // kBaselineNames order
-  // The baseline other than chance with the highest pooled AUC: the one the model is compared
-  // with. Chosen on the test results, which favours the baseline, not the model.
+  // The AUC the intervals are about: over (SED, engaged) pairs of one fold (k-fold; pairs weighted
+  // alike, so folds count by their pairs), pooled over the folds with leave-one-out.
+  double auc_for_intervals = 0;
+  // The baseline other than chance with the highest auc_for_intervals: the one the model is
+  // compared with. Chosen on the test results, which favours the baseline, not the model.
   int best_baseline = 1;
   // Scorer 0 is the model, scorer 1 + b baseline b; differences against the best baseline.
   // Empty (resamples 0) when options.bootstrap_resamples is 0.

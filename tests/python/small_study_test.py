@@ -63,14 +63,18 @@ class SmallStudyTest(unittest.TestCase):
                 m = iv["model"][metric]
                 self.assertLessEqual(m["lo"], m["estimate"], metric)
                 self.assertLessEqual(m["estimate"], m["hi"], metric)
-            self.assertAlmostEqual(iv["model"]["auc"]["estimate"], r["pooled_auc"], places=9)
+            # k-fold: the AUC of pairs within one fold, a weighted mean of the fold AUCs.
+            self.assertEqual(iv["auc_pairs"], "within each fold")
+            fold_aucs = [f["auc"] for f in r["folds"]]
+            self.assertGreaterEqual(iv["model"]["auc"]["estimate"], min(fold_aucs) - 1e-9)
+            self.assertLessEqual(iv["model"]["auc"]["estimate"], max(fold_aucs) + 1e-9)
             self.assertEqual(iv["model_minus_best_baseline"]["baseline"], r["baselines"]["best"])
             verdict = "beats" if iv["beats_best_baseline"] else "does not beat"
             self.assertIn("summary: the model %s the best baseline (%s)" % (verdict, r["baselines"]["best"]), text)
-            a, d = iv["model"]["auc"], iv["model_minus_best_baseline"]["auc"]
+            a, diff = iv["model"]["auc"], iv["model_minus_best_baseline"]["auc"]
             print("seed %d: %d of 3 folds uncalibrated; model auc %.3f [%.3f, %.3f]; best baseline %s, "
                   "difference %+.3f [%+.3f, %+.3f]" % (seed, len(failed), a["estimate"], a["lo"], a["hi"],
-                                                      r["baselines"]["best"], d["estimate"], d["lo"], d["hi"]),
+                                                      r["baselines"]["best"], diff["estimate"], diff["lo"], diff["hi"]),
                   file=sys.stderr)
         self.assertGreater(failed_seen, 0, "no fold failed calibration: the path was not exercised")
 

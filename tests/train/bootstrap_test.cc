@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "train/metrics.h"
@@ -99,6 +100,35 @@ TEST(BootstrapTest, PairedDifferencesAndDeterminism) {
   EXPECT_EQ(again.metrics[0][kF1].hi, r.metrics[0][kF1].hi);
   const BootstrapResult other = BootstrapIntervals(w, 1, 300, 6);
   EXPECT_NE(other.metrics[0][kAuc].lo, r.metrics[0][kAuc].lo);
+}
+
+// With strata (cv's folds), the AUC counts pairs of one stratum only: the stratum AUCs weighted by
+// their pairs, whatever the scores' scales in the other strata.
+TEST(BootstrapTest, StrataKeepTheAucWithinEachStratum) {
+  ScoredWindows w = MakeWindows();
+  for (size_t i = 0; i < w.y.size(); ++i) {
+    const int stratum = w.group[i] % 2;
+    w.stratum.push_back(stratum);
+    if (stratum == 1) w.score[0][i] += 100.0f;  // another fold model's scale
+  }
+  double num = 0, pairs = 0;
+  for (int st = 0; st < 2; ++st) {
+    std::vector<float> p;
+    std::vector<int8_t> y;
+    double n1 = 0, n0 = 0;
+    for (size_t i = 0; i < w.y.size(); ++i) {
+      if (w.stratum[i] != st) continue;
+      p.push_back(w.score[0][i]);
+      y.push_back(w.y[i]);
+      (w.y[i] ? n1 : n0) += 1;
+    }
+    num += RocAuc(p, y) * n1 * n0;
+    pairs += n1 * n0;
+  }
+  const BootstrapResult r = BootstrapIntervals(w, 1, 100, 3);
+  EXPECT_NEAR(r.metrics[0][kAuc].estimate, num / pairs, 1e-12);
+  // Pooled, the shifted stratum's windows would all rank above the other's: a different number.
+  EXPECT_GT(std::fabs(RocAuc(w.score[0], w.y) - num / pairs), 0.01);
 }
 
 // Resampling interactions, not windows: with the signal in half of the interactions only, the

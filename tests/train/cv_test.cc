@@ -69,7 +69,21 @@ TEST(CvTest, FoldsSplitByInteractionAndCoverEveryLabelledOne) {
   // The intervals come with every run: their estimate is the pooled metric, their resamples the
   // test interactions (tests/train/bootstrap_test.cc).
   EXPECT_EQ(r->bootstrap.resamples, 1000);
-  EXPECT_NEAR(r->bootstrap.metrics[0][kAuc].estimate, r->pooled_auc, 1e-12);
+  // With k folds the interval's AUC pairs windows of one fold only: the fold AUCs weighted by
+  // their (SED, engaged) pairs.
+  double num = 0, pairs = 0;
+  for (const FoldResult& f : r->folds) {
+    double n1 = 0, n0 = 0;
+    for (const PredictionRow& p : r->predictions)
+      if (p.fold == f.fold) (p.label ? n1 : n0) += 1;
+    num += f.auc * n1 * n0;
+    pairs += n1 * n0;
+  }
+  EXPECT_NEAR(r->auc_for_intervals, num / pairs, 1e-9);
+  EXPECT_NEAR(r->bootstrap.metrics[0][kAuc].estimate, r->auc_for_intervals, 1e-12);
+  // The pooled reliability and ROC are still there beside them.
+  EXPECT_GT(r->ece, 0.0);
+  EXPECT_GT(r->roc.size(), 2u);
   const nlohmann::json j = CvResultToJson(*r, corpus);
   EXPECT_TRUE(j["intervals"]["model"].contains("balanced_accuracy"));
   EXPECT_EQ(j["intervals"]["model_minus_best_baseline"]["baseline"], j["baselines"]["best"]);
