@@ -45,8 +45,8 @@ set_target_properties(sed_client PROPERTIES EXPORT_NAME client)
 # The same name for add_subdirectory(sedmon) users as for find_package(sedmon) users.
 add_library(sedmon::client ALIAS sed_client)
 
-set(SED_FEATURES_SRCS ${SED_INFER_DIR}/features.cc ${SED_INFER_DIR}/block_integrator.cc
-    ${SED_INFER_DIR}/window.cc ${SED_INFER_DIR}/normalizer.cc)
+set(SED_FEATURES_SRCS ${SED_INFER_DIR}/features.cc ${SED_INFER_DIR}/stream_transform.cc
+    ${SED_INFER_DIR}/block_integrator.cc ${SED_INFER_DIR}/window.cc ${SED_INFER_DIR}/normalizer.cc)
 add_library(sed_features STATIC ${SED_FEATURES_SRCS})
 target_include_directories(sed_features PUBLIC ${SED_SOURCE_ROOT})
 target_link_libraries(sed_features PUBLIC sed_base nlohmann_json::nlohmann_json)

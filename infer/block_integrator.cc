@@ -122,19 +122,30 @@ Status BlockIntegrator::Add(const Sample& sample, std::vector<Block>* closed, bo
   seen_[s] = true;
   last_t_[s] = sample.t;
 
-  const bool has_value = (sample.missing_mask & ((uint64_t{1} << info.width) - 1)) !=
-                         ((uint64_t{1} << info.width) - 1);
+  const uint64_t width_bits = (uint64_t{1} << info.width) - 1;
+  const uint64_t missing = sample.missing_mask & width_bits;
   Accumulator& acc = AccumulatorFor(index);  // the block exists even if this sample is empty
-  if (has_value) {
+  // Welford's update of each present value. A sample with every value present (almost all of
+  // them) takes a loop without the mask test, which the compiler vectorises; the arithmetic of
+  // each value is the same in both loops, so the blocks are the same bit for bit.
+  auto update = [&acc, &sample, first = info.first_feature](int i) {
+    const int f = first + i;
+    const double x = sample.values[i];
+    const uint32_t n = ++acc.n[f];
+    const double delta = x - acc.mean[f];
+    acc.mean[f] += delta / n;
+    acc.m2[f] += delta * (x - acc.mean[f]);
+  };
+  const int width = info.width;  // a local: the counts' stores could alias info.width
+  if (missing != width_bits) {
     acc.samples[s] = static_cast<uint16_t>(std::min<int>(acc.samples[s] + 1, 65535));
-    for (int i = 0; i < info.width; ++i) {
-      if (sample.missing_mask & (uint64_t{1} << i)) continue;
-      const int f = info.first_feature + i;
-      const double x = sample.values[i];
-      const uint32_t n = ++acc.n[f];
-      const double delta = x - acc.mean[f];
-      acc.mean[f] += delta / n;
-      acc.m2[f] += delta * (x - acc.mean[f]);
+    if (missing == 0) {
+      for (int i = 0; i < width; ++i) update(i);
+    } else {
+      for (int i = 0; i < width; ++i) {
+        if ((missing >> i) & 1) continue;
+        update(i);
+      }
     }
   }
   if (sample.t > clock_) clock_ = sample.t;

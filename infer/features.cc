@@ -4,6 +4,8 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "infer/stream_transform.h"
+
 namespace sed {
 namespace {
 
@@ -115,28 +117,16 @@ float InputMapping::ToModel(int feature, float raw) const {
     case Transform::kNone:
       return raw;
     case Transform::kDivide:
-      return static_cast<float>(x / in.divisor);
+      return DivideToModel(raw, in.divisor);
     case Transform::kLog:
       return static_cast<float>(std::log(std::max(x, kLogFloor)));
   }
   return raw;
 }
 
+// The whole-sample form is StreamTransform's (infer/stream_transform.h): one implementation.
 Status InputMapping::ToModel(Sample* sample) const {
-  const StreamInfo& info = GetStreamInfo(sample->stream);
-  for (int i = 0; i < info.width; ++i) {
-    const int f = info.first_feature + i;
-    if (inputs_[f].transform == Transform::kNone) continue;
-    const float y = ToModel(f, sample->values[i]);
-    if (!std::isfinite(y)) {
-      return Status::InvalidArgument(
-          std::string("stream ") + info.name + " value " + std::to_string(i) + " (" +
-          RawFeatureNames()[f] + ", column " + inputs_[f].column +
-          ") = " + std::to_string(sample->values[i]) + " gives a non-finite model input");
-    }
-    sample->values[i] = y;
-  }
-  return Status::Ok();
+  return StreamTransform(*this, sample->stream).Apply(sample);
 }
 
 nlohmann::json InputMapping::ToJson() const {

@@ -184,15 +184,10 @@ void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* ou
   }
   lateness_ = lateness;
   integrator_ = BlockIntegrator(BlockIntegrator::Options{lateness});
-  for (StreamId id : kAllStreams) {
-    const StreamInfo& info = GetStreamInfo(id);
-    bool any = false;
-    for (int i = 0; i < info.width; ++i) {
-      any = any || model->info.input[info.first_feature + i].transform != Transform::kNone;
-    }
-    transformed_[StreamIndex(id)] = any;
-  }
   model_ = std::move(model);
+  for (StreamId id : kAllStreams) {
+    transforms_[StreamIndex(id)] = StreamTransform(model_->info.input, id);
+  }
   robot_id_ = hello.robot_id();
   session_id_ = hello.session_id();
   assembler_ = std::make_unique<WindowAssembler>(model_->info.spec);
@@ -288,9 +283,9 @@ void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
     std::copy(in.values().begin(), in.values().end(), s.values.begin());
     s.missing_mask = in.missing_mask();
     // The robot sends its tools' values; the model takes them through the transforms training
-    // applied (AU / 5, logs), by the same function. Streams without a transform skip the call.
-    if (transformed_[StreamIndex(s.stream)]) {
-      if (Status mapped = model_->info.input.ToModel(&s); !mapped.ok()) {
+    // applied (AU / 5, logs), by the same arithmetic. Streams without a transform skip the call.
+    if (const StreamTransform& transform = transforms_[StreamIndex(s.stream)]; transform.any()) {
+      if (Status mapped = transform.Apply(&s); !mapped.ok()) {
         reject(v1::Error::BAD_SAMPLE, mapped.message());
         continue;
       }

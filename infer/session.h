@@ -6,7 +6,8 @@
 //
 //   Hello -> Welcome (the current model is fixed for the session's lifetime, so a reload never
 //   changes the window or threshold a client was told about); Samples (raw tool values) ->
-//   ValidateSample -> the model's InputMapping::ToModel (the transforms training applied) ->
+//   ValidateSample -> the model's InputMapping, per stream (StreamTransform: the transforms
+//   training applied) ->
 //   BlockIntegrator::Add (with the session's lateness) -> WindowAssembler -> one Decision per
 //   closed block once a window is full; EndSession -> the open blocks are closed, their Decisions,
 //   then Goodbye. A sample later than the lateness is dropped and counted, never an error.
@@ -27,6 +28,7 @@
 #include "infer/block_integrator.h"
 #include "infer/limits.h"
 #include "infer/scorer.h"
+#include "infer/stream_transform.h"
 #include "infer/window.h"
 #include "proto/sed.pb.h"
 
@@ -103,7 +105,8 @@ class Session {
   std::shared_ptr<const ServedModel> model_;  // set by Hello
   BlockIntegrator integrator_;                // rebuilt by Hello with the session's lateness
   double lateness_ = 0;
-  std::array<bool, kNumStreams> transformed_{};  // the model's mapping transforms a value of it
+  // Per stream, the model's mapping (model_->info.input) laid out for whole samples.
+  std::array<StreamTransform, kNumStreams> transforms_{};
   std::unique_ptr<WindowAssembler> assembler_;
   std::unique_ptr<ScorerState> scorer_state_;  // this session's, for model_->scorer
   v1::Samples samples_;                        // scratch, reused by OnFrame
