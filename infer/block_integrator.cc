@@ -48,17 +48,6 @@ bool BlockIntegrator::CanOpenBefore(int64_t index) const {
   return started_ && !emitted_ && closes_at > clock_;
 }
 
-bool BlockIntegrator::IsLate(const Sample& sample) const {
-  if (!started_ || !std::isfinite(sample.t) || std::fabs(sample.t) > kMaxTimestampSeconds) {
-    return false;
-  }
-  const int s = StreamIndex(sample.stream);
-  // A stream going back in time is the sender's bug, an error of its own in Add, not lateness.
-  if (s < 0 || s >= kNumStreams || (seen_[s] && sample.t < last_t_[s])) return false;
-  const int64_t index = BlockIndexOf(sample.t);
-  return index < next_block_ && !CanOpenBefore(index);
-}
-
 void BlockIntegrator::CloseUpTo(double watermark, std::vector<Block>* closed) {
   // Block b closes when watermark >= (b + 1) * kBlockSeconds.
   while (static_cast<double>(next_block_ + 1) * kBlockSeconds <= watermark) {

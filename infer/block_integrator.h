@@ -11,7 +11,8 @@
 // Watermark: the integrator's clock is the largest timestamp seen on any stream. Block b, covering
 // [b*0.5, (b+1)*0.5), closes as soon as that clock reaches (b+1)*0.5 + lateness; Finish() closes
 // the rest. A sample older than the last closed block's end is late and rejected (kOutOfRange;
-// IsLate says so beforehand), as is a sample older than its own stream's previous one: offline
+// Add's `late` flag tells it from the other errors), as is a sample older than its own stream's
+// previous one: offline
 // callers feed samples sorted by time, online ones must send each stream in order and may delay a
 // stream by at most `lateness_seconds`. Until the first block is emitted, a sample that is not late
 // may open blocks before the first one seen (a lagging stream's first samples), so that any
@@ -58,12 +59,10 @@ class BlockIntegrator {
   // Adds one sample. REQUIRES: the sample passed ValidateSample (its values are finite where not
   // masked). Appends the blocks this sample closes, in order, to *closed. On error nothing changes.
   // With `late` given, a sample rejected for arriving after its block closed sets *late and returns
-  // kOutOfRange without a message (the daemon's hot path counts those; it formats nothing).
+  // kOutOfRange without a message (the daemon's hot path counts those; it formats nothing). This is
+  // the one place that decides lateness: a sample with a bad timestamp, or older than its own
+  // stream's previous one, is an error of its own, not late.
   Status Add(const Sample& sample, std::vector<Block>* closed, bool* late = nullptr);
-
-  // True when Add would reject the sample as arriving after its block closed. A sample with a bad
-  // timestamp, or older than its own stream's previous one, is not late (Add rejects it for that).
-  bool IsLate(const Sample& sample) const;
 
   // Closes every open block (end of session or file) and appends them to *closed.
   void Finish(std::vector<Block>* closed);

@@ -465,12 +465,13 @@ void Connection::CloseNow(const std::string& reason) {
 void Connection::ReportCounters() {
   ConnectionCounters* c = options_.counters.get();
   if (!c) return;
-  const uint64_t now[5] = {session_.frames(), session_.samples_received(),
-                           session_.samples_rejected(), session_.decisions_sent(),
-                           session_.errors_sent()};
-  std::atomic<uint64_t>* totals[5] = {&c->frames, &c->samples_received, &c->samples_rejected,
-                                      &c->decisions, &c->errors};
-  for (int i = 0; i < 5; ++i) {
+  const uint64_t now[6] = {session_.frames(),           session_.samples_received(),
+                           session_.samples_rejected(), session_.samples_late(),
+                           session_.decisions_sent(),   session_.errors_sent()};
+  std::atomic<uint64_t>* totals[6] = {&c->frames,       &c->samples_received, &c->samples_rejected,
+                                      &c->samples_late, &c->decisions,        &c->errors};
+  static_assert(sizeof now / sizeof now[0] == sizeof reported_ / sizeof reported_[0]);
+  for (int i = 0; i < 6; ++i) {
     if (now[i] != reported_[i])
       totals[i]->fetch_add(now[i] - reported_[i], std::memory_order_relaxed);
     reported_[i] = now[i];

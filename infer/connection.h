@@ -52,8 +52,8 @@ const char* ConnectionStateName(ConnectionState state);
 // adds to them on its strand; relaxed atomics: each total is exact, a set read together is not a
 // snapshot taken at one instant.
 struct ConnectionCounters {
-  std::atomic<uint64_t> frames{0}, samples_received{0}, samples_rejected{0}, decisions{0},
-      errors{0};  // the session's counts (connection_close's fields)
+  std::atomic<uint64_t> frames{0}, samples_received{0}, samples_rejected{0}, samples_late{0},
+      decisions{0}, errors{0};  // the session's counts (connection_close's fields)
   std::atomic<uint64_t> bytes_in{0}, bytes_out{0};
   std::atomic<uint64_t> unsent{0};        // messages still queued when a connection closed
   std::atomic<uint64_t> backpressure{0};  // times a connection was paused (queue full)
@@ -148,7 +148,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
   bool writing_ = false;
   std::vector<v1::ServerMessage> replies_;  // scratch
   std::string close_reason_;
-  uint64_t reported_[5] = {};  // the session counts already added to *counters
+  uint64_t reported_[6] = {};  // the session counts already added to *counters
 };
 
 }  // namespace sed

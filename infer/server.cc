@@ -304,6 +304,7 @@ ServerStats Server::Stats() const {
   s.frames = c.frames;
   s.samples_received = c.samples_received;
   s.samples_rejected = c.samples_rejected;
+  s.samples_late = c.samples_late;
   s.decisions = c.decisions;
   s.errors = c.errors;
   s.bytes_in = c.bytes_in;

@@ -57,6 +57,8 @@ struct ServerOptions {
 struct ServerStats {
   uint64_t sessions_open = 0, sessions_total = 0, sessions_rejected = 0;
   uint64_t frames = 0, samples_received = 0, samples_rejected = 0, decisions = 0, errors = 0;
+  // Of samples_rejected, those that came after their block had closed (Goodbye.samples_late).
+  uint64_t samples_late = 0;
   uint64_t bytes_in = 0, bytes_out = 0;
   uint64_t unsent = 0;  // messages still queued when their connection closed
   uint64_t backpressure = 0, idle_timeouts = 0, slow_readers = 0, tls_handshake_failures = 0;

@@ -134,14 +134,21 @@ TEST(BlockIntegratorTest, ASampleAfterItsBlockClosedIsLateAndChangesNothing) {
   Sample face;
   face.stream = StreamId::kOpenFace;
   face.t = 0.4;  // block 0, closed
-  EXPECT_TRUE(integrator.IsLate(face));
-  const Status s = integrator.Add(face, &closed);
+  bool late = false;
+  EXPECT_EQ(integrator.Add(face, &closed, &late).code(), StatusCode::kOutOfRange);
+  EXPECT_TRUE(late);
+  const Status s = integrator.Add(face, &closed);  // the first call changed nothing
   EXPECT_EQ(s.code(), StatusCode::kOutOfRange);
   EXPECT_NE(s.message().find("arrived after its block closed"), std::string::npos) << s.message();
   face.t = 0.75;  // block 1 is still open
-  EXPECT_FALSE(integrator.IsLate(face));
-  ASSERT_TRUE(integrator.Add(face, &closed).ok());
+  late = false;
+  ASSERT_TRUE(integrator.Add(face, &closed, &late).ok());
+  EXPECT_FALSE(late);
   EXPECT_EQ(closed.size(), 1u);
+  // A stream going back in time is an error of its own, not lateness.
+  face.t = 0.7;
+  EXPECT_EQ(integrator.Add(face, &closed, &late).code(), StatusCode::kOutOfRange);
+  EXPECT_FALSE(late);
 }
 
 TEST(BlockIntegratorTest, ALaggingStreamMayOpenBlocksBeforeTheFirstUntilOneIsEmitted) {
@@ -159,8 +166,9 @@ TEST(BlockIntegratorTest, ALaggingStreamMayOpenBlocksBeforeTheFirstUntilOneIsEmi
   face.stream = StreamId::kOpenFace;
   face.t = 0.45;
   face.values[0] = 2.0f;
-  EXPECT_FALSE(integrator.IsLate(face));
-  ASSERT_TRUE(integrator.Add(face, &closed).ok());
+  bool late = false;
+  ASSERT_TRUE(integrator.Add(face, &closed, &late).ok());
+  EXPECT_FALSE(late);
   integrator.Finish(&closed);
   ASSERT_EQ(closed.size(), 2u);
   EXPECT_EQ(closed[0].index, 0);
@@ -178,7 +186,8 @@ TEST(BlockIntegratorTest, ALaggingStreamMayOpenBlocksBeforeTheFirstUntilOneIsEmi
   ASSERT_TRUE(fixed.Add(smile, &closed).ok());
   ASSERT_FALSE(closed.empty());
   face.t = 0.45;
-  EXPECT_TRUE(fixed.IsLate(face));
+  EXPECT_EQ(fixed.Add(face, &closed, &late).code(), StatusCode::kOutOfRange);
+  EXPECT_TRUE(late);
 }
 
 TEST(BlockIntegratorTest, RejectsAStreamGoingBackInTimeAndChangesNothing) {

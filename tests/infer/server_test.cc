@@ -105,11 +105,35 @@ TEST_F(ServerTest, DecisionsOverLoopback) {
   EXPECT_EQ(s.frames, 1u + 50 + 1);  // hello, 50 samples messages, end
   EXPECT_EQ(s.samples_received, 50u);
   EXPECT_EQ(s.samples_rejected, 0u);
+  EXPECT_EQ(s.samples_late, 0u);
   EXPECT_EQ(s.decisions, 8u);
   EXPECT_EQ(s.errors, 0u);
   EXPECT_GT(s.bytes_in, 50u * 10);
   EXPECT_GT(s.bytes_out, 8u * 10);
   EXPECT_EQ(s.unsent, 0u);
+}
+
+// Late samples are counted in the daemon's counters beside the rest, read through Stats(): the
+// same number the session's Goodbye gives, none of them an error.
+TEST_F(ServerTest, LateSamplesAreCountedInStats) {
+  Start();  // the default lateness (kDefaultLatenessSeconds)
+  Client c;
+  Connect(&c);
+  Stream(&c, 0, 3);  // t = 2.9 less the 0.5 s lateness: the blocks before t = 2.0 are closed
+  v1::Samples late;
+  for (double t : {0.1, 0.2, 0.3}) AddSample(&late, v1::STREAM_OPENFACE, t);
+  ASSERT_OK(c.SendSamples(late));
+  ASSERT_OK(c.SendEnd());
+  v1::ServerMessage m;
+  ASSERT_TRUE(ReadUntil(
+      &c, [](const v1::ServerMessage& x) { return x.has_goodbye(); }, &m));
+  EXPECT_EQ(m.goodbye().samples_late(), 3u);
+  ASSERT_TRUE(WaitForStats([](const ServerStats& s) { return s.sessions_open == 0; }));
+  const ServerStats s = server_->Stats();
+  EXPECT_EQ(s.samples_late, 3u);
+  EXPECT_EQ(s.samples_rejected, 3u);
+  EXPECT_EQ(s.samples_received, 30u + 3);
+  EXPECT_EQ(s.errors, 0u);
 }
 
 // The client's one deadline helper: a read that times out cancels only that read (the session
