@@ -161,8 +161,12 @@ int main(int argc, char** argv) {
     if (!dialog.ok()) Die("the daemon's Welcome.dialog_features: " + dialog.status().message());
     copts.dialog = *dialog;
   }
-  copts.labels.point = label_point == "end" ? sed::LabelPoint::kEnd : sed::LabelPoint::kCentre;
-  copts.labels.tbd_cut = tbd_cut == "span" ? sed::TbdCut::kSpan : sed::TbdCut::kSegment;
+  auto point = sed::ParseLabelPoint(label_point);
+  if (!point.ok()) Die("--label-point: " + point.status().message());
+  copts.labels.point = *point;
+  auto cut = sed::ParseTbdCut(tbd_cut);
+  if (!cut.ok()) Die("--tbd-cut: " + cut.status().message());
+  copts.labels.tbd_cut = *cut;
   auto loaded = sed::LoadInteractionSamples(corpus, interaction, copts);
   if (!loaded.ok()) Die(loaded.status().ToString());
   const std::vector<sed::Sample>& samples = loaded->samples;

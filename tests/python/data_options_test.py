@@ -13,7 +13,6 @@ import shutil
 import subprocess
 import sys
 import unittest
-import zipfile
 
 sys.path.insert(0, os.path.dirname(__file__))
 import sedtest  # noqa: E402
@@ -30,11 +29,6 @@ def mean(block, f):
 def var(block, f):
     return block[48 + f]
 
-
-def metadata(model_path):
-    with zipfile.ZipFile(model_path) as z:
-        name = [n for n in z.namelist() if n.endswith("extra/metadata.json")][0]
-        return json.loads(z.read(name))
 
 
 class DataOptionsTest(unittest.TestCase):
@@ -110,7 +104,7 @@ class DataOptionsTest(unittest.TestCase):
         sedtest.run("fit", "--corpus", self.corpus, "--model", "lstm", "--tau", "2", "--eta", "1", "--threads", "1",
                     "--max-epochs", "2", "--hidden1", "8", "--calibration", "temperature",
                     "--dialog", "utterance-duration", "--out", model)
-        meta = metadata(model)
+        meta = sedtest.model_metadata(model)
         self.assertEqual(meta["dialog_features"], "utterance-duration")
         self.assertEqual(meta["data"]["dialog_features"], "utterance-duration")
 

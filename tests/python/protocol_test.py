@@ -8,16 +8,10 @@ import os
 import shutil
 import sys
 import unittest
-import zipfile
 
 sys.path.insert(0, os.path.dirname(__file__))
 import sedtest  # noqa: E402
 
-
-def metadata(model_path):
-    with zipfile.ZipFile(model_path) as z:
-        name = [n for n in z.namelist() if n.endswith("extra/metadata.json")][0]
-        return json.loads(z.read(name))
 
 
 class ProtocolTest(unittest.TestCase):
@@ -95,7 +89,7 @@ class ProtocolTest(unittest.TestCase):
         model = os.path.join(self.dir, "paper.pt")
         sedtest.run("fit", "--corpus", self.corpus, "--model", "gru", "--tau", "1", "--eta", "0", "--threads", "1",
                     "--protocol", "paper", "--max-epochs", "2", "--hidden1", "8", "--out", model)
-        meta = metadata(model)
+        meta = sedtest.model_metadata(model)
         self.assertEqual(meta["protocol"]["name"], "paper")
         self.assertEqual(meta["protocol"]["calibration"], "none")
         self.assertEqual(meta["hyper_params"]["recurrent_activation"], "hard_sigmoid")

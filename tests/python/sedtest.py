@@ -1,12 +1,14 @@
 """Helpers shared by the Python-side tests: paths from the environment ctest sets, running
 train_sed, and reading `train_sed blocks` CSVs into windows exactly as docs/corpus.md defines them."""
 import csv
+import json
 import math
 import os
 import re
 import subprocess
 import tempfile
 import time
+import zipfile
 
 BINARY_DIR = os.environ.get("SED_BINARY_DIR", os.path.join(os.path.dirname(__file__), "../../build"))
 TRAIN_SED = os.path.join(BINARY_DIR, "train", "train_sed")
@@ -38,6 +40,13 @@ def start_daemon(model, log_path, *flags, timeout=30):
     process.kill()
     with open(log_path) as f:
         raise RuntimeError("sed_daemon did not start:\n" + f.read())
+
+
+def model_metadata(model_path):
+    """metadata.json of a model file written by train_sed fit (a TorchScript zip)."""
+    with zipfile.ZipFile(model_path) as z:
+        name = [n for n in z.namelist() if n.endswith("extra/metadata.json")][0]
+        return json.loads(z.read(name))
 
 
 def small_corpus(interactions=12, seed=7, scale=0.3):
