@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# Interleaved before/after figures of `sed_bench --quick --parts a,c` for two builds, for the
+# "nothing slower" checks of docs/performance.md. Runs alternate (base, new), then (new, base), so
+# that a drift of the machine's load does not favour one side; each build uses its own sed_daemon.
+#   bash tools/bench_pairs.sh BASE_BUILD_DIR NEW_BUILD_DIR [PAIRS=12] [OUT=/tmp/sedmon_bench_pairs]
+# Prints, per figure, both medians and the median of the pairwise new/base ratios, and writes
+# every run's JSON into OUT. Meaningful only on a machine with nothing else running.
+set -euo pipefail
+base="${1:?base build dir}" new="${2:?new build dir}" pairs="${3:-12}" out="${4:-/tmp/sedmon_bench_pairs}"
+for b in "$base" "$new"; do
+  [ -x "$b/tools/sed_bench" ] && [ -x "$b/infer/sed_daemon" ] ||
+    { echo "bench_pairs.sh: $b has no tools/sed_bench or infer/sed_daemon (build both targets)" >&2; exit 1; }
+done
+rm -rf "$out"; mkdir -p "$out"
+for i in $(seq 1 "$pairs"); do
+  if [ $((i % 2)) = 0 ]; then order="new base"; else order="base new"; fi
+  for side in $order; do
+    if [ "$side" = base ]; then dir="$base"; else dir="$new"; fi
+    "$dir/tools/sed_bench" --quick --parts a,c --daemon "$dir/infer/sed_daemon" \
+      --json "$out/$side.$i.json" > "$out/$side.$i.log" 2>&1 ||
+      { echo "bench_pairs.sh: run $side $i failed, see $out/$side.$i.log" >&2; exit 1; }
+    echo "pair $i/$pairs $side done, load $(cut -d' ' -f1-3 /proc/loadavg)" >&2
+  done
+done
+/usr/bin/python3 - "$out" "$pairs" <<'PY'
+import json, statistics as st, sys
+out, pairs = sys.argv[1], int(sys.argv[2])
+runs = [{s: json.load(open(f"{out}/{s}.{i}.json")) for s in ("base", "new")} for i in range(1, pairs + 1)]
+figures = [("(a) fast path, stateless, us/decision", lambda j: j["model"]["fast_us"], "lower"),
+           ("(a) fast path, sliding, us/decision", lambda j: j["model"]["fast_sliding_us"], "lower"),
+           ("(c) saturation, decisions per CPU-second", lambda j: j["saturation"]["decisions_per_cpu_s"], "higher"),
+           ("(c) saturation, decisions per second", lambda j: j["saturation"]["decisions_per_s"], "higher")]
+print(f"{pairs} interleaved pairs; load at the starts: "
+      f"{min(float(r['base']['load_average_start'].split()[0]) for r in runs):.2f} - "
+      f"{max(float(r['base']['load_average_start'].split()[0]) for r in runs):.2f}")
+print(f"{'figure':44s} {'base median':>12s} {'new median':>12s} {'new/base pairwise median [min, max]':>38s}")
+for name, get, better in figures:
+    b = [get(r["base"]) for r in runs]
+    n = [get(r["new"]) for r in runs]
+    ratio = [x / y for x, y in zip(n, b)]
+    print(f"{name:44s} {st.median(b):12.2f} {st.median(n):12.2f} "
+          f"{st.median(ratio):10.3f} [{min(ratio):.3f}, {max(ratio):.3f}] ({better} is better)")
+PY
