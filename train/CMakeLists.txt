@@ -18,7 +18,7 @@ add_library(sed_train STATIC
   ${SED_TRAIN_DIR}/windows.cc ${SED_TRAIN_DIR}/cv.cc ${SED_TRAIN_DIR}/fit.cc
   ${SED_TRAIN_DIR}/protocol.cc
   ${SED_TRAIN_DIR}/sweep.cc ${SED_TRAIN_DIR}/metrics.cc ${SED_TRAIN_DIR}/plots.cc
-  ${SED_TRAIN_DIR}/baselines.cc ${SED_TRAIN_DIR}/bootstrap.cc
+  ${SED_TRAIN_DIR}/baselines.cc ${SED_TRAIN_DIR}/bootstrap.cc ${SED_TRAIN_DIR}/feature_set.cc
   ${SED_TRAIN_DIR}/progress.cc)
 target_link_libraries(sed_train
   PUBLIC sed_corpus sed_models sed_scoring

@@ -3,6 +3,7 @@
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <charconv>
 #include <functional>
 #include <memory>
 #include <string>
@@ -92,12 +93,14 @@ namespace sed::cli {
 // The model and every training setting as flags. `--protocol` picks the preset every unset flag
 // takes its value from (train/protocol.h); a flag given on the command line always wins.
 struct ModelFlags {
-  std::string kind = "lstm";
+  std::string kind = "lstm";  // empty: the command has no --model (sweep)
   std::string protocol = "sedmon";
   models::HyperParams hp;
   double validation_fraction = 0.1;
   std::string calibration = "platt";
   uint64_t seed = 1;
+  std::string lr_c;        // --lr-c as given: a number, "auto", or empty (the preset's)
+  bool lr_c_auto = false;  // --lr-c auto (resolved by ResolveModelFlags)
   // One per preset-able flag: copies the preset's value when the flag was not given.
   std::vector<std::function<void(const Protocol&)>> from_preset;
 };
@@ -128,6 +131,7 @@ inline CLI::Option* PresetFlag(CLI::App* cmd, ModelFlags* m, const char* name,
 inline void AddModelFlags(CLI::App* cmd, ModelFlags* m, bool with_kind = true) {
   using internal::PresetFlag;
   using internal::PresetOption;
+  if (!with_kind) m->kind.clear();  // the command takes its models its own way (sweep --models)
   if (with_kind) {
     cmd->add_option("--model", m->kind, "Model: lr, dnn, gru, lstm")
         ->check(CLI::IsMember({"lr", "dnn", "gru", "lstm"}))
@@ -180,8 +184,11 @@ inline void AddModelFlags(CLI::App* cmd, ModelFlags* m, bool with_kind = true) {
   PresetOption(cmd, m, "--early-stop-metric", &models::HyperParams::early_stop_metric,
                "accuracy (the paper), balanced_accuracy or loss" + d)
       ->check(CLI::IsMember({"accuracy", "balanced_accuracy", "loss"}));
-  PresetOption(cmd, m, "--lr-c", &models::HyperParams::lr_c,
-               "Logistic regression: inverse L2 strength C" + d);
+  cmd->add_option("--lr-c", m->lr_c,
+                  "Logistic regression: inverse L2 strength C, or auto (chosen per training set "
+                  "by an inner 3-fold cross-validation by interaction over 1e-6 .. 10)" +
+                      d)
+      ->group("Model");
   PresetOption(cmd, m, "--lbfgs-max-iter", &models::HyperParams::lbfgs_max_iter,
                "Logistic regression: L-BFGS iterations" + d);
   internal::PresetFlag(cmd, m, "!--no-class-weights", &models::HyperParams::class_weights,
@@ -209,6 +216,21 @@ inline StatusOr<Protocol> ResolveModelFlags(ModelFlags* m) {
   StatusOr<Protocol> preset = ProtocolPreset(m->protocol);
   if (!preset.ok()) return preset.status();
   for (const auto& apply : m->from_preset) apply(*preset);
+  m->hp.lr_c = preset->hp.lr_c;
+  m->lr_c_auto = m->lr_c == "auto";
+  if (!m->lr_c.empty() && !m->lr_c_auto) {
+    double c = 0;
+    const char* end = m->lr_c.data() + m->lr_c.size();
+    const auto parsed = std::from_chars(m->lr_c.data(), end, c);
+    if (parsed.ec != std::errc() || parsed.ptr != end || !(c > 0)) {
+      return Status::InvalidArgument("--lr-c: expected a number > 0 or 'auto', got '" + m->lr_c +
+                                     "'");
+    }
+    m->hp.lr_c = c;
+  }
+  if (m->lr_c_auto && !m->kind.empty() && m->kind != "lr")
+    return Status::InvalidArgument("--lr-c auto applies to --model lr only, got --model " +
+                                   m->kind);
   SED_RETURN_IF_ERROR(m->hp.Validate());
   if (!(m->validation_fraction > 0.0 && m->validation_fraction < 1.0)) {
     return Status::InvalidArgument("--validation-fraction: expected a value in (0, 1), got " +

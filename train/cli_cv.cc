@@ -22,6 +22,8 @@ struct CvFlags {
   int draws = 10;
   int bootstrap = 1000;
   std::string json, predictions, plots, export_folds;
+  std::string features = "all", streams;
+  bool report_streams = false;
 };
 
 // Progress of a cross-validation on stderr: fold, epoch, loss, validation accuracy, ETA.
@@ -66,6 +68,16 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
       "--export-folds", f->export_folds,
       "Also write each fold's model as DIR/fold<k>.pt: the very module its test windows "
       "were scored with (train_sed predict / sed_daemon take it)");
+  cmd->add_option("--features", f->features,
+                  "Block features the models see: all (means and variances, the default) or means "
+                  "(the 48 means only: fewer inputs for a small study)")
+      ->capture_default_str();
+  cmd->add_option("--streams", f->streams,
+                  "Only these streams' features, comma-separated (robot,openface,opensmile,dialog; "
+                  "default all); the others are set missing");
+  cmd->add_flag("--report-streams", f->report_streams,
+                "Also run the cross-validation once per stream left out and print the table "
+                "(one more run per stream)");
   cmd->callback([f] {
     auto protocol = ResolveModelFlags(&f->model);
     ExitOnError(protocol.status());
@@ -91,6 +103,13 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
             Status::InvalidArgument("--folds: expected a number or 'loo', got '" + f->folds + "'"));
       }
     }
+    auto features = ParseFeatureSet(f->features, f->streams);
+    ExitOnError(features.status());
+    o.features = *features;
+    if (f->report_streams && !o.features.streams.empty() && o.features.streams.size() < 2)
+      ExitOnError(Status::InvalidArgument(
+          "--report-streams leaves one stream out at a time: give at least 2 in --streams"));
+    o.lr_c_auto = f->model.lr_c_auto;
     o.balanced_draws = f->draws;
     o.bootstrap_resamples = f->bootstrap;
     o.calibration = protocol->calibration;
@@ -113,9 +132,24 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
     progress.reset();
     ExitOnError(result.status());
     PrintCvResult(*result, std::cout);
+    std::vector<StreamAblationRow> ablation;
+    if (f->report_streams) {
+      auto rows = RunStreamAblation(
+          *corpus, o, *result,
+          [](int k, int n, const std::string& name) {
+            std::cerr << "stream ablation " << k << "/" << n << ": without " << name << "\n";
+          },
+          MakeProgress(&progress));
+      progress.reset();
+      ExitOnError(rows.status());
+      ablation = std::move(*rows);
+      PrintStreamAblation(ablation, std::cout);
+    }
     if (!f->json.empty()) {
       ExitOnError(WriteFileAtomically(f->json, [&](std::ostream& out) {
-        out << CvResultToJson(*result, *corpus).dump(2) << "\n";
+        nlohmann::json j = CvResultToJson(*result, *corpus);
+        if (f->report_streams) j["stream_ablation"] = StreamAblationJson(ablation);
+        out << j.dump(2) << "\n";
       }));
     }
     if (!f->predictions.empty()) {

@@ -47,6 +47,7 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
     o.hp = f->model.hp;
     o.seed = f->model.seed;
     o.calibration = protocol->calibration;
+    o.lr_c_auto = f->model.lr_c_auto;
     auto input = CorpusInputMapping(f->corpus.options);
     ExitOnError(input.status());
     o.input = *input;
@@ -97,6 +98,8 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
     p->corpus.options.only = p->interactions;
     // The DIALOG values the model was trained on (train/dialog.h), as the daemon tells a robot.
     p->corpus.options.dialog = model->info.dialog;
+    // The blocks a robot's stream gives the daemon: from its first sample to its last.
+    p->corpus.options.extent = CorpusOptions::Extent::kSamples;
     auto corpus = LoadCorpusWithProgress(p->corpus);
     ExitOnError(corpus.status());
     auto rows = PredictCorpus(*model, *corpus);

@@ -56,6 +56,11 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
   cmd->callback([f] {
     auto protocol = ResolveModelFlags(&f->model);
     ExitOnError(protocol.status());
+    if (f->model.lr_c_auto) {
+      ExitOnError(Status::InvalidArgument(
+          "--lr-c auto is a cv and fit option (a sweep cell is keyed by its fixed settings); "
+          "give a number, or run cv --model lr --lr-c auto per cell"));
+    }
     std::vector<std::string> models = SplitModels(f->models);
     for (const std::string& m : models) ExitOnError(models::ParseModelKind(m).status());
     auto taus = ParseRange(f->taus, "--tau");

@@ -2,7 +2,10 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <thread>
@@ -264,6 +267,44 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
   return out;
 }
 
+namespace {
+
+// Extends data->blocks with all-missing blocks to cover [begin, end), and notes how many.
+void PadToExtent(double begin, double end, InteractionData* data) {
+  std::vector<Block>& blocks = data->blocks;
+  const int64_t want_first = BlockIndexOf(begin);
+  // The block holding the last instant before `end` (end itself belongs to the next block).
+  const int64_t want_last = static_cast<int64_t>(std::ceil(end / kBlockSeconds)) - 1;
+  auto missing = [](int64_t index) {
+    Block b;
+    b.index = index;
+    b.features.fill(std::numeric_limits<float>::quiet_NaN());
+    return b;
+  };
+  const int64_t before = std::max<int64_t>(0, blocks.front().index - want_first);
+  const int64_t after = std::max<int64_t>(0, want_last - blocks.back().index);
+  if (before > 0) {
+    std::vector<Block> head;
+    head.reserve(static_cast<size_t>(before) + blocks.size());
+    for (int64_t k = want_first; k < blocks.front().index; ++k) head.push_back(missing(k));
+    head.insert(head.end(), blocks.begin(), blocks.end());
+    blocks = std::move(head);
+  }
+  for (int64_t k = 0; k < after; ++k) blocks.push_back(missing(blocks.back().index + 1));
+  if (before > 0 || after > 0) {
+    char note[200];
+    std::snprintf(note, sizeof note,
+                  "annotated interaction has no sample in its first %.1f s and last %.1f s: "
+                  "%lld + %lld missing blocks at the edges",
+                  static_cast<double>(before) * kBlockSeconds,
+                  static_cast<double>(after) * kBlockSeconds, static_cast<long long>(before),
+                  static_cast<long long>(after));
+    data->notes.push_back(note);
+  }
+}
+
+}  // namespace
+
 StatusOr<InteractionData> LoadInteraction(const std::string& corpus_dir, const std::string& id,
                                           const CorpusOptions& options) {
   SED_ASSIGN_OR_RETURN(InteractionSamples loaded, LoadInteractionSamples(corpus_dir, id, options));
@@ -275,10 +316,15 @@ StatusOr<InteractionData> LoadInteraction(const std::string& corpus_dir, const s
     data.notes.push_back("no samples in any stream: no blocks");
     return data;
   }
-  const int64_t first = data.blocks.front().index;
-  const auto count = static_cast<int64_t>(data.blocks.size());
   const auto& a1 = data.annotators[0];
   const auto& a2 = data.annotators[1];
+  double begin = 0, end = 0;
+  if (options.extent == CorpusOptions::Extent::kAnnotation &&
+      AnnotatedExtent(a1 ? &*a1 : nullptr, a2 ? &*a2 : nullptr, &begin, &end) && end > begin) {
+    PadToExtent(begin, end, &data);
+  }
+  const int64_t first = data.blocks.front().index;
+  const auto count = static_cast<int64_t>(data.blocks.size());
   if (a1 && a2) {
     data.labels = CombineLabels(AnnotatorBlockLabels(*a1, &*a2, first, count, options.labels),
                                 AnnotatorBlockLabels(*a2, &*a1, first, count, options.labels));

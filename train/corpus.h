@@ -34,6 +34,12 @@ struct CorpusOptions {
   // opensmile_mapping and the manifests' mappings are ignored. tools/sed_replay sets the model's
   // columns with no transform, to send what the tools wrote, as a robot does.
   std::optional<InputMapping> raw_columns;
+  // The blocks' span. kAnnotation (training, cv, corpus check): the annotated interaction
+  // (AnnotatedExtent) and every sample, so that an annotated stretch with no sample at an edge is
+  // missing blocks, as the same stretch in the middle is. kSamples: the first sample to the last,
+  // what the daemon sees (train_sed predict, to give a robot's decisions).
+  enum class Extent { kAnnotation, kSamples };
+  Extent extent = Extent::kAnnotation;
 };
 
 // How a corpus was read, as reports and model files record it ("data"): dialog_features,

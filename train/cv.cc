@@ -150,6 +150,74 @@ std::vector<int> AssignFolds(const std::vector<InteractionData>& corpus, int fol
   return fold;
 }
 
+const std::vector<double>& DefaultLrCGrid() {
+  static const std::vector<double> grid = {1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0};
+  return grid;
+}
+
+namespace {
+
+// SplitOptions::lr_c_grid: every C against the same inner folds of `train`; fills the search.
+Status ChooseLrC(const std::vector<InteractionData>& corpus, const std::vector<int>& train,
+                 const Normalizer& stats, SplitOptions* options,
+                 std::vector<std::pair<double, double>>* search) {
+  std::vector<int> shuffled = train;
+  Shuffle(&shuffled, options->hp.seed * 104729 + 17);
+  const int k = std::min<int>(kLrCInnerFolds, static_cast<int>(shuffled.size()));
+  if (k < 2) {
+    return Status::InvalidArgument("--lr-c auto needs at least 2 training interactions, got " +
+                                   std::to_string(shuffled.size()));
+  }
+  std::vector<std::vector<int>> inner(static_cast<size_t>(k));
+  for (size_t i = 0; i < shuffled.size(); ++i) inner[i % k].push_back(shuffled[i]);
+  // Each inner fold's windows, normalised once and reused for every C.
+  std::vector<models::Dataset> data;
+  std::vector<std::vector<int8_t>> labels;
+  for (const auto& ids : inner) {
+    const auto w = LabelledWindows(corpus, ids, options->spec);
+    if (w.empty()) {
+      return Status::InvalidArgument(
+          "--lr-c auto: an inner fold of the training interactions has no labelled window");
+    }
+    data.push_back({Normalize(stats, GatherWindows(corpus, w, options->spec)), WindowLabels(w)});
+    labels.push_back(LabelsOf(w));
+  }
+  double best_auc = -1;
+  double best_c = options->hp.lr_c;
+  for (double c : options->lr_c_grid) {
+    models::HyperParams hp = options->hp;
+    hp.lr_c = c;
+    std::vector<float> p;
+    std::vector<int8_t> y;
+    for (int test = 0; test < k; ++test) {
+      std::vector<torch::Tensor> xs, ys;
+      for (int f = 0; f < k; ++f) {
+        if (f == test) continue;
+        xs.push_back(data[f].x);
+        ys.push_back(data[f].y);
+      }
+      models::Dataset fit{torch::cat(xs), torch::cat(ys)};
+      auto model = models::Train(models::ModelKind::kLogReg, hp, fit, data[test]);
+      if (!model.ok()) return model.status().WithContext("--lr-c auto, C = " + std::to_string(c));
+      auto proba = model->TryPredictProba(data[test].x);
+      if (!proba.ok()) return proba.status();
+      const std::vector<float> pt = ToFloats(*proba);
+      p.insert(p.end(), pt.begin(), pt.end());
+      y.insert(y.end(), labels[test].begin(), labels[test].end());
+    }
+    const double auc = RocAuc(p, y);
+    search->push_back({c, auc});
+    if (auc > best_auc) {  // strictly: a tie keeps the smaller C (the grid ascends)
+      best_auc = auc;
+      best_c = c;
+    }
+  }
+  options->hp.lr_c = best_c;
+  return Status::Ok();
+}
+
+}  // namespace
+
 StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
                                     const std::vector<int>& train,
                                     const std::vector<int>& validation,
@@ -157,6 +225,11 @@ StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
                                     const SplitProgressFn& progress) {
   TrainedSplit out;
   out.stats = FitNormalizer(corpus, stats_from);
+  SplitOptions chosen = options;
+  if (options.kind == models::ModelKind::kLogReg && !options.lr_c_grid.empty()) {
+    SED_RETURN_IF_ERROR(ChooseLrC(corpus, train, out.stats, &chosen, &out.lr_c_search));
+  }
+  out.lr_c = chosen.hp.lr_c;
   const auto w_train = LabelledWindows(corpus, train, options.spec);
   const auto w_val = LabelledWindows(corpus, validation, options.spec);
   out.train_windows = static_cast<int64_t>(w_train.size());
@@ -175,7 +248,7 @@ StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
     out.train_sed_fraction = d_train.y.to(torch::kFloat64).mean().item<double>();
     if (progress) progress(nullptr);
     auto model =
-        models::Train(options.kind, options.hp, d_train, d_val, [&](const models::EpochReport& e) {
+        models::Train(chosen.kind, chosen.hp, d_train, d_val, [&](const models::EpochReport& e) {
           if (progress) progress(&e);
         });
     if (!model.ok()) return model.status();
@@ -214,8 +287,28 @@ StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
   return out;
 }
 
+namespace {
+StatusOr<CvResult> RunOnCorpus(const std::vector<InteractionData>& corpus, const CvOptions& options,
+                               const CvProgressFn& progress);
+}  // namespace
+
 StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus,
                                       const CvOptions& options, const CvProgressFn& progress) {
+  if (options.features.all()) return RunOnCorpus(corpus, options, progress);
+  if (!options.export_folds_dir.empty()) {
+    return Status::InvalidArgument(
+        "--export-folds cannot write models trained on " + options.features.Describe() +
+        ": a served model reads all 96 features from the robot, so the left-out ones would not "
+        "be left out (drop --features / --streams to export)");
+  }
+  std::vector<InteractionData> restricted = corpus;
+  ApplyFeatureSet(options.features, &restricted);
+  return RunOnCorpus(restricted, options, progress);
+}
+
+namespace {
+StatusOr<CvResult> RunOnCorpus(const std::vector<InteractionData>& corpus, const CvOptions& options,
+                               const CvProgressFn& progress) {
   SED_RETURN_IF_ERROR(options.spec.Validate());
   SED_RETURN_IF_ERROR(options.hp.Validate());
   std::vector<int> fold_of;
@@ -282,8 +375,9 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
                                      std::to_string(options.spec.blocks()) +
                                      " usable blocks in the test interactions (tau too long?)");
     }
-    SplitOptions so{options.kind, options.hp, options.spec, options.calibration};
+    SplitOptions so{options.kind, options.hp, options.spec, options.calibration, {}};
     so.hp.seed = options.seed + static_cast<uint64_t>(f);
+    if (options.lr_c_auto) so.lr_c_grid = DefaultLrCGrid();
     // Statistics from the training folds only (training and validation interactions).
     auto split = TrainOnSplit(corpus, train, val, rest, so, [&](const models::EpochReport* e) {
       if (!progress) return;
@@ -298,6 +392,8 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
     fr.train_windows = split->train_windows;
     fr.validation_windows = split->validation_windows;
     fr.train_sed_fraction = split->train_sed_fraction;
+    fr.lr_c = split->lr_c;
+    fr.lr_c_search = split->lr_c_search;
     fr.validation_auc = split->validation_auc_raw;
     fr.calibration = options.calibration;
     if (!split->calibration.ok()) {
@@ -441,6 +537,15 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
   result.roc = RocCurve(all_p, all_y);
   return result;
 }
+}  // namespace
+
+namespace {
+nlohmann::json LrCSearchJson(const std::vector<std::pair<double, double>>& search) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& [c, auc] : search) out.push_back({{"c", c}, {"inner_auc", NanToZero(auc)}});
+  return out;
+}
+}  // namespace
 
 nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionData>& corpus) {
   (void)corpus;
@@ -452,6 +557,8 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
                      {"auc", NanToZero(f.auc)},
                      {"ece", f.ece},
                      {"calibration", f.calibration},
+                     {"lr_c", f.lr_c},
+                     {"lr_c_search", LrCSearchJson(f.lr_c_search)},
                      {"calibration_params", {{"a", f.calib_a}, {"b", f.calib_b}}},
                      {"threshold", f.threshold},
                      {"test_ties", f.test_ties},
@@ -519,6 +626,7 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
       {"balanced_draws", r.options.balanced_draws},
       {"hyper_parameters", r.options.hp.ToJson()},
       {"data", CorpusReadingJson(r.options.reading)},
+      {"features", r.options.features.ToJson()},
       {"accuracy", {{"mean", r.accuracy_mean}, {"sd", r.accuracy_sd}, {"folds", r.accuracy_folds}}},
       {"f1", {{"mean", r.f1_mean}, {"sd", r.f1_sd}, {"folds", r.accuracy_folds}}},
       {"auc", {{"mean", r.auc_mean}, {"sd", r.auc_sd}, {"folds", r.auc_folds}}},
@@ -552,6 +660,22 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
               : std::to_string(r.options.folds) + "-fold")
       << " cross-validation, p(SED) calibration: " << r.options.calibration << "\n"
       << std::setprecision(4);
+  if (!r.options.features.all()) out << "features: " << r.options.features.Describe() << "\n";
+  if (r.options.lr_c_auto) {
+    out << "lr C per fold (inner " << kLrCInnerFolds << "-fold cross-validation of the training "
+        << "interactions, highest AUC):";
+    const std::vector<double>& grid = DefaultLrCGrid();
+    int at_edge = 0;
+    for (const FoldResult& f : r.folds) {
+      out << " " << std::setprecision(4) << std::defaultfloat << f.lr_c;
+      at_edge += f.lr_c == grid.front() || f.lr_c == grid.back() ? 1 : 0;
+    }
+    out << std::fixed << "\n";
+    if (at_edge > 0) {
+      out << "  (" << at_edge << " of " << r.folds.size()
+          << " folds chose an end of the grid: the best C may lie beyond it)\n";
+    }
+  }
   out << "fold  train  val   test   accuracy  f1      auc     ece     threshold  calibration\n";
   for (const FoldResult& f : r.folds) {
     out << std::setw(4) << f.fold + 1 << std::setw(7) << f.train_windows << std::setw(6)
@@ -634,6 +758,76 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
       << "  SED         " << std::setw(12) << r.confusion.fn << std::setw(10) << r.confusion.tp
       << "\n";
   out << std::setprecision(4);
+}
+
+}  // namespace sed
+
+namespace sed {
+namespace {
+StreamAblationRow AblationRow(const std::string& left_out, const CvResult& r) {
+  StreamAblationRow row;
+  row.left_out = left_out;
+  row.features = r.options.features;
+  row.auc = r.auc_for_intervals;
+  row.accuracy_mean = r.accuracy_mean;
+  row.f1_mean = r.f1_mean;
+  row.has_interval = r.bootstrap.resamples > 0;
+  if (row.has_interval) row.auc_interval = r.bootstrap.metrics[0][kAuc];
+  return row;
+}
+}  // namespace
+
+StatusOr<std::vector<StreamAblationRow>> RunStreamAblation(
+    const std::vector<InteractionData>& corpus, const CvOptions& options, const CvResult& full,
+    const AblationProgressFn& announce, const CvProgressFn& progress) {
+  std::vector<StreamAblationRow> rows = {AblationRow("none", full)};
+  std::vector<StreamId> streams = options.features.streams;
+  if (streams.empty()) streams.assign(kAllStreams.begin(), kAllStreams.end());
+  if (streams.size() < 2)
+    return Status::InvalidArgument("--report-streams needs at least 2 streams to leave one out");
+  for (size_t k = 0; k < streams.size(); ++k) {
+    const std::string name = GetStreamInfo(streams[k]).name;
+    if (announce) announce(static_cast<int>(k) + 1, static_cast<int>(streams.size()), name);
+    CvOptions o = options;
+    o.features = WithoutStream(options.features, streams[k]);
+    auto r = RunCrossValidation(corpus, o, progress);
+    if (!r.ok()) return r.status().WithContext("--report-streams, without " + name);
+    rows.push_back(AblationRow(name, *r));
+  }
+  return rows;
+}
+
+void PrintStreamAblation(const std::vector<StreamAblationRow>& rows, std::ostream& out) {
+  if (rows.empty()) return;
+  out << "streams left out one at a time (same folds, seed and windows; auc over (SED, engaged) "
+         "pairs of a fold, 95 % interval of each run's own bootstrap)\n"
+      << "  left out    features  auc     95 % interval     auc - full  accuracy  f1\n";
+  const double full = rows.front().auc;
+  char line[200];
+  for (const StreamAblationRow& r : rows) {
+    char interval[48] = "-";
+    if (r.has_interval)
+      std::snprintf(interval, sizeof interval, "[%.4f, %.4f]", r.auc_interval.lo,
+                    r.auc_interval.hi);
+    std::snprintf(line, sizeof line, "  %-10s  %8d  %.4f  %-16s  %+.4f     %.4f    %.4f\n",
+                  r.left_out.c_str(), r.features.used_count(), r.auc, interval, r.auc - full,
+                  r.accuracy_mean, r.f1_mean);
+    out << line;
+  }
+}
+
+nlohmann::json StreamAblationJson(const std::vector<StreamAblationRow>& rows) {
+  nlohmann::json out = nlohmann::json::array();
+  const double full = rows.empty() ? 0.0 : rows.front().auc;
+  for (const StreamAblationRow& r : rows) {
+    nlohmann::json j = {
+        {"left_out", r.left_out},           {"features", r.features.ToJson()},
+        {"auc", NanToZero(r.auc)},          {"auc_minus_full", NanToZero(r.auc - full)},
+        {"accuracy_mean", r.accuracy_mean}, {"f1_mean", r.f1_mean}};
+    if (r.has_interval) j["auc_interval"] = IntervalJson(r.auc_interval);
+    out.push_back(j);
+  }
+  return out;
 }
 
 }  // namespace sed

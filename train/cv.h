@@ -25,6 +25,7 @@
 #include "train/baselines.h"
 #include "train/bootstrap.h"
 #include "train/corpus.h"
+#include "train/feature_set.h"
 #include "train/metrics.h"
 #include "train/windows.h"
 
@@ -57,6 +58,12 @@ struct CvOptions {
   InputMapping input = InputMapping::Default();  // recorded in exported fold models
   // How the corpus was read: recorded in the report ("data") and in exported fold models.
   CorpusOptions reading;
+  // The block features the models and baselines see (train/feature_set.h); the others are set
+  // missing in a copy of the corpus. Not with export_folds_dir (the module would read them live).
+  FeatureSet features;
+  // Logistic regression's C chosen per fold by an inner cross-validation over the fold's training
+  // interactions (SplitOptions::lr_c_grid), instead of hp.lr_c.
+  bool lr_c_auto = false;
 };
 
 struct PredictionRow {
@@ -89,7 +96,9 @@ struct FoldResult {
   int64_t test_ties = 0;                  // test windows whose two logits are equal (decided SED)
   Confusion confusion;                    // balanced, mean over draws
   std::vector<BaselineResult> baselines;  // kBaselineNames order
-  Normalizer stats;                       // fitted on the training interactions
+  double lr_c = 0;                        // the C trained with (lr)
+  std::vector<std::pair<double, double>> lr_c_search;  // CvOptions::lr_c_auto: (C, inner AUC)
+  Normalizer stats;                                    // fitted on the training interactions
   nlohmann::json history;
 };
 
@@ -151,7 +160,14 @@ struct SplitOptions {
   models::HyperParams hp;
   WindowSpec spec;
   std::string calibration = "platt";
+  // Logistic regression only, when not empty: hp.lr_c is replaced by the value of this grid with
+  // the highest AUC over an inner kLrCInnerFolds-fold cross-validation by interaction of `train`
+  // (ties: the smaller C, the stronger penalty). The inner folds use the split's normaliser.
+  std::vector<double> lr_c_grid;
 };
+// --lr-c auto: C from 1e-6 to 10, a decade apart.
+const std::vector<double>& DefaultLrCGrid();
+constexpr int kLrCInnerFolds = 3;
 struct TrainedSplit {
   models::TrainedModel model;
   Normalizer stats;
@@ -160,6 +176,9 @@ struct TrainedSplit {
   double validation_auc_raw = 0;    // uncalibrated scores
   std::vector<float> validation_p;  // calibrated (uncalibrated when calibration failed)
   std::vector<int8_t> validation_y;
+  // With SplitOptions::lr_c_grid: each C with its inner-cross-validation AUC, and the C kept.
+  std::vector<std::pair<double, double>> lr_c_search;
+  double lr_c = 0;
   // Not ok: the calibration could not be fitted and the model is left uncalibrated (a = 1, b = 0),
   // which changes no decision. The message names the way out (--calibration temperature|none).
   // cv records it per fold; fit, whose file is served, refuses to export without it.
@@ -190,5 +209,23 @@ void WritePredictionsCsv(const CvResult& r, const std::vector<InteractionData>& 
                          std::ostream& out);
 // A short human summary (one line per fold, then mean +- sd and the confusion matrix).
 void PrintCvResult(const CvResult& r, std::ostream& out);
+
+// cv --report-streams: the same cross-validation (folds, seed, windows) once per stream left out
+// of options.features, beside `full`, the run with all of them. Each row's interval is its own
+// run's bootstrap; the difference to the full run is of the point estimates (not paired).
+struct StreamAblationRow {
+  std::string left_out;  // "none" for the full run, else the stream's name
+  FeatureSet features;
+  double auc = 0;  // CvResult::auc_for_intervals
+  Interval auc_interval;
+  double accuracy_mean = 0, f1_mean = 0;
+  bool has_interval = false;
+};
+using AblationProgressFn = std::function<void(int k, int n, const std::string& left_out)>;
+StatusOr<std::vector<StreamAblationRow>> RunStreamAblation(
+    const std::vector<InteractionData>& corpus, const CvOptions& options, const CvResult& full,
+    const AblationProgressFn& announce, const CvProgressFn& progress);
+void PrintStreamAblation(const std::vector<StreamAblationRow>& rows, std::ostream& out);
+nlohmann::json StreamAblationJson(const std::vector<StreamAblationRow>& rows);
 
 }  // namespace sed

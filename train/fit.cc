@@ -63,8 +63,9 @@ StatusOr<FitResult> FitModel(const std::vector<InteractionData>& corpus, const F
   std::vector<int> train(shuffled.begin() + n_val, shuffled.end());
   std::sort(val.begin(), val.end());
   std::sort(train.begin(), train.end());
-  SplitOptions so{options.kind, options.hp, options.spec, options.calibration};
+  SplitOptions so{options.kind, options.hp, options.spec, options.calibration, {}};
   so.hp.seed = options.seed;
+  if (options.lr_c_auto) so.lr_c_grid = DefaultLrCGrid();
   auto split = TrainOnSplit(corpus, train, val, labelled, so, [&](const models::EpochReport* e) {
     if (!progress) return;
     if (e == nullptr)
@@ -83,6 +84,8 @@ StatusOr<FitResult> FitModel(const std::vector<InteractionData>& corpus, const F
   for (int i : train) r.train_ids.push_back(corpus[i].id);
   for (int i : val) r.validation_ids.push_back(corpus[i].id);
   r.train_windows = split->train_windows;
+  r.lr_c = split->lr_c;
+  r.lr_c_search = split->lr_c_search;
   r.validation_windows = split->validation_windows;
   const double thr = r.model.decision_threshold();
   const Confusion c = ConfusionAt(split->validation_p, split->validation_y, thr);
@@ -130,6 +133,12 @@ Status ExportFitted(const FitResult& fit, const FitOptions& options,
         {"fingerprint", CorpusFingerprint(corpus)},
         {"interactions", corpus.size()}}},
   });
+  if (options.lr_c_auto) {
+    nlohmann::json search = nlohmann::json::array();
+    for (const auto& [c, auc] : fit.lr_c_search) search.push_back({{"c", c}, {"inner_auc", auc}});
+    info.provenance["lr_c_auto"] = {
+        {"chosen", fit.lr_c}, {"inner_folds", kLrCInnerFolds}, {"search", search}};
+  }
   return models::ExportTorchScript(fit.model, norm, info, path);
 }
 

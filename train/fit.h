@@ -33,6 +33,8 @@ struct FitOptions {
   InputMapping input = InputMapping::Default();
   // How the corpus was read: the model records it (ModelInfo::dialog, provenance "data").
   CorpusOptions reading;
+  // lr: C chosen by an inner cross-validation of the training interactions (SplitOptions).
+  bool lr_c_auto = false;
 };
 
 struct FitResult {
@@ -43,6 +45,8 @@ struct FitResult {
   // On the validation split, after calibration.
   double validation_accuracy = 0, validation_balanced_accuracy = 0, validation_f1 = 0,
          validation_auc = 0, validation_ece = 0;
+  double lr_c = 0;                                     // the C trained with (lr)
+  std::vector<std::pair<double, double>> lr_c_search;  // FitOptions::lr_c_auto: (C, inner AUC)
   nlohmann::json Metrics() const;
 };
 

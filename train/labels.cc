@@ -125,6 +125,27 @@ std::vector<int8_t> AnnotatorBlockLabels(const Annotation& annotation, const Ann
   return out;
 }
 
+bool AnnotatedExtent(const Annotation* a1, const Annotation* a2, double* begin, double* end) {
+  bool any = false;
+  auto cover = [&](const std::vector<Segment>& segments) {
+    for (const Segment& s : segments) {
+      *begin = any ? std::min(*begin, s.start) : s.start;
+      *end = any ? std::max(*end, s.end) : s.end;
+      any = true;
+    }
+  };
+  for (const Annotation* a : {a1, a2})
+    if (a != nullptr) cover(a->interaction);
+  if (any) return true;
+  for (const Annotation* a : {a1, a2}) {
+    if (a == nullptr) continue;
+    cover(a->engagement);
+    cover(a->turns);
+    cover(a->utterances);
+  }
+  return any;
+}
+
 BlockLabels CombineLabels(std::vector<int8_t> a1, std::vector<int8_t> a2) {
   BlockLabels out;
   const size_t n = std::min(a1.size(), a2.size());

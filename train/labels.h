@@ -51,6 +51,11 @@ struct LabelOptions {
   TbdCut tbd_cut = TbdCut::kSegment;
 };
 
+// The time an interaction covers by its annotators (nullptr = absent): the union (from the earliest
+// start to the latest end) of their Interaction segments, or, when neither has one, of every
+// segment they annotated. False when there is no annotation or no segment.
+bool AnnotatedExtent(const Annotation* a1, const Annotation* a2, double* begin, double* end);
+
 // "centre" / "end" and "segment" / "span": the flags' and the reports' names.
 const char* LabelPointName(LabelPoint p);
 const char* TbdCutName(TbdCut c);

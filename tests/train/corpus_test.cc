@@ -159,11 +159,65 @@ TEST(CorpusTest, StatsCountInteractionsAndKappa) {
 }  // namespace sed
 
 #include <filesystem>
+#include <fstream>
 
 #include "train/synth.h"
 
 namespace sed {
 namespace {
+
+// i1's annotated interaction is 0.5 - 9.5 s. With robot.csv alone, cut to 2.0 - 6.0 s, the
+// annotated stretches without samples at both edges are missing blocks, as a gap in the middle
+// would be; the daemon's extent (kSamples) stays the samples' span.
+TEST(CorpusTest, AnnotatedEdgesWithoutSamplesAreMissingBlocks) {
+  namespace fs = std::filesystem;
+  const std::string dir = ::testing::TempDir() + "/sedmon_edges_corpus_test";
+  fs::remove_all(dir);
+  fs::create_directories(dir + "/i1");
+  for (const char* f : {"annotator1.eaf", "annotator2.eaf"})
+    fs::copy_file(kTiny + "/i1/" + f, dir + "/i1/" + f);
+  {
+    std::ifstream in(kTiny + "/i1/robot.csv");
+    std::ofstream out(dir + "/i1/robot.csv");
+    std::string line;
+    std::getline(in, line);
+    out << line << "\n";
+    while (std::getline(in, line)) {
+      const double t = std::stod(line.substr(0, line.find(',')));
+      if (t >= 2.0 && t < 6.0) out << line << "\n";
+    }
+  }
+  auto d = LoadInteraction(dir, "i1", CorpusOptions{});
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  ASSERT_FALSE(d->blocks.empty());
+  EXPECT_EQ(d->blocks.front().index, 1);  // 0.5 s, the annotation's start
+  EXPECT_EQ(d->blocks.back().index, 18);  // [9.0, 9.5): the annotation's last block
+  for (size_t k = 1; k < d->blocks.size(); ++k)
+    ASSERT_EQ(d->blocks[k].index, d->blocks[k - 1].index + 1);
+  auto all_missing = [](const Block& b) {
+    for (float v : b.features)
+      if (!std::isnan(v)) return false;
+    return true;
+  };
+  for (const Block& b : d->blocks) {
+    const bool has_samples = b.index >= 4 && b.index <= 11;  // robot rows 2.0 .. 5.8 s
+    EXPECT_EQ(all_missing(b), !has_samples) << "block " << b.index;
+  }
+  ASSERT_TRUE(d->has_labels);
+  EXPECT_TRUE(d->labels.usable[12 - 1]);   // block 12 (6.25 s): inside, labelled, no sample
+  EXPECT_FALSE(d->labels.usable[17 - 1]);  // after annotator 2's BD at 8 s
+  std::string notes;
+  for (const auto& n : d->notes) notes += n + "\n";
+  EXPECT_NE(notes.find("3 + 7 missing blocks at the edges"), std::string::npos) << notes;
+
+  CorpusOptions samples_only;
+  samples_only.extent = CorpusOptions::Extent::kSamples;
+  auto s = LoadInteraction(dir, "i1", samples_only);
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_EQ(s->blocks.front().index, 4);
+  EXPECT_EQ(s->blocks.back().index, 11);
+  fs::remove_all(dir);
+}
 
 // The synthetic corpus is written in the formats our parsers read, end to end.
 TEST(CorpusTest, SyntheticCorpusLoadsThroughThePipeline) {

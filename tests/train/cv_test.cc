@@ -251,5 +251,105 @@ TEST(CvTest, RejectsBadWindowsAndTooFewInteractions) {
       << s.message();
 }
 
+TEST(FeatureSetTest, ParsesNamesAndCountsTheFeaturesUsed) {
+  auto all = ParseFeatureSet("all", "");
+  ASSERT_TRUE(all.ok());
+  EXPECT_TRUE(all->all());
+  auto means = ParseFeatureSet("means", "");
+  ASSERT_TRUE(means.ok());
+  EXPECT_EQ(means->used_count(), kNumRawFeatures);
+  const auto used = means->Used();
+  EXPECT_TRUE(used[feat::kAU12]);
+  EXPECT_FALSE(used[kNumRawFeatures + feat::kAU12]);
+  // Given in any order, kept in stream order: openface (22) and dialog (3), means and variances.
+  auto two = ParseFeatureSet("all", "dialog,openface");
+  ASSERT_TRUE(two.ok());
+  EXPECT_EQ(two->used_count(), 2 * (22 + 3));
+  EXPECT_EQ(two->ToJson()["streams"], nlohmann::json({"openface", "dialog"}));
+  EXPECT_FALSE(two->Used()[feat::kSonarFront]);
+  EXPECT_EQ(WithoutStream(*two, StreamId::kDialog).used_count(), 2 * 22);
+  EXPECT_EQ(WithoutStream(*all, StreamId::kRobot).used_count(), kNumBlockFeatures - 2 * 7);
+  EXPECT_NE(ParseFeatureSet("var", "").status().message().find("'all' or 'means'"),
+            std::string::npos);
+  EXPECT_NE(ParseFeatureSet("all", "face").status().message().find("unknown stream 'face'"),
+            std::string::npos);
+  EXPECT_FALSE(ParseFeatureSet("all", "robot,robot").ok());
+}
+
+// A left-out feature is missing for the model and the baselines alike: the folds' normalisers see
+// it nowhere, the best single feature is never one of them, and the scores change.
+TEST(CvTest, FeatureSetHidesTheLeftOutFeaturesFromModelAndBaselines) {
+  const auto& corpus = SmallCorpus();
+  CvOptions o = LrOptions();
+  o.bootstrap_resamples = 0;
+  auto full = RunCrossValidation(corpus, o);
+  ASSERT_TRUE(full.ok()) << full.status().ToString();
+  auto set = ParseFeatureSet("means", "openface");
+  ASSERT_TRUE(set.ok());
+  o.features = *set;
+  auto part = RunCrossValidation(corpus, o);
+  ASSERT_TRUE(part.ok()) << part.status().ToString();
+  const auto used = set->Used();
+  const auto& names = BlockFeatureNames();
+  for (const FoldResult& f : part->folds) {
+    for (int k = 0; k < kNumBlockFeatures; ++k) {
+      if (used[k]) continue;
+      // Missing everywhere: mean 0, stddev 1 (infer/normalizer.h), whatever the corpus holds.
+      EXPECT_EQ(f.stats.mean64()[k], 0.0) << names[k];
+      EXPECT_EQ(f.stats.stddev64()[k], 1.0) << names[k];
+    }
+    ASSERT_STREQ(kBaselineNames[2], "best_feature");
+    const BaselineFold& best = f.baselines[2].choice;
+    ASSERT_GE(best.feature_index, 0);
+    EXPECT_TRUE(used[best.feature_index]) << best.feature;
+  }
+  ASSERT_EQ(part->predictions.size(), full->predictions.size());  // the same windows
+  bool differs = false;
+  for (size_t i = 0; i < part->predictions.size(); ++i)
+    differs = differs || part->predictions[i].p_sed != full->predictions[i].p_sed;
+  EXPECT_TRUE(differs);
+  std::ostringstream text;
+  PrintCvResult(*part, text);
+  EXPECT_NE(text.str().find("features: means of openface (22 of 96 block features)"),
+            std::string::npos)
+      << text.str();
+  // A served model reads every feature from the robot: no export of a restricted one.
+  o.export_folds_dir = ::testing::TempDir();
+  EXPECT_NE(RunCrossValidation(corpus, o).status().message().find("--export-folds"),
+            std::string::npos);
+}
+
+// --lr-c auto keeps, per fold, the C of the grid with the highest inner AUC, and trains with it:
+// fold 1's scores are those of a run with that C fixed.
+TEST(CvTest, LrCAutoTrainsWithTheBestInnerCrossValidatedC) {
+  const auto& corpus = SmallCorpus();
+  CvOptions o = LrOptions();
+  o.bootstrap_resamples = 0;
+  o.lr_c_auto = true;
+  o.hp.lbfgs_max_iter = 25;  // 8 values x 3 inner folds per fold: kept short
+  auto r = RunCrossValidation(corpus, o);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  for (const FoldResult& f : r->folds) {
+    ASSERT_EQ(f.lr_c_search.size(), DefaultLrCGrid().size());
+    auto best = std::max_element(f.lr_c_search.begin(), f.lr_c_search.end(),
+                                 [](const auto& a, const auto& b) { return a.second < b.second; });
+    EXPECT_EQ(f.lr_c, best->first);
+  }
+  CvOptions fixed = LrOptions();
+  fixed.bootstrap_resamples = 0;
+  fixed.hp.lbfgs_max_iter = 25;
+  fixed.hp.lr_c = r->folds[0].lr_c;
+  auto g = RunCrossValidation(corpus, fixed);
+  ASSERT_TRUE(g.ok());
+  ASSERT_EQ(g->predictions.size(), r->predictions.size());
+  int compared = 0;
+  for (size_t i = 0; i < r->predictions.size(); ++i) {
+    if (r->predictions[i].fold != 0) continue;
+    EXPECT_EQ(r->predictions[i].p_sed, g->predictions[i].p_sed);
+    ++compared;
+  }
+  EXPECT_GT(compared, 0);
+}
+
 }  // namespace
 }  // namespace sed
