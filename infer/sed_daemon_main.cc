@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   double lateness_s = sed::kDefaultLatenessSeconds;
   bool info = false;
   std::string scorer = "auto";
+  std::string http;
   app.add_option("--model", model_path, "Exported model (train_sed fit --out FILE.pt)");
   app.add_option("--listen", listen, "Address and port to listen on (loopback by default)")
       ->capture_default_str();
@@ -53,6 +54,9 @@ int main(int argc, char** argv) {
   app.add_option("--idle-timeout-s", idle_timeout_s, "Close a session silent for this long")
       ->check(CLI::Range(0.05, 86400.0))
       ->capture_default_str();
+  app.add_option("--http", http,
+                 "Also serve HTTP on HOST:PORT (e.g. 127.0.0.1:7451): /healthz and /readyz, and "
+                 "/metrics (Prometheus) behind the --auth-token-file token as a Bearer token");
   app.add_option("--lateness-s", lateness_s,
                  "How long a 500 ms block stays open for a lagging stream (OpenFace behind the "
                  "microphone); decisions come this much later; a later sample is dropped and "
@@ -82,6 +86,13 @@ int main(int argc, char** argv) {
   if (sed::Status s = sed::ParseHostPort(listen, &options.host, &options.port); !s.ok()) {
     std::fprintf(stderr, "sed_daemon: error: --listen %s\n", s.message().c_str());
     return 2;
+  }
+  if (!http.empty()) {
+    if (sed::Status s = sed::ParseHostPort(http, &options.http_host, &options.http_port); !s.ok()) {
+      std::fprintf(stderr, "sed_daemon: error: --http %s\n", s.message().c_str());
+      return 2;
+    }
+    options.http = true;
   }
   if (!auth_token_file.empty()) {
     if (!sed::ReadTokenFile(auth_token_file, &options.connection.session.auth_token, &error)) {

@@ -1,6 +1,7 @@
 #include "infer/server.h"
 
 #include "infer/log.h"
+#include "infer/metrics_text.h"
 #include "infer/token_file.h"
 
 namespace sed {
@@ -46,6 +47,35 @@ Status Server::Create(ServerOptions options, std::shared_ptr<const ServedModel> 
   if (!ec) s->acceptor_.listen(asio::socket_base::max_listen_connections, ec);
   if (ec) return Status::IoError("cannot listen on " + where + ": " + ec.message());
   s->port_ = s->acceptor_.local_endpoint().port();
+  if (s->options_.http) {
+    Server* self = s.get();  // the routes run on io_, which Run() drains before the server dies
+    auto text = [](unsigned status, std::string body) {
+      return HttpResponse{status, "text/plain; charset=utf-8", std::move(body)};
+    };
+    std::vector<HttpRoute> routes = {
+        {"/healthz", false, [text] { return text(200, "ok\n"); }},
+        {"/readyz", false,
+         [self, text] {
+           std::lock_guard<std::mutex> lock(self->mu_);
+           if (self->stopping_) return text(503, "stopping\n");
+           return self->model_ ? text(200, "ready\n") : text(503, "no model\n");
+         }},
+        {"/metrics", true,
+         [self] {
+           return HttpResponse{200, "text/plain; version=0.0.4; charset=utf-8",
+                               self->MetricsText()};
+         }},
+    };
+    auto authorized = [self](const std::string& bearer) {
+      std::lock_guard<std::mutex> lock(self->mu_);
+      const std::string& token = self->options_.connection.session.auth_token;
+      return token.empty() || SameToken(bearer, token);
+    };
+    auto http = HttpEndpoint::Start(s->io_, s->options_.http_host, s->options_.http_port,
+                                    std::move(routes), std::move(authorized));
+    if (!http.ok()) return http.status();
+    s->http_ = std::move(*http);
+  }
   if (s->options_.handle_signals) {
     s->signals_.add(SIGINT);
     s->signals_.add(SIGTERM);
@@ -70,7 +100,8 @@ void Server::Run() {
               {"auth", options_.connection.session.auth_token.empty() ? "none" : "token"},
               {"tls", !options_.connection.tls               ? "off"
                       : options_.tls_files.client_ca.empty() ? "on"
-                                                             : "mutual"}});
+                                                             : "mutual"},
+              {"http", http_ ? options_.http_host + ":" + std::to_string(http_->port()) : "off"}});
     boost::system::error_code ec;
     const asio::ip::address address = acceptor_.local_endpoint(ec).address();
     const bool token = !options_.connection.session.auth_token.empty();
@@ -190,6 +221,7 @@ void Server::StopOnIoThread() {
   LogEvent(LogLevel::kInfo, "shutdown_begin", {{"open_sessions", std::to_string(open.size())}});
   boost::system::error_code ignored;
   acceptor_.close(ignored);
+  if (http_) http_->Stop();
   accept_retry_timer_.cancel();
   signals_.cancel(ignored);
   for (auto& c : open) c->Stop();
@@ -224,6 +256,7 @@ Status Server::Reload() {
   }
   StatusOr<std::shared_ptr<const ServedModel>> loaded = options_.loader(options_.model_path);
   if (!loaded.ok()) {
+    ++reloads_failed_;
     LogEvent(LogLevel::kError, "reload_failed",
              {{"path", options_.model_path},
               {"error", loaded.status().ToString()},
@@ -234,6 +267,7 @@ Status Server::Reload() {
     std::lock_guard<std::mutex> lock(mu_);
     model_ = *loaded;
   }
+  ++reloads_ok_;
   LogEvent(LogLevel::kInfo, "reload_ok",
            {{"path", options_.model_path},
             {"model", (*loaded)->info.Id()},
@@ -290,6 +324,23 @@ std::shared_ptr<const ServedModel> Server::model() const {
 size_t Server::sessions() const {
   std::lock_guard<std::mutex> lock(mu_);
   return connections_.size();
+}
+
+std::string Server::MetricsText() const {
+  MetricsInput in;
+  in.stats = Stats();
+  const std::shared_ptr<const ServedModel> m = model();
+  in.model_id = m->info.Id();
+  in.model_kind = m->info.kind;
+  in.scorer = m->scorer_name;
+  in.tau = m->info.spec.tau;
+  in.eta = m->info.spec.eta;
+  in.threshold = m->info.threshold;
+  in.reloads_ok = reloads_ok_;
+  in.reloads_failed = reloads_failed_;
+  in.uptime_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+  return PrometheusText(in);
 }
 
 ServerStats Server::Stats() const {

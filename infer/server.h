@@ -15,6 +15,7 @@
 
 #include <atomic>
 #include <boost/asio.hpp>
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -25,6 +26,7 @@
 #include <vector>
 
 #include "infer/connection.h"
+#include "infer/http_endpoint.h"
 #include "infer/scorer.h"
 #include "infer/status.h"
 #include "infer/tls_context.h"
@@ -47,6 +49,11 @@ struct ServerOptions {
   std::string model_path;      // reloaded on SIGHUP
   ModelLoader loader;          // default LoadServedModel(path) (ScorerChoice::kAuto)
   bool handle_signals = true;  // false in in-process tests
+  // The HTTP side (infer/http_endpoint.h), off unless http is set: /healthz and /readyz without the
+  // token, /metrics (PrometheusText) with it when the daemon has one. http_port 0: any free port.
+  bool http = false;
+  std::string http_host = "127.0.0.1";
+  uint16_t http_port = 7451;
   // Its counters are replaced by the server's own (Stats()).
   ConnectionOptions connection;
 };
@@ -74,6 +81,7 @@ class Server {
   ~Server();
 
   uint16_t port() const { return port_; }
+  uint16_t http_port() const { return http_ ? http_->port() : 0; }  // 0 without --http
   // Serves until Stop() or a stopping signal; returns when every connection is closed.
   void Run();
   // Graceful stop (see above). Returns at once; Run() returns when done.
@@ -89,6 +97,8 @@ class Server {
   std::shared_ptr<const ServedModel> model() const;
   size_t sessions() const;
   ServerStats Stats() const;
+  // /metrics: Stats(), the model, the reloads, the uptime (infer/metrics_text.h).
+  std::string MetricsText() const;
 
  private:
   Server(ServerOptions options, std::shared_ptr<const ServedModel> model);
@@ -122,6 +132,9 @@ class Server {
   // Every connection's counters (options_.connection.counters); the rest are the strand's.
   std::shared_ptr<ConnectionCounters> counters_ = std::make_shared<ConnectionCounters>();
   std::atomic<uint64_t> accept_failures_{0};
+  std::atomic<uint64_t> reloads_ok_{0}, reloads_failed_{0};
+  std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
+  std::shared_ptr<HttpEndpoint> http_;
   std::atomic<bool> grace_expired_{false};
 };
 

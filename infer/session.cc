@@ -6,6 +6,7 @@
 
 #include "infer/features.h"
 #include "infer/frame_codec.h"
+#include "infer/token_file.h"
 #include "infer/version.h"
 
 namespace sed {
@@ -34,14 +35,6 @@ int64_t SteadyNowUs() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
              std::chrono::steady_clock::now().time_since_epoch())
       .count();
-}
-
-// Constant-time comparison: the time taken does not depend on where the strings differ.
-bool SameToken(const std::string& a, const std::string& b) {
-  unsigned char diff = a.size() == b.size() ? 0 : 1;
-  const size_t n = a.size() < b.size() ? a.size() : b.size();
-  for (size_t i = 0; i < n; ++i) diff |= static_cast<unsigned char>(a[i] ^ b[i]);
-  return diff == 0;
 }
 
 std::string Num(double x) {

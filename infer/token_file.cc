@@ -4,6 +4,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -64,6 +65,13 @@ bool ReadTokenFile(const std::string& path, std::string* token, std::string* err
   }
   *token = std::move(text);
   return true;
+}
+
+bool SameToken(const std::string& presented, const std::string& expected) {
+  unsigned char diff = presented.size() == expected.size() ? 0 : 1;
+  const size_t n = std::min(presented.size(), expected.size());
+  for (size_t i = 0; i < n; ++i) diff |= static_cast<unsigned char>(presented[i] ^ expected[i]);
+  return diff == 0;
 }
 
 }  // namespace sed

@@ -14,4 +14,8 @@ namespace sed {
 // never contains the file's contents.
 bool ReadTokenFile(const std::string& path, std::string* token, std::string* error);
 
+// Whether a presented token equals the expected one, in a time that does not depend on where they
+// differ (the session's Hello.auth_token, the HTTP side's bearer token).
+bool SameToken(const std::string& presented, const std::string& expected);
+
 }  // namespace sed

@@ -1,0 +1,91 @@
+#include "infer/metrics_text.h"
+
+#include <algorithm>
+#include <cstdio>
+
+namespace sed {
+namespace {
+
+// A label value with \, " and newline escaped, as the format requires.
+std::string Escape(const std::string& v) {
+  std::string out;
+  for (char c : v) {
+    if (c == '\\' || c == '"') out += '\\';
+    if (c == '\n') {
+      out += "\\n";
+      continue;
+    }
+    out += c;
+  }
+  return out;
+}
+
+void Family(std::string* out, const char* name, const char* type, const char* help) {
+  *out += std::string("# HELP sedmon_") + name + " " + help + "\n# TYPE sedmon_" + name + " " +
+          type + "\n";
+}
+
+void Line(std::string* out, const char* name, const std::string& labels, double value) {
+  char number[40];
+  std::snprintf(number, sizeof number, "%.17g", value);
+  *out += std::string("sedmon_") + name + (labels.empty() ? "" : "{" + labels + "}") + " " +
+          number + "\n";
+}
+
+void Counter(std::string* out, const char* name, const char* help, uint64_t value) {
+  Family(out, name, "counter", help);
+  Line(out, name, "", static_cast<double>(value));
+}
+
+}  // namespace
+
+std::string PrometheusText(const MetricsInput& in) {
+  const ServerStats& s = in.stats;
+  std::string out;
+  Family(&out, "sessions_open", "gauge", "Sessions (connections) open now.");
+  Line(&out, "sessions_open", "", static_cast<double>(s.sessions_open));
+  Counter(&out, "sessions_total", "Sessions accepted since the start, refused ones included.",
+          s.sessions_total);
+  Counter(&out, "sessions_rejected_total",
+          "Sessions refused at admission (--max-sessions, --max-sessions-per-peer).",
+          s.sessions_rejected);
+  Counter(&out, "decisions_total", "Decisions sent.", s.decisions);
+  Counter(&out, "samples_received_total", "Samples received.", s.samples_received);
+  Family(&out, "samples_rejected_total", "counter",
+         "Samples rejected, by reason: late (after their block closed, beyond the session's "
+         "lateness) or invalid (any other reason: bad timestamp, width, value).");
+  Line(&out, "samples_rejected_total", "reason=\"late\"", static_cast<double>(s.samples_late));
+  Line(&out, "samples_rejected_total", "reason=\"invalid\"",
+       static_cast<double>(s.samples_rejected - std::min(s.samples_rejected, s.samples_late)));
+  Counter(&out, "errors_total", "Error messages sent to clients.", s.errors);
+  Counter(&out, "frames_total", "Protocol frames received.", s.frames);
+  Counter(&out, "received_bytes_total", "Bytes received.", s.bytes_in);
+  Counter(&out, "sent_bytes_total", "Bytes sent.", s.bytes_out);
+  Counter(&out, "unsent_messages_total", "Messages still queued when their connection closed.",
+          s.unsent);
+  Counter(&out, "backpressure_total", "Times a session's send queue was full.", s.backpressure);
+  Counter(&out, "idle_timeouts_total", "Sessions closed for silence (--idle-timeout-s).",
+          s.idle_timeouts);
+  Counter(&out, "slow_readers_total", "Sessions closed because they did not read their decisions.",
+          s.slow_readers);
+  Counter(&out, "tls_handshake_failures_total", "TLS handshakes that failed.",
+          s.tls_handshake_failures);
+  Counter(&out, "accept_failures_total", "Failed accepts (e.g. out of file descriptors).",
+          s.accept_failures);
+  Family(&out, "model_reloads_total", "counter", "Model reloads (SIGHUP), by result.");
+  Line(&out, "model_reloads_total", "result=\"ok\"", static_cast<double>(in.reloads_ok));
+  Line(&out, "model_reloads_total", "result=\"failed\"", static_cast<double>(in.reloads_failed));
+  Family(&out, "model_info", "gauge", "The model new sessions get (value 1), by its labels.");
+  char numbers[160];
+  std::snprintf(numbers, sizeof numbers, ",tau=\"%g\",eta=\"%g\",threshold=\"%.6g\"", in.tau,
+                in.eta, in.threshold);
+  Line(&out, "model_info",
+       "model=\"" + Escape(in.model_id) + "\",kind=\"" + Escape(in.model_kind) + "\",scorer=\"" +
+           Escape(in.scorer) + "\"" + numbers,
+       1);
+  Family(&out, "uptime_seconds", "gauge", "Seconds since the daemon started serving.");
+  Line(&out, "uptime_seconds", "", in.uptime_seconds);
+  return out;
+}
+
+}  // namespace sed
