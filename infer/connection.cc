@@ -328,7 +328,7 @@ void Connection::ProcessInput() {
 }
 
 void Connection::Enqueue(std::vector<v1::ServerMessage>* messages) {
-  LogErrors(*messages);
+  ObserveReplies(*messages);
   for (const v1::ServerMessage& m : *messages) {
     if (!AppendFrame(m, &pending_, options_.session.max_frame_bytes))
       continue;  // cannot happen: ours are small
@@ -429,7 +429,7 @@ void Connection::OnStallTimer(const boost::system::error_code& ec) {
               {"fatal", "true"},
               {"message", message}});
   } else {
-    LogErrors(replies_);
+    ObserveReplies(replies_);
   }
   // The client is not reading: the error cannot be delivered behind a full socket; close now.
   CloseNow("slow reader");
@@ -478,15 +478,29 @@ void Connection::ReportCounters() {
   }
 }
 
-void Connection::LogErrors(const std::vector<v1::ServerMessage>& messages) {
+void Connection::ObserveReplies(const std::vector<v1::ServerMessage>& messages) {
+  ConnectionCounters* c = options_.counters.get();
   for (const v1::ServerMessage& m : messages) {
-    if (m.has_welcome()) {
+    if (m.has_decision()) {
+      if (!c) continue;
+      const uint32_t us = m.decision().server_us();
+      const auto& bounds = ConnectionCounters::kServerUsBuckets;
+      const size_t bucket =
+          static_cast<size_t>(std::lower_bound(bounds.begin(), bounds.end(), us) - bounds.begin());
+      c->server_us_buckets[bucket].fetch_add(1, std::memory_order_relaxed);
+      c->server_us_sum.fetch_add(us, std::memory_order_relaxed);
+    } else if (m.has_welcome()) {
       LogEvent(LogLevel::kInfo, "hello",
                {{"conn", std::to_string(id_)},
                 {"robot", session_.robot_id()},
                 {"session", session_.session_id()},
                 {"model", m.welcome().model_id()}});
     } else if (m.has_error()) {
+      if (c) {
+        const int code =
+            std::clamp(static_cast<int>(m.error().code()), 0, ConnectionCounters::kErrorCodes - 1);
+        c->errors_by_code[static_cast<size_t>(code)].fetch_add(1, std::memory_order_relaxed);
+      }
       LogEvent(m.error().fatal() ? LogLevel::kWarn : LogLevel::kInfo, "client_error",
                {{"conn", std::to_string(id_)},
                 {"code", v1::Error::Code_Name(m.error().code())},

@@ -31,6 +31,7 @@
 // one is logged (event=tls_handshake_failed) and closed; nothing else differs (infer/transport.h).
 // Every timeout is decided on options.now_us (tests inject a fake clock, see timer_poll_ms).
 
+#include <array>
 #include <atomic>
 #include <boost/asio.hpp>
 #include <cstdint>
@@ -58,6 +59,15 @@ struct ConnectionCounters {
   std::atomic<uint64_t> unsent{0};        // messages still queued when a connection closed
   std::atomic<uint64_t> backpressure{0};  // times a connection was paused (queue full)
   std::atomic<uint64_t> idle_timeouts{0}, slow_readers{0}, tls_handshake_failures{0};
+  // Error messages sent, by v1::Error code (a code past the table counts in its last entry).
+  static constexpr int kErrorCodes = 10;
+  std::array<std::atomic<uint64_t>, kErrorCodes> errors_by_code{};
+  // Decisions by their server_us (the daemon's time from the block's closing sample to the
+  // decision): counts at or under each bound of kServerUsBuckets, then above the last.
+  static constexpr std::array<uint32_t, 12> kServerUsBuckets = {
+      50, 100, 200, 500, 1000, 2000, 5000, 10000, 20000, 50000, 100000, 1000000};
+  std::array<std::atomic<uint64_t>, kServerUsBuckets.size() + 1> server_us_buckets{};
+  std::atomic<uint64_t> server_us_sum{0};
 };
 
 struct ConnectionOptions {
@@ -120,7 +130,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
   void ArmTimer(boost::asio::steady_timer* timer, int64_t deadline_us, TimerHandler handler);
   void MaybeFinish();  // closes once draining and the queue is written
   void CloseNow(const std::string& reason);
-  void LogErrors(const std::vector<v1::ServerMessage>& messages);
+  // Logs the errors and the hello, counts errors by code and decisions by server_us.
+  void ObserveReplies(const std::vector<v1::ServerMessage>& messages);
   void ReportCounters();  // adds the session's counts since the last report to *counters
 
   Transport socket_;  // TCP, or TLS over it

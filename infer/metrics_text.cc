@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cstdio>
 
+#include "proto/sed.pb.h"
+
 namespace sed {
 namespace {
 
@@ -57,7 +59,29 @@ std::string PrometheusText(const MetricsInput& in) {
   Line(&out, "samples_rejected_total", "reason=\"late\"", static_cast<double>(s.samples_late));
   Line(&out, "samples_rejected_total", "reason=\"invalid\"",
        static_cast<double>(s.samples_rejected - std::min(s.samples_rejected, s.samples_late)));
-  Counter(&out, "errors_total", "Error messages sent to clients.", s.errors);
+  Family(&out, "errors_total", "counter",
+         "Error messages sent to clients, by code (proto/sed.proto).");
+  for (size_t k = 0; k < s.errors_by_code.size(); ++k) {
+    const std::string name = v1::Error::Code_IsValid(static_cast<int>(k))
+                                 ? v1::Error::Code_Name(static_cast<v1::Error::Code>(k))
+                                 : "OTHER";
+    Line(&out, "errors_total", "code=\"" + name + "\"", static_cast<double>(s.errors_by_code[k]));
+  }
+  Family(&out, "decision_server_seconds", "histogram",
+         "Time in the daemon from the sample that closed a decision's block to the decision "
+         "(Decision.server_us); the session's lateness wait comes before it and is not included.");
+  uint64_t cumulative = 0;
+  for (size_t k = 0; k < s.server_us_buckets.size(); ++k) {
+    cumulative += s.server_us_buckets[k];
+    char le[32];
+    if (k < ConnectionCounters::kServerUsBuckets.size())
+      std::snprintf(le, sizeof le, "le=\"%g\"", ConnectionCounters::kServerUsBuckets[k] * 1e-6);
+    else
+      std::snprintf(le, sizeof le, "le=\"+Inf\"");
+    Line(&out, "decision_server_seconds_bucket", le, static_cast<double>(cumulative));
+  }
+  Line(&out, "decision_server_seconds_sum", "", static_cast<double>(s.server_us_sum) * 1e-6);
+  Line(&out, "decision_server_seconds_count", "", static_cast<double>(cumulative));
   Counter(&out, "frames_total", "Protocol frames received.", s.frames);
   Counter(&out, "received_bytes_total", "Bytes received.", s.bytes_in);
   Counter(&out, "sent_bytes_total", "Bytes sent.", s.bytes_out);

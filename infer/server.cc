@@ -367,6 +367,10 @@ ServerStats Server::Stats() const {
   s.tls_handshake_failures = c.tls_handshake_failures;
   s.accept_failures = accept_failures_;
   s.shutdown_grace_expired = grace_expired_;
+  for (size_t k = 0; k < s.errors_by_code.size(); ++k) s.errors_by_code[k] = c.errors_by_code[k];
+  for (size_t k = 0; k < s.server_us_buckets.size(); ++k)
+    s.server_us_buckets[k] = c.server_us_buckets[k];
+  s.server_us_sum = c.server_us_sum;
   return s;
 }
 

@@ -13,6 +13,7 @@
 // Counters (Stats) are readable while serving, without the log.
 // Thread-safety: Stop, Reload*, model(), sessions() and Stats() may be called from any thread.
 
+#include <array>
 #include <atomic>
 #include <boost/asio.hpp>
 #include <chrono>
@@ -71,6 +72,10 @@ struct ServerStats {
   uint64_t backpressure = 0, idle_timeouts = 0, slow_readers = 0, tls_handshake_failures = 0;
   uint64_t accept_failures = 0;
   bool shutdown_grace_expired = false;  // Stop() gave up on the last connections
+  // ConnectionCounters::errors_by_code, server_us_buckets (not cumulative), server_us_sum.
+  std::array<uint64_t, ConnectionCounters::kErrorCodes> errors_by_code{};
+  std::array<uint64_t, ConnectionCounters::kServerUsBuckets.size() + 1> server_us_buckets{};
+  uint64_t server_us_sum = 0;
 };
 
 class Server {

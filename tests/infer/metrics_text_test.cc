@@ -18,6 +18,12 @@ TEST(MetricsTextTest, CountersAndLabelsInThePrometheusTextFormat) {
   in.eta = 2;
   in.threshold = 0.25;
   in.reloads_ok = 3;
+  in.stats.errors_by_code[3] = 4;   // BAD_SAMPLE
+  in.stats.server_us_buckets = {};  // 2 decisions at <= 50 us, 1 at <= 200 us, 1 above 1 s
+  in.stats.server_us_buckets[0] = 2;
+  in.stats.server_us_buckets[2] = 1;
+  in.stats.server_us_buckets.back() = 1;
+  in.stats.server_us_sum = 2000100;
   const std::string text = PrometheusText(in);
   EXPECT_NE(text.find("# TYPE sedmon_sessions_open gauge\nsedmon_sessions_open 2\n"),
             std::string::npos)
@@ -33,6 +39,20 @@ TEST(MetricsTextTest, CountersAndLabelsInThePrometheusTextFormat) {
                 "tau=\"5\",eta=\"2\",threshold=\"0.25\"} 1\n"),
       std::string::npos)
       << text;
+  EXPECT_NE(text.find("sedmon_errors_total{code=\"BAD_SAMPLE\"} 4\n"), std::string::npos);
+  EXPECT_NE(text.find("sedmon_errors_total{code=\"BAD_FRAME\"} 0\n"), std::string::npos);
+  EXPECT_NE(text.find("# TYPE sedmon_decision_server_seconds histogram\n"
+                      "sedmon_decision_server_seconds_bucket{le=\"5e-05\"} 2\n"
+                      "sedmon_decision_server_seconds_bucket{le=\"0.0001\"} 2\n"
+                      "sedmon_decision_server_seconds_bucket{le=\"0.0002\"} 3\n"),
+            std::string::npos)
+      << text;
+  EXPECT_NE(text.find("sedmon_decision_server_seconds_bucket{le=\"1\"} 3\n"
+                      "sedmon_decision_server_seconds_bucket{le=\"+Inf\"} 4\n"
+                      "sedmon_decision_server_seconds_sum 2.000"),
+            std::string::npos)
+      << text;
+  EXPECT_NE(text.find("sedmon_decision_server_seconds_count 4\n"), std::string::npos);
   // Every sample line's family is declared before it, once.
   size_t pos = 0;
   int types = 0;

@@ -38,7 +38,8 @@ def parse_prometheus(text):
             continue
         m = re.fullmatch(r"([a-z_]+)(\{[^}]*\})? (\S+)", line)
         assert m, "not a sample line: %r" % line
-        assert m.group(1) in declared, "undeclared family %s" % m.group(1)
+        family = re.sub(r"_(bucket|sum|count)$", "", m.group(1))
+        assert m.group(1) in declared or family in declared, "undeclared family %s" % m.group(1)
         samples[m.group(1) + (m.group(2) or "")] = float(m.group(3))
     return samples
 
@@ -108,6 +109,15 @@ class HttpTest(unittest.TestCase):
         self.assertEqual(after["sedmon_sessions_open"], 0)
         self.assertGreater(after["sedmon_samples_received_total"], before["sedmon_samples_received_total"])
         self.assertEqual(after['sedmon_samples_rejected_total{reason="late"}'], 0)
+        # Every decision lands in the server-time histogram, whose buckets are cumulative.
+        grown = after["sedmon_decision_server_seconds_count"] - before["sedmon_decision_server_seconds_count"]
+        self.assertEqual(grown, decisions)
+        self.assertEqual(after['sedmon_decision_server_seconds_bucket{le="+Inf"}'],
+                         after["sedmon_decision_server_seconds_count"])
+        buckets = [v for k, v in after.items() if k.startswith("sedmon_decision_server_seconds_bucket")]
+        self.assertEqual(buckets, sorted(buckets))
+        self.assertGreater(after["sedmon_decision_server_seconds_sum"], 0)
+        self.assertEqual(after['sedmon_errors_total{code="BAD_SAMPLE"}'], 0)
         info = [k for k in after if k.startswith("sedmon_model_info{")]
         self.assertEqual(len(info), 1)
         self.assertIn('kind="lr"', info[0])
