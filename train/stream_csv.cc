@@ -32,6 +32,9 @@ struct TableSpec {
   const InputMapping* mapping = nullptr;     // value columns' transforms into model space
   std::array<int, kMaxStreamWidth> int_max;  // >= 0: the value must be an integer 0..int_max
   bool empty_is_missing = false;             // else an empty cell is an error
+  // A value column absent from the header is missing on every row (listed in the stats) instead of
+  // an error; at least one value column must be present.
+  bool value_columns_optional = false;
 
   TableSpec() { int_max.fill(-1); }
 };
@@ -154,6 +157,7 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
   const int num_fields = static_cast<int>(names.size());
   std::vector<int> roles(names.size(), kIgnore);
   int last_used = -1;
+  uint64_t absent_mask = 0;  // value columns the header lacks: missing on every row
   for (const WantedColumn& want : spec.columns) {
     int found = -1;
     for (int c = 0; c < num_fields; ++c) {
@@ -162,6 +166,12 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
         return error(header_line, "column '" + want.name + "' appears twice in the header");
       }
       found = c;
+    }
+    if (found < 0 && want.role >= 0 && spec.value_columns_optional) {
+      absent_mask |= uint64_t{1} << want.role;
+      stats.missing_columns.push_back(want.name);
+      stats.missing_features.push_back(RawFeatureNames()[first_feature + want.role]);
+      continue;
     }
     if (found < 0) {
       if (!want.required) continue;
@@ -177,16 +187,24 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
     stats.used_columns.push_back(want.name);
   }
 
+  const uint64_t all_missing = (uint64_t{1} << width) - 1;
+  if (absent_mask == all_missing) {
+    const InputMapping& m = *spec.mapping;
+    return error(header_line, "none of the " + std::to_string(width) + " value columns (" +
+                                  m[first_feature].column + " ... " +
+                                  m[first_feature + width - 1].column + ") is in the header");
+  }
+
   std::vector<Sample> samples;
   samples.reserve(static_cast<size_t>(std::count(reader.p, reader.end, '\n')) + 1);
   AdviseHugePages(samples.data(), samples.capacity() * sizeof(Sample));
-  const uint64_t all_missing = (uint64_t{1} << width) - 1;
   double prev_t = -std::numeric_limits<double>::infinity();
   std::string_view line;
   while (reader.Next(&line)) {
     if (line.empty() || ((line[0] == ' ' || line[0] == '\t') && IsBlank(line))) continue;
     Sample s;
     s.stream = spec.stream;
+    s.missing_mask = absent_mask;
     double success = 1, face_id = 0;
     const char* f = line.data();
     const char* le = f + line.size();
@@ -282,6 +300,10 @@ const std::string& SpeechFeatureName(int i) { return RawFeatureNames()[feat::kVo
 
 }  // namespace
 
+bool ParseCsvNumber(std::string_view field, double* v) {
+  return ParseNumber(field.data(), field.data() + field.size(), v);
+}
+
 void OpenSmileMapping::ApplyTo(InputMapping* input) const {
   for (int i = 0; i < 16; ++i) {
     FeatureInput& in = input->at(feat::kVoicingProb + i);
@@ -374,8 +396,10 @@ StatusOr<std::vector<Sample>> ParseOpenFaceCsv(std::string_view text, const std:
   spec.stream = StreamId::kOpenFace;
   spec.delim = ',';
   spec.columns = {{"timestamp", kTime}, {"success", kSuccess}, {"face_id", kFaceId, false}};
-  // An empty cell is a missing value (a tracker without that output); `nan` stays an error.
+  // An empty cell is a missing value (a tracker without that output); `nan` stays an error. A
+  // tracker without a whole output (no gaze, another AU set) leaves its columns out altogether.
   spec.empty_is_missing = true;
+  spec.value_columns_optional = true;
   AddValueColumns(mapping, &spec);
   return ParseTable(text, source, spec, stats);
 }

@@ -6,10 +6,11 @@
 // "<source>:<line>", the column and the text found. Thread-safety: values and free functions.
 //
 // Common rules: columns are located by header name (order free, extra columns ignored, every
-// column we use must be present); fields are trimmed of spaces (OpenFace writes ", "); no quoting
-// (none of these tools quotes); CRLF or LF, a final newline or not, a UTF-8 BOM are accepted; blank
-// lines are skipped; every row must have as many fields as the header; timestamps must not
-// decrease; numbers are decimal (std::from_chars), NaN / Inf / anything unparsable is an error.
+// column we use must be present, except openface.csv's value columns: see ParseOpenFaceCsv); fields
+// are trimmed of spaces (OpenFace writes ", "); no quoting (none of these tools quotes); CRLF or
+// LF, a final newline or not, a UTF-8 BOM are accepted; blank lines are skipped; every row must
+// have as many fields as the header; timestamps must not decrease; numbers are decimal
+// (std::from_chars), NaN / Inf / anything unparsable is an error.
 
 #include <array>
 #include <cstdint>
@@ -23,11 +24,18 @@
 namespace sed {
 
 struct StreamFileStats {
-  int64_t rows = 0;                       // data rows read
-  int64_t samples = 0;                    // samples returned
-  int64_t rows_no_face = 0;               // OpenFace rows with success 0 (no sample)
-  int64_t rows_other_face = 0;            // OpenFace rows with face_id != 0 (no sample)
+  int64_t rows = 0;     // data rows read
+  int64_t samples = 0;  // samples returned
+  // Face rows that gave no sample, by reason. OpenFace: success 0 / face_id != 0. Py-Feat
+  // (train/pyfeat_csv.h): no face or FaceScore below the threshold / a face the tracking rule did
+  // not keep.
+  int64_t rows_no_face = 0;
+  int64_t rows_other_face = 0;
   std::vector<std::string> used_columns;  // header names read: the timestamp, then feature order
+  // Value columns the file does not have, and the raw features (RawFeatureNames) missing for the
+  // whole file because of them or because the tool has no such output (Py-Feat: gaze, AU45).
+  std::vector<std::string> missing_columns;
+  std::vector<std::string> missing_features;
 };
 
 // Which openSMILE columns give our 16 speech features (voicing_prob, f0, loudness, log_energy,
@@ -60,9 +68,12 @@ struct OpenSmileMapping {
 // (what a robot sends; tools/sed_replay).
 
 // openface.csv -> openface samples (22 values: gaze_angle_x/y, pose_Ry/Rx/Rz, 17 AU*_r, the AUs
-// divided by 5 by the default mapping). Rows with success 0 or face_id != 0 (when the column
-// exists) give no sample and are counted. An empty value cell is a missing value; a row with every
-// value empty is no sample. `stats` may be null.
+// divided by 5 by the default mapping). `timestamp` and `success` are required; a value column
+// the header lacks (another tracker, or OpenFace run without gaze) is missing on every row and
+// listed in stats->missing_columns / missing_features; a header with none of the 22 is an error.
+// Rows with success 0 or face_id != 0 (when the column exists) give no sample and are counted. An
+// empty value cell is a missing value; a row with every value empty is no sample. `stats` may be
+// null.
 StatusOr<std::vector<Sample>> ParseOpenFaceCsv(
     std::string_view text, const std::string& source, StreamFileStats* stats,
     const InputMapping& mapping = InputMapping::Default());
@@ -81,6 +92,10 @@ StatusOr<std::vector<Sample>> ParseOpenSmileCsv(std::string_view text, const std
 StatusOr<std::vector<Sample>> ParseRobotCsv(std::string_view text, const std::string& source,
                                             StreamFileStats* stats,
                                             const InputMapping& mapping = InputMapping::Default());
+
+// All of `field` as a decimal number (std::from_chars' grammar plus a leading '+'; bit-identical
+// to it). NaN and Inf parse: the caller decides. The one number reader of the corpus CSV parsers.
+bool ParseCsvNumber(std::string_view field, double* v);
 
 // The whole content of a file; the error names the path and the system's reason.
 StatusOr<std::string> ReadWholeFile(const std::string& path);

@@ -156,6 +156,65 @@ TEST(StreamCsvTest, OpenFaceEmptyCellsAreMissingValues) {
               HasSubstr("nan.csv:2: column 'gaze_angle_x' (field 6): expected a finite number"));
 }
 
+// `text` without the columns named in `drop` (header and every row), fields rejoined by ", ".
+std::string DropColumns(const std::string& text, const std::vector<std::string>& drop) {
+  std::stringstream in(text);
+  std::string line, out;
+  std::vector<bool> keep;
+  while (std::getline(in, line)) {
+    const std::vector<std::string> fields = Split(line, ',');
+    if (keep.empty()) {
+      for (const std::string& name : fields)
+        keep.push_back(std::find(drop.begin(), drop.end(), name) == drop.end());
+    }
+    std::string joined;
+    for (size_t c = 0; c < fields.size(); ++c) {
+      if (keep.at(c)) joined += (joined.empty() ? "" : ", ") + fields[c];
+    }
+    out += joined + "\n";
+  }
+  return out;
+}
+
+// Another tracker, or OpenFace run without gaze: the value columns it lacks are missing for the
+// whole file and listed; timestamp and success stay required.
+TEST(StreamCsvTest, OpenFaceMissingValueColumnsAreMissingFeatures) {
+  const std::string text = Read(kDataDir + "openface_small.csv");
+  const std::string no_gaze = DropColumns(text, {"gaze_angle_x", "gaze_angle_y"});
+  ASSERT_EQ(no_gaze.find("gaze_angle"), std::string::npos);
+  StreamFileStats stats;
+  StatusOr<std::vector<Sample>> samples = ParseOpenFaceCsv(no_gaze, "of.csv", &stats);
+  ASSERT_TRUE(samples.ok()) << samples.status().ToString();
+  EXPECT_EQ(stats.missing_columns, (std::vector<std::string>{"gaze_angle_x", "gaze_angle_y"}));
+  EXPECT_EQ(stats.missing_features, (std::vector<std::string>{"gaze_yaw", "gaze_pitch"}));
+  EXPECT_EQ(stats.rows_no_face, 1);
+  EXPECT_EQ(stats.rows_other_face, 1);
+  ASSERT_EQ(samples->size(), 2u);
+  for (const Sample& s : *samples) EXPECT_EQ(s.missing_mask, 0b11u);
+  // Row 0 from the text: pose_Ry -0.300, pose_Rx 0.050, AU01_r 0.00, AU45_r 4.00.
+  EXPECT_FLOAT_EQ((*samples)[0].values[2], -0.3f);
+  EXPECT_FLOAT_EQ((*samples)[0].values[3], 0.05f);
+  EXPECT_FLOAT_EQ((*samples)[0].values[21], 4.0f / 5);
+  // The full file lists nothing.
+  ASSERT_TRUE(ParseOpenFaceCsv(text, "of.csv", &stats).ok());
+  EXPECT_TRUE(stats.missing_columns.empty());
+  EXPECT_TRUE(stats.missing_features.empty());
+
+  std::vector<std::string> all_values = {"gaze_angle_x", "gaze_angle_y", "pose_Rx", "pose_Ry",
+                                         "pose_Rz"};
+  for (const char* au : kAus) all_values.push_back(au);
+  samples = ParseOpenFaceCsv(DropColumns(text, all_values), "none.csv", nullptr);
+  ASSERT_FALSE(samples.ok());
+  EXPECT_THAT(samples.status().message(),
+              HasSubstr("none.csv:1: none of the 22 value columns (gaze_angle_x ... AU45_r)"));
+  for (const char* required : {"timestamp", "success"}) {
+    samples = ParseOpenFaceCsv(DropColumns(text, {required}), "req.csv", nullptr);
+    ASSERT_FALSE(samples.ok()) << required;
+    EXPECT_THAT(samples.status().message(),
+                HasSubstr("req.csv:1: missing column '" + std::string(required) + "'"));
+  }
+}
+
 TEST(StreamCsvTest, SmallOpenFaceSkipsFailedAndOtherFaces) {
   const std::string text = Read(kDataDir + "openface_small.csv");
   StreamFileStats stats;
