@@ -1,14 +1,15 @@
 # train/ holds two libraries and train_sed's command line (docs/architecture.md):
-#   sed_corpus  reading a corpus (OpenFace, openSMILE, robot CSVs, ELAN), labels, dialogue, corpus
-#               statistics, the synthetic corpus: no LibTorch, no OpenCV, so that sed_replay and
-#               bench_ingest carry neither
+#   sed_corpus  reading a corpus (OpenFace or Py-Feat, openSMILE, robot CSVs, ELAN), labels,
+#               dialogue, corpus statistics, the synthetic corpus: no LibTorch, no OpenCV, so that
+#               sed_replay and bench_ingest carry neither
 #   sed_train   windows and normalisation into tensors, the evaluation protocol, fit, sweeps,
 #               metrics, pictures; never the daemon (sed_server)
 set(SED_TRAIN_DIR ${CMAKE_CURRENT_SOURCE_DIR})
 
 add_library(sed_corpus STATIC
-  ${SED_TRAIN_DIR}/stream_csv.cc ${SED_TRAIN_DIR}/elan.cc ${SED_TRAIN_DIR}/labels.cc
-  ${SED_TRAIN_DIR}/dialog.cc ${SED_TRAIN_DIR}/corpus.cc ${SED_TRAIN_DIR}/corpus_report.cc
+  ${SED_TRAIN_DIR}/stream_csv.cc ${SED_TRAIN_DIR}/pyfeat_csv.cc ${SED_TRAIN_DIR}/elan.cc
+  ${SED_TRAIN_DIR}/labels.cc ${SED_TRAIN_DIR}/dialog.cc ${SED_TRAIN_DIR}/corpus.cc
+  ${SED_TRAIN_DIR}/corpus_report.cc
   ${SED_TRAIN_DIR}/synth.cc ${SED_TRAIN_DIR}/synth_streams.cc ${SED_TRAIN_DIR}/synth_writer.cc)
 target_link_libraries(sed_corpus
   PUBLIC sed_features nlohmann_json::nlohmann_json
