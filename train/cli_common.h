@@ -53,6 +53,14 @@ inline void AddCorpusReadingFlags(CLI::App* cmd, CorpusOptions* o) {
   internal::ParsedOption(cmd, "--tbd-cut", &o->labels.tbd_cut, ParseTbdCut,
                          "What TBD cuts out: segment (each TBD segment: ours, the default) or span "
                          "(first TBD to last over both annotators: the authors' code)");
+  // The face file's tool (docs/corpus.md, "Py-Feat").
+  internal::ParsedOption(cmd, "--face-format", &o->face_format, ParseFaceFormat,
+                         "What wrote openface.csv: auto (by its header, the default), openface or "
+                         "pyfeat (Py-Feat's Detector CSV)");
+  cmd->add_option("--pyfeat-fps", o->pyfeat_fps,
+                  "Frame rate of the videos Py-Feat read (default: derived from its approx_time "
+                  "column)")
+      ->check(CLI::PositiveNumber);
 }
 
 inline void AddCorpusFlags(CLI::App* cmd, CorpusFlags* f) {

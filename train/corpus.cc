@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cstdio>
 #include <filesystem>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -84,7 +85,32 @@ StatusOr<OpenSmileMapping> ResolveMapping(const std::string& name_or_path,
   return OpenSmileMapping::FromJson(text, p.string());
 }
 
+std::string Join(const std::vector<std::string>& v) {
+  std::string out;
+  for (const std::string& x : v) out += (out.empty() ? "" : ", ") + x;
+  return out;
+}
+
 }  // namespace
+
+const char* FaceFormatName(FaceFormat f) {
+  switch (f) {
+    case FaceFormat::kOpenFace:
+      return "openface";
+    case FaceFormat::kPyFeat:
+      return "pyfeat";
+    default:
+      return "auto";
+  }
+}
+
+StatusOr<FaceFormat> ParseFaceFormat(const std::string& name) {
+  for (FaceFormat f : {FaceFormat::kAuto, FaceFormat::kOpenFace, FaceFormat::kPyFeat}) {
+    if (name == FaceFormatName(f)) return f;
+  }
+  return Status::InvalidArgument("unknown face format '" + name +
+                                 "': expected auto, openface or pyfeat");
+}
 
 nlohmann::json CorpusReadingJson(const CorpusOptions& options) {
   return {{"dialog_features", DialogFeaturesName(options.dialog)},
@@ -92,7 +118,10 @@ nlohmann::json CorpusReadingJson(const CorpusOptions& options) {
           {"tbd_cut", TbdCutName(options.labels.tbd_cut)},
           {"merge_gaps", options.labels.merge_short_gaps},
           {"single_annotator", options.labels_from_single_annotator},
-          {"opensmile_mapping", options.opensmile_mapping}};
+          {"opensmile_mapping", options.opensmile_mapping},
+          {"face_format", FaceFormatName(options.face_format)},
+          {"pyfeat_fps",
+           options.pyfeat_fps > 0 ? nlohmann::json(options.pyfeat_fps) : nlohmann::json(nullptr)}};
 }
 
 StatusOr<InputMapping> CorpusInputMapping(const CorpusOptions& options) {
@@ -172,6 +201,16 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
         StreamFile{StreamId::kOpenSmile, "opensmile.csv"}}) {
     StreamReport& report = info.streams[StreamIndex(sf.id)];
     report.file = path_of(sf.file);
+    if (sf.id == StreamId::kOpenFace && fs::exists(path_of("pyfeat.csv"), ec)) {
+      // The other face file name, for a corpus written by Py-Feat; two face files would be a guess.
+      if (fs::exists(report.file, ec)) {
+        return Status::InvalidArgument("interaction " + id +
+                                       ": both openface.csv and pyfeat.csv in " + info.dir +
+                                       ": keep one face file");
+      }
+      sf.file = "pyfeat.csv";
+      report.file = path_of(sf.file);
+    }
     if (!fs::exists(report.file, ec)) {
       info.notes.push_back(std::string(sf.file) + " absent: " + GetStreamInfo(sf.id).name +
                            " features missing");
@@ -184,14 +223,47 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
       case StreamId::kRobot:
         parsed = ParseRobotCsv(text, report.file, &report.stats, input);
         break;
-      case StreamId::kOpenFace:
-        parsed = ParseOpenFaceCsv(text, report.file, &report.stats, input);
+      case StreamId::kOpenFace: {
+        report.face_format = options.face_format;
+        if (report.face_format == FaceFormat::kAuto) {
+          report.face_format =
+              LooksLikePyFeatCsv(text) ? FaceFormat::kPyFeat : FaceFormat::kOpenFace;
+        }
+        if (report.face_format == FaceFormat::kOpenFace) {
+          parsed = ParseOpenFaceCsv(text, report.file, &report.stats, input);
+          break;
+        }
+        PyFeatOptions pyfeat;
+        pyfeat.fps = options.pyfeat_fps;
+        PyFeatFileInfo pyfeat_info;
+        parsed = ParsePyFeatCsv(text, report.file, pyfeat, &report.stats, &pyfeat_info, input);
+        report.face_fps = pyfeat_info.fps;
+        report.face_fps_from_approx_time = pyfeat_info.fps_from_approx_time;
         break;
+      }
       default:
         parsed = ParseOpenSmileCsv(text, report.file, input, &report.stats);
         break;
     }
     if (!parsed.ok()) return parsed.status();
+    if (report.face_format == FaceFormat::kPyFeat) {
+      char fps[32];
+      std::snprintf(fps, sizeof fps, "%.6g", report.face_fps);
+      info.notes.push_back(
+          std::string(sf.file) + " read as Py-Feat (" + fps + " fps, " +
+          (report.face_fps_from_approx_time ? "from approx_time" : "--pyfeat-fps") +
+          "): features " + Join(report.stats.missing_features) +
+          " missing (Py-Feat has no gaze and no AU45" +
+          (report.stats.missing_columns.empty()
+               ? std::string()
+               : "; no column " + Join(report.stats.missing_columns)) +
+          "); AU values are Py-Feat probabilities, not OpenFace intensities");
+    } else if (!report.stats.missing_columns.empty()) {
+      // Like an absent file, but for some of its features: the tracker had no such output.
+      info.notes.push_back(std::string(sf.file) + ": no column " +
+                           Join(report.stats.missing_columns) + ": features " +
+                           Join(report.stats.missing_features) + " missing");
+    }
     const double offset = manifest.offset[StreamIndex(sf.id)];
     for (Sample& s : *parsed) {
       s.t += offset;

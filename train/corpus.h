@@ -1,6 +1,7 @@
 #pragma once
-// A corpus on disk (docs/corpus.md): one folder per interaction holding openface.csv,
-// opensmile.csv, robot.csv, annotator1.eaf, annotator2.eaf and optionally manifest.json. Loading
+// A corpus on disk (docs/corpus.md): one folder per interaction holding openface.csv (OpenFace's
+// or Py-Feat's output; pyfeat.csv is the other name accepted), opensmile.csv, robot.csv,
+// annotator1.eaf, annotator2.eaf and optionally manifest.json. Loading
 // an interaction parses every file that exists, merges the streams' samples in time order and runs
 // them through the one feature pipeline (infer/block_integrator.h); the labels come from both
 // annotators (train/labels.h). A missing file is not an error: its features are missing and the
@@ -17,9 +18,17 @@
 #include "infer/block_integrator.h"
 #include "infer/status.h"
 #include "train/labels.h"
+#include "train/pyfeat_csv.h"
 #include "train/stream_csv.h"
 
 namespace sed {
+
+// What wrote an interaction's face file: kAuto reads the header (Py-Feat's has FaceScore and AU01
+// but no AU01_r: LooksLikePyFeatCsv), the others force a parser.
+enum class FaceFormat : uint8_t { kAuto, kOpenFace, kPyFeat };
+// "auto", "openface", "pyfeat".
+const char* FaceFormatName(FaceFormat f);
+StatusOr<FaceFormat> ParseFaceFormat(const std::string& name);
 
 struct CorpusOptions {
   std::string opensmile_mapping = "default";  // preset name or path of a JSON mapping file
@@ -30,6 +39,8 @@ struct CorpusOptions {
   std::vector<std::string> only;     // load only these interaction ids (empty = all)
   std::vector<std::string> exclude;  // leave these out (e.g. an interaction to test a model on)
   bool labels_from_single_annotator = false;  // use one annotator's labels when the other is absent
+  FaceFormat face_format = FaceFormat::kAuto;
+  double pyfeat_fps = 0;  // Py-Feat files' frame rate; 0: derived from approx_time (pyfeat_csv.h)
   // Set: every stream file is read through this mapping instead (columns and transforms), and
   // opensmile_mapping and the manifests' mappings are ignored. tools/sed_replay sets the model's
   // columns with no transform, to send what the tools wrote, as a robot does.
@@ -37,7 +48,8 @@ struct CorpusOptions {
 };
 
 // How a corpus was read, as reports and model files record it ("data"): dialog_features,
-// label_point, tbd_cut, merge_gaps, single_annotator, opensmile_mapping.
+// label_point, tbd_cut, merge_gaps, single_annotator, opensmile_mapping, face_format, pyfeat_fps
+// (null: from approx_time).
 nlohmann::json CorpusReadingJson(const CorpusOptions& options);
 
 // The mapping of options.opensmile_mapping over the default (a relative JSON path is taken from the
@@ -51,6 +63,11 @@ struct StreamReport {
   std::string file;
   StreamFileStats stats;
   int64_t samples = 0;  // samples that entered the pipeline
+  // The face stream: what the file was read as (kOpenFace or kPyFeat; kAuto for other streams) and,
+  // for Py-Feat, the frame rate used and whether approx_time gave it.
+  FaceFormat face_format = FaceFormat::kAuto;
+  double face_fps = 0;
+  bool face_fps_from_approx_time = false;
 };
 
 struct InteractionData {

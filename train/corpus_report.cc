@@ -74,8 +74,9 @@ CorpusStats ComputeCorpusStats(const std::vector<InteractionData>& corpus) {
   for (const InteractionData& d : corpus) {
     (d.multi_party ? st.multi_party : st.single_party)++;
     if (const StreamReport& face = d.streams[StreamIndex(StreamId::kOpenFace)]; face.present) {
-      st.face_rows.push_back(
-          {d.id, face.stats.rows, face.stats.rows_no_face, face.stats.rows_other_face});
+      st.face_rows.push_back({d.id, FaceFormatName(face.face_format), face.stats.rows,
+                              face.stats.rows_no_face, face.stats.rows_other_face});
+      (face.face_format == FaceFormat::kPyFeat ? st.pyfeat_files : st.openface_files)++;
       st.face_rows_total.rows += face.stats.rows;
       st.face_rows_total.no_face += face.stats.rows_no_face;
       st.face_rows_total.other_face += face.stats.rows_other_face;
@@ -150,8 +151,11 @@ nlohmann::json CorpusStatsToJson(const CorpusStats& st) {
   }
   nlohmann::json per_interaction = nlohmann::json::array();
   for (const CorpusStats::FaceRows& r : st.face_rows) {
-    per_interaction.push_back(
-        {{"id", r.id}, {"rows", r.rows}, {"no_face", r.no_face}, {"other_face", r.other_face}});
+    per_interaction.push_back({{"id", r.id},
+                               {"format", r.format},
+                               {"rows", r.rows},
+                               {"no_face", r.no_face},
+                               {"other_face", r.other_face}});
   }
   const CorpusStats::FaceRows& total = st.face_rows_total;
   return {{"interactions", st.interactions},
@@ -159,6 +163,7 @@ nlohmann::json CorpusStatsToJson(const CorpusStats& st) {
            {{"rows", total.rows},
             {"no_face", total.no_face},
             {"other_face", total.other_face},
+            {"files", {{"openface", st.openface_files}, {"pyfeat", st.pyfeat_files}}},
             {"per_interaction", per_interaction}}},
           {"single_party", st.single_party},
           {"multi_party", st.multi_party},
@@ -203,9 +208,19 @@ void PrintCorpusStats(const CorpusStats& st, std::ostream& out) {
         << std::setw(6) << 100 * st.stream_present_files[s] << " %\n";
   }
   const CorpusStats::FaceRows& face = st.face_rows_total;
+  if (st.pyfeat_files > 0) {
+    out << "face files read as      " << st.openface_files << " OpenFace, " << st.pyfeat_files
+        << " Py-Feat\n";
+  }
   if (face.rows > 0) {
-    out << std::setprecision(1) << "openface rows dropped   " << face.no_face
-        << " no face (success 0), " << face.other_face << " another face (face_id != 0), of "
+    // The reasons of the formats present (docs/corpus.md).
+    const bool of = st.openface_files > 0, pf = st.pyfeat_files > 0;
+    const std::string no_face = std::string(of ? "success 0" : "") + (of && pf ? "; " : "") +
+                                (pf ? "Py-Feat: no face or FaceScore < 0.5" : "");
+    const std::string other = std::string(of ? "face_id != 0" : "") + (of && pf ? "; " : "") +
+                              (pf ? "Py-Feat: not the tracked face" : "");
+    out << std::setprecision(1) << "openface rows dropped   " << face.no_face << " no face ("
+        << no_face << "), " << face.other_face << " another face (" << other << "), of "
         << face.rows << " rows ("
         << 100.0 * static_cast<double>(face.no_face + face.other_face) / face.rows
         << " %; per interaction: --json)\n";

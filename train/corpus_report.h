@@ -30,13 +30,17 @@ struct CorpusStats {
   std::vector<std::string> stream_names;
   std::vector<double> stream_missing_blocks, stream_present_files;
   std::vector<std::string> notes;  // "<id>: <note>"
-  // openface.csv rows that gave no sample, by reason (docs/corpus.md), per interaction and summed.
+  // Face-file rows that gave no sample, by reason (docs/corpus.md: OpenFace success 0 / face_id
+  // != 0; Py-Feat no face or FaceScore < 0.5 / not the tracked face), per interaction and summed,
+  // and what each file was read as ("openface", "pyfeat").
   struct FaceRows {
     std::string id;
+    std::string format;
     int64_t rows = 0, no_face = 0, other_face = 0;
   };
-  std::vector<FaceRows> face_rows;  // interactions with an openface.csv
-  FaceRows face_rows_total;         // id empty
+  std::vector<FaceRows> face_rows;  // interactions with a face file
+  FaceRows face_rows_total;         // id and format empty
+  int openface_files = 0, pyfeat_files = 0;
 };
 
 // REQUIRES: corpus loaded without merging gaps (options.labels.merge_short_gaps false); the merged

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <sstream>
 
 #include "train/corpus_report.h"
@@ -92,6 +94,162 @@ TEST(CorpusTest, AbsentFilesAreReportedNotFatal) {
   auto s = LoadInteraction(kTiny, "i2", single);
   ASSERT_TRUE(s.ok());
   EXPECT_TRUE(s->has_labels);
+}
+
+// A copy of corpus_tiny/i1 whose openface.csv is `openface` (the rest unchanged), in a fresh
+// corpus.
+std::string CorpusWithFaceFile(const std::string& name, const std::string& face_file,
+                               const std::string& content) {
+  const std::string dir = ::testing::TempDir() + "/sedmon_corpus_test_" + name;
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir + "/i1");
+  for (const auto& entry : std::filesystem::directory_iterator(kTiny + "/i1")) {
+    if (entry.path().filename() == "openface.csv") continue;
+    std::filesystem::copy_file(entry.path(), dir + "/i1/" + entry.path().filename().string());
+  }
+  std::ofstream(dir + "/i1/" + face_file) << content;
+  return dir;
+}
+
+std::string ReadText(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::string AllNotes(const InteractionData& d) {
+  std::string notes;
+  for (const auto& n : d.notes) notes += n + "\n";
+  return notes;
+}
+
+// i1's openface.csv without the gaze columns: loads, gaze missing, the other features as before,
+// and a note names the columns and the features.
+TEST(CorpusTest, FaceFileWithoutGazeColumnsLoadsWithANote) {
+  std::string text = ReadText(kTiny + "/i1/openface.csv");
+  std::string no_gaze;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) {
+    // Fields 6 and 7 (gaze_angle_x, gaze_angle_y) out.
+    size_t b = 0;
+    for (int k = 0; k < 5; ++k) b = line.find(',', b) + 1;
+    const size_t e = line.find(',', line.find(',', b) + 1) + 1;
+    no_gaze += line.substr(0, b) + line.substr(e) + "\n";
+  }
+  ASSERT_EQ(no_gaze.find("gaze"), std::string::npos) << no_gaze.substr(0, 200);
+  const std::string dir = CorpusWithFaceFile("no_gaze", "openface.csv", no_gaze);
+  auto d = LoadInteraction(dir, "i1", CorpusOptions{});
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  const Block& b0 = d->blocks[0];
+  EXPECT_TRUE(std::isnan(Mean(b0, feat::kGazeYaw)));
+  EXPECT_TRUE(std::isnan(Mean(b0, feat::kGazePitch)));
+  EXPECT_NEAR(Mean(b0, feat::kAU12), 0.4f, 1e-6);  // as in BlocksMatchHandComputedValues
+  EXPECT_EQ(b0.samples[StreamIndex(StreamId::kOpenFace)], 2);
+  EXPECT_NE(AllNotes(*d).find("openface.csv: no column gaze_angle_x, gaze_angle_y: features "
+                              "gaze_yaw, gaze_pitch missing"),
+            std::string::npos)
+      << AllNotes(*d);
+  std::filesystem::remove_all(dir);
+}
+
+const std::string kPyFeatMulti = std::string(SED_FIXTURES_DIR) + "/pyfeat_multiface_sample.csv";
+
+// An interaction whose openface.csv is Py-Feat's (the multi-face fixture: 371 rows, frames 0-200 at
+// 10 fps, 170 faces of other people; tests/train/pyfeat_csv_test.cc) is read as Py-Feat by its
+// header, and corpus check counts the dropped faces and says what the file was read as.
+TEST(CorpusTest, PyFeatFaceFileIsReadAndItsDropsCounted) {
+  const std::string dir = CorpusWithFaceFile("pyfeat", "openface.csv", ReadText(kPyFeatMulti));
+  auto d = LoadInteraction(dir, "i1", CorpusOptions{});
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  const StreamReport& face = d->streams[StreamIndex(StreamId::kOpenFace)];
+  EXPECT_EQ(face.face_format, FaceFormat::kPyFeat);
+  EXPECT_EQ(face.stats.rows, 371);
+  EXPECT_EQ(face.stats.rows_no_face, 0);
+  EXPECT_EQ(face.stats.rows_other_face, 170);
+  EXPECT_EQ(face.samples, 201);
+  EXPECT_DOUBLE_EQ(face.face_fps, 10.0);
+  EXPECT_TRUE(face.face_fps_from_approx_time);
+  // Block 0: frames 0-4 of the tracked person, AU12 0.037978012, 0.023278536, 0.044697158,
+  // 0.09431431, 0.10661461 (lines 2, 4, 6, 8, 10); no gaze.
+  const Block& b0 = d->blocks[0];
+  EXPECT_EQ(b0.samples[StreamIndex(StreamId::kOpenFace)], 5);
+  EXPECT_NEAR(Mean(b0, feat::kAU12), 0.0613765252, 1e-6);
+  EXPECT_TRUE(std::isnan(Mean(b0, feat::kGazeYaw)));
+  EXPECT_TRUE(std::isnan(Mean(b0, feat::kAU45)));
+  EXPECT_NE(AllNotes(*d).find("openface.csv read as Py-Feat (10 fps, from approx_time): features "
+                              "gaze_yaw, gaze_pitch, AU45 missing"),
+            std::string::npos)
+      << AllNotes(*d);
+
+  auto corpus = LoadCorpus(dir, CorpusOptions{});
+  ASSERT_TRUE(corpus.ok()) << corpus.status().ToString();
+  const CorpusStats st = ComputeCorpusStats(*corpus);
+  EXPECT_EQ(st.pyfeat_files, 1);
+  EXPECT_EQ(st.openface_files, 0);
+  const nlohmann::json j = CorpusStatsToJson(st);
+  EXPECT_EQ(j["openface_rows_dropped"]["other_face"], 170);
+  EXPECT_EQ(j["openface_rows_dropped"]["files"]["pyfeat"], 1);
+  EXPECT_EQ(j["openface_rows_dropped"]["per_interaction"][0]["format"], "pyfeat");
+  EXPECT_EQ(j["openface_rows_dropped"]["per_interaction"][0]["other_face"], 170);
+  std::ostringstream text;
+  PrintCorpusStats(st, text);
+  EXPECT_NE(text.str().find("face files read as      0 OpenFace, 1 Py-Feat"), std::string::npos)
+      << text.str();
+  EXPECT_NE(text.str().find("openface rows dropped   0 no face (Py-Feat: no face or FaceScore < "
+                            "0.5), 170 another face (Py-Feat: not the tracked face), of 371 rows"),
+            std::string::npos)
+      << text.str();
+
+  // --face-format openface reads it as OpenFace, which it is not; --pyfeat-fps must fit
+  // approx_time.
+  CorpusOptions forced;
+  forced.face_format = FaceFormat::kOpenFace;
+  auto wrong = LoadInteraction(dir, "i1", forced);
+  ASSERT_FALSE(wrong.ok());
+  EXPECT_NE(wrong.status().message().find("openface.csv:1: missing column 'timestamp'"),
+            std::string::npos)
+      << wrong.status().ToString();
+  CorpusOptions fps;
+  fps.pyfeat_fps = 10;
+  auto given = LoadInteraction(dir, "i1", fps);
+  ASSERT_TRUE(given.ok()) << given.status().ToString();
+  EXPECT_FALSE(given->streams[StreamIndex(StreamId::kOpenFace)].face_fps_from_approx_time);
+  fps.pyfeat_fps = 30;
+  EXPECT_FALSE(LoadInteraction(dir, "i1", fps).ok());
+  std::filesystem::remove_all(dir);
+}
+
+// pyfeat.csv is the face file's other name; both names in one folder is an error.
+TEST(CorpusTest, PyFeatCsvIsTheOtherFaceFileName) {
+  const std::string dir = CorpusWithFaceFile("pyfeat_name", "pyfeat.csv", ReadText(kPyFeatMulti));
+  auto d = LoadInteraction(dir, "i1", CorpusOptions{});
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  const StreamReport& face = d->streams[StreamIndex(StreamId::kOpenFace)];
+  EXPECT_TRUE(face.present);
+  EXPECT_EQ(std::filesystem::path(face.file).filename(), "pyfeat.csv");
+  EXPECT_EQ(face.samples, 201);
+  EXPECT_NE(AllNotes(*d).find("pyfeat.csv read as Py-Feat"), std::string::npos) << AllNotes(*d);
+  std::filesystem::copy_file(kTiny + "/i1/openface.csv", dir + "/i1/openface.csv");
+  auto both = LoadInteraction(dir, "i1", CorpusOptions{});
+  ASSERT_FALSE(both.ok());
+  EXPECT_NE(both.status().message().find("both openface.csv and pyfeat.csv"), std::string::npos)
+      << both.status().ToString();
+  std::filesystem::remove_all(dir);
+}
+
+TEST(CorpusTest, ReadingJsonRecordsTheFaceFormat) {
+  CorpusOptions o;
+  nlohmann::json j = CorpusReadingJson(o);
+  EXPECT_EQ(j["face_format"], "auto");
+  EXPECT_TRUE(j["pyfeat_fps"].is_null());
+  o.face_format = FaceFormat::kPyFeat;
+  o.pyfeat_fps = 25;
+  j = CorpusReadingJson(o);
+  EXPECT_EQ(j["face_format"], "pyfeat");
+  EXPECT_EQ(j["pyfeat_fps"], 25.0);
+  EXPECT_EQ(*ParseFaceFormat("openface"), FaceFormat::kOpenFace);
+  EXPECT_FALSE(ParseFaceFormat("py-feat").ok());
 }
 
 TEST(CorpusTest, OfflineLoaderAndStreamingIntegratorAgree) {
