@@ -2,7 +2,7 @@
 # Builds the libFuzzer targets (tests/fuzz, docs/fuzzing.md) with clang in build-fuzz/ and runs each
 # for N seconds, one after the other, niced.
 #   bash tools/fuzz.sh [--seconds N] [--jobs J] [target...]     (default: 60 s, every target)
-#   targets: frame_codec session openface_csv opensmile_csv robot_csv elan
+#   targets: frame_codec session openface_csv opensmile_csv robot_csv elan pyfeat_csv
 #
 # Idempotent: build-fuzz/ is configured once (RelWithDebInfo, SED_FUZZ=ON, no test suite) and then
 # only ninja runs, which has nothing to do when nothing changed. Each target reads its committed

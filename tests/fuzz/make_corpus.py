@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Writes the generated seeds of tests/fuzz/corpus/ (docs/fuzzing.md): encoded conversations for
-session and frame_codec, the heads of the real OpenFace / openSMILE files, the test CSV and EAF
+session and frame_codec, the heads of the real OpenFace / openSMILE / Py-Feat files, the test CSV and EAF
 files, and the real ELAN 2.8 file cut to 3 annotations per tier. Crash inputs (regression_*) are
 added by hand and are not touched.
 
@@ -75,6 +75,11 @@ for f in os.listdir(csvd):
     data = open(os.path.join(csvd, f), 'rb').read()
     for prefix, name in (('openface', 'openface_csv'), ('opensmile', 'opensmile_csv'), ('robot', 'robot_csv')):
         if f.startswith(prefix): write(name, f.replace('.csv', ''), data)
+write('pyfeat_csv', 'real_head', head_lines(os.path.join(real, 'pyfeat_sample.csv'), 5))
+write('pyfeat_csv', 'real_multiface_head', head_lines(os.path.join(real, 'pyfeat_multiface_sample.csv'), 7))
+write('pyfeat_csv', 'small_tracking', 'frame,FaceRectX,FaceRectY,FaceRectWidth,FaceRectHeight,FaceScore,Pitch,Roll,Yaw,AU01,AU12,AU43,input,approx_time\n'
+      '0,100,100,50,50,0.9,10,-30,20,0.25,0.5,0.9,v.mp4,00:00\n0,300,100,60,60,0.9,10,-30,20,0.25,0.5,0.9,"a,b.mp4",00:00\n'
+      '1,,,,,,,,,,,,v.mp4,00:00\n15,305,100,60,60,0.4,,,,,,,v.mp4,00:01\n20,300,100,60,60,0.9,1,2,3,0,1,0,v.mp4,00:02\n')
 write('opensmile_csv', 'real_compare_head', head_lines(os.path.join(real, 'opensmile_compare_lld_sample.csv'), 6))
 write('robot_csv', 'crlf_bom', b'\xef\xbb\xbf' + open(os.path.join(csvd, 'robot_small.csv'), 'rb').read().replace(b'\n', b'\r\n'))
 # --- ELAN: the test files and a trimmed real ELAN 2.8 file (3 annotations per tier)
