@@ -253,7 +253,7 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
           std::string(sf.file) + " read as Py-Feat (" + fps + " fps, " +
           (report.face_fps_from_approx_time ? "from approx_time" : "--pyfeat-fps") +
           "): features " + Join(report.stats.missing_features) +
-          " missing (Py-Feat has no gaze and no AU45" +
+          " missing (Py-Feat's CSV has no gaze and no AU45" +
           (report.stats.missing_columns.empty()
                ? std::string()
                : "; no column " + Join(report.stats.missing_columns)) +

@@ -7,7 +7,8 @@
 // choice, documented with what was verified and the alternatives in docs/corpus.md, "Py-Feat".
 //
 // Values (raw, then InputMapping::ToModel as for every stream):
-//   gaze_yaw, gaze_pitch  missing on every row: Py-Feat has no gaze output
+//   gaze_yaw, gaze_pitch  missing on every row: Py-Feat's Detector CSV has no gaze (newer versions'
+//                         optional gaze model is not read: no file of it seen)
 //   head_yaw              kYawSign * Yaw, head_pitch kPitchSign * Pitch, head_roll kRollSign *
 //   Roll;
 //                         Py-Feat's degrees converted to radians
