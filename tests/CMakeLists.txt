@@ -10,7 +10,8 @@ set(SED_TEST_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
 set(SED_TESTS_LINK_infer sed_base sed_wire sed_client sed_features sed_scoring sed_server)
 set(SED_TESTS_LINK_models sed_models)
 set(SED_TESTS_LINK_train sed_corpus sed_train)
-foreach(folder infer models train)
+set(SED_TESTS_LINK_tools sed_live)
+foreach(folder infer models train tools)
   file(GLOB tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cc)
   if(NOT tests)
     continue()
@@ -82,12 +83,16 @@ add_test(NAME graph.features_without_torch_runs COMMAND sed_graph_features_only)
 set_tests_properties(graph.features_without_torch PROPERTIES TIMEOUT 300 FIXTURES_SETUP sed_graph_built)
 set_tests_properties(graph.features_without_torch_runs PROPERTIES FIXTURES_REQUIRED sed_graph_built)
 # 2. The binaries carry only their layers, seen in their symbols: train_sed no daemon (sed::Server),
-#    sed_replay no LibTorch and no OpenCV (a robot links the client and the corpus reader).
+#    sed_replay no LibTorch and no OpenCV (a robot links the client and the corpus reader),
+#    sed_stream not even the corpus reader (the live bridge links the client and sed_live only).
 set(SED_GRAPH_SYMBOLS ${CMAKE_CURRENT_SOURCE_DIR}/graph/binary_symbols.cmake)
 set(SED_TORCH_OR_CV "[ <,(&*](c10|torch|cv)::")
 foreach(check "train_sed_without_server;train_sed;sed::Server;absent"
               "control.sed_daemon_with_server;sed_daemon;sed::Server;present"
               "sed_replay_without_torch_or_opencv;sed_replay;${SED_TORCH_OR_CV};absent"
+              "sed_stream_without_torch_or_opencv;sed_stream;${SED_TORCH_OR_CV};absent"
+              "sed_stream_without_corpus;sed_stream;sed::(ParseOpenFaceCsv|LoadInteraction);absent"
+              "control.sed_replay_with_corpus;sed_replay;sed::(ParseOpenFaceCsv|LoadInteraction);present"
               "control.train_sed_with_torch;train_sed;${SED_TORCH_OR_CV};present")
   list(GET check 0 name)
   list(GET check 1 binary)

@@ -26,3 +26,14 @@ add_dependencies(sed_bench sed_daemon)
 foreach(t sed_bench bench_train)
   target_compile_definitions(${t} PRIVATE SED_SOURCE_ROOT="${SED_SOURCE_ROOT}")
 endforeach()
+
+# sed_stream, the live bridge: sed_live holds its testable pieces (following a growing file,
+# tool CSV rows by schema column name, the merge rule), on the protocol and Status only; the
+# binary links the client and nothing of training, LibTorch or OpenCV.
+add_library(sed_live STATIC ${CMAKE_CURRENT_SOURCE_DIR}/follow_file.cc
+                            ${CMAKE_CURRENT_SOURCE_DIR}/csv_rows.cc
+                            ${CMAKE_CURRENT_SOURCE_DIR}/stream_merger.cc)
+target_include_directories(sed_live PUBLIC ${SED_SOURCE_ROOT})
+target_link_libraries(sed_live PUBLIC sed_base sed_proto)
+add_executable(sed_stream sed_stream_main.cc)
+target_link_libraries(sed_stream PRIVATE sed_live sed_client CLI11::CLI11)

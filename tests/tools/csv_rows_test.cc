@@ -1,0 +1,86 @@
+#include "tools/csv_rows.h"
+
+#include <gtest/gtest.h>
+
+namespace sed {
+namespace {
+
+v1::StreamSchema Schema(v1::Stream stream, std::vector<std::string> columns) {
+  v1::StreamSchema s;
+  s.set_stream(stream);
+  for (auto& c : columns) s.add_source_columns(c);
+  return s;
+}
+
+RowParser Parser(v1::Stream stream, std::vector<std::string> columns, const std::string& header) {
+  auto format = FormatFor(Schema(stream, std::move(columns)));
+  EXPECT_TRUE(format.ok());
+  auto p = RowParser::FromHeader(*format, header);
+  EXPECT_TRUE(p.ok()) << p.status().ToString();
+  return *p;
+}
+
+TEST(CsvRowsTest, OpenFaceColumnsByNameWithSpacesAndRawValues) {
+  RowParser p = Parser(v1::STREAM_OPENFACE, {"pose_Rx", "AU01_r"},
+                       "frame, face_id, timestamp, confidence, success, AU01_r, pose_Rx");
+  RowParser::Row row;
+  ASSERT_TRUE(p.Parse("3, 0, 0.1, 0.98, 1, 2.5, -0.25", &row).ok());
+  EXPECT_TRUE(row.sample);
+  EXPECT_DOUBLE_EQ(row.t, 0.1);
+  ASSERT_EQ(row.value.values_size(), 2);
+  EXPECT_FLOAT_EQ(row.value.values(0), -0.25f);
+  EXPECT_FLOAT_EQ(row.value.values(1), 2.5f);  // raw: the daemon divides by 5
+  EXPECT_EQ(row.value.stream(), v1::STREAM_OPENFACE);
+  ASSERT_TRUE(p.Parse("4, 0, 0.2, 0, 0, 0, 0", &row).ok());
+  EXPECT_FALSE(row.sample);  // no face
+  EXPECT_DOUBLE_EQ(row.t, 0.2);
+  ASSERT_TRUE(p.Parse("4, 1, 0.2, 0.9, 1, 1, 1", &row).ok());
+  EXPECT_FALSE(row.sample);  // another face
+  ASSERT_TRUE(p.Parse("5, 0, 0.3, 0.9, 1, , 1", &row).ok());
+  EXPECT_TRUE(row.sample);
+  EXPECT_EQ(row.value.missing_mask(), 2u);
+  ASSERT_TRUE(p.Parse("5, 0, 0.3, 0.9, 1, , ", &row).ok());
+  EXPECT_FALSE(row.sample);  // every value missing
+}
+
+TEST(CsvRowsTest, MissingColumnNamesItTheColumnCountAndSeparator) {
+  auto format = FormatFor(Schema(v1::STREAM_OPENSMILE, {"F0_sma"}));
+  ASSERT_TRUE(format.ok());
+  auto p = RowParser::FromHeader(*format, "name,frameTime,F0_sma");
+  ASSERT_FALSE(p.ok());
+  EXPECT_EQ(p.status().message(),
+            "missing column 'frameTime' in the header (1 columns, separator ';')");
+}
+
+TEST(CsvRowsTest, BadNumberNamesColumnFieldAndText) {
+  RowParser p = Parser(v1::STREAM_OPENSMILE, {"F0_sma"}, "name;frameTime;F0_sma");
+  RowParser::Row row;
+  Status s = p.Parse("'unknown';0.01;abc", &row);
+  EXPECT_EQ(s.message(), "column 'F0_sma' (field 3): expected a finite number, found 'abc'");
+  s = p.Parse("'unknown';0.01;", &row);  // openSMILE leaves nothing empty
+  EXPECT_EQ(s.message(),
+            "column 'F0_sma' (field 3): expected a finite number, found an empty field");
+  s = p.Parse("'unknown';0.01;nan", &row);
+  EXPECT_FALSE(s.ok());
+  s = p.Parse("'unknown';0.01", &row);
+  EXPECT_EQ(s.message(), "expected 3 fields (as the header), found 2");
+  ASSERT_TRUE(p.Parse("'unknown';0.01;120.5", &row).ok());
+  EXPECT_FLOAT_EQ(row.value.values(0), 120.5f);
+}
+
+TEST(CsvRowsTest, DialogAndRobotReadTheirTimestampAndCrlfFreeLines) {
+  RowParser d =
+      Parser(v1::STREAM_DIALOG, {"robot_speaking", "robot_speech_duration", "user_speech_duration"},
+             "timestamp,robot_speaking,robot_speech_duration,user_speech_duration");
+  RowParser::Row row;
+  ASSERT_TRUE(d.Parse("1.5,1,0.4,0", &row).ok());
+  EXPECT_TRUE(row.sample);
+  EXPECT_EQ(row.value.values_size(), 3);
+  RowParser r = Parser(v1::STREAM_ROBOT, {"sonar_front", "face_distance"},
+                       "\xEF\xBB\xBFtimestamp,sonar_front,face_distance");
+  ASSERT_TRUE(r.Parse("2.0,1.25,", &row).ok());
+  EXPECT_EQ(row.value.missing_mask(), 2u);
+}
+
+}  // namespace
+}  // namespace sed
