@@ -1,0 +1,250 @@
+"""sed_stream, the live bridge (issue 14, item 1), end to end: a writer process appends an
+interaction's openface.csv, opensmile.csv, robot.csv and a dialog CSV (derived from the TurnTalk tier
+as raw_values_test.py does) at 20x real rate, in chunks that cut lines in half, some files starting
+later; sed_stream follows them into a real sed_daemon. Its decisions equal `train_sed predict`'s on
+the finished files; a daemon killed and restarted mid-interaction costs a reported gap and invents
+nothing; SIGINT ends with EndSession and the Goodbye's counts.
+
+Run as `sed_stream_test.py --write SRC DST SPEED DELAYS_JSON SEED` it is the writer process."""
+
+import csv
+import json
+import os
+import random
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import unittest
+
+BIN = os.environ.get("SED_BINARY_DIR", "build")
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.environ.get("SED_PYTHON_DIR", os.path.join(BIN, "python")))
+sys.path.insert(0, os.path.join(os.environ.get("SED_SOURCE_DIR", "."), "tools"))
+
+FILES = {"openface": ("openface.csv", ",", "timestamp"), "opensmile": ("opensmile.csv", ";", "frameTime"),
+         "robot": ("robot.csv", ",", "timestamp"), "dialog": ("dialog.csv", ",", "timestamp")}
+
+
+def write_files(src, dst, speed, delays, seed):
+    """Appends each file of src to dst as its tool would: row t at wall time t / speed after the start
+    (a file is created delays[name] s late and then catches up), in chunks every 20-80 ms, most of them
+    ending inside a line."""
+    rng = random.Random(seed)
+    plans = []
+    for name, (fname, delim, tcol) in FILES.items():
+        with open(os.path.join(src, fname), "rb") as f:
+            lines = f.read().splitlines(keepends=True)
+        header = [h.strip() for h in lines[0].decode().rstrip("\r\n").split(delim)]
+        col = header.index(tcol)
+        ends, due, offset = [], [], len(lines[0])
+        for line in lines[1:]:
+            offset += len(line)
+            ends.append(offset)
+            due.append(float(line.decode().split(delim)[col]) / speed)
+        plans.append({"path": os.path.join(dst, fname), "data": b"".join(lines), "header": len(lines[0]),
+                      "ends": ends, "due": due, "delay": delays.get(name, 0.0), "written": 0, "f": None, "i": 0})
+    start = time.monotonic()
+    while any(p["written"] < len(p["data"]) for p in plans):
+        now = time.monotonic() - start
+        for p in plans:
+            if now < p["delay"] or p["written"] == len(p["data"]):
+                continue
+            if p["f"] is None:
+                p["f"] = open(p["path"], "wb")
+            while p["i"] < len(p["due"]) and p["due"][p["i"]] <= now:
+                p["i"] += 1
+            target = p["ends"][p["i"] - 1] if p["i"] else p["header"]
+            if p["i"] < len(p["ends"]) and rng.random() < 0.7:  # cut the next line somewhere
+                nxt = p["ends"][p["i"]]
+                target += rng.randint(1, max(1, nxt - target - 1))
+            target = max(target, p["written"])
+            if target > p["written"]:
+                p["f"].write(p["data"][p["written"]:target])
+                p["f"].flush()
+                p["written"] = target
+        time.sleep(rng.uniform(0.02, 0.08))
+    for p in plans:
+        p["f"].close()
+
+
+if __name__ == "__main__" and sys.argv[1:2] == ["--write"]:
+    write_files(sys.argv[2], sys.argv[3], float(sys.argv[4]), json.loads(sys.argv[5]), int(sys.argv[6]))
+    sys.exit(0)
+
+import raw_values_test as rv  # noqa: E402  (the dialog derivation a robot would use)
+import sed_pb2  # noqa: E402
+import sedtest  # noqa: E402
+import sedmon_client as sc  # noqa: E402
+
+SED_STREAM = os.path.join(BIN, "tools", "sed_stream")
+TAU = 2.0
+
+
+def run(*argv):
+    subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def slurp(path):
+    with open(path) as f:
+        return f.read()
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+class SedStreamTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.dir = tempfile.mkdtemp(prefix="sedmon_stream_test_")
+        train_sed = os.path.join(BIN, "train", "train_sed")
+        cls.corpus = os.path.join(cls.dir, "corpus")
+        run(train_sed, "corpus", "synth", "--out", cls.corpus, "--interactions", "5", "--duration-scale", "0.15",
+            "--threads", "1", "--seed", "3")
+        cls.model = os.path.join(cls.dir, "lstm.pt")
+        run(train_sed, "fit", "--corpus", cls.corpus, "--threads", "1", "--model", "lstm", "--max-epochs", "2",
+            "--hidden1", "8", "--hidden2", "2", "--tau", str(TAU), "--eta", "1", "--calibration", "temperature",
+            "--out", cls.model)
+        predictions = os.path.join(cls.dir, "offline.csv")
+        run(train_sed, "predict", "--model", cls.model, "--corpus", cls.corpus, "--out", predictions)
+        cls.offline = {}
+        for r in read_csv(predictions):
+            cls.offline.setdefault(r["interaction"], []).append((float(r["t"]), float(r["p_sed"])))
+        cls.daemon, cls.port, cls.log = sedtest.start_daemon(cls.model, os.path.join(cls.dir, "daemon.log"))
+        c = sc.Client.connect("127.0.0.1", cls.port)
+        cls.columns = sc.schema_columns(c.welcome)
+        c.close()
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.daemon.terminate()
+        cls.daemon.wait(timeout=10)
+        cls.log.close()
+        shutil.rmtree(cls.dir, ignore_errors=True)
+
+    def source(self, interaction):
+        """A folder with the interaction's three tool files and its dialog CSV."""
+        src = os.path.join(self.dir, "src_" + interaction)
+        if os.path.isdir(src):
+            return src
+        os.makedirs(src)
+        folder = os.path.join(self.corpus, interaction)
+        for name in ("openface.csv", "opensmile.csv", "robot.csv"):
+            shutil.copy(os.path.join(folder, name), src)
+        dialog = [s for s in rv.interaction_samples(folder, self.columns) if s[0] == sed_pb2.STREAM_DIALOG]
+        with open(os.path.join(src, "dialog.csv"), "w") as f:
+            f.write("timestamp," + ",".join(self.columns[sed_pb2.STREAM_DIALOG]) + "\n")
+            for _, t, values, _ in dialog:
+                f.write(",".join(repr(x) for x in [t] + values) + "\n")
+        return src
+
+    def start(self, interaction, port, speed, delays, *flags):
+        """Starts the writer and sed_stream on a fresh folder; returns (writer, bridge, dst, csv path,
+        stderr path, writer start time)."""
+        dst = tempfile.mkdtemp(prefix="live_", dir=self.dir)
+        out = os.path.join(dst, "decisions.csv")
+        err_path = os.path.join(dst, "sed_stream.err")
+        err = open(err_path, "w")
+        bridge = subprocess.Popen([SED_STREAM, "--daemon", "127.0.0.1:%d" % port, "--csv", out, "--quiet",
+                                   *["--%s=%s" % (n, os.path.join(dst, FILES[n][0])) for n in FILES], *flags],
+                                  stderr=err)
+        err.close()
+        time.sleep(0.2)
+        t0 = time.monotonic()
+        writer = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--write", self.source(interaction),
+                                   dst, str(speed), json.dumps(delays), "7"])
+        return writer, bridge, dst, out, err_path, t0
+
+    def test_decisions_equal_predict_on_the_finished_files(self):
+        writer, bridge, _, out, err, _ = self.start("u0001", self.port, 20, {"openface": 0.4, "dialog": 0.2},
+                                                    "--exit-at-eof", "--idle-ms", "1000")
+        self.assertEqual(writer.wait(timeout=60), 0)
+        self.assertEqual(bridge.wait(timeout=60), 0, slurp(err))
+        stderr = slurp(err)
+        rows = read_csv(out)
+        offline = self.offline["u0001"]
+        self.assertEqual(len(rows), len(offline), stderr)
+        for r, (t, p) in zip(rows, offline):
+            self.assertAlmostEqual(float(r["t"]), t, places=6)
+            self.assertLessEqual(abs(float(r["p_sed"]) - p), 1e-5, "t=%g" % t)
+        self.assertEqual({r["session"] for r in rows}, {"live"})
+        self.assertRegex(stderr, r"goodbye \(session live\): end of session \(%d decisions, \d+ samples, "
+                                 r"0 rejected, 0 of them late\)" % len(rows))
+        self.assertIn("0 bad rows dropped", stderr)
+        print("[live 20x] %d decisions = predict's, max |dp| %.2g" % (
+            len(rows), max(abs(float(r["p_sed"]) - p) for r, (_, p) in zip(rows, offline))), file=sys.stderr)
+
+    def test_daemon_killed_and_restarted_costs_a_reported_gap_and_invents_nothing(self):
+        log1 = os.path.join(self.dir, "restart1.log")
+        daemon, port, log = sedtest.start_daemon(self.model, log1)
+        speed = 10
+        writer, bridge, _, out, err, t0 = self.start("u0004", port, speed, {}, "--exit-at-eof", "--idle-ms", "1000")
+        time.sleep(3.0)
+        daemon.kill()
+        daemon.wait()
+        log.close()
+        killed = (time.monotonic() - t0) * speed
+        log2 = open(os.path.join(self.dir, "restart2.log"), "w+")
+        daemon = subprocess.Popen([os.path.join(BIN, "infer", "sed_daemon"), "--model", self.model,
+                                   "--listen", "127.0.0.1:%d" % port], stderr=log2)
+        try:
+            deadline = time.monotonic() + 30
+            while "event=listening" not in slurp(log2.name):
+                self.assertLess(time.monotonic(), deadline, "the daemon did not start again")
+                time.sleep(0.02)
+            restarted = (time.monotonic() - t0) * speed
+            self.assertEqual(writer.wait(timeout=60), 0)
+            self.assertEqual(bridge.wait(timeout=60), 0, slurp(err))
+        finally:
+            daemon.terminate()
+            daemon.wait(timeout=10)
+            log2.close()
+        stderr = slurp(err)
+        rows = read_csv(out)
+        first = [r for r in rows if r["session"] == "live"]
+        second = [r for r in rows if r["session"] == "live.2"]
+        self.assertEqual(len(first) + len(second), len(rows), stderr)
+        self.assertTrue(first and second, stderr)
+        # Before the kill: the daemon's own decisions, each one predict's.
+        offline = dict(self.offline["u0004"])
+        for r in first:
+            t = float(r["t"])
+            self.assertIn(t, offline)
+            self.assertLessEqual(abs(float(r["p_sed"]) - offline[t]), 1e-5)
+        # After: every one the new daemon sent (its own count), in order, after the gap.
+        sent = [int(x) for x in re.findall(r"event=connection_close .* decisions=(\d+)", slurp(log2.name))]
+        self.assertEqual(sent, [len(second)])
+        ts = [float(r["t"]) for r in second]
+        self.assertEqual(ts, sorted(set(ts)))
+        self.assertGreater(ts[0], float(first[-1]["t"]))
+        self.assertLessEqual(ts[0], restarted + TAU + 0.5, "killed at t=%.1f" % killed)
+        gap = re.search(r"gap: no decisions from t=([\d.]+) \(last of session live\) to t=([\d.]+) "
+                        r"\(first of session live.2\)", stderr)
+        self.assertIsNotNone(gap, stderr)
+        self.assertAlmostEqual(float(gap.group(1)), float(first[-1]["t"]), places=1)
+        self.assertAlmostEqual(float(gap.group(2)), ts[0], places=1)
+        self.assertIn("lost session live", stderr)
+        print("[restart] killed at t=%.1f, listening again at t=%.1f; %s" % (killed, restarted, gap.group(0)),
+              file=sys.stderr)
+
+    def test_sigint_ends_the_session_with_the_goodbye_counts(self):
+        writer, bridge, _, out, err, _ = self.start("u0002", self.port, 20, {"robot": 0.3})
+        time.sleep(1.5)
+        bridge.send_signal(signal.SIGINT)
+        self.assertEqual(bridge.wait(timeout=30), 0, slurp(err))
+        writer.wait(timeout=60)
+        stderr = slurp(err)
+        self.assertIn("SIGINT: ending the session", stderr)
+        m = re.search(r"goodbye \(session live\): end of session \((\d+) decisions, (\d+) samples", stderr)
+        self.assertIsNotNone(m, stderr)
+        self.assertEqual(int(m.group(1)), len(read_csv(out)))
+        self.assertGreater(int(m.group(2)), 0)
+
+
+if __name__ == "__main__":
+    unittest.main()
