@@ -1,7 +1,7 @@
 """The daemon's HTTP side (sed_daemon --http, issue 14): /healthz and /readyz answer without the
 token, /metrics needs it as a Bearer token and speaks the Prometheus text format, and its counters
-are the daemon's: after one interaction replayed through the TCP side, sedmon_decisions_total is
-the number of decisions sed_replay received. Read with Python's http.client, a real HTTP/1.1 client
+are the daemon's: while one interaction is replayed through the TCP side (20x real time)
+sedmon_decisions_total rises, and at the end it has grown by the decisions sed_replay received. Read with Python's http.client, a real HTTP/1.1 client
 over a real socket, and with curl when the machine has it."""
 import csv
 import http.client
@@ -11,6 +11,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 import unittest
 
 sys.path.insert(0, os.path.dirname(__file__))
@@ -95,16 +96,26 @@ class HttpTest(unittest.TestCase):
         before = parse_prometheus(get(self.http_port, "/metrics", token=TOKEN)[2])
         iid = sorted(os.listdir(self.corpus))[0]
         out = os.path.join(self.dir, "online.csv")
-        p = subprocess.run([os.path.join(sedtest.BINARY_DIR, "tools", "sed_replay"), "--corpus", self.corpus,
-                            "--interaction", iid, "--speed", "max", "--connect", "127.0.0.1:%d" % self.port,
-                            "--auth-token-file", self.token_file, "--quiet", "--out", out],
-                           capture_output=True, text=True, timeout=120)
-        self.assertEqual(p.returncode, 0, p.stderr)
+        # At 20x real time the replay lasts a few seconds: /metrics is read while it runs too.
+        replay = subprocess.Popen([os.path.join(sedtest.BINARY_DIR, "tools", "sed_replay"), "--corpus",
+                                   self.corpus, "--interaction", iid, "--speed", "20", "--connect",
+                                   "127.0.0.1:%d" % self.port, "--auth-token-file", self.token_file, "--quiet",
+                                   "--out", out], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        during = []
+        while replay.poll() is None:
+            during.append(parse_prometheus(get(self.http_port, "/metrics", token=TOKEN)[2])["sedmon_decisions_total"])
+            time.sleep(0.2)
+        stderr = replay.communicate(timeout=60)[1]
+        self.assertEqual(replay.returncode, 0, stderr)
         with open(out, newline="") as f:
             decisions = len(list(csv.DictReader(f)))
         self.assertGreater(decisions, 0)
         after = parse_prometheus(get(self.http_port, "/metrics", token=TOKEN)[2])
         self.assertEqual(after["sedmon_decisions_total"] - before["sedmon_decisions_total"], decisions)
+        # The count rose while the replay ran: some reading strictly between the two ends.
+        self.assertEqual(during, sorted(during))
+        self.assertTrue(any(before["sedmon_decisions_total"] < d < after["sedmon_decisions_total"] for d in during),
+                        during)
         self.assertEqual(after["sedmon_sessions_total"] - before["sedmon_sessions_total"], 1)
         self.assertEqual(after["sedmon_sessions_open"], 0)
         self.assertGreater(after["sedmon_samples_received_total"], before["sedmon_samples_received_total"])
