@@ -95,13 +95,7 @@ class RawValuesTest(unittest.TestCase):
     def setUpClass(cls):
         cls.dir = tempfile.mkdtemp(prefix="sedmon_raw_test_")
         train_sed = os.path.join(BIN, "train", "train_sed")
-        cls.corpus = os.path.join(cls.dir, "corpus")
-        run(train_sed, "corpus", "synth", "--out", cls.corpus, "--interactions", "5", "--duration-scale", "0.15",
-            "--threads", "1", "--seed", "3")
-        cls.model = os.path.join(cls.dir, "lstm.pt")
-        run(train_sed, "fit", "--corpus", cls.corpus, "--threads", "1", "--model", "lstm", "--max-epochs", "2",
-            "--hidden1", "8", "--hidden2", "2", "--tau", "2", "--eta", "1", "--calibration", "temperature",
-            "--out", cls.model)
+        cls.corpus, cls.model = sedtest.small_lstm(cls.dir, tau=2)
         cls.interaction = sorted(os.listdir(cls.corpus))[0]
         predictions = os.path.join(cls.dir, "offline.csv")
         run(train_sed, "predict", "--model", cls.model, "--corpus", cls.corpus, "--interaction", cls.interaction,

@@ -103,13 +103,7 @@ class SedStreamTest(unittest.TestCase):
     def setUpClass(cls):
         cls.dir = tempfile.mkdtemp(prefix="sedmon_stream_test_")
         train_sed = os.path.join(BIN, "train", "train_sed")
-        cls.corpus = os.path.join(cls.dir, "corpus")
-        run(train_sed, "corpus", "synth", "--out", cls.corpus, "--interactions", "5", "--duration-scale", "0.15",
-            "--threads", "1", "--seed", "3")
-        cls.model = os.path.join(cls.dir, "lstm.pt")
-        run(train_sed, "fit", "--corpus", cls.corpus, "--threads", "1", "--model", "lstm", "--max-epochs", "2",
-            "--hidden1", "8", "--hidden2", "2", "--tau", str(TAU), "--eta", "1", "--calibration", "temperature",
-            "--out", cls.model)
+        cls.corpus, cls.model = sedtest.small_lstm(cls.dir, tau=TAU)
         predictions = os.path.join(cls.dir, "offline.csv")
         run(train_sed, "predict", "--model", cls.model, "--corpus", cls.corpus, "--out", predictions)
         cls.offline = {}

@@ -57,6 +57,19 @@ def small_corpus(interactions=12, seed=7, scale=0.3):
     return d, corpus
 
 
+def small_lstm(directory, tau=2):
+    """A 5-interaction corpus (short ones, seed 3) and a tiny LSTM fitted on it (2 epochs, 8 then 2
+    units, tau `tau`, eta 1, temperature calibration) in `directory`: what the daemon-side tests
+    stream. Returns (corpus, model)."""
+    corpus = os.path.join(directory, "corpus")
+    run("corpus", "synth", "--out", corpus, "--interactions", 5, "--duration-scale", 0.15, "--threads", 1,
+        "--seed", 3)
+    model = os.path.join(directory, "lstm.pt")
+    run("fit", "--corpus", corpus, "--threads", 1, "--model", "lstm", "--max-epochs", 2, "--hidden1", 8,
+        "--hidden2", 2, "--tau", tau, "--eta", 1, "--calibration", "temperature", "--out", model)
+    return corpus, model
+
+
 def read_blocks(path):
     """{interaction: [(t, usable, label or None, [96 floats, nan where missing])]} in block order."""
     out = {}
