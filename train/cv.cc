@@ -539,13 +539,11 @@ StatusOr<CvResult> RunOnCorpus(const std::vector<InteractionData>& corpus, const
 }
 }  // namespace
 
-namespace {
 nlohmann::json LrCSearchJson(const std::vector<std::pair<double, double>>& search) {
   nlohmann::json out = nlohmann::json::array();
   for (const auto& [c, auc] : search) out.push_back({{"c", c}, {"inner_auc", NanToZero(auc)}});
   return out;
 }
-}  // namespace
 
 nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionData>& corpus) {
   (void)corpus;

@@ -165,6 +165,8 @@ struct SplitOptions {
   // (ties: the smaller C, the stronger penalty). The inner folds use the split's normaliser.
   std::vector<double> lr_c_grid;
 };
+// TrainedSplit::lr_c_search as reports and model files write it: [{c, inner_auc}].
+nlohmann::json LrCSearchJson(const std::vector<std::pair<double, double>>& search);
 // --lr-c auto: C from 1e-6 to 10, a decade apart.
 const std::vector<double>& DefaultLrCGrid();
 constexpr int kLrCInnerFolds = 3;

@@ -134,10 +134,9 @@ Status ExportFitted(const FitResult& fit, const FitOptions& options,
         {"interactions", corpus.size()}}},
   });
   if (options.lr_c_auto) {
-    nlohmann::json search = nlohmann::json::array();
-    for (const auto& [c, auc] : fit.lr_c_search) search.push_back({{"c", c}, {"inner_auc", auc}});
-    info.provenance["lr_c_auto"] = {
-        {"chosen", fit.lr_c}, {"inner_folds", kLrCInnerFolds}, {"search", search}};
+    info.provenance["lr_c_auto"] = {{"chosen", fit.lr_c},
+                                    {"inner_folds", kLrCInnerFolds},
+                                    {"search", LrCSearchJson(fit.lr_c_search)}};
   }
   return models::ExportTorchScript(fit.model, norm, info, path);
 }
