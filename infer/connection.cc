@@ -32,6 +32,7 @@ int64_t SteadyNowUs() {
 ConnectionOptions WithClock(ConnectionOptions options) {
   if (!options.now_us) options.now_us = SteadyNowUs;
   if (!options.session.now_us) options.session.now_us = options.now_us;
+  options.session.observers = options.observers != nullptr;
   return options;
 }
 
@@ -316,6 +317,7 @@ void Connection::ProcessInput() {
     }
     session_.OnFrame(frame.payload, frame.size, last_read_us_, &replies_);
     Enqueue(&replies_);
+    if (session_.observer() && !subscription_ && !session_.closed()) StartObserving();
   }
   in_.Compact();
   ReportCounters();
@@ -365,6 +367,7 @@ void Connection::OnWrite(const boost::system::error_code& ec, size_t n) {
   if (state_ == State::kPaused && queued() <= options_.session.max_queued_messages / 2) {
     SetState(State::kReading);
     ProcessInput();  // frames already buffered first; writes what they produce
+    if (subscription_) PullEvents();
     DoRead();
   }
   DoWrite();
@@ -390,8 +393,9 @@ void Connection::ArmTimer(boost::asio::steady_timer* timer, int64_t deadline_us,
 }
 
 void Connection::OnIdleTimer(const boost::system::error_code& ec) {
-  // While kPaused the stall timer is in charge; entering kReading again re-arms this one.
-  if (ec || state_ != State::kReading) return;
+  // While kPaused the stall timer is in charge; entering kReading again re-arms this one. An
+  // observer may be silent for as long as it likes.
+  if (ec || state_ != State::kReading || session_.observer()) return;
   const int64_t deadline =
       idle_since_us_ + static_cast<int64_t>(options_.session.idle_timeout_ms) * 1000;
   if (options_.now_us() < deadline) {  // data came meanwhile
@@ -444,12 +448,27 @@ void Connection::CloseNow(const std::string& reason) {
   if (state_ == State::kClosed) return;
   SetState(State::kClosed);
   ReportCounters();
+  if (published_) {  // ended here when the session had no Goodbye (the client just closed)
+    v1::Goodbye goodbye;
+    goodbye.set_reason(close_reason_.empty() ? reason : close_reason_);
+    goodbye.set_decisions_sent(session_.decisions_sent());
+    goodbye.set_samples_received(session_.samples_received());
+    goodbye.set_samples_rejected(session_.samples_rejected());
+    goodbye.set_samples_late(session_.samples_late());
+    options_.observers->Ended(published_.get(), goodbye);
+    published_.reset();
+  }
+  if (subscription_) {
+    subscription_->Cancel();
+    subscription_.reset();
+  }
   if (options_.counters) options_.counters->unsent += queued();
   LogEvent(LogLevel::kInfo, "connection_close",
            {{"conn", std::to_string(id_)},
             {"peer", peer_},
             {"reason", reason},
-            {"robot", session_.robot_id()},
+            {"role", session_.observer() ? "observer" : "robot"},
+            {"robot", session_.observer() ? session_.observed_robot() : session_.robot_id()},
             {"session", session_.session_id()},
             {"frames", std::to_string(session_.frames())},
             {"samples", std::to_string(session_.samples_received())},
@@ -478,10 +497,55 @@ void Connection::ReportCounters() {
   }
 }
 
+void Connection::StartObserving() {
+  std::weak_ptr<Connection> weak = weak_from_this();
+  auto executor = socket_.get_executor();
+  auto wake = [weak, executor, pending = wake_pending_] {
+    if (pending->exchange(true)) return;  // a PullEvents is already on its way
+    boost::asio::post(executor, [weak, pending] {
+      pending->store(false);
+      if (auto self = weak.lock()) self->PullEvents();
+    });
+  };
+  StatusOr<std::shared_ptr<ObserverHub::Subscription>> s =
+      options_.observers->Subscribe(session_.observed_robot(), std::move(wake));
+  if (!s.ok()) {
+    replies_.clear();
+    session_.Fail(s.status().code() == StatusCode::kResourceExhausted
+                      ? v1::Error::RESOURCE_EXHAUSTED
+                      : v1::Error::SHUTTING_DOWN,
+                  s.status().message(), &replies_);
+    Enqueue(&replies_);
+    return;  // ProcessInput sees the session closed and drains
+  }
+  subscription_ = std::move(s).value();
+}
+
+void Connection::PullEvents() {
+  if (!subscription_ || state_ == State::kClosed || state_ == State::kDraining) return;
+  const size_t max = options_.session.max_queued_messages;
+  events_.clear();
+  const bool open = subscription_->Take(&events_, queued() < max ? max - queued() : 0);
+  replies_.clear();
+  for (v1::SessionEvent& e : events_) replies_.emplace_back().mutable_event()->Swap(&e);
+  Enqueue(&replies_);
+  if (!open) {
+    session_.Fail(
+        subscription_->fell_behind() ? v1::Error::RESOURCE_EXHAUSTED : v1::Error::SHUTTING_DOWN,
+        subscription_->reason(), &replies_);
+    Enqueue(&replies_);
+    Drain();
+    return;
+  }
+  DoWrite();
+  if (state_ == State::kReading && queued() >= max) SetState(State::kPaused);
+}
+
 void Connection::ObserveReplies(const std::vector<v1::ServerMessage>& messages) {
   ConnectionCounters* c = options_.counters.get();
   for (const v1::ServerMessage& m : messages) {
     if (m.has_decision()) {
+      if (published_) options_.observers->Decided(published_.get(), m.decision());
       if (!c) continue;
       const uint32_t us = m.decision().server_us();
       const auto& bounds = ConnectionCounters::kServerUsBuckets;
@@ -490,6 +554,17 @@ void Connection::ObserveReplies(const std::vector<v1::ServerMessage>& messages) 
       c->server_us_buckets[bucket].fetch_add(1, std::memory_order_relaxed);
       c->server_us_sum.fetch_add(us, std::memory_order_relaxed);
     } else if (m.has_welcome()) {
+      if (session_.observer()) {
+        LogEvent(LogLevel::kInfo, "observe",
+                 {{"conn", std::to_string(id_)},
+                  {"observer", session_.observer_id()},
+                  {"robot", session_.observed_robot().empty() ? "*" : session_.observed_robot()}});
+        continue;
+      }
+      if (options_.observers) {
+        published_ = options_.observers->Started(id_, session_.robot_id(), session_.session_id(),
+                                                 m.welcome());
+      }
       LogEvent(LogLevel::kInfo, "hello",
                {{"conn", std::to_string(id_)},
                 {"robot", session_.robot_id()},
@@ -508,6 +583,10 @@ void Connection::ObserveReplies(const std::vector<v1::ServerMessage>& messages) 
                 {"message", m.error().message()}});
     } else if (m.has_goodbye()) {
       close_reason_ = m.goodbye().reason();
+      if (published_) {
+        options_.observers->Ended(published_.get(), m.goodbye());
+        published_.reset();
+      }
     }
   }
 }

@@ -30,6 +30,12 @@
 // drained. Over TLS (options.tls) the handshake must end within tls_handshake_timeout_ms; a failed
 // one is logged (event=tls_handshake_failed) and closed; nothing else differs (infer/transport.h).
 // Every timeout is decided on options.now_us (tests inject a fake clock, see timer_poll_ms).
+//
+// Observers (Session::observer(), after Observe): the connection holds an ObserverHub
+// subscription and moves its events into the outgoing queue while the queue has room; with the
+// queue full it is kPaused like a robot (and dropped as a slow reader after the same timeout),
+// while the events wait in the subscription, which drops it at once when that fills. An observer
+// has no idle timeout: it may stay silent.
 
 #include <array>
 #include <atomic>
@@ -41,6 +47,7 @@
 #include <vector>
 
 #include "infer/frame_codec.h"
+#include "infer/observer_hub.h"
 #include "infer/session.h"
 #include "infer/transport.h"
 
@@ -87,6 +94,9 @@ struct ConnectionOptions {
   int timer_poll_ms = 0;
   // Null: not counted.
   std::shared_ptr<ConnectionCounters> counters;
+  // Null: no observers; nothing is published. Else a robot's session publishes its events there
+  // and an Observe is taken (infer/observer_hub.h).
+  std::shared_ptr<ObserverHub> observers;
   // Called on the strand at every state change, with the queue length then (tests).
   std::function<void(ConnectionState to, size_t queued)> on_state;
 };
@@ -133,6 +143,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
   // Logs the errors and the hello, counts errors by code and decisions by server_us.
   void ObserveReplies(const std::vector<v1::ServerMessage>& messages);
   void ReportCounters();  // adds the session's counts since the last report to *counters
+  void StartObserving();  // after Observe: subscribes, or fails the session
+  void PullEvents();      // subscription -> outgoing queue, while it has room
 
   Transport socket_;  // TCP, or TLS over it
   // A timer per purpose: each is armed in one state and its handler acts only in that state.
@@ -160,6 +172,12 @@ class Connection : public std::enable_shared_from_this<Connection> {
   std::vector<v1::ServerMessage> replies_;  // scratch
   std::string close_reason_;
   uint64_t reported_[6] = {};  // the session counts already added to *counters
+  // A robot's session as published to observers (null before the Welcome, or without a hub).
+  std::shared_ptr<ObserverHub::PublishedSession> published_;
+  // An observer's subscription; wake_pending_ coalesces its wake-ups into one posted PullEvents.
+  std::shared_ptr<ObserverHub::Subscription> subscription_;
+  std::shared_ptr<std::atomic<bool>> wake_pending_ = std::make_shared<std::atomic<bool>>(false);
+  std::vector<v1::SessionEvent> events_;  // scratch
 };
 
 }  // namespace sed

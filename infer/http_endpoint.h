@@ -4,7 +4,12 @@
 // owner's io_context. One request per connection (`Connection: close`): after Stop(), a connection
 // in flight ends within kHttpRequestTimeoutMs. A request must arrive whole in that time, its head
 // under kHttpMaxHeaderBytes, else the connection is closed. Other methods get 405, other paths 404,
-// a route that needs the token and a request without `Authorization: Bearer <token>` 401.
+// a route that needs the token and a request without it 401. The token comes as
+// `Authorization: Bearer <token>` or, for a browser's EventSource that cannot set headers, as the
+// query parameter `token=` (percent-encoded).
+// A streaming route (Server-Sent Events, HttpRoute::events) answers `text/event-stream` and then
+// sends what its source gives until the source ends or the client goes; a comment line every
+// kHttpKeepAliveMs finds a client that went silently. Its source ends it when the owner stops.
 // Ownership: the endpoint is shared by its pending operations; the owner keeps one reference and
 // calls Stop() before its io_context stops. Thread-safety: Stop() and port() from any thread; the
 // handlers run on the io_context's threads, possibly at once, and must be thread-safe.
@@ -29,10 +34,25 @@ struct HttpResponse {
   std::string body;
 };
 
+constexpr int kHttpKeepAliveMs = 15000;
+
+// What a streaming route sends. Take runs on the connection's strand, after each wake-up.
+class HttpEventSource {
+ public:
+  virtual ~HttpEventSource() = default;
+  // Appends what is ready to *out; false: the stream is over once *out is sent.
+  virtual bool Take(std::string* out) = 0;
+};
+// Makes a stream's source; `wake` may be called from any thread when Take has something. An
+// error answers 503 with its message.
+using HttpEventSourceFactory =
+    std::function<StatusOr<std::unique_ptr<HttpEventSource>>(std::function<void()> wake)>;
+
 struct HttpRoute {
   std::string path;  // exact match of the request target without its query string
   bool needs_token = true;
-  std::function<HttpResponse()> handler;
+  std::function<HttpResponse()> handler;  // a plain answer; or:
+  HttpEventSourceFactory events;          // set: a Server-Sent Events stream
 };
 
 class HttpEndpoint : public std::enable_shared_from_this<HttpEndpoint> {
@@ -53,8 +73,9 @@ class HttpEndpoint : public std::enable_shared_from_this<HttpEndpoint> {
   class Connection;
   HttpEndpoint(boost::asio::io_context& io, std::vector<HttpRoute> routes, Authorizer authorized);
   void DoAccept();
-  HttpResponse Answer(const std::string& method, const std::string& target,
-                      const std::string& authorization) const;
+  // The route for a request, or null with *refusal set (401, 404, 405).
+  const HttpRoute* Route(const std::string& method, const std::string& target,
+                         const std::string& authorization, HttpResponse* refusal) const;
 
   boost::asio::io_context& io_;
   boost::asio::ip::tcp::acceptor acceptor_;

@@ -96,6 +96,10 @@ std::string PrometheusText(const MetricsInput& in) {
           s.tls_handshake_failures);
   Counter(&out, "accept_failures_total", "Failed accepts (e.g. out of file descriptors).",
           s.accept_failures);
+  Family(&out, "observers", "gauge", "Observers open (Observe over TCP, live pages' streams).");
+  Line(&out, "observers", "", static_cast<double>(s.observers));
+  Counter(&out, "observers_dropped_total", "Observers dropped for falling behind.",
+          s.observers_dropped);
   Family(&out, "model_reloads_total", "counter", "Model reloads (SIGHUP), by result.");
   Line(&out, "model_reloads_total", "result=\"ok\"", static_cast<double>(in.reloads_ok));
   Line(&out, "model_reloads_total", "result=\"failed\"", static_cast<double>(in.reloads_failed));

@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   bool info = false;
   std::string scorer = "auto";
   std::string http;
+  int max_observers = sed::kDefaultMaxObservers;
   app.add_option("--model", model_path, "Exported model (train_sed fit --out FILE.pt)");
   app.add_option("--listen", listen, "Address and port to listen on (loopback by default)")
       ->capture_default_str();
@@ -56,7 +57,12 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--http", http,
                  "Also serve HTTP on HOST:PORT (e.g. 127.0.0.1:7451): /healthz and /readyz, and "
-                 "/metrics (Prometheus) behind the --auth-token-file token as a Bearer token");
+                 "/metrics (Prometheus) and the live page / with its /events stream behind the "
+                 "--auth-token-file token");
+  app.add_option("--max-observers", max_observers,
+                 "Read-only observers (Observe over TCP, live pages) open at once; 0: none")
+      ->check(CLI::Range(0, 1024))
+      ->capture_default_str();
   app.add_option("--lateness-s", lateness_s,
                  "How long a 500 ms block stays open for a lagging stream (OpenFace behind the "
                  "microphone); decisions come this much later; a later sample is dropped and "
@@ -94,6 +100,7 @@ int main(int argc, char** argv) {
     }
     options.http = true;
   }
+  options.max_observers = max_observers;
   if (!auth_token_file.empty()) {
     if (!sed::ReadTokenFile(auth_token_file, &options.connection.session.auth_token, &error)) {
       std::fprintf(stderr, "sed_daemon: error: --auth-token-file: %s\n", error.c_str());

@@ -1,5 +1,6 @@
 #include "infer/server.h"
 
+#include "infer/live_page.h"
 #include "infer/log.h"
 #include "infer/metrics_text.h"
 #include "infer/token_file.h"
@@ -22,6 +23,10 @@ Server::Server(ServerOptions options, std::shared_ptr<const ServedModel> model)
     options_.loader = [](const std::string& path) { return LoadServedModel(path); };
   }
   options_.connection.counters = counters_;
+  if (options_.max_observers > 0) {
+    observers_ = std::make_shared<ObserverHub>(options_.max_observers);
+    options_.connection.observers = observers_;
+  }
 }
 
 Server::~Server() = default;
@@ -53,19 +58,35 @@ Status Server::Create(ServerOptions options, std::shared_ptr<const ServedModel> 
       return HttpResponse{status, "text/plain; charset=utf-8", std::move(body)};
     };
     std::vector<HttpRoute> routes = {
-        {"/healthz", false, [text] { return text(200, "ok\n"); }},
-        {"/readyz", false,
+        {"/healthz", false, [text] { return text(200, "ok\n"); }, {}},
+        {"/readyz",
+         false,
          [self, text] {
            std::lock_guard<std::mutex> lock(self->mu_);
            if (self->stopping_) return text(503, "stopping\n");
            return self->model_ ? text(200, "ready\n") : text(503, "no model\n");
-         }},
-        {"/metrics", true,
+         },
+         {}},
+        {"/metrics",
+         true,
          [self] {
            return HttpResponse{200, "text/plain; version=0.0.4; charset=utf-8",
                                self->MetricsText()};
-         }},
+         },
+         {}},
+        // The page is the same for everyone and shows nothing by itself; its stream needs the
+        // token (the page takes it from its URL's #token=, which the browser never sends).
+        {"/",
+         false,
+         [] {
+           return HttpResponse{200, "text/html; charset=utf-8", LivePageHtml()};
+         },
+         {}},
     };
+    if (s->observers_) {
+      HttpRoute events{"/events", true, nullptr, ObserverEventStream(s->observers_)};
+      routes.push_back(std::move(events));
+    }
     auto authorized = [self](const std::string& bearer) {
       std::lock_guard<std::mutex> lock(self->mu_);
       const std::string& token = self->options_.connection.session.auth_token;
@@ -225,6 +246,8 @@ void Server::StopOnIoThread() {
   accept_retry_timer_.cancel();
   signals_.cancel(ignored);
   for (auto& c : open) c->Stop();
+  // The live pages' streams end; observer connections are stopped above like any other.
+  if (observers_) observers_->Close();
   if (open.empty()) return;
   grace_timer_.expires_after(std::chrono::milliseconds(kShutdownGraceMs));
   grace_timer_.async_wait([this](const boost::system::error_code& ec) {
@@ -371,6 +394,10 @@ ServerStats Server::Stats() const {
   for (size_t k = 0; k < s.server_us_buckets.size(); ++k)
     s.server_us_buckets[k] = c.server_us_buckets[k];
   s.server_us_sum = c.server_us_sum;
+  if (observers_) {
+    s.observers = observers_->observers();
+    s.observers_dropped = observers_->dropped();
+  }
   return s;
 }
 

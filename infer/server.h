@@ -28,6 +28,7 @@
 
 #include "infer/connection.h"
 #include "infer/http_endpoint.h"
+#include "infer/observer_hub.h"
 #include "infer/scorer.h"
 #include "infer/status.h"
 #include "infer/tls_context.h"
@@ -55,6 +56,9 @@ struct ServerOptions {
   bool http = false;
   std::string http_host = "127.0.0.1";
   uint16_t http_port = 7451;
+  // Observers (TCP Observe, and the live page's /events) open at once; 0 takes none and
+  // publishes nothing (infer/observer_hub.h).
+  int max_observers = kDefaultMaxObservers;
   // Its counters are replaced by the server's own (Stats()).
   ConnectionOptions connection;
 };
@@ -76,6 +80,7 @@ struct ServerStats {
   std::array<uint64_t, ConnectionCounters::kErrorCodes> errors_by_code{};
   std::array<uint64_t, ConnectionCounters::kServerUsBuckets.size() + 1> server_us_buckets{};
   uint64_t server_us_sum = 0;
+  uint64_t observers = 0, observers_dropped = 0;  // open now; dropped for falling behind
 };
 
 class Server {
@@ -140,6 +145,7 @@ class Server {
   std::atomic<uint64_t> reloads_ok_{0}, reloads_failed_{0};
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
   std::shared_ptr<HttpEndpoint> http_;
+  std::shared_ptr<ObserverHub> observers_;  // null with max_observers 0
   std::atomic<bool> grace_expired_{false};
 };
 

@@ -128,17 +128,75 @@ void Session::OnMessage(const v1::ClientMessage& message, int64_t received_us,
     case v1::ClientMessage::kEnd:
       OnEnd(received_us, out);
       return;
+    case v1::ClientMessage::kObserve:
+      OnObserve(message.observe(), out);
+      return;
     case v1::ClientMessage::KIND_NOT_SET:
       break;
   }
   Error(v1::Error::BAD_MESSAGE,
         "frame " + std::to_string(frames_) +
-            ": a ClientMessage with none of hello, samples, end set (ignored)",
+            ": a ClientMessage with none of hello, samples, end, observe set (ignored)",
         out);
+}
+
+void Session::FillLimits(v1::Welcome* w) const {
+  w->set_protocol_version(1);
+  w->set_block_seconds(kBlockSeconds);
+  v1::Limits* l = w->mutable_limits();
+  l->set_max_frame_bytes(options_.max_frame_bytes);
+  l->set_idle_timeout_ms(options_.idle_timeout_ms);
+  l->set_max_queued_messages(options_.max_queued_messages);
+  l->set_max_samples_per_second(options_.max_samples_per_second);
+  l->set_max_lateness_s(options_.max_lateness_seconds);
+  w->set_daemon_version(Version());
+}
+
+void Session::OnObserve(const v1::Observe& observe, std::vector<v1::ServerMessage>* out) {
+  const std::string where = "frame " + std::to_string(frames_) + ": ";
+  if (model_ || observer_) {
+    Close(v1::Error::BAD_MESSAGE,
+          where + "observe after " + (observer_ ? "observe" : "hello") +
+              " (a connection is either a robot's session or an observer, once)",
+          "bad observe", out);
+    return;
+  }
+  if (observe.protocol_version() != 1) {
+    Close(v1::Error::VERSION_MISMATCH,
+          where + "observe.protocol_version is " + std::to_string(observe.protocol_version()) +
+              ", this daemon speaks version 1",
+          "version mismatch", out);
+    return;
+  }
+  if (!options_.auth_token.empty() && !SameToken(observe.auth_token(), options_.auth_token)) {
+    Close(v1::Error::UNAUTHENTICATED, where + "observe.auth_token is missing or wrong",
+          "unauthenticated", out);
+    return;
+  }
+  if (!options_.observers) {
+    Close(v1::Error::BAD_MESSAGE, where + "this daemon takes no observers", "no observers", out);
+    return;
+  }
+  observer_ = true;
+  observed_robot_ = observe.robot_id();
+  observer_id_ = observe.observer_id();
+  const std::shared_ptr<const ServedModel> model = models_();
+  v1::Welcome* w = out->emplace_back().mutable_welcome();
+  FillLimits(w);
+  w->set_model_id(model->info.Id());
+  w->set_tau(model->info.spec.tau);
+  w->set_eta(model->info.spec.eta);
+  w->set_threshold(model->info.threshold);
+  w->set_dialog_features(DialogFeaturesName(model->info.dialog));
 }
 
 void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* out) {
   const std::string where = "frame " + std::to_string(frames_) + ": ";
+  if (observer_) {
+    Close(v1::Error::BAD_MESSAGE, where + "hello from an observer (a connection is either)",
+          "bad hello", out);
+    return;
+  }
   if (model_) {
     Error(v1::Error::BAD_MESSAGE,
           where + "a second hello (the session is already open with model " + model_->info.Id() +
@@ -192,26 +250,25 @@ void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* ou
   window_.resize(static_cast<size_t>(model_->info.spec.blocks()) * kNumBlockFeatures);
 
   v1::Welcome* w = out->emplace_back().mutable_welcome();
-  w->set_protocol_version(1);
+  FillLimits(w);
   w->set_model_id(model_->info.Id());
   w->set_tau(model_->info.spec.tau);
   w->set_eta(model_->info.spec.eta);
-  w->set_block_seconds(kBlockSeconds);
   w->set_threshold(model_->info.threshold);
   FillSchema(model_->info.input, model_->info.dialog, w);
   w->set_dialog_features(DialogFeaturesName(model_->info.dialog));
   w->set_lateness_s(lateness_);
-  v1::Limits* l = w->mutable_limits();
-  l->set_max_frame_bytes(options_.max_frame_bytes);
-  l->set_idle_timeout_ms(options_.idle_timeout_ms);
-  l->set_max_queued_messages(options_.max_queued_messages);
-  l->set_max_samples_per_second(options_.max_samples_per_second);
-  l->set_max_lateness_s(options_.max_lateness_seconds);
-  w->set_daemon_version(Version());
 }
 
 void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
                         std::vector<v1::ServerMessage>* out) {
+  if (observer_) {
+    samples_rejected_ += static_cast<uint64_t>(samples.samples_size());
+    Close(v1::Error::BAD_MESSAGE,
+          "frame " + std::to_string(frames_) + ": samples from an observer (it only reads)",
+          "observer sent samples", out);
+    return;
+  }
   if (!model_) {
     samples_rejected_ += static_cast<uint64_t>(samples.samples_size());
     Error(v1::Error::BAD_MESSAGE,
@@ -332,7 +389,7 @@ void Session::OnEnd(int64_t received_us, std::vector<v1::ServerMessage>* out) {
     EmitDecisions(received_us, out);
   }
   closed_ = true;
-  Goodbye("end of session", out);
+  Goodbye(observer_ ? "observer left" : "end of session", out);
 }
 
 void Session::EmitDecisions(int64_t received_us, std::vector<v1::ServerMessage>* out) {

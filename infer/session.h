@@ -4,6 +4,8 @@
 // passes the time a frame arrived and a clock for server_us), so every protocol path is tested
 // without a network (tests/infer/session_test.cc).
 //
+//   Observe -> Welcome, and the connection becomes an observer (infer/observer_hub.h): it takes
+//   only EndSession after that.
 //   Hello -> Welcome (the current model is fixed for the session's lifetime, so a reload never
 //   changes the window or threshold a client was told about); Samples (raw tool values) ->
 //   ValidateSample -> the model's InputMapping, per stream (StreamTransform: the transforms
@@ -52,6 +54,8 @@ struct SessionOptions {
   // session at max_errors); this is how the operator sees them.
   std::function<void(uint64_t samples_late, const std::string& last)> on_late;
   int late_log_interval_ms = kLateLogIntervalMs;
+  // Whether Observe is taken (the connection then serves an ObserverHub subscription).
+  bool observers = false;
 };
 
 // Returns the model new sessions get (the daemon's current one); never null.
@@ -74,7 +78,10 @@ class Session {
   void Shutdown(std::vector<v1::ServerMessage>* out);
 
   bool closed() const { return closed_; }  // no more input is taken; close after writing *out
-  bool welcomed() const { return model_ != nullptr; }
+  bool welcomed() const { return model_ != nullptr; }  // a robot's session is open
+  bool observer() const { return observer_; }          // Observe was accepted
+  const std::string& observed_robot() const { return observed_robot_; }  // empty: all
+  const std::string& observer_id() const { return observer_id_; }
   const std::string& robot_id() const { return robot_id_; }
   const std::string& session_id() const { return session_id_; }
   std::string model_id() const;
@@ -88,6 +95,8 @@ class Session {
 
  private:
   void OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* out);
+  void OnObserve(const v1::Observe& observe, std::vector<v1::ServerMessage>* out);
+  void FillLimits(v1::Welcome* w) const;  // version, block length, limits, daemon version
   void OnSamples(const v1::Samples& samples, int64_t received_us,
                  std::vector<v1::ServerMessage>* out);
   void OnEnd(int64_t received_us, std::vector<v1::ServerMessage>* out);
@@ -113,6 +122,8 @@ class Session {
   std::vector<Block> closed_blocks_;           // scratch, reused
   std::vector<float> window_;                  // scratch, reused
   bool closed_ = false;
+  bool observer_ = false;
+  std::string observed_robot_, observer_id_;
   std::string robot_id_, session_id_;
   uint64_t frames_ = 0, samples_received_ = 0, samples_rejected_ = 0, decisions_sent_ = 0,
            errors_sent_ = 0;

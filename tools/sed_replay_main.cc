@@ -75,7 +75,7 @@ sed::StatusOr<sed::InputMapping> RawColumnsOf(const sed::v1::Welcome& w) {
 int main(int argc, char** argv) {
   CLI::App app{"sed_replay: streams an interaction of a corpus to sed_daemon like a robot"};
   std::string corpus, interaction, speed = "1", connect = "127.0.0.1:7450", out;
-  std::string auth_token_file;
+  std::string auth_token_file, robot_id = "sed_replay";
   sed::ClientOptions tls;  // the TLS fields only
   double batch_ms = 100;
   bool quiet = false;
@@ -87,6 +87,8 @@ int main(int argc, char** argv) {
                  "1 = real time, N = N times real time, max = as fast as possible")
       ->capture_default_str();
   app.add_option("--connect", connect, "Daemon address host:port")->capture_default_str();
+  app.add_option("--robot-id", robot_id, "Hello.robot_id (observers and the live page show it)")
+      ->capture_default_str();
   app.add_option("--out", out, "CSV of the decisions: t,t_label,p_sed,label,latency_us");
   app.add_option("--batch-ms", batch_ms, "Robot time per message")
       ->check(CLI::Range(1.0, 10000.0))
@@ -143,7 +145,7 @@ int main(int argc, char** argv) {
   if (sed::Status s = client.Connect(host, port, /*timeout_ms=*/5000); !s.ok()) Die(s.message());
   sed::v1::Hello hello;
   hello.set_protocol_version(1);
-  hello.set_robot_id("sed_replay");
+  hello.set_robot_id(robot_id);
   hello.set_session_id(interaction);
   if (lateness_s >= 0) hello.set_lateness_s(lateness_s);
   if (sed::Status s = client.Hello(hello, /*timeout_ms=*/10000); !s.ok()) Die(s.message());

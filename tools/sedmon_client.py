@@ -13,6 +13,12 @@ then the message; decode_frame is a pure function over bytes, like the C++ decod
         if message.HasField("decision"): ...
     client.end()            # the remaining decisions, then Goodbye
 
+An observer (read-only; docs/daemon.md, "Observers") sees every session's start, decisions and end:
+
+    observer = Client.observe("127.0.0.1", 7450, auth_token=token)     # robot_id="pepper-3": one robot
+    for event in observer.events(timeout=1.0):                          # sed_pb2.SessionEvent
+        if event.kind == sed_pb2.SessionEvent.DECISION: print(event.robot_id, event.decision.p_sed)
+
 Over TLS (the daemon's --tls-cert): connect(..., tls_ca="ca.pem") verifies the daemon's certificate
 against that CA and the host name (or server_hostname=); ssl_context= takes a prepared
 ssl.SSLContext instead (e.g. with load_cert_chain for the daemon's --tls-client-ca). TLS 1.2 or newer.
@@ -112,6 +118,29 @@ class Client:
     @classmethod
     def connect(cls, host, port, robot_id="", session_id="", model_name="", auth_token="", timeout=10.0,
                 tls_ca=None, ssl_context=None, server_hostname=None, lateness_s=None):
+        hello = sed_pb2.ClientMessage()
+        hello.hello.protocol_version = 1
+        hello.hello.robot_id = robot_id
+        hello.hello.session_id = session_id
+        hello.hello.model_name = model_name
+        hello.hello.auth_token = auth_token
+        if lateness_s is not None:
+            hello.hello.lateness_s = lateness_s
+        return cls._open(host, port, hello, timeout, tls_ca, ssl_context, server_hostname)
+
+    @classmethod
+    def observe(cls, host, port, robot_id="", auth_token="", observer_id="", timeout=10.0,
+                tls_ca=None, ssl_context=None, server_hostname=None):
+        """A read-only observer of every session (or of robot_id's); read its events()."""
+        observe = sed_pb2.ClientMessage()
+        observe.observe.protocol_version = 1
+        observe.observe.auth_token = auth_token
+        observe.observe.robot_id = robot_id
+        observe.observe.observer_id = observer_id
+        return cls._open(host, port, observe, timeout, tls_ca, ssl_context, server_hostname)
+
+    @classmethod
+    def _open(cls, host, port, first, timeout, tls_ca, ssl_context, server_hostname):
         sock = socket.create_connection((host, port), timeout=timeout)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         if ssl_context is None and tls_ca is not None:
@@ -123,27 +152,31 @@ class Client:
                 sock.close()
                 raise
         client = cls(sock)
-        hello = sed_pb2.ClientMessage()
-        hello.hello.protocol_version = 1
-        hello.hello.robot_id = robot_id
-        hello.hello.session_id = session_id
-        hello.hello.model_name = model_name
-        hello.hello.auth_token = auth_token
-        if lateness_s is not None:
-            hello.hello.lateness_s = lateness_s
-        client.send(hello)
-        deadline = time.monotonic() + timeout
-        while True:
-            message = client.read(max(0.0, deadline - time.monotonic()))
-            if message is None:
-                client.close()
-                raise ProtocolError("no welcome from %s:%d within %.1f s" % (host, port, timeout))
-            if message.HasField("welcome"):
-                client.welcome = message.welcome
-                return client
-            if message.HasField("error") and message.error.fatal:
-                client.close()
-                raise ProtocolError("%s: %s" % (sed_pb2.Error.Code.Name(message.error.code), message.error.message))
+        try:
+            client.send(first)
+            deadline = time.monotonic() + timeout
+            while True:
+                message = client.read(max(0.0, deadline - time.monotonic()))
+                if message is None:
+                    raise ProtocolError("no welcome from %s:%d within %.1f s" % (host, port, timeout))
+                if message.HasField("welcome"):
+                    client.welcome = message.welcome
+                    return client
+                if message.HasField("error") and message.error.fatal:
+                    raise ProtocolError("%s: %s" % (sed_pb2.Error.Code.Name(message.error.code),
+                                                    message.error.message))
+        except BaseException:
+            client.close()
+            raise
+
+    def events(self, timeout=0.0):
+        """An observer's SessionEvents until none arrives within timeout, or the daemon ends it
+        (a fatal error raises ProtocolError: e.g. RESOURCE_EXHAUSTED when it fell behind)."""
+        for m in self.messages(timeout=timeout):
+            if m.HasField("event"):
+                yield m.event
+            elif m.HasField("error") and m.error.fatal:
+                raise ProtocolError("%s: %s" % (sed_pb2.Error.Code.Name(m.error.code), m.error.message))
 
     def send(self, message):
         self._sock.sendall(encode_frame(message))

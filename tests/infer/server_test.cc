@@ -607,6 +607,96 @@ TEST_F(ServerTest, SlowReaderIsPausedThenClosed) {
   EXPECT_EQ(decisions, 2);
 }
 
+// An observer (Observe instead of Hello) gets the robot's session as events: its start, each
+// decision exactly as the robot got it, and its end with the Goodbye's counts.
+TEST_F(ServerTest, ObserverSeesEveryDecisionOfARobot) {
+  Start();
+  Client observer, robot;
+  ASSERT_OK(observer.Connect("127.0.0.1", server_->port(), 2000));
+  v1::ClientMessage observe;
+  observe.mutable_observe()->set_protocol_version(1);
+  ASSERT_OK(observer.Send(observe));
+  v1::ServerMessage m;
+  ASSERT_TRUE(ReadUntil(
+      &observer, [](const v1::ServerMessage& x) { return x.has_welcome(); }, &m));
+  EXPECT_EQ(m.welcome().model_id(), "fake-tau1-eta0.5");
+  ASSERT_TRUE(WaitForStats([](const ServerStats& s) { return s.observers == 1; }));
+  Connect(&robot);
+  Stream(&robot, 0, 5);
+  ASSERT_OK(robot.SendEnd());
+  std::vector<double> sent;
+  for (;;) {
+    if (!IsMessage(robot.Read(&m, 3000))) break;
+    if (m.has_decision()) sent.push_back(m.decision().t());
+  }
+  ASSERT_EQ(sent.size(), 8u);
+  std::vector<double> seen;
+  v1::SessionEvent ended;
+  ASSERT_TRUE(ReadUntil(
+      &observer,
+      [&](const v1::ServerMessage& x) {
+        if (!x.has_event()) return false;
+        if (seen.empty() && x.event().kind() != v1::SessionEvent::DECISION) {
+          EXPECT_EQ(x.event().kind(), v1::SessionEvent::STARTED);
+          EXPECT_EQ(x.event().welcome().schema_size(), 0);
+        }
+        if (x.event().kind() == v1::SessionEvent::DECISION)
+          seen.push_back(x.event().decision().t());
+        if (x.event().kind() != v1::SessionEvent::ENDED) return false;
+        ended = x.event();
+        return true;
+      },
+      &m));
+  EXPECT_EQ(seen, sent);
+  EXPECT_EQ(ended.robot_id(), HelloMessage().hello().robot_id());
+  EXPECT_EQ(ended.goodbye().decisions_sent(), 8u);
+  EXPECT_EQ(ended.goodbye().reason(), "end of session");
+}
+
+// An observer that stops reading is dropped (as a slow reader, or when its queue fills), and the
+// robots it watched get every decision, as without it.
+TEST_F(ServerTest, StalledObserverIsDroppedAndTheRobotIsNot) {
+  ServerOptions o;
+  o.connection.session.max_queued_messages = 4;
+  o.connection.slow_reader_timeout_ms = 300;
+  o.connection.socket_send_buffer_bytes = 4096;
+  Start(o);
+  Client observer;
+  ASSERT_OK(observer.Connect("127.0.0.1", server_->port(), 2000));
+  v1::ClientMessage observe;
+  observe.mutable_observe()->set_protocol_version(1);
+  ASSERT_OK(observer.Send(observe));
+  v1::ServerMessage m;
+  ASSERT_TRUE(ReadUntil(
+      &observer, [](const v1::ServerMessage& x) { return x.has_welcome(); }, &m));
+  // ~1200 decisions per message; the robot reads its own, the observer reads nothing.
+  auto run_robot = [&] {
+    Client robot;
+    Connect(&robot);
+    int decisions = 0;
+    for (int i = 0; i < 40; ++i) {
+      v1::Samples s;
+      AddSample(&s, v1::STREAM_ROBOT, 599.0 * i);
+      EXPECT_OK(robot.SendSamples(s));
+      while (IsMessage(robot.Read(&m, 0))) decisions += m.has_decision() ? 1 : 0;
+    }
+    EXPECT_OK(robot.SendEnd());
+    for (;;) {
+      if (!IsMessage(robot.Read(&m, 3000))) break;
+      decisions += m.has_decision() ? 1 : 0;
+    }
+    return decisions;
+  };
+  const int watched = run_robot();
+  ASSERT_TRUE(WaitForStats([](const ServerStats& s) { return s.observers == 0; }));
+  const int alone = run_robot();  // the same stream with no observer at all
+  EXPECT_GT(alone, 39 * 1000);
+  EXPECT_EQ(watched, alone);
+  const ServerStats s = server_->Stats();
+  EXPECT_EQ(s.decisions, static_cast<uint64_t>(watched + alone));
+  EXPECT_EQ(s.observers_dropped + s.slow_readers, 1u);
+}
+
 TEST_F(ServerTest, StopSendsShuttingDownAndGoodbye) {
   Start();
   Client c;
