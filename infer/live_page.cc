@@ -101,6 +101,10 @@ function draw(s) {
   const pts = s.points;
   if (!pts.length) return;
   const t1 = pts[pts.length - 1].t, t0 = t1 - WINDOW_S;
+  g.fillStyle = "#999";
+  g.font = "10px sans-serif";
+  g.fillText("-60 s", 3, 11);
+  g.fillText("t = " + t1.toFixed(1) + " s", W - 70, 11);
   const x = t => (t - t0) / WINDOW_S * (W - 2) + 1, y = p => (1 - p) * (H - 12) + 2;
   g.fillStyle = "#e74c3c";
   for (const d of pts) if (d.label && d.t >= t0) g.fillRect(x(d.t) - 2, H - 8, 4, 7);
