@@ -519,6 +519,10 @@ void Connection::StartObserving() {
     return;  // ProcessInput sees the session closed and drains
   }
   subscription_ = std::move(s).value();
+  // An observer's backlog waits in the subscription, which is bounded; the kernel's send buffer
+  // would otherwise hold megabytes of it for a client that stopped reading.
+  boost::system::error_code ignored;
+  socket_.set_option(boost::asio::socket_base::send_buffer_size(kObserverSendBufferBytes), ignored);
 }
 
 void Connection::PullEvents() {

@@ -35,6 +35,8 @@ constexpr size_t kObserverCatchUpDecisions = 120;
 // Events a subscription may hold before its subscriber takes them; past that it is dropped.
 constexpr size_t kObserverQueueEvents = 4096;
 constexpr int kDefaultMaxObservers = 16;
+// SO_SNDBUF of an observer's connection (infer/connection.cc).
+constexpr int kObserverSendBufferBytes = 64 * 1024;
 
 class ObserverHub : public std::enable_shared_from_this<ObserverHub> {
  public:

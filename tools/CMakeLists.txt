@@ -8,6 +8,7 @@
 add_library(sed_daemon_process STATIC ${CMAKE_CURRENT_SOURCE_DIR}/daemon_process.cc)
 target_link_libraries(sed_daemon_process PUBLIC sed_base)
 add_library(sed_tools STATIC ${CMAKE_CURRENT_SOURCE_DIR}/bench_fleet.cc
+                             ${CMAKE_CURRENT_SOURCE_DIR}/bench_observers.cc
                              ${CMAKE_CURRENT_SOURCE_DIR}/bench_train.cc)
 target_link_libraries(sed_tools PUBLIC sed_base sed_daemon_process
   PRIVATE sed_wire sed_models Boost::headers Threads::Threads)

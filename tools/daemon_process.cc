@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cctype>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -108,6 +109,15 @@ StatusOr<std::unique_ptr<DaemonProcess>> DaemonProcess::Start(
     const size_t at = text.find(listening);
     if (at != std::string::npos) {
       d->port_ = static_cast<uint16_t>(std::stoi(text.substr(at + listening.size())));
+      const size_t line_end = text.find('\n', at);
+      const std::string line =
+          text.substr(at, line_end == std::string::npos ? line_end : line_end - at);
+      const size_t http = line.find(" http=");
+      if (http != std::string::npos) {
+        const size_t colon = line.find(':', http);
+        if (colon != std::string::npos && std::isdigit(static_cast<unsigned char>(line[colon + 1])))
+          d->http_port_ = static_cast<uint16_t>(std::stoi(line.substr(colon + 1)));
+      }
       return d;
     }
     int status;

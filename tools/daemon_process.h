@@ -55,6 +55,7 @@ class DaemonProcess {
 
   pid_t pid() const { return pid_; }
   uint16_t port() const { return port_; }
+  uint16_t http_port() const { return http_port_; }  // 0 unless started with --http
   const std::string& log_path() const { return log_; }
   std::string Log() const { return ReadTextFile(log_); }
   bool Alive() const;
@@ -69,7 +70,7 @@ class DaemonProcess {
  private:
   DaemonProcess() = default;
   pid_t pid_ = -1;
-  uint16_t port_ = 0;
+  uint16_t port_ = 0, http_port_ = 0;
   std::string log_;
 };
 

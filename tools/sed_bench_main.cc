@@ -14,7 +14,11 @@
 //   (soak) issue 7, opt-in: N robots at real rate for many minutes (tools/soak.sh); decisions
 //       counted by the robots and by the daemon's connection_close logs must agree, and the
 //       daemon's RSS and open fds must stay flat after a warm-up.
-//   sed_bench [--model FILE.pt | --kind lstm --tau 5] [--parts a,b,c,d,soak] [--repeats 15]
+//   (o) opt-in: what observers and the HTTP side cost the robots (tools/bench_observers.h): one
+//       fleet of --obs-robots against a plain daemon, one with --http, --observers reading
+//       observers and /healthz polled (its latency), one with a stalled observer too (it must be
+//       dropped, with the reason logged), and a plain one again for the noise.
+//   sed_bench [--model FILE.pt | --kind lstm --tau 5] [--parts a,b,c,d,o,soak] [--repeats 15]
 //             [--calls 300] [--robots 1,100,1000] [--seconds 20] [--daemon PATH] [--quick]
 //             [--soak-minutes 10] [--soak-sessions 1000] [--json FILE]
 #include <torch/torch.h>
@@ -41,6 +45,7 @@
 #include "models/model.h"
 #include "models/torchscript_export.h"
 #include "tools/bench_fleet.h"
+#include "tools/bench_observers.h"
 #include "tools/bench_train.h"
 
 namespace {
@@ -380,6 +385,117 @@ int RunSoakPart(const SoakFlags& f, int window_blocks, int bench_threads, sed::D
   return ok ? 0 : 1;
 }
 
+// (o): the same fleet four times, each against a fresh daemon: plain; with --http, `observers`
+// reading observers and /healthz polled every 100 ms; the same plus one stalled observer (never
+// reads); plain again (the run-to-run noise). 0: every fleet got all its decisions and the stalled
+// observer was dropped with a logged reason; 1: not; 2: could not run.
+using StartDaemonFn = std::function<std::unique_ptr<sed::DaemonProcess>(
+    const std::string&, const std::vector<std::string>&)>;
+int RunObserverPart(int robots, int observers, double seconds, int window_blocks, int bench_threads,
+                    const StartDaemonFn& start_daemon, nlohmann::json* out) {
+  struct Config {
+    const char* name;
+    bool http;
+    int observers, stalled;
+  };
+  const Config configs[] = {{"plain", false, 0, 0},
+                            {"http_observers", true, observers, 0},
+                            {"http_observers_stalled", true, observers, 1},
+                            {"plain_again", false, 0, 0}};
+  std::printf(
+      "\nobservers (o): %d robots for %g s per run, a fresh daemon each; %d reading observers, "
+      "/healthz every 100 ms; load average %s\n",
+      robots, seconds, observers, LoadAverage().c_str());
+  std::printf("%-24s %10s %9s %9s %9s %9s %7s %11s %8s %8s %8s %8s\n", "run", "decisions", "p50_us",
+              "p99_us", "p999_us", "srv_p99", "cpu_%", "obs_events", "stalled", "hz_p50ms",
+              "hz_p99ms", "hz_max");
+  bool ok = true;
+  for (const Config& c : configs) {
+    std::vector<std::string> more;
+    if (c.http) more = {"--http", "127.0.0.1:0", "--max-observers", "64"};
+    auto d = start_daemon(std::string("observers_") + c.name, more);
+    if (!d) return 2;
+    std::unique_ptr<sed::bench::ObserverLoad> load;
+    if (c.observers + c.stalled > 0) {
+      sed::bench::ObserverLoadOptions lo;
+      lo.port = d->port();
+      lo.http_port = d->http_port();
+      lo.observers = c.observers;
+      lo.stalled = c.stalled;
+      auto l = sed::bench::ObserverLoad::Start(lo);
+      if (!l.ok()) {
+        std::fprintf(stderr, "sed_bench: error: observers: %s\n", l.status().ToString().c_str());
+        return 2;
+      }
+      load = std::move(*l);
+    }
+    sed::bench::FleetOptions fo;
+    fo.robots = robots;
+    fo.seconds = seconds;
+    fo.window_blocks = window_blocks;
+    fo.threads = bench_threads;
+    fo.port = d->port();
+    fo.daemon_pid = d->pid();
+    auto r = sed::bench::RunFleet(fo);
+    if (!r.ok()) {
+      std::fprintf(stderr, "sed_bench: error: observers fleet: %s (daemon log %s)\n",
+                   r.status().ToString().c_str(), d->log_path().c_str());
+      return 2;
+    }
+    sed::bench::ObserverLoadResult lr;
+    if (load) lr = load->Stop();
+    const std::string log = d->Log();
+    const int stop_rc = d->Stop();
+    // The daemon says why it dropped the stalled observer (fell behind, or slow reader).
+    const bool drop_logged = log.find("the observer fell behind") != std::string::npos ||
+                             (log.find("role=observer") != std::string::npos &&
+                              log.find("reason=\"slow reader\"") != std::string::npos);
+    const bool complete = r->failed_robots == 0 && r->decisions == r->expected_decisions &&
+                          r->goodbye_decisions == r->decisions;
+    const bool stalled_ok = c.stalled == 0 || (lr.stalled_dropped == c.stalled && drop_logged);
+    const bool readers_ok = lr.readers_dropped == 0 && lr.healthz_failed == 0;
+    std::printf("%-24s %10lld %9.0f %9.0f %9.0f %9.0f %7.1f %11lld %8s %8.2f %8.2f %8.2f\n", c.name,
+                static_cast<long long>(r->decisions), r->p50_us, r->p99_us, r->p999_us,
+                r->server_p99_us, r->daemon_cpu_pct, static_cast<long long>(lr.events),
+                c.stalled == 0 ? "-" : (stalled_ok ? "dropped" : "KEPT"), lr.healthz_p50_ms,
+                lr.healthz_p99_ms, lr.healthz_max_ms);
+    if (!complete || !stalled_ok || !readers_ok) {
+      ok = false;
+      std::printf(
+          "  ^ %d robots failed (%s); %lld decisions, %lld expected; %d readers dropped, %lld "
+          "healthz failed; stalled dropped %d, logged %d\n",
+          r->failed_robots, r->first_failure.c_str(), static_cast<long long>(r->decisions),
+          static_cast<long long>(r->expected_decisions), lr.readers_dropped,
+          static_cast<long long>(lr.healthz_failed), lr.stalled_dropped, drop_logged ? 1 : 0);
+    }
+    std::fflush(stdout);
+    (*out)["observers"][c.name] = {{"robots", robots},
+                                   {"seconds", seconds},
+                                   {"http", c.http},
+                                   {"observers", c.observers},
+                                   {"stalled_observers", c.stalled},
+                                   {"decisions", r->decisions},
+                                   {"expected_decisions", r->expected_decisions},
+                                   {"failed_robots", r->failed_robots},
+                                   {"p50_us", r->p50_us},
+                                   {"p99_us", r->p99_us},
+                                   {"p999_us", r->p999_us},
+                                   {"server_p99_us", r->server_p99_us},
+                                   {"cpu_pct", r->daemon_cpu_pct},
+                                   {"observer_events", lr.events},
+                                   {"readers_dropped", lr.readers_dropped},
+                                   {"stalled_dropped", lr.stalled_dropped},
+                                   {"stalled_drop_logged", drop_logged},
+                                   {"healthz", lr.healthz},
+                                   {"healthz_failed", lr.healthz_failed},
+                                   {"healthz_p50_ms", lr.healthz_p50_ms},
+                                   {"healthz_p99_ms", lr.healthz_p99_ms},
+                                   {"healthz_max_ms", lr.healthz_max_ms},
+                                   {"daemon_exit", stop_rc}};
+  }
+  return ok ? 0 : 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -390,6 +506,7 @@ int main(int argc, char** argv) {
   std::string daemon = DefaultDaemonPath();
   double tau = 5.0, seconds = 20, sat_seconds = 5;
   int repeats = 15, calls = 300, daemon_threads = 1, bench_threads = 2, sat_connections = 4;
+  int obs_robots = 1000, observers = 10;
   bool quick = false;
   sed::bench::TrainingBenchOptions train;
   train.python_script = std::string(SED_SOURCE_ROOT) + "/tools/bench_train.py";
@@ -400,7 +517,8 @@ int main(int argc, char** argv) {
   app.add_option("--tau", tau, "Observation window of the random model, seconds")
       ->capture_default_str();
   app.add_option("--parts", parts,
-                 "Which parts, a comma list: a (model), b (fleet), c (saturation), d (training vs "
+                 "Which parts, a comma list: a (model), b (fleet), c (saturation), o (observers "
+                 "and HTTP), d (training vs "
                  "Python; minutes), soak (tools/soak.sh)")
       ->capture_default_str();
   app.add_option("--repeats", repeats, "(a) repeats (the median is reported)")
@@ -446,6 +564,12 @@ int main(int argc, char** argv) {
   app.add_option("--soak-fd-tolerance", soak.fd_tolerance,
                  "(soak) allowed growth of open fds with no session open")
       ->capture_default_str();
+  app.add_option("--obs-robots", obs_robots, "(o) robots of the fleet beside the observers")
+      ->check(CLI::Range(1, 5000))
+      ->capture_default_str();
+  app.add_option("--observers", observers, "(o) reading observers (and one stalled one)")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
   app.add_flag("--quick", quick,
                "(a) 5 repeats of 100 decisions; (b) 10 and 100 robots for 8 s; (c) 2 s; (d) 5000 "
                "windows, 1 epoch");
@@ -459,8 +583,10 @@ int main(int argc, char** argv) {
     if (app.count("--sat-seconds") == 0) sat_seconds = 2;
     if (app.count("--train-windows") == 0) train.windows = 5000;
     if (app.count("--train-epochs") == 0) train.epochs = 1;
+    if (app.count("--obs-robots") == 0) obs_robots = 100;
   }
-  bool part_a = false, part_b = false, part_c = false, part_d = false, part_soak = false;
+  bool part_a = false, part_b = false, part_c = false, part_d = false, part_soak = false,
+       part_o = false;
   {
     std::stringstream ss(parts);
     for (std::string p; std::getline(ss, p, ',');) {
@@ -469,10 +595,11 @@ int main(int argc, char** argv) {
                    : p == "c"    ? &part_c
                    : p == "d"    ? &part_d
                    : p == "soak" ? &part_soak
+                   : p == "o"    ? &part_o
                                  : nullptr;
       if (flag == nullptr) {
         std::fprintf(stderr,
-                     "sed_bench: error: --parts '%s': expected a list of a, b, c, d, soak\n",
+                     "sed_bench: error: --parts '%s': expected a list of a, b, c, d, o, soak\n",
                      parts.c_str());
         return 2;
       }
@@ -514,7 +641,7 @@ int main(int argc, char** argv) {
     if (rc != 0) return rc;
   }
 
-  if (part_b || part_c || part_soak) {
+  if (part_b || part_c || part_soak || part_o) {
     auto serving = sed::LoadModelFile(model_path);
     if (!serving.ok()) {
       std::fprintf(stderr, "sed_bench: error: %s\n", serving.status().ToString().c_str());
@@ -528,10 +655,14 @@ int main(int argc, char** argv) {
         "--max-sessions-per-peer", "8192"};
     // A fresh daemon per measurement: the RSS with 0 sessions must not hold an earlier fleet's
     // freed memory (glibc keeps it), and the fleets must not share a warm-up.
-    auto start_daemon = [&](const std::string& what) -> std::unique_ptr<sed::DaemonProcess> {
+    auto start_daemon =
+        [&](const std::string& what,
+            const std::vector<std::string>& more = {}) -> std::unique_ptr<sed::DaemonProcess> {
       const std::string log =
           log_dir + "/sed_bench_" + std::to_string(::getpid()) + "_" + what + ".log";
-      auto d = sed::DaemonProcess::Start(daemon, model_path, daemon_args, log);
+      std::vector<std::string> args = daemon_args;
+      args.insert(args.end(), more.begin(), more.end());
+      auto d = sed::DaemonProcess::Start(daemon, model_path, args, log);
       if (!d.ok()) {
         std::fprintf(stderr, "sed_bench: error: %s\n", d.status().ToString().c_str());
         return nullptr;
@@ -654,6 +785,12 @@ int main(int argc, char** argv) {
       auto d = start_daemon("soak");
       if (!d) return 1;
       const int rc = RunSoakPart(soak, window_blocks, bench_threads, d.get(), &out);
+      if (rc == 2) return 1;
+      if (rc != 0) failed = true;
+    }
+    if (part_o) {
+      const int rc = RunObserverPart(obs_robots, observers, seconds, window_blocks, bench_threads,
+                                     start_daemon, &out);
       if (rc == 2) return 1;
       if (rc != 0) failed = true;
     }
