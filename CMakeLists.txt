@@ -7,6 +7,7 @@ project(sedmon VERSION 0.1.0 LANGUAGES CXX)
 #   sed_base <- sed_features <- sed_corpus                                (no LibTorch, no OpenCV)
 #   sed_features <- sed_scoring (LibTorch, Eigen) <- sed_models <- sed_train <- train_sed
 #   sed_scoring + sed_wire <- sed_server <- sed_daemon      sed_client + sed_corpus <- sed_replay
+#   sed_base <- sed_cli (CLI11: exit codes, --version, --json) <- every binary's main()
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

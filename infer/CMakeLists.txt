@@ -1,6 +1,8 @@
-# infer/ holds five libraries, one per concern, listed by hand so that a new file has to be placed
+# infer/ holds seven libraries, one per concern, listed by hand so that a new file has to be placed
 # in the graph on purpose (docs/architecture.md):
 #   sed_base      Status, the log, the version, the one atomic file writer: the standard library only
+#   sed_cli       what every binary's main() shares on its command line (exit codes, --version,
+#                 --json): CLI11
 #   sed_wire      framing, limits, the token file: what both ends of a connection share
 #   sed_client    the blocking client (TCP or TLS); installed as sedmon::client for robot projects
 #   sed_features  the feature schema and the ONE feature pipeline (blocks, windows): no LibTorch
@@ -29,6 +31,10 @@ set(SED_BASE_HDRS ${SED_INFER_DIR}/status.h ${SED_INFER_DIR}/log.h ${SED_INFER_D
     ${SED_INFER_DIR}/atomic_file.h)
 sed_installable(sed_base)
 target_compile_definitions(sed_base PRIVATE SED_VERSION_STRING="${SED_VERSION}")
+
+# Not in sed_base: sed_base is installed with the client, and a robot project need not have CLI11.
+add_library(sed_cli STATIC ${SED_INFER_DIR}/cli_main.cc)
+target_link_libraries(sed_cli PUBLIC sed_base CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 add_library(sed_wire STATIC ${SED_INFER_DIR}/frame_codec.cc ${SED_INFER_DIR}/token_file.cc)
 set(SED_WIRE_HDRS ${SED_INFER_DIR}/frame_codec.h ${SED_INFER_DIR}/token_file.h
@@ -68,7 +74,7 @@ target_link_libraries(sed_server PUBLIC sed_scoring sed_wire Boost::headers Thre
 
 add_executable(sed_daemon sed_daemon_main.cc)
 # sed_client for ParseHostPort (--listen has the client's host:port syntax).
-target_link_libraries(sed_daemon PRIVATE sed_server sed_client CLI11::CLI11)
+target_link_libraries(sed_daemon PRIVATE sed_server sed_client sed_cli)
 
 # Installation of the client: headers keep their repo-rooted paths under include/sedmon/
 # (include/sedmon/infer/client.h, include/sedmon/proto/sed.pb.h), and the targets' include

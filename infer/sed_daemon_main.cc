@@ -6,6 +6,7 @@
 #include <memory>
 #include <string>
 
+#include "infer/cli_main.h"
 #include "infer/client.h"
 #include "infer/log.h"
 #include "infer/runtime_info.h"
@@ -16,7 +17,7 @@
 
 int main(int argc, char** argv) {
   CLI::App app{"sed_daemon: streams decisions about signs of engagement decrease to robots"};
-  app.set_version_flag("--version", std::string("sed_daemon ") + sed::Version());
+  sed::cli::AddVersionFlag(app, "sed_daemon");
   std::string model_path;
   std::string listen = "127.0.0.1:7450";
   int threads = 1;
@@ -70,7 +71,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"auto", "fast", "torchscript"}))
       ->capture_default_str();
   app.add_flag("--info", info, "Print the runtime (LibTorch, BLAS, threads) and exit");
-  CLI11_PARSE(app, argc, argv);
+  SED_PARSE_FLAGS(app, argc, argv);
 
   if (info) {
     std::printf("sed_daemon %s\n%s\n", sed::Version(),

@@ -6,8 +6,8 @@ set(SED_FIXTURES_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data/real" CACHE PATH
 set(SED_TEST_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 # What each binary links: the libraries its tests exercise (tests/infer holds the tests of sed_base,
-# sed_wire, sed_client, sed_features, sed_scoring and sed_server, all in infer/).
-set(SED_TESTS_LINK_infer sed_base sed_wire sed_client sed_features sed_scoring sed_server)
+# sed_cli, sed_wire, sed_client, sed_features, sed_scoring and sed_server, all in infer/).
+set(SED_TESTS_LINK_infer sed_base sed_cli sed_wire sed_client sed_features sed_scoring sed_server)
 set(SED_TESTS_LINK_models sed_models)
 set(SED_TESTS_LINK_train sed_corpus sed_train)
 set(SED_TESTS_LINK_tools sed_live)

@@ -13,13 +13,13 @@ target_link_libraries(sed_tools PUBLIC sed_base sed_daemon_process
   PRIVATE sed_wire sed_models Boost::headers Threads::Threads)
 
 add_executable(sed_replay sed_replay_main.cc)
-target_link_libraries(sed_replay PRIVATE sed_client sed_corpus CLI11::CLI11)
+target_link_libraries(sed_replay PRIVATE sed_client sed_corpus sed_cli)
 add_executable(sed_bench sed_bench_main.cc)
-target_link_libraries(sed_bench PRIVATE sed_tools sed_models sed_scoring CLI11::CLI11)
+target_link_libraries(sed_bench PRIVATE sed_tools sed_models sed_scoring sed_cli)
 add_executable(bench_train bench_train_main.cc)
-target_link_libraries(bench_train PRIVATE sed_tools CLI11::CLI11)
+target_link_libraries(bench_train PRIVATE sed_tools sed_cli)
 add_executable(bench_ingest bench_ingest_main.cc)
-target_link_libraries(bench_ingest PRIVATE sed_corpus CLI11::CLI11)
+target_link_libraries(bench_ingest PRIVATE sed_corpus sed_cli)
 
 # sed_bench (b, c) runs the daemon next to it (build/infer/sed_daemon).
 add_dependencies(sed_bench sed_daemon)
@@ -36,4 +36,4 @@ add_library(sed_live STATIC ${CMAKE_CURRENT_SOURCE_DIR}/follow_file.cc
 target_include_directories(sed_live PUBLIC ${SED_SOURCE_ROOT})
 target_link_libraries(sed_live PUBLIC sed_base sed_proto)
 add_executable(sed_stream sed_stream_main.cc)
-target_link_libraries(sed_stream PRIVATE sed_live sed_client CLI11::CLI11)
+target_link_libraries(sed_stream PRIVATE sed_live sed_client sed_cli)

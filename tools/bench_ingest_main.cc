@@ -9,9 +9,9 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "infer/cli_main.h"
 #include "train/corpus.h"
 #include "train/synth.h"
 
@@ -41,8 +41,9 @@ int main(int argc, char** argv) {
   app.add_option("--corpus", corpus, "Corpus folder (generated full-size synthetic if absent)")
       ->capture_default_str();
   app.add_option("--threads", threads, "Loader threads (0 = all cores)")->capture_default_str();
-  app.add_option("--json", json, "Write the figures as JSON");
-  CLI11_PARSE(app, argc, argv);
+  app.add_option("--json", json, "Write the figures as JSON to this file ('-': stdout)");
+  sed::cli::AddVersionFlag(app, "bench_ingest");
+  SED_PARSE_FLAGS(app, argc, argv);
 
   if (!std::filesystem::exists(corpus)) {
     std::fprintf(stderr, "generating the full-size synthetic corpus in %s ...\n", corpus.c_str());
@@ -69,14 +70,16 @@ int main(int argc, char** argv) {
   for (const auto& d : *loaded) blocks += static_cast<int64_t>(d.blocks.size());
   const double rss = PeakRssMb();
   const double mb = static_cast<double>(bytes) / 1e6;
-  std::printf("%-34s %12s %10s\n", "ingest (parse + integrate + label)", "measured", "target");
-  std::printf("%-34s %12zu\n", "interactions", loaded->size());
-  std::printf("%-34s %12.0f\n", "input MB", mb);
-  std::printf("%-34s %12lld\n", "blocks", static_cast<long long>(blocks));
-  std::printf("%-34s %12.2f %10s\n", "wall seconds", seconds, "< 20");
-  std::printf("%-34s %12.0f\n", "MB/s", mb / seconds);
-  std::printf("%-34s %12.0f %10s\n", "peak RSS MB", rss, "< 2048");
-  std::printf("(peak RSS before loading: %.0f MB)\n", rss_before);
+  FILE* text = json == "-" ? stderr : stdout;  // `--json -` takes stdout for the JSON alone
+  std::fprintf(text, "%-34s %12s %10s\n", "ingest (parse + integrate + label)", "measured",
+               "target");
+  std::fprintf(text, "%-34s %12zu\n", "interactions", loaded->size());
+  std::fprintf(text, "%-34s %12.0f\n", "input MB", mb);
+  std::fprintf(text, "%-34s %12lld\n", "blocks", static_cast<long long>(blocks));
+  std::fprintf(text, "%-34s %12.2f %10s\n", "wall seconds", seconds, "< 20");
+  std::fprintf(text, "%-34s %12.0f\n", "MB/s", mb / seconds);
+  std::fprintf(text, "%-34s %12.0f %10s\n", "peak RSS MB", rss, "< 2048");
+  std::fprintf(text, "(peak RSS before loading: %.0f MB)\n", rss_before);
   if (!json.empty()) {
     nlohmann::json j = {{"interactions", loaded->size()},
                         {"input_mb", mb},
@@ -84,7 +87,13 @@ int main(int argc, char** argv) {
                         {"seconds", seconds},
                         {"mb_per_s", mb / seconds},
                         {"peak_rss_mb", rss}};
-    std::ofstream(json) << j.dump(2) << "\n";
+    if (sed::Status s = sed::cli::WriteJsonReport(json, j); !s.ok()) {
+      std::fprintf(stderr, "bench_ingest: error: %s\n", s.ToString().c_str());
+      return sed::cli::kExitRuntimeError;
+    }
   }
-  return (seconds < 20.0 && rss < 2048.0) ? 0 : 3;
+  if (seconds < 20.0 && rss < 2048.0) return sed::cli::kExitOk;
+  std::fprintf(
+      stderr, "bench_ingest: error: a target (wall seconds < 20, peak RSS < 2048 MB) was missed\n");
+  return sed::cli::kExitRuntimeError;
 }

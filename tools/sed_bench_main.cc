@@ -34,6 +34,7 @@
 #include <string>
 #include <vector>
 
+#include "infer/cli_main.h"
 #include "infer/fast_scorer.h"
 #include "infer/features.h"
 #include "infer/model_file.h"
@@ -394,6 +395,7 @@ int main(int argc, char** argv) {
   sed::bench::TrainingBenchOptions train;
   train.python_script = std::string(SED_SOURCE_ROOT) + "/tools/bench_train.py";
   SoakFlags soak;
+  sed::cli::AddVersionFlag(app, "sed_bench");
   app.add_option("--model", model_path, "Exported model (default: a fresh random one)");
   app.add_option("--kind", kind, "Kind of the random model: lr, dnn, gru, lstm")
       ->capture_default_str();
@@ -450,7 +452,7 @@ int main(int argc, char** argv) {
                "(a) 5 repeats of 100 decisions; (b) 10 and 100 robots for 8 s; (c) 2 s; (d) 5000 "
                "windows, 1 epoch");
   app.add_option("--json", json, "Write the figures as JSON");
-  CLI11_PARSE(app, argc, argv);
+  SED_PARSE_FLAGS(app, argc, argv);
   if (quick) {
     repeats = 5;
     calls = 100;

@@ -15,6 +15,7 @@
 #include <thread>
 #include <vector>
 
+#include "infer/cli_main.h"
 #include "infer/client.h"
 #include "infer/token_file.h"
 #include "train/corpus.h"
@@ -65,9 +66,14 @@ sed::StatusOr<sed::InputMapping> RawColumnsOf(const sed::v1::Welcome& w) {
   return columns;
 }
 
-[[noreturn]] void Die(const std::string& message) {
+[[noreturn]] void Die(const std::string& message, int code = sed::cli::kExitRuntimeError) {
   std::fprintf(stderr, "sed_replay: error: %s\n", message.c_str());
-  std::exit(1);
+  std::exit(code);
+}
+
+// A flag value main() rejects: exit 2, as for CLI11's own parse errors.
+[[noreturn]] void DieUsage(const std::string& message) {
+  Die(message + " (see --help)", sed::cli::kExitUsage);
 }
 
 }  // namespace
@@ -81,6 +87,7 @@ int main(int argc, char** argv) {
   bool quiet = false;
   double lateness_s = -1;
   std::string label_point = "centre", tbd_cut = "segment";
+  sed::cli::AddVersionFlag(app, "sed_replay");
   app.add_option("--corpus", corpus, "Corpus folder")->required();
   app.add_option("--interaction", interaction, "Interaction id (folder name)")->required();
   app.add_option("--speed", speed,
@@ -110,7 +117,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"segment", "span"}))
       ->capture_default_str();
   app.add_flag("--quiet", quiet, "Only the summary, not every decision");
-  CLI11_PARSE(app, argc, argv);
+  SED_PARSE_FLAGS(app, argc, argv);
 
   double factor = 0;  // 0: max
   if (speed != "max") {
@@ -119,24 +126,24 @@ int main(int argc, char** argv) {
     } catch (...) {
       factor = -1;
     }
-    if (!(factor > 0)) Die("--speed '" + speed + "': expected 1, a positive factor, or max");
+    if (!(factor > 0)) DieUsage("--speed '" + speed + "': expected 1, a positive factor, or max");
   }
   std::string host, error;
   uint16_t port = 0;
   if (sed::Status s = sed::ParseHostPort(connect, &host, &port); !s.ok()) {
-    Die("--connect " + s.message());
+    DieUsage("--connect " + s.message());
   }
   if (tls.tls_ca_file.empty() &&
       !(tls.tls_server_name.empty() && tls.tls_cert_file.empty() && tls.tls_key_file.empty())) {
-    Die("--tls-server-name, --tls-cert and --tls-key need --tls-ca");
+    DieUsage("--tls-server-name, --tls-cert and --tls-key need --tls-ca");
   }
   if (tls.tls_cert_file.empty() != tls.tls_key_file.empty()) {
-    Die("--tls-cert and --tls-key go together");
+    DieUsage("--tls-cert and --tls-key go together");
   }
   sed::ClientOptions client_options = tls;
   if (!auth_token_file.empty() &&
       !sed::ReadTokenFile(auth_token_file, &client_options.auth_token, &error)) {
-    Die("--auth-token-file: " + error);
+    DieUsage("--auth-token-file: " + error);
   }
 
   sed::Client client(client_options);
@@ -162,10 +169,10 @@ int main(int argc, char** argv) {
     copts.dialog = *dialog;
   }
   auto point = sed::ParseLabelPoint(label_point);
-  if (!point.ok()) Die("--label-point: " + point.status().message());
+  if (!point.ok()) DieUsage("--label-point: " + point.status().message());
   copts.labels.point = *point;
   auto cut = sed::ParseTbdCut(tbd_cut);
-  if (!cut.ok()) Die("--tbd-cut: " + cut.status().message());
+  if (!cut.ok()) DieUsage("--tbd-cut: " + cut.status().message());
   copts.labels.tbd_cut = *cut;
   auto loaded = sed::LoadInteractionSamples(corpus, interaction, copts);
   if (!loaded.ok()) Die(loaded.status().ToString());

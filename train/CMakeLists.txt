@@ -30,4 +30,4 @@ add_executable(train_sed train_sed_main.cc
   ${SED_TRAIN_DIR}/cli_blocks.cc ${SED_TRAIN_DIR}/cli_corpus.cc ${SED_TRAIN_DIR}/cli_corpus_check.cc
   ${SED_TRAIN_DIR}/cli_cv.cc ${SED_TRAIN_DIR}/cli_eaf.cc ${SED_TRAIN_DIR}/cli_fit.cc
   ${SED_TRAIN_DIR}/cli_info.cc ${SED_TRAIN_DIR}/cli_sweep.cc)
-target_link_libraries(train_sed PRIVATE sed_train CLI11::CLI11)
+target_link_libraries(train_sed PRIVATE sed_train sed_cli)

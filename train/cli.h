@@ -24,7 +24,10 @@ std::vector<CommandAdder> RegisteredCommands();
 CLI::App* SubcommandGroup(CLI::App& app, const std::string& name, const std::string& description);
 
 // Prints "train_sed: error: <status>" to stderr and throws CLI::RuntimeError(1), which main()
-// turns into exit code 1. No-op when ok.
+// turns into exit code 1 (a runtime error: a file, a training). No-op when ok.
 void ExitOnError(const Status& status);
+// The same for a usage error (flag values that contradict each other or name nothing): exit code 2,
+// as for the parse errors of CLI11 (infer/cli_main.h).
+void ExitOnUsageError(const Status& status);
 
 }  // namespace sed::cli

@@ -1,7 +1,7 @@
 // train_sed corpus check: validate every file of a corpus and print its statistics.
-#include <fstream>
 #include <iostream>
 
+#include "infer/cli_main.h"
 #include "train/cli.h"
 #include "train/cli_common.h"
 #include "train/corpus_report.h"
@@ -21,7 +21,8 @@ const bool kRegistered = RegisterCommands(/*order=*/21, [](CLI::App& app) {
   auto* cmd = group->add_subcommand(
       "check", "Validate every file of a corpus and print its statistics (kappa, SED share, ...)");
   AddCorpusFlags(cmd, &flags->corpus);
-  cmd->add_option("--json", flags->json, "Also write the statistics as JSON ('-' for stdout)");
+  cmd->add_option("--json", flags->json,
+                  "Also write the statistics as JSON to this file ('-': stdout)");
   cmd->callback([flags] {
     // Every interaction is checked, and every error reported, before failing.
     auto ids = ListInteractions(flags->corpus.dir);
@@ -37,16 +38,12 @@ const bool kRegistered = RegisterCommands(/*order=*/21, [](CLI::App& app) {
       corpus = std::move(*loaded);
     }
     const CorpusStats stats = ComputeCorpusStats(corpus);
-    PrintCorpusStats(stats, std::cout);
+    PrintCorpusStats(stats, TextOut(flags->json));
     if (!flags->json.empty()) {
       nlohmann::json j = CorpusStatsToJson(stats);
       j["errors"] = nlohmann::json::array();
       for (const Status& e : errors) j["errors"].push_back(e.ToString());
-      if (flags->json == "-") {
-        std::cout << j.dump(2) << "\n";
-      } else {
-        std::ofstream(flags->json) << j.dump(2) << "\n";
-      }
+      ExitOnError(WriteJsonReport(flags->json, std::move(j)));
     }
     if (!errors.empty()) {
       std::cerr << errors.size() << " of " << ids->size() << " interactions have errors:\n";

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "infer/atomic_file.h"
+#include "infer/cli_main.h"
 #include "train/cli.h"
 #include "train/cli_common.h"
 #include "train/cv.h"
@@ -61,7 +62,7 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
                   "Resamples of the test interactions for the 95 % intervals (0: none)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--json", f->json, "Write the report as JSON");
+  cmd->add_option("--json", f->json, "Write the report as JSON to this file ('-': stdout)");
   cmd->add_option("--predictions", f->predictions, "Write every test window's p(SED) as CSV");
   cmd->add_option("--plots", f->plots, "Folder for PNG pictures (ROC, reliability diagram)");
   cmd->add_option(
@@ -80,14 +81,15 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
                 "(one more run per stream)");
   cmd->callback([f] {
     auto protocol = ResolveModelFlags(&f->model);
-    ExitOnError(protocol.status());
-    auto corpus = LoadCorpusWithProgress(f->corpus);
-    ExitOnError(corpus.status());
+    ExitOnUsageError(protocol.status());
+    // Every flag is checked before the corpus is read: a usage error costs nothing (exit 2).
+    auto spec = MakeWindowSpec(f->tau, f->eta);
+    ExitOnUsageError(spec.status());
     CvOptions o;
     o.protocol = protocol->name;
     o.validation_fraction = protocol->validation_fraction;
     auto kind = models::ParseModelKind(f->model.kind);
-    ExitOnError(kind.status());
+    ExitOnUsageError(kind.status());
     o.kind = *kind;
     o.hp = f->model.hp;
     o.seed = f->model.seed;
@@ -99,20 +101,22 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
         o.folds = std::stoi(f->folds, &used);
         if (used != f->folds.size()) throw std::invalid_argument(f->folds);
       } catch (const std::exception&) {
-        ExitOnError(
+        ExitOnUsageError(
             Status::InvalidArgument("--folds: expected a number or 'loo', got '" + f->folds + "'"));
       }
     }
     auto features = ParseFeatureSet(f->features, f->streams);
-    ExitOnError(features.status());
+    ExitOnUsageError(features.status());
     o.features = *features;
     if (f->report_streams && !o.features.streams.empty() && o.features.streams.size() < 2)
-      ExitOnError(Status::InvalidArgument(
+      ExitOnUsageError(Status::InvalidArgument(
           "--report-streams leaves one stream out at a time: give at least 2 in --streams"));
     o.lr_c_auto = f->model.lr_c_auto;
     o.balanced_draws = f->draws;
     o.bootstrap_resamples = f->bootstrap;
     o.calibration = protocol->calibration;
+    auto corpus = LoadCorpusWithProgress(f->corpus);
+    ExitOnError(corpus.status());
     auto input = CorpusInputMapping(f->corpus.options);
     ExitOnError(input.status());
     o.input = *input;
@@ -124,14 +128,13 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
         ExitOnError(Status::IoError("--export-folds " + f->export_folds + ": " + ec.message()));
       o.export_folds_dir = f->export_folds;
     }
-    auto spec = MakeWindowSpec(f->tau, f->eta);
-    ExitOnError(spec.status());
     o.spec = *spec;
     std::shared_ptr<Progress> progress;
     auto result = RunCrossValidation(*corpus, o, MakeProgress(&progress));
     progress.reset();
     ExitOnError(result.status());
-    PrintCvResult(*result, std::cout);
+    std::ostream& text = TextOut(f->json);
+    PrintCvResult(*result, text);
     std::vector<StreamAblationRow> ablation;
     if (f->report_streams) {
       auto rows = RunStreamAblation(
@@ -143,14 +146,12 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
       progress.reset();
       ExitOnError(rows.status());
       ablation = std::move(*rows);
-      PrintStreamAblation(ablation, std::cout);
+      PrintStreamAblation(ablation, text);
     }
     if (!f->json.empty()) {
-      ExitOnError(WriteFileAtomically(f->json, [&](std::ostream& out) {
-        nlohmann::json j = CvResultToJson(*result, *corpus);
-        if (f->report_streams) j["stream_ablation"] = StreamAblationJson(ablation);
-        out << j.dump(2) << "\n";
-      }));
+      nlohmann::json j = CvResultToJson(*result, *corpus);
+      if (f->report_streams) j["stream_ablation"] = StreamAblationJson(ablation);
+      ExitOnError(WriteJsonReport(f->json, std::move(j)));
     }
     if (!f->predictions.empty()) {
       ExitOnError(WriteFileAtomically(

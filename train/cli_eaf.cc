@@ -1,5 +1,5 @@
-// train_sed eaf-dump FILE [--json]: the tiers of an ELAN file with their annotation counts, time
-// ranges and (when few) their distinct values, as an aligned table or as JSON.
+// train_sed eaf-dump FILE [--json F|-]: the tiers of an ELAN file with their annotation counts,
+// time ranges and (when few) their distinct values, as an aligned table or as JSON.
 #include <algorithm>
 #include <cstdio>
 #include <memory>
@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "infer/cli_main.h"
 #include "train/cli.h"
 #include "train/elan.h"
 
@@ -82,7 +83,7 @@ void PrintTable(const ElanDocument& doc, const std::vector<TierSummary>& tiers) 
   }
 }
 
-void PrintJson(const ElanDocument& doc, const std::vector<TierSummary>& tiers) {
+nlohmann::json TiersJson(const ElanDocument& doc, const std::vector<TierSummary>& tiers) {
   nlohmann::json j;
   j["source"] = doc.source;
   j["format"] = doc.format;
@@ -107,7 +108,7 @@ void PrintJson(const ElanDocument& doc, const std::vector<TierSummary>& tiers) {
     if (s.values.size() <= kMaxListedValues) tj["values"] = s.values;
     j["tiers"].push_back(tj);
   }
-  std::printf("%s\n", j.dump(2).c_str());
+  return j;
 }
 
 const bool kRegistered = RegisterCommands(/*order=*/20, [](CLI::App& app) {
@@ -116,19 +117,18 @@ const bool kRegistered = RegisterCommands(/*order=*/20, [](CLI::App& app) {
       "List the tiers of an ELAN .eaf file: type, parent, annotation count, time "
       "range (seconds) and distinct values when there are at most 10");
   auto file = std::make_shared<std::string>();
-  auto json = std::make_shared<bool>(false);
+  auto json = std::make_shared<std::string>();
   cmd->add_option("FILE", *file, "ELAN file (EAF 2.7-3.0)")->required();
-  cmd->add_flag("--json", *json, "print JSON instead of a table");
+  cmd->add_option("--json", *json,
+                  "Write the tiers as JSON to this file ('-': stdout, instead of the table)");
   cmd->callback([file, json] {
     StatusOr<ElanDocument> doc = ReadElanFile(*file);
     ExitOnError(doc.status());
     std::vector<TierSummary> tiers;
     for (const ElanTier& t : doc->tiers) tiers.push_back(Summarise(t));
-    if (*json) {
-      PrintJson(*doc, tiers);
-    } else {
-      PrintTable(*doc, tiers);
-    }
+    // The table is the output unless the JSON takes stdout: a file beside it keeps the table.
+    if (*json != "-") PrintTable(*doc, tiers);
+    if (!json->empty()) ExitOnError(WriteJsonReport(*json, TiersJson(*doc, tiers)));
   });
 });
 

@@ -6,8 +6,8 @@
 #include <cstring>
 #include <map>
 
+#include "infer/cli_main.h"
 #include "infer/runtime_info.h"
-#include "infer/version.h"
 #include "models/model.h"
 #include "train/cli.h"
 
@@ -43,7 +43,13 @@ CLI::App* SubcommandGroup(CLI::App& app, const std::string& name, const std::str
 void ExitOnError(const Status& status) {
   if (status.ok()) return;
   std::fprintf(stderr, "train_sed: error: %s\n", status.ToString().c_str());
-  throw CLI::RuntimeError(1);
+  throw CLI::RuntimeError(kExitRuntimeError);
+}
+
+void ExitOnUsageError(const Status& status) {
+  if (status.ok()) return;
+  std::fprintf(stderr, "train_sed: error: %s (see --help)\n", status.ToString().c_str());
+  throw CLI::RuntimeError(kExitUsage);
 }
 
 }  // namespace sed::cli
@@ -68,9 +74,9 @@ int main(int argc, char** argv) {
   CLI::App app{
       "train_sed: train and evaluate detectors of signs of engagement decrease (SED) in "
       "human-robot interaction, and export them for sed_daemon."};
-  app.set_version_flag("--version", std::string("train_sed ") + sed::Version());
+  sed::cli::AddVersionFlag(app, "train_sed");
   app.require_subcommand(1);
   for (auto& add : sed::cli::RegisteredCommands()) add(app);
-  CLI11_PARSE(app, argc, argv);
+  SED_PARSE_FLAGS(app, argc, argv);
   return 0;
 }
