@@ -179,6 +179,18 @@ StatusOr<std::vector<SweepCell>> LoadCells(const std::string& state_dir) {
   return cells;
 }
 
+std::vector<SweepCellKey> SweepTables::Cells() const {
+  std::vector<SweepCellKey> out;
+  for (const std::string& m : models) {
+    for (double tau : taus) {
+      for (double eta : etas) {
+        if (eta <= tau + 1e-9) out.push_back({m, tau, eta});
+      }
+    }
+  }
+  return out;
+}
+
 nlohmann::json SweepTables::ToJson(const std::vector<SweepCell>& cells) const {
   nlohmann::json out = {{"taus", taus}, {"etas", etas}, {"models", nlohmann::json::object()}};
   for (const std::string& m : models) {

@@ -46,6 +46,20 @@ TEST(SweepTest, ParseRangeForms) {
   EXPECT_FALSE(ParseRange("x", "--tau").ok());
 }
 
+// --cell-index K and $SLURM_ARRAY_TASK_ID index this list: its order is the sweep's, and a cell
+// with eta > tau is not in it (so no index is a silent no-op).
+TEST(SweepTest, CellsAreNumberedInTheSweepsOrderWithoutEtaAboveTau) {
+  const SweepTables grid{{"lr", "dnn"}, {1, 2}, {0, 1.5}};
+  const std::vector<SweepCellKey> cells = grid.Cells();
+  std::vector<std::string> names;
+  for (const SweepCellKey& c : cells)
+    names.push_back(c.model + " " + std::to_string(c.tau) + " " + std::to_string(c.eta));
+  EXPECT_EQ(names, (std::vector<std::string>{"lr 1.000000 0.000000", "lr 2.000000 0.000000",
+                                             "lr 2.000000 1.500000", "dnn 1.000000 0.000000",
+                                             "dnn 2.000000 0.000000", "dnn 2.000000 1.500000"}));
+  EXPECT_TRUE((SweepTables{{"lr"}, {1}, {2}}.Cells().empty()));
+}
+
 // A `train_sed sweep` killed (SIGKILL) after some of its cells, then run again with the same
 // flags: the finished cells are reused, byte for byte and not recomputed, the others computed, and
 // the merged table has every cell.
