@@ -103,6 +103,11 @@ foreach(check "train_sed_without_server;train_sed;sed::Server;absent"
             "-DPATTERN=${pattern}" -DEXPECT=${expect} -P ${SED_GRAPH_SYMBOLS})
 endforeach()
 
+# tools/setup.sh configures a build folder again when SED_CMAKE_ARGS or SED_BUILD_TYPE changed (cmake
+# stubbed: a second, no real build folder).
+add_test(NAME setup_reconfigure COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/setup_reconfigure_test.sh)
+set_tests_properties(setup_reconfigure PROPERTIES TIMEOUT 60)
+
 # Formatting: every C++ file as clang-format makes it with the committed .clang-format (seconds).
 add_test(NAME format COMMAND bash ${SED_SOURCE_ROOT}/tools/check_format.sh)
 set_tests_properties(format PROPERTIES TIMEOUT 120)

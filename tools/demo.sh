@@ -12,8 +12,14 @@
 # gives none, our default is 32, and whether the two give the same figures is not measured),
 # SED_DEMO_FRESH=1 to redo every stage. The demo runs our schedule (--protocol sedmon); the paper's
 # reading is tools/regenerate_results.sh.
+# Usage: bash tools/demo.sh [--help]; it takes no other argument (exit 2 for one).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+case "${1:-}" in
+  "") ;;
+  -h | --help) sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+  *) echo "demo.sh: error: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+esac
 bash "$root/tools/setup.sh"
 build_dir="${SED_BUILD_DIR:-$root/build}"
 out="${SED_DEMO_OUT:-$root/out/demo}"
@@ -34,7 +40,7 @@ step "runtime"
 
 corpus="$out/corpus"
 if [ ! -f "$corpus/.complete" ]; then
-  step "synthetic corpus shaped like UE-HRI (${SED_DEMO_INTERACTIONS:-278} interactions, about 20 s)"
+  step "synthetic corpus shaped like UE-HRI (${SED_DEMO_INTERACTIONS:-278} interactions, about 15 s)"
   rm -rf "$corpus"
   "$train_sed" corpus synth --out "$corpus" --interactions "${SED_DEMO_INTERACTIONS:-278}" --seed 1
   touch "$corpus/.complete"

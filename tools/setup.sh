@@ -2,7 +2,9 @@
 # Shared set-up for tools/test.sh and tools/demo.sh: installs the Debian packages listed in
 # third_party/packages.txt that are missing (no apt call when none is), then configures and builds
 # with CMake into $SED_BUILD_DIR (default build/, Release). Idempotent: a second run with nothing
-# changed only asks ninja, which has nothing to do.
+# changed only asks ninja, which has nothing to do. A build folder configured with another
+# SED_BUILD_TYPE or SED_CMAKE_ARGS is configured again from a fresh cache (cmake --fresh), so that
+# the flags given are the flags used, a flag left out included; ninja then rebuilds what changed.
 #
 # Environment: SED_BUILD_DIR, SED_BUILD_TYPE (Release), SED_CMAKE_ARGS (extra -D flags, e.g.
 # "-DTorch_DIR=/opt/libtorch/share/cmake/Torch"), SED_JOBS (parallel jobs, default nproc).
@@ -35,10 +37,23 @@ install_missing_packages() {
 }
 
 configure_and_build() {
+  # What this script configured the folder with, kept beside the cache: a change reconfigures.
+  local stamp="$build_dir/.sed_setup_config" wanted
+  wanted="build type: $build_type; SED_CMAKE_ARGS: ${SED_CMAKE_ARGS:-}"
   if [ ! -f "$build_dir/build.ninja" ]; then
     log "configuring $build_dir ($build_type)"
     # shellcheck disable=SC2086
     cmake -S "$root" -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE="$build_type" ${SED_CMAKE_ARGS:-}
+    printf '%s\n' "$wanted" >"$stamp"
+  elif [ ! -f "$stamp" ] && [ -z "${SED_CMAKE_ARGS:-}" ] &&
+    grep -qx "CMAKE_BUILD_TYPE:STRING=$build_type" "$build_dir/CMakeCache.txt" 2>/dev/null; then
+    # Configured before this script kept a stamp (or by hand) and nothing asked for: keep it as it is.
+    printf '%s\n' "$wanted" >"$stamp"
+  elif [ "$(cat "$stamp" 2>/dev/null)" != "$wanted" ]; then
+    log "configuring $build_dir again: it was configured with [$(cat "$stamp" 2>/dev/null || echo "unknown settings")], now [$wanted]"
+    # shellcheck disable=SC2086
+    cmake --fresh -S "$root" -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE="$build_type" ${SED_CMAKE_ARGS:-}
+    printf '%s\n' "$wanted" >"$stamp"
   fi
   log "building with $jobs job(s)"
   cmake --build "$build_dir" -j "$jobs"

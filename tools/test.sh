@@ -2,8 +2,18 @@
 # Installs what is missing, builds (Release, build/) and runs every test with ctest.
 #   bash tools/test.sh              the suite, as CI runs it
 #   bash tools/test.sh --sanitize   the same suite built with ASan + UBSan in build-asan/
+#   bash tools/test.sh --help       this text
+# Environment: as tools/setup.sh (SED_BUILD_DIR, SED_BUILD_TYPE, SED_CMAKE_ARGS, SED_JOBS).
+# Exit status: ctest's (0: every test passed), 2 for an unknown argument.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+
+case "${1:-}" in
+  "" | --sanitize) ;;
+  -h | --help) sed -n '2,7p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+  *) echo "test.sh: error: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+esac
+if [ "$#" -gt 1 ]; then echo "test.sh: error: one argument at most (see --help)" >&2; exit 2; fi
 
 if [ "${1:-}" = "--sanitize" ]; then
   export SED_BUILD_DIR="${SED_BUILD_DIR:-$root/build-asan}"
