@@ -6,8 +6,8 @@ set(SED_FIXTURES_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data/real" CACHE PATH
 set(SED_TEST_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 # What each binary links: the libraries its tests exercise (tests/infer holds the tests of sed_base,
-# sed_wire, sed_client, sed_features, sed_scoring and sed_server, all in infer/).
-set(SED_TESTS_LINK_infer sed_base sed_wire sed_client sed_features sed_scoring sed_server)
+# sed_cli, sed_wire, sed_client, sed_features, sed_scoring and sed_server, all in infer/).
+set(SED_TESTS_LINK_infer sed_base sed_cli sed_wire sed_client sed_features sed_scoring sed_server)
 set(SED_TESTS_LINK_models sed_models)
 set(SED_TESTS_LINK_train sed_corpus sed_train)
 set(SED_TESTS_LINK_tools sed_live)
@@ -102,6 +102,11 @@ foreach(check "train_sed_without_server;train_sed;sed::Server;absent"
     COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DBINARY=$<TARGET_FILE:${binary}>
             "-DPATTERN=${pattern}" -DEXPECT=${expect} -P ${SED_GRAPH_SYMBOLS})
 endforeach()
+
+# tools/setup.sh configures a build folder again when SED_CMAKE_ARGS or SED_BUILD_TYPE changed (cmake
+# stubbed: a second, no real build folder).
+add_test(NAME setup_reconfigure COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/setup_reconfigure_test.sh)
+set_tests_properties(setup_reconfigure PROPERTIES TIMEOUT 60)
 
 # Formatting: every C++ file as clang-format makes it with the committed .clang-format (seconds).
 add_test(NAME format COMMAND bash ${SED_SOURCE_ROOT}/tools/check_format.sh)
