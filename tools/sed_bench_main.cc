@@ -575,8 +575,28 @@ int main(int argc, char** argv) {
   app.add_flag("--quick", quick,
                "(a) 5 repeats of 100 decisions; (b) 10 and 100 robots for 8 s; (c) 2 s; (d) 5000 "
                "windows, 1 epoch");
-  app.add_option("--json", json, "Write the figures as JSON");
+  app.add_option("--json", json, "Write the figures as JSON to this file, or - for stdout");
   SED_PARSE_FLAGS(app, argc, argv);
+  // --json -: the report alone on stdout; the tables, printed as they come, go to stderr.
+  int json_fd = -1;
+  if (json == "-") {
+    std::fflush(stdout);
+    json_fd = ::dup(STDOUT_FILENO);
+    ::dup2(STDERR_FILENO, STDOUT_FILENO);
+  }
+  nlohmann::json out = nlohmann::json::object();
+  auto write_report = [&]() -> bool {
+    if (json.empty()) return true;
+    if (json_fd < 0) {
+      const sed::Status s = sed::cli::WriteJsonReport(json, out);
+      if (!s.ok()) std::fprintf(stderr, "sed_bench: error: --json: %s\n", s.ToString().c_str());
+      return s.ok();
+    }
+    nlohmann::json report = out;
+    report["schema_version"] = sed::cli::kReportSchemaVersion;
+    const std::string text = report.dump(2) + "\n";
+    return ::write(json_fd, text.data(), text.size()) == static_cast<ssize_t>(text.size());
+  };
   if (quick) {
     repeats = 5;
     calls = 100;
@@ -636,7 +656,6 @@ int main(int argc, char** argv) {
     }
   } remove_tmp{tmp};
 
-  nlohmann::json out = nlohmann::json::object();
   out["load_average_start"] = LoadAverage();
   if (part_a) {
     const int rc = RunModelPart(model_path, !tmp.empty(), repeats, calls, &out);
@@ -799,7 +818,7 @@ int main(int argc, char** argv) {
     out["daemon_threads"] = daemon_threads;
     out["bench_threads"] = bench_threads;
     if (failed) {
-      if (!json.empty()) std::ofstream(json) << out.dump(2) << "\n";
+      write_report();
       std::fprintf(stderr,
                    "sed_bench: error: a fleet, saturation or soak run lost robots or decisions, or "
                    "the soak's RSS or fds grew\n");
@@ -831,6 +850,6 @@ int main(int argc, char** argv) {
                        {"ratio", r->ratio}};
   }
   out["load_average_end"] = LoadAverage();
-  if (!json.empty()) std::ofstream(json) << out.dump(2) << "\n";
+  if (!write_report()) return 1;
   return 0;
 }

@@ -170,6 +170,17 @@ class JsonOnStdoutTest(unittest.TestCase):
         self.assertTrue(r["tiers"])
         self.assertEqual(err, "")  # the table is not printed when the JSON takes stdout
 
+    def test_sed_bench(self):
+        cwd = tempfile.mkdtemp(dir=self.dir)
+        p = run("sed_bench", "--parts", "a", "--quick", "--kind", "lr", "--tau", 1, "--calls", 20, "--json", "-",
+                cwd=cwd)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        self.assertEqual(os.listdir(cwd), [])
+        report = json.loads(p.stdout)
+        self.assertEqual(report["schema_version"], 1)
+        self.assertIn("model", report)
+        self.assertIn("stateless", p.stderr)  # the tables, on stderr
+
     def test_a_json_file_keeps_the_text_on_stdout(self):
         eaf = os.path.join(self.corpus, sorted(os.listdir(self.corpus))[0], "annotator1.eaf")
         path = os.path.join(self.dir, "tiers.json")
