@@ -27,13 +27,15 @@ foreach(t sed_bench bench_train)
   target_compile_definitions(${t} PRIVATE SED_SOURCE_ROOT="${SED_SOURCE_ROOT}")
 endforeach()
 
-# sed_stream, the live bridge: sed_live holds its testable pieces (following a growing file,
-# tool CSV rows by schema column name, the merge rule), on the protocol and Status only; the
-# binary links the client and nothing of training, LibTorch or OpenCV.
+# sed_stream, the live bridge: sed_live holds its pieces (following a growing file, tool CSV rows
+# by schema column name, the merge rule) and the loop that joins them to the client (live_bridge.h,
+# clock and connection injected, so tested without a daemon); the binary is its flags. Nothing of
+# training, LibTorch or OpenCV.
 add_library(sed_live STATIC ${CMAKE_CURRENT_SOURCE_DIR}/follow_file.cc
                             ${CMAKE_CURRENT_SOURCE_DIR}/csv_rows.cc
-                            ${CMAKE_CURRENT_SOURCE_DIR}/stream_merger.cc)
+                            ${CMAKE_CURRENT_SOURCE_DIR}/stream_merger.cc
+                            ${CMAKE_CURRENT_SOURCE_DIR}/live_bridge.cc)
 target_include_directories(sed_live PUBLIC ${SED_SOURCE_ROOT})
-target_link_libraries(sed_live PUBLIC sed_base sed_proto)
+target_link_libraries(sed_live PUBLIC sed_base sed_proto sed_client)
 add_executable(sed_stream sed_stream_main.cc)
 target_link_libraries(sed_stream PRIVATE sed_live sed_client CLI11::CLI11)
