@@ -66,6 +66,9 @@ struct LiveBridge::Input {
   double prev_t = -INFINITY;
   Clock::time_point last_growth;
   bool ended = false;  // stdin closed
+  // Rows read since the last restart that began a session: a file rewritten before giving one
+  // was restarted together with the one that began it, and joins that session.
+  int64_t timeline_rows = 0;
   int64_t rows = 0, samples = 0, bad = 0, bad_logged = 0;
   Clock::time_point last_bad_log{};
   std::string last_bad;
@@ -217,6 +220,7 @@ Status LiveBridge::HandleLine(Input& in, int index, const Line& line) {
   }
   in.prev_t = row.t;
   ++in.rows;
+  ++in.timeline_rows;
   merger_.Advance(index, row.t);
   if (row.sample) {
     ++in.samples;
@@ -232,16 +236,31 @@ Status LiveBridge::PollInputs(bool* restart) {
     lines.clear();
     auto poll = in.follower->Read(&lines);
     if (!poll.ok()) return poll.status();
-    if (poll->restarted) {
+    if (poll->restarted && in.timeline_rows == 0) {
+      std::fprintf(env_.log,
+                   "sed_stream: %s was truncated or replaced before giving a row to this session "
+                   "(restarted with the others): read again from its header\n",
+                   in.follower->path().c_str());
+      merger_.Restart(static_cast<int>(i));
+    } else if (poll->restarted) {
       std::fprintf(env_.log,
                    "sed_stream: %s was truncated or replaced (the tool restarted): a new session "
                    "begins\n",
                    in.follower->path().c_str());
+      // Released before the new file's lines below are read: what is queued now, of every
+      // stream, is the old session's. Every stream's position starts again, so the new session
+      // waits for each stream's first row on the new timeline (or its stall).
+      merger_.ReleaseAll(&pending_);
+      for (size_t j = 0; j < inputs_.size(); ++j) {
+        merger_.Restart(static_cast<int>(j));
+        inputs_[j].timeline_rows = 0;
+      }
+      *restart = true;
+    }
+    if (poll->restarted) {
       in.header.reset();
       in.parser.reset();
       in.prev_t = -INFINITY;
-      merger_.Restart(static_cast<int>(i));
-      *restart = true;
     }
     if (poll->grew || poll->restarted) in.last_growth = Now();
     if (poll->eof) in.ended = true;
@@ -435,8 +454,7 @@ StatusOr<LiveBridgeSummary> LiveBridge::Run() {
     bool restart = false;
     SED_RETURN_IF_ERROR(PollInputs(&restart));
     if (restart) {
-      // The old files' rows all belong to the old session.
-      merger_.ReleaseAll(&pending_);
+      // pending_ holds the old files' rows (PollInputs released them): the old session's.
       SendPending();
       EndSession();
       gap_open_ = false;

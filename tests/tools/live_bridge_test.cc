@@ -423,6 +423,56 @@ TEST_F(LiveBridgeTest, ABadRowIsDroppedAndCountedOrUnderStrictAnError) {
   EXPECT_THAT(summary.status().message(), HasSubstr(again.path + ":5: column 'sonar_front'"));
 }
 
+TEST_F(LiveBridgeTest, ARewrittenFileEndsTheSessionAndItsRowsGoToTheNextOne) {
+  // The logger restarts at t=5.5: the file is truncated and written again from t=0.
+  ScriptedFile robot = RobotFile(Path("robot.csv"), 0, 5);
+  ScriptedFile second = RobotFile(robot.path, 0, 4, 0.1);
+  second.start_s = 5.5;
+  Follow("robot", v1::STREAM_ROBOT, &robot);
+  files_.push_back(&second);
+  auto summary = Run();
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+  EXPECT_THAT(log(), HasSubstr(robot.path +
+                               " was truncated or replaced (the tool restarted): a new session"));
+  EXPECT_EQ(daemon_.sessions, (std::vector<std::string>{"live", "live.2"}));
+  EXPECT_EQ(daemon_.ends, 2);
+  ASSERT_EQ(daemon_.received.size(), 2u);
+  EXPECT_EQ(daemon_.received[0].size(), robot.rows.size());
+  // Every row of the new file, from its first, in the new session.
+  std::vector<double> want;
+  for (const auto& r : second.rows)
+    want.push_back(std::round(r.first * 1000) / 1000);  // as written
+  EXPECT_EQ(Times(daemon_.received[1]), want);
+  EXPECT_TRUE(summary->ended_cleanly);
+}
+
+TEST_F(LiveBridgeTest, ToolsRestartedTogetherGiveOneNewSession) {
+  // Both tools restart at t=5.5, the dialog's file a poll later than the robot's: one new session,
+  // which waits for both new files (the robot's first rows are not sent ahead of the dialog's).
+  ScriptedFile robot = RobotFile(Path("robot.csv"), 0, 5);
+  ScriptedFile dialog = DialogFile(Path("dialog.csv"), 0.05, 5);
+  ScriptedFile robot2 = RobotFile(robot.path, 0, 4);
+  ScriptedFile dialog2 = DialogFile(dialog.path, 0.05, 4);
+  robot2.start_s = 5.5;
+  dialog2.start_s = 5.55;
+  Follow("robot", v1::STREAM_ROBOT, &robot);
+  Follow("dialog", v1::STREAM_DIALOG, &dialog);
+  files_.push_back(&robot2);
+  files_.push_back(&dialog2);
+  auto summary = Run();
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+  EXPECT_THAT(log(), HasSubstr(dialog.path + " was truncated or replaced before giving a row to "
+                                             "this session (restarted with the others)"));
+  EXPECT_EQ(daemon_.sessions, (std::vector<std::string>{"live", "live.2"}));
+  ASSERT_EQ(daemon_.received.size(), 2u);
+  EXPECT_EQ(daemon_.received[0].size(), robot.rows.size() + dialog.rows.size());
+  EXPECT_EQ(daemon_.received[1].size(), robot2.rows.size() + dialog2.rows.size());
+  // The new session's first sample is the robot's t=0, sent once the dialog's file began again.
+  ASSERT_FALSE(daemon_.received[1].empty());
+  EXPECT_EQ(daemon_.received[1][0].t(), 0.0);
+  EXPECT_GE(daemon_.received_when[1][0], 5.55 + 0.05);
+}
+
 TEST_F(LiveBridgeTest, AStopRequestSendsWhatIsHeldAndEndsTheSession) {
   ScriptedFile robot = RobotFile(Path("robot.csv"), 0, 20);
   ScriptedFile dialog = DialogFile(Path("dialog.csv"), 0, 20);
