@@ -3,9 +3,15 @@ interaction's openface.csv, opensmile.csv, robot.csv and a dialog CSV (derived f
 as raw_values_test.py does) at 20x real rate, in chunks that cut lines in half, some files starting
 later; sed_stream follows them into a real sed_daemon. Its decisions equal `train_sed predict`'s on
 the finished files; a daemon killed and restarted mid-interaction costs a reported gap and invents
-nothing; SIGINT ends with EndSession and the Goodbye's counts.
+nothing; SIGINT ends with EndSession and the Goodbye's counts; one stream can come through a pipe
+(`--openface -`); a tool chain restarted mid-run (the files truncated and written again, as
+FeatureExtraction and SMILExtract do) begins a new session whose decisions are predict's on the new
+files.
 
-Run as `sed_stream_test.py --write SRC DST SPEED DELAYS_JSON SEED` it is the writer process."""
+Run as `sed_stream_test.py --write SRC DST SPEED DELAYS_JSON SEED [OPTIONS_JSON]` it is the writer
+process; OPTIONS_JSON may name a stream written to stdout instead of its file ({"stdout": "openface"})
+or a restart ({"until": T, "pause": S, "then": SRC2}: SRC's rows up to t=T, S s of silence, then
+SRC2's files written over them from their first byte)."""
 
 import csv
 import json
@@ -29,10 +35,11 @@ FILES = {"openface": ("openface.csv", ",", "timestamp"), "opensmile": ("opensmil
          "robot": ("robot.csv", ",", "timestamp"), "dialog": ("dialog.csv", ",", "timestamp")}
 
 
-def write_files(src, dst, speed, delays, seed):
+def write_files(src, dst, speed, delays, seed, to_stdout=None, until=None):
     """Appends each file of src to dst as its tool would: row t at wall time t / speed after the start
     (a file is created delays[name] s late and then catches up), in chunks every 20-80 ms, most of them
-    ending inside a line."""
+    ending inside a line. The stream named by to_stdout goes to stdout (closed at the end); with until,
+    only the rows up to t=until are written."""
     rng = random.Random(seed)
     plans = []
     for name, (fname, delim, tcol) in FILES.items():
@@ -40,12 +47,15 @@ def write_files(src, dst, speed, delays, seed):
             lines = f.read().splitlines(keepends=True)
         header = [h.strip() for h in lines[0].decode().rstrip("\r\n").split(delim)]
         col = header.index(tcol)
+        if until is not None:
+            lines = lines[:1] + [x for x in lines[1:] if float(x.decode().split(delim)[col]) <= until]
         ends, due, offset = [], [], len(lines[0])
         for line in lines[1:]:
             offset += len(line)
             ends.append(offset)
             due.append(float(line.decode().split(delim)[col]) / speed)
-        plans.append({"path": os.path.join(dst, fname), "data": b"".join(lines), "header": len(lines[0]),
+        plans.append({"path": None if name == to_stdout else os.path.join(dst, fname),
+                      "data": b"".join(lines), "header": len(lines[0]),
                       "ends": ends, "due": due, "delay": delays.get(name, 0.0), "written": 0, "f": None, "i": 0})
     start = time.monotonic()
     while any(p["written"] < len(p["data"]) for p in plans):
@@ -54,7 +64,7 @@ def write_files(src, dst, speed, delays, seed):
             if now < p["delay"] or p["written"] == len(p["data"]):
                 continue
             if p["f"] is None:
-                p["f"] = open(p["path"], "wb")
+                p["f"] = sys.stdout.buffer if p["path"] is None else open(p["path"], "wb")
             while p["i"] < len(p["due"]) and p["due"][p["i"]] <= now:
                 p["i"] += 1
             target = p["ends"][p["i"] - 1] if p["i"] else p["header"]
@@ -72,7 +82,12 @@ def write_files(src, dst, speed, delays, seed):
 
 
 if __name__ == "__main__" and sys.argv[1:2] == ["--write"]:
-    write_files(sys.argv[2], sys.argv[3], float(sys.argv[4]), json.loads(sys.argv[5]), int(sys.argv[6]))
+    opts = json.loads(sys.argv[7]) if len(sys.argv) > 7 else {}
+    write_files(sys.argv[2], sys.argv[3], float(sys.argv[4]), json.loads(sys.argv[5]), int(sys.argv[6]),
+                opts.get("stdout"), opts.get("until"))
+    if "then" in opts:
+        time.sleep(opts["pause"])  # the tools stopped; then they start again on the same files
+        write_files(opts["then"], sys.argv[3], float(sys.argv[4]), {}, int(sys.argv[6]) + 1)
     sys.exit(0)
 
 import raw_values_test as rv  # noqa: E402  (the dialog derivation a robot would use)
@@ -137,22 +152,46 @@ class SedStreamTest(unittest.TestCase):
                 f.write(",".join(repr(x) for x in [t] + values) + "\n")
         return src
 
-    def start(self, interaction, port, speed, delays, *flags):
+    def start(self, interaction, port, speed, delays, *flags, writer_options=None):
         """Starts the writer and sed_stream on a fresh folder; returns (writer, bridge, dst, csv path,
-        stderr path, writer start time)."""
+        stderr path, writer start time). writer_options: the writer's OPTIONS_JSON; its "stdout"
+        stream reaches sed_stream through a pipe, as `-`."""
+        # The source folders first: deriving one takes a second or more on a loaded machine, longer
+        # than a short --idle-ms lets sed_stream wait for files that do not exist yet.
+        src = self.source(interaction)
+        writer_options = dict(writer_options or {})
+        piped = writer_options.get("stdout")
+        if "then" in writer_options:
+            writer_options["then"] = self.source(writer_options["then"])
         dst = tempfile.mkdtemp(prefix="live_", dir=self.dir)
         out = os.path.join(dst, "decisions.csv")
         err_path = os.path.join(dst, "sed_stream.err")
         err = open(err_path, "w")
+        read_end, write_end = os.pipe() if piped else (None, None)
         bridge = subprocess.Popen([SED_STREAM, "--daemon", "127.0.0.1:%d" % port, "--csv", out, "--quiet",
-                                   *["--%s=%s" % (n, os.path.join(dst, FILES[n][0])) for n in FILES], *flags],
-                                  stderr=err)
+                                   *["--%s=%s" % (n, "-" if n == piped else os.path.join(dst, FILES[n][0]))
+                                     for n in FILES], *flags],
+                                  stderr=err, stdin=read_end)
         err.close()
         time.sleep(0.2)
         t0 = time.monotonic()
-        writer = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--write", self.source(interaction),
-                                   dst, str(speed), json.dumps(delays), "7"])
+        writer = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--write", src,
+                                   dst, str(speed), json.dumps(delays), "7", json.dumps(writer_options)],
+                                  stdout=write_end)
+        if piped:
+            # Only the two children hold the pipe: sed_stream sees its end when the writer exits.
+            os.close(read_end)
+            os.close(write_end)
         return writer, bridge, dst, out, err_path, t0
+
+    def assert_predicts(self, rows, interaction, stderr):
+        """rows are predict's decisions on the finished files of `interaction`, all of them."""
+        offline = self.offline[interaction]
+        self.assertEqual(len(rows), len(offline), stderr)
+        for r, (t, p) in zip(rows, offline):
+            self.assertAlmostEqual(float(r["t"]), t, places=6)
+            self.assertLessEqual(abs(float(r["p_sed"]) - p), 1e-5, "t=%g" % t)
+        return max(abs(float(r["p_sed"]) - p) for r, (_, p) in zip(rows, offline))
 
     def test_decisions_equal_predict_on_the_finished_files(self):
         writer, bridge, _, out, err, _ = self.start("u0001", self.port, 20, {"openface": 0.4, "dialog": 0.2},
@@ -225,6 +264,42 @@ class SedStreamTest(unittest.TestCase):
         self.assertIn("lost session live", stderr)
         print("[restart] killed at t=%.1f, listening again at t=%.1f; %s" % (killed, restarted, gap.group(0)),
               file=sys.stderr)
+
+    def test_one_stream_through_a_pipe_gives_predicts_decisions(self):
+        writer, bridge, _, out, err, _ = self.start("u0003", self.port, 20, {"opensmile": 0.3}, "--exit-at-eof",
+                                                    "--idle-ms", "1000", writer_options={"stdout": "openface"})
+        self.assertEqual(writer.wait(timeout=60), 0)
+        self.assertEqual(bridge.wait(timeout=60), 0, slurp(err))
+        stderr = slurp(err)
+        rows = read_csv(out)
+        dp = self.assert_predicts(rows, "u0003", stderr)
+        self.assertEqual({r["session"] for r in rows}, {"live"})
+        self.assertRegex(stderr, r"openface -: \d+ rows, \d+ samples, 0 bad rows dropped")
+        print("[stdin] openface through a pipe: %d decisions = predict's, max |dp| %.2g" % (len(rows), dp),
+              file=sys.stderr)
+
+    def test_a_restarted_tool_chain_begins_a_new_session_with_predicts_decisions(self):
+        # u0002's first 8 s, the tools stop for 0.3 s, then they start again and write u0005 over the
+        # same files (truncated in place, the inode kept: what FeatureExtraction and SMILExtract do).
+        writer, bridge, _, out, err, _ = self.start(
+            "u0002", self.port, 20, {}, "--exit-at-eof", "--idle-ms", "1000",
+            writer_options={"until": 8.0, "pause": 0.3, "then": "u0005"})
+        self.assertEqual(writer.wait(timeout=60), 0)
+        self.assertEqual(bridge.wait(timeout=60), 0, slurp(err))
+        stderr = slurp(err)
+        rows = read_csv(out)
+        self.assertIn("was truncated or replaced (the tool restarted): a new session begins", stderr)
+        self.assertEqual(stderr.count("a new session begins"), 1, stderr)
+        self.assertRegex(stderr, r"goodbye \(session live\): end of session")
+        first = [r for r in rows if r["session"] == "live"]
+        second = [r for r in rows if r["session"] == "live.2"]
+        self.assertEqual(len(first) + len(second), len(rows), stderr)
+        self.assertTrue(first, stderr)
+        dp = self.assert_predicts(second, "u0005", stderr)
+        self.assertRegex(stderr, r"goodbye \(session live.2\): end of session \(%d decisions, \d+ samples, "
+                                 r"0 rejected, 0 of them late\)" % len(second))
+        print("[tool restart] %d decisions before, then %d = predict's on the new files, max |dp| %.2g" % (
+            len(first), len(second), dp), file=sys.stderr)
 
     def test_sigint_ends_the_session_with_the_goodbye_counts(self):
         writer, bridge, _, out, err, _ = self.start("u0002", self.port, 20, {"robot": 0.3})
