@@ -43,6 +43,8 @@ def write_files(src, dst, speed, delays, seed, to_stdout=None, until=None):
     rng = random.Random(seed)
     plans = []
     for name, (fname, delim, tcol) in FILES.items():
+        if not os.path.exists(os.path.join(src, fname)):
+            continue  # a source without that stream (a measurement of three files)
         with open(os.path.join(src, fname), "rb") as f:
             lines = f.read().splitlines(keepends=True)
         header = [h.strip() for h in lines[0].decode().rstrip("\r\n").split(delim)]
