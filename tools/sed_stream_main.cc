@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "infer/cli_main.h"
 #include "infer/client.h"
 #include "infer/token_file.h"
 #include "tools/live_bridge.h"
@@ -22,7 +23,12 @@ void OnSignal(int signal) { g_stop = signal; }
 
 [[noreturn]] void Die(const std::string& message) {
   std::fprintf(stderr, "sed_stream: error: %s\n", message.c_str());
-  std::exit(1);
+  std::exit(sed::cli::kExitRuntimeError);
+}
+
+[[noreturn]] void Usage(const std::string& message) {
+  std::fprintf(stderr, "sed_stream: error: %s\n", message.c_str());
+  std::exit(sed::cli::kExitUsage);
 }
 
 }  // namespace
@@ -77,7 +83,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--strict", bridge.strict, "A bad row is fatal (default: dropped, counted, logged)");
   app.add_flag("--quiet", bridge.quiet, "Do not print each decision");
-  CLI11_PARSE(app, argc, argv);
+  sed::cli::AddVersionFlag(app, "sed_stream");
+  SED_PARSE_FLAGS(app, argc, argv);
 
   int stdin_users = 0;
   for (const auto& [flag, stream] : kStreams) {
@@ -87,18 +94,18 @@ int main(int argc, char** argv) {
     bridge.inputs.push_back({flag, stream, path});
   }
   if (bridge.inputs.empty())
-    Die("nothing to follow: give --openface, --opensmile, --robot or --dialog");
-  if (stdin_users > 1) Die("'-' (stdin) can be given to one file only");
+    Usage("nothing to follow: give --openface, --opensmile, --robot or --dialog");
+  if (stdin_users > 1) Usage("'-' (stdin) can be given to one file only");
   if (sed::Status s = sed::ParseHostPort(daemon, &bridge.host, &bridge.port); !s.ok()) {
-    Die("--daemon " + s.message());
+    Usage("--daemon " + s.message());
   }
   if (options.tls_ca_file.empty() &&
       !(options.tls_server_name.empty() && options.tls_cert_file.empty() &&
         options.tls_key_file.empty())) {
-    Die("--tls-server-name, --tls-cert and --tls-key need --tls-ca");
+    Usage("--tls-server-name, --tls-cert and --tls-key need --tls-ca");
   }
   if (options.tls_cert_file.empty() != options.tls_key_file.empty()) {
-    Die("--tls-cert and --tls-key go together");
+    Usage("--tls-cert and --tls-key go together");
   }
   std::string error;
   if (!token_file.empty() && !sed::ReadTokenFile(token_file, &options.auth_token, &error)) {

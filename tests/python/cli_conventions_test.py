@@ -27,10 +27,7 @@ BINARIES = {
     "bench_ingest": os.path.join(B, "tools", "bench_ingest"),
 }
 # Binaries whose main() does not use infer/cli_main.h yet, with why; each is skipped, visibly.
-PENDING = {
-    "sed_stream": "tools/sed_stream_main.cc is being edited on another branch; it takes "
-                  "SED_PARSE_FLAGS and AddVersionFlag there",
-}
+PENDING = {}
 VERSION = "0.1.0"
 
 
@@ -92,6 +89,8 @@ class ExitCodesAndVersionTest(unittest.TestCase):
             ("sed_replay", "--corpus", d, "--interaction", "i", "--speed", "zero"),
             ("sed_bench", "--parts", "z"),
             ("bench_train", "--mode", "slow"),
+            ("sed_stream", "--daemon", "127.0.0.1:1"),                              # nothing to follow
+            ("sed_stream", "--openface", "-", "--robot", "-"),                      # stdin twice
         ]
         for case, p in zip(cases, run_all(cases)):
             with self.subTest(args=case):
