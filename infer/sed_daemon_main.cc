@@ -2,6 +2,7 @@
 #include <torch/torch.h>
 
 #include <CLI/CLI.hpp>
+#include <csignal>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -9,6 +10,7 @@
 #include "infer/cli_main.h"
 #include "infer/client.h"
 #include "infer/log.h"
+#include "infer/readiness.h"
 #include "infer/runtime_info.h"
 #include "infer/scorer.h"
 #include "infer/server.h"
@@ -31,6 +33,7 @@ int main(int argc, char** argv) {
   std::string scorer = "auto";
   std::string http;
   int max_observers = sed::kDefaultMaxObservers;
+  int ready_fd = -1;
   app.add_option("--model", model_path, "Exported model (train_sed fit --out FILE.pt)");
   app.add_option("--listen", listen, "Address and port to listen on (loopback by default)")
       ->capture_default_str();
@@ -60,6 +63,9 @@ int main(int argc, char** argv) {
                  "Also serve HTTP on HOST:PORT (e.g. 127.0.0.1:7451): /healthz and /readyz, and "
                  "/metrics (Prometheus) and the live page / with its /events stream behind the "
                  "--auth-token-file token");
+  app.add_option("--ready-fd", ready_fd,
+                 "Once listening, write READY=1, PORT=N and HTTP_PORT=N lines to this open file "
+                 "descriptor and close it (under systemd, Type=notify is used without it)");
   app.add_option("--max-observers", max_observers,
                  "Read-only observers (Observe over TCP, live pages) open at once; 0: none")
       ->check(CLI::Range(0, 1024))
@@ -102,6 +108,12 @@ int main(int argc, char** argv) {
     options.http = true;
   }
   options.max_observers = max_observers;
+  if (sed::Status s = sed::CheckReadyFd(ready_fd); !s.ok()) {
+    std::fprintf(stderr, "sed_daemon: error: %s\n", s.message().c_str());
+    return 2;
+  }
+  options.ready_fd = ready_fd;
+  std::signal(SIGPIPE, SIG_IGN);  // a launcher that closed its end of --ready-fd must not kill us
   if (!auth_token_file.empty()) {
     if (!sed::ReadTokenFile(auth_token_file, &options.connection.session.auth_token, &error)) {
       std::fprintf(stderr, "sed_daemon: error: --auth-token-file: %s\n", error.c_str());

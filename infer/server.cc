@@ -3,6 +3,7 @@
 #include "infer/live_page.h"
 #include "infer/log.h"
 #include "infer/metrics_text.h"
+#include "infer/readiness.h"
 #include "infer/token_file.h"
 
 namespace sed {
@@ -140,6 +141,12 @@ void Server::Run() {
   }
   DoAccept();
   if (options_.handle_signals) DoWaitSignal();
+  const std::string status =
+      "serving " + model()->info.Id() + " on " + options_.host + ":" + std::to_string(port_);
+  if (Status s = NotifyReady(options_.ready_fd, port_, http_port(), status); !s.ok()) {
+    LogEvent(LogLevel::kError, "ready_fd_failed", {{"error", s.message()}});
+  }
+  options_.ready_fd = -1;  // written once, and closed
   std::vector<std::thread> pool;
   for (int i = 1; i < options_.threads; ++i) pool.emplace_back([this] { io_.run(); });
   io_.run();
@@ -206,6 +213,7 @@ void Server::DoWaitSignal() {
     if (ec) return;
     if (signo == SIGHUP) {
       LogEvent(LogLevel::kInfo, "signal", {{"signal", "SIGHUP"}, {"action", "reload"}});
+      NotifyReloading();
       Status s = Reload();
       (void)s;  // logged by Reload
       if (!options_.auth_token_file.empty()) {
@@ -216,6 +224,7 @@ void Server::DoWaitSignal() {
         s = ReloadTls();
         (void)s;  // logged by ReloadTls
       }
+      NotifyReloaded("serving " + model()->info.Id());
       DoWaitSignal();
       return;
     }
@@ -240,6 +249,7 @@ void Server::StopOnIoThread() {
     }
   }
   LogEvent(LogLevel::kInfo, "shutdown_begin", {{"open_sessions", std::to_string(open.size())}});
+  NotifyStopping();
   boost::system::error_code ignored;
   acceptor_.close(ignored);
   if (http_) http_->Stop();

@@ -4,6 +4,8 @@
 // io_context run by `threads` threads; each connection's handlers run on its own strand.
 //   SIGTERM / SIGINT: stop accepting, send every session its queued decisions, Error(SHUTTING_DOWN)
 //   and Goodbye, close; Run() returns once all are closed or after kShutdownGraceMs.
+// Readiness (infer/readiness.h): once listening, Run() writes options.ready_fd's block and
+// notifies systemd; a reload is RELOADING=1 then READY=1; a stop STOPPING=1.
 //   SIGHUP: reload the model file; new sessions get the new model, running sessions keep theirs
 //   (their Welcome stated its window and threshold); a file that fails to load changes nothing.
 //   The auth token file (auth_token_file) and the TLS files (tls_files) are read again too, with
@@ -59,6 +61,9 @@ struct ServerOptions {
   // Observers (TCP Observe, and the live page's /events) open at once; 0 takes none and
   // publishes nothing (infer/observer_hub.h).
   int max_observers = kDefaultMaxObservers;
+  // >= 0: the readiness block is written there once listening (infer/readiness.h); systemd is
+  // notified too whenever NOTIFY_SOCKET is set (Type=notify), whatever this is.
+  int ready_fd = -1;
   // Its counters are replaced by the server's own (Stats()).
   ConnectionOptions connection;
 };

@@ -2,14 +2,18 @@
 
 #include <dirent.h>
 #include <fcntl.h>
+#include <poll.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cctype>
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <sstream>
@@ -47,12 +51,14 @@ std::string ReadTextFile(const std::string& path) {
   return ss.str();
 }
 
-StatusOr<pid_t> SpawnLogged(const std::vector<std::string>& argv, const std::string& log_path) {
+StatusOr<pid_t> SpawnLogged(const std::vector<std::string>& argv, const std::string& log_path,
+                            int fd3) {
   if (argv.empty()) return Status::InvalidArgument("SpawnLogged: empty argv");
   posix_spawn_file_actions_t fa;
   posix_spawn_file_actions_init(&fa);
   posix_spawn_file_actions_addopen(&fa, 1, log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
   posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  if (fd3 >= 0) posix_spawn_file_actions_adddup2(&fa, fd3, 3);  // dup2 clears close-on-exec
   std::vector<char*> args;
   for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
   args.push_back(nullptr);
@@ -95,40 +101,54 @@ StatusOr<std::unique_ptr<DaemonProcess>> DaemonProcess::Start(
     const std::string& log_path, int timeout_s, const std::string& listen) {
   std::unique_ptr<DaemonProcess> d(new DaemonProcess());
   d->log_ = log_path;
-  std::remove(log_path.c_str());  // the port is read from this log: no line of an earlier daemon
-  std::vector<std::string> argv = {daemon, "--model", model, "--listen", listen};
+  std::remove(log_path.c_str());
+  // Readiness from the daemon itself (--ready-fd, infer/readiness.h), not from its log.
+  int ready[2];
+  if (::pipe2(ready, O_CLOEXEC) != 0) {
+    return Status::IoError(std::string("pipe: ") + std::strerror(errno));
+  }
+  std::vector<std::string> argv = {daemon, "--model", model, "--listen", listen, "--ready-fd", "3"};
   argv.insert(argv.end(), extra_args.begin(), extra_args.end());
-  SED_ASSIGN_OR_RETURN(d->pid_, SpawnLogged(argv, log_path));
+  StatusOr<pid_t> pid = SpawnLogged(argv, log_path, ready[1]);
+  ::close(ready[1]);
+  if (!pid.ok()) {
+    ::close(ready[0]);
+    return pid.status();
+  }
+  d->pid_ = *pid;
   // LibTorch's start-up, the model's load and the fast path's equality check take a few seconds
   // on a loaded machine.
   const auto deadline = Clock::now() + std::chrono::seconds(timeout_s);
-  const std::string listening =
-      "event=listening address=" + listen.substr(0, listen.rfind(':')) + ":";
-  while (Clock::now() < deadline) {
-    const std::string text = ReadTextFile(log_path);
-    const size_t at = text.find(listening);
-    if (at != std::string::npos) {
-      d->port_ = static_cast<uint16_t>(std::stoi(text.substr(at + listening.size())));
-      const size_t line_end = text.find('\n', at);
-      const std::string line =
-          text.substr(at, line_end == std::string::npos ? line_end : line_end - at);
-      const size_t http = line.find(" http=");
-      if (http != std::string::npos) {
-        const size_t colon = line.find(':', http);
-        if (colon != std::string::npos && std::isdigit(static_cast<unsigned char>(line[colon + 1])))
-          d->http_port_ = static_cast<uint16_t>(std::stoi(line.substr(colon + 1)));
-      }
-      return d;
+  std::string block;
+  bool closed = false;
+  while (Clock::now() < deadline && !closed) {
+    pollfd p{ready[0], POLLIN, 0};
+    if (::poll(&p, 1, 100) <= 0) continue;
+    char buf[256];
+    const ssize_t n = ::read(ready[0], buf, sizeof buf);
+    if (n > 0) {
+      block.append(buf, static_cast<size_t>(n));
+    } else if (n == 0 || errno != EINTR) {
+      closed = true;  // the daemon writes its block, then closes; or it exited
     }
-    int status;
-    if (::waitpid(d->pid_, &status, WNOHANG) == d->pid_) {
-      d->pid_ = -1;
-      return Status::FailedPrecondition(daemon + " exited (" + std::to_string(ExitCode(status)) +
-                                        ") before listening:\n" + text);
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
-  return Status::Internal(daemon + " did not log event=listening within " +
+  ::close(ready[0]);
+  auto field = [&block](const std::string& name) -> int {
+    const size_t at = block.find(name + "=");
+    return at == std::string::npos ? -1 : std::atoi(block.c_str() + at + name.size() + 1);
+  };
+  if (closed && block.rfind("READY=1\n", 0) == 0 && field("PORT") > 0) {
+    d->port_ = static_cast<uint16_t>(field("PORT"));
+    d->http_port_ = static_cast<uint16_t>(std::max(0, field("HTTP_PORT")));
+    return d;
+  }
+  int status;
+  if (::waitpid(d->pid_, &status, closed ? 0 : WNOHANG) == d->pid_) {
+    d->pid_ = -1;
+    return Status::FailedPrecondition(daemon + " exited (" + std::to_string(ExitCode(status)) +
+                                      ") before it was ready:\n" + ReadTextFile(log_path));
+  }
+  return Status::Internal(daemon + " was not ready (--ready-fd) within " +
                           std::to_string(timeout_s) + " s:\n" + ReadTextFile(log_path));
 }
 

@@ -1,12 +1,12 @@
 #pragma once
 // A child process with stdout+stderr in a log file, and a sed_daemon child (127.0.0.1 by default)
-// whose port is read from its `event=listening` log line (the daemon picks it: --listen
-// 127.0.0.1:0). One implementation for everything that runs the real daemon: sed_bench's fleet,
-// saturation and soak parts (tools/bench_fleet.h) and the end-to-end and fault tests
-// (tests/infer/daemon_*_test.cc). It lives in tools/ as its own small target (sed_daemon_process,
-// needing only infer/status.h), so that the tests link it without taking sed_bench's fleet code;
-// nothing here depends on tests/. Thread-safety: a DaemonProcess is used from one thread; the free
-// functions are reentrant.
+// whose ports come from its readiness block on a pipe (--ready-fd 3, infer/readiness.h; the
+// daemon picks them: --listen 127.0.0.1:0). One implementation for everything that runs the real
+// daemon: sed_bench's fleet, saturation and soak parts (tools/bench_fleet.h) and the end-to-end and
+// fault tests (tests/infer/daemon_*_test.cc). It lives in tools/ as its own small target
+// (sed_daemon_process, needing only infer/status.h), so that the tests link it without taking
+// sed_bench's fleet code; nothing here depends on tests/. Thread-safety: a DaemonProcess is used
+// from one thread; the free functions are reentrant.
 
 #include <sys/types.h>
 
@@ -20,7 +20,9 @@
 namespace sed {
 
 // Starts argv (argv[0] a path) with stdout and stderr appended to log_path; returns its pid.
-StatusOr<pid_t> SpawnLogged(const std::vector<std::string>& argv, const std::string& log_path);
+// fd3 >= 0: the child gets it as its file descriptor 3.
+StatusOr<pid_t> SpawnLogged(const std::vector<std::string>& argv, const std::string& log_path,
+                            int fd3 = -1);
 
 // Waits for pid to exit; its exit code, or 128 + signal (-1 when pid is not a child).
 int WaitExit(pid_t pid);
@@ -38,8 +40,8 @@ std::string ReadTextFile(const std::string& path);
 
 class DaemonProcess {
  public:
-  // Runs `daemon --model model --listen listen extra_args...`, logging to log_path (removed
-  // first: the port is read from it), and waits up to timeout_s for `event=listening`. listen is
+  // Runs `daemon --model model --listen listen --ready-fd 3 extra_args...`, logging to log_path
+  // (removed first), and waits up to timeout_s for its readiness block. listen is
   // HOST:0 (the daemon picks the port). An error holds the log when the daemon exited or did not
   // listen in time.
   static StatusOr<std::unique_ptr<DaemonProcess>> Start(const std::string& daemon,

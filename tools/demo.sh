@@ -84,14 +84,19 @@ step "offline decisions for $interaction (train_sed predict), with the timeline 
   --out "$out/predict_$interaction.csv" --plot "$out/timeline_$interaction.png"
 
 step "sed_daemon on 127.0.0.1:$port"
-"$sed_daemon" --model "$model" --listen "127.0.0.1:$port" 2> "$out/daemon.log" &
+# Ready when it says so on a pipe (--ready-fd: READY=1, PORT=..., then the pipe closes), not when
+# a line appears in its log.
+ready_fifo="$out/daemon.ready"
+rm -f "$ready_fifo"
+mkfifo "$ready_fifo"
+"$sed_daemon" --model "$model" --listen "127.0.0.1:$port" --ready-fd 3 3> "$ready_fifo" 2> "$out/daemon.log" &
 daemon_pid=$!
 trap 'kill "$daemon_pid" 2>/dev/null || true' EXIT
-for _ in $(seq 100); do
-  if grep -q 'event=listening' "$out/daemon.log" 2>/dev/null; then break; fi
-  if ! kill -0 "$daemon_pid" 2>/dev/null; then cat "$out/daemon.log" >&2; exit 1; fi
-  sleep 0.1
-done
+if ! ready=$(timeout 60 cat "$ready_fifo") || [[ "$ready" != READY=1* ]]; then
+  cat "$out/daemon.log" >&2
+  exit 1
+fi
+rm -f "$ready_fifo"
 
 step "replay of $interaction, which the model did not train on, through the daemon (speed ${SED_DEMO_SPEED:-1}): live decisions beside both annotators"
 "$sed_replay" --corpus "$corpus" --interaction "$interaction" --speed "${SED_DEMO_SPEED:-1}" \

@@ -86,6 +86,7 @@ class ExitCodesAndVersionTest(unittest.TestCase):
             ("train_sed", "sweep", "--corpus", d, "--only", "1,1", "--cell-index", "0"),
             ("sed_daemon",),                                                     # no --model
             ("sed_daemon", "--model", "m.pt", "--listen", "nowhere"),
+            ("sed_daemon", "--model", "m.pt", "--ready-fd", "97"),                 # not an open fd
             ("sed_replay", "--corpus", d, "--interaction", "i", "--speed", "zero"),
             ("sed_bench", "--parts", "z"),
             ("bench_train", "--mode", "slow"),

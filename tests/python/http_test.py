@@ -63,8 +63,7 @@ class HttpTest(unittest.TestCase):
         log_path = os.path.join(cls.dir, "daemon.log")
         cls.daemon, cls.port, cls.log = sedtest.start_daemon(
             cls.model, log_path, "--http", "127.0.0.1:0", "--auth-token-file", cls.token_file)
-        with open(log_path) as f:
-            cls.http_port = int(re.search(r"event=listening .*http=127\.0\.0\.1:(\d+)", f.read()).group(1))
+        cls.http_port = cls.daemon.http_port  # from its readiness block
 
     @classmethod
     def tearDownClass(cls):

@@ -8,7 +8,6 @@ client received; so does its count of decisions.
 SED_SCREENSHOT_OUT=path also writes the screenshot there (docs/img/live_page.png is this test's)."""
 import csv
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -63,8 +62,7 @@ class LivePageTest(unittest.TestCase):
         log_path = os.path.join(cls.dir, "daemon.log")
         cls.daemon, cls.port, cls.log = sedtest.start_daemon(
             cls.model, log_path, "--http", "127.0.0.1:0", "--auth-token-file", token_file)
-        with open(log_path) as f:
-            cls.http_port = int(re.search(r"event=listening .*http=127\.0\.0\.1:(\d+)", f.read()).group(1))
+        cls.http_port = cls.daemon.http_port  # from its readiness block
         options = webdriver.ChromeOptions()
         options.binary_location = CHROMIUM
         # As the machine notes advise for a closed network: no background connections, no sandbox

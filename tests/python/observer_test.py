@@ -8,7 +8,6 @@ import csv
 import http.client
 import json
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -51,8 +50,7 @@ class ObserverTest(unittest.TestCase):
         cls.log_path = log_path
         cls.daemon, cls.port, cls.log = sedtest.start_daemon(
             cls.model, log_path, "--http", "127.0.0.1:0", "--auth-token-file", cls.token_file)
-        with open(log_path) as f:
-            cls.http_port = int(re.search(r"event=listening .*http=127\.0\.0\.1:(\d+)", f.read()).group(1))
+        cls.http_port = cls.daemon.http_port  # from its readiness block
         cls.interactions = sorted(os.listdir(cls.corpus))[:2]
 
     @classmethod

@@ -224,14 +224,9 @@ class SedStreamTest(unittest.TestCase):
         daemon.wait()
         log.close()
         killed = (time.monotonic() - t0) * speed
-        log2 = open(os.path.join(self.dir, "restart2.log"), "w+")
-        daemon = subprocess.Popen([os.path.join(BIN, "infer", "sed_daemon"), "--model", self.model,
-                                   "--listen", "127.0.0.1:%d" % port], stderr=log2)
+        daemon, _, log2 = sedtest.start_daemon(self.model, os.path.join(self.dir, "restart2.log"),
+                                               listen="127.0.0.1:%d" % port)
         try:
-            deadline = time.monotonic() + 30
-            while "event=listening" not in slurp(log2.name):
-                self.assertLess(time.monotonic(), deadline, "the daemon did not start again")
-                time.sleep(0.02)
             restarted = (time.monotonic() - t0) * speed
             self.assertEqual(writer.wait(timeout=60), 0)
             self.assertEqual(bridge.wait(timeout=60), 0, slurp(err))

@@ -5,6 +5,7 @@ import json
 import math
 import os
 import re
+import select
 import subprocess
 import tempfile
 import time
@@ -22,24 +23,35 @@ def run(*args):
     return p.stdout
 
 
-def start_daemon(model, log_path, *flags, timeout=30):
-    """Starts sed_daemon on 127.0.0.1 (a free port) with model and flags, its log in log_path.
-    Returns (process, port, log file); stop it with process.terminate()."""
+def start_daemon(model, log_path, *flags, timeout=30, listen="127.0.0.1:0"):
+    """Starts sed_daemon on listen (a free port of 127.0.0.1 by default) with model and flags, its
+    log in log_path, and waits for its readiness block on a pipe (--ready-fd), not for a log line.
+    Returns (process, port, log file); stop it with process.terminate(). The HTTP port, with
+    --http, is process.http_port."""
     log = open(log_path, "w+")
+    read_end, write_end = os.pipe()
     process = subprocess.Popen([os.path.join(BINARY_DIR, "infer", "sed_daemon"), "--model", model,
-                                "--listen", "127.0.0.1:0", *map(str, flags)], stderr=log)
+                                "--listen", listen, "--ready-fd", str(write_end), *map(str, flags)],
+                               stderr=log, pass_fds=(write_end,))
+    os.close(write_end)
+    block = b""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        with open(log_path) as f:
-            found = re.search(r"event=listening address=127\.0\.0\.1:(\d+)", f.read())
-        if found:
-            return process, int(found.group(1)), log
-        if process.poll() is not None:
+        ready, _, _ = select.select([read_end], [], [], 0.1)
+        if not ready:
+            continue
+        chunk = os.read(read_end, 256)
+        if not chunk:
             break
-        time.sleep(0.05)
+        block += chunk
+    os.close(read_end)
+    fields = dict(line.split("=", 1) for line in block.decode().splitlines() if "=" in line)
+    if fields.get("READY") == "1":
+        process.http_port = int(fields["HTTP_PORT"])
+        return process, int(fields["PORT"]), log
     process.kill()
     with open(log_path) as f:
-        raise RuntimeError("sed_daemon did not start:\n" + f.read())
+        raise RuntimeError("sed_daemon was not ready:\n" + f.read())
 
 
 def model_metadata(model_path):
