@@ -78,6 +78,15 @@ class ServerTest : public ::testing::Test {
     }
     return pred(server_->Stats());
   }
+  // Connects c as an observer of every session; *m is its Welcome.
+  void ConnectObserver(Client* c, v1::ServerMessage* m) {
+    ASSERT_OK(c->Connect("127.0.0.1", server_->port(), 2000));
+    v1::ClientMessage observe;
+    observe.mutable_observe()->set_protocol_version(1);
+    ASSERT_OK(c->Send(observe));
+    ASSERT_TRUE(ReadUntil(
+        c, [](const v1::ServerMessage& x) { return x.has_welcome(); }, m));
+  }
   void Stream(Client* c, double t0, double t1) {
     for (const auto& m : testing::RobotStream(t0, t1, 0.1)) ASSERT_OK(c->Send(m));
   }
@@ -612,13 +621,8 @@ TEST_F(ServerTest, SlowReaderIsPausedThenClosed) {
 TEST_F(ServerTest, ObserverSeesEveryDecisionOfARobot) {
   Start();
   Client observer, robot;
-  ASSERT_OK(observer.Connect("127.0.0.1", server_->port(), 2000));
-  v1::ClientMessage observe;
-  observe.mutable_observe()->set_protocol_version(1);
-  ASSERT_OK(observer.Send(observe));
   v1::ServerMessage m;
-  ASSERT_TRUE(ReadUntil(
-      &observer, [](const v1::ServerMessage& x) { return x.has_welcome(); }, &m));
+  ConnectObserver(&observer, &m);
   EXPECT_EQ(m.welcome().model_id(), "fake-tau1-eta0.5");
   ASSERT_TRUE(WaitForStats([](const ServerStats& s) { return s.observers == 1; }));
   Connect(&robot);
@@ -662,13 +666,8 @@ TEST_F(ServerTest, StalledObserverIsDroppedAndTheRobotIsNot) {
   o.connection.socket_send_buffer_bytes = 4096;
   Start(o);
   Client observer;
-  ASSERT_OK(observer.Connect("127.0.0.1", server_->port(), 2000));
-  v1::ClientMessage observe;
-  observe.mutable_observe()->set_protocol_version(1);
-  ASSERT_OK(observer.Send(observe));
   v1::ServerMessage m;
-  ASSERT_TRUE(ReadUntil(
-      &observer, [](const v1::ServerMessage& x) { return x.has_welcome(); }, &m));
+  ConnectObserver(&observer, &m);
   // ~1200 decisions per message; the robot reads its own, the observer reads nothing.
   auto run_robot = [&] {
     Client robot;

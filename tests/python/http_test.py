@@ -10,7 +10,6 @@ import re
 import shutil
 import subprocess
 import sys
-import tempfile
 import time
 import unittest
 
@@ -48,22 +47,7 @@ def parse_prometheus(text):
 class HttpTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        cls.dir = tempfile.mkdtemp(prefix="sedmon_http_")
-        cls.corpus = os.path.join(cls.dir, "corpus")
-        sedtest.run("corpus", "synth", "--out", cls.corpus, "--interactions", 6, "--seed", 3,
-                    "--duration-scale", 0.15)
-        cls.model = os.path.join(cls.dir, "lr.pt")
-        sedtest.run("fit", "--corpus", cls.corpus, "--model", "lr", "--tau", 2, "--eta", 1,
-                    "--calibration", "temperature", "--lbfgs-max-iter", 30, "--threads", 1,
-                    "--out", cls.model)
-        cls.token_file = os.path.join(cls.dir, "token")
-        with open(cls.token_file, "w") as f:
-            f.write(TOKEN + "\n")
-        os.chmod(cls.token_file, 0o600)
-        log_path = os.path.join(cls.dir, "daemon.log")
-        cls.daemon, cls.port, cls.log = sedtest.start_daemon(
-            cls.model, log_path, "--http", "127.0.0.1:0", "--auth-token-file", cls.token_file)
-        cls.http_port = cls.daemon.http_port  # from its readiness block
+        sedtest.lr_daemon_with_http(cls, "sedmon_http_", TOKEN)
 
     @classmethod
     def tearDownClass(cls):

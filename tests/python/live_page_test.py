@@ -11,7 +11,6 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 import time
 import unittest
 
@@ -47,22 +46,7 @@ class LivePageTest(unittest.TestCase):
         for path in (CHROMIUM, CHROMEDRIVER):
             if not os.path.exists(path):
                 raise RuntimeError(path + " is missing: tools/setup.sh installs chromium and chromium-driver")
-        cls.dir = tempfile.mkdtemp(prefix="sedmon_live_")
-        cls.corpus = os.path.join(cls.dir, "corpus")
-        sedtest.run("corpus", "synth", "--out", cls.corpus, "--interactions", 6, "--seed", 3,
-                    "--duration-scale", 0.15)
-        cls.model = os.path.join(cls.dir, "lr.pt")
-        sedtest.run("fit", "--corpus", cls.corpus, "--model", "lr", "--tau", 2, "--eta", 1,
-                    "--calibration", "temperature", "--lbfgs-max-iter", 30, "--threads", 1, "--out", cls.model)
-        token_file = os.path.join(cls.dir, "token")
-        with open(token_file, "w") as f:
-            f.write(TOKEN + "\n")
-        os.chmod(token_file, 0o600)
-        cls.token_file = token_file
-        log_path = os.path.join(cls.dir, "daemon.log")
-        cls.daemon, cls.port, cls.log = sedtest.start_daemon(
-            cls.model, log_path, "--http", "127.0.0.1:0", "--auth-token-file", token_file)
-        cls.http_port = cls.daemon.http_port  # from its readiness block
+        sedtest.lr_daemon_with_http(cls, "sedmon_live_", TOKEN)
         options = webdriver.ChromeOptions()
         options.binary_location = CHROMIUM
         # As the machine notes advise for a closed network: no background connections, no sandbox

@@ -4,7 +4,6 @@ import csv
 import json
 import math
 import os
-import re
 import select
 import subprocess
 import tempfile
@@ -52,6 +51,25 @@ def start_daemon(model, log_path, *flags, timeout=30, listen="127.0.0.1:0"):
     process.kill()
     with open(log_path) as f:
         raise RuntimeError("sed_daemon was not ready:\n" + f.read())
+
+
+def lr_daemon_with_http(cls, prefix, token):
+    """The set-up of the HTTP-side tests, on the test class cls: a 6-interaction corpus (cls.corpus),
+    a small LR (cls.model), a token file holding token (cls.token_file), and a daemon serving it
+    with --http (cls.daemon, cls.port, cls.http_port, cls.log) in a fresh folder cls.dir."""
+    cls.dir = tempfile.mkdtemp(prefix=prefix)
+    cls.corpus = os.path.join(cls.dir, "corpus")
+    run("corpus", "synth", "--out", cls.corpus, "--interactions", 6, "--seed", 3, "--duration-scale", 0.15)
+    cls.model = os.path.join(cls.dir, "lr.pt")
+    run("fit", "--corpus", cls.corpus, "--model", "lr", "--tau", 2, "--eta", 1, "--calibration", "temperature",
+        "--lbfgs-max-iter", 30, "--threads", 1, "--out", cls.model)
+    cls.token_file = os.path.join(cls.dir, "token")
+    with open(cls.token_file, "w") as f:
+        f.write(token + "\n")
+    os.chmod(cls.token_file, 0o600)
+    cls.daemon, cls.port, cls.log = start_daemon(cls.model, os.path.join(cls.dir, "daemon.log"), "--http",
+                                                 "127.0.0.1:0", "--auth-token-file", cls.token_file)
+    cls.http_port = cls.daemon.http_port  # from its readiness block
 
 
 def model_metadata(model_path):
