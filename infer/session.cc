@@ -140,7 +140,30 @@ void Session::OnMessage(const v1::ClientMessage& message, int64_t received_us,
         out);
 }
 
-void Session::FillLimits(v1::Welcome* w) const {
+bool Session::Admitted(const char* message, uint32_t protocol_version,
+                       const std::string& auth_token, const std::string& where,
+                       std::vector<v1::ServerMessage>* out) {
+  if (protocol_version != 1) {
+    Close(v1::Error::VERSION_MISMATCH,
+          where + message + ".protocol_version is " + std::to_string(protocol_version) +
+              ", this daemon speaks version 1",
+          "version mismatch", out);
+    return false;
+  }
+  if (!options_.auth_token.empty() && !SameToken(auth_token, options_.auth_token)) {
+    Close(v1::Error::UNAUTHENTICATED, where + message + ".auth_token is missing or wrong",
+          "unauthenticated", out);
+    return false;
+  }
+  return true;
+}
+
+void Session::FillWelcome(const ServedModel& model, v1::Welcome* w) const {
+  w->set_model_id(model.info.Id());
+  w->set_tau(model.info.spec.tau);
+  w->set_eta(model.info.spec.eta);
+  w->set_threshold(model.info.threshold);
+  w->set_dialog_features(DialogFeaturesName(model.info.dialog));
   w->set_protocol_version(1);
   w->set_block_seconds(kBlockSeconds);
   v1::Limits* l = w->mutable_limits();
@@ -161,18 +184,7 @@ void Session::OnObserve(const v1::Observe& observe, std::vector<v1::ServerMessag
           "bad observe", out);
     return;
   }
-  if (observe.protocol_version() != 1) {
-    Close(v1::Error::VERSION_MISMATCH,
-          where + "observe.protocol_version is " + std::to_string(observe.protocol_version()) +
-              ", this daemon speaks version 1",
-          "version mismatch", out);
-    return;
-  }
-  if (!options_.auth_token.empty() && !SameToken(observe.auth_token(), options_.auth_token)) {
-    Close(v1::Error::UNAUTHENTICATED, where + "observe.auth_token is missing or wrong",
-          "unauthenticated", out);
-    return;
-  }
+  if (!Admitted("observe", observe.protocol_version(), observe.auth_token(), where, out)) return;
   if (!options_.observers) {
     Close(v1::Error::BAD_MESSAGE, where + "this daemon takes no observers", "no observers", out);
     return;
@@ -181,13 +193,7 @@ void Session::OnObserve(const v1::Observe& observe, std::vector<v1::ServerMessag
   observed_robot_ = observe.robot_id();
   observer_id_ = observe.observer_id();
   const std::shared_ptr<const ServedModel> model = models_();
-  v1::Welcome* w = out->emplace_back().mutable_welcome();
-  FillLimits(w);
-  w->set_model_id(model->info.Id());
-  w->set_tau(model->info.spec.tau);
-  w->set_eta(model->info.spec.eta);
-  w->set_threshold(model->info.threshold);
-  w->set_dialog_features(DialogFeaturesName(model->info.dialog));
+  FillWelcome(*model, out->emplace_back().mutable_welcome());
 }
 
 void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* out) {
@@ -204,18 +210,7 @@ void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* ou
           out);
     return;
   }
-  if (hello.protocol_version() != 1) {
-    Close(v1::Error::VERSION_MISMATCH,
-          where + "hello.protocol_version is " + std::to_string(hello.protocol_version()) +
-              ", this daemon speaks version 1",
-          "version mismatch", out);
-    return;
-  }
-  if (!options_.auth_token.empty() && !SameToken(hello.auth_token(), options_.auth_token)) {
-    Close(v1::Error::UNAUTHENTICATED, where + "hello.auth_token is missing or wrong",
-          "unauthenticated", out);
-    return;
-  }
+  if (!Admitted("hello", hello.protocol_version(), hello.auth_token(), where, out)) return;
   std::shared_ptr<const ServedModel> model = models_();
   if (!hello.model_name().empty() && hello.model_name() != model->info.Id() &&
       hello.model_name() != model->info.kind) {
@@ -250,13 +245,8 @@ void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* ou
   window_.resize(static_cast<size_t>(model_->info.spec.blocks()) * kNumBlockFeatures);
 
   v1::Welcome* w = out->emplace_back().mutable_welcome();
-  FillLimits(w);
-  w->set_model_id(model_->info.Id());
-  w->set_tau(model_->info.spec.tau);
-  w->set_eta(model_->info.spec.eta);
-  w->set_threshold(model_->info.threshold);
+  FillWelcome(*model_, w);
   FillSchema(model_->info.input, model_->info.dialog, w);
-  w->set_dialog_features(DialogFeaturesName(model_->info.dialog));
   w->set_lateness_s(lateness_);
 }
 

@@ -96,7 +96,13 @@ class Session {
  private:
   void OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* out);
   void OnObserve(const v1::Observe& observe, std::vector<v1::ServerMessage>* out);
-  void FillLimits(v1::Welcome* w) const;  // version, block length, limits, daemon version
+  // The version and token checks Hello and Observe share; false: closed with a fatal error.
+  bool Admitted(const char* message, uint32_t protocol_version, const std::string& auth_token,
+                const std::string& where, std::vector<v1::ServerMessage>* out);
+  // What every Welcome says: the model's id, window, threshold and dialog features, the
+  // protocol, the block length, the limits and the daemon's version (Hello adds the schema and
+  // the session's lateness).
+  void FillWelcome(const ServedModel& model, v1::Welcome* w) const;
   void OnSamples(const v1::Samples& samples, int64_t received_us,
                  std::vector<v1::ServerMessage>* out);
   void OnEnd(int64_t received_us, std::vector<v1::ServerMessage>* out);
