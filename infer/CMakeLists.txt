@@ -69,6 +69,7 @@ add_library(sed_server STATIC
   ${SED_INFER_DIR}/session.cc ${SED_INFER_DIR}/connection.cc ${SED_INFER_DIR}/server.cc
   ${SED_INFER_DIR}/http_endpoint.cc ${SED_INFER_DIR}/metrics_text.cc
   ${SED_INFER_DIR}/observer_hub.cc ${SED_INFER_DIR}/live_page.cc ${SED_INFER_DIR}/readiness.cc
+  ${SED_INFER_DIR}/proxy_protocol.cc
   ${SED_INFER_DIR}/tls_context.cc)
 # connection.h and tls_context.h name Asio's SSL stream: OpenSSL's headers are part of the API.
 target_link_libraries(sed_server PUBLIC sed_scoring sed_wire Boost::headers Threads::Threads

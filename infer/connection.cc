@@ -6,6 +6,7 @@
 
 #include "infer/frame_codec.h"
 #include "infer/log.h"
+#include "infer/proxy_protocol.h"
 
 namespace sed {
 namespace {
@@ -55,20 +56,25 @@ const char* ConnectionStateName(ConnectionState state) {
 }
 
 Connection::Connection(boost::asio::ip::tcp::socket socket, uint64_t id, ModelSource models,
-                       ConnectionOptions options, ClosedFn on_closed)
+                       ConnectionOptions options, ClosedFn on_closed, ConnectionPeer peer)
     : socket_(std::move(socket), options.tls),
       handshake_timer_(socket_.get_executor()),
       idle_timer_(socket_.get_executor()),
       stall_timer_(socket_.get_executor()),
       id_(id),
+      peer_(std::move(peer.address)),
+      via_(std::move(peer.via)),
+      check_proxy_header_(peer.refuse_proxy_header && !options.tls),
       options_(WithClock(std::move(options))),
       session_(std::move(models), WithLateLog(options_.session)),
       on_closed_(std::move(on_closed)),
       in_(options_.session.max_frame_bytes, kReleaseReadBuffer) {
   read_size_ = kReadChunk;
   boost::system::error_code ec;
-  const auto ep = socket_.remote_endpoint(ec);
-  peer_ = ec ? "?" : ep.address().to_string() + ":" + std::to_string(ep.port());
+  if (peer_.empty()) {
+    const auto ep = socket_.remote_endpoint(ec);
+    peer_ = ec ? "?" : ep.address().to_string() + ":" + std::to_string(ep.port());
+  }
   socket_.set_option(boost::asio::ip::tcp::no_delay(true), ec);  // decisions are small and urgent
   if (options_.socket_send_buffer_bytes > 0) {
     socket_.set_option(
@@ -166,10 +172,18 @@ void Connection::SetState(State to) {
 void Connection::Start() {
   boost::asio::dispatch(socket_.get_executor(), [self = shared_from_this()] {
     self->started_us_ = self->options_.now_us();
-    LogEvent(LogLevel::kInfo, "connection_open",
-             {{"conn", std::to_string(self->id_)},
-              {"peer", self->peer_},
-              {"transport", self->socket_.tls() ? "tls" : "tcp"}});
+    if (self->via_.empty()) {
+      LogEvent(LogLevel::kInfo, "connection_open",
+               {{"conn", std::to_string(self->id_)},
+                {"peer", self->peer_},
+                {"transport", self->socket_.tls() ? "tls" : "tcp"}});
+    } else {
+      LogEvent(LogLevel::kInfo, "connection_open",
+               {{"conn", std::to_string(self->id_)},
+                {"peer", self->peer_},
+                {"via", self->via_},
+                {"transport", self->socket_.tls() ? "tls" : "tcp"}});
+    }
     self->Handshake([self] {
       self->SetState(State::kReading);
       self->DoRead();
@@ -304,6 +318,21 @@ void Connection::OnRead(const boost::system::error_code& ec, size_t n) {
 
 // Decodes and handles the buffered frames while the queue has room (kReading only).
 void Connection::ProcessInput() {
+  if (check_proxy_header_ && in_.buffered() > 0) {
+    const ProxyPrefix p = ClassifyProxyPrefix(in_.data(), in_.buffered());
+    if (p == ProxyPrefix::kNeedMore) return;  // the next read decides
+    check_proxy_header_ = false;
+    if (p == ProxyPrefix::kProxy) {
+      replies_.clear();
+      session_.Fail(v1::Error::BAD_FRAME,
+                    "byte 0: a PROXY protocol header from " + peer_ +
+                        ", which is not a --proxy-protocol-from address of the daemon",
+                    &replies_);
+      Enqueue(&replies_);
+      Drain();
+      return;
+    }
+  }
   while (!session_.closed() && queued() < options_.session.max_queued_messages) {
     Frame frame;
     std::string error;
@@ -567,7 +596,7 @@ void Connection::ObserveReplies(const std::vector<v1::ServerMessage>& messages) 
       }
       if (options_.observers) {
         published_ = options_.observers->Started(id_, session_.robot_id(), session_.session_id(),
-                                                 m.welcome());
+                                                 m.welcome(), peer_);
       }
       LogEvent(LogLevel::kInfo, "hello",
                {{"conn", std::to_string(id_)},

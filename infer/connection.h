@@ -101,13 +101,22 @@ struct ConnectionOptions {
   std::function<void(ConnectionState to, size_t queued)> on_state;
 };
 
+// Who a connection is from (infer/proxy_protocol.h): the socket's peer, unless a listed balancer's
+// PROXY header named the robot behind it.
+struct ConnectionPeer {
+  std::string address;  // "ip:port"; empty: the socket's remote endpoint
+  std::string via;      // the balancer's "ip:port" when a PROXY header named `address`
+  // First bytes that are a PROXY header get a fatal error: the peer is not a listed balancer.
+  bool refuse_proxy_header = true;
+};
+
 class Connection : public std::enable_shared_from_this<Connection> {
  public:
   using State = ConnectionState;
   using ClosedFn = std::function<void(uint64_t id)>;
   // REQUIRES: socket's executor is a strand (acceptor.async_accept(make_strand(io), ...)).
   Connection(boost::asio::ip::tcp::socket socket, uint64_t id, ModelSource models,
-             ConnectionOptions options, ClosedFn on_closed);
+             ConnectionOptions options, ClosedFn on_closed, ConnectionPeer peer = {});
 
   void Start();
   // Graceful stop: queued decisions, then Error(SHUTTING_DOWN) and Goodbye, then close.
@@ -150,7 +159,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
   // A timer per purpose: each is armed in one state and its handler acts only in that state.
   boost::asio::steady_timer handshake_timer_, idle_timer_, stall_timer_;
   const uint64_t id_;
-  std::string peer_;
+  std::string peer_, via_;
+  bool check_proxy_header_;  // until the first bytes show they are not a PROXY header
   ConnectionOptions options_;
   Session session_;
   ClosedFn on_closed_;

@@ -74,6 +74,7 @@ class FrameReader {
 
   // Bytes received and not yet taken as frames (a partial frame at the end of a stream).
   size_t buffered() const { return end_ - begin_; }
+  const uint8_t* data() const { return buffer_.data() + begin_; }  // the buffered() bytes
   // Stream offset of the first byte not yet taken (= bytes of the frames taken so far).
   uint64_t offset() const { return offset_; }
   // Bytes the buffer holds now (memory accounting and tests).

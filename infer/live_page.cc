@@ -129,6 +129,7 @@ function onEvent(e) {
   const s = session(e);
   if (e.kind === "started") {
     s.threshold = e.threshold; s.model = e.model; s.ended = false;
+    if (e.peer) s.tr.querySelector(".robot").title = e.peer;  // the robot's address, on hover
   } else if (e.kind === "decision") {
     const last = s.points[s.points.length - 1];
     if (last && e.t <= last.t) return;  // catch-up after a reconnect repeats what we have
@@ -200,6 +201,7 @@ std::string SessionEventJson(const v1::SessionEvent& e) {
     case v1::SessionEvent::STARTED:
       j["kind"] = "started";
       j["model"] = e.welcome().model_id();
+      j["peer"] = e.peer();
       j["tau"] = e.welcome().tau();
       j["eta"] = e.welcome().eta();
       j["threshold"] = e.welcome().threshold();

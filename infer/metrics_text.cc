@@ -96,6 +96,11 @@ std::string PrometheusText(const MetricsInput& in) {
           s.tls_handshake_failures);
   Counter(&out, "accept_failures_total", "Failed accepts (e.g. out of file descriptors).",
           s.accept_failures);
+  Counter(&out, "proxy_headers_total",
+          "PROXY v2 headers taken from --proxy-protocol-from balancers.", s.proxy_headers);
+  Counter(&out, "proxy_header_failures_total",
+          "Connections from balancers closed for a malformed, late or cut-short PROXY header.",
+          s.proxy_header_failures);
   Family(&out, "observers", "gauge", "Observers open (Observe over TCP, live pages' streams).");
   Line(&out, "observers", "", static_cast<double>(s.observers));
   Counter(&out, "observers_dropped_total", "Observers dropped for falling behind.",

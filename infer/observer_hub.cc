@@ -17,12 +17,14 @@ ObserverHub::ObserverHub(int max_observers) : max_observers_(max_observers) {}
 std::shared_ptr<ObserverHub::PublishedSession> ObserverHub::Started(uint64_t connection,
                                                                     const std::string& robot_id,
                                                                     const std::string& session_id,
-                                                                    const v1::Welcome& welcome) {
+                                                                    const v1::Welcome& welcome,
+                                                                    const std::string& peer) {
   v1::SessionEvent e;
   e.set_kind(v1::SessionEvent::STARTED);
   e.set_connection(connection);
   e.set_robot_id(robot_id);
   e.set_session_id(session_id);
+  e.set_peer(peer);
   *e.mutable_welcome() = welcome;
   e.mutable_welcome()->clear_schema();  // 48 names an observer does not need per session
   e.set_unix_time(UnixNow());

@@ -51,7 +51,8 @@ class ObserverHub : public std::enable_shared_from_this<ObserverHub> {
   // "closed".
   std::shared_ptr<PublishedSession> Started(uint64_t connection, const std::string& robot_id,
                                             const std::string& session_id,
-                                            const v1::Welcome& welcome);
+                                            const v1::Welcome& welcome,
+                                            const std::string& peer = "");
   void Decided(PublishedSession* session, const v1::Decision& decision);
   void Ended(PublishedSession* session, const v1::Goodbye& goodbye);
 

@@ -34,6 +34,7 @@ int main(int argc, char** argv) {
   std::string http;
   int max_observers = sed::kDefaultMaxObservers;
   int ready_fd = -1;
+  std::string proxy_protocol_from;
   app.add_option("--model", model_path, "Exported model (train_sed fit --out FILE.pt)");
   app.add_option("--listen", listen, "Address and port to listen on (loopback by default)")
       ->capture_default_str();
@@ -47,6 +48,12 @@ int main(int argc, char** argv) {
                  "Concurrent sessions from one IP address; more are refused")
       ->check(CLI::Range(1, 1 << 20))
       ->capture_default_str();
+  app.add_option(
+      "--proxy-protocol-from", proxy_protocol_from,
+      "Balancers (e.g. 127.0.0.1/32,10.0.0.0/8) whose connections may start with a "
+      "PROXY protocol v2 header (HAProxy send-proxy-v2): the robot's address it names is "
+      "the one limits, logs and observers see; a header from any other address is "
+      "refused");
   app.add_option("--auth-token-file", auth_token_file,
                  "Sessions must send this file's token in Hello.auth_token (one line; the file "
                  "must not be readable by group or others); read again on SIGHUP");
@@ -108,6 +115,15 @@ int main(int argc, char** argv) {
     options.http = true;
   }
   options.max_observers = max_observers;
+  if (!proxy_protocol_from.empty()) {
+    auto ranges = sed::ParseAddressRanges(proxy_protocol_from);
+    if (!ranges.ok()) {
+      std::fprintf(stderr, "sed_daemon: error: --proxy-protocol-from %s\n",
+                   ranges.status().message().c_str());
+      return 2;
+    }
+    options.proxy_protocol_from = std::move(ranges).value();
+  }
   if (sed::Status s = sed::CheckReadyFd(ready_fd); !s.ok()) {
     std::fprintf(stderr, "sed_daemon: error: %s\n", s.message().c_str());
     return 2;

@@ -117,6 +117,9 @@ void Server::Run() {
               {"threads", std::to_string(options_.threads)},
               {"max_sessions", std::to_string(options_.max_sessions)},
               {"max_sessions_per_peer", std::to_string(options_.max_sessions_per_peer)},
+              {"proxy_protocol_from", options_.proxy_protocol_from.empty()
+                                          ? "-"
+                                          : FormatAddressRanges(options_.proxy_protocol_from)},
               {"idle_timeout_ms", std::to_string(options_.connection.session.idle_timeout_ms)},
               {"lateness_s", std::to_string(options_.connection.session.lateness_seconds)},
               {"auth", options_.connection.session.auth_token.empty() ? "none" : "token"},
@@ -177,7 +180,38 @@ void Server::OnAccept(const boost::system::error_code& ec, tcp::socket socket) {
   }
   boost::system::error_code peer_ec;
   const tcp::endpoint remote = socket.remote_endpoint(peer_ec);
-  const std::string peer = peer_ec ? "?" : remote.address().to_string();
+  const std::string remote_text =
+      peer_ec ? "?" : remote.address().to_string() + ":" + std::to_string(remote.port());
+  if (!peer_ec && InRanges(options_.proxy_protocol_from, remote.address())) {
+    // A balancer: the robot's address comes in the PROXY header, before admission can count it.
+    ReadProxyPreamble(
+        std::move(socket), kProxyHeaderTimeoutMs,
+        [this, remote, remote_text](Status s, tcp::socket sock, std::optional<ProxyHeader> header) {
+          if (!s.ok()) {
+            ++proxy_header_failures_;
+            LogEvent(LogLevel::kWarn, "proxy_header_rejected",
+                     {{"via", remote_text}, {"error", s.message()}});
+            return;  // the socket closes here
+          }
+          ConnectionPeer peer;
+          peer.refuse_proxy_header = false;  // its first bytes were the header, or not one
+          std::string address = remote.address().to_string();
+          if (header && header->has_source) {
+            ++proxy_headers_;
+            address = header->source.to_string();
+            peer.address = address + ":" + std::to_string(header->source_port);
+            peer.via = remote_text;
+          }
+          Admit(std::move(sock), address, std::move(peer));
+        });
+    DoAccept();
+    return;
+  }
+  Admit(std::move(socket), peer_ec ? "?" : remote.address().to_string(), ConnectionPeer{});
+  DoAccept();
+}
+
+void Server::Admit(tcp::socket socket, const std::string& peer, ConnectionPeer connection_peer) {
   std::shared_ptr<Connection> conn;
   std::string reject;
   {
@@ -197,7 +231,7 @@ void Server::OnAccept(const boost::system::error_code& ec, tcp::socket socket) {
     ++from_peer;  // a rejected connection holds its place until it is closed
     conn = std::make_shared<Connection>(
         std::move(socket), id, [this] { return model(); }, options_.connection,
-        [this](uint64_t closed) { OnClosed(closed); });
+        [this](uint64_t closed) { OnClosed(closed); }, std::move(connection_peer));
     connections_[id] = Entry{conn, peer};
   }
   if (!reject.empty()) {
@@ -205,7 +239,6 @@ void Server::OnAccept(const boost::system::error_code& ec, tcp::socket socket) {
   } else {
     conn->Start();
   }
-  DoAccept();
 }
 
 void Server::DoWaitSignal() {
@@ -399,6 +432,8 @@ ServerStats Server::Stats() const {
   s.slow_readers = c.slow_readers;
   s.tls_handshake_failures = c.tls_handshake_failures;
   s.accept_failures = accept_failures_;
+  s.proxy_headers = proxy_headers_;
+  s.proxy_header_failures = proxy_header_failures_;
   s.shutdown_grace_expired = grace_expired_;
   for (size_t k = 0; k < s.errors_by_code.size(); ++k) s.errors_by_code[k] = c.errors_by_code[k];
   for (size_t k = 0; k < s.server_us_buckets.size(); ++k)

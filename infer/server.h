@@ -31,6 +31,7 @@
 #include "infer/connection.h"
 #include "infer/http_endpoint.h"
 #include "infer/observer_hub.h"
+#include "infer/proxy_protocol.h"
 #include "infer/scorer.h"
 #include "infer/status.h"
 #include "infer/tls_context.h"
@@ -64,6 +65,10 @@ struct ServerOptions {
   // >= 0: the readiness block is written there once listening (infer/readiness.h); systemd is
   // notified too whenever NOTIFY_SOCKET is set (Type=notify), whatever this is.
   int ready_fd = -1;
+  // Balancers whose connections may start with a PROXY v2 header (infer/proxy_protocol.h): the
+  // address it names is the connection's for admission, logs and observers. Empty: none; a header
+  // from an address not listed is refused.
+  std::vector<AddressRange> proxy_protocol_from;
   // Its counters are replaced by the server's own (Stats()).
   ConnectionOptions connection;
 };
@@ -80,7 +85,8 @@ struct ServerStats {
   uint64_t unsent = 0;  // messages still queued when their connection closed
   uint64_t backpressure = 0, idle_timeouts = 0, slow_readers = 0, tls_handshake_failures = 0;
   uint64_t accept_failures = 0;
-  bool shutdown_grace_expired = false;  // Stop() gave up on the last connections
+  uint64_t proxy_headers = 0, proxy_header_failures = 0;  // taken; malformed, late or cut short
+  bool shutdown_grace_expired = false;                    // Stop() gave up on the last connections
   // ConnectionCounters::errors_by_code, server_us_buckets (not cumulative), server_us_sum.
   std::array<uint64_t, ConnectionCounters::kErrorCodes> errors_by_code{};
   std::array<uint64_t, ConnectionCounters::kServerUsBuckets.size() + 1> server_us_buckets{};
@@ -119,6 +125,8 @@ class Server {
   Server(ServerOptions options, std::shared_ptr<const ServedModel> model);
   void DoAccept();
   void OnAccept(const boost::system::error_code& ec, boost::asio::ip::tcp::socket socket);
+  // Admission (limits by `address`, the robot's IP) and the connection's start.
+  void Admit(boost::asio::ip::tcp::socket socket, const std::string& address, ConnectionPeer peer);
   void DoWaitSignal();
   void OnClosed(uint64_t id);
   void StopOnIoThread();
@@ -147,6 +155,7 @@ class Server {
   // Every connection's counters (options_.connection.counters); the rest are the strand's.
   std::shared_ptr<ConnectionCounters> counters_ = std::make_shared<ConnectionCounters>();
   std::atomic<uint64_t> accept_failures_{0};
+  std::atomic<uint64_t> proxy_headers_{0}, proxy_header_failures_{0};
   std::atomic<uint64_t> reloads_ok_{0}, reloads_failed_{0};
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
   std::shared_ptr<HttpEndpoint> http_;

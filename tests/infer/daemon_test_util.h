@@ -1,7 +1,9 @@
 #pragma once
 // Test helpers for the daemon's tests: a fake model (no TorchScript) and message builders.
 
+#include <boost/asio/ip/address.hpp>
 #include <cmath>
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
@@ -78,6 +80,35 @@ inline std::vector<v1::ClientMessage> RobotStream(double t0, double t1, double s
     out.push_back(m);
   }
   return out;
+}
+
+// A PROXY protocol v2 header (haproxy's doc/proxy-protocol.txt) as a balancer sends it: command 1
+// PROXY or 0 LOCAL, TCP over the addresses' family, then `tlvs` as given.
+inline std::string ProxyV2Header(const std::string& source, uint16_t source_port,
+                                 const std::string& destination, uint16_t destination_port,
+                                 int command = 1, const std::string& tlvs = "") {
+  const auto s = boost::asio::ip::make_address(source),
+             d = boost::asio::ip::make_address(destination);
+  std::string out("\x0D\x0A\x0D\x0A\x00\x0D\x0A\x51\x55\x49\x54\x0A", 12);
+  out += static_cast<char>(0x20 | command);
+  out += static_cast<char>(s.is_v4() ? 0x11 : 0x21);
+  std::string block;
+  auto put = [&block](const auto& bytes) { block.append(bytes.begin(), bytes.end()); };
+  if (s.is_v4()) {
+    put(s.to_v4().to_bytes());
+    put(d.to_v4().to_bytes());
+  } else {
+    put(s.to_v6().to_bytes());
+    put(d.to_v6().to_bytes());
+  }
+  for (uint16_t port : {source_port, destination_port}) {
+    block += static_cast<char>(port >> 8);
+    block += static_cast<char>(port & 0xFF);
+  }
+  block += tlvs;
+  out += static_cast<char>(block.size() >> 8);
+  out += static_cast<char>(block.size() & 0xFF);
+  return out + block;
 }
 
 }  // namespace sed::testing

@@ -6,7 +6,7 @@
 #include <limits>
 #include <vector>
 
-#include "status_testing.h"
+#include "tests/status_testing.h"
 
 namespace sed {
 namespace {

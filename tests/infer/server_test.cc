@@ -696,6 +696,104 @@ TEST_F(ServerTest, StalledObserverIsDroppedAndTheRobotIsNot) {
   EXPECT_EQ(s.observers_dropped + s.slow_readers, 1u);
 }
 
+// Behind a listed balancer, the PROXY v2 header's address is the robot's: observers see it, and
+// --max-sessions-per-peer counts it, not the balancer's. A direct client from the balancer's host
+// (no header) and a LOCAL header (a health check) keep the socket's own address.
+TEST_F(ServerTest, ProxyHeaderFromAListedBalancerNamesTheRobot) {
+  ServerOptions o;
+  o.max_sessions_per_peer = 2;  // the observer is one of 127.0.0.1's
+  auto ranges = ParseAddressRanges("127.0.0.0/8");
+  ASSERT_OK(ranges.status());
+  o.proxy_protocol_from = *ranges;
+  Start(o);
+  Client observer;
+  v1::ServerMessage m;
+  ConnectObserver(&observer, &m);
+  auto via_balancer = [&](Client* c, const std::string& robot_ip, int command = 1) {
+    ASSERT_OK(c->Connect("127.0.0.1", server_->port(), 2000));
+    const std::string daemon_ip = robot_ip.find(':') == std::string::npos ? "127.0.0.1" : "::1";
+    ASSERT_OK(
+        c->SendBytes(testing::ProxyV2Header(robot_ip, 40001, daemon_ip, server_->port(), command)));
+  };
+  Client a;
+  via_balancer(&a, "203.0.113.7");
+  ASSERT_OK(a.Hello(HelloMessage("behind-lb").hello(), 2000));
+  ASSERT_TRUE(ReadUntil(
+      &observer,
+      [](const v1::ServerMessage& x) {
+        return x.has_event() && x.event().kind() == v1::SessionEvent::STARTED;
+      },
+      &m));
+  EXPECT_EQ(m.event().peer(), "203.0.113.7:40001");
+  EXPECT_EQ(m.event().robot_id(), "behind-lb");
+  // The same robot address a third time is over the per-peer limit of 2, named in the refusal.
+  Client a2, b;
+  via_balancer(&a2, "203.0.113.7");
+  ASSERT_OK(a2.Hello(HelloMessage().hello(), 2000));
+  via_balancer(&b, "203.0.113.7");
+  ASSERT_TRUE(ReadError(&b, v1::Error::RESOURCE_EXHAUSTED, &m));
+  EXPECT_NE(m.error().message().find("203.0.113.7 has 2"), std::string::npos)
+      << m.error().message();
+  // Another robot through the same balancer, and a direct client from the balancer's host, are
+  // not affected.
+  Client c, direct;
+  via_balancer(&c, "2001:db8::9");
+  ASSERT_OK(c.Hello(HelloMessage().hello(), 2000));
+  Connect(&direct);
+  // A health check's LOCAL header: the balancer's own address, which has its two (the observer
+  // and the direct client).
+  Client check;
+  via_balancer(&check, "203.0.113.8", /*command=*/0);
+  ASSERT_TRUE(ReadError(&check, v1::Error::RESOURCE_EXHAUSTED, &m));
+  EXPECT_NE(m.error().message().find("127.0.0.1 has 2"), std::string::npos) << m.error().message();
+  EXPECT_EQ(server_->Stats().proxy_headers, 4u);  // a, a2, b (refused after its header), c
+  EXPECT_EQ(server_->Stats().proxy_header_failures, 0u);
+}
+
+// A PROXY header from an address that is not a listed balancer is refused: otherwise any client
+// could claim any address. From a balancer, a malformed header closes the connection, counted.
+TEST_F(ServerTest, ProxyHeaderFromAnotherAddressIsRefused) {
+  ServerOptions o;
+  auto ranges = ParseAddressRanges("10.0.0.0/8");
+  ASSERT_OK(ranges.status());
+  o.proxy_protocol_from = *ranges;
+  Start(o);
+  Client c;
+  Connect(&c, /*hello=*/false);
+  const std::string header = testing::ProxyV2Header("203.0.113.7", 40001, "127.0.0.1", 1);
+  // Sent in two parts: the first bytes alone do not decide.
+  ASSERT_OK(c.SendBytes(header.substr(0, 6)));
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  ASSERT_OK(c.SendBytes(header.substr(6)));
+  v1::ServerMessage m;
+  ASSERT_TRUE(ReadError(&c, v1::Error::BAD_FRAME, &m));
+  EXPECT_TRUE(m.error().fatal());
+  EXPECT_NE(m.error().message().find("not a --proxy-protocol-from address"), std::string::npos)
+      << m.error().message();
+  EXPECT_TRUE(DrainToGoodbye(&c));
+  EXPECT_EQ(server_->Stats().proxy_headers, 0u);
+}
+
+TEST_F(ServerTest, MalformedProxyHeaderFromABalancerIsClosedAndCounted) {
+  ServerOptions o;
+  auto ranges = ParseAddressRanges("127.0.0.1");
+  ASSERT_OK(ranges.status());
+  o.proxy_protocol_from = *ranges;
+  Start(o);
+  std::string header = testing::ProxyV2Header("203.0.113.7", 40001, "127.0.0.1", 1);
+  header[12] = 0x11;  // version 1
+  Client c;
+  Connect(&c, /*hello=*/false);
+  ASSERT_OK(c.SendBytes(header));
+  v1::ServerMessage m;
+  EXPECT_FALSE(ReadUntil(
+      &c, [](const v1::ServerMessage&) { return true; }, &m));
+  EXPECT_TRUE(WaitForStats([](const ServerStats& s) { return s.proxy_header_failures == 1; }));
+  // The daemon goes on serving.
+  Client d;
+  Connect(&d);
+}
+
 TEST_F(ServerTest, StopSendsShuttingDownAndGoodbye) {
   Start();
   Client c;
