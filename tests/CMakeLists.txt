@@ -108,6 +108,13 @@ endforeach()
 add_test(NAME setup_reconfigure COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/setup_reconfigure_test.sh)
 set_tests_properties(setup_reconfigure PROPERTIES TIMEOUT 60)
 
+# Several daemons behind a real HAProxy, one killed mid-run, then a rolling SIGHUP (tools/scaleout.sh
+# --short: 2 daemons, 20 robots; counts, not timings). The full run's figures are in
+# docs/deployment.md.
+add_test(NAME scaleout_short
+  COMMAND bash ${SED_SOURCE_ROOT}/tools/scaleout.sh --short --build ${CMAKE_BINARY_DIR})
+set_tests_properties(scaleout_short PROPERTIES TIMEOUT 300)
+
 # Formatting: every C++ file as clang-format makes it with the committed .clang-format (seconds).
 add_test(NAME format COMMAND bash ${SED_SOURCE_ROOT}/tools/check_format.sh)
 set_tests_properties(format PROPERTIES TIMEOUT 120)

@@ -10,7 +10,7 @@ target_link_libraries(sed_daemon_process PUBLIC sed_base)
 add_library(sed_tools STATIC ${CMAKE_CURRENT_SOURCE_DIR}/bench_fleet.cc
                              ${CMAKE_CURRENT_SOURCE_DIR}/bench_observers.cc
                              ${CMAKE_CURRENT_SOURCE_DIR}/bench_train.cc)
-target_link_libraries(sed_tools PUBLIC sed_base sed_daemon_process
+target_link_libraries(sed_tools PUBLIC sed_base sed_daemon_process sed_client
   PRIVATE sed_wire sed_models Boost::headers Threads::Threads)
 
 add_executable(sed_replay sed_replay_main.cc)

@@ -160,7 +160,9 @@ double Percentile(std::vector<int32_t>* v, double q) {
 }
 
 // What both benches share: a connection with a strand, a write queue (one write in flight) and a
-// frame reader; the bench decides what to do with each ServerMessage.
+// frame reader; the bench decides what to do with each ServerMessage. A peer may dial again after
+// losing its connection (OnLost, Redial): each connection has its own generation, and handlers of
+// an earlier one find the generation changed and do nothing.
 class Peer {
  public:
   Peer(asio::io_context& io, int index) : socket_(asio::make_strand(io)), index_(index) {}
@@ -175,15 +177,10 @@ class Peer {
   // Connects, says hello and starts reading; `finished` is called once, on Goodbye or failure.
   void Start(const tcp::endpoint& ep, std::function<void(Peer*)> welcomed,
              std::function<void(Peer*)> finished) {
+    ep_ = ep;
     welcomed_fn_ = std::move(welcomed);
     finished_fn_ = std::move(finished);
-    socket_.async_connect(ep, [this](const boost::system::error_code& ec) {
-      if (ec) return Fail("connect: " + ec.message());
-      boost::system::error_code ignored;
-      socket_.set_option(tcp::no_delay(true), ignored);  // as the daemon: small urgent frames
-      Send(HelloFrame("bench-" + std::to_string(index_)));
-      DoRead();
-    });
+    Dial();
   }
   void Close() {
     asio::dispatch(socket_.get_executor(), [this] {
@@ -195,8 +192,18 @@ class Peer {
  protected:
   // On the strand, for every message received.
   virtual void OnMessage(const v1::ServerMessage& m, int64_t now_us) = 0;
+  // On the strand, when the connection was lost (connect, read or write error, end of stream
+  // before Goodbye): true when the peer will Redial, false to fail with `why`.
+  virtual bool OnLost(const std::string& /*why*/) { return false; }
+  // A new connection to the same endpoint, with hello (after OnLost returned true).
+  void Redial() {
+    if (!done_) Dial();
+  }
+  bool connected() const { return connected_; }
 
+  // Frames given while not connected are dropped: they belong to a session that is gone.
   void Send(std::string frame) {
+    if (!connected_) return;
     out_.push_back(std::move(frame));
     DoWrite();
   }
@@ -221,15 +228,40 @@ class Peer {
   }
 
  private:
+  void Dial() {
+    const uint64_t gen = ++gen_;
+    in_ = std::make_shared<FrameReader>();
+    socket_.async_connect(ep_, [this, gen](const boost::system::error_code& ec) {
+      if (gen != gen_ || done_) return;
+      if (ec) return Lost("connect: " + ec.message());
+      boost::system::error_code ignored;
+      socket_.set_option(tcp::no_delay(true), ignored);  // as the daemon: small urgent frames
+      connected_ = true;
+      Send(HelloFrame("bench-" + std::to_string(index_)));
+      DoRead();
+    });
+  }
+  void Lost(const std::string& why) {
+    if (done_) return;
+    ++gen_;  // the old connection's handlers now do nothing
+    connected_ = false;
+    writing_ = false;
+    out_.clear();
+    boost::system::error_code ignored;
+    socket_.close(ignored);
+    if (!OnLost(why)) Fail(why);
+  }
   void DoWrite() {
     if (writing_ || out_.empty() || done_) return;
     writing_ = true;
-    asio::async_write(socket_, asio::buffer(out_.front()),
-                      [this](const boost::system::error_code& ec, size_t) {
+    // The frame in flight is owned by its handler: a lost connection clears out_ meanwhile.
+    auto frame = std::make_shared<std::string>(std::move(out_.front()));
+    out_.pop_front();
+    asio::async_write(socket_, asio::buffer(*frame),
+                      [this, frame, gen = gen_](const boost::system::error_code& ec, size_t) {
+                        if (gen != gen_ || done_) return;
                         writing_ = false;
-                        if (done_) return;
-                        if (ec) return Fail("write: " + ec.message());
-                        out_.pop_front();
+                        if (ec) return Lost("write: " + ec.message());
                         DoWrite();
                         OnWritten();
                       });
@@ -237,16 +269,18 @@ class Peer {
   void DoRead() {
     if (done_) return;
     constexpr size_t kReadChunk = 4096;
-    socket_.async_read_some(asio::buffer(in_.Prepare(kReadChunk), kReadChunk),
-                            [this](const boost::system::error_code& ec, size_t n) {
-                              if (done_) return;
-                              if (ec) return Fail("read: " + ec.message() + " (before goodbye)");
-                              in_.Commit(n);
+    // The reader is the connection's: a read in flight keeps its buffer alive past a redial.
+    std::shared_ptr<FrameReader> in = in_;
+    socket_.async_read_some(asio::buffer(in->Prepare(kReadChunk), kReadChunk),
+                            [this, in, gen = gen_](const boost::system::error_code& ec, size_t n) {
+                              if (gen != gen_ || done_) return;
+                              if (ec) return Lost("read: " + ec.message() + " (before goodbye)");
+                              in->Commit(n);
                               const int64_t now = NowUs();
-                              while (!done_) {
+                              while (!done_ && gen == gen_) {
                                 Frame frame;
                                 std::string error;
-                                const DecodeResult r = in_.Next(&frame, &error);
+                                const DecodeResult r = in->Next(&frame, &error);
                                 if (r == DecodeResult::kNeedMore) break;
                                 if (r == DecodeResult::kBad) return Fail("bad frame: " + error);
                                 v1::ServerMessage m;
@@ -254,17 +288,20 @@ class Peer {
                                   return Fail("undecodable ServerMessage");
                                 OnMessage(m, now);
                               }
-                              if (done_) return;
-                              in_.Compact();
+                              if (done_ || gen != gen_) return;
+                              in->Compact();
                               DoRead();
                             });
   }
 
   tcp::socket socket_;
+  tcp::endpoint ep_;
   const int index_;
+  uint64_t gen_ = 0;
+  bool connected_ = false;
   std::deque<std::string> out_;
   bool writing_ = false;
-  FrameReader in_;
+  std::shared_ptr<FrameReader> in_;
   bool failed_ = false, done_ = false;
   std::string failure_;
   std::function<void(Peer*)> welcomed_fn_, finished_fn_;
@@ -321,16 +358,17 @@ class IoThreads {
 // not overflow the daemon's accept backlog (a dropped SYN is retried after a second).
 constexpr int kConnectsInFlight = 64;
 
+// Peer i connects to eps[i % eps.size()].
 template <typename PeerT>
-void ConnectAll(std::vector<std::unique_ptr<PeerT>>* peers, const tcp::endpoint& ep, Latch* latch,
-                std::atomic<int>* next) {
+void ConnectAll(std::vector<std::unique_ptr<PeerT>>* peers, const std::vector<tcp::endpoint>& eps,
+                Latch* latch, std::atomic<int>* next) {
   auto launch = std::make_shared<std::function<void()>>();
-  *launch = [peers, ep, latch, next, launch_weak = std::weak_ptr<std::function<void()>>(launch)] {
+  *launch = [peers, eps, latch, next, launch_weak = std::weak_ptr<std::function<void()>>(launch)] {
     const int i = next->fetch_add(1);
     if (i >= static_cast<int>(peers->size())) return;
     auto again = launch_weak.lock();
     (*peers)[i]->Start(
-        ep,
+        eps[static_cast<size_t>(i) % eps.size()],
         [latch, again](Peer*) {
           latch->Welcomed();
           if (again) (*again)();  // the next connection, once this one is in
@@ -349,12 +387,16 @@ void ConnectAll(std::vector<std::unique_ptr<PeerT>>* peers, const tcp::endpoint&
 
 class Robot : public Peer {
  public:
-  Robot(asio::io_context& io, int index, int64_t messages, std::atomic<int64_t>* decisions)
+  Robot(asio::io_context& io, int index, int64_t messages, std::atomic<int64_t>* decisions,
+        const ReconnectPolicy& reconnect)
       : Peer(io, index),
         timer_(socket().get_executor()),
+        redial_timer_(socket().get_executor()),
         messages_(messages),
         sent_us_(static_cast<size_t>(messages), 0),
-        decisions_total_(decisions) {}
+        decisions_total_(decisions),
+        policy_(WithSeed(reconnect, index)),
+        backoff_(policy_) {}
 
   // Streams message m at first_send + m * 100 ms (first_send: start + phase + 100 ms).
   void Stream(Clock::time_point first_send) {
@@ -366,12 +408,46 @@ class Robot : public Peer {
   // as any thread on the machine: the same scheduling delay that a reply waits for a core.
   std::vector<int32_t> latency_us, server_us, late_us;
   int64_t decisions = 0, goodbye_decisions = 0, errors = 0;
+  // Reconnects: how many, the messages dropped while away, and per reconnect that got a decision
+  // again the time from the loss to it.
+  int reconnects = 0;
+  int64_t dropped_messages = 0;
+  std::vector<double> gap_ms;
 
  protected:
+  static ReconnectPolicy WithSeed(ReconnectPolicy p, int index) {
+    if (p.seed == 0) p.seed = 0x5ed0000 + static_cast<uint64_t>(index);  // reproducible jitter
+    return p;
+  }
+  bool OnLost(const std::string& /*why*/) override {
+    if (!policy_.enabled() || next_ >= messages_) return false;  // nothing left to stream
+    if (!away_) {
+      away_ = true;
+      lost_us_ = NowUs();
+      ++reconnects;
+    }
+    const auto delay = backoff_.Next();
+    if (!delay) return false;
+    redial_timer_.expires_after(*delay);
+    redial_timer_.async_wait([this](const boost::system::error_code& ec) {
+      if (!ec) Redial();
+    });
+    return true;
+  }
   void OnMessage(const v1::ServerMessage& m, int64_t now_us) override {
     if (m.has_welcome()) {
-      Welcomed();
+      if (away_) {  // a new session after a reconnect; the window fills again
+        away_ = false;
+        backoff_.Reset();
+        awaiting_decision_ = true;
+      } else {
+        Welcomed();
+      }
     } else if (m.has_decision()) {
+      if (awaiting_decision_) {
+        awaiting_decision_ = false;
+        gap_ms.push_back(static_cast<double>(now_us - lost_us_) / 1000.0);
+      }
       ++decisions;
       decisions_total_->fetch_add(1, std::memory_order_relaxed);
       // Block [t, t + 0.5) closed with the sample at t + 0.5, the first of message 10 (t + 0.5 -
@@ -403,7 +479,11 @@ class Robot : public Peer {
       const Clock::time_point now = Clock::now();
       late_us.push_back(static_cast<int32_t>(
           std::chrono::duration_cast<std::chrono::microseconds>(now - timer_.expiry()).count()));
-      sent_us_[next_] = NowUs();  // the write starts now (Asio tries it at once)
+      if (!connected()) {
+        ++dropped_messages;  // due while away: its session is gone
+      } else if (!away_) {
+        sent_us_[next_] = NowUs();  // the write starts now (Asio tries it at once)
+      }
       ++next_;
       Send(std::move(frame));
       if (next_ < messages_) {
@@ -414,12 +494,16 @@ class Robot : public Peer {
     });
   }
 
-  asio::steady_timer timer_;
+  asio::steady_timer timer_, redial_timer_;
   const int64_t messages_;
   int64_t next_ = 0;
   std::vector<int64_t> sent_us_;
   Clock::time_point first_send_;
   std::atomic<int64_t>* decisions_total_;
+  ReconnectPolicy policy_;
+  Backoff backoff_;
+  bool away_ = false, awaiting_decision_ = false;
+  int64_t lost_us_ = 0;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -550,7 +634,26 @@ StatusOr<FleetResult> RunFleet(const FleetOptions& o) {
         std::to_string(o.window_blocks) + " blocks: the robots need " +
         std::to_string(steady_from + 0.5) + " s to reach a steady state worth measuring");
   }
-  SED_ASSIGN_OR_RETURN(ProcStats idle, ReadProcStats(o.daemon_pid));
+  if (Status s = ValidateReconnectPolicy(o.reconnect); !s.ok()) return s;
+  std::vector<tcp::endpoint> eps;
+  std::vector<std::string> names;
+  if (o.targets.empty()) {
+    eps.emplace_back(asio::ip::make_address("127.0.0.1"), o.port);
+    names.push_back("daemon");
+  }
+  for (const FleetTarget& t : o.targets) {
+    boost::system::error_code ec;
+    const auto address = asio::ip::make_address(t.host, ec);
+    if (ec) return Status::InvalidArgument("fleet target '" + t.host + "': not an IP address");
+    eps.emplace_back(address, t.port);
+    names.push_back(t.name.empty() ? t.host + ":" + std::to_string(t.port) : t.name);
+  }
+  // Daemons that are not ours (o.daemon_pid < 0) are not measured.
+  auto daemon_stats = [&]() -> StatusOr<ProcStats> {
+    if (o.daemon_pid < 0) return ProcStats{};
+    return ReadProcStats(o.daemon_pid);
+  };
+  SED_ASSIGN_OR_RETURN(ProcStats idle, daemon_stats());
 
   FleetResult r;
   r.robots = o.robots;
@@ -563,10 +666,9 @@ StatusOr<FleetResult> RunFleet(const FleetOptions& o) {
   IoThreads io(o.threads);
   std::vector<std::unique_ptr<Robot>> robots;
   for (int i = 0; i < o.robots; ++i) {
-    robots.push_back(std::make_unique<Robot>(io.io(), i, messages, &decisions));
+    robots.push_back(std::make_unique<Robot>(io.io(), i, messages, &decisions, o.reconnect));
   }
-  const tcp::endpoint ep(asio::ip::make_address("127.0.0.1"), o.port);
-  ConnectAll(&robots, ep, &latch, &next);
+  ConnectAll(&robots, eps, &latch, &next);
   const int n = o.robots;
   const bool all_in =
       latch.WaitUntil(Clock::now() + std::chrono::seconds(120),
@@ -587,12 +689,12 @@ StatusOr<FleetResult> RunFleet(const FleetOptions& o) {
     return start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
   };
   std::this_thread::sleep_until(at(steady_from));
-  SED_ASSIGN_OR_RETURN(ProcStats d0, ReadProcStats(o.daemon_pid));
+  SED_ASSIGN_OR_RETURN(ProcStats d0, daemon_stats());
   SED_ASSIGN_OR_RETURN(ProcStats b0, ReadProcStats(::getpid()));
   const int64_t dec0 = decisions.load();
   const auto t0 = Clock::now();
   std::this_thread::sleep_until(at(steady_to));
-  SED_ASSIGN_OR_RETURN(ProcStats d1, ReadProcStats(o.daemon_pid));
+  SED_ASSIGN_OR_RETURN(ProcStats d1, daemon_stats());
   SED_ASSIGN_OR_RETURN(ProcStats b1, ReadProcStats(::getpid()));
   const int64_t dec1 = decisions.load();
   r.measured_s = std::chrono::duration<double>(Clock::now() - t0).count();
@@ -607,7 +709,24 @@ StatusOr<FleetResult> RunFleet(const FleetOptions& o) {
   for (auto& robot : robots) robot->Close();
   io.Stop();
   std::vector<int32_t> latency, server, late;
+  std::vector<std::vector<int32_t>> latency_by_target(eps.size());
+  std::vector<double> gaps;
+  r.expected_per_robot = ExpectedDecisions(1, messages, o.window_blocks);
+  r.by_target.resize(eps.size());
   for (auto& robot : robots) {
+    const size_t target = static_cast<size_t>(robot->index()) % eps.size();
+    ++r.by_target[target].robots;
+    auto& by = latency_by_target[target];
+    by.insert(by.end(), robot->latency_us.begin(), robot->latency_us.end());
+    if (robot->reconnects > 0) {
+      ++r.reconnected_robots;
+      r.reconnects += robot->reconnects;
+      gaps.insert(gaps.end(), robot->gap_ms.begin(), robot->gap_ms.end());
+    } else {
+      ++r.survivor_robots;
+      r.survivor_decisions_missing += std::max<int64_t>(0, r.expected_per_robot - robot->decisions);
+    }
+    r.dropped_messages += robot->dropped_messages;
     r.decisions += robot->decisions;
     r.goodbye_decisions += robot->goodbye_decisions;
     r.errors += robot->errors;
@@ -632,6 +751,24 @@ StatusOr<FleetResult> RunFleet(const FleetOptions& o) {
   r.server_p99_us = Percentile(&server, 0.99);
   r.send_late_p50_us = Percentile(&late, 0.5);
   r.send_late_p99_us = Percentile(&late, 0.99);
+  for (size_t t = 0; t < eps.size(); ++t) {
+    FleetTargetResult& b = r.by_target[t];
+    b.name = names[t];
+    b.latency_count = static_cast<int64_t>(latency_by_target[t].size());
+    b.p50_us = Percentile(&latency_by_target[t], 0.5);
+    b.p99_us = Percentile(&latency_by_target[t], 0.99);
+  }
+  r.gap_count = static_cast<int64_t>(gaps.size());
+  if (!gaps.empty()) {
+    std::sort(gaps.begin(), gaps.end());
+    auto at = [&gaps](double q) {  // nearest rank, as Percentile
+      const double k = std::max(0.0, std::ceil(q * static_cast<double>(gaps.size())) - 1);
+      return gaps[std::min(gaps.size() - 1, static_cast<size_t>(k))];
+    };
+    r.gap_p50_ms = at(0.5);
+    r.gap_p99_ms = at(0.99);
+    r.gap_max_ms = gaps.back();
+  }
   return r;
 }
 
@@ -678,9 +815,10 @@ StatusOr<SoakResult> RunSoak(const SoakOptions& o) {
     IoThreads io(o.threads);
     std::vector<std::unique_ptr<Robot>> robots;
     for (int i = 0; i < o.robots; ++i) {
-      robots.push_back(std::make_unique<Robot>(io.io(), i, messages, &decisions));
+      robots.push_back(
+          std::make_unique<Robot>(io.io(), i, messages, &decisions, ReconnectPolicy{}));
     }
-    ConnectAll(&robots, ep, &latch, &next);
+    ConnectAll(&robots, {ep}, &latch, &next);
     const int n = o.robots;
     if (!latch.WaitUntil(Clock::now() + std::chrono::seconds(120),
                          [n](int welcomed, int finished) { return welcomed + finished >= n; })) {
@@ -755,7 +893,7 @@ StatusOr<SaturationResult> RunSaturation(const SaturationOptions& o) {
     peers.push_back(std::make_unique<Firehose>(io.io(), i, &decisions, &stop));
   }
   const tcp::endpoint ep(asio::ip::make_address("127.0.0.1"), o.port);
-  ConnectAll(&peers, ep, &latch, &next);
+  ConnectAll(&peers, {ep}, &latch, &next);
   const int n = o.connections;
   if (!latch.WaitUntil(Clock::now() + std::chrono::seconds(60),
                        [n](int welcomed, int finished) { return welcomed + finished >= n; })) {

@@ -29,10 +29,17 @@
 #include <string>
 #include <vector>
 
+#include "infer/reconnect.h"
 #include "infer/status.h"
 #include "tools/daemon_process.h"
 
 namespace sed::bench {
+
+struct FleetTarget {
+  std::string host = "127.0.0.1";
+  uint16_t port = 0;
+  std::string name;  // in reports, e.g. "haproxy" or "direct"
+};
 
 struct FleetOptions {
   int robots = 100;
@@ -40,7 +47,20 @@ struct FleetOptions {
   int window_blocks = 11;  // the served model's tau / 0.5 + 1 (from Welcome), for the measured span
   int threads = 2;         // bench I/O threads
   uint16_t port = 0;
-  pid_t daemon_pid = -1;
+  pid_t daemon_pid = -1;  // < 0: daemons not ours (targets); no CPU or RSS figures
+  // Non-empty: robot i connects to targets[i % size] (port is then unused), e.g. a balancer.
+  std::vector<FleetTarget> targets;
+  // Enabled: a robot whose connection is lost (EOF, reset) reconnects with this backoff, says
+  // hello again (a new session), and goes on streaming; messages due while it is away are dropped.
+  ReconnectPolicy reconnect;
+};
+
+// Per target of FleetOptions::targets (or the one daemon): robots and latency.
+struct FleetTargetResult {
+  std::string name;
+  int robots = 0;
+  int64_t latency_count = 0;
+  double p50_us = 0, p99_us = 0;
 };
 
 struct FleetResult {
@@ -64,6 +84,17 @@ struct FleetResult {
   double rss_idle_mb = 0;  // daemon, before the first connection
   double rss_mb = 0;       // daemon, at the end of the measured span (N sessions, full windows)
   double kib_per_session = 0;
+  std::vector<FleetTargetResult> by_target;
+  // Reconnects (FleetOptions::reconnect): robots that lost their connection at least once, and
+  // the others, whose decisions must all have come (expected_per_robot each).
+  int reconnected_robots = 0, reconnects = 0, survivor_robots = 0;
+  int64_t expected_per_robot = 0;
+  int64_t survivor_decisions_missing = 0;  // sum over survivors of expected - received
+  int64_t dropped_messages = 0;            // due while a robot was away
+  // From losing the connection to the first decision of the new session, per reconnect that got
+  // one (the window refills: tau + 0.5 s of samples, plus the backoff and the reconnect).
+  int64_t gap_count = 0;
+  double gap_p50_ms = 0, gap_p99_ms = 0, gap_max_ms = 0;
 };
 StatusOr<FleetResult> RunFleet(const FleetOptions& options);
 

@@ -18,6 +18,10 @@
 //       fleet of --obs-robots against a plain daemon, one with --http, --observers reading
 //       observers and /healthz polled (its latency), one with a stalled observer too (it must be
 //       dropped, with the reason logged), and a plain one again for the noise.
+//   (s) opt-in: one fleet against daemons that are not the bench's (--connect, e.g. HAProxy in
+//       front of several, tools/scaleout.sh), robots spread over the targets, reconnecting with
+//       --reconnect-attempts: latency per target, reconnects, the gap until the first decision
+//       again, and the decisions missing on robots that never lost their connection.
 //   sed_bench [--model FILE.pt | --kind lstm --tau 5] [--parts a,b,c,d,o,soak] [--repeats 15]
 //             [--calls 300] [--robots 1,100,1000] [--seconds 20] [--daemon PATH] [--quick]
 //             [--soak-minutes 10] [--soak-sessions 1000] [--json FILE]
@@ -39,6 +43,7 @@
 #include <vector>
 
 #include "infer/cli_main.h"
+#include "infer/client.h"
 #include "infer/fast_scorer.h"
 #include "infer/features.h"
 #include "infer/model_file.h"
@@ -497,6 +502,98 @@ int RunObserverPart(int robots, int observers, double seconds, int window_blocks
   return ok ? 0 : 1;
 }
 
+// "name=host:port,host:port" -> targets (a bare host:port is named after itself).
+bool ParseTargets(const std::string& text, std::vector<sed::bench::FleetTarget>* targets) {
+  std::stringstream ss(text);
+  for (std::string item; std::getline(ss, item, ',');) {
+    sed::bench::FleetTarget t;
+    const size_t eq = item.find('=');
+    if (eq != std::string::npos) {
+      t.name = item.substr(0, eq);
+      item = item.substr(eq + 1);
+    }
+    if (sed::Status s = sed::ParseHostPort(item, &t.host, &t.port); !s.ok()) {
+      std::fprintf(stderr, "sed_bench: error: --connect '%s': %s\n", text.c_str(),
+                   s.message().c_str());
+      return false;
+    }
+    targets->push_back(t);
+  }
+  if (targets->empty()) {
+    std::fprintf(stderr, "sed_bench: error: --connect: expected [name=]host:port,...\n");
+    return false;
+  }
+  return true;
+}
+
+// Part s: 0 when every robot finished (reconnecting as it had to), 1 when some did not, 2 when the
+// fleet could not run.
+int RunScaleoutPart(const std::vector<sed::bench::FleetTarget>& targets, int robots, double seconds,
+                    int window_blocks, int threads, int reconnect_attempts, nlohmann::json* out) {
+  sed::bench::FleetOptions fo;
+  fo.robots = robots;
+  fo.seconds = seconds;
+  fo.window_blocks = window_blocks;
+  fo.threads = threads;
+  fo.targets = targets;
+  fo.reconnect.max_attempts = reconnect_attempts;
+  fo.reconnect.initial_backoff_ms = 50;
+  fo.reconnect.max_backoff_ms = 1000;
+  std::printf(
+      "\nscale-out fleet: %d robots for %g s over %zu target(s), reconnect attempts %d "
+      "(backoff 50 ms doubling to 1 s, jitter 50 %%); load average %s\n",
+      robots, seconds, targets.size(), reconnect_attempts, LoadAverage().c_str());
+  std::fflush(stdout);
+  auto r = sed::bench::RunFleet(fo);
+  if (!r.ok()) {
+    std::fprintf(stderr, "sed_bench: error: scale-out fleet: %s\n", r.status().ToString().c_str());
+    return 2;
+  }
+  std::printf("%-12s %7s %9s %9s\n", "target", "robots", "p50_us", "p99_us");
+  nlohmann::json by_target = nlohmann::json::array();
+  for (const auto& t : r->by_target) {
+    std::printf("%-12s %7d %9.0f %9.0f\n", t.name.c_str(), t.robots, t.p50_us, t.p99_us);
+    by_target.push_back({{"name", t.name},
+                         {"robots", t.robots},
+                         {"latency_count", t.latency_count},
+                         {"p50_us", t.p50_us},
+                         {"p99_us", t.p99_us}});
+  }
+  std::printf(
+      "decisions %lld; robots reconnected %d (%d reconnects), first decision again after "
+      "p50 %.0f ms, p99 %.0f ms, max %.0f ms (%lld of them); messages dropped while away %lld\n"
+      "robots that kept their connection %d: decisions missing %lld (of %lld each); errors %lld; "
+      "robots failed %d%s%s\n",
+      static_cast<long long>(r->decisions), r->reconnected_robots, r->reconnects, r->gap_p50_ms,
+      r->gap_p99_ms, r->gap_max_ms, static_cast<long long>(r->gap_count),
+      static_cast<long long>(r->dropped_messages), r->survivor_robots,
+      static_cast<long long>(r->survivor_decisions_missing),
+      static_cast<long long>(r->expected_per_robot), static_cast<long long>(r->errors),
+      r->failed_robots, r->first_failure.empty() ? "" : ": ", r->first_failure.c_str());
+  std::fflush(stdout);
+  (*out)["scaleout"] = {{"robots", robots},
+                        {"seconds", seconds},
+                        {"reconnect_attempts", reconnect_attempts},
+                        {"decisions", r->decisions},
+                        {"goodbye_decisions", r->goodbye_decisions},
+                        {"errors", r->errors},
+                        {"failed_robots", r->failed_robots},
+                        {"first_failure", r->first_failure},
+                        {"reconnected_robots", r->reconnected_robots},
+                        {"reconnects", r->reconnects},
+                        {"gap_count", r->gap_count},
+                        {"gap_p50_ms", r->gap_p50_ms},
+                        {"gap_p99_ms", r->gap_p99_ms},
+                        {"gap_max_ms", r->gap_max_ms},
+                        {"dropped_messages", r->dropped_messages},
+                        {"survivor_robots", r->survivor_robots},
+                        {"expected_per_robot", r->expected_per_robot},
+                        {"survivor_decisions_missing", r->survivor_decisions_missing},
+                        {"send_late_p99_us", r->send_late_p99_us},
+                        {"by_target", by_target}};
+  return r->failed_robots > 0 ? 1 : 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -508,6 +605,8 @@ int main(int argc, char** argv) {
   double tau = 5.0, seconds = 20, sat_seconds = 5;
   int repeats = 15, calls = 300, daemon_threads = 1, bench_threads = 2, sat_connections = 4;
   int obs_robots = 1000, observers = 10;
+  std::string connect, write_model;
+  int reconnect_attempts = 0;
   bool quick = false;
   sed::bench::TrainingBenchOptions train;
   train.python_script = std::string(SED_SOURCE_ROOT) + "/tools/bench_train.py";
@@ -521,7 +620,7 @@ int main(int argc, char** argv) {
   app.add_option("--parts", parts,
                  "Which parts, a comma list: a (model), b (fleet), c (saturation), o (observers "
                  "and HTTP), d (training vs "
-                 "Python; minutes), soak (tools/soak.sh)")
+                 "Python; minutes), soak (tools/soak.sh), s (--connect: running daemons)")
       ->capture_default_str();
   app.add_option("--repeats", repeats, "(a) repeats (the median is reported)")
       ->capture_default_str();
@@ -572,6 +671,16 @@ int main(int argc, char** argv) {
   app.add_option("--observers", observers, "(o) reading observers (and one stalled one)")
       ->check(CLI::Range(1, 64))
       ->capture_default_str();
+  app.add_option("--connect", connect,
+                 "(s) the daemons to drive, [name=]host:port,... (robot i takes target i mod N), "
+                 "e.g. a balancer and one daemon directly; --model must be theirs");
+  app.add_option("--reconnect-attempts", reconnect_attempts,
+                 "(s) attempts per lost connection (0: a lost connection fails the robot)")
+      ->check(CLI::Range(0, 1000))
+      ->capture_default_str();
+  app.add_option("--write-model", write_model,
+                 "Write the random model (--kind, --tau) to this file and exit (for daemons "
+                 "that part s drives)");
   app.add_flag("--quick", quick,
                "(a) 5 repeats of 100 decisions; (b) 10 and 100 robots for 8 s; (c) 2 s; (d) 5000 "
                "windows, 1 epoch");
@@ -608,7 +717,7 @@ int main(int argc, char** argv) {
     if (app.count("--obs-robots") == 0) obs_robots = 100;
   }
   bool part_a = false, part_b = false, part_c = false, part_d = false, part_soak = false,
-       part_o = false;
+       part_o = false, part_s = false;
   {
     std::stringstream ss(parts);
     for (std::string p; std::getline(ss, p, ',');) {
@@ -618,10 +727,11 @@ int main(int argc, char** argv) {
                    : p == "d"    ? &part_d
                    : p == "soak" ? &part_soak
                    : p == "o"    ? &part_o
+                   : p == "s"    ? &part_s
                                  : nullptr;
       if (flag == nullptr) {
         std::fprintf(stderr,
-                     "sed_bench: error: --parts '%s': expected a list of a, b, c, d, o, soak\n",
+                     "sed_bench: error: --parts '%s': expected a list of a, b, c, d, o, soak, s\n",
                      parts.c_str());
         return 2;
       }
@@ -636,6 +746,19 @@ int main(int argc, char** argv) {
     return 2;
   }
   torch::set_num_threads(1);  // as sed_daemon: a decision is a batch of one
+  if (!write_model.empty()) {
+    if (sed::Status s = MakeRandomModel(kind, tau, write_model); !s.ok()) {
+      std::fprintf(stderr, "sed_bench: error: --write-model: %s\n", s.ToString().c_str());
+      return 1;
+    }
+    return 0;
+  }
+  std::vector<sed::bench::FleetTarget> targets;
+  if (part_s != !connect.empty()) {
+    std::fprintf(stderr, "sed_bench: error: --parts s and --connect go together\n");
+    return 2;
+  }
+  if (part_s && !ParseTargets(connect, &targets)) return 2;
 
   std::string tmp;
   if (model_path.empty()) {
@@ -662,7 +785,7 @@ int main(int argc, char** argv) {
     if (rc != 0) return rc;
   }
 
-  if (part_b || part_c || part_soak || part_o) {
+  if (part_b || part_c || part_soak || part_o || part_s) {
     auto serving = sed::LoadModelFile(model_path);
     if (!serving.ok()) {
       std::fprintf(stderr, "sed_bench: error: %s\n", serving.status().ToString().c_str());
@@ -812,6 +935,12 @@ int main(int argc, char** argv) {
     if (part_o) {
       const int rc = RunObserverPart(obs_robots, observers, seconds, window_blocks, bench_threads,
                                      start_daemon, &out);
+      if (rc == 2) return 1;
+      if (rc != 0) failed = true;
+    }
+    if (part_s) {
+      const int rc = RunScaleoutPart(targets, fleet_sizes.front(), seconds, window_blocks,
+                                     bench_threads, reconnect_attempts, &out);
       if (rc == 2) return 1;
       if (rc != 0) failed = true;
     }
