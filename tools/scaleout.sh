@@ -112,7 +112,15 @@ cp "$root/tools/haproxy/sedmon.cfg" "$cfg"
 for ((k = 1; k <= daemons; k++)); do
   echo "  server d$k 127.0.0.1:${port[$k]} check port ${http[$k]}" >> "$cfg"
 done
-export SED_LB_BIND="127.0.0.1:$lb_port" SED_LB_STATS_BIND="127.0.0.1:$stats_port"
+# HAProxy needs two fds per connection and stops at start when it cannot raise its limit to that.
+fd_limit=$(ulimit -Hn)
+[ "$fd_limit" = unlimited ] && fd_limit=1048576
+maxconn=$(((fd_limit - 100) / 2))
+[ "$maxconn" -gt 8000 ] && maxconn=8000
+if [ "$maxconn" -lt "$robots" ]; then
+  fail "ulimit -Hn $fd_limit allows HAProxy $maxconn connections, fewer than --robots $robots"
+fi
+export SED_LB_BIND="127.0.0.1:$lb_port" SED_LB_STATS_BIND="127.0.0.1:$stats_port" SED_LB_MAXCONN=$maxconn
 haproxy -c -q -f "$cfg" || fail "haproxy rejected $cfg"
 log "HAProxy on 127.0.0.1:$lb_port (statistics on http://127.0.0.1:$stats_port/stats)"
 haproxy -db -f "$cfg" > "$work/haproxy.log" 2>&1 &
