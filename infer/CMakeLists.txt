@@ -4,7 +4,8 @@
 #   sed_cli       what every binary's main() shares on its command line (exit codes, --version,
 #                 --json): CLI11
 #   sed_wire      framing, limits, the token file: what both ends of a connection share
-#   sed_client    the blocking client (TCP or TLS); installed as sedmon::client for robot projects
+#   sed_client    the blocking client (TCP or TLS) and its reconnect backoff; installed as
+#                 sedmon::client for robot projects
 #   sed_features  the feature schema and the ONE feature pipeline (blocks, windows): no LibTorch
 #   sed_scoring   model files and the scorers (TorchScript, the Eigen fast path), runtime checks
 #   sed_server    the daemon: session state machine, connections, server, TLS context
@@ -42,8 +43,8 @@ set(SED_WIRE_HDRS ${SED_INFER_DIR}/frame_codec.h ${SED_INFER_DIR}/token_file.h
 sed_installable(sed_wire)
 target_link_libraries(sed_wire PUBLIC sed_proto sed_base)
 
-add_library(sed_client STATIC ${SED_INFER_DIR}/client.cc)
-set(SED_CLIENT_HDRS ${SED_INFER_DIR}/client.h)
+add_library(sed_client STATIC ${SED_INFER_DIR}/client.cc ${SED_INFER_DIR}/reconnect.cc)
+set(SED_CLIENT_HDRS ${SED_INFER_DIR}/client.h ${SED_INFER_DIR}/reconnect.h)
 sed_installable(sed_client)
 target_link_libraries(sed_client PUBLIC sed_wire Boost::headers Threads::Threads
   PRIVATE OpenSSL::SSL OpenSSL::Crypto)
