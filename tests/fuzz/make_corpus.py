@@ -4,7 +4,7 @@ session and frame_codec, the heads of the real OpenFace / openSMILE / Py-Feat fi
 files, and the real ELAN 2.8 file cut to 3 annotations per tier. Crash inputs (regression_*) are
 added by hand and are not touched.
 
-    /usr/bin/python3 tests/fuzz/make_corpus.py [BUILD_DIR]     (BUILD_DIR/python/sed_pb2.py: build/)
+    /usr/bin/python3 tests/fuzz/make_corpus.py [BUILD_DIR]     (BUILD_DIR/python/sedmon/sed_pb2.py: build/)
 """
 import math
 import os
@@ -13,7 +13,7 @@ import xml.etree.ElementTree as ET
 
 root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.join(sys.argv[1] if len(sys.argv) > 1 else os.path.join(root, 'build'), 'python'))
-import sed_pb2 as pb  # noqa: E402  (generated from proto/sed.proto by the build)
+from sedmon import sed_pb2 as pb  # noqa: E402  (generated from proto/sed.proto by the build)
 
 C = os.path.join(root, 'tests/fuzz/corpus')
 def d(name):

@@ -16,12 +16,11 @@ import unittest
 
 BIN = os.environ.get("SED_BINARY_DIR", "build")
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.environ.get("SED_PYTHON_DIR", os.path.join(BIN, "python")))
-sys.path.insert(0, os.path.join(os.environ.get("SED_SOURCE_DIR", "."), "tools"))
+sys.path.insert(0, os.environ.get("SED_PYTHON_DIR", os.path.join(BIN, "python")))  # the sedmon package
 
-import sed_pb2  # noqa: E402
 import sedtest  # noqa: E402
-import sedmon_client as sc  # noqa: E402
+import sedmon  # noqa: E402
+from sedmon import sed_pb2  # noqa: E402
 
 TOKEN = "observer-test-token"
 
@@ -88,8 +87,8 @@ class ObserverTest(unittest.TestCase):
         return sessions
 
     def test_observers_see_every_decision_of_the_sessions_they_watch(self):
-        everyone = sc.Client.observe("127.0.0.1", self.port, auth_token=TOKEN, observer_id="all")
-        only_b = sc.Client.observe("127.0.0.1", self.port, auth_token=TOKEN, robot_id="robot-b")
+        everyone = sedmon.Client.observe("127.0.0.1", self.port, auth_token=TOKEN, observer_id="all")
+        only_b = sedmon.Client.observe("127.0.0.1", self.port, auth_token=TOKEN, robot_id="robot-b")
         self.assertEqual(everyone.welcome.protocol_version, 1)
         self.assertGreater(everyone.welcome.tau, 0)
         a = self.replay(self.interactions[0], "robot-a")
@@ -118,10 +117,10 @@ class ObserverTest(unittest.TestCase):
     def test_a_late_observer_catches_up_and_misses_nothing_after(self):
         a = self.replay(self.interactions[0], "robot-late", speed="10")
         # Wait for the session's first decisions, then join.
-        first = sc.Client.observe("127.0.0.1", self.port, auth_token=TOKEN)
+        first = sedmon.Client.observe("127.0.0.1", self.port, auth_token=TOKEN)
         early = []
         self.collect(first, lambda ev: sum(e.kind == sed_pb2.SessionEvent.DECISION for e in ev) >= 5, early)
-        late = sc.Client.observe("127.0.0.1", self.port, auth_token=TOKEN)
+        late = sedmon.Client.observe("127.0.0.1", self.port, auth_token=TOKEN)
         sent = self.finish(a)
         events = []
         self.collect(late, lambda ev: any(e.kind == sed_pb2.SessionEvent.ENDED for e in ev), events)
@@ -174,15 +173,15 @@ class ObserverTest(unittest.TestCase):
         return r.status, body
 
     def test_an_observer_is_read_only_and_needs_the_token(self):
-        with self.assertRaisesRegex(sc.ProtocolError, "UNAUTHENTICATED"):
-            sc.Client.observe("127.0.0.1", self.port, auth_token="wrong")
-        o = sc.Client.observe("127.0.0.1", self.port, auth_token=TOKEN)
+        with self.assertRaisesRegex(sedmon.ProtocolError, "UNAUTHENTICATED"):
+            sedmon.Client.observe("127.0.0.1", self.port, auth_token="wrong")
+        o = sedmon.Client.observe("127.0.0.1", self.port, auth_token=TOKEN)
         o.send_samples([(sed_pb2.STREAM_ROBOT, 0.0, [0.0] * 7, 0)])
-        with self.assertRaisesRegex(sc.ProtocolError, "BAD_MESSAGE: .*samples from an observer"):
+        with self.assertRaisesRegex(sedmon.ProtocolError, "BAD_MESSAGE: .*samples from an observer"):
             list(o.events(timeout=2.0))
         o.close()
         # EndSession ends an observer politely.
-        o = sc.Client.observe("127.0.0.1", self.port, auth_token=TOKEN)
+        o = sedmon.Client.observe("127.0.0.1", self.port, auth_token=TOKEN)
         _, errors, goodbye = o.end()
         self.assertEqual(errors, [])
         self.assertEqual(goodbye.reason, "observer left")

@@ -19,12 +19,11 @@ import xml.etree.ElementTree as ET
 
 BIN = os.environ.get("SED_BINARY_DIR", "build")
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.environ.get("SED_PYTHON_DIR", os.path.join(BIN, "python")))
-sys.path.insert(0, os.path.join(os.environ.get("SED_SOURCE_DIR", "."), "tools"))
+sys.path.insert(0, os.environ.get("SED_PYTHON_DIR", os.path.join(BIN, "python")))  # the sedmon package
 
-import sed_pb2  # noqa: E402
 import sedtest  # noqa: E402  (test plumbing: paths, starting the daemon)
-import sedmon_client as sc  # noqa: E402
+import sedmon  # noqa: E402
+from sedmon import sed_pb2  # noqa: E402
 
 ROBOT, OPENFACE, OPENSMILE, DIALOG = (sed_pb2.STREAM_ROBOT, sed_pb2.STREAM_OPENFACE, sed_pb2.STREAM_OPENSMILE,
                                       sed_pb2.STREAM_DIALOG)
@@ -68,7 +67,7 @@ def dialog_samples(turns, begin, end):
                     robot, robot_s = True, max(robot_s, t - start)
                 else:
                     user_s = max(user_s, t - start)
-        out.append((DIALOG, t, [1.0 if robot else 0.0, robot_s, user_s], 0))
+        out.append(sedmon.Sample(DIALOG, t, [1.0 if robot else 0.0, robot_s, user_s], 0))
     return out
 
 
@@ -78,14 +77,14 @@ def interaction_samples(folder, columns):
     for r in read_rows(os.path.join(folder, "openface.csv"), ","):
         if float(r["success"]) == 0 or float(r.get("face_id", "0")) != 0:
             continue  # no face, or another person's face: no sample
-        samples.append(sc.sample_from_row(OPENFACE, float(r["timestamp"]), r, columns[OPENFACE]))
+        samples.append(sedmon.sample_from_row(OPENFACE, float(r["timestamp"]), r, columns[OPENFACE]))
     for r in read_rows(os.path.join(folder, "opensmile.csv"), ";"):
-        samples.append(sc.sample_from_row(OPENSMILE, float(r["frameTime"]), r, columns[OPENSMILE]))
+        samples.append(sedmon.sample_from_row(OPENSMILE, float(r["frameTime"]), r, columns[OPENSMILE]))
     for r in read_rows(os.path.join(folder, "robot.csv"), ","):
-        s = sc.sample_from_row(ROBOT, float(r["timestamp"]), r, columns[ROBOT])
-        if s[3] != (1 << len(columns[ROBOT])) - 1:
+        s = sedmon.sample_from_row(ROBOT, float(r["timestamp"]), r, columns[ROBOT])
+        if s.missing_mask != (1 << len(columns[ROBOT])) - 1:
             samples.append(s)
-    times = [s[1] for s in samples]
+    times = [s.t for s in samples]
     samples += dialog_samples(robot_turns(os.path.join(folder, "annotator1.eaf")), min(times), max(times) + 1e-9)
     return samples
 
@@ -116,10 +115,11 @@ class RawValuesTest(unittest.TestCase):
     def replay(self, openface_behind_s=0.0, batch_s=0.1):
         """Sends the interaction in time order of arrival: OpenFace's samples arrive openface_behind_s
         after the others of the same time. Returns (decisions, errors, goodbye, welcome)."""
-        c = sc.Client.connect("127.0.0.1", self.port, robot_id="raw-test", session_id=self.interaction)
-        columns = sc.schema_columns(c.welcome)
+        c = sedmon.Client.connect("127.0.0.1", self.port, robot_id="raw-test", session_id=self.interaction)
+        columns = sedmon.schema_columns(c.welcome)
         samples = interaction_samples(os.path.join(self.corpus, self.interaction), columns)
-        arrival = [(s[1] + (openface_behind_s if s[0] == OPENFACE else 0.0), s[0], i) for i, s in enumerate(samples)]
+        arrival = [(s.t + (openface_behind_s if s.stream == OPENFACE else 0.0), s.stream, i)
+                   for i, s in enumerate(samples)]
         arrival.sort()  # each stream stays in its own order; streams interleave as they arrive
         decisions, errors = [], []
         batch, batch_end = [], None
@@ -150,8 +150,8 @@ class RawValuesTest(unittest.TestCase):
             file=sys.stderr)
 
     def test_welcome_names_columns_and_units(self):
-        c = sc.Client.connect("127.0.0.1", self.port)
-        columns = sc.schema_columns(c.welcome)
+        c = sedmon.Client.connect("127.0.0.1", self.port)
+        columns = sedmon.schema_columns(c.welcome)
         c.close()
         self.assertEqual(columns[OPENFACE][:5], ["gaze_angle_x", "gaze_angle_y", "pose_Ry", "pose_Rx", "pose_Rz"])
         self.assertEqual(columns[OPENFACE][5], "AU01_r")
@@ -186,11 +186,11 @@ class RawValuesTest(unittest.TestCase):
 
     def test_values_already_divided_are_not_what_the_model_saw(self):
         """The guard against the old contract: AU intensities sent in [0, 1] change the decisions."""
-        c = sc.Client.connect("127.0.0.1", self.port, session_id="scaled")
-        columns = sc.schema_columns(c.welcome)
+        c = sedmon.Client.connect("127.0.0.1", self.port, session_id="scaled")
+        columns = sedmon.schema_columns(c.welcome)
         samples = interaction_samples(os.path.join(self.corpus, self.interaction), columns)
         scaled = [(s, t, [v / 5 if s == OPENFACE and k >= 5 else v for k, v in enumerate(vals)], m)
-                  for s, t, vals, m in sorted(samples, key=lambda x: (x[1], x[0]))]
+                  for s, t, vals, m in sorted(samples, key=lambda x: (x.t, x.stream))]
         for k in range(0, len(scaled), 200):
             c.send_samples(scaled[k:k + 200])
         decisions, errors, _ = c.end()

@@ -28,8 +28,7 @@ import unittest
 
 BIN = os.environ.get("SED_BINARY_DIR", "build")
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.environ.get("SED_PYTHON_DIR", os.path.join(BIN, "python")))
-sys.path.insert(0, os.path.join(os.environ.get("SED_SOURCE_DIR", "."), "tools"))
+sys.path.insert(0, os.environ.get("SED_PYTHON_DIR", os.path.join(BIN, "python")))  # the sedmon package
 
 FILES = {"openface": ("openface.csv", ",", "timestamp"), "opensmile": ("opensmile.csv", ";", "frameTime"),
          "robot": ("robot.csv", ",", "timestamp"), "dialog": ("dialog.csv", ",", "timestamp")}
@@ -93,9 +92,9 @@ if __name__ == "__main__" and sys.argv[1:2] == ["--write"]:
     sys.exit(0)
 
 import raw_values_test as rv  # noqa: E402  (the dialog derivation a robot would use)
-import sed_pb2  # noqa: E402
 import sedtest  # noqa: E402
-import sedmon_client as sc  # noqa: E402
+import sedmon  # noqa: E402
+from sedmon import sed_pb2  # noqa: E402
 
 SED_STREAM = os.path.join(BIN, "tools", "sed_stream")
 TAU = 2.0
@@ -127,8 +126,8 @@ class SedStreamTest(unittest.TestCase):
         for r in read_csv(predictions):
             cls.offline.setdefault(r["interaction"], []).append((float(r["t"]), float(r["p_sed"])))
         cls.daemon, cls.port, cls.log = sedtest.start_daemon(cls.model, os.path.join(cls.dir, "daemon.log"))
-        c = sc.Client.connect("127.0.0.1", cls.port)
-        cls.columns = sc.schema_columns(c.welcome)
+        c = sedmon.Client.connect("127.0.0.1", cls.port)
+        cls.columns = sedmon.schema_columns(c.welcome)
         c.close()
 
     @classmethod
@@ -147,11 +146,11 @@ class SedStreamTest(unittest.TestCase):
         folder = os.path.join(self.corpus, interaction)
         for name in ("openface.csv", "opensmile.csv", "robot.csv"):
             shutil.copy(os.path.join(folder, name), src)
-        dialog = [s for s in rv.interaction_samples(folder, self.columns) if s[0] == sed_pb2.STREAM_DIALOG]
+        dialog = [s for s in rv.interaction_samples(folder, self.columns) if s.stream == sed_pb2.STREAM_DIALOG]
         with open(os.path.join(src, "dialog.csv"), "w") as f:
             f.write("timestamp," + ",".join(self.columns[sed_pb2.STREAM_DIALOG]) + "\n")
             for _, t, values, _ in dialog:
-                f.write(",".join(repr(x) for x in [t] + values) + "\n")
+                f.write(",".join(repr(x) for x in [t] + list(values)) + "\n")
         return src
 
     def start(self, interaction, port, speed, delays, *flags, writer_options=None):

@@ -1,21 +1,27 @@
-"""tools/sedmon_client.py against a real sed_daemon process on loopback (model from train_sed fit)."""
+"""The sedmon package (infer/python/sedmon, imported from build/python as installed) against real sed_daemon
+processes on loopback (model from train_sed fit): the session, TLS and tokens, the context manager, the
+dataclasses, no socket left by a failed hello, and reconnecting to a daemon killed and restarted."""
 
 import os
 import shutil
+import gc
+import math
+import socket
 import ssl
 import subprocess
 import sys
 import tempfile
+import time
 import unittest
+import warnings
 
 BIN = os.environ.get("SED_BINARY_DIR", "build")
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.environ.get("SED_PYTHON_DIR", os.path.join(BIN, "python")))
-sys.path.insert(0, os.path.join(os.environ.get("SED_SOURCE_DIR", "."), "tools"))
+sys.path.insert(0, os.environ.get("SED_PYTHON_DIR", os.path.join(BIN, "python")))  # the sedmon package
 
-import sed_pb2  # noqa: E402
 import sedtest  # noqa: E402  (test plumbing: paths, starting the daemon)
-import sedmon_client as sc  # noqa: E402
+import sedmon  # noqa: E402
+from sedmon import sed_pb2  # noqa: E402
 
 
 def run(*argv):
@@ -26,13 +32,13 @@ class FrameTest(unittest.TestCase):
     def test_every_prefix_needs_more_and_oversized_is_bad(self):
         m = sed_pb2.ClientMessage()
         m.hello.robot_id = "pepper"
-        frame = sc.encode_frame(m)
+        frame = sedmon.encode_frame(m)
         for n in range(len(frame)):
-            self.assertEqual(sc.decode_frame(frame[:n])[0], sc.NEED_MORE, n)
-        status, payload, consumed = sc.decode_frame(frame + b"\x00")
-        self.assertEqual((status, consumed), (sc.GOOD, len(frame)))
-        self.assertEqual(sc.decode_frame(sc.encode_varint32(sc.MAX_FRAME_BYTES + 1))[0], sc.BAD)
-        self.assertEqual(sc.decode_frame(b"\xff\xff\xff\xff\xff\x01")[0], sc.BAD)
+            self.assertEqual(sedmon.decode_frame(frame[:n])[0], sedmon.NEED_MORE, n)
+        status, payload, consumed = sedmon.decode_frame(frame + b"\x00")
+        self.assertEqual((status, consumed), (sedmon.GOOD, len(frame)))
+        self.assertEqual(sedmon.decode_frame(sedmon.encode_varint32(sedmon.MAX_FRAME_BYTES + 1))[0], sedmon.BAD)
+        self.assertEqual(sedmon.decode_frame(b"\xff\xff\xff\xff\xff\x01")[0], sedmon.BAD)
 
 
 class DaemonTest(unittest.TestCase):
@@ -59,12 +65,12 @@ class DaemonTest(unittest.TestCase):
         return (sed_pb2.STREAM_ROBOT, t, [0.5, 1.0, 0.1, 0.2, 1.1, 1.0, 1.0], 0)
 
     def test_welcome_decisions_and_goodbye(self):
-        c = sc.Client.connect("127.0.0.1", self.port, robot_id="py", session_id="s1")
+        c = sedmon.Client.connect("127.0.0.1", self.port, robot_id="py", session_id="s1")
         w = c.welcome
         self.assertTrue(w.model_id.startswith("dnn-"))
         self.assertEqual((w.tau, w.eta, w.block_seconds), (5.0, 2.0, 0.5))
         self.assertEqual([len(s.values) for s in w.schema], [7, 22, 16, 3])
-        self.assertEqual(w.limits.max_frame_bytes, sc.MAX_FRAME_BYTES)
+        self.assertEqual(w.limits.max_frame_bytes, sedmon.MAX_FRAME_BYTES)
         live = []
         for k in range(70):  # 7 s at 10 Hz, 10 samples per message
             if k % 10 == 9:
@@ -83,7 +89,7 @@ class DaemonTest(unittest.TestCase):
         c.close()
 
     def test_bad_sample_is_named_and_not_fatal(self):
-        c = sc.Client.connect("127.0.0.1", self.port, robot_id="py", session_id="s2")
+        c = sedmon.Client.connect("127.0.0.1", self.port, robot_id="py", session_id="s2")
         c.send_samples([(sed_pb2.STREAM_OPENFACE, 0.1, [0.0] * 21, 0), self.robot(0.2)])
         error = next(m.error for m in c.messages(timeout=2.0) if m.HasField("error"))
         self.assertEqual(error.code, sed_pb2.Error.BAD_SAMPLE)
@@ -95,14 +101,14 @@ class DaemonTest(unittest.TestCase):
         c.close()
 
     def test_samples_before_hello_and_oversized_frame(self):
-        c = sc.Client(__import__("socket").create_connection(("127.0.0.1", self.port)))
+        c = sedmon.Client(__import__("socket").create_connection(("127.0.0.1", self.port)))
         m = sed_pb2.ClientMessage()
         m.samples.samples.add().stream = sed_pb2.STREAM_ROBOT
         c.send(m)
         error = c.read(5.0).error
         self.assertEqual(error.code, sed_pb2.Error.BAD_MESSAGE)
         self.assertFalse(error.fatal)
-        c.send_raw(sc.encode_varint32(sc.MAX_FRAME_BYTES + 1))
+        c.send_raw(sedmon.encode_varint32(sedmon.MAX_FRAME_BYTES + 1))
         error = c.read(5.0).error
         self.assertEqual(error.code, sed_pb2.Error.BAD_FRAME)
         self.assertTrue(error.fatal)
@@ -110,7 +116,198 @@ class DaemonTest(unittest.TestCase):
         self.assertIsNone(c.read(5.0))  # closed
         c.close()
         self.assertIsNone(self.daemon.poll())  # still serving
-        sc.Client.connect("127.0.0.1", self.port).close()
+        sedmon.Client.connect("127.0.0.1", self.port).close()
+
+
+class ValuesTest(unittest.TestCase):
+    """The dataclasses and the backoff, no daemon."""
+
+    def test_sample_and_decision_round_trip_through_their_protos(self):
+        # Values that float32 (the wire's type) holds exactly.
+        s = sedmon.Sample(sedmon.STREAM_ROBOT, 1.25, (0.5, 1.0, 0.125, 0.25, 1.5, 1.0, 1.0), 0b10)
+        self.assertEqual(sedmon.Sample.from_proto(s.to_proto()), s)
+        stream, t, values, mask = s  # unpacks like the tuples send_samples also takes
+        self.assertEqual((stream, t, mask), (sedmon.STREAM_ROBOT, 1.25, 0b10))
+        nan = sedmon.Sample(sedmon.STREAM_ROBOT, 2.0, [1.0, math.nan, None]).to_proto()
+        self.assertEqual(list(nan.values), [1.0, 0.0, 0.0])
+        self.assertEqual(nan.missing_mask, 0b110)  # NaN and None are sent as missing
+        d = sedmon.Decision(t=5.0, t_label=3.0, p_sed=0.25, label=0, missing_fraction=0.5, server_us=42)
+        self.assertEqual(sedmon.Decision.from_proto(d.to_proto()), d)
+        row = {"sonar_front": "0.5", "face_distance": "", "x": "1"}
+        self.assertEqual(sedmon.sample_from_row(1, 0.1, row, ["sonar_front", "face_distance"]),
+                         sedmon.Sample(1, 0.1, (0.5, 0.0), 0b10))
+
+    def test_policy_bounds_and_backoff_growth_cap_jitter_and_seed(self):
+        self.assertFalse(sedmon.ReconnectPolicy().enabled)
+        for bad, field in [(dict(max_attempts=-1), "max_attempts"), (dict(initial_backoff=0), "initial_backoff"),
+                           (dict(max_backoff=0.05), "max_backoff"), (dict(multiplier=0.5), "multiplier"),
+                           (dict(jitter=1.5), "jitter"), (dict(jitter=math.nan), "jitter")]:
+            with self.assertRaisesRegex(ValueError, field):
+                sedmon.ReconnectPolicy(**bad).validate()
+        b = sedmon.Backoff(sedmon.ReconnectPolicy(max_attempts=7, jitter=0.0))
+        self.assertEqual([b.next() for _ in range(8)], [0.1, 0.2, 0.4, 0.8, 1.6, 2.0, 2.0, None])
+        b.reset()
+        self.assertEqual((b.next(), b.attempts), (0.1, 1))
+        policy = sedmon.ReconnectPolicy(max_attempts=20, jitter=0.5, seed=4)
+        a, c = sedmon.Backoff(policy), sedmon.Backoff(policy)
+        da, dc = [a.next() for _ in range(20)], [c.next() for _ in range(20)]
+        self.assertEqual(da, dc)  # a seed fixes the draws
+        for k, d in enumerate(da, start=1):
+            self.assertTrue(policy.ceiling(k) * 0.5 <= d <= policy.ceiling(k), (k, d))
+
+
+def open_fds():
+    return len(os.listdir("/proc/self/fd"))
+
+
+class PackageTest(unittest.TestCase):
+    """What the package adds: the context manager, no leak on a failed hello, reconnecting."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.dir = tempfile.mkdtemp(prefix="sedmon_package_test_")
+        train_sed = os.path.join(BIN, "train", "train_sed")
+        corpus = os.path.join(cls.dir, "corpus")
+        run(train_sed, "corpus", "synth", "--out", corpus, "--interactions", "3", "--duration-scale", "0.1",
+            "--threads", "1")
+        cls.model = os.path.join(cls.dir, "dnn.pt")
+        run(train_sed, "fit", "--corpus", corpus, "--threads", "1", "--model", "dnn", "--max-epochs", "1",
+            "--hidden1", "8", "--hidden2", "4", "--calibration", "none", "--out", cls.model)
+        cls.token_file = os.path.join(cls.dir, "token")
+        with open(os.open(cls.token_file, os.O_WRONLY | os.O_CREAT, 0o600), "w") as f:
+            f.write("right-token\n")
+        cls.daemon, cls.port, cls.log = sedtest.start_daemon(cls.model, os.path.join(cls.dir, "daemon.log"),
+                                                             "--auth-token-file", cls.token_file)
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.daemon.terminate()
+        cls.daemon.wait(timeout=10)
+        cls.log.close()
+        shutil.rmtree(cls.dir, ignore_errors=True)
+
+    @staticmethod
+    def robot(t):
+        return sedmon.Sample(sedmon.STREAM_ROBOT, t, (0.5, 1.0, 0.1, 0.2, 1.1, 1.0, 1.0))
+
+    def test_context_manager_ends_the_session_and_closes(self):
+        with sedmon.Client.connect("127.0.0.1", self.port, robot_id="py-with", auth_token="right-token") as c:
+            self.assertTrue(c.session_open)
+            c.send_samples([self.robot(0.1 * k) for k in range(70)])
+        self.assertIsNone(c._sock)
+        self.assertIsNotNone(c.goodbye)  # __exit__ ended the session: the daemon said goodbye
+        self.assertEqual(c.goodbye.samples_received, 70)
+        self.assertEqual(c.goodbye.reason, "end of session")
+        with self.assertRaises(RuntimeError):
+            with sedmon.Client.connect("127.0.0.1", self.port, auth_token="right-token") as c:
+                raise RuntimeError("the robot's own error")
+        self.assertIsNone(c._sock)  # closed, not ended: the exception is what leaves
+        self.assertIsNone(c.goodbye)
+
+    def test_decisions_are_dataclasses(self):
+        with sedmon.Client.connect("127.0.0.1", self.port, auth_token="right-token") as c:
+            got = []
+            for k in range(8):
+                c.send_samples([self.robot(0.1 * j) for j in range(10 * k, 10 * k + 10)])
+                got += list(c.decisions(timeout=0.0))
+            got += list(c.decisions(timeout=1.0))
+            self.assertTrue(got)
+            self.assertTrue(all(isinstance(d, sedmon.Decision) for d in got), got)
+            self.assertEqual(got[0].t, 5.0)  # tau 5: the eleventh block's start
+            self.assertEqual(c.errors, [])
+
+    def test_a_failed_hello_leaks_no_socket(self):
+        before = open_fds()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", ResourceWarning)
+            for _ in range(20):
+                with self.assertRaisesRegex(sedmon.ProtocolError, "UNAUTHENTICATED"):
+                    sedmon.Client.connect("127.0.0.1", self.port, auth_token="wrong-token")
+            with self.assertRaises(ConnectionError):  # nothing listens there
+                sedmon.Client.connect("127.0.0.1", 1)
+            gc.collect()
+        self.assertEqual([w for w in caught if issubclass(w.category, ResourceWarning)], [])
+        self.assertEqual(open_fds(), before)
+
+    def start_own(self, name, listen="127.0.0.1:0"):
+        """A daemon of this test's own, stopped and its log closed however the test ends."""
+        daemon, port, log = sedtest.start_daemon(self.model, os.path.join(self.dir, name + ".log"), listen=listen)
+        self.addCleanup(log.close)
+        self.addCleanup(lambda: (daemon.poll() is None and daemon.kill(), daemon.wait(timeout=10)))
+        return daemon, port
+
+    def test_reconnect_to_a_daemon_killed_and_restarted_on_the_same_port(self):
+        first, port = self.start_own("first")
+        policy = sedmon.ReconnectPolicy(max_attempts=200, initial_backoff=0.05, max_backoff=0.2, seed=3)
+        c = sedmon.Client.connect("127.0.0.1", port, robot_id="py-r", reconnect=policy)
+        before, after, gaps = [], [], []
+        k = 0  # t = k / 10: exact block boundaries (a sum of 0.1s drifts across them)
+        for _ in range(70):
+            c.send_samples([self.robot(k / 10)])
+            k += 1
+            before += list(c.decisions(timeout=0.0))
+        before += list(c.decisions(timeout=0.5))
+        self.assertTrue(before)
+        first.kill()
+        first.wait()
+        self.assertEqual(list(c.decisions(timeout=0.3)), [])  # the loss is seen; no daemon yet
+        self.assertTrue(c.reconnecting)
+        dropped = 0
+        for _ in range(5):
+            c.send_samples([self.robot(k / 10)])
+            k += 1
+            dropped += c.reconnecting
+        second, port2 = self.start_own("second", listen="127.0.0.1:%d" % port)
+        self.assertEqual(port2, port)
+        sent_to_new, first_new_t = 0, None
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and (not gaps or sent_to_new < 80):
+            c.send_samples([self.robot(k / 10)])
+            if c.reconnecting:
+                dropped += 1
+            else:
+                sent_to_new += 1
+                first_new_t = k / 10 if first_new_t is None else first_new_t
+            k += 1
+            for item in c.decisions(timeout=0.02):
+                (gaps if isinstance(item, sedmon.Gap) else after if gaps else before).append(item)
+        self.assertEqual(len(gaps), 1)
+        gap = gaps[0]
+        self.assertIs(gap, c.last_gap)
+        self.assertTrue(gap.restored)
+        self.assertGreaterEqual(gap.attempts, 1)
+        self.assertEqual(gap.samples_dropped, dropped)
+        self.assertIn("without a Goodbye", gap.reason)
+        self.assertEqual(gap.last_decision_t, before[-1].t)
+        self.assertEqual(gap.welcome.model_id, c.welcome.model_id)
+        decisions, errors, goodbye = c.end()
+        after += [sedmon.Decision.from_proto(d) for d in decisions]
+        c.close()
+        self.assertEqual(errors, [])
+        self.assertEqual(goodbye.samples_received, sent_to_new)  # nothing replayed, nothing invented
+        self.assertEqual(goodbye.decisions_sent, len(after))
+        first_block = math.floor(first_new_t / 0.5) * 0.5
+        self.assertAlmostEqual(after[0].t, first_block + 5.0)  # a full window (tau 5) into the new session
+
+    def test_no_daemon_comes_back_raises_after_max_attempts(self):
+        daemon, port = self.start_own("gone")
+        policy = sedmon.ReconnectPolicy(max_attempts=3, initial_backoff=0.1, max_backoff=0.4, seed=5)
+        expected = sedmon.Backoff(policy)
+        total = sum(d for d in iter(expected.next, None))
+        c = sedmon.Client.connect("127.0.0.1", port, reconnect=policy)
+        daemon.kill()
+        daemon.wait()
+        with self.assertRaisesRegex(ConnectionError, "3 reconnect attempts .* failed"):
+            while True:
+                list(c.decisions(timeout=0.05))
+        waited = time.monotonic() - c.last_gap.lost_at
+        self.assertGreaterEqual(waited, total)
+        self.assertLess(waited, total + 1.0)
+        self.assertEqual(c.last_gap.attempts, 3)
+        self.assertFalse(c.last_gap.restored)
+        with self.assertRaises(ConnectionError):  # every call says so
+            c.send_samples([self.robot(0.0)])
+        c.close()
 
 
 class SecurityTest(unittest.TestCase):
@@ -167,40 +364,40 @@ class SecurityTest(unittest.TestCase):
         return [(d.t, d.p_sed, d.label) for d in decisions + rest], goodbye
 
     def test_tls_decisions_equal_plain(self):
-        plain, _ = self.session(sc.Client.connect("127.0.0.1", self.plain_port, robot_id="py"))
-        tls, goodbye = self.session(sc.Client.connect("127.0.0.1", self.tls_port, robot_id="py",
+        plain, _ = self.session(sedmon.Client.connect("127.0.0.1", self.plain_port, robot_id="py"))
+        tls, goodbye = self.session(sedmon.Client.connect("127.0.0.1", self.tls_port, robot_id="py",
                                                       auth_token=self.token, tls_ca=self.path("ca.pem")))
         self.assertEqual(len(plain), 4)
         self.assertEqual(tls, plain)
         self.assertEqual(goodbye.samples_received, 70)
         # "localhost" is in the certificate too.
-        sc.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token, tls_ca=self.path("ca.pem"),
+        sedmon.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token, tls_ca=self.path("ca.pem"),
                           server_hostname="localhost").close()
 
     def test_token_is_required_over_tls(self):
-        with self.assertRaisesRegex(sc.ProtocolError, "UNAUTHENTICATED"):
-            sc.Client.connect("127.0.0.1", self.tls_port, tls_ca=self.path("ca.pem"))
-        with self.assertRaisesRegex(sc.ProtocolError, "UNAUTHENTICATED"):
-            sc.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token + "x", tls_ca=self.path("ca.pem"))
+        with self.assertRaisesRegex(sedmon.ProtocolError, "UNAUTHENTICATED"):
+            sedmon.Client.connect("127.0.0.1", self.tls_port, tls_ca=self.path("ca.pem"))
+        with self.assertRaisesRegex(sedmon.ProtocolError, "UNAUTHENTICATED"):
+            sedmon.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token + "x", tls_ca=self.path("ca.pem"))
 
     def test_plain_client_to_tls_port_fails_cleanly(self):
-        with self.assertRaises((sc.ProtocolError, ConnectionError)):
-            sc.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token, timeout=5.0)
+        with self.assertRaises((sedmon.ProtocolError, ConnectionError)):
+            sedmon.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token, timeout=5.0)
         # The daemon goes on serving TLS clients.
-        sc.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token, tls_ca=self.path("ca.pem")).close()
+        sedmon.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token, tls_ca=self.path("ca.pem")).close()
 
     def test_wrong_ca_or_host_name_fails_verification(self):
         with self.assertRaisesRegex(ssl.SSLCertVerificationError, "unable to get local issuer certificate"):
-            sc.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token, tls_ca=self.path("other_ca.pem"))
+            sedmon.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token, tls_ca=self.path("other_ca.pem"))
         with self.assertRaisesRegex(ssl.SSLCertVerificationError, "[Hh]ostname mismatch"):
-            sc.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token, tls_ca=self.path("ca.pem"),
+            sedmon.Client.connect("127.0.0.1", self.tls_port, auth_token=self.token, tls_ca=self.path("ca.pem"),
                               server_hostname="robots.example.org")
 
     def test_mutual_tls_needs_a_client_certificate(self):
-        with self.assertRaises((ssl.SSLError, sc.ProtocolError, ConnectionError)):
-            sc.Client.connect("127.0.0.1", self.mtls_port, tls_ca=self.path("ca.pem"), timeout=5.0)
-        context = sc.tls_context(self.path("ca.pem"), self.path("client.pem"), self.path("client.key"))
-        decisions, _ = self.session(sc.Client.connect("127.0.0.1", self.mtls_port, ssl_context=context))
+        with self.assertRaises((ssl.SSLError, sedmon.ProtocolError, ConnectionError)):
+            sedmon.Client.connect("127.0.0.1", self.mtls_port, tls_ca=self.path("ca.pem"), timeout=5.0)
+        context = sedmon.tls_context(self.path("ca.pem"), self.path("client.pem"), self.path("client.key"))
+        decisions, _ = self.session(sedmon.Client.connect("127.0.0.1", self.mtls_port, ssl_context=context))
         self.assertEqual(len(decisions), 4)
 
 

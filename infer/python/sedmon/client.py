@@ -1,0 +1,442 @@
+"""sedmon.Client: one session with sed_daemon (proto/sed.proto, docs/daemon.md) over TCP or TLS, with an
+opt-in reconnect policy. Not thread-safe: one thread at a time per Client.
+
+Reconnecting (reconnect=ReconnectPolicy(max_attempts=N, ...)): a connection lost after the Welcome (end of
+stream without a Goodbye, a reset, a broken pipe, or the daemon shutting down: Error SHUTTING_DOWN) is
+replaced by a new connection and a new session with the same Hello, the attempts spaced by Backoff. The
+caller learns it from one Gap item out of read()/messages()/decisions() and from client.last_gap; nothing
+is replayed or invented: samples given while disconnected are dropped and counted (Gap.samples_dropped),
+and the new session's first decision comes a full window (tau + lateness) of samples later. Never
+retried: the first connect and hello, a fatal Error other than SHUTTING_DOWN, a Goodbye after end() or a
+fatal error, a bad frame. Attempts are made by read() (which waits for those due within its timeout) and
+send_samples() (which never waits). Once max_attempts have failed, every call raises ConnectionError
+naming them; a reconnect refused for good (e.g. UNAUTHENTICATED) raises ProtocolError.
+"""
+
+import socket
+import ssl
+import time
+from typing import Dict, Iterable, Iterator, List, Mapping, Optional, Sequence, Tuple, Union
+
+from . import sed_pb2
+from .framing import BAD, GOOD, decode_frame, encode_frame
+from .values import Backoff, Decision, Gap, ReconnectPolicy, Sample, samples_message
+
+# Refusals of a hello that a moment may mend: a daemon stopping, a daemon full.
+_TRANSIENT = (sed_pb2.Error.SHUTTING_DOWN, sed_pb2.Error.RESOURCE_EXHAUSTED)
+
+
+class ProtocolError(Exception):
+    """The daemon refused the session or sent something that is not a frame. code: the Error code, if any."""
+
+    def __init__(self, message: str, code: int = sed_pb2.Error.CODE_UNSPECIFIED):
+        super().__init__(message)
+        self.code = code
+
+
+def tls_context(ca_file: str, cert_file: Optional[str] = None, key_file: Optional[str] = None) -> ssl.SSLContext:
+    """A client SSLContext: TLS 1.2+, the daemon's certificate verified against ca_file and its host name;
+    cert_file/key_file: this client's certificate (the daemon's --tls-client-ca)."""
+    context = ssl.create_default_context(ssl.Purpose.SERVER_AUTH, cafile=ca_file)
+    context.minimum_version = ssl.TLSVersion.TLSv1_2
+    if cert_file:
+        context.load_cert_chain(cert_file, key_file)
+    return context
+
+
+def schema_columns(welcome: "sed_pb2.Welcome") -> Dict[int, List[str]]:
+    """{stream: [the tool's column of each value, in order]} from Welcome.schema: fill samples by column
+    name with the raw values the tools wrote (the daemon applies the model's transforms)."""
+    return {s.stream: list(s.source_columns) for s in welcome.schema}
+
+
+def sample_from_row(stream: int, t: float, row: Mapping[str, object], columns: Sequence[str]) -> Sample:
+    """The Sample of row (a mapping of column name to value, e.g. a csv.DictReader row) for the columns of
+    schema_columns(welcome)[stream]; a value None or "" is missing. A column absent from row is a KeyError."""
+    values, mask = [], 0
+    for i, column in enumerate(columns):
+        if column not in row:
+            raise KeyError("no column %r for value %d of stream %s" % (column, i, sed_pb2.Stream.Name(stream)))
+        v = row[column]
+        if v is None or v == "":
+            values.append(0.0)
+            mask |= 1 << i
+        else:
+            values.append(float(v))  # type: ignore[arg-type]
+    return Sample(stream, t, tuple(values), mask)
+
+
+SampleLike = Union[Sample, Tuple[int, float, Sequence[float], int]]
+Item = Union["sed_pb2.ServerMessage", Gap]
+
+
+class Client:
+    """One session with sed_daemon; Client.connect(...) or Client.observe(...) make one. A context manager:
+    `with Client.connect(...) as c:` ends the session on leaving the block (end(): its decisions are
+    dropped, client.goodbye keeps the Goodbye) unless the session is over or an exception is leaving,
+    then closes the socket."""
+
+    def __init__(self, sock: socket.socket, reconnect: Optional[ReconnectPolicy] = None):
+        self._sock: Optional[socket.socket] = sock
+        self._buf = bytearray()
+        self._eof = False
+        self.welcome: Optional["sed_pb2.Welcome"] = None
+        self.goodbye: Optional["sed_pb2.Goodbye"] = None  # the Goodbye the caller got
+        self.errors: List["sed_pb2.Error"] = []  # non-fatal Errors decisions() passed over
+        self.last_gap: Optional[Gap] = None
+        self.reconnects = 0
+        self._policy = reconnect or ReconnectPolicy()
+        self._policy.validate()
+        self._backoff = Backoff(self._policy)
+        self._open_args: Optional[tuple] = None  # what a reconnect repeats
+        self._first: Optional["sed_pb2.ClientMessage"] = None
+        self._ended = False           # end() sent: a close after it is the end, not a loss
+        self._shutting_down = ""      # the SHUTTING_DOWN Error's message: its Goodbye is swallowed
+        self._pending_goodbye = None
+        self._last_decision_t: Optional[float] = None
+        self._outage = False
+        self._announce = False        # a restored Gap not yet yielded
+        self._next_attempt = 0.0
+        self._failed: Optional[Exception] = None
+
+    # -- opening --------------------------------------------------------------------------------
+    @classmethod
+    def connect(cls, host: str, port: int, robot_id: str = "", session_id: str = "", model_name: str = "",
+                auth_token: str = "", timeout: float = 10.0, tls_ca: Optional[str] = None,
+                ssl_context: Optional[ssl.SSLContext] = None, server_hostname: Optional[str] = None,
+                lateness_s: Optional[float] = None, reconnect: Optional[ReconnectPolicy] = None) -> "Client":
+        """Connects, says hello and waits for the Welcome (client.welcome). ProtocolError when the daemon
+        refuses; OSError (ConnectionError, ssl.SSLError...) when it cannot be reached. No socket is left
+        open on failure."""
+        hello = sed_pb2.ClientMessage()
+        hello.hello.protocol_version = 1
+        hello.hello.robot_id = robot_id
+        hello.hello.session_id = session_id
+        hello.hello.model_name = model_name
+        hello.hello.auth_token = auth_token
+        if lateness_s is not None:
+            hello.hello.lateness_s = lateness_s
+        client = cls(None, reconnect)  # type: ignore[arg-type]
+        client._open_args = (host, port, timeout, tls_ca, ssl_context, server_hostname)
+        client._first = hello
+        client._open()
+        return client
+
+    @classmethod
+    def observe(cls, host: str, port: int, robot_id: str = "", auth_token: str = "", observer_id: str = "",
+                timeout: float = 10.0, tls_ca: Optional[str] = None, ssl_context: Optional[ssl.SSLContext] = None,
+                server_hostname: Optional[str] = None) -> "Client":
+        """A read-only observer of every session (or of robot_id's); read its events(). Not reconnected."""
+        observe = sed_pb2.ClientMessage()
+        observe.observe.protocol_version = 1
+        observe.observe.auth_token = auth_token
+        observe.observe.robot_id = robot_id
+        observe.observe.observer_id = observer_id
+        client = cls(None)  # type: ignore[arg-type]
+        client._open_args = (host, port, timeout, tls_ca, ssl_context, server_hostname)
+        client._first = observe
+        client._open()
+        return client
+
+    def _open(self) -> None:
+        """Connect, hello, Welcome; on any failure the socket is closed before the exception leaves."""
+        assert self._open_args is not None and self._first is not None
+        host, port, timeout, tls_ca, ssl_context, server_hostname = self._open_args
+        self._buf = bytearray()
+        self._eof = False
+        sock = socket.create_connection((host, port), timeout=timeout)
+        try:
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            if ssl_context is None and tls_ca is not None:
+                ssl_context = tls_context(tls_ca)
+            if ssl_context is not None:
+                sock = ssl_context.wrap_socket(sock, server_hostname=server_hostname or host)
+        except BaseException:
+            sock.close()
+            raise
+        self._sock = sock
+        try:
+            self.send(self._first, _raw=True)
+            deadline = time.monotonic() + timeout
+            while True:
+                message = self._read_once(max(0.0, deadline - time.monotonic()))
+                if message is None:
+                    raise ProtocolError("no welcome from %s:%d within %.1f s" % (host, port, timeout))
+                if message.HasField("welcome"):
+                    self.welcome = message.welcome
+                    return
+                if message.HasField("error") and message.error.fatal:
+                    raise ProtocolError("%s: %s" % (sed_pb2.Error.Code.Name(message.error.code), message.error.message),
+                                        message.error.code)
+        except BaseException:
+            self._close_socket()
+            raise
+
+    # -- context manager ------------------------------------------------------------------------
+    def __enter__(self) -> "Client":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            if exc_type is None and self.session_open:
+                self.end()
+        finally:
+            self.close()
+
+    @property
+    def session_open(self) -> bool:
+        """A welcomed session the caller has not ended and the daemon has not closed."""
+        return (self.welcome is not None and not self._ended and self.goodbye is None and self._failed is None
+                and (self._outage or self._sock is not None) and not self._eof)
+
+    @property
+    def reconnecting(self) -> bool:
+        return self._outage
+
+    # -- sending --------------------------------------------------------------------------------
+    def send(self, message: "sed_pb2.ClientMessage", _raw: bool = False) -> None:
+        if _raw:
+            assert self._sock is not None
+            self._sock.sendall(encode_frame(message))
+            return
+        frame = encode_frame(message)
+        if self._failed is not None:
+            raise self._failed
+        if self._outage and message.HasField("end"):  # no session to end: stop trying to get one
+            self._outage = self._announce = False
+            self._ended = True
+            return
+        if self._outage and time.monotonic() >= self._next_attempt:
+            self._attempt()
+        if self._outage:
+            if not message.HasField("samples"):
+                raise ConnectionError("not connected: reconnecting (%s)" % self.last_gap.reason)  # type: ignore
+            self.last_gap.samples_dropped += len(message.samples.samples)  # type: ignore[union-attr]
+            return
+        if self._sock is None:
+            raise ConnectionError("not connected")
+        try:
+            self._sock.sendall(frame)
+        except OSError as e:
+            if not self._may_reconnect():
+                raise
+            self._lost("sending to the daemon: %s" % (e.strerror or e))
+            self.last_gap.samples_dropped += len(message.samples.samples)  # type: ignore[union-attr]
+            return
+        if message.HasField("end"):
+            self._ended = True
+
+    def send_raw(self, data: bytes) -> None:
+        assert self._sock is not None
+        self._sock.sendall(data)
+
+    def send_samples(self, samples: Iterable[SampleLike]) -> None:
+        """samples: Sample values or (stream, t, values, missing_mask) tuples, in one message. While
+        reconnecting they are dropped and counted in last_gap.samples_dropped."""
+        self.send(samples_message(samples))
+
+    def end(self, timeout: float = 10.0):
+        """Ends the session; returns (decisions, errors, goodbye) received until the daemon closes (protobuf
+        messages; Decision.from_proto converts). While reconnecting: gives up, returns ([], [], None)."""
+        message = sed_pb2.ClientMessage()
+        message.end.SetInParent()
+        self.send(message)
+        decisions, errors, goodbye = [], [], None
+        for m in self.messages(timeout=timeout):
+            if isinstance(m, Gap):
+                continue
+            if m.HasField("decision"):
+                decisions.append(m.decision)
+            elif m.HasField("error"):
+                errors.append(m.error)
+            elif m.HasField("goodbye"):
+                goodbye = m.goodbye
+        return decisions, errors, goodbye
+
+    # -- reading --------------------------------------------------------------------------------
+    def read(self, timeout: float) -> Optional[Item]:
+        """The next ServerMessage, a Gap once after a reconnect, or None on timeout or when the daemon
+        closed the connection (with reconnect on: when it closed a session that is over)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            if self._failed is not None:
+                raise self._failed
+            if self._announce:
+                self._announce = False
+                return self.last_gap
+            if self._outage:
+                now = time.monotonic()
+                if self._next_attempt > deadline:
+                    time.sleep(max(0.0, deadline - now))
+                    return None
+                time.sleep(max(0.0, self._next_attempt - now))
+                self._attempt()
+                continue
+            try:
+                message = self._read_once(max(0.0, deadline - time.monotonic()))
+            except (OSError, ProtocolError) as e:
+                # A bad frame is not a lost connection: only socket errors are.
+                if isinstance(e, ProtocolError) or not self._may_reconnect():
+                    raise
+                self._lost("reading from the daemon: %s" % (e.strerror or e))
+                continue
+            if message is None:
+                if self._eof and self._may_reconnect():
+                    self._lost(self._shutting_down or "the daemon closed the connection without a Goodbye")
+                    continue
+                return None
+            if not self._policy.enabled:
+                if message.HasField("goodbye"):
+                    self.goodbye = message.goodbye
+                return message
+            if message.HasField("decision"):
+                self._last_decision_t = message.decision.t
+            if (self._may_reconnect() and message.HasField("error") and message.error.fatal
+                    and message.error.code == sed_pb2.Error.SHUTTING_DOWN):
+                self._shutting_down = "the daemon is shutting down: " + message.error.message
+                continue
+            if self._shutting_down and message.HasField("goodbye"):
+                self._pending_goodbye = message.goodbye
+                self._lost(self._shutting_down)
+                continue
+            if message.HasField("goodbye"):
+                self.goodbye = message.goodbye
+            return message
+
+    def messages(self, timeout: float = 0.0) -> Iterator[Item]:
+        """Yields ServerMessages (and a Gap after a reconnect) until none arrives within timeout or the
+        daemon closes."""
+        while True:
+            message = self.read(timeout)
+            if message is None:
+                return
+            yield message
+
+    def decisions(self, timeout: float = 0.0) -> Iterator[Union[Decision, Gap]]:
+        """Yields the session's Decisions (and a Gap after a reconnect) until none arrives within timeout
+        or the session ends (client.goodbye). Non-fatal Errors go to client.errors; a fatal one raises
+        ProtocolError."""
+        for m in self.messages(timeout=timeout):
+            if isinstance(m, Gap):
+                yield m
+            elif m.HasField("decision"):
+                yield Decision.from_proto(m.decision)
+            elif m.HasField("error"):
+                if m.error.fatal:
+                    raise ProtocolError("%s: %s" % (sed_pb2.Error.Code.Name(m.error.code), m.error.message),
+                                        m.error.code)
+                self.errors.append(m.error)
+
+    def events(self, timeout: float = 0.0) -> Iterator["sed_pb2.SessionEvent"]:
+        """An observer's SessionEvents until none arrives within timeout, or the daemon ends it
+        (a fatal error raises ProtocolError: e.g. RESOURCE_EXHAUSTED when it fell behind)."""
+        for m in self.messages(timeout=timeout):
+            if isinstance(m, Gap):
+                continue
+            if m.HasField("event"):
+                yield m.event
+            elif m.HasField("error") and m.error.fatal:
+                raise ProtocolError("%s: %s" % (sed_pb2.Error.Code.Name(m.error.code), m.error.message),
+                                    m.error.code)
+
+    def _read_once(self, timeout: float) -> Optional["sed_pb2.ServerMessage"]:
+        """The next ServerMessage, or None on timeout or at the end of the stream (self._eof)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            status, payload, consumed = decode_frame(self._buf)
+            if status == GOOD:
+                del self._buf[:consumed]
+                message = sed_pb2.ServerMessage()
+                message.ParseFromString(payload)
+                return message
+            if status == BAD:
+                raise ProtocolError(str(payload))
+            if self._eof or self._sock is None:
+                if self._buf:
+                    raise ConnectionError("the daemon closed the connection inside a frame")
+                return None
+            left = deadline - time.monotonic()
+            if left <= 0:
+                # Only what is already there.
+                self._sock.setblocking(False)
+                try:
+                    chunk = self._sock.recv(65536)
+                except (BlockingIOError, InterruptedError, ssl.SSLWantReadError):
+                    return None
+                finally:
+                    self._sock.setblocking(True)
+            else:
+                self._sock.settimeout(left)
+                try:
+                    chunk = self._sock.recv(65536)
+                except socket.timeout:
+                    return None
+            if not chunk:
+                self._eof = True
+            self._buf.extend(chunk)
+
+    # -- reconnecting ---------------------------------------------------------------------------
+    def _may_reconnect(self) -> bool:
+        return (self._policy.enabled and self.welcome is not None and not self._ended and self.goodbye is None
+                and self._first is not None and self._first.HasField("hello"))
+
+    def _lost(self, reason: str) -> None:
+        self._close_socket()
+        now = time.monotonic()
+        self.last_gap = Gap(lost_at=now, reason=reason, goodbye=self._pending_goodbye,
+                            last_decision_t=self._last_decision_t)
+        self._pending_goodbye = None
+        self._outage = True
+        self._announce = False
+        self._backoff.reset()
+        self._next_attempt = now + self._backoff.next()  # type: ignore[operator]  (enabled: one at least)
+
+    def _attempt(self) -> None:
+        gap = self.last_gap
+        assert gap is not None and self._open_args is not None
+        host, port = self._open_args[0], self._open_args[1]
+        try:
+            self._open()
+        except ProtocolError as e:
+            gap.attempts = self._backoff.attempts
+            gap.last_error = str(e)
+            if e.code not in _TRANSIENT:
+                self._outage = False
+                self._failed = ProtocolError("lost the connection to %s:%d (%s); reconnect attempt %d refused: %s"
+                                             % (host, port, gap.reason, gap.attempts, e), e.code)
+                raise self._failed
+        except OSError as e:
+            gap.attempts = self._backoff.attempts
+            gap.last_error = "%s: %s" % (type(e).__name__, e)
+        else:
+            gap.attempts = self._backoff.attempts
+            gap.restored_at = time.monotonic()
+            gap.welcome = self.welcome
+            self._outage = False
+            self._announce = True
+            self._shutting_down = ""
+            self._last_decision_t = None
+            self.reconnects += 1
+            return
+        delay = self._backoff.next()
+        if delay is None:
+            self._outage = False
+            self._failed = ConnectionError(
+                "lost the connection to %s:%d (%s); %d reconnect attempts in %.1f s failed, the last: %s"
+                % (host, port, gap.reason, gap.attempts, time.monotonic() - gap.lost_at, gap.last_error))
+            raise self._failed
+        self._next_attempt = time.monotonic() + delay
+
+    # -- closing --------------------------------------------------------------------------------
+    def _close_socket(self) -> None:
+        if self._sock is not None:
+            try:
+                self._sock.close()
+            except OSError:
+                pass
+            self._sock = None
+
+    def close(self) -> None:
+        """Closes the connection and stops any reconnecting."""
+        self._outage = self._announce = False
+        self._close_socket()
