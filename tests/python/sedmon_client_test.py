@@ -281,7 +281,7 @@ class PackageTest(unittest.TestCase):
         self.assertEqual(gap.last_decision_t, before[-1].t)
         self.assertEqual(gap.welcome.model_id, c.welcome.model_id)
         decisions, errors, goodbye = c.end()
-        after += [sedmon.Decision.from_proto(d) for d in decisions]
+        after += decisions
         c.close()
         self.assertEqual(errors, [])
         self.assertEqual(goodbye.samples_received, sent_to_new)  # nothing replayed, nothing invented

@@ -235,9 +235,10 @@ class Client:
         reconnecting they are dropped and counted in last_gap.samples_dropped."""
         self.send(samples_message(samples))
 
-    def end(self, timeout: float = 10.0):
-        """Ends the session; returns (decisions, errors, goodbye) received until the daemon closes (protobuf
-        messages; Decision.from_proto converts). While reconnecting: gives up, returns ([], [], None)."""
+    def end(self, timeout: float = 10.0) -> Tuple[List[Decision], List["sed_pb2.Error"], Optional["sed_pb2.Goodbye"]]:
+        """Ends the session; returns (decisions, errors, goodbye) received until the daemon closes: the
+        remaining Decisions, the Errors and the Goodbye (protobuf messages). While reconnecting: gives up,
+        returns ([], [], None)."""
         message = sed_pb2.ClientMessage()
         message.end.SetInParent()
         self.send(message)
@@ -246,7 +247,7 @@ class Client:
             if isinstance(m, Gap):
                 continue
             if m.HasField("decision"):
-                decisions.append(m.decision)
+                decisions.append(Decision.from_proto(m.decision))
             elif m.HasField("error"):
                 errors.append(m.error)
             elif m.HasField("goodbye"):
