@@ -20,6 +20,7 @@
 int main(int argc, char** argv) {
   CLI::App app{"sed_daemon: streams decisions about signs of engagement decrease to robots"};
   sed::cli::AddVersionFlag(app, "sed_daemon");
+  sed::cli::AddConfigFile(app);  // --config FILE (the systemd unit's), --print-config
   std::string model_path;
   std::string listen = "127.0.0.1:7450";
   int threads = 1;
@@ -89,7 +90,8 @@ int main(int argc, char** argv) {
                  "windows, else TorchScript; fast: fast path or fail; torchscript")
       ->check(CLI::IsMember({"auto", "fast", "torchscript"}))
       ->capture_default_str();
-  app.add_flag("--info", info, "Print the runtime (LibTorch, BLAS, threads) and exit");
+  app.add_flag("--info", info, "Print the runtime (LibTorch, BLAS, threads) and exit")
+      ->configurable(false);  // an action, not a setting
   SED_PARSE_FLAGS(app, argc, argv);
 
   if (info) {
