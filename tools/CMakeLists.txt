@@ -40,3 +40,9 @@ target_include_directories(sed_live PUBLIC ${SED_SOURCE_ROOT})
 target_link_libraries(sed_live PUBLIC sed_base sed_proto sed_client)
 add_executable(sed_stream sed_stream_main.cc)
 target_link_libraries(sed_stream PRIVATE sed_live sed_client sed_cli)
+
+# Installed (and packaged, tools/packaging): the robot-side tools and the benchmark. bench_train
+# and bench_ingest stay in the build: they compare against a script of the source tree.
+include(GNUInstallDirs)
+install(TARGETS sed_replay sed_stream sed_bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
+        COMPONENT tools)

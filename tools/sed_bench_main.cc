@@ -231,11 +231,14 @@ std::string LoadAverage() {
   return text;
 }
 
-// build/tools/sed_bench -> build/infer/sed_daemon.
+// Installed, the daemon is beside sed_bench (/usr/bin); in the build tree, build/tools/sed_bench
+// -> build/infer/sed_daemon.
 std::string DefaultDaemonPath() {
   std::error_code ec;
   const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
   if (ec) return "build/infer/sed_daemon";
+  const std::filesystem::path beside = self.parent_path() / "sed_daemon";
+  if (std::filesystem::exists(beside, ec)) return beside.string();
   return (self.parent_path().parent_path() / "infer" / "sed_daemon").string();
 }
 

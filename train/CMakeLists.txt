@@ -31,3 +31,6 @@ add_executable(train_sed train_sed_main.cc
   ${SED_TRAIN_DIR}/cli_cv.cc ${SED_TRAIN_DIR}/cli_eaf.cc ${SED_TRAIN_DIR}/cli_fit.cc
   ${SED_TRAIN_DIR}/cli_info.cc ${SED_TRAIN_DIR}/cli_sweep.cc)
 target_link_libraries(train_sed PRIVATE sed_train sed_cli)
+
+include(GNUInstallDirs)
+install(TARGETS train_sed RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT train)
