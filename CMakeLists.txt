@@ -62,3 +62,5 @@ endif()
 if(SED_FUZZ)
   add_subdirectory(tests/fuzz)
 endif()
+# Last: the Debian package holds every install() component declared above (tools/packaging).
+add_subdirectory(tools/packaging)
