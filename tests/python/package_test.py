@@ -165,6 +165,12 @@ class PackageTest(unittest.TestCase):
             self.assertIn(command, scripts)
             package = owning_packages([shutil.which(command)])[shutil.which(command)]
             self.assertIn("scripts", declared.get(package, (None, []))[1], f"{command} is in {package}")
+        # "unit": the commands of the unit that the package does not ship (/bin/kill).
+        with open(os.path.join(self.root, "usr", "lib", "systemd", "system", "sed-daemon.service")) as f:
+            commands = set(re.findall(r"^Exec\w+=[-@:+!]*(/\S+)", f.read(), re.M)) - {"/usr/bin/sed_daemon"}
+        self.assertEqual(commands, {"/bin/kill"})
+        for command, package in owning_packages(commands).items():
+            self.assertIn("unit", declared.get(package, (None, []))[1], f"{command} is in {package}")
 
     def test_no_build_tree_rpath(self):
         for binary in BINARIES:

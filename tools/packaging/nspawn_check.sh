@@ -31,9 +31,10 @@ nspawn=(systemd-nspawn -q -D "$root" --register=no --keep-unit --resolv-conf=cop
 export SYSTEMD_NSPAWN_UNIFIED_HIERARCHY=1
 
 log "apt-get install $(basename "$deb") in the container"
-cp "$deb" "$root/tmp/"
+# Not in /tmp: nspawn mounts a fresh tmpfs there.
+cp "$deb" "$root/root/"
 "${nspawn[@]}" sh -c "apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q \
-  --no-install-recommends /tmp/$(basename "$deb")" >"$root/root/sedmon-install.log" 2>&1 ||
+  --reinstall --no-install-recommends /root/$(basename "$deb")" >"$root/root/sedmon-install.log" 2>&1 ||
   { tail -20 "$root/root/sedmon-install.log"; exit 1; }
 
 # The check runs inside the booted container as a unit of its own, then powers it off.
@@ -44,13 +45,14 @@ step() { printf '\n== %s\n' "$*"; }
 show() { systemctl show -p ActiveState,SubState,Result,ExecMainStatus,MainPID,StatusText sed-daemon | tr '\n' ' '; echo; }
 step "installed; enabled? $(systemctl is-enabled sed-daemon); user: $(id sedmon)"
 step "start without a model"
+rm -f /var/lib/sedmon/model/model.pt  # from an earlier run
 systemctl start sed-daemon; echo "systemctl start: exit $?"; sleep 1; show
 journalctl -u sed-daemon --no-pager -o cat | grep -v '^$' | tail -3
 systemctl stop sed-daemon; systemctl reset-failed sed-daemon
 step "a model in /var/lib/sedmon/model (a tiny LSTM from the packaged train_sed)"
 train_sed corpus synth --out /tmp/corpus --interactions 4 --seed 3 --duration-scale 0.1 >/dev/null
 train_sed fit --corpus /tmp/corpus --model lstm --max-epochs 2 --hidden1 8 --hidden2 2 --tau 2 \
-  --eta 1 --threads 1 --out /var/lib/sedmon/model/model.pt 2>&1 | tail -1
+  --eta 1 --calibration temperature --threads 1 --out /var/lib/sedmon/model/model.pt 2>&1 | tail -1
 chmod 644 /var/lib/sedmon/model/model.pt
 for scorer in auto torchscript; do
   step "scorer = $scorer: start, replay, reload, replay"
@@ -64,7 +66,7 @@ done
 step "the daemon's log"
 journalctl -u sed-daemon --no-pager -o short-monotonic | grep -v 'event=connection\|event=hello' | tail -40
 step "systemd-analyze security sed-daemon"
-systemd-analyze security --no-pager sed-daemon | tail -25
+systemd-analyze security --no-pager sed-daemon | grep -v "✓"
 step done
 systemctl poweroff
 EOF
