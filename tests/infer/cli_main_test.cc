@@ -79,5 +79,98 @@ TEST(CliMainTest, TextGoesToStderrWhenTheJsonTakesStdout) {
   EXPECT_EQ(&TextOut(""), &std::cout);
 }
 
+// An app with --config (AddConfigFile), its settings read back after ParseFlags.
+struct ConfigApp {
+  CLI::App app{"configured test"};
+  int threads = 1;
+  std::string listen = "127.0.0.1:7450";
+  std::string model;
+  bool verbose = false;
+  ConfigApp() {
+    AddConfigFile(app);
+    app.add_option("--threads", threads, "Threads")
+        ->check(CLI::Range(1, 64))
+        ->capture_default_str();
+    app.add_option("--listen", listen, "Address")->capture_default_str();
+    app.add_option("--model", model, "Model file");
+    app.add_flag("--verbose", verbose, "More log");
+  }
+  std::optional<int> Parse(std::vector<const char*> args) {
+    args.insert(args.begin(), "/some/path/configured");
+    return ParseFlags(app, static_cast<int>(args.size()), args.data());
+  }
+};
+
+// A config file in the temporary folder holding text; removed with the object.
+struct ConfigFile {
+  fs::path path;
+  explicit ConfigFile(const std::string& text)
+      : path(fs::temp_directory_path() / ("sed_cli_config_" + std::to_string(::getpid()))) {
+    std::ofstream(path) << text;
+  }
+  ~ConfigFile() { fs::remove(path); }
+};
+
+TEST(CliConfigTest, TheFileSetsWhatTheCommandLineDoesNot) {
+  ConfigFile file("# a comment\nthreads = 3\nlisten = \"0.0.0.0:1\"\nverbose = true\n");
+  ConfigApp c;
+  EXPECT_EQ(c.Parse({"--config", file.path.c_str(), "--threads", "5"}), std::nullopt);
+  EXPECT_EQ(c.threads, 5);
+  EXPECT_EQ(c.listen, "0.0.0.0:1");
+  EXPECT_TRUE(c.verbose);
+}
+
+TEST(CliConfigTest, WithoutConfigNoFileIsRead) {
+  ConfigApp c;
+  EXPECT_EQ(c.Parse({}), std::nullopt);
+  EXPECT_EQ(c.app.get_config_ptr()->count(), 0u);
+  EXPECT_EQ(c.threads, 1);
+}
+
+TEST(CliConfigTest, BadKeysAndValuesAreUsageErrorsNamingFileAndKey) {
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"thread = 3\n",
+       ": unknown key 'thread': not a flag of configured (`configured --print-config` lists "
+       "the keys)"},
+      {"threads = 100\n", ": key 'threads' = 100: --threads: Value 100 not in range 1 to 64"},
+      {"verbose = maybe\n", ": key 'verbose' = \"maybe\": Could not convert: --verbose = maybe"},
+      {"config = \"x\"\n", ": key 'config' may be given on the command line only"},
+  };
+  for (const auto& [text, expected] : cases) {
+    ConfigFile file(text);
+    ConfigApp c;
+    testing::internal::CaptureStderr();
+    EXPECT_EQ(c.Parse({"--config", file.path.c_str()}), kExitUsage) << text;
+    EXPECT_EQ(testing::internal::GetCapturedStderr(),
+              "configured: error: " + file.path.string() + expected + "\n")
+        << text;
+  }
+  ConfigApp c;
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(c.Parse({"--config", "/nonexistent/x.conf"}), kExitUsage);
+  EXPECT_NE(
+      testing::internal::GetCapturedStderr().find("/nonexistent/x.conf: the file cannot be read"),
+      std::string::npos);
+}
+
+TEST(CliConfigTest, PrintConfigListsEverySettingAndReadsBack) {
+  ConfigApp c;
+  testing::internal::CaptureStdout();
+  EXPECT_EQ(c.Parse({"--print-config", "--threads", "4"}), kExitOk);
+  const std::string text = testing::internal::GetCapturedStdout();
+  EXPECT_EQ(text.find("# configured test\n"), 0u);
+  EXPECT_NE(text.find("\n# Threads\nthreads = 4\n"), std::string::npos);
+  EXPECT_NE(text.find("\n# Address\n# listen = \"127.0.0.1:7450\"\n"), std::string::npos);
+  EXPECT_NE(text.find("\n# model =\n"), std::string::npos);
+  EXPECT_NE(text.find("\n# verbose = false\n"), std::string::npos);
+  EXPECT_EQ(text.find("print-config ="), std::string::npos);  // actions are not settings
+  EXPECT_EQ(text.find("config ="), std::string::npos);
+  ConfigFile file(text);
+  ConfigApp again;
+  EXPECT_EQ(again.Parse({"--config", file.path.c_str()}), std::nullopt);
+  EXPECT_EQ(again.threads, 4);
+  EXPECT_EQ(again.listen, "127.0.0.1:7450");
+}
+
 }  // namespace
 }  // namespace sed::cli
