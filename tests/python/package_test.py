@@ -172,6 +172,18 @@ class PackageTest(unittest.TestCase):
         for command, package in owning_packages(commands).items():
             self.assertIn("unit", declared.get(package, (None, []))[1], f"{command} is in {package}")
 
+    def test_python_client(self):
+        # The Python client (component python) is importable from the package, and its run-time
+        # packages are declared as runtime(python): both or neither.
+        dist = os.path.join(self.root, "usr", "lib", "python3", "dist-packages")
+        declared = [name for name, (_, users) in runtime_packages().items() if "python" in users]
+        if not os.path.isdir(os.path.join(dist, "sedmon")):
+            self.assertEqual(declared, [], "runtime(python) packages but no Python package in the .deb")
+            self.skipTest("no Python package in this build")
+        self.assertIn("python3-protobuf", declared)
+        subprocess.run([sys.executable, "-c", "import sedmon"], check=True, cwd=self.dir,
+                       env=dict(os.environ, PYTHONPATH=dist))
+
     def test_no_build_tree_rpath(self):
         for binary in BINARIES:
             dynamic = output("readelf", "-d", "-W", os.path.join(self.bin, binary))
