@@ -128,7 +128,8 @@ class PackageTest(unittest.TestCase):
                               key=lambda f: f.split()[2])
         diff = "\n".join(difflib.unified_diff(expected, files, "tools/packaging/sedmon.files", self.deb_name,
                                               lineterm=""))
-        self.assertEqual(expected, files, "the package's files differ from the expected list:\n" + diff)
+        if expected != files:
+            self.fail("the package's files differ from the expected list:\n" + diff)
 
     def test_control_files(self):
         with open(os.path.join(self.control, "conffiles")) as f:
