@@ -1,6 +1,6 @@
 # The Debian package sedmon_<version>_<arch>.deb: `cmake --build build --target package` (or
 # `cd build && cpack -G DEB`). It holds every install() component of the build (client, daemon,
-# train, tools, and any added later) and what only a system install has: the systemd unit,
+# python, train, tools, and any added later) and what only a system install has: the systemd unit,
 # /etc/sedmon/sed-daemon.conf, /var/lib/sedmon/model/ and the maintainer scripts. Depends is read
 # from the runtime lines of third_party/packages.txt. tests/python/package_test.py builds it,
 # checks its files against sedmon.files and its Depends against what the binaries link, and runs
@@ -46,7 +46,8 @@ set(CPACK_PACKAGE_DESCRIPTION_SUMMARY
 set(CPACK_DEBIAN_PACKAGE_DESCRIPTION
     "sed_daemon serves an exported model to robots over TCP or TLS (a systemd service), and
  train_sed trains and exports one from a corpus of OpenFace, openSMILE and ELAN files.
- With sed_replay, sed_stream, sed_bench, and the C++ client library with its CMake package.")
+ With sed_replay, sed_stream, sed_bench, the C++ client library with its CMake package,
+ and the Python client (import sedmon).")
 set(CPACK_DEBIAN_PACKAGE_SECTION science)
 set(CPACK_DEBIAN_PACKAGE_PRIORITY optional)
 set(CPACK_DEBIAN_PACKAGE_DEPENDS "${SED_DEB_DEPENDS}")
