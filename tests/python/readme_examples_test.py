@@ -50,11 +50,7 @@ class ReadmeExamplesTest(unittest.TestCase):
     def setUpClass(cls):
         cls.dir = tempfile.mkdtemp(prefix="sedmon_readme_")
         cls.blocks = readme_blocks()
-        corpus = os.path.join(cls.dir, "corpus")
-        sedtest.run("corpus", "synth", "--out", corpus, "--interactions", 3, "--duration-scale", 0.1, "--threads", 1)
-        cls.model = os.path.join(cls.dir, "dnn.pt")
-        sedtest.run("fit", "--corpus", corpus, "--threads", 1, "--model", "dnn", "--max-epochs", 1, "--hidden1", 8,
-                    "--hidden2", 4, "--calibration", "none", "--out", cls.model)
+        corpus, cls.model = sedtest.tiny_dnn(cls.dir)
         cls.robot_csv = os.path.join(corpus, sorted(os.listdir(corpus))[0], "robot.csv")
         cls.daemon, cls.port, cls.log = sedtest.start_daemon(cls.model, os.path.join(cls.dir, "daemon.log"))
 

@@ -45,13 +45,7 @@ class DaemonTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         cls.dir = tempfile.mkdtemp(prefix="sedmon_client_test_")
-        train_sed = os.path.join(BIN, "train", "train_sed")
-        corpus = os.path.join(cls.dir, "corpus")
-        run(train_sed, "corpus", "synth", "--out", corpus, "--interactions", "3", "--duration-scale", "0.1",
-            "--threads", "1")
-        cls.model = os.path.join(cls.dir, "dnn.pt")
-        run(train_sed, "fit", "--corpus", corpus, "--threads", "1", "--model", "dnn", "--max-epochs", "1",
-            "--hidden1", "8", "--hidden2", "4", "--calibration", "none", "--out", cls.model)
+        _, cls.model = sedtest.tiny_dnn(cls.dir)
         cls.daemon, cls.port, cls.log = sedtest.start_daemon(cls.model, os.path.join(cls.dir, "daemon.log"))
 
     @classmethod
@@ -166,13 +160,7 @@ class PackageTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         cls.dir = tempfile.mkdtemp(prefix="sedmon_package_test_")
-        train_sed = os.path.join(BIN, "train", "train_sed")
-        corpus = os.path.join(cls.dir, "corpus")
-        run(train_sed, "corpus", "synth", "--out", corpus, "--interactions", "3", "--duration-scale", "0.1",
-            "--threads", "1")
-        cls.model = os.path.join(cls.dir, "dnn.pt")
-        run(train_sed, "fit", "--corpus", corpus, "--threads", "1", "--model", "dnn", "--max-epochs", "1",
-            "--hidden1", "8", "--hidden2", "4", "--calibration", "none", "--out", cls.model)
+        _, cls.model = sedtest.tiny_dnn(cls.dir)
         cls.token_file = os.path.join(cls.dir, "token")
         with open(os.open(cls.token_file, os.O_WRONLY | os.O_CREAT, 0o600), "w") as f:
             f.write("right-token\n")
@@ -320,13 +308,7 @@ class SecurityTest(unittest.TestCase):
         source = os.environ.get("SED_SOURCE_DIR", ".")
         cls.pki = os.path.join(cls.dir, "pki")
         run(os.path.join(source, "tests", "data", "tls", "make_test_pki.sh"), cls.pki)
-        train_sed = os.path.join(BIN, "train", "train_sed")
-        corpus = os.path.join(cls.dir, "corpus")
-        run(train_sed, "corpus", "synth", "--out", corpus, "--interactions", "2", "--duration-scale", "0.1",
-            "--threads", "1")
-        model = os.path.join(cls.dir, "dnn.pt")
-        run(train_sed, "fit", "--corpus", corpus, "--threads", "1", "--model", "dnn", "--max-epochs", "1",
-            "--hidden1", "8", "--hidden2", "4", "--calibration", "none", "--out", model)
+        _, model = sedtest.tiny_dnn(cls.dir, interactions=2)
         cls.token = "py-token-%d" % os.getpid()
         token_file = os.path.join(cls.dir, "token")
         with open(os.open(token_file, os.O_WRONLY | os.O_CREAT, 0o600), "w") as f:

@@ -87,6 +87,19 @@ def small_corpus(interactions=12, seed=7, scale=0.3):
     return d, corpus
 
 
+def tiny_dnn(directory, interactions=3):
+    """A corpus of `interactions` very short synthetic interactions and a DNN fitted on it in one
+    epoch (8 then 4 units, no calibration) in `directory`: a model for tests of the clients and the
+    protocol, where the decisions' values do not matter. Returns (corpus, model)."""
+    corpus = os.path.join(directory, "corpus")
+    run("corpus", "synth", "--out", corpus, "--interactions", interactions, "--duration-scale", 0.1,
+        "--threads", 1)
+    model = os.path.join(directory, "dnn.pt")
+    run("fit", "--corpus", corpus, "--threads", 1, "--model", "dnn", "--max-epochs", 1, "--hidden1", 8,
+        "--hidden2", 4, "--calibration", "none", "--out", model)
+    return corpus, model
+
+
 def small_lstm(directory, tau=2):
     """A 5-interaction corpus (short ones, seed 3) and a tiny LSTM fitted on it (2 epochs, 8 then 2
     units, tau `tau`, eta 1, temperature calibration) in `directory`: what the daemon-side tests
