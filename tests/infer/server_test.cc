@@ -87,6 +87,13 @@ class ServerTest : public ::testing::Test {
     ASSERT_TRUE(ReadUntil(
         c, [](const v1::ServerMessage& x) { return x.has_welcome(); }, m));
   }
+  // Starts the server with o and --proxy-protocol-from `balancers`.
+  void StartBehind(const std::string& balancers, ServerOptions o = {}) {
+    auto ranges = ParseAddressRanges(balancers);
+    ASSERT_OK(ranges.status());
+    o.proxy_protocol_from = *ranges;
+    Start(o);
+  }
   void Stream(Client* c, double t0, double t1) {
     for (const auto& m : testing::RobotStream(t0, t1, 0.1)) ASSERT_OK(c->Send(m));
   }
@@ -702,10 +709,7 @@ TEST_F(ServerTest, StalledObserverIsDroppedAndTheRobotIsNot) {
 TEST_F(ServerTest, ProxyHeaderFromAListedBalancerNamesTheRobot) {
   ServerOptions o;
   o.max_sessions_per_peer = 2;  // the observer is one of 127.0.0.1's
-  auto ranges = ParseAddressRanges("127.0.0.0/8");
-  ASSERT_OK(ranges.status());
-  o.proxy_protocol_from = *ranges;
-  Start(o);
+  StartBehind("127.0.0.0/8", o);
   Client observer;
   v1::ServerMessage m;
   ConnectObserver(&observer, &m);
@@ -753,11 +757,7 @@ TEST_F(ServerTest, ProxyHeaderFromAListedBalancerNamesTheRobot) {
 // A PROXY header from an address that is not a listed balancer is refused: otherwise any client
 // could claim any address. From a balancer, a malformed header closes the connection, counted.
 TEST_F(ServerTest, ProxyHeaderFromAnotherAddressIsRefused) {
-  ServerOptions o;
-  auto ranges = ParseAddressRanges("10.0.0.0/8");
-  ASSERT_OK(ranges.status());
-  o.proxy_protocol_from = *ranges;
-  Start(o);
+  StartBehind("10.0.0.0/8");
   Client c;
   Connect(&c, /*hello=*/false);
   const std::string header = testing::ProxyV2Header("203.0.113.7", 40001, "127.0.0.1", 1);
@@ -775,11 +775,7 @@ TEST_F(ServerTest, ProxyHeaderFromAnotherAddressIsRefused) {
 }
 
 TEST_F(ServerTest, MalformedProxyHeaderFromABalancerIsClosedAndCounted) {
-  ServerOptions o;
-  auto ranges = ParseAddressRanges("127.0.0.1");
-  ASSERT_OK(ranges.status());
-  o.proxy_protocol_from = *ranges;
-  Start(o);
+  StartBehind("127.0.0.1");
   std::string header = testing::ProxyV2Header("203.0.113.7", 40001, "127.0.0.1", 1);
   header[12] = 0x11;  // version 1
   Client c;
