@@ -2,12 +2,16 @@ cmake_minimum_required(VERSION 3.18)
 project(sedmon VERSION 0.1.0 LANGUAGES CXX)
 
 # sedmon: detection of signs of engagement decrease (SED) in human-robot interaction.
-# Targets, one per concern, dependencies pointing one way (docs/architecture.md):
-#   sed_base <- sed_wire (+ sed_proto) <- sed_client                      (installed: sedmon::client)
-#   sed_base <- sed_features <- sed_corpus                                (no LibTorch, no OpenCV)
-#   sed_features <- sed_scoring (LibTorch, Eigen) <- sed_models <- sed_train <- train_sed
-#   sed_scoring + sed_wire <- sed_server <- sed_daemon      sed_client + sed_corpus <- sed_replay
-#   sed_base <- sed_cli (CLI11: exit codes, --version, --json) <- every binary's main()
+# A folder per target, dependencies pointing one way (docs/architecture.md has the picture):
+#   infer/base <- infer/wire (+ proto) <- infer/client                (installed: sedmon::client)
+#   infer/base <- infer/features <- train/corpus                      (no LibTorch, no OpenCV)
+#   infer/features <- infer/scoring (Eigen, no LibTorch) <- infer/session <- infer/server
+#   infer/scoring <- infer/torchscript (LibTorch) <- models <- train/eval <- train/cli (train_sed)
+#   infer/server + infer/torchscript <- infer/daemon (sed_daemon)
+#   infer/base <- infer/cli (CLI11: exit codes, --version, --json) <- every binary's main()
+# Each target's own folder is its private include root and its include/ (when it has one) its
+# public one: #include "sedmon/x.h" names a public header, a bare "x.h" a private one of the same
+# target, which no other target can reach.
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -46,10 +50,69 @@ if(SED_FUZZ)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-# Headers are included by folder: #include "infer/status.h".
 set(SED_SOURCE_ROOT ${CMAKE_CURRENT_SOURCE_DIR})
 set(SED_VERSION ${PROJECT_VERSION})
+# Every binary in one place: build/bin/sed_daemon, build/bin/train_sed, build/bin/sed_infer_tests.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(SED_BIN_DIR ${CMAKE_BINARY_DIR}/bin)
 
+# sed_library(NAME SOURCES...): a static library of the calling folder, whose folder is its only
+# private include root and whose include/ subfolder (if any) is its public one.
+function(sed_library name)
+  add_library(${name} STATIC ${ARGN})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/include)
+    target_include_directories(${name} PUBLIC
+      $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+  endif()
+endfunction()
+# sed_binary(NAME SOURCES...): an executable of the calling folder (private headers beside it).
+function(sed_binary name)
+  add_executable(${name} ${ARGN})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+endfunction()
+# LibTorch's headers cost tens of seconds of parsing per file. A target with at least two sources
+# that include them directly (or through sedmon's LibTorch headers) precompiles <torch/torch.h>
+# once and uses it for exactly those sources; its other sources, and a target with one such file
+# (where the precompiled header would cost more than it saves), compile as they are.
+# -DSED_PCH=OFF to compare (docs/performance.md, "Build time").
+option(SED_PCH "Precompile LibTorch's headers for the targets that include them" ON)
+set(SED_TORCH_INCLUDE_REGEX
+    "^#include [<\"](torch/|ATen/|sedmon/(dataset|model_file|torchscript_scorer|torchscript_export)\\.h|networks\\.h|fused_rnn\\.h)")
+function(sed_torch_pch target)
+  if(NOT SED_PCH)
+    return()
+  endif()
+  get_target_property(sources ${target} SOURCES)
+  get_target_property(dir ${target} SOURCE_DIR)
+  set(torch_sources)
+  set(other_sources)
+  foreach(src ${sources})
+    if(NOT src MATCHES "\\.cc$")
+      continue()
+    endif()
+    set(path ${src})
+    if(NOT IS_ABSOLUTE ${path})
+      set(path ${dir}/${src})
+    endif()
+    file(STRINGS ${path} hits REGEX "${SED_TORCH_INCLUDE_REGEX}")
+    if(hits)
+      list(APPEND torch_sources ${src})
+    else()
+      list(APPEND other_sources ${src})
+    endif()
+  endforeach()
+  list(LENGTH torch_sources count)
+  if(count LESS 2)
+    return()
+  endif()
+  target_precompile_headers(${target} PRIVATE <torch/torch.h>)
+  if(other_sources)
+    set_source_files_properties(${other_sources} PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
+  endif()
+endfunction()
+
+include(GNUInstallDirs)
 add_subdirectory(proto)
 add_subdirectory(infer)
 add_subdirectory(models)

@@ -1,4 +1,4 @@
-#include "models/fused_rnn.h"
+#include "fused_rnn.h"
 
 #include <Eigen/Core>
 #include <algorithm>

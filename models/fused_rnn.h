@@ -12,7 +12,7 @@
 
 #include <torch/torch.h>
 
-#include "models/networks.h"
+#include "networks.h"
 
 namespace sed::models {
 

@@ -1,4 +1,4 @@
-#include "models/hyper_params.h"
+#include "sedmon/hyper_params.h"
 
 #include <set>
 

@@ -1,4 +1,4 @@
-#include "models/model.h"
+#include "sedmon/model.h"
 
 #include <malloc.h>
 
@@ -8,7 +8,8 @@
 #include <numeric>
 #include <random>
 
-#include "models/networks.h"
+#include "networks.h"
+#include "sedmon/dataset.h"
 
 namespace sed::models {
 namespace {

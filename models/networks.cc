@@ -1,8 +1,8 @@
-#include "models/networks.h"
+#include "networks.h"
 
 #include <cmath>
 
-#include "models/fused_rnn.h"
+#include "fused_rnn.h"
 
 namespace sed::models {
 namespace {

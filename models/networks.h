@@ -27,7 +27,7 @@
 #include <memory>
 #include <string>
 
-#include "models/hyper_params.h"
+#include "sedmon/hyper_params.h"
 
 namespace sed::models {
 

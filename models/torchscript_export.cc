@@ -1,12 +1,12 @@
-#include "models/torchscript_export.h"
+#include "sedmon/torchscript_export.h"
 
 #include <fstream>
 #include <sstream>
 
-#include "infer/atomic_file.h"
-#include "infer/features.h"
-#include "infer/version.h"
-#include "models/networks.h"
+#include "networks.h"
+#include "sedmon/atomic_file.h"
+#include "sedmon/features.h"
+#include "sedmon/version.h"
 
 namespace sed::models {
 namespace {

@@ -1,11 +1,19 @@
-# sed_proto: C++ code generated from sed.proto, plus the Python module (build/python/sedmon/sed_pb2.py).
-protobuf_generate_cpp(SED_PROTO_SRCS SED_PROTO_HDRS sed.proto)
-add_library(sed_proto STATIC ${SED_PROTO_SRCS} ${SED_PROTO_HDRS})
-# Installed with the client (infer/CMakeLists.txt): proto/sed.pb.h under <prefix>/include/sedmon.
+# sed_proto: C++ code generated from sed.proto into build/proto/include/sedmon/ (included as
+# "sedmon/sed.pb.h", as installed with the client), plus the Python module
+# (build/python/sedmon/sed_pb2.py).
+set(SED_PROTO_OUT ${CMAKE_CURRENT_BINARY_DIR}/include/sedmon)
+file(MAKE_DIRECTORY ${SED_PROTO_OUT})
+add_custom_command(
+  OUTPUT ${SED_PROTO_OUT}/sed.pb.h ${SED_PROTO_OUT}/sed.pb.cc
+  COMMAND protobuf::protoc --cpp_out=${SED_PROTO_OUT} -I ${CMAKE_CURRENT_SOURCE_DIR}
+          ${CMAKE_CURRENT_SOURCE_DIR}/sed.proto
+  DEPENDS sed.proto protobuf::protoc
+  COMMENT "Generating C++ from sed.proto (sedmon/sed.pb.h)")
+add_library(sed_proto STATIC ${SED_PROTO_OUT}/sed.pb.cc ${SED_PROTO_OUT}/sed.pb.h)
 include(GNUInstallDirs)
 target_include_directories(sed_proto PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/..>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/sedmon>)
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(sed_proto PUBLIC protobuf::libprotobuf)
 set_target_properties(sed_proto PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # Generated code is not ours to fix.

@@ -5,12 +5,17 @@ set(SED_FIXTURES_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data/real" CACHE PATH
     "real OpenFace / openSMILE / ELAN files for the parser tests")
 set(SED_TEST_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
 
-# What each binary links: the libraries its tests exercise (tests/infer holds the tests of sed_base,
-# sed_cli, sed_wire, sed_client, sed_features, sed_scoring and sed_server, all in infer/).
-set(SED_TESTS_LINK_infer sed_base sed_cli sed_wire sed_client sed_features sed_scoring sed_server)
+# What each binary links: the libraries its tests exercise (tests/infer holds the tests of every
+# target of infer/), and the private folders of those whose private headers it tests.
+set(SED_TESTS_LINK_infer sed_base sed_cli sed_wire sed_client sed_features sed_scoring
+    sed_torchscript sed_session sed_server)
+set(SED_TESTS_PRIVATE_infer ${SED_SOURCE_ROOT}/infer/server)
 set(SED_TESTS_LINK_models sed_models)
-set(SED_TESTS_LINK_train sed_corpus sed_train)
+set(SED_TESTS_PRIVATE_models ${SED_SOURCE_ROOT}/models)
+set(SED_TESTS_LINK_train sed_corpus sed_synth sed_eval)
+set(SED_TESTS_PRIVATE_train ${SED_SOURCE_ROOT}/train/corpus)
 set(SED_TESTS_LINK_tools sed_live)
+set(SED_TESTS_PRIVATE_tools ${SED_SOURCE_ROOT}/tools/live)
 foreach(folder infer models train tools)
   file(GLOB tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cc)
   if(NOT tests)
@@ -19,13 +24,20 @@ foreach(folder infer models train tools)
   add_executable(sed_${folder}_tests ${tests})
   target_link_libraries(sed_${folder}_tests PRIVATE ${SED_TESTS_LINK_${folder}}
                         GTest::gtest GTest::gmock GTest::gtest_main)
+  # The source root for the shared test helpers ("tests/status_testing.h"), never for a library's
+  # header: those are reached through the libraries' own include folders.
+  target_include_directories(sed_${folder}_tests PRIVATE ${SED_SOURCE_ROOT}
+                             ${SED_TESTS_PRIVATE_${folder}})
   target_compile_definitions(sed_${folder}_tests PRIVATE
     SED_FIXTURES_DIR="${SED_FIXTURES_DIR}" SED_TEST_DATA_DIR="${SED_TEST_DATA_DIR}"
-    SED_BINARY_DIR="${CMAKE_BINARY_DIR}" SED_PYTHON_DIR="${SED_PYTHON_DIR}")
+    SED_BINARY_DIR="${CMAKE_BINARY_DIR}" SED_BIN_DIR="${SED_BIN_DIR}" SED_PYTHON_DIR="${SED_PYTHON_DIR}")
   # One ctest per binary: every process loads LibTorch (about a second), so one process per test case
   # would cost more than the tests. --output-on-failure shows GoogleTest's own per-test report.
   add_test(NAME sed_${folder}_tests COMMAND sed_${folder}_tests --gtest_brief=1)
   set_tests_properties(sed_${folder}_tests PROPERTIES TIMEOUT 900)
+endforeach()
+foreach(folder infer models train)
+  sed_torch_pch(sed_${folder}_tests)
 endforeach()
 
 # tests/infer/fast_scorer_test.cc trains and exports tiny models of every kind in-process (18 of
@@ -41,12 +53,12 @@ foreach(py ${SED_PY_TESTS})
   get_filename_component(name ${py} NAME_WE)
   add_test(NAME python.${name} COMMAND ${Python3_EXECUTABLE} ${py})
   set_tests_properties(python.${name} PROPERTIES
-    ENVIRONMENT "SED_BINARY_DIR=${CMAKE_BINARY_DIR};SED_PYTHON_DIR=${SED_PYTHON_DIR};SED_SOURCE_DIR=${SED_SOURCE_ROOT};SED_FIXTURES_DIR=${SED_FIXTURES_DIR}"
+    ENVIRONMENT "SED_BINARY_DIR=${CMAKE_BINARY_DIR};SED_BIN_DIR=${SED_BIN_DIR};SED_PYTHON_DIR=${SED_PYTHON_DIR};SED_SOURCE_DIR=${SED_SOURCE_ROOT};SED_FIXTURES_DIR=${SED_FIXTURES_DIR}"
     TIMEOUT 900)
 endforeach()
 
 # tests/infer/daemon_process_test.cc and daemon_fault_test.cc run the real binaries, through the
-# daemon child process of tools/daemon_process.h (shared with sed_bench); tests/train/sweep_test.cc
+# daemon child process of tools/daemon_process/include/sedmon/daemon_process.h (shared with sed_bench); tests/train/sweep_test.cc
 # kills and reruns train_sed.
 if(TARGET sed_infer_tests AND TARGET sed_replay)
   add_dependencies(sed_infer_tests sed_daemon sed_replay train_sed)
@@ -68,20 +80,48 @@ endif()
 
 # The target graph is checked, not only drawn (docs/architecture.md). Each check has a negative
 # control that must see what the check forbids, so that a check that can no longer fail fails.
-# 1. sed_features compiles and links without LibTorch's include path or libraries: a program that
-#    links only sed_features, built by the test (not by `all`, so that the rest of the build does
-#    not hide the failure), and its control built against sed_scoring, which must see LibTorch.
+# 1. sed_features, and sed_session with the scoring interface under it, compile and link without
+#    LibTorch's include path or libraries: programs that link only them, built by the test (not by
+#    `all`, so that the rest of the build does not hide the failure), and their control built
+#    against sed_torchscript, which must see LibTorch.
 add_executable(sed_graph_features_only EXCLUDE_FROM_ALL graph/features_without_torch.cc)
 target_link_libraries(sed_graph_features_only PRIVATE sed_features)
+add_executable(sed_graph_session_only EXCLUDE_FROM_ALL graph/features_without_torch.cc)
+target_link_libraries(sed_graph_session_only PRIVATE sed_session)
+target_compile_definitions(sed_graph_session_only PRIVATE SED_WITH_SESSION)
 add_executable(sed_graph_torch_control EXCLUDE_FROM_ALL graph/features_without_torch.cc)
-target_link_libraries(sed_graph_torch_control PRIVATE sed_features sed_scoring)
+target_link_libraries(sed_graph_torch_control PRIVATE sed_features sed_torchscript)
 target_compile_definitions(sed_graph_torch_control PRIVATE SED_EXPECT_TORCH)
 add_test(NAME graph.features_without_torch
   COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR}
-          --target sed_graph_features_only sed_graph_torch_control)
+          --target sed_graph_features_only sed_graph_session_only sed_graph_torch_control)
 add_test(NAME graph.features_without_torch_runs COMMAND sed_graph_features_only)
+add_test(NAME graph.session_without_torch_runs COMMAND sed_graph_session_only)
 set_tests_properties(graph.features_without_torch PROPERTIES TIMEOUT 300 FIXTURES_SETUP sed_graph_built)
-set_tests_properties(graph.features_without_torch_runs PROPERTIES FIXTURES_REQUIRED sed_graph_built)
+set_tests_properties(graph.features_without_torch_runs graph.session_without_torch_runs
+                     PROPERTIES FIXTURES_REQUIRED sed_graph_built)
+# 1b. A private header of another target does not compile: a program linking sed_server that
+#     includes its private "metrics_text.h" must fail on exactly that include, and the control
+#     (the same file with infer/server on its include path, as sed_server's own sources have it)
+#     must build.
+add_executable(sed_graph_private_header EXCLUDE_FROM_ALL graph/private_header.cc)
+target_link_libraries(sed_graph_private_header PRIVATE sed_server)
+add_executable(sed_graph_private_control EXCLUDE_FROM_ALL graph/private_header.cc)
+target_link_libraries(sed_graph_private_control PRIVATE sed_server)
+target_include_directories(sed_graph_private_control PRIVATE ${SED_SOURCE_ROOT}/infer/server)
+add_test(NAME graph.private_header_unreachable
+  COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DTARGET=sed_graph_private_header
+          -DCONTROL=sed_graph_private_control -DHEADER=metrics_text.h
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/graph/private_header.cmake)
+set_tests_properties(graph.private_header_unreachable PROPERTIES TIMEOUT 300)
+# 1c. The daemon's main, train_sed's command line and sed_session/sed_server compile without any
+#     LibTorch header, read from the compiler's own dependency records (ninja -t deps); the
+#     control is sed_eval, whose sources must list them.
+if(CMAKE_GENERATOR STREQUAL "Ninja")
+  add_test(NAME graph.no_torch_headers
+    COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DNINJA=${CMAKE_MAKE_PROGRAM}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/graph/torch_headers.cmake)
+endif()
 # 2. The binaries carry only their layers, seen in their symbols: train_sed no daemon (sed::Server),
 #    sed_replay no LibTorch and no OpenCV (a robot links the client and the corpus reader),
 #    sed_stream not even the corpus reader (the live bridge links the client and sed_live only).

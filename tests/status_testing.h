@@ -5,7 +5,7 @@
 
 #include <gtest/gtest.h>
 
-#include "infer/status.h"
+#include "sedmon/status.h"
 
 #define SED_STATUS_ASSERTION_(expr, fail)                                     \
   do {                                                                        \

@@ -7,16 +7,20 @@
 # every run's JSON into OUT. Meaningful only on a machine with nothing else running.
 set -euo pipefail
 base="${1:?base build dir}" new="${2:?new build dir}" pairs="${3:-12}" out="${4:-/tmp/sedmon_bench_pairs}"
+# A build folder has its binaries in bin/ (since the tree became a folder per target) or, for a
+# build of an older commit, in tools/ and infer/.
+bench_of() { if [ -x "$1/bin/sed_bench" ]; then echo "$1/bin/sed_bench"; else echo "$1/tools/sed_bench"; fi; }
+daemon_of() { if [ -x "$1/bin/sed_daemon" ]; then echo "$1/bin/sed_daemon"; else echo "$1/infer/sed_daemon"; fi; }
 for b in "$base" "$new"; do
-  [ -x "$b/tools/sed_bench" ] && [ -x "$b/infer/sed_daemon" ] ||
-    { echo "bench_pairs.sh: $b has no tools/sed_bench or infer/sed_daemon (build both targets)" >&2; exit 1; }
+  [ -x "$(bench_of "$b")" ] && [ -x "$(daemon_of "$b")" ] ||
+    { echo "bench_pairs.sh: $b has no sed_bench or sed_daemon in bin/ (or tools/, infer/): build both targets" >&2; exit 1; }
 done
 rm -rf "$out"; mkdir -p "$out"
 for i in $(seq 1 "$pairs"); do
   if [ $((i % 2)) = 0 ]; then order="new base"; else order="base new"; fi
   for side in $order; do
     if [ "$side" = base ]; then dir="$base"; else dir="$new"; fi
-    "$dir/tools/sed_bench" --quick --parts a,c --daemon "$dir/infer/sed_daemon" \
+    "$(bench_of "$dir")" --quick --parts a,c --daemon "$(daemon_of "$dir")" \
       --json "$out/$side.$i.json" > "$out/$side.$i.log" 2>&1 ||
       { echo "bench_pairs.sh: run $side $i failed, see $out/$side.$i.log" >&2; exit 1; }
     echo "pair $i/$pairs $side done, load $(cut -d' ' -f1-3 /proc/loadavg)" >&2

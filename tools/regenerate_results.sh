@@ -19,7 +19,7 @@ while [ $# -gt 0 ]; do
     *) echo "regenerate_results.sh: unknown argument '$1' (see the comment at the top)" >&2; exit 2 ;;
   esac
 done
-train_sed="$build/train/train_sed"
+train_sed="$build/bin/train_sed"
 [ -x "$train_sed" ] || { echo "regenerate_results.sh: no $train_sed (build first: bash tools/test.sh)" >&2; exit 1; }
 start=$(date +%s)
 if [ ! -f "$corpus/.complete" ]; then

@@ -40,8 +40,8 @@ if [ "$daemons" -lt 2 ]; then
   echo "scaleout.sh: error: --daemons $daemons: one must survive the kill (2 or more)" >&2
   exit 2
 fi
-bench=$build/tools/sed_bench
-daemon=$build/infer/sed_daemon
+bench=$build/bin/sed_bench
+daemon=$build/bin/sed_daemon
 for b in "$bench" "$daemon"; do
   if [ ! -x "$b" ]; then
     echo "scaleout.sh: error: $b not found: build first (cmake --build $build)" >&2

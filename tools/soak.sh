@@ -34,7 +34,7 @@ while [ $# -gt 0 ]; do
   esac
 done
 
-bench=$build/tools/sed_bench
+bench=$build/bin/sed_bench
 if [ ! -x "$bench" ]; then
   echo "soak.sh: error: $bench not found: build first (ninja -C $build sed_bench sed_daemon)" >&2
   exit 2

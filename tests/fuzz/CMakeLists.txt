@@ -2,14 +2,14 @@
 # decoder, tests/fuzz/<name>_fuzz.cc with its seeds in corpus/<name>/ and an optional <name>.dict.
 #
 # Each target links the library that holds what it exercises, as any other user does: the wire
-# decoder sed_wire, the session's state machine sed_server, the corpus parsers sed_corpus (which
+# decoder sed_wire, the session's state machine sed_session (no LibTorch), the corpus parsers sed_corpus (which
 # carries neither LibTorch nor OpenCV). The top-level CMakeLists.txt instruments everything in this
 # build (fuzzer-no-link, ASan, UBSan); only these targets link libFuzzer itself.
 set(SED_FUZZ_DIR ${CMAKE_CURRENT_SOURCE_DIR})
 
 # tools/fuzz.sh runs every tests/fuzz/<name>_fuzz.cc: a new target is a file here and a line below.
 set(SED_FUZZ_LINK_frame_codec sed_wire)
-set(SED_FUZZ_LINK_session sed_server)
+set(SED_FUZZ_LINK_session sed_session)
 set(SED_FUZZ_LINK_openface_csv sed_corpus)
 set(SED_FUZZ_LINK_opensmile_csv sed_corpus)
 set(SED_FUZZ_LINK_robot_csv sed_corpus)
@@ -19,10 +19,8 @@ set(SED_FUZZ_TARGETS frame_codec session openface_csv opensmile_csv robot_csv el
 add_custom_target(sed_fuzz)
 foreach(name ${SED_FUZZ_TARGETS})
   add_executable(${name}_fuzz ${name}_fuzz.cc)
-  # --as-needed: session_fuzz links sed_server, whose scoring half needs LibTorch, but the objects
-  # it pulls from the archives (the session, the pipeline, the framing) do not; without the flag
-  # LibTorch would still be loaded at start-up (and LeakSanitizer would see its allocations).
-  target_link_options(${name}_fuzz PRIVATE -fsanitize=fuzzer -Wl,--as-needed)
+  # No target here links LibTorch: sed_session and its scoring interface are torch-free.
+  target_link_options(${name}_fuzz PRIVATE -fsanitize=fuzzer)
   target_link_libraries(${name}_fuzz PRIVATE ${SED_FUZZ_LINK_${name}})
   add_dependencies(sed_fuzz ${name}_fuzz)
 endforeach()

@@ -1,6 +1,6 @@
-// libFuzzer target: train/elan.h ParseElan on arbitrary text (EAF files). A document that parses
-// must keep the header's promises: finite times with end >= start, each tier sorted by start, and
-// an error always names its source.
+// libFuzzer target: train/corpus/include/sedmon/elan.h ParseElan on arbitrary text (EAF files). A
+// document that parses must keep the header's promises: finite times with end >= start, each tier
+// sorted by start, and an error always names its source.
 
 #include <cmath>
 #include <cstdint>
@@ -9,7 +9,7 @@
 #include <string>
 #include <string_view>
 
-#include "train/elan.h"
+#include "sedmon/elan.h"
 
 namespace {
 

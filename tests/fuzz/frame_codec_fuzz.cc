@@ -1,9 +1,9 @@
-// libFuzzer target: infer/frame_codec.h DecodeFrame over arbitrary bytes, as the daemon's read loop
-// calls it (frame after frame until need-more or bad), at the real limit and at a small one so that
-// the length check is crossed by short inputs. Checks the decoder's contract: a good frame lies
-// inside [begin, end) and within the limit, every shorter prefix of it is need-more (read from an
-// exactly sized copy, so ASan sees any read past the end), a bad result says why, and re-encoding
-// the length gives the same frame.
+// libFuzzer target: infer/wire/include/sedmon/frame_codec.h DecodeFrame over arbitrary bytes, as
+// the daemon's read loop calls it (frame after frame until need-more or bad), at the real limit and
+// at a small one so that the length check is crossed by short inputs. Checks the decoder's
+// contract: a good frame lies inside [begin, end) and within the limit, every shorter prefix of it
+// is need-more (read from an exactly sized copy, so ASan sees any read past the end), a bad result
+// says why, and re-encoding the length gives the same frame.
 
 #include <cstdint>
 #include <cstdlib>
@@ -11,7 +11,7 @@
 #include <memory>
 #include <string>
 
-#include "infer/frame_codec.h"
+#include "sedmon/frame_codec.h"
 
 namespace {
 

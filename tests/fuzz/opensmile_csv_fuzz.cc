@@ -1,14 +1,14 @@
-// libFuzzer target: train/stream_csv.h ParseOpenSmileCsv on arbitrary text (opensmile.csv), with
-// both column mappings (the default one of the synthetic corpus, and ComParE_2016's, which takes a
-// log). A parse that succeeds must satisfy the parser's contract and the pipeline's
-// (stream_csv_fuzz_check.h).
+// libFuzzer target: train/corpus/include/sedmon/stream_csv.h ParseOpenSmileCsv on arbitrary text
+// (opensmile.csv), with both column mappings (the default one of the synthetic corpus, and
+// ComParE_2016's, which takes a log). A parse that succeeds must satisfy the parser's contract and
+// the pipeline's (stream_csv_fuzz_check.h).
 
 #include <cstdint>
 #include <string>
 #include <string_view>
 
+#include "sedmon/stream_csv.h"
 #include "tests/fuzz/stream_csv_fuzz_check.h"
-#include "train/stream_csv.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   static const sed::OpenSmileMapping kDefault = sed::OpenSmileMapping::Default();

@@ -1,14 +1,15 @@
-// libFuzzer target: train/pyfeat_csv.h ParsePyFeatCsv on arbitrary text (a Py-Feat Detector CSV),
-// with the frame rate derived from approx_time and given. A parse that succeeds must satisfy the
-// parser's contract and the pipeline's (stream_csv_fuzz_check.h), and its counters must add up:
-// every row is a sample, a dropped face or a kept face with no value, one kept face per frame.
+// libFuzzer target: train/corpus/include/sedmon/pyfeat_csv.h ParsePyFeatCsv on arbitrary text (a
+// Py-Feat Detector CSV), with the frame rate derived from approx_time and given. A parse that
+// succeeds must satisfy the parser's contract and the pipeline's (stream_csv_fuzz_check.h), and its
+// counters must add up: every row is a sample, a dropped face or a kept face with no value, one
+// kept face per frame.
 
 #include <cstdint>
 #include <string>
 #include <string_view>
 
+#include "sedmon/pyfeat_csv.h"
 #include "tests/fuzz/stream_csv_fuzz_check.h"
-#include "train/pyfeat_csv.h"
 
 namespace {
 

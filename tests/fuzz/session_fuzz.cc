@@ -1,9 +1,10 @@
 // libFuzzer target: the daemon's handling of every client message. The input is what a robot
-// writes on its connection: bytes cut into frames by DecodeFrame exactly as infer/connection.cc
-// does, each payload given to sed::Session::OnFrame (protobuf parsing included), a bad length or a
-// stream ending inside a frame turned into Session::Fail, and a session still open at the end shut
-// down (SIGTERM). The model is testing::FakeModel (tests/infer/daemon_test_util.h): a scorer that
-// reads every value of every window but costs no LibTorch, so exec/s measures the protocol layer.
+// writes on its connection: bytes cut into frames by DecodeFrame exactly as
+// infer/server/connection.cc does, each payload given to sed::Session::OnFrame (protobuf parsing
+// included), a bad length or a stream ending inside a frame turned into Session::Fail, and a
+// session still open at the end shut down (SIGTERM). The model is testing::FakeModel
+// (tests/infer/daemon_test_util.h): a scorer that reads every value of every window but costs no
+// LibTorch, so exec/s measures the protocol layer.
 //
 // The session runs with small limits (frame size, samples per block, errors per session) so that
 // inputs of a few KB cross every one of them, and its output is checked as the connection would
@@ -18,8 +19,8 @@
 #include <string>
 #include <vector>
 
-#include "infer/frame_codec.h"
-#include "infer/session.h"
+#include "sedmon/frame_codec.h"
+#include "sedmon/session.h"
 #include "tests/infer/daemon_test_util.h"
 
 namespace {

@@ -1,17 +1,17 @@
 #pragma once
 // What the three stream CSV fuzz targets check on a parse that succeeded: the contract of
-// train/stream_csv.h and what the feature pipeline REQUIRES of its input (ValidateSample: the
-// stream's width, finite values where not masked), finite timestamps that do not decrease, and the
-// counters. Aborts (a libFuzzer crash) with the reason.
+// train/corpus/include/sedmon/stream_csv.h and what the feature pipeline REQUIRES of its input
+// (ValidateSample: the stream's width, finite values where not masked), finite timestamps that do
+// not decrease, and the counters. Aborts (a libFuzzer crash) with the reason.
 
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <vector>
 
-#include "infer/features.h"
-#include "infer/status.h"
-#include "train/stream_csv.h"
+#include "sedmon/features.h"
+#include "sedmon/status.h"
+#include "sedmon/stream_csv.h"
 
 namespace sed::fuzz {
 

@@ -1,20 +1,25 @@
-// Proof that sed_features is torch-free: built only by the ctest graph.features_without_torch
-// (tests/CMakeLists.txt), linking sed_features and nothing else. LibTorch's C++ API header is
-// reachable only through LibTorch's include path, so if any usage requirement of sed_features (or
-// of what it links) brought that path in, __has_include finds it and the build fails here; a torch
-// symbol used by a sed_features source would fail the link. The same file built against sed_scoring
-// with SED_EXPECT_TORCH must find the header: the check sees LibTorch when it is there.
-#include "infer/block_integrator.h"
-#include "infer/features.h"
-#include "infer/window.h"
-#if __has_include("infer/normalizer.h")
-#include "infer/normalizer.h"
+// Proof that sed_features, and sed_session with the scoring interface it needs, are torch-free:
+// built only by the ctest graph.features_without_torch (tests/CMakeLists.txt), linking
+// sed_features alone, or sed_session alone (SED_WITH_SESSION). LibTorch's C++ API header is
+// reachable only through LibTorch's include path, so if any usage requirement of these targets (or
+// of what they link) brought that path in, __has_include finds it and the build fails here; a
+// torch symbol used by one of their sources would fail the link. The same file built against
+// sed_torchscript with SED_EXPECT_TORCH must find the header: the check sees LibTorch when it is
+// there.
+#include "sedmon/block_integrator.h"
+#include "sedmon/features.h"
+#include "sedmon/window.h"
+#if __has_include("sedmon/normalizer.h")
+#include "sedmon/normalizer.h"
 #endif
-#if __has_include("infer/model_info.h")
-#include "infer/model_info.h"
+#if __has_include("sedmon/model_info.h")
+#include "sedmon/model_info.h"
 #endif
 
 #include <cstdio>
+#ifdef SED_WITH_SESSION
+#include "sedmon/session.h"
+#endif
 
 #if defined(SED_EXPECT_TORCH) != __has_include(<torch/torch.h>)
 #error "LibTorch's include path is visible where it must not be (or invisible where it must be)"
@@ -26,5 +31,14 @@ int main() {
   std::printf("sed_features without LibTorch: %zu block features, block of t=1.2 s is %lld, %s\n",
               sed::BlockFeatureNames().size(), static_cast<long long>(sed::BlockIndexOf(1.2)),
               spec.ok() ? "window ok" : spec.status().ToString().c_str());
+#ifdef SED_WITH_SESSION
+  // The session's state machine and the scoring interface under it.
+  sed::v1::Welcome welcome;
+  sed::FillSchema(sed::InputMapping::Default(), sed::DialogFeatures{}, &welcome);
+  sed::Session session([] { return std::shared_ptr<const sed::ServedModel>(); },
+                       sed::SessionOptions{});
+  std::printf("sed_session without LibTorch: %d schema entries, scorer choice %s\n",
+              welcome.schema_size(), sed::ParseScorerChoice("fast").ok() ? "ok" : "bad");
+#endif
   return spec.ok() ? 0 : 1;
 }

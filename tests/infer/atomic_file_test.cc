@@ -1,4 +1,4 @@
-#include "infer/atomic_file.h"
+#include "sedmon/atomic_file.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>

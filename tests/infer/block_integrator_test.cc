@@ -1,4 +1,4 @@
-#include "infer/block_integrator.h"
+#include "sedmon/block_integrator.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "infer/cli_main.h"
+#include "sedmon/cli_main.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>

@@ -1,9 +1,10 @@
-// The C++ client's reconnect policy (infer/client.h, ClientOptions::reconnect) against real
-// sed_daemon children on loopback: a daemon SIGKILLed and another started on the same port, a
-// daemon stopped with SIGTERM (a rolling restart), no daemon coming back (the attempts bound and
-// the time they take), a refusal and a fatal error that are not retried, and the policy off (the
-// old behaviour). The model is an untrained DNN exported in-process (tau 1 s: 3 blocks a window).
-#include "infer/client.h"
+// The C++ client's reconnect policy (infer/client/include/sedmon/client.h,
+// ClientOptions::reconnect) against real sed_daemon children on loopback: a daemon SIGKILLed and
+// another started on the same port, a daemon stopped with SIGTERM (a rolling restart), no daemon
+// coming back (the attempts bound and the time they take), a refusal and a fatal error that are not
+// retried, and the policy off (the old behaviour). The model is an untrained DNN exported
+// in-process (tau 1 s: 3 blocks a window).
+#include "sedmon/client.h"
 
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -16,13 +17,14 @@
 #include <thread>
 #include <vector>
 
-#include "infer/features.h"
-#include "infer/limits.h"
-#include "models/model.h"
-#include "models/torchscript_export.h"
+#include "sedmon/daemon_process.h"
+#include "sedmon/dataset.h"
+#include "sedmon/features.h"
+#include "sedmon/limits.h"
+#include "sedmon/model.h"
+#include "sedmon/torchscript_export.h"
 #include "tests/infer/daemon_test_util.h"
 #include "tests/status_testing.h"
-#include "tools/daemon_process.h"
 
 namespace sed {
 namespace {
@@ -58,7 +60,7 @@ class ClientReconnectTest : public ::testing::Test {
   // A daemon on listen (127.0.0.1:0: a port it picks).
   std::unique_ptr<DaemonProcess> Start(const std::string& name, const std::string& listen,
                                        std::vector<std::string> extra = {}) {
-    auto d = DaemonProcess::Start(std::string(SED_BINARY_DIR) + "/infer/sed_daemon", Model(), extra,
+    auto d = DaemonProcess::Start(std::string(SED_BINARY_DIR) + "/bin/sed_daemon", Model(), extra,
                                   Path(name + ".log"), /*timeout_s=*/60, listen);
     EXPECT_TRUE(d.ok()) << d.status().ToString();
     return d.ok() ? std::move(*d) : nullptr;

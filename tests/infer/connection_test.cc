@@ -1,4 +1,4 @@
-#include "infer/connection.h"
+#include "sedmon/connection.h"
 
 #include <gtest/gtest.h>
 
@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "infer/frame_codec.h"
+#include "sedmon/frame_codec.h"
 #include "tests/infer/daemon_test_util.h"
 
 // A Connection driven in the test's own io_context over a connected pair of loopback sockets (no

@@ -30,15 +30,16 @@
 #include <thread>
 #include <vector>
 
-#include "infer/client.h"
-#include "infer/features.h"
-#include "infer/frame_codec.h"
-#include "infer/limits.h"
-#include "models/model.h"
-#include "models/torchscript_export.h"
+#include "sedmon/client.h"
+#include "sedmon/daemon_process.h"
+#include "sedmon/dataset.h"
+#include "sedmon/features.h"
+#include "sedmon/frame_codec.h"
+#include "sedmon/limits.h"
+#include "sedmon/model.h"
+#include "sedmon/torchscript_export.h"
 #include "tests/infer/daemon_test_util.h"
 #include "tests/status_testing.h"
-#include "tools/daemon_process.h"
 
 namespace sed {
 namespace {
@@ -128,7 +129,7 @@ class DaemonFaultTest : public ::testing::Test {
   static std::string Path(const std::string& name) { return (*dir_ / name).string(); }
 
   void StartDaemon(const std::string& name, std::vector<std::string> extra = {}) {
-    const std::string daemon = std::string(SED_BINARY_DIR) + "/infer/sed_daemon";
+    const std::string daemon = std::string(SED_BINARY_DIR) + "/bin/sed_daemon";
     auto d = DaemonProcess::Start(daemon, Model(), extra, Path(name + ".log"), /*timeout_s=*/30);
     ASSERT_TRUE(d.ok()) << d.status().ToString();
     daemon_ = std::move(*d);
@@ -372,7 +373,7 @@ TEST_F(DaemonFaultTest, OutOfFileDescriptorsDoesNotSpinAndRecovers) {
       [&] { return daemon_->Log().find("event=accept_failed") != std::string::npos; }, 3000))
       << daemon_->Log();
   // Whether it spins meanwhile (CPU seconds, log lines per second) is measured, not asserted here:
-  // the retry is one timer (kAcceptRetryMs, infer/server.cc).
+  // the retry is one timer (kAcceptRetryMs, infer/server/server.cc).
   // Descriptors back: every waiting connection is accepted and served.
   ASSERT_EQ(::prlimit(daemon_->pid(), RLIMIT_NOFILE, &old, nullptr), 0) << std::strerror(errno);
   for (int fd : fds) ::close(fd);

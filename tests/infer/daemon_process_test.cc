@@ -1,7 +1,7 @@
 // End-to-end tests of the real binaries (train_sed, sed_daemon, sed_replay) on loopback:
 // online equals offline, signals (SIGTERM, SIGHUP with a corrupt and a good model), bad input
 // against a live process. The fixture builds a small synthetic corpus and two small models once.
-#include "tools/daemon_process.h"
+#include "sedmon/daemon_process.h"
 
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -18,7 +18,7 @@
 #include <thread>
 #include <vector>
 
-#include "infer/client.h"
+#include "sedmon/client.h"
 #include "tests/infer/daemon_test_util.h"
 #include "tests/status_testing.h"
 
@@ -27,13 +27,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string Bin(const std::string& name) {
-  for (const char* dir : {"/infer/", "/tools/", "/train/"}) {
-    const std::string p = std::string(SED_BINARY_DIR) + dir + name;
-    if (fs::exists(p)) return p;
-  }
-  return std::string(SED_BINARY_DIR) + "/" + name;
-}
+std::string Bin(const std::string& name) { return std::string(SED_BIN_DIR) + "/" + name; }
 
 std::string ReadFile(const std::string& path) { return ReadTextFile(path); }
 
@@ -48,8 +42,8 @@ int RunTool(const std::vector<std::string>& argv, const std::string& log) {
   return rc;
 }
 
-// The shared daemon child (tools/daemon_process.h); null, with a test failure, when it does not
-// start.
+// The shared daemon child (tools/daemon_process/include/sedmon/daemon_process.h); null, with a test
+// failure, when it does not start.
 std::unique_ptr<DaemonProcess> StartDaemon(const std::string& model, const std::string& log,
                                            const std::vector<std::string>& extra = {}) {
   auto d = DaemonProcess::Start(Bin("sed_daemon"), model, extra, log, /*timeout_s=*/30);

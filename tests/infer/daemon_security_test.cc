@@ -20,23 +20,17 @@
 #include <thread>
 #include <vector>
 
-#include "infer/client.h"
+#include "sedmon/client.h"
+#include "sedmon/daemon_process.h"
 #include "tests/infer/daemon_test_util.h"
 #include "tests/status_testing.h"
-#include "tools/daemon_process.h"
 
 namespace sed {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string Bin(const std::string& name) {
-  for (const char* dir : {"/infer/", "/tools/", "/train/"}) {
-    const std::string p = std::string(SED_BINARY_DIR) + dir + name;
-    if (fs::exists(p)) return p;
-  }
-  return std::string(SED_BINARY_DIR) + "/" + name;
-}
+std::string Bin(const std::string& name) { return std::string(SED_BIN_DIR) + "/" + name; }
 
 std::string ReadFile(const std::string& path) { return ReadTextFile(path); }
 
@@ -51,7 +45,8 @@ void WriteFile(const std::string& path, const std::string& text, mode_t mode = 0
   ::chmod(path.c_str(), mode);
 }
 
-// A sed_daemon child (tools/daemon_process.h) that fails the test when it does not start.
+// A sed_daemon child (tools/daemon_process/include/sedmon/daemon_process.h) that fails the test
+// when it does not start.
 class Daemon {
  public:
   Daemon(const std::string& model, const std::string& log, std::vector<std::string> extra = {},

@@ -8,9 +8,9 @@
 #include <string>
 #include <vector>
 
-#include "infer/features.h"
-#include "infer/scorer.h"
-#include "proto/sed.pb.h"
+#include "sedmon/features.h"
+#include "sedmon/scorer.h"
+#include "sedmon/sed.pb.h"
 
 namespace sed::testing {
 

@@ -1,4 +1,4 @@
-#include "infer/fast_scorer.h"
+#include "sedmon/fast_scorer.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -9,11 +9,14 @@
 #include <random>
 #include <thread>
 
-#include "infer/features.h"
-#include "infer/model_file.h"
-#include "infer/scorer.h"
-#include "models/model.h"
-#include "models/torchscript_export.h"
+#include "sedmon/dataset.h"
+#include "sedmon/features.h"
+#include "sedmon/model.h"
+#include "sedmon/model_file.h"
+#include "sedmon/model_loader.h"
+#include "sedmon/scorer.h"
+#include "sedmon/torchscript_export.h"
+#include "sedmon/torchscript_scorer.h"
 
 namespace sed {
 namespace {
@@ -29,7 +32,7 @@ struct Case {
   const char* activation;
   double tau;
   int hidden2 = 2;
-  // The paper's open choices (models/hyper_params.h).
+  // The paper's open choices (models/include/sedmon/hyper_params.h).
   bool hard_sigmoid = false, reset_after = true, dense_head = false;
   std::string Name() const {
     return std::string(models::ModelKindName(kind)) + "-" + activation + "-tau" +
@@ -129,7 +132,7 @@ TEST_F(FastScorerTest, EqualsTorchScriptForEveryKindStatelessAndSliding) {
     const std::string path = TrainAndExport(c);
     auto serving = LoadModelFile(path);
     ASSERT_TRUE(serving.ok()) << serving.status().ToString();
-    auto fast = FastScorer::Create(*serving);
+    auto fast = CreateFastScorer(*serving);
     ASSERT_TRUE(fast.ok()) << fast.status().ToString();
     TorchScriptScorer reference(*serving);
     FastScorer& f = **fast;
@@ -183,7 +186,7 @@ TEST_F(FastScorerTest, SessionsOnSeveralThreadsGetWhatTheyGetAlone) {
   const std::string path = TrainAndExport({ModelKind::kLstm, "tanh", 5.0});
   auto serving = LoadModelFile(path);
   ASSERT_TRUE(serving.ok()) << serving.status().ToString();
-  auto fast = FastScorer::Create(*serving);
+  auto fast = CreateFastScorer(*serving);
   ASSERT_TRUE(fast.ok()) << fast.status().ToString();
   FastScorer& f = **fast;
   const int T = f.window_blocks(), F = kNumBlockFeatures, kWindows = 200, kThreads = 4;
@@ -213,9 +216,9 @@ TEST_F(FastScorerTest, MalformedModuleIsRejectedWithTheReason) {
   const std::string path = TrainAndExport(c);
   auto serving = LoadModelFile(path);
   ASSERT_TRUE(serving.ok()) << serving.status().ToString();
-  ASSERT_TRUE(FastScorer::Create(*serving).ok());
+  ASSERT_TRUE(CreateFastScorer(*serving).ok());
   auto expect_error = [&](const ModelFile& m, const std::string& words) {
-    auto f = FastScorer::Create(m);
+    auto f = CreateFastScorer(m);
     ASSERT_FALSE(f.ok()) << words;
     EXPECT_EQ(f.status().code(), StatusCode::kInvalidArgument);
     EXPECT_NE(f.status().message().find(words), std::string::npos) << f.status().message();

@@ -1,4 +1,4 @@
-#include "infer/features.h"
+#include "sedmon/features.h"
 
 #include <gtest/gtest.h>
 

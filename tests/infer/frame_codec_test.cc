@@ -1,4 +1,4 @@
-#include "infer/frame_codec.h"
+#include "sedmon/frame_codec.h"
 
 #include <gtest/gtest.h>
 
@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "proto/sed.pb.h"
+#include "sedmon/sed.pb.h"
 
 namespace sed {
 namespace {

@@ -1,4 +1,4 @@
-#include "infer/log.h"
+#include "sedmon/log.h"
 
 #include <gtest/gtest.h>
 

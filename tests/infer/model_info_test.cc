@@ -1,4 +1,4 @@
-#include "infer/model_info.h"
+#include "sedmon/model_info.h"
 
 #include <gtest/gtest.h>
 

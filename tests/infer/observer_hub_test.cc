@@ -1,4 +1,4 @@
-#include "infer/observer_hub.h"
+#include "sedmon/observer_hub.h"
 
 #include <gtest/gtest.h>
 

@@ -1,11 +1,11 @@
-#include "infer/proxy_protocol.h"
+#include "sedmon/proxy_protocol.h"
 
 #include <gtest/gtest.h>
 
 #include <string>
 #include <vector>
 
-#include "infer/frame_codec.h"
+#include "sedmon/frame_codec.h"
 #include "tests/infer/daemon_test_util.h"
 #include "tests/status_testing.h"
 

@@ -1,4 +1,4 @@
-#include "infer/reconnect.h"
+#include "sedmon/reconnect.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "infer/runtime_info.h"
+#include "sedmon/runtime_info.h"
 
 #include <gtest/gtest.h>
 

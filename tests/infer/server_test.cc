@@ -1,4 +1,4 @@
-#include "infer/server.h"
+#include "sedmon/server.h"
 
 #include <gtest/gtest.h>
 #include <sys/stat.h>
@@ -8,9 +8,9 @@
 #include <fstream>
 #include <thread>
 
-#include "infer/client.h"
-#include "infer/frame_codec.h"
-#include "infer/tls_context.h"
+#include "sedmon/client.h"
+#include "sedmon/frame_codec.h"
+#include "sedmon/tls_context.h"
 #include "tests/infer/daemon_test_util.h"
 #include "tests/status_testing.h"
 

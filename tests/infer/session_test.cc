@@ -1,11 +1,11 @@
-#include "infer/session.h"
+#include "sedmon/session.h"
 
 #include <gtest/gtest.h>
 
 #include <limits>
 
-#include "infer/frame_codec.h"
-#include "infer/window.h"
+#include "sedmon/frame_codec.h"
+#include "sedmon/window.h"
 #include "tests/infer/daemon_test_util.h"
 
 namespace sed {

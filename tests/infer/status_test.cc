@@ -1,4 +1,4 @@
-#include "infer/status.h"
+#include "sedmon/status.h"
 
 #include <gtest/gtest.h>
 

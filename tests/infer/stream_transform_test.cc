@@ -1,4 +1,4 @@
-#include "infer/stream_transform.h"
+#include "sedmon/stream_transform.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "infer/tls_context.h"
+#include "sedmon/tls_context.h"
 
 #include <gtest/gtest.h>
 #include <sys/stat.h>

@@ -1,4 +1,4 @@
-#include "infer/token_file.h"
+#include "sedmon/token_file.h"
 
 #include <gtest/gtest.h>
 #include <sys/stat.h>
@@ -8,7 +8,7 @@
 #include <fstream>
 #include <string>
 
-#include "infer/limits.h"
+#include "sedmon/limits.h"
 
 namespace sed {
 namespace {

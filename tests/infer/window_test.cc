@@ -1,4 +1,4 @@
-#include "infer/window.h"
+#include "sedmon/window.h"
 
 #include <gtest/gtest.h>
 

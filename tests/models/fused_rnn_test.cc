@@ -1,4 +1,4 @@
-#include "models/fused_rnn.h"
+#include "fused_rnn.h"
 
 #include <gtest/gtest.h>
 
@@ -7,7 +7,8 @@
 #include <string>
 #include <vector>
 
-#include "models/model.h"
+#include "sedmon/dataset.h"
+#include "sedmon/model.h"
 
 namespace sed::models {
 namespace {

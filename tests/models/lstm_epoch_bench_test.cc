@@ -7,7 +7,8 @@
 #include <cstdio>
 #include <cstdlib>
 
-#include "models/model.h"
+#include "sedmon/dataset.h"
+#include "sedmon/model.h"
 
 namespace sed::models {
 namespace {

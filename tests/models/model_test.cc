@@ -1,8 +1,9 @@
-#include "models/model.h"
+#include "sedmon/model.h"
 
 #include <gtest/gtest.h>
 
-#include "models/networks.h"
+#include "networks.h"
+#include "sedmon/dataset.h"
 
 namespace sed::models {
 namespace {

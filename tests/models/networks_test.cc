@@ -1,4 +1,4 @@
-#include "models/networks.h"
+#include "networks.h"
 
 #include <gtest/gtest.h>
 

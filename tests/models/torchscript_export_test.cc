@@ -1,4 +1,4 @@
-#include "models/torchscript_export.h"
+#include "sedmon/torchscript_export.h"
 
 #include <fcntl.h>
 #include <gtest/gtest.h>
@@ -19,8 +19,8 @@
 #include <thread>
 #include <vector>
 
-#include "infer/atomic_file.h"
-#include "models/networks.h"
+#include "networks.h"
+#include "sedmon/atomic_file.h"
 #include "tests/scratch_mount.h"
 
 extern char** environ;

@@ -18,15 +18,15 @@ import sedtest  # noqa: E402
 
 B = sedtest.BINARY_DIR
 BINARIES = {
-    "train_sed": os.path.join(B, "train", "train_sed"),
-    "sed_daemon": os.path.join(B, "infer", "sed_daemon"),
-    "sed_replay": os.path.join(B, "tools", "sed_replay"),
-    "sed_stream": os.path.join(B, "tools", "sed_stream"),
-    "sed_bench": os.path.join(B, "tools", "sed_bench"),
-    "bench_train": os.path.join(B, "tools", "bench_train"),
-    "bench_ingest": os.path.join(B, "tools", "bench_ingest"),
+    "train_sed": os.path.join(B, "bin", "train_sed"),
+    "sed_daemon": os.path.join(B, "bin", "sed_daemon"),
+    "sed_replay": os.path.join(B, "bin", "sed_replay"),
+    "sed_stream": os.path.join(B, "bin", "sed_stream"),
+    "sed_bench": os.path.join(B, "bin", "sed_bench"),
+    "bench_train": os.path.join(B, "bin", "bench_train"),
+    "bench_ingest": os.path.join(B, "bin", "bench_ingest"),
 }
-# Binaries whose main() does not use infer/cli_main.h yet, with why; each is skipped, visibly.
+# Binaries whose main() does not use infer/cli/include/sedmon/cli_main.h yet, with why; each is skipped, visibly.
 PENDING = {}
 VERSION = "0.1.0"
 

@@ -1,4 +1,4 @@
-"""sed_daemon --config FILE (infer/cli_main.h, AddConfigFile): every flag may be set in the file, the
+"""sed_daemon --config FILE (infer/cli/include/sedmon/cli_main.h, AddConfigFile): every flag may be set in the file, the
 command line wins over it, and an unknown key, a key twice, a bad value or a missing file is exit 2
 with the file and the key named. The shipped /etc/sedmon/sed-daemon.conf
 (tools/packaging/sed-daemon.conf) is its header and `sed_daemon --print-config --model
@@ -14,7 +14,7 @@ import unittest
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import sedtest  # noqa: E402
 
-DAEMON = os.path.join(sedtest.BINARY_DIR, "infer", "sed_daemon")
+DAEMON = os.path.join(sedtest.BINARY_DIR, "bin", "sed_daemon")
 SOURCE_DIR = os.environ.get("SED_SOURCE_DIR", os.path.join(os.path.dirname(__file__), "../.."))
 SHIPPED = os.path.join(SOURCE_DIR, "tools", "packaging", "sed-daemon.conf")
 SHIPPED_MODEL = "/var/lib/sedmon/model/model.pt"

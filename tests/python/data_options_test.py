@@ -118,7 +118,7 @@ class DataOptionsTest(unittest.TestCase):
         daemon, port, log = sedtest.start_daemon(model, os.path.join(self.dir, "daemon.log"))
         try:
             online_csv = os.path.join(self.dir, "online.csv")
-            p = subprocess.run([os.path.join(sedtest.BINARY_DIR, "tools", "sed_replay"), "--corpus", self.corpus,
+            p = subprocess.run([os.path.join(sedtest.BINARY_DIR, "bin", "sed_replay"), "--corpus", self.corpus,
                                 "--interaction", iid, "--speed", "max", "--connect", "127.0.0.1:%d" % port,
                                 "--quiet", "--out", online_csv], capture_output=True, text=True, timeout=120)
             self.assertEqual(p.returncode, 0, p.stderr)

@@ -80,7 +80,7 @@ class HttpTest(unittest.TestCase):
         iid = sorted(os.listdir(self.corpus))[0]
         out = os.path.join(self.dir, "online.csv")
         # At 20x real time the replay lasts a few seconds: /metrics is read while it runs too.
-        replay = subprocess.Popen([os.path.join(sedtest.BINARY_DIR, "tools", "sed_replay"), "--corpus",
+        replay = subprocess.Popen([os.path.join(sedtest.BINARY_DIR, "bin", "sed_replay"), "--corpus",
                                    self.corpus, "--interaction", iid, "--speed", "20", "--connect",
                                    "127.0.0.1:%d" % self.port, "--auth-token-file", self.token_file, "--quiet",
                                    "--out", out], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

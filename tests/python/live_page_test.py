@@ -1,4 +1,4 @@
-"""The live page (GET / of sed_daemon --http, infer/live_page.h) in a real headless browser: Debian's
+"""The live page (GET / of sed_daemon --http, infer/server/live_page.h) in a real headless browser: Debian's
 chromium driven by chromedriver through Debian's python3-selenium. With two sessions replayed at 8x
 real time, the page shows two rows whose timelines are drawn (pixels of the p(SED) line on each
 canvas), a screenshot is taken while both stream, and once both sessions end each row is greyed
@@ -87,7 +87,7 @@ class LivePageTest(unittest.TestCase):
         replays = []
         for robot, iid in zip(("pepper-lobby", "pepper-desk"), interactions):
             out = os.path.join(self.dir, robot + ".csv")
-            p = subprocess.Popen([os.path.join(BIN, "tools", "sed_replay"), "--corpus", self.corpus, "--interaction",
+            p = subprocess.Popen([os.path.join(BIN, "bin", "sed_replay"), "--corpus", self.corpus, "--interaction",
                                   iid, "--speed", "8", "--connect", "127.0.0.1:%d" % self.port, "--robot-id", robot,
                                   "--auth-token-file", self.token_file, "--quiet", "--out", out],
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

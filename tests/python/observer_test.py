@@ -45,7 +45,7 @@ class ObserverTest(unittest.TestCase):
 
     def replay(self, iid, robot, speed="20"):
         out = os.path.join(self.dir, "%s_%s.csv" % (robot, iid))
-        p = subprocess.Popen([os.path.join(BIN, "tools", "sed_replay"), "--corpus", self.corpus, "--interaction",
+        p = subprocess.Popen([os.path.join(BIN, "bin", "sed_replay"), "--corpus", self.corpus, "--interaction",
                               iid, "--speed", speed, "--connect", "127.0.0.1:%d" % self.port, "--robot-id", robot,
                               "--auth-token-file", self.token_file, "--quiet", "--out", out],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -93,7 +93,7 @@ class RawValuesTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         cls.dir = tempfile.mkdtemp(prefix="sedmon_raw_test_")
-        train_sed = os.path.join(BIN, "train", "train_sed")
+        train_sed = os.path.join(BIN, "bin", "train_sed")
         cls.corpus, cls.model = sedtest.small_lstm(cls.dir, tau=2)
         cls.interaction = sorted(os.listdir(cls.corpus))[0]
         predictions = os.path.join(cls.dir, "offline.csv")

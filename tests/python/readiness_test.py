@@ -1,4 +1,4 @@
-"""sed_daemon says when it is ready without its log being read (infer/readiness.h): --ready-fd N
+"""sed_daemon says when it is ready without its log being read (infer/server/include/sedmon/readiness.h): --ready-fd N
 gets READY=1 and the ports on a pipe, then the pipe closes; under systemd (Type=notify) the
 daemon speaks sd_notify's datagram protocol to $NOTIFY_SOCKET: READY=1 with a STATUS once
 listening, RELOADING=1 then READY=1 around SIGHUP, STOPPING=1 at SIGTERM. The systemd side is a
@@ -50,7 +50,7 @@ class ReadinessTest(unittest.TestCase):
         server.settimeout(60)
         env = dict(os.environ, NOTIFY_SOCKET=path)
         with open(os.path.join(self.dir, "notify.log"), "w") as log:
-            daemon = subprocess.Popen([os.path.join(sedtest.BINARY_DIR, "infer", "sed_daemon"), "--model",
+            daemon = subprocess.Popen([os.path.join(sedtest.BINARY_DIR, "bin", "sed_daemon"), "--model",
                                        self.model, "--listen", "127.0.0.1:0"], stderr=log, env=env)
             try:
                 def receive():

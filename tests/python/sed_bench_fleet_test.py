@@ -11,7 +11,7 @@ import unittest
 sys.path.insert(0, os.path.dirname(__file__))
 import sedtest  # noqa: E402
 
-SED_BENCH = os.path.join(sedtest.BINARY_DIR, "tools", "sed_bench")
+SED_BENCH = os.path.join(sedtest.BINARY_DIR, "bin", "sed_bench")
 
 ROBOTS = 10
 SECONDS = 3  # robot time each robot streams: 30 messages of 100 ms, blocks [0, 0.5) .. [2.5, 3)

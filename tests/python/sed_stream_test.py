@@ -96,7 +96,7 @@ import sedtest  # noqa: E402
 import sedmon  # noqa: E402
 from sedmon import sed_pb2  # noqa: E402
 
-SED_STREAM = os.path.join(BIN, "tools", "sed_stream")
+SED_STREAM = os.path.join(BIN, "bin", "sed_stream")
 TAU = 2.0
 
 
@@ -118,7 +118,7 @@ class SedStreamTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         cls.dir = tempfile.mkdtemp(prefix="sedmon_stream_test_")
-        train_sed = os.path.join(BIN, "train", "train_sed")
+        train_sed = os.path.join(BIN, "bin", "train_sed")
         cls.corpus, cls.model = sedtest.small_lstm(cls.dir, tau=TAU)
         predictions = os.path.join(cls.dir, "offline.csv")
         run(train_sed, "predict", "--model", cls.model, "--corpus", cls.corpus, "--out", predictions)

@@ -11,7 +11,7 @@ import time
 import zipfile
 
 BINARY_DIR = os.environ.get("SED_BINARY_DIR", os.path.join(os.path.dirname(__file__), "../../build"))
-TRAIN_SED = os.path.join(BINARY_DIR, "train", "train_sed")
+TRAIN_SED = os.path.join(BINARY_DIR, "bin", "train_sed")
 
 
 def run(*args):
@@ -29,7 +29,7 @@ def start_daemon(model, log_path, *flags, timeout=30, listen="127.0.0.1:0"):
     --http, is process.http_port."""
     log = open(log_path, "w+")
     read_end, write_end = os.pipe()
-    process = subprocess.Popen([os.path.join(BINARY_DIR, "infer", "sed_daemon"), "--model", model,
+    process = subprocess.Popen([os.path.join(BINARY_DIR, "bin", "sed_daemon"), "--model", model,
                                 "--listen", listen, "--ready-fd", str(write_end), *map(str, flags)],
                                stderr=log, pass_fds=(write_end,))
     os.close(write_end)

@@ -75,7 +75,7 @@ class SmallDataOptionsTest(unittest.TestCase):
         self.assertEqual(meta["hyper_params"]["lr_c"], auto["chosen"])
 
     def test_bad_values_are_refused_before_training(self):
-        train_sed = os.path.join(sedtest.BINARY_DIR, "train", "train_sed")
+        train_sed = os.path.join(sedtest.BINARY_DIR, "bin", "train_sed")
         for args, message in [
                 (["--features", "var"], "--features: expected 'all' or 'means', got 'var'"),
                 (["--streams", "face"], "--streams: unknown stream 'face'"),

@@ -1,4 +1,4 @@
-#include "tools/csv_rows.h"
+#include "csv_rows.h"
 
 #include <gtest/gtest.h>
 

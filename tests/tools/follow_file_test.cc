@@ -1,4 +1,4 @@
-#include "tools/follow_file.h"
+#include "follow_file.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>

@@ -1,4 +1,4 @@
-#include "tools/live_bridge.h"
+#include "live_bridge.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>

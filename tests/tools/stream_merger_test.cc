@@ -1,4 +1,4 @@
-#include "tools/stream_merger.h"
+#include "stream_merger.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "train/baselines.h"
+#include "sedmon/baselines.h"
 
 #include <gtest/gtest.h>
 
@@ -6,10 +6,10 @@
 #include <filesystem>
 #include <random>
 
-#include "infer/features.h"
-#include "train/cv.h"
-#include "train/metrics.h"
-#include "train/synth.h"
+#include "sedmon/cv.h"
+#include "sedmon/features.h"
+#include "sedmon/metrics.h"
+#include "sedmon/synth.h"
 
 namespace sed {
 namespace {

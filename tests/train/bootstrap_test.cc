@@ -1,11 +1,11 @@
-#include "train/bootstrap.h"
+#include "sedmon/bootstrap.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
 
-#include "train/metrics.h"
+#include "sedmon/metrics.h"
 
 namespace sed {
 namespace {

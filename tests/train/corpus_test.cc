@@ -1,4 +1,4 @@
-#include "train/corpus.h"
+#include "sedmon/corpus.h"
 
 #include <gtest/gtest.h>
 
@@ -7,7 +7,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "train/corpus_report.h"
+#include "sedmon/corpus_report.h"
 
 namespace sed {
 namespace {
@@ -319,7 +319,7 @@ TEST(CorpusTest, StatsCountInteractionsAndKappa) {
 #include <filesystem>
 #include <fstream>
 
-#include "train/synth.h"
+#include "sedmon/synth.h"
 
 namespace sed {
 namespace {

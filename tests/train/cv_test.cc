@@ -1,4 +1,4 @@
-#include "train/cv.h"
+#include "sedmon/cv.h"
 
 #include <gtest/gtest.h>
 
@@ -7,7 +7,7 @@
 #include <set>
 #include <sstream>
 
-#include "train/synth.h"
+#include "sedmon/synth.h"
 
 namespace sed {
 namespace {
@@ -294,7 +294,8 @@ TEST(CvTest, FeatureSetHidesTheLeftOutFeaturesFromModelAndBaselines) {
   for (const FoldResult& f : part->folds) {
     for (int k = 0; k < kNumBlockFeatures; ++k) {
       if (used[k]) continue;
-      // Missing everywhere: mean 0, stddev 1 (infer/normalizer.h), whatever the corpus holds.
+      // Missing everywhere: mean 0, stddev 1 (infer/features/include/sedmon/normalizer.h), whatever
+      // the corpus holds.
       EXPECT_EQ(f.stats.mean64()[k], 0.0) << names[k];
       EXPECT_EQ(f.stats.stddev64()[k], 1.0) << names[k];
     }

@@ -1,4 +1,4 @@
-#include "train/elan.h"
+#include "sedmon/elan.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -6,7 +6,7 @@
 #include <algorithm>
 #include <string>
 
-#include "train/stream_csv.h"
+#include "sedmon/stream_csv.h"
 
 namespace sed {
 namespace {

@@ -1,12 +1,12 @@
-#include "train/labels.h"
+#include "sedmon/labels.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-#include "train/corpus.h"
-#include "train/dialog.h"
-#include "train/elan.h"
+#include "dialog.h"
+#include "sedmon/corpus.h"
+#include "sedmon/elan.h"
 
 namespace sed {
 namespace {

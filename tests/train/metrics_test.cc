@@ -1,4 +1,4 @@
-#include "train/metrics.h"
+#include "sedmon/metrics.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "train/pyfeat_csv.h"
+#include "sedmon/pyfeat_csv.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -22,7 +22,7 @@ std::string Read(const std::string& path) {
   return text.ok() ? *text : std::string();
 }
 
-// Value indices of the openface stream (infer/features.h).
+// Value indices of the openface stream (infer/features/include/sedmon/features.h).
 constexpr int kGazeYaw = 0, kGazePitch = 1, kHeadYaw = 2, kHeadPitch = 3, kHeadRoll = 4;
 constexpr int kAu01 = 5, kAu12 = 13, kAu26 = 20, kAu45 = 21;
 

@@ -1,4 +1,4 @@
-#include "train/stream_csv.h"
+#include "sedmon/stream_csv.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-#include "train/sweep.h"
+#include "sedmon/sweep.h"
 
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -11,7 +11,7 @@
 #include <string>
 #include <thread>
 
-#include "tools/daemon_process.h"
+#include "sedmon/daemon_process.h"
 
 namespace sed {
 namespace {
@@ -19,7 +19,7 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-std::string TrainSed() { return std::string(SED_BINARY_DIR) + "/train/train_sed"; }
+std::string TrainSed() { return std::string(SED_BINARY_DIR) + "/bin/train_sed"; }
 
 std::set<std::string> CellFiles(const std::string& dir) {
   std::set<std::string> out;

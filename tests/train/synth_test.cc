@@ -1,4 +1,4 @@
-#include "train/synth.h"
+#include "sedmon/synth.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -109,7 +109,8 @@ TEST(SynthTest, SameSeedSameBytesOtherSeedDiffers) {
       ++files;
     }
   EXPECT_EQ(files, 15);
-  // No temporary left behind (infer/atomic_file.h names them "<file>.tmp.<pid>").
+  // No temporary left behind (infer/base/include/sedmon/atomic_file.h names them
+  // "<file>.tmp.<pid>").
   for (const auto& e : fs::recursive_directory_iterator(a)) {
     EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
   }
@@ -389,8 +390,8 @@ TEST(SynthTest, EarlyLeaversEndWithEbdThenBd) {
   EXPECT_GT(leavers, 30);
 }
 
-// Block means and variances of the 45 sensor features (model order of infer/features.h minus the
-// three dialog ones), for the cue checks.
+// Block means and variances of the 45 sensor features (model order of
+// infer/features/include/sedmon/features.h minus the three dialog ones), for the cue checks.
 class BlockSink : public SynthStreamSink {
  public:
   static constexpr int kRaw = 45;

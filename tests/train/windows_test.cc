@@ -1,6 +1,7 @@
-#include "train/windows.h"
+#include "sedmon/windows.h"
 
 #include <gtest/gtest.h>
+#include <torch/torch.h>
 
 #include <cmath>
 #include <limits>

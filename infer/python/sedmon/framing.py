@@ -1,11 +1,11 @@
-"""The wire framing: protobuf's delimited form, a varint32 length then the message (infer/frame_codec.h).
+"""The wire framing: protobuf's delimited form, a varint32 length then the message (infer/wire/include/sedmon/frame_codec.h).
 decode_frame is a pure function over bytes, like the C++ decoder: it never touches a socket."""
 
 from typing import Tuple, Union
 
 from google.protobuf.message import Message
 
-MAX_FRAME_BYTES = 1 << 20  # infer/limits.h kMaxFrameBytes
+MAX_FRAME_BYTES = 1 << 20  # infer/wire/include/sedmon/limits.h kMaxFrameBytes
 GOOD, NEED_MORE, BAD = "good", "need-more", "bad"
 
 

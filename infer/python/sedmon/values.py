@@ -1,5 +1,5 @@
 """The values a robot program handles: Sample and Decision (to and from their protobuf messages), the
-reconnect policy and its backoff (the same fields and formula as infer/reconnect.h, in seconds), and
+reconnect policy and its backoff (the same fields and formula as infer/client/include/sedmon/reconnect.h, in seconds), and
 Gap, what the client reports of one outage."""
 
 import math
@@ -59,7 +59,7 @@ class Decision:
 
 @dataclass(frozen=True)
 class ReconnectPolicy:
-    """When a connection lost after the Welcome is replaced by a new session (infer/reconnect.h, in
+    """When a connection lost after the Welcome is replaced by a new session (infer/client/include/sedmon/reconnect.h, in
     seconds). max_attempts 0 (the default) is off: a lost connection ends the stream as before."""
     max_attempts: int = 0        # attempts per outage
     initial_backoff: float = 0.1  # delay before the first attempt
@@ -98,7 +98,7 @@ class ReconnectPolicy:
 
 
 class Backoff:
-    """The delays of one connection's outages (infer/reconnect.h Backoff). Not thread-safe."""
+    """The delays of one connection's outages (infer/client/include/sedmon/reconnect.h Backoff). Not thread-safe."""
 
     def __init__(self, policy: ReconnectPolicy):
         policy.validate()

@@ -2,8 +2,8 @@
 #include <cstdio>
 #include <string>
 
-#include "infer/client.h"
-#include "infer/frame_codec.h"
+#include "sedmon/client.h"
+#include "sedmon/frame_codec.h"
 
 // The client package brings no LibTorch: its usage requirements must not carry LibTorch's include
 // path (where <torch/torch.h> lives) into a robot project.

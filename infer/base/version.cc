@@ -1,0 +1,5 @@
+#include "sedmon/version.h"
+
+namespace sed {
+const char* Version() { return SED_VERSION_STRING; }
+}  // namespace sed

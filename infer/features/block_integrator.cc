@@ -1,0 +1,167 @@
+#include "sedmon/block_integrator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+namespace sed {
+
+double Block::MissingFraction() const {
+  int missing = 0;
+  for (float v : features) missing += std::isnan(v) ? 1 : 0;
+  return static_cast<double>(missing) / kNumBlockFeatures;
+}
+
+int64_t BlockIndexOf(double t) { return static_cast<int64_t>(std::floor(t / kBlockSeconds)); }
+
+BlockIntegrator::BlockIntegrator(Options options) : options_(options) {}
+
+BlockIntegrator::Accumulator& BlockIntegrator::AccumulatorFor(int64_t index) {
+  // REQUIRES: index >= next_block_ (checked by Add).
+  const auto k = static_cast<size_t>(index - next_block_);
+  while (open_.size() <= k) open_.emplace_back();
+  return open_[k];
+}
+
+Block BlockIntegrator::Emit(int64_t index, const Accumulator* acc) const {
+  Block block;
+  block.index = index;
+  constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+  for (int f = 0; f < kNumRawFeatures; ++f) {
+    if (acc == nullptr || acc->n[f] == 0) {
+      block.features[f] = kNaN;
+      block.features[kNumRawFeatures + f] = kNaN;
+    } else {
+      block.features[f] = static_cast<float>(acc->mean[f]);
+      block.features[kNumRawFeatures + f] = static_cast<float>(acc->m2[f] / acc->n[f]);
+    }
+  }
+  if (acc != nullptr) block.samples = acc->samples;
+  return block;
+}
+
+bool BlockIntegrator::CanOpenBefore(int64_t index) const {
+  // REQUIRES: index < next_block_ (both callers test it first).
+  const double closes_at =
+      static_cast<double>(index + 1) * kBlockSeconds + options_.lateness_seconds;
+  return started_ && !emitted_ && closes_at > clock_;
+}
+
+void BlockIntegrator::CloseUpTo(double watermark, std::vector<Block>* closed) {
+  // Block b closes when watermark >= (b + 1) * kBlockSeconds.
+  while (static_cast<double>(next_block_ + 1) * kBlockSeconds <= watermark) {
+    emitted_ = true;
+    if (open_.empty()) {
+      closed->push_back(Emit(next_block_, nullptr));
+    } else {
+      closed->push_back(Emit(next_block_, &open_.front()));
+      open_.pop_front();
+    }
+    ++next_block_;
+  }
+}
+
+Status BlockIntegrator::Add(const Sample& sample, std::vector<Block>* closed, bool* late) {
+  const int s = StreamIndex(sample.stream);
+  if (s < 0 || s >= kNumStreams) {
+    return Status::InvalidArgument("unknown stream " +
+                                   std::to_string(static_cast<int>(sample.stream)));
+  }
+  if (!std::isfinite(sample.t)) return Status::InvalidArgument("timestamp is not finite");
+  if (std::fabs(sample.t) > kMaxTimestampSeconds) {  // its block index would not fit in int64
+    return Status::InvalidArgument("timestamp " + std::to_string(sample.t) + " is beyond +-1e12 s");
+  }
+  const StreamInfo& info = GetStreamInfo(sample.stream);
+  const int64_t index = BlockIndexOf(sample.t);
+  if (started_) {
+    if (seen_[s] && sample.t < last_t_[s]) {
+      return Status::OutOfRange(std::string("stream ") + info.name +
+                                " went back in time: t=" + std::to_string(sample.t) +
+                                " after t=" + std::to_string(last_t_[s]));
+    }
+    if (index < next_block_ && CanOpenBefore(index)) {
+      // Nothing emitted yet and this block would still be open: a lagging stream's first samples
+      // may start before the first sample seen, as they do in the merged offline order.
+      open_.insert(open_.begin(), static_cast<size_t>(next_block_ - index), Accumulator());
+      next_block_ = index;
+    }
+    if (index < next_block_ && late != nullptr) {
+      *late = true;
+      return Status(StatusCode::kOutOfRange, std::string());
+    }
+    if (index < next_block_) {
+      return Status::OutOfRange(
+          std::string("stream ") + info.name + " sample at t=" + std::to_string(sample.t) +
+          " arrived after its block closed (blocks before t=" +
+          std::to_string(static_cast<double>(next_block_) * kBlockSeconds) +
+          " are closed; allowed lateness " + std::to_string(options_.lateness_seconds) + " s)");
+    }
+    if (sample.t - clock_ > kMaxGapSeconds) {
+      return Status::OutOfRange("timestamp jumped " + std::to_string(sample.t - clock_) +
+                                " s ahead (t=" + std::to_string(sample.t) +
+                                "); the largest gap allowed is " + std::to_string(kMaxGapSeconds) +
+                                " s");
+    }
+  } else {
+    started_ = true;
+    next_block_ = index;
+    clock_ = sample.t;
+  }
+  seen_[s] = true;
+  last_t_[s] = sample.t;
+
+  const uint64_t width_bits = (uint64_t{1} << info.width) - 1;
+  const uint64_t missing = sample.missing_mask & width_bits;
+  Accumulator& acc = AccumulatorFor(index);  // the block exists even if this sample is empty
+  // Welford's update of each present value. A sample with every value present (almost all of
+  // them) takes a loop without the mask test, which the compiler vectorises; the arithmetic of
+  // each value is the same in both loops, so the blocks are the same bit for bit.
+  auto update = [&acc, &sample, first = info.first_feature](int i) {
+    const int f = first + i;
+    const double x = sample.values[i];
+    const uint32_t n = ++acc.n[f];
+    const double delta = x - acc.mean[f];
+    acc.mean[f] += delta / n;
+    acc.m2[f] += delta * (x - acc.mean[f]);
+  };
+  const int width = info.width;  // a local: the counts' stores could alias info.width
+  if (missing != width_bits) {
+    acc.samples[s] = static_cast<uint16_t>(std::min<int>(acc.samples[s] + 1, 65535));
+    if (missing == 0) {
+      for (int i = 0; i < width; ++i) update(i);
+    } else {
+      for (int i = 0; i < width; ++i) {
+        if ((missing >> i) & 1) continue;
+        update(i);
+      }
+    }
+  }
+  if (sample.t > clock_) clock_ = sample.t;
+  CloseUpTo(clock_ - options_.lateness_seconds, closed);
+  return Status::Ok();
+}
+
+void BlockIntegrator::Finish(std::vector<Block>* closed) {
+  while (!open_.empty()) {
+    emitted_ = true;
+    closed->push_back(Emit(next_block_, &open_.front()));
+    open_.pop_front();
+    ++next_block_;
+  }
+}
+
+StatusOr<std::vector<Block>> IntegrateAll(std::vector<Sample> samples,
+                                          BlockIntegrator::Options options) {
+  std::stable_sort(samples.begin(), samples.end(), [](const Sample& a, const Sample& b) {
+    if (a.t != b.t) return a.t < b.t;
+    return static_cast<int>(a.stream) < static_cast<int>(b.stream);
+  });
+  BlockIntegrator integrator(options);
+  std::vector<Block> blocks;
+  for (const Sample& s : samples) SED_RETURN_IF_ERROR(integrator.Add(s, &blocks));
+  integrator.Finish(&blocks);
+  return blocks;
+}
+
+}  // namespace sed

@@ -1,0 +1,138 @@
+#pragma once
+// The daemon's fan-out of session events to observers (proto/sed.proto Observe, SessionEvent):
+// robot connections publish their session's start, decisions and end; each observer (a TCP
+// observer connection, the HTTP live page's event stream) holds a Subscription and takes what was
+// published for it.
+//
+// Publishing never waits for an observer: an event is copied into each matching subscription's
+// queue under the hub's lock and the subscriber is woken (its `wake`, which must only post work
+// to the subscriber's own executor). A subscription whose queue passes its capacity is dropped on
+// the spot, with the reason, and its subscriber is woken to learn it. With no subscriber, a
+// decision costs one uncontended lock of its own session (the catch-up ring).
+// A new subscription starts with catch-up: a STARTED event and the recent decisions of every open
+// session it matches, so that a page opened mid-session shows the last minute.
+// Ownership: the hub is shared (std::shared_ptr) by the server and its connections; a
+// PublishedSession handle is owned by the robot connection that publishes it, a Subscription by
+// its subscriber. Thread-safety: every member may be called from any thread.
+
+#include <atomic>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "sedmon/sed.pb.h"
+#include "sedmon/status.h"
+
+namespace sed {
+
+// Decisions kept per open session for catch-up: 60 s of 500 ms blocks.
+constexpr size_t kObserverCatchUpDecisions = 120;
+// Events a subscription may hold before its subscriber takes them; past that it is dropped.
+constexpr size_t kObserverQueueEvents = 4096;
+constexpr int kDefaultMaxObservers = 16;
+// SO_SNDBUF of an observer's connection (infer/server/connection.cc).
+constexpr int kObserverSendBufferBytes = 64 * 1024;
+
+class ObserverHub : public std::enable_shared_from_this<ObserverHub> {
+ public:
+  class PublishedSession;
+  class Subscription;
+
+  // Made with std::make_shared (handles keep the hub alive).
+  explicit ObserverHub(int max_observers = kDefaultMaxObservers);
+
+  // A robot session was welcomed (connection: the daemon's connection id). The returned handle
+  // publishes its decisions and its end; its destruction without Ended() ends it with reason
+  // "closed".
+  std::shared_ptr<PublishedSession> Started(uint64_t connection, const std::string& robot_id,
+                                            const std::string& session_id,
+                                            const v1::Welcome& welcome,
+                                            const std::string& peer = "");
+  void Decided(PublishedSession* session, const v1::Decision& decision);
+  void Ended(PublishedSession* session, const v1::Goodbye& goodbye);
+
+  // robot_id empty: every session. wake: called, from the publishing thread, when the
+  // subscription goes from empty to not empty or ends; it must not call back into the hub.
+  // RESOURCE_EXHAUSTED when max_observers subscriptions are open; FAILED_PRECONDITION after
+  // Close().
+  StatusOr<std::shared_ptr<Subscription>> Subscribe(const std::string& robot_id,
+                                                    std::function<void()> wake,
+                                                    size_t capacity = kObserverQueueEvents);
+  // Every subscription ends (reason "daemon stopping") and no new one is taken.
+  void Close();
+
+  size_t observers() const;
+  uint64_t dropped() const { return dropped_.load(std::memory_order_relaxed); }
+
+ private:
+  friend class Subscription;
+  void Publish(const v1::SessionEvent& event);  // REQUIRES: mu_ held
+  void Unsubscribe(Subscription* s);
+
+  const int max_observers_;
+  mutable std::mutex mu_;  // guards sessions_, subs_, closed_ and every subscription's queue
+  std::map<uint64_t, PublishedSession*> sessions_;  // open sessions, by connection
+  std::vector<Subscription*> subs_;
+  bool closed_ = false;
+  std::atomic<int> subscribers_{0};  // subs_.size(), read without mu_ on the decision path
+  std::atomic<uint64_t> dropped_{0};
+};
+
+class ObserverHub::PublishedSession {
+ public:
+  ~PublishedSession();
+
+ private:
+  friend class ObserverHub;
+  PublishedSession(std::shared_ptr<ObserverHub> hub, v1::SessionEvent started)
+      : hub_(std::move(hub)), started_(std::move(started)) {}
+  std::shared_ptr<ObserverHub> hub_;
+  const v1::SessionEvent started_;  // kind STARTED; its ids head every later event
+  std::mutex mu_;                   // guards recent_, ended_
+  std::deque<v1::Decision> recent_;
+  bool ended_ = false;
+};
+
+class ObserverHub::Subscription {
+ public:
+  ~Subscription();
+  // Moves up to max queued events into *out (appending). Returns false once the subscription is
+  // over (dropped, or the hub closed) and everything before that was taken; then reason() says
+  // why.
+  bool Take(std::vector<v1::SessionEvent>* out, size_t max);
+  std::string reason() const;
+  bool fell_behind() const;  // over because the queue filled (else: the hub closed)
+  // The subscriber leaves; nothing more is queued or woken.
+  void Cancel();
+
+ private:
+  friend class ObserverHub;
+  Subscription(std::shared_ptr<ObserverHub> hub, std::string robot_id, std::function<void()> wake,
+               size_t capacity)
+      : hub_(std::move(hub)),
+        robot_id_(std::move(robot_id)),
+        wake_(std::move(wake)),
+        capacity_(capacity) {}
+  bool Matches(const v1::SessionEvent& e) const {
+    return robot_id_.empty() || e.robot_id() == robot_id_;
+  }
+  // REQUIRES: hub mu_ held. Queues e, or drops the subscription when full.
+  void Push(const v1::SessionEvent& e);
+  void End(const std::string& reason);  // REQUIRES: hub mu_ held
+
+  std::shared_ptr<ObserverHub> hub_;
+  const std::string robot_id_;
+  std::function<void()> wake_;
+  const size_t capacity_;
+  // Guarded by hub_->mu_.
+  std::deque<v1::SessionEvent> queue_;
+  bool over_ = false, registered_ = true, fell_behind_ = false;
+  std::string reason_;
+};
+
+}  // namespace sed

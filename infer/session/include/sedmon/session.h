@@ -1,0 +1,148 @@
+#pragma once
+// One robot's conversation with the daemon (proto/sed.proto), as a pure state machine: decoded
+// client messages in, server messages out; no socket, no thread, no clock of its own (the caller
+// passes the time a frame arrived and a clock for server_us), so every protocol path is tested
+// without a network (tests/infer/session_test.cc).
+//
+//   Observe -> Welcome, and the connection becomes an observer
+//   (infer/server/include/sedmon/observer_hub.h): it takes only EndSession after that. Hello ->
+//   Welcome (the current model is fixed for the session's lifetime, so a reload never changes the
+//   window or threshold a client was told about); Samples (raw tool values) -> ValidateSample ->
+//   the model's InputMapping, per stream (StreamTransform: the transforms training applied) ->
+//   BlockIntegrator::Add (with the session's lateness) -> WindowAssembler -> one Decision per
+//   closed block once a window is full; EndSession -> the open blocks are closed, their Decisions,
+//   then Goodbye. A sample later than the lateness is dropped and counted, never an error.
+//
+// Errors name the frame (1-based count of the client's messages), the sample index, the stream and
+// the field. Only what makes going on impossible is fatal (a bad version, token or model name, a
+// malformed frame, too many errors); then the session sends Error(fatal) and Goodbye and closed()
+// becomes true. Everything else drops the offending message or sample and continues.
+// Thread-safety: none; one Session per connection, driven by one strand.
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "sedmon/block_integrator.h"
+#include "sedmon/limits.h"
+#include "sedmon/scorer.h"
+#include "sedmon/sed.pb.h"
+#include "sedmon/stream_transform.h"
+#include "sedmon/window.h"
+
+namespace sed {
+
+struct SessionOptions {
+  uint32_t max_frame_bytes = kMaxFrameBytes;          // reported in Welcome.limits
+  uint32_t idle_timeout_ms = kDefaultIdleTimeoutMs;   // reported in Welcome.limits
+  uint32_t max_queued_messages = kMaxQueuedMessages;  // reported in Welcome.limits
+  uint32_t max_samples_per_second = kMaxSamplesPerSecond;
+  uint32_t max_errors = kMaxErrorsPerSession;
+  std::string auth_token;  // non-empty: Hello.auth_token must equal it
+  // How long a block stays open for late streams when Hello.lateness_s is unset (--lateness-s);
+  // Hello may ask for 0 .. max_lateness_seconds.
+  double lateness_seconds = kDefaultLatenessSeconds;
+  double max_lateness_seconds = kMaxLatenessSeconds;
+  std::function<int64_t()> now_us;  // monotonic microseconds; default steady_clock
+  // Called at most once per late_log_interval_ms (and at the session's end) when samples arrived
+  // after their block closed: the session's late count so far and the last one's description.
+  // Late samples get no error message (a lagging stream would flood the client and close the
+  // session at max_errors); this is how the operator sees them.
+  std::function<void(uint64_t samples_late, const std::string& last)> on_late;
+  int late_log_interval_ms = kLateLogIntervalMs;
+  // Whether Observe is taken (the connection then serves an ObserverHub subscription).
+  bool observers = false;
+};
+
+// Returns the model new sessions get (the daemon's current one); never null.
+using ModelSource = std::function<std::shared_ptr<const ServedModel>()>;
+
+class Session {
+ public:
+  Session(ModelSource models, SessionOptions options);
+
+  // A frame's payload as received (received_us: the clock when its last byte arrived). An
+  // undecodable payload is a non-fatal BAD_FRAME (the framing itself is intact).
+  void OnFrame(const uint8_t* payload, size_t size, int64_t received_us,
+               std::vector<v1::ServerMessage>* out);
+  void OnMessage(const v1::ClientMessage& message, int64_t received_us,
+                 std::vector<v1::ServerMessage>* out);
+  // The transport gave up (bad framing, idle client, slow reader): Error(fatal) and Goodbye.
+  void Fail(v1::Error::Code code, const std::string& message, std::vector<v1::ServerMessage>* out);
+  // The daemon is stopping: Error(SHUTTING_DOWN, fatal) and Goodbye. The decisions of blocks closed
+  // so far are already in earlier output; open blocks are not closed (their data is incomplete).
+  void Shutdown(std::vector<v1::ServerMessage>* out);
+
+  bool closed() const { return closed_; }  // no more input is taken; close after writing *out
+  bool welcomed() const { return model_ != nullptr; }  // a robot's session is open
+  bool observer() const { return observer_; }          // Observe was accepted
+  const std::string& observed_robot() const { return observed_robot_; }  // empty: all
+  const std::string& observer_id() const { return observer_id_; }
+  const std::string& robot_id() const { return robot_id_; }
+  const std::string& session_id() const { return session_id_; }
+  std::string model_id() const;
+  uint64_t frames() const { return frames_; }
+  uint64_t samples_received() const { return samples_received_; }
+  uint64_t samples_rejected() const { return samples_rejected_; }
+  uint64_t samples_late() const { return samples_late_; }
+  double lateness_seconds() const { return lateness_; }
+  uint64_t decisions_sent() const { return decisions_sent_; }
+  uint64_t errors_sent() const { return errors_sent_; }
+
+ private:
+  void OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* out);
+  void OnObserve(const v1::Observe& observe, std::vector<v1::ServerMessage>* out);
+  // The version and token checks Hello and Observe share; false: closed with a fatal error.
+  bool Admitted(const char* message, uint32_t protocol_version, const std::string& auth_token,
+                const std::string& where, std::vector<v1::ServerMessage>* out);
+  // What every Welcome says: the model's id, window, threshold and dialog features, the
+  // protocol, the block length, the limits and the daemon's version (Hello adds the schema and
+  // the session's lateness).
+  void FillWelcome(const ServedModel& model, v1::Welcome* w) const;
+  void OnSamples(const v1::Samples& samples, int64_t received_us,
+                 std::vector<v1::ServerMessage>* out);
+  void OnEnd(int64_t received_us, std::vector<v1::ServerMessage>* out);
+  void EmitDecisions(int64_t received_us, std::vector<v1::ServerMessage>* out);
+  // Appends a non-fatal error (or a fatal one once max_errors is reached).
+  void Error(v1::Error::Code code, const std::string& message, std::vector<v1::ServerMessage>* out);
+  void Close(v1::Error::Code code, const std::string& message, const std::string& reason,
+             std::vector<v1::ServerMessage>* out);
+  void Goodbye(const std::string& reason, std::vector<v1::ServerMessage>* out);
+  void CountLate(const v1::Sample& in, const StreamInfo& info);
+  void ReportLate();
+
+  ModelSource models_;
+  SessionOptions options_;
+  std::shared_ptr<const ServedModel> model_;  // set by Hello
+  BlockIntegrator integrator_;                // rebuilt by Hello with the session's lateness
+  double lateness_ = 0;
+  // Per stream, the model's mapping (model_->info.input) laid out for whole samples.
+  std::array<StreamTransform, kNumStreams> transforms_{};
+  std::unique_ptr<WindowAssembler> assembler_;
+  std::unique_ptr<ScorerState> scorer_state_;  // this session's, for model_->scorer
+  v1::Samples samples_;                        // scratch, reused by OnFrame
+  std::vector<Block> closed_blocks_;           // scratch, reused
+  std::vector<float> window_;                  // scratch, reused
+  bool closed_ = false;
+  bool observer_ = false;
+  std::string observed_robot_, observer_id_;
+  std::string robot_id_, session_id_;
+  uint64_t frames_ = 0, samples_received_ = 0, samples_rejected_ = 0, decisions_sent_ = 0,
+           errors_sent_ = 0;
+  uint64_t samples_late_ = 0, samples_late_reported_ = 0;
+  int64_t late_reported_us_ = INT64_MIN;
+  // The last late sample, described only when reported (not for each one counted in between).
+  const char* last_late_stream_ = "";
+  double last_late_t_ = 0, last_late_closed_before_ = 0;
+  int64_t rate_block_ = INT64_MIN;  // block whose samples rate_count_ counts
+  uint32_t rate_count_ = 0;
+};
+
+// Welcome.schema: for every stream in protocol order, the value names, the source columns of
+// `input` (the model's mapping) and the units the robot sends.
+void FillSchema(const InputMapping& input, DialogFeatures dialog, v1::Welcome* welcome);
+
+}  // namespace sed

@@ -1,5 +1,0 @@
-#include "infer/version.h"
-
-namespace sed {
-const char* Version() { return SED_VERSION_STRING; }
-}  // namespace sed

@@ -1,0 +1,142 @@
+#include "csv_rows.h"
+
+#include <charconv>
+#include <cmath>
+
+namespace sed {
+namespace {
+
+std::string_view Trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
+  return s;
+}
+
+std::vector<std::string_view> Split(std::string_view line, char delimiter) {
+  std::vector<std::string_view> fields;
+  size_t begin = 0;
+  for (;;) {
+    const size_t end = line.find(delimiter, begin);
+    fields.push_back(Trim(line.substr(begin, end == std::string_view::npos ? end : end - begin)));
+    if (end == std::string_view::npos) return fields;
+    begin = end + 1;
+  }
+}
+
+bool ParseDouble(std::string_view text, double* v) {
+  if (!text.empty() && text.front() == '+') text.remove_prefix(1);
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), *v);
+  return ec == std::errc() && end == text.data() + text.size() && std::isfinite(*v);
+}
+
+}  // namespace
+
+StatusOr<RowFormat> FormatFor(const v1::StreamSchema& schema) {
+  RowFormat f;
+  f.stream = schema.stream();
+  f.value_columns.assign(schema.source_columns().begin(), schema.source_columns().end());
+  f.time_column = "timestamp";
+  switch (schema.stream()) {
+    case v1::STREAM_OPENFACE:
+      f.empty_is_missing = true;
+      f.face_columns = true;
+      break;
+    case v1::STREAM_OPENSMILE:
+      f.delimiter = ';';
+      f.time_column = "frameTime";
+      break;
+    case v1::STREAM_ROBOT:
+      f.empty_is_missing = true;
+      break;
+    case v1::STREAM_DIALOG:
+      break;
+    default:
+      return Status::InvalidArgument("the daemon's Welcome.schema has an unknown stream " +
+                                     std::to_string(static_cast<int>(schema.stream())));
+  }
+  if (f.value_columns.empty() || f.value_columns.size() > 64) {
+    return Status::InvalidArgument("the daemon's Welcome.schema names " +
+                                   std::to_string(f.value_columns.size()) +
+                                   " source columns for stream " + v1::Stream_Name(f.stream));
+  }
+  return f;
+}
+
+StatusOr<RowParser> RowParser::FromHeader(RowFormat format, std::string_view header) {
+  RowParser p;
+  for (std::string_view name : Split(header, format.delimiter)) p.names_.emplace_back(name);
+  // A UTF-8 byte order mark before the first name (a file saved by a spreadsheet).
+  if (!p.names_.empty() && p.names_[0].rfind("\xEF\xBB\xBF", 0) == 0) p.names_[0].erase(0, 3);
+  p.fields_ = static_cast<int>(p.names_.size());
+  auto find = [&](const std::string& name, bool required, int* index) -> Status {
+    *index = -1;
+    for (int i = 0; i < p.fields_; ++i) {
+      if (p.names_[i] != name) continue;
+      if (*index >= 0) return Status::InvalidArgument("column '" + name + "' appears twice");
+      *index = i;
+    }
+    if (*index < 0 && required) {
+      return Status::InvalidArgument("missing column '" + name + "' in the header (" +
+                                     std::to_string(p.fields_) + " columns, separator '" +
+                                     std::string(1, format.delimiter) + "')");
+    }
+    return Status::Ok();
+  };
+  SED_RETURN_IF_ERROR(find(format.time_column, true, &p.time_));
+  if (format.face_columns) {
+    SED_RETURN_IF_ERROR(find("success", true, &p.success_));
+    SED_RETURN_IF_ERROR(find("face_id", false, &p.face_id_));
+  }
+  for (const std::string& column : format.value_columns) {
+    int index;
+    SED_RETURN_IF_ERROR(find(column, true, &index));
+    p.values_.push_back(index);
+  }
+  p.format_ = std::move(format);
+  return p;
+}
+
+Status RowParser::Parse(std::string_view line, Row* row) const {
+  const std::vector<std::string_view> fields = Split(line, format_.delimiter);
+  if (static_cast<int>(fields.size()) != fields_) {
+    return Status::InvalidArgument("expected " + std::to_string(fields_) +
+                                   " fields (as the header), found " +
+                                   std::to_string(fields.size()));
+  }
+  auto number = [&](int index, double* v) -> Status {
+    if (ParseDouble(fields[index], v)) return Status::Ok();
+    const std::string_view text = fields[index];
+    return Status::InvalidArgument(
+        "column '" + names_[index] + "' (field " + std::to_string(index + 1) +
+        "): expected a finite number, found " +
+        (text.empty() ? std::string("an empty field") : "'" + std::string(text) + "'"));
+  };
+  SED_RETURN_IF_ERROR(number(time_, &row->t));
+  double success = 1, face_id = 0;
+  if (success_ >= 0) SED_RETURN_IF_ERROR(number(success_, &success));
+  if (face_id_ >= 0) SED_RETURN_IF_ERROR(number(face_id_, &face_id));
+  v1::Sample& s = row->value;
+  s.Clear();
+  s.set_stream(format_.stream);
+  s.set_t(row->t);
+  uint64_t mask = 0;
+  for (size_t i = 0; i < values_.size(); ++i) {
+    double v = 0;
+    if (fields[values_[i]].empty() && format_.empty_is_missing) {
+      mask |= uint64_t{1} << i;
+    } else {
+      SED_RETURN_IF_ERROR(number(values_[i], &v));
+      if (!std::isfinite(static_cast<float>(v))) {
+        return Status::InvalidArgument("column '" + names_[values_[i]] + "': '" +
+                                       std::string(fields[values_[i]]) + "' does not fit a float");
+      }
+    }
+    s.add_values(static_cast<float>(v));
+  }
+  s.set_missing_mask(mask);
+  const uint64_t all = values_.size() == 64 ? ~uint64_t{0} : (uint64_t{1} << values_.size()) - 1;
+  row->sample = success != 0 && face_id == 0 && mask != all;
+  return Status::Ok();
+}
+
+}  // namespace sed

@@ -1,0 +1,506 @@
+#include "live_bridge.h"
+
+#include <algorithm>
+#include <cmath>
+#include <csignal>
+#include <thread>
+
+#include "csv_rows.h"
+
+namespace sed {
+
+namespace {
+
+double Seconds(std::chrono::steady_clock::duration d) {
+  return std::chrono::duration<double>(d).count();
+}
+int64_t Millis(std::chrono::steady_clock::duration d) {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(d).count();
+}
+
+class SteadyClock : public BridgeClock {
+ public:
+  TimePoint Now() override { return std::chrono::steady_clock::now(); }
+  void SleepUntil(TimePoint t) override { std::this_thread::sleep_until(t); }
+};
+
+class ClientLink : public DaemonLink {
+ public:
+  explicit ClientLink(const ClientOptions& options) : client_(options) {}
+  Status Connect(const std::string& host, uint16_t port, int timeout_ms) override {
+    return client_.Connect(host, port, timeout_ms);
+  }
+  Status Hello(const v1::Hello& hello, int timeout_ms) override {
+    return client_.Hello(hello, timeout_ms);
+  }
+  const v1::Welcome& welcome() const override { return client_.welcome(); }
+  Status SendSamples(const v1::Samples& samples) override { return client_.SendSamples(samples); }
+  Status SendEnd() override { return client_.SendEnd(); }
+  StatusOr<Client::ReadResult> Read(v1::ServerMessage* message, int timeout_ms) override {
+    return client_.Read(message, timeout_ms);
+  }
+  void Close() override { client_.Close(); }
+
+ private:
+  Client client_;
+};
+
+}  // namespace
+
+BridgeClock* BridgeClock::Steady() {
+  static BridgeClock* clock = new SteadyClock;
+  return clock;
+}
+
+std::unique_ptr<DaemonLink> NewClientLink(const ClientOptions& options) {
+  return std::make_unique<ClientLink>(options);
+}
+
+struct LiveBridge::Input {
+  std::string flag;
+  v1::Stream stream;
+  std::unique_ptr<FileFollower> follower;
+  std::optional<std::string> header;
+  int64_t header_line = 0;
+  std::optional<RowParser> parser;
+  double prev_t = -INFINITY;
+  Clock::time_point last_growth;
+  bool ended = false;  // stdin closed
+  // Rows read since the last restart that began a session: a file rewritten before giving one
+  // was restarted together with the one that began it, and joins that session.
+  int64_t timeline_rows = 0;
+  int64_t rows = 0, samples = 0, bad = 0, bad_logged = 0;
+  Clock::time_point last_bad_log{};
+  std::string last_bad;
+};
+
+LiveBridge::LiveBridge(LiveBridgeOptions options, LiveBridgeEnv env)
+    : options_(std::move(options)),
+      env_(std::move(env)),
+      merger_(static_cast<int>(options_.inputs.size()), 0.5),
+      random_(env_.seed ? *env_.seed : std::random_device{}()) {
+  for (const LiveInput& li : options_.inputs) {
+    Input in;
+    in.flag = li.flag;
+    in.stream = li.stream;
+    in.follower = std::make_unique<FileFollower>(li.path);
+    inputs_.push_back(std::move(in));
+  }
+}
+
+LiveBridge::~LiveBridge() {
+  if (csv_ && csv_ != env_.out) std::fclose(csv_);
+}
+
+std::string LiveBridge::SessionId() const {
+  return sessions_ <= 1 ? options_.session_prefix
+                        : options_.session_prefix + "." + std::to_string(sessions_);
+}
+
+Status LiveBridge::Connect(bool* connected) {
+  *connected = false;
+  std::unique_ptr<DaemonLink> client = env_.new_link();
+  ++attempts_;
+  Status s = client->Connect(options_.host, options_.port, kConnectTimeoutMs);
+  if (s.ok()) {
+    v1::Hello hello;
+    hello.set_protocol_version(1);
+    hello.set_robot_id(options_.robot_id);
+    ++sessions_;
+    hello.set_session_id(SessionId());
+    if (options_.lateness_s >= 0) hello.set_lateness_s(options_.lateness_s);
+    s = client->Hello(hello, kHelloTimeoutMs);
+    if (!s.ok()) --sessions_;
+    // A refusal by the daemon itself (bad token, bad lateness) will not change by retrying.
+    if (s.code() == StatusCode::kFailedPrecondition) {
+      return Status::FailedPrecondition("the daemon refused: " + s.message());
+    }
+  }
+  if (!s.ok()) {
+    const int cap = std::min(kReconnectMaxMs, kReconnectFirstMs << std::min(attempts_ - 1, 10));
+    const int delay = std::uniform_int_distribution<int>(cap / 2, cap)(random_);
+    std::fprintf(env_.log, "sed_stream: connect to %s:%u failed (attempt %d): %s; next in %d ms\n",
+                 options_.host.c_str(), options_.port, attempts_, s.message().c_str(), delay);
+    next_attempt_ = Now() + std::chrono::milliseconds(delay);
+    return Status::Ok();
+  }
+  client_ = std::move(client);
+  in_session_ = true;
+  sent_.clear();
+  const v1::Welcome& w = client_->welcome();
+  std::fprintf(env_.log,
+               "sed_stream: session %s: model %s (tau %g s, eta %g s, threshold %.4f, lateness %g "
+               "s, dialog %s)%s\n",
+               SessionId().c_str(), w.model_id().c_str(), w.tau(), w.eta(), w.threshold(),
+               w.lateness_s(), w.dialog_features().empty() ? "?" : w.dialog_features().c_str(),
+               attempts_ > 1 ? (" after " + std::to_string(attempts_) + " attempts").c_str() : "");
+  gap_attempts_ = attempts_;
+  attempts_ = 0;
+  merger_.set_lateness(w.lateness_s());
+  *connected = true;
+  return ApplySchema();
+}
+
+Status LiveBridge::ParserFor(Input& in, int64_t header_line) {
+  auto it = schema_.find(in.stream);
+  if (it == schema_.end()) {
+    return Status::FailedPrecondition("the daemon's Welcome has no schema for stream " + in.flag);
+  }
+  auto format = FormatFor(it->second);
+  if (!format.ok()) return format.status();
+  auto parser = RowParser::FromHeader(*format, *in.header);
+  // A header without a column the model needs will not mend itself: fatal, named.
+  if (!parser.ok()) {
+    return Status::InvalidArgument(in.follower->path() + ":" + std::to_string(header_line) + ": " +
+                                   parser.status().message());
+  }
+  in.parser = std::move(*parser);
+  return Status::Ok();
+}
+
+Status LiveBridge::ApplySchema() {
+  std::string key;
+  for (const auto& s : client_->welcome().schema()) key += s.SerializeAsString();
+  if (key == schema_key_) return Status::Ok();
+  schema_key_ = key;
+  schema_.clear();
+  for (const auto& s : client_->welcome().schema()) schema_[s.stream()] = s;
+  // Parsers follow the schema: a model with other columns (a reload) asks for other columns.
+  for (Input& in : inputs_) {
+    in.parser.reset();
+    if (in.header) SED_RETURN_IF_ERROR(ParserFor(in, in.header_line));
+  }
+  return Status::Ok();
+}
+
+void LiveBridge::Lost(const std::string& why) {
+  std::fprintf(env_.log, "sed_stream: lost session %s: %s; reconnecting\n", SessionId().c_str(),
+               why.c_str());
+  if (client_) client_->Close();
+  client_.reset();
+  in_session_ = false;
+  lost_at_ = Now();
+  if (!gap_open_) {
+    gap_open_ = true;
+    gap_from_session_ = SessionId();
+  }
+  next_attempt_ = Now();
+}
+
+Status LiveBridge::BadRow(Input& in, const Line& line, const std::string& what) {
+  const std::string where = in.follower->path() + ":" + std::to_string(line.number) + ": " + what;
+  if (options_.strict) return Status::InvalidArgument(where);
+  ++in.bad;
+  in.last_bad = where;
+  const auto now = Now();
+  if (in.bad == 1 || Millis(now - in.last_bad_log) >= kBadRowLogIntervalMs) {
+    std::fprintf(env_.log, "sed_stream: bad row dropped (%lld in %s so far): %s\n",
+                 static_cast<long long>(in.bad), in.flag.c_str(), where.c_str());
+    in.last_bad_log = now;
+    in.bad_logged = in.bad;
+  }
+  return Status::Ok();
+}
+
+Status LiveBridge::HandleLine(Input& in, int index, const Line& line) {
+  const bool blank = line.text.find_first_not_of(" \t") == std::string::npos;
+  if (blank) return Status::Ok();
+  if (!in.header) {
+    in.header = line.text;
+    in.header_line = line.number;
+    return ParserFor(in, line.number);
+  }
+  RowParser::Row row;
+  if (Status s = in.parser->Parse(line.text, &row); !s.ok()) return BadRow(in, line, s.message());
+  if (row.t < in.prev_t) {
+    char buf[128];
+    std::snprintf(buf, sizeof buf, "timestamp %.6f is before the previous row's %.6f", row.t,
+                  in.prev_t);
+    return BadRow(in, line, buf);
+  }
+  in.prev_t = row.t;
+  ++in.rows;
+  ++in.timeline_rows;
+  merger_.Advance(index, row.t);
+  if (row.sample) {
+    ++in.samples;
+    merger_.Push(index, std::move(row.value));
+  }
+  return Status::Ok();
+}
+
+Status LiveBridge::PollInputs(bool* restart) {
+  std::vector<Line> lines;
+  for (size_t i = 0; i < inputs_.size(); ++i) {
+    Input& in = inputs_[i];
+    lines.clear();
+    auto poll = in.follower->Read(&lines);
+    if (!poll.ok()) return poll.status();
+    if (poll->restarted && in.timeline_rows == 0) {
+      std::fprintf(env_.log,
+                   "sed_stream: %s was truncated or replaced before giving a row to this session "
+                   "(restarted with the others): read again from its header\n",
+                   in.follower->path().c_str());
+      merger_.Restart(static_cast<int>(i));
+    } else if (poll->restarted) {
+      std::fprintf(env_.log,
+                   "sed_stream: %s was truncated or replaced (the tool restarted): a new session "
+                   "begins\n",
+                   in.follower->path().c_str());
+      // Released before the new file's lines below are read: what is queued now, of every
+      // stream, is the old session's. Every stream's position starts again, so the new session
+      // waits for each stream's first row on the new timeline (or its stall).
+      merger_.ReleaseAll(&pending_);
+      for (size_t j = 0; j < inputs_.size(); ++j) {
+        merger_.Restart(static_cast<int>(j));
+        inputs_[j].timeline_rows = 0;
+      }
+      *restart = true;
+    }
+    if (poll->restarted) {
+      in.header.reset();
+      in.parser.reset();
+      in.prev_t = -INFINITY;
+    }
+    if (poll->grew || poll->restarted) in.last_growth = Now();
+    if (poll->eof) in.ended = true;
+    for (const Line& line : lines) SED_RETURN_IF_ERROR(HandleLine(in, static_cast<int>(i), line));
+  }
+  return Status::Ok();
+}
+
+void LiveBridge::UpdateWaited() {
+  const auto now = Now();
+  for (size_t i = 0; i < inputs_.size(); ++i) {
+    Input& in = inputs_[i];
+    const bool waited = !in.ended && Millis(now - in.last_growth) < options_.stall_ms;
+    if (waited == merger_.waited(static_cast<int>(i))) continue;
+    merger_.SetWaited(static_cast<int>(i), waited);
+    std::fprintf(env_.log, "sed_stream: stream %s %s\n", in.flag.c_str(),
+                 waited ? "resumed: waited for again"
+                        : ("stalled (nothing new for " + std::to_string(options_.stall_ms) +
+                           " ms): not waited for")
+                              .c_str());
+  }
+}
+
+bool LiveBridge::AllIdle() const {
+  const auto now = Now();
+  for (const Input& in : inputs_) {
+    if (!in.ended && Millis(now - in.last_growth) < options_.idle_ms) return false;
+  }
+  return true;
+}
+
+void LiveBridge::SendPending() {
+  if (!in_session_) {
+    // Bounded while the daemon is away: the oldest go first, counted.
+    if (pending_.size() > kMaxQueuedSamples) {
+      const size_t drop = pending_.size() - kMaxQueuedSamples;
+      pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(drop));
+      pending_dropped_ += static_cast<int64_t>(drop);
+    }
+    return;
+  }
+  size_t i = 0;
+  while (i < pending_.size()) {
+    v1::Samples msg;
+    double max_t = -INFINITY;
+    for (; i < pending_.size() && static_cast<size_t>(msg.samples_size()) < kMaxSamplesPerMessage;
+         ++i) {
+      max_t = std::max(max_t, pending_[i].t());
+      *msg.add_samples() = std::move(pending_[i]);
+    }
+    sent_.emplace_back(max_t, Now());
+    if (Status s = client_->SendSamples(msg); !s.ok()) {
+      // What was in that message may or may not have reached the daemon: not sent again.
+      pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(i));
+      Lost("send failed: " + s.message());
+      return;
+    }
+  }
+  pending_.clear();
+}
+
+void LiveBridge::Handle(const v1::ServerMessage& m) {
+  if (m.has_decision()) {
+    const v1::Decision& d = m.decision();
+    const auto now = Now();
+    const double closes = d.t() + 0.5 + client_->welcome().lateness_s();
+    auto it = std::lower_bound(sent_.begin(), sent_.end(), closes,
+                               [](const auto& s, double x) { return s.first < x; });
+    const int64_t latency_us =
+        it == sent_.end()
+            ? -1
+            : std::chrono::duration_cast<std::chrono::microseconds>(now - it->second).count();
+    Decision r{SessionId(), d.t(), d.t_label(), d.p_sed(), d.label()};
+    if (gap_open_) {
+      gap_open_ = false;
+      ++gaps_;
+      if (last_decision_) {
+        std::fprintf(env_.log,
+                     "sed_stream: gap: no decisions from t=%.1f (last of session %s) to t=%.1f "
+                     "(first of session %s): %.1f s of stream time; daemon away %.1f s, %d "
+                     "connect attempts\n",
+                     last_decision_->t, gap_from_session_.c_str(), r.t, r.session.c_str(),
+                     r.t - last_decision_->t, Seconds(now - lost_at_), gap_attempts_);
+      } else {
+        std::fprintf(env_.log,
+                     "sed_stream: gap: no decisions before t=%.1f (first of session %s); daemon "
+                     "away %.1f s, %d connect attempts\n",
+                     r.t, r.session.c_str(), Seconds(now - lost_at_), gap_attempts_);
+      }
+    }
+    last_decision_ = r;
+    ++decisions_;
+    if (csv_) {
+      std::fprintf(csv_, "%s,%.9g,%.9g,%u,%.9g\n", r.session.c_str(), r.t, r.t_label, r.label,
+                   static_cast<double>(r.p_sed));
+      std::fflush(csv_);
+    }
+    if (!options_.quiet) {
+      std::fprintf(env_.out, "t=%8.1f t_label=%8.1f p_sed=%.4f label=%u  latency=%6lld us\n", r.t,
+                   r.t_label, r.p_sed, r.label, static_cast<long long>(latency_us));
+      std::fflush(env_.out);
+    }
+  } else if (m.has_error()) {
+    ++errors_;
+    std::fprintf(env_.log, "sed_stream: daemon %s error %s: %s\n",
+                 m.error().fatal() ? "fatal" : "non-fatal",
+                 v1::Error::Code_Name(m.error().code()).c_str(), m.error().message().c_str());
+  } else if (m.has_goodbye()) {
+    const v1::Goodbye& g = m.goodbye();
+    std::fprintf(env_.log,
+                 "sed_stream: goodbye (session %s): %s (%llu decisions, %llu samples, %llu "
+                 "rejected, %llu of them late)\n",
+                 SessionId().c_str(), g.reason().c_str(),
+                 static_cast<unsigned long long>(g.decisions_sent()),
+                 static_cast<unsigned long long>(g.samples_received()),
+                 static_cast<unsigned long long>(g.samples_rejected()),
+                 static_cast<unsigned long long>(g.samples_late()));
+    in_session_ = false;
+  }
+}
+
+void LiveBridge::ReadReplies(int timeout_ms) {
+  v1::ServerMessage m;
+  while (in_session_) {
+    auto r = client_->Read(&m, timeout_ms);
+    if (!r.ok()) return Lost(r.status().message());
+    if (*r == Client::ReadResult::kTimeout) return;
+    if (*r == Client::ReadResult::kClosed) return Lost("the daemon closed the connection");
+    Handle(m);
+    timeout_ms = 0;
+    // A Goodbye we did not ask for (the daemon is stopping): reconnect.
+    if (!in_session_) return Lost("the daemon ended the session");
+  }
+}
+
+void LiveBridge::EndSession() {
+  if (!in_session_) return;
+  if (Status s = client_->SendEnd(); !s.ok()) return Lost(s.message());
+  const auto deadline = Now() + std::chrono::milliseconds(kGoodbyeTimeoutMs);
+  v1::ServerMessage m;
+  while (in_session_ && Now() < deadline) {
+    auto r = client_->Read(&m, static_cast<int>(Millis(deadline - Now())));
+    if (!r.ok() || *r != Client::ReadResult::kMessage) break;
+    Handle(m);
+  }
+  if (in_session_) std::fprintf(env_.log, "sed_stream: the daemon closed without goodbye\n");
+  in_session_ = false;
+  client_->Close();
+  client_.reset();
+}
+
+void LiveBridge::PrintTotals() {
+  for (const Input& in : inputs_) {
+    std::fprintf(env_.log,
+                 "sed_stream: %s %s: %lld rows, %lld samples, %lld bad rows dropped%s%s\n",
+                 in.flag.c_str(), in.follower->path().c_str(), static_cast<long long>(in.rows),
+                 static_cast<long long>(in.samples), static_cast<long long>(in.bad),
+                 in.bad ? "; last: " : "", in.last_bad.c_str());
+  }
+  std::fprintf(env_.log,
+               "sed_stream: summary: %lld decisions in %d sessions, %lld gaps, %lld daemon errors, "
+               "%lld samples released over the queue bound, %lld dropped while the daemon was "
+               "away, %.1f s\n",
+               static_cast<long long>(decisions_), sessions_, static_cast<long long>(gaps_),
+               static_cast<long long>(errors_), static_cast<long long>(merger_.forced()),
+               static_cast<long long>(pending_dropped_ + static_cast<int64_t>(pending_.size())),
+               Seconds(Now() - start_));
+}
+
+StatusOr<LiveBridgeSummary> LiveBridge::Run() {
+  start_ = Now();
+  if (!options_.csv_path.empty()) {
+    csv_ = options_.csv_path == "-" ? env_.out : std::fopen(options_.csv_path.c_str(), "w");
+    if (!csv_) return Status::IoError("cannot write " + options_.csv_path);
+    std::fprintf(csv_, "session,t,t_label,label,p_sed\n");
+  }
+  // The columns come from the Welcome: nothing is read before the first session.
+  bool connected = false;
+  while (!env_.stop()) {
+    SED_RETURN_IF_ERROR(Connect(&connected));
+    if (connected) break;
+    env_.clock->SleepUntil(next_attempt_);
+  }
+  LiveBridgeSummary summary;
+  // Stopped before the first session: nothing was read, so there is nothing to end.
+  if (!connected || env_.stop()) return summary;
+  for (Input& in : inputs_) in.last_growth = Now();
+  bool finished = false;
+  int stop = 0;
+  while (!(stop = env_.stop()) && !finished) {
+    bool restart = false;
+    SED_RETURN_IF_ERROR(PollInputs(&restart));
+    if (restart) {
+      // pending_ holds the old files' rows (PollInputs released them): the old session's.
+      SendPending();
+      EndSession();
+      gap_open_ = false;
+      next_attempt_ = Now();
+    }
+    UpdateWaited();
+    if (options_.exit_at_eof && AllIdle()) {
+      for (size_t i = 0; i < inputs_.size(); ++i) {
+        Line last;
+        if (inputs_[i].follower->Finish(&last)) {
+          SED_RETURN_IF_ERROR(HandleLine(inputs_[i], static_cast<int>(i), last));
+        }
+      }
+      merger_.ReleaseAll(&pending_);
+      finished = true;
+    } else {
+      merger_.Release(&pending_);
+    }
+    if (!in_session_ && Now() >= next_attempt_) SED_RETURN_IF_ERROR(Connect(&connected));
+    SendPending();
+    if (in_session_ && !finished) {
+      ReadReplies(options_.poll_ms);
+    } else if (!finished) {
+      env_.clock->SleepUntil(Now() + std::chrono::milliseconds(options_.poll_ms));
+    }
+  }
+  if (stop) {
+    std::fprintf(env_.log, "sed_stream: %s: ending the session\n",
+                 stop == SIGINT ? "SIGINT" : "SIGTERM");
+    merger_.ReleaseAll(&pending_);
+    SendPending();
+  }
+  // At the end of the files with the daemon away: one last try within the backoff.
+  for (int i = 0; finished && !in_session_ && !env_.stop() && i < kFinalConnectAttempts; ++i) {
+    env_.clock->SleepUntil(next_attempt_);
+    SED_RETURN_IF_ERROR(Connect(&connected));
+    if (connected) SendPending();
+  }
+  summary.ended_cleanly = in_session_;
+  EndSession();
+  PrintTotals();
+  summary.sessions = sessions_;
+  summary.decisions = decisions_;
+  summary.daemon_errors = errors_;
+  summary.gaps = gaps_;
+  return summary;
+}
+
+}  // namespace sed

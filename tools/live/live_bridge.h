@@ -1,0 +1,175 @@
+#pragma once
+// LiveBridge: sed_stream's loop (docs/daemon.md, "Live: sed_stream"). Follows the files a robot's
+// tools are writing (tools/live/follow_file.h), reads their rows by the column names of
+// Welcome.schema (tools/live/csv_rows.h), merges them within the session's lateness
+// (tools/live/stream_merger.h) and streams them to the daemon; prints or writes each decision. A
+// tool restarting (a file truncated or replaced) ends the session and begins a new one; a daemon
+// going away is reconnected with backoff and the gap reported. The clock, the sleeping, the
+// connection and the stop request are injected (LiveBridgeEnv), so a test drives it through hours
+// of stream time without waiting or a network. Ownership: the bridge owns its followers and its
+// connection; the env's clock and files are the caller's and outlive Run. Thread-safety: none; Run
+// on one thread.
+#include <chrono>
+#include <cstdint>
+#include <cstdio>
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "follow_file.h"
+#include "sedmon/client.h"
+#include "sedmon/sed.pb.h"
+#include "sedmon/status.h"
+#include "stream_merger.h"
+
+namespace sed {
+
+// Bad rows of a file: the first in full, then one line per this interval with the count so far.
+constexpr int kBadRowLogIntervalMs = 10000;
+// Reconnect backoff: first delay, cap (each delay is drawn in [d/2, d], full jitter's upper half).
+constexpr int kReconnectFirstMs = 100;
+constexpr int kReconnectMaxMs = 5000;
+constexpr int kConnectTimeoutMs = 1000;
+constexpr int kHelloTimeoutMs = 5000;
+constexpr int kGoodbyeTimeoutMs = 10000;
+// Samples per message: ~130 bytes each, far below kMaxFrameBytes.
+constexpr size_t kMaxSamplesPerMessage = 1000;
+// At the end of the files with the daemon away: this many more connect attempts, then exit 1.
+constexpr int kFinalConnectAttempts = 20;
+
+// The time the bridge sees: the steady clock in sed_stream, a hand-moved one in tests.
+class BridgeClock {
+ public:
+  using TimePoint = std::chrono::steady_clock::time_point;
+  virtual ~BridgeClock() = default;
+  virtual TimePoint Now() = 0;
+  virtual void SleepUntil(TimePoint t) = 0;
+  // The steady clock and std::this_thread::sleep_until; a process-wide object, never deleted.
+  static BridgeClock* Steady();
+};
+
+// One connection to the daemon as the bridge uses it: the calls of sed::Client it makes, with that
+// contract (infer/client/include/sedmon/client.h). NewClientLink wraps a sed::Client; tests script
+// a daemon.
+class DaemonLink {
+ public:
+  virtual ~DaemonLink() = default;
+  virtual Status Connect(const std::string& host, uint16_t port, int timeout_ms) = 0;
+  virtual Status Hello(const v1::Hello& hello, int timeout_ms) = 0;
+  virtual const v1::Welcome& welcome() const = 0;
+  virtual Status SendSamples(const v1::Samples& samples) = 0;
+  virtual Status SendEnd() = 0;
+  virtual StatusOr<Client::ReadResult> Read(v1::ServerMessage* message, int timeout_ms) = 0;
+  virtual void Close() = 0;
+};
+std::unique_ptr<DaemonLink> NewClientLink(const ClientOptions& options);
+
+struct LiveInput {
+  std::string flag;  // "openface", ...: names the stream in logs
+  v1::Stream stream = v1::STREAM_UNSPECIFIED;
+  std::string path;  // "-": stdin (one input at most)
+};
+
+// sed_stream's flags, one for one.
+struct LiveBridgeOptions {
+  std::vector<LiveInput> inputs;
+  std::string host = "127.0.0.1";
+  uint16_t port = 7450;
+  std::string robot_id = "sed_stream", session_prefix = "live";
+  std::string csv_path;    // "-": the env's out
+  double lateness_s = -1;  // < 0: the daemon's
+  int poll_ms = 25, stall_ms = 1000, idle_ms = 2000;
+  bool exit_at_eof = false, strict = false, quiet = false;
+};
+
+struct LiveBridgeEnv {
+  BridgeClock* clock = BridgeClock::Steady();
+  std::function<std::unique_ptr<DaemonLink>()> new_link;  // one per connect attempt
+  // Polled once per loop: 0 goes on; a signal number (SIGINT, SIGTERM) ends the session.
+  std::function<int()> stop = [] { return 0; };
+  std::FILE* out = stdout;       // decisions (and --csv -)
+  std::FILE* log = stderr;       // everything else
+  std::optional<uint32_t> seed;  // the backoff's jitter; default std::random_device
+};
+
+struct LiveBridgeSummary {
+  bool ended_cleanly = false;  // the last session ended with EndSession and the daemon there
+  int sessions = 0;
+  int64_t decisions = 0, daemon_errors = 0, gaps = 0;
+};
+
+class LiveBridge {
+ public:
+  // REQUIRES: options.inputs non-empty, at most one "-"; env.new_link set.
+  LiveBridge(LiveBridgeOptions options, LiveBridgeEnv env);
+  ~LiveBridge();
+  LiveBridge(const LiveBridge&) = delete;
+  LiveBridge& operator=(const LiveBridge&) = delete;
+
+  // Runs until a stop request, or with exit_at_eof the end of the files. An error is what will not
+  // mend itself by waiting (the daemon refusing the Hello, a header without a column the model
+  // needs, a bad row under strict, a CSV that cannot be written): Run then returns at once, without
+  // EndSession, and the caller exits non-zero. Once only.
+  StatusOr<LiveBridgeSummary> Run();
+
+ private:
+  struct Input;
+  struct Decision {
+    std::string session;
+    double t, t_label;
+    float p_sed;
+    uint32_t label;
+  };
+  using Clock = std::chrono::steady_clock;
+
+  // One attempt: connect, hello, welcome; *connected false (logged, next attempt set) when the
+  // daemon cannot be reached; an error when it refuses.
+  Status Connect(bool* connected);
+  void Lost(const std::string& why);
+  Status ApplySchema();
+  Status ParserFor(Input& in, int64_t header_line);
+  Status PollInputs(bool* restart);
+  Status HandleLine(Input& in, int index, const Line& line);
+  Status BadRow(Input& in, const Line& line, const std::string& what);
+  void UpdateWaited();
+  bool AllIdle() const;
+  void SendPending();
+  void ReadReplies(int timeout_ms);
+  void Handle(const v1::ServerMessage& m);
+  void EndSession();
+  void PrintTotals();
+  std::string SessionId() const;
+  Clock::time_point Now() const { return env_.clock->Now(); }
+
+  LiveBridgeOptions options_;
+  LiveBridgeEnv env_;
+  std::vector<Input> inputs_;
+  StreamMerger merger_;
+  std::mt19937 random_;
+  std::unique_ptr<DaemonLink> client_;
+  bool in_session_ = false;
+  int sessions_ = 0;
+  std::string schema_key_;
+  std::map<int, v1::StreamSchema> schema_;
+  std::vector<v1::Sample> pending_;  // released by the merger, not sent yet
+  int64_t pending_dropped_ = 0;
+  std::vector<std::pair<double, Clock::time_point>> sent_;  // this session: max t, when sent
+  Clock::time_point start_;
+  // Reconnecting.
+  int attempts_ = 0;
+  Clock::time_point next_attempt_{};
+  Clock::time_point lost_at_{};
+  bool gap_open_ = false;
+  std::optional<Decision> last_decision_;
+  std::string gap_from_session_;
+  int gap_attempts_ = 0;
+  // Totals.
+  int64_t decisions_ = 0, errors_ = 0, gaps_ = 0;
+  std::FILE* csv_ = nullptr;
+};
+
+}  // namespace sed

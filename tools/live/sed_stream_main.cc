@@ -1,0 +1,128 @@
+// sed_stream: the live bridge between a robot's tools and sed_daemon. Follows the files OpenFace,
+// openSMILE, the robot's topic logger and its dialog manager are writing (or stdin) and streams
+// them to the daemon; the loop is sed::LiveBridge (tools/live/live_bridge.h), this file its flags.
+// docs/daemon.md, "Live: sed_stream". Links the client and sed_live only.
+#include <signal.h>
+
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "live_bridge.h"
+#include "sedmon/cli_main.h"
+#include "sedmon/client.h"
+#include "sedmon/token_file.h"
+
+namespace {
+
+volatile sig_atomic_t g_stop = 0;
+void OnSignal(int signal) { g_stop = signal; }
+
+[[noreturn]] void Die(const std::string& message) {
+  std::fprintf(stderr, "sed_stream: error: %s\n", message.c_str());
+  std::exit(sed::cli::kExitRuntimeError);
+}
+
+[[noreturn]] void Usage(const std::string& message) {
+  std::fprintf(stderr, "sed_stream: error: %s\n", message.c_str());
+  std::exit(sed::cli::kExitUsage);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "sed_stream: follows the files a robot's tools are writing and streams them to sed_daemon"};
+  std::map<std::string, std::string> paths;
+  const std::pair<const char*, sed::v1::Stream> kStreams[] = {
+      {"openface", sed::v1::STREAM_OPENFACE},
+      {"opensmile", sed::v1::STREAM_OPENSMILE},
+      {"robot", sed::v1::STREAM_ROBOT},
+      {"dialog", sed::v1::STREAM_DIALOG}};
+  app.add_option("--openface", paths["openface"],
+                 "OpenFace FeatureExtraction CSV being written ('-' = stdin)");
+  app.add_option("--opensmile", paths["opensmile"], "openSMILE LLD CSV (';', frameTime in s)");
+  app.add_option("--robot", paths["robot"], "The robot's topics as robot.csv lines");
+  app.add_option("--dialog", paths["dialog"],
+                 "Dialog state CSV: timestamp and the DIALOG source columns of Welcome.schema "
+                 "(robot_speaking,robot_speech_duration,user_speech_duration)");
+  // The defaults are LiveBridgeOptions'.
+  sed::LiveBridgeOptions bridge;
+  std::string daemon = "127.0.0.1:7450", token_file;
+  sed::ClientOptions options;
+  app.add_option("--daemon", daemon, "Daemon address host:port")->capture_default_str();
+  app.add_option("--token-file,--auth-token-file", token_file,
+                 "Send this file's token in Hello (the daemon's --auth-token-file)");
+  app.add_option("--tls-ca", options.tls_ca_file,
+                 "TLS: verify the daemon's certificate against this CA (PEM) and the host name");
+  app.add_option("--tls-server-name", options.tls_server_name,
+                 "TLS: the name the daemon's certificate must have (default: the --daemon host)");
+  app.add_option("--tls-cert", options.tls_cert_file, "Mutual TLS: this client's certificate");
+  app.add_option("--tls-key", options.tls_key_file, "Mutual TLS: the key of --tls-cert (PEM)");
+  app.add_option("--robot-id", bridge.robot_id, "Hello.robot_id")->capture_default_str();
+  app.add_option("--session", bridge.session_prefix, "Session id; later sessions get .2, .3, ...")
+      ->capture_default_str();
+  app.add_option("--lateness-s", bridge.lateness_s,
+                 "Ask for this lateness (default: the daemon's)");
+  app.add_option("--csv", bridge.csv_path,
+                 "Write the decisions as CSV: session,t,t_label,label,p_sed");
+  app.add_option("--poll-ms", bridge.poll_ms, "How often the files are read")
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
+  app.add_option("--stall-ms", bridge.stall_ms,
+                 "A file that has not grown for this long is not waited for in the merge")
+      ->check(CLI::Range(1, 3600000))
+      ->capture_default_str();
+  app.add_flag("--exit-at-eof", bridge.exit_at_eof,
+               "End (EndSession) when every file has been idle for --idle-ms");
+  app.add_option("--idle-ms", bridge.idle_ms, "With --exit-at-eof: idle time that ends a file")
+      ->check(CLI::Range(1, 3600000))
+      ->capture_default_str();
+  app.add_flag("--strict", bridge.strict, "A bad row is fatal (default: dropped, counted, logged)");
+  app.add_flag("--quiet", bridge.quiet, "Do not print each decision");
+  sed::cli::AddVersionFlag(app, "sed_stream");
+  SED_PARSE_FLAGS(app, argc, argv);
+
+  int stdin_users = 0;
+  for (const auto& [flag, stream] : kStreams) {
+    const std::string& path = paths[flag];
+    if (path.empty()) continue;
+    stdin_users += path == "-";
+    bridge.inputs.push_back({flag, stream, path});
+  }
+  if (bridge.inputs.empty())
+    Usage("nothing to follow: give --openface, --opensmile, --robot or --dialog");
+  if (stdin_users > 1) Usage("'-' (stdin) can be given to one file only");
+  if (sed::Status s = sed::ParseHostPort(daemon, &bridge.host, &bridge.port); !s.ok()) {
+    Usage("--daemon " + s.message());
+  }
+  if (options.tls_ca_file.empty() &&
+      !(options.tls_server_name.empty() && options.tls_cert_file.empty() &&
+        options.tls_key_file.empty())) {
+    Usage("--tls-server-name, --tls-cert and --tls-key need --tls-ca");
+  }
+  if (options.tls_cert_file.empty() != options.tls_key_file.empty()) {
+    Usage("--tls-cert and --tls-key go together");
+  }
+  std::string error;
+  if (!token_file.empty() && !sed::ReadTokenFile(token_file, &options.auth_token, &error)) {
+    Die("--token-file: " + error);
+  }
+  struct sigaction sa {};
+  sa.sa_handler = OnSignal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+
+  sed::LiveBridgeEnv env;
+  env.new_link = [options] { return sed::NewClientLink(options); };
+  env.stop = [] { return static_cast<int>(g_stop); };
+  sed::LiveBridge live(std::move(bridge), std::move(env));
+  auto summary = live.Run();
+  if (!summary.ok()) Die(summary.status().message());
+  return summary->ended_cleanly ? 0 : 1;
+}

@@ -1,0 +1,473 @@
+#include "sedmon/stream_csv.h"
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <nlohmann/json.hpp>
+
+namespace sed {
+namespace {
+
+// Roles of a header column; a value >= 0 is the index of the stream value it fills.
+enum Role : int { kIgnore = -1, kTime = -2, kSuccess = -3, kFaceId = -4 };
+
+struct WantedColumn {
+  std::string name;
+  int role;
+  bool required = true;
+};
+
+struct TableSpec {
+  StreamId stream = StreamId::kRobot;
+  char delim = ',';
+  std::vector<WantedColumn> columns;         // timestamp first
+  const InputMapping* mapping = nullptr;     // value columns' transforms into model space
+  std::array<int, kMaxStreamWidth> int_max;  // >= 0: the value must be an integer 0..int_max
+  bool empty_is_missing = false;             // else an empty cell is an error
+  // A value column absent from the header is missing on every row (listed in the stats) instead of
+  // an error; at least one value column must be present.
+  bool value_columns_optional = false;
+
+  TableSpec() { int_max.fill(-1); }
+};
+
+// Asks for transparent huge pages on a large buffer that is not touched yet. Page faults cost ~4 us
+// each on our VMs (1 s per 200 MB of 4 KiB pages, measured), more than parsing the bytes; with huge
+// pages they vanish. Only a hint: a no-op where THP is off or the range is too small.
+void AdviseHugePages(const void* data, size_t bytes) {
+  constexpr uintptr_t kHugePage = uintptr_t{2} << 20;
+  if (bytes < 4 * kHugePage) return;
+  const uintptr_t b = (reinterpret_cast<uintptr_t>(data) + kHugePage - 1) & ~(kHugePage - 1);
+  const uintptr_t e = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(kHugePage - 1);
+  if (e > b) ::madvise(reinterpret_cast<void*>(b), e - b, MADV_HUGEPAGE);
+}
+
+std::string_view Trim(std::string_view s) {
+  size_t b = 0, e = s.size();
+  while (b < e && (s[b] == ' ' || s[b] == '\t')) ++b;
+  while (e > b && (s[e - 1] == ' ' || s[e - 1] == '\t')) --e;
+  return s.substr(b, e - b);
+}
+
+bool IsBlank(std::string_view s) { return Trim(s).empty(); }
+
+constexpr double kPow10[] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,  1e8,  1e9,  1e10, 1e11,
+                             1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+
+// Parses all of [b, e) as a decimal number. The common case (at most 19 digits giving a mantissa
+// below 2^53 and a decimal exponent within +-22) is computed directly with one exactly rounded
+// multiplication or division of exact doubles (Clinger's fast path), so it is bit-identical to
+// std::from_chars and 3-4x faster; anything else goes to std::from_chars.
+bool ParseNumber(const char* b, const char* e, double* v) {
+  if (b != e && *b == '+') ++b;  // from_chars takes no '+'
+  if (b == e) return false;
+  const char* p = b;
+  const bool negative = *p == '-';
+  if (negative) ++p;
+  uint64_t mantissa = 0;
+  int digits = 0, exp10 = 0;
+  for (; p != e && *p >= '0' && *p <= '9'; ++p, ++digits) mantissa = mantissa * 10 + (*p - '0');
+  if (p != e && *p == '.') {
+    for (++p; p != e && *p >= '0' && *p <= '9'; ++p, ++digits, --exp10) {
+      mantissa = mantissa * 10 + (*p - '0');
+    }
+  }
+  bool fast = digits > 0 && digits <= 19 && mantissa <= (uint64_t{1} << 53);
+  if (fast && p != e && (*p == 'e' || *p == 'E')) {
+    ++p;
+    const bool exp_negative = p != e && *p == '-';
+    if (p != e && (*p == '-' || *p == '+')) ++p;
+    int x = 0, x_digits = 0;
+    for (; p != e && *p >= '0' && *p <= '9' && x_digits < 4; ++p, ++x_digits)
+      x = x * 10 + (*p - '0');
+    fast = x_digits > 0;
+    exp10 += exp_negative ? -x : x;
+  }
+  if (fast && p == e && exp10 >= -22 && exp10 <= 22) {
+    double x = static_cast<double>(mantissa);
+    x = exp10 < 0 ? x / kPow10[-exp10] : x * kPow10[exp10];
+    *v = negative ? -x : x;
+    return true;
+  }
+  auto [ptr, ec] = std::from_chars(b, e, *v);
+  return ec == std::errc() && ptr == e;
+}
+
+std::string Quote(std::string_view s) {
+  constexpr size_t kMaxShown = 40;
+  if (s.size() > kMaxShown) return "'" + std::string(s.substr(0, kMaxShown)) + "...'";
+  return "'" + std::string(s) + "'";
+}
+
+// Splits [p, end) into lines; strips a trailing '\r'. Returns false at the end.
+struct LineReader {
+  const char* p;
+  const char* end;
+  int line = 0;
+
+  bool Next(std::string_view* out) {
+    if (p == end) return false;
+    const char* nl = static_cast<const char*>(std::memchr(p, '\n', end - p));
+    const char* le = nl ? nl : end;
+    const char* stop = le;
+    if (stop > p && stop[-1] == '\r') --stop;
+    *out = std::string_view(p, stop - p);
+    p = nl ? nl + 1 : end;
+    ++line;
+    return true;
+  }
+};
+
+StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::string& source,
+                                         const TableSpec& spec, StreamFileStats* stats_out) {
+  StreamFileStats local_stats;
+  StreamFileStats& stats = stats_out ? *stats_out : local_stats;
+  stats = StreamFileStats();
+  if (text.size() >= 3 && std::memcmp(text.data(), "\xEF\xBB\xBF", 3) == 0) text.remove_prefix(3);
+  LineReader reader{text.data(), text.data() + text.size()};
+  const int width = GetStreamInfo(spec.stream).width;
+  const int first_feature = GetStreamInfo(spec.stream).first_feature;
+  auto error = [&](int line, const std::string& what) {
+    return Status::InvalidArgument(source + ":" + std::to_string(line) + ": " + what);
+  };
+
+  // Header.
+  std::string_view header;
+  do {
+    if (!reader.Next(&header)) {
+      return error(std::max(reader.line, 1), "empty file: expected a header line");
+    }
+  } while (IsBlank(header));
+  const int header_line = reader.line;
+  std::vector<std::string> names;
+  for (size_t b = 0;;) {
+    size_t e = header.find(spec.delim, b);
+    names.emplace_back(Trim(header.substr(b, e == std::string_view::npos ? e : e - b)));
+    if (e == std::string_view::npos) break;
+    b = e + 1;
+  }
+  const int num_fields = static_cast<int>(names.size());
+  std::vector<int> roles(names.size(), kIgnore);
+  int last_used = -1;
+  uint64_t absent_mask = 0;  // value columns the header lacks: missing on every row
+  for (const WantedColumn& want : spec.columns) {
+    int found = -1;
+    for (int c = 0; c < num_fields; ++c) {
+      if (names[c] != want.name) continue;
+      if (found >= 0) {
+        return error(header_line, "column '" + want.name + "' appears twice in the header");
+      }
+      found = c;
+    }
+    if (found < 0 && want.role >= 0 && spec.value_columns_optional) {
+      absent_mask |= uint64_t{1} << want.role;
+      stats.missing_columns.push_back(want.name);
+      stats.missing_features.push_back(RawFeatureNames()[first_feature + want.role]);
+      continue;
+    }
+    if (found < 0) {
+      if (!want.required) continue;
+      return error(header_line, "missing column '" + want.name + "' in the header (" +
+                                    std::to_string(num_fields) + " columns, separator '" +
+                                    std::string(1, spec.delim) + "')");
+    }
+    if (roles[found] != kIgnore) {
+      return error(header_line, "column '" + want.name + "' is mapped to two features");
+    }
+    roles[found] = want.role;
+    last_used = std::max(last_used, found);
+    stats.used_columns.push_back(want.name);
+  }
+
+  const uint64_t all_missing = (uint64_t{1} << width) - 1;
+  if (absent_mask == all_missing) {
+    const InputMapping& m = *spec.mapping;
+    return error(header_line, "none of the " + std::to_string(width) + " value columns (" +
+                                  m[first_feature].column + " ... " +
+                                  m[first_feature + width - 1].column + ") is in the header");
+  }
+
+  std::vector<Sample> samples;
+  samples.reserve(static_cast<size_t>(std::count(reader.p, reader.end, '\n')) + 1);
+  AdviseHugePages(samples.data(), samples.capacity() * sizeof(Sample));
+  double prev_t = -std::numeric_limits<double>::infinity();
+  std::string_view line;
+  while (reader.Next(&line)) {
+    if (line.empty() || ((line[0] == ' ' || line[0] == '\t') && IsBlank(line))) continue;
+    Sample s;
+    s.stream = spec.stream;
+    s.missing_mask = absent_mask;
+    double success = 1, face_id = 0;
+    const char* f = line.data();
+    const char* le = f + line.size();
+    int col = 0;
+    while (true) {
+      const char* fe = static_cast<const char*>(std::memchr(f, spec.delim, le - f));
+      if (fe == nullptr) fe = le;
+      const int role = col < num_fields ? roles[col] : kIgnore;
+      if (role != kIgnore) {
+        while (f < fe && (*f == ' ' || *f == '\t')) ++f;
+        const char* ve = fe;
+        while (ve > f && (ve[-1] == ' ' || ve[-1] == '\t')) --ve;
+        double v = 0;
+        if (f == ve && role >= 0 && spec.empty_is_missing) {
+          s.missing_mask |= uint64_t{1} << role;
+        } else if (!ParseNumber(f, ve, &v) || !std::isfinite(v)) {
+          const std::string_view found(f, ve - f);
+          return error(reader.line,
+                       "column '" + names[col] + "' (field " + std::to_string(col + 1) +
+                           "): expected a " + (std::isnan(v) || std::isinf(v) ? "finite " : "") +
+                           "number, found " + (found.empty() ? "an empty field" : Quote(found)));
+        } else if (role >= 0) {
+          if (spec.int_max[role] >= 0 && (v != std::floor(v) || v < 0 || v > spec.int_max[role])) {
+            return error(reader.line, "column '" + names[col] + "': expected an integer 0.." +
+                                          std::to_string(spec.int_max[role]) + ", found " +
+                                          Quote(std::string_view(f, ve - f)));
+          }
+          // The value as a robot would send it (a float), then the one transform into model
+          // space that the daemon also applies (infer/features/include/sedmon/features.h
+          // InputMapping::ToModel).
+          const float raw = static_cast<float>(v);
+          const float x =
+              std::isfinite(raw) ? spec.mapping->ToModel(first_feature + role, raw) : raw;
+          if (!std::isfinite(x)) {
+            return error(reader.line, "column '" + names[col] +
+                                          "': " + Quote(std::string_view(f, ve - f)) +
+                                          (std::isfinite(raw) ? " gives a non-finite model input"
+                                                              : " does not fit a float"));
+          }
+          s.values[role] = x;
+        } else if (role == kTime) {
+          s.t = v;
+        } else if (role == kSuccess) {
+          success = v;
+        } else {
+          face_id = v;
+        }
+      }
+      ++col;
+      if (fe == le) break;
+      f = fe + 1;
+      if (col > last_used) {  // count the rest without looking at it
+        col += static_cast<int>(std::count(f, le, spec.delim)) + 1;
+        break;
+      }
+    }
+    if (col != num_fields) {
+      return error(reader.line,
+                   "expected " + std::to_string(num_fields) + " fields (as the header on line " +
+                       std::to_string(header_line) + "), found " + std::to_string(col));
+    }
+    ++stats.rows;
+    if (s.t < prev_t) {
+      char buf[96];
+      std::snprintf(buf, sizeof(buf), "%.6f is before the previous row's %.6f", s.t, prev_t);
+      return error(reader.line, "column '" + spec.columns[0].name + "': timestamp " + buf +
+                                    ": timestamps must not decrease");
+    }
+    prev_t = s.t;
+    if (success == 0) {
+      ++stats.rows_no_face;
+      continue;
+    }
+    if (face_id != 0) {
+      ++stats.rows_other_face;
+      continue;
+    }
+    if (s.missing_mask == all_missing) continue;
+    samples.push_back(s);
+  }
+  stats.samples = static_cast<int64_t>(samples.size());
+  return samples;
+}
+
+// The value columns of a stream, named by the mapping, in value order.
+void AddValueColumns(const InputMapping& mapping, TableSpec* spec) {
+  const StreamInfo& info = GetStreamInfo(spec->stream);
+  for (int i = 0; i < info.width; ++i)
+    spec->columns.push_back({mapping[info.first_feature + i].column, i});
+  spec->mapping = &mapping;
+}
+
+const std::string& SpeechFeatureName(int i) { return RawFeatureNames()[feat::kVoicingProb + i]; }
+
+}  // namespace
+
+bool ParseCsvNumber(std::string_view field, double* v) {
+  return ParseNumber(field.data(), field.data() + field.size(), v);
+}
+
+void OpenSmileMapping::ApplyTo(InputMapping* input) const {
+  for (int i = 0; i < 16; ++i) {
+    FeatureInput& in = input->at(feat::kVoicingProb + i);
+    in.column = entries[i].column;
+    in.transform = entries[i].log ? Transform::kLog : Transform::kNone;
+    in.divisor = 1.0;
+  }
+}
+
+OpenSmileMapping OpenSmileMapping::Default() {
+  OpenSmileMapping m;
+  m.entries[0] = {"voiceProb_sma", false};
+  m.entries[1] = {"F0_sma", false};
+  m.entries[2] = {"pcm_loudness_sma", false};
+  m.entries[3] = {"pcm_LOGenergy_sma", false};
+  for (int k = 1; k <= 12; ++k) m.entries[3 + k] = {"mfcc_sma[" + std::to_string(k) + "]", false};
+  return m;
+}
+
+StatusOr<OpenSmileMapping> OpenSmileMapping::Preset(std::string_view name) {
+  OpenSmileMapping m = Default();
+  if (name == "default") return m;
+  if (name == "compare") {
+    m.entries[0] = {"voicingFinalUnclipped_sma", false};
+    m.entries[1] = {"F0final_sma", false};
+    m.entries[2] = {"audspec_lengthL1norm_sma", false};
+    m.entries[3] = {"pcm_RMSenergy_sma", true};
+    return m;
+  }
+  return Status::InvalidArgument("unknown openSMILE mapping preset '" + std::string(name) +
+                                 "': expected default or compare (or a JSON file)");
+}
+
+StatusOr<OpenSmileMapping> OpenSmileMapping::FromJson(std::string_view json_text,
+                                                      const std::string& source) {
+  using nlohmann::json;
+  json j;
+  try {
+    j = json::parse(json_text.begin(), json_text.end());
+  } catch (const json::parse_error& e) {
+    return Status::InvalidArgument(source + ": malformed JSON: " + e.what());
+  }
+  if (!j.is_object()) {
+    return Status::InvalidArgument(source + ": expected a JSON object {\"<feature>\": column}");
+  }
+  OpenSmileMapping m = Default();
+  for (const auto& [key, value] : j.items()) {
+    int index = -1;
+    for (int i = 0; i < 16; ++i) {
+      if (SpeechFeatureName(i) == key) index = i;
+    }
+    if (index < 0) {
+      return Status::InvalidArgument(source + ": key \"" + key +
+                                     "\" is not a speech feature: expected voicing_prob, f0, "
+                                     "loudness, log_energy or mfcc1..mfcc12");
+    }
+    Entry entry;
+    if (value.is_string()) {
+      entry.column = value.get<std::string>();
+    } else if (value.is_object()) {
+      for (const auto& [k, v] : value.items()) {
+        if (k == "column" && v.is_string()) {
+          entry.column = v.get<std::string>();
+        } else if (k == "transform" && v.is_string() &&
+                   (v.get<std::string>() == "log" || v.get<std::string>() == "none")) {
+          entry.log = v.get<std::string>() == "log";
+        } else {
+          return Status::InvalidArgument(source + ": \"" + key + "\"." + k + " = " + v.dump() +
+                                         ": expected \"column\": NAME and \"transform\": "
+                                         "\"log\" or \"none\"");
+        }
+      }
+    } else {
+      return Status::InvalidArgument(source + ": \"" + key + "\" = " + value.dump() +
+                                     ": expected a column name or {\"column\": NAME, "
+                                     "\"transform\": \"log\"}");
+    }
+    if (entry.column.empty()) {
+      return Status::InvalidArgument(source + ": \"" + key + "\": empty column name");
+    }
+    m.entries[index] = entry;
+  }
+  return m;
+}
+
+StatusOr<std::vector<Sample>> ParseOpenFaceCsv(std::string_view text, const std::string& source,
+                                               StreamFileStats* stats,
+                                               const InputMapping& mapping) {
+  TableSpec spec;
+  spec.stream = StreamId::kOpenFace;
+  spec.delim = ',';
+  spec.columns = {{"timestamp", kTime}, {"success", kSuccess}, {"face_id", kFaceId, false}};
+  // An empty cell is a missing value (a tracker without that output); `nan` stays an error. A
+  // tracker without a whole output (no gaze, another AU set) leaves its columns out altogether.
+  spec.empty_is_missing = true;
+  spec.value_columns_optional = true;
+  AddValueColumns(mapping, &spec);
+  return ParseTable(text, source, spec, stats);
+}
+
+StatusOr<std::vector<Sample>> ParseOpenSmileCsv(std::string_view text, const std::string& source,
+                                                const InputMapping& mapping,
+                                                StreamFileStats* stats) {
+  TableSpec spec;
+  spec.stream = StreamId::kOpenSmile;
+  spec.delim = ';';
+  spec.columns.push_back({"frameTime", kTime});
+  AddValueColumns(mapping, &spec);
+  return ParseTable(text, source, spec, stats);
+}
+
+StatusOr<std::vector<Sample>> ParseOpenSmileCsv(std::string_view text, const std::string& source,
+                                                const OpenSmileMapping& mapping,
+                                                StreamFileStats* stats) {
+  InputMapping input = InputMapping::Default();
+  mapping.ApplyTo(&input);
+  return ParseOpenSmileCsv(text, source, input, stats);
+}
+
+StatusOr<std::vector<Sample>> ParseRobotCsv(std::string_view text, const std::string& source,
+                                            StreamFileStats* stats, const InputMapping& mapping) {
+  TableSpec spec;
+  spec.stream = StreamId::kRobot;
+  spec.delim = ',';
+  spec.empty_is_missing = true;
+  spec.columns = {{"timestamp", kTime}};
+  AddValueColumns(mapping, &spec);
+  spec.int_max[5] = 3;  // engagement_zone
+  spec.int_max[6] = 1;  // looking_at_robot
+  return ParseTable(text, source, spec, stats);
+}
+
+StatusOr<std::string> ReadWholeFile(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return Status::IoError("cannot open '" + path + "': " + std::strerror(errno));
+  std::string out;
+  struct stat st;
+  size_t size = 0;
+  if (::fstat(fd, &st) == 0 && st.st_size > 0) {
+    out.reserve(static_cast<size_t>(st.st_size));
+    AdviseHugePages(out.data(), out.capacity());
+    out.resize(static_cast<size_t>(st.st_size));
+  }
+  char probe[4096];  // a read past the expected size: the file may have grown, or fstat lied
+  while (true) {
+    const bool full = size == out.size();
+    const ssize_t n =
+        full ? ::read(fd, probe, sizeof(probe)) : ::read(fd, &out[size], out.size() - size);
+    if (n == 0) break;
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const int err = errno;
+      ::close(fd);
+      return Status::IoError("cannot read '" + path + "': " + std::strerror(err));
+    }
+    if (full) {
+      out.append(probe, static_cast<size_t>(n));
+    }
+    size += static_cast<size_t>(n);
+  }
+  out.resize(size);
+  ::close(fd);
+  return out;
+}
+
+}  // namespace sed

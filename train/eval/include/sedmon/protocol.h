@@ -1,0 +1,37 @@
+#pragma once
+// Named protocols: the training settings `train_sed cv`, `sweep` and `fit` start from before their
+// flags override them (`--protocol NAME`).
+//   paper:  the most literal reading of the paper's section 6 and of the Keras 2.2 defaults it
+//           relied on (early stopping on validation accuracy at its first decrease, keeping that
+//           epoch's weights; RMSprop with Keras defaults; batch 32; 100 epochs; class weights; 10 %
+//           validation; no calibration), with the reading of every choice the paper leaves open
+//           that docs/models.md ("What the paper leaves open") gives with the paper's sentence.
+//   sedmon: our defaults (patience 10 with the best epoch restored, sigmoid gates, ...), named
+//           as ours.
+// Thread-safety: values only.
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "sedmon/hyper_params.h"
+#include "sedmon/status.h"
+
+namespace sed {
+
+struct Protocol {
+  std::string name;
+  models::HyperParams hp;
+  double validation_fraction = 0.1;  // of the training interactions, for early stopping
+  std::string calibration = "platt";
+
+  // {"name", "validation_fraction", "calibration", "hyper_parameters"}: what reports record.
+  nlohmann::json ToJson() const;
+};
+
+// "paper" or "sedmon"; InvalidArgument naming both otherwise.
+StatusOr<Protocol> ProtocolPreset(std::string_view name);
+std::vector<std::string> ProtocolNames();
+
+}  // namespace sed

@@ -1,0 +1,55 @@
+#include "sedmon/protocol.h"
+
+namespace sed {
+
+nlohmann::json Protocol::ToJson() const {
+  return {{"name", name},
+          {"validation_fraction", validation_fraction},
+          {"calibration", calibration},
+          {"hyper_parameters", hp.ToJson()}};
+}
+
+std::vector<std::string> ProtocolNames() { return {"paper", "sedmon"}; }
+
+StatusOr<Protocol> ProtocolPreset(std::string_view name) {
+  Protocol p;
+  p.name = std::string(name);
+  if (name == "sedmon") return p;  // models::HyperParams' defaults
+  if (name != "paper") {
+    return Status::InvalidArgument("protocol '" + std::string(name) +
+                                   "': expected paper or sedmon");
+  }
+  models::HyperParams& hp = p.hp;
+  // "stop the training once the validation accuracy started to decrease": Keras EarlyStopping
+  // (monitor='val_acc'), patience 0, restore_best_weights False (its default).
+  hp.early_stop_metric = "accuracy";
+  hp.patience = 0;
+  hp.restore_best_weights = false;
+  hp.max_epochs = 100;  // "We trained each model with 100 epochs"
+  // RMSprop with Keras 2.2's defaults; the paper gives no batch size, so Keras's fit() default.
+  hp.learning_rate = 1e-3;
+  hp.rmsprop_alpha = 0.9;
+  hp.rmsprop_eps = 1e-7;
+  hp.batch_size = 32;
+  hp.class_weights = true;
+  hp.hidden1 = 32;
+  hp.hidden2 = 2;
+  hp.activation = "relu";
+  hp.dropout = 0.1;
+  // Keras 2.2's recurrent layers: hard_sigmoid gates, GRU reset_after=False.
+  hp.recurrent_activation = "hard_sigmoid";
+  hp.gru_reset_after = false;
+  // The architecture figure ("Many-to-One deep architecture with 2 layers") draws an
+  // "Output layer (Softmax)" above "Hidden Layer 2 (2 units - ReLU)".
+  hp.head = "dense";
+  hp.dropout_at = "between";
+  // "we used l2 regularization and the inverse of the regularization strength C set to 1", with
+  // scikit-learn's other defaults: at most 100 solver iterations.
+  hp.lr_c = 1.0;
+  hp.lbfgs_max_iter = 100;
+  p.validation_fraction = 0.1;  // "We used 10% of the training data as a validation set"
+  p.calibration = "none";       // the paper calibrates nothing
+  return p;
+}
+
+}  // namespace sed

@@ -1,0 +1,311 @@
+#include "sedmon/sweep.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <map>
+#include <sstream>
+
+#include "sedmon/atomic_file.h"
+#include "sedmon/plots.h"
+#include "sedmon/stream_csv.h"
+
+namespace sed {
+namespace fs = std::filesystem;
+namespace {
+
+std::string Num(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", x);
+  return buf;
+}
+
+bool Close(double a, double b) { return std::fabs(a - b) < 1e-9; }
+
+const SweepCell* Find(const std::vector<SweepCell>& cells, const std::string& model, double tau,
+                      double eta) {
+  for (const SweepCell& c : cells) {
+    if (c.model == model && Close(c.tau, tau) && Close(c.eta, eta)) return &c;
+  }
+  return nullptr;
+}
+
+double Metric(const SweepCell* c, const std::string& metric) {
+  if (c == nullptr) return std::nan("");
+  return c->result.at(metric).at("mean").get<double>();
+}
+
+// At most ~200 points of a ROC curve, keeping both ends.
+nlohmann::json Downsample(const std::vector<RocPoint>& roc) {
+  nlohmann::json out = nlohmann::json::array();
+  const size_t step = std::max<size_t>(1, roc.size() / 200);
+  for (size_t i = 0; i < roc.size(); i += step) out.push_back({roc[i].fpr, roc[i].tpr});
+  if (!roc.empty()) out.push_back({roc.back().fpr, roc.back().tpr});
+  return out;
+}
+
+}  // namespace
+
+StatusOr<std::vector<double>> ParseRange(const std::string& text, const char* flag) {
+  std::vector<double> out;
+  auto bad = [&] {
+    return Status::InvalidArgument(
+        std::string(flag) + " '" + text +
+        "': expected a value (5), a list (1,2,5) or a range (0-6, 0-3:0.5)");
+  };
+  try {
+    if (text.find(',') != std::string::npos) {
+      std::stringstream ss(text);
+      std::string item;
+      while (std::getline(ss, item, ',')) out.push_back(std::stod(item));
+    } else if (auto dash = text.find('-'); dash != std::string::npos && dash > 0) {
+      double step = 1.0;
+      std::string hi_text = text.substr(dash + 1);
+      if (auto colon = hi_text.find(':'); colon != std::string::npos) {
+        step = std::stod(hi_text.substr(colon + 1));
+        hi_text = hi_text.substr(0, colon);
+      }
+      const double lo = std::stod(text.substr(0, dash)), hi = std::stod(hi_text);
+      if (!(step > 0) || hi < lo) return bad();
+      for (int k = 0; lo + k * step <= hi + 1e-9; ++k) out.push_back(lo + k * step);
+    } else {
+      out.push_back(std::stod(text));
+    }
+  } catch (const std::exception&) {
+    return bad();
+  }
+  if (out.empty()) return bad();
+  return out;
+}
+
+nlohmann::json CellSettings(const CvOptions& o, const std::string& fingerprint) {
+  return {{"model", models::ModelKindName(o.kind)},
+          {"tau", o.spec.tau},
+          {"eta", o.spec.eta},
+          {"folds", o.folds},
+          {"seed", o.seed},
+          {"draws", o.balanced_draws},
+          {"protocol", o.protocol},
+          {"validation_fraction", o.validation_fraction},
+          {"calibration", o.calibration},
+          {"hyper_parameters", o.hp.ToJson()},
+          {"data", CorpusReadingJson(o.reading)},
+          {"corpus_fingerprint", fingerprint}};
+}
+
+std::string CellFileName(const std::string& model, double tau, double eta) {
+  return "cell_" + model + "_tau" + Num(tau) + "_eta" + Num(eta) + ".json";
+}
+
+StatusOr<SweepCell> RunOrLoadCell(const std::vector<InteractionData>& corpus,
+                                  const std::string& fingerprint, const CvOptions& options,
+                                  const std::string& state_dir, bool* reused,
+                                  const CvProgressFn& progress) {
+  const std::string model = models::ModelKindName(options.kind);
+  const std::string path =
+      (fs::path(state_dir) / CellFileName(model, options.spec.tau, options.spec.eta)).string();
+  const nlohmann::json settings = CellSettings(options, fingerprint);
+  *reused = false;
+  std::error_code ec;
+  if (fs::exists(path, ec)) {
+    auto text = ReadWholeFile(path);
+    if (text.ok()) {
+      nlohmann::json j = nlohmann::json::parse(*text, nullptr, false);
+      if (!j.is_discarded() && j.contains("settings") && j["settings"] == settings) {
+        *reused = true;
+        return SweepCell{model, options.spec.tau, options.spec.eta, j};
+      }
+    }
+    // A cell computed with other settings (or damaged) is recomputed, never mixed in.
+  }
+  fs::create_directories(state_dir, ec);
+  if (ec)
+    return Status::IoError("cannot create sweep state folder " + state_dir + ": " + ec.message());
+  auto r = RunCrossValidation(corpus, options, progress);
+  if (!r.ok()) {
+    return r.status().WithContext(model + " tau=" + Num(options.spec.tau) +
+                                  " eta=" + Num(options.spec.eta));
+  }
+  nlohmann::json full = CvResultToJson(*r, corpus);
+  nlohmann::json j = {{"settings", settings},
+                      {"accuracy", full["accuracy"]},
+                      {"f1", full["f1"]},
+                      {"auc", full["auc"]},
+                      {"ece", full["ece"]},
+                      {"calibration_failed_folds", full["calibration_failed_folds"]},
+                      {"confusion", full["confusion"]},
+                      {"roc", Downsample(r->roc)},
+                      {"windows",
+                       [&] {
+                         int64_t n = 0;
+                         for (const auto& f : r->folds) n += f.test_windows;
+                         return n;
+                       }()},
+                      {"seconds", [&] {
+                         double s = 0;
+                         for (const auto& f : r->folds) s += f.seconds;
+                         return s;
+                       }()}};
+  SED_RETURN_IF_ERROR(
+      WriteFileAtomically(path, [&](std::ostream& out) { out << j.dump(1) << "\n"; }));
+  return SweepCell{model, options.spec.tau, options.spec.eta, j};
+}
+
+StatusOr<std::vector<SweepCell>> LoadCells(const std::string& state_dir) {
+  std::error_code ec;
+  if (!fs::is_directory(state_dir, ec))
+    return Status::NotFound("no sweep state folder " + state_dir);
+  std::vector<std::string> files;
+  for (const auto& e : fs::directory_iterator(state_dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind("cell_", 0) == 0 && e.path().extension() == ".json")
+      files.push_back(e.path().string());
+  }
+  std::sort(files.begin(), files.end());
+  std::vector<SweepCell> cells;
+  for (const std::string& f : files) {
+    SED_ASSIGN_OR_RETURN(std::string text, ReadWholeFile(f));
+    nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+    if (j.is_discarded() || !j.contains("settings")) {
+      return Status::InvalidArgument(f + ": not a sweep cell file (no settings)");
+    }
+    const auto& s = j["settings"];
+    cells.push_back({s.at("model").get<std::string>(), s.at("tau").get<double>(),
+                     s.at("eta").get<double>(), j});
+  }
+  return cells;
+}
+
+std::vector<SweepCellKey> SweepTables::Cells() const {
+  std::vector<SweepCellKey> out;
+  for (const std::string& m : models) {
+    for (double tau : taus) {
+      for (double eta : etas) {
+        if (eta <= tau + 1e-9) out.push_back({m, tau, eta});
+      }
+    }
+  }
+  return out;
+}
+
+nlohmann::json SweepTables::ToJson(const std::vector<SweepCell>& cells) const {
+  nlohmann::json out = {{"taus", taus}, {"etas", etas}, {"models", nlohmann::json::object()}};
+  for (const std::string& m : models) {
+    nlohmann::json tables = nlohmann::json::object();
+    for (const char* metric : {"accuracy", "f1", "auc"}) {
+      nlohmann::json rows = nlohmann::json::array();
+      for (double tau : taus) {
+        nlohmann::json row = nlohmann::json::array();
+        for (double eta : etas) {
+          const SweepCell* c = eta <= tau + 1e-9 ? Find(cells, m, tau, eta) : nullptr;
+          row.push_back(c ? nlohmann::json(Metric(c, metric)) : nlohmann::json(nullptr));
+        }
+        rows.push_back(row);
+      }
+      tables[metric] = rows;
+    }
+    out["models"][m] = tables;
+  }
+  nlohmann::json list = nlohmann::json::array();
+  for (const SweepCell& c : cells) {
+    nlohmann::json r = c.result;
+    r.erase("roc");
+    list.push_back(r);
+  }
+  out["cells"] = list;
+  return out;
+}
+
+void PrintTables(const std::vector<SweepCell>& cells, const SweepTables& grid, std::ostream& out) {
+  for (const std::string& m : grid.models) {
+    for (const char* metric : {"accuracy", "f1", "auc"}) {
+      out << "\n" << m << "  " << metric << " (rows tau, columns eta, seconds; mean over folds)\n";
+      out << "tau\\eta";
+      for (double eta : grid.etas) out << std::setw(8) << Num(eta);
+      out << "\n";
+      for (double tau : grid.taus) {
+        out << std::setw(7) << Num(tau);
+        for (double eta : grid.etas) {
+          const SweepCell* c = eta <= tau + 1e-9 ? Find(cells, m, tau, eta) : nullptr;
+          if (eta > tau + 1e-9)
+            out << std::setw(8) << "";
+          else if (c == nullptr)
+            out << std::setw(8) << "-";
+          else {
+            char buf[16];
+            std::snprintf(
+                buf, sizeof buf, std::string(metric) == "accuracy" ? "%.2f" : "%.3f",
+                std::string(metric) == "accuracy" ? 100 * Metric(c, metric) : Metric(c, metric));
+            out << std::setw(8) << buf;
+          }
+        }
+        out << "\n";
+      }
+    }
+  }
+}
+
+Status WriteSweepPlots(const std::vector<SweepCell>& cells, const SweepTables& grid,
+                       const std::string& dir) {
+  std::vector<std::string> tau_labels, eta_labels;
+  for (double t : grid.taus) tau_labels.push_back(Num(t));
+  for (double e : grid.etas) eta_labels.push_back(Num(e));
+  for (const std::string& m : grid.models) {
+    if (grid.taus.size() < 2 && grid.etas.size() < 2) break;
+    for (const char* metric : {"accuracy", "f1", "auc"}) {
+      std::vector<std::vector<double>> values;
+      for (double tau : grid.taus) {
+        std::vector<double> row;
+        for (double eta : grid.etas) {
+          row.push_back(eta <= tau + 1e-9 ? Metric(Find(cells, m, tau, eta), metric)
+                                          : std::nan(""));
+        }
+        values.push_back(row);
+      }
+      SED_RETURN_IF_ERROR(PlotHeatmap(values, tau_labels, eta_labels, "tau (s)", "eta (s)",
+                                      m + ": " + metric + " by observation window and buffer",
+                                      dir + "/heatmap_" + m + "_" + metric + ".png"));
+    }
+  }
+  // Metrics across eta, one line per model, for each tau (the paper's Figure 4 at tau = 5).
+  for (double tau : grid.taus) {
+    for (const char* metric : {"accuracy", "f1", "auc"}) {
+      std::vector<NamedSeries> series;
+      for (const std::string& m : grid.models) {
+        NamedSeries s{m, {}};
+        for (double eta : grid.etas) {
+          s.y.push_back(eta <= tau + 1e-9 ? Metric(Find(cells, m, tau, eta), metric)
+                                          : std::nan(""));
+        }
+        series.push_back(s);
+      }
+      SED_RETURN_IF_ERROR(PlotLines(series, eta_labels, "buffer eta (s)", metric,
+                                    std::string(metric) + " across eta, tau = " + Num(tau) + " s",
+                                    dir + "/across_eta_tau" + Num(tau) + "_" + metric + ".png"));
+    }
+  }
+  // ROC curves of every model at each cell that more than one model has.
+  for (double tau : grid.taus) {
+    for (double eta : grid.etas) {
+      std::vector<NamedCurve> curves;
+      for (const std::string& m : grid.models) {
+        const SweepCell* c = Find(cells, m, tau, eta);
+        if (c == nullptr || !c->result.contains("roc")) continue;
+        NamedCurve curve{m, {}, Metric(c, "auc")};
+        for (const auto& p : c->result["roc"])
+          curve.points.push_back({p[0].get<double>(), p[1].get<double>(), 0});
+        curves.push_back(curve);
+      }
+      if (curves.size() < 2) continue;
+      SED_RETURN_IF_ERROR(PlotRocCurves(curves,
+                                        "ROC, tau = " + Num(tau) + " s, eta = " + Num(eta) + " s",
+                                        dir + "/roc_tau" + Num(tau) + "_eta" + Num(eta) + ".png"));
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace sed
