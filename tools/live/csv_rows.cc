@@ -1,32 +1,21 @@
 #include "csv_rows.h"
 
-#include <charconv>
 #include <cmath>
+
+#include "sedmon/csv_lexer.h"
 
 namespace sed {
 namespace {
 
-std::string_view Trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
-  return s;
-}
-
+// The corpus reader's rules (sedmon/csv_lexer.h), so that a live row means what it does offline.
 std::vector<std::string_view> Split(std::string_view line, char delimiter) {
   std::vector<std::string_view> fields;
-  size_t begin = 0;
-  for (;;) {
-    const size_t end = line.find(delimiter, begin);
-    fields.push_back(Trim(line.substr(begin, end == std::string_view::npos ? end : end - begin)));
-    if (end == std::string_view::npos) return fields;
-    begin = end + 1;
-  }
+  SplitCsvLine(line, CsvDialect{delimiter, /*quotes=*/false}, &fields);
+  return fields;
 }
 
 bool ParseDouble(std::string_view text, double* v) {
-  if (!text.empty() && text.front() == '+') text.remove_prefix(1);
-  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), *v);
-  return ec == std::errc() && end == text.data() + text.size() && std::isfinite(*v);
+  return ParseCsvNumber(text, v) && std::isfinite(*v);
 }
 
 }  // namespace
@@ -64,9 +53,10 @@ StatusOr<RowFormat> FormatFor(const v1::StreamSchema& schema) {
 
 StatusOr<RowParser> RowParser::FromHeader(RowFormat format, std::string_view header) {
   RowParser p;
-  for (std::string_view name : Split(header, format.delimiter)) p.names_.emplace_back(name);
   // A UTF-8 byte order mark before the first name (a file saved by a spreadsheet).
-  if (!p.names_.empty() && p.names_[0].rfind("\xEF\xBB\xBF", 0) == 0) p.names_[0].erase(0, 3);
+  for (std::string_view name : Split(StripUtf8Bom(header), format.delimiter)) {
+    p.names_.emplace_back(name);
+  }
   p.fields_ = static_cast<int>(p.names_.size());
   auto find = [&](const std::string& name, bool required, int* index) -> Status {
     *index = -1;
@@ -122,7 +112,7 @@ Status RowParser::Parse(std::string_view line, Row* row) const {
   uint64_t mask = 0;
   for (size_t i = 0; i < values_.size(); ++i) {
     double v = 0;
-    if (fields[values_[i]].empty() && format_.empty_is_missing) {
+    if (IsMissingCell(fields[values_[i]]) && format_.empty_is_missing) {
       mask |= uint64_t{1} << i;
     } else {
       SED_RETURN_IF_ERROR(number(values_[i], &v));

@@ -7,6 +7,8 @@
 #include <cerrno>
 #include <cstring>
 
+#include "sedmon/csv_lexer.h"
+
 namespace sed {
 
 void LineSplitter::Feed(std::string_view bytes, std::vector<Line>* lines) {
@@ -17,7 +19,7 @@ void LineSplitter::Feed(std::string_view bytes, std::vector<Line>* lines) {
     std::string text = std::move(partial_);
     partial_.clear();
     text.append(bytes.substr(begin, nl - begin));
-    if (!text.empty() && text.back() == '\r') text.pop_back();
+    text.resize(StripCr(text).size());  // the corpus reader's CRLF rule (sedmon/csv_lexer.h)
     lines->push_back({++lines_, std::move(text)});
     begin = nl + 1;
   }
@@ -28,7 +30,7 @@ bool LineSplitter::Finish(Line* line) {
   if (partial_.empty()) return false;
   std::string text = std::move(partial_);
   partial_.clear();
-  if (!text.empty() && text.back() == '\r') text.pop_back();
+  text.resize(StripCr(text).size());
   *line = {++lines_, std::move(text)};
   return true;
 }

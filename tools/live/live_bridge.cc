@@ -6,6 +6,7 @@
 #include <thread>
 
 #include "csv_rows.h"
+#include "sedmon/csv_lexer.h"
 
 namespace sed {
 
@@ -203,10 +204,13 @@ Status LiveBridge::BadRow(Input& in, const Line& line, const std::string& what) 
 }
 
 Status LiveBridge::HandleLine(Input& in, int index, const Line& line) {
-  const bool blank = line.text.find_first_not_of(" \t") == std::string::npos;
-  if (blank) return Status::Ok();
+  // The corpus reader's rules (sedmon/csv_lexer.h): a BOM before the first line is dropped, and a
+  // blank line is skipped wherever it is.
+  const std::string_view text =
+      line.number == 1 ? StripUtf8Bom(line.text) : std::string_view(line.text);
+  if (IsBlankCsvLine(text)) return Status::Ok();
   if (!in.header) {
-    in.header = line.text;
+    in.header = std::string(text);
     in.header_line = line.number;
     return ParserFor(in, line.number);
   }

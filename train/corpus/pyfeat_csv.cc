@@ -7,6 +7,8 @@
 #include <cstring>
 #include <limits>
 
+#include "sedmon/csv_lexer.h"
+
 namespace sed {
 namespace {
 
@@ -91,62 +93,21 @@ std::string Quote(std::string_view s) {
   return "'" + std::string(s) + "'";
 }
 
-std::string_view Trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
-  return s;
-}
-
-// Splits one line into fields as pandas' to_csv writes them: ',' separated, a field holding a ','
-// or '"' quoted with '"' and inner quotes doubled (Py-Feat's `input`, a file path, may be). A
-// quoted field is returned without its outer quotes (inner "" stay doubled: no field we read is
-// quoted text). False on an unterminated quote.
-bool SplitCsvLine(std::string_view line, std::vector<std::string_view>* fields) {
-  fields->clear();
-  size_t i = 0;
-  while (true) {
-    if (i < line.size() && line[i] == '"') {
-      size_t j = i + 1;
-      while (true) {
-        if (j >= line.size()) return false;
-        if (line[j] == '"') {
-          if (j + 1 < line.size() && line[j + 1] == '"') {
-            j += 2;
-            continue;
-          }
-          break;
-        }
-        ++j;
-      }
-      fields->push_back(line.substr(i + 1, j - i - 1));
-      i = j + 1;
-      if (i < line.size() && line[i] != ',') return false;  // text after the closing quote
-    } else {
-      const size_t e = line.find(',', i);
-      fields->push_back(Trim(line.substr(i, e == std::string_view::npos ? e : e - i)));
-      i = e == std::string_view::npos ? line.size() : e;
-    }
-    if (i >= line.size()) return true;
-    ++i;  // past the ','
-  }
-}
+// pandas' to_csv: ',' separated, a field holding a ',' or '"' quoted (Py-Feat's `input`, a file
+// path, may be).
+constexpr CsvDialect kPandas{',', /*quotes=*/true};
 
 // The first non-blank line's column names, or empty.
 std::vector<std::string_view> HeaderNames(std::string_view text, int* line_out) {
-  if (text.size() >= 3 && std::memcmp(text.data(), "\xEF\xBB\xBF", 3) == 0) text.remove_prefix(3);
-  int line = 0;
+  CsvLineReader reader(text);
   std::vector<std::string_view> names;
-  while (!text.empty()) {
-    const size_t nl = text.find('\n');
-    std::string_view l = text.substr(0, nl);
-    text.remove_prefix(nl == std::string_view::npos ? text.size() : nl + 1);
-    ++line;
-    if (!l.empty() && l.back() == '\r') l.remove_suffix(1);
-    if (Trim(l).empty()) continue;
-    if (!SplitCsvLine(l, &names)) names.clear();
+  std::string_view l;
+  while (reader.Next(&l)) {
+    if (IsBlankCsvLine(l)) continue;
+    if (!SplitCsvLine(l, kPandas, &names)) names.clear();
     break;
   }
-  *line_out = line;
+  *line_out = reader.line();
   return names;
 }
 
@@ -211,7 +172,6 @@ StatusOr<std::vector<Sample>> ParsePyFeatCsv(std::string_view text, const std::s
   }
 
   // Header.
-  if (text.size() >= 3 && std::memcmp(text.data(), "\xEF\xBB\xBF", 3) == 0) text.remove_prefix(3);
   int header_line = 0;
   const std::vector<std::string_view> names = HeaderNames(text, &header_line);
   if (names.empty()) {
@@ -282,24 +242,14 @@ StatusOr<std::vector<Sample>> ParsePyFeatCsv(std::string_view text, const std::s
   // Rows.
   std::vector<FaceRow> rows;
   std::vector<std::string_view> fields;
-  int line_no = header_line;
-  {
-    // Skip to after the header line.
-    std::string_view rest = text;
-    for (int l = 0; l < header_line && !rest.empty(); ++l) {
-      const size_t nl = rest.find('\n');
-      rest.remove_prefix(nl == std::string_view::npos ? rest.size() : nl + 1);
-    }
-    text = rest;
+  CsvLineReader reader(text);
+  std::string_view line;
+  while (reader.line() < header_line && reader.Next(&line)) {
   }
-  while (!text.empty()) {
-    const size_t nl = text.find('\n');
-    std::string_view line = text.substr(0, nl);
-    text.remove_prefix(nl == std::string_view::npos ? text.size() : nl + 1);
-    ++line_no;
-    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-    if (Trim(line).empty()) continue;
-    if (!SplitCsvLine(line, &fields)) {
+  while (reader.Next(&line)) {
+    const int line_no = reader.line();
+    if (IsBlankCsvLine(line)) continue;
+    if (!SplitCsvLine(line, kPandas, &fields)) {
       return error(line_no, "unterminated or misplaced quote '\"'");
     }
     if (static_cast<int>(fields.size()) != num_fields) {

@@ -13,6 +13,8 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 
+#include "sedmon/csv_lexer.h"
+
 namespace sed {
 namespace {
 
@@ -50,89 +52,19 @@ void AdviseHugePages(const void* data, size_t bytes) {
   if (e > b) ::madvise(reinterpret_cast<void*>(b), e - b, MADV_HUGEPAGE);
 }
 
-std::string_view Trim(std::string_view s) {
-  size_t b = 0, e = s.size();
-  while (b < e && (s[b] == ' ' || s[b] == '\t')) ++b;
-  while (e > b && (s[e - 1] == ' ' || s[e - 1] == '\t')) --e;
-  return s.substr(b, e - b);
-}
-
-bool IsBlank(std::string_view s) { return Trim(s).empty(); }
-
-constexpr double kPow10[] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,  1e8,  1e9,  1e10, 1e11,
-                             1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
-
-// Parses all of [b, e) as a decimal number. The common case (at most 19 digits giving a mantissa
-// below 2^53 and a decimal exponent within +-22) is computed directly with one exactly rounded
-// multiplication or division of exact doubles (Clinger's fast path), so it is bit-identical to
-// std::from_chars and 3-4x faster; anything else goes to std::from_chars.
-bool ParseNumber(const char* b, const char* e, double* v) {
-  if (b != e && *b == '+') ++b;  // from_chars takes no '+'
-  if (b == e) return false;
-  const char* p = b;
-  const bool negative = *p == '-';
-  if (negative) ++p;
-  uint64_t mantissa = 0;
-  int digits = 0, exp10 = 0;
-  for (; p != e && *p >= '0' && *p <= '9'; ++p, ++digits) mantissa = mantissa * 10 + (*p - '0');
-  if (p != e && *p == '.') {
-    for (++p; p != e && *p >= '0' && *p <= '9'; ++p, ++digits, --exp10) {
-      mantissa = mantissa * 10 + (*p - '0');
-    }
-  }
-  bool fast = digits > 0 && digits <= 19 && mantissa <= (uint64_t{1} << 53);
-  if (fast && p != e && (*p == 'e' || *p == 'E')) {
-    ++p;
-    const bool exp_negative = p != e && *p == '-';
-    if (p != e && (*p == '-' || *p == '+')) ++p;
-    int x = 0, x_digits = 0;
-    for (; p != e && *p >= '0' && *p <= '9' && x_digits < 4; ++p, ++x_digits)
-      x = x * 10 + (*p - '0');
-    fast = x_digits > 0;
-    exp10 += exp_negative ? -x : x;
-  }
-  if (fast && p == e && exp10 >= -22 && exp10 <= 22) {
-    double x = static_cast<double>(mantissa);
-    x = exp10 < 0 ? x / kPow10[-exp10] : x * kPow10[exp10];
-    *v = negative ? -x : x;
-    return true;
-  }
-  auto [ptr, ec] = std::from_chars(b, e, *v);
-  return ec == std::errc() && ptr == e;
-}
-
 std::string Quote(std::string_view s) {
   constexpr size_t kMaxShown = 40;
   if (s.size() > kMaxShown) return "'" + std::string(s.substr(0, kMaxShown)) + "...'";
   return "'" + std::string(s) + "'";
 }
 
-// Splits [p, end) into lines; strips a trailing '\r'. Returns false at the end.
-struct LineReader {
-  const char* p;
-  const char* end;
-  int line = 0;
-
-  bool Next(std::string_view* out) {
-    if (p == end) return false;
-    const char* nl = static_cast<const char*>(std::memchr(p, '\n', end - p));
-    const char* le = nl ? nl : end;
-    const char* stop = le;
-    if (stop > p && stop[-1] == '\r') --stop;
-    *out = std::string_view(p, stop - p);
-    p = nl ? nl + 1 : end;
-    ++line;
-    return true;
-  }
-};
-
 StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::string& source,
                                          const TableSpec& spec, StreamFileStats* stats_out) {
   StreamFileStats local_stats;
   StreamFileStats& stats = stats_out ? *stats_out : local_stats;
   stats = StreamFileStats();
-  if (text.size() >= 3 && std::memcmp(text.data(), "\xEF\xBB\xBF", 3) == 0) text.remove_prefix(3);
-  LineReader reader{text.data(), text.data() + text.size()};
+  CsvLineReader reader(text);  // the one lexer's rules (sedmon/csv_lexer.h): BOM, CRLF, fields
+  const CsvDialect dialect{spec.delim, /*quotes=*/false};
   const int width = GetStreamInfo(spec.stream).width;
   const int first_feature = GetStreamInfo(spec.stream).first_feature;
   auto error = [&](int line, const std::string& what) {
@@ -143,16 +75,15 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
   std::string_view header;
   do {
     if (!reader.Next(&header)) {
-      return error(std::max(reader.line, 1), "empty file: expected a header line");
+      return error(std::max(reader.line(), 1), "empty file: expected a header line");
     }
-  } while (IsBlank(header));
-  const int header_line = reader.line;
+  } while (IsBlankCsvLine(header));
+  const int header_line = reader.line();
   std::vector<std::string> names;
-  for (size_t b = 0;;) {
-    size_t e = header.find(spec.delim, b);
-    names.emplace_back(Trim(header.substr(b, e == std::string_view::npos ? e : e - b)));
-    if (e == std::string_view::npos) break;
-    b = e + 1;
+  {
+    CsvFieldLexer header_fields(header, dialect);
+    std::string_view name;
+    while (header_fields.Next(&name)) names.emplace_back(name);
   }
   const int num_fields = static_cast<int>(names.size());
   std::vector<int> roles(names.size(), kIgnore);
@@ -196,53 +127,46 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
   }
 
   std::vector<Sample> samples;
-  samples.reserve(static_cast<size_t>(std::count(reader.p, reader.end, '\n')) + 1);
+  const std::string_view rows = reader.rest();
+  samples.reserve(static_cast<size_t>(std::count(rows.begin(), rows.end(), '\n')) + 1);
   AdviseHugePages(samples.data(), samples.capacity() * sizeof(Sample));
   double prev_t = -std::numeric_limits<double>::infinity();
   std::string_view line;
   while (reader.Next(&line)) {
-    if (line.empty() || ((line[0] == ' ' || line[0] == '\t') && IsBlank(line))) continue;
+    if (line.empty() || ((line[0] == ' ' || line[0] == '\t') && IsBlankCsvLine(line))) continue;
     Sample s;
     s.stream = spec.stream;
     s.missing_mask = absent_mask;
     double success = 1, face_id = 0;
-    const char* f = line.data();
-    const char* le = f + line.size();
+    CsvFieldLexer fields(line, dialect);
+    std::string_view field;
     int col = 0;
-    while (true) {
-      const char* fe = static_cast<const char*>(std::memchr(f, spec.delim, le - f));
-      if (fe == nullptr) fe = le;
+    while (fields.Next(&field)) {
       const int role = col < num_fields ? roles[col] : kIgnore;
       if (role != kIgnore) {
-        while (f < fe && (*f == ' ' || *f == '\t')) ++f;
-        const char* ve = fe;
-        while (ve > f && (ve[-1] == ' ' || ve[-1] == '\t')) --ve;
         double v = 0;
-        if (f == ve && role >= 0 && spec.empty_is_missing) {
+        if (IsMissingCell(field) && role >= 0 && spec.empty_is_missing) {
           s.missing_mask |= uint64_t{1} << role;
-        } else if (!ParseNumber(f, ve, &v) || !std::isfinite(v)) {
-          const std::string_view found(f, ve - f);
-          return error(reader.line,
+        } else if (!ParseCsvNumber(field, &v) || !std::isfinite(v)) {
+          return error(reader.line(),
                        "column '" + names[col] + "' (field " + std::to_string(col + 1) +
                            "): expected a " + (std::isnan(v) || std::isinf(v) ? "finite " : "") +
-                           "number, found " + (found.empty() ? "an empty field" : Quote(found)));
+                           "number, found " + (field.empty() ? "an empty field" : Quote(field)));
         } else if (role >= 0) {
           if (spec.int_max[role] >= 0 && (v != std::floor(v) || v < 0 || v > spec.int_max[role])) {
-            return error(reader.line, "column '" + names[col] + "': expected an integer 0.." +
-                                          std::to_string(spec.int_max[role]) + ", found " +
-                                          Quote(std::string_view(f, ve - f)));
+            return error(reader.line(), "column '" + names[col] + "': expected an integer 0.." +
+                                            std::to_string(spec.int_max[role]) + ", found " +
+                                            Quote(field));
           }
           // The value as a robot would send it (a float), then the one transform into model
-          // space that the daemon also applies (infer/features/include/sedmon/features.h
-          // InputMapping::ToModel).
+          // space that the daemon also applies (sedmon/features.h InputMapping::ToModel).
           const float raw = static_cast<float>(v);
           const float x =
               std::isfinite(raw) ? spec.mapping->ToModel(first_feature + role, raw) : raw;
           if (!std::isfinite(x)) {
-            return error(reader.line, "column '" + names[col] +
-                                          "': " + Quote(std::string_view(f, ve - f)) +
-                                          (std::isfinite(raw) ? " gives a non-finite model input"
-                                                              : " does not fit a float"));
+            return error(reader.line(), "column '" + names[col] + "': " + Quote(field) +
+                                            (std::isfinite(raw) ? " gives a non-finite model input"
+                                                                : " does not fit a float"));
           }
           s.values[role] = x;
         } else if (role == kTime) {
@@ -254,15 +178,13 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
         }
       }
       ++col;
-      if (fe == le) break;
-      f = fe + 1;
       if (col > last_used) {  // count the rest without looking at it
-        col += static_cast<int>(std::count(f, le, spec.delim)) + 1;
+        col += fields.SkipRest();
         break;
       }
     }
     if (col != num_fields) {
-      return error(reader.line,
+      return error(reader.line(),
                    "expected " + std::to_string(num_fields) + " fields (as the header on line " +
                        std::to_string(header_line) + "), found " + std::to_string(col));
     }
@@ -270,8 +192,8 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
     if (s.t < prev_t) {
       char buf[96];
       std::snprintf(buf, sizeof(buf), "%.6f is before the previous row's %.6f", s.t, prev_t);
-      return error(reader.line, "column '" + spec.columns[0].name + "': timestamp " + buf +
-                                    ": timestamps must not decrease");
+      return error(reader.line(), "column '" + spec.columns[0].name + "': timestamp " + buf +
+                                      ": timestamps must not decrease");
     }
     prev_t = s.t;
     if (success == 0) {
@@ -300,10 +222,6 @@ void AddValueColumns(const InputMapping& mapping, TableSpec* spec) {
 const std::string& SpeechFeatureName(int i) { return RawFeatureNames()[feat::kVoicingProb + i]; }
 
 }  // namespace
-
-bool ParseCsvNumber(std::string_view field, double* v) {
-  return ParseNumber(field.data(), field.data() + field.size(), v);
-}
 
 void OpenSmileMapping::ApplyTo(InputMapping* input) const {
   for (int i = 0; i < 16; ++i) {

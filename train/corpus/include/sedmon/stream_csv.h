@@ -94,10 +94,6 @@ StatusOr<std::vector<Sample>> ParseRobotCsv(std::string_view text, const std::st
                                             StreamFileStats* stats,
                                             const InputMapping& mapping = InputMapping::Default());
 
-// All of `field` as a decimal number (std::from_chars' grammar plus a leading '+'; bit-identical
-// to it). NaN and Inf parse: the caller decides. The one number reader of the corpus CSV parsers.
-bool ParseCsvNumber(std::string_view field, double* v);
-
 // The whole content of a file; the error names the path and the system's reason.
 StatusOr<std::string> ReadWholeFile(const std::string& path);
 
