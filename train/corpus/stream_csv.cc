@@ -141,9 +141,12 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
     CsvFieldLexer fields(line, dialect);
     std::string_view field;
     int col = 0;
-    while (fields.Next(&field)) {
+    while (!fields.at_end()) {
       const int role = col < num_fields ? roles[col] : kIgnore;
-      if (role != kIgnore) {
+      if (role == kIgnore) {
+        fields.Skip();  // a column nobody reads is not trimmed
+      } else {
+        fields.Next(&field);
         double v = 0;
         if (IsMissingCell(field) && role >= 0 && spec.empty_is_missing) {
           s.missing_mask |= uint64_t{1} << role;
