@@ -122,6 +122,13 @@ if(CMAKE_GENERATOR STREQUAL "Ninja")
     COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DNINJA=${CMAKE_MAKE_PROGRAM}
             -P ${CMAKE_CURRENT_SOURCE_DIR}/graph/torch_headers.cmake)
 endif()
+# These checks run the build tool in this build folder, which two at once must not do: one at a
+# time (ctest -j runs the rest beside them).
+set_tests_properties(graph.features_without_torch graph.private_header_unreachable
+                     PROPERTIES RESOURCE_LOCK sed_build_folder)
+if(TEST graph.no_torch_headers)
+  set_tests_properties(graph.no_torch_headers PROPERTIES RESOURCE_LOCK sed_build_folder)
+endif()
 # 2. The binaries carry only their layers, seen in their symbols: train_sed no daemon (sed::Server),
 #    sed_replay no LibTorch and no OpenCV (a robot links the client and the corpus reader),
 #    sed_stream not even the corpus reader (the live bridge links the client and sed_live only).
