@@ -497,8 +497,8 @@ TEST(StreamCsvTest, ReadWholeFileErrorNamesPath) {
 }
 
 TEST(StreamCsvTest, TheUntransformedMappingReadsTheToolsValuesAsWritten) {
-  // What a robot sends (tools/sed_replay): OpenFace's AU intensity as written; the default mapping
-  // gives the model's input through the one transform the daemon applies too.
+  // What a robot sends (sed_replay, tools/replay): OpenFace's AU intensity as written; the default
+  // mapping gives the model's input through the one transform the daemon applies too.
   const std::string text =
       "frame, face_id, timestamp, confidence, success, gaze_angle_x, gaze_angle_y, pose_Rx, "
       "pose_Ry, "

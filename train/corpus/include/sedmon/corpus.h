@@ -44,8 +44,8 @@ struct CorpusOptions {
   FaceFormat face_format = FaceFormat::kAuto;
   double pyfeat_fps = 0;  // Py-Feat files' frame rate; 0: derived from approx_time (pyfeat_csv.h)
   // Set: every stream file is read through this mapping instead (columns and transforms), and
-  // opensmile_mapping and the manifests' mappings are ignored. tools/sed_replay sets the model's
-  // columns with no transform, to send what the tools wrote, as a robot does.
+  // opensmile_mapping and the manifests' mappings are ignored. sed_replay (tools/replay) sets the
+  // model's columns with no transform, to send what the tools wrote, as a robot does.
   std::optional<InputMapping> raw_columns;
   // The blocks' span. kAnnotation (training, cv, corpus check): the annotated interaction
   // (AnnotatedExtent) and every sample, so that an annotated stretch with no sample at an edge is

@@ -66,7 +66,7 @@ struct OpenSmileMapping {
 // Each parser reads the stream's value columns named by `mapping` and turns every value into model
 // space with mapping.ToModel, the function the daemon applies to what a robot sends: the default
 // mapping gives the model's inputs; mapping.Untransformed() gives the tool's values as they are
-// (what a robot sends; tools/sed_replay).
+// (what a robot sends; sed_replay, tools/replay).
 
 // openface.csv -> openface samples (22 values: gaze_angle_x/y, pose_Ry/Rx/Rz, 17 AU*_r, the AUs
 // divided by 5 by the default mapping). `timestamp` and `success` are required; a value column
