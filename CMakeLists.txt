@@ -71,12 +71,12 @@ function(sed_binary name)
   add_executable(${name} ${ARGN})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 endfunction()
-# LibTorch's headers cost tens of seconds of parsing per file. A target with at least two sources
-# that include them directly (or through sedmon's LibTorch headers) precompiles <torch/torch.h>
-# once and uses it for exactly those sources; its other sources, and a target with one such file
-# (where the precompiled header would cost more than it saves), compile as they are.
-# -DSED_PCH=OFF to compare (docs/performance.md, "Build time").
-option(SED_PCH "Precompile LibTorch's headers for the targets that include them" ON)
+# Precompiled LibTorch headers, off by default: measured here (gcc 12, 2 cores, docs/performance.md
+# "Build time"), the five they would serve cost more to build (178 CPU-s) than they save, 599.5 s
+# against 530.6 s for a cold build. With -DSED_PCH=ON, a target with at least two sources that
+# include LibTorch (directly or through sedmon's LibTorch headers) precompiles <torch/torch.h> for
+# exactly those sources; a compiler or machine where that pays can turn it on.
+option(SED_PCH "Precompile LibTorch's headers for the targets that include them" OFF)
 set(SED_TORCH_INCLUDE_REGEX
     "^#include [<\"](torch/|ATen/|sedmon/(dataset|model_file|torchscript_scorer|torchscript_export)\\.h|networks\\.h|fused_rnn\\.h)")
 function(sed_torch_pch target)
