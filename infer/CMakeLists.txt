@@ -7,6 +7,8 @@
 #   client      the blocking client (TCP or TLS) and its reconnect backoff; installed as
 #               sedmon::client for robot projects, with base, wire and proto
 #   features    the feature schema and the ONE feature pipeline (blocks, windows): no LibTorch
+#   kernel      the one float32 GRU / LSTM step and dense layer (training's fused layer, the fast
+#               path), built for generic x86-64 and for AVX2 + FMA: Eigen only
 #   scoring     ModelInfo, the Scorer interface and the Eigen fast path: no LibTorch
 #   torchscript model files, the TorchScript scorer, LoadServedModel, runtime checks: LibTorch
 #   session     the session state machine (no socket, no LibTorch)
@@ -30,6 +32,6 @@ function(sed_installable target)
           DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT client)
 endfunction()
 
-foreach(folder base cli wire client features scoring torchscript session server daemon python)
+foreach(folder base cli wire client features kernel scoring torchscript session server daemon python)
   add_subdirectory(${folder})
 endforeach()

@@ -6,6 +6,6 @@
 sed_library(sed_models fused_rnn.cc hyper_params.cc model.cc networks.cc torchscript_export.cc)
 # torchscript_export.h includes sedmon/model_file.h (the metadata's names): sed_torchscript, not
 # the other way round.
-target_link_libraries(sed_models PUBLIC sed_features sed_torchscript torch
+target_link_libraries(sed_models PUBLIC sed_features sed_kernel sed_torchscript torch
                                         nlohmann_json::nlohmann_json)
 sed_torch_pch(sed_models)

@@ -1,8 +1,9 @@
 #include "fused_rnn.h"
 
 #include <Eigen/Core>
-#include <algorithm>
-#include <cmath>
+#include <vector>
+
+#include "sedmon/cell_kernel.h"
 
 namespace sed::models {
 namespace {
@@ -16,32 +17,6 @@ using CStepMat = Eigen::Map<const RowMat, 0, Eigen::OuterStride<>>;
 
 // The options travel through autograd's saved data as one integer.
 constexpr int64_t kLstm = 1, kRelu = 2, kHard = 4, kResetAfter = 8, kSequence = 16;
-
-// Each returns the value and stores the derivative that autograd would use for it.
-inline float GateOf(float x, bool hard, float* d) {
-  if (hard) {
-    // The same two float ops as Gate(); clamp's backward passes the gradient where
-    // 0 <= y <= 1, boundaries included.
-    const float scaled = x * 0.2f;
-    const float y = scaled + 0.5f;
-    *d = (y >= 0.f && y <= 1.f) ? 0.2f : 0.f;
-    return std::min(std::max(y, 0.f), 1.f);
-  }
-  const float s = 1.f / (1.f + std::exp(-x));
-  *d = s * (1.f - s);
-  return s;
-}
-
-inline float ActOf(float x, bool relu, float* d) {
-  if (relu) {
-    const float v = x > 0.f ? x : 0.f;
-    *d = v > 0.f ? 1.f : 0.f;  // threshold_backward on the result: relu'(0) = 0
-    return v;
-  }
-  const float v = std::tanh(x);
-  *d = 1.f - v * v;
-  return v;
-}
 
 class FusedRecurrent : public torch::autograd::Function<FusedRecurrent> {
  public:
@@ -70,92 +45,29 @@ class FusedRecurrent : public torch::autograd::Function<FusedRecurrent> {
     } else {
       aux = torch::empty({steps, n, h}, x.options());
     }
+    // Each step through the one kernel (sedmon/cell_kernel.h), which also records the
+    // derivatives below; step t of batch row i is row i * steps + t of `act`.
+    const kernel::Cell cell{lstm, relu, hard, reset_after, static_cast<int>(h)};
+    std::vector<float> scratch(kernel::StepScratch(cell, static_cast<int>(n)));
+    const auto w_hh_t = w_hh.t().contiguous();  // as the kernel takes it
     float* const a_base = act.data_ptr<float>();
     float* const d_base = deriv.data_ptr<float>();
     float* const h_base = hs.data_ptr<float>();
-    const float* const bhh = b_hh.data_ptr<float>();
-    const CMat whh(w_hh.data_ptr<float>(), gh, h);
-    RowMat rec = RowMat::Zero(n, gh);  // h_{t-1} W_hh^T (or parts of it)
+    float* const c_base = lstm ? cs.data_ptr<float>() : nullptr;
     for (int64_t t = 0; t < steps; ++t) {
-      const float* hp = h_base + t * n * h;
-      float* hn = h_base + (t + 1) * n * h;
-      const CMat h_prev(hp, n, h);
+      const int64_t at = t * n * h;
+      kernel::Trace trace;
+      trace.deriv = d_base + t * gh;
       if (lstm) {
-        if (t > 0) rec.noalias() = h_prev * whh.transpose();
-        const float* cp = cs.data_ptr<float>() + t * n * h;
-        float* cn = cs.data_ptr<float>() + (t + 1) * n * h;
-        float* acp = ac.data_ptr<float>() + t * n * h;
-        float* dacp = dac.data_ptr<float>() + t * n * h;
-        for (int64_t i = 0; i < n; ++i) {
-          float* a = a_base + (i * steps + t) * gh;
-          float* d = d_base + (i * steps + t) * gh;
-          if (t > 0) {
-            for (int64_t j = 0; j < gh; ++j) a[j] += rec(i, j);
-          }
-          for (int64_t k = 0; k < h; ++k) {
-            const float ig = GateOf(a[k], hard, &d[k]);
-            const float fg = GateOf(a[h + k], hard, &d[h + k]);
-            const float g = ActOf(a[2 * h + k], relu, &d[2 * h + k]);
-            const float og = GateOf(a[3 * h + k], hard, &d[3 * h + k]);
-            a[k] = ig, a[h + k] = fg, a[2 * h + k] = g, a[3 * h + k] = og;
-            const int64_t e = i * h + k;
-            const float c = t == 0 ? ig * g : fg * cp[e] + ig * g;
-            cn[e] = c;
-            acp[e] = ActOf(c, relu, &dacp[e]);
-            hn[e] = og * acp[e];
-          }
-        }
-      } else if (reset_after) {
-        if (t > 0) rec.noalias() = h_prev * whh.transpose();
-        float* auxp = aux.data_ptr<float>() + t * n * h;
-        for (int64_t i = 0; i < n; ++i) {
-          float* a = a_base + (i * steps + t) * gh;
-          float* d = d_base + (i * steps + t) * gh;
-          for (int64_t k = 0; k < h; ++k) {
-            // gh = b_hh + h W_hh^T, then the gates as RecurrentLayer adds them.
-            const float ghr = t > 0 ? bhh[k] + rec(i, k) : bhh[k];
-            const float ghz = t > 0 ? bhh[h + k] + rec(i, h + k) : bhh[h + k];
-            const float ghn = t > 0 ? bhh[2 * h + k] + rec(i, 2 * h + k) : bhh[2 * h + k];
-            const float r = GateOf(a[k] + ghr, hard, &d[k]);
-            const float z = GateOf(a[h + k] + ghz, hard, &d[h + k]);
-            const float cand = ActOf(a[2 * h + k] + r * ghn, relu, &d[2 * h + k]);
-            a[k] = r, a[h + k] = z, a[2 * h + k] = cand;
-            const int64_t e = i * h + k;
-            auxp[e] = ghn;
-            hn[e] = t == 0 ? cand - z * cand : cand + z * (hp[e] - cand);
-          }
-        }
+        trace.ac = ac.data_ptr<float>() + at;
+        trace.dac = dac.data_ptr<float>() + at;
       } else {
-        // Keras 2.2's reset_after=False: W_hn applies to r * h, so the n rows wait for r.
-        if (t > 0) rec.leftCols(2 * h).noalias() = h_prev * whh.topRows(2 * h).transpose();
-        float* rh = aux.data_ptr<float>() + t * n * h;
-        for (int64_t i = 0; i < n; ++i) {
-          float* a = a_base + (i * steps + t) * gh;
-          float* d = d_base + (i * steps + t) * gh;
-          for (int64_t k = 0; k < h; ++k) {
-            const float ghr = t > 0 ? bhh[k] + rec(i, k) : bhh[k];
-            const float ghz = t > 0 ? bhh[h + k] + rec(i, h + k) : bhh[h + k];
-            a[k] = GateOf(a[k] + ghr, hard, &d[k]);
-            a[h + k] = GateOf(a[h + k] + ghz, hard, &d[h + k]);
-            rh[i * h + k] = a[k] * hp[i * h + k];
-          }
-        }
-        if (t > 0) {
-          rec.rightCols(h).noalias() = CMat(rh, n, h) * whh.bottomRows(h).transpose();
-        }
-        for (int64_t i = 0; i < n; ++i) {
-          float* a = a_base + (i * steps + t) * gh;
-          float* d = d_base + (i * steps + t) * gh;
-          for (int64_t k = 0; k < h; ++k) {
-            const float hnv = t > 0 ? bhh[2 * h + k] + rec(i, 2 * h + k) : bhh[2 * h + k];
-            const float z = a[h + k];
-            const float cand = ActOf(a[2 * h + k] + hnv, relu, &d[2 * h + k]);
-            a[2 * h + k] = cand;
-            const int64_t e = i * h + k;
-            hn[e] = t == 0 ? cand - z * cand : cand + z * (hp[e] - cand);
-          }
-        }
+        trace.aux = aux.data_ptr<float>() + at;
       }
+      kernel::Step(cell, w_hh_t.data_ptr<float>(), b_hh.data_ptr<float>(), static_cast<int>(n),
+                   t == 0, a_base + t * gh, steps * gh, h_base + at, lstm ? c_base + at : nullptr,
+                   h_base + at + n * h, lstm ? c_base + at + n * h : nullptr, scratch.data(),
+                   &trace);
     }
     ctx->save_for_backward({x, w_ih, w_hh});
     ctx->saved_data["flags"] = flags;

@@ -1,7 +1,8 @@
 #pragma once
 // One GRU/LSTM layer over all time steps as a single autograd node (HyperParams::rnn_impl =
 // "fused"): the same function as RecurrentLayer's op-by-op forward (models/networks.h gives the
-// formulas), with the forward and its backward through time written as loops and small Eigen
+// formulas), with the forward through the one cell kernel the fast path runs too
+// (sedmon/cell_kernel.h) and the backward through time written here as loops and small Eigen
 // products, so that a mini-batch of 32 short windows costs a few dozen kernels instead of a few
 // thousand LibTorch ops. LibTorch keeps the optimiser, the loss and the export; only training speed
 // changes. Derivatives are autograd's own, including at the kinks: relu'(0) = 0 and hard_sigmoid's

@@ -11,18 +11,15 @@
 namespace sed::models {
 namespace {
 
-std::string Replace(std::string s, const std::string& from, const std::string& to) {
-  for (size_t pos = s.find(from); pos != std::string::npos; pos = s.find(from, pos + to.size())) {
-    s.replace(pos, from.size(), to);
-  }
-  return s;
-}
-
-// forward() and the pieces every kind shares. WB, F are the window shape.
+// The source is fixed text: one template per kind, and for each option of the architecture one of
+// two fixed methods (gate, act, head, the GRU's candidate), so that what runs is readable as
+// written here and each option is written once. Sizes come from the module itself (its
+// window_blocks attribute, its tensors' shapes), never from text substitution.
 constexpr char kForward[] = R"JIT(
 def forward(self, x):
     x = x.float()
-    assert x.dim() == 3 and x.size(1) == WB and x.size(2) == F, "sedmon model: windows must be [batch, WB, F]"
+    if x.dim() != 3 or x.size(1) != self.window_blocks or x.size(2) != self.norm_mean.size(0):
+        assert False, "sedmon model: windows must be [batch, {}, {}]".format(self.window_blocks, self.norm_mean.size(0))
     x = torch.where(torch.isnan(x), self.norm_mean, x)
     x = (x - self.norm_mean) / self.norm_std
     z = self.logits(x)
@@ -37,28 +34,23 @@ def logits(self, x):
 
 constexpr char kDnn[] = R"JIT(
 def logits(self, x):
-    h = ACT(torch.addmm(self.l1_b, x.reshape([x.size(0), -1]), self.l1_w.t()))
-    h = ACT(torch.addmm(self.l2_b, h, self.l2_w.t()))
-    return OUT
+    h = self.act(torch.addmm(self.l1_b, x.reshape([x.size(0), -1]), self.l1_w.t()))
+    h = self.act(torch.addmm(self.l2_b, h, self.l2_w.t()))
+    return self.head(h)
 )JIT";
 
 constexpr char kRecurrent[] = R"JIT(
 def logits(self, x):
-    s = self.layer(x, self.l1_w_ih, self.l1_w_hh, self.l1_b_ih, self.l1_b_hh, H1, True)
-    h = self.layer(s, self.l2_w_ih, self.l2_w_hh, self.l2_b_ih, self.l2_b_hh, H2, False)
-    return OUT
-)JIT";
-
-// The gates' nonlinearity; GATE is torch.sigmoid(x) or Keras 2.2's hard_sigmoid.
-constexpr char kGate[] = R"JIT(
-def gate(self, x):
-    return GATE
+    s = self.layer(x, self.l1_w_ih, self.l1_w_hh, self.l1_b_ih, self.l1_b_hh, True)
+    h = self.layer(s, self.l2_w_ih, self.l2_w_hh, self.l2_b_ih, self.l2_b_hh, False)
+    return self.head(h)
 )JIT";
 
 constexpr char kLstmLayer[] = R"JIT(
-def layer(self, x, w_ih, w_hh, b_ih, b_hh, hs: int, sequence: bool):
+def layer(self, x, w_ih, w_hh, b_ih, b_hh, sequence: bool):
     n = x.size(0)
     steps = x.size(1)
+    hs = w_hh.size(1)
     xp = torch.addmm(b_ih + b_hh, x.reshape([n * steps, x.size(2)]), w_ih.t()).view([n, steps, 4 * hs])
     whh_t = w_hh.t()
     h = torch.zeros([n, hs], dtype=x.dtype)
@@ -69,10 +61,10 @@ def layer(self, x, w_ih, w_hh, b_ih, b_hh, hs: int, sequence: bool):
         if_ = self.gate(gates.narrow(1, 0, 2 * hs))
         i = if_.narrow(1, 0, hs)
         f = if_.narrow(1, hs, hs)
-        g = ACT(gates.narrow(1, 2 * hs, hs))
+        g = self.act(gates.narrow(1, 2 * hs, hs))
         o = self.gate(gates.narrow(1, 3 * hs, hs))
         c = f * c + i * g
-        h = o * ACT(c)
+        h = o * self.act(c)
         if sequence:
             outs.append(h)
     if sequence:
@@ -81,16 +73,17 @@ def layer(self, x, w_ih, w_hh, b_ih, b_hh, hs: int, sequence: bool):
 )JIT";
 
 constexpr char kGruLayer[] = R"JIT(
-def layer(self, x, w_ih, w_hh, b_ih, b_hh, hs: int, sequence: bool):
+def layer(self, x, w_ih, w_hh, b_ih, b_hh, sequence: bool):
     n = x.size(0)
     steps = x.size(1)
+    hs = w_hh.size(1)
     xp = torch.addmm(b_ih, x.reshape([n * steps, x.size(2)]), w_ih.t()).view([n, steps, 3 * hs])
-    whh_t = w_hh.t()
     h = torch.zeros([n, hs], dtype=x.dtype)
     outs: List[torch.Tensor] = []
     for t in range(steps):
-        gx = xp.select(1, t)
-        CANDIDATE
+        zc = self.gru_gates(xp.select(1, t), h, w_hh, b_hh, hs)
+        z = zc[0]
+        cand = zc[1]
         h = cand + z * (h - cand)
         if sequence:
             outs.append(h)
@@ -99,19 +92,53 @@ def layer(self, x, w_ih, w_hh, b_ih, b_hh, hs: int, sequence: bool):
     return h
 )JIT";
 
-// The GRU step's r, z and candidate: reset after W_hh (torch.nn.GRU) or before it (Keras 2.2).
-constexpr char kGruResetAfter[] = R"JIT(gh = torch.addmm(b_hh, h, whh_t)
-        rz = self.gate(gx.narrow(1, 0, 2 * hs) + gh.narrow(1, 0, 2 * hs))
-        r = rz.narrow(1, 0, hs)
-        z = rz.narrow(1, hs, hs)
-        cand = ACT(gx.narrow(1, 2 * hs, hs) + r * gh.narrow(1, 2 * hs, hs)))JIT";
-constexpr char kGruResetBefore[] =
-    R"JIT(gh = torch.addmm(b_hh.narrow(0, 0, 2 * hs), h, w_hh.narrow(0, 0, 2 * hs).t())
-        rz = self.gate(gx.narrow(1, 0, 2 * hs) + gh)
-        r = rz.narrow(1, 0, hs)
-        z = rz.narrow(1, hs, hs)
-        hn = torch.addmm(b_hh.narrow(0, 2 * hs, hs), r * h, w_hh.narrow(0, 2 * hs, hs).t())
-        cand = ACT(gx.narrow(1, 2 * hs, hs) + hn))JIT";
+// The GRU step's z and candidate: reset after W_hh (torch.nn.GRU) or before it (Keras 2.2).
+constexpr char kGruResetAfter[] = R"JIT(
+def gru_gates(self, gx, h, w_hh, b_hh, hs: int) -> Tuple[torch.Tensor, torch.Tensor]:
+    gh = torch.addmm(b_hh, h, w_hh.t())
+    rz = self.gate(gx.narrow(1, 0, 2 * hs) + gh.narrow(1, 0, 2 * hs))
+    r = rz.narrow(1, 0, hs)
+    z = rz.narrow(1, hs, hs)
+    return z, self.act(gx.narrow(1, 2 * hs, hs) + r * gh.narrow(1, 2 * hs, hs))
+)JIT";
+constexpr char kGruResetBefore[] = R"JIT(
+def gru_gates(self, gx, h, w_hh, b_hh, hs: int) -> Tuple[torch.Tensor, torch.Tensor]:
+    gh = torch.addmm(b_hh.narrow(0, 0, 2 * hs), h, w_hh.narrow(0, 0, 2 * hs).t())
+    rz = self.gate(gx.narrow(1, 0, 2 * hs) + gh)
+    r = rz.narrow(1, 0, hs)
+    z = rz.narrow(1, hs, hs)
+    hn = torch.addmm(b_hh.narrow(0, 2 * hs, hs), r * h, w_hh.narrow(0, 2 * hs, hs).t())
+    return z, self.act(gx.narrow(1, 2 * hs, hs) + hn)
+)JIT";
+
+// The gates' nonlinearity: the logistic sigmoid, or Keras 2.2's hard_sigmoid.
+constexpr char kGateSigmoid[] = R"JIT(
+def gate(self, x):
+    return torch.sigmoid(x)
+)JIT";
+constexpr char kGateHard[] = R"JIT(
+def gate(self, x):
+    return torch.clamp(0.2 * x + 0.5, 0.0, 1.0)
+)JIT";
+
+constexpr char kActRelu[] = R"JIT(
+def act(self, x):
+    return torch.relu(x)
+)JIT";
+constexpr char kActTanh[] = R"JIT(
+def act(self, x):
+    return torch.tanh(x)
+)JIT";
+
+// The logits: the last layer's 2 units, or a dense output layer on them (HasOutputLayer).
+constexpr char kHeadNone[] = R"JIT(
+def head(self, h):
+    return h
+)JIT";
+constexpr char kHeadDense[] = R"JIT(
+def head(self, h):
+    return torch.addmm(self.out_b, h, self.out_w.t())
+)JIT";
 
 }  // namespace
 
@@ -145,32 +172,18 @@ Status ValidateNormalizer(const Normalizer& norm, int64_t features) {
 std::string TorchScriptSource(const TrainedModel& model) {
   const HyperParams& hp = model.params();
   std::string src = kForward;
-  switch (model.kind()) {
-    case ModelKind::kLogReg:
-      src += kLogReg;
-      break;
-    case ModelKind::kDnn:
-      src += kDnn;
-      break;
-    case ModelKind::kGru:
-      src += std::string(kRecurrent) + kGate +
-             Replace(kGruLayer, "CANDIDATE", hp.gru_reset_after ? kGruResetAfter : kGruResetBefore);
-      break;
-    case ModelKind::kLstm:
-      src += std::string(kRecurrent) + kGate + kLstmLayer;
-      break;
+  if (model.kind() == ModelKind::kLogReg) return src + kLogReg;
+  src += model.kind() == ModelKind::kDnn ? kDnn : kRecurrent;
+  if (model.kind() == ModelKind::kLstm) src += kLstmLayer;
+  if (model.kind() == ModelKind::kGru) {
+    src += kGruLayer;
+    src += hp.gru_reset_after ? kGruResetAfter : kGruResetBefore;
   }
-  src = Replace(src, "GATE",
-                hp.recurrent_activation == "hard_sigmoid" ? "torch.clamp(0.2 * x + 0.5, 0.0, 1.0)"
-                                                          : "torch.sigmoid(x)");
-  src =
-      Replace(src, "OUT", HasOutputLayer(hp) ? "torch.addmm(self.out_b, h, self.out_w.t())" : "h");
-  src = Replace(src, "ACT", hp.activation == "relu" ? "torch.relu" : "torch.tanh");
-  src = Replace(src, "WB", std::to_string(model.window_blocks()));
-  src = Replace(src, "H1", std::to_string(hp.hidden1));
-  src = Replace(src, "H2", std::to_string(hp.hidden2));
-  src = Replace(src, " F,", " " + std::to_string(model.features()) + ",");
-  src = Replace(src, ", F]", ", " + std::to_string(model.features()) + "]");
+  if (model.kind() != ModelKind::kDnn) {
+    src += hp.recurrent_activation == "hard_sigmoid" ? kGateHard : kGateSigmoid;
+  }
+  src += hp.activation == "relu" ? kActRelu : kActTanh;
+  src += HasOutputLayer(hp) ? kHeadDense : kHeadNone;
   return src;
 }
 
@@ -185,6 +198,8 @@ StatusOr<torch::jit::Module> BuildTorchScript(const TrainedModel& model, const N
     m.register_buffer("norm_std", norm.stddev.detach().to(torch::kFloat32).contiguous().clone());
     m.register_buffer("calib_a", torch::tensor(static_cast<float>(model.calib_a())));
     m.register_buffer("calib_b", torch::tensor(static_cast<float>(model.calib_b())));
+    m.register_attribute("window_blocks", c10::IntType::get(),
+                         static_cast<int64_t>(model.window_blocks()));
     m.define(TorchScriptSource(model));
     m.eval();
     return m;

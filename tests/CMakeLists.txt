@@ -7,7 +7,7 @@ set(SED_TEST_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 # What each binary links: the libraries its tests exercise (tests/infer holds the tests of every
 # target of infer/), and the private folders of those whose private headers it tests.
-set(SED_TESTS_LINK_infer sed_base sed_cli sed_wire sed_client sed_features sed_scoring
+set(SED_TESTS_LINK_infer sed_base sed_cli sed_wire sed_client sed_features sed_kernel sed_scoring
     sed_torchscript sed_session sed_server)
 set(SED_TESTS_PRIVATE_infer ${SED_SOURCE_ROOT}/infer/server)
 set(SED_TESTS_LINK_models sed_models)
@@ -149,6 +149,13 @@ foreach(check "train_sed_without_server;train_sed;sed::Server;absent"
     COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DBINARY=$<TARGET_FILE:${binary}>
             "-DPATTERN=${pattern}" -DEXPECT=${expect} -P ${SED_GRAPH_SYMBOLS})
 endforeach()
+
+# 3. The AVX2 build of the cell kernel shares no symbol with the rest of the program (an Eigen
+#    template compiled for AVX2 could otherwise be kept for the generic build too).
+if(TARGET sed_kernel AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  add_test(NAME graph.kernel_isa_symbols COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/graph/kernel_symbols.sh
+           ${CMAKE_NM} $<TARGET_FILE:sed_kernel>)
+endif()
 
 # tools/setup.sh configures a build folder again when SED_CMAKE_ARGS or SED_BUILD_TYPE changed (cmake
 # stubbed: a second, no real build folder).

@@ -7,6 +7,7 @@
 #include <random>
 #include <set>
 
+#include "sedmon/cell_kernel.h"
 #include "sedmon/features.h"
 
 namespace sed {
@@ -29,38 +30,13 @@ class FastState : public ScorerState {
   std::vector<float> raw;
   std::vector<float> proj;
   // scratch
-  Eigen::VectorXf x, gates1, gh1, h1, c1, x2, gates2, gh2, h2, c2, rh1, rh2;
+  Eigen::VectorXf x, gates1, h1, c1, gates2, h2, c2;
+  std::vector<float> scratch;
 };
 
 namespace {
 
 using RowMatrix = FastScorer::RowMatrix;
-
-// sigmoid in float, as torch computes it on CPU: 1 / (1 + exp(-x)).
-template <typename A>
-auto Sigmoid(const A& a) {
-  return (1.0f + (-a).exp()).inverse();
-}
-
-// The gates: sigmoid, or Keras 2.2's hard_sigmoid as the exported module computes it in float.
-template <typename Dst, typename Src>
-void GateInto(Dst&& dst, const Src& src, bool hard) {
-  if (hard) {
-    dst = (0.2f * src + 0.5f).max(0.0f).min(1.0f);
-  } else {
-    dst = Sigmoid(src);
-  }
-}
-
-// dst = act(src) elementwise, without a temporary.
-template <typename Dst, typename Src>
-void ActInto(Dst&& dst, const Src& src, bool relu) {
-  if (relu) {
-    dst = src.max(0.0f);
-  } else {
-    dst = src.tanh();
-  }
-}
 
 std::string Shape(const std::vector<int64_t>& s) {
   std::string out = "[";
@@ -91,9 +67,11 @@ class Reader {
     *out = Eigen::Map<const Eigen::VectorXf>(t, n);
     return Status::Ok();
   }
-  Status Matrix(const std::string& name, int64_t rows, int64_t cols, RowMatrix* out) {
+  // A [rows, cols] weight, stored transposed ([cols, rows] row-major) as sedmon/cell_kernel.h
+  // takes it.
+  Status MatrixT(const std::string& name, int64_t rows, int64_t cols, RowMatrix* out) {
     SED_ASSIGN_OR_RETURN(const float* t, Get(name, {rows, cols}));
-    *out = Eigen::Map<const RowMatrix>(t, rows, cols);
+    *out = Eigen::Map<const RowMatrix>(t, rows, cols).transpose();
     return Status::Ok();
   }
   Status Scalar(const std::string& name, float* out) {
@@ -201,9 +179,9 @@ StatusOr<std::unique_ptr<FastScorer>> FastScorer::Create(const ModelInfo& info,
       break;
     }
     case Kind::kDnn:
-      SED_RETURN_IF_ERROR(r.Matrix("l1_w", h1, D, &s->l1_w_));
+      SED_RETURN_IF_ERROR(r.MatrixT("l1_w", h1, D, &s->l1_w_));
       SED_RETURN_IF_ERROR(r.Vector("l1_b", h1, &s->l1_b_));
-      SED_RETURN_IF_ERROR(r.Matrix("l2_w", h2, h1, &s->l2_w_));
+      SED_RETURN_IF_ERROR(r.MatrixT("l2_w", h2, h1, &s->l2_w_));
       SED_RETURN_IF_ERROR(r.Vector("l2_b", h2, &s->l2_b_));
       break;
     case Kind::kGru:
@@ -215,9 +193,10 @@ StatusOr<std::unique_ptr<FastScorer>> FastScorer::Create(const ModelInfo& info,
         const std::string p = "l" + std::to_string(layer) + "_";
         Recurrent& l = layer == 1 ? s->r1_ : s->r2_;
         l.hidden = static_cast<int>(h);
+        l.cell = {lstm, s->relu_, s->hard_sigmoid_, reset_after, l.hidden};
         Eigen::VectorXf b_ih;
-        SED_RETURN_IF_ERROR(r.Matrix(p + "w_ih", g * h, in, &l.w_ih));
-        SED_RETURN_IF_ERROR(r.Matrix(p + "w_hh", g * h, h, &l.w_hh));
+        SED_RETURN_IF_ERROR(r.MatrixT(p + "w_ih", g * h, in, &l.w_ih));
+        SED_RETURN_IF_ERROR(r.MatrixT(p + "w_hh", g * h, h, &l.w_hh));
         SED_RETURN_IF_ERROR(r.Vector(p + "b_ih", g * h, &b_ih));
         SED_RETURN_IF_ERROR(r.Vector(p + "b_hh", g * h, &l.b_hh));
         // LSTM: the exported forward adds both biases to the input projection (b_ih + b_hh, in
@@ -228,7 +207,7 @@ StatusOr<std::unique_ptr<FastScorer>> FastScorer::Create(const ModelInfo& info,
     }
   }
   if (s->has_out_) {
-    SED_RETURN_IF_ERROR(r.Matrix("out_w", 2, h2, &s->out_w_));
+    SED_RETURN_IF_ERROR(r.MatrixT("out_w", 2, h2, &s->out_w_));
     SED_RETURN_IF_ERROR(r.Vector("out_b", 2, &s->out_b_));
   } else if (kind != "lr" && h2 != 2) {
     return r.Error("has hidden2 " + std::to_string(h2) + " and no output layer");
@@ -239,7 +218,7 @@ StatusOr<std::unique_ptr<FastScorer>> FastScorer::Create(const ModelInfo& info,
 
 std::unique_ptr<ScorerState> FastScorer::NewState() const {
   if (kind_ != Kind::kGru && kind_ != Kind::kLstm) return nullptr;
-  return std::make_unique<FastState>(this, blocks_, static_cast<int>(r1_.w_ih.rows()));
+  return std::make_unique<FastState>(this, blocks_, static_cast<int>(r1_.w_ih.cols()));
 }
 
 void FastScorer::Normalise(const float* raw, float* out) const {
@@ -263,7 +242,7 @@ StatusOr<float> FastScorer::Score(const float* window, int64_t first_block, Scor
   FastState* fs = nullptr;
   std::unique_ptr<FastState> local;
   if (state == nullptr) {
-    local = std::make_unique<FastState>(this, blocks_, static_cast<int>(r1_.w_ih.rows()));
+    local = std::make_unique<FastState>(this, blocks_, static_cast<int>(r1_.w_ih.cols()));
     fs = local.get();
   } else {
     fs = dynamic_cast<FastState*>(state);
@@ -284,16 +263,15 @@ StatusOr<float> FastScorer::ScoreFlat(const float* window) const {
     const float z = lr_w_.dot(x) + lr_b_;
     return Calibrated(0.0f, z);
   }
-  Eigen::VectorXf h1 = l1_b_;
-  h1.noalias() += l1_w_ * x;
-  ActInto(h1.array(), h1.array(), relu_);
-  Eigen::VectorXf h2 = l2_b_;
-  h2.noalias() += l2_w_ * h1;
-  ActInto(h2.array(), h2.array(), relu_);
+  Eigen::VectorXf h1(l1_w_.cols()), h2(l2_w_.cols());
+  kernel::Affine(l1_w_.data(), l1_b_.data(), h1.size(), D, x.data(), h1.data());
+  kernel::Activate(relu_, h1.data(), h1.size());
+  kernel::Affine(l2_w_.data(), l2_b_.data(), h2.size(), h1.size(), h1.data(), h2.data());
+  kernel::Activate(relu_, h2.data(), h2.size());
   if (has_out_) {
-    Eigen::VectorXf z = out_b_;
-    z.noalias() += out_w_ * h2;
-    return Calibrated(z(0), z(1));
+    float z[2];
+    kernel::Affine(out_w_.data(), out_b_.data(), 2, h2.size(), h2.data(), z);
+    return Calibrated(z[0], z[1]);
   }
   return Calibrated(h2(0), h2(1));
 }
@@ -310,103 +288,40 @@ const float* FastScorer::Projection(const float* raw_block, int64_t index, FastS
   std::memcpy(raw, raw_block, bytes);
   s->x.resize(kNumBlockFeatures);
   Normalise(raw_block, s->x.data());
-  Eigen::Map<Eigen::VectorXf> p(proj, s->projection_size);
-  p = r1_.b_in;
-  p.noalias() += r1_.w_ih * s->x;
+  kernel::Affine(r1_.w_ih.data(), r1_.b_in.data(), s->projection_size, kNumBlockFeatures,
+                 s->x.data(), proj);
   s->index[slot] = index;
   return proj;
 }
 
-namespace {
-
-// One step of a layer (models/networks.cc RecurrentLayer::forward); gx = W_ih x + b_in. At the
-// first step h = c = 0, as the module starts them. Works in place in the caller's vectors: a step
-// is a few hundred flops, so a heap allocation per step would cost as much as the arithmetic.
-void LstmStep(const RowMatrix& w_hh, int n, bool relu, bool hard, bool first, const float* gx,
-              Eigen::VectorXf* gates, Eigen::VectorXf* h, Eigen::VectorXf* c) {
-  *gates = Eigen::Map<const Eigen::VectorXf>(gx, 4 * n);
-  if (!first) gates->noalias() += w_hh * *h;
-  auto g = gates->array();
-  GateInto(g.head(2 * n), g.head(2 * n), hard);  // i, f
-  ActInto(g.segment(2 * n, n), g.segment(2 * n, n), relu);
-  GateInto(g.tail(n), g.tail(n), hard);  // o
-  if (first) {
-    c->array() = g.head(n) * g.segment(2 * n, n);
-  } else {
-    c->array() = g.segment(n, n) * c->array() + g.head(n) * g.segment(2 * n, n);
-  }
-  ActInto(h->array(), c->array(), relu);
-  h->array() *= g.tail(n);
-}
-
-// gh: scratch of 3n; rh: scratch of n (reset before W_hh only).
-void GruStep(const RowMatrix& w_hh, const Eigen::VectorXf& b_hh, int n, bool relu, bool hard,
-             bool reset_after, bool first, const float* gx, Eigen::VectorXf* gh,
-             Eigen::VectorXf* rh, Eigen::VectorXf* h) {
-  const Eigen::Map<const Eigen::ArrayXf> x(gx, 3 * n);
-  *gh = b_hh;
-  auto a = gh->array();
-  if (reset_after) {
-    if (!first) gh->noalias() += w_hh * *h;
-    GateInto(a.head(2 * n), x.head(2 * n) + a.head(2 * n), hard);  // r, z
-    // n-gate: act(x_n + r * (W_hn h + b_hn)), written over W_hn h + b_hn.
-    ActInto(a.tail(n), x.tail(n) + a.head(n) * a.tail(n), relu);
-  } else {
-    // Keras 2.2: r, z from W_h[rz] h; n-gate act(x_n + W_hn (r * h) + b_hn).
-    if (!first) gh->head(2 * n).noalias() += w_hh.topRows(2 * n) * *h;
-    GateInto(a.head(2 * n), x.head(2 * n) + a.head(2 * n), hard);  // r, z
-    if (!first) {
-      rh->array() = a.head(n) * h->array();
-      gh->tail(n).noalias() += w_hh.bottomRows(n) * *rh;
-    }
-    ActInto(a.tail(n), x.tail(n) + a.tail(n), relu);
-  }
-  if (first) {
-    h->array() = a.tail(n) - a.segment(n, n) * a.tail(n);
-  } else {
-    h->array() = a.tail(n) + a.segment(n, n) * (h->array() - a.tail(n));
-  }
-}
-
-}  // namespace
-
 float FastScorer::ScoreRecurrent(const float* window, int64_t first_block, FastState* s) const {
-  const bool lstm = kind_ == Kind::kLstm;
-  const int g = lstm ? 4 : 3;
-  const int H1 = r1_.hidden, H2 = r2_.hidden;
-  s->h1.setZero(H1);
-  s->c1.setZero(H1);
-  s->h2.setZero(H2);
-  s->c2.setZero(H2);
-  s->x2.resize(g * H2);
-  s->rh1.resize(H1);  // no-ops after the first window
-  s->rh2.resize(H2);
+  const int G1 = r1_.cell.gates() * r1_.hidden, G2 = r2_.cell.gates() * r2_.hidden;
+  s->gates1.resize(G1);  // no-ops after the first window
+  s->gates2.resize(G2);
+  s->h1.resize(r1_.hidden);
+  s->c1.resize(r1_.hidden);
+  s->h2.resize(r2_.hidden);
+  s->c2.resize(r2_.hidden);
+  s->scratch.resize(std::max(kernel::StepScratch(r1_.cell, 1), kernel::StepScratch(r2_.cell, 1)));
+  float *h1 = s->h1.data(), *c1 = s->c1.data(), *h2 = s->h2.data(), *c2 = s->c2.data();
   // Layer 2 consumes layer 1's output step by step, so the two run interleaved and layer 1's
-  // sequence is never stored.
+  // sequence is never stored. The state is updated in place (sedmon/cell_kernel.h allows it).
   for (int t = 0; t < blocks_; ++t) {
     const float* gx1 = Projection(window + t * kNumBlockFeatures, first_block + t, s);
     const bool first = t == 0;
-    if (lstm) {
-      LstmStep(r1_.w_hh, H1, relu_, hard_sigmoid_, first, gx1, &s->gates1, &s->h1, &s->c1);
-    } else {
-      GruStep(r1_.w_hh, r1_.b_hh, H1, relu_, hard_sigmoid_, reset_after_, first, gx1, &s->gh1,
-              &s->rh1, &s->h1);
-    }
-    s->x2 = r2_.b_in;
-    s->x2.noalias() += r2_.w_ih * s->h1;
-    if (lstm) {
-      LstmStep(r2_.w_hh, H2, relu_, hard_sigmoid_, first, s->x2.data(), &s->gates2, &s->h2, &s->c2);
-    } else {
-      GruStep(r2_.w_hh, r2_.b_hh, H2, relu_, hard_sigmoid_, reset_after_, first, s->x2.data(),
-              &s->gh2, &s->rh2, &s->h2);
-    }
+    std::copy(gx1, gx1 + G1, s->gates1.data());
+    kernel::Step(r1_.cell, r1_.w_hh.data(), r1_.b_hh.data(), 1, first, s->gates1.data(), G1, h1, c1,
+                 h1, c1, s->scratch.data());
+    kernel::Affine(r2_.w_ih.data(), r2_.b_in.data(), G2, r1_.hidden, h1, s->gates2.data());
+    kernel::Step(r2_.cell, r2_.w_hh.data(), r2_.b_hh.data(), 1, first, s->gates2.data(), G2, h2, c2,
+                 h2, c2, s->scratch.data());
   }
   if (has_out_) {
-    Eigen::Vector2f z = out_b_;
-    z.noalias() += out_w_ * s->h2;
-    return Calibrated(z(0), z(1));
+    float z[2];
+    kernel::Affine(out_w_.data(), out_b_.data(), 2, r2_.hidden, h2, z);
+    return Calibrated(z[0], z[1]);
   }
-  return Calibrated(s->h2(0), s->h2(1));
+  return Calibrated(h2[0], h2[1]);
 }
 
 StatusOr<double> MaxDifference(FastScorer& fast, Scorer& reference, int windows) {

@@ -3,8 +3,8 @@
 // torchscript_export.cc) recomputed with Eigen in float32 from the module's own parameters and
 // buffers, without TorchScript's per-op dispatch (~140 us per LSTM window -> ~10 us):
 //   impute NaN by norm_mean, z-score by norm_mean / norm_std, the network (lr, dnn, gru, lstm;
-//   relu or tanh, exactly the equations of models/networks.cc), p = sigmoid(calib_a (z1 - z0) +
-//   calib_b).
+//   relu or tanh, exactly the equations of models/networks.cc, through sedmon/cell_kernel.h), p =
+//   sigmoid(calib_a (z1 - z0) + calib_b).
 // Everything is read from the loaded module (parameters, buffers) and its ModelInfo (kind,
 // activation, hidden sizes, window); a module that does not have exactly the expected names and
 // shapes is refused with a Status naming the first thing that is wrong, never scored.
@@ -26,6 +26,7 @@
 #include <string>
 #include <vector>
 
+#include "sedmon/cell_kernel.h"
 #include "sedmon/model_info.h"
 #include "sedmon/model_tensors.h"
 #include "sedmon/normalizer.h"
@@ -59,11 +60,12 @@ class FastScorer : public Scorer {
   const Eigen::VectorXf& norm_std() const { return norm_std_; }
 
  private:
-  struct Recurrent {  // one GRU / LSTM layer, torch.nn row order (r z n / i f g o)
-    RowMatrix w_ih, w_hh;
+  struct Recurrent {       // one GRU / LSTM layer, torch.nn row order (r z n / i f g o)
+    RowMatrix w_ih, w_hh;  // transposed: [in, G*H] and [H, G*H] (sedmon/cell_kernel.h)
     Eigen::VectorXf b_in;  // added to W_ih x: b_ih + b_hh (LSTM), b_ih (GRU)
     Eigen::VectorXf b_hh;  // GRU only: inside r * (W_hh h + b_hh)
     int hidden = 0;
+    kernel::Cell cell;  // the options Step takes
   };
   FastScorer() = default;
   // Normalised raw block (96 values) -> out.
@@ -87,12 +89,12 @@ class FastScorer : public Scorer {
   Eigen::VectorXf lr_w_;
   float lr_b_ = 0;
   // dnn
-  RowMatrix l1_w_, l2_w_;
+  RowMatrix l1_w_, l2_w_;  // transposed, as the kernel takes them
   Eigen::VectorXf l1_b_, l2_b_;
   // gru / lstm
   Recurrent r1_, r2_;
   // optional output layer (hidden2 != 2)
-  RowMatrix out_w_;
+  RowMatrix out_w_;  // transposed
   Eigen::VectorXf out_b_;
   bool has_out_ = false;
 };
