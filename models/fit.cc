@@ -1,5 +1,5 @@
-#include "sedmon/model.h"
-
+// The two fits (L-BFGS logistic regression, RMSprop networks with early stopping), Train and the
+// dataset checks they share with calibration.cc.
 #include <malloc.h>
 
 #include <algorithm>
@@ -8,55 +8,19 @@
 #include <numeric>
 #include <random>
 
+#include "metrics.h"
 #include "networks.h"
 #include "sedmon/dataset.h"
+#include "sedmon/model.h"
 
 namespace sed::models {
 namespace {
 
-constexpr int64_t kEvalChunk = 8192;          // rows per forward in evaluation
 constexpr int64_t kLrChunk = 16384;           // rows per float64 block of the LR objective
 constexpr int64_t kLrCacheBytes = 1LL << 30;  // keep a float64 copy of X up to this size
 
 double Seconds(std::chrono::steady_clock::time_point since) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
-}
-
-Status FromTorch(const c10::Error& e, const std::string& what) {
-  return Status::Internal(what + ": " + e.what_without_backtrace());
-}
-
-struct Metrics {
-  double loss = 0, accuracy = 0, balanced_accuracy = 0;
-};
-
-// Unweighted metrics of logits [N, 2] against labels [N].
-Metrics Evaluate(const torch::Tensor& logits, const torch::Tensor& y) {
-  Metrics m;
-  m.loss = torch::nn::functional::cross_entropy(logits, y).item<double>();
-  // The decision rule of test, predict and the daemon (p >= threshold): SED when z1 >= z0, so an
-  // exact tie counts as SED here too (argmax, Keras's rule, would call it engaged).
-  auto pred = logits.select(1, 1).ge(logits.select(1, 0)).to(torch::kInt64);
-  auto hit = pred.eq(y);
-  m.accuracy = hit.to(torch::kFloat64).mean().item<double>();
-  double recall_sum = 0;
-  int classes = 0;
-  for (int c = 0; c < 2; ++c) {
-    auto mask = y.eq(c);
-    const int64_t n = mask.sum().item<int64_t>();
-    if (n == 0) continue;
-    recall_sum += static_cast<double>(hit.logical_and(mask).sum().item<int64_t>()) / n;
-    ++classes;
-  }
-  m.balanced_accuracy = classes ? recall_sum / classes : 0.0;
-  return m;
-}
-
-// The metric to maximise for early stopping.
-double Score(const Metrics& m, const std::string& metric) {
-  if (metric == "loss") return -m.loss;
-  if (metric == "balanced_accuracy") return m.balanced_accuracy;
-  return m.accuracy;
 }
 
 nlohmann::json FitLogReg(SedNet& net, const HyperParams& hp, const Dataset& train) {
@@ -176,7 +140,7 @@ nlohmann::json FitNetwork(SedNet& net, const HyperParams& hp, const Dataset& tra
       }
       m = Evaluate(torch::cat(parts), validation.y);
     }
-    const double score = Score(m, hp.early_stop_metric);
+    const double score = EarlyStopScore(m, hp.early_stop_metric);
     EpochReport r;
     r.epoch = epoch;
     r.max_epochs = max_epochs;
@@ -262,66 +226,6 @@ torch::Tensor BalancedClassWeights(const torch::Tensor& y) {
   return w;
 }
 
-StatusOr<TrainedModel> TrainedModel::Create(ModelKind kind, const HyperParams& hp,
-                                            int window_blocks, int features) {
-  SED_RETURN_IF_ERROR(hp.Validate());
-  if (window_blocks < 1 || features < 1) {
-    return Status::InvalidArgument("window_blocks and features must be >= 1");
-  }
-  try {
-    torch::manual_seed(hp.seed);
-    TrainedModel m;
-    m.kind_ = kind;
-    m.window_blocks_ = window_blocks;
-    m.features_ = features;
-    m.hp_ = hp;
-    m.net_ = MakeNet(kind, hp, window_blocks, features);
-    m.net_->eval();
-    return m;
-  } catch (const c10::Error& e) {
-    return FromTorch(e, std::string("creating a ") + ModelKindName(kind) + " model");
-  }
-}
-
-torch::Tensor TrainedModel::Logits(const torch::Tensor& x) const {
-  TORCH_CHECK(x.dim() == 3 && x.size(1) == window_blocks_ && x.size(2) == features_,
-              "windows must be [N, ", window_blocks_, ", ", features_, "], got ", x.sizes());
-  torch::NoGradGuard no_grad;
-  net_->eval();
-  auto xf = x.to(torch::kFloat32);
-  const int64_t n = xf.size(0);
-  if (n == 0) return torch::zeros({0, 2});
-  std::vector<torch::Tensor> parts;
-  for (int64_t s = 0; s < n; s += kEvalChunk) {
-    parts.push_back(net_->forward(xf.narrow(0, s, std::min(kEvalChunk, n - s))));
-  }
-  return torch::cat(parts);
-}
-
-torch::Tensor TrainedModel::PredictProba(const torch::Tensor& x) const {
-  auto z = Logits(x);
-  auto d = z.select(1, 1) - z.select(1, 0);
-  return torch::sigmoid(d * calib_a_ + calib_b_).contiguous();
-}
-
-StatusOr<torch::Tensor> TrainedModel::TryPredictProba(const torch::Tensor& x) const {
-  try {
-    return PredictProba(x);
-  } catch (const c10::Error& e) {
-    return FromTorch(e, "predicting");
-  }
-}
-
-std::vector<std::pair<std::string, torch::Tensor>> TrainedModel::NamedParameters() const {
-  std::vector<std::pair<std::string, torch::Tensor>> out;
-  for (const auto& p : net_->named_parameters(/*recurse=*/true)) {
-    std::string name = p.key();
-    std::replace(name.begin(), name.end(), '.', '_');
-    out.emplace_back(name, p.value().detach().to(torch::kFloat32).clone());
-  }
-  return out;
-}
-
 StatusOr<TrainedModel> Train(ModelKind kind, const HyperParams& hp, const Dataset& train,
                              const Dataset& validation, const ProgressFn& progress) {
   SED_RETURN_IF_ERROR(hp.Validate());
@@ -348,93 +252,6 @@ StatusOr<TrainedModel> Train(ModelKind kind, const HyperParams& hp, const Datase
     return m;
   } catch (const c10::Error& e) {
     return FromTorch(e, std::string("training ") + ModelKindName(kind));
-  }
-}
-
-StatusOr<double> FitTemperature(const TrainedModel& model, const Dataset& validation) {
-  SED_RETURN_IF_ERROR(ValidateDataset(validation, "calibration set"));
-  try {
-    auto z = model.Logits(validation.x).to(torch::kFloat64);
-    auto zy = z.gather(1, validation.y.unsqueeze(1)).squeeze(1);
-    // NLL(beta = 1/T) is convex in beta; its derivative mean(E_p[z] - z_y) is increasing.
-    auto derivative = [&](double beta) {
-      auto p = torch::softmax(z * beta, 1);
-      return ((p * z).sum(1) - zy).mean().item<double>();
-    };
-    double lo = std::log(1.0 / kMaxTemperature), hi = std::log(1.0 / kMinTemperature);
-    if (derivative(std::exp(hi)) <= 0) return kMinTemperature;
-    if (derivative(std::exp(lo)) >= 0) return kMaxTemperature;
-    for (int k = 0; k < 100; ++k) {
-      const double mid = 0.5 * (lo + hi);
-      (derivative(std::exp(mid)) > 0 ? hi : lo) = mid;
-    }
-    return 1.0 / std::exp(0.5 * (lo + hi));
-  } catch (const c10::Error& e) {
-    return FromTorch(e, "fitting the temperature");
-  }
-}
-
-StatusOr<PlattScaling> FitPlatt(const TrainedModel& model, const Dataset& validation) {
-  SED_RETURN_IF_ERROR(ValidateDataset(validation, "calibration set"));
-  try {
-    auto z = model.Logits(validation.x).to(torch::kFloat64);
-    auto d = (z.select(1, 1) - z.select(1, 0)).contiguous();
-    auto y = validation.y.to(torch::kFloat64).contiguous();
-    const int64_t n = d.size(0);
-    const double* dp = d.data_ptr<double>();
-    const double* yp = y.data_ptr<double>();
-    constexpr double kRidge = 1e-6;  // keeps the optimum finite when validation is separable
-    double a = 1.0, b = 0.0;
-    auto objective = [&](double a_, double b_) {
-      double f = 0;
-      for (int64_t i = 0; i < n; ++i) {
-        const double s = a_ * dp[i] + b_;
-        // log(1 + e^s) - y s, computed stably
-        f += (s > 0 ? s + std::log1p(std::exp(-s)) : std::log1p(std::exp(s))) - yp[i] * s;
-      }
-      return f / n + 0.5 * kRidge * (a_ * a_ + b_ * b_);
-    };
-    double f = objective(a, b);
-    for (int it = 0; it < 100; ++it) {
-      double ga = 0, gb = 0, haa = 0, hab = 0, hbb = 0;
-      for (int64_t i = 0; i < n; ++i) {
-        const double p = 1.0 / (1.0 + std::exp(-(a * dp[i] + b)));
-        const double r = p - yp[i], w = p * (1 - p);
-        ga += r * dp[i];
-        gb += r;
-        haa += w * dp[i] * dp[i];
-        hab += w * dp[i];
-        hbb += w;
-      }
-      ga = ga / n + kRidge * a;
-      gb = gb / n + kRidge * b;
-      haa = haa / n + kRidge;
-      hab /= n;
-      hbb = hbb / n + kRidge;
-      const double det = haa * hbb - hab * hab;
-      if (!(det > 0)) break;
-      double sa = -(hbb * ga - hab * gb) / det, sb = -(haa * gb - hab * ga) / det;
-      // Backtracking keeps every step a descent step.
-      double step = 1.0, f_new = objective(a + sa, b + sb);
-      while (f_new > f && step > 1e-8) {
-        step *= 0.5;
-        f_new = objective(a + step * sa, b + step * sb);
-      }
-      if (f_new > f) break;
-      a += step * sa;
-      b += step * sb;
-      const bool done = std::fabs(f - f_new) < 1e-12;
-      f = f_new;
-      if (done) break;
-    }
-    if (!(a > 0) || !std::isfinite(a) || !std::isfinite(b)) {
-      return Status::FailedPrecondition(
-          "Platt scaling: the validation windows give a non-increasing or undefined fit (a = " +
-          std::to_string(a) + "): the model's scores do not rank SED above engaged there");
-    }
-    return PlattScaling{a, b};
-  } catch (const c10::Error& e) {
-    return FromTorch(e, "fitting Platt scaling");
   }
 }
 
