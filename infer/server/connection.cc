@@ -61,6 +61,7 @@ Connection::Connection(boost::asio::ip::tcp::socket socket, uint64_t id, ModelSo
       handshake_timer_(socket_.get_executor()),
       idle_timer_(socket_.get_executor()),
       stall_timer_(socket_.get_executor()),
+      batch_timer_(socket_.get_executor()),
       id_(id),
       peer_(std::move(peer.address)),
       via_(std::move(peer.via)),
@@ -164,6 +165,7 @@ void Connection::SetState(State to) {
       handshake_timer_.cancel();
       idle_timer_.cancel();
       stall_timer_.cancel();
+      batch_timer_.cancel();
       break;
   }
   if (options_.on_state) options_.on_state(to, queued());
@@ -375,6 +377,11 @@ void Connection::DoWrite() {
   inflight_.swap(pending_);  // pending_ now holds the last write's (cleared) buffer
   inflight_messages_ = pending_messages_;
   pending_messages_ = 0;
+  if (session_.observer() && options_.counters) {
+    ++options_.counters->observer_writes;
+    options_.counters->observer_events += pending_events_;
+  }
+  pending_events_ = 0;
   boost::asio::async_write(socket_, boost::asio::buffer(inflight_),
                            [self = shared_from_this()](const boost::system::error_code& ec,
                                                        size_t n) { self->OnWrite(ec, n); });
@@ -530,10 +537,9 @@ void Connection::ReportCounters() {
 void Connection::StartObserving() {
   std::weak_ptr<Connection> weak = weak_from_this();
   auto executor = socket_.get_executor();
-  auto wake = [weak, executor, pending = wake_pending_] {
-    if (pending->exchange(true)) return;  // a PullEvents is already on its way
-    boost::asio::post(executor, [weak, pending] {
-      pending->store(false);
+  // The hub wakes a waiting subscriber once, not per event (sedmon/observer_hub.h).
+  auto wake = [weak, executor] {
+    boost::asio::post(executor, [weak] {
       if (auto self = weak.lock()) self->PullEvents();
     });
   };
@@ -560,10 +566,16 @@ void Connection::PullEvents() {
   const size_t max = options_.session.max_queued_messages;
   events_.clear();
   const bool open = subscription_->Take(&events_, queued() < max ? max - queued() : 0);
-  replies_.clear();
-  for (v1::SessionEvent& e : events_) replies_.emplace_back().mutable_event()->Swap(&e);
-  Enqueue(&replies_);
+  const bool took = !events_.empty();
+  for (const ObserverEventPtr& e : events_) {
+    if (e->frame.empty()) continue;  // too large to frame (sedmon/observer_hub.h): not sent
+    pending_ += e->frame;
+    ++pending_messages_;
+    ++pending_events_;
+  }
+  events_.clear();  // the events are shared: the hub's other subscribers may still hold them
   if (!open) {
+    replies_.clear();
     session_.Fail(
         subscription_->fell_behind() ? v1::Error::RESOURCE_EXHAUSTED : v1::Error::SHUTTING_DOWN,
         subscription_->reason(), &replies_);
@@ -572,6 +584,16 @@ void Connection::PullEvents() {
     return;
   }
   DoWrite();
+  // Having taken some, the subscriber is not woken again (sedmon/observer_hub.h): it comes back
+  // after the window for whatever queued meanwhile, all in one write.
+  if (took && !batch_armed_) {
+    batch_armed_ = true;
+    batch_timer_.expires_after(std::chrono::milliseconds(kObserverBatchMs));
+    batch_timer_.async_wait([self = shared_from_this()](const boost::system::error_code& ec) {
+      self->batch_armed_ = false;
+      if (!ec) self->PullEvents();
+    });
+  }
   if (state_ == State::kReading && queued() >= max) SetState(State::kPaused);
 }
 

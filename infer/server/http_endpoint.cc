@@ -53,7 +53,8 @@ class HttpEndpoint::Connection : public std::enable_shared_from_this<Connection>
   Connection(std::shared_ptr<const HttpEndpoint> endpoint, tcp::socket socket)
       : endpoint_(std::move(endpoint)),
         stream_(std::move(socket)),
-        keep_alive_(stream_.get_executor()) {
+        keep_alive_(stream_.get_executor()),
+        batch_(stream_.get_executor()) {
     parser_.header_limit(static_cast<std::uint32_t>(kHttpMaxHeaderBytes));
     parser_.body_limit(0);  // GET only: a body is refused
   }
@@ -170,14 +171,24 @@ class HttpEndpoint::Connection : public std::enable_shared_from_this<Connection>
                           self->Close();
                           return;
                         }
-                        self->Pump();  // what came while writing
+                        self->AfterWrite();
                       });
+  }
+
+  // What the source gave while writing, and over the next kHttpStreamBatchMs, goes out in one
+  // write (a source that gave something wakes the stream no more, HttpEventSource).
+  void AfterWrite() {
+    batch_.expires_after(std::chrono::milliseconds(kHttpStreamBatchMs));
+    batch_.async_wait([self = shared_from_this()](beast::error_code ec) {
+      if (!ec) self->Pump();
+    });
   }
 
   void Close() {
     if (closed_) return;
     closed_ = true;
     keep_alive_.cancel();
+    batch_.cancel();
     source_.reset();  // an observer subscription ends here
     beast::error_code ignored;
     stream_.socket().shutdown(tcp::socket::shutdown_send, ignored);
@@ -191,6 +202,7 @@ class HttpEndpoint::Connection : public std::enable_shared_from_this<Connection>
   http::response<http::string_body> response_;
   // An event stream's state.
   asio::steady_timer keep_alive_;
+  asio::steady_timer batch_;  // the window after a write (AfterWrite)
   std::unique_ptr<HttpEventSource> source_;
   bool source_open_ = true, writing_ = false, closed_ = false;
   std::string out_, inflight_;

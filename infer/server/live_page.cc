@@ -169,11 +169,12 @@ class ObserverSource : public HttpEventSource {
   bool Take(std::string* out) override {
     events_.clear();
     const bool open = s_->Take(&events_, 1024);
-    for (const v1::SessionEvent& e : events_) {
+    for (const ObserverEventPtr& e : events_) {
       *out += "data: ";
-      *out += SessionEventJson(e);
+      *out += SessionEventJson(e->event());
       *out += "\n\n";
     }
+    events_.clear();  // shared with the hub's other subscribers
     if (!open) {
       *out += "event: end\ndata: " + nlohmann::json{{"reason", s_->reason()}}.dump() + "\n\n";
     }
@@ -182,7 +183,7 @@ class ObserverSource : public HttpEventSource {
 
  private:
   std::shared_ptr<ObserverHub::Subscription> s_;
-  std::vector<v1::SessionEvent> events_;
+  std::vector<ObserverEventPtr> events_;
 };
 
 }  // namespace

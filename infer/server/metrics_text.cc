@@ -105,6 +105,11 @@ std::string PrometheusText(const MetricsInput& in) {
   Line(&out, "observers", "", static_cast<double>(s.observers));
   Counter(&out, "observers_dropped_total", "Observers dropped for falling behind.",
           s.observers_dropped);
+  Counter(&out, "observer_writes_total",
+          "Socket writes to observer connections (each carries every event pending then).",
+          s.observer_writes);
+  Counter(&out, "observer_events_total", "Events written to observer connections.",
+          s.observer_events);
   Family(&out, "model_reloads_total", "counter", "Model reloads (SIGHUP), by result.");
   Line(&out, "model_reloads_total", "result=\"ok\"", static_cast<double>(in.reloads_ok));
   Line(&out, "model_reloads_total", "result=\"failed\"", static_cast<double>(in.reloads_failed));

@@ -3,11 +3,33 @@
 #include <algorithm>
 #include <chrono>
 
+#include "sedmon/frame_codec.h"
+
 namespace sed {
 namespace {
 
 double UnixNow() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+// The event and its frame, made once for every subscription. An event too large to frame (it
+// cannot be: its ids come from a frame under kMaxFrameBytes) has an empty frame and is not sent.
+ObserverEventPtr Encode(v1::ServerMessage message) {
+  auto e = std::make_shared<ObserverEvent>();
+  e->message = std::move(message);
+  if (!AppendFrame(e->message, &e->frame)) e->frame.clear();
+  return e;
+}
+
+// A ServerMessage holding an event of `kind` with the ids of the session that `started` opened.
+v1::ServerMessage EventOf(const v1::SessionEvent& started, v1::SessionEvent::Kind kind) {
+  v1::ServerMessage m;
+  v1::SessionEvent* e = m.mutable_event();
+  e->set_kind(kind);
+  e->set_connection(started.connection());
+  e->set_robot_id(started.robot_id());
+  e->set_session_id(started.session_id());
+  return m;
 }
 
 }  // namespace
@@ -19,38 +41,46 @@ std::shared_ptr<ObserverHub::PublishedSession> ObserverHub::Started(uint64_t con
                                                                     const std::string& session_id,
                                                                     const v1::Welcome& welcome,
                                                                     const std::string& peer) {
-  v1::SessionEvent e;
-  e.set_kind(v1::SessionEvent::STARTED);
-  e.set_connection(connection);
-  e.set_robot_id(robot_id);
-  e.set_session_id(session_id);
-  e.set_peer(peer);
-  *e.mutable_welcome() = welcome;
-  e.mutable_welcome()->clear_schema();  // 48 names an observer does not need per session
-  e.set_unix_time(UnixNow());
-  std::shared_ptr<PublishedSession> s(new PublishedSession(shared_from_this(), e));
+  v1::ServerMessage m;
+  v1::SessionEvent* e = m.mutable_event();
+  e->set_kind(v1::SessionEvent::STARTED);
+  e->set_connection(connection);
+  e->set_robot_id(robot_id);
+  e->set_session_id(session_id);
+  e->set_peer(peer);
+  *e->mutable_welcome() = welcome;
+  e->mutable_welcome()->clear_schema();  // 48 names an observer does not need per session
+  e->set_unix_time(UnixNow());
+  // Encoded with or without subscribers: every later subscription's catch-up starts with it.
+  const ObserverEventPtr started = Encode(std::move(m));
+  std::shared_ptr<PublishedSession> s(new PublishedSession(shared_from_this(), started));
   std::lock_guard<std::mutex> lock(mu_);
   sessions_[connection] = s.get();
-  Publish(e);
+  Publish(started);
   return s;
 }
 
 void ObserverHub::Decided(PublishedSession* session, const v1::Decision& decision) {
-  {
+  if (subscribers_.load(std::memory_order_relaxed) == 0) {
     std::lock_guard<std::mutex> lock(session->mu_);
     if (session->ended_) return;
     session->recent_.push_back(decision);
     if (session->recent_.size() > kObserverCatchUpDecisions) session->recent_.pop_front();
+    return;
   }
-  if (subscribers_.load(std::memory_order_relaxed) == 0) return;
-  v1::SessionEvent e;
-  e.set_kind(v1::SessionEvent::DECISION);
-  e.set_connection(session->started_.connection());
-  e.set_robot_id(session->started_.robot_id());
-  e.set_session_id(session->started_.session_id());
-  *e.mutable_decision() = decision;
-  e.set_unix_time(UnixNow());
+  v1::ServerMessage m = EventOf(session->started(), v1::SessionEvent::DECISION);
+  *m.mutable_event()->mutable_decision() = decision;
+  m.mutable_event()->set_unix_time(UnixNow());
+  const ObserverEventPtr e = Encode(std::move(m));  // before the hub's lock
+  // The ring and the queues under the hub's lock together: a subscription taken meanwhile gets
+  // this decision once, in its catch-up or published, not both.
   std::lock_guard<std::mutex> lock(mu_);
+  {
+    std::lock_guard<std::mutex> recent_lock(session->mu_);
+    if (session->ended_) return;
+    session->recent_.push_back(decision);
+    if (session->recent_.size() > kObserverCatchUpDecisions) session->recent_.pop_front();
+  }
   Publish(e);
 }
 
@@ -60,15 +90,12 @@ void ObserverHub::Ended(PublishedSession* session, const v1::Goodbye& goodbye) {
     if (session->ended_) return;
     session->ended_ = true;
   }
-  v1::SessionEvent e;
-  e.set_kind(v1::SessionEvent::ENDED);
-  e.set_connection(session->started_.connection());
-  e.set_robot_id(session->started_.robot_id());
-  e.set_session_id(session->started_.session_id());
-  *e.mutable_goodbye() = goodbye;
-  e.set_unix_time(UnixNow());
+  v1::ServerMessage m = EventOf(session->started(), v1::SessionEvent::ENDED);
+  *m.mutable_event()->mutable_goodbye() = goodbye;
+  m.mutable_event()->set_unix_time(UnixNow());
+  const ObserverEventPtr e = Encode(std::move(m));
   std::lock_guard<std::mutex> lock(mu_);
-  sessions_.erase(session->started_.connection());
+  sessions_.erase(session->started().connection());
   Publish(e);
 }
 
@@ -78,9 +105,9 @@ ObserverHub::PublishedSession::~PublishedSession() {
   hub_->Ended(this, goodbye);
 }
 
-void ObserverHub::Publish(const v1::SessionEvent& event) {
+void ObserverHub::Publish(const ObserverEventPtr& event) {
   for (Subscription* s : subs_) {
-    if (s->Matches(event)) s->Push(event);
+    if (s->Matches(event->event())) s->Push(event);
   }
 }
 
@@ -94,25 +121,30 @@ StatusOr<std::shared_ptr<ObserverHub::Subscription>> ObserverHub::Subscribe(
     return Status::ResourceExhausted("the daemon takes at most " + std::to_string(max_observers_) +
                                      " observers (--max-observers); try again later");
   }
-  // Catch-up, under mu_ so that no event published meanwhile is missed or doubled.
-  for (const auto& [connection, session] : sessions_) {
-    if (!s->Matches(session->started_)) continue;
-    s->queue_.push_back(session->started_);
+  // Catch-up, under mu_ so that no event published meanwhile is missed or doubled. Larger than
+  // the queue (many open sessions), its newest part is kept: it is gathered newest first, and
+  // only that part is encoded.
+  std::vector<ObserverEventPtr> newest_first;
+  for (auto it = sessions_.rbegin(); it != sessions_.rend() && newest_first.size() < capacity;
+       ++it) {
+    PublishedSession* session = it->second;
+    if (!s->Matches(session->started())) continue;
     std::lock_guard<std::mutex> recent_lock(session->mu_);
-    for (const v1::Decision& d : session->recent_) {
-      v1::SessionEvent& e = s->queue_.emplace_back();
-      e.set_kind(v1::SessionEvent::DECISION);
-      e.set_connection(connection);
-      e.set_robot_id(session->started_.robot_id());
-      e.set_session_id(session->started_.session_id());
-      *e.mutable_decision() = d;
+    for (auto d = session->recent_.rbegin();
+         d != session->recent_.rend() && newest_first.size() < capacity; ++d) {
+      v1::ServerMessage m = EventOf(session->started(), v1::SessionEvent::DECISION);
+      *m.mutable_event()->mutable_decision() = *d;
+      newest_first.push_back(Encode(std::move(m)));
     }
+    if (newest_first.size() < capacity) newest_first.push_back(session->started_);
   }
-  // Catch-up larger than the queue (many open sessions): the newest part is kept.
-  while (s->queue_.size() > capacity) s->queue_.pop_front();
+  s->queue_.assign(newest_first.rbegin(), newest_first.rend());
   subs_.push_back(s.get());
   subscribers_.store(static_cast<int>(subs_.size()), std::memory_order_relaxed);
-  if (!s->queue_.empty() && s->wake_) s->wake_();
+  if (!s->queue_.empty()) {
+    s->waiting_ = false;
+    if (s->wake_) s->wake_();
+  }
   return s;
 }
 
@@ -148,7 +180,7 @@ void ObserverHub::Subscription::Cancel() {
   wake_ = nullptr;
 }
 
-void ObserverHub::Subscription::Push(const v1::SessionEvent& e) {
+void ObserverHub::Subscription::Push(const ObserverEventPtr& e) {
   if (over_) return;
   if (queue_.size() >= capacity_) {
     hub_->dropped_.fetch_add(1, std::memory_order_relaxed);
@@ -162,9 +194,11 @@ void ObserverHub::Subscription::Push(const v1::SessionEvent& e) {
         " events queued, the most a subscription holds");
     return;
   }
-  const bool was_empty = queue_.empty();
   queue_.push_back(e);
-  if (was_empty && wake_) wake_();
+  if (waiting_) {
+    waiting_ = false;
+    if (wake_) wake_();
+  }
 }
 
 void ObserverHub::Subscription::End(const std::string& reason) {
@@ -174,8 +208,9 @@ void ObserverHub::Subscription::End(const std::string& reason) {
   if (wake_) wake_();
 }
 
-bool ObserverHub::Subscription::Take(std::vector<v1::SessionEvent>* out, size_t max) {
+bool ObserverHub::Subscription::Take(std::vector<ObserverEventPtr>* out, size_t max) {
   std::lock_guard<std::mutex> lock(hub_->mu_);
+  if (queue_.empty()) waiting_ = true;
   while (!queue_.empty() && max > 0) {
     out->push_back(std::move(queue_.front()));
     queue_.pop_front();

@@ -432,6 +432,8 @@ ServerStats Server::Stats() const {
   s.idle_timeouts = c.idle_timeouts;
   s.slow_readers = c.slow_readers;
   s.tls_handshake_failures = c.tls_handshake_failures;
+  s.observer_writes = c.observer_writes;
+  s.observer_events = c.observer_events;
   s.accept_failures = accept_failures_;
   s.proxy_headers = proxy_headers_;
   s.proxy_header_failures = proxy_header_failures_;

@@ -24,11 +24,15 @@ TEST(MetricsTextTest, CountersAndLabelsInThePrometheusTextFormat) {
   in.stats.server_us_buckets[2] = 1;
   in.stats.server_us_buckets.back() = 1;
   in.stats.server_us_sum = 2000100;
+  in.stats.observer_writes = 5;
+  in.stats.observer_events = 80;
   const std::string text = PrometheusText(in);
   EXPECT_NE(text.find("# TYPE sedmon_sessions_open gauge\nsedmon_sessions_open 2\n"),
             std::string::npos)
       << text;
   EXPECT_NE(text.find("sedmon_decisions_total 12345678901\n"), std::string::npos);
+  EXPECT_NE(text.find("sedmon_observer_writes_total 5\n"), std::string::npos);
+  EXPECT_NE(text.find("sedmon_observer_events_total 80\n"), std::string::npos);
   // Rejected samples split by reason: 7 late, the other 3 invalid.
   EXPECT_NE(text.find("sedmon_samples_rejected_total{reason=\"late\"} 7\n"), std::string::npos);
   EXPECT_NE(text.find("sedmon_samples_rejected_total{reason=\"invalid\"} 3\n"), std::string::npos);

@@ -703,6 +703,105 @@ TEST_F(ServerTest, StalledObserverIsDroppedAndTheRobotIsNot) {
   EXPECT_EQ(s.observers_dropped + s.slow_readers, 1u);
 }
 
+// Reads an observer's events until the robot's ENDED; the decisions' times in *decisions.
+bool ReadObservedSession(Client* observer, std::vector<double>* decisions, int* events) {
+  v1::ServerMessage m;
+  for (;;) {
+    if (!IsMessage(observer->Read(&m, 5000))) return false;
+    if (!m.has_event()) continue;
+    ++*events;
+    if (m.event().kind() == v1::SessionEvent::DECISION) {
+      decisions->push_back(m.event().decision().t());
+    }
+    if (m.event().kind() == v1::SessionEvent::ENDED) return true;
+  }
+}
+
+// Events queued while an observer's write is in flight (here: while it does not read) go out
+// together once it reads, every one of them and in order, in far fewer writes than events.
+TEST_F(ServerTest, EventsQueuedWhileAnObserverWriteIsInFlightArriveInOrderInFewWrites) {
+  ServerOptions o;
+  o.connection.slow_reader_timeout_ms = 60'000;  // not reading for a while is not a drop here
+  Start(o);
+  Client observer;
+  v1::ServerMessage m;
+  ConnectObserver(&observer, &m);
+  ASSERT_TRUE(WaitForStats([](const ServerStats& s) { return s.observers == 1; }));
+  const ServerStats before = server_->Stats();
+  Client robot;
+  Connect(&robot);
+  std::vector<double> sent;
+  for (int i = 0; i < 3; ++i) {  // ~1200 decisions per message, under the subscription's 4096
+    v1::Samples samples;
+    AddSample(&samples, v1::STREAM_ROBOT, 599.0 * i);
+    ASSERT_OK(robot.SendSamples(samples));
+  }
+  ASSERT_OK(robot.SendEnd());
+  for (;;) {
+    if (!IsMessage(robot.Read(&m, 3000))) break;
+    if (m.has_decision()) sent.push_back(m.decision().t());
+  }
+  ASSERT_GT(sent.size(), 2000u);
+  std::vector<double> seen;
+  int events = 0;
+  ASSERT_TRUE(ReadObservedSession(&observer, &seen, &events));
+  EXPECT_EQ(seen, sent);
+  ASSERT_TRUE(WaitForStats([&](const ServerStats& s) {
+    return s.observer_events - before.observer_events == static_cast<uint64_t>(events);
+  }));
+  const ServerStats after = server_->Stats();
+  const uint64_t writes = after.observer_writes - before.observer_writes;
+  EXPECT_GE(writes, 1u);
+  EXPECT_LE(writes * 20, static_cast<uint64_t>(events)) << writes << " writes";
+  EXPECT_EQ(after.observers_dropped, 0u);
+}
+
+// An observer that keeps up gets a robot's decisions, published one at a time, in one write per
+// batching window (kObserverBatchMs) rather than one per event, and all of them in order.
+TEST_F(ServerTest, ObserverWritesAreOnePerWindowNotOnePerEvent) {
+  Start();
+  Client observer;
+  v1::ServerMessage m;
+  ConnectObserver(&observer, &m);
+  ASSERT_TRUE(WaitForStats([](const ServerStats& s) { return s.observers == 1; }));
+  const ServerStats before = server_->Stats();
+  const auto start = std::chrono::steady_clock::now();
+  Client robot;
+  Connect(&robot);
+  std::vector<double> sent;
+  constexpr int kMessages = 600;
+  for (int i = 0; i < kMessages; ++i) {  // a block each: the robot waits for its decisions, so
+    v1::Samples samples;                 // that they are published one at a time
+    AddSample(&samples, v1::STREAM_ROBOT, 0.5 * i);
+    ASSERT_OK(robot.SendSamples(samples));
+    while (static_cast<int>(sent.size()) < i - 4 && IsMessage(robot.Read(&m, 3000))) {
+      if (m.has_decision()) sent.push_back(m.decision().t());
+    }
+  }
+  ASSERT_OK(robot.SendEnd());
+  for (;;) {
+    if (!IsMessage(robot.Read(&m, 3000))) break;
+    if (m.has_decision()) sent.push_back(m.decision().t());
+  }
+  ASSERT_GT(sent.size(), kMessages - 10u);
+  std::vector<double> seen;
+  int events = 0;
+  ASSERT_TRUE(ReadObservedSession(&observer, &seen, &events));
+  EXPECT_EQ(seen, sent);
+  ASSERT_TRUE(WaitForStats([&](const ServerStats& s) {
+    return s.observer_events - before.observer_events == static_cast<uint64_t>(events);
+  }));
+  const double elapsed_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  const uint64_t writes = server_->Stats().observer_writes - before.observer_writes;
+  // Each window ends in at most one take (its timer); a take that found nothing lets the next
+  // event be written at once and opens the next window: at most two writes per window.
+  const double bound = 2 * (elapsed_ms / kObserverBatchMs + 1) + 2;
+  EXPECT_LE(static_cast<double>(writes), bound)
+      << writes << " writes for " << events << " events in " << elapsed_ms << " ms";
+  EXPECT_LT(writes, static_cast<uint64_t>(events));
+}
+
 // Behind a listed balancer, the PROXY v2 header's address is the robot's: observers see it, and
 // --max-sessions-per-peer counts it, not the balancer's. A direct client from the balancer's host
 // (no header) and a LOCAL header (a health check) keep the socket's own address.

@@ -33,7 +33,10 @@
 // inject a fake clock, see timer_poll_ms).
 //
 // Observers (Session::observer(), after Observe): the connection holds an ObserverHub
-// subscription and moves its events into the outgoing queue while the queue has room; with the
+// subscription and appends its events' frames (encoded once by the hub for every observer) to the
+// outgoing queue while the queue has room. After taking events it takes again only once
+// kObserverBatchMs has passed (or a pause ends), so that a busy fleet's events go out in one write
+// per window; when a take finds nothing, the next event wakes it and goes out at once. With the
 // queue full it is kPaused like a robot (and dropped as a slow reader after the same timeout),
 // while the events wait in the subscription, which drops it at once when that fills. An observer
 // has no idle timeout: it may stay silent.
@@ -67,6 +70,8 @@ struct ConnectionCounters {
   std::atomic<uint64_t> unsent{0};        // messages still queued when a connection closed
   std::atomic<uint64_t> backpressure{0};  // times a connection was paused (queue full)
   std::atomic<uint64_t> idle_timeouts{0}, slow_readers{0}, tls_handshake_failures{0};
+  // Observer connections' writes, and the events they carried: events per write is the batching.
+  std::atomic<uint64_t> observer_writes{0}, observer_events{0};
   // Error messages sent, by v1::Error code (a code past the table counts in its last entry).
   static constexpr int kErrorCodes = 10;
   std::array<std::atomic<uint64_t>, kErrorCodes> errors_by_code{};
@@ -155,11 +160,15 @@ class Connection : public std::enable_shared_from_this<Connection> {
   void ObserveReplies(const std::vector<v1::ServerMessage>& messages);
   void ReportCounters();  // adds the session's counts since the last report to *counters
   void StartObserving();  // after Observe: subscribes, or fails the session
-  void PullEvents();      // subscription -> outgoing queue, while it has room
+  // Subscription -> outgoing queue, while it has room; having taken some, arms batch_timer_.
+  void PullEvents();
 
   Transport socket_;  // TCP, or TLS over it
   // A timer per purpose: each is armed in one state and its handler acts only in that state.
   boost::asio::steady_timer handshake_timer_, idle_timer_, stall_timer_;
+  // An observer's batching window (kObserverBatchMs, real time: a latency, not a timeout).
+  boost::asio::steady_timer batch_timer_;
+  bool batch_armed_ = false;
   const uint64_t id_;
   std::string peer_, via_;
   bool check_proxy_header_;  // until the first bytes show they are not a PROXY header
@@ -180,16 +189,16 @@ class Connection : public std::enable_shared_from_this<Connection> {
   // whether it is depends on the peer's reading, not on the lifecycle.
   std::string pending_, inflight_;
   size_t pending_messages_ = 0, inflight_messages_ = 0;
+  size_t pending_events_ = 0;  // of pending_messages_, observer events (counters' observer_events)
   bool writing_ = false;
   std::vector<v1::ServerMessage> replies_;  // scratch
   std::string close_reason_;
   uint64_t reported_[6] = {};  // the session counts already added to *counters
   // A robot's session as published to observers (null before the Welcome, or without a hub).
   std::shared_ptr<ObserverHub::PublishedSession> published_;
-  // An observer's subscription; wake_pending_ coalesces its wake-ups into one posted PullEvents.
+  // An observer's subscription.
   std::shared_ptr<ObserverHub::Subscription> subscription_;
-  std::shared_ptr<std::atomic<bool>> wake_pending_ = std::make_shared<std::atomic<bool>>(false);
-  std::vector<v1::SessionEvent> events_;  // scratch
+  std::vector<ObserverEventPtr> events_;  // scratch
 };
 
 }  // namespace sed

@@ -9,7 +9,9 @@
 // query parameter `token=` (percent-encoded).
 // A streaming route (Server-Sent Events, HttpRoute::events) answers `text/event-stream` and then
 // sends what its source gives until the source ends or the client goes; a comment line every
-// kHttpKeepAliveMs finds a client that went silently. Its source ends it when the owner stops.
+// kHttpKeepAliveMs finds a client that went silently; what the source gives while a write is in
+// flight, or within kHttpStreamBatchMs after it, goes out in one write. Its source ends it when
+// the owner stops.
 // Ownership: the endpoint is shared by its pending operations; the owner keeps one reference and
 // calls Stop() before its io_context stops. Thread-safety: Stop() and port() from any thread; the
 // handlers run on the io_context's threads, possibly at once, and must be thread-safe.
@@ -36,7 +38,14 @@ struct HttpResponse {
 
 constexpr int kHttpKeepAliveMs = 15000;
 
-// What a streaming route sends. Take runs on the connection's strand, after each wake-up.
+// After a stream's write, the endpoint waits this long before it takes from the source again, so
+// that what the source has meanwhile goes out in one write (the live page's events, like an
+// observer connection's, sedmon/observer_hub.h kObserverBatchMs).
+constexpr int kHttpStreamBatchMs = 10;
+
+// What a streaming route sends. Take runs on the connection's strand, after each wake-up and
+// kHttpStreamBatchMs after each write; a source may leave `wake` uncalled while it has given
+// something since it last had nothing (it is taken from again after the write).
 class HttpEventSource {
  public:
   virtual ~HttpEventSource() = default;

@@ -4,16 +4,23 @@
 // observer connection, the HTTP live page's event stream) holds a Subscription and takes what was
 // published for it.
 //
-// Publishing never waits for an observer: an event is copied into each matching subscription's
-// queue under the hub's lock and the subscriber is woken (its `wake`, which must only post work
-// to the subscriber's own executor). A subscription whose queue passes its capacity is dropped on
-// the spot, with the reason, and its subscriber is woken to learn it. With no subscriber, a
-// decision costs one uncontended lock of its own session (the catch-up ring).
+// An event is built and encoded once (an ObserverEvent: the ServerMessage and its frame), before
+// the hub's lock, and shared by every subscription it matches: publishing queues a pointer per
+// subscription, so that ten observers cost ten pointers, not ten copies and ten encodings.
+// Publishing never waits for an observer: the pointer is queued under the hub's lock and the
+// subscriber is woken if it is waiting (its `wake`, which must only post work to the subscriber's
+// own executor). A subscriber is waiting from Subscribe until its first wake-up, and again after
+// each Take that found nothing; so a subscriber that took something comes back by itself (at once,
+// or after a batching window of kObserverBatchMs to write many events at once) and is not woken per
+// event. A subscription whose queue passes its capacity is dropped on the spot, with the reason,
+// and its subscriber is woken to learn it. With no subscriber, a decision costs one uncontended
+// lock of its own session (the catch-up ring) and is not encoded.
 // A new subscription starts with catch-up: a STARTED event and the recent decisions of every open
 // session it matches, so that a page opened mid-session shows the last minute.
 // Ownership: the hub is shared (std::shared_ptr) by the server and its connections; a
 // PublishedSession handle is owned by the robot connection that publishes it, a Subscription by
-// its subscriber. Thread-safety: every member may be called from any thread.
+// its subscriber; an ObserverEvent by every queue and subscriber holding it (immutable).
+// Thread-safety: every member may be called from any thread.
 
 #include <atomic>
 #include <cstdint>
@@ -35,8 +42,21 @@ constexpr size_t kObserverCatchUpDecisions = 120;
 // Events a subscription may hold before its subscriber takes them; past that it is dropped.
 constexpr size_t kObserverQueueEvents = 4096;
 constexpr int kDefaultMaxObservers = 16;
+// An observer connection that has just written events waits this long before it takes the next
+// ones, so that a busy fleet's events reach each observer in one write per window, not one per
+// event; an event after a quiet window goes out at once. What an observer sees is at most this
+// late.
+constexpr int kObserverBatchMs = 10;
 // SO_SNDBUF of an observer's connection (infer/server/connection.cc).
 constexpr int kObserverSendBufferBytes = 64 * 1024;
+
+// One published event, encoded once for every subscription that takes it. Immutable once shared.
+struct ObserverEvent {
+  v1::ServerMessage message;  // message.event() is the SessionEvent
+  std::string frame;          // message as one frame (sedmon/frame_codec.h), as observers get it
+  const v1::SessionEvent& event() const { return message.event(); }
+};
+using ObserverEventPtr = std::shared_ptr<const ObserverEvent>;
 
 class ObserverHub : public std::enable_shared_from_this<ObserverHub> {
  public:
@@ -56,8 +76,9 @@ class ObserverHub : public std::enable_shared_from_this<ObserverHub> {
   void Decided(PublishedSession* session, const v1::Decision& decision);
   void Ended(PublishedSession* session, const v1::Goodbye& goodbye);
 
-  // robot_id empty: every session. wake: called, from the publishing thread, when the
-  // subscription goes from empty to not empty or ends; it must not call back into the hub.
+  // robot_id empty: every session. wake: called, from the publishing thread under the hub's lock,
+  // when an event is queued while the subscriber is waiting (see above), and when the subscription
+  // ends; it must not call back into the hub.
   // RESOURCE_EXHAUSTED when max_observers subscriptions are open; FAILED_PRECONDITION after
   // Close().
   StatusOr<std::shared_ptr<Subscription>> Subscribe(const std::string& robot_id,
@@ -71,7 +92,7 @@ class ObserverHub : public std::enable_shared_from_this<ObserverHub> {
 
  private:
   friend class Subscription;
-  void Publish(const v1::SessionEvent& event);  // REQUIRES: mu_ held
+  void Publish(const ObserverEventPtr& event);  // REQUIRES: mu_ held
   void Unsubscribe(Subscription* s);
 
   const int max_observers_;
@@ -89,11 +110,13 @@ class ObserverHub::PublishedSession {
 
  private:
   friend class ObserverHub;
-  PublishedSession(std::shared_ptr<ObserverHub> hub, v1::SessionEvent started)
+  PublishedSession(std::shared_ptr<ObserverHub> hub, ObserverEventPtr started)
       : hub_(std::move(hub)), started_(std::move(started)) {}
+  const v1::SessionEvent& started() const { return started_->event(); }
   std::shared_ptr<ObserverHub> hub_;
-  const v1::SessionEvent started_;  // kind STARTED; its ids head every later event
-  std::mutex mu_;                   // guards recent_, ended_
+  const ObserverEventPtr started_;  // kind STARTED, also each catch-up's; its ids head every event
+  // Guards recent_, ended_. Lock order: the hub's mu_ first when both are held.
+  std::mutex mu_;
   std::deque<v1::Decision> recent_;
   bool ended_ = false;
 };
@@ -101,10 +124,11 @@ class ObserverHub::PublishedSession {
 class ObserverHub::Subscription {
  public:
   ~Subscription();
-  // Moves up to max queued events into *out (appending). Returns false once the subscription is
-  // over (dropped, or the hub closed) and everything before that was taken; then reason() says
-  // why.
-  bool Take(std::vector<v1::SessionEvent>* out, size_t max);
+  // Moves up to max queued events, oldest first, into *out (appending). Returns false once the
+  // subscription is over (dropped, or the hub closed) and everything before that was taken; then
+  // reason() says why. A Take that finds the queue empty makes the subscriber waiting: the next
+  // event wakes it.
+  bool Take(std::vector<ObserverEventPtr>* out, size_t max);
   std::string reason() const;
   bool fell_behind() const;  // over because the queue filled (else: the hub closed)
   // The subscriber leaves; nothing more is queued or woken.
@@ -122,7 +146,7 @@ class ObserverHub::Subscription {
     return robot_id_.empty() || e.robot_id() == robot_id_;
   }
   // REQUIRES: hub mu_ held. Queues e, or drops the subscription when full.
-  void Push(const v1::SessionEvent& e);
+  void Push(const ObserverEventPtr& e);
   void End(const std::string& reason);  // REQUIRES: hub mu_ held
 
   std::shared_ptr<ObserverHub> hub_;
@@ -130,8 +154,9 @@ class ObserverHub::Subscription {
   std::function<void()> wake_;
   const size_t capacity_;
   // Guarded by hub_->mu_.
-  std::deque<v1::SessionEvent> queue_;
+  std::deque<ObserverEventPtr> queue_;
   bool over_ = false, registered_ = true, fell_behind_ = false;
+  bool waiting_ = true;  // the next queued event wakes the subscriber
   std::string reason_;
 };
 
