@@ -4,7 +4,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
-#include <thread>
 
 namespace sed {
 
@@ -66,8 +65,7 @@ v1::Sample* AddSample(v1::Samples* samples, v1::Stream stream, double t,
   return s;
 }
 
-Client::Client(ClientOptions options)
-    : options_(std::move(options)), socket_(io_), backoff_(options_.reconnect) {}
+Client::Client(ClientOptions options) : options_(std::move(options)), socket_(io_) {}
 Client::~Client() { Close(); }
 
 bool Client::RunWithDeadline(Clock::time_point deadline, OnTimeout on_timeout) {
@@ -92,21 +90,7 @@ bool Client::RunWithDeadline(Clock::time_point deadline, OnTimeout on_timeout) {
 }
 
 Status Client::Connect(const std::string& host, uint16_t port, int timeout_ms) {
-  SED_RETURN_IF_ERROR(ValidateReconnectPolicy(options_.reconnect));
   Close();
-  host_ = host;
-  port_ = port;
-  connect_timeout_ms_ = timeout_ms;
-  hello_.reset();
-  end_sent_ = goodbye_seen_ = shutting_down_ = announce_ = false;
-  last_decision_t_.reset();
-  gap_.reset();
-  failed_ = Status::Ok();
-  reconnects_ = 0;
-  return Open(host, port, timeout_ms);
-}
-
-Status Client::Open(const std::string& host, uint16_t port, int timeout_ms) {
   tls_.reset();
   eof_ = false;
   in_ = FrameReader();
@@ -217,16 +201,8 @@ size_t Client::ReadSome(uint8_t* data, size_t size, Clock::time_point deadline,
   return got;
 }
 
-Status Client::Hello(const v1::Hello& hello, int timeout_ms) {
-  v1::Error::Code refusal;
-  SED_RETURN_IF_ERROR(SayHello(hello, timeout_ms, &refusal));
-  hello_ = hello;
-  hello_timeout_ms_ = timeout_ms;
-  return Status::Ok();
-}
-
-Status Client::SayHello(const v1::Hello& hello, int timeout_ms, v1::Error::Code* refusal) {
-  *refusal = v1::Error::CODE_UNSPECIFIED;
+Status Client::Hello(const v1::Hello& hello, int timeout_ms, v1::Error::Code* refusal) {
+  if (refusal != nullptr) *refusal = v1::Error::CODE_UNSPECIFIED;
   v1::ClientMessage m;
   *m.mutable_hello() = hello;
   if (hello.auth_token().empty()) m.mutable_hello()->set_auth_token(options_.auth_token);
@@ -240,7 +216,7 @@ Status Client::SayHello(const v1::Hello& hello, int timeout_ms, v1::Error::Code*
         std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count());
     SED_ASSIGN_OR_RETURN(
         const ReadResult r,
-        ReadOnce(&reply, Clock::now() + std::chrono::milliseconds(left > 0 ? left : 0)));
+        ReadUntil(&reply, Clock::now() + std::chrono::milliseconds(left > 0 ? left : 0)));
     if (r == ReadResult::kTimeout) {
       return Status::IoError("no welcome within " + std::to_string(timeout_ms) + " ms");
     }
@@ -252,7 +228,7 @@ Status Client::SayHello(const v1::Hello& hello, int timeout_ms, v1::Error::Code*
       return Status::Ok();
     }
     if (reply.has_error() && reply.error().fatal()) {
-      *refusal = reply.error().code();
+      if (refusal != nullptr) *refusal = reply.error().code();
       return Status::FailedPrecondition(
           "daemon refused the session: " + v1::Error::Code_Name(reply.error().code()) + ": " +
           reply.error().message());
@@ -263,104 +239,19 @@ Status Client::SayHello(const v1::Hello& hello, int timeout_ms, v1::Error::Code*
   }
 }
 
-Status Client::Send(const v1::ClientMessage& message) {
-  std::string frame;
-  if (!AppendFrame(message, &frame)) {
+Status FrameClientMessage(const v1::ClientMessage& message, std::string* frame) {
+  if (!AppendFrame(message, frame)) {
     return Status::OutOfRange("message of " + std::to_string(message.ByteSizeLong()) +
                               " bytes exceeds the " + std::to_string(kMaxFrameBytes) +
                               "-byte frame limit: send fewer samples per message");
   }
-  if (!failed_.ok()) return failed_;
-  if (outage_ && message.has_end()) {  // no session to end: stop trying to get one
-    outage_ = announce_ = false;
-    end_sent_ = true;
-    return Status::Ok();
-  }
-  // An attempt that is due is made here too, so that a loop that mostly sends reconnects on time.
-  if (outage_ && Clock::now() >= next_attempt_) SED_RETURN_IF_ERROR(Attempt());
-  if (outage_) {
-    if (!message.has_samples()) {
-      return Status::FailedPrecondition("not connected: reconnecting to " + host_ + ":" +
-                                        std::to_string(port_) + " (" + gap_->reason + ")");
-    }
-    CountDropped(message);
-    return Status::Ok();
-  }
-  Status sent = SendBytes(frame);
-  if (sent.ok()) {
-    if (message.has_end()) end_sent_ = true;
-    return sent;
-  }
-  if (!MayReconnect()) return sent;
-  Lost(sent.message());
-  CountDropped(message);
   return Status::Ok();
 }
 
-void Client::CountDropped(const v1::ClientMessage& message) {
-  if (gap_ && message.has_samples()) gap_->samples_dropped += message.samples().samples_size();
-}
-
-bool Client::MayReconnect() const {
-  return options_.reconnect.enabled() && hello_.has_value() && !end_sent_ && !goodbye_seen_;
-}
-
-void Client::Lost(const std::string& reason) {
-  CloseSocket();
-  outage_ = true;
-  announce_ = false;
-  Gap gap;
-  gap.lost_at = Clock::now();
-  gap.reason = reason;
-  gap.goodbye = std::exchange(pending_goodbye_, std::nullopt);
-  gap.last_decision_t = last_decision_t_;
-  gap_ = std::move(gap);
-  backoff_.Reset();
-  // enabled(): at least one attempt.
-  next_attempt_ = gap_->lost_at + *backoff_.Next();
-}
-
-Status Client::Attempt() {
-  Status s = Open(host_, port_, connect_timeout_ms_);
-  v1::Error::Code refusal = v1::Error::CODE_UNSPECIFIED;
-  if (s.ok()) s = SayHello(*hello_, hello_timeout_ms_, &refusal);
-  gap_->attempts = backoff_.attempts();
-  const std::string where = host_ + ":" + std::to_string(port_);
-  if (s.ok()) {
-    outage_ = false;
-    announce_ = true;
-    gap_->restored = true;
-    gap_->restored_at = Clock::now();
-    ++reconnects_;
-    goodbye_seen_ = shutting_down_ = false;
-    last_decision_t_.reset();
-    return Status::Ok();
-  }
-  CloseSocket();
-  gap_->last_error = s.message();
-  // A daemon stopping or full may take us a moment later; any other refusal (the token, the
-  // version, the model name) will not change by retrying.
-  if (refusal != v1::Error::CODE_UNSPECIFIED && refusal != v1::Error::SHUTTING_DOWN &&
-      refusal != v1::Error::RESOURCE_EXHAUSTED) {
-    outage_ = false;
-    failed_ = Status::FailedPrecondition("lost the connection to " + where + " (" + gap_->reason +
-                                         "); reconnect attempt " + std::to_string(gap_->attempts) +
-                                         " refused: " + s.message());
-    return failed_;
-  }
-  const std::optional<std::chrono::milliseconds> delay = backoff_.Next();
-  if (!delay) {
-    outage_ = false;
-    const auto away =
-        std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - gap_->lost_at);
-    failed_ =
-        Status::IoError("lost the connection to " + where + " (" + gap_->reason + "); " +
-                        std::to_string(gap_->attempts) + " reconnect attempts in " +
-                        std::to_string(away.count()) + " ms failed, the last: " + s.message());
-    return failed_;
-  }
-  next_attempt_ = Clock::now() + *delay;
-  return Status::Ok();
+Status Client::Send(const v1::ClientMessage& message) {
+  std::string frame;
+  SED_RETURN_IF_ERROR(FrameClientMessage(message, &frame));
+  return SendBytes(frame);
 }
 
 Status Client::SendSamples(const v1::Samples& samples) {
@@ -402,59 +293,11 @@ DecodeResult Client::TakeFrame(v1::ServerMessage* message, Status* error) {
 }
 
 StatusOr<Client::ReadResult> Client::Read(v1::ServerMessage* message, int timeout_ms) {
-  const auto deadline = Clock::now() + std::chrono::milliseconds(timeout_ms);
-  for (;;) {
-    if (!failed_.ok()) return failed_;
-    if (announce_) {
-      announce_ = false;
-      return ReadResult::kReconnected;
-    }
-    if (outage_) {
-      if (next_attempt_ > deadline) {
-        std::this_thread::sleep_until(deadline);
-        return ReadResult::kTimeout;
-      }
-      std::this_thread::sleep_until(next_attempt_);
-      SED_RETURN_IF_ERROR(Attempt());
-      continue;
-    }
-    StatusOr<ReadResult> r = ReadOnce(message, deadline);
-    if (!options_.reconnect.enabled()) return r;
-    if (r.ok() && *r == ReadResult::kMessage) {
-      if (message->has_decision()) last_decision_t_ = message->decision().t();
-      // A stopping daemon (SIGTERM, a rolling restart): its Error and Goodbye end a session the
-      // caller did not end; they go into the Gap instead of the caller's loop.
-      if (MayReconnect() && message->has_error() && message->error().fatal() &&
-          message->error().code() == v1::Error::SHUTTING_DOWN) {
-        shutting_down_ = true;
-        shutdown_reason_ = "the daemon is shutting down: " + message->error().message();
-        continue;
-      }
-      if (shutting_down_ && message->has_goodbye()) {
-        pending_goodbye_ = message->goodbye();
-        Lost(shutdown_reason_);
-        continue;
-      }
-      if (message->has_goodbye()) goodbye_seen_ = true;
-      return r;
-    }
-    if (!MayReconnect()) return r;
-    if (r.ok() && *r == ReadResult::kClosed) {
-      Lost(shutting_down_ ? shutdown_reason_
-                          : "the daemon closed the connection without a Goodbye");
-      continue;
-    }
-    // A bad frame is the daemon's bug or another protocol on the port: not a lost connection.
-    if (!r.ok() && r.status().code() == StatusCode::kIoError) {
-      Lost(r.status().message());
-      continue;
-    }
-    return r;
-  }
+  return ReadUntil(message, Clock::now() + std::chrono::milliseconds(timeout_ms));
 }
 
-StatusOr<Client::ReadResult> Client::ReadOnce(v1::ServerMessage* message,
-                                              Clock::time_point deadline) {
+StatusOr<Client::ReadResult> Client::ReadUntil(v1::ServerMessage* message,
+                                               Clock::time_point deadline) {
   constexpr size_t kChunk = 64 * 1024;
   for (;;) {
     Status bad;
@@ -482,17 +325,11 @@ StatusOr<Client::ReadResult> Client::ReadOnce(v1::ServerMessage* message,
 }
 
 void Client::ShutdownSend() {
-  end_sent_ = true;
   boost::system::error_code ignored;
   socket_.shutdown(tcp::socket::shutdown_send, ignored);
 }
 
 void Client::Close() {
-  outage_ = announce_ = false;
-  CloseSocket();
-}
-
-void Client::CloseSocket() {
   boost::system::error_code ignored;
   if (socket_.is_open()) {
     socket_.shutdown(tcp::socket::shutdown_both, ignored);

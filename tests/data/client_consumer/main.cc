@@ -4,6 +4,7 @@
 
 #include "sedmon/client.h"
 #include "sedmon/frame_codec.h"
+#include "sedmon/reconnecting_client.h"
 
 // The client package brings no LibTorch: its usage requirements must not carry LibTorch's include
 // path (where <torch/torch.h> lives) into a robot project.
@@ -30,6 +31,12 @@ int main() {
   // The installed client reports on sed::Status: nothing listens on port 1 of loopback.
   sed::Status refused = sed::Client().Connect("127.0.0.1", 1, /*timeout_ms=*/2000);
   if (refused.ok() || refused.code() != sed::StatusCode::kIoError) return 5;
+  // The reconnecting client too; its first Connect is never retried.
+  sed::ReconnectPolicy policy;
+  policy.max_attempts = 3;
+  sed::ReconnectingClient reconnecting({}, policy);
+  refused = reconnecting.Connect("127.0.0.1", 1, /*timeout_ms=*/2000);
+  if (refused.ok() || refused.code() != sed::StatusCode::kIoError) return 6;
   sed::Client client;  // not connected: no daemon needed here
   std::printf("consumer ok: %s, max frame %u bytes\n", back.hello().robot_id().c_str(),
               sed::kMaxFrameBytes);

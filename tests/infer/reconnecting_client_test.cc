@@ -1,10 +1,10 @@
-// The C++ client's reconnect policy (infer/client/include/sedmon/client.h,
-// ClientOptions::reconnect) against real sed_daemon children on loopback: a daemon SIGKILLed and
+// The reconnecting C++ client (infer/client/include/sedmon/reconnecting_client.h) against real
+// sed_daemon children on loopback: a daemon SIGKILLed and
 // another started on the same port, a daemon stopped with SIGTERM (a rolling restart), no daemon
 // coming back (the attempts bound and the time they take), a refusal and a fatal error that are not
 // retried, and the policy off (the old behaviour). The model is an untrained DNN exported
 // in-process (tau 1 s: 3 blocks a window).
-#include "sedmon/client.h"
+#include "sedmon/reconnecting_client.h"
 
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -81,11 +81,12 @@ class ClientReconnectTest : public ::testing::Test {
     return s;
   }
   // Reads what has arrived; decisions into *decisions. The last result.
-  static StatusOr<Client::ReadResult> ReadAll(Client* c, std::vector<v1::Decision>* decisions,
-                                              int timeout_ms = 0) {
+  static StatusOr<ReconnectingClient::ReadResult> ReadAll(ReconnectingClient* c,
+                                                          std::vector<v1::Decision>* decisions,
+                                                          int timeout_ms = 0) {
     v1::ServerMessage m;
     for (;;) {
-      StatusOr<Client::ReadResult> r = c->Read(&m, timeout_ms);
+      StatusOr<ReconnectingClient::ReadResult> r = c->Read(&m, timeout_ms);
       if (!IsMessage(r)) return r;
       if (m.has_decision()) decisions->push_back(m.decision());
     }
@@ -103,9 +104,7 @@ TEST_F(ClientReconnectTest, SigkilledDaemonRestartedOnTheSamePortIsANewSessionWi
   auto first = Start("kill_first", "127.0.0.1:0");
   ASSERT_NE(first, nullptr);
   const uint16_t port = first->port();
-  ClientOptions options;
-  options.reconnect = Policy(/*attempts=*/100, /*initial_ms=*/50, /*max_ms=*/200);
-  Client c(options);
+  ReconnectingClient c({}, Policy(/*attempts=*/100, /*initial_ms=*/50, /*max_ms=*/200));
   ASSERT_OK(c.Connect("127.0.0.1", port, 2000));
   ASSERT_OK(c.Hello(testing::HelloMessage("pepper-r").hello(), 10000));
   const std::string model_id = c.welcome().model_id();
@@ -121,10 +120,11 @@ TEST_F(ClientReconnectTest, SigkilledDaemonRestartedOnTheSamePortIsANewSessionWi
   first->Signal(SIGKILL);
   first->Wait();
   // The loss is seen by the next read (end of stream without a Goodbye); no daemon yet.
-  StatusOr<Client::ReadResult> r = ReadAll(&c, &before, 300);
+  StatusOr<ReconnectingClient::ReadResult> r = ReadAll(&c, &before, 300);
   ASSERT_TRUE(r.ok()) << r.status().ToString();
-  EXPECT_EQ(*r, Client::ReadResult::kTimeout);
+  EXPECT_EQ(*r, ReconnectingClient::ReadResult::kTimeout);
   EXPECT_TRUE(c.reconnecting());
+  EXPECT_EQ(c.state(), ReconnectingClient::State::kReconnecting);
   ASSERT_TRUE(c.last_gap().has_value());
   EXPECT_FALSE(c.last_gap()->restored);
   EXPECT_NE(c.last_gap()->reason.find("without a Goodbye"), std::string::npos)
@@ -155,7 +155,7 @@ TEST_F(ClientReconnectTest, SigkilledDaemonRestartedOnTheSamePortIsANewSessionWi
     for (;;) {
       r = ReadAll(&c, reconnected ? &after : &before, 20);
       ASSERT_TRUE(r.ok()) << r.status().ToString();
-      if (*r != Client::ReadResult::kReconnected) break;
+      if (*r != ReconnectingClient::ReadResult::kReconnected) break;
       EXPECT_FALSE(reconnected) << "kReconnected twice for one outage";
       reconnected = true;
     }
@@ -173,18 +173,20 @@ TEST_F(ClientReconnectTest, SigkilledDaemonRestartedOnTheSamePortIsANewSessionWi
   EXPECT_GT(gap.duration().count(), 0);
   EXPECT_EQ(c.reconnects(), 1);
   EXPECT_EQ(c.welcome().model_id(), model_id);
+  EXPECT_EQ(c.state(), ReconnectingClient::State::kConnected);
 
   ASSERT_OK(c.SendEnd());
+  EXPECT_EQ(c.state(), ReconnectingClient::State::kEnded);
   v1::ServerMessage m;
   std::optional<v1::Goodbye> goodbye;
   for (;;) {
     r = c.Read(&m, 5000);
     ASSERT_TRUE(r.ok()) << r.status().ToString();
-    if (*r != Client::ReadResult::kMessage) break;
+    if (*r != ReconnectingClient::ReadResult::kMessage) break;
     if (m.has_decision()) after.push_back(m.decision());
     if (m.has_goodbye()) goodbye = m.goodbye();
   }
-  EXPECT_EQ(*r, Client::ReadResult::kClosed);
+  EXPECT_EQ(*r, ReconnectingClient::ReadResult::kClosed);
   ASSERT_TRUE(goodbye.has_value());
   // The new session: nothing replayed, nothing invented.
   EXPECT_EQ(goodbye->samples_received(), sent_to_new);
@@ -204,9 +206,7 @@ TEST_F(ClientReconnectTest, SigtermedDaemonIsARollingRestart) {
   auto first = Start("term_first", "127.0.0.1:0");
   ASSERT_NE(first, nullptr);
   const uint16_t port = first->port();
-  ClientOptions options;
-  options.reconnect = Policy(/*attempts=*/100, /*initial_ms=*/50, /*max_ms=*/200);
-  Client c(options);
+  ReconnectingClient c({}, Policy(/*attempts=*/100, /*initial_ms=*/50, /*max_ms=*/200));
   ASSERT_OK(c.Connect("127.0.0.1", port, 2000));
   ASSERT_OK(c.Hello(testing::HelloMessage("pepper-t").hello(), 10000));
   std::vector<v1::Decision> decisions;
@@ -217,18 +217,18 @@ TEST_F(ClientReconnectTest, SigtermedDaemonIsARollingRestart) {
   auto second = Start("term_second", On(port));
   ASSERT_NE(second, nullptr);
   v1::ServerMessage m;
-  StatusOr<Client::ReadResult> r = Client::ReadResult::kTimeout;
+  StatusOr<ReconnectingClient::ReadResult> r = ReconnectingClient::ReadResult::kTimeout;
   const auto give_up = Clock::now() + std::chrono::seconds(30);
   while (Clock::now() < give_up) {
     r = c.Read(&m, 100);
     ASSERT_TRUE(r.ok()) << r.status().ToString();
-    if (*r == Client::ReadResult::kReconnected) break;
-    ASSERT_NE(*r, Client::ReadResult::kClosed);
-    if (*r == Client::ReadResult::kMessage) {
+    if (*r == ReconnectingClient::ReadResult::kReconnected) break;
+    ASSERT_NE(*r, ReconnectingClient::ReadResult::kClosed);
+    if (*r == ReconnectingClient::ReadResult::kMessage) {
       EXPECT_FALSE(m.has_error() || m.has_goodbye()) << m.DebugString();
     }
   }
-  ASSERT_EQ(*r, Client::ReadResult::kReconnected);
+  ASSERT_EQ(*r, ReconnectingClient::ReadResult::kReconnected);
   const Gap& gap = *c.last_gap();
   EXPECT_NE(gap.reason.find("shutting down"), std::string::npos) << gap.reason;
   ASSERT_TRUE(gap.goodbye.has_value());
@@ -250,18 +250,17 @@ TEST_F(ClientReconnectTest, SigtermedDaemonIsARollingRestart) {
 TEST_F(ClientReconnectTest, NoDaemonComesBackIsAnErrorAfterMaxAttempts) {
   auto daemon = Start("gone", "127.0.0.1:0");
   ASSERT_NE(daemon, nullptr);
-  ClientOptions options;
-  options.reconnect = Policy(/*attempts=*/4, /*initial_ms=*/100, /*max_ms=*/400);
-  Backoff expected(options.reconnect);
+  const ReconnectPolicy policy = Policy(/*attempts=*/4, /*initial_ms=*/100, /*max_ms=*/400);
+  Backoff expected(policy);
   int64_t total_ms = 0;
   while (auto d = expected.Next()) total_ms += d->count();
-  Client c(options);
+  ReconnectingClient c({}, policy);
   ASSERT_OK(c.Connect("127.0.0.1", daemon->port(), 2000));
   ASSERT_OK(c.Hello(testing::HelloMessage("pepper-g").hello(), 10000));
   daemon->Signal(SIGKILL);
   daemon->Wait();
   v1::ServerMessage m;
-  StatusOr<Client::ReadResult> r = Client::ReadResult::kTimeout;
+  StatusOr<ReconnectingClient::ReadResult> r = ReconnectingClient::ReadResult::kTimeout;
   const auto give_up = Clock::now() + std::chrono::seconds(20);
   while (r.ok() && Clock::now() < give_up) r = c.Read(&m, 50);
   const auto failed_at = Clock::now();
@@ -280,6 +279,7 @@ TEST_F(ClientReconnectTest, NoDaemonComesBackIsAnErrorAfterMaxAttempts) {
           .count();
   EXPECT_GE(waited, total_ms);
   EXPECT_LT(waited, total_ms + 1000);  // refused connects on loopback cost next to nothing
+  EXPECT_EQ(c.state(), ReconnectingClient::State::kGivenUp);
   // The error sticks: every call says it.
   EXPECT_EQ(c.SendSamples(Robot(0)).code(), StatusCode::kIoError);
   EXPECT_EQ(c.Read(&m, 0).status().code(), StatusCode::kIoError);
@@ -300,28 +300,29 @@ TEST_F(ClientReconnectTest, FatalRefusalsAndErrorsAreNotRetried) {
   const uint16_t port = first->port();
   ClientOptions options;
   options.auth_token = "token-a";
-  options.reconnect = Policy(/*attempts=*/100, /*initial_ms=*/50, /*max_ms=*/200);
+  const ReconnectPolicy policy = Policy(/*attempts=*/100, /*initial_ms=*/50, /*max_ms=*/200);
   {
-    Client c(options);
+    ReconnectingClient c(options, policy);
     ASSERT_OK(c.Connect("127.0.0.1", port, 2000));
     ASSERT_OK(c.Hello(testing::HelloMessage("pepper-f").hello(), 10000));
     // A fatal error of the session itself: delivered, then the Goodbye, then the end.
     ASSERT_OK(c.SendBytes(std::string("\xff\xff\xff\xff\x0f", 5)));
     v1::ServerMessage m;
     bool fatal = false, goodbye = false;
-    StatusOr<Client::ReadResult> r = Client::ReadResult::kTimeout;
+    StatusOr<ReconnectingClient::ReadResult> r = ReconnectingClient::ReadResult::kTimeout;
     for (r = c.Read(&m, 5000); IsMessage(r); r = c.Read(&m, 5000)) {
       fatal = fatal || (m.has_error() && m.error().fatal());
       goodbye = goodbye || m.has_goodbye();
     }
     ASSERT_TRUE(r.ok()) << r.status().ToString();
-    EXPECT_EQ(*r, Client::ReadResult::kClosed);
+    EXPECT_EQ(*r, ReconnectingClient::ReadResult::kClosed);
     EXPECT_TRUE(fatal);
     EXPECT_TRUE(goodbye);
+    EXPECT_EQ(c.state(), ReconnectingClient::State::kEnded);
     EXPECT_FALSE(c.reconnecting());
     EXPECT_FALSE(c.last_gap().has_value());
   }
-  Client c(options);
+  ReconnectingClient c(options, policy);
   ASSERT_OK(c.Connect("127.0.0.1", port, 2000));
   ASSERT_OK(c.Hello(testing::HelloMessage("pepper-f").hello(), 10000));
   first->Signal(SIGKILL);
@@ -330,7 +331,7 @@ TEST_F(ClientReconnectTest, FatalRefusalsAndErrorsAreNotRetried) {
       Start("token_second", On(port), {"--auth-token-file", write_token("token_b", "token-b")});
   ASSERT_NE(second, nullptr);
   v1::ServerMessage m;
-  StatusOr<Client::ReadResult> r = Client::ReadResult::kTimeout;
+  StatusOr<ReconnectingClient::ReadResult> r = ReconnectingClient::ReadResult::kTimeout;
   const auto give_up = Clock::now() + std::chrono::seconds(20);
   while (r.ok() && Clock::now() < give_up) r = c.Read(&m, 50);
   ASSERT_FALSE(r.ok());
@@ -341,29 +342,29 @@ TEST_F(ClientReconnectTest, FatalRefusalsAndErrorsAreNotRetried) {
   EXPECT_EQ(second->Stop(), 0);
 }
 
-// The policy off (the default): a killed daemon is the end of the stream, as it always was.
+// The policy off (max_attempts 0): a killed daemon is the end of the stream, as for a plain Client.
 TEST_F(ClientReconnectTest, PolicyOffKeepsTheOldBehaviour) {
   auto daemon = Start("off", "127.0.0.1:0");
   ASSERT_NE(daemon, nullptr);
-  Client c;
+  ReconnectingClient c({}, ReconnectPolicy{});
   ASSERT_OK(c.Connect("127.0.0.1", daemon->port(), 2000));
   ASSERT_OK(c.Hello(testing::HelloMessage("pepper-o").hello(), 10000));
   daemon->Signal(SIGKILL);
   daemon->Wait();
   v1::ServerMessage m;
-  StatusOr<Client::ReadResult> r = c.Read(&m, 5000);
+  StatusOr<ReconnectingClient::ReadResult> r = c.Read(&m, 5000);
   ASSERT_TRUE(r.ok()) << r.status().ToString();
-  EXPECT_EQ(*r, Client::ReadResult::kClosed);
+  EXPECT_EQ(*r, ReconnectingClient::ReadResult::kClosed);
   EXPECT_FALSE(c.reconnecting());
   EXPECT_FALSE(c.last_gap().has_value());
   EXPECT_EQ(c.reconnects(), 0);
 }
 
 TEST_F(ClientReconnectTest, AnInvalidPolicyIsRefusedByConnect) {
-  ClientOptions options;
-  options.reconnect.max_attempts = 3;
-  options.reconnect.jitter = 2.0;
-  Client c(options);
+  ReconnectPolicy policy;
+  policy.max_attempts = 3;
+  policy.jitter = 2.0;
+  ReconnectingClient c({}, policy);
   const Status s = c.Connect("127.0.0.1", 1, 1000);
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
   EXPECT_NE(s.message().find("jitter"), std::string::npos) << s.ToString();
