@@ -3,8 +3,8 @@
 # a new session per robot every --round-s seconds (so the daemon opens and closes N sessions per
 # round while N stay open). Checks, exit 1 when one fails:
 #   - every closed block gave exactly one decision, counted on both sides: the robots' received
-#     decisions (and Goodbye.decisions_sent) against the daemon's own connection_close
-#     `decisions=` per robot;
+#     decisions against the daemon's Goodbye.decisions_sent per robot, and against its /metrics
+#     (decisions, sessions) in total;
 #   - the daemon's RSS (/proc/PID/status VmRSS) after the warm-up grows by at most
 #     --rss-tolerance-mb over its value at the end of the warm-up;
 #   - its open fds (/proc/PID/fd) with no session open (between rounds) grow by at most

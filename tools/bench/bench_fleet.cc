@@ -13,7 +13,6 @@
 #include <functional>
 #include <mutex>
 #include <random>
-#include <sstream>
 #include <thread>
 
 #include "sedmon/frame_codec.h"
@@ -596,20 +595,6 @@ class Sampler {
   std::thread thread_;  // last: starts once the members it uses exist
 };
 
-// The value of `key=` in a log line ("" when absent); values with spaces are quoted.
-std::string LogField(const std::string& line, const std::string& key) {
-  const std::string k = " " + key + "=";
-  const size_t at = line.find(k);
-  if (at == std::string::npos) return "";
-  size_t begin = at + k.size();
-  if (begin < line.size() && line[begin] == '"') {
-    const size_t end = line.find('"', begin + 1);
-    return line.substr(begin + 1, end == std::string::npos ? std::string::npos : end - begin - 1);
-  }
-  const size_t end = line.find(' ', begin);
-  return line.substr(begin, end == std::string::npos ? std::string::npos : end - begin);
-}
-
 // Decisions a fleet of robots each sending `messages` messages must get: 5 messages per block (the
 // last one closed by EndSession), one decision per closed block once a window is full.
 int64_t ExpectedDecisions(int robots, int64_t messages, int window_blocks) {
@@ -842,7 +827,9 @@ StatusOr<SoakResult> RunSoak(const SoakOptions& o) {
       r.decisions += robot->decisions;
       r.goodbye_decisions += robot->goodbye_decisions;
       r.errors += robot->errors;
-      r.decisions_by_robot["bench-" + std::to_string(robot->index())] += robot->decisions;
+      const std::string id = "bench-" + std::to_string(robot->index());
+      r.decisions_by_robot[id] += robot->decisions;
+      r.goodbye_decisions_by_robot[id] += robot->goodbye_decisions;
       if (robot->failed() || !robot->done()) {
         ++r.failed_sessions;
         if (r.first_failure.empty()) {
@@ -863,20 +850,6 @@ StatusOr<SoakResult> RunSoak(const SoakOptions& o) {
   r.seconds = since_start();
   if (!sample_error.empty()) return Status::IoError("sampling the daemon: " + sample_error);
   return r;
-}
-
-LoggedSessions ParseConnectionCloses(const std::string& log_text) {
-  LoggedSessions out;
-  std::istringstream lines(log_text);
-  for (std::string line; std::getline(lines, line);) {
-    if (line.find(" event=connection_close ") == std::string::npos) continue;
-    ++out.sessions;
-    const std::string d = LogField(line, "decisions");
-    const int64_t n = d.empty() ? 0 : std::stoll(d);
-    out.decisions += n;
-    out.decisions_by_robot[LogField(line, "robot")] += n;
-  }
-  return out;
 }
 
 StatusOr<SaturationResult> RunSaturation(const SaturationOptions& o) {

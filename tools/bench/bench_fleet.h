@@ -13,7 +13,7 @@
 //       a session, streams round_seconds of robot time and ends it, so the daemon opens and closes
 //       N sessions per round while N stay open in between. The daemon's RSS, open fds and CPU are
 //       sampled every sample_seconds, and once between rounds (no session open); every robot's
-//       decisions are kept per robot id, to compare with the daemon's own connection_close counts.
+//       decisions and its Goodbyes' decisions_sent (the daemon's own count) are kept per robot id.
 // All run on one Boost.Asio io_context with a few threads (a strand per robot), not a thread per
 // robot. Messages are encoded once as templates and only their timestamps are patched per send, so
 // the bench's CPU per message is a memcpy, not a protobuf encode.
@@ -150,20 +150,12 @@ struct SoakResult {
   int failed_sessions = 0;
   std::string first_failure;
   std::map<std::string, int64_t> decisions_by_robot;  // Hello.robot_id -> decisions received
-  std::vector<SoakSample> samples;                    // every sample_seconds, sessions open
-  std::vector<SoakSample> idle_samples;               // after each round, every session closed
-  double seconds = 0;                                 // wall time
+  std::map<std::string, int64_t> goodbye_decisions_by_robot;  // -> sum of Goodbye.decisions_sent
+  std::vector<SoakSample> samples;                            // every sample_seconds, sessions open
+  std::vector<SoakSample> idle_samples;  // after each round, every session closed
+  double seconds = 0;                    // wall time
 };
 StatusOr<SoakResult> RunSoak(const SoakOptions& options);
-
-// What the daemon's log says about its sessions: one `event=connection_close` line per session,
-// with `robot=` (from Hello; absent before it) and `decisions=`.
-struct LoggedSessions {
-  int64_t sessions = 0;
-  int64_t decisions = 0;
-  std::map<std::string, int64_t> decisions_by_robot;
-};
-LoggedSessions ParseConnectionCloses(const std::string& log_text);
 
 // Samples per message of the synthetic mix (3 OpenFace + 10 openSMILE + 1 robot per 100 ms).
 int SamplesPerMessage();

@@ -11,6 +11,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cstring>
+#include <sstream>
 
 #include "sedmon/frame_codec.h"
 #include "sedmon/sed.pb.h"
@@ -138,6 +139,52 @@ void ObserverLoad::Reader(int fd) {
   events_ += events;
   if (dropped) ++readers_dropped_;
   ::close(fd);
+}
+
+std::map<std::string, double> ParseMetricsText(const std::string& text) {
+  std::map<std::string, double> out;
+  std::istringstream lines(text);
+  for (std::string line; std::getline(lines, line);) {
+    if (line.empty() || line[0] == '#') continue;
+    const size_t space = line.rfind(' ');
+    if (space == std::string::npos || space == 0) continue;
+    try {
+      size_t used = 0;
+      const std::string number = line.substr(space + 1);
+      const double v = std::stod(number, &used);
+      if (used == number.size()) out[line.substr(0, space)] = v;
+    } catch (...) {
+    }
+  }
+  return out;
+}
+
+StatusOr<std::map<std::string, double>> ScrapeMetrics(uint16_t http_port) {
+  SED_ASSIGN_OR_RETURN(const int fd, ConnectLoopback(http_port));
+  std::string answer;
+  if (SendAll(fd, "GET /metrics HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")) {
+    char buf[4096];
+    for (;;) {
+      pollfd p{fd, POLLIN, 0};
+      if (::poll(&p, 1, 5000) <= 0) break;
+      const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+      if (n <= 0) break;
+      answer.append(buf, static_cast<size_t>(n));
+    }
+  }
+  ::close(fd);
+  const size_t body = answer.find("\r\n\r\n");
+  if (answer.rfind("HTTP/1.1 200", 0) != 0 || body == std::string::npos) {
+    return Status::IoError("GET /metrics on 127.0.0.1:" + std::to_string(http_port) +
+                           ": no 200 answer (got '" + answer.substr(0, answer.find('\r')) + "')");
+  }
+  return ParseMetricsText(answer.substr(body + 4));
+}
+
+StatusOr<double> Metric(const std::map<std::string, double>& metrics, const std::string& sample) {
+  const auto it = metrics.find(sample);
+  if (it == metrics.end()) return Status::NotFound("the daemon's /metrics has no " + sample);
+  return it->second;
 }
 
 void ObserverLoad::Poller(uint16_t http_port, int interval_ms) {

@@ -4,11 +4,14 @@
 // event (the Observe message over TCP), `stalled` observers that subscribe and never read (their
 // socket receive buffer is made small, so that the daemon's writes to them block at once), and a
 // poller that GETs /healthz every healthz_interval_ms and times each answer (connect to close). One
-// thread per observer and one for the poller: blocking sockets, few of them. Thread-safety: Start
-// and Stop from one thread.
+// thread per observer and one for the poller: blocking sockets, few of them. ScrapeMetrics reads
+// the daemon's GET /metrics (its counters, infer/server/metrics_text.cc), the source of the parts'
+// verdicts on what the daemon did. Thread-safety: Start and Stop from one thread; the free
+// functions are reentrant.
 
 #include <atomic>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <string>
 #include <thread>
@@ -33,6 +36,16 @@ struct ObserverLoadResult {
   int64_t healthz = 0, healthz_failed = 0;
   double healthz_p50_ms = 0, healthz_p99_ms = 0, healthz_max_ms = 0;
 };
+
+// Prometheus text -> sample -> value: "sedmon_decisions_total" for an unlabelled sample, labels
+// as written for the others ("sedmon_errors_total{code=\"BAD_FRAME\"}"); comments and lines that
+// are not "sample value" are skipped. Pure.
+std::map<std::string, double> ParseMetricsText(const std::string& text);
+// GET /metrics of the daemon's --http port on 127.0.0.1, parsed. An error when the answer is not a
+// 200 within 5 s.
+StatusOr<std::map<std::string, double>> ScrapeMetrics(uint16_t http_port);
+// The value of `sample` in metrics; an error naming it when absent.
+StatusOr<double> Metric(const std::map<std::string, double>& metrics, const std::string& sample);
 
 class ObserverLoad {
  public:

@@ -1,0 +1,94 @@
+#pragma once
+// sed_bench's parts behind one interface: each part (a model, b fleet, c saturation, d training,
+// soak, o observers, s scale-out) prints its table on stdout as it goes and returns its figures
+// (the JSON of sed_bench --json, under the part's own top-level key) and its failures (a check
+// that did not hold: robots or decisions lost, RSS or fds grown, a stalled observer kept). Verdicts
+// come from what the robots received and their Goodbyes, the daemon's /metrics and /proc, never
+// from its log text. An error is a part that could not run (a daemon that did not start, a model
+// that did not load). sed_bench_main.cc parses the flags into a BenchContext and loops over the
+// selected parts. The parts that use LibTorch (a, and the random model) are in part_model.cc, so
+// that the main and the daemon-side parts compile without LibTorch's headers.
+// Thread-safety: a part runs on the calling thread, one at a time.
+
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "bench_fleet.h"
+#include "bench_train.h"
+#include "sedmon/daemon_process.h"
+#include "sedmon/status.h"
+
+namespace sed::bench {
+
+struct SoakFlags {
+  double minutes = 10, round_s = 120, sample_s = 10, warmup_s = 60;
+  int sessions = 1000;
+  double rss_tolerance_mb = 20;
+  int fd_tolerance = 2;
+};
+
+// What every part may read: the flags of sed_bench, and the model they share.
+struct BenchContext {
+  std::string model_path;     // the served model (a file given, or the random one)
+  bool random_model = false;  // model_path is the random model of MakeRandomModel
+  std::string model_id;       // of model_path, and its window: DescribeModel
+  int window_blocks = 0;
+  std::string daemon;  // the sed_daemon binary
+  int daemon_threads = 1, bench_threads = 2;
+  int repeats = 15, calls = 300;     // (a)
+  std::vector<int> fleet_sizes;      // (b); (s) takes the first
+  double seconds = 20;               // (b, o, s) each fleet's robot time
+  int sat_connections = 4;           // (c)
+  double sat_seconds = 5;            // (c)
+  TrainingBenchOptions train;        // (d)
+  SoakFlags soak;                    // (soak)
+  int obs_robots = 1000;             // (o)
+  int observers = 10;                // (o)
+  std::vector<FleetTarget> targets;  // (s) --connect
+  int reconnect_attempts = 0;        // (s)
+
+  // A fresh sed_daemon on 127.0.0.1 with this context's threads and session limits, logging to a
+  // temporary file named after `what`; more_args are appended (e.g. --http).
+  StatusOr<std::unique_ptr<DaemonProcess>> StartDaemon(
+      const std::string& what, const std::vector<std::string>& more_args = {}) const;
+};
+
+struct PartResult {
+  nlohmann::json figures = nlohmann::json::object();  // merged into the report's top level
+  std::vector<std::string> failures;                  // empty: every check held
+};
+
+class BenchPart {
+ public:
+  virtual ~BenchPart() = default;
+  // The --parts name ("a", "soak").
+  virtual const char* name() const = 0;
+  // Whether it streams to a daemon: BenchContext::model_id and window_blocks are then filled, and
+  // the report records the thread counts.
+  virtual bool streams_to_daemon() const = 0;
+  virtual StatusOr<PartResult> Run(const BenchContext& context) = 0;
+};
+
+// Every part, in the order sed_bench runs them: a, b, c, soak, o, s, d.
+std::vector<std::unique_ptr<BenchPart>> AllParts();
+
+std::unique_ptr<BenchPart> MakeModelPart();       // a (part_model.cc)
+std::unique_ptr<BenchPart> MakeFleetPart();       // b (part_fleet.cc)
+std::unique_ptr<BenchPart> MakeSaturationPart();  // c (part_fleet.cc)
+std::unique_ptr<BenchPart> MakeScaleoutPart();    // s (part_fleet.cc)
+std::unique_ptr<BenchPart> MakeSoakPart();        // soak (part_soak.cc)
+std::unique_ptr<BenchPart> MakeObserversPart();   // o (part_observers.cc)
+std::unique_ptr<BenchPart> MakeTrainingPart();    // d (bench_part.cc)
+
+// A model with the paper's sizes trained for one epoch on random windows (so that its biases and
+// calibration are not the initial ones), exported like `train_sed fit` does (part_model.cc).
+Status MakeRandomModel(const std::string& kind, double tau, const std::string& path);
+// The id and window (blocks) of an exported model (part_model.cc), for the daemon-side parts.
+Status DescribeModel(const std::string& path, std::string* id, int* window_blocks);
+
+// The machine is shared: the figures mean little without the load they were taken under.
+std::string LoadAverage();
+
+}  // namespace sed::bench
