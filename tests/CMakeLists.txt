@@ -114,8 +114,8 @@ add_test(NAME graph.private_header_unreachable
           -DCONTROL=sed_graph_private_control -DHEADER=metrics_text.h
           -P ${CMAKE_CURRENT_SOURCE_DIR}/graph/private_header.cmake)
 set_tests_properties(graph.private_header_unreachable PROPERTIES TIMEOUT 300)
-# 1c. The daemon's main, train_sed's command line and sed_session/sed_server compile without any
-#     LibTorch header, read from the compiler's own dependency records (ninja -t deps); the
+# 1c. The daemon's main, train_sed's command line, sed_bench's main and sed_session/sed_server
+#     compile without any LibTorch header, read from the compiler's own dependency records (ninja -t deps); the
 #     control is sed_eval, whose sources must list them.
 if(CMAKE_GENERATOR STREQUAL "Ninja")
   add_test(NAME graph.no_torch_headers

@@ -1,6 +1,6 @@
 # Which objects were compiled with a LibTorch header, from the compiler's own dependency records
-# (ninja -t deps, after a build): the daemon's main, train_sed's command line, sed_session and
-# sed_server must list none (their headers name at::Tensor at most, through ATen_fwd.h); the
+# (ninja -t deps, after a build): the daemon's main, train_sed's command line, sed_bench's main,
+# sed_session and sed_server must list none (their headers name at::Tensor at most, through ATen_fwd.h); the
 # control, sed_eval's objects, must list some, so that the check sees a LibTorch header when one is
 # there.
 #   cmake -DBUILD_DIR=... -DNINJA=... -P torch_headers.cmake
@@ -13,7 +13,7 @@ endif()
 string(REPLACE ";" "," deps "${deps}")
 string(REGEX REPLACE "\n([^ \n][^\n]*: #deps)" ";\\1" records "${deps}")
 set(torch_header "/torch/(torch|script)\\.h|/torch/csrc/|ATen/core/TensorBody\\.h")
-set(clean_objects "CMakeFiles/(sed_daemon|train_sed|sed_session|sed_server)\\.dir/")
+set(clean_objects "CMakeFiles/(sed_daemon|train_sed|sed_bench|sed_session|sed_server)\\.dir/")
 set(checked 0)
 set(control 0)
 foreach(record ${records})
@@ -30,8 +30,9 @@ foreach(record ${records})
   endif()
 endforeach()
 if(checked LESS 15)
-  message(FATAL_ERROR "only ${checked} objects of the daemon, train_sed, sed_session and sed_server "
-                      "have dependency records: build first (the check would not see them)")
+  message(FATAL_ERROR "only ${checked} objects of the daemon, train_sed, sed_bench, sed_session "
+                      "and sed_server have dependency records: build first (the check would not "
+                      "see them)")
 endif()
 if(control EQUAL 0)
   message(FATAL_ERROR "no sed_eval object lists a LibTorch header: the check would not see one")
