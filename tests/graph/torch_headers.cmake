@@ -1,8 +1,8 @@
 # Which objects were compiled with a LibTorch header, from the compiler's own dependency records
-# (ninja -t deps, after a build): the daemon's main, train_sed's command line, sed_bench's main,
-# sed_session and sed_server must list none (their headers name at::Tensor at most, through ATen_fwd.h); the
-# control, sed_eval's objects, must list some, so that the check sees a LibTorch header when one is
-# there.
+# (ninja -t deps, after a build): the daemon's main, train_sed's command line, sed_bench's main and
+# its daemon-side parts (sed_bench_fleet), sed_session and sed_server must list none (their headers
+# name at::Tensor at most, through ATen_fwd.h); the control, sed_eval's objects, must list some, so
+# that the check sees a LibTorch header when one is there.
 #   cmake -DBUILD_DIR=... -DNINJA=... -P torch_headers.cmake
 execute_process(COMMAND ${NINJA} -C ${BUILD_DIR} -t deps RESULT_VARIABLE rc OUTPUT_VARIABLE deps
                 ERROR_VARIABLE err)
@@ -13,7 +13,8 @@ endif()
 string(REPLACE ";" "," deps "${deps}")
 string(REGEX REPLACE "\n([^ \n][^\n]*: #deps)" ";\\1" records "${deps}")
 set(torch_header "/torch/(torch|script)\\.h|/torch/csrc/|ATen/core/TensorBody\\.h")
-set(clean_objects "CMakeFiles/(sed_daemon|train_sed|sed_bench|sed_session|sed_server)\\.dir/")
+set(clean_objects
+    "CMakeFiles/(sed_daemon|train_sed|sed_bench|sed_bench_fleet|sed_session|sed_server)\\.dir/")
 set(checked 0)
 set(control 0)
 foreach(record ${records})

@@ -1,35 +1,11 @@
+// sed_bench's list of parts and part (d), which times LibTorch training (bench_train.h); the
+// daemon-side parts are in the torch-free sed_bench_fleet (part_fleet.cc, part_soak.cc,
+// part_observers.cc).
 #include "bench_part.h"
 
-#include <unistd.h>
-
 #include <cstdio>
-#include <filesystem>
-#include <fstream>
 
 namespace sed::bench {
-
-std::string LoadAverage() {
-  std::ifstream f("/proc/loadavg");
-  double a = 0, b = 0, c = 0;
-  f >> a >> b >> c;
-  char text[64];
-  std::snprintf(text, sizeof text, "%.2f %.2f %.2f", a, b, c);
-  return text;
-}
-
-// A fresh daemon per measurement: the RSS with 0 sessions must not hold an earlier fleet's freed
-// memory (glibc keeps it), and the fleets must not share a warm-up.
-StatusOr<std::unique_ptr<DaemonProcess>> BenchContext::StartDaemon(
-    const std::string& what, const std::vector<std::string>& more_args) const {
-  const std::string log = std::filesystem::temp_directory_path().string() + "/sed_bench_" +
-                          std::to_string(::getpid()) + "_" + what + ".log";
-  std::vector<std::string> args = {
-      "--threads", std::to_string(daemon_threads), "--max-sessions", "8192",
-      // every simulated robot is 127.0.0.1: the per-peer default (64) would refuse most of them
-      "--max-sessions-per-peer", "8192"};
-  args.insert(args.end(), more_args.begin(), more_args.end());
-  return DaemonProcess::Start(daemon, model_path, args, log);
-}
 
 namespace {
 

@@ -6,9 +6,10 @@
 // come from what the robots received and their Goodbyes, the daemon's /metrics and /proc, never
 // from its log text. An error is a part that could not run (a daemon that did not start, a model
 // that did not load). sed_bench_main.cc parses the flags into a BenchContext and loops over the
-// selected parts. The parts that use LibTorch (a, and the random model) are in part_model.cc, so
-// that the main and the daemon-side parts compile without LibTorch's headers.
-// Thread-safety: a part runs on the calling thread, one at a time.
+// selected parts. The parts that use LibTorch (a and the random model: part_model.cc; d:
+// bench_part.cc) are in sed_bench_parts; the daemon-side ones (b, c, s, soak, o) in
+// sed_bench_fleet, which, like the main, compiles and links without LibTorch. Thread-safety: a part
+// runs on the calling thread, one at a time.
 
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -50,7 +51,7 @@ struct BenchContext {
   int reconnect_attempts = 0;        // (s)
 
   // A fresh sed_daemon on 127.0.0.1 with this context's threads and session limits, logging to a
-  // temporary file named after `what`; more_args are appended (e.g. --http).
+  // temporary file named after `what`; more_args are appended (e.g. --http). In part_fleet.cc.
   StatusOr<std::unique_ptr<DaemonProcess>> StartDaemon(
       const std::string& what, const std::vector<std::string>& more_args = {}) const;
 };
@@ -88,7 +89,8 @@ Status MakeRandomModel(const std::string& kind, double tau, const std::string& p
 // The id and window (blocks) of an exported model (part_model.cc), for the daemon-side parts.
 Status DescribeModel(const std::string& path, std::string* id, int* window_blocks);
 
-// The machine is shared: the figures mean little without the load they were taken under.
+// The machine is shared: the figures mean little without the load they were taken under
+// (part_fleet.cc).
 std::string LoadAverage();
 
 }  // namespace sed::bench

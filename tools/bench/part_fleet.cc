@@ -1,12 +1,41 @@
 // sed_bench parts (b) fleet, (c) saturation and (s) scale-out: the fleets of bench_fleet.h against
 // daemons of their own (b, c) or running ones (s, --connect), and their verdicts from what the
-// robots received and the daemon said in their Goodbyes.
+// robots received and the daemon said in their Goodbyes; and BenchContext::StartDaemon and
+// LoadAverage, which every daemon-side part uses.
+#include <unistd.h>
+
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <string>
 
 #include "bench_part.h"
 
 namespace sed::bench {
+
+std::string LoadAverage() {
+  std::ifstream f("/proc/loadavg");
+  double a = 0, b = 0, c = 0;
+  f >> a >> b >> c;
+  char text[64];
+  std::snprintf(text, sizeof text, "%.2f %.2f %.2f", a, b, c);
+  return text;
+}
+
+// A fresh daemon per measurement: the RSS with 0 sessions must not hold an earlier fleet's freed
+// memory (glibc keeps it), and the fleets must not share a warm-up.
+StatusOr<std::unique_ptr<DaemonProcess>> BenchContext::StartDaemon(
+    const std::string& what, const std::vector<std::string>& more_args) const {
+  const std::string log = std::filesystem::temp_directory_path().string() + "/sed_bench_" +
+                          std::to_string(::getpid()) + "_" + what + ".log";
+  std::vector<std::string> args = {
+      "--threads", std::to_string(daemon_threads), "--max-sessions", "8192",
+      // every simulated robot is 127.0.0.1: the per-peer default (64) would refuse most of them
+      "--max-sessions-per-peer", "8192"};
+  args.insert(args.end(), more_args.begin(), more_args.end());
+  return DaemonProcess::Start(daemon, model_path, args, log);
+}
+
 namespace {
 
 // (b): per fleet size, a fresh daemon and that many robots at real rates. Fails when a robot
