@@ -94,95 +94,139 @@ bool ParseTargets(const std::string& text, std::vector<sed::bench::FleetTarget>*
   return true;
 }
 
+// The command line: the context the parts read, and what main itself needs.
+struct Flags {
+  sed::bench::BenchContext c;
+  std::string model_path, kind = "lstm", json, parts = "a,b,c", robots_text = "1,100,1000";
+  double tau = 5.0;
+  std::string connect, write_model;
+  bool quick = false;
+};
+
+void AddFlags(CLI::App* app, Flags* f) {
+  f->c.daemon = DefaultDaemonPath();
+  f->c.train.python_script = std::string(SED_SOURCE_ROOT) + "/tools/bench_train.py";
+  sed::cli::AddVersionFlag(*app, "sed_bench");
+  app->add_option("--model", f->model_path, "Exported model (default: a fresh random one)");
+  app->add_option("--kind", f->kind, "Kind of the random model: lr, dnn, gru, lstm")
+      ->capture_default_str();
+  app->add_option("--tau", f->tau, "Observation window of the random model, seconds")
+      ->capture_default_str();
+  app->add_option("--parts", f->parts,
+                  "Which parts, a comma list: a (model), b (fleet), c (saturation), o (observers "
+                  "and HTTP), d (training vs "
+                  "Python; minutes), soak (tools/soak.sh), s (--connect: running daemons)")
+      ->capture_default_str();
+  app->add_option("--repeats", f->c.repeats, "(a) repeats (the median is reported)")
+      ->capture_default_str();
+  app->add_option("--calls", f->c.calls, "(a) decisions per repeat")->capture_default_str();
+  app->add_option("--robots", f->robots_text, "(b) fleet sizes, comma separated (up to 5000)")
+      ->capture_default_str();
+  app->add_option("--seconds", f->c.seconds, "(b) seconds each fleet streams")
+      ->capture_default_str();
+  app->add_option("--sat-connections", f->c.sat_connections, "(c) connections")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  app->add_option("--sat-seconds", f->c.sat_seconds, "(c) measured seconds")->capture_default_str();
+  app->add_option("--daemon", f->c.daemon, "sed_daemon binary")->capture_default_str();
+  app->add_option("--daemon-threads", f->c.daemon_threads, "sed_daemon --threads")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  app->add_option("--bench-threads", f->c.bench_threads, "(b, c) the bench's I/O threads")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  app->add_option("--train-windows", f->c.train.windows, "(d) training windows")
+      ->capture_default_str();
+  app->add_option("--train-batch", f->c.train.batch, "(d) mini-batch size")->capture_default_str();
+  app->add_option("--train-threads", f->c.train.threads, "(d) threads, for both")
+      ->capture_default_str();
+  app->add_option("--train-epochs", f->c.train.epochs, "(d) epochs timed")->capture_default_str();
+  app->add_option("--soak-minutes", f->c.soak.minutes, "(soak) minutes of streaming")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app->add_option("--soak-sessions", f->c.soak.sessions, "(soak) concurrent sessions (robots)")
+      ->check(CLI::Range(1, 5000))
+      ->capture_default_str();
+  app->add_option("--soak-round-s", f->c.soak.round_s,
+                  "(soak) seconds per session; then every robot reconnects")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app->add_option("--soak-sample-s", f->c.soak.sample_s, "(soak) seconds between RSS/fd samples")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app->add_option("--soak-warmup-s", f->c.soak.warmup_s, "(soak) warm-up before flatness is judged")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app->add_option("--soak-rss-tolerance-mb", f->c.soak.rss_tolerance_mb,
+                  "(soak) allowed RSS growth after the warm-up, MiB")
+      ->capture_default_str();
+  app->add_option("--soak-fd-tolerance", f->c.soak.fd_tolerance,
+                  "(soak) allowed growth of open fds with no session open")
+      ->capture_default_str();
+  app->add_option("--obs-robots", f->c.obs_robots, "(o) robots of the fleet beside the observers")
+      ->check(CLI::Range(1, 5000))
+      ->capture_default_str();
+  app->add_option("--observers", f->c.observers, "(o) reading observers (and one stalled one)")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  app->add_option("--connect", f->connect,
+                  "(s) the daemons to drive, [name=]host:port,... (robot i takes target i mod N), "
+                  "e.g. a balancer and one daemon directly; --model must be theirs");
+  app->add_option("--reconnect-attempts", f->c.reconnect_attempts,
+                  "(s) attempts per lost connection (0: a lost connection fails the robot)")
+      ->check(CLI::Range(0, 1000))
+      ->capture_default_str();
+  app->add_option("--write-model", f->write_model,
+                  "Write the random model (--kind, --tau) to this file and exit (for daemons "
+                  "that part s drives)");
+  app->add_flag("--quick", f->quick,
+                "(a) 5 repeats of 100 decisions; (b) 10 and 100 robots for 8 s; (c) 2 s; (d) 5000 "
+                "windows, 1 epoch");
+  app->add_option("--json", f->json, "Write the figures as JSON to this file, or - for stdout");
+}
+
+// --quick: the smaller runs, for the flags not given.
+void ApplyQuick(const CLI::App& app, Flags* f) {
+  sed::bench::BenchContext& c = f->c;
+  c.repeats = 5;
+  c.calls = 100;
+  if (app.count("--robots") == 0) f->robots_text = "10,100";
+  if (app.count("--seconds") == 0) c.seconds = 8;
+  if (app.count("--sat-seconds") == 0) c.sat_seconds = 2;
+  if (app.count("--train-windows") == 0) c.train.windows = 5000;
+  if (app.count("--train-epochs") == 0) c.train.epochs = 1;
+  if (app.count("--obs-robots") == 0) c.obs_robots = 100;
+}
+
+// --parts -> those parts, in sed_bench's order; false (with the message) on an unknown name.
+bool SelectParts(const std::string& parts,
+                 std::vector<std::unique_ptr<sed::bench::BenchPart>>* selected) {
+  std::set<std::string> names;
+  std::stringstream ss(parts);
+  for (std::string p; std::getline(ss, p, ',');) names.insert(p);
+  for (auto& part : sed::bench::AllParts()) {
+    if (names.erase(part->name()) > 0) selected->push_back(std::move(part));
+  }
+  if (!names.empty()) {
+    std::fprintf(stderr,
+                 "sed_bench: error: --parts '%s': expected a list of a, b, c, d, o, soak, s\n",
+                 parts.c_str());
+    return false;
+  }
+  return true;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{
       "sed_bench: the daemon's cost: the model alone (a), a fleet of robots (b), "
       "saturation (c); training epoch time against Python PyTorch (d)"};
-  sed::bench::BenchContext c;
-  std::string model_path, kind = "lstm", json, parts = "a,b,c", robots_text = "1,100,1000";
-  double tau = 5.0;
-  std::string connect, write_model;
-  bool quick = false;
-  c.daemon = DefaultDaemonPath();
-  c.train.python_script = std::string(SED_SOURCE_ROOT) + "/tools/bench_train.py";
-  sed::cli::AddVersionFlag(app, "sed_bench");
-  app.add_option("--model", model_path, "Exported model (default: a fresh random one)");
-  app.add_option("--kind", kind, "Kind of the random model: lr, dnn, gru, lstm")
-      ->capture_default_str();
-  app.add_option("--tau", tau, "Observation window of the random model, seconds")
-      ->capture_default_str();
-  app.add_option("--parts", parts,
-                 "Which parts, a comma list: a (model), b (fleet), c (saturation), o (observers "
-                 "and HTTP), d (training vs "
-                 "Python; minutes), soak (tools/soak.sh), s (--connect: running daemons)")
-      ->capture_default_str();
-  app.add_option("--repeats", c.repeats, "(a) repeats (the median is reported)")
-      ->capture_default_str();
-  app.add_option("--calls", c.calls, "(a) decisions per repeat")->capture_default_str();
-  app.add_option("--robots", robots_text, "(b) fleet sizes, comma separated (up to 5000)")
-      ->capture_default_str();
-  app.add_option("--seconds", c.seconds, "(b) seconds each fleet streams")->capture_default_str();
-  app.add_option("--sat-connections", c.sat_connections, "(c) connections")
-      ->check(CLI::Range(1, 64))
-      ->capture_default_str();
-  app.add_option("--sat-seconds", c.sat_seconds, "(c) measured seconds")->capture_default_str();
-  app.add_option("--daemon", c.daemon, "sed_daemon binary")->capture_default_str();
-  app.add_option("--daemon-threads", c.daemon_threads, "sed_daemon --threads")
-      ->check(CLI::Range(1, 64))
-      ->capture_default_str();
-  app.add_option("--bench-threads", c.bench_threads, "(b, c) the bench's I/O threads")
-      ->check(CLI::Range(1, 64))
-      ->capture_default_str();
-  app.add_option("--train-windows", c.train.windows, "(d) training windows")->capture_default_str();
-  app.add_option("--train-batch", c.train.batch, "(d) mini-batch size")->capture_default_str();
-  app.add_option("--train-threads", c.train.threads, "(d) threads, for both")
-      ->capture_default_str();
-  app.add_option("--train-epochs", c.train.epochs, "(d) epochs timed")->capture_default_str();
-  app.add_option("--soak-minutes", c.soak.minutes, "(soak) minutes of streaming")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  app.add_option("--soak-sessions", c.soak.sessions, "(soak) concurrent sessions (robots)")
-      ->check(CLI::Range(1, 5000))
-      ->capture_default_str();
-  app.add_option("--soak-round-s", c.soak.round_s,
-                 "(soak) seconds per session; then every robot reconnects")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  app.add_option("--soak-sample-s", c.soak.sample_s, "(soak) seconds between RSS/fd samples")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
-  app.add_option("--soak-warmup-s", c.soak.warmup_s, "(soak) warm-up before flatness is judged")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
-  app.add_option("--soak-rss-tolerance-mb", c.soak.rss_tolerance_mb,
-                 "(soak) allowed RSS growth after the warm-up, MiB")
-      ->capture_default_str();
-  app.add_option("--soak-fd-tolerance", c.soak.fd_tolerance,
-                 "(soak) allowed growth of open fds with no session open")
-      ->capture_default_str();
-  app.add_option("--obs-robots", c.obs_robots, "(o) robots of the fleet beside the observers")
-      ->check(CLI::Range(1, 5000))
-      ->capture_default_str();
-  app.add_option("--observers", c.observers, "(o) reading observers (and one stalled one)")
-      ->check(CLI::Range(1, 64))
-      ->capture_default_str();
-  app.add_option("--connect", connect,
-                 "(s) the daemons to drive, [name=]host:port,... (robot i takes target i mod N), "
-                 "e.g. a balancer and one daemon directly; --model must be theirs");
-  app.add_option("--reconnect-attempts", c.reconnect_attempts,
-                 "(s) attempts per lost connection (0: a lost connection fails the robot)")
-      ->check(CLI::Range(0, 1000))
-      ->capture_default_str();
-  app.add_option("--write-model", write_model,
-                 "Write the random model (--kind, --tau) to this file and exit (for daemons "
-                 "that part s drives)");
-  app.add_flag("--quick", quick,
-               "(a) 5 repeats of 100 decisions; (b) 10 and 100 robots for 8 s; (c) 2 s; (d) 5000 "
-               "windows, 1 epoch");
-  app.add_option("--json", json, "Write the figures as JSON to this file, or - for stdout");
+  Flags flags;
+  AddFlags(&app, &flags);
   SED_PARSE_FLAGS(app, argc, argv);
+  sed::bench::BenchContext& c = flags.c;
+  const std::string& json = flags.json;
   // --json -: the report alone on stdout; the tables, printed as they come, go to stderr.
   int json_fd = -1;
   if (json == "-") {
@@ -203,41 +247,20 @@ int main(int argc, char** argv) {
     const std::string text = report.dump(2) + "\n";
     return ::write(json_fd, text.data(), text.size()) == static_cast<ssize_t>(text.size());
   };
-  if (quick) {
-    c.repeats = 5;
-    c.calls = 100;
-    if (app.count("--robots") == 0) robots_text = "10,100";
-    if (app.count("--seconds") == 0) c.seconds = 8;
-    if (app.count("--sat-seconds") == 0) c.sat_seconds = 2;
-    if (app.count("--train-windows") == 0) c.train.windows = 5000;
-    if (app.count("--train-epochs") == 0) c.train.epochs = 1;
-    if (app.count("--obs-robots") == 0) c.obs_robots = 100;
-  }
+  if (flags.quick) ApplyQuick(app, &flags);
   std::vector<std::unique_ptr<sed::bench::BenchPart>> selected;
-  {
-    std::set<std::string> names;
-    std::stringstream ss(parts);
-    for (std::string p; std::getline(ss, p, ',');) names.insert(p);
-    for (auto& part : sed::bench::AllParts()) {
-      if (names.erase(part->name()) > 0) selected.push_back(std::move(part));
-    }
-    if (!names.empty()) {
-      std::fprintf(stderr,
-                   "sed_bench: error: --parts '%s': expected a list of a, b, c, d, o, soak, s\n",
-                   parts.c_str());
-      return 2;
-    }
-  }
-  c.fleet_sizes = ParseIntList(robots_text);
+  if (!SelectParts(flags.parts, &selected)) return 2;
+  c.fleet_sizes = ParseIntList(flags.robots_text);
   if (c.fleet_sizes.empty() ||
       *std::max_element(c.fleet_sizes.begin(), c.fleet_sizes.end()) > 5000) {
     std::fprintf(stderr,
                  "sed_bench: error: --robots '%s': expected sizes 1..5000, e.g. 1,100,1000\n",
-                 robots_text.c_str());
+                 flags.robots_text.c_str());
     return 2;
   }
-  if (!write_model.empty()) {
-    if (sed::Status s = sed::bench::MakeRandomModel(kind, tau, write_model); !s.ok()) {
+  if (!flags.write_model.empty()) {
+    if (sed::Status s = sed::bench::MakeRandomModel(flags.kind, flags.tau, flags.write_model);
+        !s.ok()) {
       std::fprintf(stderr, "sed_bench: error: --write-model: %s\n", s.ToString().c_str());
       return 1;
     }
@@ -245,18 +268,18 @@ int main(int argc, char** argv) {
   }
   const bool part_s = std::any_of(selected.begin(), selected.end(),
                                   [](const auto& p) { return std::string(p->name()) == "s"; });
-  if (part_s != !connect.empty()) {
+  if (part_s != !flags.connect.empty()) {
     std::fprintf(stderr, "sed_bench: error: --parts s and --connect go together\n");
     return 2;
   }
-  if (part_s && !ParseTargets(connect, &c.targets)) return 2;
+  if (part_s && !ParseTargets(flags.connect, &c.targets)) return 2;
 
-  std::string tmp;
+  std::string model_path = flags.model_path, tmp;
   if (model_path.empty()) {
     tmp = (std::filesystem::temp_directory_path() /
            ("sed_bench_" + std::to_string(::getpid()) + ".pt"))
               .string();
-    sed::Status s = sed::bench::MakeRandomModel(kind, tau, tmp);
+    sed::Status s = sed::bench::MakeRandomModel(flags.kind, flags.tau, tmp);
     if (!s.ok()) {
       std::fprintf(stderr, "sed_bench: error: %s\n", s.ToString().c_str());
       return 1;
