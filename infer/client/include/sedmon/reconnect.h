@@ -2,7 +2,7 @@
 // When and how often a client tries to get a lost connection back: ReconnectPolicy (opt-in, off by
 // default) and Backoff, the delays between attempts (exponential, capped, with jitter, a bound on
 // the attempts of one outage). Pure: no socket, no sleep; the caller waits the delays. Used by
-// sed::Client (ClientOptions::reconnect, infer/client/include/sedmon/client.h) and by sed_bench's
+// sed::ReconnectingClient (infer/client/include/sedmon/reconnecting_client.h) and by sed_bench's
 // fleet robots; the Python client's sedmon.ReconnectPolicy has the same fields (in seconds) and the
 // same formula. Thread-safety: ReconnectPolicy is a value; a Backoff is used by one thread (one per
 // connection).
