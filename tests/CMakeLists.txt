@@ -14,8 +14,8 @@ set(SED_TESTS_LINK_models sed_models)
 set(SED_TESTS_PRIVATE_models ${SED_SOURCE_ROOT}/models)
 set(SED_TESTS_LINK_train sed_corpus sed_synth sed_eval)
 set(SED_TESTS_PRIVATE_train ${SED_SOURCE_ROOT}/train/corpus)
-set(SED_TESTS_LINK_tools sed_live)
-set(SED_TESTS_PRIVATE_tools ${SED_SOURCE_ROOT}/tools/live)
+set(SED_TESTS_LINK_tools sed_live sed_bench_fleet)
+set(SED_TESTS_PRIVATE_tools ${SED_SOURCE_ROOT}/tools/live ${SED_SOURCE_ROOT}/tools/bench)
 foreach(folder infer models train tools)
   file(GLOB tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cc)
   if(NOT tests)
@@ -114,8 +114,8 @@ add_test(NAME graph.private_header_unreachable
           -DCONTROL=sed_graph_private_control -DHEADER=metrics_text.h
           -P ${CMAKE_CURRENT_SOURCE_DIR}/graph/private_header.cmake)
 set_tests_properties(graph.private_header_unreachable PROPERTIES TIMEOUT 300)
-# 1c. The daemon's main, train_sed's command line and sed_session/sed_server compile without any
-#     LibTorch header, read from the compiler's own dependency records (ninja -t deps); the
+# 1c. The daemon's main, train_sed's command line, sed_bench's main and sed_session/sed_server
+#     compile without any LibTorch header, read from the compiler's own dependency records (ninja -t deps); the
 #     control is sed_eval, whose sources must list them.
 if(CMAKE_GENERATOR STREQUAL "Ninja")
   add_test(NAME graph.no_torch_headers
