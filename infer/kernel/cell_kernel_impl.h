@@ -6,9 +6,6 @@
 
 #include <algorithm>
 #include <cstring>
-#if defined(__FMA__)
-#include <immintrin.h>
-#endif
 
 #include "sedmon/cell_kernel.h"
 
@@ -21,57 +18,34 @@ using Mat = Eigen::Map<RowMat>;
 // A batch's step inside a buffer of several steps: rows lda floats apart.
 using StridedMat = Eigen::Map<RowMat, 0, Eigen::OuterStride<>>;
 
-// The eight-lane type never crosses a call (its helpers are always inlined, internal), so the ABI
-// note GCC gives for it in a build without AVX does not apply.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wpsabi"
-#endif
-// Eight lanes of floats, as GCC lowers them for the build's instruction set (one AVX register,
-// or two SSE ones).
-typedef float V8 __attribute__((vector_size(32)));
+// The build's vector of floats (AVX: 8 lanes, SSE: 4) and its operations, Eigen's own.
+using Packet = Eigen::internal::packet_traits<float>::type;
+constexpr int kLanes = Eigen::internal::packet_traits<float>::size;
 
-inline __attribute__((always_inline)) V8 Load(const float* p) {
-  V8 v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-
-inline __attribute__((always_inline)) V8 MulAdd(V8 acc, V8 a, V8 b) {
-#if defined(__FMA__)
-  return reinterpret_cast<V8>(_mm256_fmadd_ps(
-      reinterpret_cast<__m256>(a), reinterpret_cast<__m256>(b), reinterpret_cast<__m256>(acc)));
-#else
-  return acc + a * b;
-#endif
-}
-
-inline __attribute__((always_inline)) V8 Broadcast(float x) {
-  V8 v = {x, x, x, x, x, x, x, x};
-  return v;
-}
-
-// Q blocks of eight outputs y[j, j + 8 Q) += sum_k x[k] wt[k, j ...], k in order.
+// Q vectors of outputs y[j, j + Q kLanes) += sum_k x[k] wt[k, j ...], k in order; a multiply-add
+// is one FMA in the build that has it.
 template <int Q>
 inline __attribute__((always_inline)) void AddBlock(const float* wt, int64_t ldw, int K,
                                                     const float* x, float* y) {
-  V8 acc[Q];
-  for (int q = 0; q < Q; ++q) acc[q] = Load(y + 8 * q);
+  namespace in = Eigen::internal;
+  Packet acc[Q];
+  for (int q = 0; q < Q; ++q) acc[q] = in::ploadu<Packet>(y + kLanes * q);
   for (int k = 0; k < K; ++k) {
-    const V8 xk = Broadcast(x[k]);
+    const Packet xk = in::pset1<Packet>(x[k]);
     const float* w = wt + k * ldw;
-    for (int q = 0; q < Q; ++q) acc[q] = MulAdd(acc[q], Load(w + 8 * q), xk);
+    for (int q = 0; q < Q; ++q) acc[q] = in::pmadd(in::ploadu<Packet>(w + kLanes * q), xk, acc[q]);
   }
-  for (int q = 0; q < Q; ++q) std::memcpy(y + 8 * q, &acc[q], sizeof(V8));
+  for (int q = 0; q < Q; ++q) in::pstoreu(y + kLanes * q, acc[q]);
 }
 
 // y[j] += sum_k x[k] wt[k, j] for j < M, k < K, wt's rows ldw floats apart: a matrix (transposed,
-// so that eight outputs are one vector) times a vector. Each output's sum runs over k in order,
+// so that kLanes outputs are one vector) times a vector. Each output's sum runs over k in order,
 // whatever the pointers' alignment: unlike Eigen's matrix-vector product, whose order follows the
 // operands' addresses, so that a session's sliding windows and a stateless call agree to the bit.
 void AddProduct(const float* wt, int64_t ldw, int K, int M, const float* x, float* y) {
   int j = 0;
-  for (; j + 64 <= M; j += 64) AddBlock<8>(wt + j, ldw, K, x, y + j);
-  for (; j + 8 <= M; j += 8) AddBlock<1>(wt + j, ldw, K, x, y + j);
+  for (; j + 8 * kLanes <= M; j += 8 * kLanes) AddBlock<8>(wt + j, ldw, K, x, y + j);
+  for (; j + kLanes <= M; j += kLanes) AddBlock<1>(wt + j, ldw, K, x, y + j);
   for (; j < M; ++j) {
     float sum = y[j];
     for (int k = 0; k < K; ++k) sum += x[k] * wt[k * ldw + j];
@@ -95,8 +69,6 @@ void AddRecurrent(const float* wt, int64_t ldw, int K, int M, int n, const float
 // The nonlinearities, every element through the build's packet functions (a tail through a padded
 // copy), never Eigen's array expressions: those compute the elements before the first aligned
 // address with the scalar std::exp, so a value's last bits would follow its buffer's address.
-using Packet = Eigen::internal::packet_traits<float>::type;
-constexpr int kLanes = Eigen::internal::packet_traits<float>::size;
 
 // The gates: the logistic sigmoid 1 / (1 + exp(-x)), s' = s (1 - s); or the hard gate, two float
 // ops (0.2 x, + 0.5) as the exported module computes it (the FMA build compiles with
@@ -111,7 +83,7 @@ Packet GateOf(Packet v, Packet* dv, bool hard) {
     if (kDeriv) *dv = in::pand(in::pand(in::pcmp_le(zero, y), in::pcmp_le(y, one)), slope);
     return in::pmin(in::pmax(y, zero), one);
   }
-  const Packet s = in::pdiv(one, in::padd(one, in::pexp(in::pnegate(v))));
+  const Packet s = in::scalar_logistic_op<float>().packetOp(v);
   if (kDeriv) *dv = in::pmul(s, in::psub(one, s));
   return s;
 }
@@ -180,6 +152,51 @@ void Rows(float* a, float* d, int n, int64_t lda, int cols, int act_begin, int a
   }
 }
 
+// One LSTM row's new state from its activated gates a = [i f g o]: c = f c_prev + i g (i g when
+// c_prev is null: the first step), h = o act(c); act(c) and act'(c) kept when ac is not null. Whole
+// vectors fused in one pass; the tail's products scalar (the same IEEE operations) and its act
+// through the packet path, as everywhere.
+void LstmState(const float* a, const float* c_prev, float* c, float* h, float* ac, float* dac,
+               int H, bool relu) {
+  namespace in = Eigen::internal;
+  const float *ig = a, *fg = a + H, *gg = a + 2 * H, *og = a + 3 * H;
+  Packet dv;
+  int j = 0;
+  for (; j + kLanes <= H; j += kLanes) {
+    const Packet prod = in::pmul(in::ploadu<Packet>(ig + j), in::ploadu<Packet>(gg + j));
+    const Packet cv =
+        c_prev
+            ? in::padd(in::pmul(in::ploadu<Packet>(fg + j), in::ploadu<Packet>(c_prev + j)), prod)
+            : prod;
+    in::pstoreu(c + j, cv);
+    Packet t;
+    if (ac) {
+      t = ActOf<true>(cv, &dv, relu);
+      in::pstoreu(ac + j, t);
+      in::pstoreu(dac + j, dv);
+    } else {
+      t = ActOf<false>(cv, &dv, relu);
+    }
+    in::pstoreu(h + j, in::pmul(in::ploadu<Packet>(og + j), t));
+  }
+  if (j == H) return;
+  float buf[kLanes] = {}, dbuf[kLanes];
+  for (int k = j; k < H; ++k) {
+    c[k] = c_prev ? fg[k] * c_prev[k] + ig[k] * gg[k] : ig[k] * gg[k];
+    buf[k - j] = c[k];
+  }
+  if (ac) {
+    in::pstoreu(buf, ActOf<true>(in::ploadu<Packet>(buf), &dv, relu));
+    in::pstoreu(dbuf, dv);
+  } else {
+    in::pstoreu(buf, ActOf<false>(in::ploadu<Packet>(buf), &dv, relu));
+  }
+  for (int k = j; k < H; ++k) {
+    if (ac) ac[k] = buf[k - j], dac[k] = dbuf[k - j];
+    h[k] = og[k] * buf[k - j];
+  }
+}
+
 }  // namespace
 
 size_t StepScratch(const Cell& cell, int n) {
@@ -196,22 +213,12 @@ void Step(const Cell& cell, const float* w_hh_t, const float* b_hh, int n, bool 
   if (cell.lstm) {
     if (!first) AddRecurrent(w_hh_t, GH, H, GH, n, h_prev, a_ptr, lda);
     Rows(a_ptr, d, n, lda, GH, 2 * H, 3 * H, cell);  // gates i, f, o; act on g
-    Mat c(c_out, n, H);
-    if (first) {
-      c.array() = A.leftCols(H).array() * A.middleCols(2 * H, H).array();
-    } else {
-      c.array() = A.middleCols(H, H).array() * CMat(c_prev, n, H).array() +
-                  A.leftCols(H).array() * A.middleCols(2 * H, H).array();
-    }
-    if (trace && trace->ac) {
-      Mat ac(trace->ac, n, H);
-      ac = c;
-      Rows(trace->ac, trace->dac, 1, 0, n * H, 0, n * H, cell);
-      h.array() = A.rightCols(H).array() * ac.array();
-    } else {
-      h = c;
-      Rows(h_out, nullptr, 1, 0, n * H, 0, n * H, cell);
-      h.array() *= A.rightCols(H).array();
+    for (int i = 0; i < n; ++i) {
+      const int64_t e = static_cast<int64_t>(i) * H;
+      float* ac = trace && trace->ac ? trace->ac + e : nullptr;
+      float* dac = ac ? trace->dac + e : nullptr;
+      LstmState(a_ptr + i * lda, first ? nullptr : c_prev + e, c_out + e, h_out + e, ac, dac, H,
+                cell.relu);
     }
     return;
   }

@@ -11,6 +11,8 @@
 #include <cstdlib>
 #include <cstring>
 
+#include "sedmon/cell_kernel.h"
+
 namespace sed {
 namespace {
 
@@ -82,6 +84,7 @@ RuntimeInfo DetectRuntime() {
   info.torch_intra_threads = at::get_num_threads();
   info.torch_interop_threads = at::get_num_interop_threads();
   info.torch_version = TORCH_VERSION;
+  info.cell_kernel = kernel::Isa();
   return info;
 }
 
@@ -90,7 +93,8 @@ std::string DescribeRuntime(const RuntimeInfo& info) {
   s += " (" + (info.blas_library.empty() ? std::string("not found") : info.blas_library);
   if (info.blas_threads > 0) s += ", " + std::to_string(info.blas_threads) + " threads";
   s += "), " + std::to_string(info.torch_intra_threads) + " intra-op / " +
-       std::to_string(info.torch_interop_threads) + " inter-op threads";
+       std::to_string(info.torch_interop_threads) + " inter-op threads, cell kernel " +
+       info.cell_kernel;
   return s;
 }
 

@@ -5,6 +5,8 @@
 #include <cstdlib>
 #include <string>
 
+#include "sedmon/cell_kernel.h"
+
 namespace sed {
 namespace {
 
@@ -25,6 +27,7 @@ TEST(RuntimeInfoTest, DescriptionNamesEverything) {
   EXPECT_NE(s.find("LibTorch"), std::string::npos);
   EXPECT_NE(s.find("BLAS"), std::string::npos);
   EXPECT_NE(s.find("intra-op"), std::string::npos);
+  EXPECT_NE(s.find("cell kernel " + std::string(kernel::Isa())), std::string::npos) << s;
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 #include <random>
 
 #include "bench_part.h"
+#include "sedmon/cell_kernel.h"
 #include "sedmon/dataset.h"
 #include "sedmon/fast_scorer.h"
 #include "sedmon/features.h"
@@ -149,6 +150,18 @@ StatusOr<PartResult> ModelPart::Run(const BenchContext& c) {
     for (int k = 0; k < calls; ++k) sink += *f.Score(window(k), k, state.get());
   });
 
+  // The same sliding path on the kernel's generic build, for what the AVX2 build buys.
+  const std::string isa = kernel::Isa();
+  double generic_us = sliding_us;
+  if (isa != "generic") {
+    SED_RETURN_IF_ERROR(kernel::UseIsa("generic"));
+    generic_us = MedianUs(repeats, calls, [&](int) {
+      auto state = f.NewState();
+      for (int k = 0; k < calls; ++k) sink += *f.Score(window(k), k, state.get());
+    });
+    SED_RETURN_IF_ERROR(kernel::UseIsa("auto"));
+  }
+
   const Architecture& arch = serving.info.architecture;
   std::printf("model %s (%s), %d blocks, hidden %d/%d %s; %d repeats x %d decisions, median\n",
               serving.info.Id().c_str(), random ? "random, 1 epoch" : model_path.c_str(), T,
@@ -162,6 +175,8 @@ StatusOr<PartResult> ModelPart::Run(const BenchContext& c) {
   row("torchscript, batch 64 (per window)", ts_batched_us);
   row("fast, stateless", fast_us);
   row(f.NewState() ? "fast, sliding (one state)" : "fast, sliding (stateless kind)", sliding_us);
+  if (isa != "generic") row("fast, sliding, generic kernel", generic_us);
+  std::printf("cell kernel: %s\n", isa.c_str());
   std::printf("max |p_fast - p_torchscript| on these windows: %.3g\n", dp);
   if (sink == 12345.678f) std::printf(" \n");
 
@@ -175,6 +190,8 @@ StatusOr<PartResult> ModelPart::Run(const BenchContext& c) {
                           {"torchscript_batched_us", ts_batched_us},
                           {"fast_us", fast_us},
                           {"fast_sliding_us", sliding_us},
+                          {"fast_sliding_generic_us", generic_us},
+                          {"kernel_isa", isa},
                           {"max_abs_dp", dp}};
   return out;
 }

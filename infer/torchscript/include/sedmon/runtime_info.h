@@ -19,6 +19,7 @@ struct RuntimeInfo {
   int torch_intra_threads = 0;
   int torch_interop_threads = 0;
   std::string torch_version;
+  std::string cell_kernel;  // the build of sedmon/cell_kernel.h in use: "avx2+fma" or "generic"
 };
 
 RuntimeInfo DetectRuntime();
