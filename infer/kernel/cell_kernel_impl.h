@@ -70,7 +70,8 @@ void AddRecurrent(const float* wt, int64_t ldw, int K, int M, int n, const float
 // copy), never Eigen's array expressions: those compute the elements before the first aligned
 // address with the scalar std::exp, so a value's last bits would follow its buffer's address.
 
-// The gates: the logistic sigmoid 1 / (1 + exp(-x)), s' = s (1 - s); or the hard gate, two float
+// The gates: the logistic sigmoid (Eigen's rational approximation, within a couple of ulps of
+// 1 / (1 + exp(-x)), a third cheaper), s' = s (1 - s); or the hard gate, two float
 // ops (0.2 x, + 0.5) as the exported module computes it (the FMA build compiles with
 // -ffp-contract=off), whose clamp passes the gradient on its boundaries (0 <= y <= 1).
 template <bool kDeriv>

@@ -110,11 +110,12 @@ class ObserverHub::PublishedSession {
 
  private:
   friend class ObserverHub;
-  PublishedSession(std::shared_ptr<ObserverHub> hub, ObserverEventPtr started)
+  PublishedSession(std::shared_ptr<ObserverHub> hub, v1::SessionEvent started)
       : hub_(std::move(hub)), started_(std::move(started)) {}
-  const v1::SessionEvent& started() const { return started_->event(); }
+  const v1::SessionEvent& started() const { return started_; }
   std::shared_ptr<ObserverHub> hub_;
-  const ObserverEventPtr started_;  // kind STARTED, also each catch-up's; its ids head every event
+  // Kind STARTED, also each catch-up's (encoded then); its ids head every event.
+  const v1::SessionEvent started_;
   // Guards recent_, ended_. Lock order: the hub's mu_ first when both are held.
   std::mutex mu_;
   std::deque<v1::Decision> recent_;
