@@ -5,11 +5,6 @@
 #include <cstring>
 
 namespace sed {
-namespace {
-
-bool IsSpace(char c) { return c == ' ' || c == '\t'; }
-
-}  // namespace
 
 std::string_view StripUtf8Bom(std::string_view text) {
   if (text.size() >= 3 && std::memcmp(text.data(), "\xEF\xBB\xBF", 3) == 0) text.remove_prefix(3);
@@ -21,9 +16,7 @@ std::string_view StripCr(std::string_view line) {
   return line;
 }
 
-bool IsBlankCsvLine(std::string_view line) {
-  return std::all_of(line.begin(), line.end(), IsSpace);
-}
+bool IsBlankCsvLine(std::string_view line) { return TrimCsvField(line).empty(); }
 
 CsvLineReader::CsvLineReader(std::string_view text) {
   text = StripUtf8Bom(text);
