@@ -72,6 +72,17 @@ void Affine(const float* w, const float* b, int rows, int cols, const float* x, 
 
 void Activate(bool relu, float* y, int n) { Use().activate(relu, y, n); }
 
+Weights::Weights(int rows, int cols)
+    : data_(new (kAlign) float[static_cast<size_t>(rows) * cols]()), rows_(rows), cols_(cols) {}
+
+Weights Transposed(const float* w, int rows, int cols) {
+  Weights t(cols, rows);
+  for (int r = 0; r < rows; ++r) {
+    for (int c = 0; c < cols; ++c) t.data()[static_cast<size_t>(c) * rows + r] = w[r * cols + c];
+  }
+  return t;
+}
+
 const char* Isa() { return Use().name; }
 
 Status UseIsa(const std::string& name) {

@@ -14,7 +14,6 @@ namespace {
 
 using RowMat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using CMat = Eigen::Map<const RowMat>;
-using Mat = Eigen::Map<RowMat>;
 // A batch's step inside a buffer of several steps: rows lda floats apart.
 using StridedMat = Eigen::Map<RowMat, 0, Eigen::OuterStride<>>;
 
@@ -44,8 +43,11 @@ inline __attribute__((always_inline)) void AddBlock(const float* wt, int64_t ldw
 // operands' addresses, so that a session's sliding windows and a stateless call agree to the bit.
 void AddProduct(const float* wt, int64_t ldw, int K, int M, const float* x, float* y) {
   int j = 0;
+  // Several independent accumulators per pass over k: one alone waits on its own multiply-adds.
   for (; j + 8 * kLanes <= M; j += 8 * kLanes) AddBlock<8>(wt + j, ldw, K, x, y + j);
-  for (; j + kLanes <= M; j += kLanes) AddBlock<1>(wt + j, ldw, K, x, y + j);
+  if (j + 4 * kLanes <= M) AddBlock<4>(wt + j, ldw, K, x, y + j), j += 4 * kLanes;
+  if (j + 2 * kLanes <= M) AddBlock<2>(wt + j, ldw, K, x, y + j), j += 2 * kLanes;
+  if (j + kLanes <= M) AddBlock<1>(wt + j, ldw, K, x, y + j), j += kLanes;
   for (; j < M; ++j) {
     float sum = y[j];
     for (int k = 0; k < K; ++k) sum += x[k] * wt[k * ldw + j];
@@ -208,9 +210,7 @@ void Step(const Cell& cell, const float* w_hh_t, const float* b_hh, int n, bool 
           int64_t lda, const float* h_prev, const float* c_prev, float* h_out, float* c_out,
           float* scratch, const Trace* trace) {
   const int H = cell.hidden, GH = cell.gates() * H;
-  StridedMat A(a_ptr, n, GH, Eigen::OuterStride<>(lda));
   float* const d = trace ? trace->deriv : nullptr;
-  Mat h(h_out, n, H);
   if (cell.lstm) {
     if (!first) AddRecurrent(w_hh_t, GH, H, GH, n, h_prev, a_ptr, lda);
     Rows(a_ptr, d, n, lda, GH, 2 * H, 3 * H, cell);  // gates i, f, o; act on g
@@ -223,40 +223,52 @@ void Step(const Cell& cell, const float* w_hh_t, const float* b_hh, int n, bool 
     }
     return;
   }
-  // GRU: rec = b_hh + (the recurrent products the variant takes).
-  Mat rec(scratch, n, GH);
-  const Eigen::Map<const Eigen::RowVectorXf> bhh(b_hh, GH);
+  // GRU, in plain loops (mul and add round the same in a vector or not): rec = b_hh + the
+  // recurrent products the variant takes, [n, G*H] in scratch.
+  float* const rec = scratch;
+  const int pre = cell.reset_after ? GH : 2 * H;  // the columns of rec before r is known
+  for (int i = 0; i < n; ++i) std::memcpy(rec + i * GH, b_hh, sizeof(float) * pre);
+  if (!first) AddRecurrent(w_hh_t, GH, H, pre, n, h_prev, rec, GH);
+  for (int i = 0; i < n; ++i) {
+    float* a = a_ptr + i * lda;
+    const float* r = rec + i * GH;
+    for (int k = 0; k < 2 * H; ++k) a[k] += r[k];
+  }
+  Rows(a_ptr, d, n, lda, 2 * H, 0, 0, cell);  // r, z
   if (cell.reset_after) {
-    rec = bhh.replicate(n, 1);
-    if (!first) AddRecurrent(w_hh_t, GH, H, GH, n, h_prev, scratch, GH);
-    A.leftCols(2 * H) += rec.leftCols(2 * H);
-    Rows(a_ptr, d, n, lda, 2 * H, 0, 0, cell);  // r, z
     // The candidate: act(x_n + r * (W_hn h + b_hn)).
-    A.rightCols(H).array() += A.leftCols(H).array() * rec.rightCols(H).array();
-    if (trace && trace->aux) Mat(trace->aux, n, H) = rec.rightCols(H);
-  } else {
-    rec.leftCols(2 * H) = bhh.head(2 * H).replicate(n, 1);
-    if (!first) AddRecurrent(w_hh_t, GH, H, 2 * H, n, h_prev, scratch, GH);
-    A.leftCols(2 * H) += rec.leftCols(2 * H);
-    Rows(a_ptr, d, n, lda, 2 * H, 0, 0, cell);  // r, z
-    // Keras 2.2: act(x_n + W_hn (r * h) + b_hn); r * h is 0 at the first step.
-    Mat rh(trace && trace->aux ? trace->aux : scratch + static_cast<size_t>(n) * GH, n, H);
-    rec.rightCols(H) = bhh.tail(H).replicate(n, 1);
-    if (first) {
-      rh.setZero();
-    } else {
-      rh.array() = A.leftCols(H).array() * CMat(h_prev, n, H).array();
-      AddRecurrent(w_hh_t + 2 * H, GH, H, H, n, rh.data(), scratch + 2 * H, GH);
+    for (int i = 0; i < n; ++i) {
+      float* a = a_ptr + i * lda;
+      const float* r = rec + i * GH + 2 * H;
+      for (int k = 0; k < H; ++k) a[2 * H + k] += a[k] * r[k];
+      if (trace && trace->aux) std::memcpy(trace->aux + i * H, r, sizeof(float) * H);
     }
-    A.rightCols(H) += rec.rightCols(H);
+  } else {
+    // Keras 2.2: act(x_n + W_hn (r * h) + b_hn); r * h is 0 at the first step.
+    float* const rh = trace && trace->aux ? trace->aux : scratch + static_cast<size_t>(n) * GH;
+    for (int i = 0; i < n; ++i) {
+      std::memcpy(rec + i * GH + 2 * H, b_hh + 2 * H, sizeof(float) * H);
+      const float* a = a_ptr + i * lda;
+      for (int k = 0; k < H; ++k) rh[i * H + k] = first ? 0.f : a[k] * h_prev[i * H + k];
+    }
+    if (!first) AddRecurrent(w_hh_t + 2 * H, GH, H, H, n, rh, rec + 2 * H, GH);
+    for (int i = 0; i < n; ++i) {
+      float* a = a_ptr + i * lda;
+      const float* r = rec + i * GH + 2 * H;
+      for (int k = 0; k < H; ++k) a[2 * H + k] += r[k];
+    }
   }
   Rows(a_ptr + 2 * H, d ? d + 2 * H : nullptr, n, lda, H, 0, H, cell);  // the candidate
-  // h' = n + z (h - n), written so that the first step (h = 0) is the same formula.
-  if (first) {
-    h.array() = A.rightCols(H).array() - A.middleCols(H, H).array() * A.rightCols(H).array();
-  } else {
-    h.array() = A.rightCols(H).array() +
-                A.middleCols(H, H).array() * (CMat(h_prev, n, H).array() - A.rightCols(H).array());
+  // h' = n + z (h - n), and n - z n at the first step (h = 0).
+  for (int i = 0; i < n; ++i) {
+    const float *z = a_ptr + i * lda + H, *c = z + H;
+    float* h = h_out + i * H;
+    if (first) {
+      for (int k = 0; k < H; ++k) h[k] = c[k] - z[k] * c[k];
+    } else {
+      const float* hp = h_prev + i * H;
+      for (int k = 0; k < H; ++k) h[k] = c[k] + z[k] * (hp[k] - c[k]);
+    }
   }
 }
 

@@ -36,8 +36,6 @@ class FastState : public ScorerState {
 
 namespace {
 
-using RowMatrix = FastScorer::RowMatrix;
-
 std::string Shape(const std::vector<int64_t>& s) {
   std::string out = "[";
   for (size_t i = 0; i < s.size(); ++i) out += (i ? ", " : "") + std::to_string(s[i]);
@@ -69,9 +67,9 @@ class Reader {
   }
   // A [rows, cols] weight, stored transposed ([cols, rows] row-major) as sedmon/cell_kernel.h
   // takes it.
-  Status MatrixT(const std::string& name, int64_t rows, int64_t cols, RowMatrix* out) {
+  Status MatrixT(const std::string& name, int64_t rows, int64_t cols, kernel::Weights* out) {
     SED_ASSIGN_OR_RETURN(const float* t, Get(name, {rows, cols}));
-    *out = Eigen::Map<const RowMatrix>(t, rows, cols).transpose();
+    *out = kernel::Transposed(t, static_cast<int>(rows), static_cast<int>(cols));
     return Status::Ok();
   }
   Status Scalar(const std::string& name, float* out) {

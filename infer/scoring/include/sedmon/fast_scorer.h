@@ -39,7 +39,6 @@ class FastState;
 
 class FastScorer : public Scorer {
  public:
-  using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   enum class Kind { kLogReg, kDnn, kGru, kLstm };
 
   // Reads the model; its window_blocks must be the serving window (info.spec.blocks()).
@@ -60,10 +59,10 @@ class FastScorer : public Scorer {
   const Eigen::VectorXf& norm_std() const { return norm_std_; }
 
  private:
-  struct Recurrent {       // one GRU / LSTM layer, torch.nn row order (r z n / i f g o)
-    RowMatrix w_ih, w_hh;  // transposed: [in, G*H] and [H, G*H] (sedmon/cell_kernel.h)
-    Eigen::VectorXf b_in;  // added to W_ih x: b_ih + b_hh (LSTM), b_ih (GRU)
-    Eigen::VectorXf b_hh;  // GRU only: inside r * (W_hh h + b_hh)
+  struct Recurrent {             // one GRU / LSTM layer, torch.nn row order (r z n / i f g o)
+    kernel::Weights w_ih, w_hh;  // transposed: [in, G*H] and [H, G*H] (sedmon/cell_kernel.h)
+    Eigen::VectorXf b_in;        // added to W_ih x: b_ih + b_hh (LSTM), b_ih (GRU)
+    Eigen::VectorXf b_hh;        // GRU only: inside r * (W_hh h + b_hh)
     int hidden = 0;
     kernel::Cell cell;  // the options Step takes
   };
@@ -89,12 +88,12 @@ class FastScorer : public Scorer {
   Eigen::VectorXf lr_w_;
   float lr_b_ = 0;
   // dnn
-  RowMatrix l1_w_, l2_w_;  // transposed, as the kernel takes them
+  kernel::Weights l1_w_, l2_w_;  // transposed, as the kernel takes them
   Eigen::VectorXf l1_b_, l2_b_;
   // gru / lstm
   Recurrent r1_, r2_;
   // optional output layer (hidden2 != 2)
-  RowMatrix out_w_;  // transposed
+  kernel::Weights out_w_;  // transposed
   Eigen::VectorXf out_b_;
   bool has_out_ = false;
 };
