@@ -1,7 +1,7 @@
 #pragma once
-// The Eigen fast path behind Scorer (issue 6): the exported module's forward (models/
-// torchscript_export.cc) recomputed with Eigen in float32 from the module's own parameters and
-// buffers, without TorchScript's per-op dispatch (~140 us per LSTM window -> ~10 us):
+// The fast path behind Scorer: the exported module's forward (models/torchscript_export.cc)
+// recomputed in float32 through the cell kernel from the module's own parameters and buffers,
+// without TorchScript's per-op dispatch (docs/performance.md has the figures):
 //   impute NaN by norm_mean, z-score by norm_mean / norm_std, the network (lr, dnn, gru, lstm;
 //   relu or tanh, exactly the equations of models/networks.cc, through sedmon/cell_kernel.h), p =
 //   sigmoid(calib_a (z1 - z0) + calib_b).
