@@ -33,8 +33,13 @@ Block BlockIntegrator::Emit(int64_t index, const Accumulator* acc) const {
       block.features[f] = kNaN;
       block.features[kNumRawFeatures + f] = kNaN;
     } else {
-      block.features[f] = static_cast<float>(acc->mean[f]);
-      block.features[kNumRawFeatures + f] = static_cast<float>(acc->m2[f] / acc->n[f]);
+      // mean = K + S1 / n; population variance = (S2 - S1^2 / n) / n, which rounding can take a
+      // hair below 0 for a constant-ish feature: clamped.
+      const double n = acc->n[f];
+      const double s1 = acc->sum[f];
+      block.features[f] = static_cast<float>(acc->shift[f] + s1 / n);
+      block.features[kNumRawFeatures + f] =
+          static_cast<float>(std::max(0.0, (acc->sum_sq[f] - s1 * s1 / n) / n));
     }
   }
   if (acc != nullptr) block.samples = acc->samples;
@@ -114,16 +119,23 @@ Status BlockIntegrator::Add(const Sample& sample, std::vector<Block>* closed, bo
   const uint64_t width_bits = (uint64_t{1} << info.width) - 1;
   const uint64_t missing = sample.missing_mask & width_bits;
   Accumulator& acc = AccumulatorFor(index);  // the block exists even if this sample is empty
-  // Welford's update of each present value. A sample with every value present (almost all of
-  // them) takes a loop without the mask test, which the compiler vectorises; the arithmetic of
-  // each value is the same in both loops, so the blocks are the same bit for bit.
+  // Shifted sums of each present value: the block's first value of a feature is its shift K, and
+  // the block keeps sum(x - K) and sum((x - K)^2) in double. Welford's update costs a division per
+  // value (a sixth of the daemon's CPU at saturation); these are three multiply-adds, and with K a
+  // value of the block the variance keeps Welford's accuracy for float data (docs/corpus.md). A
+  // sample with every value present (almost all of them) takes a loop without the mask test, which
+  // the compiler vectorises; each value's arithmetic is the same in both loops, so the blocks are
+  // the same bit for bit however the samples are masked or grouped.
   auto update = [&acc, &sample, first = info.first_feature](int i) {
     const int f = first + i;
     const double x = sample.values[i];
-    const uint32_t n = ++acc.n[f];
-    const double delta = x - acc.mean[f];
-    acc.mean[f] += delta / n;
-    acc.m2[f] += delta * (x - acc.mean[f]);
+    const uint32_t n = acc.n[f];
+    const double shift = n == 0 ? x : acc.shift[f];
+    const double d = x - shift;
+    acc.shift[f] = shift;
+    acc.sum[f] += d;
+    acc.sum_sq[f] += d * d;
+    acc.n[f] = n + 1;
   };
   const int width = info.width;  // a local: the counts' stores could alias info.width
   if (missing != width_bits) {

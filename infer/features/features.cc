@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <nlohmann/json.hpp>
 
 #include "sedmon/stream_transform.h"
@@ -248,6 +249,15 @@ Status ValidateSample(StreamId stream, int width, const float* values, double t)
   if (std::fabs(t) > kMaxTimestampSeconds) {
     return Status::InvalidArgument("timestamp " + std::to_string(t) + " is beyond +-1e12 s");
   }
+  // One OR over the exponent bits, without a branch (the daemon's hot path: every sample); the
+  // message is formatted only for a bad sample.
+  uint32_t nonfinite = 0;
+  for (int i = 0; i < width; ++i) {
+    uint32_t bits;
+    std::memcpy(&bits, &values[i], sizeof bits);
+    nonfinite |= static_cast<uint32_t>((bits & 0x7f800000u) == 0x7f800000u);
+  }
+  if (nonfinite == 0) return Status::Ok();
   for (int i = 0; i < width; ++i) {
     if (!std::isfinite(values[i])) {
       return Status::InvalidArgument(std::string("stream ") + info.name + " value " +

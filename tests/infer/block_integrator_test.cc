@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <random>
+#include <vector>
 
 namespace sed {
 namespace {
@@ -41,6 +42,36 @@ TEST(BlockIntegratorTest, HandComputedMeanAndPopulationVariance) {
   EXPECT_FLOAT_EQ(b1.features[feat::kSonarFront], 3.0f);
   EXPECT_FLOAT_EQ(b1.features[kNumRawFeatures + feat::kSonarFront], 0.0f);
   EXPECT_NEAR(b0.MissingFraction(), 94.0 / 96.0, 1e-12);
+}
+
+// The shifted sums against a two-pass reference in long double: values far from 0 with a small
+// spread (a sonar at 1e4 cm with 1e-2 of noise, where plain sums of x and x^2 in double would keep
+// about 2 digits of the variance) and a constant feature, whose variance must be exactly 0.
+TEST(BlockIntegratorTest, VarianceKeepsItsDigitsFarFromZeroAndIsExactlyZeroForAConstant) {
+  std::mt19937 rng(7);
+  std::normal_distribution<float> noise(0.0f, 0.01f);
+  std::vector<Sample> samples;
+  std::vector<long double> x;
+  for (int i = 0; i < 40; ++i) {
+    samples.push_back(Robot(i * 0.01, 10000.0f + noise(rng)));
+    x.push_back(samples.back().values[0]);
+  }
+  for (int i = 0; i < 40; ++i) samples.push_back(Robot(0.5 + i * 0.01, 123.456f));
+  auto blocks = IntegrateAll(samples);
+  ASSERT_TRUE(blocks.ok()) << blocks.status().ToString();
+  ASSERT_EQ(blocks->size(), 2u);
+  long double mean = 0, var = 0;
+  for (long double v : x) mean += v;
+  mean /= x.size();
+  for (long double v : x) var += (v - mean) * (v - mean);
+  var /= x.size();
+  const Block& b0 = (*blocks)[0];
+  EXPECT_FLOAT_EQ(b0.features[feat::kSonarFront], static_cast<float>(mean));
+  EXPECT_NEAR(b0.features[kNumRawFeatures + feat::kSonarFront], static_cast<double>(var),
+              1e-6 * static_cast<double>(var));
+  const Block& b1 = (*blocks)[1];
+  EXPECT_EQ(b1.features[feat::kSonarFront], 123.456f);
+  EXPECT_EQ(b1.features[kNumRawFeatures + feat::kSonarFront], 0.0f);
 }
 
 TEST(BlockIntegratorTest, BlocksAreAlignedToMultiplesOfHalfASecond) {

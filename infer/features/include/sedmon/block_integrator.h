@@ -73,10 +73,11 @@ class BlockIntegrator {
   double clock() const { return clock_; }
 
  private:
-  struct Accumulator {  // Welford's running mean and M2 per raw feature, in double
+  struct Accumulator {  // per raw feature: count, shift K (its first value), sums of x-K, (x-K)^2
     std::array<uint32_t, kNumRawFeatures> n{};
-    std::array<double, kNumRawFeatures> mean{};
-    std::array<double, kNumRawFeatures> m2{};
+    std::array<double, kNumRawFeatures> shift{};
+    std::array<double, kNumRawFeatures> sum{};
+    std::array<double, kNumRawFeatures> sum_sq{};
     std::array<uint16_t, kNumStreams> samples{};
   };
   Accumulator& AccumulatorFor(int64_t index);
