@@ -1,5 +1,6 @@
 #include "sedmon/session.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -75,6 +76,17 @@ void FillSchema(const InputMapping& input, DialogFeatures dialog, v1::Welcome* w
       }
     }
   }
+}
+
+std::array<bool, kNumStreams> StreamsRead(const ModelInfo& info) {
+  std::array<bool, kNumStreams> read{};
+  for (StreamId id : kAllStreams) {
+    const StreamInfo& s = GetStreamInfo(id);
+    for (int i = 0; i < s.width; ++i) {
+      if (!info.input[s.first_feature + i].column.empty()) read[StreamIndex(id)] = true;
+    }
+  }
+  return read;
 }
 
 Session::Session(ModelSource models, SessionOptions options)
@@ -248,6 +260,21 @@ void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* ou
   FillWelcome(*model_, w);
   FillSchema(model_->info.input, model_->info.dialog, w);
   w->set_lateness_s(lateness_);
+  const std::array<bool, kNumStreams> read = StreamsRead(model_->info);
+  const double grace = options_.stream_grace_seconds > 0 ? options_.stream_grace_seconds : 0;
+  w->set_stream_grace_s(grace);
+  for (StreamId id : kAllStreams) {
+    StreamWatch& watch = watch_[StreamIndex(id)];
+    watch = StreamWatch{};
+    watch.read = read[StreamIndex(id)];
+    if (watch.read) w->add_reads_streams(static_cast<v1::Stream>(static_cast<int>(id)));
+    watch.grace = watch.read ? grace : 0;
+    // Between two utterances there is no dialog sample by design (features.h DialogFeatures).
+    if (id == StreamId::kDialog && grace > 0 &&
+        model_->info.dialog == DialogFeatures::kUtteranceDuration) {
+      watch.grace = std::max(grace, kSparseDialogGraceSeconds);
+    }
+  }
 }
 
 void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
@@ -345,7 +372,58 @@ void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
       reject(v1::Error::BAD_SAMPLE, added.message());
       continue;
     }
+    // Taken into a block: the stream is present for the model (late samples never reach it).
+    if (!any_sample_) {
+      any_sample_ = true;
+      first_t_ = newest_t_ = s.t;
+    }
+    newest_t_ = std::max(newest_t_, s.t);
+    StreamWatch& watch = watch_[StreamIndex(s.stream)];
+    watch.last_t = watch.seen ? std::max(watch.last_t, s.t) : s.t;
+    watch.seen = true;
+    ++watch.taken;
     EmitDecisions(received_us, out);
+  }
+  if (!closed_) CheckStreams(out);
+}
+
+void Session::CheckStreams(std::vector<v1::ServerMessage>* out) {
+  if (!any_sample_) return;
+  for (StreamId id : kAllStreams) {
+    StreamWatch& watch = watch_[StreamIndex(id)];
+    if (watch.grace <= 0) continue;
+    const char* name = GetStreamInfo(id).name;
+    const double since = watch.seen ? watch.last_t : first_t_;
+    if (watch.absent && watch.taken > watch.taken_at_absence) {
+      watch.absent = false;
+      v1::StreamNotice* n = out->emplace_back().mutable_notice();
+      n->set_kind(v1::StreamNotice::RESUMED);
+      n->set_stream(static_cast<v1::Stream>(static_cast<int>(id)));
+      n->set_t(watch.last_t);
+      n->set_last_t(watch.absent_from);
+      n->set_ever(watch.taken_at_absence > 0);
+      n->set_count(watch.absences);
+      n->set_message(std::string("stream ") + name + " resumed at t=" + Num(watch.last_t) +
+                     " (absent since t=" + Num(watch.absent_from) + ")");
+    } else if (!watch.absent && newest_t_ - since >= watch.grace) {
+      watch.absent = true;
+      watch.absent_from = since;
+      watch.taken_at_absence = watch.taken;
+      ++watch.absences;
+      v1::StreamNotice* n = out->emplace_back().mutable_notice();
+      n->set_kind(v1::StreamNotice::ABSENT);
+      n->set_stream(static_cast<v1::Stream>(static_cast<int>(id)));
+      n->set_t(newest_t_);
+      n->set_last_t(since);
+      n->set_ever(watch.seen);
+      n->set_count(watch.absences);
+      n->set_message(std::string("stream ") + name + ": no sample for " + Num(newest_t_ - since) +
+                     " s of robot time (" +
+                     (watch.seen ? "the last at t=" + Num(since)
+                                 : "none since the session's first sample at t=" + Num(since)) +
+                     ", grace " + Num(watch.grace) + " s); the model reads it, so decisions are " +
+                     "made with its values missing until it comes back");
+    }
   }
 }
 

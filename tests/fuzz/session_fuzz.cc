@@ -83,6 +83,15 @@ struct Checker {
           break;
         case sed::v1::ServerMessage::kWelcome:
           break;
+        case sed::v1::ServerMessage::kNotice: {
+          const sed::v1::StreamNotice& n = m.notice();
+          if (n.stream() < sed::v1::STREAM_ROBOT || n.stream() > sed::v1::STREAM_DIALOG)
+            Fail("a notice about no stream", &m);
+          if (n.kind() == sed::v1::StreamNotice::KIND_UNSPECIFIED) Fail("a notice of no kind", &m);
+          if (!std::isfinite(n.t()) || n.count() == 0)
+            Fail("a notice without its time or count", &m);
+          break;
+        }
         default:
           Fail("a reply with no kind set", &m);
       }

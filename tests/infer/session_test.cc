@@ -647,5 +647,140 @@ TEST_F(SessionTest, WelcomeNamesEachValuesSourceColumnAndUnit) {
   EXPECT_EQ(w.schema(0).units(0), "m");
 }
 
+// Stream notices (proto/sed.proto StreamNotice): a frame every 0.1 s of robot time carrying one
+// sample of each of `streams`, from t0 to t1 (exclusive); the notices that came, in order.
+class StreamNoticeTest : public SessionTest {
+ protected:
+  static SessionOptions WithGrace(double grace) {
+    SessionOptions o = Options();
+    o.stream_grace_seconds = grace;
+    return o;
+  }
+  std::vector<v1::StreamNotice> Stream(const std::vector<v1::Stream>& streams, int from_tenth,
+                                       int to_tenth, int64_t wall_step_us = 100'000) {
+    std::vector<v1::StreamNotice> notices;
+    for (int k = from_tenth; k < to_tenth; ++k) {
+      v1::Samples samples;
+      for (v1::Stream stream : streams) testing::AddSample(&samples, stream, k / 10.0);
+      now_us_ += wall_step_us;
+      for (const auto& r : SendSamples(samples)) {
+        EXPECT_FALSE(r.has_error()) << r.error().message();
+        if (r.has_notice()) notices.push_back(r.notice());
+      }
+    }
+    return notices;
+  }
+};
+
+TEST_F(StreamNoticeTest, AStreamWithoutASampleForTheGraceIsAnnouncedOnceInRobotTime) {
+  Reset(WithGrace(2.0));
+  const auto w = Send(HelloMessage());
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_DOUBLE_EQ(w[0].welcome().stream_grace_s(), 2.0);
+  EXPECT_EQ(w[0].welcome().reads_streams_size(), 4);
+  // Robot samples only, from t = 1 (the session's first sample starts every stream's clock).
+  const auto notices = Stream({v1::STREAM_ROBOT}, 10, 100);
+  ASSERT_EQ(notices.size(), 3u);  // openface, opensmile, dialog; never robot; once each
+  const v1::Stream expected[] = {v1::STREAM_OPENFACE, v1::STREAM_OPENSMILE, v1::STREAM_DIALOG};
+  for (size_t i = 0; i < notices.size(); ++i) {
+    const v1::StreamNotice& n = notices[i];
+    EXPECT_EQ(n.kind(), v1::StreamNotice::ABSENT);
+    EXPECT_EQ(n.stream(), expected[i]);
+    EXPECT_DOUBLE_EQ(n.t(), 3.0);  // the first frame 2 s of robot time after t = 1
+    EXPECT_DOUBLE_EQ(n.last_t(), 1.0);
+    EXPECT_FALSE(n.ever());
+    EXPECT_EQ(n.count(), 1u);
+  }
+  EXPECT_NE(notices[2].message().find("stream dialog: no sample for 2 s of robot time"),
+            std::string::npos)
+      << notices[2].message();
+  // Decisions went on all along, and the session ends as usual.
+  v1::ClientMessage end;
+  end.mutable_end();
+  const auto out = Send(end);
+  ASSERT_FALSE(out.empty());
+  EXPECT_TRUE(out.back().has_goodbye());
+  EXPECT_EQ(out.back().goodbye().decisions_sent(), 18u - 3u + 1u);
+}
+
+TEST_F(StreamNoticeTest, TheWallClockDoesNotCountOnlyRobotTimeDoes) {
+  Reset(WithGrace(2.0));
+  Open();
+  // An hour of wall clock between frames, 1.9 s of robot time: nothing is absent yet.
+  EXPECT_TRUE(Stream({v1::STREAM_ROBOT}, 0, 20, /*wall_step_us=*/3'600'000'000).empty());
+  // All four streams at full speed for 10 s of robot time with no wall time at all: none absent.
+  Reset(WithGrace(2.0));
+  Open();
+  EXPECT_TRUE(
+      Stream({v1::STREAM_ROBOT, v1::STREAM_OPENFACE, v1::STREAM_OPENSMILE, v1::STREAM_DIALOG}, 0,
+             100, /*wall_step_us=*/0)
+          .empty());
+}
+
+TEST_F(StreamNoticeTest, AStreamThatComesBackIsResumedAndAnnouncedAgainIfItGoes) {
+  Reset(WithGrace(2.0));
+  Open();
+  const std::vector<v1::Stream> all = {v1::STREAM_ROBOT, v1::STREAM_OPENFACE, v1::STREAM_OPENSMILE,
+                                       v1::STREAM_DIALOG};
+  const std::vector<v1::Stream> no_camera = {v1::STREAM_ROBOT, v1::STREAM_OPENSMILE,
+                                             v1::STREAM_DIALOG};
+  EXPECT_TRUE(Stream(all, 0, 30).empty());
+  auto notices = Stream(no_camera, 30, 80);  // the camera's last sample at 2.9: absent at 4.9
+  ASSERT_EQ(notices.size(), 1u);
+  EXPECT_EQ(notices[0].kind(), v1::StreamNotice::ABSENT);
+  EXPECT_EQ(notices[0].stream(), v1::STREAM_OPENFACE);
+  EXPECT_DOUBLE_EQ(notices[0].t(), 4.9);
+  EXPECT_DOUBLE_EQ(notices[0].last_t(), 2.9);
+  EXPECT_TRUE(notices[0].ever());
+  EXPECT_EQ(session_->model_id(), "fake-tau1-eta0.5");
+  notices = Stream(all, 80, 81);
+  ASSERT_EQ(notices.size(), 1u);
+  EXPECT_EQ(notices[0].kind(), v1::StreamNotice::RESUMED);
+  EXPECT_EQ(notices[0].stream(), v1::STREAM_OPENFACE);
+  EXPECT_DOUBLE_EQ(notices[0].t(), 8.0);
+  EXPECT_EQ(notices[0].count(), 1u);
+  notices = Stream(no_camera, 81, 120);
+  ASSERT_EQ(notices.size(), 1u);
+  EXPECT_EQ(notices[0].kind(), v1::StreamNotice::ABSENT);
+  EXPECT_EQ(notices[0].count(), 2u);  // the second absence: the daemon logs only the first
+}
+
+TEST_F(StreamNoticeTest, NoNoticeForAStreamTheModelDoesNotRead) {
+  // A mapping with no tool column for DIALOG: the model takes nothing from it.
+  auto no_dialog = std::make_shared<ServedModel>(*model_);
+  const StreamInfo& dialog = GetStreamInfo(StreamId::kDialog);
+  for (int i = 0; i < dialog.width; ++i)
+    no_dialog->info.input.at(dialog.first_feature + i).column.clear();
+  EXPECT_EQ(StreamsRead(no_dialog->info), (std::array<bool, kNumStreams>{true, true, true, false}));
+  EXPECT_EQ(StreamsRead(model_->info), (std::array<bool, kNumStreams>{true, true, true, true}));
+  model_ = no_dialog;
+  Reset(WithGrace(1.0));
+  const auto w = Send(HelloMessage());
+  ASSERT_EQ(w[0].welcome().reads_streams_size(), 3);
+  EXPECT_EQ(w[0].welcome().reads_streams(2), v1::STREAM_OPENSMILE);
+  EXPECT_TRUE(
+      Stream({v1::STREAM_ROBOT, v1::STREAM_OPENFACE, v1::STREAM_OPENSMILE}, 0, 100).empty());
+}
+
+TEST_F(StreamNoticeTest, GraceZeroSendsNoneAndSparseDialogWaitsLonger) {
+  Reset(WithGrace(0));
+  const auto w = Send(HelloMessage());
+  EXPECT_DOUBLE_EQ(w[0].welcome().stream_grace_s(), 0.0);
+  EXPECT_TRUE(Stream({v1::STREAM_ROBOT}, 0, 200).empty());
+  // Under utterance-duration no dialog sample comes between utterances: DIALOG gets 30 s.
+  auto utterances = std::make_shared<ServedModel>(*model_);
+  utterances->info.dialog = DialogFeatures::kUtteranceDuration;
+  model_ = utterances;
+  Reset(WithGrace(2.0));
+  Open();
+  const std::vector<v1::Stream> no_dialog = {v1::STREAM_ROBOT, v1::STREAM_OPENFACE,
+                                             v1::STREAM_OPENSMILE};
+  EXPECT_TRUE(Stream(no_dialog, 0, 290).empty());
+  const auto notices = Stream(no_dialog, 290, 310);
+  ASSERT_EQ(notices.size(), 1u);
+  EXPECT_EQ(notices[0].stream(), v1::STREAM_DIALOG);
+  EXPECT_DOUBLE_EQ(notices[0].t(), 30.0);
+}
+
 }  // namespace
 }  // namespace sed

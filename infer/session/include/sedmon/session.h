@@ -12,6 +12,9 @@
 //   BlockIntegrator::Add (with the session's lateness) -> WindowAssembler -> one Decision per
 //   closed block once a window is full; EndSession -> the open blocks are closed, their Decisions,
 //   then Goodbye. A sample later than the lateness is dropped and counted, never an error.
+//   A stream the model reads (StreamsRead) that has had no sample taken into a block for
+//   stream_grace_seconds of robot time gets a StreamNotice ABSENT, once per absence, and RESUMED
+//   when a sample of it is taken again (proto/sed.proto StreamNotice).
 //
 // Errors name the frame (1-based count of the client's messages), the sample index, the stream and
 // the field. Only what makes going on impossible is fatal (a bad version, token or model name, a
@@ -53,6 +56,9 @@ struct SessionOptions {
   // session at max_errors); this is how the operator sees them.
   std::function<void(uint64_t samples_late, const std::string& last)> on_late;
   int late_log_interval_ms = kLateLogIntervalMs;
+  // Robot time (the newest sample's t) a stream the model reads may go without a sample before a
+  // StreamNotice ABSENT names it (--stream-grace-s); 0: no notices. Welcome.stream_grace_s.
+  double stream_grace_seconds = kDefaultStreamGraceSeconds;
   // Whether Observe is taken (the connection then serves an ObserverHub subscription).
   bool observers = false;
 };
@@ -113,6 +119,8 @@ class Session {
   void Goodbye(const std::string& reason, std::vector<v1::ServerMessage>* out);
   void CountLate(const v1::Sample& in, const StreamInfo& info);
   void ReportLate();
+  // The StreamNotices due at robot time newest_t_ (after a frame's samples).
+  void CheckStreams(std::vector<v1::ServerMessage>* out);
 
   ModelSource models_;
   SessionOptions options_;
@@ -139,7 +147,27 @@ class Session {
   double last_late_t_ = 0, last_late_closed_before_ = 0;
   int64_t rate_block_ = INT64_MIN;  // block whose samples rate_count_ counts
   uint32_t rate_count_ = 0;
+  // Stream presence (StreamNotice), in robot time, over samples taken into a block.
+  struct StreamWatch {
+    bool read = false;                         // the model reads it: watched
+    double grace = 0;                          // its grace (0: not watched)
+    bool seen = false;                         // a sample was taken this session
+    double last_t = 0;                         // the newest sample taken (seen)
+    bool absent = false;                       // an ABSENT was sent and no RESUMED since
+    double absent_from = 0;                    // the notice's last_t
+    uint32_t absences = 0;                     // ABSENT notices sent
+    uint64_t taken = 0, taken_at_absence = 0;  // samples taken; of them, before the ABSENT
+  };
+  std::array<StreamWatch, kNumStreams> watch_{};
+  bool any_sample_ = false;
+  double first_t_ = 0, newest_t_ = 0;  // robot time of the first and the newest sample taken
 };
+
+// The streams `info`'s model reads, by StreamIndex: those with a feature whose input has a tool
+// column. Every model fit and cv --export-folds write reads all four (they refuse a feature set
+// without a stream, train/eval/include/sedmon/feature_set.h); a mapping that leaves a stream's
+// columns empty says the model takes nothing from it, and no notice is sent about it.
+std::array<bool, kNumStreams> StreamsRead(const ModelInfo& info);
 
 // Welcome.schema: for every stream in protocol order, the value names, the source columns of
 // `input` (the model's mapping) and the units the robot sends.

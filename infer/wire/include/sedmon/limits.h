@@ -59,6 +59,18 @@ constexpr double kMaxLatenessSeconds = 5.0;
 // At most one log line per session per this long about its late samples.
 constexpr int kLateLogIntervalMs = 10'000;
 
+// How many seconds of robot time a stream the model reads may go without a sample before the
+// daemon sends a StreamNotice naming it (--stream-grace-s; 0: no notices). Five seconds is ten
+// blocks: far above the gaps of a live tool (OpenFace at 30 Hz, openSMILE at 100 Hz, the robot at
+// 10 Hz, a lateness of at most kMaxLatenessSeconds), and less than a tau of the paper's windows
+// (5-10 s), so a window made without the stream is announced before or as its first decision
+// comes, not minutes later.
+constexpr double kDefaultStreamGraceSeconds = 5.0;
+constexpr double kMaxStreamGraceSeconds = 3600.0;
+// Under the utterance-duration DIALOG definition a dialog sample exists only inside an utterance:
+// a pause in the conversation is no sample by design, so DIALOG gets at least this grace.
+constexpr double kSparseDialogGraceSeconds = 30.0;
+
 // Non-fatal errors a session may cause before it is closed (a client stuck in a loop of bad samples
 // would otherwise make the daemon write an error per sample forever).
 constexpr uint32_t kMaxErrorsPerSession = 1000;
