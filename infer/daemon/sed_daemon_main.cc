@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   sed::TlsServerFiles tls;
   double idle_timeout_s = sed::kDefaultIdleTimeoutMs / 1000.0;
   double lateness_s = sed::kDefaultLatenessSeconds;
+  double stream_grace_s = sed::kDefaultStreamGraceSeconds;
   bool info = false;
   std::string scorer = "auto";
   std::string http;
@@ -83,6 +84,12 @@ int main(int argc, char** argv) {
                  "counted. A session's Hello.lateness_s may ask for 0 to " +
                      std::to_string(static_cast<int>(sed::kMaxLatenessSeconds)) + " s")
       ->check(CLI::Range(0.0, sed::kMaxLatenessSeconds))
+      ->capture_default_str();
+  app.add_option("--stream-grace-s", stream_grace_s,
+                 "A stream the model reads with no sample for this many seconds of robot time is "
+                 "announced to its session (a non-fatal StreamNotice, a stream_absent log line "
+                 "once per session and stream, sedmon_stream_absent_total); 0: never")
+      ->check(CLI::Range(0.0, sed::kMaxStreamGraceSeconds))
       ->capture_default_str();
   app.add_option("--scorer", scorer,
                  "auto: the Eigen fast path when it reads the model and equals TorchScript on test "
@@ -186,6 +193,7 @@ int main(int argc, char** argv) {
   options.loader = [c = *choice](const std::string& path) { return sed::LoadServedModel(path, c); };
   options.connection.session.idle_timeout_ms = static_cast<uint32_t>(idle_timeout_s * 1000);
   options.connection.session.lateness_seconds = lateness_s;
+  options.connection.session.stream_grace_seconds = stream_grace_s;
   std::unique_ptr<sed::Server> server;
   sed::Status s = sed::Server::Create(options, *model, &server);
   if (!s.ok()) {

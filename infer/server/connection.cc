@@ -637,6 +637,25 @@ void Connection::ObserveReplies(const std::vector<v1::ServerMessage>& messages) 
                 {"code", v1::Error::Code_Name(m.error().code())},
                 {"fatal", m.error().fatal() ? "true" : "false"},
                 {"message", m.error().message()}});
+    } else if (m.has_notice()) {
+      const v1::StreamNotice& n = m.notice();
+      const bool absent = n.kind() == v1::StreamNotice::ABSENT;
+      auto id = StreamFromNumber(static_cast<int>(n.stream()));
+      if (c && absent && id.ok()) {
+        c->streams_absent[static_cast<size_t>(StreamIndex(*id))].fetch_add(
+            1, std::memory_order_relaxed);
+      }
+      // Once per session and stream: its first absence and the end of that one. A stream that
+      // comes and goes is in the client's notices and the counter, not a log line each time.
+      if (n.count() == 1) {
+        LogEvent(absent ? LogLevel::kWarn : LogLevel::kInfo,
+                 absent ? "stream_absent" : "stream_resumed",
+                 {{"conn", std::to_string(id_)},
+                  {"robot", session_.robot_id()},
+                  {"session", session_.session_id()},
+                  {"stream", id.ok() ? GetStreamInfo(*id).name : "?"},
+                  {"message", n.message()}});
+      }
     } else if (m.has_goodbye()) {
       close_reason_ = m.goodbye().reason();
       if (published_) {

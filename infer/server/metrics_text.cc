@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdio>
 
+#include "sedmon/features.h"
 #include "sedmon/sed.pb.h"
 
 namespace sed {
@@ -66,6 +67,13 @@ std::string PrometheusText(const MetricsInput& in) {
                                  ? v1::Error::Code_Name(static_cast<v1::Error::Code>(k))
                                  : "OTHER";
     Line(&out, "errors_total", "code=\"" + name + "\"", static_cast<double>(s.errors_by_code[k]));
+  }
+  Family(&out, "stream_absent_total", "counter",
+         "StreamNotice ABSENT sent to sessions, by stream: a stream the model reads had no "
+         "sample for --stream-grace-s seconds of robot time (proto/sed.proto StreamNotice).");
+  for (StreamId id : kAllStreams) {
+    Line(&out, "stream_absent_total", std::string("stream=\"") + GetStreamInfo(id).name + "\"",
+         static_cast<double>(s.streams_absent[static_cast<size_t>(StreamIndex(id))]));
   }
   Family(&out, "decision_server_seconds", "histogram",
          "Time in the daemon from the sample that closed a decision's block to the decision "

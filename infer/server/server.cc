@@ -123,6 +123,7 @@ void Server::Run() {
                                           : FormatAddressRanges(options_.proxy_protocol_from)},
               {"idle_timeout_ms", std::to_string(options_.connection.session.idle_timeout_ms)},
               {"lateness_s", std::to_string(options_.connection.session.lateness_seconds)},
+              {"stream_grace_s", std::to_string(options_.connection.session.stream_grace_seconds)},
               {"auth", options_.connection.session.auth_token.empty() ? "none" : "token"},
               {"tls", !options_.connection.tls               ? "off"
                       : options_.tls_files.client_ca.empty() ? "on"
@@ -442,6 +443,7 @@ ServerStats Server::Stats() const {
   for (size_t k = 0; k < s.server_us_buckets.size(); ++k)
     s.server_us_buckets[k] = c.server_us_buckets[k];
   s.server_us_sum = c.server_us_sum;
+  for (size_t k = 0; k < s.streams_absent.size(); ++k) s.streams_absent[k] = c.streams_absent[k];
   if (observers_) {
     s.observers = observers_->observers();
     s.observers_dropped = observers_->dropped();

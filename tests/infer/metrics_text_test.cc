@@ -26,7 +26,13 @@ TEST(MetricsTextTest, CountersAndLabelsInThePrometheusTextFormat) {
   in.stats.server_us_sum = 2000100;
   in.stats.observer_writes = 5;
   in.stats.observer_events = 80;
+  in.stats.streams_absent = {0, 0, 0, 2};  // DIALOG announced absent twice
   const std::string text = PrometheusText(in);
+  EXPECT_NE(text.find("# TYPE sedmon_stream_absent_total counter\n"
+                      "sedmon_stream_absent_total{stream=\"robot\"} 0\n"),
+            std::string::npos)
+      << text;
+  EXPECT_NE(text.find("sedmon_stream_absent_total{stream=\"dialog\"} 2\n"), std::string::npos);
   EXPECT_NE(text.find("# TYPE sedmon_sessions_open gauge\nsedmon_sessions_open 2\n"),
             std::string::npos)
       << text;

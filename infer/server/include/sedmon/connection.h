@@ -81,6 +81,8 @@ struct ConnectionCounters {
       50, 100, 200, 500, 1000, 2000, 5000, 10000, 20000, 50000, 100000, 1000000};
   std::array<std::atomic<uint64_t>, kServerUsBuckets.size() + 1> server_us_buckets{};
   std::atomic<uint64_t> server_us_sum{0};
+  // StreamNotice ABSENT sent, by StreamIndex (sedmon/features.h).
+  std::array<std::atomic<uint64_t>, kNumStreams> streams_absent{};
 };
 
 struct ConnectionOptions {

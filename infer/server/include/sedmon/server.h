@@ -96,6 +96,8 @@ struct ServerStats {
   std::array<uint64_t, ConnectionCounters::kErrorCodes> errors_by_code{};
   std::array<uint64_t, ConnectionCounters::kServerUsBuckets.size() + 1> server_us_buckets{};
   uint64_t server_us_sum = 0;
+  // StreamNotice ABSENT sent to sessions, by StreamIndex (ConnectionCounters::streams_absent).
+  std::array<uint64_t, kNumStreams> streams_absent{};
   uint64_t observers = 0, observers_dropped = 0;  // open now; dropped for falling behind
   // Observer connections' writes and the events they carried (ConnectionCounters).
   uint64_t observer_writes = 0, observer_events = 0;
