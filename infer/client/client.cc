@@ -1,6 +1,8 @@
 #include "sedmon/client.h"
 
+#include <algorithm>
 #include <boost/asio/ssl.hpp>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -225,6 +227,7 @@ Status Client::Hello(const v1::Hello& hello, int timeout_ms, v1::Error::Code* re
     }
     if (reply.has_welcome()) {
       welcome_ = reply.welcome();
+      absent_.clear();
       return Status::Ok();
     }
     if (reply.has_error() && reply.error().fatal()) {
@@ -302,7 +305,10 @@ StatusOr<Client::ReadResult> Client::ReadUntil(v1::ServerMessage* message,
   for (;;) {
     Status bad;
     const DecodeResult r = TakeFrame(message, &bad);
-    if (r == DecodeResult::kGood) return ReadResult::kMessage;
+    if (r == DecodeResult::kGood) {
+      if (message->has_notice()) NoteStream(message->notice());
+      return ReadResult::kMessage;
+    }
     if (r == DecodeResult::kBad) return bad;
     if (eof_ || !socket_.is_open()) {
       if (in_.buffered() > 0)
@@ -322,6 +328,24 @@ StatusOr<Client::ReadResult> Client::ReadUntil(v1::ServerMessage* message,
     return Status::IoError(std::string("reading from the daemon") + (tls_ ? " (TLS): " : ": ") +
                            ec.message());
   }
+}
+
+void Client::NoteStream(const v1::StreamNotice& notice) {
+  const auto at = std::lower_bound(absent_.begin(), absent_.end(), notice.stream());
+  const bool listed = at != absent_.end() && *at == notice.stream();
+  if (notice.kind() == v1::StreamNotice::ABSENT && !listed) absent_.insert(at, notice.stream());
+  if (notice.kind() == v1::StreamNotice::RESUMED && listed) absent_.erase(at);
+}
+
+std::string DescribeNotice(const v1::StreamNotice& notice) {
+  std::string name = v1::Stream_Name(notice.stream());
+  if (name.rfind("STREAM_", 0) == 0) name = name.substr(7);
+  for (char& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (name.empty()) name = std::to_string(static_cast<int>(notice.stream()));
+  const char* what = notice.kind() == v1::StreamNotice::ABSENT    ? "absent"
+                     : notice.kind() == v1::StreamNotice::RESUMED ? "resumed"
+                                                                  : "notice";
+  return "stream " + name + " " + what + ": " + notice.message();
 }
 
 void Client::ShutdownSend() {

@@ -245,6 +245,44 @@ TEST_F(ClientReconnectTest, SigtermedDaemonIsARollingRestart) {
   EXPECT_EQ(second->Stop(), 0);
 }
 
+// The daemon's StreamNotices reach the caller through Read like any message, absent_streams()
+// follows them, and a reconnect's new session starts with none (its daemon announces again).
+TEST_F(ClientReconnectTest, AbsentStreamsAreTheCurrentSessions) {
+  auto first = Start("notice_first", "127.0.0.1:0", {"--stream-grace-s", "1"});
+  ASSERT_NE(first, nullptr);
+  const uint16_t port = first->port();
+  ReconnectingClient c({}, Policy(/*attempts=*/100, /*initial_ms=*/50, /*max_ms=*/200));
+  ASSERT_OK(c.Connect("127.0.0.1", port, 2000));
+  ASSERT_OK(c.Hello(testing::HelloMessage("pepper-n").hello(), 10000));
+  EXPECT_DOUBLE_EQ(c.welcome().stream_grace_s(), 1.0);
+  for (int k = 0; k < 15; ++k) ASSERT_OK(c.SendSamples(Robot(k / 10.0)));
+  v1::ServerMessage m;
+  int notices = 0;
+  while (notices < 3 && IsMessage(c.Read(&m, 5000))) notices += m.has_notice();
+  ASSERT_EQ(notices, 3);
+  EXPECT_EQ(c.absent_streams(), (std::vector<v1::Stream>{v1::STREAM_OPENFACE, v1::STREAM_OPENSMILE,
+                                                         v1::STREAM_DIALOG}));
+  first->Signal(SIGTERM);
+  EXPECT_EQ(first->Wait(), 0);
+  const std::string log = first->Log();
+  EXPECT_NE(log.find("event=stream_absent"), std::string::npos) << log;
+  auto second = Start("notice_second", On(port), {"--stream-grace-s", "1"});
+  ASSERT_NE(second, nullptr);
+  StatusOr<ReconnectingClient::ReadResult> r = ReconnectingClient::ReadResult::kTimeout;
+  const auto give_up = Clock::now() + std::chrono::seconds(30);
+  while (Clock::now() < give_up) {
+    r = c.Read(&m, 100);
+    ASSERT_TRUE(r.ok()) << r.status().ToString();
+    if (*r == ReconnectingClient::ReadResult::kReconnected) break;
+  }
+  ASSERT_EQ(*r, ReconnectingClient::ReadResult::kReconnected);
+  EXPECT_TRUE(c.absent_streams().empty());
+  ASSERT_OK(c.SendEnd());
+  while (IsMessage(c.Read(&m, 5000))) {
+  }
+  EXPECT_EQ(second->Stop(), 0);
+}
+
 // No daemon comes back: every call fails after max_attempts, once their backoff has been waited
 // (the delays a Backoff of the same seed draws), naming the attempts and the reason.
 TEST_F(ClientReconnectTest, NoDaemonComesBackIsAnErrorAfterMaxAttempts) {

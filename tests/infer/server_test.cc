@@ -131,6 +131,56 @@ TEST_F(ServerTest, DecisionsOverLoopback) {
 
 // Late samples are counted in the daemon's counters beside the rest, read through Stats(): the
 // same number the session's Goodbye gives, none of them an error.
+// A stream the model reads and the robot never sends: the client reads a StreamNotice like a
+// decision, keeps the absent streams (absent_streams), and the counters and /metrics count it.
+TEST_F(ServerTest, AnAbsentStreamIsNoticedByTheClientAndCounted) {
+  ServerOptions o;
+  o.connection.session.stream_grace_seconds = 1.0;
+  Start(o);
+  Client c;
+  Connect(&c);
+  EXPECT_DOUBLE_EQ(c.welcome().stream_grace_s(), 1.0);
+  EXPECT_TRUE(c.absent_streams().empty());
+  Stream(&c, 0, 3);  // robot only
+  std::vector<v1::StreamNotice> notices;
+  int decisions = 0;
+  v1::ServerMessage m;
+  while (notices.size() < 3 && IsMessage(c.Read(&m, 3000))) {
+    if (m.has_notice()) notices.push_back(m.notice());
+    if (m.has_decision()) ++decisions;
+  }
+  ASSERT_EQ(notices.size(), 3u);
+  EXPECT_EQ(notices[2].stream(), v1::STREAM_DIALOG);
+  EXPECT_EQ(DescribeNotice(notices[2]).rfind("stream dialog absent: stream dialog: no sample", 0),
+            0u)
+      << DescribeNotice(notices[2]);
+  EXPECT_EQ(c.absent_streams(), (std::vector<v1::Stream>{v1::STREAM_OPENFACE, v1::STREAM_OPENSMILE,
+                                                         v1::STREAM_DIALOG}));
+  // The camera comes back: RESUMED, and the client's list follows.
+  v1::Samples camera;
+  AddSample(&camera, v1::STREAM_OPENFACE, 3.0);
+  ASSERT_OK(c.SendSamples(camera));
+  ASSERT_TRUE(ReadUntil(
+      &c, [](const v1::ServerMessage& x) { return x.has_notice(); }, &m));
+  EXPECT_EQ(m.notice().kind(), v1::StreamNotice::RESUMED);
+  EXPECT_EQ(c.absent_streams(), (std::vector<v1::Stream>{v1::STREAM_OPENSMILE, v1::STREAM_DIALOG}));
+  ASSERT_OK(c.SendEnd());
+  EXPECT_TRUE(DrainToGoodbye(&c, &decisions));
+  EXPECT_GT(decisions, 0);  // the decisions go on after the notices
+  ASSERT_TRUE(WaitForStats([](const ServerStats& s) { return s.sessions_open == 0; }));
+  const ServerStats s = server_->Stats();
+  EXPECT_EQ(s.streams_absent, (std::array<uint64_t, kNumStreams>{0, 1, 1, 1}));
+  EXPECT_EQ(s.errors, 0u);  // a notice is not an error
+  const std::string metrics = server_->MetricsText();
+  EXPECT_NE(metrics.find("sedmon_stream_absent_total{stream=\"dialog\"} 1\n"), std::string::npos)
+      << metrics;
+  EXPECT_NE(metrics.find("sedmon_stream_absent_total{stream=\"robot\"} 0\n"), std::string::npos);
+  // A new session starts with no absent stream.
+  Client d;
+  Connect(&d);
+  EXPECT_TRUE(d.absent_streams().empty());
+}
+
 TEST_F(ServerTest, LateSamplesAreCountedInStats) {
   Start();  // the default lateness (kDefaultLatenessSeconds)
   Client c;

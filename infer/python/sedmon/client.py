@@ -83,6 +83,10 @@ class Client:
         self.welcome: Optional["sed_pb2.Welcome"] = None
         self.goodbye: Optional["sed_pb2.Goodbye"] = None  # the Goodbye the caller got
         self.errors: List["sed_pb2.Error"] = []  # non-fatal Errors decisions() passed over
+        # StreamNotices decisions() passed over, and the streams the daemon says are absent from the
+        # current session now (ABSENT and no RESUMED since; emptied by each Welcome), in stream order.
+        self.notices: List["sed_pb2.StreamNotice"] = []
+        self.absent_streams: List[int] = []
         self.last_gap: Optional[Gap] = None
         self.reconnects = 0
         self._policy = reconnect or ReconnectPolicy()
@@ -164,6 +168,7 @@ class Client:
                     raise ProtocolError("no welcome from %s:%d within %.1f s" % (host, port, timeout))
                 if message.HasField("welcome"):
                     self.welcome = message.welcome
+                    self.absent_streams = []
                     return
                 if message.HasField("error") and message.error.fatal:
                     raise ProtocolError("%s: %s" % (sed_pb2.Error.Code.Name(message.error.code), message.error.message),
@@ -286,6 +291,8 @@ class Client:
                     self._lost(self._shutting_down or "the daemon closed the connection without a Goodbye")
                     continue
                 return None
+            if message.HasField("notice"):
+                self._note_stream(message.notice)
             if not self._policy.enabled:
                 if message.HasField("goodbye"):
                     self.goodbye = message.goodbye
@@ -304,6 +311,14 @@ class Client:
                 self.goodbye = message.goodbye
             return message
 
+    def _note_stream(self, notice: "sed_pb2.StreamNotice") -> None:
+        absent = set(self.absent_streams)
+        if notice.kind == sed_pb2.StreamNotice.ABSENT:
+            absent.add(notice.stream)
+        elif notice.kind == sed_pb2.StreamNotice.RESUMED:
+            absent.discard(notice.stream)
+        self.absent_streams = sorted(absent)
+
     def messages(self, timeout: float = 0.0) -> Iterator[Item]:
         """Yields ServerMessages (and a Gap after a reconnect) until none arrives within timeout or the
         daemon closes."""
@@ -315,7 +330,8 @@ class Client:
 
     def decisions(self, timeout: float = 0.0) -> Iterator[Union[Decision, Gap]]:
         """Yields the session's Decisions (and a Gap after a reconnect) until none arrives within timeout
-        or the session ends (client.goodbye). Non-fatal Errors go to client.errors; a fatal one raises
+        or the session ends (client.goodbye). Non-fatal Errors go to client.errors and StreamNotices to
+        client.notices (client.absent_streams says which streams are absent now); a fatal Error raises
         ProtocolError."""
         for m in self.messages(timeout=timeout):
             if isinstance(m, Gap):
@@ -327,6 +343,8 @@ class Client:
                     raise ProtocolError("%s: %s" % (sed_pb2.Error.Code.Name(m.error.code), m.error.message),
                                         m.error.code)
                 self.errors.append(m.error)
+            elif m.HasField("notice"):
+                self.notices.append(m.notice)
 
     def events(self, timeout: float = 0.0) -> Iterator["sed_pb2.SessionEvent"]:
         """An observer's SessionEvents until none arrives within timeout, or the daemon ends it

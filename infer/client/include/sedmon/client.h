@@ -73,6 +73,10 @@ class Client {
   // that code, CODE_UNSPECIFIED for any other outcome.
   Status Hello(const v1::Hello& hello, int timeout_ms, v1::Error::Code* refusal = nullptr);
   const v1::Welcome& welcome() const { return welcome_; }
+  // The streams the daemon has said are absent from this session (StreamNotice ABSENT, not yet
+  // RESUMED), in protocol order: kept up to date by Read, emptied by Hello. The notices themselves
+  // come out of Read as messages, like decisions. A daemon before notices sends none.
+  const std::vector<v1::Stream>& absent_streams() const { return absent_; }
 
   Status SendSamples(const v1::Samples& samples);
   Status SendEnd();
@@ -111,6 +115,7 @@ class Client {
   size_t ReadSome(uint8_t* data, size_t size, Clock::time_point deadline,
                   boost::system::error_code* ec);
   struct Tls;
+  void NoteStream(const v1::StreamNotice& notice);
 
   ClientOptions options_;
   boost::asio::io_context io_;
@@ -118,8 +123,12 @@ class Client {
   FrameReader in_;
   bool eof_ = false;  // the daemon's end of stream was read; in_ may still hold whole frames
   v1::Welcome welcome_;
+  std::vector<v1::Stream> absent_;
   std::unique_ptr<Tls> tls_;  // after socket_: destroyed first (its stream refers to socket_)
 };
+
+// One line for people about a notice: "stream dialog absent: <the daemon's message>".
+std::string DescribeNotice(const v1::StreamNotice& notice);
 
 // True when a Read returned a message: the loop condition of code that stops alike at a time-out,
 // the end of the stream or an error.

@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "sedmon/client.h"
 #include "sedmon/reconnect.h"
@@ -75,6 +76,9 @@ class ReconnectingClient {
   // has none) within the same timeout.
   Status Hello(const v1::Hello& hello, int timeout_ms);
   const v1::Welcome& welcome() const { return client_.welcome(); }
+  // Client::absent_streams of the current session (a reconnect's new session starts with none:
+  // its daemon announces them again after its grace).
+  const std::vector<v1::Stream>& absent_streams() const { return client_.absent_streams(); }
 
   // While reconnecting: the samples are dropped and counted in the Gap (OK is returned), after one
   // reconnect attempt if one is due. An error once the attempts are exhausted (kIoError naming
