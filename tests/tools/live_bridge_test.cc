@@ -16,6 +16,8 @@
 #include <string>
 #include <vector>
 
+#include "tests/status_testing.h"
+
 namespace sed {
 namespace {
 
@@ -55,6 +57,8 @@ struct FakeDaemon {
   bool refuse = false;              // Hello: the daemon's fatal error (a bad token)
   int close_after_decisions = -1;   // once: the connection closes after this many decisions
   int unreachable_after_close = 0;  // ... and the next this many connects fail
+  int notice_after_decisions = -1;  // each session: `notice` follows this many decisions
+  v1::StreamNotice notice;
   int connects = 0, ends = 0, decisions_sent = 0;
   std::vector<std::string> sessions;               // Hello.session_id, in order
   std::vector<std::vector<v1::Sample>> received;   // per session
@@ -124,6 +128,8 @@ class FakeLink : public DaemonLink {
     ++next_block_;
     ++decisions_;
     ++d_->decisions_sent;
+    if (decisions_ == d_->notice_after_decisions)
+      *out_.emplace_back().mutable_notice() = d_->notice;
     if (decisions_ == d_->close_after_decisions) {
       d_->close_after_decisions = -1;
       d_->unreachable = d_->unreachable_after_close;
@@ -490,6 +496,102 @@ TEST_F(LiveBridgeTest, AStopRequestSendsWhatIsHeldAndEndsTheSession) {
   // What was held was sent: robot rows after dialog's t=4 + the lateness.
   EXPECT_NEAR(Times(daemon_.received[0]).back(), 5.0, 0.15);
   EXPECT_GE(daemon_.received[0].size() + 2, robot.next + dialog.next);
+}
+
+// A file given that does not exist: waited for (said once), then an error naming the flag and the
+// path after --wait-s; a file that appears within it is read like the others, and not idle before.
+TEST_F(LiveBridgeTest, AFileThatNeverAppearsIsAnErrorNamingItAfterWaitS) {
+  ScriptedFile robot = RobotFile(Path("robot.csv"), 0, 20);
+  Follow("robot", v1::STREAM_ROBOT, &robot);
+  options_.inputs.push_back({"openface", v1::STREAM_OPENFACE, Path("typo/openface.csv")});
+  options_.wait_s = 3;
+  auto summary = Run();
+  ASSERT_FALSE(summary.ok());
+  EXPECT_EQ(summary.status().code(), StatusCode::kNotFound);
+  EXPECT_THAT(summary.status().message(), HasSubstr("--openface " + Path("typo/openface.csv") +
+                                                    " does not exist after waiting 3 s"));
+  EXPECT_GE(clock_.seconds(), 3.0);
+  EXPECT_LT(clock_.seconds(), 3.5);
+  const std::string l = log();
+  const std::string waiting = "waiting for " + Path("typo/openface.csv") + " (--openface)";
+  ASSERT_NE(l.find(waiting), std::string::npos) << l;
+  EXPECT_EQ(l.find(waiting), l.rfind(waiting)) << "said more than once:\n" << l;
+}
+
+TEST_F(LiveBridgeTest, AFileThatAppearsWithinWaitSIsWaitedForAndRead) {
+  ScriptedFile robot = RobotFile(Path("robot.csv"), 0, 4);
+  ScriptedFile dialog = DialogFile(Path("dialog.csv"), 0, 4);
+  dialog.start_s = 2.5;  // the robot file is idle (1 s) long before the dialog file exists
+  Follow("robot", v1::STREAM_ROBOT, &robot);
+  Follow("dialog", v1::STREAM_DIALOG, &dialog);
+  options_.wait_s = 10;
+  auto summary = Run();
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+  EXPECT_TRUE(summary->ended_cleanly);
+  size_t dialog_samples = 0;
+  for (const v1::Sample& s : daemon_.received[0]) dialog_samples += s.stream() == v1::STREAM_DIALOG;
+  EXPECT_EQ(dialog_samples, dialog.rows.size());
+  EXPECT_THAT(log(),
+              HasSubstr("waiting for " + Path("dialog.csv") + " (--dialog) to appear (up to 10 s"));
+  EXPECT_THAT(log(), HasSubstr(Path("dialog.csv") + " (--dialog) appeared after"));
+}
+
+// The daemon's StreamNotice is printed with the session; with --require-streams naming its stream
+// it ends the run with an error naming it.
+TEST_F(LiveBridgeTest, ANoticeIsPrintedAndFatalForARequiredStream) {
+  daemon_.notice_after_decisions = 3;
+  daemon_.notice.set_kind(v1::StreamNotice::ABSENT);
+  daemon_.notice.set_stream(v1::STREAM_DIALOG);
+  daemon_.notice.set_message("stream dialog: no sample for 5 s of robot time");
+  ScriptedFile robot = RobotFile(Path("robot.csv"), 0, 8);
+  Follow("robot", v1::STREAM_ROBOT, &robot);
+  auto summary = Run();
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+  EXPECT_TRUE(summary->ended_cleanly);
+  const std::string line =
+      "sed_stream: session live: stream dialog absent: stream dialog: no sample for 5 s";
+  EXPECT_THAT(log(), HasSubstr(line));
+
+  // The same run with DIALOG required and its file given but empty (the dialog manager writes
+  // nothing): an error, without waiting for the files' end.
+  ScriptedFile robot2 = RobotFile(Path("robot2.csv"), 0, 8);
+  ScriptedFile dialog = DialogFile(Path("dialog.csv"), 0, 0);
+  files_.clear();
+  options_.inputs.clear();
+  Follow("robot", v1::STREAM_ROBOT, &robot2);
+  Follow("dialog", v1::STREAM_DIALOG, &dialog);
+  ASSERT_OK(ParseRequiredStreams("robot,dialog", &options_));
+  const double started = clock_.seconds();
+  summary = Run();
+  ASSERT_FALSE(summary.ok());
+  EXPECT_THAT(summary.status().message(),
+              HasSubstr("session live: stream dialog absent: stream dialog: no sample"));
+  EXPECT_THAT(summary.status().message(), HasSubstr("--require-streams"));
+  EXPECT_LT(clock_.seconds() - started, 6.0);
+}
+
+TEST_F(LiveBridgeTest, RequireStreamsAllNeedsAFileForEveryStreamTheModelReads) {
+  daemon_.welcome.add_reads_streams(v1::STREAM_ROBOT);
+  daemon_.welcome.add_reads_streams(v1::STREAM_DIALOG);
+  daemon_.welcome.set_stream_grace_s(5);
+  ScriptedFile robot = RobotFile(Path("robot.csv"), 0, 4);
+  Follow("robot", v1::STREAM_ROBOT, &robot);
+  ASSERT_OK(ParseRequiredStreams("all", &options_));
+  auto summary = Run();
+  ASSERT_FALSE(summary.ok());
+  EXPECT_THAT(summary.status().message(),
+              HasSubstr("reads stream dialog and it is required, but no --dialog file is given"));
+  EXPECT_TRUE(daemon_.received[0].empty());  // refused before reading anything
+  // Every stream it reads followed: the run goes as usual.
+  ScriptedFile dialog = DialogFile(Path("dialog.csv"), 0, 4);
+  Follow("dialog", v1::STREAM_DIALOG, &dialog);
+  summary = Run();
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+  EXPECT_TRUE(summary->ended_cleanly);
+  LiveBridgeOptions o;
+  Status bad = ParseRequiredStreams("dialog,camera", &o);
+  EXPECT_EQ(bad.code(), StatusCode::kInvalidArgument);
+  EXPECT_THAT(bad.message(), HasSubstr("'camera' is not a stream"));
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 #include "live_bridge.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <csignal>
 #include <thread>
@@ -14,6 +15,11 @@ namespace {
 
 double Seconds(std::chrono::steady_clock::duration d) {
   return std::chrono::duration<double>(d).count();
+}
+std::string Num(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", x);
+  return buf;
 }
 int64_t Millis(std::chrono::steady_clock::duration d) {
   return std::chrono::duration_cast<std::chrono::milliseconds>(d).count();
@@ -66,7 +72,8 @@ struct LiveBridge::Input {
   std::optional<RowParser> parser;
   double prev_t = -INFINITY;
   Clock::time_point last_growth;
-  bool ended = false;  // stdin closed
+  bool ended = false;                           // stdin closed
+  bool appeared = false, waiting_said = false;  // the file existed once; "waiting" was printed
   // Rows read since the last restart that began a session: a file rewritten before giving one
   // was restarted together with the one that began it, and joins that session.
   int64_t timeline_rows = 0;
@@ -74,6 +81,38 @@ struct LiveBridge::Input {
   Clock::time_point last_bad_log{};
   std::string last_bad;
 };
+
+Status ParseRequiredStreams(const std::string& text, LiveBridgeOptions* options) {
+  options->required_streams.clear();
+  options->require_all = false;
+  if (text == "all") {
+    options->require_all = true;
+    return Status::Ok();
+  }
+  const std::pair<const char*, v1::Stream> kNames[] = {{"openface", v1::STREAM_OPENFACE},
+                                                       {"opensmile", v1::STREAM_OPENSMILE},
+                                                       {"robot", v1::STREAM_ROBOT},
+                                                       {"dialog", v1::STREAM_DIALOG}};
+  size_t at = 0;
+  while (at <= text.size()) {
+    const size_t comma = std::min(text.find(',', at), text.size());
+    const std::string word = text.substr(at, comma - at);
+    bool known = false;
+    for (const auto& [name, stream] : kNames) {
+      if (word == name) {
+        known = true;
+        options->required_streams.push_back(stream);
+      }
+    }
+    if (!known) {
+      return Status::InvalidArgument("'" + word +
+                                     "' is not a stream: expected all, or a comma-separated list "
+                                     "of openface, opensmile, robot, dialog");
+    }
+    at = comma + 1;
+  }
+  return Status::Ok();
+}
 
 LiveBridge::LiveBridge(LiveBridgeOptions options, LiveBridgeEnv env)
     : options_(std::move(options)),
@@ -139,7 +178,68 @@ Status LiveBridge::Connect(bool* connected) {
   attempts_ = 0;
   merger_.set_lateness(w.lateness_s());
   *connected = true;
+  SED_RETURN_IF_ERROR(CheckRequiredInputs());
   return ApplySchema();
+}
+
+bool LiveBridge::Required(v1::Stream stream) const {
+  if (options_.require_all) {
+    const auto& reads = client_->welcome().reads_streams();
+    // A daemon before notices names no streams: all four, then.
+    return reads.empty() || std::find(reads.begin(), reads.end(), stream) != reads.end();
+  }
+  const auto& r = options_.required_streams;
+  return std::find(r.begin(), r.end(), stream) != r.end();
+}
+
+Status LiveBridge::CheckRequiredInputs() {
+  if (!options_.require_all && options_.required_streams.empty()) return Status::Ok();
+  for (v1::Stream stream :
+       {v1::STREAM_ROBOT, v1::STREAM_OPENFACE, v1::STREAM_OPENSMILE, v1::STREAM_DIALOG}) {
+    if (!Required(stream)) continue;
+    const bool followed = std::any_of(inputs_.begin(), inputs_.end(),
+                                      [stream](const Input& in) { return in.stream == stream; });
+    if (followed) continue;
+    std::string name = v1::Stream_Name(stream).substr(7);
+    for (char& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return Status::FailedPrecondition("--require-streams: the model " +
+                                      client_->welcome().model_id() + " reads stream " + name +
+                                      " and it is required, but no --" + name + " file is given");
+  }
+  if (client_->welcome().stream_grace_s() <= 0) {
+    std::fprintf(env_.log,
+                 "sed_stream: warning: the daemon sends no stream notices (its --stream-grace-s is "
+                 "0 or it predates them): --require-streams cannot see a stream go absent\n");
+  }
+  return Status::Ok();
+}
+
+Status LiveBridge::CheckFilesAppeared() {
+  const auto now = Now();
+  for (Input& in : inputs_) {
+    if (in.appeared || in.follower->path() == "-") continue;
+    if (in.follower->exists()) {
+      in.appeared = true;
+      if (in.waiting_said) {
+        std::fprintf(env_.log, "sed_stream: %s (--%s) appeared after %.1f s\n",
+                     in.follower->path().c_str(), in.flag.c_str(), Seconds(now - reading_since_));
+      }
+      continue;
+    }
+    if (options_.wait_s > 0 && Seconds(now - reading_since_) >= options_.wait_s) {
+      return Status::NotFound("--" + in.flag + " " + in.follower->path() + " does not exist " +
+                              "after waiting " + Num(options_.wait_s) +
+                              " s (--wait-s): check the path, or start the tool that writes it");
+    }
+    if (!in.waiting_said) {
+      in.waiting_said = true;
+      std::fprintf(env_.log, "sed_stream: waiting for %s (--%s) to appear (%s)\n",
+                   in.follower->path().c_str(), in.flag.c_str(),
+                   options_.wait_s > 0 ? ("up to " + Num(options_.wait_s) + " s, --wait-s").c_str()
+                                       : "for ever, --wait-s 0");
+    }
+  }
+  return Status::Ok();
 }
 
 Status LiveBridge::ParserFor(Input& in, int64_t header_line) {
@@ -291,6 +391,8 @@ void LiveBridge::UpdateWaited() {
 bool LiveBridge::AllIdle() const {
   const auto now = Now();
   for (const Input& in : inputs_) {
+    // A file still waited for (CheckFilesAppeared) is not at its end.
+    if (!in.appeared && in.follower->path() != "-") return false;
     if (!in.ended && Millis(now - in.last_growth) < options_.idle_ms) return false;
   }
   return true;
@@ -372,6 +474,14 @@ void LiveBridge::Handle(const v1::ServerMessage& m) {
     std::fprintf(env_.log, "sed_stream: daemon %s error %s: %s\n",
                  m.error().fatal() ? "fatal" : "non-fatal",
                  v1::Error::Code_Name(m.error().code()).c_str(), m.error().message().c_str());
+  } else if (m.has_notice()) {
+    const v1::StreamNotice& n = m.notice();
+    std::fprintf(env_.log, "sed_stream: session %s: %s\n", SessionId().c_str(),
+                 DescribeNotice(n).c_str());
+    if (n.kind() == v1::StreamNotice::ABSENT && Required(n.stream()) && fatal_.ok()) {
+      fatal_ = Status::FailedPrecondition("session " + SessionId() + ": " + DescribeNotice(n) +
+                                          " (--require-streams makes it fatal)");
+    }
   } else if (m.has_goodbye()) {
     const v1::Goodbye& g = m.goodbye();
     std::fprintf(env_.log,
@@ -452,11 +562,13 @@ StatusOr<LiveBridgeSummary> LiveBridge::Run() {
   // Stopped before the first session: nothing was read, so there is nothing to end.
   if (!connected || env_.stop()) return summary;
   for (Input& in : inputs_) in.last_growth = Now();
+  reading_since_ = Now();
   bool finished = false;
   int stop = 0;
   while (!(stop = env_.stop()) && !finished) {
     bool restart = false;
     SED_RETURN_IF_ERROR(PollInputs(&restart));
+    SED_RETURN_IF_ERROR(CheckFilesAppeared());
     if (restart) {
       // pending_ holds the old files' rows (PollInputs released them): the old session's.
       SendPending();
@@ -481,6 +593,7 @@ StatusOr<LiveBridgeSummary> LiveBridge::Run() {
     SendPending();
     if (in_session_ && !finished) {
       ReadReplies(options_.poll_ms);
+      SED_RETURN_IF_ERROR(fatal_);
     } else if (!finished) {
       env_.clock->SleepUntil(Now() + std::chrono::milliseconds(options_.poll_ms));
     }
@@ -500,6 +613,7 @@ StatusOr<LiveBridgeSummary> LiveBridge::Run() {
   summary.ended_cleanly = in_session_;
   EndSession();
   PrintTotals();
+  SED_RETURN_IF_ERROR(fatal_);
   summary.sessions = sessions_;
   summary.decisions = decisions_;
   summary.daemon_errors = errors_;

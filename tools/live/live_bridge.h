@@ -4,7 +4,9 @@
 // Welcome.schema (tools/live/csv_rows.h), merges them within the session's lateness
 // (tools/live/stream_merger.h) and streams them to the daemon; prints or writes each decision. A
 // tool restarting (a file truncated or replaced) ends the session and begins a new one; a daemon
-// going away is reconnected with backoff and the gap reported. The clock, the sleeping, the
+// going away is reconnected with backoff and the gap reported. A file that does not appear within
+// wait_s is an error naming it; the daemon's StreamNotices (a stream absent, resumed) are printed,
+// and one about a required stream is an error. The clock, the sleeping, the
 // connection and the stop request are injected (LiveBridgeEnv), so a test drives it through hours
 // of stream time without waiting or a network. Ownership: the bridge owns its followers and its
 // connection; the env's clock and files are the caller's and outlive Run. Thread-safety: none; Run
@@ -40,6 +42,8 @@ constexpr int kGoodbyeTimeoutMs = 10000;
 constexpr size_t kMaxSamplesPerMessage = 1000;
 // At the end of the files with the daemon away: this many more connect attempts, then exit 1.
 constexpr int kFinalConnectAttempts = 20;
+// --wait-s: how long a file that does not exist yet is waited for.
+constexpr double kDefaultWaitSeconds = 10.0;
 
 // The time the bridge sees: the steady clock in sed_stream, a hand-moved one in tests.
 class BridgeClock {
@@ -84,7 +88,19 @@ struct LiveBridgeOptions {
   double lateness_s = -1;  // < 0: the daemon's
   int poll_ms = 25, stall_ms = 1000, idle_ms = 2000;
   bool exit_at_eof = false, strict = false, quiet = false;
+  // A file (not stdin) that does not exist this long after the first session began is an error
+  // naming it; 0: wait for ever. While waiting it is said once, and the file is not idle.
+  double wait_s = kDefaultWaitSeconds;
+  // --require-streams: a StreamNotice ABSENT about one of these ends the run with an error (exit
+  // 1), and so does a model that reads one no input follows. require_all: every stream the model
+  // reads (Welcome.reads_streams).
+  std::vector<v1::Stream> required_streams;
+  bool require_all = false;
 };
+
+// --require-streams: "all" or a comma-separated list of openface, opensmile, robot, dialog.
+// InvalidArgument naming the word and the choices.
+Status ParseRequiredStreams(const std::string& text, LiveBridgeOptions* options);
 
 struct LiveBridgeEnv {
   BridgeClock* clock = BridgeClock::Steady();
@@ -140,6 +156,11 @@ class LiveBridge {
   void SendPending();
   void ReadReplies(int timeout_ms);
   void Handle(const v1::ServerMessage& m);
+  // Files that have not appeared: said once while waited for, an error after wait_s.
+  Status CheckFilesAppeared();
+  // After a Welcome: a required stream the model reads that no input follows is an error.
+  Status CheckRequiredInputs();
+  bool Required(v1::Stream stream) const;
   void EndSession();
   void PrintTotals();
   std::string SessionId() const;
@@ -170,6 +191,8 @@ class LiveBridge {
   // Totals.
   int64_t decisions_ = 0, errors_ = 0, gaps_ = 0;
   std::FILE* csv_ = nullptr;
+  Clock::time_point reading_since_{};  // the first session's start: wait_s counts from it
+  Status fatal_;                       // a notice about a required stream (Handle)
 };
 
 }  // namespace sed

@@ -81,6 +81,17 @@ int main(int argc, char** argv) {
   app.add_option("--idle-ms", bridge.idle_ms, "With --exit-at-eof: idle time that ends a file")
       ->check(CLI::Range(1, 3600000))
       ->capture_default_str();
+  app.add_option("--wait-s", bridge.wait_s,
+                 "A file that does not exist this long after the first session began is an error "
+                 "naming it (exit 1); 0: wait for ever")
+      ->check(CLI::Range(0.0, 86400.0))
+      ->capture_default_str();
+  std::string require_streams;
+  app.add_option("--require-streams", require_streams,
+                 "all (every stream the model reads) or a list of openface,opensmile,robot,dialog: "
+                 "the daemon's notice that one of them is absent (no sample for its "
+                 "--stream-grace-s) is fatal: exit 1 naming it; so is a model that reads one "
+                 "without its file given");
   app.add_flag("--strict", bridge.strict, "A bad row is fatal (default: dropped, counted, logged)");
   app.add_flag("--quiet", bridge.quiet, "Do not print each decision");
   sed::cli::AddVersionFlag(app, "sed_stream");
@@ -96,6 +107,11 @@ int main(int argc, char** argv) {
   if (bridge.inputs.empty())
     Usage("nothing to follow: give --openface, --opensmile, --robot or --dialog");
   if (stdin_users > 1) Usage("'-' (stdin) can be given to one file only");
+  if (!require_streams.empty()) {
+    if (sed::Status s = sed::ParseRequiredStreams(require_streams, &bridge); !s.ok()) {
+      Usage("--require-streams " + s.message());
+    }
+  }
   if (sed::Status s = sed::ParseHostPort(daemon, &bridge.host, &bridge.port); !s.ok()) {
     Usage("--daemon " + s.message());
   }

@@ -228,6 +228,11 @@ int main(int argc, char** argv) {
       std::fprintf(
           stderr, "sed_replay: daemon %s error %s: %s\n", m.error().fatal() ? "fatal" : "non-fatal",
           sed::v1::Error::Code_Name(m.error().code()).c_str(), m.error().message().c_str());
+    } else if (m.has_notice()) {
+      // A stream the model reads is not in the corpus files (or has a hole): the decisions are
+      // made without it, and offline predict would have imputed it the same way.
+      std::fprintf(stderr, "sed_replay: session %s: %s\n", interaction.c_str(),
+                   sed::DescribeNotice(m.notice()).c_str());
     } else if (m.has_goodbye()) {
       goodbye = true;
       std::fprintf(stderr,
