@@ -373,7 +373,8 @@ void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
       continue;
     }
     // Taken into a block: the stream is present for the model (late samples never reach it).
-    if (!any_sample_) {
+    const bool first = !any_sample_;
+    if (first) {
       any_sample_ = true;
       first_t_ = newest_t_ = s.t;
     }
@@ -383,12 +384,13 @@ void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
     watch.seen = true;
     ++watch.taken;
     EmitDecisions(received_us, out);
+    // One comparison per sample: the notices are due at the first sample past a deadline.
+    if (first || watch.absent || newest_t_ >= next_notice_t_) CheckStreams(out);
   }
-  if (!closed_) CheckStreams(out);
 }
 
 void Session::CheckStreams(std::vector<v1::ServerMessage>* out) {
-  if (!any_sample_) return;
+  next_notice_t_ = INFINITY;
   for (StreamId id : kAllStreams) {
     StreamWatch& watch = watch_[StreamIndex(id)];
     if (watch.grace <= 0) continue;
@@ -423,6 +425,10 @@ void Session::CheckStreams(std::vector<v1::ServerMessage>* out) {
                                  : "none since the session's first sample at t=" + Num(since)) +
                      ", grace " + Num(watch.grace) + " s); the model reads it, so decisions are " +
                      "made with its values missing until it comes back");
+    }
+    if (!watch.absent) {
+      next_notice_t_ =
+          std::min(next_notice_t_, (watch.seen ? watch.last_t : first_t_) + watch.grace);
     }
   }
 }

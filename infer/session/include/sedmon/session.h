@@ -119,7 +119,7 @@ class Session {
   void Goodbye(const std::string& reason, std::vector<v1::ServerMessage>* out);
   void CountLate(const v1::Sample& in, const StreamInfo& info);
   void ReportLate();
-  // The StreamNotices due at robot time newest_t_ (after a frame's samples).
+  // The StreamNotices due at robot time newest_t_; sets next_notice_t_.
   void CheckStreams(std::vector<v1::ServerMessage>* out);
 
   ModelSource models_;
@@ -161,6 +161,9 @@ class Session {
   std::array<StreamWatch, kNumStreams> watch_{};
   bool any_sample_ = false;
   double first_t_ = 0, newest_t_ = 0;  // robot time of the first and the newest sample taken
+  // The earliest robot time at which a stream not yet absent would be (a lower bound: samples
+  // taken since move it later); CheckStreams recomputes it.
+  double next_notice_t_ = 0;
 };
 
 // The streams `info`'s model reads, by StreamIndex: those with a feature whose input has a tool
