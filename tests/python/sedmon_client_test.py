@@ -82,6 +82,35 @@ class DaemonTest(unittest.TestCase):
         self.assertEqual(goodbye.samples_received, 70)
         c.close()
 
+    def test_absent_streams_are_noticed_not_errors(self):
+        # Robot samples only, for 7 s of robot time: the daemon's default grace (5 s) passes for the
+        # three other streams the model reads.
+        c = sedmon.Client.connect("127.0.0.1", self.port, robot_id="py", session_id="notice")
+        self.assertEqual(c.welcome.stream_grace_s, 5.0)
+        self.assertEqual(list(c.welcome.reads_streams), [1, 2, 3, 4])
+        decisions = []
+        for k in range(7):
+            c.send_samples([self.robot(0.1 * j) for j in range(10 * k, 10 * k + 10)])
+            decisions += list(c.decisions(timeout=0.2))
+        self.assertEqual([n.stream for n in c.notices],
+                         [sed_pb2.STREAM_OPENFACE, sed_pb2.STREAM_OPENSMILE, sed_pb2.STREAM_DIALOG])
+        for n in c.notices:
+            self.assertEqual(n.kind, sed_pb2.StreamNotice.ABSENT)
+            self.assertAlmostEqual(n.t, 5.0)
+            self.assertIn("no sample for 5 s of robot time", n.message)
+        self.assertEqual(c.absent_streams, [sed_pb2.STREAM_OPENFACE, sed_pb2.STREAM_OPENSMILE,
+                                            sed_pb2.STREAM_DIALOG])
+        self.assertEqual(c.errors, [])
+        # A camera sample: RESUMED, and the list follows.
+        c.send_samples([(sed_pb2.STREAM_OPENFACE, 7.0, [0.0] * 22, 0)])
+        resumed = next(m.notice for m in c.messages(timeout=2.0) if m.HasField("notice"))
+        self.assertEqual((resumed.kind, resumed.stream), (sed_pb2.StreamNotice.RESUMED, sed_pb2.STREAM_OPENFACE))
+        self.assertEqual(c.absent_streams, [sed_pb2.STREAM_OPENSMILE, sed_pb2.STREAM_DIALOG])
+        _, errors, goodbye = c.end()
+        self.assertEqual(errors, [])
+        self.assertEqual(goodbye.reason, "end of session")
+        c.close()
+
     def test_bad_sample_is_named_and_not_fatal(self):
         c = sedmon.Client.connect("127.0.0.1", self.port, robot_id="py", session_id="s2")
         c.send_samples([(sed_pb2.STREAM_OPENFACE, 0.1, [0.0] * 21, 0), self.robot(0.2)])
