@@ -384,8 +384,9 @@ void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
     watch.seen = true;
     ++watch.taken;
     EmitDecisions(received_us, out);
-    // One comparison per sample: the notices are due at the first sample past a deadline.
-    if (first || watch.absent || newest_t_ >= next_notice_t_) CheckStreams(out);
+    // One comparison per sample: the notices are due at the first sample past a deadline. Nothing
+    // follows a Goodbye (a scorer error may have closed the session at max_errors).
+    if (!closed_ && (first || watch.absent || newest_t_ >= next_notice_t_)) CheckStreams(out);
   }
 }
 
