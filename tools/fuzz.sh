@@ -103,7 +103,7 @@ for t in "${targets[@]}"; do
   rc=0
   # The work corpus comes first: libFuzzer writes new inputs to the first directory only.
   # shellcheck disable=SC2086
-  nice -n "$niceness" "$build_dir/tests/fuzz/${t}_fuzz" "${dict_args[@]}" \
+  nice -n "$niceness" "$build_dir/bin/${t}_fuzz" "${dict_args[@]}" \
     -max_total_time="$seconds" -timeout="${SED_FUZZ_TIMEOUT:-10}" -rss_limit_mb="${SED_FUZZ_RSS_MB:-2048}" \
     -print_final_stats=1 -artifact_prefix="$artifacts/" ${SED_FUZZ_ARGS:-} \
     "$corpus" "$seeds" >"$log_file" 2>&1 || rc=$?
@@ -125,7 +125,7 @@ for t in "${targets[@]}"; do
   if [ "$status" != ok ]; then
     grep -E 'ERROR: |runtime error|contract broken|SUMMARY' "$log_file" | head -5 | sed 's/^/  /'
     if [ -n "$found" ]; then
-      while read -r path; do echo "  input: $path (replay: $build_dir/tests/fuzz/${t}_fuzz $path)"; done <<<"$found"
+      while read -r path; do echo "  input: $path (replay: $build_dir/bin/${t}_fuzz $path)"; done <<<"$found"
     else
       echo "  no input was saved; see $log_file"
     fi

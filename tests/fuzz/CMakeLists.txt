@@ -22,5 +22,7 @@ foreach(name ${SED_FUZZ_TARGETS})
   # No target here links LibTorch: sed_session and its scoring interface are torch-free.
   target_link_options(${name}_fuzz PRIVATE -fsanitize=fuzzer)
   target_link_libraries(${name}_fuzz PRIVATE ${SED_FUZZ_LINK_${name}})
+  # tests/infer/daemon_test_util.h (the session target's fake model), as the test binaries have it.
+  target_include_directories(${name}_fuzz PRIVATE ${SED_SOURCE_ROOT})
   add_dependencies(sed_fuzz ${name}_fuzz)
 endforeach()
