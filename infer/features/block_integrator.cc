@@ -43,6 +43,9 @@ Block BlockIntegrator::Emit(int64_t index, const Accumulator* acc) const {
     }
   }
   if (acc != nullptr) block.samples = acc->samples;
+  const double complete_from =
+      std::isnan(options_.complete_from_t) ? earliest_t_ : options_.complete_from_t;
+  block.partial = block.start() < complete_from;
   return block;
 }
 
@@ -112,7 +115,9 @@ Status BlockIntegrator::Add(const Sample& sample, std::vector<Block>* closed, bo
     started_ = true;
     next_block_ = index;
     clock_ = sample.t;
+    earliest_t_ = sample.t;
   }
+  if (!emitted_ && sample.t < earliest_t_) earliest_t_ = sample.t;
   seen_[s] = true;
   last_t_[s] = sample.t;
 

@@ -54,4 +54,16 @@ double WindowAssembler::MissingFraction() const {
   return missing / static_cast<double>(blocks_.size());
 }
 
+WindowProvenance WindowAssembler::Provenance() const {
+  return ProvenanceOf(blocks_.begin(), static_cast<int>(blocks_.size()));
+}
+
+void WindowAssembler::CountLate(int64_t index) {
+  if (blocks_.empty()) return;
+  const int64_t k = index - blocks_.front().index;
+  if (k < 0 || k >= static_cast<int64_t>(blocks_.size())) return;
+  Block& b = blocks_[static_cast<size_t>(k)];
+  if (b.late < 65535) ++b.late;
+}
+
 }  // namespace sed

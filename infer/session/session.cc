@@ -245,7 +245,20 @@ void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* ou
     }
   }
   lateness_ = lateness;
-  integrator_ = BlockIntegrator(BlockIntegrator::Options{lateness});
+  BlockIntegrator::Options integration;
+  integration.lateness_seconds = lateness;
+  if (hello.has_complete_from_t()) {
+    if (!std::isfinite(hello.complete_from_t()) ||
+        std::fabs(hello.complete_from_t()) > kMaxTimestampSeconds) {
+      Close(v1::Error::BAD_MESSAGE,
+            where + "hello.complete_from_t is " + Num(hello.complete_from_t()) +
+                ": expected a finite time within +-1e12 s",
+            "bad complete_from_t", out);
+      return;
+    }
+    integration.complete_from_t = hello.complete_from_t();
+  }
+  integrator_ = BlockIntegrator(integration);
   model_ = std::move(model);
   for (StreamId id : kAllStreams) {
     transforms_[StreamIndex(id)] = StreamTransform(model_->info.input, id);
@@ -437,6 +450,7 @@ void Session::CheckStreams(std::vector<v1::ServerMessage>* out) {
 void Session::CountLate(const v1::Sample& in, const StreamInfo& info) {
   ++samples_rejected_;
   ++samples_late_;
+  assembler_->CountLate(BlockIndexOf(in.t()));
   if (!options_.on_late) return;
   last_late_stream_ = info.name;
   last_late_t_ = in.t();
@@ -487,6 +501,10 @@ void Session::EmitDecisions(int64_t received_us, std::vector<v1::ServerMessage>*
     d->set_p_sed(*p);
     d->set_label(*p >= model_->info.threshold ? 1 : 0);
     d->set_missing_fraction(static_cast<float>(assembler_->MissingFraction()));
+    const WindowProvenance provenance = assembler_->Provenance();
+    for (float c : provenance.coverage) d->add_coverage(c);
+    d->set_partial(provenance.partial);
+    d->set_late_samples(provenance.late);
     const int64_t spent = options_.now_us() - received_us;
     d->set_server_us(static_cast<uint32_t>(spent < 0 ? 0 : spent));
     ++decisions_sent_;

@@ -74,6 +74,27 @@ TEST(BlockIntegratorTest, VarianceKeepsItsDigitsFarFromZeroAndIsExactlyZeroForAC
   EXPECT_EQ(b1.features[kNumRawFeatures + feat::kSonarFront], 0.0f);
 }
 
+TEST(BlockIntegratorTest, ABlockThatBeganBeforeTheSamplesIsPartial) {
+  auto blocks = IntegrateAll({Robot(0.3, 1.0f), Robot(0.6, 2.0f), Robot(1.1, 3.0f)});
+  ASSERT_TRUE(blocks.ok()) << blocks.status().ToString();
+  ASSERT_EQ(blocks->size(), 3u);
+  EXPECT_TRUE((*blocks)[0].partial);  // [0, 0.5) from 0.3 only
+  EXPECT_FALSE((*blocks)[1].partial);
+  EXPECT_FALSE((*blocks)[2].partial);
+  // From a block's start: complete.
+  blocks = IntegrateAll({Robot(0.5, 1.0f), Robot(0.7, 2.0f)});
+  ASSERT_TRUE(blocks.ok());
+  EXPECT_FALSE((*blocks)[0].partial);
+  // The sender says it has everything from 0.9 on: blocks 0 and 1 began before.
+  BlockIntegrator::Options o;
+  o.complete_from_t = 0.9;
+  blocks = IntegrateAll({Robot(0.3, 1.0f), Robot(0.6, 2.0f), Robot(1.1, 3.0f)}, o);
+  ASSERT_TRUE(blocks.ok());
+  EXPECT_TRUE((*blocks)[0].partial);
+  EXPECT_TRUE((*blocks)[1].partial);
+  EXPECT_FALSE((*blocks)[2].partial);
+}
+
 TEST(BlockIntegratorTest, BlocksAreAlignedToMultiplesOfHalfASecond) {
   EXPECT_EQ(BlockIndexOf(0.0), 0);
   EXPECT_EQ(BlockIndexOf(0.4999), 0);

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <limits>
 
 #include "sedmon/frame_codec.h"
@@ -480,6 +481,7 @@ TEST_F(SessionTest, SessionKeepsItsModelAcrossReloads) {
 struct Replayed {
   std::vector<double> t;
   std::vector<float> p;
+  std::vector<v1::Decision> decisions;
   std::vector<std::string> errors;
   v1::Goodbye goodbye;
 };
@@ -494,6 +496,7 @@ Replayed Replay(std::shared_ptr<const ServedModel> model, SessionOptions options
       if (m.has_decision()) {
         r.t.push_back(m.decision().t());
         r.p.push_back(m.decision().p_sed());
+        r.decisions.push_back(m.decision());
       } else if (m.has_error()) {
         r.errors.push_back(m.error().message());
       } else if (m.has_goodbye()) {
@@ -780,6 +783,89 @@ TEST_F(StreamNoticeTest, GraceZeroSendsNoneAndSparseDialogWaitsLonger) {
   ASSERT_EQ(notices.size(), 1u);
   EXPECT_EQ(notices[0].stream(), v1::STREAM_DIALOG);
   EXPECT_DOUBLE_EQ(notices[0].t(), 30.0);
+}
+
+// Provenance: robot samples from t = 0, OpenFace (a camera that starts late) from t = 2 on. The
+// session's earliest sample is at 0, a block's start, so no block is partial; OpenFace's coverage
+// is the share of each window's blocks from block 4 on.
+TEST_F(SessionTest, DecisionsSayWhatTheirWindowWasMadeFrom) {
+  SessionOptions o;
+  o.lateness_seconds = 0.5;
+  std::vector<v1::ClientMessage> messages;
+  for (const auto& m : TwoStreams(8.0, 0.0)) {
+    const v1::Sample& s = m.samples().samples(0);
+    if (s.stream() == v1::STREAM_OPENFACE && s.t() < 2.0) continue;  // the camera starts at 2 s
+    messages.push_back(m);
+  }
+  const Replayed r = Replay(model_, o, messages, HelloMessage());
+  ASSERT_EQ(r.errors, std::vector<std::string>{});
+  ASSERT_FALSE(r.decisions.empty());
+  const int blocks = model_->info.spec.blocks();
+  for (const v1::Decision& d : r.decisions) {
+    ASSERT_EQ(d.coverage_size(), kNumStreams);
+    const int64_t last = BlockIndexOf(d.t()), first = last - (blocks - 1);
+    int with_face = 0;
+    for (int64_t b = first; b <= last; ++b) with_face += b >= 4 ? 1 : 0;  // 2 s = block 4
+    EXPECT_FLOAT_EQ(d.coverage(0), 1.0f) << "robot, t=" << d.t();
+    EXPECT_FLOAT_EQ(d.coverage(1), static_cast<float>(with_face) / blocks) << "t=" << d.t();
+    EXPECT_FLOAT_EQ(d.coverage(2), 0.0f);
+    EXPECT_FLOAT_EQ(d.coverage(3), 0.0f);
+    EXPECT_FALSE(d.partial()) << "t=" << d.t();
+    EXPECT_EQ(d.late_samples(), 0u);
+  }
+}
+
+TEST_F(SessionTest, AWindowHoldingABlockBeforeTheSendersSamplesIsPartial) {
+  SessionOptions o;
+  o.lateness_seconds = 0;
+  // Samples from t = 0.3: block 0 covers only [0.3, 0.5).
+  std::vector<v1::ClientMessage> messages;
+  for (int k = 3; k < 80; ++k) {
+    v1::ClientMessage m;
+    AddSample(m.mutable_samples(), v1::STREAM_ROBOT, k * 0.1, 1.0f);
+    messages.push_back(m);
+  }
+  const Replayed r = Replay(model_, o, messages, HelloMessage());
+  ASSERT_EQ(r.errors, std::vector<std::string>{});
+  const int blocks = model_->info.spec.blocks();
+  ASSERT_GT(r.decisions.size(), 2u);
+  for (const v1::Decision& d : r.decisions) {
+    const int64_t first = BlockIndexOf(d.t()) - (blocks - 1);
+    EXPECT_EQ(d.partial(), first <= 0) << "t=" << d.t();
+  }
+  // A sender says from when it has everything: from 0 (nothing existed before 0.3), so nothing is
+  // partial; from 1.2, the windows holding blocks 0-2 are.
+  v1::ClientMessage hello = HelloMessage();
+  hello.mutable_hello()->set_complete_from_t(0.0);
+  for (const v1::Decision& d : Replay(model_, o, messages, hello).decisions) {
+    EXPECT_FALSE(d.partial()) << "t=" << d.t();
+  }
+  hello.mutable_hello()->set_complete_from_t(1.2);
+  for (const v1::Decision& d : Replay(model_, o, messages, hello).decisions) {
+    const int64_t first = BlockIndexOf(d.t()) - (blocks - 1);
+    EXPECT_EQ(d.partial(), first <= 2) << "t=" << d.t();
+  }
+  hello.mutable_hello()->set_complete_from_t(std::numeric_limits<double>::infinity());
+  const Replayed bad = Replay(model_, o, messages, hello);
+  ASSERT_FALSE(bad.errors.empty());
+  EXPECT_NE(bad.errors[0].find("hello.complete_from_t"), std::string::npos) << bad.errors[0];
+}
+
+TEST_F(SessionTest, LateSamplesAreCountedInTheWindowsThatHoldTheirBlock) {
+  SessionOptions o;
+  o.lateness_seconds = 0.5;
+  const Replayed r = Replay(model_, o, TwoStreams(20.0, 0.8), HelloMessage());
+  ASSERT_EQ(r.errors, std::vector<std::string>{});
+  uint64_t most = 0;
+  for (const v1::Decision& d : r.decisions) most = std::max<uint64_t>(most, d.late_samples());
+  // OpenFace 0.8 s behind with 0.5 s of lateness: some of its samples of each block are dropped,
+  // and a window holds the count of its blocks'; at most all of the late ones.
+  EXPECT_GT(most, 0u);
+  EXPECT_LE(most, r.goodbye.samples_late());
+  // Without lateness trouble, none: the same streams in time.
+  for (const v1::Decision& d : Replay(model_, o, TwoStreams(20.0, 0.0), HelloMessage()).decisions) {
+    EXPECT_EQ(d.late_samples(), 0u) << "t=" << d.t();
+  }
 }
 
 }  // namespace

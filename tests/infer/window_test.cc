@@ -42,5 +42,34 @@ TEST(WindowAssemblerTest, FullOnceEnoughBlocksThenSlides) {
   EXPECT_EQ(w.last().index, 3);
 }
 
+TEST(WindowAssemblerTest, ProvenanceCountsBlocksWithEachStreamPartialAndLate) {
+  WindowAssembler a(WindowSpec{1.0, 0.0});  // 3 blocks
+  for (int64_t i = 0; i < 4; ++i) {
+    Block b;
+    b.index = i;
+    b.samples[0] = 5;               // robot in every block
+    b.samples[1] = i >= 2 ? 3 : 0;  // openface from block 2
+    b.partial = i == 0;
+    a.Push(b);
+    if (i == 2) {
+      WindowProvenance p = a.Provenance();  // blocks 0-2
+      EXPECT_FLOAT_EQ(p.coverage[0], 1.0f);
+      EXPECT_FLOAT_EQ(p.coverage[1], 1.0f / 3.0f);
+      EXPECT_FLOAT_EQ(p.coverage[2], 0.0f);
+      EXPECT_TRUE(p.partial);
+      EXPECT_EQ(p.late, 0u);
+      a.CountLate(1);
+      a.CountLate(1);
+      a.CountLate(7);   // not held: ignored
+      a.CountLate(-1);  // dropped from the window already: ignored
+      EXPECT_EQ(a.Provenance().late, 2u);
+    }
+  }
+  WindowProvenance p = a.Provenance();  // blocks 1-3
+  EXPECT_FLOAT_EQ(p.coverage[1], 2.0f / 3.0f);
+  EXPECT_FALSE(p.partial);
+  EXPECT_EQ(p.late, 2u);
+}
+
 }  // namespace
 }  // namespace sed

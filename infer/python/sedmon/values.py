@@ -5,7 +5,7 @@ Gap, what the client reports of one outage."""
 import math
 import random
 from dataclasses import dataclass, field
-from typing import Iterator, List, Optional, Sequence
+from typing import Iterator, List, Optional, Sequence, Tuple
 
 from . import sed_pb2
 
@@ -46,15 +46,22 @@ class Decision:
     label: int
     missing_fraction: float = 0.0
     server_us: int = 0
+    # Provenance (proto Decision): per stream (robot, openface, opensmile, dialog) the share of the window's blocks
+    # with a sample of it (empty from a daemon before provenance); partial: the window holds a block that began
+    # before the session's samples; late_samples: samples of its blocks dropped as late.
+    coverage: Tuple[float, ...] = ()
+    partial: bool = False
+    late_samples: int = 0
 
     def to_proto(self) -> "sed_pb2.Decision":
         return sed_pb2.Decision(t=self.t, t_label=self.t_label, p_sed=self.p_sed, label=self.label,
-                                missing_fraction=self.missing_fraction, server_us=self.server_us)
+                                missing_fraction=self.missing_fraction, server_us=self.server_us,
+                                coverage=list(self.coverage), partial=self.partial, late_samples=self.late_samples)
 
     @classmethod
     def from_proto(cls, d: "sed_pb2.Decision") -> "Decision":
         return cls(t=d.t, t_label=d.t_label, p_sed=d.p_sed, label=d.label, missing_fraction=d.missing_fraction,
-                   server_us=d.server_us)
+                   server_us=d.server_us, coverage=tuple(d.coverage), partial=d.partial, late_samples=d.late_samples)
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@
 #include <array>
 #include <cstdint>
 #include <deque>
+#include <limits>
 #include <vector>
 
 #include "sedmon/features.h"
@@ -38,6 +39,11 @@ struct Block {
   int64_t index = 0;                              // block start is index * kBlockSeconds
   std::array<float, kNumBlockFeatures> features;  // <f>_mean x48 then <f>_var x48; NaN = missing
   std::array<uint16_t, kNumStreams> samples{};    // samples received per stream (kAllStreams order)
+  // Samples of this block dropped as late (counted by the daemon after the block closed; 0
+  // offline), and whether the block began before the sender's samples did (the session's or the
+  // interaction's start, or a reconnect the sender could not fill): it covers less than 500 ms.
+  uint16_t late = 0;
+  bool partial = false;
 
   double start() const { return static_cast<double>(index) * kBlockSeconds; }
   // Share of the 96 features that are missing.
@@ -52,6 +58,9 @@ class BlockIntegrator {
   struct Options {
     double lateness_seconds = 0.0;  // how long a block stays open after the clock passes its end
                                     // (offline: 0; the daemon: the session's lateness)
+    // The sender has every sample from this time on; a block that begins before it is partial.
+    // NaN (the default): from the earliest sample seen before the first block was emitted.
+    double complete_from_t = std::numeric_limits<double>::quiet_NaN();
   };
   BlockIntegrator() : BlockIntegrator(Options{}) {}
   explicit BlockIntegrator(Options options);
@@ -89,6 +98,7 @@ class BlockIntegrator {
   bool started_ = false;
   bool emitted_ = false;                      // a block has been emitted: the first block is fixed
   double clock_ = 0;                          // largest timestamp seen
+  double earliest_t_ = 0;                     // smallest timestamp seen (fixed at the first emit)
   std::array<double, kNumStreams> last_t_{};  // per stream, for the in-order check
   std::array<bool, kNumStreams> seen_{};
   int64_t next_block_ = 0;        // all blocks below this are emitted

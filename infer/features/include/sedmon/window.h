@@ -7,6 +7,8 @@
 // a whole interaction. Thread-safety: values; one assembler per session.
 
 #include <algorithm>
+#include <array>
+#include <cstdint>
 #include <deque>
 #include <vector>
 
@@ -35,6 +37,30 @@ float* CopyWindow(BlockIterator first, int blocks, float* out) {
   return out;
 }
 
+// What a window was made from, for the decision's reader: per stream (kAllStreams order) the share
+// of its blocks with at least one sample of that stream, whether one of them is partial (began
+// before the sender's samples), and the samples dropped as late in its blocks. One definition for
+// the daemon's decisions and the offline ones (train_sed predict).
+struct WindowProvenance {
+  std::array<float, kNumStreams> coverage{};
+  bool partial = false;
+  uint32_t late = 0;
+};
+template <typename BlockIterator>
+WindowProvenance ProvenanceOf(BlockIterator first, int blocks) {
+  WindowProvenance p;
+  std::array<int, kNumStreams> with{};
+  for (int k = 0; k < blocks; ++k, ++first) {
+    for (int s = 0; s < kNumStreams; ++s) with[s] += first->samples[s] > 0 ? 1 : 0;
+    p.partial = p.partial || first->partial;
+    p.late += first->late;
+  }
+  for (int s = 0; s < kNumStreams; ++s) {
+    p.coverage[s] = blocks > 0 ? static_cast<float>(with[s]) / static_cast<float>(blocks) : 0.0f;
+  }
+  return p;
+}
+
 // The last spec.blocks() closed blocks of a session, oldest first. Blocks arrive contiguously from
 // the BlockIntegrator, so a window is full once blocks() of them have arrived.
 class WindowAssembler {
@@ -46,6 +72,11 @@ class WindowAssembler {
   void CopyWindow(float* out) const;
   // Share of missing values in the current window.
   double MissingFraction() const;
+  // The current window's provenance (ProvenanceOf).
+  WindowProvenance Provenance() const;
+  // A sample of block `index` was dropped as late: counted in that block if the assembler still
+  // holds it (later windows that hold it say so).
+  void CountLate(int64_t index);
   const Block& last() const { return blocks_.back(); }
   const WindowSpec& spec() const { return spec_; }
 
