@@ -1,6 +1,7 @@
 #include "sedmon/atomic_file.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -28,6 +29,27 @@ Status Fail(const std::string& tmp_path, const std::string& what) {
 
 std::string TempPathFor(const std::string& path) {
   return path + ".tmp." + std::to_string(::getpid());
+}
+
+Status CheckOutputPath(const std::string& path) {
+  if (path.empty()) return Status::InvalidArgument("empty output path");
+  const size_t slash = path.find_last_of('/');
+  const std::string folder = slash == std::string::npos ? "."
+                             : slash == 0               ? "/"
+                                                        : path.substr(0, slash);
+  struct stat st;
+  if (::stat(folder.c_str(), &st) != 0) {
+    return Status::IoError("cannot write " + path + ": its folder " + folder + " does not exist (" +
+                           std::strerror(errno) + ")");
+  }
+  if (!S_ISDIR(st.st_mode)) {
+    return Status::IoError("cannot write " + path + ": " + folder + " is not a folder");
+  }
+  if (::access(folder.c_str(), W_OK) != 0) {
+    return Status::IoError("cannot write " + path + ": its folder " + folder +
+                           " is not writable (" + std::strerror(errno) + ")");
+  }
+  return Status::Ok();
 }
 
 Status CommitFile(const std::string& tmp_path, const std::string& path) {
