@@ -301,19 +301,7 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
     info.notes.push_back("no TurnTalk tier: dialog features missing");
   } else {
     double begin = 0, end = 0;
-    bool any = false;
-    for (const Sample& s : samples) {
-      begin = any ? std::min(begin, s.t) : s.t;
-      end = any ? std::max(end, s.t) : s.t;
-      any = true;
-    }
-    if (!any) {
-      for (const Segment& seg : turns_from->interaction) {
-        begin = any ? std::min(begin, seg.start) : seg.start;
-        end = any ? std::max(end, seg.end) : seg.end;
-        any = true;
-      }
-    }
+    DialogSpan(samples, turns_from->interaction, &begin, &end);
     const bool by_utterance = options.dialog == DialogFeatures::kUtteranceDuration;
     const bool transcribed = by_utterance && !turns_from->utterances.empty();
     if (by_utterance && !transcribed) {
@@ -322,7 +310,7 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
           "utterance-duration)");
     }
     std::vector<Sample> d =
-        DialogSamples(options.dialog, turns_from->turns, turns_from->utterances, begin, end + 1e-9);
+        DialogSamples(options.dialog, turns_from->turns, turns_from->utterances, begin, end);
     dialog.present = true;
     dialog.file = turns_from->source + (transcribed ? " (TurnTalk, Transcription)" : " (TurnTalk)");
     dialog.samples = static_cast<int64_t>(d.size());

@@ -82,4 +82,25 @@ std::vector<Sample> DialogSamples(DialogFeatures definition, const std::vector<S
              : TurnElapsed(turns, begin, end);
 }
 
+void DialogSpan(const std::vector<Sample>& others, const std::vector<Segment>& interaction,
+                double* begin, double* end) {
+  double b = 0, e = 0;
+  bool any = false;
+  for (const Sample& s : others) {
+    b = any ? std::min(b, s.t) : s.t;
+    e = any ? std::max(e, s.t) : s.t;
+    any = true;
+  }
+  if (!any) {
+    for (const Segment& seg : interaction) {
+      b = any ? std::min(b, seg.start) : seg.start;
+      e = any ? std::max(e, seg.end) : seg.end;
+      any = true;
+    }
+  }
+  *begin = b;
+  // Just past the last sample, so that a dialog sample at its time is in the span.
+  *end = e + 1e-9;
+}
+
 }  // namespace sed

@@ -29,4 +29,11 @@ constexpr double kDialogRateHz = 10.0;
 std::vector<Sample> DialogSamples(DialogFeatures definition, const std::vector<Segment>& turns,
                                   const std::vector<Segment>& utterances, double begin, double end);
 
+// The span an interaction's dialog samples are derived over, [*begin, *end): from the first of
+// `others` (the other streams' samples) to just past the last, or the `interaction` tier's extent
+// when there is none ([0, 1e-9) when neither). What LoadInteractionSamples, hence `train_sed
+// predict`, uses, and what dialog.csv covers (sedmon/dialog_csv.h).
+void DialogSpan(const std::vector<Sample>& others, const std::vector<Segment>& interaction,
+                double* begin, double* end);
+
 }  // namespace sed
