@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "sedmon/atomic_file.h"
+#include "sedmon/dialog_csv.h"
 #include "sedmon/synth.h"
 
 namespace sed {
@@ -316,7 +317,7 @@ std::string SynthEafText(const SynthInteraction& x, int annotator) {
 }
 
 Status WriteInteraction(const SynthInteraction& interaction, const std::string& dir,
-                        uint64_t* bytes) {
+                        uint64_t* bytes, DialogFeatures dialog) {
   uint64_t n = 0;
   {
     CsvSink sink(dir);
@@ -326,6 +327,17 @@ Status WriteInteraction(const SynthInteraction& interaction, const std::string& 
   for (int a = 0; a < 2; ++a) {
     TempFile f(dir + "/annotator" + std::to_string(a + 1) + ".eaf");
     *f.buf() = SynthEafText(interaction, a);
+    SED_RETURN_IF_ERROR(f.Close(&n));
+  }
+  // From the files just written, not from `interaction`: the rows and their span are then those
+  // train_sed predict derives from this folder, by the same code.
+  DialogCsvSource source;
+  source.interaction_dir = dir;
+  source.dialog = dialog;
+  SED_ASSIGN_OR_RETURN(DialogCsvRows rows, DeriveDialogCsv(source));
+  {
+    TempFile f(dir + "/dialog.csv");
+    *f.buf() = DialogCsvText(rows.samples);
     SED_RETURN_IF_ERROR(f.Close(&n));
   }
   if (bytes) *bytes += n;
@@ -373,7 +385,7 @@ Status WriteSynthCorpus(const SynthOptions& options, const std::string& out_dir,
       const std::string dir = out_dir + "/" + x.id;
       uint64_t bytes = 0;
       Status s = MakeDir(dir);
-      if (s.ok()) s = WriteInteraction(x, dir, &bytes);
+      if (s.ok()) s = WriteInteraction(x, dir, &bytes, options.dialog);
       std::lock_guard<std::mutex> lock(mu);
       if (!s.ok()) {
         if (first_error.ok()) first_error = s;

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "sedmon/features.h"
 #include "sedmon/status.h"
 
 namespace sed {
@@ -24,6 +25,9 @@ struct SynthOptions {
   // features barely carry the signal). The latent engagement and the annotations do not change:
   // the coders see the same people, the sensors see less of them. 1 writes today's bytes exactly.
   double cue_strength = 1.0;
+  // The definition of the DIALOG values dialog.csv is written in (sedmon/dialog_csv.h): the one the
+  // model that will read it was trained on (train_sed fit --dialog).
+  DialogFeatures dialog = DialogFeatures::kTurnElapsed;
 };
 
 struct SynthSegment {
@@ -145,9 +149,12 @@ SynthInteraction SimulateInteraction(const SynthOptions& options, int index);
 void GenerateSynthStreams(const SynthInteraction& interaction, SynthStreamSink* sink);
 
 // Writes <dir>/openface.csv, opensmile.csv, robot.csv, annotator1.eaf, annotator2.eaf (each to a
-// temporary name, then renamed). `dir` must exist. On success adds the bytes written to *bytes.
+// temporary name, then renamed), then dialog.csv: the DIALOG stream a robot would have streamed,
+// derived from those files by the corpus reader's own derivation (sedmon/dialog_csv.h) in
+// definition `dialog`. `dir` must exist. On success adds the bytes written to *bytes.
 Status WriteInteraction(const SynthInteraction& interaction, const std::string& dir,
-                        uint64_t* bytes = nullptr);
+                        uint64_t* bytes = nullptr,
+                        DialogFeatures dialog = DialogFeatures::kTurnElapsed);
 
 // The ELAN file of annotator `annotator` (0 or 1) as text (EAF 3.0).
 std::string SynthEafText(const SynthInteraction& interaction, int annotator);
