@@ -7,6 +7,7 @@
 #include <string>
 
 #include "cli.h"
+#include "cli_common.h"
 #include "sedmon/synth.h"
 
 namespace sed::cli {
@@ -19,7 +20,7 @@ const bool kRegistered = RegisterCommands(/*order=*/10, [](CLI::App& app) {
   auto* synth = corpus->add_subcommand(
       "synth",
       "Write a synthetic corpus shaped like UE-HRI (openface.csv, opensmile.csv, "
-      "robot.csv, annotator1.eaf, annotator2.eaf per interaction)");
+      "robot.csv, annotator1.eaf, annotator2.eaf and dialog.csv per interaction)");
   auto opts = std::make_shared<SynthOptions>();
   auto out = std::make_shared<std::string>();
   synth->add_option("--out", *out, "Output folder (created)")->required();
@@ -40,6 +41,10 @@ const bool kRegistered = RegisterCommands(/*order=*/10, [](CLI::App& app) {
                    "Scale of every cue in the sensor streams (0.2: weak cues; labels unchanged)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  internal::ParsedOption(synth, "--dialog", &opts->dialog, ParseDialogFeatures,
+                         "Definition of the DIALOG values in dialog.csv: turn-elapsed (the "
+                         "default, what train_sed fit trains on unless --dialog) or "
+                         "utterance-duration");
   synth->callback([opts, out] {
     SynthCorpusSummary sum;
     const Status status = WriteSynthCorpus(
