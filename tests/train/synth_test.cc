@@ -100,15 +100,15 @@ TEST(SynthTest, SameSeedSameBytesOtherSeedDiffers) {
   ASSERT_TRUE(WriteSynthCorpus(o, c.string(), nullptr).ok());
   int files = 0;
   for (const char* id : {"u0001", "u0002", "u0003"})
-    for (const char* f :
-         {"openface.csv", "opensmile.csv", "robot.csv", "annotator1.eaf", "annotator2.eaf"}) {
+    for (const char* f : {"openface.csv", "opensmile.csv", "robot.csv", "annotator1.eaf",
+                          "annotator2.eaf", "dialog.csv"}) {
       const std::string x = ReadAll(a / id / f), y = ReadAll(b / id / f), z = ReadAll(c / id / f);
       ASSERT_FALSE(x.empty()) << id << "/" << f;
       EXPECT_EQ(x, y) << id << "/" << f;
       EXPECT_NE(x, z) << id << "/" << f;
       ++files;
     }
-  EXPECT_EQ(files, 15);
+  EXPECT_EQ(files, 18);
   // No temporary left behind (infer/base/include/sedmon/atomic_file.h names them
   // "<file>.tmp.<pid>").
   for (const auto& e : fs::recursive_directory_iterator(a)) {
@@ -159,9 +159,9 @@ TEST(SynthTest, FilesHaveHeadersAndNativeRates) {
     ASSERT_TRUE(WriteInteraction(x, dir.string(), &bytes).ok());
     const std::string face = ReadAll(dir / "openface.csv"), smile = ReadAll(dir / "opensmile.csv"),
                       robot = ReadAll(dir / "robot.csv");
-    EXPECT_EQ(bytes, face.size() + smile.size() + robot.size() +
-                         ReadAll(dir / "annotator1.eaf").size() +
-                         ReadAll(dir / "annotator2.eaf").size());
+    EXPECT_EQ(bytes,
+              face.size() + smile.size() + robot.size() + ReadAll(dir / "annotator1.eaf").size() +
+                  ReadAll(dir / "annotator2.eaf").size() + ReadAll(dir / "dialog.csv").size());
     EXPECT_EQ(
         face.rfind("frame, face_id, timestamp, confidence, success, gaze_angle_x, gaze_angle_y, ",
                    0),

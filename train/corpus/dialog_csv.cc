@@ -92,6 +92,11 @@ StatusOr<DialogCsvRows> DeriveDialogCsv(const DialogCsvSource& source) {
     if (source.eaf.empty()) {
       // Exactly the samples predict derives for this folder.
       const StreamReport& dialog = loaded.info.streams[StreamIndex(StreamId::kDialog)];
+      if (!dialog.present && source.allow_no_turns) {
+        rows.notes.push_back(source.interaction_dir +
+                             ": no TurnTalk turn in its annotator files: no DIALOG row");
+        return rows;
+      }
       if (!dialog.present) {
         return Status::InvalidArgument(
             source.interaction_dir +

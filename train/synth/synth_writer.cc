@@ -334,6 +334,7 @@ Status WriteInteraction(const SynthInteraction& interaction, const std::string& 
   DialogCsvSource source;
   source.interaction_dir = dir;
   source.dialog = dialog;
+  source.allow_no_turns = true;  // a short interaction may hold no turn: predict has no DIALOG
   SED_ASSIGN_OR_RETURN(DialogCsvRows rows, DeriveDialogCsv(source));
   {
     TempFile f(dir + "/dialog.csv");

@@ -31,6 +31,10 @@ struct DialogCsvSource {
   std::string interaction_dir;
   std::string eaf;
   DialogFeatures dialog = DialogFeatures::kTurnElapsed;
+  // interaction_dir alone, whose annotator files have no turn: no row (a header only: predict has
+  // no DIALOG sample either) and a note, instead of an error. corpus synth, whose shortest
+  // interactions may hold no turn.
+  bool allow_no_turns = false;
 };
 
 struct DialogCsvRows {
@@ -41,7 +45,7 @@ struct DialogCsvRows {
 
 // REQUIRES: source.interaction_dir or source.eaf non-empty. An ELAN file without a TurnTalk tier,
 // or one that is empty, is an error naming the file and what was expected; so is a folder whose
-// annotator files have none.
+// annotator files have none (unless allow_no_turns).
 StatusOr<DialogCsvRows> DeriveDialogCsv(const DialogCsvSource& source);
 
 // DeriveDialogCsv, written atomically to `path` (sedmon/atomic_file.h); *rows (may be null) gets
