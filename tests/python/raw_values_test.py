@@ -184,6 +184,24 @@ class RawValuesTest(unittest.TestCase):
             log = f.read()
         self.assertIn("event=late_samples", log)
 
+    def test_corpus_dialog_csv_is_what_a_robot_derives_from_its_turns(self):
+        """An oracle of this test's own for the product's dialog.csv (corpus synth, sedmon/dialog_csv.h,
+        what sed_stream_test.py streams): the same times, and values within float rounding of the
+        seconds into each turn derived here from the TurnTalk tier."""
+        c = sedmon.Client.connect("127.0.0.1", self.port)
+        columns = sedmon.schema_columns(c.welcome)
+        c.close()
+        folder = os.path.join(self.corpus, self.interaction)
+        own = [s for s in interaction_samples(folder, columns) if s.stream == DIALOG]
+        rows = read_rows(os.path.join(folder, "dialog.csv"), ",")
+        self.assertGreater(len(own), 0)
+        self.assertEqual(len(rows), len(own))
+        for r, s in zip(rows, own):
+            self.assertEqual(float(r["timestamp"]), s.t)
+            for name, v in zip(columns[DIALOG], s.values):
+                self.assertLessEqual(abs(float(r[name]) - v), 1e-5, "t=%g %s" % (s.t, name))
+        self.assertGreater(sum(float(r[columns[DIALOG][0]]) for r in rows), 0)  # the robot spoke
+
     def test_values_already_divided_are_not_what_the_model_saw(self):
         """The guard against the old contract: AU intensities sent in [0, 1] change the decisions."""
         c = sedmon.Client.connect("127.0.0.1", self.port, session_id="scaled")

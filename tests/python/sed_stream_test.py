@@ -1,7 +1,9 @@
-"""sed_stream, the live bridge (issue 14, item 1), end to end: a writer process appends an
-interaction's openface.csv, opensmile.csv, robot.csv and a dialog CSV (derived from the TurnTalk tier
-as raw_values_test.py does) at 20x real rate, in chunks that cut lines in half, some files starting
-later; sed_stream follows them into a real sed_daemon. Its decisions equal `train_sed predict`'s on
+"""sed_stream, the live bridge (issue 14, item 1), end to end: a writer process of this test's own
+(not the project's parser) appends an interaction's openface.csv, opensmile.csv, robot.csv and
+dialog.csv (the one `train_sed corpus synth` wrote, docs/corpus.md "dialog.csv"; checked against
+`train_sed dialog-csv` here and against a derivation of the test's own in raw_values_test.py) at 20x
+real rate, in chunks that cut lines in half, some files starting later; sed_stream follows all four
+into a real sed_daemon. Its decisions equal `train_sed predict`'s on
 the finished files; a daemon killed and restarted mid-interaction costs a reported gap and invents
 nothing; SIGINT ends with EndSession and the Goodbye's counts; one stream can come through a pipe
 (`--openface -`); a tool chain restarted mid-run (the files truncated and written again, as
@@ -91,7 +93,6 @@ if __name__ == "__main__" and sys.argv[1:2] == ["--write"]:
         write_files(opts["then"], sys.argv[3], float(sys.argv[4]), {}, int(sys.argv[6]) + 1)
     sys.exit(0)
 
-import raw_values_test as rv  # noqa: E402  (the dialog derivation a robot would use)
 import sedtest  # noqa: E402
 import sedmon  # noqa: E402
 from sedmon import sed_pb2  # noqa: E402
@@ -128,6 +129,7 @@ class SedStreamTest(unittest.TestCase):
         cls.daemon, cls.port, cls.log = sedtest.start_daemon(cls.model, os.path.join(cls.dir, "daemon.log"))
         c = sedmon.Client.connect("127.0.0.1", cls.port)
         cls.columns = sedmon.schema_columns(c.welcome)
+        cls.dialog_features = c.welcome.dialog_features
         c.close()
 
     @classmethod
@@ -138,20 +140,35 @@ class SedStreamTest(unittest.TestCase):
         shutil.rmtree(cls.dir, ignore_errors=True)
 
     def source(self, interaction):
-        """A folder with the interaction's three tool files and its dialog CSV."""
+        """A folder with the interaction's four files as the corpus holds them: the three tools' and
+        the dialog.csv corpus synth wrote."""
         src = os.path.join(self.dir, "src_" + interaction)
         if os.path.isdir(src):
             return src
         os.makedirs(src)
         folder = os.path.join(self.corpus, interaction)
-        for name in ("openface.csv", "opensmile.csv", "robot.csv"):
+        for name in ("openface.csv", "opensmile.csv", "robot.csv", "dialog.csv"):
             shutil.copy(os.path.join(folder, name), src)
-        dialog = [s for s in rv.interaction_samples(folder, self.columns) if s.stream == sed_pb2.STREAM_DIALOG]
-        with open(os.path.join(src, "dialog.csv"), "w") as f:
-            f.write("timestamp," + ",".join(self.columns[sed_pb2.STREAM_DIALOG]) + "\n")
-            for _, t, values, _ in dialog:
-                f.write(",".join(repr(x) for x in [t] + list(values)) + "\n")
         return src
+
+    def test_dialog_csv_of_corpus_synth_is_the_converters(self):
+        """Both producers of dialog.csv write the same bytes: corpus synth, and train_sed dialog-csv
+        from the interaction's ELAN file (folder or file named), in the definition the model reads."""
+        folder = os.path.join(self.corpus, "u0001")
+        with open(os.path.join(folder, "dialog.csv")) as f:
+            synth = f.read()
+        header = synth.split("\n", 1)[0].split(",")
+        self.assertEqual(header, ["timestamp"] + self.columns[sed_pb2.STREAM_DIALOG])
+        self.assertEqual(self.dialog_features, "turn-elapsed")
+        for how in (["--interaction", folder], ["--interaction", folder, "--eaf", os.path.join(folder, "annotator1.eaf")]):
+            out = os.path.join(self.dir, "dialog_converted.csv")
+            run(os.path.join(BIN, "bin", "train_sed"), "dialog-csv", *how, "--dialog", self.dialog_features,
+                "--out", out)
+            self.assertEqual(slurp(out), synth, how)
+        bad = subprocess.run([os.path.join(BIN, "bin", "train_sed"), "dialog-csv", "--interaction", folder, "--out",
+                              os.path.join(self.dir, "no_such_folder", "dialog.csv")], capture_output=True, text=True)
+        self.assertEqual(bad.returncode, 1)
+        self.assertIn("no_such_folder does not exist", bad.stderr)
 
     def start(self, interaction, port, speed, delays, *flags, writer_options=None):
         """Starts the writer and sed_stream on a fresh folder; returns (writer, bridge, dst, csv path,
@@ -210,6 +227,11 @@ class SedStreamTest(unittest.TestCase):
         self.assertRegex(stderr, r"goodbye \(session live\): end of session \(%d decisions, \d+ samples, "
                                  r"0 rejected, 0 of them late\)" % len(rows))
         self.assertIn("0 bad rows dropped", stderr)
+        # The dialog stream was followed, every row a sample (the model reads DIALOG).
+        dialog = re.search(r"dialog \S+dialog.csv: (\d+) rows, (\d+) samples, 0 bad rows dropped", stderr)
+        self.assertIsNotNone(dialog, stderr)
+        self.assertGreater(int(dialog.group(1)), 0)
+        self.assertEqual(dialog.group(1), dialog.group(2))
         print("[live 20x] %d decisions = predict's, max |dp| %.2g" % (
             len(rows), max(abs(float(r["p_sed"]) - p) for r, (_, p) in zip(rows, offline))), file=sys.stderr)
 
