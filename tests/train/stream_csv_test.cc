@@ -332,6 +332,48 @@ TEST_P(StreamCsvErrorTest, NamesFileLineColumnAndText) {
   EXPECT_THAT(got.status().message(), HasSubstr(c.message));
 }
 
+// sed_stream's rule (sedmon/bad_rows.h, predict --skip-bad-rows): a bad row is dropped whole and
+// counted, as if it were not in the file; the next row's time is checked against the last good one.
+// A bad header stays an error.
+TEST_P(StreamCsvErrorTest, UnderSkipABadRowIsDroppedAsIfItWereNotThere) {
+  const BadFile& c = GetParam();
+  const std::string text = Read(kDataDir + c.file);
+  auto parse = [&](const std::string& t, BadRowPolicy policy, StreamFileStats* stats) {
+    const InputMapping m = InputMapping::Default();
+    return c.kind == 'r'   ? ParseRobotCsv(t, c.file, stats, m, policy)
+           : c.kind == 'f' ? ParseOpenFaceCsv(t, c.file, stats, m, policy)
+                           : ParseOpenSmileCsv(t, c.file, m, stats, policy);
+  };
+  StreamFileStats stats;
+  StatusOr<std::vector<Sample>> got = parse(text, BadRowPolicy::kSkip, &stats);
+  if (std::string(c.where) == "1") {  // the header (or an empty file)
+    ASSERT_FALSE(got.ok());
+    return;
+  }
+  ASSERT_TRUE(got.ok()) << got.status().ToString();
+  EXPECT_EQ(stats.bad_rows, 1);
+  EXPECT_THAT(stats.first_bad_row, HasSubstr(std::string(c.file) + ":" + c.where + ": "));
+  EXPECT_THAT(stats.first_bad_row, HasSubstr(c.message));
+  EXPECT_EQ(stats.last_bad_row, stats.first_bad_row);
+  // The file without that line, read strictly: the same samples, the same rows.
+  std::string without;
+  std::istringstream in(text);
+  std::string line;
+  for (int n = 1; std::getline(in, line); ++n) {
+    if (n != std::stoi(c.where)) without += line + "\n";
+  }
+  StreamFileStats clean_stats;
+  StatusOr<std::vector<Sample>> clean = parse(without, BadRowPolicy::kFail, &clean_stats);
+  ASSERT_TRUE(clean.ok()) << clean.status().ToString();
+  ASSERT_EQ(got->size(), clean->size());
+  for (size_t i = 0; i < got->size(); ++i) {
+    EXPECT_EQ((*got)[i].t, (*clean)[i].t);
+    EXPECT_EQ((*got)[i].values, (*clean)[i].values);
+    EXPECT_EQ((*got)[i].missing_mask, (*clean)[i].missing_mask);
+  }
+  EXPECT_EQ(stats.rows, clean_stats.rows);
+}
+
 INSTANTIATE_TEST_SUITE_P(
     Files, StreamCsvErrorTest,
     ::testing::Values(

@@ -6,6 +6,7 @@
 #include <thread>
 
 #include "csv_rows.h"
+#include "sedmon/bad_rows.h"
 #include "sedmon/csv_lexer.h"
 
 namespace sed {
@@ -216,12 +217,9 @@ Status LiveBridge::HandleLine(Input& in, int index, const Line& line) {
   }
   RowParser::Row row;
   if (Status s = in.parser->Parse(line.text, &row); !s.ok()) return BadRow(in, line, s.message());
-  if (row.t < in.prev_t) {
-    char buf[128];
-    std::snprintf(buf, sizeof buf, "timestamp %.6f is before the previous row's %.6f", row.t,
-                  in.prev_t);
-    return BadRow(in, line, buf);
-  }
+  // The one bad-row rule (sedmon/bad_rows.h), which predict --skip-bad-rows applies too.
+  if (Status order = CheckRowTime(in.parser->format().time_column, row.t, in.prev_t); !order.ok())
+    return BadRow(in, line, order.message());
   in.prev_t = row.t;
   ++in.rows;
   ++in.timeline_rows;

@@ -223,7 +223,7 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
     StatusOr<std::vector<Sample>> parsed = Status::Internal("unset");
     switch (sf.id) {
       case StreamId::kRobot:
-        parsed = ParseRobotCsv(text, report.file, &report.stats, input);
+        parsed = ParseRobotCsv(text, report.file, &report.stats, input, options.bad_rows);
         break;
       case StreamId::kOpenFace: {
         report.face_format = options.face_format;
@@ -232,7 +232,7 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
               LooksLikePyFeatCsv(text) ? FaceFormat::kPyFeat : FaceFormat::kOpenFace;
         }
         if (report.face_format == FaceFormat::kOpenFace) {
-          parsed = ParseOpenFaceCsv(text, report.file, &report.stats, input);
+          parsed = ParseOpenFaceCsv(text, report.file, &report.stats, input, options.bad_rows);
           break;
         }
         PyFeatOptions pyfeat;
@@ -244,7 +244,7 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
         break;
       }
       default:
-        parsed = ParseOpenSmileCsv(text, report.file, input, &report.stats);
+        parsed = ParseOpenSmileCsv(text, report.file, input, &report.stats, options.bad_rows);
         break;
     }
     if (!parsed.ok()) return parsed.status();

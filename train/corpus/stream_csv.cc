@@ -12,6 +12,7 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 
+#include "sedmon/bad_rows.h"
 #include "sedmon/csv_lexer.h"
 
 namespace sed {
@@ -36,6 +37,7 @@ struct TableSpec {
   // A value column absent from the header is missing on every row (listed in the stats) instead of
   // an error; at least one value column must be present.
   bool value_columns_optional = false;
+  BadRowPolicy bad_rows = BadRowPolicy::kFail;
 
   TableSpec() { int_max.fill(-1); }
 };
@@ -130,6 +132,10 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
   samples.reserve(static_cast<size_t>(std::count(rows.begin(), rows.end(), '\n')) + 1);
   AdviseHugePages(samples.data(), samples.capacity() * sizeof(Sample));
   double prev_t = -std::numeric_limits<double>::infinity();
+  // The one bad-row rule (sedmon/bad_rows.h): a row that fails any check below is an error, or
+  // with kSkip dropped whole, counted, its time not taken.
+  BadRows bad(spec.bad_rows);
+  std::string what;  // why the current row is bad; empty while it is good
   std::string_view line;
   while (reader.Next(&line)) {
     if (line.empty() || ((line[0] == ' ' || line[0] == '\t') && IsBlankCsvLine(line))) continue;
@@ -140,6 +146,7 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
     CsvFieldLexer fields(line, dialect);
     std::string_view field;
     int col = 0;
+    what.clear();
     while (!fields.at_end()) {
       const int role = col < num_fields ? roles[col] : kIgnore;
       if (role == kIgnore) {
@@ -150,15 +157,15 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
         if (IsMissingCell(field) && role >= 0 && spec.empty_is_missing) {
           s.missing_mask |= uint64_t{1} << role;
         } else if (!ParseCsvNumber(field, &v) || !std::isfinite(v)) {
-          return error(reader.line(),
-                       "column '" + names[col] + "' (field " + std::to_string(col + 1) +
-                           "): expected a " + (std::isnan(v) || std::isinf(v) ? "finite " : "") +
-                           "number, found " + (field.empty() ? "an empty field" : Quote(field)));
+          what = "column '" + names[col] + "' (field " + std::to_string(col + 1) +
+                 "): expected a " + (std::isnan(v) || std::isinf(v) ? "finite " : "") +
+                 "number, found " + (field.empty() ? "an empty field" : Quote(field));
+          break;
         } else if (role >= 0) {
           if (spec.int_max[role] >= 0 && (v != std::floor(v) || v < 0 || v > spec.int_max[role])) {
-            return error(reader.line(), "column '" + names[col] + "': expected an integer 0.." +
-                                            std::to_string(spec.int_max[role]) + ", found " +
-                                            Quote(field));
+            what = "column '" + names[col] + "': expected an integer 0.." +
+                   std::to_string(spec.int_max[role]) + ", found " + Quote(field);
+            break;
           }
           // The value as a robot would send it (a float), then the one transform into model
           // space that the daemon also applies (sedmon/features.h InputMapping::ToModel).
@@ -166,9 +173,10 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
           const float x =
               std::isfinite(raw) ? spec.mapping->ToModel(first_feature + role, raw) : raw;
           if (!std::isfinite(x)) {
-            return error(reader.line(), "column '" + names[col] + "': " + Quote(field) +
-                                            (std::isfinite(raw) ? " gives a non-finite model input"
-                                                                : " does not fit a float"));
+            what =
+                "column '" + names[col] + "': " + Quote(field) +
+                (std::isfinite(raw) ? " gives a non-finite model input" : " does not fit a float");
+            break;
           }
           s.values[role] = x;
         } else if (role == kTime) {
@@ -185,18 +193,20 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
         break;
       }
     }
-    if (col != num_fields) {
-      return error(reader.line(),
-                   "expected " + std::to_string(num_fields) + " fields (as the header on line " +
-                       std::to_string(header_line) + "), found " + std::to_string(col));
+    if (what.empty() && col != num_fields) {
+      what = "expected " + std::to_string(num_fields) + " fields (as the header on line " +
+             std::to_string(header_line) + "), found " + std::to_string(col);
+    }
+    if (what.empty()) {
+      if (Status order = CheckRowTime(spec.columns[0].name, s.t, prev_t); !order.ok()) {
+        what = order.message();
+      }
+    }
+    if (!what.empty()) {
+      SED_RETURN_IF_ERROR(bad.Add(source + ":" + std::to_string(reader.line()) + ": " + what));
+      continue;
     }
     ++stats.rows;
-    if (s.t < prev_t) {
-      char buf[96];
-      std::snprintf(buf, sizeof(buf), "%.6f is before the previous row's %.6f", s.t, prev_t);
-      return error(reader.line(), "column '" + spec.columns[0].name + "': timestamp " + buf +
-                                      ": timestamps must not decrease");
-    }
     prev_t = s.t;
     if (success == 0) {
       ++stats.rows_no_face;
@@ -209,6 +219,9 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
     if (s.missing_mask == all_missing) continue;
     samples.push_back(s);
   }
+  stats.bad_rows = bad.count();
+  stats.first_bad_row = bad.first();
+  stats.last_bad_row = bad.last();
   stats.samples = static_cast<int64_t>(samples.size());
   return samples;
 }
@@ -311,9 +324,10 @@ StatusOr<OpenSmileMapping> OpenSmileMapping::FromJson(std::string_view json_text
 }
 
 StatusOr<std::vector<Sample>> ParseOpenFaceCsv(std::string_view text, const std::string& source,
-                                               StreamFileStats* stats,
-                                               const InputMapping& mapping) {
+                                               StreamFileStats* stats, const InputMapping& mapping,
+                                               BadRowPolicy bad_rows) {
   TableSpec spec;
+  spec.bad_rows = bad_rows;
   spec.stream = StreamId::kOpenFace;
   spec.delim = ',';
   spec.columns = {{"timestamp", kTime}, {"success", kSuccess}, {"face_id", kFaceId, false}};
@@ -326,9 +340,10 @@ StatusOr<std::vector<Sample>> ParseOpenFaceCsv(std::string_view text, const std:
 }
 
 StatusOr<std::vector<Sample>> ParseOpenSmileCsv(std::string_view text, const std::string& source,
-                                                const InputMapping& mapping,
-                                                StreamFileStats* stats) {
+                                                const InputMapping& mapping, StreamFileStats* stats,
+                                                BadRowPolicy bad_rows) {
   TableSpec spec;
+  spec.bad_rows = bad_rows;
   spec.stream = StreamId::kOpenSmile;
   spec.delim = ';';
   spec.columns.push_back({"frameTime", kTime});
@@ -345,8 +360,10 @@ StatusOr<std::vector<Sample>> ParseOpenSmileCsv(std::string_view text, const std
 }
 
 StatusOr<std::vector<Sample>> ParseRobotCsv(std::string_view text, const std::string& source,
-                                            StreamFileStats* stats, const InputMapping& mapping) {
+                                            StreamFileStats* stats, const InputMapping& mapping,
+                                            BadRowPolicy bad_rows) {
   TableSpec spec;
+  spec.bad_rows = bad_rows;
   spec.stream = StreamId::kRobot;
   spec.delim = ',';
   spec.empty_is_missing = true;

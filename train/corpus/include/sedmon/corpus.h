@@ -53,6 +53,10 @@ struct CorpusOptions {
   // what the daemon sees (train_sed predict, to give a robot's decisions).
   enum class Extent { kAnnotation, kSamples };
   Extent extent = Extent::kAnnotation;
+  // What a bad row of openface.csv, opensmile.csv or robot.csv does (sedmon/bad_rows.h): an error
+  // naming it (the default), or kSkip, sed_stream's rule (train_sed predict --skip-bad-rows):
+  // dropped, counted in StreamReport::stats.bad_rows. Py-Feat's face files are always strict.
+  BadRowPolicy bad_rows = BadRowPolicy::kFail;
 };
 
 // How a corpus was read, as reports and model files record it ("data"): dialog_features,

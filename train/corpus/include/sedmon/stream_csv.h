@@ -11,7 +11,9 @@
 // are trimmed of spaces (OpenFace writes ", "); no quoting (none of these tools quotes); CRLF or
 // LF, a final newline or not, a UTF-8 BOM are accepted; blank lines are skipped; every row must
 // have as many fields as the header; timestamps must not decrease; numbers are decimal
-// (std::from_chars), NaN / Inf / anything unparsable is an error.
+// (std::from_chars), NaN / Inf / anything unparsable is an error. A row that breaks a rule is an
+// error, or with BadRowPolicy::kSkip dropped and counted by sed_stream's rule (sedmon/bad_rows.h);
+// a header that does is always an error.
 
 #include <array>
 #include <cstdint>
@@ -19,6 +21,7 @@
 #include <string_view>
 #include <vector>
 
+#include "sedmon/bad_rows.h"
 #include "sedmon/features.h"
 #include "sedmon/status.h"
 
@@ -37,6 +40,10 @@ struct StreamFileStats {
   // whole file because of them or because the tool has no such output (Py-Feat: gaze, AU45).
   std::vector<std::string> missing_columns;
   std::vector<std::string> missing_features;
+  // Rows dropped under BadRowPolicy::kSkip (not in `rows`), and the first and last as
+  // "<file>:<line>: <what>".
+  int64_t bad_rows = 0;
+  std::string first_bad_row, last_bad_row;
 };
 
 // Which openSMILE columns give our 16 speech features (voicing_prob, f0, loudness, log_energy,
@@ -77,12 +84,13 @@ struct OpenSmileMapping {
 // null.
 StatusOr<std::vector<Sample>> ParseOpenFaceCsv(
     std::string_view text, const std::string& source, StreamFileStats* stats,
-    const InputMapping& mapping = InputMapping::Default());
+    const InputMapping& mapping = InputMapping::Default(),
+    BadRowPolicy bad_rows = BadRowPolicy::kFail);
 
 // opensmile.csv (';'-separated, frameTime in seconds) -> opensmile samples (16 values).
 StatusOr<std::vector<Sample>> ParseOpenSmileCsv(std::string_view text, const std::string& source,
-                                                const InputMapping& mapping,
-                                                StreamFileStats* stats);
+                                                const InputMapping& mapping, StreamFileStats* stats,
+                                                BadRowPolicy bad_rows = BadRowPolicy::kFail);
 // The same with the default mapping's speech columns replaced by `mapping`'s.
 StatusOr<std::vector<Sample>> ParseOpenSmileCsv(std::string_view text, const std::string& source,
                                                 const OpenSmileMapping& mapping,
@@ -92,7 +100,8 @@ StatusOr<std::vector<Sample>> ParseOpenSmileCsv(std::string_view text, const std
 // empty is no sample. engagement_zone must be an integer 0..3, looking_at_robot 0 or 1.
 StatusOr<std::vector<Sample>> ParseRobotCsv(std::string_view text, const std::string& source,
                                             StreamFileStats* stats,
-                                            const InputMapping& mapping = InputMapping::Default());
+                                            const InputMapping& mapping = InputMapping::Default(),
+                                            BadRowPolicy bad_rows = BadRowPolicy::kFail);
 
 // The whole content of a file; the error names the path and the system's reason.
 StatusOr<std::string> ReadWholeFile(const std::string& path);
