@@ -136,7 +136,8 @@ void ExpectOnlineEqualsOffline(const std::string& kind, const std::string& model
                     log),
             0);
   const CsvRows off = ReadCsv(offline), on = ReadCsv(online);
-  EXPECT_EQ(on.header, (std::vector<std::string>{"t", "t_label", "p_sed", "label", "latency_us"}));
+  EXPECT_EQ(on.header,
+            (std::vector<std::string>{"t", "t_label", "p_sed", "decision", "latency_us"}));
   ASSERT_GT(off.rows.size(), 10u);
   ASSERT_EQ(on.rows.size(), off.rows.size()) << kind;
   double max_dp = 0;

@@ -37,7 +37,7 @@ return n;"""
 def last_decision(path):
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
-    return rows, (float(rows[-1]["t"]), float(rows[-1]["p_sed"]), int(rows[-1]["label"]))
+    return rows, (float(rows[-1]["t"]), float(rows[-1]["p_sed"]), int(rows[-1]["decision"]))
 
 
 class LivePageTest(unittest.TestCase):

@@ -27,7 +27,7 @@ TOKEN = "observer-test-token"
 
 def read_decisions(path):
     with open(path, newline="") as f:
-        return [(float(r["t"]), float(r["p_sed"]), int(r["label"])) for r in csv.DictReader(f)]
+        return [(float(r["t"]), float(r["p_sed"]), int(r["decision"])) for r in csv.DictReader(f)]
 
 
 class ObserverTest(unittest.TestCase):

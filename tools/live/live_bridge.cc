@@ -437,7 +437,7 @@ StatusOr<LiveBridgeSummary> LiveBridge::Run() {
   if (!options_.csv_path.empty()) {
     csv_ = options_.csv_path == "-" ? env_.out : std::fopen(options_.csv_path.c_str(), "w");
     if (!csv_) return Status::IoError("cannot write " + options_.csv_path);
-    std::fprintf(csv_, "session,t,t_label,label,p_sed\n");
+    std::fprintf(csv_, "session,t,t_label,decision,p_sed\n");
   }
   // The columns come from the Welcome: nothing is read before the first session.
   bool connected = false;

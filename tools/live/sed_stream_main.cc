@@ -68,7 +68,7 @@ int main(int argc, char** argv) {
   app.add_option("--lateness-s", bridge.lateness_s,
                  "Ask for this lateness (default: the daemon's)");
   app.add_option("--csv", bridge.csv_path,
-                 "Write the decisions as CSV: session,t,t_label,label,p_sed");
+                 "Write the decisions as CSV: session,t,t_label,decision,p_sed");
   app.add_option("--poll-ms", bridge.poll_ms, "How often the files are read")
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();

@@ -97,7 +97,7 @@ int main(int argc, char** argv) {
   app.add_option("--connect", connect, "Daemon address host:port")->capture_default_str();
   app.add_option("--robot-id", robot_id, "Hello.robot_id (observers and the live page show it)")
       ->capture_default_str();
-  app.add_option("--out", out, "CSV of the decisions: t,t_label,p_sed,label,latency_us");
+  app.add_option("--out", out, "CSV of the decisions: t,t_label,p_sed,decision,latency_us");
   app.add_option("--batch-ms", batch_ms, "Robot time per message")
       ->check(CLI::Range(1.0, 10000.0))
       ->capture_default_str();
@@ -315,7 +315,7 @@ int main(int argc, char** argv) {
   if (!out.empty()) {
     std::ofstream f(out);
     if (!f) Die("cannot write " + out);
-    f << "t,t_label,p_sed,label,latency_us\n";
+    f << "t,t_label,p_sed,decision,latency_us\n";
     char line[160];
     for (const Row& r : rows) {
       std::snprintf(line, sizeof line, "%.6g,%.6g,%.9g,%u,%lld\n", r.t, r.t_label,

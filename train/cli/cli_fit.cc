@@ -88,7 +88,10 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
       ->add_option("--opensmile-mapping", p->corpus.options.opensmile_mapping,
                    "openSMILE column mapping (preset or JSON file)")
       ->capture_default_str();
-  predict->add_option("--out", p->out, "CSV: interaction,t,t_label,label,p_sed ('-' = stdout)")
+  predict
+      ->add_option("--out", p->out,
+                   "CSV: interaction,t,t_label,annotated,p_sed (annotated: the annotators' label; "
+                   "'-' = stdout)")
       ->required();
   predict->add_option("--plot", p->plot,
                       "PNG timeline of p(SED) against both annotators (first interaction)");

@@ -642,7 +642,7 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
 
 void WritePredictionsCsv(const CvResult& r, const std::vector<InteractionData>& corpus,
                          std::ostream& out) {
-  out << "interaction,t,t_label,label,p_sed,fold\n";
+  out << "interaction,t,t_label,annotated,p_sed,fold\n";
   out << std::setprecision(9);
   for (const PredictionRow& p : r.predictions) {
     out << corpus[p.interaction].id << ',' << p.t << ',' << p.t_label << ','

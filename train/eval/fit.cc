@@ -173,7 +173,7 @@ StatusOr<std::vector<PredictionCsvRow>> PredictCorpus(ModelFile& model,
 }
 
 void WritePredictionRows(const std::vector<PredictionCsvRow>& rows, std::ostream& out) {
-  out << "interaction,t,t_label,label,p_sed\n" << std::setprecision(9);
+  out << "interaction,t,t_label,annotated,p_sed\n" << std::setprecision(9);
   for (const PredictionCsvRow& r : rows) {
     out << r.interaction << ',' << r.t << ',' << r.t_label << ',';
     if (r.label >= 0) out << static_cast<int>(r.label);

@@ -209,7 +209,7 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
 
 // The JSON report: top-level accuracy, f1, auc ({mean, sd}), confusion, folds, plus options.
 nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionData>& corpus);
-// interaction,t,t_label,label,p_sed,fold
+// interaction,t,t_label,annotated,p_sed,fold (`annotated`: the annotators' label of the window)
 void WritePredictionsCsv(const CvResult& r, const std::vector<InteractionData>& corpus,
                          std::ostream& out);
 // A short human summary (one line per fold, then mean +- sd and the confusion matrix).

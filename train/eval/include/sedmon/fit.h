@@ -75,7 +75,8 @@ StatusOr<std::shared_ptr<ModelFile>> LoadModelForPredict(const std::string& path
 // Every full window of the given interactions (all when empty), in time order.
 StatusOr<std::vector<PredictionCsvRow>> PredictCorpus(ModelFile& model,
                                                       const std::vector<InteractionData>& corpus);
-// interaction,t,t_label,label,p_sed (label empty where none)
+// interaction,t,t_label,annotated,p_sed: `annotated` is the annotators' label of the window
+// (empty where none), not the model's decision (p_sed >= the model's threshold).
 void WritePredictionRows(const std::vector<PredictionCsvRow>& rows, std::ostream& out);
 
 }  // namespace sed
