@@ -170,13 +170,13 @@ class SedStreamTest(unittest.TestCase):
         self.assertEqual(bad.returncode, 1)
         self.assertIn("no_such_folder does not exist", bad.stderr)
 
-    def start(self, interaction, port, speed, delays, *flags, writer_options=None):
+    def start(self, interaction, port, speed, delays, *flags, writer_options=None, src=None):
         """Starts the writer and sed_stream on a fresh folder; returns (writer, bridge, dst, csv path,
         stderr path, writer start time). writer_options: the writer's OPTIONS_JSON; its "stdout"
         stream reaches sed_stream through a pipe, as `-`."""
         # The source folders first: deriving one takes a second or more on a loaded machine, longer
         # than a short --idle-ms lets sed_stream wait for files that do not exist yet.
-        src = self.source(interaction)
+        src = src or self.source(interaction)
         writer_options = dict(writer_options or {})
         piped = writer_options.get("stdout")
         if "then" in writer_options:
@@ -318,6 +318,62 @@ class SedStreamTest(unittest.TestCase):
                                  r"0 rejected, 0 of them late\)" % len(second))
         print("[tool restart] %d decisions before, then %d = predict's on the new files, max |dp| %.2g" % (
             len(first), len(second), dp), file=sys.stderr)
+
+    def test_predict_skip_bad_rows_gives_sed_streams_decisions_on_files_with_a_bad_row(self):
+        """Issue 24 item 7: one rule for a bad row (sedmon/bad_rows.h). robot.csv gets a row with a field
+        that is not a number, opensmile.csv a row whose time goes backwards: predict refuses them by
+        default, `predict --skip-bad-rows` drops and counts each, and its decisions are predict's on the
+        files without those rows and sed_stream's on the same files."""
+        corpus = os.path.join(self.dir, "bad_rows_corpus")
+        folder = os.path.join(corpus, "u0003")
+        shutil.copytree(os.path.join(self.corpus, "u0003"), folder)
+        inserted = {}
+        for name, delim, column, value in (("robot.csv", ",", 1, "x"), ("opensmile.csv", ";", 1, "0.5")):
+            path = os.path.join(folder, name)
+            with open(path) as f:
+                lines = f.read().splitlines(keepends=True)
+            k = len(lines) // 2
+            fields = lines[k].rstrip("\n").split(delim)
+            fields[column] = value
+            lines.insert(k + 1, delim.join(fields) + "\n")
+            inserted[name] = k + 2  # its line number
+            with open(path, "w") as f:
+                f.writelines(lines)
+        train_sed = os.path.join(BIN, "bin", "train_sed")
+        out = os.path.join(self.dir, "bad_rows_predict.csv")
+        strict = subprocess.run([train_sed, "predict", "--model", self.model, "--corpus", corpus, "--out", out],
+                                capture_output=True, text=True)
+        self.assertEqual(strict.returncode, 1, strict.stderr)
+        # robot.csv is read first: its bad row is the error, named with its line and field.
+        self.assertIn("robot.csv:%d: column 'sonar_front' (field 2)" % inserted["robot.csv"], strict.stderr)
+        skip = subprocess.run([train_sed, "predict", "--model", self.model, "--corpus", corpus, "--out", out,
+                               "--skip-bad-rows"], capture_output=True, text=True)
+        self.assertEqual(skip.returncode, 0, skip.stderr)
+        self.assertIn("robot.csv: 1 bad row(s) skipped; first: %s:%d: column 'sonar_front' (field 2): expected a "
+                      "number, found 'x'" % (os.path.join(folder, "robot.csv"), inserted["robot.csv"]), skip.stderr)
+        self.assertIn("opensmile.csv: 1 bad row(s) skipped; first: %s:%d: column 'frameTime': timestamp 0.500000 is "
+                      "before the previous row's" % (os.path.join(folder, "opensmile.csv"), inserted["opensmile.csv"]),
+                      skip.stderr)
+        self.assertIn("--skip-bad-rows: 2 bad row(s) skipped in all", skip.stderr)
+        rows = read_csv(out)
+        self.assertEqual(list(rows[0].keys()), ["interaction", "t", "t_label", "annotated", "p_sed"])
+        skipped = [(float(r["t"]), float(r["p_sed"])) for r in rows]
+        self.assertEqual(skipped, self.offline["u0003"])  # the files without those rows: the same bytes out
+        # sed_stream on the same four files, as the tools would have written them.
+        src = os.path.join(self.dir, "src_bad_rows")
+        os.makedirs(src)
+        for name in ("openface.csv", "opensmile.csv", "robot.csv", "dialog.csv"):
+            shutil.copy(os.path.join(folder, name), src)
+        writer, bridge, _, csv_out, err, _ = self.start("u0003", self.port, 20, {}, "--exit-at-eof", "--idle-ms",
+                                                        "1000", src=src)
+        self.assertEqual(writer.wait(timeout=60), 0)
+        self.assertEqual(bridge.wait(timeout=60), 0, slurp(err))
+        stderr = slurp(err)
+        self.assertRegex(stderr, r"robot \S+: \d+ rows, \d+ samples, 1 bad rows dropped")
+        self.assertRegex(stderr, r"opensmile \S+: \d+ rows, \d+ samples, 1 bad rows dropped")
+        dp = self.assert_predicts(read_csv(csv_out), "u0003", stderr)
+        print("[bad rows] predict --skip-bad-rows = predict without the rows; sed_stream: %d decisions, max |dp| %.2g"
+              % (len(skipped), dp), file=sys.stderr)
 
     def test_sigint_ends_the_session_with_the_goodbye_counts(self):
         writer, bridge, _, out, err, _ = self.start("u0002", self.port, 20, {"robot": 0.3})

@@ -22,7 +22,25 @@ struct PredictFlags {
   std::string model, corpus_dir, out, plot;
   std::vector<std::string> interactions;
   CorpusFlags corpus;
+  bool skip_bad_rows = false;
 };
+
+// One line per file that had bad rows dropped, and the total, on stderr: a skipped row is never
+// silent.
+void ReportSkippedRows(const std::vector<InteractionData>& corpus) {
+  int64_t total = 0;
+  for (const InteractionData& d : corpus) {
+    for (const StreamReport& r : d.streams) {
+      if (r.stats.bad_rows == 0) continue;
+      total += r.stats.bad_rows;
+      std::cerr << "train_sed predict: " << r.file << ": " << r.stats.bad_rows
+                << " bad row(s) skipped; first: " << r.stats.first_bad_row;
+      if (r.stats.bad_rows > 1) std::cerr << "; last: " << r.stats.last_bad_row;
+      std::cerr << "\n";
+    }
+  }
+  std::cerr << "train_sed predict: --skip-bad-rows: " << total << " bad row(s) skipped in all\n";
+}
 
 const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
   auto f = std::make_shared<FitFlags>();
@@ -95,6 +113,11 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
       ->required();
   predict->add_option("--plot", p->plot,
                       "PNG timeline of p(SED) against both annotators (first interaction)");
+  predict->add_flag(
+      "--skip-bad-rows", p->skip_bad_rows,
+      "Drop and count a bad row of openface.csv, opensmile.csv or robot.csv (sed_stream's rule, "
+      "sedmon/bad_rows.h: a wrong field count, a field that is not a number, a time going "
+      "backwards) instead of refusing the file; the counts per file go to stderr");
   predict->callback([p] {
     ModelInfo info;
     auto model = LoadModelForPredict(p->model, &info);
@@ -105,8 +128,11 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
     p->corpus.options.dialog = info.dialog;
     // The blocks a robot's stream gives the daemon: from its first sample to its last.
     p->corpus.options.extent = CorpusOptions::Extent::kSamples;
+    // sed_stream's rule for a row it cannot read (sedmon/bad_rows.h), to reproduce its run.
+    if (p->skip_bad_rows) p->corpus.options.bad_rows = BadRowPolicy::kSkip;
     auto corpus = LoadCorpusWithProgress(p->corpus);
     ExitOnError(corpus.status());
+    if (p->skip_bad_rows) ReportSkippedRows(*corpus);
     auto rows = PredictCorpus(**model, *corpus);
     ExitOnError(rows.status());
     if (p->out == "-") {
