@@ -82,5 +82,25 @@ TEST(CsvRowsTest, DialogAndRobotReadTheirTimestampAndCrlfFreeLines) {
   EXPECT_EQ(row.value.missing_mask(), 2u);
 }
 
+// The corpus reader's rule for the integer topics (sedmon/bad_rows.h): a zone outside 0..3 or a
+// looking flag other than 0 / 1 is a bad row here too, so predict --skip-bad-rows drops what
+// sed_stream drops.
+TEST(CsvRowsTest, IntegerTopicsMustBeIntegersInTheirRange) {
+  v1::StreamSchema schema = Schema(v1::STREAM_ROBOT, {"engagement_zone", "looking_at_robot"});
+  schema.add_values("engagement_zone");
+  schema.add_values("looking_at_robot");
+  auto format = FormatFor(schema);
+  ASSERT_TRUE(format.ok());
+  auto p = RowParser::FromHeader(*format, "timestamp,engagement_zone,looking_at_robot");
+  ASSERT_TRUE(p.ok());
+  RowParser::Row row;
+  ASSERT_TRUE(p->Parse("0.1,3,1", &row).ok());
+  ASSERT_TRUE(p->Parse("0.2,,0", &row).ok());  // a missing topic is not a bad value
+  EXPECT_EQ(p->Parse("0.3,4,1", &row).message(),
+            "column 'engagement_zone': expected an integer 0..3, found '4'");
+  EXPECT_EQ(p->Parse("0.4,2,0.5", &row).message(),
+            "column 'looking_at_robot': expected an integer 0..1, found '0.5'");
+}
+
 }  // namespace
 }  // namespace sed

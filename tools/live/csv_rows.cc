@@ -2,7 +2,9 @@
 
 #include <cmath>
 
+#include "sedmon/bad_rows.h"
 #include "sedmon/csv_lexer.h"
+#include "sedmon/features.h"
 
 namespace sed {
 namespace {
@@ -42,6 +44,13 @@ StatusOr<RowFormat> FormatFor(const v1::StreamSchema& schema) {
     default:
       return Status::InvalidArgument("the daemon's Welcome.schema has an unknown stream " +
                                      std::to_string(static_cast<int>(schema.stream())));
+  }
+  f.integer_max.assign(f.value_columns.size(), -1);
+  for (int i = 0; i < schema.values_size() && i < static_cast<int>(f.integer_max.size()); ++i) {
+    const auto& names = RawFeatureNames();
+    for (int feature = 0; feature < kNumRawFeatures; ++feature) {
+      if (names[feature] == schema.values(i)) f.integer_max[i] = RawIntegerMax(feature);
+    }
   }
   if (f.value_columns.empty() || f.value_columns.size() > 64) {
     return Status::InvalidArgument("the daemon's Welcome.schema names " +
@@ -116,6 +125,10 @@ Status RowParser::Parse(std::string_view line, Row* row) const {
       mask |= uint64_t{1} << i;
     } else {
       SED_RETURN_IF_ERROR(number(values_[i], &v));
+      if (i < format_.integer_max.size() && format_.integer_max[i] >= 0) {
+        SED_RETURN_IF_ERROR(
+            CheckIntegerField(names_[values_[i]], fields[values_[i]], v, format_.integer_max[i]));
+      }
       if (!std::isfinite(static_cast<float>(v))) {
         return Status::InvalidArgument("column '" + names_[values_[i]] + "': '" +
                                        std::string(fields[values_[i]]) + "' does not fit a float");

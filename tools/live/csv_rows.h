@@ -24,10 +24,13 @@ struct RowFormat {
   std::vector<std::string> value_columns;  // Welcome.schema source_columns, in value order
   bool empty_is_missing = false;           // else an empty field is an error
   bool face_columns = false;               // OpenFace: success (required) and face_id (optional)
+  std::vector<int> integer_max;            // per value: >= 0, an integer 0..max (sedmon/bad_rows.h)
 };
 
 // The format of `stream`'s file with the columns `schema` names: openface.csv (',', timestamp),
 // opensmile.csv (';', frameTime), robot.csv (',', timestamp) and the dialog CSV (',', timestamp).
+// A value that schema.values names as an integer feature (engagement_zone, looking_at_robot) must
+// be an integer in its range, as the corpus reader requires (sedmon/bad_rows.h RawIntegerMax).
 StatusOr<RowFormat> FormatFor(const v1::StreamSchema& schema);
 
 class RowParser {

@@ -162,10 +162,11 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
                  "number, found " + (field.empty() ? "an empty field" : Quote(field));
           break;
         } else if (role >= 0) {
-          if (spec.int_max[role] >= 0 && (v != std::floor(v) || v < 0 || v > spec.int_max[role])) {
-            what = "column '" + names[col] + "': expected an integer 0.." +
-                   std::to_string(spec.int_max[role]) + ", found " + Quote(field);
-            break;
+          if (spec.int_max[role] >= 0) {
+            if (Status s = CheckIntegerField(names[col], field, v, spec.int_max[role]); !s.ok()) {
+              what = s.message();
+              break;
+            }
           }
           // The value as a robot would send it (a float), then the one transform into model
           // space that the daemon also applies (sedmon/features.h InputMapping::ToModel).
@@ -369,8 +370,8 @@ StatusOr<std::vector<Sample>> ParseRobotCsv(std::string_view text, const std::st
   spec.empty_is_missing = true;
   spec.columns = {{"timestamp", kTime}};
   AddValueColumns(mapping, &spec);
-  spec.int_max[5] = 3;  // engagement_zone
-  spec.int_max[6] = 1;  // looking_at_robot
+  for (int i = 0; i < GetStreamInfo(spec.stream).width; ++i)  // engagement_zone, looking_at_robot
+    spec.int_max[i] = RawIntegerMax(GetStreamInfo(spec.stream).first_feature + i);
   return ParseTable(text, source, spec, stats);
 }
 

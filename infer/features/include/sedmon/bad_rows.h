@@ -13,6 +13,7 @@
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 
 #include "sedmon/status.h"
 
@@ -23,6 +24,13 @@ enum class BadRowPolicy : uint8_t { kFail, kSkip };
 // Ok when t is at or after previous; else the error text readers give for a time going backwards:
 // "column 'C': timestamp T is before the previous row's P: timestamps must not decrease".
 Status CheckRowTime(const std::string& column, double t, double previous);
+
+// The largest value of a raw feature whose values are integers 0..max (engagement_zone 3,
+// looking_at_robot 1), or -1 for the others (REQUIRES: 0 <= feature < 48). A row with another value
+// there is bad to both readers.
+int RawIntegerMax(int feature);
+// Ok when v is an integer 0..max; else "column 'C': expected an integer 0..M, found 'TEXT'".
+Status CheckIntegerField(const std::string& column, std::string_view text, double v, int max);
 
 // The bad rows of one file.
 class BadRows {
