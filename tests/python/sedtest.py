@@ -119,7 +119,7 @@ def read_blocks(path):
     with open(path, newline="") as f:
         r = csv.reader(f)
         header = next(r)
-        assert header[:6] == ["interaction", "t", "usable", "label_a1", "label_a2", "label"], header
+        assert header[:6] == ["interaction", "t", "usable", "label_a1", "label_a2", "annotated"], header
         assert len(header) == 6 + 96
         for row in r:
             feats = [float(x) if x != "" else math.nan for x in row[6:]]

@@ -280,7 +280,8 @@ TEST(CorpusTest, BlocksCsvHasTheDocumentedColumns) {
   std::getline(in, header);
   std::getline(in, first);
   std::getline(in, second);
-  EXPECT_EQ(header.rfind("interaction,t,usable,label_a1,label_a2,label,sonar_front_mean,", 0), 0u);
+  EXPECT_EQ(header.rfind("interaction,t,usable,label_a1,label_a2,annotated,sonar_front_mean,", 0),
+            0u);
   EXPECT_NE(header.find(",user_speech_duration_var"), std::string::npos);
   EXPECT_EQ(first.rfind("i1,0,0,,,,1.5,0.9,", 0), 0u) << first;
   EXPECT_EQ(second.rfind("i1,0.5,1,0,0,0,3.05,", 0), 0u) << second;

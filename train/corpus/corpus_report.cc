@@ -29,7 +29,7 @@ void AppendLabel(std::string* line, int8_t v) {
 }  // namespace
 
 void WriteBlocksCsv(const std::vector<InteractionData>& corpus, std::ostream& out) {
-  std::string line = "interaction,t,usable,label_a1,label_a2,label";
+  std::string line = "interaction,t,usable,label_a1,label_a2,annotated";
   for (const std::string& name : BlockFeatureNames()) line += "," + name;
   line += '\n';
   out << line;

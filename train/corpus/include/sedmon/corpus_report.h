@@ -12,8 +12,9 @@
 
 namespace sed {
 
-// CSV: interaction,t,usable,label_a1,label_a2,label,<96 features> (t = block start, seconds;
-// labels 0/1 or empty; features in shortest round-trip form, empty where missing).
+// CSV: interaction,t,usable,label_a1,label_a2,annotated,<96 features> (t = block start, seconds;
+// each annotator's label, then `annotated`, the block's label from both, as predict's CSV names it;
+// 0/1 or empty; features in shortest round-trip form, empty where missing).
 void WriteBlocksCsv(const std::vector<InteractionData>& corpus, std::ostream& out);
 
 struct CorpusStats {
