@@ -185,6 +185,7 @@ TEST(DialogCsvTest, BadInputIsNamedWithWhatWasExpected) {
   rows = DeriveDialogCsv(source);
   ASSERT_TRUE(rows.ok()) << rows.status().ToString();
   EXPECT_TRUE(rows->samples.empty());
+  EXPECT_TRUE(rows->no_turns);
   EXPECT_EQ(rows->notes.size(), 1u);
   source.allow_no_turns = false;
   // An ELAN file that is not XML: the file and line.

@@ -66,6 +66,12 @@ const bool kRegistered = RegisterCommands(/*order=*/10, [](CLI::App& app) {
         sum.interactions, sum.single_user, sum.multi_party, sum.multi_ending_single, out->c_str(),
         sum.hours, sum.sed_segments, static_cast<double>(sum.sed_segments) / sum.interactions,
         static_cast<double>(sum.bytes) / 1e9, sum.seconds);
+    if (sum.without_turns > 0) {
+      std::fprintf(stderr,
+                   "corpus synth: %d interaction(s) hold no TurnTalk turn: their dialog.csv is a "
+                   "header only (predict has no DIALOG sample there either)\n",
+                   sum.without_turns);
+    }
   });
 });
 

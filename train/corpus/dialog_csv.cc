@@ -95,6 +95,7 @@ StatusOr<DialogCsvRows> DeriveDialogCsv(const DialogCsvSource& source) {
       if (!dialog.present && source.allow_no_turns) {
         rows.notes.push_back(source.interaction_dir +
                              ": no TurnTalk turn in its annotator files: no DIALOG row");
+        rows.no_turns = true;
         return rows;
       }
       if (!dialog.present) {

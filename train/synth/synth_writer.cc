@@ -317,7 +317,7 @@ std::string SynthEafText(const SynthInteraction& x, int annotator) {
 }
 
 Status WriteInteraction(const SynthInteraction& interaction, const std::string& dir,
-                        uint64_t* bytes, DialogFeatures dialog) {
+                        uint64_t* bytes, DialogFeatures dialog, bool* no_turns) {
   uint64_t n = 0;
   {
     CsvSink sink(dir);
@@ -341,6 +341,7 @@ Status WriteInteraction(const SynthInteraction& interaction, const std::string& 
     *f.buf() = DialogCsvText(rows.samples);
     SED_RETURN_IF_ERROR(f.Close(&n));
   }
+  if (no_turns) *no_turns = rows.no_turns;
   if (bytes) *bytes += n;
   return Status::Ok();
 }
@@ -385,8 +386,9 @@ Status WriteSynthCorpus(const SynthOptions& options, const std::string& out_dir,
       const SynthInteraction x = SimulateInteraction(options, i);
       const std::string dir = out_dir + "/" + x.id;
       uint64_t bytes = 0;
+      bool no_turns = false;
       Status s = MakeDir(dir);
-      if (s.ok()) s = WriteInteraction(x, dir, &bytes, options.dialog);
+      if (s.ok()) s = WriteInteraction(x, dir, &bytes, options.dialog, &no_turns);
       std::lock_guard<std::mutex> lock(mu);
       if (!s.ok()) {
         if (first_error.ok()) first_error = s;
@@ -394,6 +396,7 @@ Status WriteSynthCorpus(const SynthOptions& options, const std::string& out_dir,
         return;
       }
       sum.bytes += bytes;
+      sum.without_turns += no_turns ? 1 : 0;
       sum.hours += (x.interaction_end - x.interaction_start) / 3600.0;
       sum.single_user += x.multi_party ? 0 : 1;
       sum.multi_party += x.multi_party ? 1 : 0;

@@ -41,6 +41,7 @@ struct DialogCsvRows {
   std::vector<Sample> samples;     // DIALOG samples, in time order
   std::string eaf;                 // the ELAN file they come from
   std::vector<std::string> notes;  // e.g. no Transcription tier under utterance-duration
+  bool no_turns = false;           // allow_no_turns applied: no ELAN file with a turn
 };
 
 // REQUIRES: source.interaction_dir or source.eaf non-empty. An ELAN file without a TurnTalk tier,

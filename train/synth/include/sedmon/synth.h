@@ -152,9 +152,11 @@ void GenerateSynthStreams(const SynthInteraction& interaction, SynthStreamSink* 
 // temporary name, then renamed), then dialog.csv: the DIALOG stream a robot would have streamed,
 // derived from those files by the corpus reader's own derivation (sedmon/dialog_csv.h) in
 // definition `dialog`. `dir` must exist. On success adds the bytes written to *bytes.
+// *no_turns (may be null) is set when dialog.csv holds the header only (no turn to derive from).
 Status WriteInteraction(const SynthInteraction& interaction, const std::string& dir,
                         uint64_t* bytes = nullptr,
-                        DialogFeatures dialog = DialogFeatures::kTurnElapsed);
+                        DialogFeatures dialog = DialogFeatures::kTurnElapsed,
+                        bool* no_turns = nullptr);
 
 // The ELAN file of annotator `annotator` (0 or 1) as text (EAF 3.0).
 std::string SynthEafText(const SynthInteraction& interaction, int annotator);
@@ -165,6 +167,9 @@ struct SynthCorpusSummary {
   int sed_segments = 0;  // truth SED + EBD
   uint64_t bytes = 0;
   double seconds = 0;
+  // Interactions without a TurnTalk turn (the shortest ones at a small --duration-scale): their
+  // dialog.csv holds the header only, as predict has no DIALOG sample there.
+  int without_turns = 0;
 };
 
 // Writes the corpus into out_dir/<id>/ (created), interactions in parallel. `progress` (may be
