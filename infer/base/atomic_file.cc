@@ -38,6 +38,9 @@ Status CheckOutputPath(const std::string& path) {
                              : slash == 0               ? "/"
                                                         : path.substr(0, slash);
   struct stat st;
+  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
+    return Status::IoError("cannot write " + path + ": it is a folder (expected a file name)");
+  }
   if (::stat(folder.c_str(), &st) != 0) {
     return Status::IoError("cannot write " + path + ": its folder " + folder + " does not exist (" +
                            std::strerror(errno) + ")");

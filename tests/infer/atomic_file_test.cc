@@ -105,5 +105,29 @@ TEST_F(AtomicFileTest, ReadOnlyFilesystemKeepsThePreviousFile) {
   EXPECT_EQ(FileBytes(path), "previous\n");
 }
 
+// Checked before any work (train_sed dialog-csv --out): what WriteFileAtomically would refuse after
+// it.
+TEST_F(AtomicFileTest, CheckOutputPathNamesAMissingFolderAFolderAndAReadOnlyOne) {
+  EXPECT_TRUE(CheckOutputPath(Path("r.csv")).ok());
+  Status s = CheckOutputPath(Path("no/such/r.csv"));
+  EXPECT_EQ(s.code(), StatusCode::kIoError);
+  EXPECT_NE(s.message().find("its folder " + Path("no/such") + " does not exist"),
+            std::string::npos)
+      << s.message();
+  s = CheckOutputPath(dir_.string());
+  EXPECT_NE(s.message().find("it is a folder"), std::string::npos) << s.message();
+  ASSERT_TRUE(WriteText(Path("file"), "x").ok());
+  s = CheckOutputPath(Path("file/r.csv"));
+  EXPECT_NE(s.message().find(Path("file") + " is not a folder"), std::string::npos) << s.message();
+  ScratchMount ro(Path("ro"), "size=256k");
+  if (!ro.mounted()) GTEST_SKIP() << "cannot mount a tmpfs (" << ro.error() << ")";
+  ASSERT_TRUE(ro.RemountReadOnly());
+  s = CheckOutputPath(Path("ro/r.csv"));
+  EXPECT_NE(
+      s.message().find("its folder " + Path("ro") + " is not writable (Read-only file system)"),
+      std::string::npos)
+      << s.message();
+}
+
 }  // namespace
 }  // namespace sed

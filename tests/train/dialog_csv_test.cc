@@ -202,6 +202,8 @@ TEST(DialogCsvTest, BadInputIsNamedWithWhatWasExpected) {
   EXPECT_NE(out.message().find((dir / "missing").string() + " does not exist"), std::string::npos)
       << out.message();
   EXPECT_TRUE(CheckOutputPath((dir / "dialog.csv").string()).ok());
+  out = CheckOutputPath(dir.string());
+  EXPECT_NE(out.message().find("it is a folder"), std::string::npos) << out.message();
   fs::remove_all(dir);
 }
 

@@ -30,8 +30,9 @@ Status CommitFile(const std::string& tmp_path, const std::string& path);
 // A temporary name next to `path` for CommitFile: same folder, so same filesystem.
 std::string TempPathFor(const std::string& path);
 
-// Whether `path` can be written by WriteFileAtomically: its folder exists, is a folder and is
-// writable. A command calls it before any work, so that an hour's result is not lost to a typo in
+// Whether `path` can be written by WriteFileAtomically: it is not a folder, and its folder exists,
+// is a folder and is writable. A command calls it before any work, so that an hour's result is not
+// lost to a typo in
 // --out; the error names the folder and the reason.
 Status CheckOutputPath(const std::string& path);
 
