@@ -26,7 +26,7 @@ SED_STREAM = os.path.join(BIN, "bin", "sed_stream")
 WRITER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "sed_stream_test.py")
 GRACE_S = 3.0
 SPEED = 10
-TOOL_FILES = ("openface.csv", "opensmile.csv", "robot.csv")  # no dialog.csv: nothing writes one
+TOOL_FILES = ("openface.csv", "opensmile.csv", "robot.csv")  # dialog.csv (corpus synth writes one) left out
 
 
 def slurp(path):

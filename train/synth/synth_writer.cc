@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "sedmon/atomic_file.h"
+#include "sedmon/dialog_csv.h"
 #include "sedmon/synth.h"
 
 namespace sed {
@@ -316,7 +317,7 @@ std::string SynthEafText(const SynthInteraction& x, int annotator) {
 }
 
 Status WriteInteraction(const SynthInteraction& interaction, const std::string& dir,
-                        uint64_t* bytes) {
+                        uint64_t* bytes, DialogFeatures dialog, bool* no_turns) {
   uint64_t n = 0;
   {
     CsvSink sink(dir);
@@ -328,6 +329,19 @@ Status WriteInteraction(const SynthInteraction& interaction, const std::string& 
     *f.buf() = SynthEafText(interaction, a);
     SED_RETURN_IF_ERROR(f.Close(&n));
   }
+  // From the files just written, not from `interaction`: the rows and their span are then those
+  // train_sed predict derives from this folder, by the same code.
+  DialogCsvSource source;
+  source.interaction_dir = dir;
+  source.dialog = dialog;
+  source.allow_no_turns = true;  // a short interaction may hold no turn: predict has no DIALOG
+  SED_ASSIGN_OR_RETURN(DialogCsvRows rows, DeriveDialogCsv(source));
+  {
+    TempFile f(dir + "/dialog.csv");
+    *f.buf() = DialogCsvText(rows.samples);
+    SED_RETURN_IF_ERROR(f.Close(&n));
+  }
+  if (no_turns) *no_turns = rows.no_turns;
   if (bytes) *bytes += n;
   return Status::Ok();
 }
@@ -372,8 +386,9 @@ Status WriteSynthCorpus(const SynthOptions& options, const std::string& out_dir,
       const SynthInteraction x = SimulateInteraction(options, i);
       const std::string dir = out_dir + "/" + x.id;
       uint64_t bytes = 0;
+      bool no_turns = false;
       Status s = MakeDir(dir);
-      if (s.ok()) s = WriteInteraction(x, dir, &bytes);
+      if (s.ok()) s = WriteInteraction(x, dir, &bytes, options.dialog, &no_turns);
       std::lock_guard<std::mutex> lock(mu);
       if (!s.ok()) {
         if (first_error.ok()) first_error = s;
@@ -381,6 +396,7 @@ Status WriteSynthCorpus(const SynthOptions& options, const std::string& out_dir,
         return;
       }
       sum.bytes += bytes;
+      sum.without_turns += no_turns ? 1 : 0;
       sum.hours += (x.interaction_end - x.interaction_start) / 3600.0;
       sum.single_user += x.multi_party ? 0 : 1;
       sum.multi_party += x.multi_party ? 1 : 0;
