@@ -1,7 +1,7 @@
-# sed_client: the blocking TCP/TLS client, the reconnecting client around it and its reconnect
-# policy, installed as sedmon::client (component `client`, with sed_wire, sed_base and sed_proto,
-# and a CMake package).
-sed_library(sed_client client.cc reconnect.cc reconnecting_client.cc)
+# sed_client: the blocking TCP/TLS client, the reconnecting client around it, its reconnect policy
+# and its replay buffer, installed as sedmon::client (component `client`, with sed_wire, sed_base
+# and sed_proto, and a CMake package).
+sed_library(sed_client client.cc reconnect.cc reconnecting_client.cc replay_buffer.cc)
 sed_installable(sed_client)
 target_link_libraries(sed_client PUBLIC sed_wire Boost::headers Threads::Threads
   PRIVATE OpenSSL::SSL OpenSSL::Crypto)
