@@ -143,6 +143,9 @@ void Session::OnMessage(const v1::ClientMessage& message, int64_t received_us,
     case v1::ClientMessage::kObserve:
       OnObserve(message.observe(), out);
       return;
+    case v1::ClientMessage::kHeartbeat:
+      // Its arrival is the activity the idle timeout counts (Connection: any read); nothing else.
+      return;
     case v1::ClientMessage::KIND_NOT_SET:
       break;
   }
@@ -185,6 +188,7 @@ void Session::FillWelcome(const ServedModel& model, v1::Welcome* w) const {
   l->set_max_samples_per_second(options_.max_samples_per_second);
   l->set_max_lateness_s(options_.max_lateness_seconds);
   w->set_daemon_version(Version());
+  w->set_takes_heartbeat(true);
 }
 
 void Session::OnObserve(const v1::Observe& observe, std::vector<v1::ServerMessage>* out) {

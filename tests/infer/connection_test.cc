@@ -192,6 +192,31 @@ TEST_F(ConnectionTest, IdleTimeoutFiresWhenTheFakeClockPassesIt) {
                                           ConnectionState::kClosed}));
 }
 
+// Heartbeats are activity: a robot with nothing to send for three idle timeouts keeps its session
+// by sending one every third of it, and gets no reply to them; silence then ends it as before.
+TEST_F(ConnectionTest, HeartbeatsKeepAnIdleSessionOpenWithoutReplies) {
+  ConnectionOptions o;
+  o.session.idle_timeout_ms = 30'000;
+  Open(o);
+  Welcome();
+  const size_t before = received_.size();
+  v1::ClientMessage heartbeat;
+  heartbeat.mutable_heartbeat();
+  for (int i = 0; i < 9; ++i) {
+    Advance(10'000);
+    RunIdle();
+    ASSERT_EQ(conn_->state(), ConnectionState::kReading) << "after " << i << " heartbeats";
+    const uint64_t in = counters_->bytes_in;
+    Send(heartbeat);
+    ASSERT_TRUE(RunUntil([&] { return counters_->bytes_in > in; }));
+  }
+  EXPECT_EQ(counters_->idle_timeouts, 0u);
+  EXPECT_EQ(received_.size(), before);  // no error, no reply
+  Advance(30'001);
+  ASSERT_TRUE(RunUntil([&] { return closed_ && robot_eof_; }));
+  EXPECT_EQ(counters_->idle_timeouts, 1u);
+}
+
 TEST_F(ConnectionTest, BackpressurePausesAtTheBoundAndResumesAtHalf) {
   ConnectionOptions o;
   o.session.max_queued_messages = 8;

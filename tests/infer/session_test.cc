@@ -306,6 +306,19 @@ TEST_F(SessionTest, EmptyMessageIsNotFatal) {
   EXPECT_FALSE(session_->closed());
 }
 
+TEST_F(SessionTest, HeartbeatIsAnnouncedAndAnsweredByNothing) {
+  auto out = Send(HelloMessage());
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].welcome().takes_heartbeat());
+  v1::ClientMessage heartbeat;
+  heartbeat.mutable_heartbeat();
+  for (int i = 0; i < 3 * static_cast<int>(kMaxErrorsPerSession); ++i) {
+    EXPECT_TRUE(Send(heartbeat).empty());
+  }
+  EXPECT_FALSE(session_->closed());
+  EXPECT_EQ(session_->errors_sent(), 0u);
+}
+
 TEST_F(SessionTest, UnknownStreamNamesTheSample) {
   Open();
   v1::Samples s;

@@ -10,7 +10,8 @@
 //   window or threshold a client was told about); Samples (raw tool values) -> ValidateSample ->
 //   the model's InputMapping, per stream (StreamTransform: the transforms training applied) ->
 //   BlockIntegrator::Add (with the session's lateness) -> WindowAssembler -> one Decision per
-//   closed block once a window is full; EndSession -> the open blocks are closed, their Decisions,
+//   closed block once a window is full; Heartbeat -> nothing (its frame is activity for the idle
+//   timeout); EndSession -> the open blocks are closed, their Decisions,
 //   then Goodbye. A sample later than the lateness is dropped and counted, never an error.
 //   A stream the model reads (StreamsRead) that has had no sample taken into a block for
 //   stream_grace_seconds of robot time gets a StreamNotice ABSENT, once per absence, and RESUMED
