@@ -5,8 +5,13 @@
 
 namespace sed {
 
-ReconnectingClient::ReconnectingClient(ClientOptions options, ReconnectPolicy policy)
-    : client_(std::move(options)), policy_(policy), backoff_(policy) {}
+ReconnectingClient::ReconnectingClient(ClientOptions options, ReconnectPolicy policy, Replay replay)
+    : client_(std::move(options)), policy_(policy), backoff_(policy), replay_mode_(replay) {}
+
+namespace {
+// Samples per message when the replay buffer is sent again (far below kMaxFrameBytes).
+constexpr int kResendSamplesPerMessage = 1000;
+}  // namespace
 
 Status ReconnectingClient::Connect(const std::string& host, uint16_t port, int timeout_ms) {
   SED_RETURN_IF_ERROR(ValidateReconnectPolicy(policy_));
@@ -21,6 +26,8 @@ Status ReconnectingClient::Connect(const std::string& host, uint16_t port, int t
   last_decision_t_.reset();
   gap_.reset();
   reconnects_ = reconnects_reported_ = 0;
+  replay_.Clear();
+  samples_resent_ = decisions_repeated_ = 0;
   return client_.Connect(host, port, timeout_ms);
 }
 
@@ -28,6 +35,8 @@ Status ReconnectingClient::Hello(const v1::Hello& hello, int timeout_ms) {
   SED_RETURN_IF_ERROR(client_.Hello(hello, timeout_ms));
   hello_ = hello;
   hello_timeout_ms_ = timeout_ms;
+  replay_.Clear();  // a new session: nothing of an earlier one is sent again
+  replay_.Configure(client_.welcome());
   if (state_ == State::kIdle) state_ = State::kConnected;
   return Status::Ok();
 }
@@ -49,13 +58,23 @@ Status ReconnectingClient::Send(const v1::ClientMessage& message) {
   if (state_ == State::kReconnecting && Clock::now() >= next_attempt_) {
     SED_RETURN_IF_ERROR(Attempt());
   }
+  const bool replaying = replay_mode_ == Replay::kWindow && policy_.enabled();
   if (state_ == State::kReconnecting) {
     if (!message.has_samples()) {
       return Status::FailedPrecondition("not connected: reconnecting to " + host_ + ":" +
                                         std::to_string(port_) + " (" + gap_->reason + ")");
     }
-    CountDropped(message);
+    if (replaying) {
+      for (const v1::Sample& sample : message.samples().samples()) replay_.Add(sample);
+      gap_->samples_dropped = replay_.dropped() - dropped_at_loss_;
+    } else {
+      CountDropped(message);
+    }
     return Status::Ok();
+  }
+  // Kept before sending: what the daemon may not have taken is sent again after a loss.
+  if (replaying && message.has_samples()) {
+    for (const v1::Sample& sample : message.samples().samples()) replay_.Add(sample);
   }
   Status sent = client_.SendBytes(frame);
   if (sent.ok()) {
@@ -64,7 +83,7 @@ Status ReconnectingClient::Send(const v1::ClientMessage& message) {
   }
   if (!MayReconnect()) return sent;
   Lost(sent.message());
-  CountDropped(message);
+  if (!replaying) CountDropped(message);
   return Status::Ok();
 }
 
@@ -95,6 +114,7 @@ void ReconnectingClient::Lost(const std::string& reason) {
   gap.last_decision_t = last_decision_t_;
   gap_ = std::move(gap);
   backoff_.Reset();
+  dropped_at_loss_ = replay_.dropped();
   // enabled(): at least one attempt.
   next_attempt_ = gap_->lost_at + *backoff_.Next();
 }
@@ -111,6 +131,10 @@ Status ReconnectingClient::Attempt() {
     gap_->restored_at = Clock::now();
     ++reconnects_;
     last_decision_t_.reset();
+    if (replay_mode_ == Replay::kWindow) {
+      replay_.Configure(client_.welcome());
+      Resend();
+    }
     return Status::Ok();
   }
   client_.Close();
@@ -138,6 +162,26 @@ Status ReconnectingClient::Attempt() {
   }
   next_attempt_ = Clock::now() + *delay;
   return Status::Ok();
+}
+
+bool ReconnectingClient::Resend() {
+  const std::deque<v1::Sample>& again = replay_.samples();
+  for (size_t i = 0; i < again.size();) {
+    v1::ClientMessage m;
+    for (int n = 0; i < again.size() && n < kResendSamplesPerMessage; ++i, ++n) {
+      *m.mutable_samples()->add_samples() = again[i];
+    }
+    std::string frame;
+    Status s = FrameClientMessage(m, &frame);
+    if (s.ok()) s = client_.SendBytes(frame);
+    if (!s.ok()) {
+      // The new session is lost too: an outage of its own, reported as one (the buffer is kept).
+      Lost("sending the replay to the new session: " + s.message());
+      return false;
+    }
+    samples_resent_ += static_cast<uint64_t>(m.samples().samples_size());
+  }
+  return true;
 }
 
 StatusOr<ReconnectingClient::ReadResult> ReconnectingClient::Read(v1::ServerMessage* message,
@@ -173,7 +217,14 @@ StatusOr<ReconnectingClient::ReadResult> ReconnectingClient::Read(v1::ServerMess
       continue;
     }
     if (!policy_.enabled()) return ReadResult::kMessage;
-    if (message->has_decision()) last_decision_t_ = message->decision().t();
+    if (message->has_decision()) {
+      // kWindow: a decision a new session made again from the replay was read before.
+      if (replay_mode_ == Replay::kWindow && !replay_.Decided(message->decision().t())) {
+        ++decisions_repeated_;
+        continue;
+      }
+      last_decision_t_ = message->decision().t();
+    }
     // A stopping daemon (SIGTERM, a rolling restart): its Error and Goodbye end a session the
     // caller did not end; they go into the Gap instead of the caller's loop.
     if (MayReconnect() && message->has_error() && message->error().fatal() &&

@@ -200,6 +200,74 @@ TEST_F(ClientReconnectTest, SigkilledDaemonRestartedOnTheSamePortIsANewSessionWi
   EXPECT_EQ(second->Stop(), 0);
 }
 
+// Replay::kWindow: the same samples as one uninterrupted session, the daemon SIGKILLed after 3 s
+// and another started on the same port meanwhile: the decisions read are that session's, each once,
+// equal; the samples given while disconnected are kept, not dropped.
+TEST_F(ClientReconnectTest, WithReplayASigkilledDaemonLosesNoDecisionAndRepeatsNone) {
+  constexpr int kSamples = 80;  // t = 0 .. 7.9 s
+  auto first = Start("replay_first", "127.0.0.1:0");
+  ASSERT_NE(first, nullptr);
+  const uint16_t port = first->port();
+  // The reference: one session of every sample, to its end.
+  std::vector<v1::Decision> reference;
+  {
+    ReconnectingClient ref({}, Policy(/*attempts=*/1, /*initial_ms=*/50, /*max_ms=*/50));
+    ASSERT_OK(ref.Connect("127.0.0.1", port, 2000));
+    ASSERT_OK(ref.Hello(testing::HelloMessage("pepper-ref").hello(), 10000));
+    for (int k = 0; k < kSamples; ++k) ASSERT_OK(ref.SendSamples(Robot(k / 10.0)));
+    ASSERT_OK(ref.SendEnd());
+    ASSERT_TRUE(ReadAll(&ref, &reference, 5000).ok());
+  }
+  ASSERT_GT(reference.size(), 10u);
+
+  ReconnectingClient c({}, Policy(/*attempts=*/100, /*initial_ms=*/50, /*max_ms=*/200),
+                       ReconnectingClient::Replay::kWindow);
+  ASSERT_OK(c.Connect("127.0.0.1", port, 2000));
+  ASSERT_OK(c.Hello(testing::HelloMessage("pepper-replay").hello(), 10000));
+  std::vector<v1::Decision> got;
+  int k = 0;
+  for (; k < 30; ++k) {
+    ASSERT_OK(c.SendSamples(Robot(k / 10.0)));
+    ASSERT_TRUE(ReadAll(&c, &got).ok());
+  }
+  ASSERT_TRUE(ReadAll(&c, &got, 500).ok());
+  ASSERT_FALSE(got.empty());
+  first->Signal(SIGKILL);
+  first->Wait();
+  StatusOr<ReconnectingClient::ReadResult> r = ReadAll(&c, &got, 300);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  ASSERT_TRUE(c.reconnecting());
+  for (int i = 0; i < 5; ++i, ++k) ASSERT_OK(c.SendSamples(Robot(k / 10.0)));  // kept
+
+  auto second = Start("replay_second", On(port));
+  ASSERT_NE(second, nullptr);
+  bool reconnected = false;
+  const auto give_up = Clock::now() + std::chrono::seconds(30);
+  while (Clock::now() < give_up && !reconnected) {
+    r = ReadAll(&c, &got, 50);
+    ASSERT_TRUE(r.ok()) << r.status().ToString();
+    reconnected = *r == ReconnectingClient::ReadResult::kReconnected;
+  }
+  ASSERT_TRUE(reconnected);
+  EXPECT_EQ(c.last_gap()->samples_dropped, 0u);
+  EXPECT_GT(c.samples_resent(), 5u);
+  for (; k < kSamples; ++k) {
+    ASSERT_OK(c.SendSamples(Robot(k / 10.0)));
+    ASSERT_TRUE(ReadAll(&c, &got).ok());
+  }
+  ASSERT_OK(c.SendEnd());
+  r = ReadAll(&c, &got, 5000);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_EQ(*r, ReconnectingClient::ReadResult::kClosed);
+  ASSERT_EQ(got.size(), reference.size());
+  for (size_t i = 0; i < got.size(); ++i) {
+    EXPECT_DOUBLE_EQ(got[i].t(), reference[i].t()) << i;
+    EXPECT_NEAR(got[i].p_sed(), reference[i].p_sed(), 1e-6) << "t=" << got[i].t();
+  }
+  EXPECT_EQ(c.replay_buffer().last_decision_t(), reference.back().t());
+  EXPECT_EQ(second->Stop(), 0);
+}
+
 // SIGTERM (a rolling restart): the daemon's SHUTTING_DOWN and Goodbye end up in the Gap, not in
 // the caller's loop, and the client is in a new session with the next daemon.
 TEST_F(ClientReconnectTest, SigtermedDaemonIsARollingRestart) {

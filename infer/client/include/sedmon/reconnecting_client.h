@@ -3,9 +3,14 @@
 // Welcome (end of stream without a Goodbye, a reset, a broken pipe, or the daemon shutting down:
 // Error SHUTTING_DOWN) is replaced by a new connection and a new session with the same Hello, the
 // attempts spaced by Backoff (sedmon/reconnect.h). The caller learns it from Read (kReconnected,
-// once) and last_gap(); nothing is replayed or invented: samples given while disconnected are
-// dropped and counted, and the new session's first decision comes a full window (tau + lateness)
-// of samples later. Never retried: the first Connect and Hello, a fatal Error other than
+// once) and last_gap(). Without replay (the default) nothing is replayed or invented: samples
+// given while disconnected are dropped and counted, and the new session's first decision comes a
+// full window (tau + lateness) of samples later. With Replay::kWindow the client keeps the
+// samples of the blocks a decision not yet read may still read, and those given while
+// disconnected (sedmon/replay_buffer.h, bounded), sends them to the new session first, and Read
+// skips the decisions the new session makes again: every decision arrives once, equal to what one
+// session would have made (a session's samples sent in the same order give the same blocks).
+// Never retried: the first Connect and Hello, a fatal Error other than
 // SHUTTING_DOWN, a Goodbye after SendEnd or a fatal error, a bad frame. Attempts are made inside
 // Read (which waits for them within its timeout) and SendSamples (which never waits: it makes an
 // attempt that is due). Owns its Client. Thread-safety: one thread at a time, as Client.
@@ -18,6 +23,7 @@
 
 #include "sedmon/client.h"
 #include "sedmon/reconnect.h"
+#include "sedmon/replay_buffer.h"
 #include "sedmon/sed.pb.h"
 #include "sedmon/status.h"
 
@@ -65,9 +71,14 @@ class ReconnectingClient {
     kGivenUp,       // attempts exhausted or refused for good: every call returns that error
   };
 
+  enum class Replay {
+    kOff,     // a new session starts from the samples given after it
+    kWindow,  // the new session is sent the window of the next decision again (above)
+  };
+
   // A policy with max_attempts 0 never reconnects (the Client's behaviour); it is checked by
   // Connect (ValidateReconnectPolicy).
-  ReconnectingClient(ClientOptions options, ReconnectPolicy policy);
+  ReconnectingClient(ClientOptions options, ReconnectPolicy policy, Replay replay = Replay::kOff);
 
   // Client::Connect, after checking the policy; forgets every earlier outage. Reconnect attempts
   // use the same host, port and timeout.
@@ -80,9 +91,10 @@ class ReconnectingClient {
   // its daemon announces them again after its grace).
   const std::vector<v1::Stream>& absent_streams() const { return client_.absent_streams(); }
 
-  // While reconnecting: the samples are dropped and counted in the Gap (OK is returned), after one
-  // reconnect attempt if one is due. An error once the attempts are exhausted (kIoError naming
-  // them and the last reason) or a reconnect was refused for good.
+  // While reconnecting: the samples are dropped and counted in the Gap (with kWindow: kept for the
+  // new session, and only those over the buffer's bound dropped and counted; OK is returned),
+  // after one reconnect attempt if one is due. An error once the attempts are exhausted (kIoError
+  // naming them and the last reason) or a reconnect was refused for good.
   Status SendSamples(const v1::Samples& samples);
   // While reconnecting: gives up reconnecting (there is no session to end); Read then returns
   // kClosed.
@@ -109,6 +121,10 @@ class ReconnectingClient {
   // The current or last outage; nullopt before the first.
   const std::optional<Gap>& last_gap() const { return gap_; }
   int reconnects() const { return reconnects_; }  // outages restored since Connect
+  // kWindow: samples sent again to new sessions, and decisions they made again that Read skipped.
+  uint64_t samples_resent() const { return samples_resent_; }
+  uint64_t decisions_repeated() const { return decisions_repeated_; }
+  const ReplayBuffer& replay_buffer() const { return replay_; }
 
  private:
   // A loss now is one to reconnect from: the policy is on and a welcomed session is not ended.
@@ -121,6 +137,9 @@ class ReconnectingClient {
   Status Attempt();
   // The samples of a message sent (or not) while the connection is lost.
   void CountDropped(const v1::ClientMessage& message);
+  // kWindow, after a reconnect's Welcome: the replay buffer to the new session. False when that
+  // failed (Lost is called).
+  bool Resend();
 
   Client client_;
   ReconnectPolicy policy_;
@@ -142,6 +161,10 @@ class ReconnectingClient {
   std::optional<Gap> gap_;
   // Reconnects Read has returned as kReconnected; one behind reconnects_ until it has.
   int reconnects_ = 0, reconnects_reported_ = 0;
+  Replay replay_mode_;
+  ReplayBuffer replay_;
+  uint64_t dropped_at_loss_ = 0;  // replay_.dropped() when the outage began
+  uint64_t samples_resent_ = 0, decisions_repeated_ = 0;
 };
 
 // True when a Read returned a message (as IsMessage of Client::ReadResult).
