@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <regex>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -59,7 +60,8 @@ struct FakeDaemon {
   int unreachable_after_close = 0;  // ... and the next this many connects fail
   int notice_after_decisions = -1;  // each session: `notice` follows this many decisions
   v1::StreamNotice notice;
-  int connects = 0, ends = 0, decisions_sent = 0;
+  int connects = 0, ends = 0, decisions_sent = 0, heartbeats = 0;
+  std::vector<double> heartbeat_at;                // the clock's seconds at each heartbeat
   std::vector<std::string> sessions;               // Hello.session_id, in order
   std::vector<std::vector<v1::Sample>> received;   // per session
   std::vector<std::vector<double>> received_when;  // the clock's seconds at each sample
@@ -103,6 +105,12 @@ class FakeLink : public DaemonLink {
     m.mutable_goodbye()->set_decisions_sent(decisions_);
     m.mutable_goodbye()->set_samples_received(d_->received[session_].size());
     out_.push_back(m);
+    return Status::Ok();
+  }
+  Status SendHeartbeat() override {
+    if (closed_) return Status::IoError("broken pipe");
+    ++d_->heartbeats;
+    d_->heartbeat_at.push_back(d_->clock->seconds());
     return Status::Ok();
   }
   StatusOr<Client::ReadResult> Read(v1::ServerMessage* m, int timeout_ms) override {
@@ -357,7 +365,26 @@ TEST_F(LiveBridgeTest, ReconnectDelaysDoubleWithJitterUpToTheCap) {
   EXPECT_TRUE(summary->ended_cleanly);
 }
 
-TEST_F(LiveBridgeTest, ALostDaemonCostsOneReportedGapAndANewSession) {
+std::vector<double> CsvTimes(const std::string& path, std::set<std::string>* sessions = nullptr,
+                             int* headers = nullptr) {
+  std::ifstream csv(path);
+  std::vector<double> t;
+  for (std::string line; std::getline(csv, line);) {
+    if (line.rfind("session,", 0) == 0) {
+      if (headers) ++*headers;
+      continue;
+    }
+    const size_t comma = line.find(',');
+    if (sessions) sessions->insert(line.substr(0, comma));
+    t.push_back(std::stod(line.substr(comma + 1)));
+  }
+  return t;
+}
+
+// The daemon closes after its fifth decision (t=2) and is unreachable twice: the new session, under
+// the same id, is sent the window of the next decision again; the decisions it makes again are not
+// reported, and every block's decision is reported once.
+TEST_F(LiveBridgeTest, ALostDaemonIsSentTheWindowAgainAndNoDecisionIsLost) {
   ScriptedFile robot = RobotFile(Path("robot.csv"), 0, 20);
   Follow("robot", v1::STREAM_ROBOT, &robot);
   options_.csv_path = Path("decisions.csv");
@@ -365,26 +392,92 @@ TEST_F(LiveBridgeTest, ALostDaemonCostsOneReportedGapAndANewSession) {
   daemon_.unreachable_after_close = 2;
   auto summary = Run();
   ASSERT_TRUE(summary.ok()) << summary.status().ToString();
-  EXPECT_EQ(daemon_.sessions, (std::vector<std::string>{"live", "live.2"}));
-  EXPECT_EQ(summary->gaps, 1);
-  EXPECT_EQ(summary->sessions, 2);
-  EXPECT_THAT(log(), HasSubstr("lost session live: the daemon closed the connection"));
-  std::smatch m;
-  const std::string text = log();
-  ASSERT_TRUE(std::regex_search(text, m,
-                                std::regex("gap: no decisions from t=([0-9.]+) \\(last of session "
-                                           "live\\) to t=([0-9.]+) \\(first of session live.2\\): "
-                                           "[0-9.]+ s of stream time; daemon away ([0-9.]+) s, 3 "
-                                           "connect attempts")))
-      << text;
-  EXPECT_DOUBLE_EQ(std::stod(m[1]), 2.0);  // blocks 0 .. 2 s, the fifth decision
-  EXPECT_GE(std::stod(m[3]), 0.1);         // two failed attempts: >= 50 + 100 ms
-  // Every decision written is one the daemon sent.
-  std::ifstream csv(Path("decisions.csv"));
-  int lines = 0;
-  for (std::string line; std::getline(csv, line);) ++lines;
-  EXPECT_EQ(lines - 1, daemon_.decisions_sent);
-  EXPECT_EQ(summary->decisions, daemon_.decisions_sent);
+  EXPECT_EQ(daemon_.sessions, (std::vector<std::string>{"live", "live"}));
+  EXPECT_EQ(summary->gaps, 0);
+  EXPECT_EQ(summary->reconnects, 1);
+  EXPECT_EQ(summary->sessions, 1);
+  EXPECT_THAT(log(), HasSubstr("lost session live: "));
+  // The next decision is t=2.5's: its window (tau 2 s, 5 blocks) starts at t=0.5.
+  ASSERT_EQ(daemon_.received.size(), 2u);
+  ASSERT_FALSE(daemon_.received[1].empty());
+  EXPECT_DOUBLE_EQ(daemon_.received[1].front().t(), 0.5);
+  EXPECT_THAT(log(), HasSubstr("sending again"));
+  EXPECT_THAT(log(), HasSubstr("no decision lost: t=2.5 follows t=2;"));
+  // The fake daemon decides from its first block on: 0.5 .. 2 came again, not reported.
+  EXPECT_EQ(summary->repeated, 4);
+  const std::vector<double> t = CsvTimes(Path("decisions.csv"));
+  ASSERT_FALSE(t.empty());
+  for (size_t i = 0; i < t.size(); ++i) EXPECT_DOUBLE_EQ(t[i], 0.5 * i);
+  EXPECT_EQ(static_cast<int64_t>(t.size()), summary->decisions);
+  EXPECT_EQ(summary->decisions + summary->repeated, daemon_.decisions_sent);
+  EXPECT_EQ(daemon_.heartbeats, 0);  // the fake's Welcome does not take them
+}
+
+// Every tool pauses 10 s, over three idle timeouts of 3 s: heartbeats every second keep the
+// session; no reconnect.
+TEST_F(LiveBridgeTest, HeartbeatsWhileEveryFileIsIdleToADaemonThatTakesThem) {
+  ScriptedFile robot = RobotFile(Path("robot.csv"), 0, 2);
+  for (int i = 0; i < 10; ++i) {  // t=2.0 .. 2.9, written from 12 s on
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.3f,1.0,0.5", 2.0 + 0.1 * i);
+    robot.rows.emplace_back(12.0 + 0.1 * i, buf);
+  }
+  Follow("robot", v1::STREAM_ROBOT, &robot);
+  daemon_.welcome.set_takes_heartbeat(true);
+  daemon_.welcome.mutable_limits()->set_idle_timeout_ms(3000);
+  options_.idle_ms = 20000;  // the pause is not the end of the files
+  auto summary = Run();
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+  EXPECT_GE(daemon_.heartbeats, 8);
+  EXPECT_EQ(summary->heartbeats, daemon_.heartbeats);
+  EXPECT_EQ(daemon_.sessions.size(), 1u);
+  EXPECT_EQ(summary->reconnects, 0);
+  // Never more than a third of the idle timeout (and a poll) without a frame.
+  std::vector<double> frames = daemon_.heartbeat_at;
+  frames.insert(frames.end(), daemon_.received_when[0].begin(), daemon_.received_when[0].end());
+  std::sort(frames.begin(), frames.end());
+  for (size_t i = 1; i < frames.size(); ++i) EXPECT_LE(frames[i] - frames[i - 1], 1.0 + 0.05);
+}
+
+TEST_F(LiveBridgeTest, AnExistingCsvIsNeverTruncatedWithoutResume) {
+  ScriptedFile robot = RobotFile(Path("robot.csv"), 0, 2);
+  Follow("robot", v1::STREAM_ROBOT, &robot);
+  options_.csv_path = Path("decisions.csv");
+  std::ofstream(options_.csv_path) << "session,t,t_label,label,p_sed\nold,1,1,0,0.5\n";
+  auto summary = Run();
+  ASSERT_FALSE(summary.ok());
+  EXPECT_THAT(summary.status().message(), HasSubstr("--resume continues it"));
+  EXPECT_EQ(daemon_.connects, 0);
+  std::set<std::string> sessions;
+  EXPECT_EQ(CsvTimes(options_.csv_path, &sessions), (std::vector<double>{1.0}));
+}
+
+// --resume: the CSV's session id, no sample of a block its decisions read but the next one's
+// window, only decisions after its last t, one header; a half-written last line is dropped.
+TEST_F(LiveBridgeTest, ResumeContinuesTheCsvsSessionAfterItsLastDecision) {
+  ScriptedFile robot = RobotFile(Path("robot.csv"), 0, 8);
+  Follow("robot", v1::STREAM_ROBOT, &robot);
+  options_.csv_path = Path("decisions.csv");
+  options_.resume = true;
+  options_.session_prefix = "live-new";
+  std::ofstream(options_.csv_path) << "session,t,t_label,label,p_sed\n"
+                                   << "run1,0,0,0,0.25\nrun1,0.5,0.5,0,0.25\nrun1,1,1,0,0.25\n"
+                                   << "run1,1.5,1.5,0,0.25\nrun1,2,2,0,0.25\nrun1,2.5,2.";
+  auto summary = Run();
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+  EXPECT_EQ(daemon_.sessions, (std::vector<std::string>{"run1"}));
+  EXPECT_THAT(log(), HasSubstr("a half-written last line dropped"));
+  EXPECT_THAT(log(), HasSubstr("5 decisions, the last of session run1 at t=2"));
+  ASSERT_EQ(daemon_.received.size(), 1u);
+  ASSERT_FALSE(daemon_.received[0].empty());
+  EXPECT_DOUBLE_EQ(daemon_.received[0].front().t(), 0.5);  // t=2.5's window
+  std::set<std::string> sessions;
+  int headers = 0;
+  const std::vector<double> t = CsvTimes(options_.csv_path, &sessions, &headers);
+  EXPECT_EQ(headers, 1);
+  EXPECT_EQ(sessions, (std::set<std::string>{"run1"}));
+  ASSERT_GT(t.size(), 6u);
+  for (size_t i = 0; i < t.size(); ++i) EXPECT_DOUBLE_EQ(t[i], 0.5 * i);
 }
 
 TEST_F(LiveBridgeTest, ARefusedHelloIsAnErrorAndNotRetried) {

@@ -1,9 +1,14 @@
 #include "live_bridge.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <csignal>
+#include <cstdlib>
+#include <fstream>
+#include <iterator>
 #include <thread>
 
 #include "csv_rows.h"
@@ -43,6 +48,11 @@ class ClientLink : public DaemonLink {
   const v1::Welcome& welcome() const override { return client_.welcome(); }
   Status SendSamples(const v1::Samples& samples) override { return client_.SendSamples(samples); }
   Status SendEnd() override { return client_.SendEnd(); }
+  Status SendHeartbeat() override {
+    v1::ClientMessage m;
+    m.mutable_heartbeat();
+    return client_.Send(m);
+  }
   StatusOr<Client::ReadResult> Read(v1::ServerMessage* message, int timeout_ms) override {
     return client_.Read(message, timeout_ms);
   }
@@ -146,11 +156,12 @@ Status LiveBridge::Connect(bool* connected) {
     v1::Hello hello;
     hello.set_protocol_version(1);
     hello.set_robot_id(options_.robot_id);
-    ++sessions_;
+    // A reconnect goes on with the session's id: the replay makes it the same timeline.
+    if (new_timeline_) ++sessions_;
     hello.set_session_id(SessionId());
     if (options_.lateness_s >= 0) hello.set_lateness_s(options_.lateness_s);
     s = client->Hello(hello, kHelloTimeoutMs);
-    if (!s.ok()) --sessions_;
+    if (!s.ok() && new_timeline_) --sessions_;
     // A refusal by the daemon itself (bad token, bad lateness) will not change by retrying.
     if (s.code() == StatusCode::kFailedPrecondition) {
       return Status::FailedPrecondition("the daemon refused: " + s.message());
@@ -167,6 +178,9 @@ Status LiveBridge::Connect(bool* connected) {
   client_ = std::move(client);
   in_session_ = true;
   sent_.clear();
+  last_sent_ = Now();
+  const bool reconnect = !new_timeline_;
+  new_timeline_ = false;
   const v1::Welcome& w = client_->welcome();
   std::fprintf(env_.log,
                "sed_stream: session %s: model %s (tau %g s, eta %g s, threshold %.4f, lateness %g "
@@ -178,8 +192,32 @@ Status LiveBridge::Connect(bool* connected) {
   attempts_ = 0;
   merger_.set_lateness(w.lateness_s());
   *connected = true;
+  replay_.Configure(w);
+  if (resume_t_ && !replay_.last_decision_t()) {
+    replay_.Decided(*resume_t_);  // the CSV's decisions: their blocks are not sent again
+    std::fprintf(env_.log,
+                 "sed_stream: --resume: session %s goes on after t=%.1f, the last decision of %s "
+                 "(samples of blocks before t=%.1f are not sent)\n",
+                 SessionId().c_str(), *resume_t_, options_.csv_path.c_str(),
+                 static_cast<double>(replay_.keep_from_block()) * w.block_seconds());
+  }
   SED_RETURN_IF_ERROR(CheckRequiredInputs());
-  return ApplySchema();
+  SED_RETURN_IF_ERROR(ApplySchema());
+  if (reconnect) {
+    reconnected_at_ = Now();
+    ++reconnects_;
+    // The window of the next decision not received, in the order first sent: the new session
+    // makes the decisions the lost one had not delivered, equal to its own (replay_buffer.h).
+    const std::vector<v1::Sample> again(replay_.samples().begin(), replay_.samples().end());
+    std::fprintf(env_.log,
+                 "sed_stream: session %s: sending again %zu samples%s (the window of the next "
+                 "decision and the samples since)\n",
+                 SessionId().c_str(), again.size(),
+                 again.empty() ? "" : (" from t=" + Num(again.front().t())).c_str());
+    resent_ += static_cast<int64_t>(again.size());
+    SendAll(again);
+  }
+  return Status::Ok();
 }
 
 bool LiveBridge::Required(v1::Stream stream) const {
@@ -399,33 +437,49 @@ bool LiveBridge::AllIdle() const {
 }
 
 void LiveBridge::SendPending() {
-  if (!in_session_) {
-    // Bounded while the daemon is away: the oldest go first, counted.
-    if (pending_.size() > kMaxQueuedSamples) {
-      const size_t drop = pending_.size() - kMaxQueuedSamples;
-      pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(drop));
-      pending_dropped_ += static_cast<int64_t>(drop);
-    }
-    return;
-  }
-  size_t i = 0;
-  while (i < pending_.size()) {
-    v1::Samples msg;
-    double max_t = -INFINITY;
-    for (; i < pending_.size() && static_cast<size_t>(msg.samples_size()) < kMaxSamplesPerMessage;
-         ++i) {
-      max_t = std::max(max_t, pending_[i].t());
-      *msg.add_samples() = std::move(pending_[i]);
-    }
-    sent_.emplace_back(max_t, Now());
-    if (Status s = client_->SendSamples(msg); !s.ok()) {
-      // What was in that message may or may not have reached the daemon: not sent again.
-      pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(i));
-      Lost("send failed: " + s.message());
-      return;
-    }
+  // Every sample released goes to the replay buffer, sent or not: while the daemon is away the
+  // buffer is the queue (bounded, the oldest whole blocks dropped first), sent on reconnect.
+  std::vector<v1::Sample> send;
+  send.reserve(pending_.size());
+  for (v1::Sample& sample : pending_) {
+    if (replay_.Add(sample) && in_session_) send.push_back(std::move(sample));
   }
   pending_.clear();
+  if (in_session_) SendAll(send);
+}
+
+bool LiveBridge::SendAll(const std::vector<v1::Sample>& samples) {
+  size_t i = 0;
+  while (in_session_ && i < samples.size()) {
+    v1::Samples msg;
+    double max_t = -INFINITY;
+    for (; i < samples.size() && static_cast<size_t>(msg.samples_size()) < kMaxSamplesPerMessage;
+         ++i) {
+      max_t = std::max(max_t, samples[i].t());
+      *msg.add_samples() = samples[i];
+    }
+    sent_.emplace_back(max_t, Now());
+    last_sent_ = Now();
+    // What was in that message may or may not have reached the daemon: the replay buffer has it
+    // for the next session.
+    if (Status s = client_->SendSamples(msg); !s.ok()) {
+      Lost("send failed: " + s.message());
+      return false;
+    }
+  }
+  return in_session_;
+}
+
+void LiveBridge::Heartbeat() {
+  if (!in_session_ || !client_->welcome().takes_heartbeat()) return;
+  const uint32_t idle_ms = client_->welcome().limits().idle_timeout_ms();
+  if (idle_ms == 0) return;
+  const auto every = std::chrono::milliseconds(
+      std::max<uint32_t>(idle_ms / kHeartbeatsPerIdleTimeout, static_cast<uint32_t>(1)));
+  if (Now() - last_sent_ < every) return;
+  last_sent_ = Now();
+  ++heartbeats_;
+  if (Status s = client_->SendHeartbeat(); !s.ok()) Lost("heartbeat failed: " + s.message());
 }
 
 void LiveBridge::Handle(const v1::ServerMessage& m) {
@@ -439,22 +493,45 @@ void LiveBridge::Handle(const v1::ServerMessage& m) {
         it == sent_.end()
             ? -1
             : std::chrono::duration_cast<std::chrono::microseconds>(now - it->second).count();
+    // A decision the session made again after a replay (or one a --resume's CSV has): reported
+    // once.
+    if (!replay_.Decided(d.t())) {
+      ++repeated_;
+      return;
+    }
     Decision r{SessionId(), d.t(), d.t_label(), d.p_sed(), d.label()};
-    if (gap_open_) {
+    const double block =
+        client_->welcome().block_seconds() > 0 ? client_->welcome().block_seconds() : 0.5;
+    // None lost: the next block's decision after the last one, or the timeline's first with every
+    // sample since its start kept.
+    const bool none_lost =
+        last_decision_ ? r.t - last_decision_->t < 1.5 * block : replay_.dropped() == 0;
+    if (gap_open_ && none_lost) {
+      gap_open_ = false;
+      std::fprintf(env_.log,
+                   "sed_stream: session %s: no decision lost: t=%.1f follows t=%s; the daemon was "
+                   "unreachable %.1f s (%d connect attempts)\n",
+                   r.session.c_str(), r.t,
+                   last_decision_ ? Num(last_decision_->t).c_str() : "(none before)",
+                   Seconds(reconnected_at_ - lost_at_), gap_attempts_);
+    } else if (gap_open_) {
       gap_open_ = false;
       ++gaps_;
+      // "Unreachable": from the loss to the reconnect's Welcome, not to this decision (which
+      // waits for the tools: a pause of theirs is not the daemon's absence).
       if (last_decision_) {
         std::fprintf(env_.log,
                      "sed_stream: gap: no decisions from t=%.1f (last of session %s) to t=%.1f "
-                     "(first of session %s): %.1f s of stream time; daemon away %.1f s, %d "
-                     "connect attempts\n",
+                     "(first of session %s): %.1f s of stream time; the daemon was unreachable "
+                     "%.1f s, %d connect attempts; %llu samples dropped while it was\n",
                      last_decision_->t, gap_from_session_.c_str(), r.t, r.session.c_str(),
-                     r.t - last_decision_->t, Seconds(now - lost_at_), gap_attempts_);
+                     r.t - last_decision_->t, Seconds(reconnected_at_ - lost_at_), gap_attempts_,
+                     static_cast<unsigned long long>(replay_.dropped()));
       } else {
         std::fprintf(env_.log,
-                     "sed_stream: gap: no decisions before t=%.1f (first of session %s); daemon "
-                     "away %.1f s, %d connect attempts\n",
-                     r.t, r.session.c_str(), Seconds(now - lost_at_), gap_attempts_);
+                     "sed_stream: gap: no decisions before t=%.1f (first of session %s); the "
+                     "daemon was unreachable %.1f s, %d connect attempts\n",
+                     r.t, r.session.c_str(), Seconds(reconnected_at_ - lost_at_), gap_attempts_);
       }
     }
     last_decision_ = r;
@@ -537,20 +614,113 @@ void LiveBridge::PrintTotals() {
   std::fprintf(env_.log,
                "sed_stream: summary: %lld decisions in %d sessions, %lld gaps, %lld daemon errors, "
                "%lld samples released over the queue bound, %lld dropped while the daemon was "
-               "away, %.1f s\n",
+               "away; %lld reconnects, %lld samples sent again, %lld decisions made again not "
+               "reported, %lld heartbeats; %.1f s\n",
                static_cast<long long>(decisions_), sessions_, static_cast<long long>(gaps_),
                static_cast<long long>(errors_), static_cast<long long>(merger_.forced()),
-               static_cast<long long>(pending_dropped_ + static_cast<int64_t>(pending_.size())),
-               Seconds(Now() - start_));
+               static_cast<long long>(replay_.dropped()), static_cast<long long>(reconnects_),
+               static_cast<long long>(resent_), static_cast<long long>(repeated_),
+               static_cast<long long>(heartbeats_), Seconds(Now() - start_));
+}
+
+Status LiveBridge::OpenCsv() {
+  const std::string& path = options_.csv_path;
+  const char* kHeader = "session,t,t_label,label,p_sed\n";
+  if (path == "-") {
+    csv_ = env_.out;
+    std::fputs(kHeader, csv_);
+    return Status::Ok();
+  }
+  std::string text;
+  if (std::ifstream in(path, std::ios::binary); in) {
+    text.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  if (text.empty()) {
+    if (options_.resume) {
+      std::fprintf(env_.log, "sed_stream: --resume: %s is absent or empty: a new session, %s\n",
+                   path.c_str(), options_.session_prefix.c_str());
+    }
+    csv_ = std::fopen(path.c_str(), "w");
+    if (!csv_) return Status::IoError("cannot write " + path);
+    std::fputs(kHeader, csv_);
+    return Status::Ok();
+  }
+  if (!options_.resume) {
+    return Status::FailedPrecondition(
+        "--csv " + path +
+        " exists and is not empty: --resume continues it (its session, after its last decision); "
+        "sed_stream never truncates a --csv (remove it, or give another)");
+  }
+  // Whole lines only: a row cut by a kill is dropped from the file before appending.
+  const size_t whole = text.rfind('\n') == std::string::npos ? 0 : text.rfind('\n') + 1;
+  if (whole < text.size()) {
+    std::fprintf(env_.log, "sed_stream: --resume: %s: a half-written last line dropped\n",
+                 path.c_str());
+    if (::truncate(path.c_str(), static_cast<off_t>(whole)) != 0) {
+      return Status::IoError("--resume: cannot truncate the half-written last line of " + path);
+    }
+    text.resize(whole);
+  }
+  std::vector<std::string> lines;
+  for (size_t at = 0; at < text.size();) {
+    const size_t nl = text.find('\n', at);
+    std::string line = text.substr(at, nl - at);
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    lines.push_back(line);
+    at = nl + 1;
+  }
+  auto split = [](const std::string& line) {
+    std::vector<std::string> f;
+    for (size_t at = 0;;) {
+      const size_t c = line.find(',', at);
+      f.push_back(line.substr(at, c == std::string::npos ? std::string::npos : c - at));
+      if (c == std::string::npos) return f;
+      at = c + 1;
+    }
+  };
+  const std::vector<std::string> header =
+      lines.empty() ? std::vector<std::string>{} : split(lines[0]);
+  const auto column = [&](const char* name) {
+    return std::find(header.begin(), header.end(), name) - header.begin();
+  };
+  const size_t si = static_cast<size_t>(column("session")), ti = static_cast<size_t>(column("t"));
+  if (si >= header.size() || ti >= header.size()) {
+    return Status::InvalidArgument("--resume: " + path +
+                                   ":1: not a sed_stream CSV (expected columns session and t)");
+  }
+  std::string session;
+  double last_t = -INFINITY;
+  int64_t rows = 0;
+  for (size_t i = 1; i < lines.size(); ++i) {
+    if (lines[i].empty()) continue;
+    const std::vector<std::string> f = split(lines[i]);
+    char* end = nullptr;
+    const double t = f.size() > ti ? std::strtod(f[ti].c_str(), &end) : NAN;
+    if (f.size() <= si || end == f[ti].c_str() || !std::isfinite(t)) {
+      return Status::InvalidArgument("--resume: " + path + ":" + std::to_string(i + 1) +
+                                     ": column 't': expected a number");
+    }
+    if (f[si] != session) last_t = -INFINITY;  // the last session's decisions count
+    session = f[si];
+    last_t = std::max(last_t, t);
+    ++rows;
+  }
+  if (rows > 0) {
+    options_.session_prefix = session;
+    resume_t_ = last_t;
+  }
+  std::fprintf(
+      env_.log, "sed_stream: --resume: %s: %lld decisions%s\n", path.c_str(),
+      static_cast<long long>(rows),
+      rows > 0 ? (", the last of session " + session + " at t=" + Num(last_t)).c_str() : "");
+  csv_ = std::fopen(path.c_str(), "a");
+  if (!csv_) return Status::IoError("cannot append to " + path);
+  return Status::Ok();
 }
 
 StatusOr<LiveBridgeSummary> LiveBridge::Run() {
   start_ = Now();
-  if (!options_.csv_path.empty()) {
-    csv_ = options_.csv_path == "-" ? env_.out : std::fopen(options_.csv_path.c_str(), "w");
-    if (!csv_) return Status::IoError("cannot write " + options_.csv_path);
-    std::fprintf(csv_, "session,t,t_label,label,p_sed\n");
-  }
+  if (!options_.csv_path.empty()) SED_RETURN_IF_ERROR(OpenCsv());
   // The columns come from the Welcome: nothing is read before the first session.
   bool connected = false;
   while (!env_.stop()) {
@@ -575,6 +745,11 @@ StatusOr<LiveBridgeSummary> LiveBridge::Run() {
       EndSession();
       gap_open_ = false;
       next_attempt_ = Now();
+      // A new timeline: a new session id, nothing of the old one to send again or to skip.
+      new_timeline_ = true;
+      replay_.Clear();
+      resume_t_.reset();
+      last_decision_.reset();
     }
     UpdateWaited();
     if (options_.exit_at_eof && AllIdle()) {
@@ -591,6 +766,7 @@ StatusOr<LiveBridgeSummary> LiveBridge::Run() {
     }
     if (!in_session_ && Now() >= next_attempt_) SED_RETURN_IF_ERROR(Connect(&connected));
     SendPending();
+    Heartbeat();
     if (in_session_ && !finished) {
       ReadReplies(options_.poll_ms);
       SED_RETURN_IF_ERROR(fatal_);
@@ -618,6 +794,10 @@ StatusOr<LiveBridgeSummary> LiveBridge::Run() {
   summary.decisions = decisions_;
   summary.daemon_errors = errors_;
   summary.gaps = gaps_;
+  summary.reconnects = reconnects_;
+  summary.repeated = repeated_;
+  summary.resent = resent_;
+  summary.heartbeats = heartbeats_;
   return summary;
 }
 

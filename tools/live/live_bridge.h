@@ -4,7 +4,11 @@
 // Welcome.schema (tools/live/csv_rows.h), merges them within the session's lateness
 // (tools/live/stream_merger.h) and streams them to the daemon; prints or writes each decision. A
 // tool restarting (a file truncated or replaced) ends the session and begins a new one; a daemon
-// going away is reconnected with backoff and the gap reported. A file that does not appear within
+// going away is reconnected with backoff and the session goes on under the same id: the samples
+// of the blocks a decision not yet received reads are sent again (sedmon/replay_buffer.h), so no
+// decision is lost and none is reported twice (a gap is reported when some are). While every file
+// is idle, heartbeats keep the session (to a daemon whose Welcome takes them). --resume continues
+// its own --csv: its session id, and from its last decision on. A file that does not appear within
 // wait_s is an error naming it; the daemon's StreamNotices (a stream absent, resumed) are printed,
 // and one about a required stream is an error. The clock, the sleeping, the
 // connection and the stop request are injected (LiveBridgeEnv), so a test drives it through hours
@@ -24,6 +28,7 @@
 
 #include "follow_file.h"
 #include "sedmon/client.h"
+#include "sedmon/replay_buffer.h"
 #include "sedmon/sed.pb.h"
 #include "sedmon/status.h"
 #include "stream_merger.h"
@@ -44,6 +49,8 @@ constexpr size_t kMaxSamplesPerMessage = 1000;
 constexpr int kFinalConnectAttempts = 20;
 // --wait-s: how long a file that does not exist yet is waited for.
 constexpr double kDefaultWaitSeconds = 10.0;
+// Heartbeats per idle timeout (Welcome.limits.idle_timeout_ms) while nothing else is sent.
+constexpr int kHeartbeatsPerIdleTimeout = 3;
 
 // The time the bridge sees: the steady clock in sed_stream, a hand-moved one in tests.
 class BridgeClock {
@@ -67,6 +74,8 @@ class DaemonLink {
   virtual const v1::Welcome& welcome() const = 0;
   virtual Status SendSamples(const v1::Samples& samples) = 0;
   virtual Status SendEnd() = 0;
+  // ClientMessage.heartbeat; only to a daemon whose Welcome.takes_heartbeat is true.
+  virtual Status SendHeartbeat() = 0;
   virtual StatusOr<Client::ReadResult> Read(v1::ServerMessage* message, int timeout_ms) = 0;
   virtual void Close() = 0;
 };
@@ -83,8 +92,15 @@ struct LiveBridgeOptions {
   std::vector<LiveInput> inputs;
   std::string host = "127.0.0.1";
   uint16_t port = 7450;
+  // The session id (sed_stream makes it unique per run unless --session is given); a tool restart
+  // begins session_prefix.2, .3, ...; with resume, the --csv's last session id replaces it.
   std::string robot_id = "sed_stream", session_prefix = "live";
-  std::string csv_path;    // "-": the env's out
+  // "-": the env's out. An existing non-empty file is an error unless resume: never truncated.
+  std::string csv_path;
+  // --resume: continue csv_path (appended): its last row's session id, and only decisions after
+  // its last t (the samples of the blocks those decided are not sent: no decision is made twice).
+  // A csv_path that does not exist or is empty starts a new run (said on the log).
+  bool resume = false;
   double lateness_s = -1;  // < 0: the daemon's
   int poll_ms = 25, stall_ms = 1000, idle_ms = 2000;
   bool exit_at_eof = false, strict = false, quiet = false;
@@ -114,8 +130,11 @@ struct LiveBridgeEnv {
 
 struct LiveBridgeSummary {
   bool ended_cleanly = false;  // the last session ended with EndSession and the daemon there
-  int sessions = 0;
-  int64_t decisions = 0, daemon_errors = 0, gaps = 0;
+  int sessions = 0;            // session ids used: 1 + tool restarts (a reconnect keeps the id)
+  // gaps: outages that lost decisions; reconnects: every restored outage; repeated: decisions a
+  // new session made again after a replay, not reported; resent: samples sent again.
+  int64_t decisions = 0, daemon_errors = 0, gaps = 0, reconnects = 0, repeated = 0, resent = 0,
+          heartbeats = 0;
 };
 
 class LiveBridge {
@@ -153,7 +172,16 @@ class LiveBridge {
   Status BadRow(Input& in, const Line& line, const std::string& what);
   void UpdateWaited();
   bool AllIdle() const;
+  // Gives every pending sample to the replay buffer and sends those it keeps (all but those of
+  // blocks already decided) when in session; pending_ is empty after.
   void SendPending();
+  // Sends samples in messages of kMaxSamplesPerMessage; false (and Lost) when sending failed.
+  bool SendAll(const std::vector<v1::Sample>& samples);
+  // A heartbeat when nothing was sent for a third of the idle timeout and the daemon takes them.
+  void Heartbeat();
+  // --csv: opens it (resume: reads its last session and t, appends); an error when it exists
+  // without resume.
+  Status OpenCsv();
   void ReadReplies(int timeout_ms);
   void Handle(const v1::ServerMessage& m);
   // Files that have not appeared: said once while waited for, an error after wait_s.
@@ -177,7 +205,13 @@ class LiveBridge {
   std::string schema_key_;
   std::map<int, v1::StreamSchema> schema_;
   std::vector<v1::Sample> pending_;  // released by the merger, not sent yet
-  int64_t pending_dropped_ = 0;
+  // The samples a new session needs after a reconnect, and the decisions reported (by t).
+  ReplayBuffer replay_;
+  bool new_timeline_ = true;            // the next session begins a new id (not a reconnect)
+  std::optional<double> resume_t_;      // --resume: the CSV's last decision of its last session
+  Clock::time_point last_sent_{};       // samples or a heartbeat, for the heartbeats
+  Clock::time_point reconnected_at_{};  // the outage's end (its Welcome)
+  int64_t resent_ = 0, repeated_ = 0, reconnects_ = 0, heartbeats_ = 0;
   std::vector<std::pair<double, Clock::time_point>> sent_;  // this session: max t, when sent
   Clock::time_point start_;
   // Reconnecting.

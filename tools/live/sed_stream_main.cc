@@ -5,8 +5,10 @@
 #include <signal.h>
 
 #include <CLI/CLI.hpp>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <map>
 #include <string>
 #include <vector>
@@ -29,6 +31,21 @@ void OnSignal(int signal) { g_stop = signal; }
 [[noreturn]] void Usage(const std::string& message) {
   std::fprintf(stderr, "sed_stream: error: %s\n", message.c_str());
   std::exit(sed::cli::kExitUsage);
+}
+
+// "PREFIX-20261220T212500.123Z": the run's start in UTC, so that each run is a session of its own.
+std::string RunSessionId(const std::string& prefix) {
+  const auto now = std::chrono::system_clock::now();
+  const std::time_t secs = std::chrono::system_clock::to_time_t(now);
+  const auto ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()) % 1000;
+  std::tm utc{};
+  gmtime_r(&secs, &utc);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y%m%dT%H%M%S", &utc);
+  char full[48];
+  std::snprintf(full, sizeof full, "%s.%03dZ", buf, static_cast<int>(ms.count()));
+  return prefix + "-" + full;
 }
 
 }  // namespace
@@ -63,12 +80,19 @@ int main(int argc, char** argv) {
   app.add_option("--tls-cert", options.tls_cert_file, "Mutual TLS: this client's certificate");
   app.add_option("--tls-key", options.tls_key_file, "Mutual TLS: the key of --tls-cert (PEM)");
   app.add_option("--robot-id", bridge.robot_id, "Hello.robot_id")->capture_default_str();
-  app.add_option("--session", bridge.session_prefix, "Session id; later sessions get .2, .3, ...")
-      ->capture_default_str();
+  auto* session = app.add_option(
+      "--session", bridge.session_prefix,
+      "Session id, used as given; without it each run gets live-<its UTC start time> (and "
+      "--resume the --csv's). A tool restart begins ID.2, .3, ...; a reconnect keeps the id");
   app.add_option("--lateness-s", bridge.lateness_s,
                  "Ask for this lateness (default: the daemon's)");
   app.add_option("--csv", bridge.csv_path,
-                 "Write the decisions as CSV: session,t,t_label,label,p_sed");
+                 "Write the decisions as CSV: session,t,t_label,label,p_sed. An existing non-empty "
+                 "file is an error (never truncated) unless --resume");
+  app.add_flag("--resume", bridge.resume,
+               "Continue the --csv of an earlier run: append to it, under its last session id, "
+               "with only the decisions after its last t (the daemon makes none twice); a --csv "
+               "that is absent or empty starts a new run");
   app.add_option("--poll-ms", bridge.poll_ms, "How often the files are read")
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
@@ -107,6 +131,10 @@ int main(int argc, char** argv) {
   if (bridge.inputs.empty())
     Usage("nothing to follow: give --openface, --opensmile, --robot or --dialog");
   if (stdin_users > 1) Usage("'-' (stdin) can be given to one file only");
+  if (bridge.resume && (bridge.csv_path.empty() || bridge.csv_path == "-")) {
+    Usage("--resume continues a --csv file: give --csv PATH");
+  }
+  if (session->count() == 0) bridge.session_prefix = RunSessionId("live");
   if (!require_streams.empty()) {
     if (sed::Status s = sed::ParseRequiredStreams(require_streams, &bridge); !s.ok()) {
       Usage("--require-streams " + s.message());
