@@ -2,8 +2,8 @@
 interaction's openface.csv, opensmile.csv, robot.csv and a dialog CSV (derived from the TurnTalk tier
 as raw_values_test.py does) at 20x real rate, in chunks that cut lines in half, some files starting
 later; sed_stream follows them into a real sed_daemon. Its decisions equal `train_sed predict`'s on
-the finished files; a daemon killed and restarted mid-interaction costs a reported gap and invents
-nothing; SIGINT ends with EndSession and the Goodbye's counts; one stream can come through a pipe
+the finished files; a daemon killed and restarted mid-interaction loses no decision (the window is
+sent again, restart_test.py); SIGINT ends with EndSession and the Goodbye's counts; one stream can come through a pipe
 (`--openface -`); a tool chain restarted mid-run (the files truncated and written again, as
 FeatureExtraction and SMILExtract do) begins a new session whose decisions are predict's on the new
 files.
@@ -98,6 +98,7 @@ from sedmon import sed_pb2  # noqa: E402
 
 SED_STREAM = os.path.join(BIN, "bin", "sed_stream")
 TAU = 2.0
+SESSION = r"live-\d{8}T\d{6}\.\d{3}Z"  # a run's own session id: live-<its UTC start time>
 
 
 def run(*argv):
@@ -206,14 +207,18 @@ class SedStreamTest(unittest.TestCase):
         for r, (t, p) in zip(rows, offline):
             self.assertAlmostEqual(float(r["t"]), t, places=6)
             self.assertLessEqual(abs(float(r["p_sed"]) - p), 1e-5, "t=%g" % t)
-        self.assertEqual({r["session"] for r in rows}, {"live"})
-        self.assertRegex(stderr, r"goodbye \(session live\): end of session \(%d decisions, \d+ samples, "
-                                 r"0 rejected, 0 of them late\)" % len(rows))
+        self.assertEqual(len({r["session"] for r in rows}), 1)
+        self.assertRegex(rows[0]["session"], "^%s$" % SESSION)
+        self.assertRegex(stderr, r"goodbye \(session %s\): end of session \(%d decisions, \d+ samples, "
+                                 r"0 rejected, 0 of them late\)" % (SESSION, len(rows)))
         self.assertIn("0 bad rows dropped", stderr)
         print("[live 20x] %d decisions = predict's, max |dp| %.2g" % (
             len(rows), max(abs(float(r["p_sed"]) - p) for r, (_, p) in zip(rows, offline))), file=sys.stderr)
 
-    def test_daemon_killed_and_restarted_costs_a_reported_gap_and_invents_nothing(self):
+    def test_daemon_killed_and_restarted_loses_no_decision(self):
+        # sed_stream sends the new daemon the window of the next decision again (its replay buffer,
+        # docs/daemon.md "Reconnect policy"): every decision is predict's, none twice, one session id.
+        # tests/python/restart_test.py has SIGTERM, the idle tools and --resume.
         log1 = os.path.join(self.dir, "restart1.log")
         daemon, port, log = sedtest.start_daemon(self.model, log1)
         speed = 10
@@ -235,31 +240,16 @@ class SedStreamTest(unittest.TestCase):
             log2.close()
         stderr = slurp(err)
         rows = read_csv(out)
-        first = [r for r in rows if r["session"] == "live"]
-        second = [r for r in rows if r["session"] == "live.2"]
-        self.assertEqual(len(first) + len(second), len(rows), stderr)
-        self.assertTrue(first and second, stderr)
-        # Before the kill: the daemon's own decisions, each one predict's.
-        offline = dict(self.offline["u0004"])
-        for r in first:
-            t = float(r["t"])
-            self.assertIn(t, offline)
-            self.assertLessEqual(abs(float(r["p_sed"]) - offline[t]), 1e-5)
-        # After: every one the new daemon sent (its own count), in order, after the gap.
-        sent = [int(x) for x in re.findall(r"event=connection_close .* decisions=(\d+)", slurp(log2.name))]
-        self.assertEqual(sent, [len(second)])
-        ts = [float(r["t"]) for r in second]
+        dp = self.assert_predicts(rows, "u0004", stderr)
+        ts = [float(r["t"]) for r in rows]
         self.assertEqual(ts, sorted(set(ts)))
-        self.assertGreater(ts[0], float(first[-1]["t"]))
-        self.assertLessEqual(ts[0], restarted + TAU + 0.5, "killed at t=%.1f" % killed)
-        gap = re.search(r"gap: no decisions from t=([\d.]+) \(last of session live\) to t=([\d.]+) "
-                        r"\(first of session live.2\)", stderr)
-        self.assertIsNotNone(gap, stderr)
-        self.assertAlmostEqual(float(gap.group(1)), float(first[-1]["t"]), places=1)
-        self.assertAlmostEqual(float(gap.group(2)), ts[0], places=1)
-        self.assertIn("lost session live", stderr)
-        print("[restart] killed at t=%.1f, listening again at t=%.1f; %s" % (killed, restarted, gap.group(0)),
-              file=sys.stderr)
+        self.assertEqual(len({r["session"] for r in rows}), 1, stderr)
+        self.assertIn("lost session live-", stderr)
+        lost = re.search(r"no decision lost: t=([\d.]+) follows t=([\d.]+)", stderr)
+        self.assertIsNotNone(lost, stderr)
+        self.assertNotIn("gap: no decisions", stderr)
+        print("[restart] killed at t=%.1f, listening again at t=%.1f; %s; %d decisions = predict's, max |dp| "
+              "%.2g" % (killed, restarted, lost.group(0), len(rows), dp), file=sys.stderr)
 
     def test_one_stream_through_a_pipe_gives_predicts_decisions(self):
         writer, bridge, _, out, err, _ = self.start("u0003", self.port, 20, {"opensmile": 0.3}, "--exit-at-eof",
@@ -269,7 +259,7 @@ class SedStreamTest(unittest.TestCase):
         stderr = slurp(err)
         rows = read_csv(out)
         dp = self.assert_predicts(rows, "u0003", stderr)
-        self.assertEqual({r["session"] for r in rows}, {"live"})
+        self.assertEqual(len({r["session"] for r in rows}), 1)
         self.assertRegex(stderr, r"openface -: \d+ rows, \d+ samples, 0 bad rows dropped")
         print("[stdin] openface through a pipe: %d decisions = predict's, max |dp| %.2g" % (len(rows), dp),
               file=sys.stderr)
@@ -286,14 +276,15 @@ class SedStreamTest(unittest.TestCase):
         rows = read_csv(out)
         self.assertIn("was truncated or replaced (the tool restarted): a new session begins", stderr)
         self.assertEqual(stderr.count("a new session begins"), 1, stderr)
-        self.assertRegex(stderr, r"goodbye \(session live\): end of session")
-        first = [r for r in rows if r["session"] == "live"]
-        second = [r for r in rows if r["session"] == "live.2"]
+        self.assertRegex(stderr, r"goodbye \(session %s\): end of session" % SESSION)
+        base = rows[0]["session"]
+        first = [r for r in rows if r["session"] == base]
+        second = [r for r in rows if r["session"] == base + ".2"]
         self.assertEqual(len(first) + len(second), len(rows), stderr)
         self.assertTrue(first, stderr)
         dp = self.assert_predicts(second, "u0005", stderr)
-        self.assertRegex(stderr, r"goodbye \(session live.2\): end of session \(%d decisions, \d+ samples, "
-                                 r"0 rejected, 0 of them late\)" % len(second))
+        self.assertRegex(stderr, r"goodbye \(session %s\.2\): end of session \(%d decisions, \d+ samples, "
+                                 r"0 rejected, 0 of them late\)" % (re.escape(base), len(second)))
         print("[tool restart] %d decisions before, then %d = predict's on the new files, max |dp| %.2g" % (
             len(first), len(second), dp), file=sys.stderr)
 
@@ -305,7 +296,7 @@ class SedStreamTest(unittest.TestCase):
         writer.wait(timeout=60)
         stderr = slurp(err)
         self.assertIn("SIGINT: ending the session", stderr)
-        m = re.search(r"goodbye \(session live\): end of session \((\d+) decisions, (\d+) samples", stderr)
+        m = re.search(r"goodbye \(session %s\): end of session \((\d+) decisions, (\d+) samples" % SESSION, stderr)
         self.assertIsNotNone(m, stderr)
         self.assertEqual(int(m.group(1)), len(read_csv(out)))
         self.assertGreater(int(m.group(2)), 0)
