@@ -102,7 +102,9 @@ TEST(ReplayBufferTest, ADecisionIsNewOnceAndOnlyAboveTheLast) {
   std::set<double> reported;
   // A session, then a reconnect whose new session makes 4.0 and 4.5 again before 5.0.
   for (double t : {2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 4.0, 4.5, 5.0, 5.5}) {
-    if (b.Decided(t)) EXPECT_TRUE(reported.insert(t).second) << t;
+    if (b.Decided(t)) {
+      EXPECT_TRUE(reported.insert(t).second) << t;
+    }
   }
   EXPECT_EQ(reported, (std::set<double>{2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0, 5.5}));
   EXPECT_EQ(b.last_decision_t(), 5.5);
