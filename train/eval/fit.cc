@@ -165,7 +165,10 @@ StatusOr<std::vector<PredictionCsvRow>> PredictCorpus(ModelFile& model,
       const float* pp = pc.data_ptr<float>();
       for (size_t k = 0; k < batch.size(); ++k) {
         const double t = corpus[i].blocks[batch[k].end].start();
-        rows.push_back({corpus[i].id, t, t - model.info.spec.eta, batch[k].label, pp[k]});
+        const int blocks = model.info.spec.blocks();
+        rows.push_back(
+            {corpus[i].id, t, t - model.info.spec.eta, batch[k].label, pp[k],
+             ProvenanceOf(corpus[i].blocks.begin() + (batch[k].end - (blocks - 1)), blocks)});
       }
     }
   }
@@ -173,11 +176,16 @@ StatusOr<std::vector<PredictionCsvRow>> PredictCorpus(ModelFile& model,
 }
 
 void WritePredictionRows(const std::vector<PredictionCsvRow>& rows, std::ostream& out) {
-  out << "interaction,t,t_label,annotated,p_sed\n" << std::setprecision(9);
+  out << "interaction,t,t_label,annotated,p_sed,coverage_robot,coverage_openface,"
+         "coverage_opensmile,coverage_dialog,partial,late_samples\n"
+      << std::setprecision(9);
   for (const PredictionCsvRow& r : rows) {
     out << r.interaction << ',' << r.t << ',' << r.t_label << ',';
     if (r.label >= 0) out << static_cast<int>(r.label);
-    out << ',' << r.p_sed << '\n';
+    out << ',' << r.p_sed << std::setprecision(6);
+    for (float c : r.provenance.coverage) out << ',' << c;
+    out << ',' << (r.provenance.partial ? 1 : 0) << ',' << r.provenance.late << '\n'
+        << std::setprecision(9);
   }
 }
 

@@ -15,6 +15,7 @@
 #include "sedmon/corpus.h"
 #include "sedmon/cv.h"
 #include "sedmon/model.h"
+#include "sedmon/window.h"
 #include "sedmon/windows.h"
 
 namespace sed {
@@ -68,6 +69,7 @@ struct PredictionCsvRow {
   double t, t_label;
   int8_t label;
   float p_sed;
+  WindowProvenance provenance;  // as the daemon's Decision has it (sedmon/window.h)
 };
 // LoadModelFile for PredictCorpus, for a caller that includes no LibTorch: *info gets the file's
 // metadata (what the corpus must be read with).
@@ -75,8 +77,10 @@ StatusOr<std::shared_ptr<ModelFile>> LoadModelForPredict(const std::string& path
 // Every full window of the given interactions (all when empty), in time order.
 StatusOr<std::vector<PredictionCsvRow>> PredictCorpus(ModelFile& model,
                                                       const std::vector<InteractionData>& corpus);
-// interaction,t,t_label,annotated,p_sed: `annotated` is the annotators' label of the window
-// (empty where none), not the model's decision (p_sed >= the model's threshold).
+// interaction,t,t_label,annotated,p_sed, then the window's provenance as the daemon's decisions
+// carry it (coverage_robot .. coverage_dialog, partial, late_samples: 0 offline). `annotated` is
+// the annotators' label of the window (empty where none), not the model's decision (p_sed >= the
+// model's threshold).
 void WritePredictionRows(const std::vector<PredictionCsvRow>& rows, std::ostream& out);
 
 }  // namespace sed
