@@ -34,6 +34,7 @@ int main(int argc, char** argv) {
   std::string scorer = "auto";
   std::string http;
   int max_observers = sed::kDefaultMaxObservers;
+  int keep_ended_sessions = sed::kDefaultKeepEndedSessions;
   int ready_fd = -1;
   std::string proxy_protocol_from;
   app.add_option("--model", model_path, "Exported model (train_sed fit --out FILE.pt)");
@@ -77,6 +78,11 @@ int main(int argc, char** argv) {
   app.add_option("--max-observers", max_observers,
                  "Read-only observers (Observe over TCP, live pages) open at once; 0: none")
       ->check(CLI::Range(0, 1024))
+      ->capture_default_str();
+  app.add_option("--keep-ended-sessions", keep_ended_sessions,
+                 "Ended sessions kept, with their totals, for observers and live pages that come "
+                 "later (about 1 KiB each); 0: none")
+      ->check(CLI::Range(0, sed::kMaxKeepEndedSessions))
       ->capture_default_str();
   app.add_option("--lateness-s", lateness_s,
                  "How long a 500 ms block stays open for a lagging stream (OpenFace behind the "
@@ -123,6 +129,7 @@ int main(int argc, char** argv) {
     options.http = true;
   }
   options.max_observers = max_observers;
+  options.keep_ended_sessions = keep_ended_sessions;
   if (!proxy_protocol_from.empty()) {
     auto ranges = sed::ParseAddressRanges(proxy_protocol_from);
     if (!ranges.ok()) {

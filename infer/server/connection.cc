@@ -543,8 +543,8 @@ void Connection::StartObserving() {
       if (auto self = weak.lock()) self->PullEvents();
     });
   };
-  StatusOr<std::shared_ptr<ObserverHub::Subscription>> s =
-      options_.observers->Subscribe(session_.observed_robot(), std::move(wake));
+  StatusOr<std::shared_ptr<ObserverHub::Subscription>> s = options_.observers->Subscribe(
+      session_.observed_robot(), std::move(wake), kObserverQueueEvents, session_.observes_ended());
   if (!s.ok()) {
     replies_.clear();
     session_.Fail(s.status().code() == StatusCode::kResourceExhausted

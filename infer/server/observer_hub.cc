@@ -34,7 +34,9 @@ v1::ServerMessage EventOf(const v1::SessionEvent& started, v1::SessionEvent::Kin
 
 }  // namespace
 
-ObserverHub::ObserverHub(int max_observers) : max_observers_(max_observers) {}
+ObserverHub::ObserverHub(int max_observers, int keep_ended)
+    : max_observers_(max_observers),
+      keep_ended_(static_cast<size_t>(std::clamp(keep_ended, 0, kMaxKeepEndedSessions))) {}
 
 std::shared_ptr<ObserverHub::PublishedSession> ObserverHub::Started(uint64_t connection,
                                                                     const std::string& robot_id,
@@ -51,6 +53,7 @@ std::shared_ptr<ObserverHub::PublishedSession> ObserverHub::Started(uint64_t con
   *e->mutable_welcome() = welcome;
   e->mutable_welcome()->clear_schema();  // 48 names an observer does not need per session
   e->set_unix_time(UnixNow());
+  e->mutable_totals()->set_started_unix_time(e->unix_time());
   // The session keeps the event, not its frame: a frame per open session would cost every
   // session its size again (about 10 KiB at 1000 sessions, measured) for the rare catch-up, which
   // encodes its own.
@@ -62,17 +65,42 @@ std::shared_ptr<ObserverHub::PublishedSession> ObserverHub::Started(uint64_t con
   return s;
 }
 
+void ObserverHub::PublishedSession::Remember(const v1::Decision& d) {
+  recent_.push_back(d);
+  if (recent_.size() > kObserverCatchUpDecisions) recent_.pop_front();
+  ++decisions_;
+  if (d.label() != 0) ++sed_decisions_;
+}
+
+v1::SessionTotals ObserverHub::PublishedSession::Totals() const {
+  v1::SessionTotals t;
+  t.set_decisions(decisions_);
+  t.set_sed_decisions(sed_decisions_);
+  t.set_started_unix_time(started_.unix_time());
+  if (!recent_.empty()) *t.mutable_last_decision() = recent_.back();
+  return t;
+}
+
 void ObserverHub::Decided(PublishedSession* session, const v1::Decision& decision) {
   if (subscribers_.load(std::memory_order_relaxed) == 0) {
     std::lock_guard<std::mutex> lock(session->mu_);
     if (session->ended_) return;
-    session->recent_.push_back(decision);
-    if (session->recent_.size() > kObserverCatchUpDecisions) session->recent_.pop_front();
+    session->Remember(decision);
     return;
+  }
+  // The numbers this decision will have: only this session's (serialised) calls change them.
+  uint64_t number = 0, sed_number = 0;
+  {
+    std::lock_guard<std::mutex> lock(session->mu_);
+    if (session->ended_) return;
+    number = session->decisions_ + 1;
+    sed_number = session->sed_decisions_ + (decision.label() != 0 ? 1 : 0);
   }
   v1::ServerMessage m = EventOf(session->started(), v1::SessionEvent::DECISION);
   *m.mutable_event()->mutable_decision() = decision;
   m.mutable_event()->set_unix_time(UnixNow());
+  m.mutable_event()->mutable_totals()->set_decisions(number);
+  m.mutable_event()->mutable_totals()->set_sed_decisions(sed_number);
   const ObserverEventPtr e = Encode(std::move(m));  // before the hub's lock
   // The ring and the queues under the hub's lock together: a subscription taken meanwhile gets
   // this decision once, in its catch-up or published, not both.
@@ -80,24 +108,30 @@ void ObserverHub::Decided(PublishedSession* session, const v1::Decision& decisio
   {
     std::lock_guard<std::mutex> recent_lock(session->mu_);
     if (session->ended_) return;
-    session->recent_.push_back(decision);
-    if (session->recent_.size() > kObserverCatchUpDecisions) session->recent_.pop_front();
+    session->Remember(decision);
   }
   Publish(e);
 }
 
 void ObserverHub::Ended(PublishedSession* session, const v1::Goodbye& goodbye) {
+  v1::ServerMessage m = EventOf(session->started(), v1::SessionEvent::ENDED);
   {
     std::lock_guard<std::mutex> lock(session->mu_);
     if (session->ended_) return;
     session->ended_ = true;
+    *m.mutable_event()->mutable_totals() = session->Totals();
   }
-  v1::ServerMessage m = EventOf(session->started(), v1::SessionEvent::ENDED);
   *m.mutable_event()->mutable_goodbye() = goodbye;
   m.mutable_event()->set_unix_time(UnixNow());
+  EndedSession kept;
+  if (keep_ended_ > 0) kept = {session->started(), m.event()};  // copied before the hub's lock
   const ObserverEventPtr e = Encode(std::move(m));
   std::lock_guard<std::mutex> lock(mu_);
   sessions_.erase(session->started().connection());
+  if (keep_ended_ > 0) {
+    ended_.push_back(std::move(kept));
+    if (ended_.size() > keep_ended_) ended_.pop_front();
+  }
   Publish(e);
 }
 
@@ -114,7 +148,7 @@ void ObserverHub::Publish(const ObserverEventPtr& event) {
 }
 
 StatusOr<std::shared_ptr<ObserverHub::Subscription>> ObserverHub::Subscribe(
-    const std::string& robot_id, std::function<void()> wake, size_t capacity) {
+    const std::string& robot_id, std::function<void()> wake, size_t capacity, bool ended_sessions) {
   std::shared_ptr<Subscription> s(
       new Subscription(shared_from_this(), robot_id, std::move(wake), capacity));
   std::lock_guard<std::mutex> lock(mu_);
@@ -124,25 +158,47 @@ StatusOr<std::shared_ptr<ObserverHub::Subscription>> ObserverHub::Subscribe(
                                      " observers (--max-observers); try again later");
   }
   // Catch-up, under mu_ so that no event published meanwhile is missed or doubled. Larger than
-  // the queue (many open sessions), its newest part is kept: it is gathered newest first, and
-  // only that part is encoded.
+  // the queue (many open sessions), its newest part is kept: it is gathered newest first (the
+  // open sessions, then the ended ones), and only that part is encoded.
   std::vector<ObserverEventPtr> newest_first;
+  auto replay = [&newest_first](v1::SessionEvent e) {
+    e.set_catch_up(true);
+    v1::ServerMessage m;
+    *m.mutable_event() = std::move(e);
+    newest_first.push_back(Encode(std::move(m)));
+  };
   for (auto it = sessions_.rbegin(); it != sessions_.rend() && newest_first.size() < capacity;
        ++it) {
     PublishedSession* session = it->second;
     if (!s->Matches(session->started())) continue;
     std::lock_guard<std::mutex> recent_lock(session->mu_);
+    // Each replayed decision with its own numbers, counted back from the session's totals.
+    uint64_t number = session->decisions_, sed_number = session->sed_decisions_;
     for (auto d = session->recent_.rbegin();
          d != session->recent_.rend() && newest_first.size() < capacity; ++d) {
       v1::ServerMessage m = EventOf(session->started(), v1::SessionEvent::DECISION);
-      *m.mutable_event()->mutable_decision() = *d;
+      v1::SessionEvent* e = m.mutable_event();
+      *e->mutable_decision() = *d;
+      e->mutable_totals()->set_decisions(number--);
+      e->mutable_totals()->set_sed_decisions(sed_number);
+      if (d->label() != 0) --sed_number;
+      e->set_catch_up(true);
       newest_first.push_back(Encode(std::move(m)));
     }
     if (newest_first.size() < capacity) {
-      v1::ServerMessage m;
-      *m.mutable_event() = session->started();
-      newest_first.push_back(Encode(std::move(m)));
+      v1::SessionEvent started = session->started();
+      *started.mutable_totals() = session->Totals();
+      replay(std::move(started));
     }
+  }
+  // An ended session's two events go together or not at all.
+  for (auto it = ended_.rbegin(); ended_sessions && it != ended_.rend(); ++it) {
+    if (newest_first.size() + 2 > capacity) break;
+    if (!s->Matches(it->started)) continue;
+    replay(it->ended);
+    v1::SessionEvent started = it->started;
+    *started.mutable_totals() = it->ended.totals();  // the STARTED of an ended session: its end's
+    replay(std::move(started));
   }
   s->queue_.assign(newest_first.rbegin(), newest_first.rend());
   subs_.push_back(s.get());
@@ -176,6 +232,18 @@ void ObserverHub::Close() {
 size_t ObserverHub::observers() const {
   std::lock_guard<std::mutex> lock(mu_);
   return subs_.size();
+}
+
+size_t ObserverHub::ended_sessions() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return ended_.size();
+}
+
+size_t ObserverHub::ended_sessions_bytes() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  size_t bytes = 0;
+  for (const EndedSession& e : ended_) bytes += e.started.SpaceUsedLong() + e.ended.SpaceUsedLong();
+  return bytes;
 }
 
 ObserverHub::Subscription::~Subscription() { Cancel(); }

@@ -26,7 +26,8 @@ Server::Server(ServerOptions options, std::shared_ptr<const ServedModel> model)
   }
   options_.connection.counters = counters_;
   if (options_.max_observers > 0) {
-    observers_ = std::make_shared<ObserverHub>(options_.max_observers);
+    observers_ =
+        std::make_shared<ObserverHub>(options_.max_observers, options_.keep_ended_sessions);
     options_.connection.observers = observers_;
   }
 }

@@ -204,6 +204,7 @@ void Session::OnObserve(const v1::Observe& observe, std::vector<v1::ServerMessag
   observer_ = true;
   observed_robot_ = observe.robot_id();
   observer_id_ = observe.observer_id();
+  observes_ended_ = observe.ended_sessions();
   const std::shared_ptr<const ServedModel> model = models_();
   FillWelcome(*model, out->emplace_back().mutable_welcome());
 }

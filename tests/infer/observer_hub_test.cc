@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include "sedmon/frame_codec.h"
 #include "tests/status_testing.h"
 
@@ -143,6 +145,167 @@ TEST(ObserverHubTest, CatchUpLargerThanTheQueueKeepsItsNewestPart) {
   EXPECT_EQ(events[2].robot_id(), "b");
   EXPECT_EQ(events[3].decision().t(), 100);
   EXPECT_EQ(events[12].decision().t(), 109);
+}
+
+// Every event carries its session's true counts; a late subscription's catch-up starts from the
+// session's totals, and each replayed decision has its own number, so a late observer counts 200,
+// not the 120 it was replayed.
+TEST(ObserverHubTest, CatchUpCarriesTheSessionsTrueTotals) {
+  auto hub = std::make_shared<ObserverHub>();
+  auto a = hub->Started(1, "a", "s1", v1::Welcome());
+  uint64_t sed = 0;
+  for (int i = 0; i < 200; ++i) {
+    v1::Decision d = DecisionAt(0.5 * i);
+    d.set_label(i % 3 == 0 ? 1 : 0);
+    sed += d.label();
+    hub->Decided(a.get(), d);
+  }
+  auto s = hub->Subscribe("", nullptr);
+  ASSERT_OK(s.status());
+  const auto events = TakeAll(s->get());
+  ASSERT_EQ(events.size(), 1 + kObserverCatchUpDecisions);
+  EXPECT_EQ(events[0].kind(), v1::SessionEvent::STARTED);
+  EXPECT_TRUE(events[0].catch_up());
+  EXPECT_EQ(events[0].totals().decisions(), 200u);
+  EXPECT_EQ(events[0].totals().sed_decisions(), sed);
+  EXPECT_EQ(events[0].totals().last_decision().t(), 0.5 * 199);
+  EXPECT_EQ(events[0].totals().started_unix_time(), events[0].unix_time());
+  uint64_t replayed_sed = 0;
+  for (size_t i = 1; i < events.size(); ++i) {
+    const uint64_t number = 200 - kObserverCatchUpDecisions + i;  // 81 .. 200
+    EXPECT_TRUE(events[i].catch_up());
+    EXPECT_EQ(events[i].totals().decisions(), number);
+    EXPECT_EQ(events[i].decision().t(), 0.5 * static_cast<double>(number - 1));
+    replayed_sed += events[i].decision().label();
+    // The SED count up to this decision: all of the session's but the replayed ones after it.
+    uint64_t later = 0;
+    for (size_t j = i + 1; j < events.size(); ++j) later += events[j].decision().label();
+    EXPECT_EQ(events[i].totals().sed_decisions(), sed - later);
+  }
+  EXPECT_GT(replayed_sed, 0u);
+  v1::Decision next = DecisionAt(100);
+  next.set_label(1);
+  hub->Decided(a.get(), next);
+  v1::Goodbye bye;
+  bye.set_reason("end of session");
+  bye.set_decisions_sent(201);
+  hub->Ended(a.get(), bye);
+  const auto live = TakeAll(s->get());
+  ASSERT_EQ(live.size(), 2u);
+  EXPECT_FALSE(live[0].catch_up());
+  EXPECT_EQ(live[0].totals().decisions(), 201u);
+  EXPECT_EQ(live[0].totals().sed_decisions(), sed + 1);
+  EXPECT_EQ(live[1].kind(), v1::SessionEvent::ENDED);
+  EXPECT_EQ(live[1].totals().decisions(), 201u);
+  EXPECT_EQ(live[1].totals().last_decision().t(), 100);
+  EXPECT_EQ(live[1].totals().started_unix_time(), events[0].unix_time());
+  EXPECT_GE(live[1].unix_time(), live[1].totals().started_unix_time());
+}
+
+// The hub keeps the last keep_ended sessions that ended: N + 1 ends keep N, the oldest dropped. A
+// subscription that asks for them gets a STARTED and an ENDED for each, oldest first and before
+// the open sessions, marked catch_up, with their totals; one that does not ask (as observers did
+// before Observe.ended_sessions) gets the open sessions only.
+TEST(ObserverHubTest, KeepsTheLastEndedSessionsOldestDropped) {
+  constexpr int kKeep = 3;
+  auto hub = std::make_shared<ObserverHub>(kDefaultMaxObservers, kKeep);
+  for (int i = 0; i <= kKeep; ++i) {  // kKeep + 1 sessions end
+    auto session = hub->Started(10 + i, "r" + std::to_string(i), "s", v1::Welcome());
+    for (int k = 0; k <= i; ++k) hub->Decided(session.get(), DecisionAt(k));
+    v1::Goodbye bye;
+    bye.set_reason("end of session");
+    bye.set_decisions_sent(static_cast<uint64_t>(i + 1));
+    hub->Ended(session.get(), bye);
+  }
+  EXPECT_EQ(hub->ended_sessions(), static_cast<size_t>(kKeep));
+  auto open = hub->Started(99, "open", "s", v1::Welcome());
+  hub->Decided(open.get(), DecisionAt(7));
+
+  auto with = hub->Subscribe("", nullptr, kObserverQueueEvents, /*ended_sessions=*/true);
+  ASSERT_OK(with.status());
+  const auto events = TakeAll(with->get());
+  ASSERT_EQ(events.size(), 2u * kKeep + 2);
+  for (int i = 0; i < kKeep; ++i) {  // r1, r2, r3: r0, the oldest, was dropped
+    const v1::SessionEvent& started = events[2 * static_cast<size_t>(i)];
+    const v1::SessionEvent& ended = events[2 * static_cast<size_t>(i) + 1];
+    const std::string robot = "r" + std::to_string(i + 1);
+    EXPECT_EQ(started.kind(), v1::SessionEvent::STARTED);
+    EXPECT_EQ(started.robot_id(), robot);
+    EXPECT_EQ(ended.kind(), v1::SessionEvent::ENDED);
+    EXPECT_EQ(ended.robot_id(), robot);
+    EXPECT_EQ(ended.connection(), static_cast<uint64_t>(11 + i));
+    EXPECT_TRUE(started.catch_up());
+    EXPECT_TRUE(ended.catch_up());
+    EXPECT_EQ(ended.goodbye().reason(), "end of session");
+    EXPECT_EQ(ended.totals().decisions(), static_cast<uint64_t>(i + 2));
+    EXPECT_EQ(started.totals().decisions(), static_cast<uint64_t>(i + 2));
+    EXPECT_EQ(ended.totals().last_decision().t(), i + 1);
+  }
+  EXPECT_EQ(events[2 * kKeep].robot_id(), "open");
+  EXPECT_EQ(events[2 * kKeep + 1].totals().decisions(), 1u);
+
+  auto without = hub->Subscribe("", nullptr);
+  ASSERT_OK(without.status());
+  const auto open_only = TakeAll(without->get());
+  ASSERT_EQ(open_only.size(), 2u);
+  EXPECT_EQ(open_only[0].robot_id(), "open");
+
+  // A robot's subscription gets its own ended sessions only; a queue too small for a pair gets
+  // neither of its events.
+  auto r2 = hub->Subscribe("r2", nullptr, kObserverQueueEvents, true);
+  ASSERT_OK(r2.status());
+  const auto r2_events = TakeAll(r2->get());
+  ASSERT_EQ(r2_events.size(), 2u);
+  EXPECT_EQ(r2_events[1].goodbye().decisions_sent(), 3u);
+  auto small = hub->Subscribe("", nullptr, /*capacity=*/5, true);
+  ASSERT_OK(small.status());
+  const auto small_events = TakeAll(small->get());
+  ASSERT_EQ(small_events.size(), 4u);  // the open session's 2, then r3's pair; not r2's half
+  EXPECT_EQ(small_events[0].robot_id(), "r3");
+  EXPECT_EQ(small_events[0].kind(), v1::SessionEvent::STARTED);
+}
+
+TEST(ObserverHubTest, KeepingNoEndedSessions) {
+  auto hub = std::make_shared<ObserverHub>(kDefaultMaxObservers, /*keep_ended=*/0);
+  hub->Started(1, "a", "s1", v1::Welcome()).reset();
+  EXPECT_EQ(hub->ended_sessions(), 0u);
+  auto s = hub->Subscribe("", nullptr, kObserverQueueEvents, true);
+  ASSERT_OK(s.status());
+  EXPECT_TRUE(TakeAll(s->get()).empty());
+}
+
+// What a kept ended session costs: its STARTED event (the Welcome without its schema) and its
+// ENDED event (Goodbye, totals and the last decision), with ids of a typical length. The bound is
+// docs/daemon.md's.
+TEST(ObserverHubTest, AnEndedSessionKeptIsSmall) {
+  auto hub = std::make_shared<ObserverHub>(kDefaultMaxObservers, kMaxKeepEndedSessions);
+  v1::Welcome welcome;
+  welcome.set_protocol_version(1);
+  welcome.set_model_id("lstm-tau5-eta2-3f9a1c0b2d4e6f70");
+  welcome.set_tau(5);
+  welcome.set_eta(2);
+  welcome.set_block_seconds(0.5);
+  welcome.set_threshold(0.125);
+  welcome.set_daemon_version("0.9.0-g66dc520");
+  welcome.set_lateness_s(0.5);
+  welcome.set_dialog_features("turn-elapsed");
+  welcome.mutable_limits()->set_max_frame_bytes(1 << 20);
+  welcome.mutable_limits()->set_idle_timeout_ms(30000);
+  welcome.set_stream_grace_s(5);
+  for (int stream = 1; stream <= 4; ++stream) welcome.add_reads_streams(v1::Stream(stream));
+  welcome.add_schema()->add_values("not kept");
+  for (int i = 0; i < 100; ++i) {
+    auto s = hub->Started(static_cast<uint64_t>(i), "pepper-lobby-0" + std::to_string(i % 10),
+                          "2026-12-20T14:02:11Z-u0035", welcome, "192.168.10.23:51544");
+    hub->Decided(s.get(), DecisionAt(1));
+    v1::Goodbye bye;
+    bye.set_reason("end of session");
+    hub->Ended(s.get(), bye);
+  }
+  ASSERT_EQ(hub->ended_sessions(), 100u);
+  const size_t per_session = hub->ended_sessions_bytes() / 100;
+  std::printf("an ended session kept: %zu bytes\n", per_session);
+  EXPECT_LT(per_session, 1536u);  // 1,054 bytes measured (protobuf 3.21, x86-64)
 }
 
 TEST(ObserverHubTest, FullSubscriptionIsDroppedWithItsReason) {

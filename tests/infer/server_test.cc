@@ -714,6 +714,47 @@ TEST_F(ServerTest, ObserverSeesEveryDecisionOfARobot) {
   EXPECT_EQ(ended.goodbye().reason(), "end of session");
 }
 
+// A session that ended before an observer came is in its catch-up when it asks
+// (Observe.ended_sessions), with its true totals; the server keeps --keep-ended-sessions of them.
+// An observer that does not ask gets open sessions only, as before the field.
+TEST_F(ServerTest, ALateObserverGetsTheEndedSessionsWithTheirTotals) {
+  ServerOptions o;
+  o.keep_ended_sessions = 1;
+  Start(o);
+  for (int i = 0; i < 2; ++i) {  // two sessions end; the second is kept
+    Client robot;
+    Connect(&robot);
+    Stream(&robot, 0, 2.5 + i);  // 3, then 5 decisions
+    ASSERT_OK(robot.SendEnd());
+    ASSERT_TRUE(DrainToGoodbye(&robot));
+  }
+  ASSERT_TRUE(WaitForStats([](const ServerStats& s) { return s.sessions_open == 0; }));
+  Client late, old;
+  v1::ServerMessage m;
+  ASSERT_OK(late.Connect("127.0.0.1", server_->port(), 2000));
+  v1::ClientMessage observe;
+  observe.mutable_observe()->set_protocol_version(1);
+  observe.mutable_observe()->set_ended_sessions(true);
+  ASSERT_OK(late.Send(observe));
+  ASSERT_TRUE(ReadUntil(
+      &late, [](const v1::ServerMessage& x) { return x.has_welcome(); }, &m));
+  std::vector<v1::SessionEvent> events;
+  while (IsMessage(late.Read(&m, 500))) {
+    if (m.has_event()) events.push_back(m.event());
+  }
+  ASSERT_EQ(events.size(), 2u);
+  EXPECT_EQ(events[0].kind(), v1::SessionEvent::STARTED);
+  EXPECT_EQ(events[1].kind(), v1::SessionEvent::ENDED);
+  EXPECT_TRUE(events[1].catch_up());
+  EXPECT_EQ(events[1].goodbye().reason(), "end of session");
+  EXPECT_EQ(events[1].goodbye().decisions_sent(), 5u);
+  EXPECT_EQ(events[1].totals().decisions(), 5u);
+  EXPECT_EQ(events[0].totals().decisions(), 5u);
+  EXPECT_TRUE(events[1].totals().has_last_decision());
+  ConnectObserver(&old, &m);  // no ended_sessions: nothing to catch up on
+  EXPECT_FALSE(IsMessage(old.Read(&m, 300)));
+}
+
 // An observer that stops reading is dropped (as a slow reader, or when its queue fills), and the
 // robots it watched get every decision, as without it.
 TEST_F(ServerTest, StalledObserverIsDroppedAndTheRobotIsNot) {

@@ -16,7 +16,14 @@
 // and its subscriber is woken to learn it. With no subscriber, a decision costs one uncontended
 // lock of its own session (the catch-up ring) and is not encoded.
 // A new subscription starts with catch-up: a STARTED event and the recent decisions of every open
-// session it matches, so that a page opened mid-session shows the last minute.
+// session it matches, so that a page opened mid-session shows the last minute; and, when asked
+// (Observe.ended_sessions, the live page), first a STARTED and an ENDED event for each of the last
+// keep_ended sessions that ended. Every event carries its session's true totals
+// (SessionEvent.totals: a DECISION its own number), so that a late observer counts what the robot
+// got, not what it was replayed; catch-up events are marked catch_up.
+// Memory: an open session holds its STARTED event and up to kObserverCatchUpDecisions decisions;
+// an ended one kept holds its STARTED and ENDED events only (about 1 KiB with a typical model id,
+// robot id and session id: ended_sessions_bytes(), tests/infer/observer_hub_test.cc).
 // Ownership: the hub is shared (std::shared_ptr) by the server and its connections; a
 // PublishedSession handle is owned by the robot connection that publishes it, a Subscription by
 // its subscriber; an ObserverEvent by every queue and subscriber holding it (immutable).
@@ -42,6 +49,10 @@ constexpr size_t kObserverCatchUpDecisions = 120;
 // Events a subscription may hold before its subscriber takes them; past that it is dropped.
 constexpr size_t kObserverQueueEvents = 4096;
 constexpr int kDefaultMaxObservers = 16;
+// Ended sessions kept for the catch-up (sed_daemon --keep-ended-sessions); at most
+// kMaxKeepEndedSessions, whose two events each fit in an observer's queue with room to spare.
+constexpr int kDefaultKeepEndedSessions = 50;
+constexpr int kMaxKeepEndedSessions = 1000;
 // An observer connection that has just written events waits this long before it takes the next
 // ones, so that a busy fleet's events reach each observer in one write per window, not one per
 // event; an event after a quiet window goes out at once. What an observer sees is at most this
@@ -63,12 +74,15 @@ class ObserverHub : public std::enable_shared_from_this<ObserverHub> {
   class PublishedSession;
   class Subscription;
 
-  // Made with std::make_shared (handles keep the hub alive).
-  explicit ObserverHub(int max_observers = kDefaultMaxObservers);
+  // Made with std::make_shared (handles keep the hub alive). keep_ended: the ended sessions kept
+  // for catch-ups (0: none), clamped to [0, kMaxKeepEndedSessions].
+  explicit ObserverHub(int max_observers = kDefaultMaxObservers,
+                       int keep_ended = kDefaultKeepEndedSessions);
 
   // A robot session was welcomed (connection: the daemon's connection id). The returned handle
   // publishes its decisions and its end; its destruction without Ended() ends it with reason
-  // "closed".
+  // "closed". REQUIRES: one session's Decided and Ended calls are serialised (its connection's
+  // strand), so that its decisions are numbered in order.
   std::shared_ptr<PublishedSession> Started(uint64_t connection, const std::string& robot_id,
                                             const std::string& session_id,
                                             const v1::Welcome& welcome,
@@ -79,15 +93,19 @@ class ObserverHub : public std::enable_shared_from_this<ObserverHub> {
   // robot_id empty: every session. wake: called, from the publishing thread under the hub's lock,
   // when an event is queued while the subscriber is waiting (see above), and when the subscription
   // ends; it must not call back into the hub.
+  // ended_sessions: the catch-up starts with the kept ended sessions (Observe.ended_sessions).
   // RESOURCE_EXHAUSTED when max_observers subscriptions are open; FAILED_PRECONDITION after
   // Close().
   StatusOr<std::shared_ptr<Subscription>> Subscribe(const std::string& robot_id,
                                                     std::function<void()> wake,
-                                                    size_t capacity = kObserverQueueEvents);
+                                                    size_t capacity = kObserverQueueEvents,
+                                                    bool ended_sessions = false);
   // Every subscription ends (reason "daemon stopping") and no new one is taken.
   void Close();
 
   size_t observers() const;
+  size_t ended_sessions() const;        // kept now, at most keep_ended
+  size_t ended_sessions_bytes() const;  // their memory (the events' SpaceUsedLong and the list's)
   uint64_t dropped() const { return dropped_.load(std::memory_order_relaxed); }
 
  private:
@@ -95,9 +113,17 @@ class ObserverHub : public std::enable_shared_from_this<ObserverHub> {
   void Publish(const ObserverEventPtr& event);  // REQUIRES: mu_ held
   void Unsubscribe(Subscription* s);
 
+  // A session that ended, as the catch-up replays it (the events as published, catch_up unset).
+  struct EndedSession {
+    v1::SessionEvent started, ended;
+  };
+
   const int max_observers_;
-  mutable std::mutex mu_;  // guards sessions_, subs_, closed_ and every subscription's queue
+  const size_t keep_ended_;
+  // Guards sessions_, ended_, subs_, closed_ and every subscription's queue.
+  mutable std::mutex mu_;
   std::map<uint64_t, PublishedSession*> sessions_;  // open sessions, by connection
+  std::deque<EndedSession> ended_;                  // the last keep_ended_, oldest first
   std::vector<Subscription*> subs_;
   bool closed_ = false;
   std::atomic<int> subscribers_{0};  // subs_.size(), read without mu_ on the decision path
@@ -113,12 +139,18 @@ class ObserverHub::PublishedSession {
   PublishedSession(std::shared_ptr<ObserverHub> hub, v1::SessionEvent started)
       : hub_(std::move(hub)), started_(std::move(started)) {}
   const v1::SessionEvent& started() const { return started_; }
+  // REQUIRES: mu_ held. Counts d and keeps it for catch-ups.
+  void Remember(const v1::Decision& d);
+  // REQUIRES: mu_ held. The counts so far, the start's time and the newest decision.
+  v1::SessionTotals Totals() const;
   std::shared_ptr<ObserverHub> hub_;
   // Kind STARTED, also each catch-up's (encoded then); its ids head every event.
   const v1::SessionEvent started_;
-  // Guards recent_, ended_. Lock order: the hub's mu_ first when both are held.
+  // Guards recent_, decisions_, sed_decisions_, ended_. Lock order: the hub's mu_ first when both
+  // are held.
   std::mutex mu_;
   std::deque<v1::Decision> recent_;
+  uint64_t decisions_ = 0, sed_decisions_ = 0;  // every decision published, not just recent_
   bool ended_ = false;
 };
 

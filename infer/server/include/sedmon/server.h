@@ -65,6 +65,9 @@ struct ServerOptions {
   // Observers (TCP Observe, and the live page's /events) open at once; 0 takes none and
   // publishes nothing (infer/server/include/sedmon/observer_hub.h).
   int max_observers = kDefaultMaxObservers;
+  // Ended sessions the hub keeps for observers' catch-ups (the live page's, an observer's with
+  // Observe.ended_sessions); 0: none. Kept only with max_observers > 0.
+  int keep_ended_sessions = kDefaultKeepEndedSessions;
   // >= 0: the readiness block is written there once listening
   // (infer/server/include/sedmon/readiness.h); systemd is notified too whenever NOTIFY_SOCKET is
   // set (Type=notify), whatever this is.

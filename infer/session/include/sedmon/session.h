@@ -87,6 +87,7 @@ class Session {
   bool observer() const { return observer_; }          // Observe was accepted
   const std::string& observed_robot() const { return observed_robot_; }  // empty: all
   const std::string& observer_id() const { return observer_id_; }
+  bool observes_ended() const { return observes_ended_; }  // Observe.ended_sessions
   const std::string& robot_id() const { return robot_id_; }
   const std::string& session_id() const { return session_id_; }
   std::string model_id() const;
@@ -137,6 +138,7 @@ class Session {
   bool closed_ = false;
   bool observer_ = false;
   std::string observed_robot_, observer_id_;
+  bool observes_ended_ = false;
   std::string robot_id_, session_id_;
   uint64_t frames_ = 0, samples_received_ = 0, samples_rejected_ = 0, decisions_sent_ = 0,
            errors_sent_ = 0;
