@@ -129,13 +129,16 @@ class Client:
     @classmethod
     def observe(cls, host: str, port: int, robot_id: str = "", auth_token: str = "", observer_id: str = "",
                 timeout: float = 10.0, tls_ca: Optional[str] = None, ssl_context: Optional[ssl.SSLContext] = None,
-                server_hostname: Optional[str] = None) -> "Client":
-        """A read-only observer of every session (or of robot_id's); read its events(). Not reconnected."""
+                server_hostname: Optional[str] = None, ended_sessions: bool = False) -> "Client":
+        """A read-only observer of every session (or of robot_id's); read its events(). Not reconnected.
+        ended_sessions: the catch-up also has the sessions the daemon kept after they ended (a STARTED and an
+        ENDED event each, catch_up set, with their totals)."""
         observe = sed_pb2.ClientMessage()
         observe.observe.protocol_version = 1
         observe.observe.auth_token = auth_token
         observe.observe.robot_id = robot_id
         observe.observe.observer_id = observer_id
+        observe.observe.ended_sessions = ended_sessions
         client = cls(None)  # type: ignore[arg-type]
         client._open_args = (host, port, timeout, tls_ca, ssl_context, server_hostname)
         client._first = observe
