@@ -1,12 +1,21 @@
 """The live page (GET / of sed_daemon --http, infer/server/live_page.h) in a real headless browser: Debian's
-chromium driven by chromedriver through Debian's python3-selenium. With two sessions replayed at 8x
-real time, the page shows two rows whose timelines are drawn (pixels of the p(SED) line on each
-canvas), a screenshot is taken while both stream, and once both sessions end each row is greyed
-out ("ended") and its last decision, read through the DOM, equals the last decision the replaying
-client received; so does its count of decisions.
+chromium driven by chromedriver through Debian's python3-selenium, in order (the tests share one daemon):
 
-SED_SCREENSHOT_OUT=path also writes the screenshot there (docs/img/live_page.png is this test's)."""
+1. A fresh daemon's page says "no sessions yet", and not "live".
+2. With two sessions replayed at 8x real time, the page shows two rows whose timelines are drawn
+   (pixels of the p(SED) line on each canvas), a screenshot is taken while both stream, and once both
+   sessions end each row is greyed out ("ended") and its last decision, read through the DOM, equals the
+   last decision the replaying client received; so does its count of decisions.
+3. A page opened late in a session (more decisions made than a catch-up replays) counts the session's
+   every decision, not the catch-up's.
+4. A page opened after every session ended shows each of them (the daemon keeps the last
+   --keep-ended-sessions) greyed, with how it ended, its true decision and SED counts and its last
+   decision; its status says no session is open, not "live". A screenshot is taken.
+
+SED_SCREENSHOT_OUT=path also writes test 2's screenshot there (docs/img/live_page.png),
+SED_SCREENSHOT_ENDED_OUT=path test 4's (docs/img/live_page_ended.png)."""
 import csv
+import http.client
 import os
 import shutil
 import subprocess
@@ -53,10 +62,11 @@ class LivePageTest(unittest.TestCase):
         # as root, a fresh profile.
         for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                      "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                     "--disable-dev-shm-usage", "--window-size=1100,560",
+                     "--disable-dev-shm-usage", "--window-size=1366,640",
                      "--user-data-dir=" + os.path.join(cls.dir, "profile")):
             options.add_argument(flag)
         cls.browser = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+        cls.sent = {}  # robot id -> the decisions its replay received, of every test so far
 
     @classmethod
     def tearDownClass(cls):
@@ -76,28 +86,69 @@ class LivePageTest(unittest.TestCase):
         self.fail("the page never showed " + what + "; it shows: " +
                   self.browser.find_element("tag name", "body").text)
 
-    def test_two_sessions_live_then_ended(self):
+    def open_page(self):
+        """Opens the page anew: the same URL again would only be a move to its #fragment, no reload."""
+        self.browser.get("about:blank")
         self.browser.get("http://127.0.0.1:%d/#token=%s" % (self.http_port, TOKEN))
-        self.wait_for("return document.getElementById('status').textContent === 'live'", "its stream open")
-        # The two longest interactions, so that both stream long enough to fill a timeline.
+        self.wait_for("const s = document.getElementById('status').dataset.state;"
+                      "return s !== 'connecting' && s !== 'down'", "its stream open")
+
+    def longest_interactions(self, n):
         def length(iid):
             with open(os.path.join(self.corpus, iid, "robot.csv")) as f:
                 return sum(1 for _ in f)
-        interactions = sorted(sorted(os.listdir(self.corpus)), key=length)[-2:]
-        replays = []
-        for robot, iid in zip(("pepper-lobby", "pepper-desk"), interactions):
-            out = os.path.join(self.dir, robot + ".csv")
-            p = subprocess.Popen([os.path.join(BIN, "bin", "sed_replay"), "--corpus", self.corpus, "--interaction",
-                                  iid, "--speed", "8", "--connect", "127.0.0.1:%d" % self.port, "--robot-id", robot,
-                                  "--auth-token-file", self.token_file, "--quiet", "--out", out],
-                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-            replays.append((robot, p, out))
+        return sorted(sorted(os.listdir(self.corpus)), key=length)[-n:]
+
+    def replay(self, robot, iid, speed):
+        out = os.path.join(self.dir, robot + ".csv")
+        p = subprocess.Popen([os.path.join(BIN, "bin", "sed_replay"), "--corpus", self.corpus, "--interaction",
+                              iid, "--speed", speed, "--connect", "127.0.0.1:%d" % self.port, "--robot-id", robot,
+                              "--auth-token-file", self.token_file, "--quiet", "--out", out],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        return robot, p, out
+
+    def finish(self, replays):
+        for robot, p, out in replays:
+            stderr = p.communicate(timeout=180)[1]
+            self.assertEqual(p.returncode, 0, stderr)
+            self.sent[robot] = last_decision(out)[0]
+
+    def row(self, robot):
+        return self.browser.execute_script(
+            "const r = document.querySelector(\"tr.session[data-robot='\" + arguments[0] + \"']\");"
+            "return r && {state: r.dataset.state, decisions: +r.dataset.decisions, sed: +r.dataset.sed,"
+            " lastT: r.dataset.lastT, lastP: r.dataset.lastP, lastLabel: r.dataset.lastLabel,"
+            " reason: r.dataset.reason, opacity: getComputedStyle(r).opacity,"
+            " text: r.querySelector('.state').textContent};", robot)
+
+    def decisions_made(self):
+        c = http.client.HTTPConnection("127.0.0.1", self.http_port, timeout=10)
+        c.request("GET", "/metrics", headers={"Authorization": "Bearer " + TOKEN})
+        body = c.getresponse().read().decode()
+        c.close()
+        return int(next(l.split()[1] for l in body.splitlines() if l.startswith("sedmon_decisions_total ")))
+
+    def test_1_a_fresh_daemon_says_no_sessions_yet(self):
+        self.open_page()
+        self.wait_for("return document.getElementById('status').dataset.state === 'empty'", "no sessions")
+        status = self.browser.execute_script("return document.getElementById('status').textContent")
+        self.assertIn("no sessions yet", status)
+        self.assertNotIn("live", status)
+        self.assertTrue(self.browser.find_element("id", "empty").is_displayed())
+        self.assertEqual(self.browser.execute_script("return document.querySelectorAll('tr.session').length"), 0)
+
+    def test_2_two_sessions_live_then_ended(self):
+        self.open_page()
+        # The two longest interactions, so that both stream long enough to fill a timeline.
+        replays = [self.replay(robot, iid, "8")
+                   for robot, iid in zip(("pepper-lobby", "pepper-desk"), self.longest_interactions(2))]
         # While both stream: two rows, each timeline drawn with a few tens of decisions.
-        self.wait_for("const r = document.querySelectorAll('tr.session');"
-                      "return r.length === 2 && [...r].every(x => x.dataset.state === 'open' && +x.dataset.drawn >= 80)",
+        self.wait_for("const r = document.querySelectorAll('tr.session[data-state=open]');"
+                      "return r.length === 2 && [...r].every(x => +x.dataset.drawn >= 80) &&"
+                      " document.getElementById('status').dataset.state === 'live'",
                       "two open sessions with drawn timelines")
         rows = self.browser.execute_script(
-            "return [...document.querySelectorAll('tr.session')].map(r => r.dataset.robot)")
+            "return [...document.querySelectorAll('tr.session[data-state=open]')].map(r => r.dataset.robot)")
         self.assertEqual(sorted(rows), ["pepper-desk", "pepper-lobby"])
         for robot, _, _ in replays:
             selector = "tr.session[data-robot='%s']" % robot
@@ -106,9 +157,7 @@ class LivePageTest(unittest.TestCase):
         self.assertTrue(self.browser.save_screenshot(screenshot))
         if os.environ.get("SED_SCREENSHOT_OUT"):
             shutil.copyfile(screenshot, os.environ["SED_SCREENSHOT_OUT"])
-        for robot, p, out in replays:
-            stderr = p.communicate(timeout=120)[1]
-            self.assertEqual(p.returncode, 0, stderr)
+        self.finish(replays)
         self.wait_for("return [...document.querySelectorAll('tr.session')].every(r => r.dataset.state === 'ended')",
                       "both sessions ended")
         for robot, _, out in replays:
@@ -122,6 +171,55 @@ class LivePageTest(unittest.TestCase):
             self.assertEqual(int(row[2]), label)
             self.assertEqual(int(row[3]), len(sent))
             self.assertLess(float(row[4]), 1.0)  # greyed out
+
+    def test_3_a_page_opened_late_counts_every_decision(self):
+        robot, iid = "pepper-late", self.longest_interactions(1)[0]
+        before = self.decisions_made()
+        replay = self.replay(robot, iid, "4")
+        # More decisions made than a catch-up replays (120, the last minute), then the page opens.
+        deadline = time.monotonic() + 120
+        while self.decisions_made() - before < 150 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        made = self.decisions_made() - before
+        self.assertGreaterEqual(made, 150)
+        self.open_page()
+        self.wait_for("const r = document.querySelector(\"tr.session[data-robot='pepper-late']\");"
+                      "return r && r.dataset.state === 'open' && +r.dataset.decisions >= %d" % made,
+                      "the running session with its true count")
+        self.finish([replay])
+        self.wait_for("const r = document.querySelector(\"tr.session[data-robot='pepper-late']\");"
+                      "return r && r.dataset.state === 'ended'", "the session ended")
+        self.assertEqual(self.row(robot)["decisions"], len(self.sent[robot]))
+
+    def test_4_a_page_opened_after_the_sessions_ended_shows_them(self):
+        replays = [self.replay(robot, iid, "max")
+                   for robot, iid in zip(("pepper-hall", "pepper-door"), sorted(os.listdir(self.corpus))[:2])]
+        self.finish(replays)
+        self.open_page()  # a new page: everything it knows comes from the catch-up
+        robots = sorted(self.sent)
+        self.wait_for("return document.querySelectorAll('tr.session[data-state=ended]').length === %d" % len(robots),
+                      "the %d ended sessions" % len(robots))
+        self.wait_for("return document.getElementById('status').dataset.state === 'idle'", "no session open")
+        status = self.browser.execute_script("return document.getElementById('status').textContent")
+        self.assertNotIn("live", status)
+        self.assertIn("%d ended" % len(robots), status)
+        self.assertFalse(self.browser.find_element("id", "empty").is_displayed())
+        for robot in robots:
+            sent, row = self.sent[robot], self.row(robot)
+            self.assertEqual(row["state"], "ended", robot)
+            self.assertEqual(row["decisions"], len(sent), robot)  # the true count, not a replay's
+            self.assertEqual(row["sed"], sum(int(r["label"]) for r in sent), robot)
+            self.assertAlmostEqual(float(row["lastT"]), float(sent[-1]["t"]), places=4)
+            self.assertAlmostEqual(float(row["lastP"]), float(sent[-1]["p_sed"]), delta=1e-6)
+            self.assertEqual(int(row["lastLabel"]), int(sent[-1]["label"]))
+            self.assertEqual(row["reason"], "end of session")
+            self.assertEqual(row["text"], "ended (end of session)")
+            self.assertLess(float(row["opacity"]), 1.0)  # greyed out
+        self.browser.set_window_size(1366, 720)  # room for the five rows
+        screenshot = os.path.join(BIN, "live_page_ended.png")
+        self.assertTrue(self.browser.save_screenshot(screenshot))
+        if os.environ.get("SED_SCREENSHOT_ENDED_OUT"):
+            shutil.copyfile(screenshot, os.environ["SED_SCREENSHOT_ENDED_OUT"])
 
 
 if __name__ == "__main__":

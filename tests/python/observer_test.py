@@ -1,7 +1,8 @@
 """Observers (proto/sed.proto Observe, docs/daemon.md "Observers") against a real sed_daemon: while
 two robots replay at 20x, an observer of every session gets each one's start, every decision the
 robot got (the same t and p) and its end; an observer of one robot_id gets only that robot's; one
-that joins mid-session catches up on the open session and misses nothing after; the live page's
+that joins mid-session catches up on the open session and misses nothing after; one that asks for
+ended sessions gets those that ended before it came, with their true totals; the live page's
 /events stream carries the same decisions as Server-Sent Events. An observer that sends samples,
 or has the wrong token, is refused."""
 import csv
@@ -131,6 +132,25 @@ class ObserverTest(unittest.TestCase):
         self.assertSameDecisions(seen, sent[len(sent) - len(seen):])  # a suffix: nothing missing
         first.close()
         late.close()
+
+    def test_ended_sessions_come_to_a_late_observer_that_asks(self):
+        sent = self.finish(self.replay(self.interactions[0], "robot-gone", speed="max"))
+        asks = sedmon.Client.observe("127.0.0.1", self.port, auth_token=TOKEN, ended_sessions=True)
+        events = list(asks.events(timeout=1.0))
+        gone = [e for e in events if e.robot_id == "robot-gone"]
+        self.assertEqual([e.kind for e in gone], [sed_pb2.SessionEvent.STARTED, sed_pb2.SessionEvent.ENDED])
+        self.assertTrue(all(e.catch_up for e in gone))
+        ended = gone[1]
+        self.assertEqual(ended.goodbye.reason, "end of session")
+        self.assertEqual(ended.totals.decisions, len(sent))
+        self.assertEqual(ended.totals.sed_decisions, sum(label for _, _, label in sent))
+        self.assertAlmostEqual(ended.totals.last_decision.t, sent[-1][0], places=4)
+        self.assertGreaterEqual(ended.unix_time, ended.totals.started_unix_time)
+        asks.close()
+        # An observer that does not ask (as every observer before the field) gets open sessions only.
+        plain = sedmon.Client.observe("127.0.0.1", self.port, auth_token=TOKEN)
+        self.assertEqual([e for e in plain.events(timeout=1.0) if e.robot_id == "robot-gone"], [])
+        plain.close()
 
     def test_the_event_stream_carries_the_same_decisions(self):
         c = http.client.HTTPConnection("127.0.0.1", self.http_port, timeout=30)
