@@ -43,6 +43,11 @@ for (let i = 0; i < d.length; i += 4)
 return n;"""
 
 
+def label_of(row):
+    """A decision's label in sed_replay's --out CSV: the `decision` column (`label` before it was renamed)."""
+    return int(row["decision"] if "decision" in row else row["label"])
+
+
 def last_decision(path):
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
@@ -208,10 +213,10 @@ class LivePageTest(unittest.TestCase):
             sent, row = self.sent[robot], self.row(robot)
             self.assertEqual(row["state"], "ended", robot)
             self.assertEqual(row["decisions"], len(sent), robot)  # the true count, not a replay's
-            self.assertEqual(row["sed"], sum(int(r["label"]) for r in sent), robot)
+            self.assertEqual(row["sed"], sum(label_of(r) for r in sent), robot)
             self.assertAlmostEqual(float(row["lastT"]), float(sent[-1]["t"]), places=4)
             self.assertAlmostEqual(float(row["lastP"]), float(sent[-1]["p_sed"]), delta=1e-6)
-            self.assertEqual(int(row["lastLabel"]), int(sent[-1]["label"]))
+            self.assertEqual(int(row["lastLabel"]), label_of(sent[-1]))
             self.assertEqual(row["reason"], "end of session")
             self.assertEqual(row["text"], "ended (end of session)")
             self.assertLess(float(row["opacity"]), 1.0)  # greyed out
