@@ -5,6 +5,7 @@
 #include <cctype>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 
 namespace sed {
@@ -335,6 +336,22 @@ void Client::NoteStream(const v1::StreamNotice& notice) {
   const bool listed = at != absent_.end() && *at == notice.stream();
   if (notice.kind() == v1::StreamNotice::ABSENT && !listed) absent_.insert(at, notice.stream());
   if (notice.kind() == v1::StreamNotice::RESUMED && listed) absent_.erase(at);
+}
+
+std::string ProvenanceCsvFields(const v1::Decision& d) {
+  std::string out;
+  char field[32];
+  for (int i = 0; i < 4; ++i) {
+    // %.6g: what train_sed predict's ostream writes for the same float.
+    if (i < d.coverage_size()) {
+      std::snprintf(field, sizeof field, ",%.6g", static_cast<double>(d.coverage(i)));
+      out += field;
+    } else {
+      out += ',';
+    }
+  }
+  std::snprintf(field, sizeof field, ",%d,%u", d.partial() ? 1 : 0, d.late_samples());
+  return out + field;
 }
 
 std::string DescribeNotice(const v1::StreamNotice& notice) {

@@ -30,6 +30,10 @@ constexpr const char kPage[] = R"html(<!DOCTYPE html>
   td.label1 { color: #c0392b; font-weight: 600; }
   td.time { color: #555; font-size: 12px; white-space: nowrap; }
   canvas { background: #fff; border: 1px solid #ddd; }
+  td.streams { font-size: 12px; }
+  td.streams span { margin-right: 6px; }
+  td.streams span.absent { color: #aaa; text-decoration: line-through; }
+  td.streams span.part { color: #b9770e; }
   .legend span { margin-right: 14px; }
   .sw { display: inline-block; width: 18px; height: 3px; vertical-align: middle; margin-right: 4px; }
 </style>
@@ -41,18 +45,22 @@ constexpr const char kPage[] = R"html(<!DOCTYPE html>
   <span><i class="sw" style="background:#2c6fbb"></i>p(SED), last 60 s of the robot's clock</span>
   <span><i class="sw" style="background:#888"></i>threshold</span>
   <span><i class="sw" style="background:#e74c3c;height:8px"></i>decision labelled SED</span>
+  <span><i class="sw" style="background:repeating-linear-gradient(45deg,#bbb 0 2px,#fff 2px 4px);height:10px"></i>a stream the window had none of</span>
+  <span>&#9675; partial window</span>
   <span style="opacity:0.5">grey: ended</span>
 </div>
 <table>
   <thead><tr><th>robot</th><th>session</th><th>state</th><th>p(SED)</th><th>decisions</th>
-  <th>SED</th><th>time</th><th>timeline</th></tr></thead>
+  <th>SED</th><th>streams</th><th>time</th><th>timeline</th></tr></thead>
   <tbody id="rows"></tbody>
   <tbody id="ended-rows"></tbody>
-  <tbody><tr id="empty"><td colspan="8">no sessions yet</td></tr></tbody>
+  <tbody><tr id="empty"><td colspan="9">no sessions yet</td></tr></tbody>
 </table>
 <script>
 "use strict";
 const WINDOW_S = 60, W = 520, H = 70, MAX_ENDED = 200;
+const STREAMS = ["robot", "face", "voice", "dialog"];  // Decision.coverage's order
+let hatch = null;  // the pattern of the windows that had none of a stream
 const sessions = new Map();  // conn -> session
 window.sedLive = { sessions: sessions, events: 0 };
 const token = new URLSearchParams(location.hash.slice(1)).get("token");
@@ -64,7 +72,8 @@ function row(s) {
   tr.id = "session-" + s.conn;
   tr.dataset.conn = s.conn;
   tr.innerHTML = "<td class='robot'></td><td class='sid'></td><td class='state'></td>" +
-      "<td class='p'></td><td class='n'></td><td class='sed'></td><td class='time'></td>" +
+      "<td class='p'></td><td class='n'></td><td class='sed'></td><td class='streams'></td>" +
+      "<td class='time'></td>" +
       "<td><canvas width='" + W + "' height='" + H + "'></canvas></td>";
   tr.querySelector(".robot").textContent = s.robot;
   tr.querySelector(".sid").textContent = s.session;
@@ -109,6 +118,22 @@ function show(s) {
         clock(s.started) + " - " + clock(s.endedAt) + " (" + duration(s.endedAt - s.started) + ")" :
         "since " + clock(s.started);
   }
+  const cov = point && point.coverage;
+  if (cov && cov.length === 4) {
+    // The last window's share of blocks with each stream: struck through when it had none.
+    const cell = tr.querySelector(".streams");
+    cell.textContent = "";
+    const absent = [];
+    STREAMS.forEach((name, i) => {
+      const span = document.createElement("span");
+      span.textContent = cov[i] >= 1 ? name : name + " " + Math.round(100 * cov[i]) + "%";
+      span.className = cov[i] <= 0 ? "absent" : cov[i] < 1 ? "part" : "";
+      if (cov[i] <= 0) absent.push(name);
+      cell.appendChild(span);
+    });
+    tr.dataset.absent = absent.join(",");
+    tr.dataset.partial = point.partial ? 1 : 0;
+  }
   const p = tr.querySelector(".p");
   if (last) {
     tr.dataset.lastT = last.t;
@@ -140,6 +165,22 @@ function draw(s) {
   g.fillText("-60 s", 3, 11);
   g.fillText("t = " + t1.toFixed(1) + " s", W - 70, 11);
   const x = t => (t - t0) / WINDOW_S * (W - 2) + 1, y = p => (1 - p) * (H - 12) + 2;
+  if (!hatch) {
+    const tile = document.createElement("canvas");
+    tile.width = tile.height = 6;
+    const tg = tile.getContext("2d");
+    tg.strokeStyle = "#ccc";
+    tg.beginPath(); tg.moveTo(0, 6); tg.lineTo(6, 0); tg.stroke();
+    hatch = g.createPattern(tile, "repeat");
+  }
+  g.fillStyle = hatch;
+  let hatched = 0;
+  for (const d of pts) {
+    if (d.t < t0 || !d.coverage || !d.coverage.some(c => c <= 0)) continue;
+    g.fillRect(x(d.t - 0.5), 12, x(d.t) - x(d.t - 0.5) + 0.5, H - 22);
+    hatched++;
+  }
+  s.tr.dataset.hatched = hatched;
   g.fillStyle = "#e74c3c";
   for (const d of pts) if (d.label && d.t >= t0) g.fillRect(x(d.t) - 2, H - 8, 4, 7);
   g.strokeStyle = "#888";
@@ -155,6 +196,12 @@ function draw(s) {
     if (first) { g.moveTo(x(d.t), y(d.p)); first = false; } else { g.lineTo(x(d.t), y(d.p)); }
   }
   g.stroke();
+  g.strokeStyle = "#b9770e";
+  g.lineWidth = 1;
+  for (const d of pts) {
+    if (d.t < t0 || !d.partial) continue;
+    g.beginPath(); g.arc(x(d.t), y(d.p), 3, 0, 2 * Math.PI); g.stroke();
+  }
   s.tr.dataset.drawn = pts.filter(d => d.t >= t0).length;
 }
 
@@ -171,7 +218,7 @@ function onEvent(e) {
   } else if (e.kind === "decision") {
     const last = s.points[s.points.length - 1];
     if (last && e.t <= last.t) return;  // catch-up after a reconnect repeats what we have
-    s.points.push({ t: e.t, p: e.p, label: e.label });
+    s.points.push({ t: e.t, p: e.p, label: e.label, coverage: e.coverage, partial: e.partial });
     while (s.points.length > 1 && s.points[0].t < e.t - WINDOW_S - 1) s.points.shift();
   } else if (e.kind === "ended") {
     if (!s.ended) {  // newest ended first, below the open sessions
@@ -291,6 +338,11 @@ std::string SessionEventJson(const v1::SessionEvent& e) {
       j["p"] = e.decision().p_sed();
       j["label"] = e.decision().label();
       j["missing"] = e.decision().missing_fraction();
+      // Provenance (robot, openface, opensmile, dialog), as the robot got it.
+      j["coverage"] =
+          std::vector<float>(e.decision().coverage().begin(), e.decision().coverage().end());
+      j["partial"] = e.decision().partial();
+      j["late"] = e.decision().late_samples();
       j["server_us"] = e.decision().server_us();
       break;
     case v1::SessionEvent::ENDED:

@@ -11,6 +11,9 @@ chromium driven by chromedriver through Debian's python3-selenium, in order (the
 4. A page opened after every session ended shows each of them (the daemon keeps the last
    --keep-ended-sessions) greyed, with how it ended, its true decision and SED counts and its last
    decision; its status says no session is open, not "live". A screenshot is taken.
+5. A robot that sends only its own topics (no camera, microphone or dialog) from mid-block: its row
+   names the three streams absent (struck through), its timeline is hatched where they were, and the
+   first decisions, whose window holds the block the session began inside, are drawn as partial.
 
 SED_SCREENSHOT_OUT=path also writes test 2's screenshot there (docs/img/live_page.png),
 SED_SCREENSHOT_ENDED_OUT=path test 4's (docs/img/live_page_ended.png)."""
@@ -29,6 +32,9 @@ from selenium.webdriver.chrome.service import Service
 BIN = os.environ.get("SED_BINARY_DIR", "build")
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import sedtest  # noqa: E402
+sys.path.insert(0, os.environ.get("SED_PYTHON_DIR", os.path.join(BIN, "python")))  # the sedmon package
+import sedmon  # noqa: E402
+from sedmon import sed_pb2  # noqa: E402
 
 TOKEN = "live-page-test-token"
 CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
@@ -225,6 +231,34 @@ class LivePageTest(unittest.TestCase):
         self.assertTrue(self.browser.save_screenshot(screenshot))
         if os.environ.get("SED_SCREENSHOT_ENDED_OUT"):
             shutil.copyfile(screenshot, os.environ["SED_SCREENSHOT_ENDED_OUT"])
+
+
+    def test_5_absent_streams_and_partial_windows_are_shown(self):
+        self.open_page()
+        c = sedmon.Client.connect("127.0.0.1", self.port, robot_id="pepper-blind", session_id="no-camera",
+                                  auth_token=TOKEN)
+        # 10 s of the robot's topics only, from t = 0.2 (inside block 0), at 10 Hz.
+        c.send_samples([(sed_pb2.STREAM_ROBOT, 0.2 + 0.1 * k, [1.0, 1.2, 0.0, 0.0, 1.1, 1.0, 1.0], 0)
+                        for k in range(100)])
+        decisions, errors, goodbye = c.end()
+        c.close()
+        self.assertEqual([e.message for e in errors], [])
+        self.assertGreater(len(decisions), 5)
+        self.assertEqual(list(decisions[0].coverage), [1.0, 0.0, 0.0, 0.0])
+        self.assertTrue(decisions[0].partial)
+        self.assertFalse(decisions[-1].partial)
+        self.wait_for("const r = document.querySelector(\"tr.session[data-robot='pepper-blind']\");"
+                      "return r && +r.dataset.decisions === %d" % len(decisions), "the robot's decisions")
+        row = self.browser.execute_script(
+            "const r = document.querySelector(\"tr.session[data-robot='pepper-blind']\");"
+            "return {absent: r.dataset.absent, hatched: +r.dataset.hatched,"
+            " struck: [...r.querySelectorAll('td.streams span.absent')].map(x => x.textContent),"
+            " partial: window.sedLive.sessions.get(+r.dataset.conn).points.filter(d => d.partial).length};")
+        self.assertEqual(row["absent"], "face,voice,dialog")
+        self.assertEqual(row["struck"], ["face 0%", "voice 0%", "dialog 0%"])
+        self.assertEqual(row["hatched"], len(decisions))  # every window had none of them
+        self.assertEqual(row["partial"], sum(1 for d in decisions if d.partial))
+        self.assertGreater(row["partial"], 0)
 
 
 if __name__ == "__main__":

@@ -543,15 +543,7 @@ void LiveBridge::Handle(const v1::ServerMessage& m) {
     if (csv_) {
       std::fprintf(csv_, "%s,%.9g,%.9g,%u,%.9g", r.session.c_str(), r.t, r.t_label, r.label,
                    static_cast<double>(r.p_sed));
-      // Provenance (proto Decision); a daemon before it sends no coverage: empty fields.
-      for (int i = 0; i < 4; ++i) {
-        if (i < d.coverage_size()) {
-          std::fprintf(csv_, ",%.6g", static_cast<double>(d.coverage(i)));
-        } else {
-          std::fputs(",", csv_);
-        }
-      }
-      std::fprintf(csv_, ",%d,%u\n", d.partial() ? 1 : 0, d.late_samples());
+      std::fprintf(csv_, "%s\n", ProvenanceCsvFields(d).c_str());
       std::fflush(csv_);
     }
     if (!options_.quiet) {
@@ -638,12 +630,11 @@ void LiveBridge::PrintTotals() {
 
 Status LiveBridge::OpenCsv() {
   const std::string& path = options_.csv_path;
-  const char* kHeader =
-      "session,t,t_label,decision,p_sed,coverage_robot,coverage_openface,coverage_opensmile,"
-      "coverage_dialog,partial,late_samples\n";
+  const std::string header_line =
+      std::string("session,t,t_label,decision,p_sed") + kProvenanceCsvColumns + "\n";
   if (path == "-") {
     csv_ = env_.out;
-    std::fputs(kHeader, csv_);
+    std::fputs(header_line.c_str(), csv_);
     return Status::Ok();
   }
   std::string text;
@@ -657,7 +648,7 @@ Status LiveBridge::OpenCsv() {
     }
     csv_ = std::fopen(path.c_str(), "w");
     if (!csv_) return Status::IoError("cannot write " + path);
-    std::fputs(kHeader, csv_);
+    std::fputs(header_line.c_str(), csv_);
     return Status::Ok();
   }
   if (!options_.resume) {

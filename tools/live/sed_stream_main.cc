@@ -88,7 +88,8 @@ int main(int argc, char** argv) {
                  "Ask for this lateness (default: the daemon's)");
   app.add_option(
       "--csv", bridge.csv_path,
-      "Write the decisions as CSV: session,t,t_label,decision,p_sed. An existing non-empty "
+      "Write the decisions as CSV: session,t,t_label,decision,p_sed and the provenance columns "
+      "(docs/daemon.md). An existing non-empty "
       "file is an error (never truncated) unless --resume");
   app.add_flag("--resume", bridge.resume,
                "Continue the --csv of an earlier run: append to it, under its last session id, "

@@ -32,7 +32,8 @@ struct Row {
   uint32_t label;
   int64_t latency_us;
   uint32_t server_us;
-  int a1, a2;  // annotators' labels of block t_label: -1 not usable, 0, 1
+  int a1, a2;              // annotators' labels of block t_label: -1 not usable, 0, 1
+  std::string provenance;  // sed::ProvenanceCsvFields
 };
 
 struct SentMessage {
@@ -97,7 +98,9 @@ int main(int argc, char** argv) {
   app.add_option("--connect", connect, "Daemon address host:port")->capture_default_str();
   app.add_option("--robot-id", robot_id, "Hello.robot_id (observers and the live page show it)")
       ->capture_default_str();
-  app.add_option("--out", out, "CSV of the decisions: t,t_label,p_sed,decision,latency_us");
+  app.add_option(
+      "--out", out,
+      "CSV of the decisions: t,t_label,p_sed,decision,latency_us and the provenance columns");
   app.add_option("--batch-ms", batch_ms, "Robot time per message")
       ->check(CLI::Range(1.0, 10000.0))
       ->capture_default_str();
@@ -215,7 +218,8 @@ int main(int argc, char** argv) {
             std::chrono::duration_cast<std::chrono::microseconds>(now - from).count(),
             d.server_us(),
             label_of(0, d.t_label()),
-            label_of(1, d.t_label())};
+            label_of(1, d.t_label()),
+            sed::ProvenanceCsvFields(d)};
       rows.push_back(r);
       if (!quiet) {
         std::printf("t=%8.1f t_label=%8.1f p_sed=%.4f label=%u  a1=%2d a2=%2d  latency=%6lld us\n",
@@ -320,12 +324,12 @@ int main(int argc, char** argv) {
   if (!out.empty()) {
     std::ofstream f(out);
     if (!f) Die("cannot write " + out);
-    f << "t,t_label,p_sed,decision,latency_us\n";
+    f << "t,t_label,p_sed,decision,latency_us" << sed::kProvenanceCsvColumns << "\n";
     char line[160];
     for (const Row& r : rows) {
-      std::snprintf(line, sizeof line, "%.6g,%.6g,%.9g,%u,%lld\n", r.t, r.t_label,
+      std::snprintf(line, sizeof line, "%.6g,%.6g,%.9g,%u,%lld", r.t, r.t_label,
                     static_cast<double>(r.p_sed), r.label, static_cast<long long>(r.latency_us));
-      f << line;
+      f << line << r.provenance << "\n";
     }
     if (!f) Die("writing " + out + " failed");
   }

@@ -130,6 +130,14 @@ class Client {
 // One line for people about a notice: "stream dialog absent: <the daemon's message>".
 std::string DescribeNotice(const v1::StreamNotice& notice);
 
+// A decision's provenance as CSV, for every tool that writes decisions (sed_stream --csv,
+// sed_replay --out; train_sed predict writes the same columns offline): the header's columns
+// and a row's fields, each with its leading comma. A decision without coverage (a daemon before
+// provenance) gives empty coverage fields.
+inline constexpr const char* kProvenanceCsvColumns =
+    ",coverage_robot,coverage_openface,coverage_opensmile,coverage_dialog,partial,late_samples";
+std::string ProvenanceCsvFields(const v1::Decision& decision);
+
 // True when a Read returned a message: the loop condition of code that stops alike at a time-out,
 // the end of the stream or an error.
 inline bool IsMessage(const StatusOr<Client::ReadResult>& r) {
