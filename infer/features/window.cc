@@ -39,7 +39,11 @@ StatusOr<WindowSpec> MakeWindowSpec(double tau, double eta) {
 
 bool WindowAssembler::Push(const Block& block) {
   blocks_.push_back(block);
-  while (static_cast<int>(blocks_.size()) > spec_.blocks()) blocks_.pop_front();
+  missing_.push_back(block.MissingFraction());
+  while (static_cast<int>(blocks_.size()) > spec_.blocks()) {
+    blocks_.pop_front();
+    missing_.pop_front();
+  }
   return static_cast<int>(blocks_.size()) == spec_.blocks();
 }
 
@@ -49,8 +53,8 @@ void WindowAssembler::CopyWindow(float* out) const {
 
 double WindowAssembler::MissingFraction() const {
   if (blocks_.empty()) return 0.0;
-  double missing = 0;
-  for (const Block& b : blocks_) missing += b.MissingFraction();
+  double missing = 0;  // the same sum, in the same order, as over the blocks' MissingFraction()
+  for (double m : missing_) missing += m;
   return missing / static_cast<double>(blocks_.size());
 }
 

@@ -83,6 +83,7 @@ class WindowAssembler {
  private:
   WindowSpec spec_;
   std::deque<Block> blocks_;
+  std::deque<double> missing_;  // blocks_[k].MissingFraction(), computed once at Push
 };
 
 }  // namespace sed
