@@ -136,8 +136,12 @@ void ExpectOnlineEqualsOffline(const std::string& kind, const std::string& model
                     log),
             0);
   const CsvRows off = ReadCsv(offline), on = ReadCsv(online);
-  EXPECT_EQ(on.header,
-            (std::vector<std::string>{"t", "t_label", "p_sed", "decision", "latency_us"}));
+  const std::vector<std::string> provenance = {
+      "coverage_robot",  "coverage_openface", "coverage_opensmile",
+      "coverage_dialog", "partial",           "late_samples"};
+  std::vector<std::string> header = {"t", "t_label", "p_sed", "decision", "latency_us"};
+  header.insert(header.end(), provenance.begin(), provenance.end());
+  EXPECT_EQ(on.header, header);
   ASSERT_GT(off.rows.size(), 10u);
   ASSERT_EQ(on.rows.size(), off.rows.size()) << kind;
   double max_dp = 0;
@@ -147,6 +151,9 @@ void ExpectOnlineEqualsOffline(const std::string& kind, const std::string& model
     const double dp =
         std::fabs(std::stod(on.rows[i].at("p_sed")) - std::stod(off.rows[i].at("p_sed")));
     max_dp = std::max(max_dp, dp);
+    // What the window was made from: the daemon's provenance equals predict's, field for field.
+    for (const std::string& c : provenance)
+      EXPECT_EQ(on.rows[i].at(c), off.rows[i].at(c)) << c << i;
   }
   EXPECT_LE(max_dp, 1e-5) << kind;
   std::printf("[online=offline] %s %s: %zu decisions, max |dp| = %.3g\n", kind.c_str(), id.c_str(),
