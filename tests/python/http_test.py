@@ -51,10 +51,7 @@ class HttpTest(unittest.TestCase):
 
     @classmethod
     def tearDownClass(cls):
-        cls.daemon.terminate()
-        cls.daemon.wait(timeout=10)
-        cls.log.close()
-        shutil.rmtree(cls.dir, True)
+        sedtest.stop_daemon_and_clean(cls)
 
     def test_health_and_readiness_need_no_token(self):
         self.assertEqual(get(self.http_port, "/healthz")[::2], (200, "ok\n"))

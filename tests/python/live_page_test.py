@@ -82,10 +82,7 @@ class LivePageTest(unittest.TestCase):
     @classmethod
     def tearDownClass(cls):
         cls.browser.quit()
-        cls.daemon.terminate()
-        cls.daemon.wait(timeout=10)
-        cls.log.close()
-        shutil.rmtree(cls.dir, True)
+        sedtest.stop_daemon_and_clean(cls)
 
     def wait_for(self, script, what, timeout=60):
         deadline = time.monotonic() + timeout

@@ -9,7 +9,6 @@ import csv
 import http.client
 import json
 import os
-import shutil
 import subprocess
 import sys
 import time
@@ -39,10 +38,7 @@ class ObserverTest(unittest.TestCase):
 
     @classmethod
     def tearDownClass(cls):
-        cls.daemon.terminate()
-        cls.daemon.wait(timeout=10)
-        cls.log.close()
-        shutil.rmtree(cls.dir, True)
+        sedtest.stop_daemon_and_clean(cls)
 
     def replay(self, iid, robot, speed="20"):
         out = os.path.join(self.dir, "%s_%s.csv" % (robot, iid))

@@ -10,7 +10,6 @@ tier with ElementTree, as a robot's own code would read its tools' output."""
 import csv
 import math
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -107,10 +106,7 @@ class RawValuesTest(unittest.TestCase):
 
     @classmethod
     def tearDownClass(cls):
-        cls.daemon.terminate()
-        cls.daemon.wait(timeout=10)
-        cls.log.close()
-        shutil.rmtree(cls.dir, ignore_errors=True)
+        sedtest.stop_daemon_and_clean(cls)
 
     def replay(self, openface_behind_s=0.0, batch_s=0.1):
         """Sends the interaction in time order of arrival: OpenFace's samples arrive openface_behind_s

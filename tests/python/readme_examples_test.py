@@ -7,7 +7,6 @@ stream the same robot.csv to a real daemon; each must print decisions, and the s
 
 import os
 import re
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -56,10 +55,7 @@ class ReadmeExamplesTest(unittest.TestCase):
 
     @classmethod
     def tearDownClass(cls):
-        cls.daemon.terminate()
-        cls.daemon.wait(timeout=10)
-        cls.log.close()
-        shutil.rmtree(cls.dir, ignore_errors=True)
+        sedtest.stop_daemon_and_clean(cls)
 
     def test_the_readme_has_the_three_blocks(self):
         self.assertEqual(sorted(self.blocks), ["CMakeLists.txt", "robot.cc", "robot.py"])

@@ -137,10 +137,7 @@ class SedStreamTest(unittest.TestCase):
 
     @classmethod
     def tearDownClass(cls):
-        cls.daemon.terminate()
-        cls.daemon.wait(timeout=10)
-        cls.log.close()
-        shutil.rmtree(cls.dir, ignore_errors=True)
+        sedtest.stop_daemon_and_clean(cls)
 
     def source(self, interaction):
         """A folder with the interaction's four files as the corpus holds them: the three tools' and

@@ -50,10 +50,7 @@ class DaemonTest(unittest.TestCase):
 
     @classmethod
     def tearDownClass(cls):
-        cls.daemon.terminate()
-        cls.daemon.wait(timeout=10)
-        cls.log.close()
-        shutil.rmtree(cls.dir, ignore_errors=True)
+        sedtest.stop_daemon_and_clean(cls)
 
     def robot(self, t):
         return (sed_pb2.STREAM_ROBOT, t, [0.5, 1.0, 0.1, 0.2, 1.1, 1.0, 1.0], 0)
@@ -198,10 +195,7 @@ class PackageTest(unittest.TestCase):
 
     @classmethod
     def tearDownClass(cls):
-        cls.daemon.terminate()
-        cls.daemon.wait(timeout=10)
-        cls.log.close()
-        shutil.rmtree(cls.dir, ignore_errors=True)
+        sedtest.stop_daemon_and_clean(cls)
 
     @staticmethod
     def robot(t):

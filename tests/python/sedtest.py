@@ -5,6 +5,7 @@ import json
 import math
 import os
 import select
+import shutil
 import subprocess
 import tempfile
 import time
@@ -51,6 +52,15 @@ def start_daemon(model, log_path, *flags, timeout=30, listen="127.0.0.1:0"):
     process.kill()
     with open(log_path) as f:
         raise RuntimeError("sed_daemon was not ready:\n" + f.read())
+
+
+def stop_daemon_and_clean(cls):
+    """The tearDownClass of a test class that started one daemon (cls.daemon, cls.log) in cls.dir: stops it,
+    closes its log, removes the folder."""
+    cls.daemon.terminate()
+    cls.daemon.wait(timeout=10)
+    cls.log.close()
+    shutil.rmtree(cls.dir, ignore_errors=True)
 
 
 def lr_daemon_with_http(cls, prefix, token):

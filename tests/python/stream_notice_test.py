@@ -51,10 +51,7 @@ class StreamNoticeTest(unittest.TestCase):
 
     @classmethod
     def tearDownClass(cls):
-        cls.daemon.terminate()
-        cls.daemon.wait(timeout=10)
-        cls.log.close()
-        shutil.rmtree(cls.dir, ignore_errors=True)
+        sedtest.stop_daemon_and_clean(cls)
 
     def stream(self, session, *flags, write=True, paths=None, timeout=120):
         """sed_stream --session SESSION on a fresh folder that the writer fills (unless write is False),
