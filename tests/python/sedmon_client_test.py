@@ -1,6 +1,7 @@
 """The sedmon package (infer/python/sedmon, imported from build/python as installed) against real sed_daemon
 processes on loopback (model from train_sed fit): the session, TLS and tokens, the context manager, the
-dataclasses, no socket left by a failed hello, and reconnecting to a daemon killed and restarted."""
+dataclasses and their one-line reprs, no socket left by a failed hello, reconnecting to a daemon killed and
+restarted, and `import sedmon` without python3-protobuf (an ImportError naming that package)."""
 
 import os
 import shutil
@@ -176,6 +177,69 @@ class ValuesTest(unittest.TestCase):
             self.assertTrue(policy.ceiling(k) * 0.5 <= d <= policy.ceiling(k), (k, d))
 
 
+    def test_every_value_type_prints_in_one_line(self):
+        # A Welcome as a daemon sends it: its schema alone is hundreds of lines in protobuf's text format,
+        # which the generated dataclass repr of Gap used to print whole.
+        welcome = sed_pb2.Welcome(model_id="lstm-tau5-eta2-0123456789abcdef", tau=5, eta=2, threshold=0.126,
+                                  lateness_s=0.5, daemon_version="0.1.0")
+        for stream in (sedmon.STREAM_ROBOT, sedmon.STREAM_OPENFACE, sedmon.STREAM_OPENSMILE):
+            welcome.schema.add(stream=stream, source_columns=["column_%d" % i for i in range(20)])
+        self.assertGreater(str(welcome).count("\n"), 60)  # what a verbatim repr would print
+        goodbye = sed_pb2.Goodbye(reason="daemon shutting down", decisions_sent=12, samples_received=345)
+        gap = sedmon.Gap(lost_at=10.0, reason="end of stream without a Goodbye", restored_at=10.5, attempts=2,
+                         samples_dropped=3, last_error="connection refused", goodbye=goodbye,
+                         last_decision_t=8.5, welcome=welcome)
+        policy = sedmon.ReconnectPolicy(max_attempts=3)
+        values = [gap, sedmon.Gap(lost_at=1.0, reason="reset"), policy, sedmon.Backoff(policy),
+                  sedmon.Decision(t=5.0, t_label=3.0, p_sed=0.25, label=0, coverage=(1.0, 1.0, 0.5, 1.0)),
+                  sedmon.Sample(sedmon.STREAM_ROBOT, 1.25, (0.5, 1.0, 0.125)),
+                  sedmon.ProtocolError("UNAUTHENTICATED: bad token", sed_pb2.Error.UNAUTHENTICATED)]
+        for value in values:
+            for text in (repr(value), str(value)):
+                with self.subTest(type=type(value).__name__):
+                    self.assertNotIn("\n", text)
+                    self.assertLess(len(text), 400, text)
+        text = repr(gap)
+        for shown in ("reason='end of stream without a Goodbye'", "attempts=2", "samples_dropped=3",
+                      "model_id='lstm-tau5-eta2-0123456789abcdef'", "reason='daemon shutting down'",
+                      "restored_at=10.500", "last_decision_t=8.5"):
+            self.assertIn(shown, text)
+        self.assertNotIn("column_", text)
+
+
+class ImportTest(unittest.TestCase):
+    """A machine without python3-protobuf, simulated: a finder first on sys.meta_path refuses `google` and
+    every module under it, as an interpreter without the package would."""
+
+    SCRIPT = """
+import importlib.abc, sys
+class NoProtobuf(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name == "google" or name.startswith("google."):
+            raise ModuleNotFoundError("No module named %r" % name, name=name)
+        return None
+if sys.argv[1] == "without":
+    sys.meta_path.insert(0, NoProtobuf())
+import sedmon
+print("imported", sedmon.Client.__name__)
+"""
+
+    def run_import(self, which):
+        python_dir = os.path.abspath(os.environ.get("SED_PYTHON_DIR", os.path.join(BIN, "python")))
+        return subprocess.run([sys.executable, "-c", self.SCRIPT, which], capture_output=True, text=True,
+                              env=dict(os.environ, PYTHONPATH=python_dir), timeout=60)
+
+    def test_without_protobuf_the_import_error_names_the_debian_package(self):
+        p = self.run_import("without")
+        self.assertNotEqual(p.returncode, 0, p.stdout)
+        last = p.stderr.strip().splitlines()[-1]
+        self.assertRegex(last, r"^ImportError: sedmon needs the protobuf runtime, Debian package python3-protobuf "
+                               r"\(apt-get install python3-protobuf\): No module named 'google'$")
+        # The control: the same script with protobuf importable imports sedmon.
+        p = self.run_import("with")
+        self.assertEqual((p.returncode, p.stdout), (0, "imported Client\n"), p.stderr)
+
+
 def open_fds():
     return len(os.listdir("/proc/self/fd"))
 
@@ -291,6 +355,9 @@ class PackageTest(unittest.TestCase):
         self.assertIn("without a Goodbye", gap.reason)
         self.assertEqual(gap.last_decision_t, before[-1].t)
         self.assertEqual(gap.welcome.model_id, c.welcome.model_id)
+        self.assertNotIn("\n", repr(gap))  # a real Gap prints in one line, its Welcome by its main fields
+        self.assertIn("model_id=%r" % c.welcome.model_id, repr(gap))
+        self.assertRegex(repr(c), r"^<sedmon.Client open robot_id='py-r' session_id='' model='dnn-\S+' reconnects=1>$")
         decisions, errors, goodbye = c.end()
         after += decisions
         c.close()

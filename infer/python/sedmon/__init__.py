@@ -7,11 +7,18 @@
         for decision in client.decisions(timeout=0.1):   # sedmon.Decision (or a sedmon.Gap after a reconnect)
             print(decision.t, decision.p_sed, decision.label)
 
-Needs Debian's python3-protobuf; the generated protocol module is sedmon.sed_pb2 (also sedmon.pb). An
+Needs Debian's python3-protobuf (without it, `import sedmon` is an ImportError naming that package); the
+generated protocol module is sedmon.sed_pb2 (also sedmon.pb). Every value type prints in one line. An
 observer (read-only; docs/daemon.md, "Observers"): Client.observe(host, port, auth_token=...).events().
 Over TLS: connect(..., tls_ca="ca.pem") or ssl_context=tls_context(ca, cert, key) for mutual TLS.
 Reconnecting is opt-in: connect(..., reconnect=ReconnectPolicy(max_attempts=10)) (sedmon.client).
 """
+
+try:  # first, so that a missing runtime is named by its Debian package, not as "No module named 'google'"
+    import google.protobuf  # noqa: F401
+except ImportError as e:
+    raise ImportError("sedmon needs the protobuf runtime, Debian package python3-protobuf "
+                      "(apt-get install python3-protobuf): %s" % e, name=e.name, path=e.path) from e
 
 from . import sed_pb2
 from . import sed_pb2 as pb

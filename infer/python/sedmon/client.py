@@ -103,6 +103,15 @@ class Client:
         self._next_attempt = 0.0
         self._failed: Optional[Exception] = None
 
+    def __repr__(self) -> str:
+        hello = self._first.hello if self._first is not None and self._first.HasField("hello") else None
+        state = "reconnecting" if self._outage else ("open" if self._sock is not None and not self._eof else "closed")
+        if hello is None and self._first is not None:
+            return "<sedmon.Client observer %s reconnects=%d>" % (state, self.reconnects)
+        return "<sedmon.Client %s robot_id=%r session_id=%r model=%r reconnects=%d>" % (
+            state, hello.robot_id if hello else "", hello.session_id if hello else "",
+            self.welcome.model_id if self.welcome is not None else "", self.reconnects)
+
     # -- opening --------------------------------------------------------------------------------
     @classmethod
     def connect(cls, host: str, port: int, robot_id: str = "", session_id: str = "", model_name: str = "",

@@ -104,6 +104,22 @@ class ReconnectPolicy:
         return min(d, self.max_backoff)
 
 
+def message_summary(message) -> str:
+    """A protobuf message in one short line: a Welcome or Goodbye by the fields a person reads first (a
+    Welcome's schema alone is some 200 lines in text format), any other message as text in one line."""
+    if message is None:
+        return "None"
+    name = type(message).__name__
+    if name == "Welcome":
+        return "<Welcome model_id=%r tau=%g eta=%g threshold=%g>" % (
+            message.model_id, message.tau, message.eta, message.threshold)
+    if name == "Goodbye":
+        return "<Goodbye reason=%r decisions_sent=%d samples_received=%d>" % (
+            message.reason, message.decisions_sent, message.samples_received)
+    from google.protobuf import text_format  # the runtime __init__ checked for
+    return "<%s %s>" % (name, text_format.MessageToString(message, as_one_line=True))
+
+
 class Backoff:
     """The delays of one connection's outages (infer/client/include/sedmon/reconnect.h Backoff). Not thread-safe."""
 
@@ -125,6 +141,9 @@ class Backoff:
         """After a successful reconnect: the next outage starts at initial_backoff again."""
         self.attempts = 0
 
+    def __repr__(self) -> str:
+        return "Backoff(attempts=%d, policy=%r)" % (self.attempts, self.policy)
+
 
 @dataclass
 class Gap:
@@ -139,6 +158,14 @@ class Gap:
     goodbye: Optional["sed_pb2.Goodbye"] = None  # the lost session's, when the daemon was shutting down
     last_decision_t: Optional[float] = None       # t of the lost session's last decision read
     welcome: Optional["sed_pb2.Welcome"] = None   # the new session's
+
+    def __repr__(self) -> str:
+        """One line: the Welcome and Goodbye by their main fields (the generated repr printed the whole Welcome)."""
+        return ("Gap(lost_at=%.3f, reason=%r, restored_at=%s, attempts=%d, samples_dropped=%d, last_error=%r, "
+                "goodbye=%s, last_decision_t=%s, welcome=%s)"
+                % (self.lost_at, self.reason, "None" if self.restored_at is None else "%.3f" % self.restored_at,
+                   self.attempts, self.samples_dropped, self.last_error, message_summary(self.goodbye),
+                   self.last_decision_t, message_summary(self.welcome)))
 
     @property
     def restored(self) -> bool:
