@@ -1,14 +1,20 @@
 """The Debian package (tools/packaging). `cpack -G DEB` on the build makes sedmon_<version>_<arch>.deb;
-its files are tools/packaging/sedmon.files; its Depends are the runtime( lines of
-third_party/packages.txt, and those equal, binary by binary, the packages owning the libraries the
-packaged binaries link (readelf NEEDED, ldd, dpkg -S), so that the list cannot drift; its unit passes
-systemd-analyze verify. Extracted (dpkg-deb -x) into a temporary root, the packaged train_sed makes
-a small model, and the packaged sed_daemon, started as the unit starts it (--config: a copy of the
-packaged config file with port 0 and that model) with NOTIFY_SOCKET on a socket of this test, says
-READY=1 (no log is read), serves a replay from the packaged sed_replay, says RELOADING=1 then
-READY=1 on SIGHUP and STOPPING=1 on SIGTERM, and exits 0. The binaries run against this machine's
-LibTorch and the rest, as they would on the box that installs the package."""
+its files are tools/packaging/sedmon.files; its Depends are what dpkg-shlibdeps derives for the packaged
+binaries (each linked library's package at the oldest version with the symbols used, never above the
+version built against) plus the runtime( lines of third_party/packages.txt that no binary links, and the
+linked ones equal, binary by binary, the packages owning the libraries the packaged binaries link
+(readelf NEEDED, ldd, dpkg -S), so that the list cannot drift; it has a machine-readable (DEP-5)
+copyright file, a changelog, a Maintainer that is not on localhost and a Description as Debian policy
+wraps it; lintian finds no error in it and no warning that docs/deployment.md does not list; cpack run
+from a copy of the build folder, with the original hidden (a mount namespace), makes the same package;
+its unit passes systemd-analyze verify. Extracted (dpkg-deb -x) into a temporary root, the packaged
+train_sed makes a small model, and the packaged sed_daemon, started as the unit starts it (--config: a
+copy of the packaged config file with port 0 and that model) with NOTIFY_SOCKET on a socket of this
+test, says READY=1 (no log is read), serves a replay from the packaged sed_replay, says RELOADING=1
+then READY=1 on SIGHUP and STOPPING=1 on SIGTERM, and exits 0. The binaries run against this
+machine's LibTorch and the rest, as they would on the box that installs the package."""
 import difflib
+import gzip
 import os
 import re
 import shutil
@@ -109,10 +115,83 @@ class PackageTest(unittest.TestCase):
         self.assertEqual(fields["Version"], version)
         self.assertEqual(fields["Architecture"], arch)
         self.assertEqual(fields["Section"], "science")
-        self.assertIn("Maintainer", fields)
-        declared = ", ".join(f"{name} (>= {v})" for name, (v, _) in runtime_packages().items())
-        self.assertEqual(fields["Depends"], declared)
-        self.assertFalse([d for d in fields["Depends"].split(", ") if "-dev " in d], "a build package in Depends")
+        self.assertRegex(fields["Maintainer"], r"^[^<>]+ <[^@<>\s]+@[^@<>\s]+\.[a-z]+>$")
+        self.assertNotIn("localhost", fields["Maintainer"])
+        depends = {}
+        for d in fields["Depends"].split(", "):
+            m = re.fullmatch(r"([a-z0-9][a-z0-9+.-]+)(?: \(>= ([^)]+)\))?", d)
+            self.assertTrue(m, d)
+            depends[m.group(1)] = m.group(2)
+        binaries = set(BINARIES)
+        for name, (version, users) in runtime_packages().items():
+            with self.subTest(package=name):
+                self.assertIn(name, depends)
+                if binaries.isdisjoint(users):  # not linked: as third_party/packages.txt says
+                    self.assertEqual(depends[name], version)
+                elif depends[name] is not None:  # linked: dpkg-shlibdeps's, at most what was built against
+                    installed = output("dpkg-query", "-W", "-f", "${Version}", name)
+                    self.assertEqual(subprocess.run(["dpkg", "--compare-versions", depends[name], "le",
+                                                     installed]).returncode, 0, (depends[name], installed))
+        self.assertEqual(sorted(depends), sorted(runtime_packages()), "Depends beyond the runtime( lines")
+        self.assertFalse([d for d in depends if d.endswith("-dev")], "a build package in Depends")
+
+    def test_description_as_debian_policy_wraps_it(self):
+        control = output("dpkg-deb", "-f", self.deb, "Description").rstrip("\n").split("\n")
+        summary, long_lines = control[0], control[1:]
+        self.assertLessEqual(len(summary), 80)
+        self.assertTrue(long_lines)
+        for line in long_lines:
+            self.assertRegex(line, r"^ \S", "a long-description line starts with exactly one space")
+            self.assertLessEqual(len(line), 80, line)
+
+    def test_copyright_and_changelog(self):
+        doc = os.path.join(self.root, "usr", "share", "doc", "sedmon")
+        with open(os.path.join(doc, "copyright")) as f:
+            text = f.read()
+        self.assertTrue(text.startswith("Format: https://www.debian.org/doc/packaging-manuals/copyright-format/1.0/\n"))
+        paragraphs = [p for p in text.split("\n\n") if p.strip()]
+        self.assertIn("Upstream-Name: sedmon", paragraphs[0])
+        files = [p for p in paragraphs if p.startswith("Files: ")]
+        self.assertTrue(files)
+        for p in files:
+            self.assertRegex(p, r"(?m)^Copyright: \S")
+            self.assertRegex(p, r"(?m)^License: \S")
+        version = output(os.path.join(self.bin, "sed_daemon"), "--version").split()[1]
+        with gzip.open(os.path.join(doc, "changelog.gz"), "rt") as f:
+            self.assertTrue(f.readline().startswith(f"sedmon ({version}) "))
+
+    def test_lintian_finds_no_error_and_only_the_documented_warnings(self):
+        if not shutil.which("lintian"):
+            self.fail("lintian is not installed (third_party/packages.txt; bash tools/setup.sh installs it)")
+        p = subprocess.run(["lintian", "--tag-display-limit", "0", self.deb], capture_output=True, text=True,
+                           timeout=600)
+        tags = [line for line in p.stdout.splitlines() if re.match(r"^[EWIPX]: ", line)]
+        errors = [t for t in tags if t.startswith("E: ")]
+        self.assertEqual(errors, [], p.stdout + p.stderr)
+        with open(os.path.join(SOURCE_DIR, "docs", "deployment.md")) as f:
+            documented = set(re.findall(r"`W: sedmon: ([a-z0-9-]+)", f.read()))
+        warned = {t.split()[2] for t in tags if t.startswith("W: ")}
+        self.assertEqual(warned - documented, set(),
+                         "lintian warnings that docs/deployment.md (\"What lintian says\") does not list:\n" + p.stdout)
+
+    def test_cpack_from_a_copy_of_the_build_folder(self):
+        if subprocess.run(["unshare", "-m", "true"], capture_output=True).returncode != 0:
+            self.skipTest("no mount namespace here (unshare -m needs root) to hide the original build folder")
+        copy = os.path.join(self.dir, "build_copy")
+        subprocess.run(["cp", "-a", sedtest.BINARY_DIR, copy], check=True)
+        out = os.path.join(self.dir, "copy_out")
+        original = os.path.realpath(sedtest.BINARY_DIR)
+        # The original folder is an empty tmpfs for cpack: a path into it finds nothing.
+        script = 'mount -t tmpfs none "$1" && cd "$2" && cpack -G DEB -B "$3" --config "$2/CPackConfig.cmake"'
+        p = subprocess.run(["unshare", "-m", "sh", "-c", script, "sh", original, copy, out], capture_output=True,
+                           text=True, timeout=600)
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+
+        def listing(deb):
+            return sorted(" ".join(line.split()[:3] + line.split()[5:]) for line in
+                          output("dpkg-deb", "-c", deb).splitlines())
+        self.assertEqual(listing(os.path.join(out, self.deb_name)), listing(self.deb))
+        self.assertEqual(output("dpkg-deb", "-f", os.path.join(out, self.deb_name)), output("dpkg-deb", "-f", self.deb))
 
     def test_file_list(self):
         # "mode owner path" a line, from `dpkg-deb -c`: "-rwxr-xr-x root/root 123 date time ./usr/bin/x".

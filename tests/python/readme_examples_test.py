@@ -29,6 +29,7 @@ something else):
     of the submit block, the merge.
 """
 
+import functools
 import glob
 import json
 import os
@@ -362,6 +363,7 @@ class DocShellBlocksTest(unittest.TestCase):
         self.assertIn("schema_version", report)
         self.assertTrue(any(n.endswith(".png") for n in os.listdir(os.path.join(d, "lr"))))
 
+    @functools.lru_cache(maxsize=None)
     def cells(self, grid):
         out = subprocess.run([sedtest.TRAIN_SED, "sweep", "--model", "lstm", *grid.split(), "--list-cells"],
                              capture_output=True, text=True, check=True).stdout
