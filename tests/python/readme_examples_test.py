@@ -166,6 +166,9 @@ GRID = ("--tau 0-6 --eta 0-5", "--tau 1 --eta 0,1")
 SMALL_TRAINING = "--folds 2 --draws 1 --max-epochs 1 --hidden1 4 --hidden2 2"
 PAPER = ("--protocol paper", "--protocol paper " + SMALL_TRAINING)
 SMALL_CORPUS = ("--interactions 278", "--interactions 3 --duration-scale 0.1 --threads 1")
+RUN_BY = "run by tests/python/readme_examples_test.py"
+# The blocks DocShellBlocksTest runs, by the name of their marker (one test method each).
+RUNNERS = ("corpus-synth-check", "four-models", "gnu-parallel-sweep", "slurm-sbatch", "slurm-submit")
 
 
 def substitute(text, substitutions, where):
@@ -403,10 +406,6 @@ class DocShellBlocksTest(unittest.TestCase):
         self.assertTrue(wrap, submit)
         self.run_bash(substitute(wrap.group(1), [GRID], submit_where), submit_where, d)
         self.check_table(os.path.join(d, "table2.json"), cells)
-
-
-RUN_BY = "run by tests/python/readme_examples_test.py"
-RUNNERS = ("corpus-synth-check", "four-models", "gnu-parallel-sweep", "slurm-sbatch", "slurm-submit")
 
 
 if __name__ == "__main__":
