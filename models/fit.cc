@@ -8,6 +8,7 @@
 #include <numeric>
 #include <random>
 
+#include "logreg_dual.h"
 #include "metrics.h"
 #include "networks.h"
 #include "sedmon/dataset.h"
@@ -23,12 +24,63 @@ double Seconds(std::chrono::steady_clock::time_point since) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
 }
 
+// C times sample i's class weight, float64 (both solvers; --no-class-weights gives C for all).
+torch::Tensor SampleCosts(const HyperParams& hp, const torch::Tensor& y) {
+  auto cw = hp.class_weights ? BalancedClassWeights(y) : torch::ones({2});
+  return cw.to(torch::kFloat64).index_select(0, y) * hp.lr_c;
+}
+
+// liblinear's objective by dual coordinate descent. Beside the dual's own stopping figure, the
+// primal gradient's max |.| / N of the objective it solves, comparable with the L-BFGS report.
+nlohmann::json FitLogRegDual(SedNet& net, const HyperParams& hp, const Dataset& train) {
+  const int64_t n = train.x.size(0);
+  const int64_t dim = train.x.numel() / n;
+  auto x32 = train.x.reshape({n, dim}).contiguous();
+  auto y = train.y.contiguous();
+  auto cost = SampleCosts(hp, train.y).contiguous();
+  LogRegDualOptions o;
+  o.tol = hp.liblinear_tol;
+  o.max_iter = hp.liblinear_max_iter;
+  o.seed = hp.seed;
+  const auto start = std::chrono::steady_clock::now();
+  const LogRegDualResult r = SolveLogRegDual(x32.data_ptr<float>(), n, dim, y.data_ptr<int64_t>(),
+                                             cost.data_ptr<double>(), o);
+  const double seconds = Seconds(start);
+  torch::NoGradGuard no_grad;
+  auto w = torch::from_blob(const_cast<double*>(r.w.data()), {dim}, torch::kFloat64).clone();
+  const double b = r.intercept;
+  auto z = torch::addmv(torch::full({1}, b, torch::kFloat64), x32.to(torch::kFloat64), w);
+  auto y64 = train.y.to(torch::kFloat64);
+  auto resid = cost * (torch::sigmoid(z) - y64);
+  const double inv_n = 1.0 / static_cast<double>(n);
+  auto gw = (w + torch::mv(x32.to(torch::kFloat64).t(), resid)) * inv_n;
+  const double gb = (b + resid.sum().item<double>()) * inv_n;  // bias feature 1: b is its weight
+  const double loss = (0.5 * (w.dot(w).item<double>() + b * b) +
+                       (cost * (torch::softplus(z) - y64 * z)).sum().item<double>()) *
+                      inv_n;
+  for (auto& p : net.named_parameters()) {
+    p.value().copy_(p.key() == "lr_w" ? w.to(p.value().scalar_type())
+                                      : torch::full({1}, b, p.value().scalar_type()));
+  }
+  return {{"solver", "liblinear-dual-cd"},
+          {"iterations", r.iterations},
+          {"newton_steps", r.newton_steps},
+          {"loss", loss},
+          {"objective", "(C*sum_i w_yi*logloss_i + (|w|^2 + b^2)/2)/N"},
+          {"dual_max_violation", r.max_violation},
+          {"tolerance", hp.liblinear_tol},
+          {"grad_max_abs", std::max(gw.abs().max().item<double>(), std::fabs(gb))},
+          {"converged", r.converged},
+          {"seconds", seconds}};
+}
+
 nlohmann::json FitLogReg(SedNet& net, const HyperParams& hp, const Dataset& train) {
+  if (hp.lr_solver == "liblinear") return FitLogRegDual(net, hp, train);
   const int64_t n = train.x.size(0);
   const int64_t dim = train.x.numel() / n;
   auto x32 = train.x.reshape({n, dim});
   auto y64 = train.y.to(torch::kFloat64);
-  auto sw = BalancedClassWeights(train.y).to(torch::kFloat64).index_select(0, train.y) * hp.lr_c;
+  auto sw = SampleCosts(hp, train.y);
   const bool cache = n * dim * 8 <= kLrCacheBytes;
   std::vector<torch::Tensor> xs, ys, sws;
   for (int64_t s = 0; s < n; s += kLrChunk) {
@@ -91,6 +143,7 @@ nlohmann::json FitLogReg(SedNet& net, const HyperParams& hp, const Dataset& trai
           {"objective", "(C*sum_i w_yi*logloss_i + |w|^2/2)/N"},
           {"grad_norm", grad_norm},
           {"grad_max_abs", grad_max},
+          {"tolerance", hp.lbfgs_tol},
           {"converged", grad_max <= hp.lbfgs_tol},
           {"seconds", Seconds(start)}};
 }

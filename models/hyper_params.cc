@@ -36,6 +36,7 @@ nlohmann::json HyperParams::ToJson() const {
           {"dropout", dropout},
           {"recurrent_activation", recurrent_activation},
           {"gru_reset_after", gru_reset_after},
+          {"rnn_bias", rnn_bias},
           {"head", head},
           {"dropout_at", dropout_at},
           {"rnn_impl", rnn_impl},
@@ -48,8 +49,11 @@ nlohmann::json HyperParams::ToJson() const {
           {"restore_best_weights", restore_best_weights},
           {"early_stop_metric", early_stop_metric},
           {"lr_c", lr_c},
+          {"lr_solver", lr_solver},
           {"lbfgs_max_iter", lbfgs_max_iter},
           {"lbfgs_tol", lbfgs_tol},
+          {"liblinear_max_iter", liblinear_max_iter},
+          {"liblinear_tol", liblinear_tol},
           {"class_weights", class_weights},
           {"seed", seed},
           {"threads", threads}};
@@ -86,6 +90,7 @@ StatusOr<HyperParams> HyperParams::FromJson(const nlohmann::json& j) {
   SED_RETURN_IF_ERROR(Read(j, "dropout", &hp.dropout));
   SED_RETURN_IF_ERROR(Read(j, "recurrent_activation", &hp.recurrent_activation));
   SED_RETURN_IF_ERROR(Read(j, "gru_reset_after", &hp.gru_reset_after));
+  SED_RETURN_IF_ERROR(Read(j, "rnn_bias", &hp.rnn_bias));
   SED_RETURN_IF_ERROR(Read(j, "head", &hp.head));
   SED_RETURN_IF_ERROR(Read(j, "dropout_at", &hp.dropout_at));
   SED_RETURN_IF_ERROR(Read(j, "rnn_impl", &hp.rnn_impl));
@@ -98,8 +103,11 @@ StatusOr<HyperParams> HyperParams::FromJson(const nlohmann::json& j) {
   SED_RETURN_IF_ERROR(Read(j, "restore_best_weights", &hp.restore_best_weights));
   SED_RETURN_IF_ERROR(Read(j, "early_stop_metric", &hp.early_stop_metric));
   SED_RETURN_IF_ERROR(Read(j, "lr_c", &hp.lr_c));
+  SED_RETURN_IF_ERROR(Read(j, "lr_solver", &hp.lr_solver));
   SED_RETURN_IF_ERROR(Read(j, "lbfgs_max_iter", &hp.lbfgs_max_iter));
   SED_RETURN_IF_ERROR(Read(j, "lbfgs_tol", &hp.lbfgs_tol));
+  SED_RETURN_IF_ERROR(Read(j, "liblinear_max_iter", &hp.liblinear_max_iter));
+  SED_RETURN_IF_ERROR(Read(j, "liblinear_tol", &hp.liblinear_tol));
   SED_RETURN_IF_ERROR(Read(j, "class_weights", &hp.class_weights));
   SED_RETURN_IF_ERROR(Read(j, "seed", &hp.seed));
   SED_RETURN_IF_ERROR(Read(j, "threads", &hp.threads));
@@ -119,6 +127,7 @@ Status HyperParams::Validate() const {
     return bad("recurrent_activation", "sigmoid or hard_sigmoid");
   }
   if (head != "relu2" && head != "dense") return bad("head", "relu2 or dense");
+  if (rnn_bias != "single" && rnn_bias != "double") return bad("rnn_bias", "single or double");
   static const std::set<std::string> kDropoutAt = {"between", "after_each", "inputs"};
   if (!kDropoutAt.count(dropout_at)) return bad("dropout_at", "between, after_each or inputs");
   if (rnn_impl != "libtorch" && rnn_impl != "fused") return bad("rnn_impl", "libtorch or fused");
@@ -135,6 +144,10 @@ Status HyperParams::Validate() const {
   if (!(lr_c > 0.0)) return bad("lr_c", "> 0");
   if (lbfgs_max_iter < 1) return bad("lbfgs_max_iter", ">= 1");
   if (!(lbfgs_tol > 0.0)) return bad("lbfgs_tol", "> 0");
+  if (lr_solver != "lbfgs" && lr_solver != "liblinear")
+    return bad("lr_solver", "lbfgs or liblinear");
+  if (liblinear_max_iter < 1) return bad("liblinear_max_iter", ">= 1");
+  if (!(liblinear_tol > 0.0)) return bad("liblinear_tol", "> 0");
   if (threads < 1) return bad("threads", ">= 1");
   return Status::Ok();
 }

@@ -14,6 +14,12 @@ StatusOr<TrainedModel> TrainedModel::Create(ModelKind kind, const HyperParams& h
   if (window_blocks < 1 || features < 1) {
     return Status::InvalidArgument("window_blocks and features must be >= 1");
   }
+  if (kind == ModelKind::kGru && hp.rnn_bias == "single" && hp.gru_reset_after) {
+    // Keras's GRU with reset_after=True has two bias vectors too: single names no Keras layer.
+    return Status::InvalidArgument(
+        "rnn_bias single: a GRU with the reset gate after W_hh (gru_reset_after true) has two "
+        "bias vectors in Keras as well; use gru_reset_after false (Keras 2.2) or rnn_bias double");
+  }
   try {
     torch::manual_seed(hp.seed);
     TrainedModel m;

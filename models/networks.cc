@@ -133,6 +133,7 @@ CellOptions CellOptionsOf(bool lstm, const HyperParams& hp) {
   c.relu = hp.activation == "relu";
   c.hard_sigmoid = hp.recurrent_activation == "hard_sigmoid";
   c.reset_after = hp.gru_reset_after;
+  c.single_bias = hp.rnn_bias == "single";
   c.fused = hp.rnn_impl == "fused";
   return c;
 }
@@ -152,7 +153,10 @@ RecurrentLayer::RecurrentLayer(const CellOptions& cell, int64_t input_size, int6
   auto b = torch::zeros({g * hidden});
   if (lstm) b.narrow(0, hidden, hidden).fill_(1.0);  // Keras unit_forget_bias
   b_ih = register_parameter("b_ih", b);
-  b_hh = register_parameter("b_hh", torch::zeros({g * hidden}));
+  // With one bias, b_hh stays a zero parameter (the export and the scorers read the same two
+  // vectors) that no optimiser moves: its gradient is never computed.
+  b_hh =
+      register_parameter("b_hh", torch::zeros({g * hidden}), /*requires_grad=*/!cell.single_bias);
 }
 
 torch::Tensor RecurrentLayer::forward(const torch::Tensor& x, bool sequence) {

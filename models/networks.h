@@ -43,6 +43,7 @@ struct CellOptions {
   bool relu = true;           // act: relu, else tanh
   bool hard_sigmoid = false;  // gates: hard_sigmoid, else sigmoid
   bool reset_after = true;    // GRU only
+  bool single_bias = false;   // b_hh held at 0, not trained (Keras 2.2: one bias vector)
   bool fused = false;         // forward and backward by models/fused_rnn.h (same function)
 };
 CellOptions CellOptionsOf(bool lstm, const HyperParams& hp);

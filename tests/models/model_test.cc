@@ -182,6 +182,45 @@ TEST(Training, SameSeedSameWeightsOtherSeedOtherWeights) {
   }
 }
 
+// --rnn-bias single (Keras 2.2's one bias vector): b_hh stays 0 through training, in both
+// implementations of the recurrent layer, while b_ih learns; double trains both.
+TEST(Training, SingleRnnBiasHoldsTheRecurrentBiasAtZero) {
+  auto train = RisingPattern(300, 3, 4, 7), val = RisingPattern(100, 3, 4, 8);
+  HyperParams hp;
+  hp.max_epochs = 2;
+  hp.threads = 1;
+  hp.gru_reset_after = false;
+  for (const char* impl : {"fused", "libtorch"}) {
+    for (ModelKind k : {ModelKind::kGru, ModelKind::kLstm}) {
+      for (const char* bias : {"single", "double"}) {
+        hp.rnn_impl = impl;
+        hp.rnn_bias = bias;
+        auto m = Train(k, hp, train, val);
+        ASSERT_TRUE(m.ok()) << m.status().ToString();
+        for (auto& [name, t] : m->NamedParameters()) {
+          const double largest = t.abs().max().item<double>();
+          const std::string what = std::string(impl) + " " + ModelKindName(k) + " " + bias;
+          if (name.find("b_hh") != std::string::npos) {
+            if (hp.rnn_bias == "single") {
+              EXPECT_EQ(largest, 0.0) << what << " " << name;
+            } else {
+              EXPECT_GT(largest, 0.0) << what << " " << name;
+            }
+          }
+          if (name.find("b_ih") != std::string::npos) EXPECT_GT(largest, 0.0) << what << name;
+        }
+      }
+    }
+  }
+  // Keras's reset_after GRU has two biases: single names no Keras layer there.
+  hp.rnn_bias = "single";
+  hp.gru_reset_after = true;
+  auto gru = Train(ModelKind::kGru, hp, train, val);
+  ASSERT_FALSE(gru.ok());
+  EXPECT_NE(gru.status().message().find("gru_reset_after"), std::string::npos);
+  EXPECT_TRUE(Train(ModelKind::kLstm, hp, train, val).ok());  // the LSTM has no reset gate
+}
+
 TEST(Calibration, FitTemperatureRecoversTheTrueScale) {
   auto m = TrainedModel::Create(ModelKind::kLogReg, HyperParams(), 1, 1);
   ASSERT_TRUE(m.ok());

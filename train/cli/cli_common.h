@@ -166,6 +166,11 @@ inline void AddModelFlags(CLI::App* cmd, ModelFlags* m, bool with_kind = true) {
                "GRU reset gate after W_hh (true: torch, sedmon) or before (false: Keras 2.2, "
                "paper)" +
                    d);
+  PresetOption(cmd, m, "--rnn-bias", &models::HyperParams::rnn_bias,
+               "GRU/LSTM biases: double (b_ih and b_hh, torch's, sedmon) or single (b_hh held at "
+               "0: Keras 2.2's one bias vector, paper)" +
+                   d)
+      ->check(CLI::IsMember({"single", "double"}));
   PresetOption(cmd, m, "--head", &models::HyperParams::head,
                "Output: relu2 (softmax over layer 2's ReLUs, sedmon) or dense (a Dense(2) "
                "softmax layer after it, paper)" +
@@ -198,8 +203,17 @@ inline void AddModelFlags(CLI::App* cmd, ModelFlags* m, bool with_kind = true) {
                   "by an inner 3-fold cross-validation by interaction over 1e-6 .. 10)" +
                       d)
       ->group("Model");
+  PresetOption(cmd, m, "--lr-solver", &models::HyperParams::lr_solver,
+               "Logistic regression: lbfgs (intercept not penalised, sedmon) or liblinear (dual "
+               "coordinate descent, intercept penalised: scikit-learn 0.20's default, paper)" +
+                   d)
+      ->check(CLI::IsMember({"lbfgs", "liblinear"}));
   PresetOption(cmd, m, "--lbfgs-max-iter", &models::HyperParams::lbfgs_max_iter,
                "Logistic regression: L-BFGS iterations" + d);
+  PresetOption(cmd, m, "--liblinear-max-iter", &models::HyperParams::liblinear_max_iter,
+               "Logistic regression: liblinear passes over the data" + d);
+  PresetOption(cmd, m, "--liblinear-tol", &models::HyperParams::liblinear_tol,
+               "Logistic regression: liblinear's stopping tolerance (scikit-learn tol)" + d);
   internal::PresetFlag(cmd, m, "!--no-class-weights", &models::HyperParams::class_weights,
                        "Do not weight classes by their frequency");
   PresetOption(cmd, m, "--train-threads", &models::HyperParams::threads,

@@ -546,6 +546,16 @@ nlohmann::json LrCSearchJson(const std::vector<std::pair<double, double>>& searc
   return out;
 }
 
+namespace {
+// Folds whose logistic regression reached its tolerance; null for the networks.
+nlohmann::json LogRegConvergedFolds(const CvResult& r) {
+  if (r.options.kind != models::ModelKind::kLogReg) return nullptr;
+  int n = 0;
+  for (const FoldResult& f : r.folds) n += f.history.value("converged", false) ? 1 : 0;
+  return n;
+}
+}  // namespace
+
 nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionData>& corpus) {
   (void)corpus;
   nlohmann::json folds = nlohmann::json::array();
@@ -632,6 +642,7 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
       {"pooled_auc", NanToZero(r.pooled_auc)},
       {"ece", r.ece},
       {"test_ties", r.test_ties},
+      {"lr_converged_folds", LogRegConvergedFolds(r)},
       {"tie_rule", "SED when the two logits are equal (p >= threshold), at validation and test"},
       {"reliability", bins},
       {"confusion", ConfusionJson(r.confusion)},
@@ -649,6 +660,31 @@ void WritePredictionsCsv(const CvResult& r, const std::vector<InteractionData>& 
         << static_cast<int>(p.label) << ',' << p.p_sed << ',' << p.fold << '\n';
   }
 }
+
+namespace {
+// Whether the solver reached its tolerance in each fold: a fold that stopped at its iteration
+// limit is a model of the data and of the limit, and the report says which folds those are.
+void PrintLogRegConvergence(const CvResult& r, std::ostream& out) {
+  int converged = 0;
+  for (const FoldResult& f : r.folds) converged += f.history.value("converged", false) ? 1 : 0;
+  const std::string solver = r.folds.empty() ? "" : r.folds[0].history.value("solver", "");
+  out << "logistic regression (" << solver << "): converged in " << converged << " of "
+      << r.folds.size() << " folds";
+  if (converged == static_cast<int>(r.folds.size())) {
+    out << "\n";
+    return;
+  }
+  out << "; the others stopped at the iteration limit (--lbfgs-max-iter / --liblinear-max-iter)\n";
+  for (const FoldResult& f : r.folds) {
+    if (f.history.value("converged", false)) continue;
+    out << "  fold " << f.fold + 1 << ": " << f.history.value("iterations", 0)
+        << " iterations, max |gradient| " << std::scientific << std::setprecision(2)
+        << f.history.value("grad_max_abs", 0.0) << " (tolerance "
+        << f.history.value("tolerance", 0.0) << ")" << std::fixed << std::setprecision(4) << "\n";
+  }
+}
+
+}  // namespace
 
 void PrintCvResult(const CvResult& r, std::ostream& out) {
   out << std::fixed << std::setprecision(4);
@@ -692,6 +728,7 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
         out << "  fold " << f.fold + 1 << ": calibration: " << f.calibration << "\n";
     }
   }
+  if (r.options.kind == models::ModelKind::kLogReg) PrintLogRegConvergence(r, out);
   int64_t test_windows = 0;
   for (const FoldResult& f : r.folds) test_windows += f.test_windows;
   out << "protocol " << r.options.protocol

@@ -39,14 +39,22 @@ StatusOr<Protocol> ProtocolPreset(std::string_view name) {
   // Keras 2.2's recurrent layers: hard_sigmoid gates, GRU reset_after=False.
   hp.recurrent_activation = "hard_sigmoid";
   hp.gru_reset_after = false;
+  // Keras 2.2's LSTM and GRU(reset_after=False) have one bias vector; torch's two are redundant
+  // there, and under RMSprop two redundant biases move the sum twice as fast.
+  hp.rnn_bias = "single";
   // The architecture figure ("Many-to-One deep architecture with 2 layers") draws an
   // "Output layer (Softmax)" above "Hidden Layer 2 (2 units - ReLU)".
   hp.head = "dense";
   hp.dropout_at = "between";
   // "we used l2 regularization and the inverse of the regularization strength C set to 1", with
-  // scikit-learn's other defaults: at most 100 solver iterations.
+  // scikit-learn 0.20's other defaults: solver liblinear (intercept penalised, intercept_scaling
+  // 1), tol 1e-4, max_iter 100. liblinear's primal (dual=False, the default) and dual solvers
+  // minimise the same objective; sedmon has the dual one (docs/models.md).
   hp.lr_c = 1.0;
+  hp.lr_solver = "liblinear";
   hp.lbfgs_max_iter = 100;
+  hp.liblinear_max_iter = 100;
+  hp.liblinear_tol = 1e-4;
   p.validation_fraction = 0.1;  // "We used 10% of the training data as a validation set"
   p.calibration = "none";       // the paper calibrates nothing
   return p;

@@ -33,9 +33,11 @@ struct HyperParams {
   // reading of the paper's Keras that the table documents.
   std::string recurrent_activation = "sigmoid";  // GRU/LSTM gates: "sigmoid" | "hard_sigmoid"
                                                  // (Keras 2.2: clip(0.2 x + 0.5, 0, 1))
-  bool gru_reset_after = true;  // r applied after W_hh h (torch.nn.GRU) or before (Keras 2.2)
-  std::string head = "relu2";   // "relu2": softmax straight over layer 2's outputs;
-                                // "dense": a Dense(2) layer (out_w, out_b) after layer 2
+  bool gru_reset_after = true;      // r applied after W_hh h (torch.nn.GRU) or before (Keras 2.2)
+  std::string rnn_bias = "double";  // GRU/LSTM: "double" (b_ih and b_hh, torch's) or "single"
+                                    // (b_hh held at 0 and not trained: Keras 2.2's one bias)
+  std::string head = "relu2";       // "relu2": softmax straight over layer 2's outputs;
+                                    // "dense": a Dense(2) layer (out_w, out_b) after layer 2
   std::string dropout_at = "between";  // "between" layers 1 and 2 | "after_each" hidden layer |
                                        // "inputs" of each layer (Keras `dropout=`)
   std::string rnn_impl = "fused";      // GRU/LSTM: "fused" layer (models/fused_rnn.h), "libtorch"
@@ -49,8 +51,14 @@ struct HyperParams {
   std::string early_stop_metric = "accuracy";  // "accuracy" | "balanced_accuracy" | "loss"
   // Logistic regression (scikit-learn semantics).
   double lr_c = 1.0;  // inverse L2 strength: loss = C * sum(w_i * logloss_i) + |w|^2/2
+  // "lbfgs": the objective above (intercept not penalised) by L-BFGS in float64;
+  // "liblinear": liblinear's objective (the intercept penalised as a weight of a feature of value
+  // 1, scikit-learn's intercept_scaling) by dual coordinate descent (models/logreg_dual.h).
+  std::string lr_solver = "lbfgs";
   int lbfgs_max_iter = 500;
-  double lbfgs_tol = 1e-6;  // on max |gradient| of the objective divided by N
+  double lbfgs_tol = 1e-6;        // on max |gradient| of the objective divided by N
+  int liblinear_max_iter = 1000;  // passes over the data
+  double liblinear_tol = 1e-4;    // on the dual's largest projected gradient (liblinear's eps)
   // Both.
   bool class_weights = true;  // 'balanced': w_c = N / (2 N_c) from the training labels
   uint64_t seed = 1;
