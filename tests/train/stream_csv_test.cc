@@ -229,6 +229,25 @@ TEST(StreamCsvTest, SmallOpenFaceSkipsFailedAndOtherFaces) {
   ExpectOpenFaceRow((*samples)[1], text, 3);
 }
 
+// sedmon/face_rows.h: face 1's rows are the samples, face 0's are another face's; success 0 stays
+// no face (row 2 is face 0's, so it is no sample of face 1 and counted as no face).
+TEST(StreamCsvTest, SmallOpenFaceReadsTheFaceAskedFor) {
+  const std::string text = Read(kDataDir + "openface_small.csv");
+  StreamFileStats stats;
+  StatusOr<std::vector<Sample>> samples = ParseOpenFaceCsv(
+      text, "of.csv", &stats, InputMapping::Default(), BadRowPolicy::kFail, /*face=*/1);
+  ASSERT_TRUE(samples.ok()) << samples.status().ToString();
+  EXPECT_EQ(stats.rows, 4);
+  EXPECT_EQ(stats.rows_no_face, 1);
+  EXPECT_EQ(stats.rows_other_face, 2);  // rows 1 and 4: face 0
+  ASSERT_EQ(samples->size(), 1u);
+  ExpectOpenFaceRow((*samples)[0], text, 2);
+  samples = ParseOpenFaceCsv(text, "of.csv", &stats, InputMapping::Default(), BadRowPolicy::kFail,
+                             /*face=*/2);
+  ASSERT_TRUE(samples.ok());
+  EXPECT_TRUE(samples->empty());
+}
+
 TEST(StreamCsvTest, SmallOpenSmileDefaultMapping) {
   const std::string text = Read(kDataDir + "opensmile_small.csv");
   StatusOr<std::vector<Sample>> samples =

@@ -118,6 +118,13 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
       "Drop and count a bad row of openface.csv, opensmile.csv or robot.csv (sed_stream's rule, "
       "sedmon/bad_rows.h: a wrong field count, a field that is not a number, a time going "
       "backwards) instead of refusing the file; the counts per file go to stderr");
+  predict
+      ->add_option("--face-id", p->corpus.options.face_id,
+                   "The person read from a multi-face openface.csv: its rows with this face_id "
+                   "(a file without face_id is face 0); reproduces sed_stream --per-face's "
+                   "session of that face")
+      ->check(CLI::Range(0, sed::kMaxFaceId))
+      ->capture_default_str();
   predict->callback([p] {
     ModelInfo info;
     auto model = LoadModelForPredict(p->model, &info);

@@ -232,8 +232,14 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
               LooksLikePyFeatCsv(text) ? FaceFormat::kPyFeat : FaceFormat::kOpenFace;
         }
         if (report.face_format == FaceFormat::kOpenFace) {
-          parsed = ParseOpenFaceCsv(text, report.file, &report.stats, input, options.bad_rows);
+          parsed = ParseOpenFaceCsv(text, report.file, &report.stats, input, options.bad_rows,
+                                    options.face_id);
           break;
+        }
+        if (options.face_id != kDefaultFaceId) {
+          return Status::InvalidArgument(report.file + ": face " + std::to_string(options.face_id) +
+                                         " asked for, but this is a Py-Feat file: faces are "
+                                         "OpenFace's face_id (docs/corpus.md)");
         }
         PyFeatOptions pyfeat;
         pyfeat.fps = options.pyfeat_fps;

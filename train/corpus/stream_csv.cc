@@ -38,6 +38,7 @@ struct TableSpec {
   // an error; at least one value column must be present.
   bool value_columns_optional = false;
   BadRowPolicy bad_rows = BadRowPolicy::kFail;
+  int face = kDefaultFaceId;  // OpenFace: the face whose rows are samples (sedmon/face_rows.h)
 
   TableSpec() { int_max.fill(-1); }
 };
@@ -209,12 +210,8 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
     }
     ++stats.rows;
     prev_t = s.t;
-    if (success == 0) {
-      ++stats.rows_no_face;
-      continue;
-    }
-    if (face_id != 0) {
-      ++stats.rows_other_face;
+    if (!IsRowOfFace(success, face_id, spec.face)) {
+      ++(success == 0 ? stats.rows_no_face : stats.rows_other_face);
       continue;
     }
     if (s.missing_mask == all_missing) continue;
@@ -326,9 +323,10 @@ StatusOr<OpenSmileMapping> OpenSmileMapping::FromJson(std::string_view json_text
 
 StatusOr<std::vector<Sample>> ParseOpenFaceCsv(std::string_view text, const std::string& source,
                                                StreamFileStats* stats, const InputMapping& mapping,
-                                               BadRowPolicy bad_rows) {
+                                               BadRowPolicy bad_rows, int face) {
   TableSpec spec;
   spec.bad_rows = bad_rows;
+  spec.face = face;
   spec.stream = StreamId::kOpenFace;
   spec.delim = ',';
   spec.columns = {{"timestamp", kTime}, {"success", kSuccess}, {"face_id", kFaceId, false}};

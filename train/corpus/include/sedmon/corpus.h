@@ -57,6 +57,10 @@ struct CorpusOptions {
   // naming it (the default), or kSkip, sed_stream's rule (train_sed predict --skip-bad-rows):
   // dropped, counted in StreamReport::stats.bad_rows. Py-Feat's face files are always strict.
   BadRowPolicy bad_rows = BadRowPolicy::kFail;
+  // The person read from a multi-face openface.csv (sedmon/face_rows.h; train_sed predict
+  // --face-id, to reproduce a sed_stream --per-face session). Only OpenFace files have faces: a
+  // face other than kDefaultFaceId with a Py-Feat file is an error.
+  int face_id = kDefaultFaceId;
 };
 
 // How a corpus was read, as reports and model files record it ("data"): dialog_features,

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "sedmon/bad_rows.h"
+#include "sedmon/face_rows.h"
 #include "sedmon/features.h"
 #include "sedmon/status.h"
 
@@ -30,9 +31,9 @@ namespace sed {
 struct StreamFileStats {
   int64_t rows = 0;     // data rows read
   int64_t samples = 0;  // samples returned
-  // Face rows that gave no sample, by reason. OpenFace: success 0 / face_id != 0. Py-Feat
-  // (train/corpus/include/sedmon/pyfeat_csv.h): no face or FaceScore below the threshold / a face
-  // the tracking rule did not keep.
+  // Face rows that gave no sample, by reason. OpenFace: success 0 / another face_id than the one
+  // read. Py-Feat (train/corpus/include/sedmon/pyfeat_csv.h): no face or FaceScore below the
+  // threshold / a face the tracking rule did not keep.
   int64_t rows_no_face = 0;
   int64_t rows_other_face = 0;
   std::vector<std::string> used_columns;  // header names read: the timestamp, then feature order
@@ -79,13 +80,14 @@ struct OpenSmileMapping {
 // divided by 5 by the default mapping). `timestamp` and `success` are required; a value column
 // the header lacks (another tracker, or OpenFace run without gaze) is missing on every row and
 // listed in stats->missing_columns / missing_features; a header with none of the 22 is an error.
-// Rows with success 0 or face_id != 0 (when the column exists) give no sample and are counted. An
-// empty value cell is a missing value; a row with every value empty is no sample. `stats` may be
-// null.
+// Only the rows of face `face` are samples (sedmon/face_rows.h: success not 0 and face_id equal to
+// it; a file without face_id is face 0); rows with success 0 or another face_id give no sample and
+// are counted. An empty value cell is a missing value; a row with every value empty is no sample.
+// `stats` may be null.
 StatusOr<std::vector<Sample>> ParseOpenFaceCsv(
     std::string_view text, const std::string& source, StreamFileStats* stats,
     const InputMapping& mapping = InputMapping::Default(),
-    BadRowPolicy bad_rows = BadRowPolicy::kFail);
+    BadRowPolicy bad_rows = BadRowPolicy::kFail, int face = kDefaultFaceId);
 
 // opensmile.csv (';'-separated, frameTime in seconds) -> opensmile samples (16 values).
 StatusOr<std::vector<Sample>> ParseOpenSmileCsv(std::string_view text, const std::string& source,
