@@ -43,6 +43,58 @@ TEST(CsvRowsTest, OpenFaceColumnsByNameWithSpacesAndRawValues) {
   EXPECT_FALSE(row.sample);  // every value missing
 }
 
+// The face option (sedmon/face_rows.h, as predict --face-id): face 1's rows are samples, face 0's
+// are not; every row says its face_id, also one without a sample.
+TEST(CsvRowsTest, OpenFaceFaceOptionKeepsThatFacesRows) {
+  auto format = FormatFor(Schema(v1::STREAM_OPENFACE, {"AU01_r"}));
+  ASSERT_TRUE(format.ok());
+  format->face = 1;
+  auto p = RowParser::FromHeader(*format, "frame, face_id, timestamp, success, AU01_r");
+  ASSERT_TRUE(p.ok());
+  RowParser::Row row;
+  ASSERT_TRUE(p->Parse("1, 0, 0.1, 1, 2.5", &row).ok());
+  EXPECT_FALSE(row.sample);
+  EXPECT_EQ(row.face_id, 0);
+  ASSERT_TRUE(p->Parse("1, 1, 0.1, 1, 1.5", &row).ok());
+  EXPECT_TRUE(row.sample);
+  EXPECT_EQ(row.face_id, 1);
+  EXPECT_FLOAT_EQ(row.value.values(0), 1.5f);
+  ASSERT_TRUE(p->Parse("2, 1, 0.2, 0, 1.5", &row).ok());
+  EXPECT_FALSE(row.sample);  // face 1 lost: no face
+  // Without a face_id column the file is face 0's: face 1 has no rows.
+  auto single = RowParser::FromHeader(*format, "frame, timestamp, success, AU01_r");
+  ASSERT_TRUE(single.ok());
+  ASSERT_TRUE(single->Parse("1, 0.1, 1, 2.5", &row).ok());
+  EXPECT_FALSE(row.sample);
+  // The other streams have no faces: a face's session reads all of their rows.
+  auto robot = FormatFor(Schema(v1::STREAM_ROBOT, {"sonar_front"}));
+  ASSERT_TRUE(robot.ok());
+  robot->face = 1;
+  auto rp = RowParser::FromHeader(*robot, "timestamp,sonar_front");
+  ASSERT_TRUE(rp.ok());
+  ASSERT_TRUE(rp->Parse("0.1,0.8", &row).ok());
+  EXPECT_TRUE(row.sample);
+}
+
+// sed_stream --per-face's reading of each row's face: a face id is an integer 0..kMaxFaceId; a
+// file without face_id is face 0's.
+TEST(CsvRowsTest, FaceIdOfARow) {
+  EXPECT_EQ(FaceIdField("\xEF\xBB\xBF"
+                        "frame, face_id, timestamp"),
+            1);
+  EXPECT_EQ(FaceIdField("frame, timestamp, success"), -1);
+  int face = -1;
+  ASSERT_TRUE(RowFaceId("7, 3, 0.2", 1, &face));
+  EXPECT_EQ(face, 3);
+  ASSERT_TRUE(RowFaceId("7, 0.2", -1, &face));
+  EXPECT_EQ(face, kDefaultFaceId);
+  EXPECT_TRUE(RowFaceId("7, 1023, 0.2", 1, &face));
+  for (const char* bad :
+       {"7, 1024, 0.2", "7, 1.5, 0.2", "7, -1, 0.2", "7, x, 0.2", "7, , 0.2", "7"}) {
+    EXPECT_FALSE(RowFaceId(bad, 1, &face)) << bad;
+  }
+}
+
 TEST(CsvRowsTest, MissingColumnNamesItTheColumnCountAndSeparator) {
   auto format = FormatFor(Schema(v1::STREAM_OPENSMILE, {"F0_sma"}));
   ASSERT_TRUE(format.ok());

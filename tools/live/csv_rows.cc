@@ -138,8 +138,34 @@ Status RowParser::Parse(std::string_view line, Row* row) const {
   }
   s.set_missing_mask(mask);
   const uint64_t all = values_.size() == 64 ? ~uint64_t{0} : (uint64_t{1} << values_.size()) - 1;
-  row->sample = success != 0 && face_id == 0 && mask != all;
+  row->face_id = face_id;
+  // Only a face file has faces: the other streams' rows are everyone's.
+  row->sample =
+      (!format_.face_columns || IsRowOfFace(success, face_id, format_.face)) && mask != all;
   return Status::Ok();
+}
+
+int FaceIdField(std::string_view header) {
+  const std::vector<std::string_view> names = Split(StripUtf8Bom(header), ',');
+  for (size_t i = 0; i < names.size(); ++i) {
+    if (names[i] == "face_id") return static_cast<int>(i);
+  }
+  return -1;
+}
+
+bool RowFaceId(std::string_view line, int field, int* face) {
+  if (field < 0) {
+    *face = kDefaultFaceId;
+    return true;
+  }
+  const std::vector<std::string_view> fields = Split(line, ',');
+  double v = 0;
+  if (static_cast<size_t>(field) >= fields.size() || !ParseDouble(fields[field], &v) ||
+      !IsFaceId(v)) {
+    return false;
+  }
+  *face = static_cast<int>(v);
+  return true;
 }
 
 }  // namespace sed

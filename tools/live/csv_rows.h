@@ -6,12 +6,14 @@
 // (train/corpus/include/sedmon/stream_csv.h), so a live stream gives the samples `train_sed
 // predict` reads from the finished files: fields trimmed of spaces, an empty field is a missing
 // value where the tool leaves fields empty (OpenFace, robot), OpenFace rows with success 0 or
-// another face_id give no sample, a row with every value missing gives none. Pure: text in, value
+// another face_id than RowFormat::face give no sample (sedmon/face_rows.h, the rule of `predict
+// --face-id`), a row with every value missing gives none. Pure: text in, value
 // or error out. Thread-safety: values.
 #include <string>
 #include <string_view>
 #include <vector>
 
+#include "sedmon/face_rows.h"
 #include "sedmon/sed.pb.h"
 #include "sedmon/status.h"
 
@@ -24,6 +26,7 @@ struct RowFormat {
   std::vector<std::string> value_columns;  // Welcome.schema source_columns, in value order
   bool empty_is_missing = false;           // else an empty field is an error
   bool face_columns = false;               // OpenFace: success (required) and face_id (optional)
+  int face = kDefaultFaceId;               // with face_columns: the face whose rows are samples
   std::vector<int> integer_max;            // per value: >= 0, an integer 0..max (sedmon/bad_rows.h)
 };
 
@@ -38,6 +41,7 @@ class RowParser {
   struct Row {
     double t = 0;         // the row's time, also when it gives no sample
     bool sample = false;  // false: a row without a sample (no face, every value missing)
+    double face_id = 0;   // OpenFace: the row's face_id field (0 without the column)
     v1::Sample value;
   };
   // Locates the columns in `header`. An error names the missing or doubled column, the number of
@@ -55,5 +59,13 @@ class RowParser {
   std::vector<int> values_;         // field index of each value
   std::vector<std::string> names_;  // header names, for errors
 };
+
+// OpenFace's face_id in a file's rows, for sed_stream --per-face (which opens a session per face):
+// the field index of `face_id` in `header` (',' separated, a BOM dropped), or -1 when the file has
+// no such column (one person: every row is face 0's, sedmon/face_rows.h).
+int FaceIdField(std::string_view header);
+// The face of a data row: kDefaultFaceId when field < 0; false when the row has no such field or
+// it is not a face id (IsFaceId: an integer 0..kMaxFaceId), a row no face's session reads.
+bool RowFaceId(std::string_view line, int field, int* face);
 
 }  // namespace sed

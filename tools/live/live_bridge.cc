@@ -294,6 +294,7 @@ Status LiveBridge::ParserFor(Input& in, int64_t header_line) {
   }
   auto format = FormatFor(it->second);
   if (!format.ok()) return format.status();
+  format->face = options_.face;
   auto parser = RowParser::FromHeader(*format, *in.header);
   // A header without a column the model needs will not mend itself: fatal, named.
   if (!parser.ok()) {
@@ -547,8 +548,11 @@ void LiveBridge::Handle(const v1::ServerMessage& m) {
       std::fflush(csv_);
     }
     if (!options_.quiet) {
-      std::fprintf(env_.out, "t=%8.1f t_label=%8.1f p_sed=%.4f label=%u  latency=%6lld us\n", r.t,
-                   r.t_label, r.p_sed, r.label, static_cast<long long>(latency_us));
+      // One call per line: bridges on other threads print to the same stream.
+      const std::string label = options_.label_decisions ? r.session + " " : "";
+      std::fprintf(env_.out, "%st=%8.1f t_label=%8.1f p_sed=%.4f label=%u  latency=%6lld us\n",
+                   label.c_str(), r.t, r.t_label, r.p_sed, r.label,
+                   static_cast<long long>(latency_us));
       std::fflush(env_.out);
     }
   } else if (m.has_error()) {

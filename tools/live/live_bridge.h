@@ -28,6 +28,7 @@
 
 #include "follow_file.h"
 #include "sedmon/client.h"
+#include "sedmon/face_rows.h"
 #include "sedmon/replay_buffer.h"
 #include "sedmon/sed.pb.h"
 #include "sedmon/status.h"
@@ -112,6 +113,11 @@ struct LiveBridgeOptions {
   // reads (Welcome.reads_streams).
   std::vector<v1::Stream> required_streams;
   bool require_all = false;
+  // The OpenFace rows read: face_id `face`'s (sedmon/face_rows.h; sed_stream --per-face runs one
+  // bridge per face, tools/live/session_fanout.h).
+  int face = kDefaultFaceId;
+  // Each decision printed (not --quiet) begins with its session id: several bridges share stdout.
+  bool label_decisions = false;
 };
 
 // --require-streams: "all" or a comma-separated list of openface, opensmile, robot, dialog.

@@ -17,6 +17,7 @@
 #include "sedmon/cli_main.h"
 #include "sedmon/client.h"
 #include "sedmon/token_file.h"
+#include "session_fanout.h"
 
 namespace {
 
@@ -120,6 +121,23 @@ int main(int argc, char** argv) {
                  "without its file given");
   app.add_flag("--strict", bridge.strict, "A bad row is fatal (default: dropped, counted, logged)");
   app.add_flag("--quiet", bridge.quiet, "Do not print each decision");
+  sed::FanoutOptions fanout;
+  app.add_flag("--per-face", fanout.per_face,
+               "OpenFace's multi-face output: one session per face_id (ID-face<N>), opened at its "
+               "first row, each with that face's rows and all of the other files (train_sed "
+               "predict --face-id N gives its decisions); --csv PATH: one file per face, "
+               "PATH's name with .face<N> before its extension");
+  app.add_option("--watch", fanout.watch_dir,
+                 "Follow each recording folder that appears under DIR (openface.csv, "
+                 "opensmile.csv, robot.csv, dialog.csv: corpus synth's layout) as a session named "
+                 "after the folder, ended by the --idle-ms rule (--exit-at-eof is implied); "
+                 "folders already there are not followed; --csv PATH: PATH.<folder>.csv; runs "
+                 "until SIGINT/SIGTERM");
+  app.add_option("--max-sessions", fanout.max_sessions,
+                 "With --per-face or --watch: sessions open at once (a folder beyond waits, a "
+                 "face beyond is not followed and the exit code is 1)")
+      ->check(CLI::Range(1, sed::kMaxFanoutSessions))
+      ->capture_default_str();
   sed::cli::AddVersionFlag(app, "sed_stream");
   SED_PARSE_FLAGS(app, argc, argv);
 
@@ -130,8 +148,23 @@ int main(int argc, char** argv) {
     stdin_users += path == "-";
     bridge.inputs.push_back({flag, stream, path});
   }
-  if (bridge.inputs.empty())
-    Usage("nothing to follow: give --openface, --opensmile, --robot or --dialog");
+  const bool watch = !fanout.watch_dir.empty();
+  if (watch && !bridge.inputs.empty()) {
+    Usage("--watch takes each folder's files: no --openface, --opensmile, --robot or --dialog");
+  }
+  if (watch && session->count() > 0)
+    Usage("--watch names each session after its folder: no --session");
+  if (bridge.inputs.empty() && !watch)
+    Usage("nothing to follow: give --openface, --opensmile, --robot or --dialog (or --watch DIR)");
+  if (fanout.per_face && !watch && (paths["openface"].empty() || paths["openface"] == "-")) {
+    Usage("--per-face reads the faces of an --openface file (not stdin): give --openface PATH");
+  }
+  if ((fanout.per_face || watch) && bridge.csv_path == "-") {
+    Usage(
+        "--csv - with --per-face or --watch: several sessions write one file each, give --csv "
+        "PATH");
+  }
+  if (watch) bridge.exit_at_eof = true;
   if (stdin_users > 1) Usage("'-' (stdin) can be given to one file only");
   if (bridge.resume && (bridge.csv_path.empty() || bridge.csv_path == "-")) {
     Usage("--resume continues a --csv file: give --csv PATH");
@@ -167,6 +200,13 @@ int main(int argc, char** argv) {
   sed::LiveBridgeEnv env;
   env.new_link = [options] { return sed::NewClientLink(options); };
   env.stop = [] { return static_cast<int>(g_stop); };
+  if (fanout.per_face || watch) {
+    fanout.bridge = std::move(bridge);
+    sed::SessionFanout sessions(std::move(fanout), std::move(env));
+    auto summary = sessions.Run();
+    if (!summary.ok()) Die(summary.status().message());
+    return summary->ok() ? 0 : 1;
+  }
   sed::LiveBridge live(std::move(bridge), std::move(env));
   auto summary = live.Run();
   if (!summary.ok()) Die(summary.status().message());
