@@ -77,7 +77,12 @@ function row(s) {
       "<td><canvas width='" + W + "' height='" + H + "'></canvas></td>";
   tr.querySelector(".robot").textContent = s.robot;
   tr.querySelector(".sid").textContent = s.session;
-  document.getElementById("rows").appendChild(tr);
+  tr.dataset.robot = s.robot;
+  // A robot's open sessions are rows together (sed_stream --per-face: one per person, ID-face<N>),
+  // in the order they began.
+  const rows = document.getElementById("rows");
+  const mine = [...rows.children].filter(r => r.dataset.robot === s.robot);
+  if (mine.length) mine[mine.length - 1].after(tr); else rows.appendChild(tr);
   return tr;
 }
 

@@ -258,5 +258,26 @@ class LivePageTest(unittest.TestCase):
         self.assertGreater(row["partial"], 0)
 
 
+    def test_6_a_robots_sessions_are_rows_together(self):
+        """sed_stream --per-face: one robot, a session per person; the page keeps that robot's open
+        rows together, in the order they began, whichever other robot began in between."""
+        self.open_page()
+        clients = [sedmon.Client.connect("127.0.0.1", self.port, robot_id=robot, session_id=session,
+                                         auth_token=TOKEN)
+                   for robot, session in (("pepper-pair", "lab-face0"), ("pepper-solo", "solo"),
+                                          ("pepper-pair", "lab-face1"))]
+        try:
+            rows = ("[...document.querySelectorAll('#rows tr.session')]"
+                    ".filter(r => ['pepper-pair', 'pepper-solo'].includes(r.dataset.robot))"
+                    ".map(r => r.dataset.robot + '/' + r.querySelector('.sid').textContent)")
+            self.wait_for("return %s.length === 3" % rows, "the three open sessions")
+            self.assertEqual(self.browser.execute_script("return " + rows),
+                             ["pepper-pair/lab-face0", "pepper-pair/lab-face1", "pepper-solo/solo"])
+        finally:
+            for c in clients:
+                c.end()
+                c.close()
+
+
 if __name__ == "__main__":
     unittest.main()
