@@ -57,9 +57,9 @@ def two_faces(first, second, out):
     """OpenFace's multi-face output of two people: `first`'s rows as face 0 and `second`'s as face 1,
     in timestamp order (face 0 first within a frame), as FeatureExtraction writes a frame's faces.
     Face 1 leaves 5 s before face 0 (its rows end there), as a person walking away; its rows do not
-    go past face 0's end, because a face stream that outlasts the other files gives live
-    decisions that differ from predict's after their end, with one face as with two (a divergence
-    of its own, not of the faces: reported to the integrator, not hidden here)."""
+    go past face 0's end: a face stream that outlasts dialog.csv gets DIALOG values offline (predict
+    derives them from the ELAN turns for every block) that the live session does not have, with one
+    face as with two (docs/daemon.md, "Not done yet")."""
     rows = []
     header = None
     end = None
