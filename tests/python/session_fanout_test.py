@@ -218,6 +218,46 @@ class SessionFanoutTest(unittest.TestCase):
         self.assertFalse(os.path.exists(os.path.join(out_dir, "decisions.old.csv")))
         self.assertIn("2 sessions: 0 failed", stderr)
 
+    def test_watch_files_names_the_files_a_folder_has(self):
+        """A robot without a dialog manager: --watch-files without dialog, and the folder's session
+        ends at its files' end instead of waiting for a dialog.csv that never comes."""
+        watched = tempfile.mkdtemp(prefix="watched_", dir=self.dir)
+        out_dir = tempfile.mkdtemp(prefix="out_", dir=self.dir)
+        err_path = os.path.join(out_dir, "sed_stream.err")
+        with open(err_path, "w") as err:
+            bridge = subprocess.Popen([SED_STREAM, "--daemon", "127.0.0.1:%d" % self.port, "--watch", watched,
+                                       "--watch-files", "openface,opensmile,robot", "--quiet", "--idle-ms", "300",
+                                       "--csv", os.path.join(out_dir, "d.csv")], stderr=err)
+        try:
+            deadline = time.monotonic() + 30
+            while "watching" not in slurp(err_path) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            staging = os.path.join(self.dir, "staging_no_dialog")
+            os.makedirs(staging)
+            for f in FILES[:3]:
+                shutil.copy(os.path.join(self.corpus, "u0003", f), staging)
+            os.rename(staging, os.path.join(watched, "rec_c"))  # the folder appears whole
+            deadline = time.monotonic() + 60
+            while "session rec_c: ended" not in slurp(err_path) and time.monotonic() < deadline:
+                time.sleep(0.1)
+            bridge.send_signal(signal.SIGINT)
+            self.assertEqual(bridge.wait(timeout=30), 0, slurp(err_path))
+        finally:
+            if bridge.poll() is None:
+                bridge.kill()
+        stderr = slurp(err_path)
+        rows = read_csv(os.path.join(out_dir, "d.rec_c.csv"))
+        self.assertGreater(len(rows), 0, stderr)
+        self.assertIn("session rec_c: ended (%d decisions)" % len(rows), stderr)
+        self.assertNotIn("dialog.csv", stderr)
+        for flags, what in ((["--watch", watched, "--watch-files", "openface,face"], "'face' is not a file of"),
+                            (["--watch", watched, "--per-face", "--watch-files", "robot"], "must name openface"),
+                            (["--robot", "r.csv", "--watch-files", "robot"], "--watch-files goes with --watch"),
+                            (["--watch", watched, "--robot", "r.csv"], "--watch takes each folder's files")):
+            p = subprocess.run([SED_STREAM, *flags], capture_output=True, text=True, timeout=30)
+            self.assertEqual(p.returncode, 2, p.stderr)
+            self.assertIn(what, p.stderr)
+
     def test_watch_of_a_missing_directory_is_an_error_naming_it(self):
         missing = os.path.join(self.dir, "no_such_dir")
         p = subprocess.run([SED_STREAM, "--daemon", "127.0.0.1:%d" % self.port, "--watch", missing],

@@ -5,6 +5,7 @@
 #include <signal.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -133,6 +134,10 @@ int main(int argc, char** argv) {
                  "after the folder, ended by the --idle-ms rule (--exit-at-eof is implied); "
                  "folders already there are not followed; --csv PATH: PATH.<folder>.csv; runs "
                  "until SIGINT/SIGTERM");
+  std::string watch_files;
+  app.add_option("--watch-files", watch_files,
+                 "With --watch: the files a folder has, a list of openface,opensmile,robot,dialog "
+                 "(default all four); each is waited for by --wait-s");
   app.add_option("--max-sessions", fanout.max_sessions,
                  "With --per-face or --watch: sessions open at once (a folder beyond waits, a "
                  "face beyond is not followed and the exit code is 1)")
@@ -163,6 +168,18 @@ int main(int argc, char** argv) {
     Usage(
         "--csv - with --per-face or --watch: several sessions write one file each, give --csv "
         "PATH");
+  }
+  if (!watch_files.empty()) {
+    if (!watch) Usage("--watch-files goes with --watch DIR");
+    if (sed::Status s = sed::ParseWatchFiles(watch_files, &fanout); !s.ok()) {
+      Usage("--watch-files " + s.message());
+    }
+  }
+  if (watch && fanout.per_face &&
+      std::none_of(
+          fanout.watch_files.begin(), fanout.watch_files.end(),
+          [](const sed::WatchedFile& f) { return f.stream == sed::v1::STREAM_OPENFACE; })) {
+    Usage("--per-face reads each folder's openface.csv: --watch-files must name openface");
   }
   if (watch) bridge.exit_at_eof = true;
   if (stdin_users > 1) Usage("'-' (stdin) can be given to one file only");

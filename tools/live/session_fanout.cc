@@ -59,6 +59,27 @@ std::string SessionCsvPath(const std::string& path, const std::string& name) {
   return out.string() + "." + name + p.extension().string();
 }
 
+Status ParseWatchFiles(const std::string& text, FanoutOptions* options) {
+  options->watch_files.clear();
+  for (size_t at = 0; at <= text.size();) {
+    const size_t comma = std::min(text.find(',', at), text.size());
+    const std::string word = text.substr(at, comma - at);
+    const auto f = std::find_if(std::begin(kWatchedFiles), std::end(kWatchedFiles),
+                                [&](const WatchedFile& w) { return word == w.flag; });
+    if (f == std::end(kWatchedFiles)) {
+      return Status::InvalidArgument("'" + word +
+                                     "' is not a file of a recording folder: expected a "
+                                     "comma-separated list of openface, opensmile, robot, dialog");
+    }
+    if (std::none_of(options->watch_files.begin(), options->watch_files.end(),
+                     [&](const WatchedFile& w) { return w.stream == f->stream; })) {
+      options->watch_files.push_back(*f);
+    }
+    at = comma + 1;
+  }
+  return Status::Ok();
+}
+
 SessionFanout::SessionFanout(FanoutOptions options, LiveBridgeEnv env)
     : options_(std::move(options)), env_(std::move(env)) {}
 
@@ -104,7 +125,7 @@ Status SessionFanout::StartFolder(const std::string& folder) {
   LiveBridgeOptions b = options_.bridge;
   b.inputs.clear();
   const std::string dir = (fs::path(options_.watch_dir) / folder).string();
-  for (const WatchedFile& f : kWatchedFiles) {
+  for (const WatchedFile& f : options_.watch_files) {
     b.inputs.push_back({f.flag, f.stream, (fs::path(dir) / f.file).string()});
   }
   if (!options_.per_face) {

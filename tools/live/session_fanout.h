@@ -12,6 +12,7 @@
 // out and log must be callable from several threads: sed_stream's are). Thread-safety: Run on one
 // thread.
 #include <atomic>
+#include <iterator>
 #include <memory>
 #include <string>
 #include <vector>
@@ -46,8 +47,15 @@ struct FanoutOptions {
   // Set: the inputs are each new folder's kWatchedFiles; folders present at the start are not
   // followed (they were recorded before: a restarted sed_stream must not send them again).
   std::string watch_dir;
+  // --watch-files: which of kWatchedFiles a folder has (a robot without a dialog manager writes no
+  // dialog.csv); each is waited for by --wait-s, and a folder's end needs all of them idle.
+  std::vector<WatchedFile> watch_files{std::begin(kWatchedFiles), std::end(kWatchedFiles)};
   int max_sessions = kDefaultFanoutSessions;
 };
+
+// --watch-files: a comma-separated list of openface, opensmile, robot, dialog. InvalidArgument
+// naming the word and the choices.
+Status ParseWatchFiles(const std::string& text, FanoutOptions* options);
 
 // The --csv of one of several sessions: `path` with ".<name>" before its extension
 // ("out/d.csv", "face1" -> "out/d.face1.csv"; "d" -> "d.face1").
