@@ -166,6 +166,23 @@ class SessionFanoutTest(unittest.TestCase):
         self.assert_equal_decisions(read_csv(os.path.join(dst, "decisions.face0.csv")), self.faces[0], "face 0")
         self.assertFalse(os.path.exists(os.path.join(dst, "decisions.face1.csv")))
 
+    def test_per_face_on_a_file_without_a_face_row_says_so_and_exits_1(self):
+        dst = tempfile.mkdtemp(prefix="live_", dir=self.dir)
+        for f in FILES:
+            shutil.copy(os.path.join(self.pair, f), dst)
+        with open(os.path.join(self.pair, "openface.csv")) as f:
+            header = f.readline()
+        with open(os.path.join(dst, "openface.csv"), "w") as f:
+            f.write(header)  # OpenFace started, nobody in front of the camera
+        p = subprocess.run([SED_STREAM, "--daemon", "127.0.0.1:%d" % self.port, "--per-face", "--quiet",
+                            "--exit-at-eof", "--idle-ms", "300",
+                            *["--%s=%s" % (f[:-4], os.path.join(dst, f)) for f in FILES]],
+                           capture_output=True, text=True, timeout=60)
+        self.assertEqual(p.returncode, 1, p.stderr)
+        self.assertIn("openface.csv: ended without a face row: no session, nothing of its recording sent", p.stderr)
+        self.assertIn("0 sessions: 0 failed, 0 ended without the daemon's goodbye, 0 faces not followed "
+                      "(--max-sessions), 1 OpenFace files without a face", p.stderr)
+
     def test_per_face_refuses_stdin_and_a_shared_csv(self):
         for flags, what in ((["--openface", "-"], "--per-face reads the faces of an --openface file"),
                             (["--openface", "x.csv", "--csv", "-"], "--csv - with --per-face")):

@@ -193,7 +193,11 @@ Status SessionFanout::PollFaces(FaceSource& source) {
       Millis(now - source.last_growth) >= options_.bridge.idle_ms) {
     source.finished = true;
     if (source.faces.empty()) {
-      std::fprintf(env_.log, "sed_stream: %s: ended without a face: no session\n",
+      // Nothing of this recording reached the daemon, not even its other files: said, and exit 1.
+      ++summary_.faceless;
+      std::fprintf(env_.log,
+                   "sed_stream: %s: ended without a face row: no session, nothing of its "
+                   "recording sent\n",
                    source.follower->path().c_str());
     }
   }
@@ -304,13 +308,16 @@ StatusOr<FanoutSummary> SessionFanout::Run() {
   if (!fatal.ok()) group_stop_ = SIGTERM;
   Reap(/*wait=*/true);
   SED_RETURN_IF_ERROR(fatal);
-  std::fprintf(env_.log,
-               "sed_stream: %d sessions: %d failed, %d ended without the daemon's goodbye, %d "
-               "faces not followed (--max-sessions)%s\n",
-               summary_.sessions, summary_.failed, summary_.unclean, summary_.faces_refused,
-               queued_.empty()
-                   ? ""
-                   : ("; " + std::to_string(queued_.size()) + " folders never begun").c_str());
+  std::fprintf(
+      env_.log,
+      "sed_stream: %d sessions: %d failed, %d ended without the daemon's goodbye, %d "
+      "faces not followed (--max-sessions)%s%s\n",
+      summary_.sessions, summary_.failed, summary_.unclean, summary_.faces_refused,
+      summary_.faceless
+          ? (", " + std::to_string(summary_.faceless) + " OpenFace files without a face").c_str()
+          : "",
+      queued_.empty() ? ""
+                      : ("; " + std::to_string(queued_.size()) + " folders never begun").c_str());
   return summary_;
 }
 

@@ -66,7 +66,8 @@ struct FanoutSummary {
   int failed = 0;         // bridges that returned an error (each printed, naming its session)
   int unclean = 0;        // bridges that ended without the daemon's goodbye
   int faces_refused = 0;  // faces not followed: max_sessions reached
-  bool ok() const { return failed == 0 && unclean == 0 && faces_refused == 0; }
+  int faceless = 0;       // --per-face: OpenFace files that ended without a face (nothing sent)
+  bool ok() const { return failed == 0 && unclean == 0 && faces_refused == 0 && faceless == 0; }
 };
 
 class SessionFanout {
