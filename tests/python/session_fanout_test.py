@@ -275,6 +275,40 @@ class SessionFanoutTest(unittest.TestCase):
             self.assertEqual(p.returncode, 2, p.stderr)
             self.assertIn(what, p.stderr)
 
+    def test_watch_beyond_max_sessions_a_folder_waits_then_begins(self):
+        watched = tempfile.mkdtemp(prefix="watched_", dir=self.dir)
+        out_dir = tempfile.mkdtemp(prefix="out_", dir=self.dir)
+        err_path = os.path.join(out_dir, "sed_stream.err")
+        with open(err_path, "w") as err:
+            bridge = subprocess.Popen([SED_STREAM, "--daemon", "127.0.0.1:%d" % self.port, "--watch", watched,
+                                       "--quiet", "--idle-ms", "300", "--max-sessions", "1",
+                                       "--csv", os.path.join(out_dir, "d.csv")], stderr=err)
+        recordings = (("rec_x", "u0003"), ("rec_y", "u0004"))
+        try:
+            deadline = time.monotonic() + 30
+            while "watching" not in slurp(err_path) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            staging = tempfile.mkdtemp(prefix="staging_", dir=self.dir)
+            for name, interaction in recordings:
+                shutil.copytree(os.path.join(self.corpus, interaction), os.path.join(staging, name))
+            for name, _ in recordings:  # both appear whole, within one listing of DIR
+                os.rename(os.path.join(staging, name), os.path.join(watched, name))
+            deadline = time.monotonic() + 90
+            while slurp(err_path).count(": ended (") < 2 and time.monotonic() < deadline:
+                time.sleep(0.1)
+            bridge.send_signal(signal.SIGINT)
+            self.assertEqual(bridge.wait(timeout=30), 0, slurp(err_path))
+        finally:
+            if bridge.poll() is None:
+                bridge.kill()
+        stderr = slurp(err_path)
+        self.assertIn("rec_y waits: 1 sessions are open or begin before it (--max-sessions 1)", stderr)
+        # One at a time: rec_y begins after rec_x ended.
+        self.assertLess(stderr.index("session rec_x: ended"), stderr.index("session rec_y: begins"))
+        for name, interaction in recordings:
+            self.assert_equal_decisions(read_csv(os.path.join(out_dir, "d.%s.csv" % name)), self.offline[interaction],
+                                        name + ": " + stderr)
+
     def test_watch_of_a_missing_directory_is_an_error_naming_it(self):
         missing = os.path.join(self.dir, "no_such_dir")
         p = subprocess.run([SED_STREAM, "--daemon", "127.0.0.1:%d" % self.port, "--watch", missing],

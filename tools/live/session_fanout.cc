@@ -278,8 +278,11 @@ StatusOr<FanoutSummary> SessionFanout::Run() {
         seen_.push_back(f);
         queued_.push_back(f);
         if (Active() + static_cast<int>(queued_.size()) > options_.max_sessions) {
-          std::fprintf(env_.log, "sed_stream: %s waits: %d sessions are open (--max-sessions)\n",
-                       f.c_str(), Active());
+          std::fprintf(env_.log,
+                       "sed_stream: %s waits: %d sessions are open or begin before it "
+                       "(--max-sessions %d)\n",
+                       f.c_str(), Active() + static_cast<int>(queued_.size()) - 1,
+                       options_.max_sessions);
         }
       }
     }
