@@ -148,6 +148,8 @@ class SessionFanoutTest(unittest.TestCase):
             # The face leaves before the recording ends (robot.csv goes on): its OpenFace stream goes
             # absent, a notice, not an error.
             self.assertIn("session lab-face%d: stream openface absent" % n, stderr)
+            # Its totals say whose they are: every face's session reads the same files.
+            self.assertRegex(stderr, r"session lab-face%d: openface \S+: \d+ rows, \d+ samples" % n)
         self.assertIn("2 sessions: 0 failed", stderr)
         self.assertFalse(os.path.exists(out))  # one file per face, none under the plain name
 

@@ -613,23 +613,26 @@ void LiveBridge::EndSession() {
 }
 
 void LiveBridge::PrintTotals() {
+  // Several bridges share the log (tools/live/session_fanout.h): each total says whose it is.
+  const std::string whose = options_.label_decisions ? "session " + SessionId() + ": " : "";
   for (const Input& in : inputs_) {
     std::fprintf(env_.log,
-                 "sed_stream: %s %s: %lld rows, %lld samples, %lld bad rows dropped%s%s\n",
-                 in.flag.c_str(), in.follower->path().c_str(), static_cast<long long>(in.rows),
-                 static_cast<long long>(in.samples), static_cast<long long>(in.bad),
-                 in.bad ? "; last: " : "", in.last_bad.c_str());
+                 "sed_stream: %s%s %s: %lld rows, %lld samples, %lld bad rows dropped%s%s\n",
+                 whose.c_str(), in.flag.c_str(), in.follower->path().c_str(),
+                 static_cast<long long>(in.rows), static_cast<long long>(in.samples),
+                 static_cast<long long>(in.bad), in.bad ? "; last: " : "", in.last_bad.c_str());
   }
-  std::fprintf(env_.log,
-               "sed_stream: summary: %lld decisions in %d sessions, %lld gaps, %lld daemon errors, "
-               "%lld samples released over the queue bound, %lld dropped while the daemon was "
-               "away; %lld reconnects, %lld samples sent again, %lld decisions made again not "
-               "reported, %lld heartbeats; %.1f s\n",
-               static_cast<long long>(decisions_), sessions_, static_cast<long long>(gaps_),
-               static_cast<long long>(errors_), static_cast<long long>(merger_.forced()),
-               static_cast<long long>(replay_.dropped()), static_cast<long long>(reconnects_),
-               static_cast<long long>(resent_), static_cast<long long>(repeated_),
-               static_cast<long long>(heartbeats_), Seconds(Now() - start_));
+  std::fprintf(
+      env_.log,
+      "sed_stream: %ssummary: %lld decisions in %d sessions, %lld gaps, %lld daemon errors, "
+      "%lld samples released over the queue bound, %lld dropped while the daemon was "
+      "away; %lld reconnects, %lld samples sent again, %lld decisions made again not "
+      "reported, %lld heartbeats; %.1f s\n",
+      whose.c_str(), static_cast<long long>(decisions_), sessions_, static_cast<long long>(gaps_),
+      static_cast<long long>(errors_), static_cast<long long>(merger_.forced()),
+      static_cast<long long>(replay_.dropped()), static_cast<long long>(reconnects_),
+      static_cast<long long>(resent_), static_cast<long long>(repeated_),
+      static_cast<long long>(heartbeats_), Seconds(Now() - start_));
 }
 
 Status LiveBridge::OpenCsv() {

@@ -116,7 +116,8 @@ struct LiveBridgeOptions {
   // The OpenFace rows read: face_id `face`'s (sedmon/face_rows.h; sed_stream --per-face runs one
   // bridge per face, tools/live/session_fanout.h).
   int face = kDefaultFaceId;
-  // Each decision printed (not --quiet) begins with its session id: several bridges share stdout.
+  // Each decision printed (not --quiet) and the totals at the end begin with the session id:
+  // several bridges share stdout and stderr.
   bool label_decisions = false;
 };
 
