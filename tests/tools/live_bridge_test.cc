@@ -687,5 +687,50 @@ TEST_F(LiveBridgeTest, RequireStreamsAllNeedsAFileForEveryStreamTheModelReads) {
   EXPECT_THAT(bad.message(), HasSubstr("'camera' is not a stream"));
 }
 
+// sed_stream --per-face's bridge of face 1 (tools/live/session_fanout.h): of a two-face OpenFace
+// file it sends face 1's rows only, and every row of the other streams; its printed decisions say
+// their session (label_decisions: several bridges share stdout).
+TEST_F(LiveBridgeTest, AFacesBridgeSendsThatFacesRowsAndEveryOtherStreamsRows) {
+  *daemon_.welcome.add_schema() = Schema(v1::STREAM_OPENFACE, {"AU01_r"});
+  ScriptedFile face;
+  face.path = Path("openface.csv");
+  face.header = "frame, face_id, timestamp, success, AU01_r";
+  for (int i = 0; i < 60; ++i) {
+    const double t = i * 0.1;
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "%d, 0, %.3f, 1, 1.0", i, t);
+    face.rows.emplace_back(t, buf);
+    if (i % 2 == 0) {  // face 1 is seen on every other frame
+      std::snprintf(buf, sizeof buf, "%d, 1, %.3f, 1, 4.0", i, t);
+      face.rows.emplace_back(t, buf);
+    }
+  }
+  ScriptedFile robot = RobotFile(Path("robot.csv"), 0, 6);
+  Follow("openface", v1::STREAM_OPENFACE, &face);
+  Follow("robot", v1::STREAM_ROBOT, &robot);
+  options_.face = 1;
+  options_.session_prefix = "lab-face1";
+  options_.label_decisions = true;
+  options_.quiet = false;
+  auto summary = Run();
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+  ASSERT_EQ(daemon_.received.size(), 1u);
+  int openface = 0, robots = 0;
+  for (const v1::Sample& s : daemon_.received[0]) {
+    if (s.stream() == v1::STREAM_OPENFACE) {
+      ++openface;
+      EXPECT_FLOAT_EQ(s.values(0), 4.0f) << "t=" << s.t();  // face 1's value, never face 0's
+    } else if (s.stream() == v1::STREAM_ROBOT) {
+      ++robots;
+    }
+  }
+  EXPECT_EQ(openface, 30);
+  EXPECT_EQ(robots, static_cast<int>(robot.rows.size()));
+  EXPECT_GT(summary->decisions, 0);
+  EXPECT_EQ(out().rfind("lab-face1 t=", 0), 0u) << out();
+  EXPECT_THAT(log(),
+              HasSubstr("session lab-face1: openface " + face.path + ": 90 rows, 30 samples"));
+}
+
 }  // namespace
 }  // namespace sed
