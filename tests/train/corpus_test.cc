@@ -402,5 +402,116 @@ TEST(CorpusTest, SyntheticCorpusLoadsThroughThePipeline) {
   std::filesystem::remove_all(dir);
 }
 
+// A copy of corpus_tiny/i1 with `file` replaced by `content` (the issue 26 checks: one damaged
+// file each).
+std::string CorpusWithDamagedFile(const std::string& name, const std::string& file,
+                                  const std::string& content) {
+  const std::string dir = ::testing::TempDir() + "/sedmon_corpus_damaged_" + name;
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir + "/i1");
+  for (const auto& entry : std::filesystem::directory_iterator(kTiny + "/i1"))
+    std::filesystem::copy_file(entry.path(), dir + "/i1/" + entry.path().filename().string());
+  std::ofstream(dir + "/i1/" + file, std::ios::trunc) << content;
+  return dir;
+}
+
+std::string Replaced(std::string text, const std::string& from, const std::string& to) {
+  const size_t at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at != std::string::npos) text.replace(at, from.size(), to);
+  return text;
+}
+
+// annotator1.eaf of i1: Interaction [0.5, 9.5] Mono; Engagement TBD [2, 3] (line 25), SED [4, 5]
+// (line 30). Moving the TBD's end (ts4) to 4.5 s makes it overlap the SED.
+const std::string kLongTbd = "TIME_SLOT_ID=\"ts4\" TIME_VALUE=\"4500\"";
+
+TEST(CorpusTest, OverlappingEngagementSegmentsAreAnErrorNamingBoth) {
+  std::string eaf = Replaced(ReadText(kTiny + "/i1/annotator1.eaf"),
+                             "TIME_SLOT_ID=\"ts4\" TIME_VALUE=\"3000\"", kLongTbd);
+  eaf = Replaced(eaf, "<ANNOTATION_VALUE>TBD</ANNOTATION_VALUE>",
+                 "<ANNOTATION_VALUE>SED</ANNOTATION_VALUE>");
+  const std::string dir = CorpusWithDamagedFile("overlap", "annotator1.eaf", eaf);
+  auto d = LoadInteraction(dir, "i1", CorpusOptions{});
+  ASSERT_FALSE(d.ok());
+  EXPECT_NE(d.status().message().find(
+                "annotator1.eaf:30: tier Engagement: segment SED [4.000 s, 5.000 s] (line 30) "
+                "overlaps segment SED [2.000 s, 4.500 s] (line 25)"),
+            std::string::npos)
+      << d.status().ToString();
+  std::filesystem::remove_all(dir);
+}
+
+TEST(CorpusTest, TbdOverlappingASedIsANote) {
+  const std::string eaf = Replaced(ReadText(kTiny + "/i1/annotator1.eaf"),
+                                   "TIME_SLOT_ID=\"ts4\" TIME_VALUE=\"3000\"", kLongTbd);
+  const std::string dir = CorpusWithDamagedFile("tbd_sed", "annotator1.eaf", eaf);
+  auto d = LoadInteraction(dir, "i1", CorpusOptions{});
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  EXPECT_NE(AllNotes(*d).find("annotator1.eaf: tier Engagement: TBD [2.000 s, 4.500 s] (line 25) "
+                              "overlaps SED [4.000 s, 5.000 s] (line 30): the overlap is cut out "
+                              "as TBD"),
+            std::string::npos)
+      << AllNotes(*d);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(CorpusTest, UnknownTiersAreNoted) {
+  const std::string eaf =
+      Replaced(ReadText(kTiny + "/i1/annotator1.eaf"), "    <LINGUISTIC_TYPE ",
+               "    <TIER LINGUISTIC_TYPE_REF=\"default-lt\" TIER_ID=\"Gesture\"/>\n"
+               "    <TIER LINGUISTIC_TYPE_REF=\"default-lt\" TIER_ID=\"engagement\"/>\n"
+               "    <LINGUISTIC_TYPE ");
+  const std::string dir = CorpusWithDamagedFile("tiers", "annotator1.eaf", eaf);
+  auto d = LoadInteraction(dir, "i1", CorpusOptions{});
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  EXPECT_NE(AllNotes(*d).find("annotator1.eaf: tiers not read: Gesture, engagement"),
+            std::string::npos)
+      << AllNotes(*d);
+  // The original has only the tiers sedmon reads: no such note.
+  auto original = LoadInteraction(kTiny, "i1", CorpusOptions{});
+  ASSERT_TRUE(original.ok());
+  EXPECT_EQ(AllNotes(*original).find("tiers not read"), std::string::npos) << AllNotes(*original);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(CorpusTest, ValuesOutsideOpenFacesRangeAreANoteOrWithStrictRangesAnError) {
+  // Row 1 (line 2) of i1's openface.csv has AU12_r 2.50: make it 99.
+  const std::string text = ReadText(kTiny + "/i1/openface.csv");
+  const std::string damaged = Replaced(text, "0.50, 2.50,", "0.50, 99,");
+  const std::string dir = CorpusWithDamagedFile("au_range", "openface.csv", damaged);
+  auto d = LoadInteraction(dir, "i1", CorpusOptions{});
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  EXPECT_NE(AllNotes(*d).find("openface.csv: column AU12_r: 1 value outside OpenFace's "
+                              "documented range 0 to 5, the first at " +
+                              dir + "/i1/openface.csv:2"),
+            std::string::npos)
+      << AllNotes(*d);
+  CorpusOptions strict;
+  strict.strict_ranges = true;
+  auto s = LoadInteraction(dir, "i1", strict);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.status().message().find("openface.csv:2: column 'AU12_r': '99' is outside"),
+            std::string::npos)
+      << s.status().ToString();
+  ASSERT_TRUE(LoadInteraction(kTiny, "i1", strict).ok());  // the original is inside every range
+  std::filesystem::remove_all(dir);
+}
+
+TEST(CorpusTest, StreamFileWithAHeaderAndNoRowsIsNoted) {
+  const std::string text = ReadText(kTiny + "/i1/opensmile.csv");
+  const std::string dir =
+      CorpusWithDamagedFile("no_rows", "opensmile.csv", text.substr(0, text.find('\n') + 1));
+  auto d = LoadInteraction(dir, "i1", CorpusOptions{});
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  EXPECT_NE(AllNotes(*d).find("opensmile.csv: a header and no rows: opensmile features missing"),
+            std::string::npos)
+      << AllNotes(*d);
+  auto original = LoadInteraction(kTiny, "i1", CorpusOptions{});
+  ASSERT_TRUE(original.ok());
+  EXPECT_EQ(AllNotes(*original).find("no rows"), std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace sed

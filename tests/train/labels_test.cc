@@ -217,5 +217,35 @@ TEST(LabelsTest, KappaAgainstAHandComputedExample) {
   EXPECT_TRUE(std::isnan(CohensKappa({1, 1}, {1, 1}).kappa));
 }
 
+// Overlaps ValidateAnnotation accepts are notes: a TBD over a SED, two Robot turns; a Robot turn
+// over a User turn (the user barges in) is not one.
+TEST(LabelsTest, AcceptedOverlapsAreNotes) {
+  const Annotation a =
+      Parse(Eaf({{"Interaction", {{0, 9000, "Mono"}}},
+                 {"Engagement", {{1000, 3000, "TBD"}, {2000, 4000, "SED"}}},
+                 {"TurnTalk", {{0, 2000, "Robot"}, {1500, 2500, "Robot"}, {2400, 3000, "User"}}}}));
+  ASSERT_TRUE(ValidateAnnotation(a).ok());
+  const std::vector<std::string> notes = AnnotationNotes(a);
+  ASSERT_EQ(notes.size(), 2u);
+  EXPECT_EQ(notes[0].rfind("test.eaf: tier Engagement: TBD [1.000 s, 3.000 s] (line ", 0), 0u)
+      << notes[0];
+  EXPECT_NE(notes[0].find("overlaps SED [2.000 s, 4.000 s]"), std::string::npos) << notes[0];
+  EXPECT_EQ(notes[1].rfind("test.eaf: tier TurnTalk: Robot [0.000 s, 2.000 s]", 0), 0u) << notes[1];
+}
+
+TEST(LabelsTest, OverlappingEngagementSegmentsOtherThanTbdOverSedAreErrors) {
+  auto doc = ParseElan(
+      Eaf({{"Interaction", {{0, 9000, "Mono"}}},
+           {"Engagement", {{1000, 3000, "SED"}, {3000, 4000, "BD"}, {3500, 5000, "TBD"}}}}),
+      "test.eaf");
+  ASSERT_TRUE(doc.ok());
+  auto a = AnnotationFromElan(*doc);
+  ASSERT_FALSE(a.ok());  // SED then BD touch (half-open): fine; BD and TBD overlap: not
+  EXPECT_NE(a.status().message().find("segment TBD [3.500 s, 5.000 s]"), std::string::npos)
+      << a.status().ToString();
+  EXPECT_NE(a.status().message().find("overlaps segment BD [3.000 s, 4.000 s]"), std::string::npos)
+      << a.status().ToString();
+}
+
 }  // namespace
 }  // namespace sed

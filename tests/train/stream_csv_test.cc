@@ -87,6 +87,8 @@ TEST(StreamCsvTest, RealOpenFaceFile) {
   EXPECT_EQ(stats.rows_other_face, 0);
   EXPECT_EQ(stats.samples, 300);
   ASSERT_EQ(samples->size(), 300u);
+  // What OpenFace wrote lies inside its documented ranges (AU*_r, AU*_c, confidence, success).
+  EXPECT_TRUE(stats.out_of_range.empty()) << stats.out_of_range[0].column;
   EXPECT_EQ(stats.used_columns.size(), 3u + 22u);
   EXPECT_EQ(stats.used_columns[0], "timestamp");
   // First row, from the text: 0.000, gaze 0.132 0.308, pose R 0.171 -0.039 -0.146, AU01_r 0.05.
@@ -561,6 +563,48 @@ TEST(StreamCsvTest, TheUntransformedMappingReadsTheToolsValuesAsWritten) {
   EXPECT_FLOAT_EQ((*scaled)[0].values[au12], 0.98f);
   EXPECT_EQ((*raw)[0].values[2], (*scaled)[0].values[2]);  // head yaw (pose_Ry): no transform
   EXPECT_FLOAT_EQ((*raw)[0].values[2], 0.4f);
+}
+
+// An OpenFace file with AU01_r = 99 on one row and AU12_c = 0.5 on two (OpenFace writes 0-5 and
+// 0/1): read as written and counted per column with its first line; with strict ranges the first
+// such row is an error naming it.
+TEST(StreamCsvTest, ValuesOutsideTheToolsDocumentedRangeAreCountedOrStrictErrors) {
+  const std::string text =
+      "timestamp, success, confidence, AU01_r, AU12_c\n"
+      "0.0, 1, 0.9, 1.0, 0\n"
+      "0.1, 1, 0.9, 99, 0.5\n"
+      "0.2, 1, 0.9, 2.0, 0.5\n";
+  StreamFileStats stats;
+  StatusOr<std::vector<Sample>> samples = ParseOpenFaceCsv(text, "of.csv", &stats);
+  ASSERT_TRUE(samples.ok()) << samples.status().ToString();
+  ASSERT_EQ(samples->size(), 3u);
+  EXPECT_FLOAT_EQ((*samples)[1].values[5], 99.f / 5);  // AU01 as written
+  ASSERT_EQ(stats.out_of_range.size(), 2u);
+  EXPECT_EQ(stats.out_of_range[0].column, "AU01_r");
+  EXPECT_EQ(stats.out_of_range[0].range, "0 to 5");
+  EXPECT_EQ(stats.out_of_range[0].count, 1);
+  EXPECT_EQ(stats.out_of_range[0].first_line, 3);
+  EXPECT_EQ(stats.out_of_range[1].column, "AU12_c");  // not read, still checked
+  EXPECT_EQ(stats.out_of_range[1].range, "0 or 1");
+  EXPECT_EQ(stats.out_of_range[1].count, 2);
+  EXPECT_EQ(stats.out_of_range[1].first_line, 3);
+
+  StatusOr<std::vector<Sample>> strict = ParseOpenFaceCsv(
+      text, "of.csv", &stats, InputMapping::Default(), BadRowPolicy::kFail, /*strict_ranges=*/true);
+  ASSERT_FALSE(strict.ok());
+  EXPECT_NE(strict.status().message().find("of.csv:3: column 'AU01_r': '99' is outside "
+                                           "OpenFace's documented range 0 to 5"),
+            std::string::npos)
+      << strict.status().ToString();
+}
+
+TEST(StreamCsvTest, DocumentedRangesMatchByPattern) {
+  ASSERT_NE(FindDocumentedRange(StreamId::kOpenFace, "AU45_r"), nullptr);
+  EXPECT_EQ(FindDocumentedRange(StreamId::kOpenFace, "AU45_r")->hi, 5);
+  EXPECT_EQ(FindDocumentedRange(StreamId::kOpenFace, "AU_r"), nullptr);
+  EXPECT_EQ(FindDocumentedRange(StreamId::kOpenFace, "pose_Rx"), nullptr);
+  EXPECT_EQ(FindDocumentedRange(StreamId::kOpenFace, "confidence_x"), nullptr);
+  EXPECT_EQ(FindDocumentedRange(StreamId::kRobot, "AU01_r"), nullptr);  // per tool
 }
 
 }  // namespace

@@ -133,7 +133,7 @@ StatusOr<InputMapping> CorpusInputMapping(const CorpusOptions& options) {
   return input;
 }
 
-StatusOr<Annotation> AnnotationFromElan(const ElanDocument& doc) {
+StatusOr<Annotation> AnnotationFromElan(const ElanDocument& doc, std::vector<std::string>* notes) {
   Annotation a;
   a.source = doc.source;
   SED_ASSIGN_OR_RETURN(a.interaction, TierSegments(doc, "Interaction", true));
@@ -141,6 +141,21 @@ StatusOr<Annotation> AnnotationFromElan(const ElanDocument& doc) {
   SED_ASSIGN_OR_RETURN(a.turns, TierSegments(doc, "TurnTalk", false));
   SED_ASSIGN_OR_RETURN(a.utterances, TierSegments(doc, "Transcription", false));
   SED_RETURN_IF_ERROR(ValidateAnnotation(a));
+  if (notes != nullptr) {
+    // A tier under another name (a typo, another scheme) would otherwise be dropped unseen.
+    std::string unread;
+    for (const ElanTier& t : doc.tiers) {
+      if (t.id == "Interaction" || t.id == "Engagement" || t.id == "TurnTalk" ||
+          t.id == "Transcription")
+        continue;
+      unread += (unread.empty() ? "" : ", ") + t.id;
+    }
+    if (!unread.empty()) {
+      notes->push_back(fs::path(doc.source).filename().string() + ": tiers not read: " + unread +
+                       " (sedmon reads Interaction, Engagement, TurnTalk, Transcription)");
+    }
+    for (std::string& n : AnnotationNotes(a)) notes->push_back(std::move(n));
+  }
   return a;
 }
 
@@ -232,7 +247,8 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
               LooksLikePyFeatCsv(text) ? FaceFormat::kPyFeat : FaceFormat::kOpenFace;
         }
         if (report.face_format == FaceFormat::kOpenFace) {
-          parsed = ParseOpenFaceCsv(text, report.file, &report.stats, input, options.bad_rows);
+          parsed = ParseOpenFaceCsv(text, report.file, &report.stats, input, options.bad_rows,
+                                    options.strict_ranges);
           break;
         }
         PyFeatOptions pyfeat;
@@ -248,6 +264,17 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
         break;
     }
     if (!parsed.ok()) return parsed.status();
+    if (report.stats.rows == 0 && report.stats.bad_rows == 0) {
+      info.notes.push_back(std::string(sf.file) + ": a header and no rows: " +
+                           GetStreamInfo(sf.id).name + " features missing");
+    }
+    for (const StreamFileStats::OutOfRange& o : report.stats.out_of_range) {
+      info.notes.push_back(std::string(sf.file) + ": column " + o.column + ": " +
+                           std::to_string(o.count) + (o.count == 1 ? " value" : " values") +
+                           " outside " + o.tool + "'s documented range " + o.range +
+                           ", the first at " + report.file + ":" + std::to_string(o.first_line) +
+                           " (read as written; --strict-ranges makes it an error)");
+    }
     if (report.face_format == FaceFormat::kPyFeat) {
       char fps[32];
       std::snprintf(fps, sizeof fps, "%.6g", report.face_fps);
@@ -281,7 +308,7 @@ StatusOr<InteractionSamples> LoadInteractionSamples(const std::string& corpus_di
       continue;
     }
     SED_ASSIGN_OR_RETURN(ElanDocument doc, ReadElanFile(path));
-    SED_ASSIGN_OR_RETURN(Annotation annotation, AnnotationFromElan(doc));
+    SED_ASSIGN_OR_RETURN(Annotation annotation, AnnotationFromElan(doc, &info.notes));
     info.annotators[a] = std::move(annotation);
   }
   for (const auto& a : info.annotators)

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 #include "sedmon/features.h"
@@ -32,6 +33,39 @@ Status CheckTier(const Annotation& a, const std::vector<Segment>& tier, const ch
   return Status::Ok();
 }
 
+std::string Seconds(double t) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3f", t);
+  return text;
+}
+
+std::string BaseName(const std::string& path) { return path.substr(path.find_last_of('/') + 1); }
+
+// "SED [12.000 s, 14.500 s] (line 40)".
+std::string Describe(const Segment& s) {
+  return s.value + " [" + Seconds(s.start) + " s, " + Seconds(s.end) + " s]" +
+         (s.line > 0 ? " (line " + std::to_string(s.line) + ")" : "");
+}
+
+// Every pair (a, b) of a tier's segments that overlap (half-open: touching is not overlapping),
+// a starting first; fn returns false to stop.
+template <typename Fn>
+void ForEachOverlap(const std::vector<Segment>& tier, Fn fn) {
+  std::vector<const Segment*> sorted;
+  for (const Segment& s : tier) sorted.push_back(&s);
+  std::stable_sort(sorted.begin(), sorted.end(),
+                   [](const Segment* a, const Segment* b) { return a->start < b->start; });
+  for (size_t i = 0; i < sorted.size(); ++i) {
+    for (size_t j = i + 1; j < sorted.size() && sorted[j]->start < sorted[i]->end; ++j) {
+      if (!fn(*sorted[i], *sorted[j])) return;
+    }
+  }
+}
+
+bool TbdOverSed(const Segment& a, const Segment& b) {
+  return (a.value == "TBD" && IsSed(b.value)) || (b.value == "TBD" && IsSed(a.value));
+}
+
 // Index of the segment containing t, or -1. Segments need not be sorted.
 const Segment* Containing(const std::vector<Segment>& segments, double t) {
   for (const Segment& s : segments) {
@@ -49,7 +83,39 @@ Status ValidateAnnotation(const Annotation& annotation) {
       CheckTier(annotation, annotation.engagement, "Engagement", {"SED", "EBD", "TBD", "BD"}));
   SED_RETURN_IF_ERROR(CheckTier(annotation, annotation.turns, "TurnTalk", {"Robot", "User"}));
   SED_RETURN_IF_ERROR(CheckTier(annotation, annotation.utterances, "Transcription", {}));
-  return Status::Ok();
+  Status overlap;
+  ForEachOverlap(annotation.engagement, [&](const Segment& a, const Segment& b) {
+    if (TbdOverSed(a, b)) return true;
+    overlap = Status::InvalidArgument(
+        annotation.source + ":" + std::to_string(b.line) + ": tier Engagement: segment " +
+        Describe(b) + " overlaps segment " + Describe(a) +
+        ": one annotator's Engagement segments must not overlap (the blocks of both would get two "
+        "labels); merge or cut them in ELAN");
+    return false;
+  });
+  return overlap;
+}
+
+std::vector<std::string> AnnotationNotes(const Annotation& annotation) {
+  std::vector<std::string> notes;
+  const std::string file = BaseName(annotation.source);
+  ForEachOverlap(annotation.engagement, [&](const Segment& a, const Segment& b) {
+    if (TbdOverSed(a, b)) {
+      notes.push_back(file + ": tier Engagement: " + Describe(a) + " overlaps " + Describe(b) +
+                      ": the overlap is cut out as TBD");
+    }
+    return true;
+  });
+  for (const auto& [tier, name] : {std::pair{&annotation.interaction, "Interaction"},
+                                   std::pair{&annotation.turns, "TurnTalk"}}) {
+    ForEachOverlap(*tier, [&, name = name](const Segment& a, const Segment& b) {
+      if (a.value == b.value) {
+        notes.push_back(file + ": tier " + name + ": " + Describe(a) + " overlaps " + Describe(b));
+      }
+      return true;
+    });
+  }
+  return notes;
 }
 
 std::vector<Segment> MergedEngagement(const std::vector<Segment>& engagement,

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <nlohmann/json.hpp>
@@ -19,7 +20,8 @@ namespace sed {
 namespace {
 
 // Roles of a header column; a value >= 0 is the index of the stream value it fills.
-enum Role : int { kIgnore = -1, kTime = -2, kSuccess = -3, kFaceId = -4 };
+// kRangeOnly: a column sedmon does not read but whose documented range is checked.
+enum Role : int { kIgnore = -1, kTime = -2, kSuccess = -3, kFaceId = -4, kRangeOnly = -5 };
 
 struct WantedColumn {
   std::string name;
@@ -38,6 +40,7 @@ struct TableSpec {
   // an error; at least one value column must be present.
   bool value_columns_optional = false;
   BadRowPolicy bad_rows = BadRowPolicy::kFail;
+  bool strict_ranges = false;  // a value outside DocumentedRanges is a bad row, not a count
 
   TableSpec() { int_max.fill(-1); }
 };
@@ -51,6 +54,13 @@ void AdviseHugePages(const void* data, size_t bytes) {
   const uintptr_t b = (reinterpret_cast<uintptr_t>(data) + kHugePage - 1) & ~(kHugePage - 1);
   const uintptr_t e = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(kHugePage - 1);
   if (e > b) ::madvise(reinterpret_cast<void*>(b), e - b, MADV_HUGEPAGE);
+}
+
+std::string RangeText(const DocumentedRange& r) {
+  if (r.binary) return "0 or 1";
+  char text[64];
+  std::snprintf(text, sizeof text, "%g to %g", r.lo, r.hi);
+  return text;
 }
 
 std::string Quote(std::string_view s) {
@@ -80,6 +90,7 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
     }
   } while (IsBlankCsvLine(header));
   const int header_line = reader.line();
+  std::string what;  // why the current row is bad; empty while it is good
   std::vector<std::string> names;
   {
     CsvFieldLexer header_fields(header, dialect);
@@ -127,6 +138,29 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
                                   m[first_feature + width - 1].column + ") is in the header");
   }
 
+  // Documented ranges of the header's columns (read or not): checked on every row.
+  std::vector<const DocumentedRange*> range_of(names.size(), nullptr);
+  std::vector<StreamFileStats::OutOfRange> outside(names.size());
+  for (int c = 0; c < num_fields; ++c) {
+    range_of[c] = FindDocumentedRange(spec.stream, names[c]);
+    if (range_of[c] == nullptr) continue;
+    if (roles[c] == kIgnore) roles[c] = kRangeOnly;
+    last_used = std::max(last_used, c);
+  }
+  // True when v lies outside column c's documented range: counted, or with strict ranges the
+  // row's error.
+  auto out_of_range = [&](int c, double v, std::string_view field) {
+    const DocumentedRange* r = range_of[c];
+    if (r == nullptr) return false;
+    if (r->binary ? (v == 0 || v == 1) : (v >= r->lo && v <= r->hi)) return false;
+    StreamFileStats::OutOfRange& o = outside[c];
+    if (o.count++ == 0) o.first_line = reader.line();
+    if (!spec.strict_ranges) return false;
+    what = "column '" + names[c] + "': " + Quote(field) + " is outside " + r->tool +
+           "'s documented range " + RangeText(*r) + " (--strict-ranges)";
+    return true;
+  };
+
   std::vector<Sample> samples;
   const std::string_view rows = reader.rest();
   samples.reserve(static_cast<size_t>(std::count(rows.begin(), rows.end(), '\n')) + 1);
@@ -135,7 +169,6 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
   // The one bad-row rule (sedmon/bad_rows.h): a row that fails any check below is an error, or
   // with kSkip dropped whole, counted, its time not taken.
   BadRows bad(spec.bad_rows);
-  std::string what;  // why the current row is bad; empty while it is good
   std::string_view line;
   while (reader.Next(&line)) {
     if (line.empty() || ((line[0] == ' ' || line[0] == '\t') && IsBlankCsvLine(line))) continue;
@@ -151,6 +184,11 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
       const int role = col < num_fields ? roles[col] : kIgnore;
       if (role == kIgnore) {
         fields.Skip();  // a column nobody reads is not trimmed
+      } else if (role == kRangeOnly) {
+        // Not read: only a number outside its range counts (anything else is not ours to judge).
+        fields.Next(&field);
+        double v = 0;
+        if (ParseCsvNumber(field, &v) && std::isfinite(v) && out_of_range(col, v, field)) break;
       } else {
         fields.Next(&field);
         double v = 0;
@@ -160,6 +198,8 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
           what = "column '" + names[col] + "' (field " + std::to_string(col + 1) +
                  "): expected a " + (std::isnan(v) || std::isinf(v) ? "finite " : "") +
                  "number, found " + (field.empty() ? "an empty field" : Quote(field));
+          break;
+        } else if (out_of_range(col, v, field)) {
           break;
         } else if (role >= 0) {
           if (spec.int_max[role] >= 0) {
@@ -220,6 +260,13 @@ StatusOr<std::vector<Sample>> ParseTable(std::string_view text, const std::strin
     if (s.missing_mask == all_missing) continue;
     samples.push_back(s);
   }
+  for (int c = 0; c < num_fields; ++c) {
+    if (outside[c].count == 0) continue;
+    outside[c].column = names[c];
+    outside[c].range = RangeText(*range_of[c]);
+    outside[c].tool = range_of[c]->tool;
+    stats.out_of_range.push_back(std::move(outside[c]));
+  }
   stats.bad_rows = bad.count();
   stats.first_bad_row = bad.first();
   stats.last_bad_row = bad.last();
@@ -238,6 +285,37 @@ void AddValueColumns(const InputMapping& mapping, TableSpec* spec) {
 const std::string& SpeechFeatureName(int i) { return RawFeatureNames()[feat::kVoicingProb + i]; }
 
 }  // namespace
+
+const std::vector<DocumentedRange>& DocumentedRanges() {
+  // OpenFace 2.x, wiki "Output Format": AU intensities "from 0 (not present) to 5 (present at
+  // maximum intensity)", AU presence 0 (absent) or 1 (present), `confidence` in [0, 1], `success`
+  // a binary value. Mirrored in docs/corpus.md, "Checks".
+  static const std::vector<DocumentedRange> kRanges = {
+      {StreamId::kOpenFace, "AU*_r", 0, 5, false, "OpenFace"},
+      {StreamId::kOpenFace, "AU*_c", 0, 1, true, "OpenFace"},
+      {StreamId::kOpenFace, "confidence", 0, 1, false, "OpenFace"},
+      {StreamId::kOpenFace, "success", 0, 1, true, "OpenFace"},
+  };
+  return kRanges;
+}
+
+const DocumentedRange* FindDocumentedRange(StreamId stream, std::string_view column) {
+  for (const DocumentedRange& r : DocumentedRanges()) {
+    if (r.stream != stream) continue;
+    const std::string_view pattern = r.pattern;
+    const size_t star = pattern.find('*');
+    if (star == std::string_view::npos) {
+      if (column == pattern) return &r;
+      continue;
+    }
+    const std::string_view head = pattern.substr(0, star), tail = pattern.substr(star + 1);
+    if (column.size() > head.size() + tail.size() && column.substr(0, head.size()) == head &&
+        column.substr(column.size() - tail.size()) == tail) {
+      return &r;
+    }
+  }
+  return nullptr;
+}
 
 void OpenSmileMapping::ApplyTo(InputMapping* input) const {
   for (int i = 0; i < 16; ++i) {
@@ -326,9 +404,10 @@ StatusOr<OpenSmileMapping> OpenSmileMapping::FromJson(std::string_view json_text
 
 StatusOr<std::vector<Sample>> ParseOpenFaceCsv(std::string_view text, const std::string& source,
                                                StreamFileStats* stats, const InputMapping& mapping,
-                                               BadRowPolicy bad_rows) {
+                                               BadRowPolicy bad_rows, bool strict_ranges) {
   TableSpec spec;
   spec.bad_rows = bad_rows;
+  spec.strict_ranges = strict_ranges;
   spec.stream = StreamId::kOpenFace;
   spec.delim = ',';
   spec.columns = {{"timestamp", kTime}, {"success", kSuccess}, {"face_id", kFaceId, false}};

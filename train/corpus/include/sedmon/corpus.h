@@ -57,6 +57,9 @@ struct CorpusOptions {
   // naming it (the default), or kSkip, sed_stream's rule (train_sed predict --skip-bad-rows):
   // dropped, counted in StreamReport::stats.bad_rows. Py-Feat's face files are always strict.
   BadRowPolicy bad_rows = BadRowPolicy::kFail;
+  // A value outside its tool's documented range (sedmon/stream_csv.h DocumentedRanges): a note by
+  // default, an error naming its row when set (`corpus check --strict-ranges`).
+  bool strict_ranges = false;
 };
 
 // How a corpus was read, as reports and model files record it ("data"): dialog_features,
@@ -97,9 +100,11 @@ struct InteractionData {
 
 // The tiers sedmon uses, read from a parsed ELAN file: `Interaction` and `Engagement` are required
 // (an error names the tiers found), `TurnTalk` and `Transcription` are optional. Values are checked
-// (ValidateAnnotation).
+// (ValidateAnnotation). With `notes` non-null, what is accepted but unusual is appended there
+// (AnnotationNotes, and the tiers sedmon does not read: "annotator1.eaf: tiers not read: ...").
 struct ElanDocument;
-StatusOr<Annotation> AnnotationFromElan(const ElanDocument& doc);
+StatusOr<Annotation> AnnotationFromElan(const ElanDocument& doc,
+                                        std::vector<std::string>* notes = nullptr);
 
 // The interaction folders of a corpus (sub-folders, sorted by name). Error when dir is not a folder
 // or holds no interaction.

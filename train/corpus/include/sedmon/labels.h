@@ -65,9 +65,16 @@ StatusOr<TbdCut> ParseTbdCut(const std::string& name);
 constexpr int8_t kNotUsable = -1;  // per-annotator value of a block that is not used
 constexpr int8_t kNoLabel = -1;  // combined label where annotators disagree or a block is unusable
 
-// Checks values and times of the tiers: known values (any text in Transcription), start < end;
-// messages name the source, tier, segment and value.
+// Checks values and times of the tiers: known values (any text in Transcription), start < end, no
+// two overlapping Engagement segments (a block inside both would be counted under two labels),
+// except a TBD over a SED / EBD (AnnotationNotes); messages name the source, tier, segment and
+// value, an overlap both segments' times and lines.
 Status ValidateAnnotation(const Annotation& annotation);
+
+// What ValidateAnnotation accepts but a user should see, one line each, naming the file (its
+// base name), the lines and the times: a TBD overlapping a SED or EBD (the overlap is cut out,
+// TBD first), and two overlapping segments of one value in the Interaction or TurnTalk tier.
+std::vector<std::string> AnnotationNotes(const Annotation& annotation);
 
 // Engagement segments after the optional merge (SED/EBD gaps shorter than the limit become SED).
 std::vector<Segment> MergedEngagement(const std::vector<Segment>& engagement,

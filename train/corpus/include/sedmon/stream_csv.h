@@ -44,7 +44,33 @@ struct StreamFileStats {
   // "<file>:<line>: <what>".
   int64_t bad_rows = 0;
   std::string first_bad_row, last_bad_row;
+  // Columns holding values outside their tool's documented range (DocumentedRanges), in header
+  // order: the rows are read as they are (a note in `corpus check`), unless strict_ranges.
+  struct OutOfRange {
+    std::string column;
+    std::string range;  // "0 to 5", "0 or 1"
+    std::string tool;   // "OpenFace"
+    int64_t count = 0;  // values outside it
+    int first_line = 0;
+  };
+  std::vector<OutOfRange> out_of_range;
 };
+
+// What a tool's documentation says a column holds (docs/corpus.md, "Checks", the same table). A
+// column matches `pattern` exactly or, when the pattern holds one '*', by the text before and after
+// it ("AU*_r" matches AU01_r). Every column of a stream file that matches is checked, the columns
+// sedmon does not read included (AU*_c, confidence): a value outside says the file is not what
+// the tool writes (a rescaled export, columns shifted by an edit).
+struct DocumentedRange {
+  StreamId stream;
+  const char* pattern;
+  double lo, hi;
+  bool binary;       // 0 or 1 only
+  const char* tool;  // for messages
+};
+const std::vector<DocumentedRange>& DocumentedRanges();
+// The entry whose pattern matches `column` in files of `stream`, or nullptr.
+const DocumentedRange* FindDocumentedRange(StreamId stream, std::string_view column);
 
 // Which openSMILE columns give our 16 speech features (voicing_prob, f0, loudness, log_energy,
 // mfcc1..mfcc12, in feature order). `log` takes ln(max(x, kLogFloor)).
@@ -82,10 +108,12 @@ struct OpenSmileMapping {
 // Rows with success 0 or face_id != 0 (when the column exists) give no sample and are counted. An
 // empty value cell is a missing value; a row with every value empty is no sample. `stats` may be
 // null.
+// strict_ranges: a value outside its documented range (DocumentedRanges) makes its row bad (an
+// error, or a dropped row under kSkip) instead of being counted in stats->out_of_range.
 StatusOr<std::vector<Sample>> ParseOpenFaceCsv(
     std::string_view text, const std::string& source, StreamFileStats* stats,
     const InputMapping& mapping = InputMapping::Default(),
-    BadRowPolicy bad_rows = BadRowPolicy::kFail);
+    BadRowPolicy bad_rows = BadRowPolicy::kFail, bool strict_ranges = false);
 
 // opensmile.csv (';'-separated, frameTime in seconds) -> opensmile samples (16 values).
 StatusOr<std::vector<Sample>> ParseOpenSmileCsv(std::string_view text, const std::string& source,
