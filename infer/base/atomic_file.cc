@@ -55,6 +55,30 @@ Status CheckOutputPath(const std::string& path) {
   return Status::Ok();
 }
 
+Status CheckOutputFolder(const std::string& path) {
+  if (path.empty()) return Status::InvalidArgument("empty output folder");
+  std::string existing = path;
+  struct stat st;
+  while (::stat(existing.c_str(), &st) != 0) {
+    if (errno != ENOENT && errno != ENOTDIR) {  // ENOTDIR: a part is a file, named below
+      return Status::IoError("cannot create folder " + path + ": " + existing + ": " +
+                             std::strerror(errno));
+    }
+    while (existing.size() > 1 && existing.back() == '/') existing.pop_back();
+    const size_t slash = existing.find_last_of('/');
+    existing = slash == std::string::npos ? "." : slash == 0 ? "/" : existing.substr(0, slash);
+  }
+  if (!S_ISDIR(st.st_mode)) {
+    return Status::IoError("cannot create folder " + path + ": " + existing + " is not a folder");
+  }
+  if (::access(existing.c_str(), W_OK) != 0) {
+    return Status::IoError((existing == path ? "cannot write into folder " + path
+                                             : "cannot create folder " + path + ": " + existing) +
+                           " is not writable (" + std::strerror(errno) + ")");
+  }
+  return Status::Ok();
+}
+
 Status CommitFile(const std::string& tmp_path, const std::string& path) {
   // fsync through a new descriptor flushes the file's data whoever wrote it.
   const int fd = ::open(tmp_path.c_str(), O_RDONLY | O_CLOEXEC);

@@ -118,12 +118,14 @@ int main(int argc, char** argv) {
   sed::ServerOptions options;
   std::string error;
   if (sed::Status s = sed::ParseHostPort(listen, &options.host, &options.port); !s.ok()) {
-    std::fprintf(stderr, "sed_daemon: error: --listen %s\n", s.message().c_str());
+    std::fprintf(stderr, "sed_daemon: error: %s %s\n",
+                 sed::cli::FlagOrigin(app, "--listen").c_str(), s.message().c_str());
     return 2;
   }
   if (!http.empty()) {
     if (sed::Status s = sed::ParseHostPort(http, &options.http_host, &options.http_port); !s.ok()) {
-      std::fprintf(stderr, "sed_daemon: error: --http %s\n", s.message().c_str());
+      std::fprintf(stderr, "sed_daemon: error: %s %s\n",
+                   sed::cli::FlagOrigin(app, "--http").c_str(), s.message().c_str());
       return 2;
     }
     options.http = true;
@@ -133,7 +135,8 @@ int main(int argc, char** argv) {
   if (!proxy_protocol_from.empty()) {
     auto ranges = sed::ParseAddressRanges(proxy_protocol_from);
     if (!ranges.ok()) {
-      std::fprintf(stderr, "sed_daemon: error: --proxy-protocol-from %s\n",
+      std::fprintf(stderr, "sed_daemon: error: %s %s\n",
+                   sed::cli::FlagOrigin(app, "--proxy-protocol-from").c_str(),
                    ranges.status().message().c_str());
       return 2;
     }
@@ -147,7 +150,8 @@ int main(int argc, char** argv) {
   std::signal(SIGPIPE, SIG_IGN);  // a launcher that closed its end of --ready-fd must not kill us
   if (!auth_token_file.empty()) {
     if (!sed::ReadTokenFile(auth_token_file, &options.connection.session.auth_token, &error)) {
-      std::fprintf(stderr, "sed_daemon: error: --auth-token-file: %s\n", error.c_str());
+      std::fprintf(stderr, "sed_daemon: error: %s: %s\n",
+                   sed::cli::FlagOrigin(app, "--auth-token-file").c_str(), error.c_str());
       return 2;
     }
     options.auth_token_file = auth_token_file;
@@ -177,7 +181,8 @@ int main(int argc, char** argv) {
   sed::LogRuntime();
   const sed::StatusOr<sed::ScorerChoice> choice = sed::ParseScorerChoice(scorer);
   if (!choice.ok()) {
-    std::fprintf(stderr, "sed_daemon: error: --scorer %s\n", choice.status().message().c_str());
+    std::fprintf(stderr, "sed_daemon: error: %s %s\n",
+                 sed::cli::FlagOrigin(app, "--scorer").c_str(), choice.status().message().c_str());
     return 2;
   }
   auto model = sed::LoadServedModel(model_path, *choice);

@@ -129,5 +129,29 @@ TEST_F(AtomicFileTest, CheckOutputPathNamesAMissingFolderAFolderAndAReadOnlyOne)
       << s.message();
 }
 
+// A folder a command creates (cv --plots, corpus synth --out): the nearest part that exists must be
+// a writable folder.
+TEST_F(AtomicFileTest, CheckOutputFolderAcceptsWhatCanBeCreatedAndNamesWhatCannot) {
+  EXPECT_TRUE(CheckOutputFolder(dir_.string()).ok());
+  EXPECT_TRUE(CheckOutputFolder(Path("new/deeper")).ok());
+  EXPECT_TRUE(CheckOutputFolder(Path("new/deeper/")).ok());
+  ASSERT_TRUE(WriteText(Path("file"), "x").ok());
+  Status s = CheckOutputFolder(Path("file/plots"));
+  EXPECT_EQ(s.code(), StatusCode::kIoError);
+  EXPECT_NE(s.message().find("cannot create folder " + Path("file/plots") + ": " + Path("file") +
+                             " is not a folder"),
+            std::string::npos)
+      << s.message();
+  s = CheckOutputFolder(Path("file"));
+  EXPECT_NE(s.message().find(Path("file") + " is not a folder"), std::string::npos) << s.message();
+  ScratchMount ro(Path("ro"), "size=256k");
+  if (!ro.mounted()) GTEST_SKIP() << "cannot mount a tmpfs (" << ro.error() << ")";
+  ASSERT_TRUE(ro.RemountReadOnly());
+  s = CheckOutputFolder(Path("ro/plots"));
+  EXPECT_NE(s.message().find(Path("ro") + " is not writable (Read-only file system)"),
+            std::string::npos)
+      << s.message();
+}
+
 }  // namespace
 }  // namespace sed

@@ -49,6 +49,44 @@ TEST(CliMainTest, EveryParseErrorIsAUsageError) {
   EXPECT_EQ(Parse({"stray", "positional"}), kExitUsage);  // ExtrasError
 }
 
+// Every parser message carries the program's prefix; an unknown flag or subcommand word is named
+// first, with the subcommands to choose from.
+TEST(CliMainTest, ParseErrorsArePrefixedAndNameTheUnknownWordFirst) {
+  const std::vector<std::pair<std::vector<const char*>, std::string>> cases = {
+      {{"--no-such-flag"},
+       "cli_main_test: error: unknown flag '--no-such-flag' for `cli_main_test` "
+       "(`cli_main_test --help` lists its flags; subcommands: run)\n"},
+      {{"nosuch"},
+       "cli_main_test: error: unknown subcommand 'nosuch' of `cli_main_test` (subcommands: "
+       "run)\n"},
+      {{"run", "--bad=1"},
+       "cli_main_test: error: unknown flag '--bad' for `cli_main_test run` (`cli_main_test run "
+       "--help` lists its flags)\n"},
+      {{"--n", "three"}, "cli_main_test: error: Could not convert: --n = three\n"},
+  };
+  for (const auto& [args, expected] : cases) {
+    testing::internal::CaptureStderr();
+    EXPECT_EQ(Parse(args), kExitUsage);
+    const std::string err = testing::internal::GetCapturedStderr();
+    EXPECT_EQ(err.rfind(expected, 0), 0u) << err;
+    EXPECT_NE(err.find("--help` for more information."), std::string::npos) << err;
+  }
+}
+
+TEST(CliMainTest, CheckOutputsNamesTheFlagAndSkipsStdoutAndUnset) {
+  const std::string none, dash = "-", missing = "/nonexistent/dir/r.json";
+  EXPECT_TRUE(CheckOutputs({{"--json", none}, {"--out", dash}}).ok());
+  Status s = CheckOutputs({{"--out", dash}, {"--json", missing}});
+  EXPECT_EQ(s.code(), StatusCode::kIoError);
+  EXPECT_EQ(s.message().rfind("--json: cannot write " + missing, 0), 0u) << s.message();
+  const std::string folder = "/proc/version/plots";  // under a file
+  s = CheckOutputs({{"--plots", folder, /*folder=*/true}});
+  EXPECT_EQ(s.message().rfind("--plots: ", 0), 0u) << s.message();
+  const std::string creatable = (fs::temp_directory_path() / "sed_cli_new" / "plots").string();
+  EXPECT_TRUE(CheckOutputs({{"--plots", creatable, /*folder=*/true}}).ok());
+  EXPECT_FALSE(fs::exists(creatable));  // checked, not created
+}
+
 TEST(CliMainTest, ACallbacksCodeIsKept) {
   EXPECT_EQ(Parse({"run"}, "runtime"), kExitRuntimeError);
   EXPECT_EQ(Parse({"run"}, "usage"), kExitUsage);
@@ -145,12 +183,49 @@ TEST(CliConfigTest, BadKeysAndValuesAreUsageErrorsNamingFileAndKey) {
               "configured: error: " + file.path.string() + expected + "\n")
         << text;
   }
+}
+
+// A file that cannot be read is a runtime error (1) with the system's reason, not a usage error.
+TEST(CliConfigTest, AnUnreadableFileIsARuntimeErrorWithTheReason) {
   ConfigApp c;
   testing::internal::CaptureStderr();
-  EXPECT_EQ(c.Parse({"--config", "/nonexistent/x.conf"}), kExitUsage);
-  EXPECT_NE(
-      testing::internal::GetCapturedStderr().find("/nonexistent/x.conf: the file cannot be read"),
-      std::string::npos);
+  EXPECT_EQ(c.Parse({"--config", "/nonexistent/x.conf"}), kExitRuntimeError);
+  EXPECT_EQ(testing::internal::GetCapturedStderr(),
+            "configured: error: --config /nonexistent/x.conf: cannot read the file: No such file "
+            "or directory\n");
+}
+
+TEST(CliConfigTest, AByteOrderMarkAndCrlfLinesAreAccepted) {
+  ConfigFile file("\xEF\xBB\xBFthreads = 3\r\nlisten = \"0.0.0.0:1\"\r\nverbose = true\r\n");
+  ConfigApp c;
+  EXPECT_EQ(c.Parse({"--config", file.path.c_str()}), std::nullopt);
+  EXPECT_EQ(c.threads, 3);
+  EXPECT_EQ(c.listen, "0.0.0.0:1");
+  EXPECT_TRUE(c.verbose);
+}
+
+// "threads = two" is not a number at all: the type and range are what the user needs, not
+// CLI11's "Value two not in range 1 to 64".
+TEST(CliConfigTest, ATypeErrorSaysTheTypeExpected) {
+  ConfigFile file("threads = two\n");
+  ConfigApp c;
+  testing::internal::CaptureStderr();
+  EXPECT_EQ(c.Parse({"--config", file.path.c_str()}), kExitUsage);
+  EXPECT_EQ(testing::internal::GetCapturedStderr(),
+            "configured: error: " + file.path.string() +
+                ": key 'threads' = \"two\": expected an integer from 1 to 64\n");
+}
+
+// A value main() rejects after parsing is named where it came from: the file and key, or the flag.
+TEST(CliConfigTest, FlagOriginNamesTheFileAndKeyOrTheFlag) {
+  ConfigFile file("listen = \"nowhere\"\n");
+  ConfigApp c;
+  ASSERT_EQ(c.Parse({"--config", file.path.c_str()}), std::nullopt);
+  EXPECT_EQ(FlagOrigin(c.app, "--listen"), file.path.string() + ": key 'listen'");
+  EXPECT_EQ(FlagOrigin(c.app, "--threads"), "--threads");  // not in the file
+  ConfigApp d;
+  ASSERT_EQ(d.Parse({"--config", file.path.c_str(), "--listen", "a:1"}), std::nullopt);
+  EXPECT_EQ(FlagOrigin(d.app, "--listen"), "--listen");
 }
 
 TEST(CliConfigTest, PrintConfigListsEverySettingAndReadsBack) {

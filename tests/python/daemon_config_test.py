@@ -1,6 +1,7 @@
 """sed_daemon --config FILE (infer/cli/include/sedmon/cli_main.h, AddConfigFile): every flag may be set in the file, the
-command line wins over it, and an unknown key, a key twice, a bad value or a missing file is exit 2
-with the file and the key named. The shipped /etc/sedmon/sed-daemon.conf
+command line wins over it, a UTF-8 byte order mark and CRLF lines are accepted, an unknown key, a
+key twice or a bad value is exit 2 with the file and the key named (a type error saying the type
+expected), and a file that cannot be read is exit 1 with the system's reason. The shipped /etc/sedmon/sed-daemon.conf
 (tools/packaging/sed-daemon.conf) is its header and `sed_daemon --print-config --model
 /var/lib/sedmon/model/model.pt`, to the byte, so that a flag added to the daemon cannot be missing
 from it: SED_WRITE_CONFIG=1 rewrites it from the built daemon when this test says it differs."""
@@ -96,9 +97,40 @@ class DaemonConfigTest(unittest.TestCase):
                 p = daemon("--config", path, "--model", "unused.pt")
                 self.assertEqual(p.returncode, 2, p.stderr)
                 self.assertIn(f"sed_daemon: error: {path}: {expected}", p.stderr)
-        p = daemon("--config", os.path.join(self.dir.name, "absent.conf"))
-        self.assertEqual(p.returncode, 2)
-        self.assertIn("absent.conf: the file cannot be read", p.stderr)
+
+    def test_an_unreadable_file_is_exit_1_with_the_reason(self):
+        absent = os.path.join(self.dir.name, "absent.conf")
+        p = daemon("--config", absent)
+        self.assertEqual(p.returncode, 1, p.stderr)
+        self.assertIn(f"sed_daemon: error: --config {absent}: cannot read the file: No such file or "
+                      "directory", p.stderr)
+
+    def test_a_byte_order_mark_and_crlf_lines_are_accepted(self):
+        path = os.path.join(self.dir.name, "windows.conf")
+        with open(path, "wb") as f:
+            f.write(b'\xef\xbb\xbfmodel = "/m/model.pt"\r\nlisten = "127.0.0.1:7999"\r\nthreads = 3\r\n')
+        p = daemon("--config", path, "--print-config")
+        self.assertEqual(p.returncode, 0, p.stderr)
+        self.assertIn('\nmodel = "/m/model.pt"\n', p.stdout)
+        self.assertIn('\nlisten = "127.0.0.1:7999"\n', p.stdout)
+        self.assertIn("\nthreads = 3\n", p.stdout)
+
+    def test_value_errors_name_the_file_and_the_key_and_type_errors_the_type(self):
+        cases = [
+            ('listen = "nowhere"\n', "key 'listen' "),
+            ('http = "nowhere"\n', "key 'http' "),
+            ("threads = two\n", "key 'threads' = \"two\": expected an integer from 1 to 64"),
+        ]
+        for text, expected in cases:
+            with self.subTest(text=text):
+                path = self.config(text)
+                p = daemon("--config", path, "--model", "unused.pt")
+                self.assertEqual(p.returncode, 2, p.stderr)
+                self.assertIn(f"sed_daemon: error: {path}: {expected}", p.stderr)
+        # The same value on the command line is the flag's, not the file's.
+        p = daemon("--config", self.config("threads = 2\n"), "--model", "unused.pt", "--listen", "nowhere")
+        self.assertEqual(p.returncode, 2, p.stderr)
+        self.assertIn("sed_daemon: error: --listen ", p.stderr)
 
     def test_a_bad_command_line_value_is_not_blamed_on_the_file(self):
         path = self.config("threads = 100\n")

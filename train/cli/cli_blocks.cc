@@ -5,6 +5,7 @@
 #include "cli.h"
 #include "cli_common.h"
 #include "sedmon/atomic_file.h"
+#include "sedmon/cli_main.h"
 #include "sedmon/corpus_report.h"
 
 namespace sed::cli {
@@ -25,6 +26,7 @@ const bool kRegistered = RegisterCommands(/*order=*/30, [](CLI::App& app) {
   cmd->add_option("--interaction", flags->interactions, "Only these interactions (repeatable)");
   cmd->callback([flags] {
     flags->corpus.options.only = flags->interactions;
+    ExitOnError(CheckOutputs({{"--out", flags->out}}));
     auto corpus = LoadCorpusWithProgress(flags->corpus);
     ExitOnError(corpus.status());
     if (flags->out == "-") {

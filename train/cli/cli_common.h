@@ -4,9 +4,12 @@
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <charconv>
+#include <cstdio>
 #include <functional>
 #include <memory>
 #include <string>
+#include <type_traits>
+#include <vector>
 
 #include "sedmon/corpus.h"
 #include "sedmon/progress.h"
@@ -116,10 +119,44 @@ struct ModelFlags {
 
 namespace internal {
 
+inline std::string PresetValueText(const std::string& v) { return v; }
+inline std::string PresetValueText(bool v) { return v ? "true" : "false"; }
+inline std::string PresetValueText(double v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", v);
+  return text;
+}
+template <typename T, typename = std::enable_if_t<std::is_integral_v<T>>>
+std::string PresetValueText(T v) {
+  return std::to_string(v);
+}
+
+// " [sedmon: 0.001 | paper: 0.001]": the value each preset gives a flag that is not given, for
+// --help (`value` reads it from a preset).
+template <typename Get>
+std::string PresetsHelp(Get value) {
+  std::string text;
+  std::vector<std::string> names = ProtocolNames();
+  std::sort(names.begin(), names.end(), [](const std::string& a, const std::string& b) {
+    return (a == "sedmon") > (b == "sedmon");  // ours first, then in ProtocolNames' order
+  });
+  for (const std::string& name : names) {
+    StatusOr<Protocol> p = ProtocolPreset(name);
+    if (!p.ok()) continue;
+    text += (text.empty() ? " [" : " | ") + name + ": " + PresetValueText(value(*p));
+  }
+  return text + "]";
+}
+
+template <typename T>
+std::string PresetsHelp(T models::HyperParams::*field) {
+  return PresetsHelp([field](const Protocol& p) { return p.hp.*field; });
+}
+
 template <typename T>
 CLI::Option* PresetOption(CLI::App* cmd, ModelFlags* m, const char* name,
                           T models::HyperParams::*field, const std::string& help) {
-  CLI::Option* opt = cmd->add_option(name, m->hp.*field, help)->group("Model");
+  CLI::Option* opt = cmd->add_option(name, m->hp.*field, help + PresetsHelp(field))->group("Model");
   m->from_preset.push_back([opt, m, field](const Protocol& p) {
     if (opt->count() == 0) m->hp.*field = p.hp.*field;
   });
@@ -128,7 +165,7 @@ CLI::Option* PresetOption(CLI::App* cmd, ModelFlags* m, const char* name,
 
 inline CLI::Option* PresetFlag(CLI::App* cmd, ModelFlags* m, const char* name,
                                bool models::HyperParams::*field, const std::string& help) {
-  CLI::Option* opt = cmd->add_flag(name, m->hp.*field, help)->group("Model");
+  CLI::Option* opt = cmd->add_flag(name, m->hp.*field, help + PresetsHelp(field))->group("Model");
   m->from_preset.push_back([opt, m, field](const Protocol& p) {
     if (opt->count() == 0) m->hp.*field = p.hp.*field;
   });
@@ -140,6 +177,7 @@ inline CLI::Option* PresetFlag(CLI::App* cmd, ModelFlags* m, const char* name,
 inline void AddModelFlags(CLI::App* cmd, ModelFlags* m, bool with_kind = true) {
   using internal::PresetFlag;
   using internal::PresetOption;
+  using internal::PresetsHelp;
   if (!with_kind) m->kind.clear();  // the command takes its models its own way (sweep --models)
   if (with_kind) {
     cmd->add_option("--model", m->kind, "Model: lr, dnn, gru, lstm")
@@ -153,7 +191,9 @@ inline void AddModelFlags(CLI::App* cmd, ModelFlags* m, bool with_kind = true) {
       ->capture_default_str();
   cmd->add_option("--seed", m->seed, "Seed of folds, splits, draws and training")
       ->capture_default_str();
-  const std::string d = " [preset]";  // the value comes from --protocol unless given
+  // Each preset-able flag's help ends with the value under each preset ("[sedmon: 32 | paper:
+  // 32]", PresetsHelp): the value taken from --protocol unless the flag is given.
+  const std::string d;
   PresetOption(cmd, m, "--hidden1", &models::HyperParams::hidden1, "Units of layer 1" + d);
   PresetOption(cmd, m, "--hidden2", &models::HyperParams::hidden2, "Units of layer 2" + d);
   PresetOption(cmd, m, "--activation", &models::HyperParams::activation,
@@ -196,23 +236,25 @@ inline void AddModelFlags(CLI::App* cmd, ModelFlags* m, bool with_kind = true) {
   cmd->add_option("--lr-c", m->lr_c,
                   "Logistic regression: inverse L2 strength C, or auto (chosen per training set "
                   "by an inner 3-fold cross-validation by interaction over 1e-6 .. 10)" +
-                      d)
+                      PresetsHelp(&models::HyperParams::lr_c))
       ->group("Model");
   PresetOption(cmd, m, "--lbfgs-max-iter", &models::HyperParams::lbfgs_max_iter,
                "Logistic regression: L-BFGS iterations" + d);
   internal::PresetFlag(cmd, m, "!--no-class-weights", &models::HyperParams::class_weights,
-                       "Do not weight classes by their frequency");
+                       "Do not weight classes by their frequency; class weights");
   PresetOption(cmd, m, "--train-threads", &models::HyperParams::threads,
                "LibTorch threads for training" + d);
   CLI::Option* vf =
       cmd->add_option("--validation-fraction", m->validation_fraction,
-                      "Share of the training interactions held out for early stopping" + d)
+                      "Share of the training interactions held out for early stopping" +
+                          PresetsHelp([](const Protocol& p) { return p.validation_fraction; }))
           ->group("Model");
-  CLI::Option* cal = cmd->add_option("--calibration", m->calibration,
-                                     "p(SED) calibration on the validation split: platt, "
-                                     "temperature or none" +
-                                         d)
-                         ->check(CLI::IsMember({"platt", "temperature", "none"}));
+  CLI::Option* cal =
+      cmd->add_option("--calibration", m->calibration,
+                      "p(SED) calibration on the validation split: platt, "
+                      "temperature or none" +
+                          PresetsHelp([](const Protocol& p) { return p.calibration; }))
+          ->check(CLI::IsMember({"platt", "temperature", "none"}));
   m->from_preset.push_back([vf, cal, m](const Protocol& p) {
     if (vf->count() == 0) m->validation_fraction = p.validation_fraction;
     if (cal->count() == 0) m->calibration = p.calibration;

@@ -8,6 +8,7 @@
 
 #include "cli.h"
 #include "cli_common.h"
+#include "sedmon/cli_main.h"
 #include "sedmon/synth.h"
 
 namespace sed::cli {
@@ -46,6 +47,7 @@ const bool kRegistered = RegisterCommands(/*order=*/10, [](CLI::App& app) {
                          "default, what train_sed fit trains on unless --dialog) or "
                          "utterance-duration");
   synth->callback([opts, out] {
+    ExitOnError(CheckOutputs({{"--out", *out, /*folder=*/true}}));
     SynthCorpusSummary sum;
     const Status status = WriteSynthCorpus(
         *opts, *out,

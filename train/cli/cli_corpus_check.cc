@@ -21,9 +21,13 @@ const bool kRegistered = RegisterCommands(/*order=*/21, [](CLI::App& app) {
   auto* cmd = group->add_subcommand(
       "check", "Validate every file of a corpus and print its statistics (kappa, SED share, ...)");
   AddCorpusFlags(cmd, &flags->corpus);
+  cmd->add_flag("--strict-ranges", flags->corpus.options.strict_ranges,
+                "A value outside its tool's documented range (e.g. OpenFace's AU*_r 0-5) is an "
+                "error naming its row, not a note (docs/corpus.md, \"Checks\")");
   cmd->add_option("--json", flags->json,
                   "Also write the statistics as JSON to this file ('-': stdout)");
   cmd->callback([flags] {
+    ExitOnError(CheckOutputs({{"--json", flags->json}}));
     // Every interaction is checked, and every error reported, before failing.
     auto ids = ListInteractions(flags->corpus.dir);
     ExitOnError(ids.status());

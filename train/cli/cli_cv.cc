@@ -104,6 +104,10 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
         ExitOnUsageError(
             Status::InvalidArgument("--folds: expected a number or 'loo', got '" + f->folds + "'"));
       }
+      if (o.folds < 2) {
+        ExitOnUsageError(Status::InvalidArgument(
+            "--folds " + f->folds + ": expected at least 2 (k-fold trains on k-1 folds), or loo"));
+      }
     }
     auto features = ParseFeatureSet(f->features, f->streams);
     ExitOnUsageError(features.status());
@@ -115,6 +119,11 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
     o.balanced_draws = f->draws;
     o.bootstrap_resamples = f->bootstrap;
     o.calibration = protocol->calibration;
+    // Every output before the corpus is read: a typo costs a second, not the run (exit 1).
+    ExitOnError(CheckOutputs({{"--json", f->json},
+                              {"--predictions", f->predictions},
+                              {"--plots", f->plots, /*folder=*/true},
+                              {"--export-folds", f->export_folds, /*folder=*/true}}));
     auto corpus = LoadCorpusWithProgress(f->corpus);
     ExitOnError(corpus.status());
     auto input = CorpusInputMapping(f->corpus.options);

@@ -9,6 +9,7 @@
 #include "cli.h"
 #include "cli_common.h"
 #include "sedmon/atomic_file.h"
+#include "sedmon/cli_main.h"
 #include "sedmon/dialog_csv.h"
 
 namespace sed::cli {
@@ -40,7 +41,7 @@ const bool kRegistered = RegisterCommands(/*order=*/35, [](CLI::App& app) {
     if (f->source.interaction_dir.empty() && f->source.eaf.empty()) {
       ExitOnUsageError(Status::InvalidArgument("give --interaction DIR, --eaf FILE or both"));
     }
-    if (f->out != "-") ExitOnError(CheckOutputPath(f->out));
+    ExitOnError(CheckOutputs({{"--out", f->out}}));
     auto rows = DeriveDialogCsv(f->source);
     ExitOnError(rows.status());
     for (const std::string& note : rows->notes) std::cerr << "dialog-csv: note: " << note << "\n";

@@ -122,6 +122,7 @@ const bool kRegistered = RegisterCommands(/*order=*/20, [](CLI::App& app) {
   cmd->add_option("--json", *json,
                   "Write the tiers as JSON to this file ('-': stdout, instead of the table)");
   cmd->callback([file, json] {
+    ExitOnError(CheckOutputs({{"--json", *json}}));
     StatusOr<ElanDocument> doc = ReadElanFile(*file);
     ExitOnError(doc.status());
     std::vector<TierSummary> tiers;

@@ -5,6 +5,7 @@
 #include "cli.h"
 #include "cli_common.h"
 #include "sedmon/atomic_file.h"
+#include "sedmon/cli_main.h"
 #include "sedmon/fit.h"
 #include "sedmon/plots.h"
 
@@ -52,8 +53,12 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
   fit->add_option("--out", f->out, "Model file to write (atomically), e.g. models/lstm.pt")
       ->required();
   fit->callback([f] {
+    // Every flag, then the output, before the corpus is read: a typo costs a second.
     auto protocol = ResolveModelFlags(&f->model);
-    ExitOnError(protocol.status());
+    ExitOnUsageError(protocol.status());
+    auto spec = MakeWindowSpec(f->tau, f->eta);
+    ExitOnUsageError(spec.status());
+    ExitOnError(CheckOutputs({{"--out", f->out}}));
     auto corpus = LoadCorpusWithProgress(f->corpus);
     ExitOnError(corpus.status());
     FitOptions o;
@@ -70,8 +75,6 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
     ExitOnError(input.status());
     o.input = *input;
     o.reading = f->corpus.options;
-    auto spec = MakeWindowSpec(f->tau, f->eta);
-    ExitOnError(spec.status());
     o.spec = *spec;
     std::shared_ptr<Progress> progress;
     auto fitted = FitModel(*corpus, o, [&](const CvProgress& p) {
@@ -119,6 +122,7 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
       "sedmon/bad_rows.h: a wrong field count, a field that is not a number, a time going "
       "backwards) instead of refusing the file; the counts per file go to stderr");
   predict->callback([p] {
+    ExitOnError(CheckOutputs({{"--out", p->out}, {"--plot", p->plot}}));
     ModelInfo info;
     auto model = LoadModelForPredict(p->model, &info);
     ExitOnError(model.status());

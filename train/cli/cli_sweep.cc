@@ -79,7 +79,9 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--eta", f->etas, "Buffers (cells with eta > tau are skipped)")
       ->capture_default_str();
-  cmd->add_option("--folds", f->folds, "Folds")->capture_default_str();
+  cmd->add_option("--folds", f->folds, "Folds (at least 2)")
+      ->capture_default_str()
+      ->check(CLI::Range(2, 1000000));
   cmd->add_option("--draws", f->draws, "Balanced test sets per fold")->capture_default_str();
   cmd->add_option("--state", f->state, "Folder of per-cell result files (resume, --only, --merge)")
       ->capture_default_str();
@@ -152,9 +154,16 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
       }
       return;
     }
+    if (!f->merge && f->corpus.dir.empty())
+      ExitOnUsageError(Status::InvalidArgument("--corpus is required unless --merge"));
+    // Every output before any training: the cells' folder, and the tables unless this is one cell
+    // of a job array (which writes only its cell).
+    const std::string no_output;
+    ExitOnError(CheckOutputs({{"--state", f->merge ? no_output : f->state, /*folder=*/true},
+                              {"--json", one_cell && !f->merge ? no_output : f->json},
+                              {"--plots", one_cell && !f->merge ? no_output : f->plots,
+                               /*folder=*/true}}));
     if (!f->merge) {
-      if (f->corpus.dir.empty())
-        ExitOnUsageError(Status::InvalidArgument("--corpus is required unless --merge"));
       auto corpus = LoadCorpusWithProgress(f->corpus);
       ExitOnError(corpus.status());
       const std::string fingerprint = CorpusFingerprint(*corpus);

@@ -36,4 +36,9 @@ std::string TempPathFor(const std::string& path);
 // --out; the error names the folder and the reason.
 Status CheckOutputPath(const std::string& path);
 
+// The same for a folder a command creates (create_directories) and writes files into: it is a
+// writable folder, or the nearest part of it that exists is a writable folder (so that creating
+// the rest can succeed). The error names the path, the part that is wrong and the reason.
+Status CheckOutputFolder(const std::string& path);
+
 }  // namespace sed

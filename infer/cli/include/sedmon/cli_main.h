@@ -52,9 +52,26 @@ std::string ConfigFileText(const CLI::App& app);
 // program's name).
 std::optional<int> ParseFlags(CLI::App& app, int argc, const char* const* argv);
 
+// Where the value of `flag` ("--listen") came from, for a message about a value main() rejects
+// after ParseFlags: "FILE: key 'listen'" when --config's file set it, else the flag itself.
+std::string FlagOrigin(const CLI::App& app, const std::string& flag);
+
 // Writes report, with "schema_version" added, to stdout when path is "-", else atomically to the
 // file path (infer/base/include/sedmon/atomic_file.h). REQUIRES: report is an object.
 Status WriteJsonReport(const std::string& path, nlohmann::json report);
+
+// An output a command will write, as its flag gives it: `path` empty (not asked for) or "-"
+// (stdout) is not checked; `folder`: a folder the command creates and fills (--plots).
+struct OutputArg {
+  const char* flag;
+  const std::string& path;
+  bool folder = false;
+};
+// The one check of a command's outputs, called before any work (before a corpus is read or a
+// model trained), so that a typo costs a second and not the run: every file's folder exists and
+// is writable (sedmon/atomic_file.h CheckOutputPath), every folder can be created
+// (CheckOutputFolder). The first that fails, as "--flag: <reason naming the path>".
+Status CheckOutputs(std::initializer_list<OutputArg> outputs);
 
 // Where a command prints its human-readable report: stdout, or stderr when `--json -` (json_path)
 // takes stdout, so that what is piped is JSON alone.
