@@ -11,6 +11,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 import unittest
 
 sys.path.insert(0, os.path.dirname(__file__))
@@ -55,8 +56,11 @@ class ExitCodesAndVersionTest(unittest.TestCase):
                 if name in PENDING:
                     self.skipTest(PENDING[name])
                 self.assertEqual(p.returncode, 2, f"{name}: {p.stderr}")
-                # The message may be about something CLI11 checks first (a required flag).
-                self.assertIn("Run with --help", p.stderr)
+                # Every parser message carries the program's prefix and names the unknown flag
+                # first, even when a required flag is also missing (issue 26).
+                self.assertTrue(p.stderr.startswith(f"{name}: error: unknown flag '--no-such-flag'"),
+                                p.stderr)
+                self.assertIn("--help` for more information", p.stderr)
         p = run("train_sed", "eaf-dump", "x.eaf", "--no-such-flag")
         self.assertEqual(p.returncode, 2, p.stderr)
         self.assertIn("--no-such-flag", p.stderr)
@@ -121,6 +125,145 @@ class ExitCodesAndVersionTest(unittest.TestCase):
                 self.assertIn("error", p.stderr)
 
 
+class ParserMessagesTest(unittest.TestCase):
+    """Issue 26 part 3: what the command line names but train_sed does not know comes first, with
+    the list to choose from; value-range errors are usage errors; --help gives both presets."""
+
+    def test_unknown_subcommand_lists_the_subcommands(self):
+        p = run("train_sed", "nosuch")
+        self.assertEqual(p.returncode, 2, p.stderr)
+        first = p.stderr.splitlines()[0]
+        self.assertTrue(first.startswith("train_sed: error: unknown subcommand 'nosuch'"), first)
+        for sub in ("corpus", "cv", "sweep", "fit", "predict", "blocks"):
+            self.assertIn(sub, first)
+        p = run("train_sed", "corpus", "chek")
+        self.assertEqual(p.returncode, 2, p.stderr)
+        self.assertIn("unknown subcommand 'chek' of `train_sed corpus` (subcommands: synth, check)",
+                      p.stderr)
+        p = run("train_sed")
+        self.assertEqual(p.returncode, 2, p.stderr)
+        self.assertIn("train_sed: error: `train_sed` needs a subcommand: ", p.stderr)
+
+    def test_unknown_flag_is_named_before_a_missing_required_one(self):
+        p = run("train_sed", "cv", "--bogus", "3")  # --corpus is missing too
+        self.assertEqual(p.returncode, 2, p.stderr)
+        self.assertTrue(p.stderr.startswith("train_sed: error: unknown flag '--bogus' for `train_sed cv`"),
+                        p.stderr)
+        self.assertNotIn("required", p.stderr)
+
+    def test_value_range_errors_are_usage_errors(self):
+        d = tempfile.mkdtemp(prefix="sedmon_cli_")
+        self.addCleanup(shutil.rmtree, d, True)
+        cases = [
+            ("train_sed", "cv", "--corpus", d, "--folds", "1"),
+            ("train_sed", "cv", "--corpus", d, "--folds", "0"),
+            ("train_sed", "sweep", "--corpus", d, "--folds", "1"),
+            ("train_sed", "fit", "--corpus", d, "--out", os.path.join(d, "m.pt"), "--dropout", "1.5"),
+            ("train_sed", "fit", "--corpus", d, "--out", os.path.join(d, "m.pt"), "--tau", "1.2"),
+        ]
+        for case, p in zip(cases, run_all(cases)):
+            with self.subTest(args=case):
+                self.assertEqual(p.returncode, 2, p.stderr)
+                self.assertTrue(p.stderr.startswith("train_sed: error:"), p.stderr)
+        self.assertIn("--folds 1: expected at least 2", run_all(cases[:1])[0].stderr)
+
+    def test_help_of_each_training_subcommand_shows_both_presets(self):
+        for sub in ("cv", "fit", "sweep"):
+            with self.subTest(subcommand=sub):
+                p = run("train_sed", sub, "--help")
+                self.assertEqual(p.returncode, 0, p.stderr)
+                text = " ".join(p.stdout.split())  # CLI11 wraps long descriptions
+                self.assertNotIn("[preset]", text)
+                self.assertIn("RMSprop learning rate [sedmon: 0.001 | paper: 0.001]", text)
+                self.assertIn("L-BFGS iterations [sedmon: 500 | paper: 100]", text)
+                self.assertIn("[sedmon: platt | paper: none]", text)          # --calibration
+                self.assertIn("Maximum epochs [sedmon: 100 | paper: 100]", text)
+                self.assertIn("[sedmon: sigmoid | paper: hard_sigmoid]", text)
+
+
+class OutputPathsTest(unittest.TestCase):
+    """Issue 26 part 2: every output path is checked before any work, so that a typo costs a
+    second and not a run. The corpus (or model) named does not exist either: an exit 1 naming the
+    output shows the check came first."""
+
+    def test_every_output_is_checked_before_any_work(self):
+        d = tempfile.mkdtemp(prefix="sedmon_out_")
+        self.addCleanup(shutil.rmtree, d, True)
+        a_file = os.path.join(d, "a_file")
+        open(a_file, "w").close()
+        no_dir = os.path.join(d, "no", "such")
+        corpus = os.path.join(d, "no_corpus")
+        cases = [
+            (("cv", "--corpus", corpus, "--json", f"{no_dir}/r.json"), "--json", f"{no_dir}/r.json"),
+            (("cv", "--corpus", corpus, "--predictions", f"{no_dir}/p.csv"), "--predictions", no_dir),
+            (("cv", "--corpus", corpus, "--plots", f"{a_file}/plots"), "--plots", a_file),
+            (("cv", "--corpus", corpus, "--export-folds", f"{a_file}/f"), "--export-folds", a_file),
+            (("sweep", "--corpus", corpus, "--tau", 1, "--eta", 0, "--state", f"{d}/st", "--json",
+              f"{no_dir}/t.json"), "--json", no_dir),
+            (("sweep", "--corpus", corpus, "--tau", 1, "--eta", 0, "--state", f"{d}/st", "--plots",
+              f"{a_file}/p"), "--plots", a_file),
+            (("sweep", "--corpus", corpus, "--tau", 1, "--eta", 0, "--state", f"{a_file}/st"),
+             "--state", a_file),
+            (("corpus", "check", "--corpus", corpus, "--json", f"{no_dir}/c.json"), "--json", no_dir),
+            (("corpus", "synth", "--out", f"{a_file}/c"), "--out", a_file),
+            (("blocks", "--corpus", corpus, "--out", f"{no_dir}/b.csv"), "--out", no_dir),
+            (("fit", "--corpus", corpus, "--out", f"{no_dir}/m.pt"), "--out", no_dir),
+            (("fit", "--corpus", corpus, "--out", d), "--out", "it is a folder"),
+            (("predict", "--model", f"{d}/m.pt", "--corpus", corpus, "--out", f"{no_dir}/p.csv"),
+             "--out", no_dir),
+            (("predict", "--model", f"{d}/m.pt", "--corpus", corpus, "--out", "-", "--plot",
+              f"{no_dir}/t.png"), "--plot", no_dir),
+            (("dialog-csv", "--interaction", corpus, "--out", f"{no_dir}/d.csv"), "--out", no_dir),
+            (("eaf-dump", f"{d}/x.eaf", "--json", f"{no_dir}/t.json"), "--json", no_dir),
+        ]
+        results = run_all([("train_sed", *args) for args, _, _ in cases])
+        for (args, flag, named), p in zip(cases, results):
+            with self.subTest(args=args):
+                self.assertEqual(p.returncode, 1, p.stderr)
+                self.assertTrue(p.stderr.startswith(f"train_sed: error: I/O error: {flag}: "),
+                                p.stderr)
+                self.assertIn(named, p.stderr)
+                self.assertNotIn("no_corpus", p.stderr)  # nothing was read before
+        self.assertEqual(sorted(os.listdir(d)), ["a_file"])  # and nothing was written
+
+
+class ReplayChecksTheCorpusFirstTest(unittest.TestCase):
+    """Issue 26 part 4: sed_replay reads and checks the interaction before it connects, so that a
+    bad corpus exits 1 with no daemon (nothing listens on the port given)."""
+
+    def test_a_bad_corpus_exits_1_before_connecting(self):
+        d = tempfile.mkdtemp(prefix="sedmon_replay_")
+        self.addCleanup(shutil.rmtree, d, True)
+        tiny = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data", "corpus_tiny")
+        shutil.copytree(tiny, os.path.join(d, "c"))
+        face = os.path.join(d, "c", "i1", "openface.csv")
+        with open(face) as f:
+            lines = f.read().splitlines()
+        lines[2] = lines[2].replace(", 0.000000,", ", nan,", 1)  # gaze_angle_x
+        with open(face, "w") as f:
+            f.write("\n".join(lines) + "\n")
+        no_daemon = "127.0.0.1:1"
+        cases = [
+            (("--corpus", os.path.join(d, "c"), "--interaction", "i1"), f"{face}:3"),
+            (("--corpus", os.path.join(d, "c"), "--interaction", "nosuch"), "interaction nosuch"),
+            (("--corpus", os.path.join(d, "none"), "--interaction", "i1"), "none"),
+            (("--corpus", os.path.join(d, "c"), "--interaction", "i2", "--out", f"{d}/no/r.csv"),
+             "--out: cannot write"),
+        ]
+        results = run_all([("sed_replay", *args, "--connect", no_daemon) for args, _ in cases])
+        for (args, expected), p in zip(cases, results):
+            with self.subTest(args=args):
+                self.assertEqual(p.returncode, 1, p.stderr)
+                self.assertTrue(p.stderr.startswith("sed_replay: error: "), p.stderr)
+                self.assertIn(expected, p.stderr)
+                self.assertNotIn("connect", p.stderr.lower().replace("--connect", ""))
+        # The good interaction gets as far as the daemon: the connection is what fails.
+        p = run("sed_replay", "--corpus", os.path.join(d, "c"), "--interaction", "i2", "--connect",
+                no_daemon)
+        self.assertEqual(p.returncode, 1, p.stderr)
+        self.assertIn("127.0.0.1", p.stderr)
+
+
 class JsonOnStdoutTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
@@ -142,6 +285,19 @@ class JsonOnStdoutTest(unittest.TestCase):
         report = json.loads(p.stdout)  # the whole of stdout: nothing else was printed there
         self.assertEqual(report["schema_version"], 1)
         return report, p.stderr
+
+    def test_an_unwritable_json_path_stops_cv_before_the_corpus_is_loaded(self):
+        t0 = time.monotonic()
+        p = run("train_sed", "cv", "--corpus", self.corpus, "--model", "lr", "--json",
+                "/no/such/dir/r.json")
+        elapsed = time.monotonic() - t0
+        self.assertEqual(p.returncode, 1, p.stderr)
+        self.assertIn("--json: cannot write /no/such/dir/r.json: its folder /no/such/dir does not "
+                      "exist", p.stderr)
+        self.assertNotIn("load", p.stderr)  # no progress line: the corpus was not read
+        # LibTorch's start-up alone is about a second (2 s on a loaded 2-core machine); a run
+        # that trained first takes far longer.
+        self.assertLess(elapsed, 10, p.stderr)
 
     def test_cv(self):
         r, err = self.json_on_stdout("cv", "--corpus", self.corpus, "--model", "lr", "--tau", 1, "--eta", 0,

@@ -153,6 +153,10 @@ int main(int argc, char** argv) {
   if (options.tls_cert_file.empty() != options.tls_key_file.empty()) {
     Usage("--tls-cert and --tls-key go together");
   }
+  // The decisions' file before any connection (its folder exists and is writable).
+  if (sed::Status s = sed::cli::CheckOutputs({{"--csv", bridge.csv_path}}); !s.ok()) {
+    Die(s.ToString());
+  }
   std::string error;
   if (!token_file.empty() && !sed::ReadTokenFile(token_file, &options.auth_token, &error)) {
     Die("--token-file: " + error);

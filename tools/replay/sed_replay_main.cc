@@ -89,6 +89,7 @@ int main(int argc, char** argv) {
   bool quiet = false;
   double lateness_s = -1;
   std::string label_point = "centre", tbd_cut = "segment";
+  std::string opensmile_mapping = "default";
   sed::cli::AddVersionFlag(app, "sed_replay");
   app.add_option("--corpus", corpus, "Corpus folder")->required();
   app.add_option("--interaction", interaction, "Interaction id (folder name)")->required();
@@ -123,6 +124,11 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"segment", "span"}))
       ->capture_default_str();
   app.add_flag("--quiet", quiet, "Only the summary, not every decision");
+  app.add_option("--opensmile-mapping", opensmile_mapping,
+                 "How the corpus is checked before connecting: its openSMILE column mapping, as "
+                 "train_sed's (a preset or a JSON file; a manifest's mapping wins); the replay "
+                 "then reads the columns the daemon's Welcome names")
+      ->capture_default_str();
   SED_PARSE_FLAGS(app, argc, argv);
 
   double factor = 0;  // 0: max
@@ -152,6 +158,16 @@ int main(int argc, char** argv) {
     DieUsage("--auth-token-file: " + error);
   }
 
+  // Before any daemon is asked: the output, then the corpus, read as train_sed reads it (every
+  // file parsed, every annotation checked), so that a bad corpus exits 1 with no connection.
+  if (sed::Status s = sed::cli::CheckOutputs({{"--out", out}}); !s.ok()) Die(s.ToString());
+  {
+    sed::CorpusOptions check;
+    check.opensmile_mapping = opensmile_mapping;
+    auto checked = sed::LoadInteractionSamples(corpus, interaction, check);
+    if (!checked.ok()) Die(checked.status().ToString());
+    if (checked->samples.empty()) Die("interaction " + interaction + " has no samples");
+  }
   sed::Client client(client_options);
   if (sed::Status s = client.Connect(host, port, /*timeout_ms=*/5000); !s.ok()) Die(s.message());
   sed::v1::Hello hello;
