@@ -190,7 +190,10 @@ std::optional<std::string> UnknownArgument(const CLI::App& app, const std::strin
         return "unknown flag '" + name + "' for `" + *command + "` (`" + *command +
                " --help` lists its flags" + (subs.empty() ? "" : "; subcommands: " + subs) + ")";
       }
-      if (opt->get_type_size_max() > 0 && arg.find('=') == std::string::npos) ++i;  // its value
+      // Its value, unless the next word is a flag (an option whose value is optional: --only).
+      if (opt->get_type_size_max() > 0 && arg.find('=') == std::string::npos && i + 1 < argc &&
+          std::string(argv[i + 1]).rfind("--", 0) != 0)
+        ++i;
       continue;
     }
     const std::vector<const CLI::App*> subs =

@@ -226,6 +226,23 @@ class OutputPathsTest(unittest.TestCase):
                 self.assertNotIn("no_corpus", p.stderr)  # nothing was read before
         self.assertEqual(sorted(os.listdir(d)), ["a_file"])  # and nothing was written
 
+    def test_the_benchmarks_check_their_report_path_first(self):
+        d = tempfile.mkdtemp(prefix="sedmon_out_")
+        self.addCleanup(shutil.rmtree, d, True)
+        no_dir = os.path.join(d, "no", "such")
+        cases = [
+            ("sed_bench", "--json", f"{no_dir}/b.json"),
+            ("bench_train", "--json", f"{no_dir}/b.json"),
+            # Without the check first, bench_ingest would generate its 2 GB corpus in d/corpus.
+            ("bench_ingest", "--corpus", os.path.join(d, "corpus"), "--json", f"{no_dir}/b.json"),
+        ]
+        for case, p in zip(cases, run_all(cases)):
+            with self.subTest(args=case):
+                self.assertEqual(p.returncode, 1, p.stderr)
+                self.assertTrue(p.stderr.startswith(f"{case[0]}: error: I/O error: --json: cannot write "
+                                                    f"{no_dir}/b.json"), p.stderr)
+        self.assertEqual(os.listdir(d), [])
+
 
 class ReplayChecksTheCorpusFirstTest(unittest.TestCase):
     """Issue 26 part 4: sed_replay reads and checks the interaction before it connects, so that a

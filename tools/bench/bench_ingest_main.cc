@@ -44,6 +44,11 @@ int main(int argc, char** argv) {
   app.add_option("--json", json, "Write the figures as JSON to this file ('-': stdout)");
   sed::cli::AddVersionFlag(app, "bench_ingest");
   SED_PARSE_FLAGS(app, argc, argv);
+  // The report's path before any work (sedmon/cli_main.h CheckOutputs).
+  if (sed::Status s = sed::cli::CheckOutputs({{"--json", json}}); !s.ok()) {
+    std::fprintf(stderr, "bench_ingest: error: %s\n", s.ToString().c_str());
+    return sed::cli::kExitRuntimeError;
+  }
 
   if (!std::filesystem::exists(corpus)) {
     std::fprintf(stderr, "generating the full-size synthetic corpus in %s ...\n", corpus.c_str());

@@ -100,6 +100,11 @@ int main(int argc, char** argv) {
   app.add_option("--json", json, "Write the figures as JSON to this file ('-': stdout)");
   sed::cli::AddVersionFlag(app, "bench_train");
   SED_PARSE_FLAGS(app, argc, argv);
+  // The report's path before any work (sedmon/cli_main.h CheckOutputs).
+  if (sed::Status s = sed::cli::CheckOutputs({{"--json", json}}); !s.ok()) {
+    std::fprintf(stderr, "bench_train: error: %s\n", s.ToString().c_str());
+    return sed::cli::kExitRuntimeError;
+  }
   if (std::getenv("OMP_WAIT_POLICY") == nullptr) {
     std::fprintf(stderr,
                  "note: OMP_WAIT_POLICY is unset; both sides run with the OpenMP default\n");

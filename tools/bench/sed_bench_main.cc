@@ -225,6 +225,11 @@ int main(int argc, char** argv) {
   Flags flags;
   AddFlags(&app, &flags);
   SED_PARSE_FLAGS(app, argc, argv);
+  // The report's path before any work (sedmon/cli_main.h CheckOutputs).
+  if (sed::Status s = sed::cli::CheckOutputs({{"--json", flags.json}}); !s.ok()) {
+    std::fprintf(stderr, "sed_bench: error: %s\n", s.ToString().c_str());
+    return sed::cli::kExitRuntimeError;
+  }
   sed::bench::BenchContext& c = flags.c;
   const std::string& json = flags.json;
   // --json -: the report alone on stdout; the tables, printed as they come, go to stderr.
