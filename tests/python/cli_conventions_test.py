@@ -281,6 +281,31 @@ class ReplayChecksTheCorpusFirstTest(unittest.TestCase):
         self.assertIn("127.0.0.1", p.stderr)
 
 
+class StrictRangesTest(unittest.TestCase):
+    """Issue 26 part 1: a value outside its tool's documented range is a note of corpus check, and
+    with --strict-ranges an error naming its row."""
+
+    def test_corpus_check_notes_or_refuses_au_r_99(self):
+        d = tempfile.mkdtemp(prefix="sedmon_ranges_")
+        self.addCleanup(shutil.rmtree, d, True)
+        tiny = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data", "corpus_tiny")
+        corpus = os.path.join(d, "c")
+        shutil.copytree(tiny, corpus)
+        face = os.path.join(corpus, "i1", "openface.csv")
+        with open(face) as f:
+            text = f.read()
+        with open(face, "w") as f:
+            f.write(text.replace("0.50, 2.50,", "0.50, 99,", 1))  # AU12_r of line 2
+        p = run("train_sed", "corpus", "check", "--corpus", corpus, "--threads", 1)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        self.assertIn(f"i1: openface.csv: column AU12_r: 1 value outside OpenFace's documented range "
+                      f"0 to 5, the first at {face}:2", " ".join(p.stdout.split()))
+        p = run("train_sed", "corpus", "check", "--corpus", corpus, "--threads", 1, "--strict-ranges")
+        self.assertEqual(p.returncode, 1, p.stderr)
+        self.assertIn(f"{face}:2: column 'AU12_r': '99' is outside OpenFace's documented range 0 to 5",
+                      p.stderr)
+
+
 class JsonOnStdoutTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
