@@ -61,6 +61,9 @@ struct CorpusOptions {
   // --face-id, to reproduce a sed_stream --per-face session). Only OpenFace files have faces: a
   // face other than kDefaultFaceId with a Py-Feat file is an error.
   int face_id = kDefaultFaceId;
+  // A value outside its tool's documented range (sedmon/stream_csv.h DocumentedRanges): a note by
+  // default, an error naming its row when set (`corpus check --strict-ranges`).
+  bool strict_ranges = false;
 };
 
 // How a corpus was read, as reports and model files record it ("data"): dialog_features,
@@ -101,9 +104,11 @@ struct InteractionData {
 
 // The tiers sedmon uses, read from a parsed ELAN file: `Interaction` and `Engagement` are required
 // (an error names the tiers found), `TurnTalk` and `Transcription` are optional. Values are checked
-// (ValidateAnnotation).
+// (ValidateAnnotation). With `notes` non-null, what is accepted but unusual is appended there
+// (AnnotationNotes, and the tiers sedmon does not read: "annotator1.eaf: tiers not read: ...").
 struct ElanDocument;
-StatusOr<Annotation> AnnotationFromElan(const ElanDocument& doc);
+StatusOr<Annotation> AnnotationFromElan(const ElanDocument& doc,
+                                        std::vector<std::string>* notes = nullptr);
 
 // The interaction folders of a corpus (sub-folders, sorted by name). Error when dir is not a folder
 // or holds no interaction.
