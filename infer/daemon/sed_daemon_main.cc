@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   std::string auth_token_file;
   sed::TlsServerFiles tls;
   double idle_timeout_s = sed::kDefaultIdleTimeoutMs / 1000.0;
+  double frame_timeout_s = sed::kDefaultFrameTimeoutMs / 1000.0;
   double lateness_s = sed::kDefaultLatenessSeconds;
   double stream_grace_s = sed::kDefaultStreamGraceSeconds;
   bool info = false;
@@ -66,6 +67,11 @@ int main(int argc, char** argv) {
   app.add_option("--tls-client-ca", tls.client_ca,
                  "Mutual TLS: clients must present a certificate signed by a CA of this PEM file");
   app.add_option("--idle-timeout-s", idle_timeout_s, "Close a session silent for this long")
+      ->check(CLI::Range(0.05, 86400.0))
+      ->capture_default_str();
+  app.add_option("--frame-timeout-s", frame_timeout_s,
+                 "Close a session whose frame, once begun, is not whole within this long (a "
+                 "client trickling bytes, which each restart the idle timeout)")
       ->check(CLI::Range(0.05, 86400.0))
       ->capture_default_str();
   app.add_option("--http", http,
@@ -199,6 +205,7 @@ int main(int argc, char** argv) {
   // A reload (SIGHUP) uses the same scorer choice.
   options.loader = [c = *choice](const std::string& path) { return sed::LoadServedModel(path, c); };
   options.connection.session.idle_timeout_ms = static_cast<uint32_t>(idle_timeout_s * 1000);
+  options.connection.frame_timeout_ms = static_cast<int>(frame_timeout_s * 1000);
   options.connection.session.lateness_seconds = lateness_s;
   options.connection.session.stream_grace_seconds = stream_grace_s;
   std::unique_ptr<sed::Server> server;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstring>
+#include <limits>
 
 #include "sedmon/frame_codec.h"
 #include "sedmon/log.h"
@@ -135,9 +136,8 @@ void Connection::SetState(State to) {
       // After the handshake, or after a pause: the client's silence is measured from now (while
       // paused it was not being read).
       idle_since_us_ = now;
-      ArmTimer(&idle_timer_,
-               idle_since_us_ + static_cast<int64_t>(options_.session.idle_timeout_ms) * 1000,
-               &Connection::OnIdleTimer);
+      if (partial_since_us_ != 0) partial_since_us_ = now;  // nor was that frame's rest
+      ArmInputTimer();
       break;
     case State::kPaused:
       stall_since_us_ = now;
@@ -315,7 +315,9 @@ void Connection::OnRead(const boost::system::error_code& ec, size_t n) {
   in_.Commit(n);
   if (options_.counters) options_.counters->bytes_in += n;
   last_read_us_ = idle_since_us_ = options_.now_us();
+  const uint64_t decoded = frames_decoded_;
   ProcessInput();
+  TrackPartialFrame(decoded);
   DoRead();
 }
 
@@ -347,6 +349,7 @@ void Connection::ProcessInput() {
       Enqueue(&replies_);
       break;
     }
+    ++frames_decoded_;
     session_.OnFrame(frame.payload, frame.size, last_read_us_, &replies_);
     Enqueue(&replies_);
     if (session_.observer() && !subscription_ && !session_.closed()) StartObserving();
@@ -403,7 +406,9 @@ void Connection::OnWrite(const boost::system::error_code& ec, size_t n) {
   }
   if (state_ == State::kPaused && queued() <= options_.session.max_queued_messages / 2) {
     SetState(State::kReading);
+    const uint64_t decoded = frames_decoded_;
     ProcessInput();  // frames already buffered first; writes what they produce
+    TrackPartialFrame(decoded);
     if (subscription_) PullEvents();
     DoRead();
   }
@@ -429,22 +434,70 @@ void Connection::ArmTimer(boost::asio::steady_timer* timer, int64_t deadline_us,
   });
 }
 
-void Connection::OnIdleTimer(const boost::system::error_code& ec) {
-  // While kPaused the stall timer is in charge; entering kReading again re-arms this one. An
-  // observer may be silent for as long as it likes.
-  if (ec || state_ != State::kReading || session_.observer()) return;
-  const int64_t deadline =
-      idle_since_us_ + static_cast<int64_t>(options_.session.idle_timeout_ms) * 1000;
-  if (options_.now_us() < deadline) {  // data came meanwhile
-    ArmTimer(&idle_timer_, deadline, &Connection::OnIdleTimer);
+int64_t Connection::InputDeadlineUs() const {
+  // An observer may be silent for as long as it likes, but not hold a frame half-sent.
+  int64_t deadline =
+      session_.observer()
+          ? std::numeric_limits<int64_t>::max()
+          : idle_since_us_ + static_cast<int64_t>(options_.session.idle_timeout_ms) * 1000;
+  if (partial_since_us_ != 0) {
+    deadline = std::min(deadline,
+                        partial_since_us_ + static_cast<int64_t>(options_.frame_timeout_ms) * 1000);
+  }
+  return deadline;
+}
+
+void Connection::ArmInputTimer() {
+  idle_timer_due_us_ = InputDeadlineUs();
+  if (idle_timer_due_us_ == std::numeric_limits<int64_t>::max()) {
+    idle_timer_.cancel();
     return;
   }
-  if (options_.counters) ++options_.counters->idle_timeouts;
+  ArmTimer(&idle_timer_, idle_timer_due_us_, &Connection::OnIdleTimer);
+}
+
+void Connection::TrackPartialFrame(uint64_t decoded_before) {
+  if (in_.buffered() == 0) {
+    partial_since_us_ = 0;
+    return;
+  }
+  if (partial_since_us_ != 0 && frames_decoded_ == decoded_before) return;  // the same frame
+  // A new frame began with the last read (or with the return to kReading).
+  partial_since_us_ = idle_since_us_;
+  // The timer is re-armed only when this frame's deadline comes before the one it waits for, so a
+  // fast stream whose frames straddle reads does not re-arm it on every read.
+  if (state_ == State::kReading &&
+      partial_since_us_ + static_cast<int64_t>(options_.frame_timeout_ms) * 1000 <
+          idle_timer_due_us_) {
+    ArmInputTimer();
+  }
+}
+
+void Connection::OnIdleTimer(const boost::system::error_code& ec) {
+  // While kPaused the stall timer is in charge; entering kReading again re-arms this one.
+  if (ec || state_ != State::kReading) return;
+  const int64_t now = options_.now_us();
+  if (now < InputDeadlineUs()) {  // data came meanwhile, or the frame was finished
+    ArmInputTimer();
+    return;
+  }
   replies_.clear();
-  session_.Fail(v1::Error::RESOURCE_EXHAUSTED,
-                "nothing received for " + std::to_string(options_.session.idle_timeout_ms) +
-                    " ms (idle timeout)",
-                &replies_);
+  if (partial_since_us_ != 0 &&
+      now >= partial_since_us_ + static_cast<int64_t>(options_.frame_timeout_ms) * 1000) {
+    if (options_.counters) ++options_.counters->frame_timeouts;
+    session_.Fail(v1::Error::RESOURCE_EXHAUSTED,
+                  "byte " + std::to_string(in_.offset()) + ": a frame begun " +
+                      std::to_string((now - partial_since_us_) / 1000) + " ms ago is not whole (" +
+                      std::to_string(in_.buffered()) + " bytes of it received; frame timeout " +
+                      std::to_string(options_.frame_timeout_ms) + " ms)",
+                  &replies_);
+  } else {
+    if (options_.counters) ++options_.counters->idle_timeouts;
+    session_.Fail(v1::Error::RESOURCE_EXHAUSTED,
+                  "nothing received for " + std::to_string(options_.session.idle_timeout_ms) +
+                      " ms (idle timeout)",
+                  &replies_);
+  }
   Enqueue(&replies_);
   Drain();
 }

@@ -98,6 +98,9 @@ std::string PrometheusText(const MetricsInput& in) {
   Counter(&out, "backpressure_total", "Times a session's send queue was full.", s.backpressure);
   Counter(&out, "idle_timeouts_total", "Sessions closed for silence (--idle-timeout-s).",
           s.idle_timeouts);
+  Counter(&out, "frame_timeouts_total",
+          "Sessions closed with a frame begun and not whole in time (--frame-timeout-s).",
+          s.frame_timeouts);
   Counter(&out, "slow_readers_total", "Sessions closed because they did not read their decisions.",
           s.slow_readers);
   Counter(&out, "tls_handshake_failures_total", "TLS handshakes that failed.",

@@ -123,6 +123,7 @@ void Server::Run() {
                                           ? "-"
                                           : FormatAddressRanges(options_.proxy_protocol_from)},
               {"idle_timeout_ms", std::to_string(options_.connection.session.idle_timeout_ms)},
+              {"frame_timeout_ms", std::to_string(options_.connection.frame_timeout_ms)},
               {"lateness_s", std::to_string(options_.connection.session.lateness_seconds)},
               {"stream_grace_s", std::to_string(options_.connection.session.stream_grace_seconds)},
               {"auth", options_.connection.session.auth_token.empty() ? "none" : "token"},
@@ -432,6 +433,7 @@ ServerStats Server::Stats() const {
   s.unsent = c.unsent;
   s.backpressure = c.backpressure;
   s.idle_timeouts = c.idle_timeouts;
+  s.frame_timeouts = c.frame_timeouts;
   s.slow_readers = c.slow_readers;
   s.tls_handshake_failures = c.tls_handshake_failures;
   s.observer_writes = c.observer_writes;

@@ -217,6 +217,64 @@ TEST_F(ConnectionTest, HeartbeatsKeepAnIdleSessionOpenWithoutReplies) {
   EXPECT_EQ(counters_->idle_timeouts, 1u);
 }
 
+// Slow-loris: every byte restarts the idle timeout, so a frame trickled a byte at a time would hold
+// the session for ever. Each frame has frame_timeout_ms from its first byte to be whole: a frame
+// finished inside it is served (and the next frame starts its own count); one that is not closes
+// the session with RESOURCE_EXHAUSTED, though bytes kept coming.
+TEST_F(ConnectionTest, FrameTimeoutClosesATrickleThatNeverFinishesAFrame) {
+  ConnectionOptions o;
+  o.session.idle_timeout_ms = 30'000;
+  o.frame_timeout_ms = 10'000;
+  Open(o);
+  Welcome();
+  v1::ClientMessage samples;
+  AddSample(samples.mutable_samples(), v1::STREAM_ROBOT, 0.1);
+  std::string frame;
+  ASSERT_TRUE(AppendFrame(samples, &frame));
+  ASSERT_GE(frame.size(), 4u);
+  const auto trickle = [&](size_t from, size_t to) {  // bytes [from, to), 0.999 s of clock apart
+    for (size_t i = from; i < to; ++i) {
+      const uint64_t in = counters_->bytes_in;
+      SendBytes(frame.substr(i, 1));
+      ASSERT_TRUE(RunUntil([&] { return counters_->bytes_in > in; }));
+      Advance(999);
+      RunIdle(5);
+    }
+  };
+  // The first frame: two bytes, 7.5 s of nothing, the rest: whole 9.5 s after it began, served.
+  trickle(0, 2);
+  Advance(7'500);
+  RunIdle();
+  ASSERT_EQ(conn_->state(), ConnectionState::kReading);
+  SendBytes(frame.substr(2));
+  ASSERT_TRUE(RunUntil([&] { return counters_->samples_received == 1; }));
+  // The second: a byte a second, each inside the idle timeout, never the whole frame.
+  v1::ClientMessage next;
+  AddSample(next.mutable_samples(), v1::STREAM_ROBOT, 0.2);
+  frame.clear();
+  ASSERT_TRUE(AppendFrame(next, &frame));
+  ASSERT_GE(frame.size(), 12u);
+  trickle(0, 10);  // 10 bytes, the clock 9.99 s on: the idle timeout restarted ten times
+  EXPECT_EQ(conn_->state(), ConnectionState::kReading);
+  const uint64_t in = counters_->bytes_in;
+  SendBytes(frame.substr(10, 1));
+  ASSERT_TRUE(RunUntil([&] { return counters_->bytes_in > in; }));
+  Advance(10);  // 10 s after its first byte
+  ASSERT_TRUE(RunUntil([&] { return closed_ && robot_eof_; }));
+  const v1::ServerMessage* error = FirstError();
+  ASSERT_NE(error, nullptr);
+  EXPECT_EQ(error->error().code(), v1::Error::RESOURCE_EXHAUSTED);
+  EXPECT_TRUE(error->error().fatal());
+  EXPECT_NE(error->error().message().find("frame timeout 10000 ms"), std::string::npos)
+      << error->error().message();
+  EXPECT_NE(error->error().message().find("(11 bytes of it received"), std::string::npos)
+      << error->error().message();
+  EXPECT_TRUE(received_.back().has_goodbye());
+  EXPECT_EQ(counters_->frame_timeouts, 1u);
+  EXPECT_EQ(counters_->idle_timeouts, 0u);
+  EXPECT_EQ(counters_->samples_received, 1u);
+}
+
 TEST_F(ConnectionTest, BackpressurePausesAtTheBoundAndResumesAtHalf) {
   ConnectionOptions o;
   o.session.max_queued_messages = 8;

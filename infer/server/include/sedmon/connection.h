@@ -27,8 +27,10 @@
 // (or draining) for slow_reader_timeout_ms belongs to a client that does not read: it gets a fatal
 // RESOURCE_EXHAUSTED (logged; it cannot be delivered behind a full socket) and is closed at once.
 // A client silent for idle_timeout_ms while kReading gets a fatal RESOURCE_EXHAUSTED and is
-// drained. Over TLS (options.tls) the handshake must end within tls_handshake_timeout_ms; a failed
-// one is logged (event=tls_handshake_failed) and closed; nothing else differs
+// drained; so does one whose frame, once its first byte has arrived, is not whole within
+// frame_timeout_ms of reading (a trickle of bytes restarts the idle timeout, not this one). Over
+// TLS (options.tls) the handshake must end within tls_handshake_timeout_ms; a failed one is logged
+// (event=tls_handshake_failed) and closed; nothing else differs
 // (infer/server/include/sedmon/transport.h). Every timeout is decided on options.now_us (tests
 // inject a fake clock, see timer_poll_ms).
 //
@@ -70,6 +72,7 @@ struct ConnectionCounters {
   std::atomic<uint64_t> unsent{0};        // messages still queued when a connection closed
   std::atomic<uint64_t> backpressure{0};  // times a connection was paused (queue full)
   std::atomic<uint64_t> idle_timeouts{0}, slow_readers{0}, tls_handshake_failures{0};
+  std::atomic<uint64_t> frame_timeouts{0};  // a frame begun and not whole within frame_timeout_ms
   // Observer connections' writes, and the events they carried: events per write is the batching.
   std::atomic<uint64_t> observer_writes{0}, observer_events{0};
   // Error messages sent, by v1::Error code (a code past the table counts in its last entry).
@@ -88,6 +91,7 @@ struct ConnectionCounters {
 struct ConnectionOptions {
   SessionOptions session;  // also holds the frame size, idle timeout and queue depth in force
   int slow_reader_timeout_ms = kSlowReaderTimeoutMs;
+  int frame_timeout_ms = kDefaultFrameTimeoutMs;  // a begun frame must be whole within this
   int socket_send_buffer_bytes = 0;  // SO_SNDBUF; 0 keeps the system's (tests make it small)
   std::shared_ptr<boost::asio::ssl::context>
       tls;  // null: plain TCP (infer/server/include/sedmon/tls_context.h)
@@ -152,6 +156,13 @@ class Connection : public std::enable_shared_from_this<Connection> {
   void DoWrite();
   void OnWrite(const boost::system::error_code& ec, size_t n);
   void Drain();  // -> kDraining: write what is queued, then close
+  // The idle timer's job: the idle deadline and, while a frame is partly received, its frame
+  // deadline, whichever comes first (an observer has only the latter; INT64_MAX: none).
+  int64_t InputDeadlineUs() const;
+  void ArmInputTimer();  // idle_timer_ for InputDeadlineUs(), or cancelled when there is none
+  // After frames were decoded (decoded_before: frames_decoded_ before): starts or ends the frame
+  // timeout of what is left in the read buffer.
+  void TrackPartialFrame(uint64_t decoded_before);
   void OnIdleTimer(const boost::system::error_code& ec);
   void OnStallTimer(const boost::system::error_code& ec);
   using TimerHandler = void (Connection::*)(const boost::system::error_code&);
@@ -185,6 +196,11 @@ class Connection : public std::enable_shared_from_this<Connection> {
   int64_t last_read_us_ = 0;    // when the last bytes arrived: the frames' received time
   int64_t idle_since_us_ = 0;   // last read, or entering kReading: the idle timeout counts from it
   int64_t stall_since_us_ = 0;  // entering kPaused or kDraining: the queue must move by then
+  // When the frame now partly in the read buffer began (its first read, or entering kReading
+  // again); 0: no partial frame. It must be whole by partial_since_us_ + frame_timeout_ms.
+  int64_t partial_since_us_ = 0;
+  int64_t idle_timer_due_us_ = 0;  // the deadline idle_timer_ is armed for
+  uint64_t frames_decoded_ = 0;
 
   // Encoded frames: pending_ fills while inflight_ is being written, then they swap. writing_ is
   // not part of State: a write may be in flight in kReading, kPaused and kDraining alike, and

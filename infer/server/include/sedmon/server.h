@@ -92,6 +92,7 @@ struct ServerStats {
   uint64_t bytes_in = 0, bytes_out = 0;
   uint64_t unsent = 0;  // messages still queued when their connection closed
   uint64_t backpressure = 0, idle_timeouts = 0, slow_readers = 0, tls_handshake_failures = 0;
+  uint64_t frame_timeouts = 0;  // closed with a frame begun and not whole (--frame-timeout-s)
   uint64_t accept_failures = 0;
   uint64_t proxy_headers = 0, proxy_header_failures = 0;  // taken; malformed, late or cut short
   bool shutdown_grace_expired = false;                    // Stop() gave up on the last connections

@@ -37,6 +37,14 @@ constexpr size_t kMaxAuthTokenBytes = 4096;
 // --idle-timeout-s overrides.
 constexpr int kDefaultIdleTimeoutMs = 30'000;
 
+// A frame whose first byte has arrived must be whole within this long, or the connection gets a
+// fatal RESOURCE_EXHAUSTED error and is drained; --frame-timeout-s overrides. Every byte received
+// restarts the idle timeout, so without this a client trickling a byte a second (slow-loris) would
+// hold its session slot, its read buffer and a --max-sessions-per-peer slot for ever while never
+// sending a whole message. A robot's frame (one message per 100 ms, a few KiB) arrives in one or
+// two reads; 10 s still lets a 1 MiB frame through a 100 KB/s link.
+constexpr int kDefaultFrameTimeoutMs = 10'000;
+
 // Outgoing messages queued per connection (one write in flight, the rest queued). When the queue
 // holds this many, the daemon stops reading that connection (backpressure) until it drains to half.
 constexpr size_t kMaxQueuedMessages = 256;
