@@ -23,14 +23,14 @@ def run(*args):
     return p.stdout
 
 
-def start_daemon(model, log_path, *flags, timeout=30, listen="127.0.0.1:0"):
+def start_daemon(model, log_path, *flags, timeout=30, listen="127.0.0.1:0", wrapper=()):
     """Starts sed_daemon on listen (a free port of 127.0.0.1 by default) with model and flags, its
     log in log_path, and waits for its readiness block on a pipe (--ready-fd), not for a log line.
     Returns (process, port, log file); stop it with process.terminate(). The HTTP port, with
-    --http, is process.http_port."""
+    --http, is process.http_port. wrapper: a command that execs the daemon (`ip netns exec NS`)."""
     log = open(log_path, "w+")
     read_end, write_end = os.pipe()
-    process = subprocess.Popen([os.path.join(BINARY_DIR, "bin", "sed_daemon"), "--model", model,
+    process = subprocess.Popen([*wrapper, os.path.join(BINARY_DIR, "bin", "sed_daemon"), "--model", model,
                                 "--listen", listen, "--ready-fd", str(write_end), *map(str, flags)],
                                stderr=log, pass_fds=(write_end,))
     os.close(write_end)

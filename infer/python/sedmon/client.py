@@ -22,6 +22,10 @@ from . import sed_pb2
 from .framing import BAD, GOOD, decode_frame, encode_frame
 from .values import Backoff, Decision, Gap, ReconnectPolicy, Sample, samples_message
 
+# Default Client.connect(ack_timeout=): a live daemon's host acknowledges within milliseconds, even when
+# the daemon is busy or paused; 10 s of silence is a dead link, not a slow one.
+ACK_TIMEOUT = 10.0
+
 # Refusals of a hello that a moment may mend: a daemon stopping, a daemon full.
 _TRANSIENT = (sed_pb2.Error.SHUTTING_DOWN, sed_pb2.Error.RESOURCE_EXHAUSTED)
 
@@ -102,16 +106,22 @@ class Client:
         self._announce = False        # a restored Gap not yet yielded
         self._next_attempt = 0.0
         self._failed: Optional[Exception] = None
+        self._ack_timeout: Optional[float] = None  # TCP_USER_TIMEOUT of each connection, seconds
 
     # -- opening --------------------------------------------------------------------------------
     @classmethod
     def connect(cls, host: str, port: int, robot_id: str = "", session_id: str = "", model_name: str = "",
                 auth_token: str = "", timeout: float = 10.0, tls_ca: Optional[str] = None,
                 ssl_context: Optional[ssl.SSLContext] = None, server_hostname: Optional[str] = None,
-                lateness_s: Optional[float] = None, reconnect: Optional[ReconnectPolicy] = None) -> "Client":
+                lateness_s: Optional[float] = None, reconnect: Optional[ReconnectPolicy] = None,
+                ack_timeout: Optional[float] = ACK_TIMEOUT) -> "Client":
         """Connects, says hello and waits for the Welcome (client.welcome). ProtocolError when the daemon
         refuses; OSError (ConnectionError, ssl.SSLError...) when it cannot be reached. No socket is left
-        open on failure."""
+        open on failure. ack_timeout: seconds what was sent may go unacknowledged by the daemon's host
+        before the connection counts as lost (TCP_USER_TIMEOUT; a link that drops every packet sends no
+        FIN or RST, and the kernel alone would retry for about 15 minutes); None: the system's."""
+        if ack_timeout is not None and not ack_timeout > 0:
+            raise ValueError("ack_timeout %r must be above 0 seconds (None: the system's)" % ack_timeout)
         hello = sed_pb2.ClientMessage()
         hello.hello.protocol_version = 1
         hello.hello.robot_id = robot_id
@@ -122,6 +132,7 @@ class Client:
             hello.hello.lateness_s = lateness_s
         client = cls(None, reconnect)  # type: ignore[arg-type]
         client._open_args = (host, port, timeout, tls_ca, ssl_context, server_hostname)
+        client._ack_timeout = ack_timeout
         client._first = hello
         client._open()
         return client
@@ -154,6 +165,8 @@ class Client:
         sock = socket.create_connection((host, port), timeout=timeout)
         try:
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            if self._ack_timeout is not None:
+                sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_USER_TIMEOUT, int(self._ack_timeout * 1000))
             if ssl_context is None and tls_ca is not None:
                 ssl_context = tls_context(tls_ca)
             if ssl_context is not None:
@@ -391,7 +404,9 @@ class Client:
                 self._sock.settimeout(left)
                 try:
                     chunk = self._sock.recv(65536)
-                except socket.timeout:
+                except socket.timeout as e:
+                    if e.errno is not None:  # ETIMEDOUT: the kernel gave the connection up (ack_timeout)
+                        raise
                     return None
             if not chunk:
                 self._eof = True
