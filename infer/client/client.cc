@@ -1,8 +1,13 @@
 #include "sedmon/client.h"
 
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <sys/socket.h>
+
 #include <algorithm>
 #include <boost/asio/ssl.hpp>
 #include <cctype>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -116,6 +121,15 @@ Status Client::Connect(const std::string& host, uint16_t port, int timeout_ms) {
     return Status::IoError("connecting to " + where + ": " + result.message());
   }
   socket_.set_option(tcp::no_delay(true), ec);
+  if (options_.ack_timeout_ms > 0) {
+    const unsigned int ms = static_cast<unsigned int>(options_.ack_timeout_ms);
+    if (::setsockopt(socket_.native_handle(), IPPROTO_TCP, TCP_USER_TIMEOUT, &ms, sizeof ms) != 0) {
+      const int e = errno;
+      socket_.close(ec);
+      return Status::IoError("connecting to " + where + ": setsockopt TCP_USER_TIMEOUT " +
+                             std::to_string(ms) + " ms: " + std::strerror(e));
+    }
+  }
   if (options_.tls_ca_file.empty()) return Status::Ok();
   return StartTls(host, port, timeout_ms);
 }

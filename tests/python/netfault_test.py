@@ -8,7 +8,8 @@ link-local addresses that exist only there, so nothing leaves the namespaces. Th
   file descriptors);
 - the daemon's packets to the bad robot are dropped (an nftables rule in srv, third_party/packages.txt):
   the Python client notices within its ack_timeout (TCP_USER_TIMEOUT), reconnects once the rule is
-  gone, and gets decisions again;
+  gone, and gets decisions again; sed_stream (the C++ sed::Client, its default ack timeout) does the
+  same and, with its replay buffer, loses no decision of predict's;
 - slow-loris: six connections from bad each trickle a hello a byte a second: the daemon takes at
   most --max-sessions-per-peer of them and closes each at --frame-timeout-s from its first byte
   (bytes restart the idle timeout, not the frame's).
@@ -41,6 +42,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.environ.get("SED_PYTHON_DIR", os.path.join(BIN, "python")))
 
 import raw_values_test as rv  # noqa: E402  (the samples a robot sends for an interaction)
+import restart_test as rt  # noqa: E402  (the tools' files written as they would be, for sed_stream)
 import sedtest  # noqa: E402
 import sedmon  # noqa: E402
 from sedmon import sed_pb2  # noqa: E402
@@ -450,6 +452,91 @@ class NetFaultTest(unittest.TestCase):
                              "samples_dropped": gap.samples_dropped, "reason": gap.reason,
                              "decisions_after_reconnect": len(after),
                              "daemon_closes": [c.split("reason=", 1)[-1][:60] for c in self.closes("dropped")]})
+
+    def test_sed_stream_whose_daemon_packets_are_dropped_notices_and_loses_no_decision(self):
+        """The C++ client (sed::Client inside sed_stream) with its default ack timeout, following files
+        written at real rate: the outage is noticed, and once the link is back the replay buffer
+        rebuilds the window, so the CSV holds every decision predict makes, once each."""
+        ack_s, outage_s = 10.0, 15.0  # sed::kDefaultAckTimeoutMs (sed_stream has no flag for it)
+        self.start_daemon("--idle-timeout-s", 3)
+        interaction = self.by_length[0]
+
+        def columns():
+            c = sedmon.Client.connect(SRV_GOOD, self.port)
+            c.close()
+            return sedmon.schema_columns(c.welcome)
+        cols = call_in(self.net.good, columns)
+        folder = os.path.join(self.corpus, interaction)
+        src = tempfile.mkdtemp(prefix="src_", dir=self.dir)
+        for name in ("openface.csv", "opensmile.csv", "robot.csv"):
+            shutil.copy(os.path.join(folder, name), src)
+        dialog = [x for x in rv.interaction_samples(folder, cols) if x.stream == sed_pb2.STREAM_DIALOG]
+        with open(os.path.join(src, "dialog.csv"), "w") as f:
+            f.write("timestamp," + ",".join(cols[sed_pb2.STREAM_DIALOG]) + "\n")
+            for _, t, values, _ in dialog:
+                f.write(",".join(repr(x) for x in [t] + list(values)) + "\n")
+        dst = tempfile.mkdtemp(prefix="live_", dir=self.dir)
+        out, err_path = os.path.join(dst, "decisions.csv"), os.path.join(dst, "sed_stream.err")
+        writer = rt.Writer(src, dst, speed=1.0)
+        writer.start()
+        self.addCleanup(writer.join, 60)
+        self.wait_for(lambda: all(os.path.exists(os.path.join(dst, f)) for f, _, _ in rt.FILES.values()), 5,
+                      "the tools' files")
+        with open(err_path, "w") as err:
+            bridge = subprocess.Popen(["ip", "netns", "exec", self.net.bad, rt.SED_STREAM, "--daemon",
+                                       "%s:%d" % (SRV_BAD, self.port), "--csv", out, "--quiet", "--exit-at-eof",
+                                       "--idle-ms", "1500",
+                                       *["--%s=%s" % (n, os.path.join(dst, rt.FILES[n][0])) for n in rt.FILES]],
+                                      stderr=err)
+        self.addCleanup(lambda: bridge.poll() is not None or (bridge.kill(), bridge.wait()))
+        self.start_fleet()
+
+        def stderr():
+            return rt.slurp(err_path)
+
+        def rows():
+            return len(rt.read_csv(out)) if os.path.exists(out) else 0
+        try:
+            self.wait_for(lambda: rows() >= 3, 15, "sed_stream's first decisions")
+        except AssertionError as e:
+            raise AssertionError("%s\nsed_stream's stderr:\n%s" % (e, stderr()))
+        nft(self.net.srv, "add", "table", "inet", "fault")
+        nft(self.net.srv, "add", "chain", "inet", "fault", "out",
+            "{ type filter hook output priority 0; policy accept; }")
+        dropped = time.monotonic()
+        nft(self.net.srv, "add", "rule", "inet", "fault", "out", "ip", "daddr", BAD_ADDR, "tcp", "sport",
+            str(self.port), "drop")
+        fleet_alive = all(t.is_alive() for _, t in self.fleet)
+        noticed = self.wait_for(lambda: "lost session" in stderr(), ack_s + 6, "sed_stream noticed")
+        fleet_alive = fleet_alive and any(t.is_alive() for _, t in self.fleet)  # the longest still streams
+        time.sleep(max(0.0, dropped + outage_s - time.monotonic()))
+        restored = time.monotonic()
+        nft(self.net.srv, "delete", "table", "inet", "fault")
+        back = self.wait_for(lambda: len(re.findall(r"sed_stream: session \S+: model ", stderr())) >= 2, 10,
+                             "sed_stream reconnected")
+        self.finish_fleet({"before": (0, dropped), "during": (dropped, back), "after": (back, math.inf)})
+        writer.finish(self)
+        self.assertEqual(bridge.wait(timeout=30), 0, stderr())
+        text = stderr()
+        self.assertTrue(fleet_alive, "the fleet must stream beside the fault")
+        lost = re.search(r"lost session \S+: (.*); reconnecting", text).group(1)
+        self.assertIn("timed out", lost)
+        detection, reconnect = noticed - dropped, back - restored
+        self.assertGreaterEqual(detection, ack_s - 0.3)
+        self.assertLessEqual(detection, ack_s + 4.0)  # the kernel's retransmission timer, then sed_stream's next send
+        self.assertLessEqual(reconnect, 4.0)  # sed_stream's backoff (kReconnectMaxMs) and a 1 s connect
+        self.assertRegex(text, r"no decision lost: t=[\d.]+ follows t=[\d.]+")
+        got = rt.read_csv(out)
+        ts = [float(r["t"]) for r in got]
+        self.assertEqual(len(ts), len(set(ts)), "a decision twice:\n" + text)
+        offline = self.offline[interaction]
+        self.assertEqual([round(t, 6) for t in ts], [round(t, 6) for t, _ in offline], text)
+        dp = max(abs(float(r["p_sed"]) - p) for r, (_, p) in zip(got, offline))
+        self.assertLessEqual(dp, TOLERANCE, text)
+        self.figures.update({"ack_timeout_s": ack_s, "outage_s": outage_s, "detection_s": round(detection, 3),
+                             "reconnect_after_link_back_s": round(reconnect, 3), "reason": lost,
+                             "decisions": len(ts), "max_abs_dp_vs_predict": float("%.3g" % dp),
+                             "sed_stream_says": re.findall(r"no decision lost: [^\n]*", text)[:1]})
 
     def test_slow_loris_holds_at_most_its_share_and_is_closed_at_the_frame_timeout(self):
         frame_s, per_peer, conns = 3.0, 4, 6

@@ -32,6 +32,12 @@ v1::Hello MakeHello(const std::string& robot_id, const std::string& session_id =
 v1::Sample* AddSample(v1::Samples* samples, v1::Stream stream, double t,
                       const std::vector<double>& values);
 
+// ClientOptions::ack_timeout_ms by default: a live daemon's host acknowledges what a client sends
+// within milliseconds, even while the daemon is busy or has paused reading it; 10 s without an
+// acknowledgement is a dead link (one that drops every packet sends no FIN or RST, and the kernel
+// alone would retransmit for about 15 minutes before the connection fails).
+constexpr int kDefaultAckTimeoutMs = 10'000;
+
 struct ClientOptions {
   // Sent as Hello.auth_token when the Hello given to Client::Hello has none (ReadTokenFile reads
   // one from a file, infer/wire/include/sedmon/token_file.h).
@@ -43,6 +49,10 @@ struct ClientOptions {
   std::string tls_server_name;
   // Mutual TLS (the daemon's --tls-client-ca): this client's certificate chain and key (PEM).
   std::string tls_cert_file, tls_key_file;
+  // What was sent may go unacknowledged this long before the connection fails (TCP_USER_TIMEOUT):
+  // Read and SendSamples then return an IoError, which ReconnectingClient takes as a lost
+  // connection. 0: the system's.
+  int ack_timeout_ms = kDefaultAckTimeoutMs;
 };
 
 // Frames message into *frame (appended). OutOfRange naming the size when the message exceeds
