@@ -66,6 +66,8 @@ def ip(*args, check=True):
 
 
 def nft(ns, *args):
+    if shutil.which("nft") is None:
+        raise RuntimeError("no `nft` command: install nftables (third_party/packages.txt; tools/setup.sh does)")
     p = subprocess.run(["ip", "netns", "exec", ns, "nft", *args], capture_output=True, text=True)
     if p.returncode != 0:
         raise RuntimeError("nft %s in %s: %s" % (" ".join(args), ns, p.stderr.strip()))
