@@ -44,6 +44,22 @@ torch::Tensor TrainedModel::Logits(const torch::Tensor& x) const {
   return torch::cat(parts);
 }
 
+torch::Tensor TrainedModel::LastHidden(const torch::Tensor& x) const {
+  TORCH_CHECK(x.dim() == 3 && x.size(1) == window_blocks_ && x.size(2) == features_,
+              "windows must be [N, ", window_blocks_, ", ", features_, "], got ", x.sizes());
+  if (kind_ == ModelKind::kLogReg) return {};
+  torch::NoGradGuard no_grad;
+  net_->eval();
+  auto xf = x.to(torch::kFloat32);
+  const int64_t n = xf.size(0);
+  std::vector<torch::Tensor> parts;
+  for (int64_t s = 0; s < n; s += kEvalChunk) {
+    parts.push_back(net_->last_hidden(xf.narrow(0, s, std::min(kEvalChunk, n - s))));
+  }
+  if (parts.empty()) return torch::zeros({0, hp_.hidden2});
+  return torch::cat(parts);
+}
+
 torch::Tensor TrainedModel::PredictProba(const torch::Tensor& x) const {
   auto z = Logits(x);
   auto d = z.select(1, 1) - z.select(1, 0);

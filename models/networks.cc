@@ -76,14 +76,15 @@ class DnnNet : public SedNet {
     l2_b_ = register_parameter("l2_b", torch::zeros({hp.hidden2}));
     out_.Register(this, hp);
   }
-  torch::Tensor forward(const torch::Tensor& x) override {
+  torch::Tensor forward(const torch::Tensor& x) override { return out_.Apply(last_hidden(x)); }
+  torch::Tensor last_hidden(const torch::Tensor& x) override {
     auto in = x.reshape({x.size(0), -1});
     if (drop_in_) in = torch::dropout(in, p_, is_training());
     auto h = Act(torch::addmm(l1_b_, in, l1_w_.t()), relu_);
     if (drop_mid_) h = torch::dropout(h, p_, is_training());
     h = Act(torch::addmm(l2_b_, h, l2_w_.t()), relu_);
     if (drop_last_) h = torch::dropout(h, p_, is_training());
-    return out_.Apply(h);
+    return h;
   }
 
  private:
@@ -106,7 +107,8 @@ class RecurrentNet : public SedNet {
     l2_ = register_module("l2", std::make_shared<RecurrentLayer>(cell, hp.hidden1, hp.hidden2));
     out_.Register(this, hp);
   }
-  torch::Tensor forward(const torch::Tensor& x) override {
+  torch::Tensor forward(const torch::Tensor& x) override { return out_.Apply(last_hidden(x)); }
+  torch::Tensor last_hidden(const torch::Tensor& x) override {
     const bool train = is_training();
     // "inputs" is Keras's `dropout=`: one mask per sequence; the others drop per step.
     auto in = drop_in_ ? SequenceDropout(x, p_, train) : x;
@@ -115,7 +117,7 @@ class RecurrentNet : public SedNet {
     if (drop_in_) seq = SequenceDropout(seq, p_, train);
     auto h = l2_->forward(seq, /*sequence=*/false);
     if (drop_last_) h = torch::dropout(h, p_, train);
-    return out_.Apply(h);
+    return h;
   }
 
  private:

@@ -35,6 +35,10 @@ namespace sed::models {
 class SedNet : public torch::nn::Module {
  public:
   virtual torch::Tensor forward(const torch::Tensor& x) = 0;
+  // The last hidden layer's outputs [N, H2] (the input of the output layer, or the logits
+  // themselves with the relu2 head); undefined for logistic regression, which has none. The
+  // collapse measures of train/eval (cv.h, FoldResult::collapse) read it.
+  virtual torch::Tensor last_hidden(const torch::Tensor& /*x*/) { return {}; }
 };
 
 // What a recurrent cell computes (the formulas above).

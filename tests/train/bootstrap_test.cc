@@ -142,5 +142,38 @@ TEST(BootstrapTest, ResamplesInteractionsNotWindows) {
             1.3 * (by_window.metrics[0][kAuc].hi - by_window.metrics[0][kAuc].lo));
 }
 
+// Seeds as replicates: two runs that disagree (the second's scores are noise) give a wider AUC
+// interval when the seeds are resampled too than when the two runs are only pooled.
+TEST(BootstrapTest, ResamplingSeedsWidensTheIntervalByTheirDisagreement) {
+  const ScoredWindows one = MakeWindows();
+  ScoredWindows w;
+  w.score.resize(3);
+  w.decision.resize(3);
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  for (int r = 0; r < 2; ++r) {
+    for (size_t i = 0; i < one.y.size(); ++i) {
+      w.group.push_back(one.group[i]);
+      w.stratum.push_back(r);
+      w.replicate.push_back(r);
+      w.y.push_back(one.y[i]);
+      for (int s = 0; s < 3; ++s) {
+        const float p = r == 0 || s != 0 ? one.score[s][i] : static_cast<float>(noise(rng));
+        w.score[s].push_back(p);
+        w.decision[s].push_back(p >= 0.75f);
+      }
+    }
+  }
+  const BootstrapResult with = BootstrapIntervals(w, 1, 400, 4);
+  ScoredWindows pooled = w;
+  pooled.replicate.clear();
+  const BootstrapResult without = BootstrapIntervals(pooled, 1, 400, 4);
+  // The same point estimate (all weights 1), a wider interval.
+  EXPECT_DOUBLE_EQ(with.metrics[0][kAuc].estimate, without.metrics[0][kAuc].estimate);
+  EXPECT_GT(with.metrics[0][kAuc].hi - with.metrics[0][kAuc].lo,
+            1.3 * (without.metrics[0][kAuc].hi - without.metrics[0][kAuc].lo));
+  EXPECT_EQ(BootstrapIntervals(w, 1, 400, 4).metrics[0][kAuc].lo, with.metrics[0][kAuc].lo);
+}
+
 }  // namespace
 }  // namespace sed

@@ -1,6 +1,7 @@
 #include "sedmon/cv.h"
 
 #include <gtest/gtest.h>
+#include <torch/torch.h>
 
 #include <algorithm>
 #include <filesystem>
@@ -350,6 +351,156 @@ TEST(CvTest, LrCAutoTrainsWithTheBestInnerCrossValidatedC) {
     ++compared;
   }
   EXPECT_GT(compared, 0);
+}
+
+// A small network run: 2 epochs of a DNN, enough for the seed to matter.
+CvOptions DnnOptions() {
+  CvOptions o = LrOptions();
+  o.kind = models::ModelKind::kDnn;
+  o.hp.max_epochs = 2;
+  o.hp.patience = 0;
+  o.hp.threads = 1;
+  o.bootstrap_resamples = 200;
+  o.balanced_draws = 3;
+  return o;
+}
+
+// --seeds 3: three runs on the same folds and validation splits, each the run one seed would give
+// with the folds of the first, and the spread between them in the result and the JSON.
+TEST(CvTest, SeedsRepeatTheCrossValidationOnTheSameFolds) {
+  const auto& corpus = SmallCorpus();
+  CvOptions o = DnnOptions();
+  o.seeds = 3;
+  auto r = RunCrossValidation(corpus, o);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  ASSERT_EQ(r->seed_runs.size(), 3u);
+  ASSERT_EQ(r->folds.size(), 9u);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_EQ(r->seed_runs[k].seed, 11u + k);
+    for (int f = 0; f < 3; ++f) {
+      const FoldResult& a = r->folds[f];
+      const FoldResult& b = r->folds[3 * k + f];
+      EXPECT_EQ(b.seed, 11u + k);
+      EXPECT_EQ(b.fold, f);
+      EXPECT_EQ(a.test_ids, b.test_ids);
+      EXPECT_EQ(a.validation_ids, b.validation_ids);
+    }
+  }
+  // The second seed alone, on the first seed's folds, is the second run exactly.
+  CvOptions one = DnnOptions();
+  one.seed = 12;
+  one.fold_seed = 11;
+  auto second = RunCrossValidation(corpus, one);
+  ASSERT_TRUE(second.ok()) << second.status().ToString();
+  EXPECT_EQ(second->accuracy_mean, r->seed_runs[1].accuracy_mean);
+  EXPECT_EQ(second->auc_mean, r->seed_runs[1].auc_mean);
+  // Training differs between seeds: the runs' AUCs are not all the same, and the sd between
+  // seeds is the sd of the runs' means.
+  std::vector<double> aucs;
+  for (const SeedRun& s : r->seed_runs) aucs.push_back(s.auc_mean);
+  double mean = (aucs[0] + aucs[1] + aucs[2]) / 3, ss = 0;
+  for (double a : aucs) ss += (a - mean) * (a - mean);
+  EXPECT_GT(ss, 0.0);
+  EXPECT_NEAR(r->auc_mean, mean, 1e-12);
+  EXPECT_NEAR(r->auc_seed_sd, std::sqrt(ss / 2), 1e-12);
+  EXPECT_EQ(r->predictions.size(), 3 * second->predictions.size());
+
+  const nlohmann::json j = CvResultToJson(*r, corpus);
+  ASSERT_EQ(j["seeds"].size(), 3u);
+  EXPECT_EQ(j["seeds_count"], 3);
+  EXPECT_EQ(j["fold_seed"], 11);
+  EXPECT_EQ(j["seeds"][1]["seed"], 12);
+  EXPECT_DOUBLE_EQ(j["seeds"][1]["auc"]["mean"].get<double>(), aucs[1]);
+  EXPECT_DOUBLE_EQ(j["between_seeds"]["auc"]["sd"].get<double>(), r->auc_seed_sd);
+  EXPECT_DOUBLE_EQ(j["auc"]["seed_sd"].get<double>(), r->auc_seed_sd);
+  EXPECT_EQ(j["folds"].size(), 9u);
+  EXPECT_EQ(j["folds"][4]["seed"], 12);
+  EXPECT_TRUE(j["intervals"]["seeds_resampled"].get<bool>());
+  EXPECT_TRUE(j["seeds"][0].contains("intervals"));
+  std::ostringstream text;
+  PrintCvResult(*r, text);
+  EXPECT_NE(text.str().find("3 seeds (11 to 13) on the same folds"), std::string::npos)
+      << text.str();
+  EXPECT_NE(text.str().find("between seeds"), std::string::npos);
+  EXPECT_NE(text.str().find("training seeds (training randomness included)"), std::string::npos);
+  std::ostringstream csv;
+  WritePredictionsCsv(*r, corpus, csv);
+  EXPECT_EQ(csv.str().rfind("interaction,t,t_label,annotated,p_sed,fold,seed\n", 0), 0u);
+
+  o.seeds = 0;
+  EXPECT_NE(RunCrossValidation(corpus, o).status().message().find("--seeds"), std::string::npos);
+}
+
+TEST(CvTest, ModeShareAndCollapseMeasures) {
+  EXPECT_EQ(ModeShare({}), 0.0);
+  EXPECT_DOUBLE_EQ(ModeShare({0.1f, 0.2f, 0.2f, 0.3f}), 0.5);
+  // Units: 0 dead on every window, 1 alive on one window; both 0 on windows 0 and 2.
+  const torch::Tensor h =
+      torch::tensor({0.0f, 0.0f, 0.0f, 2.0f, 0.0f, 0.0f, 0.0f, 1.0f}).view({4, 2});
+  const CollapseMeasures c = MeasureCollapse({0.3f, 0.6f, 0.3f, 0.5f}, h, 0.5);
+  EXPECT_DOUBLE_EQ(c.mode_share, 0.5);
+  EXPECT_FLOAT_EQ(c.mode_p, 0.3f);
+  EXPECT_EQ(c.distinct_scores, 3);
+  EXPECT_EQ(c.hidden_units, 2);
+  EXPECT_EQ(c.dead_units, 1);
+  EXPECT_DOUBLE_EQ(c.all_dead_share, 0.5);
+  EXPECT_TRUE(c.collapsed);
+  EXPECT_FALSE(MeasureCollapse({0.3f, 0.6f, 0.3f, 0.5f}, h, 0.51).collapsed);
+}
+
+// An absurd learning rate kills the network: its folds are flagged collapsed in the result, the
+// text and the JSON; logistic regression on the same folds is not. --restarts re-initialises the
+// collapsed networks and says so.
+TEST(CvTest, ACollapsedNetworkIsFlaggedAndRestarted) {
+  const auto& corpus = SmallCorpus();
+  auto lr = RunCrossValidation(corpus, LrOptions());
+  ASSERT_TRUE(lr.ok());
+  EXPECT_EQ(lr->collapsed_folds, 0);
+  for (const FoldResult& f : lr->folds) {
+    EXPECT_LT(f.collapse.excess_share(), 0.1) << f.fold;
+    EXPECT_EQ(f.collapse.hidden_units, 0);
+  }
+  CvOptions o = DnnOptions();
+  o.hp.learning_rate = 1e4;
+  o.bootstrap_resamples = 0;
+  auto r = RunCrossValidation(corpus, o);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_GT(r->collapsed_folds, 0);
+  const nlohmann::json j = CvResultToJson(*r, corpus);
+  EXPECT_EQ(j["collapse"]["collapsed_folds"], r->collapsed_folds);
+  std::ostringstream text;
+  PrintCvResult(*r, text);
+  EXPECT_NE(text.str().find("COLLAPSE: "), std::string::npos) << text.str();
+  for (size_t k = 0; k < r->folds.size(); ++k) {
+    const FoldResult& f = r->folds[k];
+    EXPECT_EQ(j["folds"][k]["collapsed"].get<bool>(), f.collapse.collapsed);
+    EXPECT_EQ(f.collapse.hidden_units, 2);
+    EXPECT_EQ(f.restarts, 0);
+    if (!f.collapse.collapsed) continue;
+    EXPECT_GE(f.collapse.excess_share(), 0.1);
+    EXPECT_NE(text.str().find("fold " + std::to_string(f.fold + 1) + ": "), std::string::npos);
+  }
+  o.restarts = 2;
+  auto again = RunCrossValidation(corpus, o);
+  ASSERT_TRUE(again.ok()) << again.status().ToString();
+  std::ostringstream text2;
+  PrintCvResult(*again, text2);
+  int restarted = 0;
+  for (const FoldResult& f : again->folds) {
+    ASSERT_EQ(f.attempt_validation_mode_share.size(), static_cast<size_t>(f.restarts) + 1);
+    // Restarted exactly while the validation scores collapsed, at most twice.
+    for (int a = 0; a < f.restarts; ++a) {
+      EXPECT_GE(f.attempt_validation_mode_share[a], 0.1);
+    }
+    if (f.restarts < 2) {
+      EXPECT_LT(f.attempt_validation_mode_share.back(), 0.1);
+    }
+    restarted += f.restarts > 0 ? 1 : 0;
+  }
+  EXPECT_GT(restarted, 0);
+  EXPECT_NE(text2.str().find("re-initialised"), std::string::npos) << text2.str();
+  o.restarts = -1;
+  EXPECT_NE(RunCrossValidation(corpus, o).status().message().find("--restarts"), std::string::npos);
 }
 
 }  // namespace

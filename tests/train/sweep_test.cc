@@ -4,6 +4,7 @@
 #include <signal.h>
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <map>
 #include <set>
@@ -120,6 +121,61 @@ TEST(SweepTest, KilledSweepResumesFromItsFinishedCells) {
   EXPECT_EQ(cells->size(), 6u);
   // The table printed at the end has no missing cell.
   EXPECT_EQ(text.find("       -"), std::string::npos) << text;
+}
+
+// A cell file of one seed keeps the settings it had before seeds existed (its state folder stays
+// reusable); other seeds, fold seeds or restarts are part of the key.
+TEST(SweepTest, CellSettingsNameSeedsOnlyWhenThereAreSeveral) {
+  CvOptions o;
+  const nlohmann::json one = CellSettings(o, "f");
+  EXPECT_FALSE(one.contains("seeds"));
+  EXPECT_FALSE(one.contains("fold_seed"));
+  EXPECT_FALSE(one.contains("restarts"));
+  o.seeds = 3;
+  o.fold_seed = 7;
+  o.restarts = 1;
+  const nlohmann::json three = CellSettings(o, "f");
+  EXPECT_EQ(three["seeds"], 3);
+  EXPECT_EQ(three["fold_seed"], 7);
+  EXPECT_EQ(three["restarts"], 1);
+}
+
+// sweep --seeds 2: the cell holds both runs and the sd between them, which the tables carry.
+TEST(SweepTest, SeedsGiveEveryCellItsSpreadBetweenSeeds) {
+  const fs::path dir = fs::path(SED_BINARY_DIR) / "test_tmp" / "sweep_seeds";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string corpus = (dir / "corpus").string(), state = (dir / "state").string();
+  const std::string log = (dir / "run.log").string(), json = (dir / "sweep.json").string();
+  {
+    auto pid = SpawnLogged({TrainSed(), "corpus", "synth", "--out", corpus, "--interactions", "5",
+                            "--duration-scale", "0.1", "--threads", "1"},
+                           log);
+    ASSERT_TRUE(pid.ok()) << pid.status().ToString();
+    ASSERT_EQ(WaitExit(*pid), 0) << ReadTextFile(log);
+  }
+  auto pid = SpawnLogged(
+      {TrainSed(),  "sweep", "--corpus",  corpus, "--model",         "dnn", "--tau",         "1",
+       "--eta",     "0",     "--folds",   "2",    "--draws",         "1",   "--max-epochs",  "2",
+       "--hidden1", "8",     "--hidden2", "4",    "--train-threads", "1",   "--calibration", "none",
+       "--seeds",   "2",     "--state",   state,  "--json",          json},
+      log);
+  ASSERT_TRUE(pid.ok());
+  ASSERT_EQ(WaitExit(*pid), 0) << ReadTextFile(log);
+  auto cells = LoadCells(state);
+  ASSERT_TRUE(cells.ok()) << cells.status().ToString();
+  ASSERT_EQ(cells->size(), 1u);
+  const nlohmann::json& cell = (*cells)[0].result;
+  ASSERT_EQ(cell["seeds"].size(), 2u);
+  EXPECT_EQ(cell["settings"]["seeds"], 2);
+  const double a = cell["seeds"][0]["auc"]["mean"].get<double>();
+  const double b = cell["seeds"][1]["auc"]["mean"].get<double>();
+  EXPECT_NEAR(cell["auc"]["seed_sd"].get<double>(), std::fabs(a - b) / std::sqrt(2.0), 1e-12);
+  const nlohmann::json tables = nlohmann::json::parse(ReadTextFile(json));
+  EXPECT_EQ(tables["seeds_max"], 2);
+  EXPECT_NEAR(tables["seed_sd"]["dnn"]["auc"][0][0].get<double>(),
+              cell["auc"]["seed_sd"].get<double>(), 1e-12);
+  EXPECT_NE(ReadTextFile(log).find("the sd between seeds"), std::string::npos) << ReadTextFile(log);
 }
 
 }  // namespace

@@ -107,6 +107,7 @@ struct ModelFlags {
   models::HyperParams hp;
   double validation_fraction = 0.1;
   std::string calibration = "platt";
+  int restarts = 0;  // --restarts (Protocol::restarts)
   uint64_t seed = 1;
   std::string lr_c;        // --lr-c as given: a number, "auto", or empty (the preset's)
   bool lr_c_auto = false;  // --lr-c auto (resolved by ResolveModelFlags)
@@ -213,10 +214,43 @@ inline void AddModelFlags(CLI::App* cmd, ModelFlags* m, bool with_kind = true) {
                                      "temperature or none" +
                                          d)
                          ->check(CLI::IsMember({"platt", "temperature", "none"}));
-  m->from_preset.push_back([vf, cal, m](const Protocol& p) {
+  CLI::Option* restarts =
+      cmd->add_option("--restarts", m->restarts,
+                      "Re-initialise a network whose validation windows get one same p(SED) "
+                      "(share >= --collapse-share in cv), at most this many times (0: never, the "
+                      "paper)" +
+                          d)
+          ->check(CLI::NonNegativeNumber)
+          ->group("Model");
+  m->from_preset.push_back([vf, cal, restarts, m](const Protocol& p) {
     if (vf->count() == 0) m->validation_fraction = p.validation_fraction;
     if (cal->count() == 0) m->calibration = p.calibration;
+    if (restarts->count() == 0) m->restarts = p.restarts;
   });
+}
+
+// cv and sweep: the cross-validation repeated over seeds, on folds of their own seed.
+struct SeedFlags {
+  int seeds = 1;
+  CLI::Option* fold_seed_option = nullptr;
+  uint64_t fold_seed = 1;
+  double collapse_share = 0.1;
+};
+inline void AddSeedFlags(CLI::App* cmd, SeedFlags* s) {
+  cmd->add_option("--seeds", s->seeds,
+                  "Repeat the whole cross-validation with seeds --seed, --seed + 1, ... (training "
+                  "and draws), on the same folds; the report gives every seed and the spread "
+                  "between them")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  s->fold_seed_option = cmd->add_option("--fold-seed", s->fold_seed,
+                                        "Seed of the fold assignment and validation splits "
+                                        "(default: --seed, the first seed)");
+  cmd->add_option("--collapse-share", s->collapse_share,
+                  "A fold is flagged collapsed when this share of its test windows (or more) get "
+                  "one same p(SED); --restarts uses it on the validation windows")
+      ->check(CLI::Range(1e-9, 1.0))
+      ->capture_default_str();
 }
 
 // After parsing: every flag not given takes the preset's value. Returns the resolved protocol
@@ -249,6 +283,7 @@ inline StatusOr<Protocol> ResolveModelFlags(ModelFlags* m) {
   resolved.hp = m->hp;
   resolved.validation_fraction = m->validation_fraction;
   resolved.calibration = m->calibration;
+  resolved.restarts = m->restarts;
   return resolved;
 }
 

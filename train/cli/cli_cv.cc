@@ -18,6 +18,7 @@ namespace {
 struct CvFlags {
   CorpusFlags corpus;
   ModelFlags model;
+  SeedFlags seeds;
   double tau = 5, eta = 2;
   std::string folds = "3";
   int draws = 10;
@@ -31,8 +32,11 @@ struct CvFlags {
 CvProgressFn MakeProgress(std::shared_ptr<Progress>* holder) {
   return [holder](const CvProgress& p) {
     if (std::string(p.stage) == "train") {
+      const std::string seed = p.seeds > 1 ? "seed " + std::to_string(p.seed_index + 1) + "/" +
+                                                 std::to_string(p.seeds) + " "
+                                           : "";
       holder->reset(new Progress(
-          "fold " + std::to_string(p.fold + 1) + "/" + std::to_string(p.folds) + " epochs",
+          seed + "fold " + std::to_string(p.fold + 1) + "/" + std::to_string(p.folds) + " epochs",
           p.max_epochs));
     } else if (std::string(p.stage) == "epoch" && *holder) {
       char detail[96];
@@ -50,6 +54,7 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
       app.add_subcommand("cv", "k-fold cross-validation by interaction (the paper's protocol)");
   AddCorpusFlags(cmd, &f->corpus);
   AddModelFlags(cmd, &f->model);
+  AddSeedFlags(cmd, &f->seeds);
   cmd->add_option("--tau", f->tau, "Observation window, seconds (multiple of 0.5)")
       ->capture_default_str();
   cmd->add_option("--eta", f->eta, "Buffer, seconds (multiple of 0.5, <= tau)")
@@ -67,8 +72,9 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
   cmd->add_option("--plots", f->plots, "Folder for PNG pictures (ROC, reliability diagram)");
   cmd->add_option(
       "--export-folds", f->export_folds,
-      "Also write each fold's model as DIR/fold<k>.pt: the very module its test windows "
-      "were scored with (train_sed predict / sed_daemon take it)");
+      "Also write each fold's model as DIR/fold<k>.pt (with --seeds > 1: "
+      "DIR/seed<s>/fold<k>.pt): the very module its test windows were scored with (train_sed "
+      "predict / sed_daemon take it)");
   cmd->add_option("--features", f->features,
                   "Block features the models see: all (means and variances, the default) or means "
                   "(the 48 means only: fewer inputs for a small study)")
@@ -93,6 +99,10 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
     o.kind = *kind;
     o.hp = f->model.hp;
     o.seed = f->model.seed;
+    o.seeds = f->seeds.seeds;
+    if (f->seeds.fold_seed_option->count() > 0) o.fold_seed = f->seeds.fold_seed;
+    o.restarts = protocol->restarts;
+    o.collapse_share = f->seeds.collapse_share;
     if (f->folds == "loo") {
       o.leave_one_out = true;
     } else {

@@ -66,6 +66,7 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
     o.seed = f->model.seed;
     o.calibration = protocol->calibration;
     o.lr_c_auto = f->model.lr_c_auto;
+    o.restarts = protocol->restarts;
     auto input = CorpusInputMapping(f->corpus.options);
     ExitOnError(input.status());
     o.input = *input;

@@ -15,6 +15,7 @@ namespace {
 struct SweepFlags {
   CorpusFlags corpus;
   ModelFlags model;
+  SeedFlags seeds;
   std::string models = "lstm", taus = "0-6", etas = "0-5", state = "sweep", json, plots, only;
   int cell_index = -1;
   bool merge = false, list_cells = false;
@@ -73,6 +74,7 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
       ->capture_default_str();
   AddCorpusReadingFlags(cmd, &f->corpus.options);
   AddModelFlags(cmd, &f->model, /*with_kind=*/false);
+  AddSeedFlags(cmd, &f->seeds);
   cmd->add_option("--model", f->models, "Model(s): lr, dnn, gru, lstm, a comma list, or all")
       ->capture_default_str();
   cmd->add_option("--tau", f->taus, "Observation windows: 5, 1,2,5, 0-6 or 0-3:0.5")
@@ -166,6 +168,10 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
         o.kind = *models::ParseModelKind(key.model);
         o.hp = f->model.hp;
         o.seed = f->model.seed;
+        o.seeds = f->seeds.seeds;
+        if (f->seeds.fold_seed_option->count() > 0) o.fold_seed = f->seeds.fold_seed;
+        o.restarts = protocol->restarts;
+        o.collapse_share = f->seeds.collapse_share;
         o.folds = f->folds;
         o.balanced_draws = f->draws;
         o.calibration = protocol->calibration;
@@ -180,7 +186,10 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
             RunOrLoadCell(*corpus, fingerprint, o, f->state, &reused, [&](const CvProgress& p) {
               if (std::string(p.stage) == "train") {
                 progress = std::make_shared<Progress>(
-                    "  fold " + std::to_string(p.fold + 1) + "/" + std::to_string(p.folds),
+                    (p.seeds > 1 ? "  seed " + std::to_string(p.seed_index + 1) + "/" +
+                                       std::to_string(p.seeds)
+                                 : std::string()) +
+                        "  fold " + std::to_string(p.fold + 1) + "/" + std::to_string(p.folds),
                     p.max_epochs);
               } else if (std::string(p.stage) == "epoch" && progress) {
                 progress->Update(p.epoch);

@@ -132,19 +132,25 @@ BootstrapResult BootstrapIntervals(const ScoredWindows& w, int reference, int re
                                    uint64_t seed) {
   const size_t n = w.y.size();
   const int scorers = static_cast<int>(w.score.size());
-  // Groups renumbered 0..G-1.
+  // Groups renumbered 0..G-1; a window's key is (group, replicate), G * R of them.
   std::map<int, int> id;
   std::vector<int> g(n);
   for (size_t i = 0; i < n; ++i)
     g[i] = id.emplace(w.group[i], static_cast<int>(id.size())).first->second;
   const int groups = static_cast<int>(id.size());
+  int replicates = 1;
+  for (int r : w.replicate) replicates = std::max(replicates, r + 1);
+  const int keys = groups * replicates;
+  std::vector<int> key(n);
+  for (size_t i = 0; i < n; ++i)
+    key[i] = g[i] * replicates + (w.replicate.empty() ? 0 : w.replicate[i]);
 
   std::vector<std::vector<SortedScorer>> sorted(scorers);
-  std::vector<std::vector<Counts>> counts(scorers, std::vector<Counts>(groups));
+  std::vector<std::vector<Counts>> counts(scorers, std::vector<Counts>(keys));
   for (int s = 0; s < scorers; ++s) {
-    sorted[s] = SortByStratum(w, s, [&](size_t i) { return g[i]; });
+    sorted[s] = SortByStratum(w, s, [&](size_t i) { return key[i]; });
     for (size_t i = 0; i < n; ++i) {
-      Counts& c = counts[s][g[i]];
+      Counts& c = counts[s][key[i]];
       const bool d = w.decision[s][i] != 0;
       if (w.y[i])
         (d ? c.tp : c.fn) += 1;
@@ -152,32 +158,39 @@ BootstrapResult BootstrapIntervals(const ScoredWindows& w, int reference, int re
         (d ? c.fp : c.tn) += 1;
     }
   }
-  auto metrics_of = [&](int s, const std::vector<double>& gw) {
+  auto metrics_of = [&](int s, const std::vector<double>& kw) {
     Counts c;
-    for (int k = 0; k < groups; ++k) {
-      c.tp += gw[k] * counts[s][k].tp;
-      c.fn += gw[k] * counts[s][k].fn;
-      c.tn += gw[k] * counts[s][k].tn;
-      c.fp += gw[k] * counts[s][k].fp;
+    for (int k = 0; k < keys; ++k) {
+      c.tp += kw[k] * counts[s][k].tp;
+      c.fn += kw[k] * counts[s][k].fn;
+      c.tn += kw[k] * counts[s][k].tn;
+      c.fp += kw[k] * counts[s][k].fp;
     }
-    return std::array<double, kNumBootstrapMetrics>{Auc(sorted[s], gw), BalancedAccuracy(c),
+    return std::array<double, kNumBootstrapMetrics>{Auc(sorted[s], kw), BalancedAccuracy(c),
                                                     MacroF1Balanced(c)};
   };
 
   BootstrapResult r;
   r.resamples = resamples;
   std::vector<std::array<double, kNumBootstrapMetrics>> estimate(scorers);
-  const std::vector<double> ones(groups, 1.0);
+  const std::vector<double> ones(keys, 1.0);
   for (int s = 0; s < scorers; ++s) estimate[s] = metrics_of(s, ones);
   // samples[s][m][b]
   std::vector<std::array<std::vector<double>, kNumBootstrapMetrics>> samples(scorers);
   std::mt19937_64 rng(seed);
-  std::vector<double> gw(groups);
+  std::vector<double> gw(groups), rw(replicates, 1.0), kw(keys);
   for (int b = 0; b < resamples; ++b) {
     std::fill(gw.begin(), gw.end(), 0.0);
     for (int k = 0; k < groups; ++k) gw[rng() % static_cast<uint64_t>(groups)] += 1.0;
+    // Without replicates no draw: the intervals of one seed are those of before seeds existed.
+    if (!w.replicate.empty()) {
+      std::fill(rw.begin(), rw.end(), 0.0);
+      for (int k = 0; k < replicates; ++k) rw[rng() % static_cast<uint64_t>(replicates)] += 1.0;
+    }
+    for (int k = 0; k < groups; ++k)
+      for (int q = 0; q < replicates; ++q) kw[k * replicates + q] = gw[k] * rw[q];
     for (int s = 0; s < scorers; ++s) {
-      const auto m = metrics_of(s, gw);
+      const auto m = metrics_of(s, kw);
       for (int j = 0; j < kNumBootstrapMetrics; ++j) samples[s][j].push_back(m[j]);
     }
   }

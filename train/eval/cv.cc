@@ -4,7 +4,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <iomanip>
+#include <map>
 #include <ostream>
 #include <random>
 #include <set>
@@ -89,6 +91,20 @@ std::string IntervalText(const Interval& i, bool sign = false) {
   return buf;
 }
 
+nlohmann::json CollapseJson(const CollapseMeasures& c) {
+  return {{"mode_share", c.mode_share},
+          {"mode_p", c.mode_p},
+          {"distinct_scores", c.distinct_scores},
+          {"hidden_units", c.hidden_units},
+          {"dead_units", c.dead_units},
+          {"dead_unit_share",
+           c.hidden_units > 0 ? static_cast<double>(c.dead_units) / c.hidden_units : 0.0},
+          {"all_dead_share", c.all_dead_share},
+          {"same_input_share", c.same_input_share},
+          {"excess_share", c.excess_share()},
+          {"collapsed", c.collapsed}};
+}
+
 nlohmann::json FoldBaselinesJson(const FoldResult& f) {
   nlohmann::json out = nlohmann::json::object();
   for (const BaselineResult& b : f.baselines) {
@@ -123,6 +139,74 @@ std::vector<std::pair<std::string, int>> ChosenFeatures(const CvResult& r) {
   return out;
 }
 
+// The scores of every test window for the bootstrap: the model (scorer 0) and each baseline, each
+// decided at its own fold's threshold. AUC pairs windows of one fold model only with k folds (one
+// stratum per run and fold), of one run with leave-one-out; with several seeds the seed is a
+// replicate the bootstrap resamples beside the interactions.
+ScoredWindows ScoredOf(const CvResult& r, int seeds) {
+  const int folds = r.options.folds;
+  ScoredWindows w;
+  w.score.resize(1 + kNumBaselines);
+  w.decision.resize(1 + kNumBaselines);
+  for (const PredictionRow& row : r.predictions) {
+    const FoldResult& fr = r.folds[static_cast<size_t>(row.seed_index) * folds + row.fold];
+    w.group.push_back(row.interaction);
+    if (!r.options.leave_one_out)
+      w.stratum.push_back(row.seed_index * folds + row.fold);
+    else if (seeds > 1)
+      w.stratum.push_back(row.seed_index);
+    if (seeds > 1) w.replicate.push_back(row.seed_index);
+    w.y.push_back(row.label);
+    w.score[0].push_back(row.p_sed);
+    w.decision[0].push_back(row.p_sed >= fr.threshold);
+    for (int b = 0; b < kNumBaselines; ++b) {
+      w.score[1 + b].push_back(row.baseline_p[b]);
+      w.decision[1 + b].push_back(row.baseline_p[b] >= fr.baselines[b].choice.threshold);
+    }
+  }
+  return w;
+}
+
+// auc_for_intervals (the model's and each baseline's), the best baseline, the bootstrap.
+void IntervalsOf(CvResult* result, int seeds) {
+  const ScoredWindows w = ScoredOf(*result, seeds);
+  const std::vector<double> ones(w.y.size(), 1.0);
+  result->auc_for_intervals = WeightedMetrics(w, 0, ones)[kAuc];
+  for (int b = 0; b < kNumBaselines; ++b)
+    result->baselines[b].auc_for_intervals = WeightedMetrics(w, 1 + b, ones)[kAuc];
+  result->best_baseline = 1;
+  for (int b = 1; b < kNumBaselines; ++b) {
+    if (result->baselines[b].auc_for_intervals >
+        result->baselines[result->best_baseline].auc_for_intervals)
+      result->best_baseline = b;
+  }
+  if (result->options.bootstrap_resamples > 0) {
+    result->bootstrap =
+        BootstrapIntervals(w, 1 + result->best_baseline, result->options.bootstrap_resamples,
+                           result->options.seed * 977 + 13);
+  }
+}
+
+SeedRun SeedRunOf(const CvResult& r) {
+  SeedRun s;
+  s.seed = r.options.seed;
+  s.accuracy_mean = r.accuracy_mean;
+  s.accuracy_sd = r.accuracy_sd;
+  s.f1_mean = r.f1_mean;
+  s.f1_sd = r.f1_sd;
+  s.auc_mean = r.auc_mean;
+  s.auc_sd = r.auc_sd;
+  s.pooled_auc = r.pooled_auc;
+  s.auc_for_intervals = r.auc_for_intervals;
+  s.ece = r.ece;
+  s.collapsed_folds = r.collapsed_folds;
+  for (const FoldResult& f : r.folds) s.restarted_folds += f.restarts > 0 ? 1 : 0;
+  s.test_ties = r.test_ties;
+  s.bootstrap = r.bootstrap;
+  s.best_baseline = r.best_baseline;
+  return s;
+}
+
 }  // namespace
 
 ModelInfo ModelMetadata(models::ModelKind kind, const WindowSpec& spec, const InputMapping& input,
@@ -149,6 +233,79 @@ std::vector<int> AssignFolds(const std::vector<InteractionData>& corpus, int fol
   std::vector<int> fold(corpus.size(), -1);
   for (size_t k = 0; k < labelled.size(); ++k) fold[labelled[k]] = static_cast<int>(k % folds);
   return fold;
+}
+
+namespace {
+// Runs of equal values of `p` sorted: (most common value, its count, distinct values). NaN (a
+// diverged network) counts as one value, reported as -1: sorting NaN with < is undefined.
+struct ValueRuns {
+  float mode = 0;
+  size_t mode_count = 0, distinct = 0;
+};
+ValueRuns Runs(const std::vector<float>& p) {
+  std::vector<float> v = p;
+  for (float& x : v)
+    if (std::isnan(x)) x = -1.0f;
+  std::sort(v.begin(), v.end());
+  ValueRuns r;
+  for (size_t i = 0; i < v.size();) {
+    size_t j = i;
+    while (j < v.size() && v[j] == v[i]) ++j;
+    if (j - i > r.mode_count) {
+      r.mode_count = j - i;
+      r.mode = v[i];
+    }
+    ++r.distinct;
+    i = j;
+  }
+  return r;
+}
+}  // namespace
+
+double ModeShare(const std::vector<float>& p) {
+  if (p.empty()) return 0;
+  return static_cast<double>(Runs(p).mode_count) / static_cast<double>(p.size());
+}
+
+CollapseMeasures MeasureCollapse(const std::vector<float>& p, const torch::Tensor& hidden,
+                                 double collapse_share) {
+  return MeasureCollapse(p, hidden, torch::Tensor(), collapse_share);
+}
+
+CollapseMeasures MeasureCollapse(const std::vector<float>& p, const torch::Tensor& hidden,
+                                 const torch::Tensor& inputs, double collapse_share) {
+  CollapseMeasures c;
+  if (p.empty()) return c;
+  const ValueRuns runs = Runs(p);
+  if (inputs.defined() && inputs.size(0) == static_cast<int64_t>(p.size())) {
+    // FNV-1a of each window's bytes, among the windows on the most common score.
+    const torch::Tensor x = inputs.reshape({inputs.size(0), -1}).to(torch::kFloat32).contiguous();
+    const int64_t row = x.size(1);
+    const float* data = x.data_ptr<float>();
+    std::map<uint64_t, int64_t> groups;
+    int64_t largest = 0;
+    for (size_t i = 0; i < p.size(); ++i) {
+      const float v = std::isnan(p[i]) ? -1.0f : p[i];
+      if (v != runs.mode) continue;
+      uint64_t h = 1469598103934665603ull;
+      const auto* b = reinterpret_cast<const unsigned char*>(data + static_cast<int64_t>(i) * row);
+      for (size_t k = 0; k < static_cast<size_t>(row) * sizeof(float); ++k)
+        h = (h ^ b[k]) * 1099511628211ull;
+      largest = std::max(largest, ++groups[h]);
+    }
+    c.same_input_share = static_cast<double>(largest) / static_cast<double>(p.size());
+  }
+  c.mode_p = runs.mode;
+  c.distinct_scores = static_cast<int64_t>(runs.distinct);
+  c.mode_share = static_cast<double>(runs.mode_count) / static_cast<double>(p.size());
+  if (hidden.defined() && hidden.dim() == 2 && hidden.size(0) > 0) {
+    const torch::Tensor zero = hidden.eq(0);
+    c.hidden_units = static_cast<int>(hidden.size(1));
+    c.dead_units = static_cast<int>(zero.all(0).sum().item<int64_t>());
+    c.all_dead_share = zero.all(1).to(torch::kFloat64).mean().item<double>();
+  }
+  c.collapsed = c.excess_share() >= collapse_share;
+  return c;
 }
 
 const std::vector<double>& DefaultLrCGrid() {
@@ -247,13 +404,29 @@ StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
     models::Dataset d_train{Normalize(out.stats, GatherWindows(corpus, w_train, options.spec)),
                             WindowLabels(w_train)};
     out.train_sed_fraction = d_train.y.to(torch::kFloat64).mean().item<double>();
-    if (progress) progress(nullptr);
-    auto model =
-        models::Train(chosen.kind, chosen.hp, d_train, d_val, [&](const models::EpochReport& e) {
-          if (progress) progress(&e);
-        });
-    if (!model.ok()) return model.status();
-    out.model = std::move(*model);
+    // A network whose validation scores collapse onto one value is trained again from another
+    // initialisation (SplitOptions::restarts); decided on validation windows, never on test ones.
+    const bool network = chosen.kind != models::ModelKind::kLogReg;
+    for (int attempt = 0;; ++attempt) {
+      models::HyperParams hp = chosen.hp;
+      hp.seed = chosen.hp.seed + 1000003ull * static_cast<uint64_t>(attempt);
+      if (progress) progress(nullptr);
+      auto model =
+          models::Train(chosen.kind, hp, d_train, d_val, [&](const models::EpochReport& e) {
+            if (progress) progress(&e);
+          });
+      if (!model.ok()) return model.status();
+      out.model = std::move(*model);
+      if (!network) break;
+      auto p = out.model.TryPredictProba(d_val.x);
+      if (!p.ok()) return p.status();
+      const double share =
+          MeasureCollapse(ToFloats(*p), torch::Tensor(), d_val.x, options.collapse_share)
+              .excess_share();
+      out.attempt_validation_mode_share.push_back(share);
+      if (share < options.collapse_share || attempt >= options.restarts) break;
+      ++out.restarts;
+    }
   }  // the training tensors are freed here
   auto p_val = out.model.TryPredictProba(d_val.x);
   if (!p_val.ok()) return p_val.status();
@@ -290,12 +463,23 @@ StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
 
 namespace {
 StatusOr<CvResult> RunOnCorpus(const std::vector<InteractionData>& corpus, const CvOptions& options,
-                               const CvProgressFn& progress);
+                               const CvProgressFn& progress, int seed_index, int seeds);
+StatusOr<CvResult> RunSeeds(const std::vector<InteractionData>& corpus, const CvOptions& options,
+                            const CvProgressFn& progress);
 }  // namespace
 
 StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus,
                                       const CvOptions& options, const CvProgressFn& progress) {
-  if (options.features.all()) return RunOnCorpus(corpus, options, progress);
+  if (options.seeds < 1)
+    return Status::InvalidArgument("--seeds: expected at least 1, got " +
+                                   std::to_string(options.seeds));
+  if (options.restarts < 0)
+    return Status::InvalidArgument("--restarts: expected 0 or more, got " +
+                                   std::to_string(options.restarts));
+  if (!(options.collapse_share > 0.0 && options.collapse_share <= 1.0))
+    return Status::InvalidArgument("--collapse-share: expected a share in (0, 1], got " +
+                                   std::to_string(options.collapse_share));
+  if (options.features.all()) return RunSeeds(corpus, options, progress);
   if (!options.export_folds_dir.empty()) {
     return Status::InvalidArgument(
         "--export-folds cannot write models trained on " + options.features.Describe() +
@@ -304,12 +488,12 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
   }
   std::vector<InteractionData> restricted = corpus;
   ApplyFeatureSet(options.features, &restricted);
-  return RunOnCorpus(restricted, options, progress);
+  return RunSeeds(restricted, options, progress);
 }
 
 namespace {
 StatusOr<CvResult> RunOnCorpus(const std::vector<InteractionData>& corpus, const CvOptions& options,
-                               const CvProgressFn& progress) {
+                               const CvProgressFn& progress, int seed_index, int seeds) {
   SED_RETURN_IF_ERROR(options.spec.Validate());
   SED_RETURN_IF_ERROR(options.hp.Validate());
   std::vector<int> fold_of;
@@ -330,7 +514,7 @@ StatusOr<CvResult> RunOnCorpus(const std::vector<InteractionData>& corpus, const
     }
   } else {
     if (options.folds < 2) return Status::InvalidArgument("--folds must be at least 2");
-    fold_of = AssignFolds(corpus, options.folds, options.seed);
+    fold_of = AssignFolds(corpus, options.folds, options.FoldSeed());
     int labelled = 0;
     for (int f : fold_of) labelled += f >= 0 ? 1 : 0;
     if (labelled < options.folds + 1) {
@@ -357,7 +541,7 @@ StatusOr<CvResult> RunOnCorpus(const std::vector<InteractionData>& corpus, const
         rest.push_back(i);
     }
     std::vector<int> shuffled = rest;
-    Shuffle(&shuffled, options.seed * 7919 + static_cast<uint64_t>(f) + 1);
+    Shuffle(&shuffled, options.FoldSeed() * 7919 + static_cast<uint64_t>(f) + 1);
     const int n_val = std::max(1, static_cast<int>(std::lround(options.validation_fraction *
                                                                static_cast<double>(rest.size()))));
     std::vector<int> val(shuffled.begin(), shuffled.begin() + n_val);
@@ -379,15 +563,21 @@ StatusOr<CvResult> RunOnCorpus(const std::vector<InteractionData>& corpus, const
     SplitOptions so{options.kind, options.hp, options.spec, options.calibration, {}};
     so.hp.seed = options.seed + static_cast<uint64_t>(f);
     if (options.lr_c_auto) so.lr_c_grid = DefaultLrCGrid();
+    so.restarts = options.restarts;
+    so.collapse_share = options.collapse_share;
     // Statistics from the training folds only (training and validation interactions).
     auto split = TrainOnSplit(corpus, train, val, rest, so, [&](const models::EpochReport* e) {
       if (!progress) return;
       if (e == nullptr)
-        progress({f, folds, "train", 0, so.hp.max_epochs, 0, 0});
+        progress({f, folds, "train", 0, so.hp.max_epochs, 0, 0, seed_index, seeds});
       else
-        progress({f, folds, "epoch", e->epoch, e->max_epochs, e->train_loss, e->val_accuracy});
+        progress({f, folds, "epoch", e->epoch, e->max_epochs, e->train_loss, e->val_accuracy,
+                  seed_index, seeds});
     });
     if (!split.ok()) return split.status().WithContext(where);
+    fr.seed = options.seed;
+    fr.restarts = split->restarts;
+    fr.attempt_validation_mode_share = split->attempt_validation_mode_share;
     models::TrainedModel* model = &split->model;
     fr.stats = split->stats;
     fr.train_windows = split->train_windows;
@@ -405,7 +595,7 @@ StatusOr<CvResult> RunOnCorpus(const std::vector<InteractionData>& corpus, const
     fr.calib_b = model->calib_b();
     fr.threshold = model->decision_threshold();
     fr.history = model->history();
-    if (progress) progress({f, folds, "evaluate", 0, 0, 0, 0});
+    if (progress) progress({f, folds, "evaluate", 0, 0, 0, 0, seed_index, seeds});
     if (!options.export_folds_dir.empty()) {
       // A fold left uncalibrated is exported as what it is: calibration "none".
       ModelInfo info =
@@ -428,14 +618,17 @@ StatusOr<CvResult> RunOnCorpus(const std::vector<InteractionData>& corpus, const
     const torch::Tensor raw_test = GatherWindows(corpus, w_test, options.spec);
     auto p_test = RunTorchScript(*module, raw_test);
     if (!p_test.ok()) return p_test.status().WithContext(where);
+    const std::vector<float> p = ToFloats(*p_test);
     {
       // Exact ties of the two logits (both ReLU outputs 0 with the relu2 head): how often the
       // tie rule decides (docs/models.md, "Ties").
-      const torch::Tensor z = model->Logits(Normalize(fr.stats, raw_test));
+      const torch::Tensor x_test = Normalize(fr.stats, raw_test);
+      const torch::Tensor z = model->Logits(x_test);
       fr.test_ties = z.select(1, 1).eq(z.select(1, 0)).sum().item<int64_t>();
       result.test_ties += fr.test_ties;
+      fr.collapse = MeasureCollapse(p, model->LastHidden(x_test), x_test, options.collapse_share);
+      if (fr.collapse.collapsed) ++result.collapsed_folds;
     }
-    const std::vector<float> p = ToFloats(*p_test);
     const std::vector<int8_t> y = LabelsOf(w_test);
     const BalancedResult bal = BalancedEvaluation(p, y, fr.threshold, options.balanced_draws,
                                                   options.seed * 31 + static_cast<uint64_t>(f));
@@ -505,38 +698,108 @@ StatusOr<CvResult> RunOnCorpus(const std::vector<InteractionData>& corpus, const
   // each other, and a fold left uncalibrated (raw scores near 0.5 beside calibrated ones near the
   // base rate) can pull a pooled AUC below every fold's own. Leave-one-out has no such choice (a
   // fold is one person), so it pools.
-  ScoredWindows w;
-  w.score.resize(1 + kNumBaselines);
-  w.decision.resize(1 + kNumBaselines);
-  for (const PredictionRow& row : result.predictions) {
-    const FoldResult& fr = result.folds[row.fold];
-    w.group.push_back(row.interaction);
-    if (!options.leave_one_out) w.stratum.push_back(row.fold);
-    w.y.push_back(row.label);
-    w.score[0].push_back(row.p_sed);
-    w.decision[0].push_back(row.p_sed >= fr.threshold);
-    for (int b = 0; b < kNumBaselines; ++b) {
-      w.score[1 + b].push_back(row.baseline_p[b]);
-      w.decision[1 + b].push_back(row.baseline_p[b] >= fr.baselines[b].choice.threshold);
-    }
-  }
-  const std::vector<double> ones(w.y.size(), 1.0);
-  result.auc_for_intervals = WeightedMetrics(w, 0, ones)[kAuc];
-  for (int b = 0; b < kNumBaselines; ++b)
-    result.baselines[b].auc_for_intervals = WeightedMetrics(w, 1 + b, ones)[kAuc];
-  for (int b = 1; b < kNumBaselines; ++b) {
-    if (result.baselines[b].auc_for_intervals >
-        result.baselines[result.best_baseline].auc_for_intervals)
-      result.best_baseline = b;
-  }
-  if (options.bootstrap_resamples > 0) {
-    result.bootstrap = BootstrapIntervals(w, 1 + result.best_baseline, options.bootstrap_resamples,
-                                          options.seed * 977 + 13);
-  }
+  IntervalsOf(&result, /*seeds=*/1);
   result.reliability = ReliabilityDiagram(all_p, all_y);
   result.ece = result.reliability.ece;
   result.roc = RocCurve(all_p, all_y);
+  result.seed_runs = {SeedRunOf(result)};
   return result;
+}
+
+StatusOr<CvResult> RunSeeds(const std::vector<InteractionData>& corpus, const CvOptions& options,
+                            const CvProgressFn& progress) {
+  if (options.seeds == 1) {
+    auto r = RunOnCorpus(corpus, options, progress, 0, 1);
+    if (r.ok()) r->options.fold_seed = options.FoldSeed();
+    return r;
+  }
+  std::vector<CvResult> runs;
+  for (int k = 0; k < options.seeds; ++k) {
+    CvOptions o = options;
+    o.seed = options.seed + static_cast<uint64_t>(k);
+    o.fold_seed = options.FoldSeed();
+    o.seeds = 1;
+    if (!options.export_folds_dir.empty()) {
+      o.export_folds_dir = options.export_folds_dir + "/seed" + std::to_string(o.seed);
+      std::error_code ec;
+      std::filesystem::create_directories(o.export_folds_dir, ec);
+      if (ec) return Status::IoError("--export-folds " + o.export_folds_dir + ": " + ec.message());
+    }
+    auto r = RunOnCorpus(corpus, o, progress, k, options.seeds);
+    if (!r.ok()) return r.status().WithContext("seed " + std::to_string(o.seed));
+    runs.push_back(std::move(*r));
+  }
+  CvResult out;
+  out.options = options;
+  out.options.folds = runs[0].options.folds;
+  out.options.fold_seed = options.FoldSeed();
+  const int folds = out.options.folds;
+  std::vector<double> acc, f1, auc, pooled, afi, acc_sd, f1_sd, auc_sd;
+  std::vector<float> all_p;
+  std::vector<int8_t> all_y;
+  for (int k = 0; k < options.seeds; ++k) {
+    CvResult& r = runs[k];
+    out.seed_runs.push_back(r.seed_runs.front());
+    acc.push_back(r.accuracy_mean);
+    f1.push_back(r.f1_mean);
+    auc.push_back(r.auc_mean);
+    pooled.push_back(r.pooled_auc);
+    afi.push_back(r.auc_for_intervals);
+    acc_sd.push_back(r.accuracy_sd);
+    f1_sd.push_back(r.f1_sd);
+    auc_sd.push_back(r.auc_sd);
+    for (PredictionRow& row : r.predictions) {
+      row.seed_index = k;
+      all_p.push_back(row.p_sed);
+      all_y.push_back(row.label);
+      out.predictions.push_back(row);
+    }
+    for (FoldResult& fr : r.folds) out.folds.push_back(std::move(fr));
+    out.confusion += r.confusion;
+    out.test_ties += r.test_ties;
+    out.calibration_failed_folds += r.calibration_failed_folds;
+    out.collapsed_folds += r.collapsed_folds;
+  }
+  double unused = 0;
+  MeanSd(acc, &out.accuracy_mean, &out.accuracy_seed_sd);
+  MeanSd(f1, &out.f1_mean, &out.f1_seed_sd);
+  MeanSd(auc, &out.auc_mean, &out.auc_seed_sd);
+  MeanSd(pooled, &out.pooled_auc, &out.pooled_auc_seed_sd);
+  MeanSd(afi, &unused, &out.auc_for_intervals_seed_sd);
+  MeanSd(acc_sd, &out.accuracy_sd, &unused);
+  MeanSd(f1_sd, &out.f1_sd, &unused);
+  MeanSd(auc_sd, &out.auc_sd, &unused);
+  out.accuracy_folds = runs[0].accuracy_folds;
+  out.auc_folds = runs[0].auc_folds;
+  for (int b = 0; b < kNumBaselines; ++b) {
+    CvResult::BaselineSummary sum;
+    sum.name = kBaselineNames[b];
+    std::vector<double> am, as, fm, fs, um, us, pa;
+    for (const CvResult& r : runs) {
+      const CvResult::BaselineSummary& x = r.baselines[b];
+      am.push_back(x.accuracy_mean);
+      as.push_back(x.accuracy_sd);
+      fm.push_back(x.f1_mean);
+      fs.push_back(x.f1_sd);
+      um.push_back(x.auc_mean);
+      us.push_back(x.auc_sd);
+      pa.push_back(x.pooled_auc);
+    }
+    MeanSd(am, &sum.accuracy_mean, &unused);
+    MeanSd(as, &sum.accuracy_sd, &unused);
+    MeanSd(fm, &sum.f1_mean, &unused);
+    MeanSd(fs, &sum.f1_sd, &unused);
+    MeanSd(um, &sum.auc_mean, &unused);
+    MeanSd(us, &sum.auc_sd, &unused);
+    MeanSd(pa, &sum.pooled_auc, &unused);
+    out.baselines.push_back(sum);
+  }
+  (void)folds;
+  IntervalsOf(&out, options.seeds);
+  out.reliability = ReliabilityDiagram(all_p, all_y);
+  out.ece = out.reliability.ece;
+  out.roc = RocCurve(all_p, all_y);
+  return out;
 }
 }  // namespace
 
@@ -572,8 +835,44 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
                      {"validation_interactions", f.validation_ids},
                      {"test_interactions", f.test_ids},
                      {"seconds", f.seconds},
-                     {"history", f.history}});
+                     {"history", f.history},
+                     {"seed", f.seed},
+                     {"collapse", CollapseJson(f.collapse)},
+                     {"collapsed", f.collapse.collapsed},
+                     {"restarts", f.restarts},
+                     {"attempt_validation_mode_share", f.attempt_validation_mode_share}});
   }
+  nlohmann::json seed_runs = nlohmann::json::array();
+  for (const SeedRun& s : r.seed_runs) {
+    nlohmann::json j = {{"seed", s.seed},
+                        {"accuracy", {{"mean", s.accuracy_mean}, {"sd", s.accuracy_sd}}},
+                        {"f1", {{"mean", s.f1_mean}, {"sd", s.f1_sd}}},
+                        {"auc", {{"mean", NanToZero(s.auc_mean)}, {"sd", s.auc_sd}}},
+                        {"pooled_auc", NanToZero(s.pooled_auc)},
+                        {"auc_for_intervals", NanToZero(s.auc_for_intervals)},
+                        {"ece", s.ece},
+                        {"test_ties", s.test_ties},
+                        {"collapsed_folds", s.collapsed_folds},
+                        {"restarted_folds", s.restarted_folds}};
+    if (s.bootstrap.resamples > 0) {
+      j["intervals"] = {{"resampled", "test interactions, with replacement (this seed only)"},
+                        {"model", IntervalsJson(s.bootstrap.metrics[0])},
+                        {"model_minus_best_baseline", IntervalsJson(s.bootstrap.difference[0])}};
+      j["intervals"]["model_minus_best_baseline"]["baseline"] = kBaselineNames[s.best_baseline];
+    }
+    seed_runs.push_back(j);
+  }
+  const nlohmann::json between_seeds = {
+      {"seeds", r.seed_runs.size()},
+      {"what_varies",
+       "training (initialisation, batch order, dropout), balanced draws, baselines' "
+       "draws; folds and validation splits fixed by fold_seed"},
+      {"accuracy", {{"mean", r.accuracy_mean}, {"sd", r.accuracy_seed_sd}}},
+      {"f1", {{"mean", r.f1_mean}, {"sd", r.f1_seed_sd}}},
+      {"auc", {{"mean", NanToZero(r.auc_mean)}, {"sd", r.auc_seed_sd}}},
+      {"pooled_auc", {{"mean", NanToZero(r.pooled_auc)}, {"sd", r.pooled_auc_seed_sd}}},
+      {"auc_for_intervals", {{"sd", r.auc_for_intervals_seed_sd}}},
+      {"fold_sd", {{"accuracy", r.accuracy_sd}, {"f1", r.f1_sd}, {"auc", r.auc_sd}}}};
   nlohmann::json bins = nlohmann::json::array();
   for (const ReliabilityBin& b : r.reliability.bins) {
     bins.push_back({{"lo", b.lo},
@@ -601,7 +900,10 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
   if (r.bootstrap.resamples > 0) {
     intervals["resamples"] = r.bootstrap.resamples;
     intervals["level"] = 0.95;
-    intervals["resampled"] = "test interactions, with replacement";
+    intervals["resampled"] = r.seed_runs.size() > 1
+                                 ? "test interactions and training seeds, with replacement"
+                                 : "test interactions, with replacement";
+    intervals["seeds_resampled"] = r.seed_runs.size() > 1;
     intervals["auc_pairs"] = r.options.leave_one_out ? "pooled over the folds" : "within each fold";
     intervals["model"] = IntervalsJson(r.bootstrap.metrics[0]);
     for (int b = 0; b < kNumBaselines; ++b) {
@@ -618,6 +920,18 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
       {"folds_count", r.options.folds},
       {"fold_scheme", r.options.leave_one_out ? "leave-one-interaction-out" : "k-fold"},
       {"seed", r.options.seed},
+      {"fold_seed", r.options.FoldSeed()},
+      {"seeds_count", r.seed_runs.size()},
+      {"seeds", seed_runs},
+      {"between_seeds", between_seeds},
+      {"restarts", r.options.restarts},
+      {"collapse",
+       {{"threshold", r.options.collapse_share},
+        {"rule",
+         "a fold is collapsed when at least `threshold` of its test windows get one same "
+         "p(SED)"},
+        {"collapsed_folds", r.collapsed_folds},
+        {"folds", r.folds.size()}}},
       {"protocol", r.options.protocol},
       {"validation_fraction", r.options.validation_fraction},
       {"calibration", r.options.calibration},
@@ -626,9 +940,21 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
       {"hyper_parameters", r.options.hp.ToJson()},
       {"data", CorpusReadingJson(r.options.reading)},
       {"features", r.options.features.ToJson()},
-      {"accuracy", {{"mean", r.accuracy_mean}, {"sd", r.accuracy_sd}, {"folds", r.accuracy_folds}}},
-      {"f1", {{"mean", r.f1_mean}, {"sd", r.f1_sd}, {"folds", r.accuracy_folds}}},
-      {"auc", {{"mean", r.auc_mean}, {"sd", r.auc_sd}, {"folds", r.auc_folds}}},
+      {"accuracy",
+       {{"mean", r.accuracy_mean},
+        {"sd", r.accuracy_sd},
+        {"folds", r.accuracy_folds},
+        {"seed_sd", r.accuracy_seed_sd}}},
+      {"f1",
+       {{"mean", r.f1_mean},
+        {"sd", r.f1_sd},
+        {"folds", r.accuracy_folds},
+        {"seed_sd", r.f1_seed_sd}}},
+      {"auc",
+       {{"mean", r.auc_mean},
+        {"sd", r.auc_sd},
+        {"folds", r.auc_folds},
+        {"seed_sd", r.auc_seed_sd}}},
       {"pooled_auc", NanToZero(r.pooled_auc)},
       {"ece", r.ece},
       {"test_ties", r.test_ties},
@@ -642,11 +968,15 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
 
 void WritePredictionsCsv(const CvResult& r, const std::vector<InteractionData>& corpus,
                          std::ostream& out) {
-  out << "interaction,t,t_label,annotated,p_sed,fold\n";
+  // With several seeds a window is scored once per seed: a `seed` column tells the runs apart.
+  const bool seeds = r.seed_runs.size() > 1;
+  out << "interaction,t,t_label,annotated,p_sed,fold" << (seeds ? ",seed\n" : "\n");
   out << std::setprecision(9);
   for (const PredictionRow& p : r.predictions) {
     out << corpus[p.interaction].id << ',' << p.t << ',' << p.t_label << ','
-        << static_cast<int>(p.label) << ',' << p.p_sed << ',' << p.fold << '\n';
+        << static_cast<int>(p.label) << ',' << p.p_sed << ',' << p.fold;
+    if (seeds) out << ',' << r.seed_runs[p.seed_index].seed;
+    out << '\n';
   }
 }
 
@@ -675,13 +1005,63 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
           << " folds chose an end of the grid: the best C may lie beyond it)\n";
     }
   }
-  out << "fold  train  val   test   accuracy  f1      auc     ece     threshold  calibration\n";
+  const bool seeds = r.seed_runs.size() > 1;
+  if (seeds) {
+    out << r.seed_runs.size() << " seeds (" << r.seed_runs.front().seed << " to "
+        << r.seed_runs.back().seed << ") on the same folds and validation splits (fold seed "
+        << r.options.FoldSeed() << ")\n";
+  }
+  out << (seeds ? "seed  " : "") << "fold  train  val   test   accuracy  f1      auc     ece     "
+      << "threshold  calibration  one-p  distinct  dead\n";
   for (const FoldResult& f : r.folds) {
+    if (seeds) out << std::setw(4) << f.seed << "  ";
     out << std::setw(4) << f.fold + 1 << std::setw(7) << f.train_windows << std::setw(6)
         << f.validation_windows << std::setw(7) << f.test_windows << "  " << f.accuracy << "    "
         << f.f1 << "  " << f.auc << "  " << f.ece << "  " << std::setprecision(3) << std::setw(9)
-        << std::left << f.threshold << std::right << "  "
-        << (f.calibration_failed() ? "FAILED" : f.calibration) << std::setprecision(4) << "\n";
+        << std::left << f.threshold << "  " << std::setw(11)
+        << (f.calibration_failed() ? "FAILED" : f.calibration) << std::right << std::setprecision(1)
+        << std::setw(5) << 100 * f.collapse.mode_share << "%" << std::setw(10)
+        << f.collapse.distinct_scores << "  "
+        << (f.collapse.hidden_units > 0 ? std::to_string(f.collapse.dead_units) + "/" +
+                                              std::to_string(f.collapse.hidden_units)
+                                        : std::string("-"))
+        << (f.collapse.collapsed ? "  COLLAPSED" : "") << std::setprecision(4) << "\n";
+  }
+  out << "(one-p: share of test windows on the most common p(SED); distinct: distinct p(SED); "
+         "dead: last-hidden-layer units 0 on every test window)\n";
+  if (r.collapsed_folds > 0) {
+    out << "COLLAPSE: " << r.collapsed_folds << " of " << r.folds.size()
+        << " folds give one same p(SED) to at least " << std::setprecision(0)
+        << 100 * r.options.collapse_share << std::setprecision(4)
+        << " % of their test windows beyond windows with identical inputs: their model gives those "
+           "windows one score (a dead "
+           "layer emitting its bias, or p(SED) saturated at 0 or 1), which their AUC can only "
+           "rank as ties"
+        << (r.options.restarts == 0 ? " (--restarts K re-initialises such a network)" : "") << "\n";
+    for (const FoldResult& f : r.folds) {
+      if (!f.collapse.collapsed) continue;
+      out << "  " << (seeds ? "seed " + std::to_string(f.seed) + " " : "") << "fold " << f.fold + 1
+          << ": " << std::setprecision(1) << 100 * f.collapse.mode_share
+          << " % of test windows at p(SED) " << std::setprecision(4) << f.collapse.mode_p
+          << " (identical inputs explain " << std::setprecision(1)
+          << 100 * f.collapse.same_input_share << " %), " << std::setprecision(4) << ""
+          << f.collapse.distinct_scores << " distinct scores";
+      if (f.collapse.hidden_units > 0) {
+        out << ", " << f.collapse.dead_units << " of " << f.collapse.hidden_units
+            << " last-layer units dead, all of them 0 on " << std::setprecision(1)
+            << 100 * f.collapse.all_dead_share << " % of windows" << std::setprecision(4);
+      }
+      out << "\n";
+    }
+  }
+  for (const FoldResult& f : r.folds) {
+    if (f.restarts == 0) continue;
+    out << "restarted: " << (seeds ? "seed " + std::to_string(f.seed) + " " : "") << "fold "
+        << f.fold + 1 << " re-initialised " << f.restarts
+        << " time(s) (validation windows on one p(SED) beyond identical inputs, per attempt:";
+    for (double share : f.attempt_validation_mode_share)
+      out << " " << std::setprecision(1) << 100 * share << " %";
+    out << std::setprecision(4) << ")\n";
   }
   if (r.calibration_failed_folds > 0) {
     out << "calibration failed on " << r.calibration_failed_folds << " of " << r.folds.size()
@@ -700,12 +1080,27 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
   out << "mean  accuracy " << r.accuracy_mean << " +- " << r.accuracy_sd << "   f1 " << r.f1_mean
       << " +- " << r.f1_sd << "   auc " << r.auc_mean << " +- " << r.auc_sd << "   ece " << r.ece
       << "\n";
-  const int n = static_cast<int>(r.folds.size());
+  const int n = r.options.folds;  // per seed
   if (r.accuracy_folds < n || r.auc_folds < n) {
     out << "  (over the " << r.auc_folds << " of " << n
         << " folds whose test windows hold both classes; the others have no AUC, accuracy or f1)\n";
   }
-  out << "pooled auc " << r.pooled_auc << " (every test window of every fold)\n";
+  out << "pooled auc " << r.pooled_auc << " (every test window of every fold"
+      << (seeds ? "; mean over seeds" : "") << ")\n";
+  if (seeds) {
+    out << "per seed   accuracy          f1                auc               pooled auc  "
+           "collapsed\n";
+    for (const SeedRun& s : r.seed_runs) {
+      out << std::setw(8) << s.seed << "   " << s.accuracy_mean << " +- " << s.accuracy_sd << "  "
+          << s.f1_mean << " +- " << s.f1_sd << "  " << s.auc_mean << " +- " << s.auc_sd << "  "
+          << s.pooled_auc << "      " << s.collapsed_folds << "\n";
+    }
+    out << "between seeds (sd of the " << r.seed_runs.size() << " runs' means)   accuracy "
+        << r.accuracy_mean << " +- " << r.accuracy_seed_sd << "   f1 " << r.f1_mean << " +- "
+        << r.f1_seed_sd << "   auc " << r.auc_mean << " +- " << r.auc_seed_sd << "\n"
+        << "within a seed (fold sd, mean over seeds)        accuracy sd " << r.accuracy_sd
+        << "   f1 sd " << r.f1_sd << "   auc sd " << r.auc_sd << "\n";
+  }
   if (!r.baselines.empty()) {
     out << "baselines (the same test windows and draws; every choice made on the training folds)\n"
         << "  name          accuracy          f1                auc               pooled auc\n";
@@ -727,7 +1122,11 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
       std::set<int> interactions;
       for (const PredictionRow& p : r.predictions) interactions.insert(p.interaction);
       out << "95 % bootstrap intervals (" << r.bootstrap.resamples << " resamples of the "
-          << interactions.size() << " test interactions; "
+          << interactions.size() << " test interactions"
+          << (seeds ? " and, independently, of the " + std::to_string(r.seed_runs.size()) +
+                          " training seeds (training randomness included)"
+                    : std::string(" (one seed: training randomness not included)"))
+          << "; "
           << (r.options.leave_one_out ? "auc pooled over the folds"
                                       : "auc over pairs of windows of one fold")
           << ", accuracy and f1 over every decision)\n"
@@ -750,7 +1149,8 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
     }
   }
   out << std::setprecision(0);
-  out << "confusion (balanced test sets, summed over folds; rows = truth)\n"
+  out << "confusion (balanced test sets, summed over folds" << (seeds ? " and seeds" : "")
+      << "; rows = truth)\n"
       << "              pred engaged  pred SED\n"
       << "  engaged     " << std::setw(12) << r.confusion.tn << std::setw(10) << r.confusion.fp
       << "\n"

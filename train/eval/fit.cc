@@ -68,6 +68,7 @@ StatusOr<FitResult> FitModel(const std::vector<InteractionData>& corpus, const F
   std::sort(train.begin(), train.end());
   SplitOptions so{options.kind, options.hp, options.spec, options.calibration, {}};
   so.hp.seed = options.seed;
+  so.restarts = options.restarts;
   if (options.lr_c_auto) so.lr_c_grid = DefaultLrCGrid();
   auto split = TrainOnSplit(corpus, train, val, labelled, so, [&](const models::EpochReport* e) {
     if (!progress) return;

@@ -6,6 +6,7 @@ nlohmann::json Protocol::ToJson() const {
   return {{"name", name},
           {"validation_fraction", validation_fraction},
           {"calibration", calibration},
+          {"restarts", restarts},
           {"hyper_parameters", hp.ToJson()}};
 }
 
@@ -49,6 +50,7 @@ StatusOr<Protocol> ProtocolPreset(std::string_view name) {
   hp.lbfgs_max_iter = 100;
   p.validation_fraction = 0.1;  // "We used 10% of the training data as a validation set"
   p.calibration = "none";       // the paper calibrates nothing
+  p.restarts = 0;               // nor re-initialises a collapsed network
   return p;
 }
 

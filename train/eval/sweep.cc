@@ -38,6 +38,18 @@ double Metric(const SweepCell* c, const std::string& metric) {
   return c->result.at(metric).at("mean").get<double>();
 }
 
+// The sd between the cell's seeds' means; NaN for a cell of one seed (or one from before seeds).
+double SeedSd(const SweepCell* c, const std::string& metric) {
+  if (c == nullptr || c->result.value("seeds_count", 1) < 2) return std::nan("");
+  return c->result.at(metric).value("seed_sd", std::nan(""));
+}
+
+int MaxSeeds(const std::vector<SweepCell>& cells) {
+  int n = 1;
+  for (const SweepCell& c : cells) n = std::max(n, c.result.value("seeds_count", 1));
+  return n;
+}
+
 // At most ~200 points of a ROC curve, keeping both ends.
 nlohmann::json Downsample(const std::vector<RocPoint>& roc) {
   nlohmann::json out = nlohmann::json::array();
@@ -82,18 +94,25 @@ StatusOr<std::vector<double>> ParseRange(const std::string& text, const char* fl
 }
 
 nlohmann::json CellSettings(const CvOptions& o, const std::string& fingerprint) {
-  return {{"model", models::ModelKindName(o.kind)},
-          {"tau", o.spec.tau},
-          {"eta", o.spec.eta},
-          {"folds", o.folds},
-          {"seed", o.seed},
-          {"draws", o.balanced_draws},
-          {"protocol", o.protocol},
-          {"validation_fraction", o.validation_fraction},
-          {"calibration", o.calibration},
-          {"hyper_parameters", o.hp.ToJson()},
-          {"data", CorpusReadingJson(o.reading)},
-          {"corpus_fingerprint", fingerprint}};
+  nlohmann::json j = {{"model", models::ModelKindName(o.kind)},
+                      {"tau", o.spec.tau},
+                      {"eta", o.spec.eta},
+                      {"folds", o.folds},
+                      {"seed", o.seed},
+                      {"draws", o.balanced_draws},
+                      {"protocol", o.protocol},
+                      {"validation_fraction", o.validation_fraction},
+                      {"calibration", o.calibration},
+                      {"hyper_parameters", o.hp.ToJson()},
+                      {"data", CorpusReadingJson(o.reading)},
+                      {"corpus_fingerprint", fingerprint}};
+  // Only when they differ from what a cell was before these settings existed, so that a state
+  // folder of one-seed cells stays reusable.
+  if (o.seeds != 1) j["seeds"] = o.seeds;
+  if (o.FoldSeed() != o.seed) j["fold_seed"] = o.FoldSeed();
+  if (o.restarts != 0) j["restarts"] = o.restarts;
+  if (o.collapse_share != 0.1) j["collapse_share"] = o.collapse_share;
+  return j;
 }
 
 std::string CellFileName(const std::string& model, double tau, double eta) {
@@ -137,6 +156,10 @@ StatusOr<SweepCell> RunOrLoadCell(const std::vector<InteractionData>& corpus,
                       {"ece", full["ece"]},
                       {"calibration_failed_folds", full["calibration_failed_folds"]},
                       {"confusion", full["confusion"]},
+                      {"seeds_count", full["seeds_count"]},
+                      {"seeds", full["seeds"]},
+                      {"between_seeds", full["between_seeds"]},
+                      {"collapse", full["collapse"]},
                       {"roc", Downsample(r->roc)},
                       {"windows",
                        [&] {
@@ -208,7 +231,29 @@ nlohmann::json SweepTables::ToJson(const std::vector<SweepCell>& cells) const {
       tables[metric] = rows;
     }
     out["models"][m] = tables;
+    // The sd between seeds of every cell run with several (null elsewhere), same layout.
+    nlohmann::json sds = nlohmann::json::object();
+    for (const char* metric : {"accuracy", "f1", "auc"}) {
+      nlohmann::json rows = nlohmann::json::array();
+      for (double tau : taus) {
+        nlohmann::json row = nlohmann::json::array();
+        for (double eta : etas) {
+          const double sd =
+              eta <= tau + 1e-9 ? SeedSd(Find(cells, m, tau, eta), metric) : std::nan("");
+          row.push_back(std::isnan(sd) ? nlohmann::json(nullptr) : nlohmann::json(sd));
+        }
+        rows.push_back(row);
+      }
+      sds[metric] = rows;
+    }
+    out["seed_sd"][m] = sds;
   }
+  out["seeds_max"] = MaxSeeds(cells);
+  int collapsed = 0;
+  for (const SweepCell& c : cells)
+    if (c.result.contains("collapse"))
+      collapsed += c.result["collapse"].value("collapsed_folds", 0);
+  out["collapsed_folds"] = collapsed;
   nlohmann::json list = nlohmann::json::array();
   for (const SweepCell& c : cells) {
     nlohmann::json r = c.result;
@@ -220,9 +265,13 @@ nlohmann::json SweepTables::ToJson(const std::vector<SweepCell>& cells) const {
 }
 
 void PrintTables(const std::vector<SweepCell>& cells, const SweepTables& grid, std::ostream& out) {
+  const bool seeds = MaxSeeds(cells) > 1;
   for (const std::string& m : grid.models) {
     for (const char* metric : {"accuracy", "f1", "auc"}) {
-      out << "\n" << m << "  " << metric << " (rows tau, columns eta, seconds; mean over folds)\n";
+      out << "\n"
+          << m << "  " << metric << " (rows tau, columns eta, seconds; mean over folds"
+          << (seeds ? " and seeds, then on a second line of each row the sd between seeds" : "")
+          << ")\n";
       out << "tau\\eta";
       for (double eta : grid.etas) out << std::setw(8) << Num(eta);
       out << "\n";
@@ -241,6 +290,22 @@ void PrintTables(const std::vector<SweepCell>& cells, const SweepTables& grid, s
                 std::string(metric) == "accuracy" ? 100 * Metric(c, metric) : Metric(c, metric));
             out << std::setw(8) << buf;
           }
+        }
+        out << "\n";
+        if (!seeds) continue;
+        out << std::setw(7) << "+-";
+        for (double eta : grid.etas) {
+          const double sd =
+              eta <= tau + 1e-9 ? SeedSd(Find(cells, m, tau, eta), metric) : std::nan("");
+          char buf[16] = "";
+          if (eta <= tau + 1e-9) {
+            if (std::isnan(sd))
+              std::snprintf(buf, sizeof buf, "-");
+            else
+              std::snprintf(buf, sizeof buf, std::string(metric) == "accuracy" ? "%.2f" : "%.3f",
+                            std::string(metric) == "accuracy" ? 100 * sd : sd);
+          }
+          out << std::setw(8) << buf;
         }
         out << "\n";
       }

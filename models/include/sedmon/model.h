@@ -78,6 +78,9 @@ class TrainedModel {
   // [N, T, F] -> [N, 2] logits, evaluation mode, no gradient, in chunks. Throws c10::Error on a bad
   // shape (use the Status variants below across library boundaries).
   at::Tensor Logits(const at::Tensor& x) const;
+  // [N, T, F] -> [N, hidden2]: the last hidden layer's outputs (what the output layer, or with the
+  // relu2 head the softmax, reads), evaluation mode, in chunks. Undefined tensor for lr.
+  at::Tensor LastHidden(const at::Tensor& x) const;
   // [N] calibrated p(SED) = sigmoid(calib_a * (z1 - z0) + calib_b).
   at::Tensor PredictProba(const at::Tensor& x) const;
   StatusOr<at::Tensor> TryPredictProba(const at::Tensor& x) const;

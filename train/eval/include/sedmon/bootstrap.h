@@ -12,7 +12,11 @@
 //                      as the SED ones: the expected value of the balanced test sets' F1.
 // Several scorers (a model and its baselines) are resampled together, so the difference between
 // two of them is paired: the same interactions in every resample. Intervals are the 2.5 and 97.5
-// percentiles. Deterministic in the seed. Thread-safety: pure functions.
+// percentiles. With `replicate` (cv --seeds: the training seed each window was scored under), the
+// seeds are resampled too, with replacement and independently of the interactions: a window
+// counts (times its interaction was drawn) x (times its seed was drawn), so the interval holds
+// the training randomness as well as the choice of people. Deterministic in the seed.
+// Thread-safety: pure functions.
 
 #include <array>
 #include <cstdint>
@@ -28,9 +32,10 @@ enum BootstrapMetric { kAuc = 0, kBalancedAccuracy, kF1, kNumBootstrapMetrics };
 extern const std::array<const char*, kNumBootstrapMetrics> kBootstrapMetricNames;
 
 struct ScoredWindows {
-  std::vector<int> group;    // the interaction of each window (any ids)
-  std::vector<int> stratum;  // optional (empty: one stratum), ids 0..S-1: AUC pairs within one
-  std::vector<int8_t> y;     // 0 / 1
+  std::vector<int> group;      // the interaction of each window (any ids)
+  std::vector<int> stratum;    // optional (empty: one stratum), ids 0..S-1: AUC pairs within one
+  std::vector<int> replicate;  // optional (empty: one), ids 0..R-1: resampled beside the groups
+  std::vector<int8_t> y;       // 0 / 1
   std::vector<std::vector<float>> score;       // [scorer][window]
   std::vector<std::vector<uint8_t>> decision;  // [scorer][window]: 1 = SED
 };

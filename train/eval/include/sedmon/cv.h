@@ -11,12 +11,20 @@
 //      draws), AUC on the full test set, the balanced confusion matrix, calibration error;
 //   5. the same test windows are scored by the baselines (train/eval/include/sedmon/baselines.h),
 //   whose every choice is
-//      made on the fold's training interactions (training and validation).
+//      made on the fold's training interactions (training and validation);
+//   6. collapse is measured on the test windows (CollapseMeasures) and a fold past
+//      CvOptions::collapse_share is flagged; with `restarts` a network whose validation scores
+//      collapse is re-initialised (a fresh seed) before it is ever tested.
+// Seeds (CvOptions::seeds): the whole cross-validation is repeated with seeds seed, seed + 1, ...
+// on the same folds and validation splits (fold_seed), so the spread between the runs is the
+// training's randomness (initialisation, batch order, dropout) and the balanced draws', nothing
+// else; the result holds every run and the spread between them.
 // Thread-safety: one call at a time per process (training sets torch's global thread count).
 
 #include <array>
 #include <functional>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -47,7 +55,23 @@ struct CvOptions {
   // of the paired difference model - best baseline, from this many resamples of the test
   // interactions (train/eval/include/sedmon/bootstrap.h); 0 = none.
   int bootstrap_resamples = 1000;
-  uint64_t seed = 1;  // fold assignment, validation split, balanced draws, training
+  // Training (initialisation, batch order, dropout), balanced draws, baselines, bootstrap.
+  uint64_t seed = 1;
+  // Fold assignment and validation split; unset: `seed` (the single seed of before --fold-seed).
+  std::optional<uint64_t> fold_seed;
+  uint64_t FoldSeed() const { return fold_seed ? *fold_seed : seed; }
+  // The whole cross-validation once per seed seed, seed + 1, ..., seed + seeds - 1, every run on
+  // the folds of FoldSeed() (with seeds > 1 and no fold_seed: the first seed's).
+  int seeds = 1;
+  // A network whose share of validation windows on its most common p(SED) (beyond identical input
+  // windows: CollapseMeasures::excess_share) reaches collapse_share is re-initialised with another
+  // seed (seed + 1000003 * attempt) and trained again, at most this many times; the fold says how
+  // many it took (FoldResult::restarts). 0: never (the paper).
+  int restarts = 0;
+  // A fold is flagged collapsed when this share of its test windows (or more), beyond windows with
+  // identical inputs, get one same p(SED) (CollapseMeasures): a network whose last layer is dead
+  // for them emits its bias.
+  double collapse_share = 0.1;
   double validation_fraction = 0.1;
   int balanced_draws = 10;
   // "platt" (default), "temperature" or "none". Decisions are taken at the model's threshold, where
@@ -76,7 +100,35 @@ struct PredictionRow {
   float p_sed;
   int fold;
   std::array<float, kNumBaselines> baseline_p{};  // kBaselineNames order
+  int seed_index = 0;  // CvOptions::seeds: which run (0 = the first seed)
 };
+
+// How far a fold's network collapsed onto few outputs, measured on its test windows.
+struct CollapseMeasures {
+  double mode_share = 0;        // share of the windows on the most common p(SED)
+  double mode_p = 0;            // that p(SED)
+  int64_t distinct_scores = 0;  // distinct p(SED) values
+  // The last hidden layer (its outputs are what the output layer, or with the relu2 head the
+  // softmax, reads): units exactly 0 on every window, and the share of windows on which every
+  // unit is 0 (the net then emits its bias). hidden_units 0: no hidden layer (lr).
+  int hidden_units = 0, dead_units = 0;
+  double all_dead_share = 0;
+  // Windows with identical inputs get the same score from any model (e.g. windows whose streams
+  // are all missing, imputed alike): the largest group of identical input windows among those on
+  // the most common p(SED), as a share of all windows. The excess, mode_share - same_input_share,
+  // is what the network itself merged.
+  double same_input_share = 0;
+  double excess_share() const { return mode_share - same_input_share; }
+  bool collapsed = false;  // excess_share() >= CvOptions::collapse_share
+};
+// `p` the windows' p(SED); `hidden` [N, H] the last hidden layer's outputs (undefined: none);
+// `inputs` [N, ...] the windows the scores were computed from (undefined: all taken as distinct).
+CollapseMeasures MeasureCollapse(const std::vector<float>& p, const at::Tensor& hidden,
+                                 double collapse_share);
+CollapseMeasures MeasureCollapse(const std::vector<float>& p, const at::Tensor& hidden,
+                                 const at::Tensor& inputs, double collapse_share);
+// The share of `p` on its most common value (0 when empty).
+double ModeShare(const std::vector<float>& p);
 
 // One baseline on one fold's test windows, decided and drawn as the model is.
 struct BaselineResult {
@@ -103,6 +155,22 @@ struct FoldResult {
   std::vector<std::pair<double, double>> lr_c_search;  // CvOptions::lr_c_auto: (C, inner AUC)
   Normalizer stats;                                    // fitted on the training interactions
   nlohmann::json history;
+  uint64_t seed = 0;  // the run's seed (CvOptions::seed + k); training used seed + fold
+  CollapseMeasures collapse;
+  // Re-initialisations (CvOptions::restarts) and the validation mode share of every attempt.
+  int restarts = 0;
+  std::vector<double> attempt_validation_mode_share;
+};
+
+// One run of a multi-seed cross-validation (CvOptions::seeds), summarised.
+struct SeedRun {
+  uint64_t seed = 0;
+  double accuracy_mean = 0, accuracy_sd = 0, f1_mean = 0, f1_sd = 0, auc_mean = 0, auc_sd = 0;
+  double pooled_auc = 0, auc_for_intervals = 0, ece = 0;
+  int collapsed_folds = 0, restarted_folds = 0;
+  int64_t test_ties = 0;
+  BootstrapResult bootstrap;  // this run's own intervals (interactions only)
+  int best_baseline = 1;
 };
 
 struct CvResult {
@@ -136,7 +204,16 @@ struct CvResult {
   double ece = 0;         // over all test predictions
   int64_t test_ties = 0;  // summed over folds
   int calibration_failed_folds = 0;
-  Confusion confusion;  // summed over folds
+  Confusion confusion;      // summed over folds
+  int collapsed_folds = 0;  // FoldResult::collapse.collapsed
+  // CvOptions::seeds > 1: `folds` and `predictions` hold every run (FoldResult::seed,
+  // PredictionRow::seed_index), the confusion and ties are summed over them, reliability and roc
+  // pooled over them; the means are the mean of the runs' means and the *_sd the mean of their
+  // fold sds, beside *_seed_sd, the sd of the runs' means; the bootstrap resamples the seeds with
+  // the interactions. One entry per run (one with one seed).
+  std::vector<SeedRun> seed_runs;
+  double accuracy_seed_sd = 0, f1_seed_sd = 0, auc_seed_sd = 0, pooled_auc_seed_sd = 0,
+         auc_for_intervals_seed_sd = 0;
   std::vector<PredictionRow> predictions;
   Reliability reliability;
   std::vector<RocPoint> roc;  // pooled test predictions
@@ -151,6 +228,7 @@ struct CvProgress {
   const char* stage;  // "train", "epoch", "evaluate"
   int epoch, max_epochs;
   double train_loss, val_accuracy;
+  int seed_index = 0, seeds = 1;  // CvOptions::seeds: which run
 };
 using CvProgressFn = std::function<void(const CvProgress&)>;
 
@@ -167,6 +245,8 @@ struct SplitOptions {
   // the highest AUC over an inner kLrCInnerFolds-fold cross-validation by interaction of `train`
   // (ties: the smaller C, the stronger penalty). The inner folds use the split's normaliser.
   std::vector<double> lr_c_grid;
+  int restarts = 0;  // CvOptions::restarts (networks only)
+  double collapse_share = 0.1;
 };
 // TrainedSplit::lr_c_search as reports and model files write it: [{c, inner_auc}].
 nlohmann::json LrCSearchJson(const std::vector<std::pair<double, double>>& search);
@@ -188,6 +268,10 @@ struct TrainedSplit {
   // which changes no decision. The message names the way out (--calibration temperature|none).
   // cv records it per fold; fit, whose file is served, refuses to export without it.
   Status calibration;
+  // SplitOptions::restarts: how many re-initialisations it took, every attempt's share of
+  // validation windows on one p(SED) (the last is the model's).
+  int restarts = 0;
+  std::vector<double> attempt_validation_mode_share;
 };
 using SplitProgressFn = std::function<void(const models::EpochReport*)>;
 StatusOr<TrainedSplit> TrainOnSplit(const std::vector<InteractionData>& corpus,
@@ -209,7 +293,8 @@ StatusOr<CvResult> RunCrossValidation(const std::vector<InteractionData>& corpus
 
 // The JSON report: top-level accuracy, f1, auc ({mean, sd}), confusion, folds, plus options.
 nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionData>& corpus);
-// interaction,t,t_label,annotated,p_sed,fold (`annotated`: the annotators' label of the window)
+// interaction,t,t_label,annotated,p_sed,fold (`annotated`: the annotators' label of the window),
+// then `seed` with several seeds (a window is scored once per seed)
 void WritePredictionsCsv(const CvResult& r, const std::vector<InteractionData>& corpus,
                          std::ostream& out);
 // A short human summary (one line per fold, then mean +- sd and the confusion matrix).

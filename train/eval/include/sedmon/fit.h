@@ -36,6 +36,8 @@ struct FitOptions {
   CorpusOptions reading;
   // lr: C chosen by an inner cross-validation of the training interactions (SplitOptions).
   bool lr_c_auto = false;
+  // Re-initialisations of a network whose validation scores collapse (SplitOptions::restarts).
+  int restarts = 0;
 };
 
 struct FitResult {

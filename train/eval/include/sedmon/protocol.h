@@ -25,8 +25,13 @@ struct Protocol {
   models::HyperParams hp;
   double validation_fraction = 0.1;  // of the training interactions, for early stopping
   std::string calibration = "platt";
+  // Re-initialisations of a network whose validation scores collapse onto one p(SED) (cv.h,
+  // CvOptions::restarts). 0 in both presets: the paper restarts nothing, and sedmon's published
+  // runs did not either (turn it on with --restarts K).
+  int restarts = 0;
 
-  // {"name", "validation_fraction", "calibration", "hyper_parameters"}: what reports record.
+  // {"name", "validation_fraction", "calibration", "restarts", "hyper_parameters"}: what reports
+  // record.
   nlohmann::json ToJson() const;
 };
 
