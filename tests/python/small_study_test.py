@@ -47,7 +47,7 @@ class SmallStudyTest(unittest.TestCase):
                 self.assertEqual(f["calibration_params"], {"a": 1.0, "b": 0.0})
                 self.assertEqual(f["threshold"], 0.5)
                 self.assertIn("fold %d: calibration: %s" % (f["fold"] + 1, f["calibration"]), text)
-                row = re.search(r"^ +%d .* FAILED$" % (f["fold"] + 1), text, re.M)
+                row = re.search(r"^ +%d .* FAILED( |$)" % (f["fold"] + 1), text, re.M)
                 self.assertIsNotNone(row, text)
             if failed:
                 self.assertIn("calibration failed on %d of 3 folds" % len(failed), text)
