@@ -40,7 +40,7 @@ struct TableSpec {
   // an error; at least one value column must be present.
   bool value_columns_optional = false;
   BadRowPolicy bad_rows = BadRowPolicy::kFail;
-  int face = kDefaultFaceId;  // OpenFace: the face whose rows are samples (sedmon/face_rows.h)
+  int face = kDefaultFaceId;   // OpenFace: the face whose rows are samples (sedmon/face_rows.h)
   bool strict_ranges = false;  // a value outside DocumentedRanges is a bad row, not a count
 
   TableSpec() { int_max.fill(-1); }
