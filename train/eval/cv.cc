@@ -1007,10 +1007,19 @@ void PrintLogRegConvergence(const CvResult& r, std::ostream& out) {
   out << "; the others stopped at the iteration limit (--lbfgs-max-iter / --liblinear-max-iter)\n";
   for (const FoldResult& f : r.folds) {
     if (f.history.value("converged", false)) continue;
-    out << "  fold " << f.fold + 1 << ": " << f.history.value("iterations", 0)
-        << " iterations, max |gradient| " << std::scientific << std::setprecision(2)
-        << f.history.value("grad_max_abs", 0.0) << " (tolerance "
-        << f.history.value("tolerance", 0.0) << ")" << std::fixed << std::setprecision(4) << "\n";
+    // liblinear's tolerance bounds the dual's projected gradient; L-BFGS's the primal gradient.
+    const bool dual = f.history.contains("dual_max_violation");
+    out << "  fold " << f.fold + 1 << ": " << f.history.value("iterations", 0) << " iterations, "
+        << std::scientific << std::setprecision(2);
+    if (dual) {
+      out << "largest dual violation " << f.history.value("dual_max_violation", 0.0)
+          << " (tolerance " << f.history.value("tolerance", 0.0) << "), primal max |gradient| "
+          << f.history.value("grad_max_abs", 0.0);
+    } else {
+      out << "max |gradient| " << f.history.value("grad_max_abs", 0.0) << " (tolerance "
+          << f.history.value("tolerance", 0.0) << ")";
+    }
+    out << std::fixed << std::setprecision(4) << "\n";
   }
 }
 
