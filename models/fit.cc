@@ -49,11 +49,12 @@ nlohmann::json FitLogRegDual(SedNet& net, const HyperParams& hp, const Dataset& 
   torch::NoGradGuard no_grad;
   auto w = torch::from_blob(const_cast<double*>(r.w.data()), {dim}, torch::kFloat64).clone();
   const double b = r.intercept;
-  auto z = torch::addmv(torch::full({1}, b, torch::kFloat64), x32.to(torch::kFloat64), w);
+  auto x64 = x32.to(torch::kFloat64);  // one float64 copy for the loss and the gradient
+  auto z = torch::addmv(torch::full({1}, b, torch::kFloat64), x64, w);
   auto y64 = train.y.to(torch::kFloat64);
   auto resid = cost * (torch::sigmoid(z) - y64);
   const double inv_n = 1.0 / static_cast<double>(n);
-  auto gw = (w + torch::mv(x32.to(torch::kFloat64).t(), resid)) * inv_n;
+  auto gw = (w + torch::mv(x64.t(), resid)) * inv_n;
   const double gb = (b + resid.sum().item<double>()) * inv_n;  // bias feature 1: b is its weight
   const double loss = (0.5 * (w.dot(w).item<double>() + b * b) +
                        (cost * (torch::softplus(z) - y64 * z)).sum().item<double>()) *

@@ -810,12 +810,17 @@ nlohmann::json LrCSearchJson(const std::vector<std::pair<double, double>>& searc
 }
 
 namespace {
-// Folds whose logistic regression reached its tolerance; null for the networks.
-nlohmann::json LogRegConvergedFolds(const CvResult& r) {
-  if (r.options.kind != models::ModelKind::kLogReg) return nullptr;
+// Folds whose solver reached its tolerance (the networks' histories have no "converged").
+int ConvergedFolds(const CvResult& r) {
   int n = 0;
   for (const FoldResult& f : r.folds) n += f.history.value("converged", false) ? 1 : 0;
   return n;
+}
+
+// The same count for the JSON; null for the networks.
+nlohmann::json LogRegConvergedFolds(const CvResult& r) {
+  if (r.options.kind != models::ModelKind::kLogReg) return nullptr;
+  return ConvergedFolds(r);
 }
 }  // namespace
 
@@ -995,8 +1000,7 @@ namespace {
 // Whether the solver reached its tolerance in each fold: a fold that stopped at its iteration
 // limit is a model of the data and of the limit, and the report says which folds those are.
 void PrintLogRegConvergence(const CvResult& r, std::ostream& out) {
-  int converged = 0;
-  for (const FoldResult& f : r.folds) converged += f.history.value("converged", false) ? 1 : 0;
+  const int converged = ConvergedFolds(r);
   const std::string solver = r.folds.empty() ? "" : r.folds[0].history.value("solver", "");
   out << "logistic regression (" << solver << "): converged in " << converged << " of "
       << r.folds.size() << " folds";
