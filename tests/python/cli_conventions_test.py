@@ -337,9 +337,22 @@ class JsonOnStdoutTest(unittest.TestCase):
         self.assertIn("--json: cannot write /no/such/dir/r.json: its folder /no/such/dir does not "
                       "exist", p.stderr)
         self.assertNotIn("load", p.stderr)  # no progress line: the corpus was not read
-        # LibTorch's start-up alone is about a second (2 s on a loaded 2-core machine); a run
-        # that trained first takes far longer.
+        # A loose bound (the machines are shared): a run that trained first takes far longer. The
+        # one-second figure rests on LibTorch loading once, which the next test holds.
         self.assertLess(elapsed, 10, p.stderr)
+
+    def test_libtorch_and_openmp_load_once_with_the_passive_wait_policy(self):
+        # train_sed once re-executed itself to set OMP_WAIT_POLICY, so OpenMP (with LibTorch) started
+        # twice, ~0.6 s each; libgomp prints its settings at each start when OMP_DISPLAY_ENV is set.
+        env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+        p = run("train_sed", "--version", env=dict(env, OMP_DISPLAY_ENV="TRUE"))
+        self.assertEqual(p.returncode, 0, p.stderr)
+        self.assertEqual(p.stderr.count("OPENMP DISPLAY ENVIRONMENT BEGIN"), 1, p.stderr)
+        self.assertIn("OMP_WAIT_POLICY = 'PASSIVE'", p.stderr)
+        # A policy the user chose is kept.
+        p = run("train_sed", "--version", env=dict(env, OMP_DISPLAY_ENV="TRUE",
+                                                   OMP_WAIT_POLICY="ACTIVE"))
+        self.assertIn("OMP_WAIT_POLICY = 'ACTIVE'", p.stderr)
 
     def test_cv(self):
         r, err = self.json_on_stdout("cv", "--corpus", self.corpus, "--model", "lr", "--tau", 1, "--eta", 0,

@@ -56,20 +56,20 @@ void ExitOnUsageError(const Status& status) {
 
 namespace {
 
-// OpenMP reads OMP_WAIT_POLICY when LibTorch's runtime loads, before main(). Its default (active
+// OpenMP reads OMP_WAIT_POLICY in libgomp's constructor, before main(). Its default (active
 // spinning) made training 4x slower on this shared 2-core machine (docs/models.md), so unless the
-// user chose a policy, train_sed re-executes itself once with PASSIVE.
-void EnsurePassiveOpenMpWait(char** argv) {
-  if (std::getenv("OMP_WAIT_POLICY") != nullptr) return;
-  ::setenv("OMP_WAIT_POLICY", "PASSIVE", /*overwrite=*/1);
-  ::execv("/proc/self/exe", argv);
-  // execv failed (no /proc?): go on with the default policy.
+// user chose a policy, PASSIVE is set from the executable's preinit array: the dynamic loader runs it
+// before any shared library's constructor. (A re-exec did this before, loading LibTorch twice.)
+void SetPassiveOpenMpWait(int, char**, char**) {
+  if (std::getenv("OMP_WAIT_POLICY") == nullptr) ::setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
 }
+__attribute__((section(".preinit_array"), used)) void (*const kPreinitPassiveWait)(int, char**,
+                                                                                   char**) =
+    &SetPassiveOpenMpWait;
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  EnsurePassiveOpenMpWait(argv);
   sed::models::TuneAllocatorForTraining();
   CLI::App app{
       "train_sed: train and evaluate detectors of signs of engagement decrease (SED) in "
