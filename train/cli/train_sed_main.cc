@@ -58,14 +58,14 @@ namespace {
 
 // OpenMP reads OMP_WAIT_POLICY in libgomp's constructor, before main(). Its default (active
 // spinning) made training 4x slower on this shared 2-core machine (docs/models.md), so unless the
-// user chose a policy, PASSIVE is set from the executable's preinit array: the dynamic loader runs it
-// before any shared library's constructor. (A re-exec did this before, loading LibTorch twice.)
+// user chose a policy, PASSIVE is set from the executable's preinit array: the dynamic loader runs
+// it before any shared library's constructor. (A re-exec did this before, loading LibTorch twice.)
 void SetPassiveOpenMpWait(int, char**, char**) {
   if (std::getenv("OMP_WAIT_POLICY") == nullptr) ::setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
 }
-__attribute__((section(".preinit_array"), used)) void (*const kPreinitPassiveWait)(int, char**,
-                                                                                   char**) =
-    &SetPassiveOpenMpWait;
+__attribute__((section(".preinit_array"),
+               used)) void (*const kPreinitPassiveWait)(int, char**,
+                                                        char**) = &SetPassiveOpenMpWait;
 
 }  // namespace
 
