@@ -192,7 +192,7 @@ nlohmann::json FitNetwork(SedNet& net, const HyperParams& hp, const Dataset& tra
       for (int64_t s = 0; s < nv; s += kEvalChunk) {
         parts.push_back(net.forward(validation.x.narrow(0, s, std::min(kEvalChunk, nv - s))));
       }
-      m = Evaluate(torch::cat(parts), validation.y);
+      m = Evaluate(torch::cat(parts), validation.y, TieRuleOf(hp));
     }
     const double score = EarlyStopScore(m, hp.early_stop_metric);
     EpochReport r;

@@ -48,6 +48,7 @@ nlohmann::json HyperParams::ToJson() const {
           {"patience", patience},
           {"restore_best_weights", restore_best_weights},
           {"early_stop_metric", early_stop_metric},
+          {"tie_rule", tie_rule},
           {"lr_c", lr_c},
           {"lr_solver", lr_solver},
           {"lbfgs_max_iter", lbfgs_max_iter},
@@ -91,6 +92,7 @@ StatusOr<HyperParams> HyperParams::FromJson(const nlohmann::json& j) {
   SED_RETURN_IF_ERROR(Read(j, "recurrent_activation", &hp.recurrent_activation));
   SED_RETURN_IF_ERROR(Read(j, "gru_reset_after", &hp.gru_reset_after));
   SED_RETURN_IF_ERROR(Read(j, "rnn_bias", &hp.rnn_bias));
+  SED_RETURN_IF_ERROR(Read(j, "tie_rule", &hp.tie_rule));
   SED_RETURN_IF_ERROR(Read(j, "head", &hp.head));
   SED_RETURN_IF_ERROR(Read(j, "dropout_at", &hp.dropout_at));
   SED_RETURN_IF_ERROR(Read(j, "rnn_impl", &hp.rnn_impl));
@@ -128,6 +130,7 @@ Status HyperParams::Validate() const {
   }
   if (head != "relu2" && head != "dense") return bad("head", "relu2 or dense");
   if (rnn_bias != "single" && rnn_bias != "double") return bad("rnn_bias", "single or double");
+  if (tie_rule != "sed" && tie_rule != "engaged") return bad("tie_rule", "sed or engaged");
   static const std::set<std::string> kDropoutAt = {"between", "after_each", "inputs"};
   if (!kDropoutAt.count(dropout_at)) return bad("dropout_at", "between, after_each or inputs");
   if (rnn_impl != "libtorch" && rnn_impl != "fused") return bad("rnn_impl", "libtorch or fused");

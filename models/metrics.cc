@@ -2,12 +2,12 @@
 
 namespace sed::models {
 
-Metrics Evaluate(const torch::Tensor& logits, const torch::Tensor& y) {
+Metrics Evaluate(const torch::Tensor& logits, const torch::Tensor& y, TieRule tie) {
   Metrics m;
   m.loss = torch::nn::functional::cross_entropy(logits, y).item<double>();
-  // The decision rule of test, predict and the daemon (p >= threshold): SED when z1 >= z0, so an
-  // exact tie counts as SED here too (argmax, Keras's rule, would call it engaged).
-  auto pred = logits.select(1, 1).ge(logits.select(1, 0)).to(torch::kInt64);
+  // The decision rule of test, predict and the daemon: p = threshold exactly where z1 == z0.
+  const torch::Tensor z1 = logits.select(1, 1), z0 = logits.select(1, 0);
+  auto pred = (tie == TieRule::kSed ? z1.ge(z0) : z1.gt(z0)).to(torch::kInt64);
   auto hit = pred.eq(y);
   m.accuracy = hit.to(torch::kFloat64).mean().item<double>();
   double recall_sum = 0;

@@ -8,6 +8,7 @@
 
 #include <string>
 
+#include "sedmon/model_info.h"
 #include "sedmon/status.h"
 
 namespace sed::models {
@@ -22,8 +23,9 @@ struct Metrics {
   double loss = 0, accuracy = 0, balanced_accuracy = 0;
 };
 
-// Unweighted metrics of logits [N, 2] against labels [N].
-Metrics Evaluate(const torch::Tensor& logits, const torch::Tensor& y);
+// Unweighted metrics of logits [N, 2] against labels [N], deciding SED when z1 > z0, and when
+// z1 == z0 as `tie` says (the model's decision rule, sedmon/model_info.h DecidesSed).
+Metrics Evaluate(const torch::Tensor& logits, const torch::Tensor& y, TieRule tie);
 
 // The metric to maximise for early stopping: "loss", "balanced_accuracy", else accuracy.
 double EarlyStopScore(const Metrics& m, const std::string& metric);

@@ -232,6 +232,7 @@ Status ExportTorchScript(const TrainedModel& model, const Normalizer& norm, Mode
   info.calibration.a = model.calib_a();
   info.calibration.b = model.calib_b();
   info.threshold = model.decision_threshold();
+  info.tie_rule = model.tie_rule();
   info.parameters.clear();
   for (auto& [name, value] : model.NamedParameters()) info.parameters[name] = value.sizes().vec();
   info.sedmon_version = sed::Version();

@@ -121,6 +121,14 @@ bool IsIntegerArray(const json& j) {
 
 }  // namespace
 
+const char* TieRuleName(TieRule rule) { return rule == TieRule::kEngaged ? "engaged" : "sed"; }
+
+StatusOr<TieRule> ParseTieRule(const std::string& name) {
+  if (name == "sed") return TieRule::kSed;
+  if (name == "engaged") return TieRule::kEngaged;
+  return Status::InvalidArgument("tie rule '" + name + "': expected sed or engaged");
+}
+
 std::string ModelInfo::Id() const {
   std::string id = kind + "-tau" + Trim(spec.tau) + "-eta" + Trim(spec.eta);
   // FromJson made sure a fingerprint, when there is one, is a string.
@@ -140,6 +148,7 @@ json ModelInfo::ToJson() const {
   hp["recurrent_activation"] = architecture.recurrent_activation;
   hp["gru_reset_after"] = architecture.gru_reset_after;
   hp["head"] = architecture.head;
+  hp["tie_rule"] = TieRuleName(tie_rule);
   json shapes = json::object();
   for (const auto& [name, shape] : parameters) shapes[name] = shape;
   j["format"] = format;
@@ -255,6 +264,13 @@ StatusOr<ModelInfo> ModelInfo::FromJson(const json& j, const std::string& where)
     }
     info.architecture.gru_reset_after = (*hp)["gru_reset_after"].get<bool>();
   }
+  if (hp->contains("tie_rule")) {
+    std::string name;
+    SED_RETURN_IF_ERROR(r.String(*hp, "hyper_params.", "tie_rule", &name));
+    StatusOr<TieRule> rule = ParseTieRule(name);
+    if (!rule.ok()) return rule.status().WithContext(where + ": " + kMetadataFile);
+    info.tie_rule = *rule;
+  }
   SED_RETURN_IF_ERROR(r.Number(j, "", "temperature", &info.temperature));
   SED_ASSIGN_OR_RETURN(const json* calibration, r.Object(j, "", "calibration"));
   SED_RETURN_IF_ERROR(r.Number(*calibration, "calibration.", "a", &info.calibration.a));
@@ -291,7 +307,7 @@ bool operator==(const ModelInfo& a, const ModelInfo& b) {
          a.provenance == b.provenance && a.kind == b.kind && a.window_blocks == b.window_blocks &&
          a.features == b.features && a.hyper_params == b.hyper_params &&
          a.architecture == b.architecture && a.temperature == b.temperature &&
-         a.calibration == b.calibration && a.threshold == b.threshold &&
+         a.calibration == b.calibration && a.threshold == b.threshold && a.tie_rule == b.tie_rule &&
          a.parameters == b.parameters && a.sedmon_version == b.sedmon_version;
 }
 

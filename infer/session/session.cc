@@ -178,6 +178,7 @@ void Session::FillWelcome(const ServedModel& model, v1::Welcome* w) const {
   w->set_tau(model.info.spec.tau);
   w->set_eta(model.info.spec.eta);
   w->set_threshold(model.info.threshold);
+  w->set_tie_rule(TieRuleName(model.info.tie_rule));
   w->set_dialog_features(DialogFeaturesName(model.info.dialog));
   w->set_protocol_version(1);
   w->set_block_seconds(kBlockSeconds);
@@ -504,7 +505,7 @@ void Session::EmitDecisions(int64_t received_us, std::vector<v1::ServerMessage>*
     d->set_t(t);
     d->set_t_label(t - model_->info.spec.eta);
     d->set_p_sed(*p);
-    d->set_label(*p >= model_->info.threshold ? 1 : 0);
+    d->set_label(DecidesSed(*p, model_->info.threshold, model_->info.tie_rule) ? 1 : 0);
     d->set_missing_fraction(static_cast<float>(assembler_->MissingFraction()));
     const WindowProvenance provenance = assembler_->Provenance();
     for (float c : provenance.coverage) d->add_coverage(c);

@@ -30,8 +30,10 @@ ModelInfo FullInfo() {
                        {"dropout", 0.1},
                        {"recurrent_activation", "hard_sigmoid"},
                        {"gru_reset_after", false},
-                       {"head", "dense"}};
+                       {"head", "dense"},
+                       {"tie_rule", "engaged"}};
   info.architecture = {"tanh", 32, 2, "hard_sigmoid", false, "dense"};
+  info.tie_rule = TieRule::kEngaged;
   info.temperature = 1.5;
   info.calibration = {1.25, -0.5, "platt"};
   info.threshold = 0.4375;
@@ -226,6 +228,31 @@ TEST(ModelInfoTest, AModelWithoutTheOpenChoicesLoadsWithTheOldValues) {
   EXPECT_EQ(info->architecture.head, "relu2");
   j["hyper_params"]["gru_reset_after"] = "no";
   EXPECT_FALSE(ModelInfo::FromJson(j, "bad.pt").ok());
+}
+
+// A model before the tie rule was an option decided ties SED; the rule is the one DecidesSed
+// applies (in the daemon's Session and in cv alike).
+TEST(ModelInfoTest, TieRuleRoundTripsDefaultsToSedAndDecides) {
+  json j = FullInfo().ToJson();
+  EXPECT_EQ(j["hyper_params"]["tie_rule"], "engaged");
+  auto back = ModelInfo::FromJson(j, "m.pt");
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->tie_rule, TieRule::kEngaged);
+  j["hyper_params"].erase("tie_rule");
+  back = ModelInfo::FromJson(j, "old.pt");
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->tie_rule, TieRule::kSed);
+  j["hyper_params"]["tie_rule"] = "argmax";
+  auto bad = ModelInfo::FromJson(j, "bad.pt");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("bad.pt"), std::string::npos) << bad.status().ToString();
+  EXPECT_NE(bad.status().message().find("sed or engaged"), std::string::npos);
+  EXPECT_TRUE(DecidesSed(0.5, 0.5, TieRule::kSed));
+  EXPECT_FALSE(DecidesSed(0.5, 0.5, TieRule::kEngaged));
+  EXPECT_TRUE(DecidesSed(0.5000001, 0.5, TieRule::kEngaged));
+  EXPECT_FALSE(DecidesSed(0.4999999, 0.5, TieRule::kSed));
+  EXPECT_EQ(*ParseTieRule(TieRuleName(TieRule::kEngaged)), TieRule::kEngaged);
+  EXPECT_EQ(*ParseTieRule(TieRuleName(TieRule::kSed)), TieRule::kSed);
 }
 
 // Models before the DIALOG definition was recorded were trained on turn-elapsed values; an unknown

@@ -108,6 +108,32 @@ TEST_F(SessionTest, OneDecisionPerClosedBlockOnceAWindowIsFull) {
   EXPECT_DOUBLE_EQ(ts.front(), 1.0);  // window of blocks 0, 1, 2 ends at block 2 (t = 1.0)
 }
 
+// A window whose p(SED) is exactly the threshold (the fake scorer gives sigmoid(0) = 0.5 for an
+// all-zero window) is labelled by the model's tie rule, which the Welcome names.
+TEST_F(SessionTest, TheTieRuleLabelsAWindowAtTheThreshold) {
+  for (TieRule rule : {TieRule::kSed, TieRule::kEngaged}) {
+    auto m = std::make_shared<ServedModel>(*FakeModel());
+    m->info.threshold = 0.5;
+    m->info.tie_rule = rule;
+    model_ = m;
+    Reset(Options());
+    auto welcome = Send(HelloMessage());
+    ASSERT_EQ(welcome.size(), 1u);
+    EXPECT_EQ(welcome[0].welcome().tie_rule(), TieRuleName(rule));
+    v1::ClientMessage samples;
+    for (int i = 0; i < 60; ++i)
+      AddSample(samples.mutable_samples(), v1::STREAM_ROBOT, 0.05 * i, 0.0f);
+    int decisions = 0;
+    for (const auto& r : Send(samples)) {
+      if (!r.has_decision()) continue;
+      ++decisions;
+      ASSERT_EQ(r.decision().p_sed(), 0.5f);
+      EXPECT_EQ(r.decision().label(), rule == TieRule::kSed ? 1u : 0u) << TieRuleName(rule);
+    }
+    EXPECT_GT(decisions, 0);
+  }
+}
+
 TEST_F(SessionTest, DecisionsEqualTheOfflinePipeline) {
   Open();
   std::vector<Sample> offline;

@@ -179,6 +179,8 @@ class ParserMessagesTest(unittest.TestCase):
                 self.assertIn("[sedmon: platt | paper: none]", text)          # --calibration
                 self.assertIn("Maximum epochs [sedmon: 100 | paper: 100]", text)
                 self.assertIn("[sedmon: sigmoid | paper: hard_sigmoid]", text)
+                self.assertIn("[sedmon: sed | paper: engaged]", text)       # --tie-rule
+                self.assertIn("[sedmon: centre | paper: end]", text)        # --label-point
 
 
 class OutputPathsTest(unittest.TestCase):

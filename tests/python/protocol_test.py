@@ -43,6 +43,11 @@ class ProtocolTest(unittest.TestCase):
         self.assertEqual(hp["recurrent_activation"], "hard_sigmoid")
         self.assertFalse(hp["gru_reset_after"])
         self.assertEqual(hp["head"], "dense")
+        # Keras's argmax decides a tie engaged; the label is read at t - eta, a block's end.
+        self.assertEqual(hp["tie_rule"], "engaged")
+        self.assertEqual(report["tie_rule"], "engaged")
+        self.assertEqual(report["data"]["label_point"], "end")
+        self.assertIn("decided engaged, --tie-rule", text)
         self.assertEqual(hp["hidden1"], 8)
         self.assertEqual(hp["max_epochs"], 12)
         self.assertEqual(report["calibration"], "none")
@@ -65,8 +70,11 @@ class ProtocolTest(unittest.TestCase):
 
     def test_a_flag_beside_the_preset_wins(self):
         report, _ = self.cv("paper_b64", "--protocol", "paper", "--max-epochs", "2", "--batch-size", "64",
-                            "--recurrent-activation", "sigmoid", "--calibration", "temperature")
+                            "--recurrent-activation", "sigmoid", "--calibration", "temperature",
+                            "--label-point", "centre", "--tie-rule", "sed")
         hp = report["hyper_parameters"]
+        self.assertEqual(report["data"]["label_point"], "centre")
+        self.assertEqual(hp["tie_rule"], "sed")
         self.assertEqual(hp["batch_size"], 64)
         self.assertEqual(hp["recurrent_activation"], "sigmoid")
         self.assertEqual(hp["patience"], 0)  # still the preset's
@@ -78,6 +86,8 @@ class ProtocolTest(unittest.TestCase):
         self.assertEqual(report["hyper_parameters"]["patience"], 10)
         self.assertTrue(report["hyper_parameters"]["restore_best_weights"])
         self.assertEqual(report["hyper_parameters"]["recurrent_activation"], "sigmoid")
+        self.assertEqual(report["hyper_parameters"]["tie_rule"], "sed")
+        self.assertEqual(report["data"]["label_point"], "centre")
         # Its calibration is Platt's: on this tiny corpus it may not fit a fold, and then the fold
         # says so and the run still finishes (tests/python/small_study_test.py).
         report, _ = self.cv("sedmon_platt", "--max-epochs", "2")
@@ -94,6 +104,8 @@ class ProtocolTest(unittest.TestCase):
         self.assertEqual(meta["protocol"]["calibration"], "none")
         self.assertEqual(meta["hyper_params"]["recurrent_activation"], "hard_sigmoid")
         self.assertFalse(meta["hyper_params"]["gru_reset_after"])
+        self.assertEqual(meta["hyper_params"]["tie_rule"], "engaged")
+        self.assertEqual(meta["data"]["label_point"], "end")
 
     def test_exclude_leaves_an_interaction_out(self):
         blocks = os.path.join(self.dir, "blocks.csv")

@@ -41,7 +41,7 @@ TEST(BootstrapTest, EstimatesAreThePooledMetrics) {
   const BootstrapResult r = BootstrapIntervals(w, /*reference=*/1, /*resamples=*/200, /*seed=*/3);
   std::vector<float> d(w.y.size());
   for (size_t i = 0; i < d.size(); ++i) d[i] = w.decision[0][i];
-  const Confusion c = ConfusionAt(d, w.y, 0.5);
+  const Confusion c = ConfusionAt(d, w.y, 0.5, TieRule::kSed);
   EXPECT_NEAR(r.metrics[0][kAuc].estimate, RocAuc(w.score[0], w.y), 1e-12);
   EXPECT_NEAR(r.metrics[0][kBalancedAccuracy].estimate, c.BalancedAccuracy(), 1e-12);
   // F1 with the engaged windows weighted down to as many as the SED ones (4 engaged per SED).

@@ -503,5 +503,35 @@ TEST(CvTest, ACollapsedNetworkIsFlaggedAndRestarted) {
   EXPECT_NE(RunCrossValidation(corpus, o).status().message().find("--restarts"), std::string::npos);
 }
 
+// A network killed by an absurd learning rate outputs 0 and 0 from its relu2 head on many windows:
+// their logits tie and p(SED) is the threshold. The tie rule decides them: SED under `sed`,
+// engaged under `engaged`, in every fold's confusion, and the JSON names the rule.
+TEST(CvTest, TheTieRuleDecidesTiedWindows) {
+  const auto& corpus = SmallCorpus();
+  CvOptions o = DnnOptions();
+  o.hp.learning_rate = 1e4;
+  o.hp.max_epochs = 1;
+  o.calibration = "none";
+  o.bootstrap_resamples = 0;
+  int fully_tied = 0;
+  for (const char* rule : {"sed", "engaged"}) {
+    o.hp.tie_rule = rule;
+    auto r = RunCrossValidation(corpus, o);
+    ASSERT_TRUE(r.ok()) << r.status().ToString();
+    EXPECT_EQ(CvResultToJson(*r, corpus)["tie_rule"], rule);
+    EXPECT_GT(r->test_ties, 0) << rule;
+    for (const FoldResult& f : r->folds) {
+      if (f.test_ties != f.test_windows) continue;  // every test window tied
+      ++fully_tied;
+      if (std::string(rule) == "sed") {
+        EXPECT_EQ(f.confusion.tn + f.confusion.fn, 0.0) << "fold " << f.fold;
+      } else {
+        EXPECT_EQ(f.confusion.tp + f.confusion.fp, 0.0) << "fold " << f.fold;
+      }
+    }
+  }
+  EXPECT_GT(fully_tied, 0) << "no fold had every test window tied: the test shows nothing";
+}
+
 }  // namespace
 }  // namespace sed

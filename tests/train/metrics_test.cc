@@ -38,9 +38,15 @@ TEST(MetricsTest, MacroF1AndAccuracyByHand) {
 }
 
 TEST(MetricsTest, ConfusionAtThreshold) {
-  Confusion c = ConfusionAt({0.2f, 0.5f, 0.7f, 0.4f}, {0, 0, 1, 1}, 0.5);
+  Confusion c = ConfusionAt({0.2f, 0.5f, 0.7f, 0.4f}, {0, 0, 1, 1}, 0.5, TieRule::kSed);
   EXPECT_EQ(c.tn, 1);
   EXPECT_EQ(c.fp, 1);  // 0.5 >= threshold counts as SED
+  EXPECT_EQ(c.tp, 1);
+  EXPECT_EQ(c.fn, 1);
+  // Under the engaged rule the window at the threshold is engaged (right here), nothing else moves.
+  c = ConfusionAt({0.2f, 0.5f, 0.7f, 0.4f}, {0, 0, 1, 1}, 0.5, TieRule::kEngaged);
+  EXPECT_EQ(c.tn, 2);
+  EXPECT_EQ(c.fp, 0);
   EXPECT_EQ(c.tp, 1);
   EXPECT_EQ(c.fn, 1);
 }
@@ -49,7 +55,7 @@ TEST(MetricsTest, BalancedEvaluationDrawsAsManyMajorityAsMinority) {
   // 2 SED, 6 engaged; the predictor is right on every SED and on 3 of 6 engaged windows.
   std::vector<float> p = {0.9f, 0.8f, 0.1f, 0.2f, 0.3f, 0.7f, 0.6f, 0.9f};
   std::vector<int8_t> y = {1, 1, 0, 0, 0, 0, 0, 0};
-  BalancedResult r = BalancedEvaluation(p, y, 0.5, /*draws=*/2000, /*seed=*/1);
+  BalancedResult r = BalancedEvaluation(p, y, 0.5, TieRule::kSed, /*draws=*/2000, /*seed=*/1);
   EXPECT_EQ(r.per_class, 2);
   EXPECT_NEAR(r.confusion.tp + r.confusion.fn, 2.0, 1e-9);
   EXPECT_NEAR(r.confusion.tn + r.confusion.fp, 2.0, 1e-9);
@@ -57,11 +63,12 @@ TEST(MetricsTest, BalancedEvaluationDrawsAsManyMajorityAsMinority) {
   EXPECT_NEAR(r.accuracy, 0.75, 0.02);
   EXPECT_NEAR(r.confusion.tn, 1.0, 0.05);
   // With classes already balanced every draw is the whole set.
-  BalancedResult same = BalancedEvaluation({0.9f, 0.1f, 0.6f, 0.4f}, {1, 0, 0, 1}, 0.5, 5, 3);
+  BalancedResult same =
+      BalancedEvaluation({0.9f, 0.1f, 0.6f, 0.4f}, {1, 0, 0, 1}, 0.5, TieRule::kSed, 5, 3);
   EXPECT_DOUBLE_EQ(same.accuracy, 0.5);
   // Same seed, same result.
-  EXPECT_EQ(BalancedEvaluation(p, y, 0.5, 7, 9).accuracy,
-            BalancedEvaluation(p, y, 0.5, 7, 9).accuracy);
+  EXPECT_EQ(BalancedEvaluation(p, y, 0.5, TieRule::kSed, 7, 9).accuracy,
+            BalancedEvaluation(p, y, 0.5, TieRule::kSed, 7, 9).accuracy);
 }
 
 TEST(MetricsTest, ExpectedCalibrationErrorByHand) {

@@ -12,110 +12,18 @@
 #include <vector>
 
 #include "sedmon/corpus.h"
+#include "sedmon/hyper_params.h"
 #include "sedmon/progress.h"
+#include "sedmon/protocol.h"
 
 namespace sed::cli {
 
 struct CorpusFlags {
   std::string dir;
   CorpusOptions options;
-};
-
-namespace internal {
-
-// An option whose value a library parser (string -> StatusOr<T>) checks; its message is CLI11's.
-template <typename T>
-void ParsedOption(CLI::App* cmd, const char* name, T* out, StatusOr<T> (*parse)(const std::string&),
-                  const std::string& help) {
-  cmd->add_option_function<std::string>(
-      name,
-      [name, out, parse](const std::string& v) {
-        StatusOr<T> parsed = parse(v);
-        if (!parsed.ok()) throw CLI::ValidationError(name, parsed.status().message());
-        *out = *parsed;
-      },
-      help);
-}
-
-}  // namespace internal
-
-// How a corpus is read (labels, dialog values): every command that reads one, sweep included.
-inline void AddCorpusReadingFlags(CLI::App* cmd, CorpusOptions* o) {
-  cmd->add_flag("--merge-gaps", o->labels.merge_short_gaps,
-                "Merge engaged gaps shorter than 1 s between SED segments into SED");
-  cmd->add_flag("--single-annotator", o->labels_from_single_annotator,
-                "Take the labels of one annotator where the other file is absent");
-  // The data-side choices the paper leaves open (docs/models.md, "What the paper leaves open"),
-  // parsed by the library's own parsers so that a wrong value gets their message.
-  internal::ParsedOption(cmd, "--dialog", &o->dialog, ParseDialogFeatures,
-                         "DIALOG values: turn-elapsed (ours: s since the turn began, 10 Hz; the "
-                         "default) or utterance-duration (the authors' code: the utterance's "
-                         "length, missing outside one)");
-  internal::ParsedOption(cmd, "--label-point", &o->labels.point, ParseLabelPoint,
-                         "Where a block's label is read: centre (ours, the default) or end (the "
-                         "authors' code)");
-  internal::ParsedOption(cmd, "--tbd-cut", &o->labels.tbd_cut, ParseTbdCut,
-                         "What TBD cuts out: segment (each TBD segment: ours, the default) or span "
-                         "(first TBD to last over both annotators: the authors' code)");
-  // The face file's tool (docs/corpus.md, "Py-Feat").
-  internal::ParsedOption(cmd, "--face-format", &o->face_format, ParseFaceFormat,
-                         "What wrote openface.csv: auto (by its header, the default), openface or "
-                         "pyfeat (Py-Feat's Detector CSV)");
-  cmd->add_option("--pyfeat-fps", o->pyfeat_fps,
-                  "Frame rate of the videos Py-Feat read (default: derived from its approx_time "
-                  "column)")
-      ->check(CLI::PositiveNumber);
-}
-
-inline void AddCorpusFlags(CLI::App* cmd, CorpusFlags* f) {
-  cmd->add_option("--corpus", f->dir, "Corpus folder (docs/corpus.md)")->required();
-  cmd->add_option("--opensmile-mapping", f->options.opensmile_mapping,
-                  "openSMILE column mapping: preset 'default' or 'compare', or a JSON file")
-      ->capture_default_str();
-  cmd->add_option("--exclude", f->options.exclude,
-                  "Leave this interaction out (repeatable), e.g. to replay it on a model that "
-                  "never saw it");
-  AddCorpusReadingFlags(cmd, &f->options);
-  cmd->add_option("--threads", f->options.threads, "Threads for loading (0 = all cores)")
-      ->capture_default_str();
-}
-
-// Loads the corpus with a progress line on stderr.
-inline StatusOr<std::vector<InteractionData>> LoadCorpusWithProgress(const CorpusFlags& f) {
-  auto ids = ListInteractions(f.dir);
-  if (!ids.ok()) return ids.status();
-  const int64_t total = f.options.only.empty() ? static_cast<int64_t>(ids->size())
-                                               : static_cast<int64_t>(f.options.only.size());
-  const int64_t loaded =
-      std::max<int64_t>(0, total - static_cast<int64_t>(f.options.exclude.size()));
-  Progress progress("load " + f.dir, loaded);
-  auto corpus = LoadCorpus(f.dir, f.options, [&](int done, int) { progress.Update(done); });
-  progress.Done();
-  return corpus;
-}
-
-}  // namespace sed::cli
-
-#include "sedmon/hyper_params.h"
-#include "sedmon/protocol.h"
-
-namespace sed::cli {
-
-// The model and every training setting as flags. `--protocol` picks the preset every unset flag
-// takes its value from (train/eval/include/sedmon/protocol.h); a flag given on the command line
-// always wins.
-struct ModelFlags {
-  std::string kind = "lstm";  // empty: the command has no --model (sweep)
-  std::string protocol = "sedmon";
-  models::HyperParams hp;
-  double validation_fraction = 0.1;
-  std::string calibration = "platt";
-  int restarts = 0;  // --restarts (Protocol::restarts)
-  uint64_t seed = 1;
-  std::string lr_c;        // --lr-c as given: a number, "auto", or empty (the preset's)
-  bool lr_c_auto = false;  // --lr-c auto (resolved by ResolveModelFlags)
-  // One per preset-able flag: copies the preset's value when the flag was not given.
-  std::vector<std::function<void(const Protocol&)>> from_preset;
+  // --label-point: taken from --protocol when not given (ApplyProtocolToCorpus), in the commands
+  // that have one.
+  CLI::Option* label_point = nullptr;
 };
 
 namespace internal {
@@ -148,6 +56,108 @@ std::string PresetsHelp(Get value) {
   }
   return text + "]";
 }
+
+// An option whose value a library parser (string -> StatusOr<T>) checks; its message is CLI11's.
+template <typename T>
+CLI::Option* ParsedOption(CLI::App* cmd, const char* name, T* out,
+                          StatusOr<T> (*parse)(const std::string&), const std::string& help) {
+  return cmd->add_option_function<std::string>(
+      name,
+      [name, out, parse](const std::string& v) {
+        StatusOr<T> parsed = parse(v);
+        if (!parsed.ok()) throw CLI::ValidationError(name, parsed.status().message());
+        *out = *parsed;
+      },
+      help);
+}
+
+}  // namespace internal
+
+// How a corpus is read (labels, dialog values): every command that reads one, sweep included.
+// Returns --label-point, which cv, sweep and fit take from --protocol when it is not given.
+inline CLI::Option* AddCorpusReadingFlags(CLI::App* cmd, CorpusOptions* o) {
+  cmd->add_flag("--merge-gaps", o->labels.merge_short_gaps,
+                "Merge engaged gaps shorter than 1 s between SED segments into SED");
+  cmd->add_flag("--single-annotator", o->labels_from_single_annotator,
+                "Take the labels of one annotator where the other file is absent");
+  // The data-side choices the paper leaves open (docs/models.md, "What the paper leaves open"),
+  // parsed by the library's own parsers so that a wrong value gets their message.
+  internal::ParsedOption(cmd, "--dialog", &o->dialog, ParseDialogFeatures,
+                         "DIALOG values: turn-elapsed (ours: s since the turn began, 10 Hz; the "
+                         "default) or utterance-duration (the authors' code: the utterance's "
+                         "length, missing outside one)");
+  CLI::Option* label_point = internal::ParsedOption(
+      cmd, "--label-point", &o->labels.point, ParseLabelPoint,
+      "Where a block's label is read: centre (its middle) or end (the authors' code; the literal "
+      "reading of 'SED perceived at time t - eta'); default centre, and in cv, sweep and fit the "
+      "--protocol's" +
+          internal::PresetsHelp(
+              [](const Protocol& p) { return std::string(LabelPointName(p.label_point)); }));
+  internal::ParsedOption(cmd, "--tbd-cut", &o->labels.tbd_cut, ParseTbdCut,
+                         "What TBD cuts out: segment (each TBD segment: ours, the default) or span "
+                         "(first TBD to last over both annotators: the authors' code)");
+  // The face file's tool (docs/corpus.md, "Py-Feat").
+  internal::ParsedOption(cmd, "--face-format", &o->face_format, ParseFaceFormat,
+                         "What wrote openface.csv: auto (by its header, the default), openface or "
+                         "pyfeat (Py-Feat's Detector CSV)");
+  cmd->add_option("--pyfeat-fps", o->pyfeat_fps,
+                  "Frame rate of the videos Py-Feat read (default: derived from its approx_time "
+                  "column)")
+      ->check(CLI::PositiveNumber);
+  return label_point;
+}
+
+inline void AddCorpusFlags(CLI::App* cmd, CorpusFlags* f) {
+  cmd->add_option("--corpus", f->dir, "Corpus folder (docs/corpus.md)")->required();
+  cmd->add_option("--opensmile-mapping", f->options.opensmile_mapping,
+                  "openSMILE column mapping: preset 'default' or 'compare', or a JSON file")
+      ->capture_default_str();
+  cmd->add_option("--exclude", f->options.exclude,
+                  "Leave this interaction out (repeatable), e.g. to replay it on a model that "
+                  "never saw it");
+  f->label_point = AddCorpusReadingFlags(cmd, &f->options);
+  cmd->add_option("--threads", f->options.threads, "Threads for loading (0 = all cores)")
+      ->capture_default_str();
+}
+
+// The corpus side of a protocol: its label point unless --label-point was given.
+inline void ApplyProtocolToCorpus(const Protocol& p, CorpusFlags* f) {
+  if (f->label_point == nullptr || f->label_point->count() == 0)
+    f->options.labels.point = p.label_point;
+}
+
+// Loads the corpus with a progress line on stderr.
+inline StatusOr<std::vector<InteractionData>> LoadCorpusWithProgress(const CorpusFlags& f) {
+  auto ids = ListInteractions(f.dir);
+  if (!ids.ok()) return ids.status();
+  const int64_t total = f.options.only.empty() ? static_cast<int64_t>(ids->size())
+                                               : static_cast<int64_t>(f.options.only.size());
+  const int64_t loaded =
+      std::max<int64_t>(0, total - static_cast<int64_t>(f.options.exclude.size()));
+  Progress progress("load " + f.dir, loaded);
+  auto corpus = LoadCorpus(f.dir, f.options, [&](int done, int) { progress.Update(done); });
+  progress.Done();
+  return corpus;
+}
+
+// The model and every training setting as flags. `--protocol` picks the preset every unset flag
+// takes its value from (train/eval/include/sedmon/protocol.h); a flag given on the command line
+// always wins.
+struct ModelFlags {
+  std::string kind = "lstm";  // empty: the command has no --model (sweep)
+  std::string protocol = "sedmon";
+  models::HyperParams hp;
+  double validation_fraction = 0.1;
+  std::string calibration = "platt";
+  int restarts = 0;  // --restarts (Protocol::restarts)
+  uint64_t seed = 1;
+  std::string lr_c;        // --lr-c as given: a number, "auto", or empty (the preset's)
+  bool lr_c_auto = false;  // --lr-c auto (resolved by ResolveModelFlags)
+  // One per preset-able flag: copies the preset's value when the flag was not given.
+  std::vector<std::function<void(const Protocol&)>> from_preset;
+};
+
+namespace internal {
 
 template <typename T>
 std::string PresetsHelp(T models::HyperParams::*field) {
@@ -236,6 +246,11 @@ inline void AddModelFlags(CLI::App* cmd, ModelFlags* m, bool with_kind = true) {
                "Early stopping: keep the best epoch's weights (true) or the last epoch's "
                "(false, Keras's default)" +
                    d);
+  PresetOption(cmd, m, "--tie-rule", &models::HyperParams::tie_rule,
+               "A window whose two logits are equal (p(SED) at the threshold): sed (decided SED, "
+               "sedmon) or engaged (Keras's argmax, class 0, paper)" +
+                   d)
+      ->check(CLI::IsMember({"sed", "engaged"}));
   PresetOption(cmd, m, "--early-stop-metric", &models::HyperParams::early_stop_metric,
                "accuracy (the paper), balanced_accuracy or loss" + d)
       ->check(CLI::IsMember({"accuracy", "balanced_accuracy", "loss"}));

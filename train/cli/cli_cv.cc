@@ -88,6 +88,7 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
   cmd->callback([f] {
     auto protocol = ResolveModelFlags(&f->model);
     ExitOnUsageError(protocol.status());
+    ApplyProtocolToCorpus(*protocol, &f->corpus);
     // Every flag is checked before the corpus is read: a usage error costs nothing (exit 2).
     auto spec = MakeWindowSpec(f->tau, f->eta);
     ExitOnUsageError(spec.status());

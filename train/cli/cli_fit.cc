@@ -56,6 +56,7 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
     // Every flag, then the output, before the corpus is read: a typo costs a second.
     auto protocol = ResolveModelFlags(&f->model);
     ExitOnUsageError(protocol.status());
+    ApplyProtocolToCorpus(*protocol, &f->corpus);
     auto spec = MakeWindowSpec(f->tau, f->eta);
     ExitOnUsageError(spec.status());
     ExitOnError(CheckOutputs({{"--out", f->out}}));

@@ -72,7 +72,7 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
   cmd->add_option("--opensmile-mapping", f->corpus.options.opensmile_mapping,
                   "openSMILE column mapping")
       ->capture_default_str();
-  AddCorpusReadingFlags(cmd, &f->corpus.options);
+  f->corpus.label_point = AddCorpusReadingFlags(cmd, &f->corpus.options);
   AddModelFlags(cmd, &f->model, /*with_kind=*/false);
   AddSeedFlags(cmd, &f->seeds);
   cmd->add_option("--model", f->models, "Model(s): lr, dnn, gru, lstm, a comma list, or all")
@@ -108,6 +108,7 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
     // Every flag is checked before the corpus is read: a usage error costs nothing (exit 2).
     auto protocol = ResolveModelFlags(&f->model);
     ExitOnUsageError(protocol.status());
+    ApplyProtocolToCorpus(*protocol, &f->corpus);
     if (f->model.lr_c_auto) {
       ExitOnUsageError(Status::InvalidArgument(
           "--lr-c auto is a cv and fit option (a sweep cell is keyed by its fixed settings); "

@@ -148,6 +148,7 @@ ScoredWindows ScoredOf(const CvResult& r, int seeds) {
   ScoredWindows w;
   w.score.resize(1 + kNumBaselines);
   w.decision.resize(1 + kNumBaselines);
+  const TieRule tie = models::TieRuleOf(r.options.hp);
   for (const PredictionRow& row : r.predictions) {
     const FoldResult& fr = r.folds[static_cast<size_t>(row.seed_index) * folds + row.fold];
     w.group.push_back(row.interaction);
@@ -158,10 +159,11 @@ ScoredWindows ScoredOf(const CvResult& r, int seeds) {
     if (seeds > 1) w.replicate.push_back(row.seed_index);
     w.y.push_back(row.label);
     w.score[0].push_back(row.p_sed);
-    w.decision[0].push_back(row.p_sed >= fr.threshold);
+    w.decision[0].push_back(DecidesSed(row.p_sed, fr.threshold, tie));
     for (int b = 0; b < kNumBaselines; ++b) {
       w.score[1 + b].push_back(row.baseline_p[b]);
-      w.decision[1 + b].push_back(row.baseline_p[b] >= fr.baselines[b].choice.threshold);
+      w.decision[1 + b].push_back(
+          DecidesSed(row.baseline_p[b], fr.baselines[b].choice.threshold, tie));
     }
   }
   return w;
@@ -630,7 +632,10 @@ StatusOr<CvResult> RunOnCorpus(const std::vector<InteractionData>& corpus, const
       if (fr.collapse.collapsed) ++result.collapsed_folds;
     }
     const std::vector<int8_t> y = LabelsOf(w_test);
-    const BalancedResult bal = BalancedEvaluation(p, y, fr.threshold, options.balanced_draws,
+    // The model's rule decides the baselines' ties as well (their thresholds are midpoints
+    // between scores, so they seldom meet one).
+    const TieRule tie = model->tie_rule();
+    const BalancedResult bal = BalancedEvaluation(p, y, fr.threshold, tie, options.balanced_draws,
                                                   options.seed * 31 + static_cast<uint64_t>(f));
     fr.accuracy = bal.accuracy;
     fr.f1 = bal.f1;
@@ -645,8 +650,9 @@ StatusOr<CvResult> RunOnCorpus(const std::vector<InteractionData>& corpus, const
     auto baselines = FoldBaselines(corpus, w_rest, w_test, fr.stats, options.spec, bo);
     if (!baselines.ok()) return baselines.status().WithContext(where);
     for (BaselineFold& b : *baselines) {
-      const BalancedResult bb = BalancedEvaluation(b.test_p, y, b.threshold, options.balanced_draws,
-                                                   options.seed * 31 + static_cast<uint64_t>(f));
+      const BalancedResult bb =
+          BalancedEvaluation(b.test_p, y, b.threshold, tie, options.balanced_draws,
+                             options.seed * 31 + static_cast<uint64_t>(f));
       BaselineResult br;
       br.accuracy = bb.accuracy;
       br.f1 = bb.f1;
@@ -928,58 +934,57 @@ nlohmann::json CvResultToJson(const CvResult& r, const std::vector<InteractionDa
     intervals["model_minus_best_baseline"]["baseline"] = r.baselines[r.best_baseline].name;
     intervals["beats_best_baseline"] = r.beats_best_baseline();
   }
-  return {
-      {"model", models::ModelKindName(r.options.kind)},
-      {"tau", r.options.spec.tau},
-      {"eta", r.options.spec.eta},
-      {"folds_count", r.options.folds},
-      {"fold_scheme", r.options.leave_one_out ? "leave-one-interaction-out" : "k-fold"},
-      {"seed", r.options.seed},
-      {"fold_seed", r.options.FoldSeed()},
-      {"seeds_count", r.seed_runs.size()},
-      {"seeds", seed_runs},
-      {"between_seeds", between_seeds},
-      {"restarts", r.options.restarts},
-      {"collapse",
-       {{"threshold", r.options.collapse_share},
-        {"rule",
-         "a fold is collapsed when at least `threshold` of its test windows get one same "
-         "p(SED)"},
-        {"collapsed_folds", r.collapsed_folds},
-        {"folds", r.folds.size()}}},
-      {"protocol", r.options.protocol},
-      {"validation_fraction", r.options.validation_fraction},
-      {"calibration", r.options.calibration},
-      {"calibration_failed_folds", r.calibration_failed_folds},
-      {"balanced_draws", r.options.balanced_draws},
-      {"hyper_parameters", r.options.hp.ToJson()},
-      {"data", CorpusReadingJson(r.options.reading)},
-      {"features", r.options.features.ToJson()},
-      {"accuracy",
-       {{"mean", r.accuracy_mean},
-        {"sd", r.accuracy_sd},
-        {"folds", r.accuracy_folds},
-        {"seed_sd", r.accuracy_seed_sd}}},
-      {"f1",
-       {{"mean", r.f1_mean},
-        {"sd", r.f1_sd},
-        {"folds", r.accuracy_folds},
-        {"seed_sd", r.f1_seed_sd}}},
-      {"auc",
-       {{"mean", r.auc_mean},
-        {"sd", r.auc_sd},
-        {"folds", r.auc_folds},
-        {"seed_sd", r.auc_seed_sd}}},
-      {"pooled_auc", NanToZero(r.pooled_auc)},
-      {"ece", r.ece},
-      {"test_ties", r.test_ties},
-      {"lr_converged_folds", LogRegConvergedFolds(r)},
-      {"tie_rule", "SED when the two logits are equal (p >= threshold), at validation and test"},
-      {"reliability", bins},
-      {"confusion", ConfusionJson(r.confusion)},
-      {"baselines", baselines},
-      {"intervals", intervals},
-      {"folds", folds}};
+  return {{"model", models::ModelKindName(r.options.kind)},
+          {"tau", r.options.spec.tau},
+          {"eta", r.options.spec.eta},
+          {"folds_count", r.options.folds},
+          {"fold_scheme", r.options.leave_one_out ? "leave-one-interaction-out" : "k-fold"},
+          {"seed", r.options.seed},
+          {"fold_seed", r.options.FoldSeed()},
+          {"seeds_count", r.seed_runs.size()},
+          {"seeds", seed_runs},
+          {"between_seeds", between_seeds},
+          {"restarts", r.options.restarts},
+          {"collapse",
+           {{"threshold", r.options.collapse_share},
+            {"rule",
+             "a fold is collapsed when at least `threshold` of its test windows get one same "
+             "p(SED)"},
+            {"collapsed_folds", r.collapsed_folds},
+            {"folds", r.folds.size()}}},
+          {"protocol", r.options.protocol},
+          {"validation_fraction", r.options.validation_fraction},
+          {"calibration", r.options.calibration},
+          {"calibration_failed_folds", r.calibration_failed_folds},
+          {"balanced_draws", r.options.balanced_draws},
+          {"hyper_parameters", r.options.hp.ToJson()},
+          {"data", CorpusReadingJson(r.options.reading)},
+          {"features", r.options.features.ToJson()},
+          {"accuracy",
+           {{"mean", r.accuracy_mean},
+            {"sd", r.accuracy_sd},
+            {"folds", r.accuracy_folds},
+            {"seed_sd", r.accuracy_seed_sd}}},
+          {"f1",
+           {{"mean", r.f1_mean},
+            {"sd", r.f1_sd},
+            {"folds", r.accuracy_folds},
+            {"seed_sd", r.f1_seed_sd}}},
+          {"auc",
+           {{"mean", r.auc_mean},
+            {"sd", r.auc_sd},
+            {"folds", r.auc_folds},
+            {"seed_sd", r.auc_seed_sd}}},
+          {"pooled_auc", NanToZero(r.pooled_auc)},
+          {"ece", r.ece},
+          {"test_ties", r.test_ties},
+          {"lr_converged_folds", LogRegConvergedFolds(r)},
+          {"tie_rule", TieRuleName(models::TieRuleOf(r.options.hp))},
+          {"reliability", bins},
+          {"confusion", ConfusionJson(r.confusion)},
+          {"baselines", baselines},
+          {"intervals", intervals},
+          {"folds", folds}};
 }
 
 void WritePredictionsCsv(const CvResult& r, const std::vector<InteractionData>& corpus,
@@ -1124,9 +1129,9 @@ void PrintCvResult(const CvResult& r, std::ostream& out) {
   if (r.options.kind == models::ModelKind::kLogReg) PrintLogRegConvergence(r, out);
   int64_t test_windows = 0;
   for (const FoldResult& f : r.folds) test_windows += f.test_windows;
-  out << "protocol " << r.options.protocol
-      << "; test windows whose two logits tie (decided SED): " << r.test_ties << " of "
-      << test_windows << "\n";
+  out << "protocol " << r.options.protocol << "; test windows whose two logits tie (decided "
+      << (models::TieRuleOf(r.options.hp) == TieRule::kSed ? "SED" : "engaged")
+      << ", --tie-rule): " << r.test_ties << " of " << test_windows << "\n";
   out << "mean  accuracy " << r.accuracy_mean << " +- " << r.accuracy_sd << "   f1 " << r.f1_mean
       << " +- " << r.f1_sd << "   auc " << r.auc_mean << " +- " << r.auc_sd << "   ece " << r.ece
       << "\n";

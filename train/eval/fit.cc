@@ -92,7 +92,8 @@ StatusOr<FitResult> FitModel(const std::vector<InteractionData>& corpus, const F
   r.lr_c_search = split->lr_c_search;
   r.validation_windows = split->validation_windows;
   const double thr = r.model.decision_threshold();
-  const Confusion c = ConfusionAt(split->validation_p, split->validation_y, thr);
+  const Confusion c =
+      ConfusionAt(split->validation_p, split->validation_y, thr, r.model.tie_rule());
   r.validation_accuracy = c.Accuracy();
   r.validation_balanced_accuracy = c.BalancedAccuracy();
   r.validation_f1 = c.MacroF1();

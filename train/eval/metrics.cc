@@ -32,10 +32,11 @@ Confusion& Confusion::operator+=(const Confusion& o) {
   return *this;
 }
 
-Confusion ConfusionAt(const std::vector<float>& p, const std::vector<int8_t>& y, double threshold) {
+Confusion ConfusionAt(const std::vector<float>& p, const std::vector<int8_t>& y, double threshold,
+                      TieRule tie) {
   Confusion c;
   for (size_t i = 0; i < p.size(); ++i) {
-    const bool pred = p[i] >= threshold;
+    const bool pred = DecidesSed(p[i], threshold, tie);
     if (y[i])
       (pred ? c.tp : c.fn) += 1;
     else
@@ -91,7 +92,7 @@ std::vector<RocPoint> RocCurve(const std::vector<float>& p, const std::vector<in
 }
 
 BalancedResult BalancedEvaluation(const std::vector<float>& p, const std::vector<int8_t>& y,
-                                  double threshold, int draws, uint64_t seed) {
+                                  double threshold, TieRule tie, int draws, uint64_t seed) {
   BalancedResult r;
   std::vector<size_t> pos, neg;
   for (size_t i = 0; i < y.size(); ++i) (y[i] ? pos : neg).push_back(i);
@@ -114,7 +115,7 @@ BalancedResult BalancedEvaluation(const std::vector<float>& p, const std::vector
     }
     Confusion c;
     auto add = [&](size_t i) {
-      const bool pred = p[i] >= threshold;
+      const bool pred = DecidesSed(p[i], threshold, tie);
       if (y[i])
         (pred ? c.tp : c.fn) += 1;
       else

@@ -7,6 +7,7 @@ nlohmann::json Protocol::ToJson() const {
           {"validation_fraction", validation_fraction},
           {"calibration", calibration},
           {"restarts", restarts},
+          {"label_point", LabelPointName(label_point)},
           {"hyper_parameters", hp.ToJson()}};
 }
 
@@ -59,6 +60,12 @@ StatusOr<Protocol> ProtocolPreset(std::string_view name) {
   p.validation_fraction = 0.1;  // "We used 10% of the training data as a validation set"
   p.calibration = "none";       // the paper calibrates nothing
   p.restarts = 0;               // nor re-initialises a collapsed network
+  // "y = 1, SED perceived at time t - eta" for "a window that ends at time t": a window's last
+  // block ends at t, so the label is read at an instant that is a block's end (docs/models.md).
+  p.label_point = LabelPoint::kEnd;
+  // Keras's predicted class is the argmax of the softmax, which takes the first of two equal
+  // outputs: class 0, engaged ("y = 1" is SED).
+  hp.tie_rule = "engaged";
   return p;
 }
 

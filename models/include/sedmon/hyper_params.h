@@ -1,8 +1,10 @@
 #pragma once
 // The four model kinds of the paper (section 5) and every hyper-parameter of their training. The
-// defaults are the paper's: 2 layers of 32 then 2 units, ReLU, dropout 0.1, RMSprop (Keras
-// defaults), class weights, at most 100 epochs with early stopping on validation accuracy; logistic
-// regression with L2 and C = 1 solved to convergence by L-BFGS.
+// defaults are sedmon's (the `sedmon` preset). Where the paper states a value they take it (2
+// layers of 32 then 2 units, ReLU, dropout 0.1, RMSprop, class weights, at most 100 epochs, early
+// stopping on validation accuracy, logistic regression with L2 and C = 1); where it is silent they
+// are our choices (patience 10 with the best epoch restored, sigmoid gates, L-BFGS to convergence).
+// `--protocol paper` (train/eval/include/sedmon/protocol.h) is the literal reading.
 // Thread-safety: values; no shared state.
 
 #include <cstdint>
@@ -49,6 +51,9 @@ struct HyperParams {
   int patience = 10;                           // epochs without improvement before stopping
   bool restore_best_weights = true;            // keep the best epoch's weights (Keras: false)
   std::string early_stop_metric = "accuracy";  // "accuracy" | "balanced_accuracy" | "loss"
+  // A window whose two logits are equal (p == threshold): "sed" decides SED, "engaged" decides
+  // engaged (Keras's argmax with SED as class 1), at validation, test, predict and in the daemon.
+  std::string tie_rule = "sed";
   // Logistic regression (scikit-learn semantics).
   double lr_c = 1.0;  // inverse L2 strength: loss = C * sum(w_i * logloss_i) + |w|^2/2
   // "lbfgs": the objective above (intercept not penalised) by L-BFGS in float64;

@@ -24,6 +24,7 @@
 #include <nlohmann/json.hpp>
 
 #include "sedmon/hyper_params.h"
+#include "sedmon/model_info.h"
 #include "sedmon/status.h"
 
 namespace sed::models {
@@ -35,6 +36,11 @@ struct Dataset;
 
 // Checks shapes, dtypes, labels and NaN; `what` names the dataset in the message.
 Status ValidateDataset(const Dataset& d, const char* what);
+
+// HyperParams::tie_rule as the decision rule (Validate() has checked its name).
+inline TieRule TieRuleOf(const HyperParams& hp) {
+  return hp.tie_rule == "engaged" ? TieRule::kEngaged : TieRule::kSed;
+}
 
 struct EpochReport {
   int epoch = 0;  // 1-based
@@ -74,6 +80,9 @@ class TrainedModel {
   double calib_a() const { return calib_a_; }
   double calib_b() const { return calib_b_; }
   double decision_threshold() const { return 1.0 / (1.0 + std::exp(-calib_b_)); }
+  TieRule tie_rule() const { return TieRuleOf(hp_); }
+  // The decision of a calibrated p(SED): DecidesSed at this model's threshold and tie rule.
+  bool DecidesSed(double p) const { return sed::DecidesSed(p, decision_threshold(), tie_rule()); }
 
   // [N, T, F] -> [N, 2] logits, evaluation mode, no gradient, in chunks. Throws c10::Error on a bad
   // shape (use the Status variants below across library boundaries).

@@ -39,6 +39,17 @@ struct Architecture {
   }
 };
 
+// What decides a window whose p(SED) equals the threshold exactly (both logits equal, e.g. when a
+// ReLU head outputs 0 and 0): kSed decides SED (p >= threshold), kEngaged decides engaged
+// (p > threshold), as Keras's argmax does with SED as class 1 (docs/models.md, "Ties").
+enum class TieRule { kSed, kEngaged };
+const char* TieRuleName(TieRule rule);  // "sed", "engaged"
+StatusOr<TieRule> ParseTieRule(const std::string& name);
+// The one decision rule of validation, test, predict and the daemon.
+inline bool DecidesSed(double p, double threshold, TieRule rule) {
+  return rule == TieRule::kSed ? p >= threshold : p > threshold;
+}
+
 // p = sigmoid(a * (z1 - z0) + b), fitted on the validation split by `method`.
 struct Calibration {
   double a = 1, b = 0;
@@ -68,7 +79,8 @@ struct ModelInfo {
   Architecture architecture;
   double temperature = 1;
   Calibration calibration;
-  double threshold = 0.5;                                  // p_sed >= threshold -> label 1
+  double threshold = 0.5;            // label 1: DecidesSed(p, threshold)
+  TieRule tie_rule = TieRule::kSed;  // hyper_params.tie_rule (absent in older files: sed)
   std::map<std::string, std::vector<int64_t>> parameters;  // name -> shape
   std::string sedmon_version;
 

@@ -8,6 +8,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "sedmon/model_info.h"
+
 namespace sed {
 
 struct Confusion {
@@ -19,8 +21,9 @@ struct Confusion {
   Confusion& operator+=(const Confusion& o);
 };
 
-// Confusion of predictions p >= threshold against labels y (0/1).
-Confusion ConfusionAt(const std::vector<float>& p, const std::vector<int8_t>& y, double threshold);
+// Confusion of the decisions DecidesSed(p, threshold, tie) against labels y (0/1).
+Confusion ConfusionAt(const std::vector<float>& p, const std::vector<int8_t>& y, double threshold,
+                      TieRule tie);
 
 // Area under the ROC curve (Mann-Whitney U with ties counted half). NaN if a class is absent.
 double RocAuc(const std::vector<float>& p, const std::vector<int8_t>& y);
@@ -39,7 +42,7 @@ struct BalancedResult {
 };
 // REQUIRES: both classes present (otherwise returns NaN metrics).
 BalancedResult BalancedEvaluation(const std::vector<float>& p, const std::vector<int8_t>& y,
-                                  double threshold, int draws, uint64_t seed);
+                                  double threshold, TieRule tie, int draws, uint64_t seed);
 
 // Reliability of p(SED): equal-width bins over [0, 1].
 struct ReliabilityBin {

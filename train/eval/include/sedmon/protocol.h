@@ -1,7 +1,7 @@
 #pragma once
 // Named protocols: the training settings `train_sed cv`, `sweep` and `fit` start from before their
 // flags override them (`--protocol NAME`).
-//   paper:  the most literal reading of the paper's section 6 and of the Keras 2.2 defaults it
+//   paper:  the most literal reading of the paper's section 5.3 and of the Keras 2.2 defaults it
 //           relied on (early stopping on validation accuracy at its first decrease, keeping that
 //           epoch's weights; RMSprop with Keras defaults; batch 32; 100 epochs; class weights; 10 %
 //           validation; no calibration), with the reading of every choice the paper leaves open
@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "sedmon/hyper_params.h"
+#include "sedmon/labels.h"
 #include "sedmon/status.h"
 
 namespace sed {
@@ -29,9 +30,12 @@ struct Protocol {
   // CvOptions::restarts). 0 in both presets: the paper restarts nothing, and sedmon's published
   // runs did not either (turn it on with --restarts K).
   int restarts = 0;
+  // Where a block's label is read (labels.h): a corpus option, but the window's label is part of
+  // the protocol ("y = 1, SED perceived at time t - eta"); a --label-point flag overrides it.
+  LabelPoint label_point = LabelPoint::kCentre;
 
-  // {"name", "validation_fraction", "calibration", "restarts", "hyper_parameters"}: what reports
-  // record.
+  // {"name", "validation_fraction", "calibration", "restarts", "label_point",
+  // "hyper_parameters"}: what reports record.
   nlohmann::json ToJson() const;
 };
 
