@@ -1,0 +1,116 @@
+"""tools/stopping_sensitivity.py on a tiny corpus (6 short interactions, 2 seeds, at most 15 epochs):
+every run's report and summary row, the stopping rule seen in each fold's history, patience 0 and 1
+as one rule, resuming without retraining, and a failed run named with a non-zero exit."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import unittest
+
+import sedtest
+
+SCRIPT = os.path.join(os.environ.get("SED_SOURCE_DIR", os.path.join(os.path.dirname(__file__), "../..")),
+                      "tools", "stopping_sensitivity.py")
+MAX_EPOCHS = 15
+PATIENCES = (0, 1, 3, 10)
+
+
+def run_script(*args):
+    return subprocess.run([sys.executable, SCRIPT, "--build", sedtest.BINARY_DIR, *map(str, args)],
+                          capture_output=True, text=True)
+
+
+class StoppingSensitivityTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.dir = tempfile.mkdtemp(prefix="stopping_")
+        cls.corpus = os.path.join(cls.dir, "corpus")
+        sedtest.run("corpus", "synth", "--out", cls.corpus, "--interactions", 6, "--seed", 3, "--duration-scale",
+                    0.15, "--threads", 1)
+        cls.out = os.path.join(cls.dir, "out")
+        cls.first = run_script("--corpus", cls.corpus, "--out", cls.out, "--seeds", 2, "--max-epochs", MAX_EPOCHS)
+        if cls.first.returncode != 0:
+            raise RuntimeError("stopping_sensitivity.py failed:\n" + cls.first.stderr)
+        with open(os.path.join(cls.out, "summary.json")) as f:
+            cls.summary = json.load(f)
+        cls.rows = {(r["model"], r["patience"]): r for r in cls.summary["runs"]}
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.dir, ignore_errors=True)
+
+    def report(self, row):
+        with open(os.path.join(self.out, row["file"])) as f:
+            return json.load(f)
+
+    def test_every_run_has_its_report_and_row(self):
+        expected = {("lr", None)} | {(m, p) for m in ("dnn", "gru", "lstm") for p in PATIENCES}
+        self.assertEqual(set(self.rows), expected)
+        self.assertIn("does not apply", self.rows[("lr", None)]["note"])
+        self.assertIn("35 epochs", self.summary["paper"])
+        for (model, patience), row in self.rows.items():
+            report = self.report(row)
+            self.assertEqual(report["model"], model)
+            self.assertEqual(report["protocol"], "paper")
+            self.assertEqual((report["tau"], report["eta"]), (5.0, 2.0))
+            self.assertEqual(row["seeds"], [1, 2])
+            self.assertEqual(len(row["folds"]), 6)  # 3 folds x 2 seeds
+            self.assertAlmostEqual(row["balanced_accuracy"]["mean"], report["accuracy"]["mean"])
+            self.assertIn("seed_sd", row["auc"])
+            self.assertGreater(row["wall_seconds"], 0)
+            if patience is not None:
+                self.assertEqual(report["hyper_parameters"]["patience"], patience)
+                self.assertEqual(report["hyper_parameters"]["max_epochs"], MAX_EPOCHS)
+
+    def test_each_fold_stopped_by_its_patience(self):
+        for (model, patience), row in self.rows.items():
+            if patience is None:
+                continue
+            for fold in self.report(row)["folds"]:
+                improved = [e["improved"] for e in fold["history"]["epochs"]]
+                tail = len(improved) - (max(i for i, x in enumerate(improved) if x) + 1 if any(improved) else 0)
+                with self.subTest(model=model, patience=patience, seed=fold["seed"], fold=fold["fold"]):
+                    if len(improved) < MAX_EPOCHS:  # stopped early: exactly max(patience, 1) epochs without gain
+                        self.assertEqual(tail, max(patience, 1), improved)
+                    self.assertLessEqual(tail, max(patience, 1), improved)
+
+    def test_more_patience_never_stops_earlier(self):
+        # One thread, same seed: the epochs before the first stop are the same in every run.
+        for model in ("dnn", "gru", "lstm"):
+            reached = [[f["epochs_run"] for f in self.rows[(model, p)]["folds"]] for p in PATIENCES]
+            for lower, higher in zip(reached, reached[1:]):
+                self.assertTrue(all(a <= b for a, b in zip(lower, higher)), (model, reached))
+
+    def test_patience_0_and_1_are_one_rule(self):
+        for model in ("dnn", "gru", "lstm"):
+            self.assertTrue(self.rows[(model, 1)]["same_as_patience_0"], model)
+
+    def test_a_second_invocation_resumes_without_training(self):
+        again = run_script("--corpus", self.corpus, "--out", self.out, "--seeds", 2, "--max-epochs", MAX_EPOCHS)
+        self.assertEqual(again.returncode, 0, again.stderr)
+        self.assertEqual(again.stderr.count("reused from the state folder"), 13, again.stderr)
+
+    def test_a_failed_run_is_named_and_no_summary_written(self):
+        empty = os.path.join(self.dir, "empty")
+        os.makedirs(empty)
+        out = os.path.join(self.dir, "failed")
+        p = run_script("--corpus", empty, "--out", out, "--models", "lr")
+        self.assertEqual(p.returncode, 1, p.stderr)
+        self.assertIn("run lr (train_sed cv exit", p.stderr)
+        self.assertIn("no summary written", p.stderr)
+        self.assertFalse(os.path.exists(os.path.join(out, "summary.json")))
+        self.assertFalse(os.path.exists(os.path.join(out, "state", "lr.json")))
+
+    def test_bad_arguments_are_refused(self):
+        p = run_script("--corpus", self.corpus, "--out", self.out, "--models", "lr,svm")
+        self.assertEqual(p.returncode, 2)
+        self.assertIn("--models 'svm'", p.stderr)
+        p = run_script("--corpus", self.corpus, "--out", self.out, "--patience", "0,x")
+        self.assertEqual(p.returncode, 2)
+        self.assertIn("--patience '0,x'", p.stderr)
+
+
+if __name__ == "__main__":
+    unittest.main()
