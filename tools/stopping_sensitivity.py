@@ -14,8 +14,9 @@ Each run is `train_sed cv --protocol paper --patience P --train-threads 1 --thre
 `--workers` of them at a time (two workers of one LibTorch thread: this machine's 2 cores). Logistic
 regression runs once: patience is a setting of the networks' training and does not apply to it
 (its row in the summary has patience null and says so). Resumable: a finished run is
-STATE/<model>_p<P>.json (lr: lr.json), renamed into place only when cv exits 0; running again
-skips finished runs. At the end OUT holds a copy of every run's report and summary.json: per run the
+STATE/<model>_p<P>.json (lr: lr.json), renamed into place only when cv exits 0, beside
+<name>.run.json (its cv arguments, wall time, load average); running again skips finished runs, and
+refuses a finished run that other arguments (another corpus, seeds, tau, ...) made. At the end OUT holds a copy of every run's report and summary.json: per run the
 epochs reached and the kept epoch per seed and fold, balanced accuracy and AUC (mean, fold sd, seed
 sd), the seeds, the wall time, and, once, the git commit, the machine and its load average.
 Patience 0 and 1 are one rule here (sedmon stops as Keras 2.2 does: at an epoch without improvement
@@ -104,10 +105,11 @@ def run_name(model, patience):
     return model if patience is None else f"{model}_p{patience}"
 
 
-def cv_command(args, model, patience, json_path):
-    command = [args.train_sed, "cv", "--corpus", args.corpus, "--model", model, "--tau", args.tau, "--eta",
+def cv_command(args, model, patience):
+    """The cv command of one run, without its --json."""
+    command = [args.train_sed, "cv", "--corpus", os.path.abspath(args.corpus), "--model", model, "--tau", args.tau, "--eta",
                args.eta, "--protocol", "paper", "--seed", str(args.seed), "--seeds", str(args.seeds),
-               "--train-threads", "1", "--threads", "1", "--json", json_path]
+               "--train-threads", "1", "--threads", "1"]
     if patience is not None:
         command += ["--patience", str(patience)]
         if args.max_epochs is not None:
@@ -119,13 +121,24 @@ def execute(args, model, patience):
     """Runs one cv unless its report is already in the state folder; returns (name, seconds or None)."""
     name = run_name(model, patience)
     final = os.path.join(args.state, name + ".json")
-    if os.path.isfile(final):
-        return name, None
+    run_file = os.path.join(args.state, name + ".run.json")
     partial = final + ".part"
+    command = cv_command(args, model, patience)
+    identity = command[1:]  # what identifies a run: its cv arguments, not the binary's path
+    command += ["--json", partial]
+    if os.path.isfile(final):
+        made_by = None
+        if os.path.isfile(run_file):
+            with open(run_file) as f:
+                made_by = json.load(f).get("cv_arguments")
+        if made_by != identity:
+            raise RuntimeError(f"{final} was made by other cv arguments ({' '.join(made_by or ['unknown'])}) than "
+                               f"this invocation's ({' '.join(identity)}): give another --state, or remove it")
+        return name, None
     log = os.path.join(args.state, name + ".log")
     start = time.monotonic()
     with open(log, "w") as err, open(os.path.join(args.state, name + ".txt"), "w") as out:
-        code = subprocess.call(cv_command(args, model, patience, partial), stdout=out, stderr=err)
+        code = subprocess.call(command, stdout=out, stderr=err)
     seconds = time.monotonic() - start
     if code != 0:
         with open(log) as f:
@@ -133,8 +146,9 @@ def execute(args, model, patience):
         raise RuntimeError(f"run {name} (train_sed cv exit {code}) failed; the end of {log}:\n{tail}")
     with open(partial) as f:
         json.load(f)  # a report that does not parse is a failed run, not a finished one
-    with open(os.path.join(args.state, name + ".wall.json"), "w") as f:
-        json.dump({"wall_seconds": round(seconds, 1), "load_average_after": list(os.getloadavg())}, f)
+    with open(run_file, "w") as f:
+        json.dump({"cv_arguments": identity, "wall_seconds": round(seconds, 1),
+                   "load_average_after": list(os.getloadavg())}, f)
     os.replace(partial, final)
     return name, seconds
 
@@ -162,7 +176,7 @@ def summarise(args, runs, started, load_before):
         name = run_name(model, patience)
         with open(os.path.join(args.state, name + ".json")) as f:
             report = json.load(f)
-        wall_path = os.path.join(args.state, name + ".wall.json")
+        wall_path = os.path.join(args.state, name + ".run.json")
         wall = {}
         if os.path.isfile(wall_path):
             with open(wall_path) as f:
@@ -179,6 +193,7 @@ def summarise(args, runs, started, load_before):
             "epochs_run": {"min": min(epochs), "max": max(epochs)} if epochs else None,
             "max_epochs": hyper.get("max_epochs"), "restore_best_weights": hyper.get("restore_best_weights"),
             "collapsed_folds": (report.get("collapse") or {}).get("collapsed_folds"),
+            "cv_arguments": wall.get("cv_arguments"),
             "wall_seconds": wall.get("wall_seconds"), "load_average_after": wall.get("load_average_after"),
         }
         if patience is None:

@@ -1,6 +1,7 @@
 """tools/stopping_sensitivity.py on a tiny corpus (6 short interactions, 2 seeds, at most 15 epochs):
 every run's report and summary row, the stopping rule seen in each fold's history, patience 0 and 1
-as one rule, resuming without retraining, and a failed run named with a non-zero exit."""
+as one rule, resuming without retraining (and refusing a run other arguments made), and a failed
+run named with a non-zero exit."""
 import json
 import os
 import shutil
@@ -91,6 +92,13 @@ class StoppingSensitivityTest(unittest.TestCase):
         again = run_script("--corpus", self.corpus, "--out", self.out, "--seeds", 2, "--max-epochs", MAX_EPOCHS)
         self.assertEqual(again.returncode, 0, again.stderr)
         self.assertEqual(again.stderr.count("reused from the state folder"), 13, again.stderr)
+
+    def test_a_finished_run_of_other_arguments_is_not_reused(self):
+        p = run_script("--corpus", self.corpus, "--out", self.out, "--seeds", 1, "--max-epochs", MAX_EPOCHS,
+                       "--models", "lr")
+        self.assertEqual(p.returncode, 1, p.stderr)
+        self.assertIn("lr.json was made by other cv arguments", p.stderr)
+        self.assertIn("--seeds 2", p.stderr)
 
     def test_a_failed_run_is_named_and_no_summary_written(self):
         empty = os.path.join(self.dir, "empty")
