@@ -12,7 +12,8 @@ labels the rows) is 100 x the JSON's fraction; any other number is the JSON's va
 JSON's `roc` and `reliability` arrays are not searched: hundreds of points in [0, 1] would match
 almost any three-decimal figure. A table with no marker, a cited file that does not exist or does
 not parse, an exempt column that the table does not have or that the marker does not justify, and a
-number found in no cited JSON each fail, naming the file, the line and the number.
+number found in no cited JSON each fail, naming the file, the line and the number; on the committed
+pages, so does a cited file that git does not track.
 
 What it cannot see: small integers (a fold count, a tau) are found in almost any JSON, so they are
 checked only weakly; and the text outside tables is not read."""
@@ -21,6 +22,7 @@ import math
 import os
 import re
 import shutil
+import subprocess
 import tempfile
 import unittest
 
@@ -279,6 +281,20 @@ class DocsTest(unittest.TestCase):
             with self.subTest(doc=doc):
                 errors = check_doc(doc)
                 self.assertEqual(errors, [], "\n" + "\n".join(errors))
+
+    def test_every_cited_json_is_committed(self):
+        # A file that exists only in one worktree would pass the check above and be gone for readers.
+        if subprocess.run(["git", "-C", SOURCE_DIR, "rev-parse"], capture_output=True).returncode != 0:
+            self.skipTest("the source folder is not a git checkout")
+        cited = set()
+        for doc in DOCS:
+            with open(os.path.join(SOURCE_DIR, doc)) as f:
+                for table in parse_tables(f.read()):
+                    marker = parse_marker(table.region)
+                    cited.update(marker[0] if marker else [])
+        untracked = [name for name in sorted(cited) if subprocess.run(
+            ["git", "-C", SOURCE_DIR, "ls-files", "--error-unmatch", name], capture_output=True).returncode != 0]
+        self.assertEqual(untracked, [], "cited but not committed")
 
     def test_the_pages_have_tables_to_check(self):
         # A page whose tables were all dropped (or a parser that sees none) would pass vacuously.
