@@ -376,7 +376,7 @@ class JsonOnStdoutTest(unittest.TestCase):
         self.assertIn("interactions", err)
 
     def test_eaf_dump(self):
-        eaf = os.path.join(self.corpus, sorted(os.listdir(self.corpus))[0], "annotator1.eaf")
+        eaf = os.path.join(self.corpus, sedtest.interactions(self.corpus)[0], "annotator1.eaf")
         r, err = self.json_on_stdout("eaf-dump", eaf)
         self.assertTrue(r["tiers"])
         self.assertEqual(err, "")  # the table is not printed when the JSON takes stdout
@@ -393,7 +393,7 @@ class JsonOnStdoutTest(unittest.TestCase):
         self.assertIn("stateless", p.stderr)  # the tables, on stderr
 
     def test_a_json_file_keeps_the_text_on_stdout(self):
-        eaf = os.path.join(self.corpus, sorted(os.listdir(self.corpus))[0], "annotator1.eaf")
+        eaf = os.path.join(self.corpus, sedtest.interactions(self.corpus)[0], "annotator1.eaf")
         path = os.path.join(self.dir, "tiers.json")
         p = run("train_sed", "eaf-dump", eaf, "--json", path)
         self.assertEqual(p.returncode, 0, p.stderr)

@@ -108,7 +108,7 @@ class DataOptionsTest(unittest.TestCase):
         self.assertEqual(meta["dialog_features"], "utterance-duration")
         self.assertEqual(meta["data"]["dialog_features"], "utterance-duration")
 
-        iid = sorted(os.listdir(self.corpus))[0]
+        iid = sedtest.interactions(self.corpus)[0]
         offline_csv = os.path.join(self.dir, "offline.csv")
         sedtest.run("predict", "--model", model, "--corpus", self.corpus, "--interaction", iid, "--out", offline_csv)
         with open(offline_csv, newline="") as f:

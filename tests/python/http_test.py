@@ -74,7 +74,7 @@ class HttpTest(unittest.TestCase):
 
     def test_metrics_count_what_the_tcp_side_did(self):
         before = parse_prometheus(get(self.http_port, "/metrics", token=TOKEN)[2])
-        iid = sorted(os.listdir(self.corpus))[0]
+        iid = sedtest.interactions(self.corpus)[0]
         out = os.path.join(self.dir, "online.csv")
         # At 20x real time the replay lasts a few seconds: /metrics is read while it runs too.
         replay = subprocess.Popen([os.path.join(sedtest.BINARY_DIR, "bin", "sed_replay"), "--corpus",

@@ -105,7 +105,7 @@ class LivePageTest(unittest.TestCase):
         def length(iid):
             with open(os.path.join(self.corpus, iid, "robot.csv")) as f:
                 return sum(1 for _ in f)
-        return sorted(sorted(os.listdir(self.corpus)), key=length)[-n:]
+        return sorted(sedtest.interactions(self.corpus), key=length)[-n:]
 
     def replay(self, robot, iid, speed):
         out = os.path.join(self.dir, robot + ".csv")
@@ -201,7 +201,7 @@ class LivePageTest(unittest.TestCase):
 
     def test_4_a_page_opened_after_the_sessions_ended_shows_them(self):
         replays = [self.replay(robot, iid, "max")
-                   for robot, iid in zip(("pepper-hall", "pepper-door"), sorted(os.listdir(self.corpus))[:2])]
+                   for robot, iid in zip(("pepper-hall", "pepper-door"), sedtest.interactions(self.corpus)[:2])]
         self.finish(replays)
         self.open_page()  # a new page: everything it knows comes from the catch-up
         robots = sorted(self.sent)

@@ -34,7 +34,7 @@ class ObserverTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         sedtest.lr_daemon_with_http(cls, "sedmon_observer_", TOKEN)
-        cls.interactions = sorted(os.listdir(cls.corpus))[:2]
+        cls.interactions = sedtest.interactions(cls.corpus)[:2]
 
     @classmethod
     def tearDownClass(cls):

@@ -94,7 +94,7 @@ class RawValuesTest(unittest.TestCase):
         cls.dir = tempfile.mkdtemp(prefix="sedmon_raw_test_")
         train_sed = os.path.join(BIN, "bin", "train_sed")
         cls.corpus, cls.model = sedtest.small_lstm(cls.dir, tau=2)
-        cls.interaction = sorted(os.listdir(cls.corpus))[0]
+        cls.interaction = sedtest.interactions(cls.corpus)[0]
         predictions = os.path.join(cls.dir, "offline.csv")
         run(train_sed, "predict", "--model", cls.model, "--corpus", cls.corpus, "--interaction", cls.interaction,
             "--out", predictions)

@@ -207,7 +207,7 @@ class ReadmeExamplesTest(unittest.TestCase):
         cls.dir = tempfile.mkdtemp(prefix="sedmon_readme_")
         cls.blocks = readme_blocks()
         corpus, cls.model = sedtest.tiny_dnn(cls.dir)
-        cls.robot_csv = os.path.join(corpus, sorted(os.listdir(corpus))[0], "robot.csv")
+        cls.robot_csv = os.path.join(corpus, sedtest.interactions(corpus)[0], "robot.csv")
         cls.daemon, cls.port, cls.log = sedtest.start_daemon(cls.model, os.path.join(cls.dir, "daemon.log"))
 
     @classmethod
@@ -351,7 +351,7 @@ class DocShellBlocksTest(unittest.TestCase):
         script = substitute(text, [SMALL_CORPUS, ("/tmp/synth_full", "synth_full")], where)
         p = self.run_bash(script, where, d)
         self.assertRegex(p.stdout, r"(?m)^interactions\s+3 ")
-        self.assertEqual(len(os.listdir(os.path.join(d, "synth_full"))), 3)
+        self.assertEqual(len(sedtest.interactions(os.path.join(d, "synth_full"))), 3)
 
     def test_four_models_cv(self):
         where, text = self.block("four-models")

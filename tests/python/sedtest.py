@@ -15,6 +15,11 @@ BINARY_DIR = os.environ.get("SED_BINARY_DIR", os.path.join(os.path.dirname(__fil
 TRAIN_SED = os.path.join(BINARY_DIR, "bin", "train_sed")
 
 
+def interactions(corpus):
+    """The interaction folders of a corpus, sorted (the corpus folder also holds corpus.json)."""
+    return sorted(d for d in os.listdir(corpus) if os.path.isdir(os.path.join(corpus, d)))
+
+
 def run(*args):
     """Runs train_sed with args; raises with its stderr on failure."""
     p = subprocess.run([TRAIN_SED, *map(str, args)], capture_output=True, text=True)

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "sedmon/atomic_file.h"
+#include "sedmon/corpus_provenance.h"
 #include "sedmon/dialog_csv.h"
 #include "sedmon/synth.h"
 
@@ -412,6 +413,15 @@ Status WriteSynthCorpus(const SynthOptions& options, const std::string& out_dir,
   work();
   for (auto& t : pool) t.join();
   SED_RETURN_IF_ERROR(first_error);
+  // The corpus says it is synthetic (and how it was made), so that every report and picture of a
+  // run on it can say so (sedmon/corpus_provenance.h).
+  SED_RETURN_IF_ERROR(
+      WriteCorpusProvenance(out_dir, {{"synthetic", true},
+                                      {"generator", "train_sed corpus synth (docs/synthetic.md)"},
+                                      {"seed", options.seed},
+                                      {"interactions", options.interactions},
+                                      {"duration_scale", options.duration_scale},
+                                      {"cue_strength", options.cue_strength}}));
   sum.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (summary) *summary = sum;
   return Status::Ok();
