@@ -6,8 +6,10 @@
 #include "cli_common.h"
 #include "sedmon/atomic_file.h"
 #include "sedmon/cli_main.h"
+#include "sedmon/corpus_provenance.h"
 #include "sedmon/fit.h"
 #include "sedmon/plots.h"
+#include "sedmon/run_info.h"
 
 namespace sed::cli {
 namespace {
@@ -59,6 +61,9 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
     auto spec = MakeWindowSpec(f->tau, f->eta);
     ExitOnUsageError(spec.status());
     ExitOnError(CheckOutputs({{"--out", f->out}}));
+    const RunStart started = RunStart::Now();
+    auto provenance = ReadCorpusProvenance(f->corpus.dir);
+    ExitOnError(provenance.status());
     auto corpus = LoadCorpusWithProgress(f->corpus);
     ExitOnError(corpus.status());
     FitOptions o;
@@ -90,7 +95,8 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
     });
     progress.reset();
     ExitOnError(fitted.status());
-    ExitOnError(ExportFitted(*fitted, o, *corpus, f->corpus.dir, f->out));
+    ExitOnError(ExportFitted(*fitted, o, *corpus, f->corpus.dir, f->out, *provenance,
+                             RunJson(started, o.hp.threads)));
     std::cout << "wrote " << f->out << ": " << f->model.kind << " tau=" << f->tau
               << " eta=" << f->eta << ", threshold " << fitted->model.decision_threshold() << "\n"
               << "validation (" << fitted->validation_ids.size() << " interactions, "

@@ -121,7 +121,8 @@ std::string CorpusFingerprint(const std::vector<InteractionData>& corpus) {
 
 Status ExportFitted(const FitResult& fit, const FitOptions& options,
                     const std::vector<InteractionData>& corpus, const std::string& corpus_dir,
-                    const std::string& path) {
+                    const std::string& path, const nlohmann::json& corpus_provenance,
+                    const nlohmann::json& run) {
   const models::Normalizer norm = models::ToTorch(fit.stats);
   ModelInfo info = ModelMetadata(options.kind, options.spec, options.input, options.reading,
                                  options.calibration, options.seed);
@@ -137,6 +138,8 @@ Status ExportFitted(const FitResult& fit, const FitOptions& options,
         {"fingerprint", CorpusFingerprint(corpus)},
         {"interactions", corpus.size()}}},
   });
+  if (corpus_provenance.is_object()) info.provenance["corpus"]["provenance"] = corpus_provenance;
+  if (!run.is_null()) info.provenance["run"] = run;
   if (options.lr_c_auto) {
     info.provenance["lr_c_auto"] = {{"chosen", fit.lr_c},
                                     {"inner_folds", kLrCInnerFolds},

@@ -61,10 +61,13 @@ StatusOr<FitResult> FitModel(const std::vector<InteractionData>& corpus, const F
 std::string CorpusFingerprint(const std::vector<InteractionData>& corpus);
 
 // Writes the model atomically with its metadata (feature names, block length, tau, eta, threshold,
-// model kind, hyper-parameters, training metrics, corpus fingerprint, sedmon version).
+// model kind, hyper-parameters, training metrics, corpus fingerprint, sedmon version), and, when
+// given, the corpus folder's provenance (sedmon/corpus_provenance.h) and the run
+// (sedmon/run_info.h).
 Status ExportFitted(const FitResult& fit, const FitOptions& options,
                     const std::vector<InteractionData>& corpus, const std::string& corpus_dir,
-                    const std::string& path);
+                    const std::string& path, const nlohmann::json& corpus_provenance = nullptr,
+                    const nlohmann::json& run = nullptr);
 
 struct PredictionCsvRow {
   std::string interaction;
