@@ -39,6 +39,11 @@ endforeach()
 foreach(folder infer models train)
   sed_torch_pch(sed_${folder}_tests)
 endforeach()
+# tests/train/plots_test.cc reads the pictures' pixels back (a model's colour in two pictures).
+if(TARGET sed_train_tests)
+  target_link_libraries(sed_train_tests PRIVATE opencv_core opencv_imgcodecs)
+  target_include_directories(sed_train_tests SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+endif()
 
 # tests/infer/fast_scorer_test.cc trains and exports tiny models of every kind in-process (18 of
 # them; a train_sed process each would cost a LibTorch start-up each): the test, not sed_scoring,

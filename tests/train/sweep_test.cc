@@ -6,11 +6,13 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <set>
 #include <sstream>
 #include <string>
 #include <thread>
+#include <tuple>
 
 #include "sedmon/daemon_process.h"
 
@@ -176,6 +178,82 @@ TEST(SweepTest, SeedsGiveEveryCellItsSpreadBetweenSeeds) {
   EXPECT_NEAR(tables["seed_sd"]["dnn"]["auc"][0][0].get<double>(),
               cell["auc"]["seed_sd"].get<double>(), 1e-12);
   EXPECT_NE(ReadTextFile(log).find("the sd between seeds"), std::string::npos) << ReadTextFile(log);
+}
+
+// A cell file as a sweep writes it, with the fields the tables and pictures read.
+nlohmann::json FakeCell(const std::string& model, double tau, double eta, int seeds) {
+  nlohmann::json metric = {{"mean", 0.6 + 0.01 * tau + 0.001 * eta}, {"sd", 0.02}};
+  if (seeds > 1) metric["seed_sd"] = 0.01;
+  return {{"settings", {{"model", model}, {"tau", tau}, {"eta", eta}, {"protocol", "paper"}}},
+          {"corpus", {{"name", "full"}, {"synthetic", true}}},
+          {"run", {{"commit", "abc1234"}}},
+          {"accuracy", metric},
+          {"f1", metric},
+          {"auc", metric},
+          {"seeds_count", seeds},
+          {"roc", {{0, 0}, {0.5, 0.7}, {1, 1}}}};
+}
+
+void WriteFakeCells(const std::string& state) {
+  fs::create_directories(state);
+  for (double tau : {4.0, 5.0})
+    for (double eta : {0.0, 1.0}) {
+      std::ofstream(state + "/" + CellFileName("lstm", tau, eta)) << FakeCell("lstm", tau, eta, 1);
+    }
+  for (double eta : {0.0, 1.0})
+    std::ofstream(state + "/" + CellFileName("lr", 5, eta)) << FakeCell("lr", 5, eta, 3);
+}
+
+// The state folder of tools/regenerate_results.sh holds Table 2's cells and Figure 4's: a merge
+// of a subset (--model/--tau/--eta) reports only that subset's cells, and a one-tau merge writes no
+// heat map (it would overwrite the full grid's with a one-row one).
+TEST(SweepTest, MergeOfASubsetReportsOnlyThatSubset) {
+  const fs::path dir = fs::path(SED_BINARY_DIR) / "test_tmp" / "sweep_merge_subset";
+  fs::remove_all(dir);
+  const std::string state = (dir / "state").string(), log = (dir / "run.log").string();
+  WriteFakeCells(state);
+  const std::string full_json = (dir / "full.json").string(),
+                    sub_json = (dir / "sub.json").string();
+  const std::string img = (dir / "img").string();
+  for (const auto& [models, taus, json] :
+       {std::tuple<std::string, std::string, std::string>{"lstm", "4,5", full_json},
+        {"lr,lstm", "5", sub_json}}) {
+    auto pid = SpawnLogged({TrainSed(), "sweep", "--merge", "--state", state, "--model", models,
+                            "--tau", taus, "--eta", "0,1", "--json", json, "--plots", img},
+                           log);
+    ASSERT_TRUE(pid.ok());
+    ASSERT_EQ(WaitExit(*pid), 0) << ReadTextFile(log);
+  }
+  const nlohmann::json full = nlohmann::json::parse(ReadTextFile(full_json));
+  const nlohmann::json sub = nlohmann::json::parse(ReadTextFile(sub_json));
+  EXPECT_EQ(full["cells"].size(), 4u);  // lstm at tau 4 and 5, not lr's
+  ASSERT_EQ(sub["cells"].size(), 4u);   // lr and lstm at tau 5, not lstm at tau 4
+  for (const auto& c : sub["cells"]) EXPECT_EQ(c["settings"]["tau"], 5.0) << c.dump();
+  EXPECT_EQ(full["seeds_max"], 1);
+  EXPECT_EQ(sub["seeds_min"], 1);
+  EXPECT_EQ(sub["seeds_max"], 3);
+  EXPECT_EQ(sub["caption"], "synthetic corpus, protocol paper, 1-3 seeds");
+  EXPECT_EQ(full["caption"], "synthetic corpus, protocol paper, 1 seed");
+  EXPECT_EQ(sub["cell_commits"], nlohmann::json({"abc1234"}));
+  // The heat map is the two-tau grid's, written by the first merge only (the second merge, of one
+  // tau, wrote none: lr has no heat map).
+  EXPECT_TRUE(fs::exists(img + "/heatmap_lstm_accuracy.png"));
+  EXPECT_FALSE(fs::exists(img + "/heatmap_lr_accuracy.png"));
+  EXPECT_TRUE(fs::exists(img + "/across_eta_tau5_accuracy.png"));
+  EXPECT_TRUE(fs::exists(img + "/roc_tau5_eta1.png"));
+}
+
+TEST(SweepTest, SelectKeepsTheGridsCellsOnly) {
+  std::vector<SweepCell> cells;
+  for (double tau : {4.0, 5.0}) cells.push_back({"lstm", tau, 0, FakeCell("lstm", tau, 0, 1)});
+  cells.push_back({"lr", 5, 0, FakeCell("lr", 5, 0, 1)});
+  cells.push_back({"lstm", 5, 2, FakeCell("lstm", 5, 2, 1)});  // eta outside the grid
+  const SweepTables grid{{"lstm"}, {5}, {0, 1}};
+  const std::vector<SweepCell> kept = grid.Select(cells);
+  ASSERT_EQ(kept.size(), 1u);
+  EXPECT_EQ(kept[0].tau, 5);
+  EXPECT_EQ(kept[0].model, "lstm");
+  EXPECT_EQ(grid.ToJson(cells)["cells"].size(), 1u);
 }
 
 }  // namespace

@@ -9,8 +9,10 @@
 #include "cli_common.h"
 #include "sedmon/atomic_file.h"
 #include "sedmon/cli_main.h"
+#include "sedmon/corpus_provenance.h"
 #include "sedmon/cv.h"
 #include "sedmon/plots.h"
+#include "sedmon/run_info.h"
 
 namespace sed::cli {
 namespace {
@@ -134,6 +136,9 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
                               {"--predictions", f->predictions},
                               {"--plots", f->plots, /*folder=*/true},
                               {"--export-folds", f->export_folds, /*folder=*/true}}));
+    const RunStart started = RunStart::Now();
+    auto provenance = ReadCorpusProvenance(f->corpus.dir);
+    ExitOnError(provenance.status());
     auto corpus = LoadCorpusWithProgress(f->corpus);
     ExitOnError(corpus.status());
     auto input = CorpusInputMapping(f->corpus.options);
@@ -169,6 +174,8 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
     }
     if (!f->json.empty()) {
       nlohmann::json j = CvResultToJson(*result, *corpus);
+      j["corpus"] = *provenance;
+      j["run"] = RunJson(started, o.hp.threads);
       if (f->report_streams) j["stream_ablation"] = StreamAblationJson(ablation);
       ExitOnError(WriteJsonReport(f->json, std::move(j)));
     }
@@ -177,7 +184,8 @@ const bool kRegistered = RegisterCommands(/*order=*/40, [](CLI::App& app) {
           f->predictions, [&](std::ostream& out) { WritePredictionsCsv(*result, *corpus, out); }));
     }
     if (!f->plots.empty()) {
-      ExitOnError(WriteCvPlots(*result, f->plots));
+      CaptionFacts facts{{*provenance}, {o.protocol}, o.seeds, o.seeds};
+      ExitOnError(WriteCvPlots(*result, f->plots, PlotCaption(facts)));
       std::cerr << "pictures in " << f->plots << "\n";
     }
   });

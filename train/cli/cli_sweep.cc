@@ -6,6 +6,7 @@
 #include "cli.h"
 #include "cli_common.h"
 #include "sedmon/cli_main.h"
+#include "sedmon/corpus_provenance.h"
 #include "sedmon/fit.h"
 #include "sedmon/sweep.h"
 
@@ -169,6 +170,8 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
       auto corpus = LoadCorpusWithProgress(f->corpus);
       ExitOnError(corpus.status());
       const std::string fingerprint = CorpusFingerprint(*corpus);
+      auto provenance = ReadCorpusProvenance(f->corpus.dir);
+      ExitOnError(provenance.status());
       int done = 0;
       for (const SweepCellKey& key : cells_to_run) {
         CvOptions o;
@@ -191,8 +194,9 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
                   << " tau=" << key.tau << " eta=" << key.eta << "\n";
         std::shared_ptr<Progress> progress;
         bool reused = false;
-        auto cell =
-            RunOrLoadCell(*corpus, fingerprint, o, f->state, &reused, [&](const CvProgress& p) {
+        auto cell = RunOrLoadCell(
+            *corpus, fingerprint, o, f->state, &reused,
+            [&](const CvProgress& p) {
               if (std::string(p.stage) == "train") {
                 progress = std::make_shared<Progress>(
                     (p.seeds > 1 ? "  seed " + std::to_string(p.seed_index + 1) + "/" +
@@ -205,7 +209,8 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
               } else if (progress) {
                 progress->Done();
               }
-            });
+            },
+            *provenance);
         progress.reset();
         ExitOnError(cell.status());
         std::cerr << "[sweep]   " << (reused ? "reused " : "done: ") << "accuracy "
@@ -215,8 +220,11 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
       }
       if (one_cell) return;  // one cell of a job array: the merge comes later
     }
-    auto cells = LoadCells(f->state);
-    ExitOnError(cells.status());
+    // The state folder holds every sweep's cells: the tables and pictures are this grid's only.
+    auto all_cells = LoadCells(f->state);
+    ExitOnError(all_cells.status());
+    const std::vector<SweepCell> selected = grid.Select(*all_cells);
+    const std::vector<SweepCell>* cells = &selected;
     PrintTables(*cells, grid, TextOut(f->json));
     if (!f->json.empty()) ExitOnError(WriteJsonReport(f->json, grid.ToJson(*cells)));
     if (!f->plots.empty()) {

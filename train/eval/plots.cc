@@ -19,7 +19,25 @@ const cv::Scalar kWhite(255, 255, 255), kBlack(0, 0, 0), kGrey(200, 200, 200), k
 // Colour-blind-safe palette (Okabe-Ito), BGR.
 const cv::Scalar kPalette[] = {{178, 114, 0},   {0, 159, 230},  {115, 158, 0}, {0, 94, 213},
                                {167, 121, 204}, {233, 180, 86}, {66, 228, 240}};
+// Each name keeps its colour in every picture: a reader compares Figure 4 with a ROC picture by
+// colour, so the colour cannot depend on which models a picture happens to show.
+struct NamedColour {
+  const char* name;
+  cv::Scalar bgr;
+};
+const NamedColour kModelColours[] = {{"lr", kPalette[0]},           {"dnn", kPalette[1]},
+                                     {"gru", kPalette[2]},          {"lstm", kPalette[3]},
+                                     {"chance", {60, 60, 60}},      {"time", kPalette[4]},
+                                     {"best_feature", kPalette[5]}, {"means_lr", {0, 170, 190}}};
+const cv::Scalar kOtherModel(130, 130, 130);
 constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
+constexpr int kCaptionHeight = 26;
+
+cv::Scalar ColourOf(const std::string& name) {
+  for (const NamedColour& c : kModelColours)
+    if (name == c.name) return c.bgr;
+  return kOtherModel;
+}
 
 std::string Fmt(const char* f, double v) {
   char buf[64];
@@ -27,7 +45,15 @@ std::string Fmt(const char* f, double v) {
   return buf;
 }
 
-Status Save(const cv::Mat& img, const std::string& path) {
+// The caption goes on a strip under the picture, so that no picture's layout has to leave room.
+Status Save(const cv::Mat& picture, const std::string& path, const std::string& caption = "") {
+  cv::Mat img = picture;
+  if (!caption.empty()) {
+    img = cv::Mat(picture.rows + kCaptionHeight, picture.cols, CV_8UC3, kWhite);
+    picture.copyTo(img(cv::Rect(0, 0, picture.cols, picture.rows)));
+    cv::line(img, {0, picture.rows}, {picture.cols, picture.rows}, kGrey, 1);
+    cv::putText(img, caption, {8, picture.rows + 18}, kFont, 0.45, kDark, 1, cv::LINE_AA);
+  }
   std::error_code ec;
   const auto parent = std::filesystem::path(path).parent_path();
   if (!parent.empty()) std::filesystem::create_directories(parent, ec);
@@ -94,8 +120,49 @@ struct Axes {
 
 }  // namespace
 
+CaptionFacts CaptionFactsOfCv(const nlohmann::json& report) {
+  CaptionFacts f;
+  if (report.contains("corpus") && report["corpus"].is_object())
+    f.corpora.push_back(report["corpus"]);
+  if (report.contains("protocol") && report["protocol"].is_string())
+    f.protocols.push_back(report["protocol"].get<std::string>());
+  f.seeds_min = f.seeds_max = report.value("seeds_count", 1);
+  return f;
+}
+
+std::string PlotCaption(const CaptionFacts& f) {
+  std::string corpus;
+  for (const nlohmann::json& c : f.corpora) {
+    const bool synthetic = c.value("synthetic", nlohmann::json(nullptr)) == true;
+    const std::string one =
+        synthetic ? "synthetic corpus" : "corpus " + c.value("name", std::string("unnamed"));
+    if (corpus.find(one) == std::string::npos) corpus += (corpus.empty() ? "" : " + ") + one;
+  }
+  if (corpus.empty()) corpus = "corpus not recorded";
+  std::string protocol;
+  for (const std::string& p : f.protocols) protocol += (protocol.empty() ? "" : "/") + p;
+  if (protocol.empty()) protocol = "not recorded";
+  const std::string seeds =
+      f.seeds_min == f.seeds_max
+          ? std::to_string(f.seeds_max) + (f.seeds_max == 1 ? " seed" : " seeds")
+          : std::to_string(f.seeds_min) + "-" + std::to_string(f.seeds_max) + " seeds";
+  return corpus + ", protocol " + protocol + ", " + seeds;
+}
+
+std::array<uint8_t, 3> ModelColour(const std::string& name) {
+  const cv::Scalar c = ColourOf(name);
+  return {static_cast<uint8_t>(c[0]), static_cast<uint8_t>(c[1]), static_cast<uint8_t>(c[2])};
+}
+
+std::string MetricDisplayName(const std::string& metric) {
+  if (metric == "accuracy") return "balanced accuracy";
+  if (metric == "f1") return "macro F1";
+  if (metric == "auc") return "AUC";
+  return metric;
+}
+
 Status PlotRocCurves(const std::vector<NamedCurve>& curves, const std::string& title,
-                     const std::string& path) {
+                     const std::string& path, const std::string& caption) {
   cv::Mat img(560, 680, CV_8UC3, kWhite);
   Axes ax{{70, 50, 440, 440}, 0, 1, 0, 1};
   ax.Draw(img, 5, 5, "%.1f", "%.1f");
@@ -104,7 +171,7 @@ Status PlotRocCurves(const std::vector<NamedCurve>& curves, const std::string& t
   CentredText(img, "false positive rate", {290, 530});
   Text(img, "TPR", {20, 270});
   for (size_t c = 0; c < curves.size(); ++c) {
-    const cv::Scalar& col = kPalette[c % 7];
+    const cv::Scalar col = ColourOf(curves[c].name);
     std::vector<cv::Point> pts;
     for (const RocPoint& p : curves[c].points) pts.push_back(ax.At(p.fpr, p.tpr));
     cv::polylines(img, pts, false, col, 2, cv::LINE_AA);
@@ -113,10 +180,12 @@ Status PlotRocCurves(const std::vector<NamedCurve>& curves, const std::string& t
     Text(img, curves[c].name, {545, y}, 0.4);
     Text(img, "AUC " + Fmt("%.3f", curves[c].auc), {520, y + 12}, 0.35, kDark);
   }
-  return Save(img, path);
+  return Save(img, path, caption);
 }
 
-Status PlotReliability(const Reliability& r, const std::string& title, const std::string& path) {
+Status PlotReliability(const Reliability& r, const std::string& title, const std::string& path,
+                       const std::string& caption, const std::string& model) {
+  const cv::Scalar col = model.empty() ? kPalette[0] : ColourOf(model);
   cv::Mat img(560, 560, CV_8UC3, kWhite);
   Axes ax{{70, 50, 440, 440}, 0, 1, 0, 1};
   ax.Draw(img, 5, 5, "%.1f", "%.1f");
@@ -135,16 +204,16 @@ Status PlotReliability(const Reliability& r, const std::string& title, const std
     if (b.count == 0) continue;
     pts.push_back(ax.At(b.mean_p, b.frac_positive));
   }
-  cv::polylines(img, pts, false, kPalette[0], 2, cv::LINE_AA);
-  for (const auto& p : pts) cv::circle(img, p, 4, kPalette[0], cv::FILLED, cv::LINE_AA);
-  return Save(img, path);
+  cv::polylines(img, pts, false, col, 2, cv::LINE_AA);
+  for (const auto& p : pts) cv::circle(img, p, 4, col, cv::FILLED, cv::LINE_AA);
+  return Save(img, path, caption);
 }
 
 Status PlotHeatmap(const std::vector<std::vector<double>>& values,
                    const std::vector<std::string>& row_labels,
                    const std::vector<std::string>& col_labels, const std::string& row_title,
-                   const std::string& col_title, const std::string& title,
-                   const std::string& path) {
+                   const std::string& col_title, const std::string& title, const std::string& path,
+                   const std::string& caption) {
   const int rows = static_cast<int>(values.size());
   const int cols = rows ? static_cast<int>(values[0].size()) : 0;
   const int cell = 64, left = 90, top = 80;
@@ -184,49 +253,123 @@ Status PlotHeatmap(const std::vector<std::vector<double>>& values,
   }
   Text(img, "range " + Fmt("%.3f", lo) + " .. " + Fmt("%.3f", hi), {left, top + rows * cell + 30},
        0.4, kDark);
-  return Save(img, path);
+  return Save(img, path, caption);
 }
 
-Status PlotLines(const std::vector<NamedSeries>& series, const std::vector<std::string>& x_labels,
-                 const std::string& x_title, const std::string& y_title, const std::string& title,
-                 const std::string& path) {
-  cv::Mat img(480, 700, CV_8UC3, kWhite);
+namespace {
+constexpr int kLinesYTicks = 5;
+double At(const std::vector<double>& v, size_t i) { return i < v.size() ? v[i] : std::nan(""); }
+}  // namespace
+
+LinesTicks LinesTickLabels(const std::vector<NamedSeries>& series,
+                           const std::vector<std::string>& x_labels) {
   double lo = INFINITY, hi = -INFINITY;
   for (const auto& s : series) {
-    for (double v : s.y) {
-      if (std::isnan(v)) continue;
-      lo = std::min(lo, v);
-      hi = std::max(hi, v);
+    for (size_t i = 0; i < s.y.size() && i < x_labels.size(); ++i) {
+      if (std::isnan(s.y[i])) continue;
+      // The bars must fit: the widest of the two spreads on either side.
+      double bar = 0;
+      for (double sd : {At(s.fold_sd, i), At(s.seed_sd, i)})
+        if (std::isfinite(sd)) bar = std::max(bar, sd);
+      lo = std::min(lo, s.y[i] - bar);
+      hi = std::max(hi, s.y[i] + bar);
     }
   }
   if (!std::isfinite(lo)) lo = 0, hi = 1;
   const double pad = std::max(0.01, 0.1 * (hi - lo));
+  LinesTicks t;
+  t.y_lo = lo - pad;
+  t.y_hi = hi + pad;
+  // The x axis is categorical: each label once, under its own tick (no numeric ticks beside them,
+  // which printed the first and last index a second time).
+  t.x = x_labels;
+  // As many decimals as it takes for neighbouring ticks to read differently.
+  for (int decimals = 2; decimals <= 6; ++decimals) {
+    t.y.clear();
+    const std::string fmt = "%." + std::to_string(decimals) + "f";
+    for (int i = 0; i <= kLinesYTicks; ++i)
+      t.y.push_back(Fmt(fmt.c_str(), t.y_lo + (t.y_hi - t.y_lo) * i / kLinesYTicks));
+    bool distinct = true;
+    for (size_t i = 1; i < t.y.size(); ++i) distinct = distinct && t.y[i] != t.y[i - 1];
+    if (distinct) break;
+  }
+  return t;
+}
+
+Status PlotLines(const std::vector<NamedSeries>& series, const std::vector<std::string>& x_labels,
+                 const std::string& x_title, const std::string& y_title, const std::string& title,
+                 const std::string& path, const std::string& caption) {
+  cv::Mat img(500, 720, CV_8UC3, kWhite);
+  const LinesTicks ticks = LinesTickLabels(series, x_labels);
   const int n = static_cast<int>(x_labels.size());
-  Axes ax{{80, 50, 460, 360}, 0, static_cast<double>(std::max(1, n - 1)), lo - pad, hi + pad};
-  ax.Draw(img, 1, 5, "%.0f", "%.3f");
-  for (int i = 0; i < n; ++i)
-    CentredText(img, x_labels[i], ax.At(i, ax.y0) + cv::Point(0, 30), 0.4);
+  // Half a category of margin on both sides, so that the bars at the ends are not on the frame.
+  Axes ax{{80, 50, 460, 360}, -0.5, n - 0.5, ticks.y_lo, ticks.y_hi};
+  for (int i = 0; i <= kLinesYTicks; ++i) {
+    const double y = ticks.y_lo + (ticks.y_hi - ticks.y_lo) * i / kLinesYTicks;
+    cv::line(img, ax.At(ax.x0, y), ax.At(ax.x1, y), kGrey, 1, cv::LINE_AA);
+    Text(img, ticks.y[i], ax.At(ax.x0, y) + cv::Point(-58, 4), 0.4, kDark);
+  }
+  cv::rectangle(img, ax.area, kDark, 1);
+  for (int i = 0; i < n; ++i) {
+    cv::line(img, ax.At(i, ax.y0), ax.At(i, ax.y0) + cv::Point(0, 4), kDark, 1);
+    CentredText(img, ticks.x[i], ax.At(i, ax.y0) + cv::Point(0, 18), 0.4, kDark);
+  }
   Text(img, title, {80, 30}, 0.55);
-  CentredText(img, x_title, {310, 460});
-  Text(img, y_title, {8, 40}, 0.4);
+  CentredText(img, x_title, {310, 450});
+  Text(img, y_title, {8, 42}, 0.4);
+  bool fold_bars = false, seed_bars = false;
+  const int shift = series.size() > 1 ? 6 : 0;  // side by side, so that bars do not cover others
   for (size_t s = 0; s < series.size(); ++s) {
-    const cv::Scalar& col = kPalette[s % 7];
+    const cv::Scalar col = ColourOf(series[s].name);
+    const int dx = static_cast<int>(s) * shift - static_cast<int>(series.size() - 1) * shift / 2;
     cv::Point prev(-1, -1);
     for (int i = 0; i < n && i < static_cast<int>(series[s].y.size()); ++i) {
-      if (std::isnan(series[s].y[i])) {
+      const double y = series[s].y[i];
+      if (std::isnan(y)) {
         prev = {-1, -1};
         continue;
       }
-      const cv::Point p = ax.At(i, series[s].y[i]);
+      const cv::Point p = ax.At(i, y) + cv::Point(dx, 0);
+      // Fold sd: a thin bar with caps; sd between seeds: a thick bar without caps beside it.
+      const double fsd = At(series[s].fold_sd, i), ssd = At(series[s].seed_sd, i);
+      if (std::isfinite(fsd) && fsd > 0) {
+        const cv::Point a = ax.At(i, y - fsd) + cv::Point(dx, 0);
+        const cv::Point b = ax.At(i, y + fsd) + cv::Point(dx, 0);
+        cv::line(img, a, b, col, 1, cv::LINE_AA);
+        cv::line(img, a - cv::Point(4, 0), a + cv::Point(4, 0), col, 1, cv::LINE_AA);
+        cv::line(img, b - cv::Point(4, 0), b + cv::Point(4, 0), col, 1, cv::LINE_AA);
+        fold_bars = true;
+      }
+      if (std::isfinite(ssd) && ssd > 0) {
+        const cv::Point a = ax.At(i, y - ssd) + cv::Point(dx + 3, 0);
+        const cv::Point b = ax.At(i, y + ssd) + cv::Point(dx + 3, 0);
+        cv::line(img, a, b, col, 4, cv::LINE_8);
+        seed_bars = true;
+      }
       if (prev.x >= 0) cv::line(img, prev, p, col, 2, cv::LINE_AA);
       cv::circle(img, p, 4, col, cv::FILLED, cv::LINE_AA);
       prev = p;
     }
     const int y = 70 + static_cast<int>(s) * 22;
-    cv::line(img, {560, y - 4}, {585, y - 4}, col, 3);
-    Text(img, series[s].name, {592, y}, 0.45);
+    cv::line(img, {570, y - 4}, {595, y - 4}, col, 3);
+    Text(img, series[s].name, {602, y}, 0.45);
   }
-  return Save(img, path);
+  // The legend of the bars, only for the bars drawn.
+  int ly = 70 + static_cast<int>(series.size()) * 22 + 16;
+  if (fold_bars) {
+    cv::line(img, {582, ly - 14}, {582, ly + 2}, kDark, 1);
+    cv::line(img, {578, ly - 14}, {586, ly - 14}, kDark, 1);
+    cv::line(img, {578, ly + 2}, {586, ly + 2}, kDark, 1);
+    Text(img, "+-1 sd over", {594, ly - 6}, 0.38);
+    Text(img, "folds", {594, ly + 8}, 0.38);
+    ly += 34;
+  }
+  if (seed_bars) {
+    cv::line(img, {582, ly - 14}, {582, ly + 2}, kDark, 4, cv::LINE_8);
+    Text(img, "+-1 sd between", {594, ly - 6}, 0.38);
+    Text(img, "seeds", {594, ly + 8}, 0.38);
+  }
+  return Save(img, path, caption);
 }
 
 Status PlotTimeline(const std::vector<double>& t, const std::vector<double>& p, double threshold,
@@ -275,13 +418,14 @@ Status PlotTimeline(const std::vector<double>& t, const std::vector<double>& p, 
   return Save(img, path);
 }
 
-Status WriteCvPlots(const CvResult& result, const std::string& dir) {
-  const std::string name = std::string(models::ModelKindName(result.options.kind)) +
-                           " tau=" + Fmt("%g", result.options.spec.tau) +
+Status WriteCvPlots(const CvResult& result, const std::string& dir, const std::string& caption) {
+  const std::string model = models::ModelKindName(result.options.kind);
+  const std::string name = model + " tau=" + Fmt("%g", result.options.spec.tau) +
                            " eta=" + Fmt("%g", result.options.spec.eta);
-  SED_RETURN_IF_ERROR(
-      PlotRocCurves({{name, result.roc, result.auc_mean}}, "ROC, " + name, dir + "/roc.png"));
-  return PlotReliability(result.reliability, "Reliability, " + name, dir + "/reliability.png");
+  SED_RETURN_IF_ERROR(PlotRocCurves({{model, result.roc, result.auc_mean}}, "ROC, " + name,
+                                    dir + "/roc.png", caption));
+  return PlotReliability(result.reliability, "Reliability, " + name, dir + "/reliability.png",
+                         caption, model);
 }
 
 }  // namespace sed

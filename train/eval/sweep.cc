@@ -11,6 +11,7 @@
 
 #include "sedmon/atomic_file.h"
 #include "sedmon/plots.h"
+#include "sedmon/run_info.h"
 #include "sedmon/stream_csv.h"
 
 namespace sed {
@@ -122,7 +123,8 @@ std::string CellFileName(const std::string& model, double tau, double eta) {
 StatusOr<SweepCell> RunOrLoadCell(const std::vector<InteractionData>& corpus,
                                   const std::string& fingerprint, const CvOptions& options,
                                   const std::string& state_dir, bool* reused,
-                                  const CvProgressFn& progress) {
+                                  const CvProgressFn& progress,
+                                  const nlohmann::json& corpus_provenance) {
   const std::string model = models::ModelKindName(options.kind);
   const std::string path =
       (fs::path(state_dir) / CellFileName(model, options.spec.tau, options.spec.eta)).string();
@@ -143,6 +145,7 @@ StatusOr<SweepCell> RunOrLoadCell(const std::vector<InteractionData>& corpus,
   fs::create_directories(state_dir, ec);
   if (ec)
     return Status::IoError("cannot create sweep state folder " + state_dir + ": " + ec.message());
+  const RunStart started = RunStart::Now();
   auto r = RunCrossValidation(corpus, options, progress);
   if (!r.ok()) {
     return r.status().WithContext(model + " tau=" + Num(options.spec.tau) +
@@ -150,6 +153,8 @@ StatusOr<SweepCell> RunOrLoadCell(const std::vector<InteractionData>& corpus,
   }
   nlohmann::json full = CvResultToJson(*r, corpus);
   nlohmann::json j = {{"settings", settings},
+                      {"corpus", corpus_provenance},
+                      {"run", RunJson(started, options.hp.threads)},
                       {"accuracy", full["accuracy"]},
                       {"f1", full["f1"]},
                       {"auc", full["auc"]},
@@ -214,7 +219,47 @@ std::vector<SweepCellKey> SweepTables::Cells() const {
   return out;
 }
 
-nlohmann::json SweepTables::ToJson(const std::vector<SweepCell>& cells) const {
+std::vector<SweepCell> SweepTables::Select(const std::vector<SweepCell>& cells) const {
+  std::vector<SweepCell> out;
+  for (const SweepCell& c : cells) {
+    for (const SweepCellKey& k : Cells()) {
+      if (k.model == c.model && Close(k.tau, c.tau) && Close(k.eta, c.eta)) {
+        out.push_back(c);
+        break;
+      }
+    }
+  }
+  return out;
+}
+
+CaptionFacts SweepCaptionFacts(const std::vector<SweepCell>& cells) {
+  CaptionFacts f;
+  bool first = true;
+  for (const SweepCell& c : cells) {
+    const nlohmann::json& corpus = c.result.value("corpus", nlohmann::json(nullptr));
+    // Corpora told apart by name and kind (the fingerprint is in each cell's settings).
+    if (corpus.is_object()) {
+      bool seen = false;
+      for (const nlohmann::json& k : f.corpora)
+        seen = seen || (k.value("name", "") == corpus.value("name", "") &&
+                        k.value("synthetic", nlohmann::json(nullptr)) ==
+                            corpus.value("synthetic", nlohmann::json(nullptr)));
+      if (!seen) f.corpora.push_back(corpus);
+    }
+    const std::string protocol = c.result["settings"].value("protocol", "");
+    if (!protocol.empty() &&
+        std::find(f.protocols.begin(), f.protocols.end(), protocol) == f.protocols.end())
+      f.protocols.push_back(protocol);
+    const int seeds = c.result.value("seeds_count", 1);
+    f.seeds_min = first ? seeds : std::min(f.seeds_min, seeds);
+    f.seeds_max = first ? seeds : std::max(f.seeds_max, seeds);
+    first = false;
+  }
+  return f;
+}
+
+nlohmann::json SweepTables::ToJson(const std::vector<SweepCell>& all_cells) const {
+  const std::vector<SweepCell> cells = Select(all_cells);
   nlohmann::json out = {{"taus", taus}, {"etas", etas}, {"models", nlohmann::json::object()}};
   for (const std::string& m : models) {
     nlohmann::json tables = nlohmann::json::object();
@@ -248,7 +293,21 @@ nlohmann::json SweepTables::ToJson(const std::vector<SweepCell>& cells) const {
     }
     out["seed_sd"][m] = sds;
   }
+  const CaptionFacts facts = SweepCaptionFacts(cells);
+  out["seeds_min"] = facts.seeds_min;
   out["seeds_max"] = MaxSeeds(cells);
+  out["corpora"] = facts.corpora;
+  out["protocols"] = facts.protocols;
+  out["caption"] = PlotCaption(facts);
+  // The commits the cells were computed at (a merge of cells from several builds says so).
+  std::vector<std::string> commits;
+  for (const SweepCell& c : cells) {
+    const std::string commit =
+        c.result.contains("run") ? c.result["run"].value("commit", "unknown") : "not recorded";
+    if (std::find(commits.begin(), commits.end(), commit) == commits.end())
+      commits.push_back(commit);
+  }
+  out["cell_commits"] = commits;
   int collapsed = 0;
   for (const SweepCell& c : cells)
     if (c.result.contains("collapse"))
@@ -313,13 +372,15 @@ void PrintTables(const std::vector<SweepCell>& cells, const SweepTables& grid, s
   }
 }
 
-Status WriteSweepPlots(const std::vector<SweepCell>& cells, const SweepTables& grid,
+Status WriteSweepPlots(const std::vector<SweepCell>& all_cells, const SweepTables& grid,
                        const std::string& dir) {
+  const std::vector<SweepCell> cells = grid.Select(all_cells);
+  const std::string caption = PlotCaption(SweepCaptionFacts(cells));
   std::vector<std::string> tau_labels, eta_labels;
   for (double t : grid.taus) tau_labels.push_back(Num(t));
   for (double e : grid.etas) eta_labels.push_back(Num(e));
   for (const std::string& m : grid.models) {
-    if (grid.taus.size() < 2 && grid.etas.size() < 2) break;
+    if (grid.taus.size() < 2 || grid.etas.size() < 2) break;
     for (const char* metric : {"accuracy", "f1", "auc"}) {
       std::vector<std::vector<double>> values;
       for (double tau : grid.taus) {
@@ -330,26 +391,32 @@ Status WriteSweepPlots(const std::vector<SweepCell>& cells, const SweepTables& g
         }
         values.push_back(row);
       }
-      SED_RETURN_IF_ERROR(PlotHeatmap(values, tau_labels, eta_labels, "tau (s)", "eta (s)",
-                                      m + ": " + metric + " by observation window and buffer",
-                                      dir + "/heatmap_" + m + "_" + metric + ".png"));
+      SED_RETURN_IF_ERROR(
+          PlotHeatmap(values, tau_labels, eta_labels, "tau (s)", "eta (s)",
+                      m + ": " + MetricDisplayName(metric) + " by observation window and buffer",
+                      dir + "/heatmap_" + m + "_" + metric + ".png", caption));
     }
   }
-  // Metrics across eta, one line per model, for each tau (the paper's Figure 4 at tau = 5).
+  // Metrics across eta, one line per model, for each tau (the paper's Figure 4 at tau = 5), with
+  // the sd over folds and, for cells of several seeds, the sd between seeds.
   for (double tau : grid.taus) {
     for (const char* metric : {"accuracy", "f1", "auc"}) {
       std::vector<NamedSeries> series;
       for (const std::string& m : grid.models) {
-        NamedSeries s{m, {}};
+        NamedSeries s{m, {}, {}, {}};
         for (double eta : grid.etas) {
-          s.y.push_back(eta <= tau + 1e-9 ? Metric(Find(cells, m, tau, eta), metric)
-                                          : std::nan(""));
+          const SweepCell* c = eta <= tau + 1e-9 ? Find(cells, m, tau, eta) : nullptr;
+          s.y.push_back(Metric(c, metric));
+          s.fold_sd.push_back(c ? c->result.at(metric).value("sd", std::nan("")) : std::nan(""));
+          s.seed_sd.push_back(SeedSd(c, metric));
         }
         series.push_back(s);
       }
-      SED_RETURN_IF_ERROR(PlotLines(series, eta_labels, "buffer eta (s)", metric,
-                                    std::string(metric) + " across eta, tau = " + Num(tau) + " s",
-                                    dir + "/across_eta_tau" + Num(tau) + "_" + metric + ".png"));
+      const std::string name = MetricDisplayName(metric);
+      SED_RETURN_IF_ERROR(PlotLines(series, eta_labels, "buffer eta (s)", name,
+                                    name + " across eta, tau = " + Num(tau) + " s",
+                                    dir + "/across_eta_tau" + Num(tau) + "_" + metric + ".png",
+                                    caption));
     }
   }
   // ROC curves of every model at each cell that more than one model has.
@@ -365,9 +432,9 @@ Status WriteSweepPlots(const std::vector<SweepCell>& cells, const SweepTables& g
         curves.push_back(curve);
       }
       if (curves.size() < 2) continue;
-      SED_RETURN_IF_ERROR(PlotRocCurves(curves,
-                                        "ROC, tau = " + Num(tau) + " s, eta = " + Num(eta) + " s",
-                                        dir + "/roc_tau" + Num(tau) + "_eta" + Num(eta) + ".png"));
+      SED_RETURN_IF_ERROR(
+          PlotRocCurves(curves, "ROC, tau = " + Num(tau) + " s, eta = " + Num(eta) + " s",
+                        dir + "/roc_tau" + Num(tau) + "_eta" + Num(eta) + ".png", caption));
     }
   }
   return Status::Ok();
