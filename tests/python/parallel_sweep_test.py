@@ -3,8 +3,9 @@ scheduler"): GNU parallel runs the 4 cells of --tau 1,2 --eta 0,1 two at a time,
 `--cell-index {1}` each, from `sweep --list-cells`, exactly as the documented command; a cell run
 again the Slurm way (`--only`, $SLURM_ARRAY_TASK_ID) is that cell; then `sweep --merge` builds the
 tables. They equal a one-process sweep's, cell by cell, every figure but
-the training time. The model is a small DNN (3 epochs, 8 then 4 units) on 4 short interactions, one
-thread per process, so that training really runs and the file takes about half a minute."""
+the training time and the run's record. The model is a small DNN (3 epochs, 8 then 4 units) on 4
+short interactions, one thread per process, so that training really runs and the file takes about
+half a minute."""
 import json
 import os
 import shlex
@@ -71,7 +72,9 @@ class ParallelSweepTest(unittest.TestCase):
             out = {}
             for c in report["cells"]:
                 c = dict(c)
-                self.assertGreater(c.pop("seconds"), 0)  # the one figure that may differ
+                self.assertGreater(c.pop("seconds"), 0)  # the figures that may differ: the timing
+                run = c.pop("run")  # and the run's record (start, wall, load), but not its commit
+                self.assertEqual(run["commit"], report["cell_commits"][0])
                 out[(c["settings"]["model"], c["settings"]["tau"], c["settings"]["eta"])] = c
             return out
 

@@ -8,6 +8,7 @@
 #include "sedmon/cli_main.h"
 #include "sedmon/corpus_provenance.h"
 #include "sedmon/fit.h"
+#include "sedmon/run_info.h"
 #include "sedmon/sweep.h"
 
 namespace sed::cli {
@@ -166,6 +167,7 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
                               {"--json", one_cell && !f->merge ? no_output : f->json},
                               {"--plots", one_cell && !f->merge ? no_output : f->plots,
                                /*folder=*/true}}));
+    const RunStart started = RunStart::Now();
     if (!f->merge) {
       auto corpus = LoadCorpusWithProgress(f->corpus);
       ExitOnError(corpus.status());
@@ -226,7 +228,12 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
     const std::vector<SweepCell> selected = grid.Select(*all_cells);
     const std::vector<SweepCell>* cells = &selected;
     PrintTables(*cells, grid, TextOut(f->json));
-    if (!f->json.empty()) ExitOnError(WriteJsonReport(f->json, grid.ToJson(*cells)));
+    if (!f->json.empty()) {
+      // This invocation's run (a merge's is short); each cell carries the run that computed it.
+      nlohmann::json j = grid.ToJson(*cells);
+      j["run"] = RunJson(started, f->model.hp.threads);
+      ExitOnError(WriteJsonReport(f->json, std::move(j)));
+    }
     if (!f->plots.empty()) {
       ExitOnError(WriteSweepPlots(*cells, grid, f->plots));
       std::cerr << "pictures in " << f->plots << "\n";
