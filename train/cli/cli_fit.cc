@@ -177,7 +177,8 @@ const bool kRegistered = RegisterCommands(/*order=*/50, [](CLI::App& app) {
       std::snprintf(title, sizeof title,
                     "%s: p(SED) of %s (tau %g s, eta %g s), plotted at t - eta", d.id.c_str(),
                     info.kind.c_str(), info.spec.tau, info.spec.eta);
-      ExitOnError(PlotTimeline(t, prob, info.threshold, block_t, a1, a2, title, p->plot));
+      ExitOnError(
+          PlotTimeline(t, prob, info.threshold, block_t, a1, a2, title, p->plot, info.kind));
       std::cerr << "timeline in " << p->plot << "\n";
     }
   });

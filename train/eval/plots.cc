@@ -375,7 +375,7 @@ Status PlotLines(const std::vector<NamedSeries>& series, const std::vector<std::
 Status PlotTimeline(const std::vector<double>& t, const std::vector<double>& p, double threshold,
                     const std::vector<double>& block_t, const std::vector<int8_t>& a1,
                     const std::vector<int8_t>& a2, const std::string& title,
-                    const std::string& path) {
+                    const std::string& path, const std::string& model) {
   double t0 = INFINITY, t1 = -INFINITY;
   for (double x : t) t0 = std::min(t0, x), t1 = std::max(t1, x);
   for (double x : block_t) t0 = std::min(t0, x), t1 = std::max(t1, x + 0.5);
@@ -389,7 +389,9 @@ Status PlotTimeline(const std::vector<double>& t, const std::vector<double>& p, 
   Text(img, title, {90, 30}, 0.55);
   CentredText(img, "time (s)", {width / 2, 410});
   Text(img, "p(SED)", {8, 150}, 0.45);
-  cv::line(img, ax.At(t0, threshold), ax.At(t1, threshold), kPalette[3], 1, cv::LINE_AA);
+  // The threshold in black: the model colours are the models'.
+  cv::line(img, ax.At(t0, threshold), ax.At(t1, threshold), kBlack, 1, cv::LINE_AA);
+  const cv::Scalar p_colour = model.empty() ? kPalette[0] : ColourOf(model);
   cv::Point prev(-1, -1);
   for (size_t i = 0; i < t.size(); ++i) {
     if (std::isnan(p[i])) {
@@ -397,7 +399,7 @@ Status PlotTimeline(const std::vector<double>& t, const std::vector<double>& p, 
       continue;
     }
     const cv::Point q = ax.At(t[i], p[i]);
-    if (prev.x >= 0) cv::line(img, prev, q, kPalette[0], 2, cv::LINE_AA);
+    if (prev.x >= 0) cv::line(img, prev, q, p_colour, 2, cv::LINE_AA);
     prev = q;
   }
   // Annotation bands: SED red, engaged light green, not usable grey.
@@ -414,7 +416,7 @@ Status PlotTimeline(const std::vector<double>& t, const std::vector<double>& p, 
   band(a1, 300, "annotator 1");
   band(a2, 330, "annotator 2");
   Text(img, "red: SED   green: engaged   grey: not usable", {90, 375}, 0.4, kDark);
-  Text(img, Fmt("orange line: decision threshold %.2f", threshold), {480, 375}, 0.4, kPalette[3]);
+  Text(img, Fmt("black line: decision threshold %.2f", threshold), {480, 375}, 0.4, kBlack);
   return Save(img, path);
 }
 

@@ -85,11 +85,11 @@ Status PlotLines(const std::vector<NamedSeries>& series, const std::vector<std::
                  const std::string& path, const std::string& caption = "");
 
 // t: seconds; p: p(SED) of the window ending at t (NaN = none); a1 / a2: the annotators' labels of
-// the blocks starting at block_t (-1 = not usable).
+// the blocks starting at block_t (-1 = not usable); `model` (lr, dnn, gru, lstm) colours p.
 Status PlotTimeline(const std::vector<double>& t, const std::vector<double>& p, double threshold,
                     const std::vector<double>& block_t, const std::vector<int8_t>& a1,
                     const std::vector<int8_t>& a2, const std::string& title,
-                    const std::string& path);
+                    const std::string& path, const std::string& model = "");
 
 // roc.png and reliability.png of a cross-validation into `dir` (created if needed), with `caption`.
 Status WriteCvPlots(const CvResult& result, const std::string& dir,
