@@ -3,10 +3,17 @@
 set(commit "unknown")
 find_program(GIT git)
 if(GIT)
+  # Only when SOURCE is the top of its own checkout: a source tarball unpacked inside another
+  # repository is not that repository's commit.
+  execute_process(COMMAND ${GIT} -C ${SOURCE} rev-parse --show-toplevel
+                  OUTPUT_VARIABLE top OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE top_rc
+                  ERROR_QUIET)
   execute_process(COMMAND ${GIT} -C ${SOURCE} rev-parse --short HEAD
                   OUTPUT_VARIABLE hash OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE rc
                   ERROR_QUIET)
-  if(rc EQUAL 0 AND hash)
+  get_filename_component(top "${top}" REALPATH)
+  get_filename_component(source_real "${SOURCE}" REALPATH)
+  if(top_rc EQUAL 0 AND rc EQUAL 0 AND hash AND top STREQUAL source_real)
     set(commit ${hash})
     execute_process(COMMAND ${GIT} -C ${SOURCE} status --porcelain --untracked-files=no
                     OUTPUT_VARIABLE changes RESULT_VARIABLE rc ERROR_QUIET)
