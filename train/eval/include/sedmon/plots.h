@@ -68,7 +68,7 @@ struct NamedSeries {
   std::string name;       // also the colour (ModelColour)
   std::vector<double> y;  // one per x label; NaN = gap
   // Error bars, one per x label (or empty); NaN = none at that point. fold_sd: the sd over the
-  // folds; seed_sd: the sd between seeds' means (cells of several seeds).
+  // folds (with several seeds, its mean over the seeds); seed_sd: the sd between the seeds' means.
   std::vector<double> fold_sd, seed_sd;
 };
 // The texts PlotLines prints on its axes: every x label once under its tick, the y ticks' values.
