@@ -103,7 +103,9 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
   cmd->add_flag("--list-cells", f->list_cells,
                 "Print the cells (index model tau eta, one a line) and exit: index K is "
                 "--cell-index K");
-  cmd->add_flag("--merge", f->merge, "Do not train: combine the cell files of --state");
+  cmd->add_flag("--merge", f->merge,
+                "Do not train: combine the cell files of --state that are in --model, --tau and "
+                "--eta");
   cmd->add_option("--json", f->json, "Write the tables as JSON to this file ('-': stdout)");
   cmd->add_option("--plots", f->plots, "Folder for heat maps, metrics across eta, ROC curves");
   cmd->callback([f, only] {
