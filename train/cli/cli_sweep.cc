@@ -6,7 +6,9 @@
 #include "cli.h"
 #include "cli_common.h"
 #include "sedmon/cli_main.h"
+#include "sedmon/corpus_provenance.h"
 #include "sedmon/fit.h"
+#include "sedmon/run_info.h"
 #include "sedmon/sweep.h"
 
 namespace sed::cli {
@@ -101,7 +103,9 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
   cmd->add_flag("--list-cells", f->list_cells,
                 "Print the cells (index model tau eta, one a line) and exit: index K is "
                 "--cell-index K");
-  cmd->add_flag("--merge", f->merge, "Do not train: combine the cell files of --state");
+  cmd->add_flag("--merge", f->merge,
+                "Do not train: combine the cell files of --state that are in --model, --tau and "
+                "--eta");
   cmd->add_option("--json", f->json, "Write the tables as JSON to this file ('-': stdout)");
   cmd->add_option("--plots", f->plots, "Folder for heat maps, metrics across eta, ROC curves");
   cmd->callback([f, only] {
@@ -166,10 +170,13 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
                               {"--json", one_cell && !f->merge ? no_output : f->json},
                               {"--plots", one_cell && !f->merge ? no_output : f->plots,
                                /*folder=*/true}}));
+    const RunStart started = RunStart::Now();
     if (!f->merge) {
       auto corpus = LoadCorpusWithProgress(f->corpus);
       ExitOnError(corpus.status());
       const std::string fingerprint = CorpusFingerprint(*corpus);
+      auto provenance = ReadCorpusProvenance(f->corpus.dir);
+      ExitOnError(provenance.status());
       int done = 0;
       for (const SweepCellKey& key : cells_to_run) {
         CvOptions o;
@@ -192,8 +199,9 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
                   << " tau=" << key.tau << " eta=" << key.eta << "\n";
         std::shared_ptr<Progress> progress;
         bool reused = false;
-        auto cell =
-            RunOrLoadCell(*corpus, fingerprint, o, f->state, &reused, [&](const CvProgress& p) {
+        auto cell = RunOrLoadCell(
+            *corpus, fingerprint, o, f->state, &reused,
+            [&](const CvProgress& p) {
               if (std::string(p.stage) == "train") {
                 progress = std::make_shared<Progress>(
                     (p.seeds > 1 ? "  seed " + std::to_string(p.seed_index + 1) + "/" +
@@ -206,7 +214,8 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
               } else if (progress) {
                 progress->Done();
               }
-            });
+            },
+            *provenance);
         progress.reset();
         ExitOnError(cell.status());
         std::cerr << "[sweep]   " << (reused ? "reused " : "done: ") << "accuracy "
@@ -216,10 +225,18 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
       }
       if (one_cell) return;  // one cell of a job array: the merge comes later
     }
-    auto cells = LoadCells(f->state);
-    ExitOnError(cells.status());
+    // The state folder holds every sweep's cells: the tables and pictures are this grid's only.
+    auto all_cells = LoadCells(f->state);
+    ExitOnError(all_cells.status());
+    const std::vector<SweepCell> selected = grid.Select(*all_cells);
+    const std::vector<SweepCell>* cells = &selected;
     PrintTables(*cells, grid, TextOut(f->json));
-    if (!f->json.empty()) ExitOnError(WriteJsonReport(f->json, grid.ToJson(*cells)));
+    if (!f->json.empty()) {
+      // This invocation's run (a merge's is short); each cell carries the run that computed it.
+      nlohmann::json j = grid.ToJson(*cells);
+      j["run"] = RunJson(started, f->model.hp.threads);
+      ExitOnError(WriteJsonReport(f->json, std::move(j)));
+    }
     if (!f->plots.empty()) {
       ExitOnError(WriteSweepPlots(*cells, grid, f->plots));
       std::cerr << "pictures in " << f->plots << "\n";
