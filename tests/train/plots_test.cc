@@ -136,8 +136,8 @@ TEST(PlotsTest, AccuracyKeyIsTheBalancedAccuracy) {
   std::vector<int8_t> y;
   for (int i = 0; i < 10; ++i) p.push_back(i < 8 ? 0.9f : 0.1f), y.push_back(1);
   for (int i = 0; i < 90; ++i) p.push_back(i < 45 ? 0.1f : 0.9f), y.push_back(0);
-  const BalancedResult r = BalancedEvaluation(p, y, 0.5, /*draws=*/4000, /*seed=*/1);
-  EXPECT_NEAR(r.accuracy, ConfusionAt(p, y, 0.5).BalancedAccuracy(), 0.01);
+  const BalancedResult r = BalancedEvaluation(p, y, 0.5, TieRule::kSed, /*draws=*/4000, /*seed=*/1);
+  EXPECT_NEAR(r.accuracy, ConfusionAt(p, y, 0.5, TieRule::kSed).BalancedAccuracy(), 0.01);
   EXPECT_NEAR(r.accuracy, 0.65, 0.01);
 }
 
