@@ -363,7 +363,14 @@ class NetFaultTest(unittest.TestCase):
 
     # -- the scenarios ----------------------------------------------------------------------------
     def sessions_and_fds(self):
-        return metrics(self.net.srv, self.daemon.http_port)["sedmon_sessions_open"], open_fds(self.daemon.pid)
+        sessions = metrics(self.net.srv, self.daemon.http_port)["sedmon_sessions_open"]
+        # The scrape's own HTTP connection can still hold a descriptor in the daemon for a moment after
+        # the response (more so on a loaded machine): the fewest over 300 ms, since it only ever adds one.
+        fds = []
+        for _ in range(7):
+            fds.append(open_fds(self.daemon.pid))
+            time.sleep(0.05)
+        return sessions, min(fds)
 
     def start_bad_robot(self, robot_id, **connect):
         """A robot in the bad namespace streaming the shortest interaction at real rate (longer than

@@ -306,7 +306,11 @@ class PackageTest(unittest.TestCase):
 
     def start_own(self, name, listen="127.0.0.1:0"):
         """A daemon of this test's own, stopped and its log closed however the test ends."""
-        daemon, port, log = sedtest.start_daemon(self.model, os.path.join(self.dir, name + ".log"), listen=listen)
+        return self.start_own_with(name, listen=listen)
+
+    def start_own_with(self, name, *flags, listen="127.0.0.1:0"):
+        daemon, port, log = sedtest.start_daemon(self.model, os.path.join(self.dir, name + ".log"), *flags,
+                                                 listen=listen)
         self.addCleanup(log.close)
         self.addCleanup(lambda: (daemon.poll() is None and daemon.kill(), daemon.wait(timeout=10)))
         return daemon, port
@@ -366,6 +370,82 @@ class PackageTest(unittest.TestCase):
         self.assertEqual(goodbye.decisions_sent, len(after))
         first_block = math.floor(first_new_t / 0.5) * 0.5
         self.assertAlmostEqual(after[0].t, first_block + 5.0)  # a full window (tau 5) into the new session
+
+    def test_reconnect_with_replay_loses_no_decision_and_repeats_none(self):
+        # As ClientReconnectTest.WithReplayASigkilledDaemonLosesNoDecisionAndRepeatsNone for C++: the daemon is
+        # SIGKILLed mid-stream and another started on its port; with replay=True the decisions read equal an
+        # uninterrupted session's on the same samples, each once.
+        first, port = self.start_own("replay_first")
+        policy = sedmon.ReconnectPolicy(max_attempts=200, initial_backoff=0.05, max_backoff=0.2, seed=7)
+        with self.assertRaisesRegex(ValueError, "needs reconnect"):
+            sedmon.Client.connect("127.0.0.1", port, replay=True)
+        c = sedmon.Client.connect("127.0.0.1", port, robot_id="py-replay", reconnect=policy, replay=True)
+        samples = [self.robot(k / 10) for k in range(160)]
+        read, gaps = [], []
+
+        def take(items):
+            for item in items:
+                (gaps if isinstance(item, sedmon.Gap) else read).append(item)
+
+        for k in range(75):
+            c.send_samples([samples[k]])
+            take(c.decisions(timeout=0.0))
+        take(c.decisions(timeout=0.5))
+        self.assertTrue(read)
+        first.kill()
+        first.wait()
+        take(c.decisions(timeout=0.3))  # the loss is seen; no daemon yet
+        self.assertTrue(c.reconnecting)
+        for k in range(75, 85):  # given while disconnected: kept for the new session
+            c.send_samples([samples[k]])
+        self.assertEqual(c.last_gap.samples_dropped, 0)
+        second, _ = self.start_own("replay_second", listen="127.0.0.1:%d" % port)
+        deadline = time.monotonic() + 30
+        while c.reconnecting and time.monotonic() < deadline:
+            take(c.decisions(timeout=0.05))
+        self.assertFalse(c.reconnecting)
+        for k in range(85, len(samples)):
+            c.send_samples([samples[k]])
+            take(c.decisions(timeout=0.0))
+        decisions, errors, _ = c.end()
+        read += decisions
+        c.close()
+        self.assertEqual(errors, [])
+        self.assertEqual(len(gaps), 1)
+        self.assertTrue(gaps[0].restored)
+        self.assertEqual(gaps[0].samples_dropped, 0)
+        self.assertGreater(c.samples_resent, 0)
+        with sedmon.Client.connect("127.0.0.1", port, robot_id="py-reference") as ref:
+            ref.send_samples(samples)
+            want, ref_errors, _ = ref.end()
+        self.assertEqual(ref_errors, [])
+        self.assertEqual([d.t for d in read], [d.t for d in want])  # every decision, each once, in order
+        for got, expected in zip(read, want):
+            self.assertAlmostEqual(got.p_sed, expected.p_sed, delta=1e-6, msg="t=%g" % got.t)
+
+    def test_heartbeats_keep_a_paused_robots_session(self):
+        daemon, port = self.start_own_with("idle", "--idle-timeout-s", "1")
+        for heartbeat in (True, False):
+            c = sedmon.Client.connect("127.0.0.1", port, robot_id="py-hb", heartbeat=heartbeat)
+            self.assertTrue(c.welcome.takes_heartbeat)
+            c.send_samples([self.robot(0.1 * k) for k in range(10)])
+            deadline = time.monotonic() + 3.0  # three idle timeouts with nothing to send
+
+            def wait_out():
+                while time.monotonic() < deadline and c.session_open:
+                    list(c.decisions(timeout=max(0.0, deadline - time.monotonic())))
+
+            if heartbeat:
+                wait_out()
+                self.assertTrue(c.session_open, c.goodbye)
+                self.assertGreaterEqual(c.heartbeats, 6)  # one a third of the idle timeout
+                _, _, goodbye = c.end()
+                self.assertEqual(goodbye.samples_received, 10)
+            else:  # the daemon closes the idle session
+                with self.assertRaisesRegex(sedmon.ProtocolError, "idle timeout"):
+                    wait_out()
+                self.assertEqual(c.heartbeats, 0)
+            c.close()
 
     def test_no_daemon_comes_back_raises_after_max_attempts(self):
         daemon, port = self.start_own("gone")

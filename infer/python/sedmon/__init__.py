@@ -24,6 +24,7 @@ from . import sed_pb2
 from . import sed_pb2 as pb
 from .client import Client, ProtocolError, sample_from_row, schema_columns, tls_context
 from .framing import BAD, GOOD, MAX_FRAME_BYTES, NEED_MORE, decode_frame, encode_frame, encode_varint32
+from .replay import MAX_REPLAY_SAMPLES, ReplayBuffer
 from .values import Backoff, Decision, Gap, ReconnectPolicy, Sample
 
 STREAM_ROBOT = sed_pb2.STREAM_ROBOT
@@ -32,8 +33,8 @@ STREAM_OPENSMILE = sed_pb2.STREAM_OPENSMILE
 STREAM_DIALOG = sed_pb2.STREAM_DIALOG
 
 __all__ = [
-    "BAD", "Backoff", "Client", "Decision", "GOOD", "Gap", "MAX_FRAME_BYTES", "NEED_MORE", "ProtocolError",
-    "ReconnectPolicy", "STREAM_DIALOG", "STREAM_OPENFACE", "STREAM_OPENSMILE", "STREAM_ROBOT", "Sample",
+    "BAD", "Backoff", "Client", "Decision", "GOOD", "Gap", "MAX_FRAME_BYTES", "MAX_REPLAY_SAMPLES", "NEED_MORE",
+    "ProtocolError", "ReconnectPolicy", "ReplayBuffer", "STREAM_DIALOG", "STREAM_OPENFACE", "STREAM_OPENSMILE", "STREAM_ROBOT", "Sample",
     "decode_frame", "encode_frame", "encode_varint32", "pb", "sample_from_row", "schema_columns", "sed_pb2",
     "tls_context",
 ]

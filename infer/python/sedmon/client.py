@@ -4,13 +4,23 @@ opt-in reconnect policy. Not thread-safe: one thread at a time per Client.
 Reconnecting (reconnect=ReconnectPolicy(max_attempts=N, ...)): a connection lost after the Welcome (end of
 stream without a Goodbye, a reset, a broken pipe, or the daemon shutting down: Error SHUTTING_DOWN) is
 replaced by a new connection and a new session with the same Hello, the attempts spaced by Backoff. The
-caller learns it from one Gap item out of read()/messages()/decisions() and from client.last_gap; nothing
-is replayed or invented: samples given while disconnected are dropped and counted (Gap.samples_dropped),
-and the new session's first decision comes a full window (tau + lateness) of samples later. Never
+caller learns it from one Gap item out of read()/messages()/decisions() and from client.last_gap.
+
+Without replay (the default) nothing is replayed or invented: samples given while disconnected are dropped
+and counted (Gap.samples_dropped), and the new session's first decision comes a full window (tau +
+lateness) of samples later. With replay=True the client keeps the samples of the next decision's window
+(sedmon.ReplayBuffer, as the C++ ReconnectingClient::Replay::kWindow and sed_stream do) and those given while
+disconnected, sends them to the new session first, and skips the decisions it makes again
+(client.decisions_repeated): the decisions read equal an uninterrupted session's, each once; only samples
+over the buffer's bound are dropped (Gap.samples_dropped). Never
 retried: the first connect and hello, a fatal Error other than SHUTTING_DOWN, a Goodbye after end() or a
 fatal error, a bad frame. Attempts are made by read() (which waits for those due within its timeout) and
 send_samples() (which never waits). Once max_attempts have failed, every call raises ConnectionError
 naming them; a reconnect refused for good (e.g. UNAUTHENTICATED) raises ProtocolError.
+
+Heartbeats (heartbeat=True, the default): when the daemon takes them (Welcome.takes_heartbeat) and nothing
+was sent for a third of its idle timeout (Welcome.limits.idle_timeout_ms), read() sends one, so that a robot
+whose tools all pause keeps its session while it waits for decisions. client.heartbeat() sends one now.
 """
 
 import socket
@@ -20,11 +30,19 @@ from typing import Dict, Iterable, Iterator, List, Mapping, Optional, Sequence, 
 
 from . import sed_pb2
 from .framing import BAD, GOOD, decode_frame, encode_frame
+from .replay import ReplayBuffer
 from .values import Backoff, Decision, Gap, ReconnectPolicy, Sample, samples_message
 
 # Default Client.connect(ack_timeout=): a live daemon's host acknowledges within milliseconds, even when
 # the daemon is busy or paused; 10 s of silence is a dead link, not a slow one.
 ACK_TIMEOUT = 10.0
+
+# A heartbeat is due when nothing was sent for this share of the daemon's idle timeout (sed_stream's
+# kHeartbeatsPerIdleTimeout): two may be lost before the daemon gives the session up.
+HEARTBEATS_PER_IDLE_TIMEOUT = 3
+
+# Samples per message when the replay buffer is sent again (the C++ client's kResendSamplesPerMessage).
+_RESEND_SAMPLES_PER_MESSAGE = 1000
 
 # Refusals of a hello that a moment may mend: a daemon stopping, a daemon full.
 _TRANSIENT = (sed_pb2.Error.SHUTTING_DOWN, sed_pb2.Error.RESOURCE_EXHAUSTED)
@@ -107,6 +125,13 @@ class Client:
         self._next_attempt = 0.0
         self._failed: Optional[Exception] = None
         self._ack_timeout: Optional[float] = None  # TCP_USER_TIMEOUT of each connection, seconds
+        self._replay: Optional[ReplayBuffer] = None  # replay=True with reconnecting on
+        self._dropped_at_loss = 0
+        self.samples_resent = 0      # samples the replay sent again to new sessions
+        self.decisions_repeated = 0  # decisions a new session made again from the replay, not reported
+        self._heartbeat = False
+        self._last_send = time.monotonic()
+        self.heartbeats = 0
 
     def __repr__(self) -> str:
         hello = self._first.hello if self._first is not None and self._first.HasField("hello") else None
@@ -123,12 +148,15 @@ class Client:
                 auth_token: str = "", timeout: float = 10.0, tls_ca: Optional[str] = None,
                 ssl_context: Optional[ssl.SSLContext] = None, server_hostname: Optional[str] = None,
                 lateness_s: Optional[float] = None, reconnect: Optional[ReconnectPolicy] = None,
-                ack_timeout: Optional[float] = ACK_TIMEOUT) -> "Client":
+                ack_timeout: Optional[float] = ACK_TIMEOUT, replay: bool = False,
+                heartbeat: bool = True) -> "Client":
         """Connects, says hello and waits for the Welcome (client.welcome). ProtocolError when the daemon
         refuses; OSError (ConnectionError, ssl.SSLError...) when it cannot be reached. No socket is left
         open on failure. ack_timeout: seconds what was sent may go unacknowledged by the daemon's host
         before the connection counts as lost (TCP_USER_TIMEOUT; a link that drops every packet sends no
-        FIN or RST, and the kernel alone would retry for about 15 minutes); None: the system's."""
+        FIN or RST, and the kernel alone would retry for about 15 minutes); None: the system's. replay: after a
+        reconnect, send the new session the samples of the next decision's window (needs reconnect; the module's
+        docstring). heartbeat: keep an idle session open from read() (the module's docstring)."""
         if ack_timeout is not None and not ack_timeout > 0:
             raise ValueError("ack_timeout %r must be above 0 seconds (None: the system's)" % ack_timeout)
         hello = sed_pb2.ClientMessage()
@@ -140,10 +168,17 @@ class Client:
         if lateness_s is not None:
             hello.hello.lateness_s = lateness_s
         client = cls(None, reconnect)  # type: ignore[arg-type]
+        if replay and not client._policy.enabled:
+            raise ValueError("replay=True needs reconnect=ReconnectPolicy(max_attempts >= 1): without reconnecting "
+                             "there is no new session to replay to")
         client._open_args = (host, port, timeout, tls_ca, ssl_context, server_hostname)
         client._ack_timeout = ack_timeout
         client._first = hello
+        client._heartbeat = heartbeat
         client._open()
+        if replay:
+            client._replay = ReplayBuffer()
+            client._replay.configure(client.welcome)  # type: ignore[arg-type]
         return client
 
     @classmethod
@@ -165,8 +200,9 @@ class Client:
         client._open()
         return client
 
-    def _open(self) -> None:
-        """Connect, hello, Welcome; on any failure the socket is closed before the exception leaves."""
+    def _open(self, first: Optional["sed_pb2.ClientMessage"] = None) -> None:
+        """Connect, hello (first, else the first message), Welcome; on any failure the socket is closed before
+        the exception leaves."""
         assert self._open_args is not None and self._first is not None
         host, port, timeout, tls_ca, ssl_context, server_hostname = self._open_args
         self._buf = bytearray()
@@ -185,7 +221,8 @@ class Client:
             raise
         self._sock = sock
         try:
-            self.send(self._first, _raw=True)
+            self.send(first if first is not None else self._first, _raw=True)
+            self._last_send = time.monotonic()
             deadline = time.monotonic() + timeout
             while True:
                 message = self._read_once(max(0.0, deadline - time.monotonic()))
@@ -241,20 +278,53 @@ class Client:
         if self._outage:
             if not message.HasField("samples"):
                 raise ConnectionError("not connected: reconnecting (%s)" % self.last_gap.reason)  # type: ignore
-            self.last_gap.samples_dropped += len(message.samples.samples)  # type: ignore[union-attr]
+            if self._replay is not None:  # kept for the new session; only what overflows the bound is lost
+                for sample in message.samples.samples:
+                    self._replay.add(sample)
+                self.last_gap.samples_dropped = self._replay.dropped - self._dropped_at_loss  # type: ignore
+            else:
+                self.last_gap.samples_dropped += len(message.samples.samples)  # type: ignore[union-attr]
             return
         if self._sock is None:
             raise ConnectionError("not connected")
+        # Kept before sending: what the daemon may not have taken is sent again after a loss.
+        if self._replay is not None and message.HasField("samples"):
+            for sample in message.samples.samples:
+                self._replay.add(sample)
         try:
             self._sock.sendall(frame)
         except OSError as e:
             if not self._may_reconnect():
                 raise
             self._lost("sending to the daemon: %s" % (e.strerror or e))
-            self.last_gap.samples_dropped += len(message.samples.samples)  # type: ignore[union-attr]
+            if self._replay is None:
+                self.last_gap.samples_dropped += len(message.samples.samples)  # type: ignore[union-attr]
             return
+        self._last_send = time.monotonic()
         if message.HasField("end"):
             self._ended = True
+
+    def heartbeat(self) -> bool:
+        """Sends a Heartbeat now; False (nothing sent) when the daemon does not take them (an older daemon:
+        Welcome.takes_heartbeat false) or no session is open."""
+        if (self.welcome is None or not self.welcome.takes_heartbeat or self._outage or self._sock is None
+                or self._eof or self._ended or self.goodbye is not None):
+            return False
+        message = sed_pb2.ClientMessage()
+        message.heartbeat.SetInParent()
+        self.send(message)
+        self.heartbeats += 1
+        return True
+
+    def _heartbeat_due(self) -> Optional[float]:
+        """The time.monotonic() at which read() sends the next heartbeat; None when it sends none."""
+        if (not self._heartbeat or self.welcome is None or not self.welcome.takes_heartbeat or self._outage
+                or self._sock is None or self._eof or self._ended or self.goodbye is not None):
+            return None
+        idle_ms = self.welcome.limits.idle_timeout_ms
+        if idle_ms <= 0:
+            return None
+        return self._last_send + idle_ms / 1000.0 / HEARTBEATS_PER_IDLE_TIMEOUT
 
     def send_raw(self, data: bytes) -> None:
         assert self._sock is not None
@@ -303,8 +373,16 @@ class Client:
                 time.sleep(max(0.0, self._next_attempt - now))
                 self._attempt()
                 continue
+            wait = max(0.0, deadline - time.monotonic())
+            due = self._heartbeat_due()
+            if due is not None and time.monotonic() >= due:
+                self.heartbeat()
+                due = self._heartbeat_due()
+            woke_for_heartbeat = due is not None and due - time.monotonic() < wait
+            if woke_for_heartbeat:
+                wait = max(0.0, due - time.monotonic())  # type: ignore[operator]
             try:
-                message = self._read_once(max(0.0, deadline - time.monotonic()))
+                message = self._read_once(wait)
             except (OSError, ProtocolError) as e:
                 # A bad frame is not a lost connection: only socket errors are.
                 if isinstance(e, ProtocolError) or not self._may_reconnect():
@@ -315,6 +393,8 @@ class Client:
                 if self._eof and self._may_reconnect():
                     self._lost(self._shutting_down or "the daemon closed the connection without a Goodbye")
                     continue
+                if woke_for_heartbeat and not self._eof:
+                    continue
                 return None
             if message.HasField("notice"):
                 self._note_stream(message.notice)
@@ -323,6 +403,10 @@ class Client:
                     self.goodbye = message.goodbye
                 return message
             if message.HasField("decision"):
+                # replay: a decision a new session made again from the replayed samples was read before.
+                if self._replay is not None and not self._replay.decided(message.decision.t):
+                    self.decisions_repeated += 1
+                    continue
                 self._last_decision_t = message.decision.t
             if (self._may_reconnect() and message.HasField("error") and message.error.fatal
                     and message.error.code == sed_pb2.Error.SHUTTING_DOWN):
@@ -432,6 +516,8 @@ class Client:
         self.last_gap = Gap(lost_at=now, reason=reason, goodbye=self._pending_goodbye,
                             last_decision_t=self._last_decision_t)
         self._pending_goodbye = None
+        if self._replay is not None:
+            self._dropped_at_loss = self._replay.dropped
         self._outage = True
         self._announce = False
         self._backoff.reset()
@@ -441,8 +527,16 @@ class Client:
         gap = self.last_gap
         assert gap is not None and self._open_args is not None
         host, port = self._open_args[0], self._open_args[1]
+        first = None
+        if self._replay is not None:
+            # The replay resends whole blocks: only windows holding an earlier block are partial.
+            complete_from = self._replay.complete_from_t()
+            if complete_from is not None:
+                first = sed_pb2.ClientMessage()
+                first.CopyFrom(self._first)
+                first.hello.complete_from_t = complete_from
         try:
-            self._open()
+            self._open(first)
         except ProtocolError as e:
             gap.attempts = self._backoff.attempts
             gap.last_error = str(e)
@@ -463,6 +557,9 @@ class Client:
             self._shutting_down = ""
             self._last_decision_t = None
             self.reconnects += 1
+            if self._replay is not None:
+                self._replay.configure(self.welcome)  # type: ignore[arg-type]
+                self._resend()
             return
         delay = self._backoff.next()
         if delay is None:
@@ -472,6 +569,22 @@ class Client:
                 % (host, port, gap.reason, gap.attempts, time.monotonic() - gap.lost_at, gap.last_error))
             raise self._failed
         self._next_attempt = time.monotonic() + delay
+
+    def _resend(self) -> bool:
+        """Sends the replay buffer to the new session; a failure is an outage of its own (the buffer is kept)."""
+        assert self._replay is not None and self._sock is not None
+        again = list(self._replay.samples)
+        for i in range(0, len(again), _RESEND_SAMPLES_PER_MESSAGE):
+            message = sed_pb2.ClientMessage()
+            message.samples.samples.extend(again[i:i + _RESEND_SAMPLES_PER_MESSAGE])
+            try:
+                self._sock.sendall(encode_frame(message))
+            except OSError as e:
+                self._lost("sending the replay to the new session: %s" % (e.strerror or e))
+                return False
+            self.samples_resent += len(message.samples.samples)
+        self._last_send = time.monotonic()
+        return True
 
     # -- closing --------------------------------------------------------------------------------
     def _close_socket(self) -> None:
