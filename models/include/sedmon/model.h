@@ -81,8 +81,6 @@ class TrainedModel {
   double calib_b() const { return calib_b_; }
   double decision_threshold() const { return 1.0 / (1.0 + std::exp(-calib_b_)); }
   TieRule tie_rule() const { return TieRuleOf(hp_); }
-  // The decision of a calibrated p(SED): DecidesSed at this model's threshold and tie rule.
-  bool DecidesSed(double p) const { return sed::DecidesSed(p, decision_threshold(), tie_rule()); }
 
   // [N, T, F] -> [N, 2] logits, evaluation mode, no gradient, in chunks. Throws c10::Error on a bad
   // shape (use the Status variants below across library boundaries).

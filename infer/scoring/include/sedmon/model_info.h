@@ -79,7 +79,7 @@ struct ModelInfo {
   Architecture architecture;
   double temperature = 1;
   Calibration calibration;
-  double threshold = 0.5;            // label 1: DecidesSed(p, threshold)
+  double threshold = 0.5;            // label 1: DecidesSed(p, threshold, tie_rule)
   TieRule tie_rule = TieRule::kSed;  // hyper_params.tie_rule (absent in older files: sed)
   std::map<std::string, std::vector<int64_t>> parameters;  // name -> shape
   std::string sedmon_version;
