@@ -17,6 +17,8 @@ import sedtest  # noqa: E402
 
 SOURCE = os.environ.get("SED_SOURCE_DIR", os.path.join(os.path.dirname(__file__), "../.."))
 SCRIPT = os.path.join(SOURCE, "tools", "regenerate_results.sh")
+TABLES = os.path.join(SOURCE, "tools", "results_tables.py")
+import results_doc_test  # noqa: E402
 
 
 class RegenerateResultsQuickTest(unittest.TestCase):
@@ -80,6 +82,25 @@ class RegenerateResultsQuickTest(unittest.TestCase):
         figure4 = self.load("figure4.json")
         self.assertEqual([c["seeds_count"] for c in figure4["cells"]], [2, 2])
         self.assertEqual(figure4["caption"], "synthetic corpus, protocol paper, 2 seeds")
+
+        # The tables results.md prints are read from these files by tools/results_tables.py, and
+        # results_doc_test's checker accepts them against the very files they cite.
+        def tables(kind, *names):
+            p = subprocess.run([sys.executable, TABLES, kind, *(os.path.join(self.out, n) for n in names)],
+                               capture_output=True, text=True, timeout=60)
+            self.assertEqual(p.returncode, 0, p.stderr)
+            return p.stdout
+        text = (tables("sweep", "figure4.json", "table2.json") + tables("models", "cv_lr_tau1_eta0.json",
+                "cv_lstm_tau1_eta0.json") + tables("seeds", "cv_lstm_tau1_eta0.json"))
+        self.assertEqual(results_doc_test.check_text(text, "tables.md", "/"), [])
+        self.assertEqual(text.count("<!-- from: "), 10)
+        # Two seeds: every figure of Figure 4's tables carries its seed sd.
+        lstm_row = next(line for line in text.split("\n") if line.startswith("| lstm | ") and "+-" in line)
+        self.assertRegex(lstm_row, r"^\| lstm \| \d+\.\d\d \+- \d+\.\d\d \|$")
+        # A changed figure is caught: the checker is not blind to these tables.
+        row = next(line for line in text.split("\n") if line.startswith("| lr | 2 | "))
+        bad = text.replace(row, row.replace("| lr | 2 | ", "| lr | 2 | 1", 1))
+        self.assertNotEqual(results_doc_test.check_text(bad, "tables.md", "/"), [])
 
     def test_bad_seed_count_is_a_usage_error(self):
         p = subprocess.run(["bash", SCRIPT, "--quick", "--seeds-table2", "0"], capture_output=True, text=True)

@@ -11,9 +11,11 @@ import tempfile
 import unittest
 
 import sedtest
+import results_doc_test
 
 SCRIPT = os.path.join(os.environ.get("SED_SOURCE_DIR", os.path.join(os.path.dirname(__file__), "../..")),
                       "tools", "stopping_sensitivity.py")
+TABLES = os.path.join(os.path.dirname(SCRIPT), "results_tables.py")
 MAX_EPOCHS = 15
 PATIENCES = (0, 1, 3, 10)
 
@@ -83,6 +85,22 @@ class StoppingSensitivityTest(unittest.TestCase):
             reached = [[f["epochs_run"] for f in self.rows[(model, p)]["folds"]] for p in PATIENCES]
             for lower, higher in zip(reached, reached[1:]):
                 self.assertTrue(all(a <= b for a, b in zip(lower, higher)), (model, reached))
+
+    def test_the_results_table_prints_what_the_summary_holds(self):
+        # tools/results_tables.py prints results.md's stopping table from summary.json; the page's
+        # checker accepts it against that file and refuses it once a figure is changed.
+        summary = os.path.join(self.out, "summary.json")
+        p = subprocess.run([sys.executable, TABLES, "stopping", summary], capture_output=True, text=True)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        rows = [line for line in p.stdout.split("\n") if line.startswith("| ") and not line.startswith("| model")]
+        self.assertEqual(len(rows), len(self.summary["runs"]))
+        self.assertEqual(results_doc_test.check_text(p.stdout, "tables.md", "/"), [])
+        lstm10 = self.rows[("lstm", 10)]
+        accuracy = "%.2f" % (100 * lstm10["balanced_accuracy"]["mean"])
+        row = next(r for r in rows if r.startswith("| lstm | 10 | "))
+        self.assertIn(accuracy, row)
+        bad = p.stdout.replace(row, row.replace(accuracy, "%.2f" % (float(accuracy) + 0.5)))
+        self.assertNotEqual(results_doc_test.check_text(bad, "tables.md", "/"), [])
 
     def test_patience_0_and_1_are_one_rule(self):
         for model in ("dnn", "gru", "lstm"):
