@@ -370,7 +370,7 @@ class JsonOnStdoutTest(unittest.TestCase):
                                      "--state", state)
         self.assertEqual(r["taus"], [1.0])
         self.assertEqual(len(r["cells"]), 1)
-        self.assertIn("lr  accuracy (rows tau", err)
+        self.assertIn("lr  balanced accuracy, % (rows tau", err)
 
     def test_corpus_check(self):
         r, err = self.json_on_stdout("corpus", "check", "--corpus", self.corpus, "--threads", 1)

@@ -327,8 +327,10 @@ void PrintTables(const std::vector<SweepCell>& cells, const SweepTables& grid, s
   const bool seeds = MaxSeeds(cells) > 1;
   for (const std::string& m : grid.models) {
     for (const char* metric : {"accuracy", "f1", "auc"}) {
+      // The JSON key is "accuracy"; the figure is the balanced accuracy, in percent.
+      const std::string name = std::string(metric) == "accuracy" ? "balanced accuracy, %" : metric;
       out << "\n"
-          << m << "  " << metric << " (rows tau, columns eta, seconds; mean over folds"
+          << m << "  " << name << " (rows tau, columns eta, seconds; mean over folds"
           << (seeds ? " and seeds, then on a second line of each row the sd between seeds" : "")
           << ")\n";
       out << "tau\\eta";
