@@ -180,6 +180,78 @@ TEST(SweepTest, SeedsGiveEveryCellItsSpreadBetweenSeeds) {
   EXPECT_NE(ReadTextFile(log).find("the sd between seeds"), std::string::npos) << ReadTextFile(log);
 }
 
+// Logistic regression's solver: a cell records, per fold, whether it reached its tolerance, and
+// the sweep's text says which cells stopped at the iteration limit (1 pass cannot converge here;
+// a loose tolerance with many passes does).
+TEST(SweepTest, ACellSaysWhetherLogisticRegressionConverged) {
+  const fs::path dir = fs::path(SED_BINARY_DIR) / "test_tmp" / "sweep_solver";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string corpus = (dir / "corpus").string();
+  const std::string log = (dir / "run.log").string();
+  {
+    auto pid = SpawnLogged({TrainSed(), "corpus", "synth", "--out", corpus, "--interactions", "4",
+                            "--duration-scale", "0.1", "--threads", "1"},
+                           log);
+    ASSERT_TRUE(pid.ok()) << pid.status().ToString();
+    ASSERT_EQ(WaitExit(*pid), 0) << ReadTextFile(log);
+  }
+  auto sweep = [&](const std::string& name, const std::string& max_iter, const std::string& tol) {
+    const std::string state = (dir / name).string(), log = (dir / (name + ".log")).string();
+    auto pid = SpawnLogged({TrainSed(),
+                            "sweep",
+                            "--corpus",
+                            corpus,
+                            "--model",
+                            "lr",
+                            "--tau",
+                            "1",
+                            "--eta",
+                            "0",
+                            "--folds",
+                            "2",
+                            "--draws",
+                            "1",
+                            "--calibration",
+                            "none",
+                            "--lr-solver",
+                            "liblinear",
+                            "--liblinear-max-iter",
+                            max_iter,
+                            "--liblinear-tol",
+                            tol,
+                            "--state",
+                            state},
+                           log);
+    EXPECT_TRUE(pid.ok());
+    EXPECT_EQ(WaitExit(*pid), 0) << ReadTextFile(log);
+    auto cells = LoadCells(state);
+    EXPECT_TRUE(cells.ok() && cells->size() == 1u);
+    return std::make_pair(cells.ok() && !cells->empty() ? (*cells)[0].result : nlohmann::json(),
+                          ReadTextFile(log));
+  };
+  const auto [stopped, stopped_text] = sweep("one_pass", "1", "1e-12");
+  ASSERT_TRUE(stopped["solver"].is_object()) << stopped.dump();
+  EXPECT_EQ(stopped["solver"]["name"], "liblinear-dual-cd");
+  EXPECT_EQ(stopped["solver"]["converged_folds"], 0);
+  ASSERT_EQ(stopped["solver"]["folds"].size(), 2u);
+  for (const auto& f : stopped["solver"]["folds"]) {
+    EXPECT_EQ(f["iterations"], 1);
+    EXPECT_FALSE(f["converged"].get<bool>());
+    EXPECT_TRUE(f.contains("dual_max_violation"));
+  }
+  EXPECT_NE(stopped_text.find(
+                "NOT CONVERGED: lr tau=1 eta=0: liblinear-dual-cd reached its tolerance in 0 "
+                "of 2 folds"),
+            std::string::npos)
+      << stopped_text;
+  EXPECT_NE(stopped_text.find("liblinear-dual-cd converged in 0 of 2 folds"), std::string::npos);
+
+  const auto [solved, solved_text] = sweep("solved", "1000", "0.5");
+  EXPECT_EQ(solved["solver"]["converged_folds"], 2) << solved.dump();
+  EXPECT_EQ(solved_text.find("NOT CONVERGED"), std::string::npos) << solved_text;
+}
+
 // A cell file as a sweep writes it, with the fields the tables and pictures read.
 nlohmann::json FakeCell(const std::string& model, double tau, double eta, int seeds) {
   nlohmann::json metric = {{"mean", 0.6 + 0.01 * tau + 0.001 * eta}, {"sd", 0.02}};

@@ -221,7 +221,13 @@ const bool kRegistered = RegisterCommands(/*order=*/45, [](CLI::App& app) {
         std::cerr << "[sweep]   " << (reused ? "reused " : "done: ") << "accuracy "
                   << cell->result["accuracy"]["mean"].get<double>() << ", f1 "
                   << cell->result["f1"]["mean"].get<double>() << ", auc "
-                  << cell->result["auc"]["mean"].get<double>() << "\n";
+                  << cell->result["auc"]["mean"].get<double>();
+        const nlohmann::json& solver = cell->result.value("solver", nlohmann::json());
+        if (solver.is_object())
+          std::cerr << ", " << solver.value("name", "") << " converged in "
+                    << solver.value("converged_folds", 0) << " of " << solver["folds"].size()
+                    << " folds";
+        std::cerr << "\n";
       }
       if (one_cell) return;  // one cell of a job array: the merge comes later
     }

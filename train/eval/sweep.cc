@@ -120,6 +120,32 @@ std::string CellFileName(const std::string& model, double tau, double eta) {
   return "cell_" + model + "_tau" + Num(tau) + "_eta" + Num(eta) + ".json";
 }
 
+namespace {
+// Whether logistic regression's solver reached its tolerance in every fold of every seed, and
+// where it stopped when not; null for the networks, which are trained by epochs. A cell keeps
+// this so that a sweep's tables can say it (the cv report's per-fold histories are not kept).
+nlohmann::json SolverJson(const CvResult& r) {
+  if (r.options.kind != models::ModelKind::kLogReg) return nullptr;
+  int converged = 0;
+  nlohmann::json folds = nlohmann::json::array();
+  for (const FoldResult& f : r.folds) {
+    const bool ok = f.history.value("converged", false);
+    converged += ok ? 1 : 0;
+    nlohmann::json fold = {{"seed", f.seed},
+                           {"fold", f.fold + 1},
+                           {"iterations", f.history.value("iterations", 0)},
+                           {"converged", ok},
+                           {"tolerance", f.history.value("tolerance", 0.0)}};
+    for (const char* key : {"dual_max_violation", "grad_max_abs"})
+      if (f.history.contains(key)) fold[key] = f.history[key];
+    folds.push_back(fold);
+  }
+  return {{"name", r.folds.empty() ? "" : r.folds[0].history.value("solver", "")},
+          {"converged_folds", converged},
+          {"folds", folds}};
+}
+}  // namespace
+
 StatusOr<SweepCell> RunOrLoadCell(const std::vector<InteractionData>& corpus,
                                   const std::string& fingerprint, const CvOptions& options,
                                   const std::string& state_dir, bool* reused,
@@ -153,6 +179,7 @@ StatusOr<SweepCell> RunOrLoadCell(const std::vector<InteractionData>& corpus,
   }
   nlohmann::json full = CvResultToJson(*r, corpus);
   nlohmann::json j = {{"settings", settings},
+                      {"solver", SolverJson(*r)},
                       {"corpus", corpus_provenance},
                       {"run", RunJson(started, options.hp.threads)},
                       {"accuracy", full["accuracy"]},
@@ -313,6 +340,20 @@ nlohmann::json SweepTables::ToJson(const std::vector<SweepCell>& all_cells) cons
     if (c.result.contains("collapse"))
       collapsed += c.result["collapse"].value("collapsed_folds", 0);
   out["collapsed_folds"] = collapsed;
+  // Logistic regression folds whose solver stopped at its iteration limit; cells computed before
+  // cells kept the solver's figures are counted apart, as not recorded.
+  int unconverged = 0, unrecorded = 0;
+  for (const SweepCell& c : cells) {
+    if (c.model != "lr") continue;
+    if (!c.result.contains("solver") || c.result["solver"].is_null()) {
+      ++unrecorded;
+      continue;
+    }
+    for (const auto& f : c.result["solver"]["folds"])
+      unconverged += f.value("converged", false) ? 0 : 1;
+  }
+  out["lr_unconverged_folds"] = unconverged;
+  out["lr_cells_without_solver_record"] = unrecorded;
   nlohmann::json list = nlohmann::json::array();
   for (const SweepCell& c : cells) {
     nlohmann::json r = c.result;
@@ -372,6 +413,35 @@ void PrintTables(const std::vector<SweepCell>& cells, const SweepTables& grid, s
       }
     }
   }
+  // What the tables' means hide: folds whose solver stopped at its limit, and collapsed folds.
+  for (const std::string& m : grid.models)
+    for (double tau : grid.taus)
+      for (double eta : grid.etas) {
+        const SweepCell* c = eta <= tau + 1e-9 ? Find(cells, m, tau, eta) : nullptr;
+        if (c == nullptr) continue;
+        const std::string where = m + " tau=" + Num(tau) + " eta=" + Num(eta);
+        if (m == "lr") {
+          if (!c->result.contains("solver") || c->result["solver"].is_null()) {
+            out << "SOLVER NOT RECORDED: " << where
+                << ": the cell predates the solver's record; rerun it to see convergence\n";
+          } else {
+            const nlohmann::json& solver = c->result["solver"];
+            const int converged = solver.value("converged_folds", 0);
+            const int folds = static_cast<int>(solver["folds"].size());
+            if (converged < folds)
+              out << "NOT CONVERGED: " << where << ": " << solver.value("name", "")
+                  << " reached its "
+                  << "tolerance in " << converged << " of " << folds
+                  << " folds; the others stopped at the iteration limit\n";
+          }
+        }
+        if (c->result.contains("collapse")) {
+          const int collapsed = c->result["collapse"].value("collapsed_folds", 0);
+          if (collapsed > 0)
+            out << "COLLAPSE: " << where << ": " << collapsed << " of "
+                << c->result["collapse"].value("folds", 0) << " folds\n";
+        }
+      }
 }
 
 Status WriteSweepPlots(const std::vector<SweepCell>& all_cells, const SweepTables& grid,
