@@ -88,7 +88,8 @@ def sweep_tables(path):
             title = f"{models[0].upper()}, {name}"
             rows = [(label(t), [by_key.get((models[0], t, e)) for e in etas]) for t in taus]
             corner = "tau \\ eta"
-        out.append(f"**{title}** ({caption}; {caption_seeds(min(seeds), max(seeds))})")
+        facts = "; ".join(x for x in (caption, caption_seeds(min(seeds), max(seeds))) if x)
+        out.append(f"**{title}** ({facts})")
         out.append("")
         out.append(f"<!-- from: {path} -->")
         out.append("")
@@ -99,6 +100,10 @@ def sweep_tables(path):
                      for c in row]
             out.append(f"| {row_label} | " + " | ".join(texts) + " |")
         out.append("")
+    if not any("collapse" in c for c in cells):
+        out.append("Collapsed folds: not recorded (these cells are older than the measure).")
+        out.append("")
+        return out
     out.append("**Collapsed folds** (folds with at least 10 % of their test windows on one p(SED), of all "
                "folds of all seeds)")
     out.append("")
@@ -112,7 +117,9 @@ def sweep_tables(path):
         rows = [(label(t), [by_key.get((models[0], t, e)) for e in etas]) for t in taus]
     out.append("|---" * (len(etas) + 1) + "|")
     for row_label, row in rows:
-        texts = ["-" if c is None else f"{c['collapse']['collapsed_folds']} of {c['collapse']['folds']}" for c in row]
+        texts = ["-" if c is None else
+                 "not recorded" if "collapse" not in c else  # cells older than the measure
+                 f"{c['collapse']['collapsed_folds']} of {c['collapse']['folds']}" for c in row]
         out.append(f"| {row_label} | " + " | ".join(texts) + " |")
     out.append("")
     return out
