@@ -28,6 +28,8 @@
 # Table 2's other cells adds 1242 / 2 x 1.19 = 740 s (12 min). So with N = 5 no M keeps the run
 # within 90 minutes: M = 1, the least a Table 2 needs, gives about 99 min (N = 4, M = 1: about
 # 81 min). The estimate does not know the preset's later changes (liblinear, one recurrent bias).
+# Measured on 2026-12-21 with N = 5, M = 1 on a shared machine (docs/results/paper/time.json):
+# 27,920 s of cells' seconds, 8,996 s of them the 5-seed liblinear row; no N = 5 run fits 90 min.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="$root/build" corpus="" state="" out=""

@@ -149,7 +149,10 @@ def models_table(paths):
 
 def seeds_table(path):
     doc = load(path)
-    out = [f"<!-- from: {path} -->", "",
+    settings = doc.get("settings", doc)
+    out = [f"**{str(settings.get('model', '?')).upper()}, tau {label(settings.get('tau', 0))} / eta "
+           f"{label(settings.get('eta', 0))}, every seed**", "",
+           f"<!-- from: {path} -->", "",
            "| seed | balanced accuracy (fold sd), % | AUC (fold sd) | collapsed folds | AUC [95 %, this seed's "
            "test interactions] | model - best baseline, AUC [95 %] |",
            "|---|---|---|---|---|---|"]
