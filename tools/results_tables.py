@@ -56,6 +56,14 @@ def figure(stat, percent, decimals, sd_key, seeds=None):
     return text
 
 
+def with_fold_sd(stat, percent, decimals):
+    """`mean (fold sd)`, or the mean alone when the report has no fold sd."""
+    text = number(stat["mean"], percent, decimals)
+    if stat.get("sd") is not None:
+        text += f" ({number(stat['sd'], percent, decimals)})"
+    return text
+
+
 def label(value):
     return f"{value:g}"
 
@@ -136,7 +144,7 @@ def models_table(paths):
         row = [settings["model"], str(doc.get("seeds_count", 1))]
         for key, _, percent, decimals in METRICS:
             stat = need(doc, key, path)
-            row.append(figure(stat, percent, decimals, "sd").replace(" +- ", " (") + ")")
+            row.append(with_fold_sd(stat, percent, decimals))
             sd = stat.get("seed_sd") if doc.get("seeds_count", 1) > 1 else None
             row.append("-" if sd is None else number(sd, percent, decimals))
         collapse = need(doc, "collapse", path)
@@ -161,8 +169,8 @@ def seeds_table(path):
         model = intervals.get("model", {}).get("auc")
         diff = intervals.get("model_minus_best_baseline", {})
         row = [str(run["seed"]),
-               figure(run["accuracy"], True, 2, "sd").replace(" +- ", " (") + ")",
-               figure(run["auc"], False, 3, "sd").replace(" +- ", " (") + ")",
+               with_fold_sd(run["accuracy"], True, 2),
+               with_fold_sd(run["auc"], False, 3),
                str(run.get("collapsed_folds", "-"))]
         row.append("-" if not model else f"{model['estimate']:.3f} [{model['lo']:.3f}, {model['hi']:.3f}]")
         if diff.get("auc"):
@@ -193,8 +201,8 @@ def stopping_table(path):
         acc, auc = run.get("balanced_accuracy") or {}, run.get("auc") or {}
         row = [run["model"], "-" if run["patience"] is None else str(run["patience"]),
                span([f.get("epochs_run") for f in folds]), span([f.get("epoch_kept") for f in folds]),
-               figure(acc, True, 2, "sd").replace(" +- ", " (") + ")" if acc else "-",
-               figure(auc, False, 3, "sd").replace(" +- ", " (") + ")" if auc else "-",
+               with_fold_sd(acc, True, 2) if acc else "-",
+               with_fold_sd(auc, False, 3) if auc else "-",
                "-" if run.get("collapsed_folds") is None else str(run["collapsed_folds"]),
                "-" if run.get("wall_seconds") is None else f"{run['wall_seconds']:.1f}"]
         out.append("| " + " | ".join(row) + " |")

@@ -41,6 +41,16 @@ int CountLines(const std::string& text, const std::string& needle) {
   return n;
 }
 
+// A synthetic corpus of `interactions` short interactions (scale 0.1), its log in `log`.
+void SynthTinyCorpus(const std::string& corpus, int interactions, const std::string& log) {
+  auto pid =
+      SpawnLogged({TrainSed(), "corpus", "synth", "--out", corpus, "--interactions",
+                   std::to_string(interactions), "--duration-scale", "0.1", "--threads", "1"},
+                  log);
+  ASSERT_TRUE(pid.ok()) << pid.status().ToString();
+  ASSERT_EQ(WaitExit(*pid), 0) << ReadTextFile(log);
+}
+
 TEST(SweepTest, ParseRangeForms) {
   EXPECT_EQ(*ParseRange("5", "--tau"), (std::vector<double>{5}));
   EXPECT_EQ(*ParseRange("1,2,5", "--tau"), (std::vector<double>{1, 2, 5}));
@@ -72,13 +82,7 @@ TEST(SweepTest, KilledSweepResumesFromItsFinishedCells) {
   fs::create_directories(dir);
   const std::string corpus = (dir / "corpus").string(), state = (dir / "state").string();
   const std::string log = (dir / "run.log").string();
-  {
-    auto pid = SpawnLogged({TrainSed(), "corpus", "synth", "--out", corpus, "--interactions", "4",
-                            "--duration-scale", "0.1", "--threads", "1"},
-                           log);
-    ASSERT_TRUE(pid.ok()) << pid.status().ToString();
-    ASSERT_EQ(WaitExit(*pid), 0) << ReadTextFile(log);
-  }
+  ASSERT_NO_FATAL_FAILURE(SynthTinyCorpus(corpus, 4, log));
   // 6 cells of a small DNN (eta 0 at 6 taus).
   const std::vector<std::string> sweep = {
       TrainSed(),  "sweep",     "--corpus",        corpus, "--model",       "dnn",
@@ -149,13 +153,7 @@ TEST(SweepTest, SeedsGiveEveryCellItsSpreadBetweenSeeds) {
   fs::create_directories(dir);
   const std::string corpus = (dir / "corpus").string(), state = (dir / "state").string();
   const std::string log = (dir / "run.log").string(), json = (dir / "sweep.json").string();
-  {
-    auto pid = SpawnLogged({TrainSed(), "corpus", "synth", "--out", corpus, "--interactions", "5",
-                            "--duration-scale", "0.1", "--threads", "1"},
-                           log);
-    ASSERT_TRUE(pid.ok()) << pid.status().ToString();
-    ASSERT_EQ(WaitExit(*pid), 0) << ReadTextFile(log);
-  }
+  ASSERT_NO_FATAL_FAILURE(SynthTinyCorpus(corpus, 5, log));
   auto pid = SpawnLogged(
       {TrainSed(),  "sweep", "--corpus",  corpus, "--model",         "dnn", "--tau",         "1",
        "--eta",     "0",     "--folds",   "2",    "--draws",         "1",   "--max-epochs",  "2",
@@ -189,13 +187,7 @@ TEST(SweepTest, ACellSaysWhetherLogisticRegressionConverged) {
   fs::create_directories(dir);
   const std::string corpus = (dir / "corpus").string();
   const std::string log = (dir / "run.log").string();
-  {
-    auto pid = SpawnLogged({TrainSed(), "corpus", "synth", "--out", corpus, "--interactions", "4",
-                            "--duration-scale", "0.1", "--threads", "1"},
-                           log);
-    ASSERT_TRUE(pid.ok()) << pid.status().ToString();
-    ASSERT_EQ(WaitExit(*pid), 0) << ReadTextFile(log);
-  }
+  ASSERT_NO_FATAL_FAILURE(SynthTinyCorpus(corpus, 4, log));
   auto sweep = [&](const std::string& name, const std::string& max_iter, const std::string& tol) {
     const std::string state = (dir / name).string(), log = (dir / (name + ".log")).string();
     auto pid = SpawnLogged({TrainSed(),

@@ -124,25 +124,29 @@ namespace {
 // Whether logistic regression's solver reached its tolerance in every fold of every seed, and
 // where it stopped when not; null for the networks, which are trained by epochs. A cell keeps
 // this so that a sweep's tables can say it (the cv report's per-fold histories are not kept).
-nlohmann::json SolverJson(const CvResult& r) {
+// The count is the report's own `lr_converged_folds`.
+nlohmann::json SolverJson(const CvResult& r, const nlohmann::json& report) {
   if (r.options.kind != models::ModelKind::kLogReg) return nullptr;
-  int converged = 0;
   nlohmann::json folds = nlohmann::json::array();
   for (const FoldResult& f : r.folds) {
-    const bool ok = f.history.value("converged", false);
-    converged += ok ? 1 : 0;
     nlohmann::json fold = {{"seed", f.seed},
                            {"fold", f.fold + 1},
                            {"iterations", f.history.value("iterations", 0)},
-                           {"converged", ok},
+                           {"converged", f.history.value("converged", false)},
                            {"tolerance", f.history.value("tolerance", 0.0)}};
     for (const char* key : {"dual_max_violation", "grad_max_abs"})
       if (f.history.contains(key)) fold[key] = f.history[key];
     folds.push_back(fold);
   }
   return {{"name", r.folds.empty() ? "" : r.folds[0].history.value("solver", "")},
-          {"converged_folds", converged},
+          {"converged_folds", report["lr_converged_folds"]},
           {"folds", folds}};
+}
+
+// A cell's solver record, or null for a cell written before cells kept one (and for networks).
+const nlohmann::json* SolverRecord(const SweepCell& c) {
+  auto it = c.result.find("solver");
+  return it == c.result.end() || it->is_null() ? nullptr : &*it;
 }
 }  // namespace
 
@@ -179,7 +183,7 @@ StatusOr<SweepCell> RunOrLoadCell(const std::vector<InteractionData>& corpus,
   }
   nlohmann::json full = CvResultToJson(*r, corpus);
   nlohmann::json j = {{"settings", settings},
-                      {"solver", SolverJson(*r)},
+                      {"solver", SolverJson(*r, full)},
                       {"corpus", corpus_provenance},
                       {"run", RunJson(started, options.hp.threads)},
                       {"accuracy", full["accuracy"]},
@@ -345,12 +349,12 @@ nlohmann::json SweepTables::ToJson(const std::vector<SweepCell>& all_cells) cons
   int unconverged = 0, unrecorded = 0;
   for (const SweepCell& c : cells) {
     if (c.model != "lr") continue;
-    if (!c.result.contains("solver") || c.result["solver"].is_null()) {
+    const nlohmann::json* solver = SolverRecord(c);
+    if (solver == nullptr) {
       ++unrecorded;
       continue;
     }
-    for (const auto& f : c.result["solver"]["folds"])
-      unconverged += f.value("converged", false) ? 0 : 1;
+    for (const auto& f : (*solver)["folds"]) unconverged += f.value("converged", false) ? 0 : 1;
   }
   out["lr_unconverged_folds"] = unconverged;
   out["lr_cells_without_solver_record"] = unrecorded;
@@ -421,11 +425,12 @@ void PrintTables(const std::vector<SweepCell>& cells, const SweepTables& grid, s
         if (c == nullptr) continue;
         const std::string where = m + " tau=" + Num(tau) + " eta=" + Num(eta);
         if (m == "lr") {
-          if (!c->result.contains("solver") || c->result["solver"].is_null()) {
+          const nlohmann::json* record = SolverRecord(*c);
+          if (record == nullptr) {
             out << "SOLVER NOT RECORDED: " << where
                 << ": the cell predates the solver's record; rerun it to see convergence\n";
           } else {
-            const nlohmann::json& solver = c->result["solver"];
+            const nlohmann::json& solver = *record;
             const int converged = solver.value("converged_folds", 0);
             const int folds = static_cast<int>(solver["folds"].size());
             if (converged < folds)
