@@ -193,14 +193,15 @@ def span(values):
 def stopping_table(path):
     doc = load(path)
     out = [f"<!-- from: {path}; exempt: model; why: names the model -->", "",
-           "| model | patience | epochs run (folds) | epoch kept (folds) | balanced accuracy (fold sd), % "
-           "| AUC (fold sd) | collapsed folds | wall, s |",
-           "|---|---|---|---|---|---|---|---|"]
+           "| model | patience | epochs run (folds) | best validation epoch (folds) | weights kept from epoch "
+           "| balanced accuracy (fold sd), % | AUC (fold sd) | collapsed folds | wall, s |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for run in need(doc, "runs", path):
         folds = run.get("folds", [])
         acc, auc = run.get("balanced_accuracy") or {}, run.get("auc") or {}
         row = [run["model"], "-" if run["patience"] is None else str(run["patience"]),
-               span([f.get("epochs_run") for f in folds]), span([f.get("epoch_kept") for f in folds]),
+               span([f.get("epochs_run") for f in folds]), span([f.get("best_epoch") for f in folds]),
+               span([f.get("epoch_kept") for f in folds]),
                with_fold_sd(acc, True, 2) if acc else "-",
                with_fold_sd(auc, False, 3) if auc else "-",
                "-" if run.get("collapsed_folds") is None else str(run["collapsed_folds"]),

@@ -154,14 +154,16 @@ def execute(args, model, patience):
 
 
 def fold_epochs(report):
-    """Per seed and fold: epochs run and the epoch kept (networks), or the solver's figures (lr)."""
+    """Per seed and fold: epochs run, the best validation epoch and the epoch whose weights were kept
+    (networks: the last one run unless restore_best_weights), or the solver's figures (lr)."""
     rows = []
     for fold in report.get("folds", []):
         history = fold.get("history") or {}
         row = {"seed": fold.get("seed"), "fold": fold.get("fold")}
         if "epochs" in history:
             row["epochs_run"] = len(history["epochs"])
-            row["epoch_kept"] = history.get("best_epoch")
+            row["best_epoch"] = history.get("best_epoch")
+            row["epoch_kept"] = history.get("kept_epoch")
         else:
             row["solver"] = history.get("solver")
             row["iterations"] = history.get("iterations")
@@ -214,6 +216,12 @@ def summarise(args, runs, started, load_before):
                              check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         git = None
+    # The commit of train_sed that trained each run (its report's run.commit): runs reused from the
+    # state folder may be older than this script's checkout.
+    train_commits = set()
+    for r in summary_runs:
+        with open(os.path.join(args.out, r["file"])) as f:
+            train_commits.add((json.load(f).get("run") or {}).get("commit"))
     summary = {
         "what": "stopping sensitivity of the paper preset (issue 25, part 5); synthetic corpus unless --corpus "
                 "says otherwise: a simulation, not UE-HRI",
@@ -221,7 +229,8 @@ def summarise(args, runs, started, load_before):
         "protocol": "paper", "tau": float(args.tau), "eta": float(args.eta),
         "patience": args.patience, "seed": args.seed, "seeds": args.seeds,
         "max_epochs_given": args.max_epochs, "workers": args.workers, "train_threads": 1,
-        "corpus": os.path.abspath(args.corpus), "git": git, "machine": f"{os.cpu_count()} cores",
+        "corpus": os.path.abspath(args.corpus), "script_commit": git,
+        "train_sed_commits": sorted(c for c in train_commits if c) or None, "machine": f"{os.cpu_count()} cores",
         "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%MZ"),
         "wall_seconds_this_invocation": round(time.monotonic() - started, 1),
         "load_average_before": load_before, "load_average_after": list(os.getloadavg()),
