@@ -4,16 +4,18 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 
 #include "sedmon/features.h"
 #include "sedmon/frame_codec.h"
+#include "sedmon/samples_decoder.h"
 #include "sedmon/token_file.h"
 #include "sedmon/version.h"
 
 namespace sed {
 namespace {
 
-// Frames up to this size leave their parsed objects in samples_ for the next frame to reuse.
+// Frames up to this size leave their decoded arrays in decoded_ for the next frame to reuse.
 constexpr size_t kKeepParsedFrameBytes = 16 * 1024;
 
 // True when payload is exactly one ClientMessage.samples field (field 2, length-delimited: tag
@@ -100,19 +102,17 @@ void Session::OnFrame(const uint8_t* payload, size_t size, int64_t received_us,
                       std::vector<v1::ServerMessage>* out) {
   if (closed_) return;
   // The frame of almost every message: ClientMessage{samples} alone, i.e. its tag, a length and the
-  // Samples bytes. Those are parsed into samples_, which is kept: protobuf reuses its cleared
-  // samples and value arrays, so such a frame costs no allocation. (A ClientMessage's oneof member
-  // is deleted on every parse: per-sample malloc/free was a tenth of the daemon's CPU at
-  // saturation, docs/performance.md.) It is the same parse as the general one below, for that one
-  // shape.
+  // Samples bytes. Those are decoded by DecodeSamplesFast straight into decoded_, which is kept, so
+  // such a frame costs no allocation and no protobuf object (protobuf's parse and its objects were
+  // a seventh of the daemon's CPU at saturation, docs/performance.md). Bytes it does not take are
+  // parsed by protobuf below, the reference it is tested against.
   if (size_t inner = 0; IsSamplesOnly(payload, size, &inner)) {
-    const bool parsed = samples_.ParseFromArray(payload + inner, static_cast<int>(size - inner));
-    if (parsed) {
+    if (DecodeSamplesFast(payload + inner, size - inner, &decoded_)) {
       ++frames_;
-      OnSamples(samples_, received_us, out);
+      OnSamples(decoded_, received_us, out);
+      if (size > kKeepParsedFrameBytes) decoded_ = DecodedSamples();  // a large frame's arrays go
+      return;
     }
-    if (size > kKeepParsedFrameBytes) v1::Samples().Swap(&samples_);  // a large frame's objects go
-    if (parsed) return;
   }
   v1::ClientMessage message;
   if (!message.ParseFromArray(payload, static_cast<int>(size))) {
@@ -135,7 +135,8 @@ void Session::OnMessage(const v1::ClientMessage& message, int64_t received_us,
       OnHello(message.hello(), out);
       return;
     case v1::ClientMessage::kSamples:
-      OnSamples(message.samples(), received_us, out);
+      CopySamples(message.samples(), &decoded_);  // points into message, which outlives it
+      OnSamples(decoded_, received_us, out);
       return;
     case v1::ClientMessage::kEnd:
       OnEnd(received_us, out);
@@ -296,26 +297,26 @@ void Session::OnHello(const v1::Hello& hello, std::vector<v1::ServerMessage>* ou
   }
 }
 
-void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
+void Session::OnSamples(const DecodedSamples& samples, int64_t received_us,
                         std::vector<v1::ServerMessage>* out) {
   if (observer_) {
-    samples_rejected_ += static_cast<uint64_t>(samples.samples_size());
+    samples_rejected_ += static_cast<uint64_t>(samples.samples.size());
     Close(v1::Error::BAD_MESSAGE,
           "frame " + std::to_string(frames_) + ": samples from an observer (it only reads)",
           "observer sent samples", out);
     return;
   }
   if (!model_) {
-    samples_rejected_ += static_cast<uint64_t>(samples.samples_size());
+    samples_rejected_ += static_cast<uint64_t>(samples.samples.size());
     Error(v1::Error::BAD_MESSAGE,
           "frame " + std::to_string(frames_) + ": samples before hello (" +
-              std::to_string(samples.samples_size()) + " samples ignored; send hello first)",
+              std::to_string(samples.samples.size()) + " samples ignored; send hello first)",
           out);
     return;
   }
   const uint32_t per_block = options_.max_samples_per_second / 2;
-  for (int i = 0; i < samples.samples_size() && !closed_; ++i) {
-    const v1::Sample& in = samples.samples(i);
+  for (size_t i = 0; i < samples.samples.size() && !closed_; ++i) {
+    const DecodedSample& in = samples.samples[i];
     ++samples_received_;
     // The sample's place for an error message, formatted only when there is an error: formatting
     // it (a double among it) for every sample took a fifth of the daemon's CPU under load
@@ -324,7 +325,7 @@ void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
     auto where = [&] {
       std::string w = "frame " + std::to_string(frames_) + " sample " + std::to_string(i);
       if (where_stream != nullptr) {
-        w += std::string(" (stream ") + where_stream->name + ", t=" + Num(in.t()) + ")";
+        w += std::string(" (stream ") + where_stream->name + ", t=" + Num(in.t) + ")";
       }
       return w;
     };
@@ -332,25 +333,34 @@ void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
       ++samples_rejected_;
       Error(code, where() + ": " + what + " (sample dropped)", out);
     };
-    StatusOr<StreamId> stream = StreamFromNumber(static_cast<int>(in.stream()));
+    StatusOr<StreamId> stream = StreamFromNumber(in.stream);
     if (!stream.ok()) {
-      reject(v1::Error::BAD_SAMPLE, "unknown stream " + std::to_string(in.stream()) +
+      reject(v1::Error::BAD_SAMPLE, "unknown stream " + std::to_string(in.stream) +
                                         " (expected 1 robot, 2 openface, 3 opensmile, 4 dialog)");
       continue;
     }
     const StreamInfo& info = GetStreamInfo(*stream);
     where_stream = &info;
-    Status valid = ValidateSample(*stream, in.values_size(), in.values().data(), in.t());
+    // The values into place first (a wrong width is refused before any value is read).
+    Sample s;
+    s.stream = *stream;
+    s.t = in.t;
+    if (in.value_count > 0) {
+      std::memcpy(s.values.data(), in.values,
+                  std::min<size_t>(in.value_count, s.values.size()) * sizeof(float));
+    }
+    s.missing_mask = in.missing_mask;
+    Status valid = ValidateSample(*stream, static_cast<int>(in.value_count), s.values.data(), in.t);
     if (!valid.ok()) {
       reject(v1::Error::BAD_SAMPLE, valid.message());
       continue;
     }
-    if (info.width < 64 && (in.missing_mask() >> info.width) != 0) {
+    if (info.width < 64 && (in.missing_mask >> info.width) != 0) {
       reject(v1::Error::BAD_SAMPLE, "missing_mask has bits set beyond the stream's " +
                                         std::to_string(info.width) + " values");
       continue;
     }
-    const int64_t block = BlockIndexOf(in.t());
+    const int64_t block = BlockIndexOf(in.t);
     if (block != rate_block_) {
       rate_block_ = block;
       rate_count_ = 0;
@@ -368,11 +378,6 @@ void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
       }
       continue;
     }
-    Sample s;
-    s.stream = *stream;
-    s.t = in.t();
-    std::copy(in.values().begin(), in.values().end(), s.values.begin());
-    s.missing_mask = in.missing_mask();
     // The robot sends its tools' values; the model takes them through the transforms training
     // applied (AU / 5, logs), by the same arithmetic. Streams without a transform skip the call.
     if (const StreamTransform& transform = transforms_[StreamIndex(s.stream)]; transform.any()) {
@@ -384,7 +389,7 @@ void Session::OnSamples(const v1::Samples& samples, int64_t received_us,
     bool late = false;
     Status added = integrator_.Add(s, &closed_blocks_, &late);
     if (late) {
-      CountLate(in, info);
+      CountLate(in.t, info);
       continue;
     }
     if (!added.ok()) {
@@ -453,13 +458,13 @@ void Session::CheckStreams(std::vector<v1::ServerMessage>* out) {
   }
 }
 
-void Session::CountLate(const v1::Sample& in, const StreamInfo& info) {
+void Session::CountLate(double t, const StreamInfo& info) {
   ++samples_rejected_;
   ++samples_late_;
-  assembler_->CountLate(BlockIndexOf(in.t()));
+  assembler_->CountLate(BlockIndexOf(t));
   if (!options_.on_late) return;
   last_late_stream_ = info.name;
-  last_late_t_ = in.t();
+  last_late_t_ = t;
   last_late_closed_before_ = static_cast<double>(integrator_.next_block()) * kBlockSeconds;
   const int64_t now = options_.now_us();
   if (late_reported_us_ != INT64_MIN &&

@@ -170,6 +170,37 @@ TEST_F(SessionTest, DecisionsEqualTheOfflinePipeline) {
 // OnFrame parses a frame that is ClientMessage{samples} alone into a reused Samples object, and any
 // other shape with the general parser: both, and a frame large enough not to be kept, must give the
 // decisions OnMessage gives for the same messages.
+void AppendVarint(uint64_t v, std::string* out) {
+  for (; v >= 0x80; v >>= 7) out->push_back(static_cast<char>(v | 0x80));
+  out->push_back(static_cast<char>(v));
+}
+
+// m (samples only) encoded by hand with each value as its own fixed32 field (tag 0x1d), which
+// protobuf reads as it reads the packed form it writes itself.
+std::string UnpackedEncoding(const v1::ClientMessage& m) {
+  std::string samples;
+  for (const v1::Sample& s : m.samples().samples()) {
+    std::string one;
+    one.push_back(0x08);
+    AppendVarint(static_cast<uint64_t>(static_cast<int64_t>(s.stream())), &one);
+    one.push_back(0x11);
+    const double t = s.t();
+    one.append(reinterpret_cast<const char*>(&t), 8);
+    for (float v : s.values()) {
+      one.push_back(0x1d);
+      one.append(reinterpret_cast<const char*>(&v), 4);
+    }
+    one.push_back(0x20);
+    AppendVarint(s.missing_mask(), &one);
+    samples.push_back(0x0a);
+    AppendVarint(one.size(), &samples);
+    samples += one;
+  }
+  std::string bytes(1, static_cast<char>(0x12));
+  AppendVarint(samples.size(), &bytes);
+  return bytes + samples;
+}
+
 TEST_F(SessionTest, FramesGiveTheDecisionsOfTheirMessages) {
   auto collect = [](const std::vector<v1::ServerMessage>& out, std::vector<float>* p) {
     for (const auto& r : out) {
@@ -218,6 +249,15 @@ TEST_F(SessionTest, FramesGiveTheDecisionsOfTheirMessages) {
   EXPECT_EQ(by_merged_frame, by_message);
   EXPECT_EQ(session_->samples_received(), stream.size());
   EXPECT_EQ(session_->frames(), 1 + 1 + (messages.size() - 1 + 1) / 2);  // hello, big, pairs
+
+  // The same messages with their values unpacked (one fixed32 field per value: legal, and left
+  // by the session's fast decoder to protobuf): the same decisions through the other parse.
+  std::vector<float> by_unpacked_frame;
+  Reset(Options());
+  Open();
+  for (const auto& m : messages) collect(on_frame(UnpackedEncoding(m)), &by_unpacked_frame);
+  EXPECT_EQ(by_unpacked_frame, by_message);
+  EXPECT_EQ(session_->samples_received(), stream.size());
 }
 
 TEST_F(SessionTest, ServerTimeIsMeasuredFromTheFrame) {

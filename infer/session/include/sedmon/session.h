@@ -32,6 +32,7 @@
 
 #include "sedmon/block_integrator.h"
 #include "sedmon/limits.h"
+#include "sedmon/samples_decoder.h"
 #include "sedmon/scorer.h"
 #include "sedmon/sed.pb.h"
 #include "sedmon/stream_transform.h"
@@ -110,7 +111,7 @@ class Session {
   // protocol, the block length, the limits and the daemon's version (Hello adds the schema and
   // the session's lateness).
   void FillWelcome(const ServedModel& model, v1::Welcome* w) const;
-  void OnSamples(const v1::Samples& samples, int64_t received_us,
+  void OnSamples(const DecodedSamples& samples, int64_t received_us,
                  std::vector<v1::ServerMessage>* out);
   void OnEnd(int64_t received_us, std::vector<v1::ServerMessage>* out);
   void EmitDecisions(int64_t received_us, std::vector<v1::ServerMessage>* out);
@@ -119,7 +120,7 @@ class Session {
   void Close(v1::Error::Code code, const std::string& message, const std::string& reason,
              std::vector<v1::ServerMessage>* out);
   void Goodbye(const std::string& reason, std::vector<v1::ServerMessage>* out);
-  void CountLate(const v1::Sample& in, const StreamInfo& info);
+  void CountLate(double t, const StreamInfo& info);
   void ReportLate();
   // The StreamNotices due at robot time newest_t_; sets next_notice_t_.
   void CheckStreams(std::vector<v1::ServerMessage>* out);
@@ -133,7 +134,7 @@ class Session {
   std::array<StreamTransform, kNumStreams> transforms_{};
   std::unique_ptr<WindowAssembler> assembler_;
   std::unique_ptr<ScorerState> scorer_state_;  // this session's, for model_->scorer
-  v1::Samples samples_;                        // scratch, reused by OnFrame
+  DecodedSamples decoded_;                     // scratch, reused by OnFrame
   std::vector<Block> closed_blocks_;           // scratch, reused
   std::vector<float> window_;                  // scratch, reused
   bool closed_ = false;
