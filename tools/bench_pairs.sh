@@ -5,6 +5,8 @@
 #   bash tools/bench_pairs.sh BASE_BUILD_DIR NEW_BUILD_DIR [PAIRS=12] [OUT=/tmp/sedmon_bench_pairs]
 # Prints, per figure, both medians and the median of the pairwise new/base ratios, and writes
 # every run's JSON into OUT. Meaningful only on a machine with nothing else running.
+# SED_BENCH_PAIRS_ARGS replaces the runs' "--quick --parts a,c" (e.g. "--parts a,c": 5 s of
+# saturation instead of 2, and 15 x 300 model calls, for figures closer than --quick's spread).
 set -euo pipefail
 base="${1:?base build dir}" new="${2:?new build dir}" pairs="${3:-12}" out="${4:-/tmp/sedmon_bench_pairs}"
 # A build folder has its binaries in bin/ (since the tree became a folder per target) or, for a
@@ -20,7 +22,8 @@ for i in $(seq 1 "$pairs"); do
   if [ $((i % 2)) = 0 ]; then order="new base"; else order="base new"; fi
   for side in $order; do
     if [ "$side" = base ]; then dir="$base"; else dir="$new"; fi
-    "$(bench_of "$dir")" --quick --parts a,c --daemon "$(daemon_of "$dir")" \
+    # shellcheck disable=SC2086  # the arguments are words on purpose
+    "$(bench_of "$dir")" ${SED_BENCH_PAIRS_ARGS:---quick --parts a,c} --daemon "$(daemon_of "$dir")" \
       --json "$out/$side.$i.json" > "$out/$side.$i.log" 2>&1 ||
       { echo "bench_pairs.sh: run $side $i failed, see $out/$side.$i.log" >&2; exit 1; }
     echo "pair $i/$pairs $side done, load $(cut -d' ' -f1-3 /proc/loadavg)" >&2

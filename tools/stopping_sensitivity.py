@@ -8,7 +8,7 @@ this shows how the results and the epochs reached move with that reading.
 
   python3 tools/stopping_sensitivity.py --corpus DIR --out DIR [--state DIR] [--build DIR]
       [--models lr,dnn,gru,lstm] [--patience 0,1,3,10] [--seeds 1] [--seed 1] [--tau 5] [--eta 2]
-      [--max-epochs N] [--workers 2]
+      [--max-epochs N] [--workers 2] [--restore-best-weights]
 
 Each run is `train_sed cv --protocol paper --patience P --train-threads 1 --threads 1 --seeds N`;
 `--workers` of them at a time (two workers of one LibTorch thread: this machine's 2 cores). Logistic
@@ -22,6 +22,9 @@ sd), the seeds, the wall time, and, once, the git commit, the machine and its lo
 Patience 0 and 1 are one rule here (sedmon stops as Keras 2.2 does: at an epoch without improvement
 once `wait >= patience`, and wait is 1 at the first such epoch); both are run, as asked, and the
 patience-1 row says whether its report matched patience 0's (`same_as_patience_0`).
+`--restore-best-weights` runs the networks with `--restore-best-weights true` (the preset keeps the
+last epoch's weights, Keras' default): the same training, kept at its best validation epoch instead;
+its runs are named <model>_p<P>_restore, so one state folder can hold both.
 Exit status 0 only when every run finished; a failed run is named with the tail of its log."""
 import argparse
 import concurrent.futures
@@ -72,6 +75,8 @@ def parse_args(argv):
     p.add_argument("--eta", default="2", help="buffer, s (default 2)")
     p.add_argument("--max-epochs", type=int, help="cv --max-epochs (default: the paper preset's 100)")
     p.add_argument("--workers", type=int, default=2, help="runs at a time, one LibTorch thread each (default 2)")
+    p.add_argument("--restore-best-weights", action="store_true",
+                   help="networks keep their best validation epoch's weights (the preset keeps the last epoch's)")
     args = p.parse_args(argv)
     args.models = [m.strip() for m in args.models.split(",") if m.strip()]
     unknown = [m for m in args.models if m not in MODELS]
@@ -101,8 +106,10 @@ def planned_runs(args):
     return sorted(runs, key=lambda r: (-COST[r[0]], -(r[1] or 0)))
 
 
-def run_name(model, patience):
-    return model if patience is None else f"{model}_p{patience}"
+def run_name(model, patience, restore=False):
+    if patience is None:
+        return model
+    return f"{model}_p{patience}" + ("_restore" if restore else "")
 
 
 def cv_command(args, model, patience):
@@ -114,12 +121,14 @@ def cv_command(args, model, patience):
         command += ["--patience", str(patience)]
         if args.max_epochs is not None:
             command += ["--max-epochs", str(args.max_epochs)]
+        if args.restore_best_weights:
+            command += ["--restore-best-weights", "true"]
     return command
 
 
 def execute(args, model, patience):
     """Runs one cv unless its report is already in the state folder; returns (name, seconds or None)."""
-    name = run_name(model, patience)
+    name = run_name(model, patience, args.restore_best_weights)
     final = os.path.join(args.state, name + ".json")
     run_file = os.path.join(args.state, name + ".run.json")
     partial = final + ".part"
@@ -175,7 +184,7 @@ def fold_epochs(report):
 def summarise(args, runs, started, load_before):
     summary_runs = []
     for model, patience in sorted(runs, key=lambda r: (MODELS.index(r[0]), r[1] or 0)):
-        name = run_name(model, patience)
+        name = run_name(model, patience, args.restore_best_weights)
         with open(os.path.join(args.state, name + ".json")) as f:
             report = json.load(f)
         wall_path = os.path.join(args.state, name + ".run.json")
@@ -202,6 +211,8 @@ def summarise(args, runs, started, load_before):
             entry["note"] = "patience does not apply: logistic regression is solved, not trained by epochs"
         elif hyper.get("patience") != patience:
             raise RuntimeError(f"{name}.json records patience {hyper.get('patience')}, not {patience}")
+        elif bool(hyper.get("restore_best_weights")) != args.restore_best_weights:
+            raise RuntimeError(f"{name}.json records restore_best_weights {hyper.get('restore_best_weights')}")
         summary_runs.append(entry)
     # sedmon stops when an epoch does not improve and `wait >= patience` (models/fit.cc), Keras 2.2's
     # rule: wait is 1 at the first such epoch, so patience 0 and 1 are one rule. Say whether they matched.
@@ -228,7 +239,8 @@ def summarise(args, runs, started, load_before):
         "paper": PAPER_QUOTE,
         "protocol": "paper", "tau": float(args.tau), "eta": float(args.eta),
         "patience": args.patience, "seed": args.seed, "seeds": args.seeds,
-        "max_epochs_given": args.max_epochs, "workers": args.workers, "train_threads": 1,
+        "max_epochs_given": args.max_epochs, "restore_best_weights_given": args.restore_best_weights,
+        "workers": args.workers, "train_threads": 1,
         "corpus": os.path.abspath(args.corpus), "script_commit": git,
         "train_sed_commits": sorted(c for c in train_commits if c) or None, "machine": f"{os.cpu_count()} cores",
         "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%MZ"),

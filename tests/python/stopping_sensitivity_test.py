@@ -106,6 +106,30 @@ class StoppingSensitivityTest(unittest.TestCase):
         for model in ("dnn", "gru", "lstm"):
             self.assertTrue(self.rows[(model, 1)]["same_as_patience_0"], model)
 
+    def test_restoring_the_best_weights_is_the_same_training_kept_at_its_best_epoch(self):
+        out = os.path.join(self.dir, "restore")
+        p = run_script("--corpus", self.corpus, "--out", out, "--state", os.path.join(self.out, "state"),
+                       "--seeds", 2, "--max-epochs", MAX_EPOCHS, "--models", "dnn", "--patience", 3,
+                       "--restore-best-weights")
+        self.assertEqual(p.returncode, 0, p.stderr)
+        with open(os.path.join(out, "summary.json")) as f:
+            summary = json.load(f)
+        self.assertTrue(summary["restore_best_weights_given"])
+        self.assertFalse(self.summary["restore_best_weights_given"])
+        (row,) = summary["runs"]
+        self.assertEqual(row["file"], "dnn_p3_restore.json")
+        with open(os.path.join(out, row["file"])) as f:
+            restored = json.load(f)
+        self.assertTrue(restored["hyper_parameters"]["restore_best_weights"])
+        last = self.report(self.rows[("dnn", 3)])
+        def trained(fold):  # an epoch's figures but its wall time
+            return [{k: v for k, v in e.items() if k != "seconds"} for e in fold["history"]["epochs"]]
+        self.assertEqual(len(restored["folds"]), len(last["folds"]))
+        for a, b in zip(restored["folds"], last["folds"]):
+            self.assertEqual(trained(a), trained(b))  # one training ...
+            self.assertEqual(a["history"]["kept_epoch"], a["history"]["best_epoch"])  # ... kept at its best
+            self.assertEqual(b["history"]["kept_epoch"], b["history"]["stopped_epoch"])
+
     def test_a_second_invocation_resumes_without_training(self):
         again = run_script("--corpus", self.corpus, "--out", self.out, "--seeds", 2, "--max-epochs", MAX_EPOCHS)
         self.assertEqual(again.returncode, 0, again.stderr)
