@@ -73,7 +73,8 @@ bool DecodeSamplesFast(const uint8_t* data, size_t size, DecodedSamples* out) {
   static_assert(sizeof(float) == 4 && sizeof(double) == 8);
   // The wire's fixed32 / fixed64 are little-endian and are copied as they are (C++17 has no
   // std::endian; GCC and Clang define the byte order macro).
-  static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "a big-endian host needs byte swaps here");
+  static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__,
+                "a big-endian host needs byte swaps here");
   out->samples.clear();
   const uint8_t* p = data;
   const uint8_t* const end = data + size;

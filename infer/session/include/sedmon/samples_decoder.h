@@ -3,10 +3,11 @@
 // fields as protobuf serialises them: stream varint, t fixed64, values in one packed field,
 // missing_mask varint; the scalars in any order and repeated), straight into flat records: no
 // message objects, no per-field parse context, no copy of the values. Anything else (an unknown
-// field, unpacked or split values, a malformed length) returns false and the caller parses the bytes with protobuf, whose result is then the
-// reference: the fast path never accepts bytes protobuf refuses, and what it accepts it reads as
-// protobuf does (tests/infer/samples_decoder_test.cc holds both on random and mutated messages).
-// Used by sed_session (not installed). Thread-safety: a DecodedSamples is one session's scratch.
+// field, unpacked or split values, a malformed length) returns false and the caller parses the
+// bytes with protobuf, whose result is then the reference: the fast path never accepts bytes
+// protobuf refuses, and what it accepts it reads as protobuf does
+// (tests/infer/samples_decoder_test.cc holds both on random and mutated messages). Used by
+// sed_session (not installed). Thread-safety: a DecodedSamples is one session's scratch.
 
 #include <cstddef>
 #include <cstdint>
