@@ -183,10 +183,14 @@ def fold_epochs(report):
 
 def summarise(args, runs, started, load_before):
     summary_runs = []
+    # The commit of train_sed that trained each run (its report's run.commit): runs reused from the
+    # state folder may be older than this script's checkout.
+    train_commits = set()
     for model, patience in sorted(runs, key=lambda r: (MODELS.index(r[0]), r[1] or 0)):
         name = run_name(model, patience, args.restore_best_weights)
         with open(os.path.join(args.state, name + ".json")) as f:
             report = json.load(f)
+        train_commits.add((report.get("run") or {}).get("commit"))
         wall_path = os.path.join(args.state, name + ".run.json")
         wall = {}
         if os.path.isfile(wall_path):
@@ -227,12 +231,6 @@ def summarise(args, runs, started, load_before):
                              check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         git = None
-    # The commit of train_sed that trained each run (its report's run.commit): runs reused from the
-    # state folder may be older than this script's checkout.
-    train_commits = set()
-    for r in summary_runs:
-        with open(os.path.join(args.out, r["file"])) as f:
-            train_commits.add((json.load(f).get("run") or {}).get("commit"))
     summary = {
         "what": "stopping sensitivity of the paper preset (issue 25, part 5); synthetic corpus unless --corpus "
                 "says otherwise: a simulation, not UE-HRI",

@@ -167,9 +167,7 @@ TEST_F(SessionTest, DecisionsEqualTheOfflinePipeline) {
   EXPECT_EQ(p_online, p_offline);
 }
 
-// OnFrame parses a frame that is ClientMessage{samples} alone into a reused Samples object, and any
-// other shape with the general parser: both, and a frame large enough not to be kept, must give the
-// decisions OnMessage gives for the same messages.
+// protobuf's varint of v, 64 bits wide (frame_codec.h's AppendVarint32 takes 32).
 void AppendVarint(uint64_t v, std::string* out) {
   for (; v >= 0x80; v >>= 7) out->push_back(static_cast<char>(v | 0x80));
   out->push_back(static_cast<char>(v));
@@ -201,6 +199,10 @@ std::string UnpackedEncoding(const v1::ClientMessage& m) {
   return bytes + samples;
 }
 
+// OnFrame decodes a frame that is ClientMessage{samples} alone with DecodeSamplesFast into reused
+// records, and any other shape (two samples fields, unpacked values) with the general parser: each,
+// and a frame large enough not to be kept, must give the decisions OnMessage gives for the same
+// messages.
 TEST_F(SessionTest, FramesGiveTheDecisionsOfTheirMessages) {
   auto collect = [](const std::vector<v1::ServerMessage>& out, std::vector<float>* p) {
     for (const auto& r : out) {

@@ -435,8 +435,7 @@ void PrintTables(const std::vector<SweepCell>& cells, const SweepTables& grid, s
             const int folds = static_cast<int>(solver["folds"].size());
             if (converged < folds)
               out << "NOT CONVERGED: " << where << ": " << solver.value("name", "")
-                  << " reached its "
-                  << "tolerance in " << converged << " of " << folds
+                  << " reached its tolerance in " << converged << " of " << folds
                   << " folds; the others stopped at the iteration limit\n";
           }
         }
