@@ -26,14 +26,19 @@ const char* StatusCodeName(StatusCode code) {
   return "unknown";
 }
 
+const std::string& Status::message() const {
+  static const std::string* const empty = new std::string();
+  return state_ ? state_->message : *empty;
+}
+
 std::string Status::ToString() const {
   if (ok()) return "OK";
-  return std::string(StatusCodeName(code_)) + ": " + message_;
+  return std::string(StatusCodeName(state_->code)) + ": " + state_->message;
 }
 
 Status Status::WithContext(const std::string& context) const {
   if (ok()) return *this;
-  return Status(code_, context + ": " + message_);
+  return Status(state_->code, context + ": " + state_->message);
 }
 
 }  // namespace sed

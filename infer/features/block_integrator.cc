@@ -6,14 +6,38 @@
 #include <string>
 
 namespace sed {
+namespace {
+
+// The shifted-sum update of a sample whose `width` values are all present, into the features
+// from `first` on (see Add). Built twice, for any x86-64 and for AVX2 (GCC's target_clones, chosen
+// when the library loads): four doubles at a time instead of two, the same additions,
+// subtractions and multiplications in the same order per value. This file is compiled with
+// -ffp-contract=off, so neither build fuses a multiply-add and both give the same bits
+// (BlockIntegratorTest.SumsAreThePlainScalarArithmeticBitForBit).
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+__attribute__((target_clones("avx2", "default")))
+#endif
+void AddAllPresent(const float* values, int width, uint32_t* n, double* shift, double* sum,
+                   double* sum_sq) {
+  for (int i = 0; i < width; ++i) {
+    const double x = values[i];
+    const uint32_t count = n[i];
+    const double k = count == 0 ? x : shift[i];
+    const double d = x - k;
+    shift[i] = k;
+    sum[i] += d;
+    sum_sq[i] += d * d;
+    n[i] = count + 1;
+  }
+}
+
+}  // namespace
 
 double Block::MissingFraction() const {
   int missing = 0;
   for (float v : features) missing += std::isnan(v) ? 1 : 0;
   return static_cast<double>(missing) / kNumBlockFeatures;
 }
-
-int64_t BlockIndexOf(double t) { return static_cast<int64_t>(std::floor(t / kBlockSeconds)); }
 
 BlockIntegrator::BlockIntegrator(Options options) : options_(options) {}
 
@@ -146,7 +170,9 @@ Status BlockIntegrator::Add(const Sample& sample, std::vector<Block>* closed, bo
   if (missing != width_bits) {
     acc.samples[s] = static_cast<uint16_t>(std::min<int>(acc.samples[s] + 1, 65535));
     if (missing == 0) {
-      for (int i = 0; i < width; ++i) update(i);
+      const int f = info.first_feature;
+      AddAllPresent(sample.values.data(), width, &acc.n[f], &acc.shift[f], &acc.sum[f],
+                    &acc.sum_sq[f]);
     } else {
       for (int i = 0; i < width; ++i) {
         if ((missing >> i) & 1) continue;

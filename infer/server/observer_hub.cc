@@ -65,9 +65,41 @@ std::shared_ptr<ObserverHub::PublishedSession> ObserverHub::Started(uint64_t con
   return s;
 }
 
+ObserverHub::PublishedSession::RecentDecision ObserverHub::PublishedSession::RecentDecision::Of(
+    const v1::Decision& d) {
+  RecentDecision r;
+  r.t = d.t();
+  r.t_label = d.t_label();
+  r.p_sed = d.p_sed();
+  r.label = d.label();
+  r.missing_fraction = d.missing_fraction();
+  r.server_us = d.server_us();
+  r.coverage_size = static_cast<uint8_t>(std::min<int>(d.coverage_size(), 4));
+  for (int i = 0; i < r.coverage_size; ++i) r.coverage[i] = d.coverage(i);
+  r.partial = d.partial();
+  r.late_samples = d.late_samples();
+  return r;
+}
+
+void ObserverHub::PublishedSession::RecentDecision::To(v1::Decision* d) const {
+  d->set_t(t);
+  d->set_t_label(t_label);
+  d->set_p_sed(p_sed);
+  d->set_label(label);
+  d->set_missing_fraction(missing_fraction);
+  d->set_server_us(server_us);
+  for (int i = 0; i < coverage_size; ++i) d->add_coverage(coverage[i]);
+  d->set_partial(partial);
+  d->set_late_samples(late_samples);
+}
+
 void ObserverHub::PublishedSession::Remember(const v1::Decision& d) {
-  recent_.push_back(d);
-  if (recent_.size() > kObserverCatchUpDecisions) recent_.pop_front();
+  if (recent_.size() < kObserverCatchUpDecisions) {
+    recent_.push_back(RecentDecision::Of(d));
+  } else {
+    recent_[recent_next_] = RecentDecision::Of(d);
+    recent_next_ = (recent_next_ + 1) % recent_.size();
+  }
   ++decisions_;
   if (d.label() != 0) ++sed_decisions_;
 }
@@ -77,7 +109,10 @@ v1::SessionTotals ObserverHub::PublishedSession::Totals() const {
   t.set_decisions(decisions_);
   t.set_sed_decisions(sed_decisions_);
   t.set_started_unix_time(started_.unix_time());
-  if (!recent_.empty()) *t.mutable_last_decision() = recent_.back();
+  ForEachRecentNewestFirst([&t](const RecentDecision& d) {
+    d.To(t.mutable_last_decision());
+    return false;
+  });
   return t;
 }
 
@@ -174,17 +209,18 @@ StatusOr<std::shared_ptr<ObserverHub::Subscription>> ObserverHub::Subscribe(
     std::lock_guard<std::mutex> recent_lock(session->mu_);
     // Each replayed decision with its own numbers, counted back from the session's totals.
     uint64_t number = session->decisions_, sed_number = session->sed_decisions_;
-    for (auto d = session->recent_.rbegin();
-         d != session->recent_.rend() && newest_first.size() < capacity; ++d) {
+    session->ForEachRecentNewestFirst([&](const PublishedSession::RecentDecision& d) {
+      if (newest_first.size() >= capacity) return false;
       v1::ServerMessage m = EventOf(session->started(), v1::SessionEvent::DECISION);
       v1::SessionEvent* e = m.mutable_event();
-      *e->mutable_decision() = *d;
+      d.To(e->mutable_decision());
       e->mutable_totals()->set_decisions(number--);
       e->mutable_totals()->set_sed_decisions(sed_number);
-      if (d->label() != 0) --sed_number;
+      if (d.label != 0) --sed_number;
       e->set_catch_up(true);
       newest_first.push_back(Encode(std::move(m)));
-    }
+      return true;
+    });
     if (newest_first.size() < capacity) {
       v1::SessionEvent started = session->started();
       *started.mutable_totals() = session->Totals();

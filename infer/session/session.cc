@@ -341,8 +341,9 @@ void Session::OnSamples(const DecodedSamples& samples, int64_t received_us,
     }
     const StreamInfo& info = GetStreamInfo(*stream);
     where_stream = &info;
-    // The values into place first (a wrong width is refused before any value is read).
-    Sample s;
+    // The values into place first (a wrong width is refused before any value is read). The
+    // values past the stream's width are a previous sample's: nothing uses them.
+    Sample& s = sample_;
     s.stream = *stream;
     s.t = in.t;
     if (in.value_count > 0) {

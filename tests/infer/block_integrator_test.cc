@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -42,6 +43,68 @@ TEST(BlockIntegratorTest, HandComputedMeanAndPopulationVariance) {
   EXPECT_FLOAT_EQ(b1.features[feat::kSonarFront], 3.0f);
   EXPECT_FLOAT_EQ(b1.features[kNumRawFeatures + feat::kSonarFront], 0.0f);
   EXPECT_NEAR(b0.MissingFraction(), 94.0 / 96.0, 1e-12);
+}
+
+// The block sums are plain scalar double arithmetic, whichever build of the integrator's loop the
+// CPU picked (its AVX2 clone on most machines): every block's means and variances equal, bit for
+// bit, this test's own scalar shifted sums over the same samples, masked and unmasked, several
+// streams and blocks, values over many magnitudes.
+TEST(BlockIntegratorTest, SumsAreThePlainScalarArithmeticBitForBit) {
+  std::mt19937 rng(23);
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::vector<Sample> samples;
+  const StreamId streams[] = {StreamId::kRobot, StreamId::kOpenFace, StreamId::kOpenSmile};
+  for (int j = 0; j < 600; ++j) {  // 3 s: 6 blocks
+    const StreamId id = streams[j % 3];
+    const StreamInfo& info = GetStreamInfo(id);
+    Sample s;
+    s.stream = id;
+    s.t = 100.0 + 0.005 * j;
+    for (int i = 0; i < info.width; ++i) {
+      s.values[i] =
+          normal(rng) * std::pow(10.0f, static_cast<float>(i % 7) - 3.0f) + 1e3f * (i % 2);
+    }
+    if (j % 5 == 0) {
+      for (int i = 0; i < info.width; ++i) {
+        if (u(rng) < 0.3f) s.missing_mask |= uint64_t{1} << i;
+      }
+    }
+    samples.push_back(s);
+  }
+  auto blocks = IntegrateAll(samples);
+  ASSERT_TRUE(blocks.ok()) << blocks.status().ToString();
+  ASSERT_EQ(blocks->size(), 6u);
+  for (const Block& b : *blocks) {
+    for (int f = 0; f < kNumRawFeatures; ++f) {
+      uint32_t n = 0;
+      double shift = 0, sum = 0, sum_sq = 0;
+      for (const Sample& s : samples) {
+        const StreamInfo& info = GetStreamInfo(s.stream);
+        const int i = f - info.first_feature;
+        if (BlockIndexOf(s.t) != b.index || i < 0 || i >= info.width) continue;
+        if ((s.missing_mask >> i) & 1) continue;
+        const double x = s.values[i];
+        if (n == 0) shift = x;
+        const double d = x - shift;
+        sum += d;
+        const double dd = d * d;  // its own statement: a multiply, then an add
+        sum_sq += dd;
+        ++n;
+      }
+      if (n == 0) {
+        EXPECT_TRUE(std::isnan(b.features[f])) << "block " << b.index << " feature " << f;
+        continue;
+      }
+      const double dn = n;
+      const float mean = static_cast<float>(shift + sum / dn);
+      const float var = static_cast<float>(std::max(0.0, (sum_sq - sum * sum / dn) / dn));
+      EXPECT_EQ(std::memcmp(&b.features[f], &mean, sizeof mean), 0)
+          << "block " << b.index << " feature " << f << ": " << b.features[f] << " vs " << mean;
+      EXPECT_EQ(std::memcmp(&b.features[kNumRawFeatures + f], &var, sizeof var), 0)
+          << "block " << b.index << " feature " << f << " variance";
+    }
+  }
 }
 
 // The shifted sums against a two-pass reference in long double: values far from 0 with a small
@@ -101,6 +164,19 @@ TEST(BlockIntegratorTest, BlocksAreAlignedToMultiplesOfHalfASecond) {
   EXPECT_EQ(BlockIndexOf(0.5), 1);
   EXPECT_EQ(BlockIndexOf(12.25), 24);
   EXPECT_EQ(BlockIndexOf(-0.1), -1);
+  EXPECT_EQ(BlockIndexOf(-0.5), -1);
+  EXPECT_EQ(BlockIndexOf(-0.5000001), -2);
+  EXPECT_EQ(BlockIndexOf(1e12), 2000000000000);
+  EXPECT_EQ(BlockIndexOf(-1e12), -2000000000000);
+  // floor's value everywhere: block ends, their neighbours one ulp away, and random times.
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-1e6, 1e6);
+  for (int i = 0; i < 100000; ++i) {
+    double t = i < 50000 ? 0.5 * static_cast<double>(i - 25000) : u(rng);
+    if (i % 3 == 1) t = std::nextafter(t, INFINITY);
+    if (i % 3 == 2) t = std::nextafter(t, -INFINITY);
+    ASSERT_EQ(BlockIndexOf(t), static_cast<int64_t>(std::floor(t / kBlockSeconds))) << t;
+  }
   auto blocks = IntegrateAll({Robot(7.3, 1.0f)});
   ASSERT_TRUE(blocks.ok());
   ASSERT_EQ(blocks->size(), 1u);

@@ -127,6 +127,41 @@ TEST(ObserverHubTest, CatchUpHasOpenSessionsAndTheirLastMinute) {
   EXPECT_EQ(events.back().decision().t(), 0.5 * 199);
 }
 
+// The hub keeps its recent decisions field by field, not as messages: a catch-up must give back
+// each one as it was published, every field of it. A field added to sed.v1.Decision fails here
+// until the hub keeps it too.
+TEST(ObserverHubTest, CatchUpReplaysEveryFieldOfADecision) {
+  ASSERT_EQ(v1::Decision::GetDescriptor()->field_count(), 9)
+      << "a field was added to sed.v1.Decision: keep it in ObserverHub's RecentDecision";
+  auto hub = std::make_shared<ObserverHub>();
+  auto a = hub->Started(1, "a", "s1", v1::Welcome());
+  std::vector<v1::Decision> sent;
+  for (int i = 0; i < 130; ++i) {  // past the ring's size, so that it has wrapped
+    v1::Decision d;
+    d.set_t(1000.5 + 0.5 * i);
+    d.set_t_label(998.5 + 0.5 * i);
+    d.set_p_sed(0.01f * static_cast<float>(i % 100) + 1e-7f);
+    d.set_label(i % 2);
+    d.set_missing_fraction(0.125f * static_cast<float>(i % 8));
+    d.set_server_us(17 + i);
+    for (int k = 0; k < 4; ++k) d.add_coverage(0.1f * static_cast<float>((i + k) % 11));
+    d.set_partial(i % 3 == 0);
+    d.set_late_samples(i % 5);
+    hub->Decided(a.get(), d);
+    sent.push_back(d);
+  }
+  auto s = hub->Subscribe("", nullptr);
+  ASSERT_OK(s.status());
+  const auto events = TakeAll(s->get());
+  ASSERT_EQ(events.size(), 1 + kObserverCatchUpDecisions);
+  EXPECT_EQ(events[0].totals().last_decision().SerializeAsString(),
+            sent.back().SerializeAsString());
+  for (size_t i = 1; i < events.size(); ++i) {
+    const v1::Decision& want = sent[sent.size() - kObserverCatchUpDecisions + i - 1];
+    EXPECT_EQ(events[i].decision().SerializeAsString(), want.SerializeAsString()) << "event " << i;
+  }
+}
+
 // Catch-up larger than the queue keeps its newest part, in publishing order.
 TEST(ObserverHubTest, CatchUpLargerThanTheQueueKeepsItsNewestPart) {
   auto hub = std::make_shared<ObserverHub>();

@@ -1,7 +1,8 @@
 #pragma once
-// Status and StatusOr<T>: how every sedmon library reports an error. A Status is cheap to return
-// (one pointer-sized code plus a string only on error), is never thrown, and carries a message that
-// names the bad input: file, line or byte offset, field, and what was expected.
+// Status and StatusOr<T>: how every sedmon library reports an error. A Status is one pointer, null
+// when OK (leveldb's representation): returning OK is a store and its destruction a test, which the
+// daemon's per-sample path does several times per sample. An error owns its code and a message
+// that names the bad input: file, line or byte offset, field, and what was expected. Never thrown.
 // Thread-safety: values; no shared state.
 
 #include <optional>
@@ -28,7 +29,28 @@ const char* StatusCodeName(StatusCode code);
 class [[nodiscard]] Status {
  public:
   Status() = default;
-  Status(StatusCode code, std::string message) : code_(code), message_(std::move(message)) {}
+  // kOk with a message is OK, and keeps no message.
+  Status(StatusCode code, std::string message)
+      : state_(code == StatusCode::kOk ? nullptr : new State{code, std::move(message)}) {}
+  Status(const Status& other) : state_(other.state_ ? new State(*other.state_) : nullptr) {}
+  Status(Status&& other) noexcept : state_(other.state_) { other.state_ = nullptr; }
+  Status& operator=(const Status& other) {
+    if (this != &other) {
+      State* copy = other.state_ ? new State(*other.state_) : nullptr;
+      delete state_;
+      state_ = copy;
+    }
+    return *this;
+  }
+  Status& operator=(Status&& other) noexcept {
+    if (this != &other) {
+      delete state_;
+      state_ = other.state_;
+      other.state_ = nullptr;
+    }
+    return *this;
+  }
+  ~Status() { delete state_; }
 
   static Status Ok() { return Status(); }
   static Status InvalidArgument(std::string m) {
@@ -46,9 +68,10 @@ class [[nodiscard]] Status {
   static Status Unimplemented(std::string m) { return {StatusCode::kUnimplemented, std::move(m)}; }
   static Status Internal(std::string m) { return {StatusCode::kInternal, std::move(m)}; }
 
-  bool ok() const { return code_ == StatusCode::kOk; }
-  StatusCode code() const { return code_; }
-  const std::string& message() const { return message_; }
+  bool ok() const { return state_ == nullptr; }
+  StatusCode code() const { return state_ ? state_->code : StatusCode::kOk; }
+  // Empty when OK.
+  const std::string& message() const;
   // "OK" or "<code name>: <message>".
   std::string ToString() const;
 
@@ -56,8 +79,11 @@ class [[nodiscard]] Status {
   Status WithContext(const std::string& context) const;
 
  private:
-  StatusCode code_ = StatusCode::kOk;
-  std::string message_;
+  struct State {
+    StatusCode code;
+    std::string message;
+  };
+  State* state_ = nullptr;  // owned; null: OK. A moved-from Status is OK.
 };
 
 // Either a value or a non-OK Status. REQUIRES: value() only when ok().

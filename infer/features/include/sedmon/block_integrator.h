@@ -50,8 +50,15 @@ struct Block {
   double MissingFraction() const;
 };
 
-// Index of the block that holds time t. REQUIRES: |t| <= kMaxTimestampSeconds.
-int64_t BlockIndexOf(double t);
+// Index of the block that holds time t: floor(t / kBlockSeconds). REQUIRES: |t| <=
+// kMaxTimestampSeconds. Inline and without libm's floor, which is a call on x86-64 before SSE4.1
+// and was made twice per sample by the daemon: the truncation, one less for a negative
+// non-integer, which is floor exactly for every |x| < 2^63.
+inline int64_t BlockIndexOf(double t) {
+  const double x = t / kBlockSeconds;
+  const auto i = static_cast<int64_t>(x);
+  return i - (static_cast<double>(i) > x ? 1 : 0);
+}
 
 class BlockIntegrator {
  public:

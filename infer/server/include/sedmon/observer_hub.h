@@ -29,6 +29,7 @@
 // its subscriber; an ObserverEvent by every queue and subscriber holding it (immutable).
 // Thread-safety: every member may be called from any thread.
 
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <deque>
@@ -149,7 +150,31 @@ class ObserverHub::PublishedSession {
   // Guards recent_, decisions_, sed_decisions_, ended_. Lock order: the hub's mu_ first when both
   // are held.
   std::mutex mu_;
-  std::deque<v1::Decision> recent_;
+  // A Decision's fields by value: keeping v1::Decision objects cost an allocation per decision
+  // and a cache miss freeing the one 120 decisions old, ~3 % of the daemon at saturation. The
+  // fields are all of sed.v1.Decision's (observer_hub_test holds the count), coverage up to the
+  // four streams a daemon sends.
+  struct RecentDecision {
+    double t = 0, t_label = 0;
+    float p_sed = 0, missing_fraction = 0;
+    uint32_t label = 0, server_us = 0, late_samples = 0;
+    std::array<float, 4> coverage{};
+    uint8_t coverage_size = 0;
+    bool partial = false;
+    static RecentDecision Of(const v1::Decision& d);
+    void To(v1::Decision* d) const;
+  };
+  // The newest kObserverCatchUpDecisions, a ring once full: recent_[recent_next_] is the oldest.
+  std::vector<RecentDecision> recent_;
+  size_t recent_next_ = 0;
+  // Visits the kept decisions newest first while f returns true.
+  template <typename F>
+  void ForEachRecentNewestFirst(F f) const {
+    const size_t n = recent_.size();
+    for (size_t i = 0; i < n; ++i) {
+      if (!f(recent_[(recent_next_ + n - 1 - i) % n])) return;
+    }
+  }
   uint64_t decisions_ = 0, sed_decisions_ = 0;  // every decision published, not just recent_
   bool ended_ = false;
 };

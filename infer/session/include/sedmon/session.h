@@ -137,6 +137,9 @@ class Session {
   DecodedSamples decoded_;                     // scratch, reused by OnFrame
   std::vector<Block> closed_blocks_;           // scratch, reused
   std::vector<float> window_;                  // scratch, reused
+  // The sample being taken, reused: only its stream's width of values is written per sample (a
+  // fresh Sample zeroed all kMaxStreamWidth of them first, a few percent of the pipeline).
+  Sample sample_;
   bool closed_ = false;
   bool observer_ = false;
   std::string observed_robot_, observer_id_;
