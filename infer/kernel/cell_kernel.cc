@@ -11,6 +11,8 @@ namespace sed::kernel {
   void Step(const Cell&, const float*, const float*, int, bool, float*, int64_t, const float*, \
             const float*, float*, float*, float*, const Trace*);                               \
   void Affine(const float*, const float*, int, int, const float*, float*);                     \
+  void AffineRows(const float*, const float*, int, int, int, const float*, int64_t, float*,    \
+                  int64_t);                                                                    \
   void Activate(bool, float*, int);                                                            \
   }
 SED_KERNEL_DECLARE(generic)
@@ -25,12 +27,14 @@ struct Build {
   const char* name;
   decltype(&generic::Step) step;
   decltype(&generic::Affine) affine;
+  decltype(&generic::AffineRows) affine_rows;
   decltype(&generic::Activate) activate;
 };
 
-constexpr Build kGeneric{"generic", &generic::Step, &generic::Affine, &generic::Activate};
+constexpr Build kGeneric{"generic", &generic::Step, &generic::Affine, &generic::AffineRows,
+                         &generic::Activate};
 #if defined(SED_KERNEL_HAS_AVX2)
-constexpr Build kAvx2{"avx2+fma", &avx2::Step, &avx2::Affine, &avx2::Activate};
+constexpr Build kAvx2{"avx2+fma", &avx2::Step, &avx2::Affine, &avx2::AffineRows, &avx2::Activate};
 #endif
 
 bool CpuHasAvx2() {
@@ -70,6 +74,10 @@ void Affine(const float* w, const float* b, int rows, int cols, const float* x, 
   Use().affine(w, b, rows, cols, x, y);
 }
 
+void AffineRows(const float* w, const float* b, int rows, int cols, int n, const float* x,
+                int64_t ldx, float* y, int64_t ldy) {
+  Use().affine_rows(w, b, rows, cols, n, x, ldx, y, ldy);
+}
 void Activate(bool relu, float* y, int n) { Use().activate(relu, y, n); }
 
 Weights::Weights(int rows, int cols)

@@ -55,6 +55,60 @@ void AddProduct(const float* wt, int64_t ldw, int K, int M, const float* x, floa
   }
 }
 
+// R rows at once of AddBlock<Q>: y_r[j, j + Q kLanes) += sum_k x_r[k] wt[k, j ...] for r < R, each
+// output's sum over k in order with the same multiply-add as AddBlock, so every output gets
+// AddBlock's bits. A small layer's product (an LSTM of 2 units: 8 outputs, one vector) is one
+// chain of K dependent multiply-adds per row; R rows side by side hide that latency.
+template <int Q, int R>
+inline __attribute__((always_inline)) void AddBlockRows(const float* wt, int64_t ldw, int K,
+                                                        const float* x, int64_t ldx, float* y,
+                                                        int64_t ldy) {
+  namespace in = Eigen::internal;
+  Packet acc[R][Q];
+  for (int r = 0; r < R; ++r) {
+    for (int q = 0; q < Q; ++q) acc[r][q] = in::ploadu<Packet>(y + r * ldy + kLanes * q);
+  }
+  for (int k = 0; k < K; ++k) {
+    const float* w = wt + k * ldw;
+    Packet wk[Q];
+    for (int q = 0; q < Q; ++q) wk[q] = in::ploadu<Packet>(w + kLanes * q);
+    for (int r = 0; r < R; ++r) {
+      const Packet xk = in::pset1<Packet>(x[r * ldx + k]);
+      for (int q = 0; q < Q; ++q) acc[r][q] = in::pmadd(wk[q], xk, acc[r][q]);
+    }
+  }
+  for (int r = 0; r < R; ++r) {
+    for (int q = 0; q < Q; ++q) in::pstoreu(y + r * ldy + kLanes * q, acc[r][q]);
+  }
+}
+
+// AddProduct for n vectors x_s (rows ldx apart) into y_s (rows ldy apart): every output the same
+// path (a vector lane while j + kLanes <= M, then the scalar tail) and the same bits as
+// AddProduct of that row alone.
+void AddProductRows(const float* wt, int64_t ldw, int K, int M, int n, const float* x, int64_t ldx,
+                    float* y, int64_t ldy) {
+  constexpr int kRows = 4;
+  int s = 0;
+  for (; s + kRows <= n; s += kRows) {
+    const float* xs = x + s * ldx;
+    float* ys = y + s * ldy;
+    int j = 0;
+    for (; j + 2 * kLanes <= M; j += 2 * kLanes) {
+      AddBlockRows<2, kRows>(wt + j, ldw, K, xs, ldx, ys + j, ldy);
+    }
+    for (; j + kLanes <= M; j += kLanes)
+      AddBlockRows<1, kRows>(wt + j, ldw, K, xs, ldx, ys + j, ldy);
+    for (; j < M; ++j) {
+      for (int r = 0; r < kRows; ++r) {
+        float sum = ys[r * ldy + j];
+        for (int k = 0; k < K; ++k) sum += xs[r * ldx + k] * wt[k * ldw + j];
+        ys[r * ldy + j] = sum;
+      }
+    }
+  }
+  for (; s < n; ++s) AddProduct(wt, ldw, K, M, x + s * ldx, y + s * ldy);
+}
+
 // a[i, :M] += h[i, :] wt[:, :M] for n rows of `a` (stride lda): the vector product above for one
 // row (the fast path), Eigen's packed matrix product for a batch.
 void AddRecurrent(const float* wt, int64_t ldw, int K, int M, int n, const float* h, float* a,
@@ -279,6 +333,19 @@ void Affine(const float* w_t, const float* b, int rows, int cols, const float* x
     std::fill(y, y + rows, 0.f);
   }
   AddProduct(w_t, rows, cols, rows, x, y);
+}
+
+void AffineRows(const float* w_t, const float* b, int rows, int cols, int n, const float* x,
+                int64_t ldx, float* y, int64_t ldy) {
+  for (int s = 0; s < n; ++s) {
+    float* ys = y + s * ldy;
+    if (b) {
+      std::memcpy(ys, b, sizeof(float) * rows);
+    } else {
+      std::fill(ys, ys + rows, 0.f);
+    }
+  }
+  AddProductRows(w_t, rows, cols, rows, n, x, ldx, y, ldy);
 }
 
 void Activate(bool relu, float* y, int n) {

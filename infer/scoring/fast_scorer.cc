@@ -31,6 +31,7 @@ class FastState : public ScorerState {
   std::vector<float> proj;
   // scratch
   Eigen::VectorXf x, gates1, h1, c1, gates2, h2, c2;
+  Eigen::VectorXf h1_seq;  // layer 1's output, every step of the window
   std::vector<float> scratch;
 };
 
@@ -295,24 +296,32 @@ const float* FastScorer::Projection(const float* raw_block, int64_t index, FastS
 float FastScorer::ScoreRecurrent(const float* window, int64_t first_block, FastState* s) const {
   const int G1 = r1_.cell.gates() * r1_.hidden, G2 = r2_.cell.gates() * r2_.hidden;
   s->gates1.resize(G1);  // no-ops after the first window
-  s->gates2.resize(G2);
-  s->h1.resize(r1_.hidden);
-  s->c1.resize(r1_.hidden);
+  const int H1 = r1_.hidden;
+  s->gates2.resize(static_cast<Eigen::Index>(blocks_) * G2);
+  s->h1.resize(H1);
+  s->c1.resize(H1);
+  s->h1_seq.resize(static_cast<Eigen::Index>(blocks_) * H1);
   s->h2.resize(r2_.hidden);
   s->c2.resize(r2_.hidden);
   s->scratch.resize(std::max(kernel::StepScratch(r1_.cell, 1), kernel::StepScratch(r2_.cell, 1)));
   float *h1 = s->h1.data(), *c1 = s->c1.data(), *h2 = s->h2.data(), *c2 = s->c2.data();
-  // Layer 2 consumes layer 1's output step by step, so the two run interleaved and layer 1's
-  // sequence is never stored. The state is updated in place (sedmon/cell_kernel.h allows it).
+  float* h1_seq = s->h1_seq.data();
+  // Layer 1 over the window first (the state in place, sedmon/cell_kernel.h allows it), then layer
+  // 2's input for every step in one AffineRows, then layer 2: the same sums as step by step, but a
+  // small layer 2's products (a chain of dependent multiply-adds each) run side by side.
   for (int t = 0; t < blocks_; ++t) {
     const float* gx1 = Projection(window + t * kNumBlockFeatures, first_block + t, s);
-    const bool first = t == 0;
     std::copy(gx1, gx1 + G1, s->gates1.data());
-    kernel::Step(r1_.cell, r1_.w_hh.data(), r1_.b_hh.data(), 1, first, s->gates1.data(), G1, h1, c1,
-                 h1, c1, s->scratch.data());
-    kernel::Affine(r2_.w_ih.data(), r2_.b_in.data(), G2, r1_.hidden, h1, s->gates2.data());
-    kernel::Step(r2_.cell, r2_.w_hh.data(), r2_.b_hh.data(), 1, first, s->gates2.data(), G2, h2, c2,
-                 h2, c2, s->scratch.data());
+    kernel::Step(r1_.cell, r1_.w_hh.data(), r1_.b_hh.data(), 1, t == 0, s->gates1.data(), G1, h1,
+                 c1, h1, c1, s->scratch.data());
+    std::copy(h1, h1 + H1, h1_seq + static_cast<ptrdiff_t>(t) * H1);
+  }
+  kernel::AffineRows(r2_.w_ih.data(), r2_.b_in.data(), G2, H1, blocks_, h1_seq, H1,
+                     s->gates2.data(), G2);
+  for (int t = 0; t < blocks_; ++t) {
+    kernel::Step(r2_.cell, r2_.w_hh.data(), r2_.b_hh.data(), 1, t == 0,
+                 s->gates2.data() + static_cast<ptrdiff_t>(t) * G2, G2, h2, c2, h2, c2,
+                 s->scratch.data());
   }
   if (has_out_) {
     float z[2];

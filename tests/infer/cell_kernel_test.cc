@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <string>
 #include <vector>
@@ -217,6 +218,41 @@ TEST(CellKernel, AffineAndActivate) {
     float t[1] = {0.5f};
     Activate(false, t, 1);
     EXPECT_NEAR(t[0], std::tanh(0.5), 1e-6) << build;
+  }
+  ASSERT_TRUE(UseIsa("auto").ok());
+}
+
+// AffineRows is Affine row by row, to the bit, in every build: sizes around the vector widths
+// (whole vectors, a tail, both), a bias or none, row counts around its group of rows, rows apart
+// by more than their width.
+TEST(CellKernel, AffineRowsIsAffineOfEachRowBitForBit) {
+  std::mt19937 rng(41);
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  for (const std::string& build : Builds()) {
+    ASSERT_TRUE(UseIsa(build).ok());
+    for (int rows : {1, 2, 3, 4, 6, 8, 12, 16, 24, 40}) {
+      for (int cols : {1, 2, 7, 32}) {
+        for (int n : {1, 3, 4, 5, 10, 11}) {
+          std::vector<float> w(static_cast<size_t>(rows) * cols), b(rows);
+          for (float& v : w) v = normal(rng);
+          for (float& v : b) v = normal(rng);
+          const int ldx = cols + 3, ldy = rows + 5;
+          std::vector<float> x(static_cast<size_t>(n) * ldx), y(static_cast<size_t>(n) * ldy, -1);
+          for (float& v : x) v = normal(rng);
+          for (const float* bias :
+               {static_cast<const float*>(b.data()), static_cast<const float*>(nullptr)}) {
+            AffineRows(w.data(), bias, rows, cols, n, x.data(), ldx, y.data(), ldy);
+            for (int s = 0; s < n; ++s) {
+              std::vector<float> one(rows);
+              Affine(w.data(), bias, rows, cols, x.data() + s * ldx, one.data());
+              ASSERT_EQ(std::memcmp(one.data(), y.data() + s * ldy, sizeof(float) * rows), 0)
+                  << build << " rows " << rows << " cols " << cols << " n " << n << " row " << s;
+              EXPECT_EQ(y[s * ldy + rows], -1.0f) << "wrote past the row";
+            }
+          }
+        }
+      }
+    }
   }
   ASSERT_TRUE(UseIsa("auto").ok());
 }

@@ -59,6 +59,11 @@ void Step(const Cell& cell, const float* w_hh_t, const float* b_hh, int n, bool 
 // y = b + W x for W [rows, cols], given transposed: w_t [cols, rows] row-major; b [rows] (nullptr:
 // none); y must not alias x. Each y[j] is summed in one order (b, then x[0] w[j, 0], ...).
 void Affine(const float* w_t, const float* b, int rows, int cols, const float* x, float* y);
+// Affine of n vectors: y_s = b + W x_s for x_s = x + s ldx, y_s = y + s ldy, s < n, each y_s
+// bit for bit Affine's; several rows at a time, so that a small layer's sums (a chain of
+// dependent multiply-adds each) run side by side. y must not alias x.
+void AffineRows(const float* w_t, const float* b, int rows, int cols, int n, const float* x,
+                int64_t ldx, float* y, int64_t ldy);
 
 // y = act(y) in place (relu or tanh), for the dense layers.
 void Activate(bool relu, float* y, int n);
