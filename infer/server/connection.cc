@@ -15,11 +15,14 @@ namespace {
 // Per-connection read buffer: small, because thousands of sessions each hold one (issue 6 budgets
 // 64 KiB per session in all). It grows for a large frame and is released once that frame is done
 // (kReleaseReadBuffer).
-// A client that keeps filling it (a fast stream) gets larger reads, up to kMaxReadChunk, so that a
-// read takes many frames at once; a quiet one goes back to kReadChunk.
+// A client that keeps filling it (a fast stream: a replay, a saturating bench) gets larger reads,
+// up to kMaxReadChunk, so that a read takes many frames at once: a fourth of the reads, writes and
+// wake-ups of 64 KiB reads. Its buffer may then stay up to kReleaseFastReadBuffer; once its reads
+// are back to kReadChunk (a quiet stream) the buffer is released above kReleaseReadBuffer again.
 constexpr size_t kReadChunk = 8 * 1024;
-constexpr size_t kMaxReadChunk = 64 * 1024;
-constexpr size_t kReleaseReadBuffer = 2 * kMaxReadChunk;
+constexpr size_t kMaxReadChunk = 256 * 1024;
+constexpr size_t kReleaseReadBuffer = 128 * 1024;
+constexpr size_t kReleaseFastReadBuffer = 2 * kMaxReadChunk;
 // An outgoing buffer that grew past this (a burst of replies) is released once written.
 constexpr size_t kKeepWriteBuffer = 16 * 1024;
 
@@ -312,6 +315,7 @@ void Connection::OnRead(const boost::system::error_code& ec, size_t n) {
   } else if (n < read_size_ / 4) {
     read_size_ = std::max(read_size_ / 2, kReadChunk);
   }
+  in_.set_release_above(read_size_ > kReadChunk ? kReleaseFastReadBuffer : kReleaseReadBuffer);
   in_.Commit(n);
   if (options_.counters) options_.counters->bytes_in += n;
   last_read_us_ = idle_since_us_ = options_.now_us();

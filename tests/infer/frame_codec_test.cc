@@ -254,5 +254,21 @@ TEST(FrameReaderTest, LargeBufferIsKeptWhileAFrameIsPartial) {
   EXPECT_EQ(reader.capacity(), 0u);
 }
 
+// A fast stream's reader keeps its large buffer between reads; once its threshold is lowered (the
+// stream is quiet again) the next Compact of an empty buffer releases it.
+TEST(FrameReaderTest, ALoweredThresholdReleasesTheBufferOnceEmpty) {
+  FrameReader reader(kMaxFrameBytes, /*release_above_bytes=*/1 << 20);
+  const std::string stream = Encode({std::string(300 * 1024, 'p')});
+  reader.Append(U(stream), stream.size());
+  Frame f;
+  std::string error;
+  ASSERT_EQ(reader.Next(&f, &error), DecodeResult::kGood);
+  reader.Compact();
+  EXPECT_GE(reader.capacity(), 300u * 1024);  // kept: below the fast threshold
+  reader.set_release_above(128 * 1024);
+  reader.Compact();
+  EXPECT_EQ(reader.capacity(), 0u);
+}
+
 }  // namespace
 }  // namespace sed

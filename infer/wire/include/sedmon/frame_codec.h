@@ -71,6 +71,8 @@ class FrameReader {
 
   // Drops the frames taken so far (moves the rest to the front); releases a large empty buffer.
   void Compact();
+  // The release_above_bytes of the constructor, from now on (a reader whose stream changes pace).
+  void set_release_above(size_t bytes) { release_above_bytes_ = bytes; }
 
   // Bytes received and not yet taken as frames (a partial frame at the end of a stream).
   size_t buffered() const { return end_ - begin_; }
