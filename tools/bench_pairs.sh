@@ -6,7 +6,8 @@
 # Prints, per figure, both medians and the median of the pairwise new/base ratios, and writes
 # every run's JSON into OUT. Meaningful only on a machine with nothing else running.
 # SED_BENCH_PAIRS_ARGS replaces the runs' "--quick --parts a,c" (e.g. "--parts a,c": 5 s of
-# saturation instead of 2, and 15 x 300 model calls, for figures closer than --quick's spread).
+# saturation instead of 2, and 15 x 300 model calls, for figures closer than --quick's spread;
+# "--parts p,c": the session pipeline in process beside the daemon's saturation).
 set -euo pipefail
 base="${1:?base build dir}" new="${2:?new build dir}" pairs="${3:-12}" out="${4:-/tmp/sedmon_bench_pairs}"
 # A build folder has its binaries in bin/ (since the tree became a folder per target) or, for a
@@ -36,12 +37,18 @@ runs = [{s: json.load(open(f"{out}/{s}.{i}.json")) for s in ("base", "new")} for
 figures = [("(a) fast path, stateless, us/decision", lambda j: j["model"]["fast_us"], "lower"),
            ("(a) fast path, sliding, us/decision", lambda j: j["model"]["fast_sliding_us"], "lower"),
            ("(c) saturation, decisions per CPU-second", lambda j: j["saturation"]["decisions_per_cpu_s"], "higher"),
-           ("(c) saturation, decisions per second", lambda j: j["saturation"]["decisions_per_s"], "higher")]
+           ("(c) saturation, decisions per second", lambda j: j["saturation"]["decisions_per_s"], "higher"),
+           ("(p) pipeline, us of CPU per decision", lambda j: j["pipeline"]["us_per_decision"], "lower"),
+           ("(p) pipeline, fastest repeat, us", lambda j: j["pipeline"]["us_per_decision_min"], "lower")]
 print(f"{pairs} interleaved pairs; load at the starts: "
       f"{min(float(r['base']['load_average_start'].split()[0]) for r in runs):.2f} - "
       f"{max(float(r['base']['load_average_start'].split()[0]) for r in runs):.2f}")
 print(f"{'figure':44s} {'base median':>12s} {'new median':>12s} {'new/base pairwise median [min, max]':>38s}")
 for name, get, better in figures:
+    try:  # a figure of a part these runs did not run is left out
+        [get(r[s]) for r in runs for s in ("base", "new")]
+    except KeyError:
+        continue
     b = [get(r["base"]) for r in runs]
     n = [get(r["new"]) for r in runs]
     ratio = [x / y for x, y in zip(n, b)]

@@ -11,9 +11,9 @@ sed_library(sed_bench_fleet bench_fleet.cc bench_observers.cc part_fleet.cc part
             part_observers.cc)
 target_link_libraries(sed_bench_fleet PUBLIC sed_base sed_daemon_process sed_client
                       PRIVATE sed_wire Boost::headers Threads::Threads)
-sed_library(sed_bench_parts bench_train.cc bench_part.cc part_model.cc)
+sed_library(sed_bench_parts bench_train.cc bench_part.cc part_model.cc part_pipeline.cc)
 target_link_libraries(sed_bench_parts PUBLIC sed_bench_fleet
-                      PRIVATE sed_models sed_torchscript)
+                      PRIVATE sed_models sed_torchscript sed_session sed_wire)
 sed_torch_pch(sed_bench_parts)
 
 sed_binary(sed_bench sed_bench_main.cc)

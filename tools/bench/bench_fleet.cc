@@ -606,6 +606,13 @@ int64_t ExpectedDecisions(int robots, int64_t messages, int window_blocks) {
 
 int SamplesPerMessage() { return static_cast<int>(Templates().samples()); }
 
+std::string SaturationStream(const std::string& robot, int64_t messages, int variant) {
+  std::string out = HelloFrame(robot);
+  for (int64_t m = 0; m < messages; ++m) Templates().Append(m, variant + static_cast<int>(m), &out);
+  out += EndFrame();
+  return out;
+}
+
 StatusOr<FleetResult> RunFleet(const FleetOptions& o) {
   if (!Templates().ok()) return Status::Internal("message templates: a timestamp was not found");
   const int64_t messages = std::llround(o.seconds * kMessagesPerSecond);

@@ -160,4 +160,9 @@ StatusOr<SoakResult> RunSoak(const SoakOptions& options);
 // Samples per message of the synthetic mix (3 OpenFace + 10 openSMILE + 1 robot per 100 ms).
 int SamplesPerMessage();
 
+// The saturation robots' byte stream (part c) without a socket, for part p: Hello (robot
+// `robot`), then `messages` Samples frames of value variant `variant`, then EndSession, framed as
+// on the wire.
+std::string SaturationStream(const std::string& robot, int64_t messages, int variant);
+
 }  // namespace sed::bench

@@ -50,6 +50,7 @@ std::vector<std::unique_ptr<BenchPart>> AllParts() {
   parts.push_back(MakeModelPart());
   parts.push_back(MakeFleetPart());
   parts.push_back(MakeSaturationPart());
+  parts.push_back(MakePipelinePart());
   parts.push_back(MakeSoakPart());
   parts.push_back(MakeObserversPart());
   parts.push_back(MakeScaleoutPart());

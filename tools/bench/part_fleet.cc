@@ -4,10 +4,15 @@
 // LoadAverage, which every daemon-side part uses.
 #include <unistd.h>
 
+#include <cerrno>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include "bench_part.h"
 
@@ -22,6 +27,64 @@ std::string LoadAverage() {
   return text;
 }
 
+Status PinCpus(pid_t pid, const std::string& cpus, cpu_set_t* previous) {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  // "a" or "a-b", comma separated.
+  std::stringstream list(cpus);
+  std::string item;
+  int count = 0;
+  while (std::getline(list, item, ',')) {
+    // "a" or "a-b": digits, an optional dash and digits, nothing else.
+    const char* p = item.c_str();
+    char* end = nullptr;
+    const long lo = std::strtol(p, &end, 10);
+    long hi = lo;
+    bool good = end != p && lo >= 0;
+    if (good && *end == '-') {
+      p = end + 1;
+      hi = std::strtol(p, &end, 10);
+      good = end != p;
+    }
+    good = good && *end == '\0' && hi >= lo && hi < CPU_SETSIZE;
+    if (!good) {
+      return Status::InvalidArgument("CPU list '" + cpus + "': '" + item +
+                                     "' is not a CPU number or a range like 0-1");
+    }
+    for (int c = lo; c <= hi; ++c) CPU_SET(c, &set);
+    ++count;
+  }
+  if (count == 0) return Status::InvalidArgument("CPU list '" + cpus + "' is empty");
+  if (previous != nullptr && sched_getaffinity(0, sizeof *previous, previous) != 0) {
+    return Status::IoError(std::string("sched_getaffinity: ") + std::strerror(errno));
+  }
+  std::vector<pid_t> tasks;
+  if (pid == 0) {
+    tasks.push_back(0);
+  } else {
+    std::error_code ec;
+    for (const auto& e :
+         std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/task", ec)) {
+      tasks.push_back(static_cast<pid_t>(std::stol(e.path().filename().string())));
+    }
+    if (ec) return Status::IoError("/proc/" + std::to_string(pid) + "/task: " + ec.message());
+  }
+  for (pid_t t : tasks) {
+    if (sched_setaffinity(t, sizeof set, &set) != 0) {
+      return Status::IoError("sched_setaffinity(" + std::to_string(t) + ", " + cpus +
+                             "): " + std::strerror(errno));
+    }
+  }
+  return Status::Ok();
+}
+
+Status RestoreThreadCpus(const cpu_set_t& previous) {
+  if (sched_setaffinity(0, sizeof previous, &previous) != 0) {
+    return Status::IoError(std::string("sched_setaffinity: ") + std::strerror(errno));
+  }
+  return Status::Ok();
+}
+
 // A fresh daemon per measurement: the RSS with 0 sessions must not hold an earlier fleet's freed
 // memory (glibc keeps it), and the fleets must not share a warm-up.
 StatusOr<std::unique_ptr<DaemonProcess>> BenchContext::StartDaemon(
@@ -33,7 +96,10 @@ StatusOr<std::unique_ptr<DaemonProcess>> BenchContext::StartDaemon(
       // every simulated robot is 127.0.0.1: the per-peer default (64) would refuse most of them
       "--max-sessions-per-peer", "8192"};
   args.insert(args.end(), more_args.begin(), more_args.end());
-  return DaemonProcess::Start(daemon, model_path, args, log);
+  SED_ASSIGN_OR_RETURN(std::unique_ptr<DaemonProcess> d,
+                       DaemonProcess::Start(daemon, model_path, args, log));
+  if (!daemon_cpus.empty()) SED_RETURN_IF_ERROR(PinCpus(d->pid(), daemon_cpus));
+  return d;
 }
 
 namespace {

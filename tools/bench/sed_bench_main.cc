@@ -10,6 +10,8 @@
 //       daemon's CPU and RSS, memory per session, the bench's own CPU.
 //   (c) saturation: a few connections streaming as fast as possible: decisions/s sustained, and
 //       per second of the daemon's CPU (the figure that does not depend on what else runs).
+//   (p) opt-in: (c)'s byte stream through one Session on the bench's thread, no socket: thread
+//       CPU time per decision of the pipeline alone (tools/bench/part_pipeline.cc).
 //   (d) training: LSTM epoch time, ours against Python PyTorch (tools/bench/bench_train.h); opt-in.
 //   (soak) issue 7, opt-in: N robots at real rate for many minutes (tools/soak.sh); decisions
 //       counted by the robots, by their Goodbyes and by the daemon's /metrics must agree, and the
@@ -113,7 +115,8 @@ void AddFlags(CLI::App* app, Flags* f) {
   app->add_option("--tau", f->tau, "Observation window of the random model, seconds")
       ->capture_default_str();
   app->add_option("--parts", f->parts,
-                  "Which parts, a comma list: a (model), b (fleet), c (saturation), o (observers "
+                  "Which parts, a comma list: a (model), b (fleet), c (saturation), p (c's session "
+                  "pipeline in process), o (observers "
                   "and HTTP), d (training vs "
                   "Python; minutes), soak (tools/soak.sh), s (--connect: running daemons)")
       ->capture_default_str();
@@ -135,6 +138,11 @@ void AddFlags(CLI::App* app, Flags* f) {
   app->add_option("--bench-threads", f->c.bench_threads, "(b, c) the bench's I/O threads")
       ->check(CLI::Range(1, 64))
       ->capture_default_str();
+  app->add_option(
+      "--daemon-cpus", f->c.daemon_cpus,
+      "Pin the daemons (and part p) to these CPUs, e.g. 1 or 0-1 (default: not pinned)");
+  app->add_option("--bench-cpus", f->c.bench_cpus,
+                  "Pin the bench's own threads to these CPUs (default: not pinned)");
   app->add_option("--train-windows", f->c.train.windows, "(d) training windows")
       ->capture_default_str();
   app->add_option("--train-batch", f->c.train.batch, "(d) mini-batch size")->capture_default_str();
@@ -252,6 +260,12 @@ int main(int argc, char** argv) {
     const std::string text = report.dump(2) + "\n";
     return ::write(json_fd, text.data(), text.size()) == static_cast<ssize_t>(text.size());
   };
+  if (!c.bench_cpus.empty()) {  // first: every thread the bench starts inherits it
+    if (sed::Status s = sed::bench::PinCpus(0, c.bench_cpus); !s.ok()) {
+      std::fprintf(stderr, "sed_bench: error: --bench-cpus: %s\n", s.ToString().c_str());
+      return 2;
+    }
+  }
   if (flags.quick) ApplyQuick(app, &flags);
   std::vector<std::unique_ptr<sed::bench::BenchPart>> selected;
   if (!SelectParts(flags.parts, &selected)) return 2;
@@ -311,6 +325,8 @@ int main(int argc, char** argv) {
     out["bench_threads"] = c.bench_threads;
   }
 
+  out["daemon_cpus"] = c.daemon_cpus;
+  out["bench_cpus"] = c.bench_cpus;
   out["load_average_start"] = sed::bench::LoadAverage();
   std::vector<std::string> failures;
   for (const auto& part : selected) {
