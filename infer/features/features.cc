@@ -238,7 +238,8 @@ const std::vector<std::string>& BlockFeatureNames() {
   return names;
 }
 
-Status ValidateSample(StreamId stream, int width, const float* values, double t) {
+Status ValidateSample(StreamId stream, int width, const void* values, double t) {
+  const auto* bytes = static_cast<const uint8_t*>(values);
   const StreamInfo& info = GetStreamInfo(stream);
   if (width != info.width) {
     return Status::InvalidArgument(std::string("stream ") + info.name + " takes " +
@@ -254,12 +255,14 @@ Status ValidateSample(StreamId stream, int width, const float* values, double t)
   uint32_t nonfinite = 0;
   for (int i = 0; i < width; ++i) {
     uint32_t bits;
-    std::memcpy(&bits, &values[i], sizeof bits);
+    std::memcpy(&bits, bytes + 4 * i, sizeof bits);
     nonfinite |= static_cast<uint32_t>((bits & 0x7f800000u) == 0x7f800000u);
   }
   if (nonfinite == 0) return Status::Ok();
   for (int i = 0; i < width; ++i) {
-    if (!std::isfinite(values[i])) {
+    float v;
+    std::memcpy(&v, bytes + 4 * i, sizeof v);
+    if (!std::isfinite(v)) {
       return Status::InvalidArgument(std::string("stream ") + info.name + " value " +
                                      std::to_string(i) + " (" +
                                      RawFeatureNames()[info.first_feature + i] +

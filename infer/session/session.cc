@@ -341,21 +341,22 @@ void Session::OnSamples(const DecodedSamples& samples, int64_t received_us,
     }
     const StreamInfo& info = GetStreamInfo(*stream);
     where_stream = &info;
-    // The values into place first (a wrong width is refused before any value is read). The
-    // values past the stream's width are a previous sample's: nothing uses them.
-    Sample& s = sample_;
-    s.stream = *stream;
-    s.t = in.t;
-    if (in.value_count > 0) {
-      std::memcpy(s.values.data(), in.values,
-                  std::min<size_t>(in.value_count, s.values.size()) * sizeof(float));
-    }
-    s.missing_mask = in.missing_mask;
-    Status valid = ValidateSample(*stream, static_cast<int>(in.value_count), s.values.data(), in.t);
+    // Checked where they arrived (a wrong width is refused before any value is read), then copied
+    // value by value: reading back a libc memcpy's overlapping wide stores stalled the loads
+    // that followed. The values past the stream's width are a previous sample's: nothing uses
+    // them.
+    Status valid = ValidateSample(*stream, static_cast<int>(in.value_count), in.values, in.t);
     if (!valid.ok()) {
       reject(v1::Error::BAD_SAMPLE, valid.message());
       continue;
     }
+    Sample& s = sample_;
+    s.stream = *stream;
+    s.t = in.t;
+    for (int v = 0; v < info.width; ++v) {
+      std::memcpy(&s.values[v], in.values + 4 * v, sizeof(float));
+    }
+    s.missing_mask = in.missing_mask;
     if (info.width < 64 && (in.missing_mask >> info.width) != 0) {
       reject(v1::Error::BAD_SAMPLE, "missing_mask has bits set beyond the stream's " +
                                         std::to_string(info.width) + " values");

@@ -202,8 +202,10 @@ struct Sample {
 };
 
 // Checks a sample's stream, width, values (finite) and time (finite, |t| <= kMaxTimestampSeconds)
-// before it enters the pipeline; `width` is the number of values the sender gave. The message names
-// the stream, the value and what was expected.
-Status ValidateSample(StreamId stream, int width, const float* values, double t);
+// before it enters the pipeline; `width` is the number of values the sender gave. `values`: width
+// float32s in the host's order at any alignment (a float array, or the packed field of a frame,
+// read where it arrived: the daemon checks them before it copies them). The message names the
+// stream, the value and what was expected.
+Status ValidateSample(StreamId stream, int width, const void* values, double t);
 
 }  // namespace sed
