@@ -1,5 +1,7 @@
 """sed_bench parts (b) and (c) against a real sed_daemon (issue 6): a small fleet gets exactly the
-decisions the protocol promises and the JSON holds every figure. No timing is asserted (the machine
+decisions the protocol promises and the JSON holds every figure. Part (p), the session pipeline in
+process, gets part c's decisions and hashes their bits the same way on every run; a bad CPU list
+is refused. No timing is asserted (the machine
 is shared; timing targets are documented in docs/performance.md, not tested)."""
 import json
 import os
@@ -75,6 +77,35 @@ class SedBenchFleetTest(unittest.TestCase):
         self.assertGreater(s["decisions_per_s"], 0)
         self.assertEqual(s["daemon_exit"], 0)
 
+
+
+class SedBenchPipelineTest(unittest.TestCase):
+    def run_p(self, *extra):
+        path = os.path.join(tempfile.mkdtemp(prefix="sedmon_bench_p_"), "p.json")
+        proc = subprocess.run(
+            [SED_BENCH, "--parts", "p", "--kind", "lstm", "--tau", str(TAU), "--repeats", "3",
+             "--json", path, *extra], capture_output=True, text=True, timeout=120)
+        self.assertEqual(proc.returncode, 0, proc.stdout + proc.stderr)
+        return json.load(open(path))
+
+    def test_pipeline_decides_every_block_and_hashes_alike(self):
+        a = self.run_p()
+        b = self.run_p("--daemon-cpus", "0", "--bench-cpus", "0")
+        p = a["pipeline"]
+        # 2000 messages of 100 ms: 400 blocks, each closed, a window of 3 blocks.
+        self.assertEqual(p["decisions"], 400 - (int(TAU / 0.5) + 1) + 1)
+        self.assertRegex(p["p_sed_fnv1a"], "^[0-9a-f]{16}$")
+        # The same random model and stream: the same decisions to the bit, pinned or not.
+        self.assertEqual(p["p_sed_fnv1a"], b["pipeline"]["p_sed_fnv1a"])
+        self.assertEqual(b["daemon_cpus"], "0")
+        self.assertGreater(p["us_per_decision"], 0)
+        self.assertLessEqual(p["us_per_decision_min"], p["us_per_decision"])
+
+    def test_a_bad_cpu_list_is_refused(self):
+        proc = subprocess.run([SED_BENCH, "--parts", "p", "--bench-cpus", "1-x"],
+                              capture_output=True, text=True, timeout=60)
+        self.assertEqual(proc.returncode, 2)
+        self.assertIn("CPU list '1-x'", proc.stderr)
 
 if __name__ == "__main__":
     unittest.main()
