@@ -54,5 +54,31 @@ TEST(StatusTest, StatusOrFromOkStatusIsAnError) {
   EXPECT_EQ(s.status().code(), StatusCode::kInternal);
 }
 
+// A Status is one owned pointer: copies are deep and independent, a move leaves the source OK,
+// self-assignment keeps the value, an OK code with a message is OK and says nothing, and OK is the
+// size of a pointer.
+TEST(StatusTest, CopiesMovesAndTheOkCode) {
+  static_assert(sizeof(Status) == sizeof(void*));
+  Status a = Status::NotFound("a.csv");
+  Status b = a;
+  EXPECT_EQ(b.ToString(), "not found: a.csv");
+  b = b.WithContext("x");
+  EXPECT_EQ(a.message(), "a.csv");  // the copy changed, not the original
+  EXPECT_EQ(b.message(), "x: a.csv");
+  Status& same = a;
+  a = same;
+  EXPECT_EQ(a.message(), "a.csv");
+  Status c = std::move(a);
+  EXPECT_EQ(c.code(), StatusCode::kNotFound);
+  EXPECT_TRUE(a.ok());  // NOLINT(bugprone-use-after-move): the moved-from state is specified
+  EXPECT_EQ(a.message(), "");
+  c = Status::Ok();
+  EXPECT_TRUE(c.ok());
+  const Status ok_with_text(StatusCode::kOk, "ignored");
+  EXPECT_TRUE(ok_with_text.ok());
+  EXPECT_EQ(ok_with_text.message(), "");
+  EXPECT_EQ(ok_with_text.code(), StatusCode::kOk);
+}
+
 }  // namespace
 }  // namespace sed
