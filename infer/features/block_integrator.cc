@@ -14,21 +14,25 @@ namespace {
 // subtractions and multiplications in the same order per value. This file is compiled with
 // -ffp-contract=off, so neither build fuses a multiply-add and both give the same bits
 // (BlockIntegratorTest.SumsAreThePlainScalarArithmeticBitForBit).
+// The update of one present value x of feature i of the arrays (see Add), shared by both loops so
+// that a value's arithmetic is the same whether its sample was masked or not.
+inline __attribute__((always_inline)) void AddValue(double x, int i, uint32_t* n, double* shift,
+                                                    double* sum, double* sum_sq) {
+  const uint32_t count = n[i];
+  const double k = count == 0 ? x : shift[i];
+  const double d = x - k;
+  shift[i] = k;
+  sum[i] += d;
+  sum_sq[i] += d * d;
+  n[i] = count + 1;
+}
+
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
 __attribute__((target_clones("avx2", "default")))
 #endif
 void AddAllPresent(const float* values, int width, uint32_t* n, double* shift, double* sum,
                    double* sum_sq) {
-  for (int i = 0; i < width; ++i) {
-    const double x = values[i];
-    const uint32_t count = n[i];
-    const double k = count == 0 ? x : shift[i];
-    const double d = x - k;
-    shift[i] = k;
-    sum[i] += d;
-    sum_sq[i] += d * d;
-    n[i] = count + 1;
-  }
+  for (int i = 0; i < width; ++i) AddValue(values[i], i, n, shift, sum, sum_sq);
 }
 
 }  // namespace
@@ -155,28 +159,17 @@ Status BlockIntegrator::Add(const Sample& sample, std::vector<Block>* closed, bo
   // sample with every value present (almost all of them) takes a loop without the mask test, which
   // the compiler vectorises; each value's arithmetic is the same in both loops, so the blocks are
   // the same bit for bit however the samples are masked or grouped.
-  auto update = [&acc, &sample, first = info.first_feature](int i) {
-    const int f = first + i;
-    const double x = sample.values[i];
-    const uint32_t n = acc.n[f];
-    const double shift = n == 0 ? x : acc.shift[f];
-    const double d = x - shift;
-    acc.shift[f] = shift;
-    acc.sum[f] += d;
-    acc.sum_sq[f] += d * d;
-    acc.n[f] = n + 1;
-  };
   const int width = info.width;  // a local: the counts' stores could alias info.width
   if (missing != width_bits) {
     acc.samples[s] = static_cast<uint16_t>(std::min<int>(acc.samples[s] + 1, 65535));
+    const int f = info.first_feature;
     if (missing == 0) {
-      const int f = info.first_feature;
       AddAllPresent(sample.values.data(), width, &acc.n[f], &acc.shift[f], &acc.sum[f],
                     &acc.sum_sq[f]);
     } else {
       for (int i = 0; i < width; ++i) {
         if ((missing >> i) & 1) continue;
-        update(i);
+        AddValue(sample.values[i], i, &acc.n[f], &acc.shift[f], &acc.sum[f], &acc.sum_sq[f]);
       }
     }
   }

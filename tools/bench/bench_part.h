@@ -97,6 +97,10 @@ Status MakeRandomModel(const std::string& kind, double tau, const std::string& p
 // The id and window (blocks) of an exported model (part_model.cc), for the daemon-side parts.
 Status DescribeModel(const std::string& path, std::string* id, int* window_blocks);
 
+// The median of v (the mean of the middle two for an even count); REQUIRES: v not empty
+// (part_model.cc).
+double Median(std::vector<double> v);
+
 // The machine is shared: the figures mean little without the load they were taken under
 // (part_fleet.cc).
 std::string LoadAverage();

@@ -29,12 +29,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
 // Median over `repeats` of the mean microseconds per unit of `run` (which does `units` units).
 template <typename F>
 double MedianUs(int repeats, int units, F run) {
@@ -49,6 +43,12 @@ double MedianUs(int repeats, int units, F run) {
 }
 
 }  // namespace
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
 
 Status MakeRandomModel(const std::string& kind_name, double tau, const std::string& path) {
   torch::set_num_threads(1);  // as sed_daemon: a decision is a batch of one
