@@ -36,6 +36,7 @@ int main(int argc, char** argv) {
   std::string http;
   int max_observers = sed::kDefaultMaxObservers;
   int keep_ended_sessions = sed::kDefaultKeepEndedSessions;
+  int observer_batch_ms = sed::kObserverBatchMs;
   int ready_fd = -1;
   std::string proxy_protocol_from;
   app.add_option("--model", model_path, "Exported model (train_sed fit --out FILE.pt)");
@@ -89,6 +90,12 @@ int main(int argc, char** argv) {
                  "Ended sessions kept, with their totals, for observers and live pages that come "
                  "later (about 1 KiB each); 0: none")
       ->check(CLI::Range(0, sed::kMaxKeepEndedSessions))
+      ->capture_default_str();
+  app.add_option("--observer-batch-ms", observer_batch_ms,
+                 "After writing events to an observer or a live page, wait this long before the "
+                 "next write, so that a busy fleet's events go out together: what they see is at "
+                 "most this late; fewer writes cost the daemon less")
+      ->check(CLI::Range(0, sed::kMaxObserverBatchMs))
       ->capture_default_str();
   app.add_option("--lateness-s", lateness_s,
                  "How long a 500 ms block stays open for a lagging stream (OpenFace behind the "
@@ -211,6 +218,7 @@ int main(int argc, char** argv) {
   options.loader = [c = *choice](const std::string& path) { return sed::LoadServedModel(path, c); };
   options.connection.session.idle_timeout_ms = static_cast<uint32_t>(idle_timeout_s * 1000);
   options.connection.frame_timeout_ms = static_cast<int>(frame_timeout_s * 1000);
+  options.connection.observer_batch_ms = observer_batch_ms;
   options.connection.session.lateness_seconds = lateness_s;
   options.connection.session.stream_grace_seconds = stream_grace_s;
   std::unique_ptr<sed::Server> server;

@@ -645,7 +645,7 @@ void Connection::PullEvents() {
   // after the window for whatever queued meanwhile, all in one write.
   if (took && !batch_armed_) {
     batch_armed_ = true;
-    batch_timer_.expires_after(std::chrono::milliseconds(kObserverBatchMs));
+    batch_timer_.expires_after(std::chrono::milliseconds(options_.observer_batch_ms));
     batch_timer_.async_wait([self = shared_from_this()](const boost::system::error_code& ec) {
       self->batch_armed_ = false;
       if (!ec) self->PullEvents();

@@ -175,10 +175,10 @@ class HttpEndpoint::Connection : public std::enable_shared_from_this<Connection>
                       });
   }
 
-  // What the source gave while writing, and over the next kHttpStreamBatchMs, goes out in one
-  // write (a source that gave something wakes the stream no more, HttpEventSource).
+  // What the source gave while writing, and over the next stream_batch_ms, goes out in one write
+  // (a source that gave something wakes the stream no more, HttpEventSource).
   void AfterWrite() {
-    batch_.expires_after(std::chrono::milliseconds(kHttpStreamBatchMs));
+    batch_.expires_after(std::chrono::milliseconds(endpoint_->stream_batch_ms_));
     batch_.async_wait([self = shared_from_this()](beast::error_code ec) {
       if (!ec) self->Pump();
     });
@@ -210,14 +210,20 @@ class HttpEndpoint::Connection : public std::enable_shared_from_this<Connection>
 };
 
 HttpEndpoint::HttpEndpoint(asio::io_context& io, std::vector<HttpRoute> routes,
-                           Authorizer authorized)
-    : io_(io), acceptor_(io), routes_(std::move(routes)), authorized_(std::move(authorized)) {}
+                           Authorizer authorized, int stream_batch_ms)
+    : io_(io),
+      acceptor_(io),
+      routes_(std::move(routes)),
+      authorized_(std::move(authorized)),
+      stream_batch_ms_(stream_batch_ms) {}
 
 StatusOr<std::shared_ptr<HttpEndpoint>> HttpEndpoint::Start(asio::io_context& io,
                                                             const std::string& host, uint16_t port,
                                                             std::vector<HttpRoute> routes,
-                                                            Authorizer authorized) {
-  std::shared_ptr<HttpEndpoint> e(new HttpEndpoint(io, std::move(routes), std::move(authorized)));
+                                                            Authorizer authorized,
+                                                            int stream_batch_ms) {
+  std::shared_ptr<HttpEndpoint> e(
+      new HttpEndpoint(io, std::move(routes), std::move(authorized), stream_batch_ms));
   const std::string where = host + ":" + std::to_string(port);
   boost::system::error_code ec;
   const asio::ip::address address = asio::ip::make_address(host, ec);

@@ -95,8 +95,9 @@ Status Server::Create(ServerOptions options, std::shared_ptr<const ServedModel> 
       const std::string& token = self->options_.connection.session.auth_token;
       return token.empty() || SameToken(bearer, token);
     };
-    auto http = HttpEndpoint::Start(s->io_, s->options_.http_host, s->options_.http_port,
-                                    std::move(routes), std::move(authorized));
+    auto http =
+        HttpEndpoint::Start(s->io_, s->options_.http_host, s->options_.http_port, std::move(routes),
+                            std::move(authorized), s->options_.connection.observer_batch_ms);
     if (!http.ok()) return http.status();
     s->http_ = std::move(*http);
   }

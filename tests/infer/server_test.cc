@@ -848,9 +848,13 @@ TEST_F(ServerTest, EventsQueuedWhileAnObserverWriteIsInFlightArriveInOrderInFewW
 }
 
 // An observer that keeps up gets a robot's decisions, published one at a time, in one write per
-// batching window (kObserverBatchMs) rather than one per event, and all of them in order.
+// batching window (--observer-batch-ms; here not the default, so that the bound holds the option
+// to be used) rather than one per event, and all of them in order.
 TEST_F(ServerTest, ObserverWritesAreOnePerWindowNotOnePerEvent) {
-  Start();
+  constexpr int kWindowMs = 3 * kObserverBatchMs;
+  ServerOptions o;
+  o.connection.observer_batch_ms = kWindowMs;
+  Start(o);
   Client observer;
   v1::ServerMessage m;
   ConnectObserver(&observer, &m);
@@ -887,7 +891,7 @@ TEST_F(ServerTest, ObserverWritesAreOnePerWindowNotOnePerEvent) {
   const uint64_t writes = server_->Stats().observer_writes - before.observer_writes;
   // Each window ends in at most one take (its timer); a take that found nothing lets the next
   // event be written at once and opens the next window: at most two writes per window.
-  const double bound = 2 * (elapsed_ms / kObserverBatchMs + 1) + 2;
+  const double bound = 2 * (elapsed_ms / kWindowMs + 1) + 2;
   EXPECT_LE(static_cast<double>(writes), bound)
       << writes << " writes for " << events << " events in " << elapsed_ms << " ms";
   EXPECT_LT(writes, static_cast<uint64_t>(events));

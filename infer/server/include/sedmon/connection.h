@@ -37,11 +37,11 @@
 // Observers (Session::observer(), after Observe): the connection holds an ObserverHub
 // subscription and appends its events' frames (encoded once by the hub for every observer) to the
 // outgoing queue while the queue has room. After taking events it takes again only once
-// kObserverBatchMs has passed (or a pause ends), so that a busy fleet's events go out in one write
-// per window; when a take finds nothing, the next event wakes it and goes out at once. With the
-// queue full it is kPaused like a robot (and dropped as a slow reader after the same timeout),
-// while the events wait in the subscription, which drops it at once when that fills. An observer
-// has no idle timeout: it may stay silent.
+// options.observer_batch_ms has passed (or a pause ends), so that a busy fleet's events go out in
+// one write per window; when a take finds nothing, the next event wakes it and goes out at once.
+// With the queue full it is kPaused like a robot (and dropped as a slow reader after the same
+// timeout), while the events wait in the subscription, which drops it at once when that fills. An
+// observer has no idle timeout: it may stay silent.
 
 #include <array>
 #include <atomic>
@@ -110,6 +110,9 @@ struct ConnectionOptions {
   // Null: no observers; nothing is published. Else a robot's session publishes its events there
   // and an Observe is taken (infer/server/include/sedmon/observer_hub.h).
   std::shared_ptr<ObserverHub> observers;
+  // An observer's batching window (sed_daemon --observer-batch-ms, kObserverBatchMs): having
+  // written events, it takes the next ones this long after. 0: as soon as the loop comes back.
+  int observer_batch_ms = kObserverBatchMs;
   // Called on the strand at every state change, with the queue length then (tests).
   std::function<void(ConnectionState to, size_t queued)> on_state;
 };
@@ -179,7 +182,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
   Transport socket_;  // TCP, or TLS over it
   // A timer per purpose: each is armed in one state and its handler acts only in that state.
   boost::asio::steady_timer handshake_timer_, idle_timer_, stall_timer_;
-  // An observer's batching window (kObserverBatchMs, real time: a latency, not a timeout).
+  // An observer's batching window (observer_batch_ms, real time: a latency, not a timeout).
   boost::asio::steady_timer batch_timer_;
   bool batch_armed_ = false;
   const uint64_t id_;

@@ -54,11 +54,12 @@ constexpr int kDefaultMaxObservers = 16;
 // kMaxKeepEndedSessions, whose two events each fit in an observer's queue with room to spare.
 constexpr int kDefaultKeepEndedSessions = 50;
 constexpr int kMaxKeepEndedSessions = 1000;
-// An observer connection that has just written events waits this long before it takes the next
-// ones, so that a busy fleet's events reach each observer in one write per window, not one per
-// event; an event after a quiet window goes out at once. What an observer sees is at most this
-// late.
+// An observer connection that has just written events waits this long (the default of
+// sed_daemon --observer-batch-ms) before it takes the next ones, so that a busy fleet's events
+// reach each observer in one write per window, not one per event; an event after a quiet window
+// goes out at once. What an observer sees is at most this late.
 constexpr int kObserverBatchMs = 10;
+constexpr int kMaxObserverBatchMs = 1000;
 // SO_SNDBUF of an observer's connection (infer/server/connection.cc).
 constexpr int kObserverSendBufferBytes = 64 * 1024;
 
