@@ -7,7 +7,8 @@
 # every run's JSON into OUT. Meaningful only on a machine with nothing else running.
 # SED_BENCH_PAIRS_ARGS replaces the runs' "--quick --parts a,c" (e.g. "--parts a,c": 5 s of
 # saturation instead of 2, and 15 x 300 model calls, for figures closer than --quick's spread;
-# "--parts p,c": the session pipeline in process beside the daemon's saturation).
+# "--parts p,c": the session pipeline in process beside the daemon's saturation; "--parts o": the
+# observers' cost, each run's median of its own pairs).
 set -euo pipefail
 base="${1:?base build dir}" new="${2:?new build dir}" pairs="${3:-12}" out="${4:-/tmp/sedmon_bench_pairs}"
 # A build folder has its binaries in bin/ (since the tree became a folder per target) or, for a
@@ -39,7 +40,8 @@ figures = [("(a) fast path, stateless, us/decision", lambda j: j["model"]["fast_
            ("(c) saturation, decisions per CPU-second", lambda j: j["saturation"]["decisions_per_cpu_s"], "higher"),
            ("(c) saturation, decisions per second", lambda j: j["saturation"]["decisions_per_s"], "higher"),
            ("(p) pipeline, us of CPU per decision", lambda j: j["pipeline"]["us_per_decision"], "lower"),
-           ("(p) pipeline, fastest repeat, us", lambda j: j["pipeline"]["us_per_decision_min"], "lower")]
+           ("(p) pipeline, fastest repeat, us", lambda j: j["pipeline"]["us_per_decision_min"], "lower"),
+           ("(o) daemon CPU, observers / plain, median", lambda j: j["observers"]["cost"]["median"], "lower")]
 print(f"{pairs} interleaved pairs; load at the starts: "
       f"{min(float(r['base']['load_average_start'].split()[0]) for r in runs):.2f} - "
       f"{max(float(r['base']['load_average_start'].split()[0]) for r in runs):.2f}")

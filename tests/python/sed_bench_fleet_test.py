@@ -1,7 +1,8 @@
 """sed_bench parts (b) and (c) against a real sed_daemon (issue 6): a small fleet gets exactly the
 decisions the protocol promises and the JSON holds every figure. Part (p), the session pipeline in
 process, gets part c's decisions and hashes their bits the same way on every run; a bad CPU list
-is refused. No timing is asserted (the machine
+is refused. Part (o) runs its fleets in alternating pairs, its daemons take the batching window
+given, and its cost is each pair's ratio. No timing is asserted (the machine
 is shared; timing targets are documented in docs/performance.md, not tested)."""
 import json
 import os
@@ -106,6 +107,69 @@ class SedBenchPipelineTest(unittest.TestCase):
                               capture_output=True, text=True, timeout=60)
         self.assertEqual(proc.returncode, 2)
         self.assertIn("CPU list '1-x'", proc.stderr)
+
+
+class SedBenchObserversTest(unittest.TestCase):
+    """Part (o), small: 2 pairs of 10-robot fleets, 3 observers, a 200 ms batching window (10
+    robots give 20 decisions a second: several per window). No stalled fleet: a fleet this small
+    does not fill a stalled observer's queue or socket within its 3 s."""
+
+    @classmethod
+    def setUpClass(cls):
+        path = os.path.join(tempfile.mkdtemp(prefix="sedmon_bench_o_"), "o.json")
+        cls.proc = subprocess.run(
+            [SED_BENCH, "--parts", "o", "--kind", "lstm", "--tau", str(TAU), "--obs-robots",
+             str(ROBOTS), "--seconds", str(SECONDS), "--observers", "3", "--obs-pairs", "2",
+             "--observer-batch-ms", "200", "--obs-stalled", "0", "--json", path],
+            capture_output=True, text=True, timeout=180)
+        if os.path.exists(path):
+            with open(path) as f:
+                cls.out = json.load(f)
+        else:
+            cls.out = {}
+
+    def test_exit_code(self):
+        self.assertEqual(self.proc.returncode, 0, self.proc.stdout + self.proc.stderr)
+
+    def test_pairs_alternate_and_every_run_is_complete(self):
+        runs = self.out["observers"]["runs"]
+        self.assertEqual([(r["name"], r["pair"]) for r in runs],
+                         [("plain", 1), ("observers", 1), ("observers", 2), ("plain", 2)])
+        for r in runs:
+            self.assertEqual(r["decisions"], r["expected_decisions"], r)
+            self.assertEqual(r["failed_robots"], 0, r)
+            self.assertEqual(r["readers_dropped"], 0, r)
+            # The readers read every event the daemon wrote to observers.
+            self.assertEqual(r["observer_events"], r["observer_events_total"], r)
+            if r["observers"]:
+                self.assertGreater(r["observer_events"], 3 * r["decisions"], r)
+
+    def test_the_daemons_batch_by_the_window_given(self):
+        # At the daemon's default window (10 ms) these 20 events a second would go out about one
+        # per write; 200 ms gathers several.
+        self.assertEqual(self.out["observers"]["observer_batch_ms"], 200)
+        for r in self.out["observers"]["runs"]:
+            if r["observers"] > 0:
+                self.assertGreater(r["observer_writes_total"], 0, r)
+                self.assertGreaterEqual(r["events_per_write"], 2.0, r)
+
+    def test_the_cost_is_each_pairs_ratio(self):
+        runs = self.out["observers"]["runs"]
+        cost = self.out["observers"]["cost"]
+        self.assertEqual(cost["pairs"], 2)
+        cpu = {(r["name"], r["pair"]): r["cpu_pct"] for r in runs}
+        # A fleet this small may measure 0 CPU (10 ms ticks): such a pair has no ratio.
+        expected = [cpu[("observers", i)] / cpu[("plain", i)] for i in (1, 2)
+                    if cpu[("plain", i)] > 0]
+        self.assertEqual(cost["pairs_measured"], len(expected))
+        self.assertEqual(len(cost["ratios"]), len(expected))
+        for got, want in zip(cost["ratios"], expected):
+            self.assertAlmostEqual(got, want, places=9)
+        if expected:
+            self.assertLessEqual(cost["min"], cost["median"])
+            self.assertLessEqual(cost["median"], cost["max"])
+        self.assertEqual(cost["goal_max"], 1.2)
+
 
 if __name__ == "__main__":
     unittest.main()

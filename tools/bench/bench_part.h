@@ -54,6 +54,9 @@ struct BenchContext {
   SoakFlags soak;                    // (soak)
   int obs_robots = 1000;             // (o)
   int observers = 10;                // (o)
+  int obs_pairs = 3;                 // (o) pairs of fleets, plain and observed
+  int obs_stalled = 1;               // (o) stalled observers of its last fleet; 0: no such fleet
+  int observer_batch_ms = -1;        // (o) the daemons' --observer-batch-ms; < 0: their default
   std::vector<FleetTarget> targets;  // (s) --connect
   int reconnect_attempts = 0;        // (s)
 

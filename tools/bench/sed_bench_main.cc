@@ -17,9 +17,10 @@
 //       counted by the robots, by their Goodbyes and by the daemon's /metrics must agree, and the
 //       daemon's RSS and open fds must stay flat after a warm-up.
 //   (o) opt-in: what observers and the HTTP side cost the robots (tools/bench/bench_observers.h):
-//       one fleet of --obs-robots against a plain daemon, one with --http, --observers reading
-//       observers and /healthz polled (its latency), one with a stalled observer too (it must be
-//       dropped, and counted in the daemon's /metrics), and a plain one again for the noise.
+//       --obs-pairs pairs of fleets of --obs-robots, against a plain daemon and one with --http,
+//       --observers reading observers and /healthz polled (its latency), in alternating order:
+//       the cost is the pairs' CPU ratio, median and range; then one fleet with a stalled
+//       observer too (it must be dropped, and counted in the daemon's /metrics).
 //   (s) opt-in: one fleet against daemons that are not the bench's (--connect, e.g. HAProxy in
 //       front of several, tools/scaleout.sh), robots spread over the targets, reconnecting with
 //       --reconnect-attempts: latency per target, reconnects, the gap until the first decision
@@ -177,6 +178,18 @@ void AddFlags(CLI::App* app, Flags* f) {
   app->add_option("--observers", f->c.observers, "(o) reading observers (and one stalled one)")
       ->check(CLI::Range(1, 64))
       ->capture_default_str();
+  app->add_option("--obs-pairs", f->c.obs_pairs,
+                  "(o) pairs of fleets, without and with observers, in alternating order")
+      ->check(CLI::Range(1, 50))
+      ->capture_default_str();
+  app->add_option("--obs-stalled", f->c.obs_stalled,
+                  "(o) stalled observers beside the readers in its last fleet, which must be "
+                  "dropped; 0: no such fleet")
+      ->check(CLI::Range(0, 8))
+      ->capture_default_str();
+  app->add_option("--observer-batch-ms", f->c.observer_batch_ms,
+                  "(o) the daemons' --observer-batch-ms (default: theirs)")
+      ->check(CLI::Range(0, 1000));
   app->add_option("--connect", f->connect,
                   "(s) the daemons to drive, [name=]host:port,... (robot i takes target i mod N), "
                   "e.g. a balancer and one daemon directly; --model must be theirs");
