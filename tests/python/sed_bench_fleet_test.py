@@ -160,7 +160,7 @@ class SedBenchObserversTest(unittest.TestCase):
         cpu = {(r["name"], r["pair"]): r["cpu_pct"] for r in runs}
         # A fleet this small may measure 0 CPU (10 ms ticks): such a pair has no ratio.
         expected = [cpu[("observers", i)] / cpu[("plain", i)] for i in (1, 2)
-                    if cpu[("plain", i)] > 0]
+                    if cpu[("plain", i)] > 0 and cpu[("observers", i)] > 0]
         self.assertEqual(cost["pairs_measured"], len(expected))
         self.assertEqual(len(cost["ratios"]), len(expected))
         for got, want in zip(cost["ratios"], expected):

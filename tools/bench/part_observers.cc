@@ -75,7 +75,7 @@ StatusOr<PartResult> ObserversPart::Run(const BenchContext& ctx) {
               "ev/write", "stalled", "hz_p50ms", "hz_p99ms", "hz_max");
   PartResult out;
   nlohmann::json run_figures = nlohmann::json::array();
-  std::vector<double> plain_cpu(pairs + 1, 0), observed_cpu(pairs + 1, 0);
+  std::vector<double> plain_cpu(pairs, 0), observed_cpu(pairs, 0);  // by pair - 1
   for (const Run& run : runs) {
     const Config& c = *run.config;
     std::vector<std::string> more = batch_args;
@@ -156,7 +156,8 @@ StatusOr<PartResult> ObserversPart::Run(const BenchContext& ctx) {
       out.failures.push_back(std::string("observers ") + c.name + ": " + why);
     }
     std::fflush(stdout);
-    if (run.pair > 0) (c.observers > 0 ? observed_cpu : plain_cpu)[run.pair] = r->daemon_cpu_pct;
+    if (run.pair > 0)
+      (c.observers > 0 ? observed_cpu : plain_cpu)[run.pair - 1] = r->daemon_cpu_pct;
     // stalled_drop_logged: the daemon counted the drop (/metrics), under the key tools read.
     run_figures.push_back({{"name", c.name},
                            {"pair", run.pair},
@@ -192,11 +193,11 @@ StatusOr<PartResult> ObserversPart::Run(const BenchContext& ctx) {
   }
   // The cost: each pair's CPU with observers over its CPU without.
   std::vector<double> ratios;
-  for (int i = 1; i <= pairs; ++i) {
-    if (plain_cpu[i] > 0) ratios.push_back(observed_cpu[i] / plain_cpu[i]);
+  for (int i = 0; i < pairs; ++i) {
+    if (plain_cpu[i] > 0 && observed_cpu[i] > 0) ratios.push_back(observed_cpu[i] / plain_cpu[i]);
   }
-  // A pair whose plain fleet measured no CPU at all (a tiny fleet: the CPU time is counted in
-  // 10 ms ticks) has no ratio.
+  // A pair with a fleet that measured no CPU at all (a tiny fleet: the CPU time is counted in
+  // 10 ms ticks) has no ratio: 0 would read as free, or divide by zero.
   nlohmann::json cost = {{"pairs", pairs},
                          {"pairs_measured", ratios.size()},
                          {"ratios", ratios},
@@ -208,16 +209,21 @@ StatusOr<PartResult> ObserversPart::Run(const BenchContext& ctx) {
     cost["median"] = median;
     cost["min"] = lo;
     cost["max"] = hi;
-    cost["plain_cpu_pct_median"] = Median({plain_cpu.begin() + 1, plain_cpu.end()});
-    cost["observers_cpu_pct_median"] = Median({observed_cpu.begin() + 1, observed_cpu.end()});
+    cost["plain_cpu_pct_median"] = Median(plain_cpu);
+    cost["observers_cpu_pct_median"] = Median(observed_cpu);
     // A goal, not a check: the figure is the machine's as much as the daemon's.
     std::printf(
-        "daemon CPU with %d observers / without, %d pairs: median %.3f [%.3f, %.3f] (goal <= "
-        "%.1f: %s)\n",
-        observers, pairs, median, lo, hi, kObserverCostGoal,
-        hi <= kObserverCostGoal       ? "met in every pair"
-        : median <= kObserverCostGoal ? "met at the median, not in every pair"
+        "daemon CPU with %d observers / without, %zu of %d pairs measured: median %.3f [%.3f, "
+        "%.3f] (goal <= %.1f: %s)\n",
+        observers, ratios.size(), pairs, median, lo, hi, kObserverCostGoal,
+        hi <= kObserverCostGoal       ? "met in every pair measured"
+        : median <= kObserverCostGoal ? "met at the median, not in every pair measured"
                                       : "not met");
+  } else {
+    std::printf(
+        "daemon CPU with %d observers / without: no ratio, no pair of the %d had both "
+        "fleets measure CPU (a fleet this small is under the 10 ms tick)\n",
+        observers, pairs);
   }
   out.figures["observers"] = {{"runs", std::move(run_figures)},
                               {"cost", std::move(cost)},
