@@ -218,7 +218,7 @@ int main(int argc, char** argv) {
   options.loader = [c = *choice](const std::string& path) { return sed::LoadServedModel(path, c); };
   options.connection.session.idle_timeout_ms = static_cast<uint32_t>(idle_timeout_s * 1000);
   options.connection.frame_timeout_ms = static_cast<int>(frame_timeout_s * 1000);
-  options.connection.observer_batch_ms = observer_batch_ms;
+  options.observer_batch_ms = observer_batch_ms;
   options.connection.session.lateness_seconds = lateness_s;
   options.connection.session.stream_grace_seconds = stream_grace_s;
   std::unique_ptr<sed::Server> server;

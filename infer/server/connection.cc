@@ -65,7 +65,6 @@ Connection::Connection(boost::asio::ip::tcp::socket socket, uint64_t id, ModelSo
       handshake_timer_(socket_.get_executor()),
       idle_timer_(socket_.get_executor()),
       stall_timer_(socket_.get_executor()),
-      batch_timer_(socket_.get_executor()),
       id_(id),
       peer_(std::move(peer.address)),
       via_(std::move(peer.via)),
@@ -168,7 +167,6 @@ void Connection::SetState(State to) {
       handshake_timer_.cancel();
       idle_timer_.cancel();
       stall_timer_.cancel();
-      batch_timer_.cancel();
       break;
   }
   if (options_.on_state) options_.on_state(to, queued());
@@ -623,7 +621,6 @@ void Connection::PullEvents() {
   const size_t max = options_.session.max_queued_messages;
   events_.clear();
   const bool open = subscription_->Take(&events_, queued() < max ? max - queued() : 0);
-  const bool took = !events_.empty();
   for (const ObserverEventPtr& e : events_) {
     if (e->frame.empty()) continue;  // too large to frame (sedmon/observer_hub.h): not sent
     pending_ += e->frame;
@@ -641,16 +638,6 @@ void Connection::PullEvents() {
     return;
   }
   DoWrite();
-  // Having taken some, the subscriber is not woken again (sedmon/observer_hub.h): it comes back
-  // after the window for whatever queued meanwhile, all in one write.
-  if (took && !batch_armed_) {
-    batch_armed_ = true;
-    batch_timer_.expires_after(std::chrono::milliseconds(options_.observer_batch_ms));
-    batch_timer_.async_wait([self = shared_from_this()](const boost::system::error_code& ec) {
-      self->batch_armed_ = false;
-      if (!ec) self->PullEvents();
-    });
-  }
   if (state_ == State::kReading && queued() >= max) SetState(State::kPaused);
 }
 

@@ -53,8 +53,7 @@ class HttpEndpoint::Connection : public std::enable_shared_from_this<Connection>
   Connection(std::shared_ptr<const HttpEndpoint> endpoint, tcp::socket socket)
       : endpoint_(std::move(endpoint)),
         stream_(std::move(socket)),
-        keep_alive_(stream_.get_executor()),
-        batch_(stream_.get_executor()) {
+        keep_alive_(stream_.get_executor()) {
     parser_.header_limit(static_cast<std::uint32_t>(kHttpMaxHeaderBytes));
     parser_.body_limit(0);  // GET only: a body is refused
   }
@@ -175,20 +174,13 @@ class HttpEndpoint::Connection : public std::enable_shared_from_this<Connection>
                       });
   }
 
-  // What the source gave while writing, and over the next stream_batch_ms, goes out in one write
-  // (a source that gave something wakes the stream no more, HttpEventSource).
-  void AfterWrite() {
-    batch_.expires_after(std::chrono::milliseconds(endpoint_->stream_batch_ms_));
-    batch_.async_wait([self = shared_from_this()](beast::error_code ec) {
-      if (!ec) self->Pump();
-    });
-  }
+  // What the source gave while writing goes out now; then the source's next wake-up.
+  void AfterWrite() { Write(); }
 
   void Close() {
     if (closed_) return;
     closed_ = true;
     keep_alive_.cancel();
-    batch_.cancel();
     source_.reset();  // an observer subscription ends here
     beast::error_code ignored;
     stream_.socket().shutdown(tcp::socket::shutdown_send, ignored);
@@ -202,7 +194,6 @@ class HttpEndpoint::Connection : public std::enable_shared_from_this<Connection>
   http::response<http::string_body> response_;
   // An event stream's state.
   asio::steady_timer keep_alive_;
-  asio::steady_timer batch_;  // the window after a write (AfterWrite)
   std::unique_ptr<HttpEventSource> source_;
   bool source_open_ = true, writing_ = false, closed_ = false;
   std::string out_, inflight_;
@@ -210,20 +201,14 @@ class HttpEndpoint::Connection : public std::enable_shared_from_this<Connection>
 };
 
 HttpEndpoint::HttpEndpoint(asio::io_context& io, std::vector<HttpRoute> routes,
-                           Authorizer authorized, int stream_batch_ms)
-    : io_(io),
-      acceptor_(io),
-      routes_(std::move(routes)),
-      authorized_(std::move(authorized)),
-      stream_batch_ms_(stream_batch_ms) {}
+                           Authorizer authorized)
+    : io_(io), acceptor_(io), routes_(std::move(routes)), authorized_(std::move(authorized)) {}
 
 StatusOr<std::shared_ptr<HttpEndpoint>> HttpEndpoint::Start(asio::io_context& io,
                                                             const std::string& host, uint16_t port,
                                                             std::vector<HttpRoute> routes,
-                                                            Authorizer authorized,
-                                                            int stream_batch_ms) {
-  std::shared_ptr<HttpEndpoint> e(
-      new HttpEndpoint(io, std::move(routes), std::move(authorized), stream_batch_ms));
+                                                            Authorizer authorized) {
+  std::shared_ptr<HttpEndpoint> e(new HttpEndpoint(io, std::move(routes), std::move(authorized)));
   const std::string where = host + ":" + std::to_string(port);
   boost::system::error_code ec;
   const asio::ip::address address = asio::ip::make_address(host, ec);

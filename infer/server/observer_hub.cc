@@ -182,6 +182,35 @@ void ObserverHub::Publish(const ObserverEventPtr& event) {
   }
 }
 
+void ObserverHub::SetTicker(std::function<void()> arm_tick) {
+  std::lock_guard<std::mutex> lock(mu_);
+  arm_tick_ = std::move(arm_tick);
+  tick_armed_ = false;
+  for (Subscription* s : subs_) {
+    if (s->batching_) ArmTick();
+  }
+}
+
+void ObserverHub::ArmTick() {
+  if (!arm_tick_ || tick_armed_) return;
+  tick_armed_ = true;
+  arm_tick_();
+}
+
+void ObserverHub::Tick() {
+  std::lock_guard<std::mutex> lock(mu_);
+  tick_armed_ = false;
+  for (Subscription* s : subs_) {
+    if (!s->batching_) continue;
+    s->batching_ = false;
+    if (s->queue_.empty()) {
+      s->waiting_ = true;  // a quiet window: its next event goes out at once
+    } else if (s->wake_) {
+      s->wake_();  // its Take batches it again, and arms the next tick
+    }
+  }
+}
+
 StatusOr<std::shared_ptr<ObserverHub::Subscription>> ObserverHub::Subscribe(
     const std::string& robot_id, std::function<void()> wake, size_t capacity, bool ended_sessions) {
   std::shared_ptr<Subscription> s(
@@ -320,7 +349,13 @@ void ObserverHub::Subscription::End(const std::string& reason) {
 
 bool ObserverHub::Subscription::Take(std::vector<ObserverEventPtr>* out, size_t max) {
   std::lock_guard<std::mutex> lock(hub_->mu_);
-  if (queue_.empty()) waiting_ = true;
+  if (queue_.empty()) {
+    waiting_ = true;
+    batching_ = false;
+  } else if (!batching_ && registered_) {
+    batching_ = true;
+    hub_->ArmTick();
+  }
   while (!queue_.empty() && max > 0) {
     out->push_back(std::move(queue_.front()));
     queue_.pop_front();

@@ -12,6 +12,33 @@ namespace sed {
 namespace asio = boost::asio;
 using asio::ip::tcp;
 
+// The observers' batching clock (ObserverHub::SetTicker): one timer, on its own strand, armed by
+// the hub while an observer batches, that ticks the hub once a window later.
+class Server::ObserverTicker : public std::enable_shared_from_this<ObserverTicker> {
+ public:
+  ObserverTicker(asio::io_context& io, std::weak_ptr<ObserverHub> hub, int window_ms)
+      : strand_(asio::make_strand(io)),
+        timer_(strand_),
+        hub_(std::move(hub)),
+        window_(std::max(0, window_ms)) {}
+  // From any thread (the hub calls it under its lock): only posts.
+  void Arm() {
+    asio::post(strand_, [self = shared_from_this()] {
+      self->timer_.expires_after(self->window_);
+      self->timer_.async_wait([self](const boost::system::error_code& ec) {
+        if (ec) return;
+        if (auto hub = self->hub_.lock()) hub->Tick();
+      });
+    });
+  }
+
+ private:
+  asio::strand<asio::io_context::executor_type> strand_;
+  asio::steady_timer timer_;
+  std::weak_ptr<ObserverHub> hub_;
+  const std::chrono::milliseconds window_;
+};
+
 Server::Server(ServerOptions options, std::shared_ptr<const ServedModel> model)
     : options_(std::move(options)),
       io_(options_.threads),
@@ -29,6 +56,12 @@ Server::Server(ServerOptions options, std::shared_ptr<const ServedModel> model)
     observers_ =
         std::make_shared<ObserverHub>(options_.max_observers, options_.keep_ended_sessions);
     options_.connection.observers = observers_;
+    observer_ticker_ =
+        std::make_shared<ObserverTicker>(io_, observers_, options_.observer_batch_ms);
+    std::weak_ptr<ObserverTicker> ticker = observer_ticker_;
+    observers_->SetTicker([ticker] {
+      if (auto t = ticker.lock()) t->Arm();
+    });
   }
 }
 
@@ -95,9 +128,8 @@ Status Server::Create(ServerOptions options, std::shared_ptr<const ServedModel> 
       const std::string& token = self->options_.connection.session.auth_token;
       return token.empty() || SameToken(bearer, token);
     };
-    auto http =
-        HttpEndpoint::Start(s->io_, s->options_.http_host, s->options_.http_port, std::move(routes),
-                            std::move(authorized), s->options_.connection.observer_batch_ms);
+    auto http = HttpEndpoint::Start(s->io_, s->options_.http_host, s->options_.http_port,
+                                    std::move(routes), std::move(authorized));
     if (!http.ok()) return http.status();
     s->http_ = std::move(*http);
   }

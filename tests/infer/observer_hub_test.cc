@@ -112,6 +112,54 @@ TEST(ObserverHubTest, WokenOnlyAfterATakeThatFoundNothing) {
   EXPECT_EQ(wakes, 3);
 }
 
+// With a ticker, the subscribers that took events are woken together by one clock: one armed
+// tick for all of them, each woken at the tick only if it has events (else it waits, and its
+// next event goes out at once); a paused one (took nothing, its queue not empty) at every tick.
+TEST(ObserverHubTest, OneTickWakesEveryBatchingSubscriber) {
+  auto hub = std::make_shared<ObserverHub>();
+  int arms = 0, wakes_a = 0, wakes_b = 0;
+  hub->SetTicker([&] { ++arms; });
+  auto a = hub->Subscribe("", [&] { ++wakes_a; });
+  auto b = hub->Subscribe("", [&] { ++wakes_b; });
+  ASSERT_OK(a.status());
+  ASSERT_OK(b.status());
+  auto r = hub->Started(1, "r", "s1", v1::Welcome());
+  EXPECT_EQ(wakes_a, 1);  // both waiting: the first event wakes them at once
+  EXPECT_EQ(wakes_b, 1);
+  EXPECT_EQ(arms, 0);
+  EXPECT_EQ(TakeAll(a->get()).size(), 1u);
+  EXPECT_EQ(arms, 1);
+  EXPECT_EQ(TakeAll(b->get()).size(), 1u);
+  EXPECT_EQ(arms, 1);  // one clock for both
+  for (int i = 0; i < 3; ++i) hub->Decided(r.get(), DecisionAt(i));
+  EXPECT_EQ(wakes_a, 1);  // batching: the events do not wake them
+  EXPECT_EQ(wakes_b, 1);
+  hub->Tick();
+  EXPECT_EQ(wakes_a, 2);
+  EXPECT_EQ(wakes_b, 2);
+  EXPECT_EQ(TakeAll(a->get()).size(), 3u);
+  EXPECT_EQ(arms, 2);  // the first take after a tick arms the next
+  std::vector<ObserverEventPtr> none;
+  (*b)->Take(&none, /*max=*/0);  // b is paused: nothing moved
+  EXPECT_TRUE(none.empty());
+  EXPECT_EQ(arms, 2);
+  hub->Tick();
+  EXPECT_EQ(wakes_a, 2);  // a has nothing: waiting again
+  EXPECT_EQ(wakes_b, 3);  // b still has its three
+  EXPECT_EQ(TakeAll(b->get()).size(), 3u);
+  EXPECT_EQ(arms, 3);
+  hub->Decided(r.get(), DecisionAt(3));
+  EXPECT_EQ(wakes_a, 3);  // after a quiet window: at once
+  EXPECT_EQ(wakes_b, 3);  // b batches: at the tick
+  hub->Tick();
+  EXPECT_EQ(wakes_b, 4);
+  EXPECT_EQ(TakeAll(a->get()).size(), 1u);
+  EXPECT_EQ(TakeAll(b->get()).size(), 1u);
+  (*a)->Cancel();
+  hub->Tick();  // a cancelled subscriber is not woken
+  EXPECT_EQ(wakes_a, 3);
+}
+
 TEST(ObserverHubTest, CatchUpHasOpenSessionsAndTheirLastMinute) {
   auto hub = std::make_shared<ObserverHub>();
   auto a = hub->Started(1, "a", "s1", v1::Welcome());

@@ -853,7 +853,7 @@ TEST_F(ServerTest, EventsQueuedWhileAnObserverWriteIsInFlightArriveInOrderInFewW
 TEST_F(ServerTest, ObserverWritesAreOnePerWindowNotOnePerEvent) {
   constexpr int kWindowMs = 3 * kObserverBatchMs;
   ServerOptions o;
-  o.connection.observer_batch_ms = kWindowMs;
+  o.observer_batch_ms = kWindowMs;
   Start(o);
   Client observer;
   v1::ServerMessage m;
@@ -889,8 +889,8 @@ TEST_F(ServerTest, ObserverWritesAreOnePerWindowNotOnePerEvent) {
   const double elapsed_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   const uint64_t writes = server_->Stats().observer_writes - before.observer_writes;
-  // Each window ends in at most one take (its timer); a take that found nothing lets the next
-  // event be written at once and opens the next window: at most two writes per window.
+  // Each window ends in at most one take (the hub's tick); a tick that found nothing lets the
+  // next event be written at once and opens the next window: at most two writes per window.
   const double bound = 2 * (elapsed_ms / kWindowMs + 1) + 2;
   EXPECT_LE(static_cast<double>(writes), bound)
       << writes << " writes for " << events << " events in " << elapsed_ms << " ms";

@@ -36,9 +36,9 @@
 //
 // Observers (Session::observer(), after Observe): the connection holds an ObserverHub
 // subscription and appends its events' frames (encoded once by the hub for every observer) to the
-// outgoing queue while the queue has room. After taking events it takes again only once
-// options.observer_batch_ms has passed (or a pause ends), so that a busy fleet's events go out in
-// one write per window; when a take finds nothing, the next event wakes it and goes out at once.
+// outgoing queue while the queue has room. It takes when the hub wakes it (or a pause ends): at
+// once for an event after a quiet spell, else at the hub's next batching tick, so that a busy
+// fleet's events go out in one write per window (sedmon/observer_hub.h).
 // With the queue full it is kPaused like a robot (and dropped as a slow reader after the same
 // timeout), while the events wait in the subscription, which drops it at once when that fills. An
 // observer has no idle timeout: it may stay silent.
@@ -110,9 +110,6 @@ struct ConnectionOptions {
   // Null: no observers; nothing is published. Else a robot's session publishes its events there
   // and an Observe is taken (infer/server/include/sedmon/observer_hub.h).
   std::shared_ptr<ObserverHub> observers;
-  // An observer's batching window (sed_daemon --observer-batch-ms, kObserverBatchMs): having
-  // written events, it takes the next ones this long after. 0: as soon as the loop comes back.
-  int observer_batch_ms = kObserverBatchMs;
   // Called on the strand at every state change, with the queue length then (tests).
   std::function<void(ConnectionState to, size_t queued)> on_state;
 };
@@ -176,15 +173,12 @@ class Connection : public std::enable_shared_from_this<Connection> {
   void ObserveReplies(const std::vector<v1::ServerMessage>& messages);
   void ReportCounters();  // adds the session's counts since the last report to *counters
   void StartObserving();  // after Observe: subscribes, or fails the session
-  // Subscription -> outgoing queue, while it has room; having taken some, arms batch_timer_.
+  // Subscription -> outgoing queue, while it has room (on the hub's wake-up, or a pause's end).
   void PullEvents();
 
   Transport socket_;  // TCP, or TLS over it
   // A timer per purpose: each is armed in one state and its handler acts only in that state.
   boost::asio::steady_timer handshake_timer_, idle_timer_, stall_timer_;
-  // An observer's batching window (observer_batch_ms, real time: a latency, not a timeout).
-  boost::asio::steady_timer batch_timer_;
-  bool batch_armed_ = false;
   const uint64_t id_;
   std::string peer_, via_;
   bool check_proxy_header_;  // until the first bytes show they are not a PROXY header

@@ -10,11 +10,11 @@
 // A streaming route (Server-Sent Events, HttpRoute::events) answers `text/event-stream` and then
 // sends what its source gives until the source ends or the client goes; a comment line every
 // kHttpKeepAliveMs finds a client that went silently; what the source gives while a write is in
-// flight, or within the batching window after it (kHttpStreamBatchMs), goes out in one write. Its
-// source ends it when the owner stops. Ownership: the endpoint is shared by its pending operations;
-// the owner keeps one reference and calls Stop() before its io_context stops. Thread-safety: Stop()
-// and port() from any thread; the handlers run on the io_context's threads, possibly at once, and
-// must be thread-safe.
+// flight goes out in the next one. The source batches by when it wakes the stream (the live page's
+// is an observer subscription: sedmon/observer_hub.h). Its source ends it when the owner stops.
+// Ownership: the endpoint is shared by its pending operations; the owner keeps one reference and
+// calls Stop() before its io_context stops. Thread-safety: Stop() and port() from any thread; the
+// handlers run on the io_context's threads, possibly at once, and must be thread-safe.
 
 #include <boost/asio.hpp>
 #include <cstdint>
@@ -38,15 +38,9 @@ struct HttpResponse {
 
 constexpr int kHttpKeepAliveMs = 15000;
 
-// After a stream's write, the endpoint waits this long (by default; Start's stream_batch_ms)
-// before it takes from the source again, so that what the source has meanwhile goes out in one
-// write (the live page's events, like an observer connection's, sedmon/observer_hub.h
-// kObserverBatchMs).
-constexpr int kHttpStreamBatchMs = 10;
-
-// What a streaming route sends. Take runs on the connection's strand, after each wake-up and
-// kHttpStreamBatchMs after each write; a source may leave `wake` uncalled while it has given
-// something since it last had nothing (it is taken from again after the write).
+// What a streaming route sends. Take runs on the connection's strand once the stream starts and
+// after each wake-up; what it has is taken only then, so a source must wake the stream whenever
+// it has something not yet taken.
 class HttpEventSource {
  public:
   virtual ~HttpEventSource() = default;
@@ -70,21 +64,18 @@ class HttpEndpoint : public std::enable_shared_from_this<HttpEndpoint> {
   // Whether a bearer token (empty when the request had none) may read the routes that need one.
   using Authorizer = std::function<bool(const std::string& bearer)>;
 
-  // Binds and listens on host:port (port 0: any free port) and starts accepting. stream_batch_ms:
-  // a stream's window after each write (kHttpStreamBatchMs).
+  // Binds and listens on host:port (port 0: any free port) and starts accepting.
   static StatusOr<std::shared_ptr<HttpEndpoint>> Start(boost::asio::io_context& io,
                                                        const std::string& host, uint16_t port,
                                                        std::vector<HttpRoute> routes,
-                                                       Authorizer authorized,
-                                                       int stream_batch_ms = kHttpStreamBatchMs);
+                                                       Authorizer authorized);
   uint16_t port() const { return port_; }
   // Stops accepting (the connections in flight finish or time out).
   void Stop();
 
  private:
   class Connection;
-  HttpEndpoint(boost::asio::io_context& io, std::vector<HttpRoute> routes, Authorizer authorized,
-               int stream_batch_ms);
+  HttpEndpoint(boost::asio::io_context& io, std::vector<HttpRoute> routes, Authorizer authorized);
   void DoAccept();
   // The route for a request, or null with *refusal set (401, 404, 405).
   const HttpRoute* Route(const std::string& method, const std::string& target,
@@ -94,7 +85,6 @@ class HttpEndpoint : public std::enable_shared_from_this<HttpEndpoint> {
   boost::asio::ip::tcp::acceptor acceptor_;
   std::vector<HttpRoute> routes_;
   Authorizer authorized_;
-  const int stream_batch_ms_;
   uint16_t port_ = 0;
 };
 

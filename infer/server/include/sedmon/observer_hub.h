@@ -10,15 +10,18 @@
 // Publishing never waits for an observer: the pointer is queued under the hub's lock and the
 // subscriber is woken if it is waiting (its `wake`, which must only post work to the subscriber's
 // own executor). A subscriber is waiting from Subscribe until its first wake-up, and again after
-// each Take that found nothing; so a subscriber that took something comes back by itself (at once,
-// or after a batching window of kObserverBatchMs to write many events at once) and is not woken per
-// event. A subscription whose queue passes its capacity is dropped on the spot, with the reason,
-// and its subscriber is woken to learn it. With no subscriber, a decision costs one uncontended
-// lock of its own session (the catch-up ring) and is not encoded.
-// A new subscription starts with catch-up: a STARTED event and the recent decisions of every open
-// session it matches, so that a page opened mid-session shows the last minute; and, when asked
-// (Observe.ended_sessions, the live page), first a STARTED and an ENDED event for each of the last
-// keep_ended sessions that ended. Every event carries its session's true totals
+// each Take that found nothing. One that took something is batching: it is not woken by the events
+// but by the hub's next Tick(), one clock for every subscriber (SetTicker: the server's, once per
+// batching window, kObserverBatchMs), so that each observer gets a window's events in one write
+// and all observers' writes share one turn of the loop; a Tick that finds its queue empty makes it
+// waiting again, so that an event after a quiet window goes out at once. Without a ticker a
+// batching subscriber comes back by itself. A subscription whose queue passes its capacity is
+// dropped on the spot, with the reason, and its subscriber is woken to learn it. With no
+// subscriber, a decision costs one uncontended lock of its own session (the catch-up ring) and is
+// not encoded. A new subscription starts with catch-up: a STARTED event and the recent decisions of
+// every open session it matches, so that a page opened mid-session shows the last minute; and, when
+// asked (Observe.ended_sessions, the live page), first a STARTED and an ENDED event for each of the
+// last keep_ended sessions that ended. Every event carries its session's true totals
 // (SessionEvent.totals: a DECISION its own number), so that a late observer counts what the robot
 // got, not what it was replayed; catch-up events are marked catch_up.
 // Memory: an open session holds its STARTED event and up to kObserverCatchUpDecisions decisions;
@@ -54,10 +57,10 @@ constexpr int kDefaultMaxObservers = 16;
 // kMaxKeepEndedSessions, whose two events each fit in an observer's queue with room to spare.
 constexpr int kDefaultKeepEndedSessions = 50;
 constexpr int kMaxKeepEndedSessions = 1000;
-// An observer connection that has just written events waits this long (the default of
-// sed_daemon --observer-batch-ms) before it takes the next ones, so that a busy fleet's events
-// reach each observer in one write per window, not one per event; an event after a quiet window
-// goes out at once. What an observer sees is at most this late.
+// The batching window, the server's Tick period while a subscriber batches (the default of
+// sed_daemon --observer-batch-ms): a busy fleet's events reach each observer in one write per
+// window, not one per event, and every observer's write in the same turn of the loop; an event
+// after a quiet window goes out at once. What an observer sees is at most this late.
 constexpr int kObserverBatchMs = 10;
 constexpr int kMaxObserverBatchMs = 1000;
 // SO_SNDBUF of an observer's connection (infer/server/connection.cc).
@@ -105,6 +108,13 @@ class ObserverHub : public std::enable_shared_from_this<ObserverHub> {
   // Every subscription ends (reason "daemon stopping") and no new one is taken.
   void Close();
 
+  // The batching clock (see above). arm_tick is called, under the hub's lock (so it must only
+  // post), when a subscriber starts batching and no tick is armed; it must make Tick() run once,
+  // the batching window later. Empty: no clock (batching subscribers come back by themselves).
+  void SetTicker(std::function<void()> arm_tick);
+  // Wakes every batching subscriber that has events; the others wait for their next event.
+  void Tick();
+
   size_t observers() const;
   size_t ended_sessions() const;        // kept now, at most keep_ended
   size_t ended_sessions_bytes() const;  // their memory (the events' SpaceUsedLong and the list's)
@@ -113,6 +123,7 @@ class ObserverHub : public std::enable_shared_from_this<ObserverHub> {
  private:
   friend class Subscription;
   void Publish(const ObserverEventPtr& event);  // REQUIRES: mu_ held
+  void ArmTick();                               // REQUIRES: mu_ held
   void Unsubscribe(Subscription* s);
 
   // A session that ended, as the catch-up replays it (the events as published, catch_up unset).
@@ -128,6 +139,8 @@ class ObserverHub : public std::enable_shared_from_this<ObserverHub> {
   std::deque<EndedSession> ended_;                  // the last keep_ended_, oldest first
   std::vector<Subscription*> subs_;
   bool closed_ = false;
+  std::function<void()> arm_tick_;   // SetTicker's
+  bool tick_armed_ = false;          // arm_tick_ called, Tick not yet run
   std::atomic<int> subscribers_{0};  // subs_.size(), read without mu_ on the decision path
   std::atomic<uint64_t> dropped_{0};
 };
@@ -186,7 +199,7 @@ class ObserverHub::Subscription {
   // Moves up to max queued events, oldest first, into *out (appending). Returns false once the
   // subscription is over (dropped, or the hub closed) and everything before that was taken; then
   // reason() says why. A Take that finds the queue empty makes the subscriber waiting: the next
-  // event wakes it.
+  // event wakes it; one that finds events makes it batching: the next Tick wakes it.
   bool Take(std::vector<ObserverEventPtr>* out, size_t max);
   std::string reason() const;
   bool fell_behind() const;  // over because the queue filled (else: the hub closed)
@@ -215,7 +228,8 @@ class ObserverHub::Subscription {
   // Guarded by hub_->mu_.
   std::deque<ObserverEventPtr> queue_;
   bool over_ = false, registered_ = true, fell_behind_ = false;
-  bool waiting_ = true;  // the next queued event wakes the subscriber
+  bool waiting_ = true;    // the next queued event wakes the subscriber
+  bool batching_ = false;  // it took events: the next Tick wakes it
   std::string reason_;
 };
 

@@ -68,6 +68,10 @@ struct ServerOptions {
   // Ended sessions the hub keeps for observers' catch-ups (the live page's, an observer's with
   // Observe.ended_sessions); 0: none. Kept only with max_observers > 0.
   int keep_ended_sessions = kDefaultKeepEndedSessions;
+  // The observers' and live pages' batching window (sed_daemon --observer-batch-ms): the hub's
+  // one clock ticks this often while an observer batches (sedmon/observer_hub.h). 0: at the
+  // loop's next turn.
+  int observer_batch_ms = kObserverBatchMs;
   // >= 0: the readiness block is written there once listening
   // (infer/server/include/sedmon/readiness.h); systemd is notified too whenever NOTIFY_SOCKET is
   // set (Type=notify), whatever this is.
@@ -173,6 +177,8 @@ class Server {
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
   std::shared_ptr<HttpEndpoint> http_;
   std::shared_ptr<ObserverHub> observers_;  // null with max_observers 0
+  class ObserverTicker;
+  std::shared_ptr<ObserverTicker> observer_ticker_;  // the hub's clock (observer_batch_ms)
   std::atomic<bool> grace_expired_{false};
 };
 
