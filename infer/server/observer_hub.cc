@@ -352,10 +352,10 @@ bool ObserverHub::Subscription::Take(std::vector<ObserverEventPtr>* out, size_t 
   if (queue_.empty()) {
     waiting_ = true;
     batching_ = false;
-  } else if (!batching_ && registered_) {
+  } else if (max > 0 && !batching_ && registered_) {
     batching_ = true;
     hub_->ArmTick();
-  }
+  }  // else a paused subscriber (max 0): it comes back by itself, not at every tick
   while (!queue_.empty() && max > 0) {
     out->push_back(std::move(queue_.front()));
     queue_.pop_front();

@@ -114,7 +114,7 @@ TEST(ObserverHubTest, WokenOnlyAfterATakeThatFoundNothing) {
 
 // With a ticker, the subscribers that took events are woken together by one clock: one armed
 // tick for all of them, each woken at the tick only if it has events (else it waits, and its
-// next event goes out at once); a paused one (took nothing, its queue not empty) at every tick.
+// next event goes out at once); a paused one (may take nothing) is left to come back by itself.
 TEST(ObserverHubTest, OneTickWakesEveryBatchingSubscriber) {
   auto hub = std::make_shared<ObserverHub>();
   int arms = 0, wakes_a = 0, wakes_b = 0;
@@ -144,15 +144,15 @@ TEST(ObserverHubTest, OneTickWakesEveryBatchingSubscriber) {
   EXPECT_TRUE(none.empty());
   EXPECT_EQ(arms, 2);
   hub->Tick();
-  EXPECT_EQ(wakes_a, 2);  // a has nothing: waiting again
-  EXPECT_EQ(wakes_b, 3);  // b still has its three
-  EXPECT_EQ(TakeAll(b->get()).size(), 3u);
+  EXPECT_EQ(wakes_a, 2);                    // a has nothing: waiting again
+  EXPECT_EQ(wakes_b, 2);                    // b is paused, not woken at every tick
+  EXPECT_EQ(TakeAll(b->get()).size(), 3u);  // its pause ends: it takes by itself
   EXPECT_EQ(arms, 3);
   hub->Decided(r.get(), DecisionAt(3));
   EXPECT_EQ(wakes_a, 3);  // after a quiet window: at once
-  EXPECT_EQ(wakes_b, 3);  // b batches: at the tick
+  EXPECT_EQ(wakes_b, 2);  // b batches: at the tick
   hub->Tick();
-  EXPECT_EQ(wakes_b, 4);
+  EXPECT_EQ(wakes_b, 3);
   EXPECT_EQ(TakeAll(a->get()).size(), 1u);
   EXPECT_EQ(TakeAll(b->get()).size(), 1u);
   (*a)->Cancel();

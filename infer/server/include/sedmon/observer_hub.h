@@ -199,7 +199,9 @@ class ObserverHub::Subscription {
   // Moves up to max queued events, oldest first, into *out (appending). Returns false once the
   // subscription is over (dropped, or the hub closed) and everything before that was taken; then
   // reason() says why. A Take that finds the queue empty makes the subscriber waiting: the next
-  // event wakes it; one that finds events makes it batching: the next Tick wakes it.
+  // event wakes it; one that takes events makes it batching: the next Tick wakes it. One that
+  // finds events but may take none (max 0: its subscriber is paused) leaves it to come back by
+  // itself.
   bool Take(std::vector<ObserverEventPtr>* out, size_t max);
   std::string reason() const;
   bool fell_behind() const;  // over because the queue filled (else: the hub closed)
