@@ -207,7 +207,9 @@ TEST(Training, SingleRnnBiasHoldsTheRecurrentBiasAtZero) {
               EXPECT_GT(largest, 0.0) << what << " " << name;
             }
           }
-          if (name.find("b_ih") != std::string::npos) EXPECT_GT(largest, 0.0) << what << name;
+          if (name.find("b_ih") != std::string::npos) {
+            EXPECT_GT(largest, 0.0) << what << " " << name;
+          }
         }
       }
     }
