@@ -177,3 +177,23 @@ set_tests_properties(scaleout_short PROPERTIES TIMEOUT 300)
 # Formatting: every C++ file as clang-format makes it with the committed .clang-format (seconds).
 add_test(NAME format COMMAND bash ${SED_SOURCE_ROOT}/tools/check_format.sh)
 set_tests_properties(format PROPERTIES TIMEOUT 120)
+
+# Start the longest tests first. ctest orders a run by the times it measured before
+# (Testing/Temporary/CTestCostData.txt), which a fresh clone does not have: it then ran the tests in
+# the order above, the longest among the last, and left a core idle at the end (510 s against 431 s
+# for the same suite with measured costs, session 20). COST is that order's seed: each test's
+# seconds in a measured run, rounded; ctest's own figures replace them after the first run.
+set(sed_test_costs
+  python.netfault_test 111  sed_infer_tests 58  python.small_study_test 56
+  python.restart_test 53  python.live_page_test 52  scaleout_short 47  python.sed_stream_test 40
+  python.cli_conventions_test 39  graph.control.sed_daemon_with_server 38
+  python.cv_predict_test 37  python.package_test 31  python.sed_bench_fleet_test 29
+  python.readme_examples_test 29  format 27  sed_train_tests 26  python.sedmon_client_test 24
+  python.small_data_options_test 19  python.stopping_sensitivity_test 18  sed_models_tests 18
+  python.observer_test 17  python.session_fanout_test 15)
+while(sed_test_costs)
+  list(POP_FRONT sed_test_costs name cost)
+  if(TEST ${name})
+    set_tests_properties(${name} PROPERTIES COST ${cost})
+  endif()
+endwhile()
