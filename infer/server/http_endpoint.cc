@@ -170,12 +170,9 @@ class HttpEndpoint::Connection : public std::enable_shared_from_this<Connection>
                           self->Close();
                           return;
                         }
-                        self->AfterWrite();
+                        self->Write();  // what the source gave meanwhile; else its next wake-up
                       });
   }
-
-  // What the source gave while writing goes out now; then the source's next wake-up.
-  void AfterWrite() { Write(); }
 
   void Close() {
     if (closed_) return;

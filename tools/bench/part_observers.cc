@@ -48,13 +48,9 @@ StatusOr<PartResult> ObserversPart::Run(const BenchContext& ctx) {
   };
   std::vector<Run> runs;
   for (int i = 1; i <= pairs; ++i) {
-    if (i % 2 == 1) {
-      runs.push_back({&plain, i});
-      runs.push_back({&observed, i});
-    } else {
-      runs.push_back({&observed, i});
-      runs.push_back({&plain, i});
-    }
+    const bool plain_first = i % 2 == 1;
+    runs.push_back({plain_first ? &plain : &observed, i});
+    runs.push_back({plain_first ? &observed : &plain, i});
   }
   if (ctx.obs_stalled > 0) runs.push_back({&stalled, 0});
   // The daemons' batching window: their default unless --observer-batch-ms was given.

@@ -17,10 +17,11 @@
 //       counted by the robots, by their Goodbyes and by the daemon's /metrics must agree, and the
 //       daemon's RSS and open fds must stay flat after a warm-up.
 //   (o) opt-in: what observers and the HTTP side cost the robots (tools/bench/bench_observers.h):
-//       --obs-pairs pairs of fleets of --obs-robots, against a plain daemon and one with --http,
-//       --observers reading observers and /healthz polled (its latency), in alternating order:
-//       the cost is the pairs' CPU ratio, median and range; then one fleet with a stalled
-//       observer too (it must be dropped, and counted in the daemon's /metrics).
+//       --obs-pairs pairs of fleets of --obs-robots, against a plain daemon and one with --http
+//       and --observers reading observers, in alternating order: the cost is the pairs' CPU
+//       ratio, median and range; then one fleet with /healthz polled (its latency) and
+//       --obs-stalled stalled observers too (they must be dropped, and counted in the daemon's
+//       /metrics).
 //   (s) opt-in: one fleet against daemons that are not the bench's (--connect, e.g. HAProxy in
 //       front of several, tools/scaleout.sh), robots spread over the targets, reconnecting with
 //       --reconnect-attempts: latency per target, reconnects, the gap until the first decision
@@ -175,7 +176,8 @@ void AddFlags(CLI::App* app, Flags* f) {
   app->add_option("--obs-robots", f->c.obs_robots, "(o) robots of the fleet beside the observers")
       ->check(CLI::Range(1, 5000))
       ->capture_default_str();
-  app->add_option("--observers", f->c.observers, "(o) reading observers (and one stalled one)")
+  app->add_option("--observers", f->c.observers,
+                  "(o) reading observers (beside the --obs-stalled stalled ones)")
       ->check(CLI::Range(1, 64))
       ->capture_default_str();
   app->add_option("--obs-pairs", f->c.obs_pairs,
