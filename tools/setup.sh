@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Shared set-up for tools/test.sh and tools/demo.sh: installs the Debian packages listed in
-# third_party/packages.txt that are missing (no apt call when none is), then configures and builds
+# third_party/packages.txt that are missing (no apt call when none is), points libblas.so.3 and
+# liblapack.so.3 at OpenBLAS's OpenMP build where apt chose another by itself, then configures and builds
 # with CMake into $SED_BUILD_DIR (default build/, Release). Idempotent: a second run with nothing
 # changed only asks ninja, which has nothing to do. A build folder configured with another
 # SED_BUILD_TYPE or SED_CMAKE_ARGS is configured again from a fresh cache (cmake --fresh), so that
@@ -36,6 +37,36 @@ install_missing_packages() {
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -q --no-install-recommends "${missing[@]}"
 }
 
+# LibTorch loads its BLAS through the libblas.so.3 / liblapack.so.3 alternatives. sedmon is built,
+# tested and measured on OpenBLAS's OpenMP build (third_party/packages.txt), the threading LibTorch
+# itself uses; the pthread build runs its own pool beside OpenMP's. On a fresh machine apt also
+# brings the pthread build (python3-pythran takes libopenblas-dev | libblas-dev), and its
+# alternative has the higher priority (100 against 95), so apt's automatic choice is the pthread
+# build. An alternative set by hand is the user's choice: it is left, with a warning.
+prefer_openblas_openmp() {
+  local multiarch name alt want query current
+  multiarch="$(gcc -print-multiarch 2>/dev/null || true)"
+  [ -n "$multiarch" ] || return 0
+  for name in libblas.so.3 liblapack.so.3; do
+    alt="$name-$multiarch"
+    want="/usr/lib/$multiarch/openblas-openmp/$name"
+    [ -e "$want" ] || continue
+    query="$(update-alternatives --query "$alt" 2>/dev/null)" || continue
+    current="$(awk '/^Value:/ {print $2}' <<<"$query")"
+    [ "$current" != "$want" ] || continue
+    if grep -qx 'Status: manual' <<<"$query"; then
+      log "WARNING: $name is set by hand to $current, not to OpenBLAS's OpenMP build ($want);" \
+        "left as it is (tests/python/package_test.py will say so)"
+      continue
+    fi
+    log "$name: apt's automatic choice was $current; setting it to OpenBLAS's OpenMP build," \
+      "which sedmon is tested on (update-alternatives --set $alt $want)"
+    local sudo=""
+    if [ "$(id -u)" -ne 0 ]; then sudo="sudo"; fi
+    $sudo update-alternatives --set "$alt" "$want" >/dev/null
+  done
+}
+
 configure_and_build() {
   # What this script configured the folder with, kept beside the cache: a change reconfigures.
   local stamp="$build_dir/.sed_setup_config" wanted
@@ -59,5 +90,8 @@ configure_and_build() {
   cmake --build "$build_dir" -j "$jobs"
 }
 
-if [ "${SED_SKIP_INSTALL:-0}" != "1" ]; then install_missing_packages; fi
+if [ "${SED_SKIP_INSTALL:-0}" != "1" ]; then
+  install_missing_packages
+  prefer_openblas_openmp
+fi
 configure_and_build

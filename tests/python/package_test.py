@@ -231,11 +231,18 @@ class PackageTest(unittest.TestCase):
                                  f"{binary} links libraries of {sorted(linked)}; third_party/packages.txt lists "
                                  f"runtime({binary}) for {sorted(listed)}")
         # "loaded": LibTorch loads it through an alternative (libblas.so.3), so no NEEDED names it.
-        loaded = set(owning_packages(re.findall(r"=> (/\S+)", output("ldd", os.path.join(self.bin, "sed_daemon"))))
-                     .values())
+        ldd = output("ldd", os.path.join(self.bin, "sed_daemon"))
+        loaded = set(owning_packages(re.findall(r"=> (/\S+)", ldd)).values())
+        blas = ["%s => %s" % (n, os.path.realpath(p))
+                for n, p in re.findall(r"^\s*(lib(?:blas|lapack)\.so\S*)\s+=>\s+(\S+)", ldd, re.M)]
         for name, (_, users) in declared.items():
             if "loaded" in users:
-                self.assertIn(name, loaded, f"{name} is runtime(loaded) but sed_daemon does not load it")
+                # Not assertIn: the set of every package ldd names would bury the line that matters.
+                self.assertTrue(name in loaded,
+                                f"{name} is runtime(loaded) but sed_daemon does not load it; ldd: {blas}. "
+                                "The libblas.so.3 alternative decides (update-alternatives --display "
+                                "libblas.so.3-$(gcc -print-multiarch)); tools/setup.sh sets it to OpenBLAS's "
+                                "OpenMP build unless it was set by hand")
         # "scripts": what the maintainer scripts run.
         scripts = ""
         for name in ("postinst", "prerm", "postrm"):
