@@ -3,17 +3,21 @@
 # negative controls: sed_daemon has sed::Server, train_sed has c10::, so the patterns match real
 # symbols and the absent checks can fail).
 #   cmake -DNM=nm -DBINARY=path -DPATTERN=regex -DEXPECT=absent|present -P binary_symbols.cmake
-execute_process(COMMAND ${NM} -C ${BINARY} RESULT_VARIABLE rc OUTPUT_VARIABLE symbols
-                ERROR_VARIABLE err)
-if(NOT rc EQUAL 0)
-  message(FATAL_ERROR "${NM} -C ${BINARY} failed (${rc}): ${err}")
+# PATTERN is an extended regular expression, matched by grep: CMake's own regex over nm's whole
+# output took 35 s for sed_daemon (it backtracks through every line), grep a fraction of a second.
+find_program(GREP grep REQUIRED)
+execute_process(COMMAND ${NM} -C ${BINARY} COMMAND ${GREP} -E -- "${PATTERN}"
+                RESULTS_VARIABLE rcs OUTPUT_VARIABLE hits ERROR_VARIABLE err)
+list(GET rcs 0 nm_rc)
+list(GET rcs 1 grep_rc)
+if(NOT nm_rc EQUAL 0 OR grep_rc GREATER 1)
+  message(FATAL_ERROR "${NM} -C ${BINARY} | grep -E '${PATTERN}' failed (${rcs}): ${err}")
 endif()
-string(REGEX MATCHALL "[^\n]*(${PATTERN})[^\n]*" hits "${symbols}")
-list(LENGTH hits count)
+string(REGEX MATCHALL "\n" newlines "${hits}")
+list(LENGTH newlines count)
 if(EXPECT STREQUAL "absent" AND count GREATER 0)
-  list(SUBLIST hits 0 5 first)
-  string(REPLACE ";" "\n  " first "${first}")
-  message(FATAL_ERROR "${BINARY} has ${count} symbols matching '${PATTERN}', e.g.\n  ${first}")
+  execute_process(COMMAND ${NM} -C ${BINARY} COMMAND ${GREP} -E -m 5 -- "${PATTERN}" OUTPUT_VARIABLE first)
+  message(FATAL_ERROR "${BINARY} has ${count} symbols matching '${PATTERN}', e.g.\n${first}")
 elseif(EXPECT STREQUAL "present" AND count EQUAL 0)
   message(FATAL_ERROR "${BINARY} has no symbol matching '${PATTERN}': the check would not see it")
 endif()
