@@ -38,6 +38,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 import unittest
 
 BIN = os.environ.get("SED_BINARY_DIR", "build")
@@ -256,10 +257,17 @@ class ReadmeExamplesTest(unittest.TestCase):
         self.assertEqual([(t, label) for t, _, label in cc], [(t, label) for t, _, label in py])
         for (t, p_cc, _), (_, p_py, _) in zip(cc, py):
             self.assertAlmostEqual(p_cc, p_py, delta=2e-6, msg="t=%g" % t)
-        # Two sessions ended by EndSession, each printing every decision the daemon sent it.
-        with open(os.path.join(self.dir, "daemon.log")) as f:
-            log = f.read()
-        sent = [int(n) for n in re.findall(r'reason="end of session" role=robot robot=pepper-3 .* decisions=(\d+)', log)]
+        # Two sessions ended by EndSession, each printing every decision the daemon sent it. The daemon
+        # logs a close after the client has its last decision, and the client may exit first: wait for it.
+        deadline = time.monotonic() + 10
+        while True:
+            with open(os.path.join(self.dir, "daemon.log")) as f:
+                log = f.read()
+            sent = [int(n) for n in re.findall(r'reason="end of session" role=robot robot=pepper-3 .* decisions=(\d+)',
+                                               log)]
+            if len(sent) >= 2 or time.monotonic() > deadline:
+                break
+            time.sleep(0.05)
         self.assertEqual(sent, [len(py), len(cc)], log)
 
 
