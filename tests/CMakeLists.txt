@@ -50,6 +50,8 @@ endif()
 # depends on sed_models.
 if(TARGET sed_infer_tests)
   target_link_libraries(sed_infer_tests PRIVATE sed_models)
+  # The daemon tests' model, compiled once (tests/infer/untrained_model.h).
+  target_sources(sed_infer_tests PRIVATE infer/untrained_model.cc)
 endif()
 
 # Python-side tests (tests/python/*_test.py), run with the system interpreter and Debian's packages.
@@ -186,8 +188,7 @@ set_tests_properties(format PROPERTIES TIMEOUT 120)
 set(sed_test_costs
   python.netfault_test 111  sed_infer_tests 58  python.small_study_test 56
   python.restart_test 53  python.live_page_test 52  scaleout_short 47  python.sed_stream_test 40
-  python.cli_conventions_test 39  graph.control.sed_daemon_with_server 38
-  python.cv_predict_test 37  python.package_test 31  python.sed_bench_fleet_test 29
+  python.cli_conventions_test 39  python.cv_predict_test 37  python.package_test 31  python.sed_bench_fleet_test 29
   python.readme_examples_test 29  format 27  sed_train_tests 26  python.sedmon_client_test 24
   python.small_data_options_test 19  python.stopping_sensitivity_test 18  sed_models_tests 18
   python.observer_test 17  python.session_fanout_test 15)
@@ -197,3 +198,36 @@ while(sed_test_costs)
     set_tests_properties(${name} PROPERTIES COST ${cost})
   endif()
 endwhile()
+
+# Most tests keep a core busy; a few mostly wait: fleets at the real rate, timeouts inside network
+# namespaces, a browser (0.1-0.4 of a core each, measured with the machine otherwise idle). Under
+# `ctest -j nproc` a waiting test held a core's place for up to 109 s. tools/test.sh therefore
+# gives ctest a resource spec of nproc "cores" (written here) and -j nproc + 2: each busy test takes
+# one core (two for the ones that run two threads) and the waiting ones none, so that at most two
+# of them wait beside the busy tests. A plain `ctest -j N` ignores RESOURCE_GROUPS and runs as
+# before.
+cmake_host_system_information(RESULT sed_cores QUERY NUMBER_OF_LOGICAL_CORES)
+file(WRITE ${CMAKE_BINARY_DIR}/ctest_resources.json
+     "{\"version\": {\"major\": 1, \"minor\": 0},\n"
+     " \"local\": [{\"cores\": [{\"id\": \"0\", \"slots\": ${sed_cores}}]}]}\n")
+set(sed_waiting_tests
+  python.netfault_test python.live_page_test scaleout_short python.restart_test
+  python.sed_stream_test python.observer_test python.sed_bench_fleet_test
+  python.stream_notice_test python.http_test python.session_fanout_test)
+set(sed_two_thread_tests
+  python.small_study_test python.stopping_sensitivity_test python.cli_conventions_test)
+get_property(sed_all_tests DIRECTORY PROPERTY TESTS)
+foreach(name ${sed_waiting_tests} ${sed_two_thread_tests})
+  if(NOT name IN_LIST sed_all_tests)
+    message(FATAL_ERROR "tests/CMakeLists.txt: '${name}' is listed for the resource spec but no such test")
+  endif()
+endforeach()
+foreach(name ${sed_all_tests})
+  if(name IN_LIST sed_waiting_tests)
+    continue()
+  elseif(name IN_LIST sed_two_thread_tests AND sed_cores GREATER 1)
+    set_tests_properties(${name} PROPERTIES RESOURCE_GROUPS "cores:2")
+  else()
+    set_tests_properties(${name} PROPERTIES RESOURCE_GROUPS "cores:1")
+  endif()
+endforeach()

@@ -32,13 +32,11 @@
 
 #include "sedmon/client.h"
 #include "sedmon/daemon_process.h"
-#include "sedmon/dataset.h"
 #include "sedmon/features.h"
 #include "sedmon/frame_codec.h"
 #include "sedmon/limits.h"
-#include "sedmon/model.h"
-#include "sedmon/torchscript_export.h"
 #include "tests/infer/daemon_test_util.h"
+#include "tests/infer/untrained_model.h"
 #include "tests/status_testing.h"
 
 namespace sed {
@@ -111,17 +109,7 @@ class DaemonFaultTest : public ::testing::Test {
     dir_ = new fs::path(fs::path(SED_BINARY_DIR) / "test_tmp" / "daemon_fault");
     fs::remove_all(*dir_);
     fs::create_directories(*dir_);
-    models::HyperParams hp;
-    hp.hidden1 = 16;
-    hp.hidden2 = 8;
-    hp.seed = 3;
-    const int blocks = static_cast<int>(kTau / kBlockSeconds) + 1;
-    auto m = models::TrainedModel::Create(models::ModelKind::kDnn, hp, blocks, kNumBlockFeatures);
-    ASSERT_TRUE(m.ok()) << m.status().ToString();
-    models::Normalizer norm{torch::zeros({kNumBlockFeatures}), torch::ones({kNumBlockFeatures})};
-    ModelInfo info;
-    info.spec = WindowSpec{kTau, 0.0};
-    const Status s = models::ExportTorchScript(*m, norm, info, Model());
+    const Status s = WriteUntrainedDnn(Model(), kTau, 16, 8, 3);
     ASSERT_TRUE(s.ok()) << s.ToString();
   }
   static void TearDownTestSuite() { delete dir_; }

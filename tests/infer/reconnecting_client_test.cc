@@ -11,6 +11,7 @@
 #include <sys/stat.h>
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -18,12 +19,10 @@
 #include <vector>
 
 #include "sedmon/daemon_process.h"
-#include "sedmon/dataset.h"
 #include "sedmon/features.h"
 #include "sedmon/limits.h"
-#include "sedmon/model.h"
-#include "sedmon/torchscript_export.h"
 #include "tests/infer/daemon_test_util.h"
+#include "tests/infer/untrained_model.h"
 #include "tests/status_testing.h"
 
 namespace sed {
@@ -41,17 +40,7 @@ class ClientReconnectTest : public ::testing::Test {
     dir_ = new fs::path(fs::path(SED_BINARY_DIR) / "test_tmp" / "client_reconnect");
     fs::remove_all(*dir_);
     fs::create_directories(*dir_);
-    models::HyperParams hp;
-    hp.hidden1 = 8;
-    hp.hidden2 = 4;
-    hp.seed = 5;
-    auto m =
-        models::TrainedModel::Create(models::ModelKind::kDnn, hp, kWindowBlocks, kNumBlockFeatures);
-    ASSERT_TRUE(m.ok()) << m.status().ToString();
-    models::Normalizer norm{torch::zeros({kNumBlockFeatures}), torch::ones({kNumBlockFeatures})};
-    ModelInfo info;
-    info.spec = WindowSpec{kTau, 0.0};
-    ASSERT_OK(models::ExportTorchScript(*m, norm, info, Model()));
+    ASSERT_OK(WriteUntrainedDnn(Model(), kTau, 8, 4, 5));
   }
   static void TearDownTestSuite() { delete dir_; }
   static std::string Model() { return (*dir_ / "dnn.pt").string(); }
