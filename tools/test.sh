@@ -30,4 +30,7 @@ build_dir="${SED_BUILD_DIR:-$root/build}"
 # The suite checks that LibTorch really runs on OpenBLAS here (tests/infer/runtime_info_test.cc).
 export SED_EXPECT_BLAS="${SED_EXPECT_BLAS:-openblas}"
 cd "$build_dir"
-ctest --output-on-failure -j "$(nproc)" --timeout 600
+# Busy tests take a core each from ctest_resources.json, tests that mostly wait none
+# (tests/CMakeLists.txt): -j nproc + 2 lets two of those wait beside the busy ones.
+ctest --output-on-failure -j "$(($(nproc) + 2))" --resource-spec-file "$build_dir/ctest_resources.json" \
+  --timeout 600
