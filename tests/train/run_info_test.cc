@@ -7,6 +7,8 @@
 #include <string>
 #include <thread>
 
+#include "sedmon/runtime_info.h"
+
 namespace sed {
 namespace {
 
@@ -54,6 +56,15 @@ TEST(RunInfoTest, RecordsWallTimeThreadsCoresAndLoad) {
     for (const auto& v : j["load_average"][when]) EXPECT_GE(v.get<double>(), 0.0);
   }
   EXPECT_EQ(j["load_average"]["minutes"], nlohmann::json({1, 5, 15}));
+  // The BLAS and LibTorch the run used, as DetectRuntime sees them
+  // (tests/infer/runtime_info_test.cc).
+  const RuntimeInfo rt = DetectRuntime();
+  EXPECT_EQ(j["runtime"]["blas"], BlasKindName(rt.blas));
+  EXPECT_EQ(j["runtime"]["blas_library"], rt.blas_library);
+  EXPECT_EQ(j["runtime"]["blas_config"], rt.blas_config);
+  EXPECT_EQ(j["runtime"]["torch"], rt.torch_version);
+  EXPECT_FALSE(j["runtime"]["torch"].get<std::string>().empty());
+  EXPECT_EQ(j["runtime"]["cell_kernel"], rt.cell_kernel);
 }
 
 }  // namespace

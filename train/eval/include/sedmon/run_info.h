@@ -24,7 +24,10 @@ struct RunStart {
 };
 
 // {"commit", "started_utc" (ISO 8601), "wall_seconds", "train_threads", "host_cores",
-//  "load_average": {"start": [1, 5, 15 min], "end": [...]}} with the end taken now.
+//  "load_average": {"start": [1, 5, 15 min], "end": [...]},
+//  "runtime": {"torch", "blas", "blas_library", "blas_config", "blas_threads", "cell_kernel"}}
+// with the end taken now. "runtime" is sedmon/runtime_info.h's: OpenBLAS's config names the kernel
+// it chose for the CPU, which changes the last bits of training and so its figures.
 nlohmann::json RunJson(const RunStart& start, int train_threads);
 
 }  // namespace sed
