@@ -17,6 +17,9 @@ build_type="${SED_BUILD_TYPE:-Release}"
 jobs="${SED_JOBS:-$(nproc)}"
 
 log() { printf '[setup] %s\n' "$*" >&2; }
+# What changes the system (apt, update-alternatives) runs as root.
+sudo=""
+if [ "$(id -u)" -ne 0 ]; then sudo="sudo"; fi
 
 install_missing_packages() {
   local wanted=() missing=()
@@ -31,8 +34,6 @@ install_missing_packages() {
     return
   fi
   log "installing ${#missing[@]} missing package(s): ${missing[*]}"
-  local sudo=""
-  if [ "$(id -u)" -ne 0 ]; then sudo="sudo"; fi
   $sudo apt-get update -q
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -q --no-install-recommends "${missing[@]}"
 }
@@ -61,8 +62,6 @@ prefer_openblas_openmp() {
     fi
     log "$name: apt's automatic choice was $current; setting it to OpenBLAS's OpenMP build," \
       "which sedmon is tested on (update-alternatives --set $alt $want)"
-    local sudo=""
-    if [ "$(id -u)" -ne 0 ]; then sudo="sudo"; fi
     $sudo update-alternatives --set "$alt" "$want" >/dev/null
   done
 }
